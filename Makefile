@@ -1,0 +1,68 @@
+# thmb - adaptive-threshold fault monitor for robot joints.
+#
+#   make demo      set up (if needed), build, run the paper's two scenarios, print a summary, plots in out/
+#   make test      set up (if needed), build and run every test suite (cmocka, Eigen, pytest, target, HIL)
+#
+# Other targets: setup, lib, target, profile, bench, bench-sim, hil, coverage, fuzz, check-long,
+# regen (regenerate the model and the frame codec), clean. `make help` lists them.
+# Each area keeps its rules in mk/<area>.mk; this file holds the shared flags.
+
+.DEFAULT_GOAL := all
+SHELL := /bin/bash
+.SUFFIXES:
+
+ROOT := $(abspath .)
+BUILD ?= build
+OUT ?= out
+VENV := .venv
+PY := $(ROOT)/$(VENV)/bin/python
+SETUP_STAMP := $(VENV)/.thmb-setup
+
+# ---- C flags: identical meaning on host gcc/clang and arm-none-eabi-gcc ----------------------------------
+# -ffp-contract=off: no FMA contraction, so host, target and the Eigen oracle round alike (bit-exact checks).
+# -fno-math-errno:   sqrtf() becomes one instruction, no errno side path (the core never reads errno).
+CSTD := -std=c99
+WARN := -Wall -Wextra -Werror -pedantic -Wdouble-promotion -Wconversion -Wsign-conversion -Wfloat-equal \
+        -Wshadow -Wundef -Wcast-align -Wstrict-prototypes -Wmissing-prototypes -Wswitch-enum
+FPFLAGS := -ffp-contract=off -fno-math-errno
+OPT ?= -O2
+CC ?= gcc
+CXX ?= g++
+CFLAGS_CORE := $(CSTD) $(WARN) $(FPFLAGS) $(OPT) -Ifirmware/include
+
+# Sources of the portable core (no I/O). Generated files are committed.
+CORE_SRCS := $(sort $(wildcard firmware/core/*.c))
+CAN_SRCS := $(sort $(wildcard firmware/can/*.c))
+
+TEST_TARGETS :=
+LONG_TARGETS :=
+
+.PHONY: all setup help test demo clean check-long
+all: lib
+
+$(SETUP_STAMP): requirements.txt host/pyproject.toml tools/setup.sh
+	@bash tools/setup.sh
+
+setup:
+	@bash tools/setup.sh
+
+include mk/core.mk
+include $(filter-out mk/core.mk,$(sort $(wildcard mk/*.mk)))
+
+test: $(SETUP_STAMP)
+	@set -o pipefail; fails=0; \
+	for t in $(TEST_TARGETS); do \
+	  echo "=== make $$t"; \
+	  if ! $(MAKE) --no-print-directory $$t; then echo "=== FAILED: $$t"; fails=$$((fails+1)); fi; \
+	done; \
+	echo "=== test suites: $$(( $(words $(TEST_TARGETS)) - fails )) passed, $$fails failed"; \
+	test $$fails -eq 0
+
+check-long: $(SETUP_STAMP) $(LONG_TARGETS)
+
+help:
+	@sed -n '1,12p' Makefile
+	@echo "test suites run by 'make test': $(TEST_TARGETS)"
+
+clean:
+	rm -rf $(BUILD) $(OUT)

@@ -1,0 +1,27 @@
+/*
+ * thmb_sizeof.c - sizes of the public structures, for bindings that mirror them (host/thmb_host/_clib.py).
+ * Part of the core so that every build (host, target) reports the layout it really has.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <stddef.h>
+
+#include "thmb.h"
+
+size_t thmb_sizeof(int which);
+
+/** Size of a public type: 0 config, 1 input, 2 output, 3 diag, 4 trig, 5 thmb_t; 0 for other values. */
+size_t thmb_sizeof(int which)
+{
+    size_t n = 0U;
+    switch (which) {
+    case 0: n = sizeof(thmb_config_t); break;
+    case 1: n = sizeof(thmb_input_t); break;
+    case 2: n = sizeof(thmb_output_t); break;
+    case 3: n = sizeof(thmb_diag_t); break;
+    case 4: n = sizeof(thmb_trig_t); break;
+    case 5: n = sizeof(thmb_t); break;
+    default: n = 0U; break;
+    }
+    return n;
+}

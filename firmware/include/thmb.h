@@ -1,0 +1,255 @@
+/*
+ * thmb.h - the adaptive-threshold sensor fault monitor for joints 1-3 of a PUMA-560-class arm.
+ *
+ * A computed-torque controller  tau = M^(q)[qdd_d + Kd*ed + Kp*e] + N^(q, qd)  tracks a trajectory; with
+ * true parameters p^ + delta, |delta_j| <= dp_j, the tracking error obeys
+ *
+ *     edd + Kd*ed + Kp*e = X * delta + w,        X = M^(q)^-1 * Y(q, qd, qdd)  (3x9)
+ *
+ * Each fixed step the monitor bounds the parameter term per joint (BOX: u_i = sum_j |X_ij| dp_j, the exact
+ * worst case over the box; PAPER_L2: ||X_i||_2 * max_j dp_j, the paper's SVD bound, not guaranteed), turns
+ * it into bounds on the next encoder (position) and tachometer (velocity) readings, and flags a sensor
+ * fault when a reading leaves its bound. It then isolates the faulty sensor of the joint, substitutes it
+ * (integrated tachometer for an encoder, model-aided differentiated encoder for a tachometer) and keeps
+ * checking the healthy sensor with widened bounds. docs/method.md derives every bound.
+ *
+ * Usage:
+ *     static thmb_t mon;                      // caller-owned, static; sizeof(thmb_t) is documented in docs/method.md
+ *     thmb_config_t cfg;
+ *     thmb_config_default(&cfg);              // the paper's set-up; then adjust
+ *     if (thmb_init(&mon, &cfg) != THMB_OK) { ... }
+ *     every dt_s: fill thmb_input_t in; thmb_step(&mon, &in, &out);
+ *
+ * Rules: no heap, no recursion, no I/O, O(1) per call; every function returns a thmb_status_t or cannot fail.
+ * Invalid samples are rejected with a reason, counted, and never raise a fault; no output bound is ever NaN.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef THMB_H
+#define THMB_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "thmb_model.h"
+#include "thmb_status.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define THMB_VERSION_MAJOR 0
+#define THMB_VERSION_MINOR 1
+
+#define THMB_DT_MIN_S 1.0e-4f  /**< shortest accepted step [s] */
+#define THMB_DT_MAX_S 2.0e-2f  /**< longest accepted step [s] */
+#define THMB_WINDOW_MIN 10U    /**< shortest consistency window [steps] */
+#define THMB_WINDOW_MAX 10000U /**< longest consistency window [steps] */
+#define THMB_PERSIST_MAX 32U   /**< longest persistence history n [samples] */
+
+/** How the parameter term is bounded, and which tests run. */
+typedef enum {
+    THMB_BOUND_BOX = 0,      /**< default: exact box bound u_i = sum_j |X_ij| dp_j, with all rigorous terms */
+    THMB_BOUND_PAPER_L2 = 1, /**< the paper's sigma_i * p_r, p_r = max_j dp_j; NOT a bound over the box */
+    THMB_BOUND_FIXED = 2     /**< baseline: constant bounds on |e| and |ed| (fixed_pos, fixed_vel) */
+} thmb_bound_mode_t;
+
+/** Which sensor of a joint the monitor has isolated as faulty (latched until thmb_reset()). */
+typedef enum {
+    THMB_ISO_NONE = 0,     /**< both sensors healthy */
+    THMB_ISO_PENDING = 1,  /**< a test fired but the faulty sensor is not decided yet */
+    THMB_ISO_ENCODER = 2,  /**< encoder isolated; position substituted by integrated tachometer */
+    THMB_ISO_TACHO = 3,    /**< tachometer isolated; velocity substituted by the model-aided encoder difference */
+    THMB_ISO_BOTH = 4      /**< both isolated: the joint is no longer monitored (validated values held) */
+} thmb_isolation_t;
+
+/** Why a sample was (not) used; one counter per reason in thmb_diag_t. */
+typedef enum {
+    THMB_SAMPLE_OK = 0,          /**< accepted */
+    THMB_SAMPLE_INVALID = 1,     /**< the caller flagged it invalid (stale, E2E error, missing frame) */
+    THMB_SAMPLE_NONFINITE = 2,   /**< NaN or infinite */
+    THMB_SAMPLE_RANGE = 3,       /**< outside the configured joint limit */
+    THMB_SAMPLE_ISOLATED = 4,    /**< the sensor is isolated; its sample is ignored */
+    THMB_SAMPLE_REASONS = 5
+} thmb_sample_t;
+
+/** Tests, as bits of thmb_channel_out_t.tests. */
+#define THMB_TEST_STEP 0x01U     /**< one-step-ahead test from the last validated state */
+#define THMB_TEST_ENVELOPE 0x02U /**< accumulated closed-loop envelope since the last reset */
+#define THMB_TEST_WINDOW 0x04U   /**< encoder/tacho/model consistency over the current window */
+#define THMB_TEST_FIXED 0x08U    /**< FIXED-mode constant bound */
+
+/** Step flags, bits of thmb_output_t.flags. */
+#define THMB_FLAG_NEW_FAULT 0x0001U      /**< a sensor was isolated (or a joint went PENDING) this step */
+#define THMB_FLAG_FAULT_LATCHED 0x0002U  /**< some sensor is isolated */
+#define THMB_FLAG_SAMPLE_REJECTED 0x0004U /**< at least one sample was rejected this step */
+#define THMB_FLAG_CYCLE_GAP 0x0008U      /**< the cycle counter skipped; the tests restarted */
+#define THMB_FLAG_NOT_CHECKED 0x0010U    /**< some sensor could not be checked (first step, gap, rejected) */
+#define THMB_FLAG_OVERRUN 0x0020U        /**< the step exceeded budget_cycles (set by thmb_note_cost()) */
+#define THMB_FLAG_MODEL_FALLBACK 0x0040U /**< the model could not be evaluated (M not SPD); bounds widened */
+
+/** Monitor configuration. Fill with thmb_config_default(), then change fields; thmb_init() validates all. */
+typedef struct {
+    float dt_s;                 /**< fixed step [s] */
+    float kp[THMB_NJ];          /**< controller position gains [1/s^2] */
+    float kd[THMB_NJ];          /**< controller velocity gains [1/s] */
+    float p_est[THMB_NP];       /**< parameter estimates p^ used by the controller (SI, thmb_param_t order) */
+    float dp[THMB_NP];          /**< half-widths of the parameter box, |p - p^| <= dp (SI, absolute) */
+    float enc_res_rad[THMB_NJ]; /**< encoder quantisation step (1 LSB) [rad]; the error bound is half of it */
+    float tach_noise[THMB_NJ];  /**< bound on |tachometer error| [rad/s] */
+    float tau_margin[THMB_NJ];  /**< bound on unmodelled joint torque (dropped inertia products, friction,
+                                     sensor-induced torque error) [N*m] */
+    float jerk_bound[THMB_NJ];  /**< bound on |d qdd/dt| of the true motion inside one step [rad/s^3] */
+    float q_limit[THMB_NJ];     /**< |q| above this is out of range [rad] */
+    float qd_limit[THMB_NJ];    /**< |qd| above this is out of range [rad/s] */
+    float qdd_limit[THMB_NJ];   /**< |qdd_d| above this is out of range [rad/s^2] */
+    float fixed_pos[THMB_NJ];   /**< FIXED mode: bound on |e| [rad] */
+    float fixed_vel[THMB_NJ];   /**< FIXED mode: bound on |ed| [rad/s] */
+    uint32_t budget_cycles;     /**< step cost above which thmb_note_cost() flags an overrun; 0 = off */
+    uint16_t window_steps;      /**< length of the consistency window [steps] */
+    uint8_t mode;               /**< thmb_bound_mode_t */
+    uint8_t persist_k;          /**< a test fires after k exceedances ... */
+    uint8_t persist_n;          /**< ... within the last n samples (default 1-of-1, as in the paper) */
+    bool substitution;          /**< true: the controller uses the monitor's validated values */
+} thmb_config_t;
+
+/** Inputs of one step: what a joint controller sees at sample `cycle`. */
+typedef struct {
+    uint32_t cycle;             /**< sample counter, +1 per step */
+    float q_des[THMB_NJ];       /**< desired position [rad] */
+    float qd_des[THMB_NJ];      /**< desired velocity [rad/s] */
+    float qdd_des[THMB_NJ];     /**< desired acceleration [rad/s^2] */
+    float q_enc[THMB_NJ];       /**< encoder position [rad] */
+    float qd_tach[THMB_NJ];     /**< tachometer velocity [rad/s] */
+    bool enc_valid[THMB_NJ];    /**< false: the transport has no valid encoder sample this cycle */
+    bool tach_valid[THMB_NJ];   /**< false: the transport has no valid tachometer sample this cycle */
+} thmb_input_t;
+
+/** Result of one sensor channel (encoder: position error, tachometer: velocity error). */
+typedef struct {
+    float residual;  /**< measured tracking error: q_des - q_enc [rad] or qd_des - qd_tach [rad/s] */
+    float lo, hi;    /**< interval the residual was checked against (intersection of the tests), same unit */
+    float ratio;     /**< largest |test statistic| / bound over the tests run (> 1: exceeded); 0 if unchecked */
+    uint8_t tests;   /**< THMB_TEST_* bits of the tests that exceeded this step */
+    uint8_t sample;  /**< thmb_sample_t */
+    bool checked;    /**< false when the sample could not be checked this step */
+    bool fault;      /**< latched: this sensor is isolated as faulty */
+} thmb_channel_out_t;
+
+/** Result of one joint. */
+typedef struct {
+    thmb_channel_out_t enc;  /**< encoder channel */
+    thmb_channel_out_t tach; /**< tachometer channel */
+    float q_valid;           /**< validated (possibly substituted) position [rad] */
+    float qd_valid;          /**< validated (possibly substituted) velocity [rad/s] */
+    float q_unc;             /**< bound on |q_valid - q| [rad] */
+    float qd_unc;            /**< bound on |qd_valid - qd| [rad/s] */
+    float u;                 /**< parametric forcing bound of this step [rad/s^2] */
+    uint8_t isolation;       /**< thmb_isolation_t */
+} thmb_joint_out_t;
+
+/** Result of one step. */
+typedef struct {
+    uint32_t cycle;                    /**< the input's cycle counter */
+    uint32_t flags;                    /**< THMB_FLAG_* */
+    thmb_joint_out_t joint[THMB_NJ];
+} thmb_output_t;
+
+/** Counters since thmb_init(); they only grow (wrapping at 2^32). */
+typedef struct {
+    uint32_t steps;                        /**< accepted steps */
+    uint32_t rejected[THMB_SAMPLE_REASONS]; /**< rejected samples by reason (index THMB_SAMPLE_OK unused) */
+    uint32_t cycle_gaps;                   /**< steps whose counter skipped */
+    uint32_t cycle_repeats;                /**< inputs refused with THMB_ERR_CYCLE_REPEAT */
+    uint32_t desired_rejected;             /**< inputs refused with THMB_ERR_DESIRED */
+    uint32_t detections;                   /**< isolation events (sensor newly isolated or joint PENDING) */
+    uint32_t model_fallbacks;              /**< steps with THMB_FLAG_MODEL_FALLBACK */
+    uint32_t cost_last;                    /**< cost of the last step, port units (thmb_note_cost()) */
+    uint32_t cost_worst;                   /**< worst step cost seen */
+    uint32_t overruns;                     /**< steps whose cost exceeded budget_cycles */
+} thmb_diag_t;
+
+/** Per-joint private state. Do not touch. */
+typedef struct {
+    float q_v, qd_v;        /* validated position and velocity at the last step */
+    float q_unc, qd_unc;    /* their uncertainty half-widths */
+    float q_c, qd_c;        /* values the controller used at the last step */
+    float v;                /* commanded acceleration of the last step */
+    float f_bound;          /* bound on the acceleration disturbance during the last step */
+    float q_des, qd_des, qdd_des; /* desired sample of the last step */
+    float env_beta;         /* envelope state (P-norm of the deviation) */
+    float env_e, env_ed;    /* nominal error prediction of the envelope */
+    float win_q0, win_qd0;  /* window start values */
+    float win_tach_int;     /* trapezoidal integral of the tachometer over the window */
+    float win_model_int;    /* integral of the commanded acceleration over the window */
+    float win_f_int;        /* integral of the disturbance bound over the window */
+    uint32_t hist_enc, hist_tach; /* persistence histories */
+    uint16_t win_n;         /* steps in the current window */
+    uint8_t isolation;      /* thmb_isolation_t */
+    bool have_prev;         /* a validated previous state exists */
+} thmb_joint_state_t;
+
+/** Per-joint envelope constants computed by thmb_init() (discrete Lyapunov P-norm embedding). */
+typedef struct {
+    float phi[2][2];   /* ZOH error transition */
+    float rho;         /* P-norm contraction factor, < 1 */
+    float gamma;       /* P-norm of the forcing input column */
+    float proj_e;      /* bound |e| <= proj_e * beta */
+    float proj_ed;     /* bound |ed| <= proj_ed * beta */
+    float p[2][2];     /* the P matrix */
+} thmb_env_const_t;
+
+/** Monitor instance: caller-owned, statically allocated. All members are private; read them through outputs. */
+typedef struct {
+    thmb_config_t cfg;
+    thmb_env_const_t env[THMB_NJ];
+    thmb_joint_state_t j[THMB_NJ];
+    thmb_diag_t diag;
+    uint32_t last_cycle;
+    uint32_t magic;
+} thmb_t;
+
+/** Fills *cfg with the paper's set-up (docs/method.md lists every default). Cannot fail (NULL is ignored). */
+void thmb_config_default(thmb_config_t *cfg);
+
+/**
+ * Validates *cfg and initialises *mon. Returns THMB_OK or the THMB_ERR_CFG_* code of the first bad field
+ * (checked in struct order), THMB_ERR_NULL. On error *mon is left uninitialised (thmb_step() refuses it).
+ * O(1), no floating-point exceptions, runs the envelope design (a 2x2 Lyapunov solve per joint).
+ */
+thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg);
+
+/**
+ * Runs one monitor step. Returns THMB_OK when the step ran (the output is complete, even with rejected samples),
+ * THMB_ERR_NULL, THMB_ERR_NOT_INIT, THMB_ERR_CYCLE_REPEAT (input ignored, state unchanged) or THMB_ERR_DESIRED
+ * (desired sample non-finite/out of range: no test this cycle, validated values held, the tests restart).
+ * On any non-OK return *out still holds finite values and the rejection is counted.
+ * O(1): one model evaluation (Y, M), one 3x3 LDL^T with 12 right-hand sides, and the tests.
+ */
+thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out);
+
+/**
+ * Records the measured cost of the last step (port units: cycles on the M4, ns on Linux), keeps the last and
+ * worst cost in the diagnostics and, when cfg.budget_cycles > 0 and cost > budget_cycles, sets
+ * THMB_FLAG_OVERRUN in *out and counts an overrun. Returns THMB_ERR_NULL or THMB_ERR_NOT_INIT.
+ */
+thmb_status_t thmb_note_cost(thmb_t *mon, uint32_t cost, thmb_output_t *out);
+
+/** Clears every isolation and restarts all tests from the next sample (counters are kept). */
+thmb_status_t thmb_reset(thmb_t *mon);
+
+/** Copies the diagnostics counters. */
+thmb_status_t thmb_get_diag(const thmb_t *mon, thmb_diag_t *diag);
+
+/**
+ * Forcing bound of one state, exposed for tests and benchmarks: X = M^(q)^-1 Y(q, qd, qdd) for p_est and
+ * u_i per the mode (BOX or PAPER_L2). X may be NULL. Returns model errors (THMB_ERR_NOT_SPD, ...).
+ */
+thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ], const float qd[THMB_NJ],
+                                 const float qdd[THMB_NJ], float X[THMB_NJ][THMB_NP], float u[THMB_NJ]);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* THMB_H */

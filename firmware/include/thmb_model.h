@@ -1,0 +1,112 @@
+/*
+ * thmb_model.h - rigid-body model of the PUMA 560, joints 1-3, in linear-in-parameters form.
+ *
+ *     tau = Y(q, qd, qdd) * p + tau0(qdd),        tau0 = [0, 0, Ia3 * qdd3]
+ *     tau = M(q) * qdd + N(q, qd)                 (N: Coriolis, centripetal and gravity)
+ *
+ * Data set: Armstrong, Khatib, Burdick 1986 (AKB86), modified DH, motor inertias Jm*G^2 included,
+ * gravity g0 = [0, 0, -9.81] m/s^2 in the base frame. tau is the joint torque the motors must apply
+ * (link side, N*m). See docs/model.md for the table, the regrouping and how to regenerate.
+ *
+ * Units: q [rad], qd [rad/s], qdd [rad/s^2], tau [N*m]; p in SI (kg*m^2 or kg*m, see thmb_model_param_name()).
+ *
+ * All functions are single precision, O(1), allocation-free and re-entrant; the caller owns every buffer.
+ * M(q) and Y do not depend on q1; only sin/cos of q2 and q3 are evaluated, after wrapping to [-pi, pi].
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef THMB_MODEL_H
+#define THMB_MODEL_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "thmb_status.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define THMB_NJ 3 /**< number of modelled joints */
+#define THMB_NP 9 /**< number of variant base parameters */
+
+/** Largest accepted |qd| [rad/s] and |qdd| [rad/s^2] for the model functions (keeps every output finite). */
+#define THMB_MODEL_QD_MAX 1.0e3f
+#define THMB_MODEL_QDD_MAX 1.0e5f
+/** Largest accepted |q| [rad] for the model functions (wrapping is exact below it). */
+#define THMB_MODEL_Q_MAX 1.0e3f
+
+/** Indices of the 9 base parameters, in the order of p[] and of the columns of Y. */
+typedef enum {
+    THMB_P_ZZ1R = 0, /**< kg*m^2, ZZ1 + regrouped link 2/3 terms + Ia1 */
+    THMB_P_XX2R = 1, /**< kg*m^2 */
+    THMB_P_XZ2R = 2, /**< kg*m^2 */
+    THMB_P_ZZ2R = 3, /**< kg*m^2, includes Ia2 */
+    THMB_P_MX2R = 4, /**< kg*m */
+    THMB_P_MY2R = 5, /**< kg*m */
+    THMB_P_XX3R = 6, /**< kg*m^2 */
+    THMB_P_ZZ3 = 7,  /**< kg*m^2 */
+    THMB_P_MY3 = 8   /**< kg*m */
+} thmb_param_t;
+
+/** Trigonometric state of the arm: everything M, Y and N need from q. Fill it with thmb_model_trig(). */
+typedef struct {
+    float s2, c2;   /**< sin, cos of q2 */
+    float s3, c3;   /**< sin, cos of q3 */
+    float s23, c23; /**< sin, cos of q2 + q3 (angle-sum formulas, no extra trig call) */
+} thmb_trig_t;
+
+/** The AKB86 values of the 9 base parameters, motor inertias included (docs/model.md). */
+extern const float thmb_model_p_akb[THMB_NP];
+/** The known, separate motor inertia of joint 3, Ia3 = Jm3 * G3^2 [kg*m^2]. */
+extern const float thmb_model_ia3;
+
+/** Name of parameter j ("ZZ1R", ...), or "" for j out of range. Cannot fail. */
+const char *thmb_model_param_name(int j);
+
+/**
+ * Wraps q2 and q3 to [-pi, pi] and evaluates their sin/cos (2 sinf + 2 cosf).
+ * Returns THMB_ERR_NULL, THMB_ERR_NONFINITE, or THMB_ERR_RANGE (|q_j| > THMB_MODEL_Q_MAX); on error *out is zeroed.
+ */
+thmb_status_t thmb_model_trig(const float q[THMB_NJ], thmb_trig_t *out);
+
+/**
+ * Regressor Y(q, qd, qdd), 3x9, row-major: Y[i][j] = d tau_i / d p_j.
+ * Returns THMB_ERR_NULL, THMB_ERR_NONFINITE, THMB_ERR_RANGE (|qd| > THMB_MODEL_QD_MAX or |qdd| > THMB_MODEL_QDD_MAX);
+ * on error Y is zeroed. Cost: see the generated file's header comment (about 200 FLOP).
+ */
+thmb_status_t thmb_model_regressor(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
+                                   float Y[THMB_NJ][THMB_NP]);
+
+/**
+ * Inertia matrix M(q) for parameters p (Ia3 included), 3x3 symmetric.
+ * Returns THMB_ERR_NULL or THMB_ERR_NONFINITE (p not finite); M is zeroed on error.
+ * It does not check positive definiteness (thmb_ldlt3() does).
+ */
+thmb_status_t thmb_model_inertia(const thmb_trig_t *t, const float p[THMB_NP], float M[THMB_NJ][THMB_NJ]);
+
+/**
+ * Bias torques N(q, qd) = Coriolis + centripetal + gravity for parameters p.
+ * Same errors as thmb_model_regressor(); N is zeroed on error.
+ */
+thmb_status_t thmb_model_bias(const thmb_trig_t *t, const float qd[THMB_NJ], const float p[THMB_NP],
+                              float N[THMB_NJ]);
+
+/** Inverse dynamics tau = Y p + tau0. Same errors as thmb_model_regressor(). */
+thmb_status_t thmb_model_torque(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
+                                const float p[THMB_NP], float tau[THMB_NJ]);
+
+/**
+ * LDL^T factorisation of a symmetric 3x3 matrix and solution of M X = B for nrhs right-hand sides
+ * (columns of B, row-major 3 x nrhs, nrhs <= THMB_NP), in place: B becomes X.
+ * Returns THMB_ERR_NOT_SPD if a pivot d_i <= 0 or is not finite (X is then zeroed), THMB_ERR_NULL,
+ * THMB_ERR_RANGE for nrhs outside [1, THMB_NP]. Cost: 3 divisions, 7 mul + 4 add, and 15 FLOP per right-hand side.
+ * If d is not NULL it receives the three pivots.
+ */
+thmb_status_t thmb_ldlt3_solve(const float M[THMB_NJ][THMB_NJ], float *B, int nrhs, float d[THMB_NJ]);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* THMB_MODEL_H */
