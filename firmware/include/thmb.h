@@ -169,44 +169,76 @@ typedef struct {
     uint32_t overruns;                     /**< steps whose cost exceeded budget_cycles */
 } thmb_diag_t;
 
-/** Per-joint private state. Do not touch. */
+/** Per-joint private state. Do not touch (docs/method.md names every member's role). */
 typedef struct {
     float q_v, qd_v;        /* validated position and velocity at the last step */
     float q_unc, qd_unc;    /* their uncertainty half-widths */
     float q_c, qd_c;        /* values the controller used at the last step */
+    float q_hold, qd_hold;  /* last raw sample that passed validation (the controller's values without substitution) */
+    float q_prev, qd_prev;  /* raw samples of the last step (meaningful when prev_enc / prev_tach) */
     float v;                /* commanded acceleration of the last step */
-    float f_bound;          /* bound on the acceleration disturbance during the last step */
+    float f_bound;          /* bound on |qdd - v| during the last step (all terms) */
+    float d_bound;          /* bound on the envelope input Kp n_q + Kd n_v - (qdd - v) of the last step */
     float q_des, qd_des, qdd_des; /* desired sample of the last step */
-    float env_beta;         /* envelope state (P-norm of the deviation) */
     float env_e, env_ed;    /* nominal error prediction of the envelope */
-    float win_q0, win_qd0;  /* window start values */
-    float win_tach_int;     /* trapezoidal integral of the tachometer over the window */
-    float win_model_int;    /* integral of the commanded acceleration over the window */
-    float win_f_int;        /* integral of the disturbance bound over the window */
-    uint32_t hist_enc, hist_tach; /* persistence histories */
+    float env_be, env_bv;   /* envelope states: P-norm bounds of the deviation (position- and velocity-tuned P) */
+    float win_q0, win_qd0;  /* window start samples */
+    float win_trap;         /* trapezoidal integral of the tachometer over the window */
+    float win_vint;         /* integral of the commanded acceleration over the window */
+    float win_fint;         /* integral of the acceleration bound (incl. jerk term) over the window */
+    float win_rnd;          /* rounding bound of the window sums */
+    uint32_t hist_enc, hist_tach, hist_joint; /* persistence histories (bit 0 = this step) */
     uint16_t win_n;         /* steps in the current window */
     uint8_t isolation;      /* thmb_isolation_t */
-    bool have_prev;         /* a validated previous state exists */
+    bool have_prev;         /* the last step left a validated state and model bounds: tests can run */
+    bool have_hold;         /* q_hold/qd_hold hold a sample */
+    bool prev_enc, prev_tach; /* the raw samples of the last step were accepted and the sensors healthy */
+    bool env_on;            /* the envelope is seeded */
+    bool win_on;            /* a window is open */
 } thmb_joint_state_t;
+
+/** P-norm ||x|| = ||W S^-1 x||_2 (S = diag(1, wn)) of one envelope design (private). */
+typedef struct {
+    float w11, w12, w22; /* upper-triangular W, P = S^-T W^T W S^-1 */
+    float rho;           /* ||Phi|| in this norm, rounding margin included, < 1 */
+    float gam;           /* norm of the input column Gamma = [dt^2/2, dt] */
+    float proj;          /* |c^T x| <= proj * ||x|| for c = e1 (position design) or e2 (velocity design) */
+    float nq, nv;        /* norm of a unit position / unit velocity vector */
+} thmb_pnorm_t;
 
 /** Per-joint envelope constants computed by thmb_init() (discrete Lyapunov P-norm embedding). */
 typedef struct {
-    float phi[2][2];   /* ZOH error transition */
-    float rho;         /* P-norm contraction factor, < 1 */
-    float gamma;       /* P-norm of the forcing input column */
-    float proj_e;      /* bound |e| <= proj_e * beta */
-    float proj_ed;     /* bound |ed| <= proj_ed * beta */
-    float p[2][2];     /* the P matrix */
+    float phi[2][2];    /* ZOH error transition */
+    thmb_pnorm_t pos;   /* design minimising the position bound */
+    thmb_pnorm_t vel;   /* design minimising the velocity bound */
 } thmb_env_const_t;
+
+/**
+ * Per-joint model sensitivity constants from thmb_init() (private): bounds over all q of the derivatives of
+ * the estimated-plus-box model, from its exact 2-D Fourier series (docs/method.md, "sensor-induced torque").
+ */
+typedef struct {
+    float dm[THMB_NJ]; /* sum over q2, q3 of sup |d M_lk / d q_m| (p_est plus box) [kg m^2 / rad] */
+    float dm_row;      /* sum_k dm[k] */
+    float dg;          /* sum over q2, q3 of sup |d g_l / d q_m| [N m / rad] */
+    float dgam;        /* sum over the 6 Coriolis coefficients of their q-derivative bounds [kg m^2 / rad] */
+    float sgam;        /* sum over the 6 Coriolis coefficients of their sup [kg m^2] */
+    float sdm_row;     /* sum_k sup |M(p_est + delta) - M(p_est)|_lk over the box [kg m^2] */
+} thmb_sens_t;
 
 /** Monitor instance: caller-owned, statically allocated. All members are private; read them through outputs. */
 typedef struct {
     thmb_config_t cfg;
     thmb_env_const_t env[THMB_NJ];
+    thmb_sens_t sens[THMB_NJ];
     thmb_joint_state_t j[THMB_NJ];
     thmb_diag_t diag;
+    float dp_max;       /* max_j dp_j (PAPER_L2) */
+    float lambda_lo;    /* lower bound of the smallest eigenvalue of M^(q) over all q [kg m^2] */
+    uint32_t pmask;     /* persistence window mask (persist_n low bits) */
     uint32_t last_cycle;
     uint32_t magic;
+    bool have_cycle;    /* last_cycle is meaningful */
 } thmb_t;
 
 /** Fills *cfg with the paper's set-up (docs/method.md lists every default). Cannot fail (NULL is ignored). */

@@ -35,6 +35,11 @@ extern "C" {
 #define THMB_MODEL_QDD_MAX 1.0e5f
 /** Largest accepted |q| [rad] for the model functions (wrapping is exact below it). */
 #define THMB_MODEL_Q_MAX 1.0e3f
+/**
+ * Largest accepted |p_j| (SI) for the model functions. The AKB86 values are below 7; the bound only keeps
+ * every product finite (|Y| * |p| stays far below FLT_MAX for accepted qd, qdd).
+ */
+#define THMB_MODEL_P_MAX 1.0e4f
 
 /** Indices of the 9 base parameters, in the order of p[] and of the columns of Y. */
 typedef enum {
@@ -49,11 +54,18 @@ typedef enum {
     THMB_P_MY3 = 8   /**< kg*m */
 } thmb_param_t;
 
-/** Trigonometric state of the arm: everything M, Y and N need from q. Fill it with thmb_model_trig(). */
+/**
+ * Trigonometric state of the arm: everything M, Y and N need from q. Fill it with thmb_model_trig().
+ * The model functions reject a thmb_trig_t with a field that is NaN/Inf (THMB_ERR_NONFINITE) or whose
+ * magnitude exceeds 1.0001 (THMB_ERR_RANGE); they do not check that the fields are consistent.
+ */
 typedef struct {
-    float s2, c2;   /**< sin, cos of q2 */
-    float s3, c3;   /**< sin, cos of q3 */
-    float s23, c23; /**< sin, cos of q2 + q3 (angle-sum formulas, no extra trig call) */
+    float s2;  /**< sin q2 */
+    float c2;  /**< cos q2 */
+    float s3;  /**< sin q3 */
+    float c3;  /**< cos q3 */
+    float s23; /**< sin(q2 + q3) = s2 c3 + c2 s3 (angle-sum formula, no extra trig call) */
+    float c23; /**< cos(q2 + q3) = c2 c3 - s2 s3 */
 } thmb_trig_t;
 
 /** The AKB86 values of the 9 base parameters, motor inertias included (docs/model.md). */
@@ -67,41 +79,59 @@ const char *thmb_model_param_name(int j);
 /**
  * Wraps q2 and q3 to [-pi, pi] and evaluates their sin/cos (2 sinf + 2 cosf).
  * Returns THMB_ERR_NULL, THMB_ERR_NONFINITE, or THMB_ERR_RANGE (|q_j| > THMB_MODEL_Q_MAX); on error *out is zeroed.
+ * All three q_j are checked; q1 is not otherwise used (nothing depends on it).
+ * Wrapping: only when |q| > pi; k = round(q / 2pi), r = q - k 2pi with 2pi split in three (Cody-Waite): r is
+ * within about one float ulp of the exact remainder (< 3e-7 rad) for |q| <= THMB_MODEL_Q_MAX, far below the
+ * spacing of q itself at large |q| (6e-5 rad at 1000). s23 = s2 c3 + c2 s3 and c23 = c2 c3 - s2 s3 (6 FLOP).
+ * Cost: 4 libm calls (sinf, cosf on [-pi, pi]) dominate: about 60-150 cycles each on a Cortex-M4 with newlib.
  */
 thmb_status_t thmb_model_trig(const float q[THMB_NJ], thmb_trig_t *out);
 
 /**
  * Regressor Y(q, qd, qdd), 3x9, row-major: Y[i][j] = d tau_i / d p_j.
- * Returns THMB_ERR_NULL, THMB_ERR_NONFINITE, THMB_ERR_RANGE (|qd| > THMB_MODEL_QD_MAX or |qdd| > THMB_MODEL_QDD_MAX);
- * on error Y is zeroed. Cost: see the generated file's header comment (about 200 FLOP).
+ * Returns THMB_ERR_NULL, THMB_ERR_NONFINITE, THMB_ERR_RANGE (|qd| > THMB_MODEL_QD_MAX or |qdd| > THMB_MODEL_QDD_MAX,
+ * or a *t field out of range); on error Y is zeroed (unless Y is NULL). A NaN/Inf anywhere wins over a range error.
+ * Cost: 12 compares, then the generated code (its FLOP count is in firmware/core/thmb_model_gen.c's header
+ * comment: about 75 FLOP, no division, no branch). Y[2][0..5] are structurally zero.
  */
 thmb_status_t thmb_model_regressor(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
                                    float Y[THMB_NJ][THMB_NP]);
 
 /**
- * Inertia matrix M(q) for parameters p (Ia3 included), 3x3 symmetric.
- * Returns THMB_ERR_NULL or THMB_ERR_NONFINITE (p not finite); M is zeroed on error.
- * It does not check positive definiteness (thmb_ldlt3() does).
+ * Inertia matrix M(q) for parameters p (Ia3 included), 3x3 symmetric, both triangles written.
+ * M = sum_j p_j dY_j/dqdd + diag(0, 0, Ia3), so M qdd + N == Y p + tau0 for the same p.
+ * Returns THMB_ERR_NULL, THMB_ERR_NONFINITE (p or *t not finite) or THMB_ERR_RANGE (|p_j| > THMB_MODEL_P_MAX,
+ * *t out of range); M is zeroed on error.
+ * It does not check positive definiteness (thmb_ldlt3_solve() does). Cost: 15 compares and about 26 FLOP.
  */
 thmb_status_t thmb_model_inertia(const thmb_trig_t *t, const float p[THMB_NP], float M[THMB_NJ][THMB_NJ]);
 
 /**
- * Bias torques N(q, qd) = Coriolis + centripetal + gravity for parameters p.
- * Same errors as thmb_model_regressor(); N is zeroed on error.
+ * Bias torques N(q, qd) = Coriolis + centripetal + gravity for parameters p: N = Y(q, qd, 0) p.
+ * Same errors as thmb_model_regressor(), plus those of p as in thmb_model_inertia(); N is zeroed on error.
+ * Cost: 18 compares and about 60 FLOP.
  */
 thmb_status_t thmb_model_bias(const thmb_trig_t *t, const float qd[THMB_NJ], const float p[THMB_NP],
                               float N[THMB_NJ]);
 
-/** Inverse dynamics tau = Y p + tau0. Same errors as thmb_model_regressor(). */
+/**
+ * Inverse dynamics tau = Y p + tau0, tau0 = [0, 0, Ia3 qdd3]. Same errors as thmb_model_regressor(), plus those
+ * of p as in thmb_model_inertia(); tau is zeroed on error. Cost: the regressor plus 28 mul and 28 add.
+ */
 thmb_status_t thmb_model_torque(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
                                 const float p[THMB_NP], float tau[THMB_NJ]);
 
 /**
  * LDL^T factorisation of a symmetric 3x3 matrix and solution of M X = B for nrhs right-hand sides
  * (columns of B, row-major 3 x nrhs, nrhs <= THMB_NP), in place: B becomes X.
+ * Only the lower triangle (M[i][j], j <= i) is read; the caller guarantees symmetry.
  * Returns THMB_ERR_NOT_SPD if a pivot d_i <= 0 or is not finite (X is then zeroed), THMB_ERR_NULL,
- * THMB_ERR_RANGE for nrhs outside [1, THMB_NP]. Cost: 3 divisions, 7 mul + 4 add, and 15 FLOP per right-hand side.
- * If d is not NULL it receives the three pivots.
+ * THMB_ERR_RANGE for nrhs outside [1, THMB_NP] (B untouched), THMB_ERR_NONFINITE if B holds a NaN/Inf or the
+ * solution overflows (a tiny positive pivot; detected on the sum of X; X is then zeroed).
+ * Cost: 3 divisions, 7 mul + 4 add, and 15 FLOP per right-hand side (+3 add for the finiteness check).
+ * If d is not NULL it receives the three pivots; after THMB_ERR_NOT_SPD those past the failing one are 0,
+ * after THMB_ERR_NULL or THMB_ERR_RANGE all three are 0.
+ * C before C23 needs a cast to pass a non-const matrix: thmb_ldlt3_solve((const float (*)[THMB_NJ])M, ...).
  */
 thmb_status_t thmb_ldlt3_solve(const float M[THMB_NJ][THMB_NJ], float *B, int nrhs, float d[THMB_NJ]);
 

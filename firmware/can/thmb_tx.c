@@ -1,0 +1,424 @@
+/*
+ * thmb_tx.c - Status / EMCY / Telemetry / Heartbeat frame builders (contract in thmb_tx.h).
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include "thmb_tx.h"
+
+#include <string.h>
+
+#include "thmb_e2e.h"
+#include "thmb_frames.h"
+
+#define TX_MAGIC 0x74685458UL /* "thTX" */
+#define E2E_OFF_PDO 0U        /* E2E header offset of Status and Telemetry */
+#define E2E_OFF_TAIL 6U       /* E2E header offset of EMCY and Heartbeat (bytes 6-7) */
+#define TEL_VALUES 13U        /* float32 signals of a Telemetry frame */
+
+static const uint32_t dbc_ids[THMB_TX_KINDS] = {
+    THMB_FRAMES_STATUS_FRAME_ID,       THMB_FRAMES_TELEMETRY_J1_FRAME_ID, THMB_FRAMES_TELEMETRY_J2_FRAME_ID,
+    THMB_FRAMES_TELEMETRY_J3_FRAME_ID, THMB_FRAMES_EMCY_FRAME_ID,         THMB_FRAMES_HEARTBEAT_FRAME_ID};
+
+thmb_status_t thmb_tx_init(thmb_tx_t *tx, uint8_t node)
+{
+    thmb_status_t st = THMB_OK;
+    if (tx == NULL) {
+        st = THMB_ERR_NULL;
+    } else if ((node < THMB_CAN_NODE_MIN) || (node > THMB_CAN_NODE_MAX)) {
+        st = THMB_ERR_RANGE;
+    } else {
+        (void)memset(tx, 0, sizeof(*tx));
+        for (uint32_t k = 0U; k < (uint32_t)THMB_TX_KINDS; k++) {
+            tx->ids[k] = thmb_can_cob_id(dbc_ids[k], node);
+        }
+        for (uint32_t j = 0U; j < (uint32_t)THMB_NJ; j++) {
+            tx->iso[j] = (uint8_t)THMB_ISO_NONE;
+        }
+        tx->node = node;
+        tx->magic = TX_MAGIC;
+    }
+    return st;
+}
+
+/* Takes the next alive counter of `kind`. */
+static uint8_t take_counter(thmb_tx_t *tx, thmb_tx_kind_t kind)
+{
+    const uint8_t c = tx->counter[kind];
+    tx->counter[kind] = thmb_e2e_next_counter(c);
+    return c;
+}
+
+/* E2E-protects a packed frame of `len` bytes and finishes *f. */
+static thmb_status_t finish(thmb_tx_t *tx, thmb_tx_kind_t kind, int packed, size_t len, size_t off,
+                            uint8_t counter, thmb_can_frame_t *f)
+{
+    thmb_status_t st = THMB_ERR_RANGE;
+    if ((packed >= 0) && ((size_t)packed == len)) {
+        f->id = tx->ids[kind];
+        f->len = (uint8_t)len;
+        st = thmb_e2e_protect(f->data, len, off, (uint16_t)f->id, counter);
+    }
+    return st;
+}
+
+/* true when a status code fits the 8-bit StepStatus signal (a parameter, not the enum: arm-none-eabi-gcc
+ * uses -fshort-enums, where a direct comparison of the enum is "always true" under -Wtype-limits). */
+static bool status_fits(int32_t s)
+{
+    return (s >= 0) && (s <= 255);
+}
+
+static uint8_t bit(bool b)
+{
+    return b ? 1U : 0U;
+}
+
+static thmb_status_t build_status(thmb_tx_t *tx, thmb_status_t step_status, const thmb_output_t *out,
+                                  const thmb_rx_cycle_t *cyc, const uint32_t c[THMB_CAN_REASONS],
+                                  thmb_can_frame_t *f)
+{
+    struct thmb_frames_status_t m;
+    thmb_status_t st = THMB_OK;
+    const thmb_joint_out_t *jo = out->joint;
+    (void)memset(&m, 0, sizeof(m));
+    m.cycle = cyc->in.cycle;
+    m.desired_ok = bit(cyc->desired_ok);
+    m.enc_ok1 = bit(cyc->in.enc_valid[0]);
+    m.enc_ok2 = bit(cyc->in.enc_valid[1]);
+    m.enc_ok3 = bit(cyc->in.enc_valid[2]);
+    m.tach_ok1 = bit(cyc->in.tach_valid[0]);
+    m.tach_ok2 = bit(cyc->in.tach_valid[1]);
+    m.tach_ok3 = bit(cyc->in.tach_valid[2]);
+    m.timed_out = bit(cyc->timed_out);
+    m.isolation1 = jo[0].isolation;
+    m.isolation2 = jo[1].isolation;
+    m.isolation3 = jo[2].isolation;
+    m.enc_fault1 = bit(jo[0].enc.fault);
+    m.enc_fault2 = bit(jo[1].enc.fault);
+    m.enc_fault3 = bit(jo[2].enc.fault);
+    m.tach_fault1 = bit(jo[0].tach.fault);
+    m.tach_fault2 = bit(jo[1].tach.fault);
+    m.tach_fault3 = bit(jo[2].tach.fault);
+    m.enc_checked1 = bit(jo[0].enc.checked);
+    m.enc_checked2 = bit(jo[1].enc.checked);
+    m.enc_checked3 = bit(jo[2].enc.checked);
+    m.tach_checked1 = bit(jo[0].tach.checked);
+    m.tach_checked2 = bit(jo[1].tach.checked);
+    m.tach_checked3 = bit(jo[2].tach.checked);
+    m.enc_tests1 = jo[0].enc.tests;
+    m.enc_tests2 = jo[1].enc.tests;
+    m.enc_tests3 = jo[2].enc.tests;
+    m.tach_tests1 = jo[0].tach.tests;
+    m.tach_tests2 = jo[1].tach.tests;
+    m.tach_tests3 = jo[2].tach.tests;
+    m.enc_sample1 = jo[0].enc.sample;
+    m.enc_sample2 = jo[1].enc.sample;
+    m.enc_sample3 = jo[2].enc.sample;
+    m.tach_sample1 = jo[0].tach.sample;
+    m.tach_sample2 = jo[1].tach.sample;
+    m.tach_sample3 = jo[2].tach.sample;
+    m.rej_unknown_id = c[THMB_CAN_REJ_UNKNOWN_ID];
+    m.rej_length = c[THMB_CAN_REJ_LENGTH];
+    m.rej_crc = c[THMB_CAN_REJ_CRC];
+    m.rej_repeated = c[THMB_CAN_REJ_REPEATED];
+    m.rej_sequence = c[THMB_CAN_REJ_SEQUENCE];
+    m.rej_nonfinite = c[THMB_CAN_REJ_NONFINITE];
+    m.rej_range = c[THMB_CAN_REJ_RANGE];
+    m.rej_late = c[THMB_CAN_REJ_LATE];
+    m.rej_early = c[THMB_CAN_REJ_EARLY];
+    m.rej_duplicate = c[THMB_CAN_REJ_DUPLICATE];
+    m.missing = c[THMB_CAN_MISSING];
+    /* Range checks of every signal narrower than its struct member (the pack only masks). */
+    const bool ok = status_fits((int32_t)step_status) && (out->flags <= 0xFFFFU) &&
+                    thmb_frames_status_isolation1_is_in_range(m.isolation1) &&
+                    thmb_frames_status_isolation2_is_in_range(m.isolation2) &&
+                    thmb_frames_status_isolation3_is_in_range(m.isolation3) &&
+                    thmb_frames_status_enc_tests1_is_in_range(m.enc_tests1) &&
+                    thmb_frames_status_enc_tests2_is_in_range(m.enc_tests2) &&
+                    thmb_frames_status_enc_tests3_is_in_range(m.enc_tests3) &&
+                    thmb_frames_status_tach_tests1_is_in_range(m.tach_tests1) &&
+                    thmb_frames_status_tach_tests2_is_in_range(m.tach_tests2) &&
+                    thmb_frames_status_tach_tests3_is_in_range(m.tach_tests3) &&
+                    thmb_frames_status_enc_sample1_is_in_range(m.enc_sample1) &&
+                    thmb_frames_status_enc_sample2_is_in_range(m.enc_sample2) &&
+                    thmb_frames_status_enc_sample3_is_in_range(m.enc_sample3) &&
+                    thmb_frames_status_tach_sample1_is_in_range(m.tach_sample1) &&
+                    thmb_frames_status_tach_sample2_is_in_range(m.tach_sample2) &&
+                    thmb_frames_status_tach_sample3_is_in_range(m.tach_sample3);
+    if (!ok) {
+        st = THMB_ERR_RANGE;
+    } else {
+        m.step_status = (uint8_t)step_status;
+        m.flags = (uint16_t)out->flags;
+        const uint8_t counter = take_counter(tx, THMB_TX_STATUS);
+        m.alive_counter = counter;
+        const int n = thmb_frames_status_pack(f->data, &m, sizeof(f->data));
+        st = finish(tx, THMB_TX_STATUS, n, THMB_FRAMES_STATUS_LENGTH, E2E_OFF_PDO, counter, f);
+    }
+    return st;
+}
+
+/* The 13 float32 Telemetry values of one joint, in DBC order. */
+static void tel_values(const thmb_joint_out_t *jo, float v[TEL_VALUES])
+{
+    v[0] = jo->enc.residual;
+    v[1] = jo->enc.lo;
+    v[2] = jo->enc.hi;
+    v[3] = jo->enc.ratio;
+    v[4] = jo->tach.residual;
+    v[5] = jo->tach.lo;
+    v[6] = jo->tach.hi;
+    v[7] = jo->tach.ratio;
+    v[8] = jo->q_valid;
+    v[9] = jo->qd_valid;
+    v[10] = jo->q_unc;
+    v[11] = jo->qd_unc;
+    v[12] = jo->u;
+}
+
+static thmb_status_t build_tel_j1(thmb_tx_t *tx, uint32_t cycle, const thmb_joint_out_t *jo, uint32_t extra,
+                                  thmb_can_frame_t *f)
+{
+    struct thmb_frames_telemetry_j1_t m;
+    float v[TEL_VALUES];
+    thmb_status_t st = THMB_ERR_RANGE;
+    tel_values(jo, v);
+    (void)memset(&m, 0, sizeof(m));
+    m.cycle = cycle;
+    m.enc_residual = v[0];
+    m.enc_lo = v[1];
+    m.enc_hi = v[2];
+    m.enc_ratio = v[3];
+    m.tach_residual = v[4];
+    m.tach_lo = v[5];
+    m.tach_hi = v[6];
+    m.tach_ratio = v[7];
+    m.q_valid = v[8];
+    m.qd_valid = v[9];
+    m.q_unc = v[10];
+    m.qd_unc = v[11];
+    m.u = v[12];
+    m.cost_last_ns = extra;
+    if (thmb_frames_telemetry_j1_enc_residual_is_in_range(m.enc_residual) &&
+        thmb_frames_telemetry_j1_enc_lo_is_in_range(m.enc_lo) && thmb_frames_telemetry_j1_enc_hi_is_in_range(m.enc_hi) &&
+        thmb_frames_telemetry_j1_enc_ratio_is_in_range(m.enc_ratio) &&
+        thmb_frames_telemetry_j1_tach_residual_is_in_range(m.tach_residual) &&
+        thmb_frames_telemetry_j1_tach_lo_is_in_range(m.tach_lo) &&
+        thmb_frames_telemetry_j1_tach_hi_is_in_range(m.tach_hi) &&
+        thmb_frames_telemetry_j1_tach_ratio_is_in_range(m.tach_ratio) &&
+        thmb_frames_telemetry_j1_q_valid_is_in_range(m.q_valid) &&
+        thmb_frames_telemetry_j1_qd_valid_is_in_range(m.qd_valid) &&
+        thmb_frames_telemetry_j1_q_unc_is_in_range(m.q_unc) && thmb_frames_telemetry_j1_qd_unc_is_in_range(m.qd_unc) &&
+        thmb_frames_telemetry_j1_u_is_in_range(m.u)) {
+        const uint8_t counter = take_counter(tx, THMB_TX_TELEMETRY_J1);
+        m.alive_counter = counter;
+        const int n = thmb_frames_telemetry_j1_pack(f->data, &m, sizeof(f->data));
+        st = finish(tx, THMB_TX_TELEMETRY_J1, n, THMB_FRAMES_TELEMETRY_J1_LENGTH, E2E_OFF_PDO, counter, f);
+    }
+    return st;
+}
+
+static thmb_status_t build_tel_j2(thmb_tx_t *tx, uint32_t cycle, const thmb_joint_out_t *jo, uint32_t extra,
+                                  thmb_can_frame_t *f)
+{
+    struct thmb_frames_telemetry_j2_t m;
+    float v[TEL_VALUES];
+    thmb_status_t st = THMB_ERR_RANGE;
+    tel_values(jo, v);
+    (void)memset(&m, 0, sizeof(m));
+    m.cycle = cycle;
+    m.enc_residual = v[0];
+    m.enc_lo = v[1];
+    m.enc_hi = v[2];
+    m.enc_ratio = v[3];
+    m.tach_residual = v[4];
+    m.tach_lo = v[5];
+    m.tach_hi = v[6];
+    m.tach_ratio = v[7];
+    m.q_valid = v[8];
+    m.qd_valid = v[9];
+    m.q_unc = v[10];
+    m.qd_unc = v[11];
+    m.u = v[12];
+    m.cost_worst_ns = extra;
+    if (thmb_frames_telemetry_j2_enc_residual_is_in_range(m.enc_residual) &&
+        thmb_frames_telemetry_j2_enc_lo_is_in_range(m.enc_lo) && thmb_frames_telemetry_j2_enc_hi_is_in_range(m.enc_hi) &&
+        thmb_frames_telemetry_j2_enc_ratio_is_in_range(m.enc_ratio) &&
+        thmb_frames_telemetry_j2_tach_residual_is_in_range(m.tach_residual) &&
+        thmb_frames_telemetry_j2_tach_lo_is_in_range(m.tach_lo) &&
+        thmb_frames_telemetry_j2_tach_hi_is_in_range(m.tach_hi) &&
+        thmb_frames_telemetry_j2_tach_ratio_is_in_range(m.tach_ratio) &&
+        thmb_frames_telemetry_j2_q_valid_is_in_range(m.q_valid) &&
+        thmb_frames_telemetry_j2_qd_valid_is_in_range(m.qd_valid) &&
+        thmb_frames_telemetry_j2_q_unc_is_in_range(m.q_unc) && thmb_frames_telemetry_j2_qd_unc_is_in_range(m.qd_unc) &&
+        thmb_frames_telemetry_j2_u_is_in_range(m.u)) {
+        const uint8_t counter = take_counter(tx, THMB_TX_TELEMETRY_J2);
+        m.alive_counter = counter;
+        const int n = thmb_frames_telemetry_j2_pack(f->data, &m, sizeof(f->data));
+        st = finish(tx, THMB_TX_TELEMETRY_J2, n, THMB_FRAMES_TELEMETRY_J2_LENGTH, E2E_OFF_PDO, counter, f);
+    }
+    return st;
+}
+
+static thmb_status_t build_tel_j3(thmb_tx_t *tx, uint32_t cycle, const thmb_joint_out_t *jo, uint32_t extra,
+                                  thmb_can_frame_t *f)
+{
+    struct thmb_frames_telemetry_j3_t m;
+    float v[TEL_VALUES];
+    thmb_status_t st = THMB_ERR_RANGE;
+    tel_values(jo, v);
+    (void)memset(&m, 0, sizeof(m));
+    m.cycle = cycle;
+    m.enc_residual = v[0];
+    m.enc_lo = v[1];
+    m.enc_hi = v[2];
+    m.enc_ratio = v[3];
+    m.tach_residual = v[4];
+    m.tach_lo = v[5];
+    m.tach_hi = v[6];
+    m.tach_ratio = v[7];
+    m.q_valid = v[8];
+    m.qd_valid = v[9];
+    m.q_unc = v[10];
+    m.qd_unc = v[11];
+    m.u = v[12];
+    m.overruns = extra;
+    if (thmb_frames_telemetry_j3_enc_residual_is_in_range(m.enc_residual) &&
+        thmb_frames_telemetry_j3_enc_lo_is_in_range(m.enc_lo) && thmb_frames_telemetry_j3_enc_hi_is_in_range(m.enc_hi) &&
+        thmb_frames_telemetry_j3_enc_ratio_is_in_range(m.enc_ratio) &&
+        thmb_frames_telemetry_j3_tach_residual_is_in_range(m.tach_residual) &&
+        thmb_frames_telemetry_j3_tach_lo_is_in_range(m.tach_lo) &&
+        thmb_frames_telemetry_j3_tach_hi_is_in_range(m.tach_hi) &&
+        thmb_frames_telemetry_j3_tach_ratio_is_in_range(m.tach_ratio) &&
+        thmb_frames_telemetry_j3_q_valid_is_in_range(m.q_valid) &&
+        thmb_frames_telemetry_j3_qd_valid_is_in_range(m.qd_valid) &&
+        thmb_frames_telemetry_j3_q_unc_is_in_range(m.q_unc) && thmb_frames_telemetry_j3_qd_unc_is_in_range(m.qd_unc) &&
+        thmb_frames_telemetry_j3_u_is_in_range(m.u)) {
+        const uint8_t counter = take_counter(tx, THMB_TX_TELEMETRY_J3);
+        m.alive_counter = counter;
+        const int n = thmb_frames_telemetry_j3_pack(f->data, &m, sizeof(f->data));
+        st = finish(tx, THMB_TX_TELEMETRY_J3, n, THMB_FRAMES_TELEMETRY_J3_LENGTH, E2E_OFF_PDO, counter, f);
+    }
+    return st;
+}
+
+/* EMCY error code of a new isolation state. */
+static uint16_t emcy_code(uint8_t iso)
+{
+    uint16_t code = THMB_EMCY_SENSOR;
+    if (iso == (uint8_t)THMB_ISO_NONE) {
+        code = THMB_EMCY_RESET;
+    } else if (iso == (uint8_t)THMB_ISO_ENCODER) {
+        code = THMB_EMCY_SENSOR_POSITION;
+    } else if (iso == (uint8_t)THMB_ISO_TACHO) {
+        code = THMB_EMCY_SENSOR_SPEED;
+    } else {
+        code = THMB_EMCY_SENSOR; /* PENDING, BOTH */
+    }
+    return code;
+}
+
+static thmb_status_t build_emcy(thmb_tx_t *tx, uint32_t cycle, uint32_t joint, uint8_t iso, thmb_can_frame_t *f)
+{
+    struct thmb_frames_emcy_t m;
+    thmb_status_t st = THMB_ERR_RANGE;
+    (void)memset(&m, 0, sizeof(m));
+    m.error_code = emcy_code(iso);
+    m.error_register = (iso == (uint8_t)THMB_ISO_NONE) ? 0U : THMB_EMCY_REGISTER;
+    m.joint = (uint8_t)(joint + 1U);
+    /* Sensor 0 = reset (isolation NONE); the DBC range 1..4 applies to detections. */
+    m.sensor = iso;
+    m.cycle_low = (uint16_t)(cycle & 0xFFFFU);
+    if (thmb_frames_emcy_joint_is_in_range(m.joint) &&
+        ((iso == (uint8_t)THMB_ISO_NONE) || thmb_frames_emcy_sensor_is_in_range(m.sensor))) {
+        const uint8_t counter = take_counter(tx, THMB_TX_EMCY);
+        m.alive_counter = counter;
+        const int n = thmb_frames_emcy_pack(f->data, &m, sizeof(f->data));
+        st = finish(tx, THMB_TX_EMCY, n, THMB_FRAMES_EMCY_LENGTH, E2E_OFF_TAIL, counter, f);
+        if (st == THMB_OK) {
+            tx->emcy_sent++;
+        }
+    }
+    return st;
+}
+
+thmb_status_t thmb_tx_cycle(thmb_tx_t *tx, thmb_status_t step_status, const thmb_output_t *out,
+                            const thmb_rx_cycle_t *cyc, const uint32_t rx_counters[THMB_CAN_REASONS],
+                            const thmb_diag_t *diag, thmb_can_frame_t frames[THMB_TX_MAX_FRAMES],
+                            uint32_t *n_frames)
+{
+    thmb_status_t st = THMB_OK;
+    if ((tx == NULL) || (out == NULL) || (cyc == NULL) || (rx_counters == NULL) || (diag == NULL) ||
+        (frames == NULL) || (n_frames == NULL)) {
+        st = THMB_ERR_NULL;
+    } else if (tx->magic != TX_MAGIC) {
+        st = THMB_ERR_NOT_INIT;
+        *n_frames = 0U;
+    } else {
+        uint32_t n = 0U;
+        const uint32_t cycle = cyc->in.cycle;
+        (void)memset(frames, 0, sizeof(thmb_can_frame_t) * THMB_TX_MAX_FRAMES);
+        if (build_status(tx, step_status, out, cyc, rx_counters, &frames[n]) == THMB_OK) {
+            n++;
+        } else {
+            st = THMB_ERR_RANGE;
+        }
+        if (step_status == THMB_OK) {
+            for (uint32_t j = 0U; j < (uint32_t)THMB_NJ; j++) {
+                const uint8_t iso = out->joint[j].isolation;
+                if (iso != tx->iso[j]) {
+                    if (build_emcy(tx, cycle, j, iso, &frames[n]) == THMB_OK) {
+                        n++;
+                    } else {
+                        st = THMB_ERR_RANGE;
+                    }
+                    tx->iso[j] = iso;
+                }
+            }
+        }
+        const thmb_status_t t1 = build_tel_j1(tx, cycle, &out->joint[0], diag->cost_last, &frames[n]);
+        if (t1 == THMB_OK) {
+            n++;
+        }
+        const thmb_status_t t2 = build_tel_j2(tx, cycle, &out->joint[1], diag->cost_worst, &frames[n]);
+        if (t2 == THMB_OK) {
+            n++;
+        }
+        const thmb_status_t t3 = build_tel_j3(tx, cycle, &out->joint[2], diag->overruns, &frames[n]);
+        if (t3 == THMB_OK) {
+            n++;
+        }
+        if ((t1 != THMB_OK) || (t2 != THMB_OK) || (t3 != THMB_OK)) {
+            st = THMB_ERR_RANGE;
+        }
+        *n_frames = n;
+    }
+    return st;
+}
+
+thmb_status_t thmb_tx_heartbeat(thmb_tx_t *tx, uint8_t state, thmb_can_frame_t *frame)
+{
+    thmb_status_t st = THMB_OK;
+    if ((tx == NULL) || (frame == NULL)) {
+        st = THMB_ERR_NULL;
+    } else if (tx->magic != TX_MAGIC) {
+        st = THMB_ERR_NOT_INIT;
+    } else if (!thmb_frames_heartbeat_state_is_in_range(state)) {
+        st = THMB_ERR_RANGE;
+    } else {
+        struct thmb_frames_heartbeat_t m;
+        (void)memset(&m, 0, sizeof(m));
+        (void)memset(frame, 0, sizeof(*frame));
+        m.state = state;
+        const uint8_t counter = take_counter(tx, THMB_TX_HEARTBEAT);
+        m.alive_counter = counter;
+        const int n = thmb_frames_heartbeat_pack(frame->data, &m, sizeof(frame->data));
+        st = finish(tx, THMB_TX_HEARTBEAT, n, THMB_FRAMES_HEARTBEAT_LENGTH, E2E_OFF_TAIL, counter, frame);
+    }
+    return st;
+}
+
+uint32_t thmb_tx_emcy_count(const thmb_tx_t *tx)
+{
+    return (tx == NULL) ? 0U : tx->emcy_sent;
+}

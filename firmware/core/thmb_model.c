@@ -1,0 +1,294 @@
+/*
+ * thmb_model.c - the hand-written part of the PUMA 560 model: argument checks, angle wrapping and trig,
+ * the public wrappers around the generated expressions (thmb_model_gen.c), and the 3x3 LDL^T solver.
+ *
+ * Validation is done once per public call, on a fast path of one compare per value; the slow path that tells
+ * a NaN/Inf from an out-of-range value runs only on bad input. Core modules that have validated their
+ * inputs themselves may call thmb_model_gen_*() directly (thmb_model_gen.h).
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include "thmb_model.h"
+
+#include <float.h>
+#include <math.h>
+#include <stddef.h>
+
+#include "thmb_model_gen.h"
+
+/* 2*pi = TWO_PI_A + TWO_PI_B + TWO_PI_C (Cody-Waite). TWO_PI_A = 201/32 has 8 significant bits, so k*TWO_PI_A is
+ * exact for |k| <= 2^16, and x - k*TWO_PI_A is exact (Sterbenz); k*TWO_PI_B adds at most 1.5e-8 rad of rounding
+ * for |k| <= 160 (|x| <= THMB_MODEL_Q_MAX), the final subtraction at most half an ulp of the result (1.2e-7). */
+#define TWO_PI_A 6.28125f
+#define TWO_PI_B 1.9353072e-3f
+#define TWO_PI_C 1.0253132e-11f
+#define INV_TWO_PI 0.15915494f
+#define PI_F 3.1415927f
+
+/* Largest accepted |s|, |c| in a thmb_trig_t: sinf/cosf give [-1, 1]; the angle-sum products add rounding. */
+#define TRIG_MAX 1.0001f
+
+static bool is_finite(float x)
+{
+    return fabsf(x) <= FLT_MAX; /* false for NaN and +-Inf */
+}
+
+/* THMB_OK if every |v[i]| <= vmax; else THMB_ERR_NONFINITE if any is NaN/Inf, else THMB_ERR_RANGE. */
+static thmb_status_t check_vec(const float *v, int n, float vmax)
+{
+    bool ok = true;
+    for (int i = 0; i < n; i++) {
+        ok = ok && (fabsf(v[i]) <= vmax);
+    }
+    thmb_status_t st = THMB_OK;
+    if (!ok) {
+        st = THMB_ERR_RANGE;
+        for (int i = 0; i < n; i++) {
+            if (!is_finite(v[i])) {
+                st = THMB_ERR_NONFINITE;
+            }
+        }
+    }
+    return st;
+}
+
+static thmb_status_t check_trig(const thmb_trig_t *t)
+{
+    const float v[6] = {t->s2, t->c2, t->s3, t->c3, t->s23, t->c23};
+    return check_vec(v, 6, TRIG_MAX);
+}
+
+/* Combined check result: THMB_ERR_NONFINITE if either is, else the first non-OK of a and b. */
+static thmb_status_t first_error(thmb_status_t a, thmb_status_t b)
+{
+    thmb_status_t st = a;
+    if ((b == THMB_ERR_NONFINITE) || (a == THMB_OK)) {
+        st = b;
+    }
+    return st;
+}
+
+static void zero(float *v, int n)
+{
+    for (int i = 0; i < n; i++) {
+        v[i] = 0.0f;
+    }
+}
+
+/* x wrapped to [-pi, pi] (to within 1e-6 rad at the ends), for |x| <= THMB_MODEL_Q_MAX. */
+static float wrap_pi(float x)
+{
+    float r = x;
+    if (fabsf(x) > PI_F) {
+        const float kf = x * INV_TWO_PI; /* |kf| <= 160 */
+        const float half = (kf >= 0.0f) ? 0.5f : -0.5f;
+        const float kh = kf + half;
+        const int32_t ki = (int32_t)kh; /* truncation: round(kf), half away from zero */
+        const float k = (float)ki;
+        r = ((x - (k * TWO_PI_A)) - (k * TWO_PI_B)) - (k * TWO_PI_C);
+    }
+    return r;
+}
+
+const char *thmb_model_param_name(int j)
+{
+    const char *name = "";
+    if ((j >= 0) && (j < THMB_NP)) {
+        name = thmb_model_gen_param_names[j];
+    }
+    return name;
+}
+
+thmb_status_t thmb_model_trig(const float q[THMB_NJ], thmb_trig_t *out)
+{
+    thmb_status_t st = THMB_ERR_NULL;
+    if (out != NULL) {
+        if (q != NULL) {
+            st = check_vec(q, THMB_NJ, THMB_MODEL_Q_MAX);
+        }
+        if (st == THMB_OK) {
+            const float q2 = wrap_pi(q[1]);
+            const float q3 = wrap_pi(q[2]);
+            const float s2 = sinf(q2);
+            const float c2 = cosf(q2);
+            const float s3 = sinf(q3);
+            const float c3 = cosf(q3);
+            out->s2 = s2;
+            out->c2 = c2;
+            out->s3 = s3;
+            out->c3 = c3;
+            out->s23 = (s2 * c3) + (c2 * s3);
+            out->c23 = (c2 * c3) - (s2 * s3);
+        } else {
+            *out = (thmb_trig_t){0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
+        }
+    }
+    return st;
+}
+
+/* Checks of thmb_model_regressor() and friends: t, qd, (qdd), (p). qdd or p may be NULL when not used. */
+static thmb_status_t check_state(const thmb_trig_t *t, const float *qd, const float *qdd, const float *p)
+{
+    thmb_status_t st = check_trig(t);
+    if (qd != NULL) {
+        st = first_error(st, check_vec(qd, THMB_NJ, THMB_MODEL_QD_MAX));
+    }
+    if (qdd != NULL) {
+        st = first_error(st, check_vec(qdd, THMB_NJ, THMB_MODEL_QDD_MAX));
+    }
+    if (p != NULL) {
+        st = first_error(st, check_vec(p, THMB_NP, THMB_MODEL_P_MAX));
+    }
+    return st;
+}
+
+thmb_status_t thmb_model_regressor(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
+                                   float Y[THMB_NJ][THMB_NP])
+{
+    thmb_status_t st = THMB_ERR_NULL;
+    if (Y != NULL) {
+        if ((t != NULL) && (qd != NULL) && (qdd != NULL)) {
+            st = check_state(t, qd, qdd, NULL);
+        }
+        if (st == THMB_OK) {
+            thmb_model_gen_regressor(t, qd, qdd, Y);
+        } else {
+            zero(&Y[0][0], THMB_NJ * THMB_NP);
+        }
+    }
+    return st;
+}
+
+thmb_status_t thmb_model_inertia(const thmb_trig_t *t, const float p[THMB_NP], float M[THMB_NJ][THMB_NJ])
+{
+    thmb_status_t st = THMB_ERR_NULL;
+    if (M != NULL) {
+        if ((t != NULL) && (p != NULL)) {
+            st = check_state(t, NULL, NULL, p);
+        }
+        if (st == THMB_OK) {
+            thmb_model_gen_inertia(t, p, M);
+        } else {
+            zero(&M[0][0], THMB_NJ * THMB_NJ);
+        }
+    }
+    return st;
+}
+
+thmb_status_t thmb_model_bias(const thmb_trig_t *t, const float qd[THMB_NJ], const float p[THMB_NP],
+                              float N[THMB_NJ])
+{
+    thmb_status_t st = THMB_ERR_NULL;
+    if (N != NULL) {
+        if ((t != NULL) && (qd != NULL) && (p != NULL)) {
+            st = check_state(t, qd, NULL, p);
+        }
+        if (st == THMB_OK) {
+            thmb_model_gen_bias(t, qd, p, N);
+        } else {
+            zero(N, THMB_NJ);
+        }
+    }
+    return st;
+}
+
+thmb_status_t thmb_model_torque(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
+                                const float p[THMB_NP], float tau[THMB_NJ])
+{
+    thmb_status_t st = THMB_ERR_NULL;
+    if (tau != NULL) {
+        if ((t != NULL) && (qd != NULL) && (qdd != NULL) && (p != NULL)) {
+            st = check_state(t, qd, qdd, p);
+        }
+        if (st == THMB_OK) {
+            float Y[THMB_NJ][THMB_NP];
+            thmb_model_gen_regressor(t, qd, qdd, Y);
+            for (int i = 0; i < THMB_NJ; i++) {
+                float acc = 0.0f;
+                for (int j = 0; j < THMB_NP; j++) {
+                    acc += Y[i][j] * p[j];
+                }
+                tau[i] = acc;
+            }
+            tau[2] += thmb_model_ia3 * qdd[2];
+        } else {
+            zero(tau, THMB_NJ);
+        }
+    }
+    return st;
+}
+
+/* LDL^T of the lower triangle of M: pivots piv[], inverse pivots inv[], multipliers l10, l20, l21.
+ * Returns THMB_ERR_NOT_SPD at the first pivot that is not in (0, FLT_MAX]; later pivots stay 0. */
+static thmb_status_t ldlt3_factor(const float M[THMB_NJ][THMB_NJ], float piv[THMB_NJ], float inv[THMB_NJ],
+                                  float l[THMB_NJ])
+{
+    /* 3 divisions, 7 mul, 4 add/sub */
+    thmb_status_t st = THMB_ERR_NOT_SPD;
+    const float m10 = M[1][0];
+    const float m20 = M[2][0];
+    piv[0] = M[0][0];
+    if ((piv[0] > 0.0f) && (piv[0] <= FLT_MAX)) {
+        inv[0] = 1.0f / piv[0];
+        l[0] = m10 * inv[0]; /* l10 */
+        l[1] = m20 * inv[0]; /* l20 */
+        piv[1] = M[1][1] - (l[0] * m10);
+        if ((piv[1] > 0.0f) && (piv[1] <= FLT_MAX)) {
+            inv[1] = 1.0f / piv[1];
+            const float u21 = M[2][1] - (l[1] * m10); /* d1 * l21 */
+            l[2] = u21 * inv[1];                      /* l21 */
+            piv[2] = (M[2][2] - (l[1] * m20)) - (l[2] * u21);
+            if ((piv[2] > 0.0f) && (piv[2] <= FLT_MAX)) {
+                inv[2] = 1.0f / piv[2];
+                st = THMB_OK;
+            }
+        }
+    }
+    return st;
+}
+
+thmb_status_t thmb_ldlt3_solve(const float M[THMB_NJ][THMB_NJ], float *B, int nrhs, float d[THMB_NJ])
+{
+    thmb_status_t st = THMB_ERR_NULL;
+    float piv[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+    if ((M != NULL) && (B != NULL)) {
+        st = THMB_ERR_RANGE;
+        if ((nrhs >= 1) && (nrhs <= THMB_NP)) {
+            float inv[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+            float l[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+            st = ldlt3_factor(M, piv, inv, l);
+            if (st == THMB_OK) {
+                /* 15 FLOP per right-hand side: L y = b, z = D^-1 y, L^T x = z; +3 add for the check. */
+                float *const b0 = B;
+                float *const b1 = &b0[nrhs];
+                float *const b2 = &b1[nrhs];
+                float sum = 0.0f;
+                for (int k = 0; k < nrhs; k++) {
+                    const float y0 = b0[k];
+                    const float y1 = b1[k] - (l[0] * y0);
+                    const float y2 = (b2[k] - (l[1] * y0)) - (l[2] * y1);
+                    const float x2 = y2 * inv[2];
+                    const float x1 = (y1 * inv[1]) - (l[2] * x2);
+                    const float x0 = ((y0 * inv[0]) - (l[0] * x1)) - (l[1] * x2);
+                    b0[k] = x0;
+                    b1[k] = x1;
+                    b2[k] = x2;
+                    sum += (x0 + x1) + x2;
+                }
+                /* A NaN/Inf in B, or an overflow through a tiny pivot, shows in the sum (NaN or Inf). */
+                if (!is_finite(sum)) {
+                    st = THMB_ERR_NONFINITE;
+                }
+            }
+            if (st != THMB_OK) {
+                zero(B, THMB_NJ * nrhs);
+            }
+        }
+    }
+    if (d != NULL) {
+        d[0] = piv[0];
+        d[1] = piv[1];
+        d[2] = piv[2];
+    }
+    return st;
+}

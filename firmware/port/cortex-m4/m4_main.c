@@ -1,0 +1,77 @@
+/*
+ * m4_main.c - Cortex-M4 side of the profiling application: semihosting output, DWT/SysTick step cost, stack
+ * painting. See profile_app.h. On QEMU the cost unit is SysTick ticks under -icount (an instruction count
+ * scaled by 2^shift / 40 ns); on a board with a DWT it is core clock cycles.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <stdint.h>
+
+#include "m4_cycles.h"
+#include "profile_app.h"
+#include "semihost.h"
+
+#define STACK_PATTERN 0xC0FFEE55U
+#define PAINT_BYTES 4096U /* window painted below the caller's SP; a depth equal to it means "at least" */
+
+extern uint32_t __stack_limit__;
+
+int main(void);
+
+void thmb_app_write(const char *s, size_t n)
+{
+    semihost_write(s, n);
+}
+
+uint32_t thmb_app_cost_begin(void)
+{
+    return m4_cycles_now();
+}
+
+uint32_t thmb_app_cost_end(uint32_t start)
+{
+    return m4_cycles_elapsed(start);
+}
+
+/* A leaf that pushes nothing (checked in the disassembly by test/target/check_image.py), so the SP it reads
+ * is the caller's SP at the call. */
+__attribute__((noinline)) uintptr_t thmb_app_stack_paint(void)
+{
+    uintptr_t sp;
+    volatile uint32_t *p = &__stack_limit__;
+    __asm__ volatile("mov %0, sp" : "=r"(sp));
+    if ((sp - (uintptr_t)p) > PAINT_BYTES) {
+        p = (volatile uint32_t *)(sp - PAINT_BYTES);
+    }
+    while ((uintptr_t)p < sp) {
+        *p = STACK_PATTERN;
+        p++;
+    }
+    return sp;
+}
+
+uint32_t thmb_app_stack_depth(uintptr_t sp)
+{
+    const volatile uint32_t *p = &__stack_limit__;
+    if ((sp - (uintptr_t)p) > PAINT_BYTES) {
+        p = (const volatile uint32_t *)(sp - PAINT_BYTES);
+    }
+    while (((uintptr_t)p < sp) && (*p == STACK_PATTERN)) {
+        p++;
+    }
+    return (uint32_t)(sp - (uintptr_t)p);
+}
+
+int main(void)
+{
+    static char cmdline[128];
+    const m4_counter_t src = m4_cycles_init();
+    (void)semihost_get_cmdline(cmdline, sizeof cmdline);
+    semihost_write("# cost counter: ", 16U);
+    if (src == M4_COUNTER_DWT) {
+        semihost_write("DWT CYCCNT (core cycles)\n", 25U);
+    } else {
+        semihost_write("SysTick (no DWT: QEMU -icount ticks)\n", 37U);
+    }
+    return thmb_app_main(cmdline);
+}

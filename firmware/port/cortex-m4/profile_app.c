@@ -1,0 +1,393 @@
+/*
+ * profile_app.c - the profiling application (see profile_app.h for the output format and the passes).
+ * Portable C99: no printf, no heap; its own tiny text formatting, line buffer flushed through thmb_app_write().
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include "profile_app.h"
+
+#include <string.h>
+
+#define OUT_WORDS 50U
+#define LINE_MAX 640U
+#define MAX_STEPS 8192U
+
+static char line[LINE_MAX];
+static size_t line_len = 0U;
+
+static thmb_t mon;
+static uint32_t costs[MAX_STEPS];   /* cost of every step of the current run */
+static uint32_t sorted[MAX_STEPS];  /* scratch for the median */
+
+/* ---- text output ----------------------------------------------------------------------------------- */
+
+static void flush_line(void)
+{
+    thmb_app_write(line, line_len);
+    line_len = 0U;
+}
+
+static void put_char(char c)
+{
+    if (line_len >= (LINE_MAX - 1U)) {
+        flush_line();
+    }
+    line[line_len] = c;
+    line_len++;
+}
+
+static void put_str(const char *s)
+{
+    while (*s != '\0') {
+        put_char(*s);
+        s++;
+    }
+}
+
+static void put_hex(uint32_t v)
+{
+    static const char digits[] = "0123456789abcdef";
+    int shift;
+    for (shift = 28; shift >= 0; shift -= 4) {
+        put_char(digits[(v >> (uint32_t)shift) & 0xFU]);
+    }
+}
+
+static void put_dec(uint32_t v)
+{
+    char buf[10];
+    uint32_t n = 0U;
+    uint32_t x = v;
+    do {
+        buf[n] = (char)('0' + (char)(x % 10U));
+        n++;
+        x /= 10U;
+    } while (x != 0U);
+    while (n > 0U) {
+        n--;
+        put_char(buf[n]);
+    }
+}
+
+static void put_kv(const char *key, uint32_t v)
+{
+    put_char(' ');
+    put_str(key);
+    put_char('=');
+    put_dec(v);
+}
+
+static void end_line(void)
+{
+    put_char('\n');
+    flush_line();
+}
+
+/* ---- output record --------------------------------------------------------------------------------- */
+
+static uint32_t float_bits(float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, sizeof u);
+    return u;
+}
+
+static uint32_t channel_bits(const thmb_channel_out_t *c)
+{
+    return (uint32_t)c->tests | ((uint32_t)c->sample << 8) | ((uint32_t)(c->checked ? 1U : 0U) << 16) |
+           ((uint32_t)(c->fault ? 1U : 0U) << 24);
+}
+
+static uint32_t serialize(const thmb_output_t *o, uint32_t w[OUT_WORDS])
+{
+    uint32_t n = 0U;
+    uint32_t j;
+    uint32_t i;
+    uint32_t h = 2166136261U;
+    w[n++] = o->cycle;
+    w[n++] = o->flags;
+    for (j = 0U; j < (uint32_t)THMB_NJ; j++) {
+        const thmb_joint_out_t *jo = &o->joint[j];
+        const thmb_channel_out_t *ch[2];
+        uint32_t c;
+        ch[0] = &jo->enc;
+        ch[1] = &jo->tach;
+        for (c = 0U; c < 2U; c++) {
+            w[n++] = float_bits(ch[c]->residual);
+            w[n++] = float_bits(ch[c]->lo);
+            w[n++] = float_bits(ch[c]->hi);
+            w[n++] = float_bits(ch[c]->ratio);
+            w[n++] = channel_bits(ch[c]);
+        }
+        w[n++] = float_bits(jo->q_valid);
+        w[n++] = float_bits(jo->qd_valid);
+        w[n++] = float_bits(jo->q_unc);
+        w[n++] = float_bits(jo->qd_unc);
+        w[n++] = float_bits(jo->u);
+        w[n++] = (uint32_t)jo->isolation;
+    }
+    for (i = 0U; i < n; i++) {
+        uint32_t b;
+        for (b = 0U; b < 4U; b++) {
+            h ^= (w[i] >> (8U * b)) & 0xFFU;
+            h *= 16777619U;
+        }
+    }
+    return h;
+}
+
+static void put_output(thmb_status_t st, const thmb_output_t *o, uint32_t cost)
+{
+    uint32_t w[OUT_WORDS];
+    uint32_t i;
+    const uint32_t h = serialize(o, w);
+    put_str("O ");
+    put_hex(o->cycle);
+    put_char(' ');
+    put_hex((uint32_t)st);
+    put_char(' ');
+    put_hex(h);
+    for (i = 0U; i < OUT_WORDS; i++) {
+        put_char(' ');
+        put_hex(w[i]);
+    }
+    put_kv("c", cost);
+    end_line();
+}
+
+/* ---- statistics ------------------------------------------------------------------------------------ */
+
+static uint32_t median(const uint32_t *v, uint32_t n)
+{
+    /* Shell sort of a copy (Ciura's gaps): O(n^1.3), run once per run, outside every measured region. */
+    static const uint32_t gaps[] = {701U, 301U, 132U, 57U, 23U, 10U, 4U, 1U};
+    uint32_t g;
+    uint32_t i;
+    uint32_t m = 0U;
+    if (n > 0U) {
+        for (i = 0U; i < n; i++) {
+            sorted[i] = v[i];
+        }
+        for (g = 0U; g < (uint32_t)(sizeof gaps / sizeof gaps[0]); g++) {
+            const uint32_t gap = gaps[g];
+            for (i = gap; i < n; i++) {
+                const uint32_t x = sorted[i];
+                uint32_t k = i;
+                while ((k >= gap) && (sorted[k - gap] > x)) {
+                    sorted[k] = sorted[k - gap];
+                    k -= gap;
+                }
+                sorted[k] = x;
+            }
+        }
+        m = sorted[n / 2U];
+    }
+    return m;
+}
+
+static void put_diag(uint32_t run, const thmb_diag_t *d)
+{
+    uint32_t i;
+    put_str("D ");
+    put_dec(run);
+    put_kv("steps", d->steps);
+    put_str(" rejected=");
+    for (i = 0U; i < (uint32_t)THMB_SAMPLE_REASONS; i++) {
+        if (i > 0U) {
+            put_char(',');
+        }
+        put_dec(d->rejected[i]);
+    }
+    put_kv("gaps", d->cycle_gaps);
+    put_kv("repeats", d->cycle_repeats);
+    put_kv("desired", d->desired_rejected);
+    put_kv("detections", d->detections);
+    put_kv("fallbacks", d->model_fallbacks);
+    put_kv("overruns", d->overruns);
+    put_kv("cost_last", d->cost_last);
+    put_kv("cost_worst", d->cost_worst);
+    end_line();
+}
+
+/* ---- passes ---------------------------------------------------------------------------------------- */
+
+typedef struct {
+    uint32_t flagged;     /* steps with THMB_FLAG_OVERRUN in their output */
+    uint32_t expected;    /* steps whose cost exceeded the budget */
+    uint32_t worst;       /* largest cost */
+    uint32_t last;        /* cost of the last step */
+    uint32_t worst_cycle; /* cycle of the largest cost */
+    uint32_t stack_max;   /* deepest stack use of one thmb_step() [bytes] */
+    uint32_t bad;         /* inconsistencies found (step statuses that are not a documented code, ...) */
+} run_stats_t;
+
+/* Runs one canned run; pass flags: print O lines, paint the stack, budget override (0 = the run's). */
+static int run_one(uint32_t r, int print, int paint, uint32_t budget, run_stats_t *rs)
+{
+    const thmb_canned_run_t *run = &thmb_canned_runs[r];
+    thmb_config_t cfg = run->cfg;
+    thmb_output_t out;
+    thmb_diag_t diag;
+    thmb_status_t st;
+    uint32_t k;
+    const uint32_t n = (run->count < MAX_STEPS) ? run->count : MAX_STEPS;
+
+    memset(rs, 0, sizeof *rs);
+    cfg.budget_cycles = budget;
+    st = thmb_init(&mon, &cfg);
+    put_str("R ");
+    put_dec(r);
+    put_char(' ');
+    put_str(run->name);
+    put_kv("mode", (uint32_t)cfg.mode);
+    put_kv("steps", n);
+    put_kv("budget", budget);
+    put_kv("init", (uint32_t)st);
+    end_line();
+    if (st != THMB_OK) {
+        return 1;
+    }
+    for (k = 0U; k < n; k++) {
+        const thmb_input_t *in = &thmb_canned_inputs[run->first + k];
+        uint32_t t0;
+        uint32_t cost;
+        uintptr_t sp = 0U;
+        memset(&out, 0, sizeof out);
+        if (paint != 0) {
+            sp = thmb_app_stack_paint();
+        }
+        t0 = thmb_app_cost_begin();
+        st = thmb_step(&mon, in, &out);
+        cost = thmb_app_cost_end(t0);
+        if (paint != 0) {
+            const uint32_t d = thmb_app_stack_depth(sp);
+            if (d > rs->stack_max) {
+                rs->stack_max = d;
+            }
+        }
+        (void)thmb_note_cost(&mon, cost, &out);
+        costs[k] = cost;
+        if (cost > rs->worst) {
+            rs->worst = cost;
+            rs->worst_cycle = in->cycle;
+        }
+        rs->last = cost;
+        if ((cfg.budget_cycles > 0U) && (cost > cfg.budget_cycles)) {
+            rs->expected++;
+        }
+        if ((out.flags & THMB_FLAG_OVERRUN) != 0U) {
+            rs->flagged++;
+        }
+        if (print != 0) {
+            put_output(st, &out, cost);
+        }
+    }
+    (void)thmb_get_diag(&mon, &diag);
+    put_diag(r, &diag);
+    put_str("P ");
+    put_dec(r);
+    {
+        uint32_t mn = 0xFFFFFFFFU;
+        for (k = 0U; k < n; k++) {
+            if (costs[k] < mn) {
+                mn = costs[k];
+            }
+        }
+        put_kv("cost_min", (n > 0U) ? mn : 0U);
+    }
+    put_kv("cost_median", median(costs, n));
+    put_kv("cost_max", rs->worst);
+    put_kv("worst_cycle", rs->worst_cycle);
+    end_line();
+    return 0;
+}
+
+static int has_word(const char *s, const char *w)
+{
+    const size_t n = strlen(w);
+    const char *p = s;
+    int found = 0;
+    while ((*p != '\0') && (found == 0)) {
+        while (*p == ' ') {
+            p++;
+        }
+        if ((strncmp(p, w, n) == 0) && ((p[n] == ' ') || (p[n] == '\0'))) {
+            found = 1;
+        }
+        while ((*p != ' ') && (*p != '\0')) {
+            p++;
+        }
+    }
+    return found;
+}
+
+int thmb_app_main(const char *cmdline)
+{
+    /* Debuggers pass the program name first (QEMU: the -kernel path, then -append's words): a command line
+     * without any pass name selects the defaults. */
+    const char *cl = ((cmdline == NULL) || ((has_word(cmdline, "compare") == 0) && (has_word(cmdline, "profile") == 0) &&
+                                            (has_word(cmdline, "overrun") == 0) && (has_word(cmdline, "stack") == 0)))
+                         ? "compare overrun stack"
+                         : cmdline;
+    const int do_compare = has_word(cl, "compare");
+    const int do_profile = has_word(cl, "profile");
+    int fails = 0;
+    uint32_t r;
+    run_stats_t rs;
+
+    put_str("H thmb-profile 1");
+    put_kv("runs", thmb_canned_nruns);
+    put_kv("inputs", thmb_canned_ninputs);
+    put_kv("sizeof_thmb_t", (uint32_t)sizeof(thmb_t));
+    put_str(" source=");
+    put_str(thmb_canned_source);
+    end_line();
+
+    if ((do_compare != 0) || (do_profile != 0)) {
+        for (r = 0U; r < thmb_canned_nruns; r++) {
+            fails += run_one(r, do_compare, 0, 0U, &rs);
+        }
+    }
+    if ((has_word(cl, "overrun") != 0) && (thmb_canned_nruns > 0U)) {
+        /* Budget = the median cost of run 0: the steps above it must be flagged, and only those. */
+        uint32_t budget;
+        const uint32_t n0 = (thmb_canned_runs[0].count < MAX_STEPS) ? thmb_canned_runs[0].count : MAX_STEPS;
+        thmb_diag_t d;
+        int ok;
+        fails += run_one(0U, 0, 0, 0U, &rs);
+        budget = median(costs, n0);
+        if (budget == 0U) {
+            budget = 1U;
+        }
+        fails += run_one(0U, 0, 0, budget, &rs);
+        (void)thmb_get_diag(&mon, &d);
+        ok = (rs.expected > 0U) && (rs.flagged == rs.expected) && (d.overruns == rs.expected) &&
+             (d.cost_worst == rs.worst) && (d.cost_last == rs.last);
+        put_str("V overrun");
+        put_kv("budget", budget);
+        put_kv("steps", n0);
+        put_kv("expected", rs.expected);
+        put_kv("flagged", rs.flagged);
+        put_kv("diag_overruns", d.overruns);
+        put_kv("worst", d.cost_worst);
+        put_kv("last", d.cost_last);
+        put_kv("ok", (ok != 0) ? 1U : 0U);
+        end_line();
+        if (ok == 0) {
+            fails++;
+        }
+    }
+    if ((has_word(cl, "stack") != 0) && (thmb_canned_nruns > 0U)) {
+        for (r = 0U; r < thmb_canned_nruns; r++) {
+            fails += run_one(r, 0, 1, 0U, &rs);
+            put_str("K stack");
+            put_kv("run", r);
+            put_kv("step_max", rs.stack_max);
+            end_line();
+        }
+    }
+    put_str("E");
+    put_kv("status", (uint32_t)fails);
+    end_line();
+    return fails;
+}

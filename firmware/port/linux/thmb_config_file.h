@@ -1,0 +1,56 @@
+/*
+ * thmb_config_file.h - reads a thmb_config_t from the `[monitor]` table of a TOML file (Linux port).
+ *
+ * The format is the one scenarios use (docs/scenarios.md, host/thmb_host): one `key = value` per
+ * thmb_config_t field name, e.g.
+ *
+ *     [monitor]
+ *     mode = "box"            # "box" | "paper-l2" | "fixed", or the number 0 | 1 | 2
+ *     dt_s = 0.001
+ *     kp = [400.0, 400.0, 400.0]
+ *     dp = 0.003              # a scalar sets every element of an array field
+ *     persist_k = 1
+ *     substitution = false
+ *
+ * Rules: fields not named keep the value already in *cfg (call thmb_config_default() first); an unknown
+ * key, a wrong type (float for an integer field, string for a number, ...), a wrong array length, an
+ * integer outside its field's range, or a key given twice is an error naming the line and the key. If
+ * the file has a `[monitor]` table only that table is read and every other table is skipped (their
+ * values are parsed far enough to be skipped: strings, multi-line strings, nested arrays, inline tables,
+ * dates); a file without one is read as a bare monitor table. Floating-point values are parsed to double
+ * with strtod() and then rounded to float, exactly as the Python harness does (float(x) -> ctypes
+ * c_float), so both sides configure bit-identical monitors. Validation of the values themselves is
+ * thmb_init()'s job.
+ *
+ * This is a TOML subset (TOML 1.0 syntax for what it reads): no dotted keys in [monitor], no escapes
+ * other than \" \\ \n \t in strings it interprets.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef THMB_CONFIG_FILE_H
+#define THMB_CONFIG_FILE_H
+
+#include <stddef.h>
+
+#include "thmb.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define THMB_CONFIG_FILE_MAX (256U * 1024U) /**< largest accepted file [bytes] */
+
+/**
+ * Parses `len` bytes of TOML text into *cfg. Returns 0 on success; on error a positive line number (or -1
+ * for errors without a line) and a one-line message in err[0..errlen-1] ("unknown key 'kq'", ...).
+ */
+int thmb_config_parse(const char *text, size_t len, thmb_config_t *cfg, char *err, size_t errlen);
+
+/** Reads and parses the file at `path` (see thmb_config_parse()). Returns 0, a line number or -1. */
+int thmb_config_load(const char *path, thmb_config_t *cfg, char *err, size_t errlen);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* THMB_CONFIG_FILE_H */

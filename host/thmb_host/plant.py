@@ -1,0 +1,314 @@
+"""The simulated arm: Pinocchio plant of PUMA 560 links 1-3, fixed-step RK4 under zero-order-hold torque.
+
+Plant: ``puma.pinocchio_model(delta)`` -- the full AKB link parameters (products of inertia included, so the
+9-parameter model's dropped terms are a real model error), motor inertia as armature, gravity -9.81 m/s^2 along
+base z, base parameters exactly ``P_AKB + delta``. Optional joint friction (off by default):
+
+    tau_f = fv * qd + fc * tanh(qd / fc_vel)      (viscous fv [N*m*s/rad], Coulomb fc [N*m], smoothed below fc_vel)
+
+subtracted from the applied torque. Integration: classic RK4 with ``nsub`` (>= 4) equal sub-steps per control step,
+the torque held constant over the step. On request the exact intra-step jerk ``d qdd/dt = (dqdd/dq) qd +
+(dqdd/dqd) qdd`` (torque held) is evaluated at every sub-step point and at the step's end (forward directional
+difference, eps = 1e-7, error ~1e-6 relative) and its per-step maximum recorded, to check the monitor's ``jerk_bound`` assumption.
+
+Two interchangeable back ends run one closed-loop step (controller + plant + healthy sensors):
+
+* ``"cpp"``: _simcore.cpp (Pinocchio C++, one foreign call per step), built by ``make sim`` as
+  ``libthmbsim.so`` next to ``libthmb.so`` ($THMB_SIMLIB overrides the path);
+* ``"python"``: the same algorithms through Pinocchio's Python bindings (controller.py, sensors.py), about 10x
+  slower; used when the C++ library is missing, and as the reference the C++ path is tested against.
+"""
+from __future__ import annotations
+
+import ctypes as C
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import puma
+from .controller import ComputedTorque
+
+NJ = 3
+REPO = Path(__file__).resolve().parents[2]
+
+
+def models(delta=None, drop_products: bool = False, gravity: float = -9.81):
+    """(plant, estimate) Pinocchio models: the plant with base-parameter error ``delta`` (None: zero), full link
+    parameters unless drop_products; the estimate = the 9-parameter AKB model (p_est = P_AKB)."""
+    plant, _ = puma.pinocchio_model(delta=delta, drop_products=drop_products, gravity=gravity)
+    est, _ = puma.pinocchio_model(delta=None, drop_products=True, gravity=gravity)
+    return plant, est
+
+
+def describe_model(model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(place (3,12), inert (3,10), armature (3,), gravity (3,)) of a 3-joint revolute-Z chain, for _simcore.
+
+    place: R row-major then p of each joint placement; inert: mass, COM lever (3), COM inertia xx xy yy xz yz zz."""
+    if model.njoints != NJ + 1 or model.nq != NJ:
+        raise ValueError("expected a 3-joint model")
+    place = np.zeros((NJ, 12))
+    inert = np.zeros((NJ, 10))
+    for i in range(1, NJ + 1):
+        if model.parents[i] != i - 1 or model.joints[i].shortname() != "JointModelRZ":
+            raise ValueError("the C++ plant handles a serial chain of revolute-Z joints only")
+        M = model.jointPlacements[i]
+        place[i - 1, :9] = M.rotation.reshape(-1)
+        place[i - 1, 9:] = M.translation
+        In = model.inertias[i]
+        Ic = In.inertia
+        inert[i - 1] = [In.mass, *In.lever, Ic[0, 0], Ic[0, 1], Ic[1, 1], Ic[0, 2], Ic[1, 2], Ic[2, 2]]
+    return place, inert, np.array(model.armature, dtype=float), np.array(model.gravity.linear, dtype=float)
+
+
+@dataclass
+class Friction:
+    """Joint friction, per joint; all zero (the default) means none."""
+
+    viscous: np.ndarray = None
+    coulomb: np.ndarray = None
+    coulomb_vel: float = 1e-3
+
+    def __post_init__(self):
+        self.viscous = np.zeros(NJ) if self.viscous is None else np.broadcast_to(
+            np.asarray(self.viscous, dtype=float), (NJ,)).copy()
+        self.coulomb = np.zeros(NJ) if self.coulomb is None else np.broadcast_to(
+            np.asarray(self.coulomb, dtype=float), (NJ,)).copy()
+
+    def torque(self, qd) -> np.ndarray:
+        c = self.coulomb * np.tanh(np.asarray(qd) / self.coulomb_vel) if np.any(self.coulomb) else 0.0
+        return self.viscous * qd + c
+
+
+class PythonPlant:
+    """Reference RK4 plant through Pinocchio's Python bindings."""
+
+    def __init__(self, model, friction: Friction | None = None):
+        import pinocchio as pin
+
+        self._pin = pin
+        self.model = model
+        self.data = model.createData()
+        self.friction = friction or Friction()
+
+    def accel(self, q, qd, tau) -> np.ndarray:
+        return self._pin.aba(self.model, self.data, q, qd, tau - self.friction.torque(qd)).copy()
+
+    def jerk(self, q, qd, tau, a) -> np.ndarray:
+        """d qdd/dt with tau held: forward directional difference of aba along (qd, qdd), as _simcore.cpp."""
+        eps = 1e-7
+        return (self.accel(q + eps * qd, qd + eps * a, tau) - a) / eps
+
+    def step(self, q, qd, tau, dt: float, nsub: int, jerk: bool = False):
+        """Integrates one ZOH step: (q_next, qd_next, qdd at start, max |jerk| per joint or None)."""
+        h = dt / nsub
+        jm = np.zeros(NJ) if jerk else None
+        a0 = None
+        for i in range(nsub):
+            a1 = self.accel(q, qd, tau)
+            if i == 0:
+                a0 = a1
+            if jerk:
+                jm = np.maximum(jm, np.abs(self.jerk(q, qd, tau, a1)))
+            q2, w2 = q + 0.5 * h * qd, qd + 0.5 * h * a1
+            a2 = self.accel(q2, w2, tau)
+            q3, w3 = q + 0.5 * h * w2, qd + 0.5 * h * a2
+            a3 = self.accel(q3, w3, tau)
+            q4, w4 = q + h * w3, qd + h * a3
+            a4 = self.accel(q4, w4, tau)
+            q = q + (h / 6.0) * (qd + 2.0 * w2 + 2.0 * w3 + w4)
+            qd = qd + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        if jerk:
+            a1 = self.accel(q, qd, tau)
+            jm = np.maximum(jm, np.abs(self.jerk(q, qd, tau, a1)))
+        return q, qd, a0, jm
+
+
+_SIM = None
+_SIM_TRIED = False
+
+
+def simlib_path() -> Path:
+    env = os.environ.get("THMB_SIMLIB")
+    if env:
+        return Path(env)
+    lib = os.environ.get("THMB_LIB")
+    if lib:
+        return Path(lib).resolve().parent / "libthmbsim.so"
+    return REPO / "build" / "host" / "libthmbsim.so"
+
+
+def simlib():
+    """The C++ speed path (ctypes CDLL), or None when libthmbsim.so is not built."""
+    global _SIM, _SIM_TRIED
+    if _SIM_TRIED:
+        return _SIM
+    _SIM_TRIED = True
+    p = simlib_path()
+    if not p.exists():
+        return None
+    L = C.CDLL(str(p))
+    vp, lg, i = C.c_void_p, C.c_long, C.c_int
+    L.thmbsim_create.restype = vp
+    L.thmbsim_create.argtypes = [vp] * 8
+    L.thmbsim_free.argtypes = [vp]
+    L.thmbsim_free.restype = None
+    L.thmbsim_config.argtypes = [vp, C.c_double, i, vp, vp, vp, vp, C.c_double, vp, i]
+    L.thmbsim_config.restype = None
+    L.thmbsim_buffers.argtypes = [vp, lg, vp, vp, vp, vp, vp, vp, vp]
+    L.thmbsim_buffers.restype = None
+    L.thmbsim_sense.argtypes = [vp, lg, vp, lg, vp, lg]
+    L.thmbsim_sense.restype = None
+    L.thmbsim_control.argtypes = [vp, lg, vp, lg, vp, lg, vp, vp]
+    L.thmbsim_control.restype = i
+    L.thmbsim_aba.argtypes = [vp] * 5
+    L.thmbsim_aba.restype = None
+    L.thmbsim_rnea_est.argtypes = [vp] * 5
+    L.thmbsim_rnea_est.restype = None
+    if L.thmbsim_nj() != NJ:
+        raise ImportError(f"{p}: built for a different joint count")
+    _SIM = L
+    return L
+
+
+def _ptr(a: np.ndarray) -> int:
+    return a.ctypes.data
+
+
+class Simulator:
+    """Controller + plant + healthy sensors of one run, over caller-visible numpy buffers.
+
+    After ``attach()`` the arrays ``x`` ((n+1, 6): q, qd at t_k), ``qdd``, ``tau``, ``v_cmd``, ``jerk`` ((n, 3))
+    hold the run. ``in_raw`` is the run's array of monitor inputs (thmb_input_t records, see transport.py):
+    ``sense(k)`` writes the healthy q_enc / qd_tach of cycle k into it; ``control(k, out_raw=None)`` computes the
+    torque of step k from in_raw[k] (the measured values, valid flags honoured) or, with out_raw, from the
+    monitor's validated q/qd of cycle k, and integrates the plant to x[k+1].
+    """
+
+    def __init__(self, plant_model, est_model, *, dt: float, kp, kd, nsub: int = 4, enc_res=0.0,
+                 friction: Friction | None = None, jerk: bool = True, backend: str | None = None):
+        if nsub < 4:
+            raise ValueError("nsub must be >= 4 (RK4 sub-steps per control step)")
+        self.dt = float(dt)
+        self.nsub = int(nsub)
+        self.kp = np.broadcast_to(np.asarray(kp, dtype=float), (NJ,)).copy()
+        self.kd = np.broadcast_to(np.asarray(kd, dtype=float), (NJ,)).copy()
+        self.enc_res = np.broadcast_to(np.asarray(enc_res, dtype=float), (NJ,)).copy()
+        self.friction = friction or Friction()
+        self.jerk_on = bool(jerk)
+        L = simlib() if backend in (None, "cpp") else None
+        if backend == "cpp" and L is None:
+            raise RuntimeError(f"C++ plant requested but {simlib_path()} is missing: run `make sim`")
+        self.backend = "cpp" if L is not None else "python"
+        self._L = L
+        self._h = None
+        if L is not None:
+            pd = [np.ascontiguousarray(a) for a in describe_model(plant_model)]
+            ed = [np.ascontiguousarray(a) for a in describe_model(est_model)]
+            self._keep = pd + ed
+            h = L.thmbsim_create(*[_ptr(a) for a in pd + ed])
+            if not h:
+                raise RuntimeError("thmbsim_create failed")
+            self._h = h
+            self._cfg = [self.kp, self.kd, self.friction.viscous, self.friction.coulomb, self.enc_res]
+            L.thmbsim_config(h, self.dt, self.nsub, _ptr(self.kp), _ptr(self.kd), _ptr(self.friction.viscous),
+                             _ptr(self.friction.coulomb), float(self.friction.coulomb_vel), _ptr(self.enc_res),
+                             int(self.jerk_on))
+        else:
+            self._plant = PythonPlant(plant_model, self.friction)
+            self._ctl = ComputedTorque(est_model, self.kp, self.kd)
+
+    def __del__(self):
+        if getattr(self, "_h", None) and self._L is not None:
+            self._L.thmbsim_free(self._h)
+            self._h = None
+
+    def attach(self, n: int, x0, des: np.ndarray, noise: np.ndarray, in_raw: np.ndarray) -> None:
+        """Allocates the buffers of a run of n steps from state x0 = (q0, qd0). des: (n, 9) double q_d, qd_d,
+        qdd_d; noise: (n+1, 3) tachometer noise; in_raw: (n+1,) thmb_input_t records."""
+        self.n = int(n)
+        self.x = np.zeros((n + 1, 2 * NJ))
+        self.x[0] = np.asarray(x0, dtype=float).reshape(2 * NJ)
+        self.qdd = np.zeros((n, NJ))
+        self.tau = np.zeros((n, NJ))
+        self.v_cmd = np.zeros((n, NJ))
+        self.jerk = np.zeros((n, NJ))
+        self.des = np.ascontiguousarray(des, dtype=float)
+        self.noise = np.ascontiguousarray(noise, dtype=float)
+        assert self.des.shape == (n, 3 * NJ) and self.noise.shape == (n + 1, NJ)
+        self.in_raw = in_raw
+        self._q_enc = in_raw["q_enc"]
+        self._qd_tach = in_raw["qd_tach"]
+        self._enc_ok = in_raw["enc_valid"]
+        self._tach_ok = in_raw["tach_valid"]
+        isz = in_raw.dtype.itemsize
+        self._isz = isz
+        self._ibase = _ptr(in_raw)
+        f = in_raw.dtype.fields
+        self._o_qenc, self._o_qdt = f["q_enc"][1], f["qd_tach"][1]
+        self._o_ev, self._o_tv = f["enc_valid"][1], f["tach_valid"][1]
+        if self._L is not None:
+            self._L.thmbsim_buffers(self._h, self.n, _ptr(self.x), _ptr(self.qdd), _ptr(self.tau),
+                                    _ptr(self.jerk) if self.jerk_on else None, _ptr(self.v_cmd), _ptr(self.des),
+                                    _ptr(self.noise))
+        else:
+            self._ctl.reset(self.x[0, :NJ], self.x[0, NJ:])
+
+    def sense(self, k: int) -> None:
+        """Healthy readings of cycle k into in_raw[k] (valid flags set true)."""
+        self._enc_ok[k] = True
+        self._tach_ok[k] = True
+        if self._L is not None:
+            b = self._ibase + k * self._isz
+            self._L.thmbsim_sense(self._h, k, b + self._o_qenc, 4, b + self._o_qdt, 4)
+        else:
+            q = self.x[k, :NJ]
+            r = np.where(self.enc_res > 0, self.enc_res, 1.0)
+            self._q_enc[k] = np.where(self.enc_res > 0, r * np.round(q / r), q)
+            self._qd_tach[k] = self.x[k, NJ:] + self.noise[k]
+
+    def bind_output(self, out_raw: np.ndarray) -> None:
+        """Tells control() where the monitor's outputs (thmb_output_t records, (n,)) are, for substitution."""
+        self.out_raw = out_raw
+        self._obase = _ptr(out_raw)
+        self._osz = out_raw.dtype.itemsize
+        jdt = out_raw.dtype.fields["joint"]
+        self._o_joint = jdt[1]
+        sub = jdt[0].base
+        self._jsz = sub.itemsize
+        self._o_qv = sub.fields["q_valid"][1]
+        self._o_qdv = sub.fields["qd_valid"][1]
+
+    def control(self, k: int, substituted: bool = False) -> bool:
+        """Step k: torque from the sensed (or, substituted, the monitor's validated) values; plant to x[k+1].
+        Returns False if the state became non-finite."""
+        if self._L is not None:
+            if substituted:
+                b = self._obase + k * self._osz + self._o_joint
+                bad = self._L.thmbsim_control(self._h, k, b + self._o_qv, self._jsz, b + self._o_qdv, self._jsz,
+                                              None, None)
+            else:
+                b = self._ibase + k * self._isz
+                bad = self._L.thmbsim_control(self._h, k, b + self._o_qenc, 4, b + self._o_qdt, 4,
+                                              b + self._o_ev, b + self._o_tv)
+            return bad == 0
+        d = self.des[k]
+        if substituted:
+            j = self.out_raw["joint"][k]
+            tau, v = self._ctl.command(d[:NJ], d[NJ:2 * NJ], d[2 * NJ:], j["q_valid"].astype(float),
+                                       j["qd_valid"].astype(float))
+        else:
+            tau, v = self._ctl.command(d[:NJ], d[NJ:2 * NJ], d[2 * NJ:], self._q_enc[k].astype(float),
+                                       self._qd_tach[k].astype(float), self._enc_ok[k].copy(),
+                                       self._tach_ok[k].copy())
+        x = self.x[k]
+        q, qd, a0, jm = self._plant.step(x[:NJ].copy(), x[NJ:].copy(), tau, self.dt, self.nsub, self.jerk_on)
+        self.x[k + 1, :NJ] = q
+        self.x[k + 1, NJ:] = qd
+        self.qdd[k] = a0
+        self.tau[k] = tau
+        self.v_cmd[k] = v
+        if jm is not None:
+            self.jerk[k] = jm
+        return bool(np.all(np.isfinite(self.x[k + 1])))

@@ -1,0 +1,135 @@
+"""PNG plots of runs (matplotlib, Agg backend): the paper's Figure 1 and Figure 2 styles and a mode comparison.
+
+* ``fig1_tach_j1.png`` -- joint-1 tachometer: the bounds the monitor checked the velocity residual against
+  (dashed) and the residual qd_des - qd_tach (solid), as the paper's Fig. 1 (fault-free run);
+* ``fig2_enc_j1.png`` -- joint-1 encoder: bounds (dashed) and residual q_des - q_enc (solid), full run and a zoom
+  around the first fault onset, onset and detection marked, as the paper's Fig. 2;
+* ``compare_modes.png`` -- BOX vs PAPER_L2 vs FIXED side by side on the same runs (:func:`comparison_figure`).
+
+Unchecked samples (first cycle, rejected or isolated sensor) have no bound and are left blank.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+MODE_TITLES = {"box": "BOX (exact box bound)", "paper-l2": "PAPER_L2 (paper's sigma*p_r)",
+               "fixed": "FIXED (constant threshold)"}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _chan(trace, ch: str, j: int):
+    a = trace.a
+    chk = a[f"{ch}_checked"][:, j].astype(bool)
+    lo = np.where(chk, a[f"{ch}_lo"][:, j], np.nan)
+    hi = np.where(chk, a[f"{ch}_hi"][:, j], np.nan)
+    return a["t"], a[f"{ch}_residual"][:, j], lo, hi
+
+
+def _panel(ax, trace, ch, j, t_range=None, title=None, unit="rad", faults=None, label_bounds="bounds"):
+    t, r, lo, hi = _chan(trace, ch, j)
+    sel = slice(None)
+    if t_range is not None:
+        sel = (t >= t_range[0]) & (t <= t_range[1])
+    ax.plot(t[sel], r[sel], "-", color="k", lw=1.0, label="residual (desired - measured)")
+    ax.plot(t[sel], lo[sel], "--", color="tab:blue", lw=0.9, label=label_bounds)
+    ax.plot(t[sel], hi[sel], "--", color="tab:blue", lw=0.9)
+    if faults:
+        for f in faults:
+            if f["joint"] != j + 1:
+                continue
+            ax.axvline(f["onset_s"], color="tab:red", lw=0.8, ls=":", label=f"fault onset {f['onset_s']:g} s")
+            if f.get("detected_s") is not None:
+                ax.axvline(f["detected_s"], color="tab:green", lw=0.8, ls="-.",
+                           label=f"detected {f['detected_s']:.3f} s (cycle {f['detected_cycle']})")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"error [{unit}]")
+    if title:
+        ax.set_title(title, fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
+
+
+def fig1(trace, path, title=None) -> None:
+    """Paper Fig. 1 style: joint-1 tachometer bounds (dashed) vs velocity error (solid)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    _panel(ax, trace, "tach", 0, unit="rad/s",
+           title=title or f"Thresholds for joint 1 tachometer ({trace.mode.upper()})")
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig2(trace, faults, path, title=None, zoom_s: float = 0.03) -> None:
+    """Paper Fig. 2 style: joint-1 encoder bounds vs position error, full run and zoom on the first fault."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    f1 = [f for f in faults if f["joint"] == 1]
+    _panel(axes[0], trace, "enc", 0, unit="rad", faults=f1,
+           title=title or f"Thresholds for joint 1 encoder ({trace.mode.upper()})")
+    if f1:
+        t0 = f1[0]["onset_s"]
+        _panel(axes[1], trace, "enc", 0, t_range=(t0 - zoom_s, t0 + zoom_s), unit="rad", faults=f1,
+               title=f"zoom: {t0 - zoom_s:.3f} .. {t0 + zoom_s:.3f} s")
+        r = trace.a["enc_residual"][:, 0]
+        t = trace.a["t"]
+        pre = (t >= t0 - zoom_s) & (t <= t0)
+        post = (t > t0) & (t <= t0 + zoom_s)
+        if np.any(pre) and np.any(post):
+            _, _, lo, hi = _chan(trace, "enc", 0)
+            span = max(np.nanmax(np.abs(np.concatenate([r[pre], lo[pre], hi[pre]]))), 1e-12)
+            top = max(span * 4.0, np.nanmax(np.abs(r[post])) * 1.1)
+            axes[1].set_ylim(-top, top)
+    else:
+        _panel(axes[1], trace, "enc", 0, t_range=(0.0, min(0.1, trace.a["t"][-1])), unit="rad",
+               title="zoom: first 0.1 s")
+    for ax in axes:
+        ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run_plots(trace, rep: dict, out_dir) -> list[str]:
+    """The standard plots of one run into out_dir; returns their file names."""
+    out = Path(out_dir)
+    fig1(trace, out / "fig1_tach_j1.png")
+    fig2(trace, rep.get("faults", []), out / "fig2_enc_j1.png")
+    return ["fig1_tach_j1.png", "fig2_enc_j1.png"]
+
+
+def comparison_figure(fault_free: dict, faulty: dict, faults: list, path, zoom_s: float = 0.03) -> None:
+    """BOX vs PAPER_L2 vs FIXED: row 1 fault-free joint-1 tachometer (Fig. 1 style), row 2 joint-1 encoder
+    around the fault (Fig. 2 style). fault_free / faulty: {mode: Trace} of one identical run each."""
+    plt = _plt()
+    modes = [m for m in ("box", "paper-l2", "fixed") if m in fault_free or m in faulty]
+    fig, axes = plt.subplots(2, len(modes), figsize=(5.2 * len(modes), 7.5), squeeze=False)
+    f1 = [f for f in faults if f["joint"] == 1]
+    for c, m in enumerate(modes):
+        if m in fault_free:
+            _panel(axes[0, c], fault_free[m], "tach", 0, unit="rad/s", title=f"{MODE_TITLES[m]}\n"
+                   "joint 1 tachometer, fault-free")
+            axes[0, c].legend(fontsize=6, loc="upper right")
+        if m in faulty:
+            if f1:
+                t0 = f1[0]["onset_s"]
+                _panel(axes[1, c], faulty[m], "enc", 0, t_range=(t0 - zoom_s, t0 + zoom_s), unit="rad",
+                       faults=f1 if "detected_s" in f1[0] else None,
+                       title=f"joint 1 encoder, stuck at {t0:g} s")
+            else:
+                _panel(axes[1, c], faulty[m], "enc", 0, unit="rad", title="joint 1 encoder")
+            axes[1, c].legend(fontsize=6, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

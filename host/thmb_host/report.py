@@ -1,0 +1,319 @@
+"""Per-cycle CSV trace and the JSON run report (schema ``thmb-report/1``, documented in docs/report-schema.md).
+
+Definitions used by the report (per monitor run):
+
+* an **exceedance** is a (cycle, joint, sensor) whose channel was checked and whose ``tests`` bits are non-zero
+  (the residual left the interval of at least one test);
+* a **false alarm** is an exceedance on a joint with no fault yet: at a cycle before the first fault onset on
+  that joint (any sensor), or on a joint that never gets a fault;
+* a **false detection** is a joint whose isolation state leaves NONE while it has no fault yet;
+* a fault is **detected** at the first cycle >= its onset cycle at which its joint's isolation state is not NONE
+  (the monitor declared a fault: PENDING or an isolated sensor); ``latency_cycles = detected_cycle -
+  onset_cycle`` (0 = flagged on the first faulty sample); it is **isolated** to the sensor the joint's isolation
+  state names when it first becomes ENCODER, TACHO or BOTH.
+"""
+from __future__ import annotations
+
+import json
+import math
+import platform
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from . import firmware as fw
+
+SCHEMA = "thmb-report/1"
+NJ = 3
+ISO_NAMES = {0: None, 1: "pending", 2: "encoder", 3: "tacho", 4: "both"}
+MAX_LISTED = 1000  # false alarms listed individually (all are counted)
+
+
+def _jn(j: int) -> str:
+    return f"j{j + 1}"
+
+
+class Trace:
+    """Per-cycle arrays of one run (n cycles): desired, true, measured, errors, bounds, flags.
+
+    ``columns()`` gives the CSV columns in order: scalar columns, then per-joint columns suffixed _j1.._j3."""
+
+    PER_JOINT = ("q_des", "qd_des", "qdd_des", "q_true", "qd_true", "q_enc", "qd_tach", "enc_valid", "tach_valid",
+                 "e_true", "ed_true", "tau", "v_cmd", "jerk_max",
+                 "enc_residual", "enc_lo", "enc_hi", "enc_ratio", "enc_tests", "enc_sample", "enc_checked",
+                 "enc_fault",
+                 "tach_residual", "tach_lo", "tach_hi", "tach_ratio", "tach_tests", "tach_sample", "tach_checked",
+                 "tach_fault",
+                 "q_valid", "qd_valid", "q_unc", "qd_unc", "u", "isolation")
+    UNITS = {"t": "s", "q_des": "rad", "qd_des": "rad/s", "qdd_des": "rad/s^2", "q_true": "rad", "qd_true": "rad/s",
+             "q_enc": "rad", "qd_tach": "rad/s", "e_true": "rad", "ed_true": "rad/s", "tau": "N*m",
+             "v_cmd": "rad/s^2", "jerk_max": "rad/s^3", "enc_residual": "rad", "enc_lo": "rad", "enc_hi": "rad",
+             "tach_residual": "rad/s", "tach_lo": "rad/s", "tach_hi": "rad/s", "q_valid": "rad", "qd_valid": "rad/s",
+             "q_unc": "rad", "qd_unc": "rad/s", "u": "rad/s^2"}
+
+    def __init__(self, arrays: dict, mode: str):
+        self.a = arrays
+        self.mode = mode
+        self.n = len(arrays["cycle"])
+
+    def __getattr__(self, k):
+        a = self.__dict__.get("a")
+        if a is not None and k in a:
+            return a[k]
+        raise AttributeError(k)
+
+    @classmethod
+    def from_sim(cls, sim, mode: str) -> "Trace":
+        n = sim.n
+        S = sim.sim
+        st = sim.setup
+        mr = sim.monitors[mode]
+        o = mr.out_raw[:n]
+        jo = o["joint"]
+        a = {"cycle": np.arange(n), "t": st.t[:n], "status": mr.status[:n].astype(int),
+             "flags": o["flags"].astype(np.int64)}
+        a["q_des"], a["qd_des"], a["qdd_des"] = st.des[:n, 0:3], st.des[:n, 3:6], st.des[:n, 6:9]
+        a["q_true"], a["qd_true"] = S.x[:n, 0:3], S.x[:n, 3:6]
+        a["q_enc"] = sim.in_raw["q_enc"][:n].astype(float)
+        a["qd_tach"] = sim.in_raw["qd_tach"][:n].astype(float)
+        a["enc_valid"] = sim.in_raw["enc_valid"][:n].astype(int)
+        a["tach_valid"] = sim.in_raw["tach_valid"][:n].astype(int)
+        a["e_true"] = a["q_des"] - a["q_true"]
+        a["ed_true"] = a["qd_des"] - a["qd_true"]
+        a["tau"], a["v_cmd"], a["jerk_max"] = S.tau[:n], S.v_cmd[:n], S.jerk[:n]
+        for ch in ("enc", "tach"):
+            for f in ("residual", "lo", "hi", "ratio"):
+                a[f"{ch}_{f}"] = jo[ch][f].astype(float)
+            for f in ("tests", "sample", "checked", "fault"):
+                a[f"{ch}_{f}"] = jo[ch][f].astype(int)
+        for f in ("q_valid", "qd_valid", "q_unc", "qd_unc", "u"):
+            a[f] = jo[f].astype(float)
+        a["isolation"] = jo["isolation"].astype(int)
+        return cls(a, mode)
+
+    def columns(self) -> dict:
+        cols = {"cycle": self.a["cycle"], "t": self.a["t"], "status": self.a["status"], "flags": self.a["flags"]}
+        for name in self.PER_JOINT:
+            arr = self.a[name]
+            for j in range(NJ):
+                cols[f"{name}_{_jn(j)}"] = arr[:, j]
+        return cols
+
+    def to_csv(self, path) -> None:
+        cols = self.columns()
+        names = list(cols)
+        data = np.column_stack([np.asarray(cols[c], dtype=float) for c in names])
+        ints = {i for i, c in enumerate(names) if np.asarray(cols[c]).dtype.kind in "iub"}
+        fmt = ["%d" if i in ints else "%.9g" for i in range(len(names))]
+        np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt=fmt)
+
+
+def read_csv(path) -> dict:
+    """A trace CSV back as {column: array}."""
+    with open(path) as f:
+        names = f.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return {n: data[:, i] for i, n in enumerate(names)}
+
+
+def _f(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def build_report(sim, mode: str) -> dict:
+    """The JSON report of one monitor of a finished run (see docs/report-schema.md)."""
+    st = sim.setup
+    s = st.scenario
+    n = sim.n
+    mr = sim.monitors[mode]
+    o = mr.out_raw[:n]
+    jo = o["joint"]
+    iso = jo["isolation"]
+    S = sim.sim
+    e_true = st.des[:n, 0:3] - S.x[:n, 0:3]
+    ed_true = st.des[:n, 3:6] - S.x[:n, 3:6]
+
+    # first onset per joint (any sensor)
+    first_onset = np.full(NJ, n + 1, dtype=np.int64)
+    for f in st.faults:
+        first_onset[f.joint - 1] = min(first_onset[f.joint - 1], f.k_on)
+    healthy = np.arange(n)[:, None] < first_onset[None, :]          # (n, 3): joint has no fault yet
+
+    faults = []
+    for f in st.faults:
+        j = f.joint - 1
+        k0 = f.k_on
+        ent = {"joint": f.joint, "sensor": f.sensor, "kind": f.kind, "onset_s": f.onset_s, "onset_cycle": int(k0),
+               "params": f.describe(), "detected_cycle": None, "detected_s": None, "latency_cycles": None,
+               "isolated_sensor": None, "isolated_cycle": None, "isolation_correct": False,
+               "first_exceedance_cycle": None, "declared_before_onset": False}
+        if k0 < n:
+            if k0 > 0 and iso[k0 - 1, j] != 0:
+                ent["declared_before_onset"] = True
+            decl = np.nonzero(iso[k0:, j] != 0)[0]
+            if len(decl) and not ent["declared_before_onset"]:
+                kd = int(k0 + decl[0])
+                ent["detected_cycle"] = kd
+                ent["detected_s"] = kd * s.dt_s
+                ent["latency_cycles"] = kd - int(k0)
+            decided = np.nonzero(iso[k0:, j] >= 2)[0]
+            if len(decided):
+                ki = int(k0 + decided[0])
+                ent["isolated_cycle"] = ki
+                ent["isolated_sensor"] = ISO_NAMES[int(iso[ki, j])]
+            elif n > k0 and iso[n - 1, j] == 1:
+                ent["isolated_sensor"] = "pending"
+            ent["isolation_correct"] = ent["isolated_sensor"] == f.sensor
+            ch = "enc" if f.sensor == "encoder" else "tach"
+            exc = np.nonzero(jo[ch]["tests"][k0:, j] != 0)[0]
+            if len(exc):
+                ent["first_exceedance_cycle"] = int(k0 + exc[0])
+        faults.append(ent)
+
+    # false alarms
+    fa_list = []
+    fa_count = 0
+    checked_healthy = 0
+    max_ratio = {"encoder": [0.0] * NJ, "tacho": [0.0] * NJ}
+    for ch, sensor in (("enc", "encoder"), ("tach", "tacho")):
+        c = jo[ch]
+        chk = c["checked"].astype(bool) & healthy
+        checked_healthy += int(chk.sum())
+        exc = (c["tests"] != 0) & healthy
+        fa_count += int(exc.sum())
+        r = np.where(chk, c["ratio"], 0.0)
+        for j in range(NJ):
+            if r.shape[0]:
+                mx = np.nanmax(r[:, j]) if np.any(chk[:, j]) else 0.0
+                max_ratio[sensor][j] = _f(mx)
+        for k, j in zip(*np.nonzero(exc)):
+            if len(fa_list) >= MAX_LISTED:
+                break
+            val = float(c["residual"][k, j])
+            lo, hi = float(c["lo"][k, j]), float(c["hi"][k, j])
+            fa_list.append({"cycle": int(k), "t_s": k * s.dt_s, "joint": int(j) + 1, "sensor": sensor,
+                            "value": _f(val), "bound": _f(hi if val > hi else lo), "lo": _f(lo), "hi": _f(hi),
+                            "ratio": _f(c["ratio"][k, j]), "tests": int(c["tests"][k, j])})
+    fa_list.sort(key=lambda a: (a["cycle"], a["joint"], a["sensor"]))
+    false_det = []
+    for j in range(NJ):
+        idx = np.nonzero((iso[:, j] != 0) & healthy[:, j])[0]
+        if len(idx):
+            k = int(idx[0])
+            false_det.append({"cycle": k, "joint": j + 1, "isolation": ISO_NAMES[int(iso[k, j])] or "none"})
+
+    status_counts = {}
+    for v in np.unique(mr.status[:n]):
+        status_counts[fw.status_name(int(v)) if _lib_ok() else str(int(v))] = int((mr.status[:n] == v).sum())
+    det = [f for f in faults if f["detected_cycle"] is not None]
+    lat = [f["latency_cycles"] for f in det]
+    jerk_max = S.jerk[:n].max(axis=0) if n else np.zeros(NJ)
+    jb = np.asarray(mr.config.get("jerk_bound", [math.nan] * NJ), dtype=float)
+    summary = {
+        "cycles": int(n), "cycles_planned": int(s.n_steps), "diverged": bool(sim.diverged),
+        "duration_s": n * s.dt_s,
+        "false_alarm_count": fa_count, "false_alarm_rate": fa_count / checked_healthy if checked_healthy else 0.0,
+        "false_alarms_listed": len(fa_list), "checked_channel_cycles": checked_healthy,
+        "false_detection_count": len(false_det),
+        "faults_total": len(faults), "faults_detected": len(det),
+        "faults_isolated_correctly": sum(1 for f in faults if f["isolation_correct"]),
+        "latency_max_cycles": max(lat) if lat else None,
+        "max_ratio_fault_free": max_ratio,
+        "tracking_error_max": [_f(x) for x in (np.abs(e_true).max(axis=0) if n else np.zeros(NJ))],
+        "tracking_error_final": [_f(x) for x in (np.abs(e_true[-1]) if n else np.zeros(NJ))],
+        "velocity_error_max": [_f(x) for x in (np.abs(ed_true).max(axis=0) if n else np.zeros(NJ))],
+        "jerk_max": [_f(x) for x in jerk_max], "jerk_bound": [_f(x) for x in jb],
+        "jerk_bound_holds": bool(np.all(jerk_max <= jb)) if np.all(np.isfinite(jb)) else None,
+        "step_status": status_counts,
+        "wall_s": sim.wall_s, "cycles_per_s": n / sim.wall_s if sim.wall_s > 0 else None,
+        "realtime_factor": (n * s.dt_s) / sim.wall_s if sim.wall_s > 0 else None,
+    }
+    return {
+        "schema": SCHEMA,
+        "tool": {"name": "thmb-harness", "version": __version__, "python": platform.python_version(),
+                 "plant_backend": S.backend, "transport": mr.transport},
+        "scenario": s.to_dict(),
+        "monitor_mode": mode,
+        "monitor_config": _jsonable(mr.config),
+        "plant": {"delta": [float(x) for x in st.delta], "box": [float(x) for x in st.box],
+                  "param_names": _param_names(), "drop_products": s.drop_products,
+                  "encoder_res": [float(x) for x in st.enc_res], "tach_noise": [float(x) for x in st.tach_noise]},
+        "faults": faults,
+        "false_alarms": fa_list,
+        "false_detections": false_det,
+        "summary": summary,
+        "diag": mr.diag,
+    }
+
+
+def _param_names():
+    from .puma import PARAM_NAMES
+
+    return list(PARAM_NAMES)
+
+
+def _lib_ok() -> bool:
+    try:
+        from . import _clib
+
+        _clib.lib()
+        return True
+    except Exception:  # noqa: BLE001
+        return False
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        return _f(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def write_report(rep: dict, path) -> None:
+    Path(path).write_text(json.dumps(_jsonable(rep), indent=2, allow_nan=False) + "\n")
+
+
+# ---------------------------------------------------------------------------------------------------- schema check
+REQUIRED = {
+    "schema": str, "tool": dict, "scenario": dict, "monitor_mode": str, "monitor_config": dict, "plant": dict,
+    "faults": list, "false_alarms": list, "false_detections": list, "summary": dict, "diag": dict,
+}
+FAULT_KEYS = ("joint", "sensor", "kind", "onset_cycle", "detected_cycle", "latency_cycles", "isolated_sensor")
+FALSE_ALARM_KEYS = ("cycle", "joint", "sensor", "value", "bound")
+SUMMARY_KEYS = ("cycles", "false_alarm_count", "false_alarm_rate", "faults_total", "faults_detected",
+                "faults_isolated_correctly", "latency_max_cycles", "tracking_error_max")
+
+
+def validate_report(rep: dict) -> list[str]:
+    """Problems of a report against schema thmb-report/1 (empty list: valid)."""
+    errs = []
+    for k, ty in REQUIRED.items():
+        if k not in rep:
+            errs.append(f"missing key {k}")
+        elif not isinstance(rep[k], ty):
+            errs.append(f"{k}: expected {ty.__name__}")
+    if rep.get("schema") != SCHEMA:
+        errs.append(f"schema: expected {SCHEMA!r}")
+    for i, f in enumerate(rep.get("faults", [])):
+        for k in FAULT_KEYS:
+            if k not in f:
+                errs.append(f"faults[{i}]: missing {k}")
+    for i, f in enumerate(rep.get("false_alarms", [])):
+        for k in FALSE_ALARM_KEYS:
+            if k not in f:
+                errs.append(f"false_alarms[{i}]: missing {k}")
+    for k in SUMMARY_KEYS:
+        if k not in rep.get("summary", {}):
+            errs.append(f"summary: missing {k}")
+    return errs

@@ -1,0 +1,38 @@
+# mk/model.mk - the PUMA 560 model: generator, cmocka unit test, Eigen oracle (the pytest oracles run in test-py).
+#
+#   make regen-model   regenerate firmware/core/thmb_model_gen.{c,h} and test/eigen/puma_links_gen.h from the table
+#   make test-model    cmocka: test vectors, SPD grid, Y p + tau0 == M qdd + N, limits, error codes, LDL^T
+#   make test-eigen    independent double-precision RNE (Eigen) vs the C float model, 10^4 random states
+#
+# The model tests build from the model's own sources (not the whole core), so they do not wait for other modules.
+
+MODEL_SRCS := firmware/core/thmb_model.c firmware/core/thmb_model_gen.c firmware/core/thmb_status.c
+MODEL_OBJS := $(patsubst firmware/%.c,$(HOST_BUILD)/%.o,$(MODEL_SRCS))
+MODEL_TEST_BIN := $(BUILD)/test/test_model
+EIGEN_TEST_BIN := $(BUILD)/test/rne_check
+# Test code uses double for its references: the core's -Wdouble-promotion/-Wconversion do not apply to it.
+CFLAGS_TEST := $(CSTD) -Wall -Wextra -Werror -pedantic -Wshadow -Wundef $(FPFLAGS) $(OPT) -Ifirmware/include
+CXXFLAGS_EIGEN := -std=c++17 -O2 -ffp-contract=off -Wall -Wextra -Werror -I/usr/include/eigen3 -Ifirmware/include
+
+.PHONY: regen regen-model test-model test-eigen
+TEST_TARGETS += test-model test-eigen
+
+# `make regen` regenerates every generated source; this fragment contributes the model.
+regen: regen-model
+
+regen-model: $(SETUP_STAMP)
+	$(PY) tools/gen_model.py
+
+$(MODEL_TEST_BIN): test/unit/test_model.c $(MODEL_OBJS) $(wildcard firmware/include/*.h)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_TEST) test/unit/test_model.c $(MODEL_OBJS) -lcmocka -lm -o $@
+
+test-model: $(MODEL_TEST_BIN)
+	@$(MODEL_TEST_BIN) 2>&1
+
+$(EIGEN_TEST_BIN): test/eigen/rne_check.cpp test/eigen/puma_links_gen.h $(MODEL_OBJS) $(wildcard firmware/include/*.h)
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS_EIGEN) test/eigen/rne_check.cpp $(MODEL_OBJS) -lm -o $@
+
+test-eigen: $(EIGEN_TEST_BIN)
+	@$(EIGEN_TEST_BIN) 2>&1

@@ -1,0 +1,333 @@
+/*
+ * fuzz_rx.c - libFuzzer harness (a): the CAN receive path, fed arbitrary identifiers, lengths and bytes:
+ * thmb_rx_frame() (identifier filter, length, E2E CRC/counter, cycle assembly, generated unpack, payload
+ * checks) and thmb_rx_expire(); every closed cycle then goes through thmb_step() (when the monitor is built
+ * in: FUZZ_RX_MONITOR=1, set by mk/quality.mk once firmware/core/thmb_monitor.c exists) and thmb_tx_cycle()
+ * (range check + generated pack + E2E of the answer). A violated property calls abort().
+ *
+ * Properties:
+ *   R1  thmb_rx_frame() returns a verdict < THMB_CAN_MISSING; it never reads outside data[0..len-1] (the
+ *       frame is an exact-size heap copy: ASan sees any overread); closed->valid only with a closed cycle.
+ *   R2  counters add up: the verdict counters (0..10) sum to the frames fed, THMB_CAN_MISSING equals the sum
+ *       of `missing` over the closed cycles, and each verdict counter grew by the number of its verdicts.
+ *   R3  a closed cycle is sane: missing <= 3; a valid-flagged encoder/tacho value is finite and inside the DBC
+ *       range (|q| <= 1000 rad, |qd| <= 1000 rad/s); desired_ok false => every desired value is NaN,
+ *       desired_ok true => every desired value is finite and in range.
+ *   R4  (monitor) thmb_step() on a closed cycle returns OK, CYCLE_REPEAT or DESIRED; every output float is
+ *       finite; a channel whose sample was flagged invalid by the receiver is reported INVALID or ISOLATED and
+ *       does not become faulty in that step; desired_ok false gives THMB_ERR_DESIRED.
+ *   R5  thmb_tx_cycle() returns OK or THMB_ERR_RANGE, at most THMB_TX_MAX_FRAMES frames, each with a length
+ *       <= 64 and a valid E2E CRC; with a fuzzed thmb_output_t (arbitrary float bits) it still never has
+ *       undefined behaviour (float-to-integer conversions are range-checked first).
+ *
+ * Input layout (little-endian; a short input reads as zeros):
+ *   u8 node_sel   node = 1 + node_sel % 127; 255: node 0 (invalid: thmb_rx_init must refuse it)
+ *   then per frame, until the input ends (at most 4000 frames):
+ *   u8 ctl        bits 0-2: 0 SYNC, 1 Desired, 2 Encoder, 3 Tacho (this node), 4 a data frame of another
+ *                 node, 5 u16 identifier (& 0x7FF), 6 u32 identifier (any value), 7 thmb_rx_expire()
+ *                 bit 3: length = the DBC length of the kind (else u8: length % 65)
+ *                 bit 4: stamp the harness cycle into bytes 2..5 (SYNC: the next cycle; data: the open one)
+ *                 bit 5: E2E-protect the frame with the next alive counter of its identifier
+ *                 bit 6: after a closed cycle, also call thmb_tx_cycle() with a fuzzed output (floats from
+ *                        the input) instead of the monitor's
+ *                 bit 7: payload from the input (len bytes) else a repeating pattern of one input byte
+ */
+#include <math.h>
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "thmb.h"
+#include "thmb_can.h"
+#include "thmb_e2e.h"
+#include "thmb_rx.h"
+#include "thmb_tx.h"
+
+#ifndef FUZZ_RX_MONITOR
+#define FUZZ_RX_MONITOR 0
+#endif
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+
+#define CHECK(cond)                                                                                    \
+    do {                                                                                               \
+        if (!(cond)) {                                                                                 \
+            fprintf(stderr, "fuzz_rx: property violated at %s:%d: %s\n", __FILE__, __LINE__, #cond); \
+            abort();                                                                                   \
+        }                                                                                              \
+    } while (0)
+
+#define MAX_FRAMES 4000
+#define DBC_VALUE_MAX 1000.0f
+
+typedef struct {
+    const uint8_t *p;
+    size_t n;
+} reader_t;
+
+static uint8_t rd_u8(reader_t *r)
+{
+    uint8_t v = 0U;
+    if (r->n > 0U) {
+        v = r->p[0];
+        r->p++;
+        r->n--;
+    }
+    return v;
+}
+
+static uint32_t rd_u32(reader_t *r)
+{
+    uint32_t v = 0U;
+    for (unsigned i = 0U; i < 4U; i++) {
+        v |= (uint32_t)rd_u8(r) << (8U * i);
+    }
+    return v;
+}
+
+static float rd_f32(reader_t *r)
+{
+    const uint32_t u = rd_u32(r);
+    float f;
+    memcpy(&f, &u, sizeof f);
+    return f;
+}
+
+static bool in_range(float v)
+{
+    return isfinite(v) && (fabsf(v) <= DBC_VALUE_MAX);
+}
+
+static void check_cycle(const thmb_rx_cycle_t *c)
+{
+    CHECK(c->missing <= 3U);
+    for (int j = 0; j < THMB_NJ; j++) {
+        if (c->in.enc_valid[j]) {
+            CHECK(in_range(c->in.q_enc[j]));
+        }
+        if (c->in.tach_valid[j]) {
+            CHECK(in_range(c->in.qd_tach[j]));
+        }
+        if (c->desired_ok) {
+            CHECK(in_range(c->in.q_des[j]) && in_range(c->in.qd_des[j]) && in_range(c->in.qdd_des[j]));
+        } else {
+            CHECK(isnan(c->in.q_des[j]) && isnan(c->in.qd_des[j]) && isnan(c->in.qdd_des[j]));
+        }
+    }
+}
+
+static void check_tx(thmb_status_t st, const thmb_can_frame_t *frames, uint32_t n)
+{
+    CHECK((st == THMB_OK) || (st == THMB_ERR_RANGE));
+    CHECK(n <= THMB_TX_MAX_FRAMES);
+    for (uint32_t i = 0U; i < n; i++) {
+        CHECK(frames[i].len <= THMB_CAN_FD_MAX_LEN);
+        CHECK(frames[i].len >= THMB_E2E_HEADER_LEN);
+        CHECK(frames[i].data[0] == thmb_e2e_p11_crc(frames[i].data, frames[i].len, 0U, (uint16_t)frames[i].id));
+    }
+}
+
+#if FUZZ_RX_MONITOR
+static void check_step(const thmb_rx_cycle_t *c, thmb_status_t st, const thmb_output_t *o, bool fault_prev[][2])
+{
+    CHECK((st == THMB_OK) || (st == THMB_ERR_CYCLE_REPEAT) || (st == THMB_ERR_DESIRED));
+    if (!c->desired_ok) {
+        CHECK(st != THMB_OK);
+    }
+    for (int j = 0; j < THMB_NJ; j++) {
+        const thmb_joint_out_t *jo = &o->joint[j];
+        const thmb_channel_out_t *ch[2] = {&jo->enc, &jo->tach};
+        const bool valid[2] = {c->in.enc_valid[j], c->in.tach_valid[j]};
+        CHECK(isfinite(jo->q_valid) && isfinite(jo->qd_valid) && isfinite(jo->q_unc) && isfinite(jo->qd_unc) &&
+              isfinite(jo->u));
+        for (int s = 0; s < 2; s++) {
+            CHECK(isfinite(ch[s]->residual) && isfinite(ch[s]->lo) && isfinite(ch[s]->hi) &&
+                  isfinite(ch[s]->ratio));
+            if (st == THMB_OK) {
+                if (!valid[s]) {
+                    CHECK((ch[s]->sample == (uint8_t)THMB_SAMPLE_INVALID) ||
+                          (ch[s]->sample == (uint8_t)THMB_SAMPLE_ISOLATED));
+                    CHECK(!(ch[s]->fault && !fault_prev[j][s]));
+                }
+                fault_prev[j][s] = ch[s]->fault;
+            }
+        }
+    }
+}
+#endif
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    reader_t r = {data, size};
+    static thmb_rx_t rx;
+    static thmb_tx_t tx;
+    static thmb_can_frame_t frames[THMB_TX_MAX_FRAMES];
+    uint32_t verdicts[THMB_CAN_REASONS] = {0U};
+    uint32_t fed = 0U;
+    uint32_t missing = 0U;
+    uint8_t alive[THMB_RX_KINDS] = {0U};
+    uint32_t cycle = 0U;
+
+    const uint8_t node_sel = rd_u8(&r);
+    const uint8_t node = (node_sel == 255U) ? 0U : (uint8_t)(1U + (node_sel % 127U));
+    const thmb_status_t ist = thmb_rx_init(&rx, node);
+    if (node == 0U) {
+        CHECK(ist == THMB_ERR_RANGE);
+        CHECK(thmb_tx_init(&tx, node) == THMB_ERR_RANGE);
+        return 0;
+    }
+    CHECK(ist == THMB_OK);
+    CHECK(thmb_tx_init(&tx, node) == THMB_OK);
+    const uint32_t ids[THMB_RX_KINDS] = {thmb_can_cob_id(0x201U, node), thmb_can_cob_id(0x301U, node),
+                                         thmb_can_cob_id(0x401U, node), THMB_CAN_SYNC_ID};
+    static const size_t dbc_len[THMB_RX_KINDS] = {48U, 20U, 20U, 8U};
+    static const thmb_rx_kind_t sel_kind[4] = {THMB_RX_SYNC, THMB_RX_DESIRED, THMB_RX_ENCODER, THMB_RX_TACHO};
+    for (int k = 0; k < (int)THMB_RX_KINDS; k++) {
+        CHECK(thmb_rx_kind_of(&rx, ids[k]) == (thmb_rx_kind_t)k);
+    }
+
+#if FUZZ_RX_MONITOR
+    static thmb_t mon;
+    thmb_config_t cfg;
+    thmb_output_t out;
+    bool fault_prev[THMB_NJ][2] = {{false}};
+    thmb_config_default(&cfg);
+    CHECK(thmb_init(&mon, &cfg) == THMB_OK);
+#endif
+
+    for (int f = 0; (f < MAX_FRAMES) && (r.n > 0U); f++) {
+        const uint8_t ctl = rd_u8(&r);
+        thmb_rx_cycle_t closed;
+        memset(&closed, 0xA5, sizeof closed);
+        const unsigned sel = ctl & 7U;
+        if (sel == 7U) {
+            const bool open = thmb_rx_is_open(&rx);
+            const bool did = thmb_rx_expire(&rx, &closed);
+            CHECK(did == open);
+            CHECK(closed.valid == did);
+        } else {
+            uint32_t id;
+            thmb_rx_kind_t kind = THMB_RX_KINDS;
+            if (sel < 4U) {
+                kind = sel_kind[sel];
+                id = ids[kind];
+            } else if (sel == 4U) {
+                const uint8_t other = (uint8_t)(1U + ((node + 1U + (rd_u8(&r) % 126U)) % 127U));
+                id = thmb_can_cob_id(0x201U + 0x100U * (uint32_t)(rd_u8(&r) % 3U), other);
+            } else if (sel == 5U) {
+                id = (uint32_t)rd_u8(&r) | ((uint32_t)rd_u8(&r) << 8);
+                id &= THMB_CAN_SFF_MASK;
+            } else {
+                id = rd_u32(&r);
+            }
+            const thmb_rx_kind_t k_of = thmb_rx_kind_of(&rx, id);
+            size_t len;
+            if ((ctl & 8U) != 0U) {
+                len = (k_of < THMB_RX_KINDS) ? dbc_len[k_of] : (kind < THMB_RX_KINDS ? dbc_len[kind] : 8U);
+            } else {
+                len = rd_u8(&r) % (THMB_CAN_FD_MAX_LEN + 1U);
+            }
+            uint8_t *buf = malloc(len > 0U ? len : 1U); /* exact size: ASan catches any overread */
+            CHECK(buf != NULL);
+            if ((ctl & 128U) != 0U) {
+                for (size_t i = 0U; i < len; i++) {
+                    buf[i] = rd_u8(&r);
+                }
+            } else {
+                memset(buf, rd_u8(&r), len);
+            }
+            if (((ctl & 16U) != 0U) && (len >= 6U)) {
+                const uint32_t c = (k_of == THMB_RX_SYNC) ? cycle + 1U : cycle;
+                for (unsigned i = 0U; i < 4U; i++) {
+                    buf[2U + i] = (uint8_t)(c >> (8U * i));
+                }
+            }
+            if (((ctl & 32U) != 0U) && (len >= THMB_E2E_HEADER_LEN)) {
+                const unsigned a = (k_of < THMB_RX_KINDS) ? (unsigned)k_of : 0U;
+                CHECK(thmb_e2e_protect(buf, len, 0U, (uint16_t)id, alive[a]) == THMB_OK);
+                alive[a] = thmb_e2e_next_counter(alive[a]);
+            }
+            uint32_t frame_cycle = 0U;
+            if (len >= 6U) {
+                for (unsigned i = 0U; i < 4U; i++) {
+                    frame_cycle |= (uint32_t)buf[2U + i] << (8U * i);
+                }
+            }
+            const thmb_can_reason_t v = thmb_rx_frame(&rx, id, buf, len, &closed);
+            free(buf);
+            fed++;
+            CHECK((unsigned)v < (unsigned)THMB_CAN_MISSING); /* R1 */
+            verdicts[v]++;
+            if ((v == THMB_CAN_ACCEPTED) && (k_of == THMB_RX_SYNC)) {
+                cycle = frame_cycle; /* the SYNC opened its cycle: stamped data frames follow it */
+                CHECK(thmb_rx_is_open(&rx));
+            }
+        }
+        if (closed.valid) {
+            check_cycle(&closed); /* R3 */
+            missing += closed.missing;
+            uint32_t counters[THMB_CAN_REASONS];
+            CHECK(thmb_rx_get_counters(&rx, counters) == THMB_OK);
+            thmb_output_t o;
+            thmb_diag_t d;
+            memset(&o, 0, sizeof o);
+            memset(&d, 0, sizeof d);
+            thmb_status_t step_st = THMB_ERR_DESIRED;
+#if FUZZ_RX_MONITOR
+            step_st = thmb_step(&mon, &closed.in, &out);
+            check_step(&closed, step_st, &out, fault_prev); /* R4 */
+            o = out;
+            CHECK(thmb_get_diag(&mon, &d) == THMB_OK);
+#endif
+            uint32_t n = 0U;
+            thmb_status_t ts = thmb_tx_cycle(&tx, step_st, &o, &closed, counters, &d, frames, &n);
+            check_tx(ts, frames, n); /* R5 */
+            if ((ctl & 64U) != 0U) {
+                thmb_output_t fo;
+                memset(&fo, 0, sizeof fo);
+                fo.cycle = rd_u32(&r);
+                fo.flags = rd_u32(&r);
+                for (int j = 0; j < THMB_NJ; j++) {
+                    thmb_joint_out_t *jo = &fo.joint[j];
+                    thmb_channel_out_t *ch[2] = {&jo->enc, &jo->tach};
+                    for (int s = 0; s < 2; s++) {
+                        ch[s]->residual = rd_f32(&r);
+                        ch[s]->lo = rd_f32(&r);
+                        ch[s]->hi = rd_f32(&r);
+                        ch[s]->ratio = rd_f32(&r);
+                        ch[s]->tests = rd_u8(&r);
+                        ch[s]->sample = rd_u8(&r);
+                        ch[s]->checked = (rd_u8(&r) & 1U) != 0U;
+                        ch[s]->fault = (rd_u8(&r) & 1U) != 0U;
+                    }
+                    jo->q_valid = rd_f32(&r);
+                    jo->qd_valid = rd_f32(&r);
+                    jo->q_unc = rd_f32(&r);
+                    jo->qd_unc = rd_f32(&r);
+                    jo->u = rd_f32(&r);
+                    jo->isolation = rd_u8(&r);
+                }
+                d.cost_last = rd_u32(&r);
+                d.cost_worst = rd_u32(&r);
+                d.overruns = rd_u32(&r);
+                n = 0U;
+                ts = thmb_tx_cycle(&tx, (thmb_status_t)rd_u8(&r), &fo, &closed, counters, &d, frames, &n);
+                check_tx(ts, frames, n);
+            }
+        }
+    }
+
+    uint32_t counters[THMB_CAN_REASONS]; /* R2 */
+    CHECK(thmb_rx_get_counters(&rx, counters) == THMB_OK);
+    uint32_t sum = 0U;
+    for (int k = 0; k < (int)THMB_CAN_MISSING; k++) {
+        CHECK(counters[k] == verdicts[k]);
+        sum += counters[k];
+    }
+    CHECK(sum == fed);
+    CHECK(counters[THMB_CAN_MISSING] == missing);
+    return 0;
+}

@@ -1,0 +1,271 @@
+#!/usr/bin/env python3
+"""Export canned monitor inputs for the Cortex-M4 profiling image (and its host reference run).
+
+The host harness runs the paper's scenarios through `thmb_host`'s runner with `record_inputs=True`; every
+`MonitorInput` the monitor saw (cycle, desired q/qd/qdd, encoder, tachometer, validity flags) is written, with
+the exact monitor configuration of the run, into a generated C file (`thmb_canned.c`, build directory) that
+firmware/port/cortex-m4/profile_app.c links against. Floats are written as C99 hexadecimal literals, so the
+target and the host reference see bit-identical inputs and configurations.
+
+    tools/export_canned.py --out build/target/gen/thmb_canned.c            # the default runs (below)
+    tools/export_canned.py --out F --run paper-encoder-fault:box --run paper-fault-free:paper-l2
+    tools/export_canned.py --out F --window 1250:1450                       # keep cycles [1250, 1450) of each run
+
+A run is SCENARIO[:MODE] (SCENARIO = a file stem in host/scenarios/ or a path to a .toml; MODE = box,
+paper-l2 or fixed; default: the scenario's own mode). With `--analytic` (or when the runner is not
+importable) the inputs come from an analytic sine trajectory with ideal quantized sensors and a stuck joint-1
+encoder from t = 1.3 s instead; the source string written into the image says which.
+
+Needs the host library (THMB_LIB or build/host/libthmb.so) for the configuration defaults.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "host"))
+
+from thmb_host import firmware  # noqa: E402
+from thmb_host._clib import NJ, Config, Input  # noqa: E402
+
+DEFAULT_RUNS = ["paper-encoder-fault:box", "paper-encoder-fault:paper-l2", "paper-fault-free:box"]
+
+
+@dataclass
+class CannedRun:
+    name: str
+    cfg: Config
+    inputs: list = field(default_factory=list)  # objects with the MonitorInput attributes
+
+
+@dataclass
+class Sample:
+    cycle: int
+    q_des: list
+    qd_des: list
+    qdd_des: list
+    q_enc: list
+    qd_tach: list
+    enc_valid: list
+    tach_valid: list
+
+
+# ---- sources ---------------------------------------------------------------------------------------------
+
+def _scenario_path(name: str) -> Path:
+    p = Path(name)
+    if p.suffix == ".toml" and p.exists():
+        return p
+    q = REPO / "host" / "scenarios" / f"{name}.toml"
+    if not q.exists():
+        raise SystemExit(f"export_canned: no scenario {name!r} (looked for {q})")
+    return q
+
+
+def _config_of(result, mode: str | None) -> Config:
+    """The monitor configuration the runner used (from its report), with the mode overridden if asked."""
+    rep = getattr(result, "report", None) or {}
+    mon = None
+    for key in ("monitor_config", "monitor", "config"):
+        v = rep.get(key) if isinstance(rep, dict) else None
+        if isinstance(v, dict):
+            mon = v.get("config", v) if isinstance(v.get("config", None), dict) else v
+            break
+    names = {f[0] for f in Config._fields_}
+    cfg = firmware.default_config()
+    if mon is not None:
+        firmware.config_from_dict({k: v for k, v in mon.items() if k in names}, cfg)
+    if mode is not None:
+        cfg.mode = firmware.MODES[mode]
+    return cfg
+
+
+def from_runner(spec: str) -> CannedRun:
+    from thmb_host import runner  # the testbed's runner (host/thmb_host/runner.py)
+
+    scen, _, mode = spec.partition(":")
+    path = _scenario_path(scen)
+    kwargs = {}
+    load = getattr(runner, "load_scenario", None)
+    scenario = load(path) if load is not None else path
+    if mode:
+        kwargs = _mode_kwargs(runner, scenario, mode)
+        if "scenario" in kwargs:
+            scenario = kwargs.pop("scenario")
+    res = runner.run_scenario(scenario, record_inputs=True, **kwargs)
+    if not res.inputs:
+        raise SystemExit(f"export_canned: the runner recorded no inputs for {spec}")
+    cfg = _config_of(res, mode or None)
+    return CannedRun(f"{path.stem}/{mode or 'default'}", cfg, list(res.inputs))
+
+
+def _mode_kwargs(runner, scenario, mode: str) -> dict:
+    """How to ask the runner for another monitor mode: a `with_mode` helper, a `mode=` keyword, or a field."""
+    helper = getattr(runner, "with_mode", None)
+    if helper is not None:
+        return {"scenario": helper(scenario, mode)}
+    import inspect
+
+    if "mode" in inspect.signature(runner.run_scenario).parameters:
+        return {"mode": mode}
+    mon = getattr(scenario, "monitor", None)
+    if isinstance(mon, dict):
+        mon["mode"] = mode
+    elif mon is not None and hasattr(mon, "mode"):
+        setattr(mon, "mode", mode)
+    return {}
+
+
+def analytic(spec: str, steps: int = 2000) -> CannedRun:
+    """Sine trajectory per joint, exact tracking, quantized encoder, ideal tachometer; encoder 1 stuck at 1.3 s
+    in '*fault*' runs. A stand-in for the harness when its runner is not available."""
+    scen, _, mode = spec.partition(":")
+    cfg = firmware.default_config()
+    if mode:
+        cfg.mode = firmware.MODES[mode]
+    dt = float(cfg.dt_s)
+    amp = [0.8, 0.6, 0.7]
+    freq = [0.5, 0.4, 0.6]
+    stuck = None
+    out = []
+    for k in range(steps):
+        t = k * dt
+        qd, vd, ad = [], [], []
+        for j in range(NJ):
+            w = 2.0 * math.pi * freq[j]
+            qd.append(amp[j] * math.sin(w * t))
+            vd.append(amp[j] * w * math.cos(w * t))
+            ad.append(-amp[j] * w * w * math.sin(w * t))
+        enc = [round(qd[j] / cfg.enc_res_rad[j]) * cfg.enc_res_rad[j] for j in range(NJ)]
+        if "fault" in scen and "free" not in scen and t >= 1.3:
+            if stuck is None:
+                stuck = enc[0]
+            enc[0] = stuck
+        out.append(Sample(k, qd, vd, ad, enc, list(vd), [True] * NJ, [True] * NJ))
+    return CannedRun(f"{scen}/{mode or 'default'}-analytic", cfg, out)
+
+
+# ---- C output --------------------------------------------------------------------------------------------
+
+def cfloat(x: float) -> str:
+    """A C99 float literal that reads back the float32 value of x exactly."""
+    import numpy as np
+
+    v = float(np.float32(x))
+    if math.isnan(v):
+        return "NAN"
+    if math.isinf(v):
+        return "INFINITY" if v > 0 else "-INFINITY"
+    return v.hex() + "f"
+
+
+def cvalue(v) -> str:
+    import ctypes as C
+
+    if isinstance(v, C.Array):
+        return "{" + ", ".join(cvalue(x) for x in v) + "}"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return cfloat(v)
+    return f"{int(v)}U"
+
+
+def config_init(cfg: Config) -> str:
+    parts = []
+    for name, ty in Config._fields_:
+        v = getattr(cfg, name)
+        if name == "budget_cycles":
+            v = 0
+        if name == "substitution":
+            v = bool(v)
+        parts.append(f".{name} = {cvalue(v)}")
+    return "{" + ", ".join(parts) + "}"
+
+
+def input_init(s) -> str:
+    def arr(vals, kind):
+        if kind == "b":
+            return "{" + ", ".join("true" if bool(x) else "false" for x in vals) + "}"
+        return "{" + ", ".join(cfloat(float(x)) for x in vals) + "}"
+
+    names = [f[0] for f in Input._fields_]
+    parts = []
+    for n in names:
+        v = getattr(s, n)
+        if n == "cycle":
+            parts.append(f".cycle = {int(v) & 0xFFFFFFFF}U")
+        else:
+            parts.append(f".{n} = {arr(list(v), 'b' if n.endswith('valid') else 'f')}")
+    return "{" + ", ".join(parts) + "}"
+
+
+def write_c(runs: list[CannedRun], out: Path, source: str) -> None:
+    lines = [
+        "/* Generated by tools/export_canned.py - do not edit. Canned monitor inputs for profile_app.c. */",
+        "#include <math.h>",
+        "#include <stdbool.h>",
+        "#include <stdint.h>",
+        '#include "profile_app.h"',
+        "",
+        f'const char thmb_canned_source[] = "{source}";',
+        "",
+        "const thmb_input_t thmb_canned_inputs[] = {",
+    ]
+    first = 0
+    table = []
+    for r in runs:
+        lines.append(f"    /* {r.name}: {len(r.inputs)} steps */")
+        for s in r.inputs:
+            lines.append("    " + input_init(s) + ",")
+        table.append((r, first, len(r.inputs)))
+        first += len(r.inputs)
+    lines += ["};", f"const uint32_t thmb_canned_ninputs = {first}U;", "",
+              "const thmb_canned_run_t thmb_canned_runs[] = {"]
+    for r, f0, n in table:
+        lines.append(f'    {{"{r.name}", {config_init(r.cfg)}, {f0}U, {n}U}},')
+    lines += ["};", f"const uint32_t thmb_canned_nruns = {len(runs)}U;", ""]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(".tmp")
+    tmp.write_text("\n".join(lines))
+    tmp.replace(out)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", required=True, type=Path, help="generated C file")
+    ap.add_argument("--run", action="append", help="SCENARIO[:MODE], repeatable (default: %s)" % DEFAULT_RUNS)
+    ap.add_argument("--window", help="START:END, keep only inputs with START <= cycle < END")
+    ap.add_argument("--analytic", action="store_true", help="analytic sine inputs instead of the harness")
+    a = ap.parse_args(argv)
+    specs = a.run or DEFAULT_RUNS
+    runs = []
+    how = "harness runner"
+    for spec in specs:
+        if a.analytic:
+            runs.append(analytic(spec))
+            how = "analytic sine (not the harness)"
+            continue
+        try:
+            runs.append(from_runner(spec))
+        except ImportError as e:
+            print(f"export_canned: runner not available ({e}); using the analytic sine for {spec}", file=sys.stderr)
+            runs.append(analytic(spec))
+            how = "analytic sine (runner not available)"
+    if a.window:
+        lo, _, hi = a.window.partition(":")
+        for r in runs:
+            r.inputs = [s for s in r.inputs if int(lo) <= int(s.cycle) < int(hi)]
+            r.name += f"@{lo}-{hi}"
+    source = f"{how}: " + ",".join(r.name for r in runs)
+    write_c(runs, a.out, source)
+    print(f"export_canned: {sum(len(r.inputs) for r in runs)} inputs in {len(runs)} runs -> {a.out} ({how})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

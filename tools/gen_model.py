@@ -1,0 +1,668 @@
+#!/usr/bin/env python3
+"""gen_model.py - derive the PUMA 560 (joints 1-3) model symbolically and emit it as C99 float code.
+
+    tools/gen_model.py            regenerate firmware/core/thmb_model_gen.{c,h} and test/eigen/puma_links_gen.h
+    tools/gen_model.py --check    regenerate into a temporary folder and diff; exit 1 on any difference
+    tools/gen_model.py --stats    print the FLOP counts and the simplified regressor, write nothing
+
+Derivation (docs/model.md):
+  1. Link parameters come from host/thmb_host/data/puma560_akb.toml through thmb_host.puma (the only table).
+  2. Lagrange's equations with link-frame (origin) parameters XXi..Mi as symbols. Everything is written in
+     frame 1 (joint 1's axis is vertical, so q1 drops out): link 2 turns by q2, link 3 by q2 + q3 (axes 2 and
+     3 are parallel), so the kinematics needs only s2 c2 s23 c23.
+  3. The regressor column of a base parameter is the column of the link parameter it keeps (coefficient 1 in
+     Khalil's regrouping): ZZ1 XX2 XZ2 ZZ2 MX2 MY2 XX3 ZZ3 MY3. Ia3 gives tau0 = [0, 0, Ia3*qdd3].
+     The generator checks numerically that sum_k phi_k Y_k(phi) == Y_base * base_params(phi) for random link
+     parameters phi (with the dropped products zero), i.e. that the regrouping formulas and the symbolic
+     dynamics agree.
+  4. Each entry is simplified (angle-sum identities c2*c23 + s2*s23 = c3, c2*s23 - s2*c23 = s3, Pythagoras,
+     qd23 = qd2 + qd3), then common subexpressions are eliminated (sympy.cse) and the result is printed as
+     C99 float code by the small printer below, which also counts the FLOPs it emits.
+  5. M(q) = sum_k p_k dY_k/dqdd + Ia3 e3 e3^T and N(q, qd) = Y(q, qd, 0) p, from the same expressions.
+
+The output has no timestamp: regenerating on the same inputs is byte-identical (`--check` relies on it).
+"""
+from __future__ import annotations
+
+import argparse
+import difflib
+import random
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "host"))
+from thmb_host import puma  # noqa: E402  (after the path set-up)
+
+OUT_C = Path("firmware/core/thmb_model_gen.c")
+OUT_H = Path("firmware/core/thmb_model_gen.h")
+OUT_EIGEN = Path("test/eigen/puma_links_gen.h")
+
+NJ = 3
+NP = len(puma.PARAM_NAMES)
+
+# ---- symbols -----------------------------------------------------------------------------------------------
+s2, c2, s3, c3, s23, c23 = sp.symbols("s2 c2 s3 c3 s23 c23")
+TRIG = (s2, c2, s3, c3, s23, c23)
+QD = sp.symbols("qd1:4")
+QDD = sp.symbols("qdd1:4")
+QD23, QDD23 = sp.symbols("qd23 qdd23")          # qd2 + qd3, qdd2 + qdd3 (the absolute rates of link 3)
+PS = sp.symbols("p0:9")                          # the 9 base parameters, C p[0..8]
+PHI = {f"{k}{i}": sp.Symbol(f"{k}{i}") for i in range(1, NJ + 1) for k in puma.KHALIL}
+
+
+def rat(x: float) -> sp.Rational:
+    """Exact rational of a table number as written (0.2435 -> 487/2000), so no float noise enters."""
+    return sp.Rational(repr(float(x)))
+
+
+def sc_deg(deg: float) -> tuple[sp.Expr, sp.Expr]:
+    s, c = puma.sin_cos_deg(deg)
+    return rat(s), rat(c)
+
+
+def rot_x(S, C) -> sp.Matrix:
+    return sp.Matrix([[1, 0, 0], [0, C, -S], [0, S, C]])
+
+
+def rot_z(s, c) -> sp.Matrix:
+    return sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+# ---- 1-3: the symbolic dynamics ----------------------------------------------------------------------------
+def ddt(f: sp.Expr) -> sp.Expr:
+    """Time derivative of f(s2, c2, s23, c23, qd): d(s2)/dt = c2 qd2, d(s23)/dt = c23 (qd2 + qd3), ..."""
+    qd23 = QD[1] + QD[2]
+    return (sp.diff(f, s2) * c2 * QD[1] - sp.diff(f, c2) * s2 * QD[1]
+            + (sp.diff(f, s23) * c23 - sp.diff(f, c23) * s23) * qd23
+            + sum(sp.diff(f, QD[j]) * QDD[j] for j in range(NJ)))
+
+
+def ddq(f: sp.Expr, j: int) -> sp.Expr:
+    """Partial derivative of f(s2, c2, s23, c23) with respect to q_{j+1} (f does not depend on q1)."""
+    if j == 0:
+        return sp.Integer(0)
+    r = sp.diff(f, s23) * c23 - sp.diff(f, c23) * s23
+    if j == 1:
+        r += sp.diff(f, s2) * c2 - sp.diff(f, c2) * s2
+    return r
+
+
+def check_structure() -> None:
+    L = puma.LINKS
+    g = [float(x) for x in puma.G0]
+    if L[0]["alpha_deg"] != 0.0 or L[0]["a"] != 0.0 or g[0] != 0.0 or g[1] != 0.0:
+        raise SystemExit("gen_model: the derivation assumes joint 1 at the base origin, parallel to gravity")
+    if L[2]["alpha_deg"] != 0.0:
+        raise SystemExit("gen_model: the derivation assumes joints 2 and 3 parallel (alpha_2 = 0)")
+
+
+def derive_tau() -> list[sp.Expr]:
+    """tau_i (expanded, linear in the link parameters PHI) from Lagrange's equations, gravity included."""
+    check_structure()
+    L = puma.LINKS
+    S1, C1 = sc_deg(L[1]["alpha_deg"])
+    Rx1 = rot_x(S1, C1)
+    R = [sp.eye(3), Rx1 * rot_z(s2, c2), Rx1 * rot_z(s23, c23)]          # R_1i: frame i in frame 1
+    p12 = sp.Matrix([rat(L[1]["a"]), 0, 0]) + Rx1 * sp.Matrix([0, 0, rat(L[1]["d"])])
+    p23 = sp.Matrix([rat(L[2]["a"]), 0, 0]) + sp.Matrix([0, 0, rat(L[2]["d"])])
+    po = [sp.zeros(3, 1), p12, p12 + R[1] * p23]                          # origin i in frame 1
+    w1 = sp.Matrix([0, 0, QD[0]])                                          # frame 1's angular velocity
+    w = [w1, R[1].T * w1 + sp.Matrix([0, 0, QD[1]]), R[2].T * w1 + sp.Matrix([0, 0, QD[1] + QD[2]])]
+    g0 = sp.Matrix([rat(x) for x in puma.G0])                              # along z1 = z0
+    T = sp.Integer(0)
+    U = sp.Integer(0)
+    for i in range(NJ):
+        k = str(i + 1)
+        v = R[i].T * (po[i].applyfunc(ddt) + w1.cross(po[i]))             # origin velocity, frame i
+        ms = sp.Matrix([PHI["MX" + k], PHI["MY" + k], PHI["MZ" + k]])
+        J = sp.Matrix([[PHI["XX" + k], PHI["XY" + k], PHI["XZ" + k]],
+                       [PHI["XY" + k], PHI["YY" + k], PHI["YZ" + k]],
+                       [PHI["XZ" + k], PHI["YZ" + k], PHI["ZZ" + k]]])
+        # kinetic energy with origin parameters: 1/2 m v.v + v.(w x ms) + 1/2 w.J w
+        T += (sp.Rational(1, 2) * PHI["M" + k] * (v.T * v)[0] + (v.T * w[i].cross(ms))[0]
+              + sp.Rational(1, 2) * (w[i].T * J * w[i])[0])
+        U -= (g0.T * (PHI["M" + k] * po[i] + R[i] * ms))[0]
+    lag = sp.expand(T - U)
+    return [sp.expand(ddt(sp.diff(lag, QD[j])) - ddq(lag, j)) for j in range(NJ)]
+
+
+# ---- 4: simplification -------------------------------------------------------------------------------------
+_RULES = [
+    (c2 * c23, c3 - s2 * s23), (s2 * s23, c3 - c2 * c23),
+    (c2 * s23, s3 + s2 * c23), (s2 * c23, c2 * s23 - s3),
+    (s2 ** 2, 1 - c2 ** 2), (c2 ** 2, 1 - s2 ** 2),
+    (s23 ** 2, 1 - c23 ** 2), (c23 ** 2, 1 - s23 ** 2),
+]
+
+
+def _ops(e: sp.Expr) -> int:
+    return flops(e)
+
+
+def _reduce_trig(c: sp.Expr) -> sp.Expr:
+    """Greedy: apply an identity while it lowers the FLOP count of the trig polynomial c."""
+    best = sp.expand(c)
+    improved = True
+    while improved:
+        improved = False
+        for old, new in _RULES:
+            cand = sp.expand(best.subs(old, new))
+            if _ops(cand) < _ops(best):
+                best, improved = cand, True
+    return best
+
+
+def _by_monomials(e: sp.Expr, gens) -> sp.Expr:
+    """Collect e over monomials of gens (rates, parameters), reducing each trig coefficient."""
+    e = sp.expand(e)
+    if e == 0:
+        return e
+    poly = sp.Poly(e, *gens)
+    terms = []
+    for mon, coef in sorted(poly.terms(), key=lambda t: t[0]):
+        m = sp.Mul(*[g ** k for g, k in zip(gens, mon)])
+        terms.append(m * _reduce_trig(coef))
+    return sp.Add(*terms)
+
+
+def const_symbol(r: sp.Rational) -> sp.Symbol:
+    """A constant |r| != 1 as an atom, so that factoring and CSE never split it (0.8636 -> 8636 * 0.0001)."""
+    return sp.Symbol(f"K_{r.p}_{r.q}", positive=True)
+
+
+def const_value(name: str) -> float:
+    _, p, q = name.split("_")
+    return float(sp.Rational(int(p), int(q)))
+
+
+def atomize(e: sp.Expr) -> sp.Expr:
+    """Replace every numeric coefficient c (|c| != 1, not an exponent) by sign(c) * const_symbol(|c|)."""
+    if e.is_Rational:
+        if abs(e) == 1 or e == 0:
+            return e
+        return (-1 if e < 0 else 1) * const_symbol(abs(e))
+    if isinstance(e, sp.Pow):
+        return sp.Pow(atomize(e.base), e.exp)
+    if isinstance(e, (sp.Add, sp.Mul)):
+        return e.func(*[atomize(a) for a in e.args])
+    if e.is_Number:
+        raise ValueError(f"non-rational constant {e}")
+    return e
+
+
+def _factor_forms(e: sp.Expr) -> sp.Expr:
+    """The cheapest of a few equivalent forms of e (as printed), numbers kept as atoms."""
+    e = atomize(e)
+    ex = sp.expand(e)
+    cands = [e, ex, sp.collect(ex, TRIG), sp.factor_terms(e), sp.factor_terms(sp.collect(ex, TRIG))]
+    return min(cands, key=lambda x: (_ops(x), sp.srepr(x)))
+
+
+def simplify(e: sp.Expr, gens) -> sp.Expr:
+    """Simplify e (polynomial in trig, rates QD/QDD and parameters) for code generation."""
+    e = sp.expand(e)
+    if e == 0:
+        return e
+    # form A: in qd3, qdd3; form B: in qd23 = qd2 + qd3, qdd23 = qdd2 + qdd3
+    a = _by_monomials(e, [g for g in gens])
+    gens_b = [QD23 if g == QD[2] else QDD23 if g == QDD[2] else g for g in gens]
+    eb = sp.expand(e.subs({QD[2]: QD23 - QD[1], QDD[2]: QDD23 - QDD[1]}))
+    b = _by_monomials(eb, gens_b)
+    a, b = _factor_forms(a), _factor_forms(b)
+    return min((a, b), key=lambda x: (_ops(x), sp.srepr(x)))
+
+
+# ---- 5: the model ------------------------------------------------------------------------------------------
+def derive() -> dict:
+    t0 = time.perf_counter()
+    tau = derive_tau()
+    phi_syms = list(PHI.values())
+    # full regressor columns of the kept link parameters (tau is linear in PHI)
+    ycols = [[sp.expand(sp.diff(tau[i], PHI[k])) for k in puma.KEPT] for i in range(NJ)]
+    check_regrouping(tau, ycols)
+    rates = list(QD) + list(QDD)
+    Y = [[simplify(ycols[i][j], rates) for j in range(NP)] for i in range(NJ)]
+    # M(q) = sum_k p_k dY_k/dqdd (+ Ia3 on M33, added in the emitted code); upper triangle
+    Mx = {}
+    for i in range(NJ):
+        for j in range(i, NJ):
+            e = sum(PS[k] * sp.diff(ycols[i][k], QDD[j]) for k in range(NP))
+            Mx[(i, j)] = simplify(e, list(PS))
+    # N(q, qd) = Y(q, qd, 0) p
+    zero_qdd = {a: 0 for a in QDD}
+    Nx = [simplify(sum(PS[k] * ycols[i][k].subs(zero_qdd) for k in range(NP)), list(QD) + list(PS))
+          for i in range(NJ)]
+    check_simplified(ycols, Y, Mx, Nx)
+    return {"Y": Y, "M": Mx, "N": Nx, "tau": tau, "ycols": ycols, "phi": phi_syms,
+            "seconds": time.perf_counter() - t0}
+
+
+def _trig_subs(rng: random.Random) -> dict:
+    q2, q3 = rng.uniform(-np.pi, np.pi), rng.uniform(-np.pi, np.pi)
+    return {s2: np.sin(q2), c2: np.cos(q2), s3: np.sin(q3), c3: np.cos(q3),
+            s23: np.sin(q2 + q3), c23: np.cos(q2 + q3)}
+
+
+def deatomize(e: sp.Expr) -> sp.Expr:
+    """Inverse of atomize(): constant atoms back to exact rationals."""
+    return e.xreplace({s: sp.Rational(*map(int, s.name.split("_")[1:]))
+                       for s in e.free_symbols if s.name.startswith("K_")})
+
+
+def _num(e: sp.Expr, subs: dict) -> float:
+    return float(deatomize(e).xreplace(subs))
+
+
+def _rate_subs(rng: random.Random) -> dict:
+    d = {a: rng.uniform(-3, 3) for a in QD}
+    d.update({a: rng.uniform(-10, 10) for a in QDD})
+    d[QD23] = d[QD[1]] + d[QD[2]]
+    d[QDD23] = d[QDD[1]] + d[QDD[2]]
+    return d
+
+
+def check_regrouping(tau, ycols) -> None:
+    """sum_k phi_k Y_k == Y_kept . base_params(phi) for random link parameters phi (dropped terms zero)."""
+    rng = random.Random(1)
+    zero = set(puma.DROPPED) | {"XY3", "XZ3", "MX3"}
+    for _ in range(5):
+        phi = {k: (0.0 if k in zero else rng.uniform(-1, 1)) for k in PHI}
+        for k in PHI:
+            if k.startswith("M") and k[1:].isdigit():
+                phi[k] = rng.uniform(0.5, 5)
+        origin = dict(phi)
+        origin.update({"Ia1": 0.0, "Ia2": 0.0, "Ia3": 0.0})
+        b = puma.base_params(origin)
+        subs = _trig_subs(rng) | _rate_subs(rng) | {PHI[k]: v for k, v in phi.items()}
+        for i in range(NJ):
+            full = _num(tau[i], subs)
+            red = sum(b[j] * _num(ycols[i][j], subs) for j in range(NP))
+            if abs(full - red) > 1e-9 * max(1.0, abs(full)):
+                raise SystemExit(f"gen_model: regrouping check failed, joint {i + 1}: {full} vs {red}")
+
+
+def check_simplified(ycols, Y, Mx, Nx) -> None:
+    """The simplified expressions equal the raw ones at random states and parameters."""
+    rng = random.Random(2)
+    for _ in range(20):
+        subs = _trig_subs(rng) | _rate_subs(rng) | {p: rng.uniform(-2, 2) for p in PS}
+        for i in range(NJ):
+            for j in range(NP):
+                a, b = _num(ycols[i][j], subs), _num(Y[i][j], subs)
+                if abs(a - b) > 1e-9 * max(1.0, abs(a)):
+                    raise SystemExit(f"gen_model: simplification changed Y[{i}][{j}]")
+            n_raw = sum(subs[PS[k]] * _num(ycols[i][k], subs | {a: 0.0 for a in QDD}) for k in range(NP))
+            if abs(n_raw - _num(Nx[i], subs)) > 1e-9 * max(1.0, abs(n_raw)):
+                raise SystemExit(f"gen_model: simplification changed N[{i}]")
+            for j in range(i, NJ):
+                m_raw = sum(subs[PS[k]] * _num(sp.diff(ycols[i][k], QDD[j]), subs) for k in range(NP))
+                if abs(m_raw - _num(Mx[(i, j)], subs)) > 1e-9 * max(1.0, abs(m_raw)):
+                    raise SystemExit(f"gen_model: simplification changed M[{i}][{j}]")
+
+
+# ---- C printer with FLOP count -----------------------------------------------------------------------------
+def c_float(v: float) -> str:
+    """Shortest decimal that reads back as the same float32, with an f suffix (0.8636f, 9.81f, 2.0f)."""
+    s = np.format_float_positional(np.float32(v), unique=True, trim="0")
+    if "e" not in s and len(s) > 16:
+        s = np.format_float_scientific(np.float32(v), unique=True, trim="0")
+    return s + "f"
+
+
+class CPrinter:
+    """Prints a polynomial sympy expression as C float arithmetic and counts the operations it prints.
+
+    Counting rule: an n-term sum is n-1 add/sub; an n-factor product (x**2 written x*x) is n-1 mul; a leading
+    minus that cannot become a subtraction is one neg. Those are exactly the operators in the emitted text.
+    """
+
+    def __init__(self, names: dict):
+        self.names = names
+        self.mul = self.add = self.neg = 0
+
+    @property
+    def flops(self) -> int:
+        return self.mul + self.add + self.neg
+
+    def expr(self, e: sp.Expr) -> str:
+        neg, body = self._signed(e)
+        if neg:
+            self.neg += 1
+            return f"-{self._group(body)}"
+        return body
+
+    @staticmethod
+    def _group(txt: str) -> str:
+        """Parenthesise an operand that is itself an operation (MISRA C:2012 rule 12.1: explicit precedence)."""
+        return f"({txt})" if ("*" in txt or " " in txt) else txt
+
+    def _signed(self, e: sp.Expr) -> tuple[bool, str]:
+        """(negative, text of |e|) so that sums can turn a negative term into a subtraction."""
+        if isinstance(e, sp.Add):
+            terms = sorted(e.args, key=lambda t: (self._is_neg(t), sp.default_sort_key(t)))
+            first = terms[0]
+            neg0, txt = self._signed(first)
+            if neg0:
+                self.neg += 1
+                txt = f"-{self._group(txt)}"
+            out = txt if neg0 else self._group(txt)
+            for t in terms[1:]:
+                neg, txt = self._signed(t)
+                self.add += 1
+                out += f" - {self._group(txt)}" if neg else f" + {self._group(txt)}"
+            return False, out
+        if isinstance(e, sp.Mul):
+            coef, rest = e.as_coeff_Mul()
+            neg = coef < 0
+            coef = -coef if neg else coef
+            factors = []
+            if coef != 1:
+                factors.append(c_float(float(coef)))
+            for f in sp.Mul.make_args(rest):
+                base, ex = f.as_base_exp()
+                if ex.is_Integer and int(ex) > 1:
+                    factors.extend([self._atom(base)] * int(ex))
+                else:
+                    factors.append(self._atom(f))
+            self.mul += len(factors) - 1
+            return neg, "*".join(factors)
+        if isinstance(e, sp.Pow):
+            base, ex = e.as_base_exp()
+            if not (ex.is_Integer and int(ex) > 1):
+                raise ValueError(f"unsupported power {e}")
+            self.mul += int(ex) - 1
+            return False, "*".join([self._atom(base)] * int(ex))
+        if e.is_Number:
+            v = float(e)
+            return v < 0, c_float(abs(v))
+        if isinstance(e, sp.Symbol):
+            if e.name.startswith("K_"):
+                return False, c_float(const_value(e.name))
+            return False, self.names.get(e.name, e.name)
+        raise ValueError(f"unsupported expression {e!r}")
+
+    def _atom(self, f: sp.Expr) -> str:
+        neg, txt = self._signed(f)
+        if neg:
+            self.neg += 1
+            return f"(-{self._group(txt)})"
+        return f"({txt})" if isinstance(f, sp.Add) else txt
+
+    @staticmethod
+    def _is_neg(t: sp.Expr) -> bool:
+        if t.is_Number:
+            return bool(t < 0)
+        if isinstance(t, sp.Mul):
+            return bool(t.as_coeff_Mul()[0] < 0)
+        return False
+
+
+def flops(e: sp.Expr) -> int:
+    p = CPrinter({})
+    p.expr(e)
+    return p.flops
+
+
+# ---- emission ----------------------------------------------------------------------------------------------
+SYM_C = {"s2": "s2", "c2": "c2", "s3": "s3", "c3": "c3", "s23": "s23", "c23": "c23",
+         "qd1": "qd1", "qd2": "qd2", "qd3": "qd3", "qdd1": "qdd1", "qdd2": "qdd2", "qdd3": "qdd3",
+         "qd23": "qd23", "qdd23": "qdd23"}
+
+LOADS = {
+    "s2": "t->s2", "c2": "t->c2", "s3": "t->s3", "c3": "t->c3", "s23": "t->s23", "c23": "t->c23",
+    "qd1": "qd[0]", "qd2": "qd[1]", "qd3": "qd[2]", "qdd1": "qdd[0]", "qdd2": "qdd[1]", "qdd3": "qdd[2]",
+}
+for _k in range(NP):
+    LOADS[f"p{_k}"] = f"p[{_k}]"
+
+
+def emit_function(sig: str, doc: str, outputs: list[tuple[str, sp.Expr]], extra: dict | None = None):
+    """C body for the assignments `outputs` (lvalue, expr) after CSE. Returns (text, printer)."""
+    exprs = [e for _, e in outputs]
+    repl, red = sp.cse(exprs, symbols=sp.numbered_symbols("x"), optimizations="basic", order="canonical")
+    used = set()
+    for _, v in repl:
+        used |= {s.name for s in v.free_symbols}
+    for e in red:
+        used |= {s.name for s in e.free_symbols}
+    pr = CPrinter({})
+    lines = [f"/* {doc} */", sig, "{"]
+    for name in LOADS:
+        if name in used:
+            lines.append(f"    const float {name} = {LOADS[name]};")
+    if "qd23" in used:
+        lines.append("    const float qd23 = qd[1] + qd[2];")
+        pr.add += 1
+    if "qdd23" in used:
+        lines.append("    const float qdd23 = qdd[1] + qdd[2];")
+        pr.add += 1
+    for sym, val in repl:
+        lines.append(f"    const float {sym.name} = {pr.expr(val)};")
+    for (lhs, _), e in zip(outputs, red):
+        txt = pr.expr(e)
+        if extra and lhs in extra:
+            txt = f"{txt} + {extra[lhs]}" if txt != "0.0f" else extra[lhs]
+            pr.add += 0 if txt == extra[lhs] else 1
+        lines.append(f"    {lhs} = {txt};")
+    lines.append("}")
+    return "\n".join(lines), pr
+
+
+def zero_if_empty(e):
+    return sp.Integer(0) if e == 0 else e
+
+
+def generate() -> dict[Path, str]:
+    d = derive()
+    Y, Mx, Nx = d["Y"], d["M"], d["N"]
+    f_y, pr_y = emit_function(
+        "void thmb_model_gen_regressor(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],\n"
+        "                              float Y[THMB_NJ][THMB_NP])",
+        "Y(q, qd, qdd), 3x9: Y[i][j] = d tau_i / d p_j.",
+        [(f"Y[{i}][{j}]", zero_if_empty(Y[i][j])) for i in range(NJ) for j in range(NP)])
+    mouts = []
+    for i in range(NJ):
+        for j in range(i, NJ):
+            mouts.append((f"M[{i}][{j}]", zero_if_empty(Mx[(i, j)])))
+    f_m, pr_m = emit_function(
+        "void thmb_model_gen_inertia(const thmb_trig_t *t, const float p[THMB_NP], float M[THMB_NJ][THMB_NJ])",
+        "M(q) for parameters p, Ia3 included; the lower triangle mirrors the upper.",
+        mouts, extra={"M[2][2]": "thmb_model_ia3"})
+    mirror = "\n".join(f"    M[{j}][{i}] = M[{i}][{j}];" for i in range(NJ) for j in range(i + 1, NJ))
+    f_m = f_m[:-1] + mirror + "\n}"
+    f_n, pr_n = emit_function(
+        "void thmb_model_gen_bias(const thmb_trig_t *t, const float qd[THMB_NJ], const float p[THMB_NP],\n"
+        "                         float N[THMB_NJ])",
+        "N(q, qd) = Y(q, qd, 0) p: Coriolis, centripetal and gravity torques.",
+        [(f"N[{i}]", zero_if_empty(Nx[i])) for i in range(NJ)])
+
+    p_akb = puma.P_AKB
+    ia3 = puma.IA3
+    counts = {"regressor": pr_y, "inertia": pr_m, "bias": pr_n}
+
+    def cnt(pr):
+        return f"{pr.flops} FLOP ({pr.mul} mul, {pr.add} add/sub, {pr.neg} neg)"
+
+    src = f"""/*
+ * thmb_model_gen.c - PUMA 560 joints 1-3 (AKB86): regressor Y, inertia M and bias N in single precision.
+ *
+ * generated by tools/gen_model.py, do not edit. Regenerate with `make regen-model`; `make test` fails
+ * if this file differs from what the generator produces (test/py/test_generated_model.py).
+ *
+ * Source table: host/thmb_host/data/puma560_akb.toml (AKB86, modified DH, motor inertias included).
+ * Inputs are s2 c2 s3 c3 s23 c23 (thmb_trig_t), qd, qdd, p; no trig call, no division, no branch.
+ * FLOP counts (operators in the code below, loads/stores not counted):
+ *   thmb_model_gen_regressor  {cnt(pr_y)}
+ *   thmb_model_gen_inertia    {cnt(pr_m)}
+ *   thmb_model_gen_bias       {cnt(pr_n)}
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include "thmb_model_gen.h"
+
+/* AKB86 base parameters, motor inertias included: {", ".join(f"{n} = {v:.8g}" for n, v in zip(puma.PARAM_NAMES, p_akb))}. */
+const float thmb_model_p_akb[THMB_NP] = {{
+{_c_list(p_akb)}
+}};
+
+/* Ia3 = Jm3 * G3^2 = {ia3:.8g} kg*m^2. */
+const float thmb_model_ia3 = {c_float(ia3)};
+
+const char *const thmb_model_gen_param_names[THMB_NP] = {{
+    {", ".join(f'"{n}"' for n in puma.PARAM_NAMES)}
+}};
+
+{f_y}
+
+{f_m}
+
+{f_n}
+"""
+    hdr = f"""/*
+ * thmb_model_gen.h - private interface of the generated model (firmware/core/thmb_model_gen.c).
+ *
+ * generated by tools/gen_model.py, do not edit.
+ *
+ * These functions do not validate anything: firmware/core/thmb_model.c checks the arguments and calls them.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef THMB_MODEL_GEN_H
+#define THMB_MODEL_GEN_H
+
+#include "thmb_model.h"
+
+/** FLOPs of each generated function (mul + add/sub + neg in the emitted code). */
+#define THMB_MODEL_GEN_FLOP_REGRESSOR {pr_y.flops}
+#define THMB_MODEL_GEN_FLOP_INERTIA {pr_m.flops}
+#define THMB_MODEL_GEN_FLOP_BIAS {pr_n.flops}
+
+/** Names of the base parameters, order of p[] and of the columns of Y. */
+extern const char *const thmb_model_gen_param_names[THMB_NP];
+
+/** Y(q, qd, qdd), 3x9, row-major. {cnt(pr_y)}. */
+void thmb_model_gen_regressor(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
+                              float Y[THMB_NJ][THMB_NP]);
+
+/** M(q) for parameters p, Ia3 included, full symmetric 3x3. {cnt(pr_m)}. */
+void thmb_model_gen_inertia(const thmb_trig_t *t, const float p[THMB_NP], float M[THMB_NJ][THMB_NJ]);
+
+/** N(q, qd) for parameters p (Coriolis, centripetal, gravity). {cnt(pr_n)}. */
+void thmb_model_gen_bias(const thmb_trig_t *t, const float qd[THMB_NJ], const float p[THMB_NP], float N[THMB_NJ]);
+
+#endif /* THMB_MODEL_GEN_H */
+"""
+    return {OUT_C: src, OUT_H: hdr, OUT_EIGEN: eigen_header(), "_counts": counts, "_derive": d}
+
+
+def _c_list(vals) -> str:
+    return "\n".join(f"    {c_float(v)}, /* {n} */" for n, v in zip(puma.PARAM_NAMES, vals))
+
+
+def _d(v: float) -> str:
+    return repr(float(v))
+
+
+def eigen_header() -> str:
+    """The table itself (COM form, as cited) as C++ constants for the independent Eigen oracle."""
+    rows = []
+    for i, L in enumerate(puma.LINKS, 1):
+        rows.append(
+            f"    {{ /* link {i} */ {_d(L['alpha_deg'])}, {_d(L['a'])}, {_d(L['d'])}, {_d(L['m'])},\n"
+            f"      {{{', '.join(_d(x) for x in L['r'])}}},\n"
+            f"      {{{_d(L['Ixx'])}, {_d(L['Iyy'])}, {_d(L['Izz'])}, {_d(L['Ixy'])}, {_d(L['Iyz'])}, {_d(L['Ixz'])}}},\n"
+            f"      {_d(L['Jm'])}, {_d(L['G'])} }},")
+    g = ", ".join(_d(x) for x in puma.G0)
+    return f"""/*
+ * puma_links_gen.h - the AKB86 table (host/thmb_host/data/puma560_akb.toml) as C++ constants for the
+ * Eigen oracle test/eigen/rne_check.cpp.
+ *
+ * generated by tools/gen_model.py, do not edit.
+ *
+ * Modified DH rows (alpha_{{i-1}} [deg], a_{{i-1}} [m], d_i [m]), mass [kg], COM r in frame i [m],
+ * inertia about the COM [Ixx, Iyy, Izz, Ixy, Iyz, Ixz] [kg*m^2], motor inertia Jm [kg*m^2], gear ratio G.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef PUMA_LINKS_GEN_H
+#define PUMA_LINKS_GEN_H
+
+namespace puma {{
+
+struct Link {{
+    double alpha_deg, a, d, m;
+    double r[3];
+    double I[6]; /* Ixx, Iyy, Izz, Ixy, Iyz, Ixz about the COM */
+    double Jm, G;
+}};
+
+static const Link kLinks[3] = {{
+{chr(10).join(rows)}
+}};
+
+static const double kGravity[3] = {{{g}}};
+
+}} /* namespace puma */
+
+#endif /* PUMA_LINKS_GEN_H */
+"""
+
+
+def write(files: dict, root: Path) -> None:
+    for rel, text in files.items():
+        if not isinstance(rel, Path):
+            continue
+        p = root / rel
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(text)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--check", action="store_true", help="regenerate into a temp dir and diff with the tree")
+    ap.add_argument("--stats", action="store_true", help="print FLOP counts and expressions, write nothing")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    files = generate()
+    counts = files["_counts"]
+    summary = ", ".join(f"{k} {v.flops} FLOP" for k, v in counts.items())
+    if args.stats:
+        d = files["_derive"]
+        for i in range(NJ):
+            for j in range(NP):
+                e = d["Y"][i][j]
+                shown = e.xreplace({k: sp.Float(const_value(k.name), 6) for k in e.free_symbols
+                                    if k.name.startswith("K_")})
+                print(f"Y[{i}][{j}] ({puma.PARAM_NAMES[j]}): {shown}")
+        print(f"gen_model: {summary}; derivation {d['seconds']:.1f} s")
+        return 0
+    if args.check:
+        bad = 0
+        with tempfile.TemporaryDirectory() as tmp:
+            write(files, Path(tmp))
+            for rel in (OUT_C, OUT_H, OUT_EIGEN):
+                new = (Path(tmp) / rel).read_text()
+                cur_p = ROOT / rel
+                cur = cur_p.read_text() if cur_p.exists() else ""
+                if new != cur:
+                    bad += 1
+                    sys.stdout.writelines(difflib.unified_diff(
+                        cur.splitlines(True), new.splitlines(True), f"a/{rel}", f"b/{rel} (regenerated)"))
+                    print(f"gen_model --check: {rel} differs from the generator's output (run `make regen-model`)")
+        print(f"gen_model --check: {3 - bad} of 3 files identical ({time.perf_counter() - t0:.1f} s)")
+        return 1 if bad else 0
+    write(files, ROOT)
+    for rel in (OUT_C, OUT_H, OUT_EIGEN):
+        print(f"gen_model: wrote {rel}")
+    print(f"gen_model: {summary} ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
