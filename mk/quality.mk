@@ -97,7 +97,7 @@ test-san: $(SAN_UNIT_BINS) $(SAN_EIGEN_BINS) $(SAN_SOAK_BIN)
 	done; \
 	if [ -n "$(SAN_SOAK_BIN)" ]; then \
 	  n=$$((n+1)); echo "--- $(SAN_SOAK_BIN) --cycles $(SAN_SOAK_CYCLES) (ASan + UBSan)"; \
-	  $(SAN_ENV) $(SAN_SOAK_BIN) --cycles $(SAN_SOAK_CYCLES) --quiet > $(SAN_SOAK_BIN).log 2>&1; rc=$$?; \
+	  $(SAN_ENV) $(SAN_SOAK_BIN) --cycles $(SAN_SOAK_CYCLES) --no-rss --quiet > $(SAN_SOAK_BIN).log 2>&1; rc=$$?; \
 	  cat $(SAN_SOAK_BIN).log; \
 	  if [ $$rc -ne 0 ] || grep -qE $(SAN_MARKERS) $(SAN_SOAK_BIN).log; then \
 	    echo "test-san: soak failed under the sanitizers"; fail=$$((fail+1)); fi; \
@@ -151,7 +151,7 @@ misra-doc:
 # generated codec without the MISRA addon; stale suppressions fail.
 analyze-cppcheck:
 	@Q_DIR=$(Q) CPPCHECK=$(CPPCHECK) PY3=$(Q_PY3) INC="$(Q_INC)" M4_PORT=$(Q_M4_PORT) LINUX_PORT=$(Q_LINUX_PORT) \
-	  TARGET_SRCS="$(Q_HAND_SRCS) $(Q_M4_SRCS)" LINUX_SRCS="$(Q_LINUX_SRCS)" GEN_SRCS="$(Q_GEN_C)" \
+	  TARGET_SRCS="$(Q_HAND_SRCS)" M4_SRCS="$(Q_M4_SRCS)" LINUX_SRCS="$(Q_LINUX_SRCS)" GEN_SRCS="$(Q_GEN_C)" \
 	  HEADERS="$(Q_HEADERS)" M4_HEADERS="$(wildcard $(Q_M4_PORT)/*.h)" LINUX_HEADERS="$(wildcard $(Q_LINUX_PORT)/*.h)" \
 	  bash tools/quality_cppcheck.sh
 
@@ -263,11 +263,13 @@ fuzz: $(addprefix $(FZ)/,$(FZ_HARNESSES))
 fuzz-corpus: $(addprefix $(FZ)/,$(FZ_HARNESSES))
 	@set -e; for h in $(FZ_HARNESSES); do \
 	  rm -rf $(FZ)/seeds/$$h $(FZ)/grow/$$h; mkdir -p $(FZ)/seeds/$$h $(FZ)/grow/$$h test/fuzz/corpus/$$h; \
-	  $(Q_PY3) test/fuzz/make_seeds.py $$h $(FZ)/seeds/$$h; \
+	  cp test/fuzz/corpus/$$h/* $(FZ)/grow/$$h/ 2>/dev/null || true; \
+	  $(PY) test/fuzz/make_seeds.py $$h $(FZ)/seeds/$$h; \
 	  $(FZ)/$$h -max_total_time=$(FUZZ_CORPUS_SECONDS) -seed=1 -max_len=4096 -timeout=10 \
 	    -artifact_prefix=$(FZ)/grow/crash- $(FZ)/grow/$$h $(FZ)/seeds/$$h > $(FZ)/grow/$$h.log 2>&1; \
 	  rm -f test/fuzz/corpus/$$h/*; \
-	  $(FZ)/$$h -merge=1 test/fuzz/corpus/$$h $(FZ)/seeds/$$h $(FZ)/grow/$$h > $(FZ)/grow/$$h.merge.log 2>&1; \
+	  $(FZ)/$$h -merge=1 -use_counters=0 -use_value_profile=0 test/fuzz/corpus/$$h $(FZ)/seeds/$$h $(FZ)/grow/$$h \
+	    > $(FZ)/grow/$$h.merge.log 2>&1; \
 	  echo "fuzz-corpus: $$h: $$(ls test/fuzz/corpus/$$h | wc -l) inputs," \
 	       "$$(du -sk test/fuzz/corpus/$$h | cut -f1) KiB in test/fuzz/corpus/$$h"; \
 	done
@@ -310,18 +312,27 @@ $(COV)/unit/%: test/unit/%.c $(COV)/libthmb_cov.a $(Q_HEADERS)
 coverage: $(SETUP_STAMP) $(COV_UNIT_BINS)
 	@set -o pipefail; if [ -z "$(COV_UNIT_BINS)" ]; then echo "coverage: SKIPPED: no unit tests yet"; exit 0; fi; \
 	find $(COV) -name '*.gcda' -delete; \
-	for b in $(COV_UNIT_BINS); do $$b > $$b.log 2>&1 || { cat $$b.log; echo "coverage: $$b failed"; exit 1; }; done; \
-	g="$(GCOVR) --root . --object-directory $(COV) --filter firmware/ --exclude-unreachable-branches"; \
-	echo "=== coverage of firmware/ from $(words $(COV_UNIT_BINS)) unit tests: lines"; \
-	$$g --txt --txt-metric line --sort uncovered-percent --sort-reverse | grep -v '^Directory:' ; \
+	tfail=0; for b in $(COV_UNIT_BINS); do \
+	  $$b > $$b.log 2>&1 || { tfail=$$((tfail+1)); grep -E 'FAILED|ERROR|LINE' $$b.log; echo "coverage: $$b failed"; }; done; \
+	g="$(GCOVR) --root . --object-directory $(COV) --exclude-unreachable-branches"; \
+	ex="$(foreach f,$(Q_GEN_C),--exclude $(f))"; \
+	echo "=== coverage of firmware/ from $(words $(COV_UNIT_BINS)) unit test programs: lines"; \
+	$$g --filter firmware/ $$ex --txt --txt-metric line 2>&1 | grep -v '^(INFO)\|^(WARNING) Deprecated\|^Directory:\|^---\+$$' | cut -c1-150; \
 	echo "=== branches"; \
-	$$g --txt --txt-metric branch --sort uncovered-percent --sort-reverse | grep -v '^Directory:'; \
-	$$g --filter firmware/core/ --json-summary $(COV)/core-summary.json >/dev/null; \
+	$$g --filter firmware/ $$ex --txt --txt-metric branch 2>&1 | grep -v '^(INFO)\|^(WARNING) Deprecated\|^Directory:\|^---\+$$' | cut -c1-150; \
+	for f in $(Q_GEN_C); do \
+	  $$g --filter $$f --json-summary $(COV)/gen-summary.json 2>/dev/null >/dev/null; \
+	  $(Q_PY3) -c 'import json; s=json.load(open("$(COV)/gen-summary.json")); \
+	    print("generated codec %s (not in the table, see docs/coverage.md): lines %.1f %%, branches %.1f %%" \
+	          % ("'$$f'", s["line_percent"], s["branch_percent"]))'; \
+	done; \
+	$$g --filter firmware/core/ --json-summary $(COV)/core-summary.json 2>/dev/null >/dev/null; \
 	$(Q_PY3) -c 'import json,sys; s=json.load(open("$(COV)/core-summary.json")); \
 	  l=s["line_percent"]; b=s["branch_percent"]; ok=l>=$(COVERAGE_MIN_LINE) and b>=$(COVERAGE_MIN_BRANCH); \
 	  print("=== coverage of firmware/core/: lines %.1f %% (target >= $(COVERAGE_MIN_LINE)), branches %.1f %% " \
 	        "(target >= $(COVERAGE_MIN_BRANCH)): %s" % (l, b, "MET" if ok else "BELOW TARGET")); \
-	  sys.exit(0 if ok or "$(COVERAGE_STRICT)" != "1" else 1)'
+	  sys.exit(0 if ok or "$(COVERAGE_STRICT)" != "1" else 1)' || exit 1; \
+	if [ $$tfail -ne 0 ]; then echo "coverage: $$tfail unit test program(s) failed: the numbers are of what ran"; exit 1; fi
 
 # ---- soak -------------------------------------------------------------------------------------------------
 SOAK_CYCLES ?= 1000000

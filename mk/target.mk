@@ -64,7 +64,7 @@ QEMU_M4 := $(QEMU_ARM) -M mps2-an386 -nographic -monitor none -serial none \
 # Deterministic virtual time: 2^7 ns per instruction, so SysTick (25 MHz) counts 3.2 ticks per instruction.
 QEMU_ICOUNT := -icount shift=7,align=off,sleep=off
 TGT_PY_ENV := THMB_LIB=$(TGT_PY_LIB) CROSS_COMPILE=$(CROSS_COMPILE)
-TGT_CHECK := $(TGT_PY_ENV) $(PY) test/target/check_image.py --build $(TGT)
+TGT_CHECK := $(TGT_PY_ENV) $(PY) test/target/check_image.py --build $(TGT) --cc "$(TGT_CC) $(TGT_CFLAGS)"
 
 .PHONY: target size-report test-target profile bench
 TEST_TARGETS += test-target

@@ -56,68 +56,36 @@ class Sample:
 
 # ---- sources ---------------------------------------------------------------------------------------------
 
+class NoScenario(LookupError):
+    """The scenario file does not exist (yet)."""
+
+
 def _scenario_path(name: str) -> Path:
     p = Path(name)
     if p.suffix == ".toml" and p.exists():
         return p
     q = REPO / "host" / "scenarios" / f"{name}.toml"
     if not q.exists():
-        raise SystemExit(f"export_canned: no scenario {name!r} (looked for {q})")
+        raise NoScenario(f"no scenario {name!r} (looked for {q})")
     return q
 
 
-def _config_of(result, mode: str | None) -> Config:
-    """The monitor configuration the runner used (from its report), with the mode overridden if asked."""
-    rep = getattr(result, "report", None) or {}
-    mon = None
-    for key in ("monitor_config", "monitor", "config"):
-        v = rep.get(key) if isinstance(rep, dict) else None
-        if isinstance(v, dict):
-            mon = v.get("config", v) if isinstance(v.get("config", None), dict) else v
-            break
-    names = {f[0] for f in Config._fields_}
-    cfg = firmware.default_config()
-    if mon is not None:
-        firmware.config_from_dict({k: v for k, v in mon.items() if k in names}, cfg)
-    if mode is not None:
-        cfg.mode = firmware.MODES[mode]
-    return cfg
-
-
 def from_runner(spec: str) -> CannedRun:
-    from thmb_host import runner  # the testbed's runner (host/thmb_host/runner.py)
+    """Runs SCENARIO[:MODE] through the harness (thmb_host.runner.run_scenario, record_inputs=True) and takes the
+    monitor configuration it ran with (runner.monitor_config)."""
+    from thmb_host import runner  # the testbed's closed loop (Pinocchio plant, controller, sensors, faults)
+    from thmb_host.scenario import load_scenario
 
     scen, _, mode = spec.partition(":")
     path = _scenario_path(scen)
-    kwargs = {}
-    load = getattr(runner, "load_scenario", None)
-    scenario = load(path) if load is not None else path
+    s = load_scenario(path)
     if mode:
-        kwargs = _mode_kwargs(runner, scenario, mode)
-        if "scenario" in kwargs:
-            scenario = kwargs.pop("scenario")
-    res = runner.run_scenario(scenario, record_inputs=True, **kwargs)
+        s = s.with_mode(mode)
+    res = runner.run_scenario(s, record_inputs=True, plots=False)
     if not res.inputs:
         raise SystemExit(f"export_canned: the runner recorded no inputs for {spec}")
-    cfg = _config_of(res, mode or None)
-    return CannedRun(f"{path.stem}/{mode or 'default'}", cfg, list(res.inputs))
-
-
-def _mode_kwargs(runner, scenario, mode: str) -> dict:
-    """How to ask the runner for another monitor mode: a `with_mode` helper, a `mode=` keyword, or a field."""
-    helper = getattr(runner, "with_mode", None)
-    if helper is not None:
-        return {"scenario": helper(scenario, mode)}
-    import inspect
-
-    if "mode" in inspect.signature(runner.run_scenario).parameters:
-        return {"mode": mode}
-    mon = getattr(scenario, "monitor", None)
-    if isinstance(mon, dict):
-        mon["mode"] = mode
-    elif mon is not None and hasattr(mon, "mode"):
-        setattr(mon, "mode", mode)
-    return {}
+    cfg = firmware.config_from_dict(runner.monitor_config(s))
+    return CannedRun(f"{path.stem}/{mode or s.mode}", cfg, list(res.inputs))
 
 
 def analytic(spec: str, steps: int = 2000) -> CannedRun:
@@ -252,10 +220,11 @@ def main(argv=None) -> int:
             continue
         try:
             runs.append(from_runner(spec))
-        except ImportError as e:
-            print(f"export_canned: runner not available ({e}); using the analytic sine for {spec}", file=sys.stderr)
+        except (ImportError, NoScenario) as e:
+            print(f"export_canned: WARNING: harness not usable ({e}); using the analytic sine for {spec}",
+                  file=sys.stderr)
             runs.append(analytic(spec))
-            how = "analytic sine (runner not available)"
+            how = "analytic sine (harness not available)"
     if a.window:
         lo, _, hi = a.window.partition(":")
         for r in runs:

@@ -86,6 +86,47 @@ class Image:
             size = 4 if " " in raw else 2
             self.insns[int(m.group(1), 16)] = (size, m.group(3), m.group(4))
 
+    def callees(self) -> dict:
+        """Direct call/tail-call graph of the image: function -> set of functions it branches to the start of."""
+        starts = {f[0]: f[2] for f in self.funcs}
+        g = {f[2]: set() for f in self.funcs}
+        rx = re.compile(r"^([0-9a-f]+) <")
+        for pc, (_size, mn, ops) in self.insns.items():
+            if not mn.startswith("b"):
+                continue
+            m = rx.match(ops)
+            if m:
+                t = int(m.group(1), 16)
+                if t in starts:
+                    f = self.func_of(pc)
+                    if f is not None and starts[t] != f[2]:
+                        g[f[2]].add(starts[t])
+        return g
+
+    def reach(self, roots) -> set:
+        g = self.callees()
+        seen = set()
+        todo = list(roots)
+        while todo:
+            f = todo.pop()
+            if f in seen or f not in g:
+                continue
+            seen.add(f)
+            todo.extend(g[f])
+        return seen
+
+    def dfilter_without(self, excluded: set) -> str:
+        """A QEMU -dfilter range list covering every function except `excluded` (merged ranges)."""
+        ranges = []
+        for lo, hi, name in self.funcs:
+            if name in excluded or hi <= lo:
+                continue
+            if ranges and lo <= ranges[-1][1] + 16:
+                ranges[-1][1] = max(ranges[-1][1], hi)
+            else:
+                ranges.append([lo, hi])
+        return ",".join(f"0x{lo:x}-0x{hi - 1:x}" for lo, hi in ranges)
+
     def func_of(self, pc: int):
         i = bisect.bisect_right(self.los, pc) - 1
         if i >= 0 and self.funcs[i][0] <= pc < self.funcs[i][1]:
@@ -130,7 +171,7 @@ def group_of(func: str, srcfile: str) -> str:
 
 # ---- the trace -----------------------------------------------------------------------------------------
 
-def qemu_cmd(qemu: str, elf: Path, log: str, append: str = "profile") -> list:
+def qemu_cmd(qemu: str, elf: Path, log: str, append: str = "profile", dfilter: str | None = None) -> list:
     base = shlex.split(qemu)
     ver = run([base[0], "--version"]).split()
     try:
@@ -138,15 +179,16 @@ def qemu_cmd(qemu: str, elf: Path, log: str, append: str = "profile") -> list:
     except (ValueError, IndexError):
         major, minor = 7, 2
     one = ["-accel", "tcg,one-insn-per-tb=on"] if (major, minor) >= (8, 1) else ["-singlestep"]
-    return base + one + ["-d", "exec,nochain", "-D", log, "-append", append, "-kernel", str(elf)]
+    filt = ["-dfilter", dfilter] if dfilter else []
+    return base + one + ["-d", "exec,nochain", "-D", log] + filt + ["-append", append, "-kernel", str(elf)]
 
 
 class Profile:
-    def __init__(self, img: Image, P: int):
+    def __init__(self, img: Image, P: int, entries=ENTRIES):
         self.img = img
         self.P = P
         self.entry = {}
-        for name in ENTRIES:
+        for name in entries:
             f = img.by_name.get(name)
             if f is not None:
                 self.entry[f[0]] = name
@@ -181,7 +223,14 @@ class Profile:
         n = cyc = ref = 0
         fp = {}
         step_pcs = None
+        suffixes = tuple((" " + n + "\n").encode() for n in self.entry.values())
+        prev_line = b""
         for line in lines:
+            if in_call is None and not line.endswith(suffixes):
+                # fast path outside the measured calls: QEMU names the function of every PC at the end of its
+                # line, so only a line in a measured function can be its entry
+                prev_line = line
+                continue
             i = line.find(b"[")
             if i < 0:
                 continue
@@ -189,6 +238,12 @@ class Profile:
                 pc = int(line[i + 10:i + 18], 16)
             except ValueError:
                 continue
+            if in_call is None and prev_line:
+                j = prev_line.find(b"[")
+                try:
+                    last_pc = int(prev_line[j + 10:j + 18], 16)
+                except ValueError:
+                    last_pc = -1
             if in_call is not None:
                 # finalize the previous instruction now that its successor is known
                 if prev is not None:
@@ -240,10 +295,19 @@ class Profile:
                 prev_pc = pc
                 step_pcs = [] if name == "thmb_step" else None
             last_pc = pc
+            prev_line = line
 
 
 def summarize(prof: Profile, runs_meta: list, P: int):
     steps = [c for c in prof.calls if c[0] == "thmb_step"]
+    if runs_meta and sum(int(m.get("steps", 0)) for m in runs_meta) == len(steps):
+        # the image's R lines say how many steps each run has: assign the steps in order
+        k = 0
+        for r, m in enumerate(runs_meta):
+            for _ in range(int(m["steps"])):
+                c = steps[k]
+                steps[k] = c[:5] + (r,)
+                k += 1
     est = [c[2] + P * c[3] for c in steps]
     res = {"P": P, "runs": [], "unknown_mnemonics": sorted(prof.unknown)}
     by_run = {}
@@ -389,10 +453,11 @@ def main(argv=None) -> int:
     ap.add_argument("--report", type=Path, help="also write the printed report here")
     ap.add_argument("--quiet", action="store_true", help="print only the summary lines")
     ap.add_argument("--timeout", type=float, default=600.0)
+    ap.add_argument("--no-init", action="store_true", help="do not measure thmb_init() (faster)")
     a = ap.parse_args(argv)
 
     img = Image(a.elf)
-    prof = Profile(img, a.P)
+    prof = Profile(img, a.P, tuple(e for e in ENTRIES if not (a.no_init and e == "thmb_init")))
     stdout_text = ""
     if a.trace:
         with open(a.trace, "rb") as f:
@@ -401,7 +466,13 @@ def main(argv=None) -> int:
         with tempfile.TemporaryDirectory(prefix="m4prof") as td:
             fifo = os.path.join(td, "trace.fifo")
             os.mkfifo(fifo)
-            cmd = qemu_cmd(a.qemu, a.elf, fifo)
+            dfilter = None
+            if a.no_init:
+                # do not even log the code only thmb_init() runs (its model sampling is millions of instructions)
+                only_init = img.reach(["thmb_init"]) - img.reach(["thmb_step", "thmb_note_cost", "main"]) - {"main"}
+                only_init |= {"thmb_init"}
+                dfilter = img.dfilter_without(only_init)
+            cmd = qemu_cmd(a.qemu, a.elf, fifo, dfilter=dfilter)
             outf = open(os.path.join(td, "stdout.txt"), "w+")
             proc = subprocess.Popen(cmd, stdout=outf, stderr=subprocess.STDOUT)
             timer = threading.Timer(a.timeout, proc.kill)

@@ -1,16 +1,20 @@
 #!/usr/bin/env bash
 # tools/quality_cppcheck.sh - the cppcheck part of `make analyze` (mk/quality.mk sets the variables below).
 #
-# Runs, each with its own suppression list (the entries of tools/cppcheck-suppressions.txt that can apply to
-# its files), --error-exitcode and the MISRA C:2012 addon (tools/cppcheck-misra.json):
-#   1. target code (core, hand-written CAN code, Cortex-M4 port) as the 32-bit ARM target: --platform=arm32-wchar_t4
-#   2. the Linux port (a host daemon) as a 64-bit Unix program: --platform=unix64
+# One run per program, so that the cross-translation-unit rules (2.3-2.5, 5.x, 8.4-8.7) see what that program
+# links; each run has its own suppression list (the entries of tools/cppcheck-suppressions.txt that can apply
+# to its files) and the MISRA C:2012 addon (tools/cppcheck-misra.json):
+#   1. the target library and image: core, hand-written CAN code, Cortex-M4 port, as the 32-bit ARM target
+#      (--platform=arm32-wchar_t4); every finding is reported.
+#   2. the Linux daemon: core, hand-written CAN code, Linux port, as a 64-bit Unix program (--platform=unix64);
+#      only findings located in the Linux port are reported (the rest is run 1's).
 #   3. the cantools-generated codec: cppcheck's own checks only (no MISRA: it is generated, see docs/misra.md),
 #      then its MISRA findings counted per rule, for information only.
 # Fails on any finding, on an inline suppression that suppresses nothing (cppcheck: unmatchedSuppression),
 # and on a project-wide entry that no run used.
 #
-# Inputs (environment): Q_DIR, CPPCHECK, INC, M4_PORT, LINUX_PORT, TARGET_SRCS, LINUX_SRCS, GEN_SRCS, HEADERS,
+# Inputs (environment): Q_DIR, CPPCHECK, INC, M4_PORT, LINUX_PORT, TARGET_SRCS (core + CAN), M4_SRCS, LINUX_SRCS,
+#                       GEN_SRCS, HEADERS,
 #                       M4_HEADERS, LINUX_HEADERS, PY3
 set -uo pipefail
 : "${Q_DIR:?}" "${CPPCHECK:=cppcheck}" "${PY3:=python3}"
@@ -26,13 +30,14 @@ pairs=()
 
 # A finding is any located message, except the "unmatched" report of a project-wide (file-list or command-line)
 # suppression, which is only stale when no run used it (checked at the end).
-findings() {
-    grep -E '^[^ ]+:[0-9-]+:[0-9]+: ' "$1" | grep -vE '^[^ ]+:(-1|0):0: information: Unmatched suppression' || true
+findings() { # log, regex of the files whose findings this run reports
+    grep -E '^[^ ]+:[0-9-]+:[0-9]+: ' "$1" | grep -vE '^[^ ]+:(-1|0):0: information: Unmatched suppression' \
+        | grep -E "^($2)" || true
 }
 
-run() { # name platform files... (after --)
-    local name=$1 platform=$2 mode=$3
-    shift 3
+run() { # name platform misra|nomisra report-regex files...
+    local name=$1 platform=$2 mode=$3 report=$4
+    shift 4
     local files=("$@")
     local supp="$out/$name.supp" log="$out/$name.log"
     mkdir -p "$out/$name"
@@ -47,30 +52,31 @@ run() { # name platform files... (after --)
         --cppcheck-build-dir="$out/$name" --suppressions-list="$supp" "${files[@]}" > "$log" 2>&1
     pairs+=("$supp" "$log")
     local f
-    f=$(findings "$log")
+    f=$(findings "$log" "$report")
     if [[ -n $f ]]; then
         echo "$f"
         echo "cppcheck ($name): $(echo "$f" | wc -l) finding(s)"
         return 1
     fi
-    echo "cppcheck ($name): ${#files[@]} files clean"
+    echo "cppcheck ($name): ${#files[@]} files analysed, clean"
 }
 
 read -r -a target <<< "${TARGET_SRCS:-}"
+read -r -a m4 <<< "${M4_SRCS:-}"
 read -r -a linux <<< "${LINUX_SRCS:-}"
 read -r -a gen <<< "${GEN_SRCS:-}"
 
-echo "cppcheck + MISRA C:2012 addon: ${#target[@]} target files (arm32)"
-run target arm32-wchar_t4 misra "${target[@]}" || rc=1
+echo "cppcheck + MISRA C:2012 addon: target program, ${#target[@]} files (arm32)"
+run target arm32-wchar_t4 misra "firmware/" "${target[@]}" "${m4[@]}" || rc=1
 if ((${#linux[@]})); then
-    echo "cppcheck + MISRA C:2012 addon: ${#linux[@]} Linux port files (unix64)"
-    run linux unix64 misra "${linux[@]}" || rc=1
+    echo "cppcheck + MISRA C:2012 addon: Linux daemon, ${#linux[@]} port files + the core and CAN code (unix64)"
+    run linux unix64 misra "$LINUX_PORT/" "${target[@]}" "${linux[@]}" || rc=1
 else
     echo "cppcheck: Linux port SKIPPED: $LINUX_PORT/*.c does not exist yet"
 fi
 if ((${#gen[@]})); then
     echo "cppcheck (its own checks, no MISRA addon): generated codec ${gen[*]}"
-    run gen arm32-wchar_t4 nomisra "${gen[@]}" || rc=1
+    run gen arm32-wchar_t4 nomisra "firmware/" "${gen[@]}" || rc=1
     mkdir -p "$out/genmisra"
     "$CPPCHECK" --std=c99 -q "${misra[@]}" --platform=arm32-wchar_t4 $INC --suppress=missingIncludeSystem \
         --cppcheck-build-dir="$out/genmisra" --template='{id}' "${gen[@]}" 2>&1 | grep '^misra-' | sort | uniq -c \

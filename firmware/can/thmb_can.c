@@ -5,6 +5,9 @@
  */
 #include "thmb_can.h"
 
+#include "thmb_rx.h"
+#include "thmb_tx.h"
+
 uint32_t thmb_can_cob_id(uint32_t dbc_id, uint8_t node)
 {
     uint32_t id = dbc_id & THMB_CAN_SFF_MASK;
@@ -33,4 +36,17 @@ const char *thmb_can_reason_name(int reason)
     default: name = "UNKNOWN"; break;
     }
     return name;
+}
+
+size_t thmb_can_sizeof(int which)
+{
+    size_t n = 0U;
+    switch (which) {
+    case 0: n = sizeof(thmb_rx_t); break;
+    case 1: n = sizeof(thmb_tx_t); break;
+    case 2: n = sizeof(thmb_rx_cycle_t); break;
+    case 3: n = sizeof(thmb_can_frame_t); break;
+    default: n = 0U; break;
+    }
+    return n;
 }

@@ -60,6 +60,12 @@ typedef enum {
 /** COB-ID of a DBC identifier for `node`: SYNC unchanged, else (dbc_id & ~0x7F) | node. Cannot fail. */
 uint32_t thmb_can_cob_id(uint32_t dbc_id, uint8_t node);
 
+/**
+ * Size of a CAN-layer type, for bindings that allocate or mirror them (host/thmb_host/can_transport.py):
+ * 0 thmb_rx_t, 1 thmb_tx_t, 2 thmb_rx_cycle_t, 3 thmb_can_frame_t; 0 for other values. Cannot fail.
+ */
+size_t thmb_can_sizeof(int which);
+
 /** Short name of a reason ("ACCEPTED", "UNKNOWN_ID", ...), "UNKNOWN" otherwise. Cannot fail. */
 const char *thmb_can_reason_name(int reason);
 

@@ -13,7 +13,7 @@
 #define TX_MAGIC 0x74685458UL /* "thTX" */
 #define E2E_OFF_PDO 0U        /* E2E header offset of Status and Telemetry */
 #define E2E_OFF_TAIL 6U       /* E2E header offset of EMCY and Heartbeat (bytes 6-7) */
-#define TEL_VALUES 13U        /* float32 signals of a Telemetry frame */
+#define TEL_VALUES 15U        /* float32 signals of a Telemetry frame */
 
 static const uint32_t dbc_ids[THMB_TX_KINDS] = {
     THMB_FRAMES_STATUS_FRAME_ID,       THMB_FRAMES_TELEMETRY_J1_FRAME_ID, THMB_FRAMES_TELEMETRY_J2_FRAME_ID,
@@ -73,9 +73,14 @@ static uint8_t bit(bool b)
     return b ? 1U : 0U;
 }
 
+static uint16_t low16(uint32_t v)
+{
+    return (uint16_t)(v & 0xFFFFU);
+}
+
 static thmb_status_t build_status(thmb_tx_t *tx, thmb_status_t step_status, const thmb_output_t *out,
                                   const thmb_rx_cycle_t *cyc, const uint32_t c[THMB_CAN_REASONS],
-                                  thmb_can_frame_t *f)
+                                  const thmb_diag_t *diag, thmb_can_frame_t *f)
 {
     struct thmb_frames_status_t m;
     thmb_status_t st = THMB_OK;
@@ -117,17 +122,21 @@ static thmb_status_t build_status(thmb_tx_t *tx, thmb_status_t step_status, cons
     m.tach_sample1 = jo[0].tach.sample;
     m.tach_sample2 = jo[1].tach.sample;
     m.tach_sample3 = jo[2].tach.sample;
-    m.rej_unknown_id = c[THMB_CAN_REJ_UNKNOWN_ID];
-    m.rej_length = c[THMB_CAN_REJ_LENGTH];
-    m.rej_crc = c[THMB_CAN_REJ_CRC];
-    m.rej_repeated = c[THMB_CAN_REJ_REPEATED];
-    m.rej_sequence = c[THMB_CAN_REJ_SEQUENCE];
-    m.rej_nonfinite = c[THMB_CAN_REJ_NONFINITE];
-    m.rej_range = c[THMB_CAN_REJ_RANGE];
-    m.rej_late = c[THMB_CAN_REJ_LATE];
-    m.rej_early = c[THMB_CAN_REJ_EARLY];
-    m.rej_duplicate = c[THMB_CAN_REJ_DUPLICATE];
-    m.missing = c[THMB_CAN_MISSING];
+    /* 16-bit wrapping counters on the wire (the receiver differences consecutive Status frames). */
+    m.rej_unknown_id = low16(c[THMB_CAN_REJ_UNKNOWN_ID]);
+    m.rej_length = low16(c[THMB_CAN_REJ_LENGTH]);
+    m.rej_crc = low16(c[THMB_CAN_REJ_CRC]);
+    m.rej_repeated = low16(c[THMB_CAN_REJ_REPEATED]);
+    m.rej_sequence = low16(c[THMB_CAN_REJ_SEQUENCE]);
+    m.rej_nonfinite = low16(c[THMB_CAN_REJ_NONFINITE]);
+    m.rej_range = low16(c[THMB_CAN_REJ_RANGE]);
+    m.rej_late = low16(c[THMB_CAN_REJ_LATE]);
+    m.rej_early = low16(c[THMB_CAN_REJ_EARLY]);
+    m.rej_duplicate = low16(c[THMB_CAN_REJ_DUPLICATE]);
+    m.missing = low16(c[THMB_CAN_MISSING]);
+    m.cost_last_ns = diag->cost_last;
+    m.cost_worst_ns = diag->cost_worst;
+    m.overruns = diag->overruns;
     /* Range checks of every signal narrower than its struct member (the pack only masks). */
     const bool ok = status_fits((int32_t)step_status) && (out->flags <= 0xFFFFU) &&
                     thmb_frames_status_isolation1_is_in_range(m.isolation1) &&
@@ -174,17 +183,18 @@ static void tel_values(const thmb_joint_out_t *jo, float v[TEL_VALUES])
     v[10] = jo->q_unc;
     v[11] = jo->qd_unc;
     v[12] = jo->u;
+    v[13] = jo->f_bound;
+    v[14] = jo->jerk;
 }
 
-static thmb_status_t build_tel_j1(thmb_tx_t *tx, uint32_t cycle, const thmb_joint_out_t *jo, uint32_t extra,
-                                  thmb_can_frame_t *f)
+static thmb_status_t build_tel_j1(thmb_tx_t *tx, uint32_t cycle, const thmb_joint_out_t *jo, thmb_can_frame_t *f)
 {
     struct thmb_frames_telemetry_j1_t m;
     float v[TEL_VALUES];
     thmb_status_t st = THMB_ERR_RANGE;
     tel_values(jo, v);
     (void)memset(&m, 0, sizeof(m));
-    m.cycle = cycle;
+    m.cycle_low = low16(cycle);
     m.enc_residual = v[0];
     m.enc_lo = v[1];
     m.enc_hi = v[2];
@@ -198,7 +208,8 @@ static thmb_status_t build_tel_j1(thmb_tx_t *tx, uint32_t cycle, const thmb_join
     m.q_unc = v[10];
     m.qd_unc = v[11];
     m.u = v[12];
-    m.cost_last_ns = extra;
+    m.f_bound = v[13];
+    m.jerk = v[14];
     if (thmb_frames_telemetry_j1_enc_residual_is_in_range(m.enc_residual) &&
         thmb_frames_telemetry_j1_enc_lo_is_in_range(m.enc_lo) && thmb_frames_telemetry_j1_enc_hi_is_in_range(m.enc_hi) &&
         thmb_frames_telemetry_j1_enc_ratio_is_in_range(m.enc_ratio) &&
@@ -209,7 +220,8 @@ static thmb_status_t build_tel_j1(thmb_tx_t *tx, uint32_t cycle, const thmb_join
         thmb_frames_telemetry_j1_q_valid_is_in_range(m.q_valid) &&
         thmb_frames_telemetry_j1_qd_valid_is_in_range(m.qd_valid) &&
         thmb_frames_telemetry_j1_q_unc_is_in_range(m.q_unc) && thmb_frames_telemetry_j1_qd_unc_is_in_range(m.qd_unc) &&
-        thmb_frames_telemetry_j1_u_is_in_range(m.u)) {
+        thmb_frames_telemetry_j1_u_is_in_range(m.u) && thmb_frames_telemetry_j1_f_bound_is_in_range(m.f_bound) &&
+        thmb_frames_telemetry_j1_jerk_is_in_range(m.jerk)) {
         const uint8_t counter = take_counter(tx, THMB_TX_TELEMETRY_J1);
         m.alive_counter = counter;
         const int n = thmb_frames_telemetry_j1_pack(f->data, &m, sizeof(f->data));
@@ -218,15 +230,14 @@ static thmb_status_t build_tel_j1(thmb_tx_t *tx, uint32_t cycle, const thmb_join
     return st;
 }
 
-static thmb_status_t build_tel_j2(thmb_tx_t *tx, uint32_t cycle, const thmb_joint_out_t *jo, uint32_t extra,
-                                  thmb_can_frame_t *f)
+static thmb_status_t build_tel_j2(thmb_tx_t *tx, uint32_t cycle, const thmb_joint_out_t *jo, thmb_can_frame_t *f)
 {
     struct thmb_frames_telemetry_j2_t m;
     float v[TEL_VALUES];
     thmb_status_t st = THMB_ERR_RANGE;
     tel_values(jo, v);
     (void)memset(&m, 0, sizeof(m));
-    m.cycle = cycle;
+    m.cycle_low = low16(cycle);
     m.enc_residual = v[0];
     m.enc_lo = v[1];
     m.enc_hi = v[2];
@@ -240,7 +251,8 @@ static thmb_status_t build_tel_j2(thmb_tx_t *tx, uint32_t cycle, const thmb_join
     m.q_unc = v[10];
     m.qd_unc = v[11];
     m.u = v[12];
-    m.cost_worst_ns = extra;
+    m.f_bound = v[13];
+    m.jerk = v[14];
     if (thmb_frames_telemetry_j2_enc_residual_is_in_range(m.enc_residual) &&
         thmb_frames_telemetry_j2_enc_lo_is_in_range(m.enc_lo) && thmb_frames_telemetry_j2_enc_hi_is_in_range(m.enc_hi) &&
         thmb_frames_telemetry_j2_enc_ratio_is_in_range(m.enc_ratio) &&
@@ -251,7 +263,8 @@ static thmb_status_t build_tel_j2(thmb_tx_t *tx, uint32_t cycle, const thmb_join
         thmb_frames_telemetry_j2_q_valid_is_in_range(m.q_valid) &&
         thmb_frames_telemetry_j2_qd_valid_is_in_range(m.qd_valid) &&
         thmb_frames_telemetry_j2_q_unc_is_in_range(m.q_unc) && thmb_frames_telemetry_j2_qd_unc_is_in_range(m.qd_unc) &&
-        thmb_frames_telemetry_j2_u_is_in_range(m.u)) {
+        thmb_frames_telemetry_j2_u_is_in_range(m.u) && thmb_frames_telemetry_j2_f_bound_is_in_range(m.f_bound) &&
+        thmb_frames_telemetry_j2_jerk_is_in_range(m.jerk)) {
         const uint8_t counter = take_counter(tx, THMB_TX_TELEMETRY_J2);
         m.alive_counter = counter;
         const int n = thmb_frames_telemetry_j2_pack(f->data, &m, sizeof(f->data));
@@ -260,15 +273,14 @@ static thmb_status_t build_tel_j2(thmb_tx_t *tx, uint32_t cycle, const thmb_join
     return st;
 }
 
-static thmb_status_t build_tel_j3(thmb_tx_t *tx, uint32_t cycle, const thmb_joint_out_t *jo, uint32_t extra,
-                                  thmb_can_frame_t *f)
+static thmb_status_t build_tel_j3(thmb_tx_t *tx, uint32_t cycle, const thmb_joint_out_t *jo, thmb_can_frame_t *f)
 {
     struct thmb_frames_telemetry_j3_t m;
     float v[TEL_VALUES];
     thmb_status_t st = THMB_ERR_RANGE;
     tel_values(jo, v);
     (void)memset(&m, 0, sizeof(m));
-    m.cycle = cycle;
+    m.cycle_low = low16(cycle);
     m.enc_residual = v[0];
     m.enc_lo = v[1];
     m.enc_hi = v[2];
@@ -282,7 +294,8 @@ static thmb_status_t build_tel_j3(thmb_tx_t *tx, uint32_t cycle, const thmb_join
     m.q_unc = v[10];
     m.qd_unc = v[11];
     m.u = v[12];
-    m.overruns = extra;
+    m.f_bound = v[13];
+    m.jerk = v[14];
     if (thmb_frames_telemetry_j3_enc_residual_is_in_range(m.enc_residual) &&
         thmb_frames_telemetry_j3_enc_lo_is_in_range(m.enc_lo) && thmb_frames_telemetry_j3_enc_hi_is_in_range(m.enc_hi) &&
         thmb_frames_telemetry_j3_enc_ratio_is_in_range(m.enc_ratio) &&
@@ -293,7 +306,8 @@ static thmb_status_t build_tel_j3(thmb_tx_t *tx, uint32_t cycle, const thmb_join
         thmb_frames_telemetry_j3_q_valid_is_in_range(m.q_valid) &&
         thmb_frames_telemetry_j3_qd_valid_is_in_range(m.qd_valid) &&
         thmb_frames_telemetry_j3_q_unc_is_in_range(m.q_unc) && thmb_frames_telemetry_j3_qd_unc_is_in_range(m.qd_unc) &&
-        thmb_frames_telemetry_j3_u_is_in_range(m.u)) {
+        thmb_frames_telemetry_j3_u_is_in_range(m.u) && thmb_frames_telemetry_j3_f_bound_is_in_range(m.f_bound) &&
+        thmb_frames_telemetry_j3_jerk_is_in_range(m.jerk)) {
         const uint8_t counter = take_counter(tx, THMB_TX_TELEMETRY_J3);
         m.alive_counter = counter;
         const int n = thmb_frames_telemetry_j3_pack(f->data, &m, sizeof(f->data));
@@ -358,7 +372,7 @@ thmb_status_t thmb_tx_cycle(thmb_tx_t *tx, thmb_status_t step_status, const thmb
         uint32_t n = 0U;
         const uint32_t cycle = cyc->in.cycle;
         (void)memset(frames, 0, sizeof(thmb_can_frame_t) * THMB_TX_MAX_FRAMES);
-        if (build_status(tx, step_status, out, cyc, rx_counters, &frames[n]) == THMB_OK) {
+        if (build_status(tx, step_status, out, cyc, rx_counters, diag, &frames[n]) == THMB_OK) {
             n++;
         } else {
             st = THMB_ERR_RANGE;
@@ -376,15 +390,15 @@ thmb_status_t thmb_tx_cycle(thmb_tx_t *tx, thmb_status_t step_status, const thmb
                 }
             }
         }
-        const thmb_status_t t1 = build_tel_j1(tx, cycle, &out->joint[0], diag->cost_last, &frames[n]);
+        const thmb_status_t t1 = build_tel_j1(tx, cycle, &out->joint[0], &frames[n]);
         if (t1 == THMB_OK) {
             n++;
         }
-        const thmb_status_t t2 = build_tel_j2(tx, cycle, &out->joint[1], diag->cost_worst, &frames[n]);
+        const thmb_status_t t2 = build_tel_j2(tx, cycle, &out->joint[1], &frames[n]);
         if (t2 == THMB_OK) {
             n++;
         }
-        const thmb_status_t t3 = build_tel_j3(tx, cycle, &out->joint[2], diag->overruns, &frames[n]);
+        const thmb_status_t t3 = build_tel_j3(tx, cycle, &out->joint[2], &frames[n]);
         if (t3 == THMB_OK) {
             n++;
         }

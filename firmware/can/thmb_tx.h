@@ -4,12 +4,14 @@
  *
  * Per closed cycle, thmb_tx_cycle() builds, in this send order:
  *   1. Status      (0x180 + node)  step status, valid-sample bits, flags, per-joint isolation / fault /
- *                                  checked / tests / sample bits, the receive counters (thmb_rx)
+ *                                  checked / tests / sample bits, the receive counters (thmb_rx, modulo
+ *                                  2^16 on the wire), the step cost (last, worst) and the overrun count
  *   2. EMCY        (0x080 + node)  one per joint whose isolation changed this cycle (step status THMB_OK):
  *                                  to PENDING 0x7300, ENCODER 0x7320, TACHO 0x7310, BOTH 0x7300 (Sensor = 4),
  *                                  back to NONE 0x0000 (error reset); CiA 301 layout (docs/frames.md)
  *   3. TelemetryJ1..J3 (0x280/0x380/0x480 + node)  residuals, bounds, ratios, validated values,
- *                                  uncertainties and u of each joint, float32 bit-for-bit
+ *                                  uncertainties, u, f_bound and jerk of each joint, float32 bit-for-bit
+ *                                  (with the low 16 bits of the cycle)
  * Every frame is packed by the generated codec (thmb_frames.h) after a range check of every signal
  * (the generated pack masks but never checks), then E2E-protected (thmb_e2e.h) with its own alive counter.
  * A frame whose check fails is left out (never sent half-right) and THMB_ERR_RANGE is returned.

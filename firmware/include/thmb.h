@@ -99,7 +99,9 @@ typedef struct {
     float tach_noise[THMB_NJ];  /**< bound on |tachometer error| [rad/s] */
     float tau_margin[THMB_NJ];  /**< bound on unmodelled joint torque (dropped inertia products, friction,
                                      sensor-induced torque error) [N*m] */
-    float jerk_bound[THMB_NJ];  /**< bound on |d qdd/dt| of the true motion inside one step [rad/s^3] */
+    float jerk_bound[THMB_NJ];  /**< allowance for the intra-step jerk that the rigid-body model does not explain
+                                     (rate of unmodelled torque through M^-1) [rad/s^3]; the model part of
+                                     |d qdd/dt| is bounded online and added (thmb_joint_out_t.jerk) */
     float q_limit[THMB_NJ];     /**< |q| above this is out of range [rad] */
     float qd_limit[THMB_NJ];    /**< |qd| above this is out of range [rad/s] */
     float qdd_limit[THMB_NJ];   /**< |qdd_d| above this is out of range [rad/s^2] */
@@ -145,6 +147,8 @@ typedef struct {
     float q_unc;             /**< bound on |q_valid - q| [rad] */
     float qd_unc;            /**< bound on |qd_valid - qd| [rad/s] */
     float u;                 /**< parametric forcing bound of this step [rad/s^2] */
+    float f_bound;           /**< bound on |qdd - v| over the coming step, all terms (u included) [rad/s^2] */
+    float jerk;              /**< bound on |d qdd/dt| inside the coming step: model part + cfg.jerk_bound [rad/s^3] */
     uint8_t isolation;       /**< thmb_isolation_t */
 } thmb_joint_out_t;
 
@@ -177,7 +181,8 @@ typedef struct {
     float q_hold, qd_hold;  /* last raw sample that passed validation (the controller's values without substitution) */
     float q_prev, qd_prev;  /* raw samples of the last step (meaningful when prev_enc / prev_tach) */
     float v;                /* commanded acceleration of the last step */
-    float f_bound;          /* bound on |qdd - v| during the last step (all terms) */
+    float f_bound;          /* bound on |qdd(t_k+) - v| of the last step (all terms) */
+    float j_bound;          /* bound on |d qdd/dt| inside the last step */
     float d_bound;          /* bound on the envelope input Kp n_q + Kd n_v - (qdd - v) of the last step */
     float q_des, qd_des, qdd_des; /* desired sample of the last step */
     float env_e, env_ed;    /* nominal error prediction of the envelope */
@@ -190,7 +195,8 @@ typedef struct {
     uint32_t hist_enc, hist_tach, hist_joint; /* persistence histories (bit 0 = this step) */
     uint16_t win_n;         /* steps in the current window */
     uint8_t isolation;      /* thmb_isolation_t */
-    bool have_prev;         /* the last step left a validated state and model bounds: tests can run */
+    bool state_ok;          /* the validated state of the last step is known (substitutes can propagate it) */
+    bool have_prev;         /* ... and the model bounds of the last step are valid: the tests can run */
     bool have_hold;         /* q_hold/qd_hold hold a sample */
     bool prev_enc, prev_tach; /* the raw samples of the last step were accepted and the sensors healthy */
     bool env_on;            /* the envelope is seeded */
@@ -235,6 +241,8 @@ typedef struct {
     thmb_diag_t diag;
     float dp_max;       /* max_j dp_j (PAPER_L2) */
     float lambda_lo;    /* lower bound of the smallest eigenvalue of M^(q) over all q [kg m^2] */
+    float eps_amp;      /* eps / (1 - eps) of the current step, eps >= ||M^(q_v)^-1 (M(q(t)) - M^(q_v))||_inf */
+    float a_guess;      /* a priori bound of |qdd| inside the current step (checked after the jerk bound) */
     uint32_t pmask;     /* persistence window mask (persist_n low bits) */
     uint32_t last_cycle;
     uint32_t magic;

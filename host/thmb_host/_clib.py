@@ -91,6 +91,8 @@ class JointOut(C.Structure):
         ("q_unc", C.c_float),
         ("qd_unc", C.c_float),
         ("u", C.c_float),
+        ("f_bound", C.c_float),
+        ("jerk", C.c_float),
         ("isolation", C.c_uint8),
     ]
 

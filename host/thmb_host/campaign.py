@@ -6,7 +6,9 @@ A campaign crosses
 * trajectories (named: ``paper``, ``multisine``, ``minjerk``, optionally started at a phase offset),
 * controller gains (e.g. critically damped Kp 400 Kd 40 and underdamped Kp 400 Kd 10),
 * faults x fault times (fault runs), and
-* monitor modes (BOX, PAPER_L2, FIXED: run side by side on the same closed-loop run; substitution is off),
+* monitor modes (BOX, PAPER_L2, FIXED). Fault-free runs feed every mode the same closed-loop run (substitution
+  off, so the plant does not depend on the monitor); fault runs use substitution by default (the fault-tolerant
+  set-up: after isolation the controller runs on the substituted sensor), so each mode closes its own loop,
 
 runs every job on all cores (multiprocessing, tqdm progress bar) and reports per mode: false alarms (count and
 per-checked-sample rate, runs with a false alarm), false detections, detection rate, correct isolation rate,
@@ -98,7 +100,8 @@ def fault_free_jobs(base: Scenario, trajectories, gains, draws, modes, start=0, 
     return jobs
 
 
-def fault_jobs(base: Scenario, trajectories, gains, faults, times, draws, modes, start=0, noise_seed=0) -> list[Job]:
+def fault_jobs(base: Scenario, trajectories, gains, faults, times, draws, modes, start=0, noise_seed=0,
+               substitution: bool = True) -> list[Job]:
     """faults: list of dicts (joint, sensor, kind, size, ...) without onset_s; times: onset times [s]."""
     jobs = []
     i = start
@@ -111,7 +114,7 @@ def fault_jobs(base: Scenario, trajectories, gains, faults, times, draws, modes,
                         fd = dict(f)
                         fd["onset_s"] = float(t_on)
                         s = base.with_changes(trajectory=trajectory_table(*tt), kp=np.full(NJ, float(kp)),
-                                              kd=np.full(NJ, float(kd)), faults=[fd],
+                                              kd=np.full(NJ, float(kd)), faults=[fd], substitution=substitution,
                                               noise_seed=int(noise_seed * 7919 + i), **ch)
                         s.name = f"f-{tt[0]}-kd{kd:g}-j{f['joint']}-{f['sensor']}-{f['kind']}-t{t_on:g}-{label}"
                         jobs.append(Job(i, "fault", s, tuple(modes),
@@ -130,16 +133,24 @@ def _compact(rep: dict) -> dict:
             "faults": [{k: f[k] for k in ("joint", "sensor", "kind", "onset_cycle", "detected_cycle",
                                           "latency_cycles", "isolated_sensor", "isolation_correct",
                                           "declared_before_onset")} for f in rep["faults"]],
+            "secondary_alarms": s["secondary_alarm_count"], "secondary_detections": s["secondary_detection_count"],
             "diverged": s["diverged"], "cycles": s["cycles"], "jerk_max": s["jerk_max"],
-            "jerk_bound": s["jerk_bound"], "tracking_error_max": s["tracking_error_max"]}
+            "jerk_ratio": s["jerk_ratio_max"], "jerk_ok": s["jerk_bound_holds"],
+            "jerk_violation": s["jerk_bound_first_violation"], "tracking_error_max": s["tracking_error_max"]}
 
 
 def run_job(job: Job) -> dict:
     """Runs one job; returns {index, group, labels, modes: {mode: compact result}, wall_s} (never raises)."""
     t0 = time.perf_counter()
     try:
-        sim = runner.simulate(job.scenario, modes=list(job.modes), check_config=False)
-        res = {m: _compact(rp.build_report(sim, m)) for m in job.modes}
+        if job.scenario.substitution:      # the monitor closes the loop: one closed-loop run per mode
+            res = {}
+            for m in job.modes:
+                sim = runner.simulate(job.scenario.with_mode(m), modes=[m], check_config=False)
+                res[m] = _compact(rp.build_report(sim, m))
+        else:                              # one run, every mode fed the same inputs
+            sim = runner.simulate(job.scenario, modes=list(job.modes), check_config=False)
+            res = {m: _compact(rp.build_report(sim, m)) for m in job.modes}
         err = None
     except Exception as e:  # noqa: BLE001 - reported per job
         res, err = {}, f"{type(e).__name__}: {e}"
@@ -147,7 +158,20 @@ def run_job(job: Job) -> dict:
             "modes": res, "error": err, "wall_s": time.perf_counter() - t0}
 
 
-def _pool_map(fn, items, jobs: int | None, desc: str, progress: bool):
+class _Indexed:
+    """Picklable wrapper: (i, item) -> (i, fn(item))."""
+
+    def __init__(self, fn):
+        self.fn = fn
+
+    def __call__(self, pair):
+        i, it = pair
+        return i, self.fn(it)
+
+
+def pool_map(fn, items, jobs: int | None = None, desc: str = "runs", progress: bool = True) -> list:
+    """[fn(x) for x in items] on ``jobs`` processes (default: all cores), results in item order, tqdm bar."""
+    items = list(items)
     n = len(items)
     jobs = jobs or os.cpu_count() or 1
     out = [None] * n
@@ -163,9 +187,9 @@ def _pool_map(fn, items, jobs: int | None, desc: str, progress: bool):
                 bar.update(1)
     else:
         ctx = mp.get_context("fork")
-        chunk = max(1, min(16, n // (jobs * 8) or 1))
-        with ctx.Pool(jobs) as pool:
-            for i, r in pool.imap(fn, items, chunksize=chunk):
+        chunk = max(1, min(8, n // (jobs * 8)))
+        with ctx.Pool(min(jobs, n)) as pool:
+            for i, r in pool.imap_unordered(_Indexed(fn), enumerate(items), chunksize=chunk):
                 out[i] = r
                 if bar:
                     bar.update(1)
@@ -174,25 +198,9 @@ def _pool_map(fn, items, jobs: int | None, desc: str, progress: bool):
     return out
 
 
-def _indexed(fn):
-    return _Indexed(fn)
-
-
-class _Indexed:
-    def __init__(self, fn):
-        self.fn = fn
-
-    def __call__(self, pair):
-        i, it = pair
-        return i, self.fn(it)
-
-
 def run_jobs(jobs_list: list[Job], jobs: int | None = None, progress: bool = True, desc: str = "runs") -> list[dict]:
     """Runs jobs in parallel; results in job order."""
-    items = list(enumerate(jobs_list))
-    if (jobs or os.cpu_count() or 1) <= 1 or len(items) <= 1:
-        return [run_job(j) for j in jobs_list]
-    return _pool_map(_Indexed(run_job), items, jobs, desc, progress)
+    return pool_map(run_job, jobs_list, jobs, desc, progress)
 
 
 # ---------------------------------------------------------------------------------------------------- bisection
@@ -323,6 +331,10 @@ def summarize(results: list[dict], modes, mdd: list[dict] | None = None) -> dict
                 if f["isolation_correct"]:
                     iso += 1
         jerk = [max(r["modes"][m]["jerk_max"]) for r in results if m in r["modes"]]
+        jviol = sum(1 for r in results if m in r["modes"] and not r["modes"][m]["jerk_ok"])
+        jratio = [max(r["modes"][m]["jerk_ratio"]) for r in results if m in r["modes"]]
+        sec = sum(r["modes"][m]["secondary_alarms"] for r in fr)
+        sec_runs = sum(1 for r in fr if r["modes"][m]["secondary_alarms"] or r["modes"][m]["secondary_detections"])
         pm = {
             "fault_free_runs": len(ff), "false_alarm_count_fault_free": ff_fa, "checked_samples_fault_free": ff_chk,
             "false_alarm_rate_fault_free": ff_fa / ff_chk if ff_chk else 0.0,
@@ -332,7 +344,9 @@ def summarize(results: list[dict], modes, mdd: list[dict] | None = None) -> dict
             "fault_runs": len(fr), "faults": n_f, "detected": det, "detection_rate": det / n_f if n_f else None,
             "isolated_correctly": iso, "isolation_rate": iso / n_f if n_f else None,
             "latency_p50": _pct(lat, 50), "latency_p99": _pct(lat, 99), "latency_max": max(lat) if lat else None,
-            "jerk_max": max(jerk) if jerk else None,
+            "jerk_max": max(jerk) if jerk else None, "runs_jerk_bound_exceeded": jviol,
+            "jerk_ratio_max": max(jratio) if jratio else None,
+            "secondary_alarms": sec, "fault_runs_with_secondary_alarm": sec_runs,
             "diverged_runs": sum(1 for r in results if m in r["modes"] and r["modes"][m]["diverged"]),
         }
         if mdd:
@@ -373,7 +387,10 @@ def table(summary: dict) -> str:
         ("latency p50 [cycles]", "latency_p50", "g"),
         ("latency p99 [cycles]", "latency_p99", "g"),
         ("latency max [cycles]", "latency_max", "g"),
+        ("fault runs with secondary alarms", "fault_runs_with_secondary_alarm", "g"),
         ("max intra-step |jerk| [rad/s^3]", "jerk_max", "g"),
+        ("max plant jerk / monitor jerk bound", "jerk_ratio_max", "g"),
+        ("runs exceeding the monitor's jerk bound", "runs_jerk_bound_exceeded", "g"),
     ]
     pm = summary["per_mode"]
     mdd_keys = []
@@ -431,6 +448,7 @@ class Campaign:
     fault_times: tuple = (0.3, 0.55)
     fault_draws: int = 1
     fault_sizes: dict = field(default_factory=lambda: dict(DEFAULT_FAULT_SIZES))
+    fault_substitution: bool = True
     modes: tuple = MODES
     mdd: bool = True
     mdd_times: tuple = (0.3, 0.55)
@@ -452,7 +470,7 @@ class Campaign:
         fdraws = param_draws(self.fault_draws, (), self.seed + 1)
         times = [t for t in self.fault_times if t < self.duration_s]
         jobs += fault_jobs(base, self.trajectories, self.gains, faults, times, fdraws, self.modes,
-                           start=len(jobs), noise_seed=self.seed)
+                           start=len(jobs), noise_seed=self.seed, substitution=self.fault_substitution)
         return jobs
 
     def run(self, out_dir=None, progress: bool = True) -> dict:
@@ -462,10 +480,10 @@ class Campaign:
         mdd = None
         if self.mdd:
             base = base_scenario(self.base, max(self.duration_s, max(self.mdd_times) + 0.6))
-            base = base.with_changes(param_error="random", param_seed=self.seed)
+            base = base.with_changes(param_error="random", param_seed=self.seed,
+                                     substitution=self.fault_substitution)
             tasks = mdd_tasks(base, self.modes, [t for t in self.mdd_times])
-            mdd = _pool_map(_Indexed(run_mdd), list(enumerate(tasks)), self.jobs, "bisection", progress) \
-                if (self.jobs or os.cpu_count() or 1) > 1 else [run_mdd(t) for t in tasks]
+            mdd = pool_map(run_mdd, tasks, self.jobs, "bisection", progress)
         summary = summarize(results, self.modes, mdd)
         wall = time.perf_counter() - t0
         meta = {"seed": self.seed, "jobs": len(jl), "duration_s": self.duration_s,

@@ -19,6 +19,10 @@ MODE_TITLES = {"box": "BOX (exact box bound)", "paper-l2": "PAPER_L2 (paper's si
 
 
 def _plt():
+    import warnings
+
+    # matplotlib 3.10 still calls pyparsing's camelCase names (PyparsingDeprecationWarning); not ours to fix
+    warnings.filterwarnings("ignore", message=r".*deprecated - use", module=r"matplotlib\..*")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -80,17 +84,10 @@ def fig2(trace, faults, path, title=None, zoom_s: float = 0.03) -> None:
            title=title or f"Thresholds for joint 1 encoder ({trace.mode.upper()})")
     if f1:
         t0 = f1[0]["onset_s"]
-        _panel(axes[1], trace, "enc", 0, t_range=(t0 - zoom_s, t0 + zoom_s), unit="rad", faults=f1,
-               title=f"zoom: {t0 - zoom_s:.3f} .. {t0 + zoom_s:.3f} s")
-        r = trace.a["enc_residual"][:, 0]
-        t = trace.a["t"]
-        pre = (t >= t0 - zoom_s) & (t <= t0)
-        post = (t > t0) & (t <= t0 + zoom_s)
-        if np.any(pre) and np.any(post):
-            _, _, lo, hi = _chan(trace, "enc", 0)
-            span = max(np.nanmax(np.abs(np.concatenate([r[pre], lo[pre], hi[pre]]))), 1e-12)
-            top = max(span * 4.0, np.nanmax(np.abs(r[post])) * 1.1)
-            axes[1].set_ylim(-top, top)
+        rng = (t0 - zoom_s, t0 + zoom_s / 6.0)
+        _panel(axes[1], trace, "enc", 0, t_range=rng, unit="rad", faults=f1,
+               title=f"zoom: {rng[0]:.3f} .. {rng[1]:.3f} s")
+        _zoom_ylim(axes[1], trace, "enc", 0, t0, rng)
     else:
         _panel(axes[1], trace, "enc", 0, t_range=(0.0, min(0.1, trace.a["t"][-1])), unit="rad",
                title="zoom: first 0.1 s")
@@ -101,6 +98,21 @@ def fig2(trace, faults, path, title=None, zoom_s: float = 0.03) -> None:
     plt.close(fig)
 
 
+def _zoom_ylim(ax, trace, ch, j, t0, rng, post_samples: int = 4) -> None:
+    """y range: the pre-fault bounds visible (x3) and the first few faulty samples."""
+    t = trace.a["t"]
+    r = trace.a[f"{ch}_residual"][:, j]
+    _, _, lo, hi = _chan(trace, ch, j)
+    pre = (t >= rng[0]) & (t <= t0)
+    post = np.nonzero(t > t0)[0][:post_samples]
+    if not np.any(pre):
+        return
+    span = np.nanmax(np.abs(np.concatenate([r[pre], lo[pre], hi[pre]])))
+    span = span if np.isfinite(span) and span > 0 else 1e-9
+    top = max(3.0 * span, 1.3 * (np.nanmax(np.abs(r[post])) if len(post) else 0.0))
+    ax.set_ylim(-top, top)
+
+
 def run_plots(trace, rep: dict, out_dir) -> list[str]:
     """The standard plots of one run into out_dir; returns their file names."""
     out = Path(out_dir)
@@ -109,13 +121,15 @@ def run_plots(trace, rep: dict, out_dir) -> list[str]:
     return ["fig1_tach_j1.png", "fig2_enc_j1.png"]
 
 
-def comparison_figure(fault_free: dict, faulty: dict, faults: list, path, zoom_s: float = 0.03) -> None:
+def comparison_figure(fault_free: dict, faulty: dict, faults_by_mode: dict, path, zoom_s: float = 0.03) -> None:
     """BOX vs PAPER_L2 vs FIXED: row 1 fault-free joint-1 tachometer (Fig. 1 style), row 2 joint-1 encoder
-    around the fault (Fig. 2 style). fault_free / faulty: {mode: Trace} of one identical run each."""
+    around the fault (Fig. 2 style). fault_free / faulty: {mode: Trace} of one identical run each;
+    faults_by_mode: {mode: report["faults"]} of the faulty run (onset and detection markers)."""
     plt = _plt()
     modes = [m for m in ("box", "paper-l2", "fixed") if m in fault_free or m in faulty]
     fig, axes = plt.subplots(2, len(modes), figsize=(5.2 * len(modes), 7.5), squeeze=False)
-    f1 = [f for f in faults if f["joint"] == 1]
+    any_f = next(iter(faults_by_mode.values()), [])
+    f1 = [f for f in any_f if f["joint"] == 1]
     for c, m in enumerate(modes):
         if m in fault_free:
             _panel(axes[0, c], fault_free[m], "tach", 0, unit="rad/s", title=f"{MODE_TITLES[m]}\n"
@@ -124,9 +138,11 @@ def comparison_figure(fault_free: dict, faulty: dict, faults: list, path, zoom_s
         if m in faulty:
             if f1:
                 t0 = f1[0]["onset_s"]
-                _panel(axes[1, c], faulty[m], "enc", 0, t_range=(t0 - zoom_s, t0 + zoom_s), unit="rad",
-                       faults=f1 if "detected_s" in f1[0] else None,
-                       title=f"joint 1 encoder, stuck at {t0:g} s")
+                rng = (t0 - zoom_s, t0 + zoom_s / 6.0)
+                fm = [f for f in faults_by_mode.get(m, f1) if f["joint"] == 1]
+                _panel(axes[1, c], faulty[m], "enc", 0, t_range=rng, unit="rad", faults=fm,
+                       title=f"joint 1 encoder, {fm[0]['kind'] if fm else 'fault'} at {t0:g} s")
+                _zoom_ylim(axes[1, c], faulty[m], "enc", 0, t0, rng)
             else:
                 _panel(axes[1, c], faulty[m], "enc", 0, unit="rad", title="joint 1 encoder")
             axes[1, c].legend(fontsize=6, loc="upper left")

@@ -4,9 +4,13 @@ Definitions used by the report (per monitor run):
 
 * an **exceedance** is a (cycle, joint, sensor) whose channel was checked and whose ``tests`` bits are non-zero
   (the residual left the interval of at least one test);
-* a **false alarm** is an exceedance on a joint with no fault yet: at a cycle before the first fault onset on
-  that joint (any sensor), or on a joint that never gets a fault;
-* a **false detection** is a joint whose isolation state leaves NONE while it has no fault yet;
+* a **false alarm** is an exceedance while the system is healthy: at a cycle before the first fault onset of the run
+  (any joint, any sensor; a fault-free run is healthy throughout);
+* a **secondary alarm** is an exceedance, after a fault elsewhere, on a joint that has no fault of its own (yet):
+  a consequence of the fault (coupling, or the arm leaving the monitor's assumptions when the controller keeps
+  using a faulty sensor), counted separately;
+* a **false detection** is a joint whose isolation state leaves NONE while the system is healthy (a **secondary
+  detection**: on a joint without a fault of its own, after a fault elsewhere);
 * a fault is **detected** at the first cycle >= its onset cycle at which its joint's isolation state is not NONE
   (the monitor declared a fault: PENDING or an isolated sensor); ``latency_cycles = detected_cycle -
   onset_cycle`` (0 = flagged on the first faulty sample); it is **isolated** to the sensor the joint's isolation
@@ -40,15 +44,15 @@ class Trace:
     ``columns()`` gives the CSV columns in order: scalar columns, then per-joint columns suffixed _j1.._j3."""
 
     PER_JOINT = ("q_des", "qd_des", "qdd_des", "q_true", "qd_true", "q_enc", "qd_tach", "enc_valid", "tach_valid",
-                 "e_true", "ed_true", "tau", "v_cmd", "jerk_max",
+                 "e_true", "ed_true", "tau", "v_cmd", "jerk_true",
                  "enc_residual", "enc_lo", "enc_hi", "enc_ratio", "enc_tests", "enc_sample", "enc_checked",
                  "enc_fault",
                  "tach_residual", "tach_lo", "tach_hi", "tach_ratio", "tach_tests", "tach_sample", "tach_checked",
                  "tach_fault",
-                 "q_valid", "qd_valid", "q_unc", "qd_unc", "u", "isolation")
+                 "q_valid", "qd_valid", "q_unc", "qd_unc", "u", "f_bound", "jerk", "isolation")
     UNITS = {"t": "s", "q_des": "rad", "qd_des": "rad/s", "qdd_des": "rad/s^2", "q_true": "rad", "qd_true": "rad/s",
              "q_enc": "rad", "qd_tach": "rad/s", "e_true": "rad", "ed_true": "rad/s", "tau": "N*m",
-             "v_cmd": "rad/s^2", "jerk_max": "rad/s^3", "enc_residual": "rad", "enc_lo": "rad", "enc_hi": "rad",
+             "v_cmd": "rad/s^2", "jerk_true": "rad/s^3", "f_bound": "rad/s^2", "jerk": "rad/s^3", "enc_residual": "rad", "enc_lo": "rad", "enc_hi": "rad",
              "tach_residual": "rad/s", "tach_lo": "rad/s", "tach_hi": "rad/s", "q_valid": "rad", "qd_valid": "rad/s",
              "q_unc": "rad", "qd_unc": "rad/s", "u": "rad/s^2"}
 
@@ -81,15 +85,24 @@ class Trace:
         a["tach_valid"] = sim.in_raw["tach_valid"][:n].astype(int)
         a["e_true"] = a["q_des"] - a["q_true"]
         a["ed_true"] = a["qd_des"] - a["qd_true"]
-        a["tau"], a["v_cmd"], a["jerk_max"] = S.tau[:n], S.v_cmd[:n], S.jerk[:n]
+        a["tau"], a["v_cmd"], a["jerk_true"] = S.tau[:n], S.v_cmd[:n], S.jerk[:n]
         for ch in ("enc", "tach"):
             for f in ("residual", "lo", "hi", "ratio"):
                 a[f"{ch}_{f}"] = jo[ch][f].astype(float)
             for f in ("tests", "sample", "checked", "fault"):
                 a[f"{ch}_{f}"] = jo[ch][f].astype(int)
-        for f in ("q_valid", "qd_valid", "q_unc", "qd_unc", "u"):
+        for f in ("q_valid", "qd_valid", "q_unc", "qd_unc", "u", "f_bound", "jerk"):
             a[f] = jo[f].astype(float)
         a["isolation"] = jo["isolation"].astype(int)
+        return cls(a, mode)
+
+    @classmethod
+    def from_csv(cls, path, mode: str) -> "Trace":
+        """A trace back from its CSV (as written by to_csv)."""
+        cols = read_csv(path)
+        a = {k: cols[k] for k in ("cycle", "t", "status", "flags")}
+        for name in cls.PER_JOINT:
+            a[name] = np.column_stack([cols[f"{name}_{_jn(j)}"] for j in range(NJ)])
         return cls(a, mode)
 
     def columns(self) -> dict:
@@ -135,11 +148,14 @@ def build_report(sim, mode: str) -> dict:
     e_true = st.des[:n, 0:3] - S.x[:n, 0:3]
     ed_true = st.des[:n, 3:6] - S.x[:n, 3:6]
 
-    # first onset per joint (any sensor)
+    # first onset per joint (any sensor) and in the run
     first_onset = np.full(NJ, n + 1, dtype=np.int64)
     for f in st.faults:
         first_onset[f.joint - 1] = min(first_onset[f.joint - 1], f.k_on)
-    healthy = np.arange(n)[:, None] < first_onset[None, :]          # (n, 3): joint has no fault yet
+    k_first = int(first_onset.min())
+    cyc = np.arange(n)[:, None]
+    healthy = np.broadcast_to(cyc < k_first, (n, NJ))                   # the whole system is healthy
+    secondary = (cyc >= k_first) & (cyc < first_onset[None, :])          # fault elsewhere, none here (yet)
 
     faults = []
     for f in st.faults:
@@ -197,12 +213,27 @@ def build_report(sim, mode: str) -> dict:
                             "value": _f(val), "bound": _f(hi if val > hi else lo), "lo": _f(lo), "hi": _f(hi),
                             "ratio": _f(c["ratio"][k, j]), "tests": int(c["tests"][k, j])})
     fa_list.sort(key=lambda a: (a["cycle"], a["joint"], a["sensor"]))
-    false_det = []
-    for j in range(NJ):
-        idx = np.nonzero((iso[:, j] != 0) & healthy[:, j])[0]
+    false_det, sec_det = [], []
+    sec_count, sec_first = 0, None
+    for ch, sensor in (("enc", "encoder"), ("tach", "tacho")):
+        c = jo[ch]
+        exc = (c["tests"] != 0) & secondary
+        sec_count += int(exc.sum())
+        idx = np.argwhere(exc)
         if len(idx):
-            k = int(idx[0])
-            false_det.append({"cycle": k, "joint": j + 1, "isolation": ISO_NAMES[int(iso[k, j])] or "none"})
+            k, j = (int(x) for x in idx[0])
+            if sec_first is None or k < sec_first["cycle"]:
+                val = float(c["residual"][k, j])
+                lo, hi = float(c["lo"][k, j]), float(c["hi"][k, j])
+                sec_first = {"cycle": k, "joint": j + 1, "sensor": sensor, "value": _f(val),
+                             "bound": _f(hi if val > hi else lo), "ratio": _f(c["ratio"][k, j]),
+                             "tests": int(c["tests"][k, j])}
+    for j in range(NJ):
+        for mask, lst in ((healthy[:, j], false_det), (secondary[:, j], sec_det)):
+            idx = np.nonzero((iso[:, j] != 0) & mask)[0]
+            if len(idx):
+                k = int(idx[0])
+                lst.append({"cycle": k, "joint": j + 1, "isolation": ISO_NAMES[int(iso[k, j])] or "none"})
 
     status_counts = {}
     for v in np.unique(mr.status[:n]):
@@ -211,12 +242,18 @@ def build_report(sim, mode: str) -> dict:
     lat = [f["latency_cycles"] for f in det]
     jerk_max = S.jerk[:n].max(axis=0) if n else np.zeros(NJ)
     jb = np.asarray(mr.config.get("jerk_bound", [math.nan] * NJ), dtype=float)
+    # the monitor's per-step bound on the intra-step jerk (thmb_joint_out_t.jerk, > 0 when it has a state)
+    jout = jo["jerk"].astype(float)
+    jh = healthy & (jout > 0)
+    jratio = np.where(jh, S.jerk[:n] / np.where(jout > 0, jout, 1.0), 0.0)
+    jviol = np.argwhere(jh & (S.jerk[:n] > jout))
     summary = {
         "cycles": int(n), "cycles_planned": int(s.n_steps), "diverged": bool(sim.diverged),
         "duration_s": n * s.dt_s,
         "false_alarm_count": fa_count, "false_alarm_rate": fa_count / checked_healthy if checked_healthy else 0.0,
         "false_alarms_listed": len(fa_list), "checked_channel_cycles": checked_healthy,
         "false_detection_count": len(false_det),
+        "secondary_alarm_count": sec_count, "secondary_detection_count": len(sec_det),
         "faults_total": len(faults), "faults_detected": len(det),
         "faults_isolated_correctly": sum(1 for f in faults if f["isolation_correct"]),
         "latency_max_cycles": max(lat) if lat else None,
@@ -225,7 +262,11 @@ def build_report(sim, mode: str) -> dict:
         "tracking_error_final": [_f(x) for x in (np.abs(e_true[-1]) if n else np.zeros(NJ))],
         "velocity_error_max": [_f(x) for x in (np.abs(ed_true).max(axis=0) if n else np.zeros(NJ))],
         "jerk_max": [_f(x) for x in jerk_max], "jerk_bound": [_f(x) for x in jb],
-        "jerk_bound_holds": bool(np.all(jerk_max <= jb)) if np.all(np.isfinite(jb)) else None,
+        "jerk_ratio_max": [_f(x) for x in (jratio.max(axis=0) if n else np.zeros(NJ))],
+        "jerk_bound_holds": not len(jviol),
+        "jerk_bound_first_violation": None if not len(jviol) else {
+            "cycle": int(jviol[0][0]), "joint": int(jviol[0][1]) + 1, "jerk": _f(S.jerk[jviol[0][0], jviol[0][1]]),
+            "bound": _f(jout[jviol[0][0], jviol[0][1]])},
         "step_status": status_counts,
         "wall_s": sim.wall_s, "cycles_per_s": n / sim.wall_s if sim.wall_s > 0 else None,
         "realtime_factor": (n * s.dt_s) / sim.wall_s if sim.wall_s > 0 else None,
@@ -243,6 +284,7 @@ def build_report(sim, mode: str) -> dict:
         "faults": faults,
         "false_alarms": fa_list,
         "false_detections": false_det,
+        "secondary": {"first_alarm": sec_first, "detections": sec_det},
         "summary": summary,
         "diag": mr.diag,
     }

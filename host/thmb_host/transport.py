@@ -37,7 +37,7 @@ NJ = 3
 INPUT_DTYPE = np.dtype(_clib.Input)
 OUTPUT_DTYPE = np.dtype(_clib.Output)
 CHANNEL_FIELDS = ("residual", "lo", "hi", "ratio", "tests", "sample", "checked", "fault")
-JOINT_FIELDS = ("q_valid", "qd_valid", "q_unc", "qd_unc", "u", "isolation")
+JOINT_FIELDS = ("q_valid", "qd_valid", "q_unc", "qd_unc", "u", "f_bound", "jerk", "isolation")
 
 
 class TransportError(RuntimeError):
@@ -112,6 +112,8 @@ class MonitorOutput:
     q_unc: np.ndarray
     qd_unc: np.ndarray
     u: np.ndarray
+    f_bound: np.ndarray
+    jerk: np.ndarray
     isolation: np.ndarray
 
     @classmethod
@@ -218,7 +220,9 @@ class InProcessTransport(Transport):
         self._need()
         self._in_np[0] = in_rec
         st = self._step(self._buf, C.addressof(self._in), C.addressof(self._out))
-        out_rec[...] = self._out_np[0]
+        src = self._out_np[0]
+        for name in OUTPUT_DTYPE.names:      # works for np.void rows of an array and for 0-d arrays
+            out_rec[name] = src[name]
         return st
 
     def diag(self) -> dict:

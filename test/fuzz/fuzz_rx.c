@@ -11,7 +11,8 @@
  *   R2  counters add up: the verdict counters (0..10) sum to the frames fed, THMB_CAN_MISSING equals the sum
  *       of `missing` over the closed cycles, and each verdict counter grew by the number of its verdicts.
  *   R3  a closed cycle is sane: missing <= 3; a valid-flagged encoder/tacho value is finite and inside the DBC
- *       range (|q| <= 1000 rad, |qd| <= 1000 rad/s); desired_ok false => every desired value is NaN,
+ *       range (|q| <= 1000 rad, |qd| <= 1000 rad/s, |qdd| <= 1e5 rad/s^2); desired_ok false => every desired
+ *       value is NaN,
  *       desired_ok true => every desired value is finite and in range.
  *   R4  (monitor) thmb_step() on a closed cycle returns OK, CYCLE_REPEAT or DESIRED; every output float is
  *       finite; a channel whose sample was flagged invalid by the receiver is reported INVALID or ISOLATED and
@@ -61,7 +62,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
     } while (0)
 
 #define MAX_FRAMES 4000
-#define DBC_VALUE_MAX 1000.0f
+#define DBC_VALUE_MAX 1000.0f /* firmware/can/thmb.dbc: |q|, |qd| signals */
+#define DBC_QDD_MAX 1.0e5f    /* firmware/can/thmb.dbc: |qdd| signals */
 
 typedef struct {
     const uint8_t *p;
@@ -96,9 +98,14 @@ static float rd_f32(reader_t *r)
     return f;
 }
 
+static bool in_range_of(float v, float max)
+{
+    return isfinite(v) && (fabsf(v) <= max);
+}
+
 static bool in_range(float v)
 {
-    return isfinite(v) && (fabsf(v) <= DBC_VALUE_MAX);
+    return in_range_of(v, DBC_VALUE_MAX);
 }
 
 static void check_cycle(const thmb_rx_cycle_t *c)
@@ -112,7 +119,7 @@ static void check_cycle(const thmb_rx_cycle_t *c)
             CHECK(in_range(c->in.qd_tach[j]));
         }
         if (c->desired_ok) {
-            CHECK(in_range(c->in.q_des[j]) && in_range(c->in.qd_des[j]) && in_range(c->in.qdd_des[j]));
+            CHECK(in_range(c->in.q_des[j]) && in_range(c->in.qd_des[j]) && in_range_of(c->in.qdd_des[j], DBC_QDD_MAX));
         } else {
             CHECK(isnan(c->in.q_des[j]) && isnan(c->in.qd_des[j]) && isnan(c->in.qdd_des[j]));
         }
@@ -126,7 +133,10 @@ static void check_tx(thmb_status_t st, const thmb_can_frame_t *frames, uint32_t 
     for (uint32_t i = 0U; i < n; i++) {
         CHECK(frames[i].len <= THMB_CAN_FD_MAX_LEN);
         CHECK(frames[i].len >= THMB_E2E_HEADER_LEN);
-        CHECK(frames[i].data[0] == thmb_e2e_p11_crc(frames[i].data, frames[i].len, 0U, (uint16_t)frames[i].id));
+        /* E2E header at byte 0, except EMCY (0x080 + node) and Heartbeat (0x700 + node): byte 6 (thmb.dbc) */
+        const uint32_t fn = frames[i].id & ~(uint32_t)THMB_CAN_NODE_MASK;
+        const size_t off = ((fn == 0x080U) || (fn == 0x700U)) ? 6U : 0U;
+        CHECK(frames[i].data[off] == thmb_e2e_p11_crc(frames[i].data, frames[i].len, off, (uint16_t)frames[i].id));
     }
 }
 
@@ -329,5 +339,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     }
     CHECK(sum == fed);
     CHECK(counters[THMB_CAN_MISSING] == missing);
+    if (getenv("FUZZ_VERBOSE") != NULL) { /* how deep an input gets: verdicts of its frames */
+        fprintf(stderr, "fuzz_rx: %u frames:", (unsigned)fed);
+        for (int k = 0; k < (int)THMB_CAN_REASONS; k++) {
+            fprintf(stderr, " %s=%u", thmb_can_reason_name(k), (unsigned)counters[k]);
+        }
+        fprintf(stderr, "\n");
+    }
     return 0;
 }

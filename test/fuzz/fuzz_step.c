@@ -382,5 +382,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     for (int k = 1; k < (int)THMB_SAMPLE_REASONS; k++) {
         CHECK(d1.rejected[k] - d0.rejected[k] == reported[k]);
     }
+    if (getenv("FUZZ_VERBOSE") != NULL) { /* how deep an input gets */
+        fprintf(stderr, "fuzz_step: %u calls: %u accepted, %u repeats, %u desired rejected, %u detections, "
+                "rejected samples %u/%u/%u/%u\n", (unsigned)calls, (unsigned)(d1.steps - d0.steps),
+                (unsigned)(d1.cycle_repeats - d0.cycle_repeats), (unsigned)(d1.desired_rejected - d0.desired_rejected),
+                (unsigned)(d1.detections - d0.detections), (unsigned)reported[1], (unsigned)reported[2],
+                (unsigned)reported[3], (unsigned)reported[4]);
+    }
     return 0;
 }

@@ -3,7 +3,10 @@
  * control with the estimated model, plant with the true parameters inside the box, RK4), with random sensor
  * faults, invalid samples, bad desired samples, repeated and skipped cycle counters.
  *
- *     soak [--cycles N] [--seed S] [--max-false-alarms K] [--quiet]
+ *     soak [--cycles N] [--seed S] [--max-false-alarms K] [--no-rss] [--quiet]
+ *
+ * --no-rss skips the resident-set check (under AddressSanitizer the shadow memory and the fake stacks of
+ * detect_stack_use_after_return grow the RSS by themselves; the heap-call count still applies).
  *
  * Asserted (exit 1 with the first violation):
  *   - nothing lost: every thmb_step() call returns a status, the expected one (OK; THMB_ERR_DESIRED exactly on
@@ -211,6 +214,7 @@ int main(int argc, char **argv)
     unsigned long long seed = 1ULL;
     long max_false = -1;
     bool quiet = false;
+    bool check_rss = true;
     unsigned long k = 0UL;
     for (int a = 1; a < argc; a++) {
         if (strcmp(argv[a], "--cycles") == 0 && a + 1 < argc) {
@@ -219,10 +223,12 @@ int main(int argc, char **argv)
             seed = strtoull(argv[++a], NULL, 10);
         } else if (strcmp(argv[a], "--max-false-alarms") == 0 && a + 1 < argc) {
             max_false = strtol(argv[++a], NULL, 10);
+        } else if (strcmp(argv[a], "--no-rss") == 0) {
+            check_rss = false;
         } else if (strcmp(argv[a], "--quiet") == 0) {
             quiet = true;
         } else {
-            fprintf(stderr, "usage: %s [--cycles N] [--seed S] [--max-false-alarms K] [--quiet]\n", argv[0]);
+            fprintf(stderr, "usage: %s [--cycles N] [--seed S] [--max-false-alarms K] [--no-rss] [--quiet]\n", argv[0]);
             return 2;
         }
     }
@@ -232,8 +238,9 @@ int main(int argc, char **argv)
     thmb_config_t cfg;
     thmb_config_default(&cfg);
     cfg.substitution = true; /* the controller below uses the monitor's validated values */
-    if (thmb_init(&mon, &cfg) != THMB_OK) {
-        fprintf(stderr, "soak: thmb_init(default config) failed\n");
+    const thmb_status_t ist = thmb_init(&mon, &cfg);
+    if (ist != THMB_OK) {
+        fprintf(stderr, "soak: thmb_init(default config) failed: %s\n", thmb_status_name((int)ist));
         return 1;
     }
     const float dt = cfg.dt_s;
@@ -543,7 +550,7 @@ int main(int argc, char **argv)
     if (heap_calls != heap_before) {
         FAIL("the core made %lu heap calls", heap_calls - heap_before);
     }
-    if (rss_warm > 0 && rss_end > rss_warm + 64) {
+    if (check_rss && rss_warm > 0 && rss_end > rss_warm + 64) {
         FAIL("resident set grew from %ld KiB to %ld KiB", rss_warm, rss_end);
     }
     if (max_false >= 0 && (long)false_alarms > max_false) {

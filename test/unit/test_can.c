@@ -563,6 +563,8 @@ static void fill_output(thmb_output_t *o, uint32_t cycle)
         jo->q_unc = 1.0e-3f;
         jo->qd_unc = 2.0e-3f;
         jo->u = 12.5f;
+        jo->f_bound = 13.5f + (float)j;
+        jo->jerk = 1.0e4f;
         jo->isolation = (uint8_t)(j == 0 ? THMB_ISO_ENCODER : THMB_ISO_NONE);
     }
 }
@@ -627,6 +629,9 @@ static void test_tx_frames_roundtrip(void **state)
     assert_int_equal(s.rej_unknown_id, 1007U);
     assert_int_equal(s.rej_duplicate, 10007U);
     assert_int_equal(s.missing, 11007U);
+    assert_int_equal(s.cost_last_ns, 1234U);
+    assert_int_equal(s.cost_worst_ns, 99999U);
+    assert_int_equal(s.overruns, 3U);
     struct thmb_frames_emcy_t e;
     assert_int_equal(thmb_frames_emcy_unpack(&e, f[1].data, f[1].len), 0);
     assert_int_equal(e.error_code, THMB_EMCY_SENSOR_POSITION);
@@ -641,15 +646,19 @@ static void test_tx_frames_roundtrip(void **state)
     assert_memory_equal(&t.enc_residual, &o.joint[1].enc.residual, sizeof(float));
     assert_memory_equal(&t.enc_hi, &o.joint[1].enc.hi, sizeof(float));
     assert_memory_equal(&t.u, &o.joint[1].u, sizeof(float));
-    assert_int_equal(t.cost_worst_ns, 99999U);
-    struct thmb_frames_telemetry_j3_t t3;
-    assert_int_equal(thmb_frames_telemetry_j3_unpack(&t3, f[4].data, f[4].len), 0);
-    assert_int_equal(t3.overruns, 3U);
+    assert_memory_equal(&t.f_bound, &o.joint[1].f_bound, sizeof(float));
+    assert_memory_equal(&t.jerk, &o.joint[1].jerk, sizeof(float));
+    assert_int_equal(t.cycle_low, 0xBEEFU);
+    /* counters are modulo 2^16 on the wire */
+    cnt[THMB_CAN_REJ_CRC] = 0x12345U;
+    assert_int_equal(thmb_tx_cycle(&tx, THMB_OK, &o, &cyc, cnt, &d, f, &n), THMB_OK);
+    assert_int_equal(thmb_frames_status_unpack(&s, f[0].data, f[0].len), 0);
+    assert_int_equal(s.rej_crc, 0x2345U);
 
-    /* next cycle, same isolation: no EMCY; counters advanced */
+    /* next cycles, same isolation: no EMCY; counters advanced */
     assert_int_equal(thmb_tx_cycle(&tx, THMB_OK, &o, &cyc, cnt, &d, f, &n), THMB_OK);
     assert_int_equal(n, 4U);
-    assert_int_equal(f[0].data[1] & 0x0FU, 1U);
+    assert_int_equal(f[0].data[1] & 0x0FU, 2U);
     /* a refused step never raises an EMCY, even if isolation fields differ */
     o.joint[2].isolation = (uint8_t)THMB_ISO_TACHO;
     assert_int_equal(thmb_tx_cycle(&tx, THMB_ERR_CYCLE_REPEAT, &o, &cyc, cnt, &d, f, &n), THMB_OK);

@@ -5,8 +5,6 @@
  *
  * SPDX-License-Identifier: MIT
  */
-#define _POSIX_C_SOURCE 200809L
-
 #include "thmb_config_file.h"
 
 #include <errno.h>
@@ -79,7 +77,7 @@ typedef struct {
     int err_line;
 } parser_t;
 
-static int fail(parser_t *p, const char *fmt, ...)
+static int cfg_fail(parser_t *p, const char *fmt, ...)
 {
     if (p->err_line == 0) {
         va_list ap;
@@ -157,7 +155,7 @@ static int end_of_line(parser_t *p)
     if (peek(p) == '\n') {
         adv(p);
     } else if (peek(p) != -1) {
-        return fail(p, "unexpected text after the value");
+        return cfg_fail(p, "unexpected text after the value");
     } else {
         /* end of file */
     }
@@ -176,7 +174,7 @@ static int parse_string(parser_t *p, value_t *v)
         adv(p); adv(p); adv(p);
         while (!starts(p, close)) {
             if (peek(p) == -1) {
-                return fail(p, "unterminated multi-line string");
+                return cfg_fail(p, "unterminated multi-line string");
             }
             if ((close[0] == '"') && (peek(p) == '\\')) {
                 adv(p);
@@ -192,7 +190,7 @@ static int parse_string(parser_t *p, value_t *v)
     while (peek(p) != q) {
         int c = peek(p);
         if ((c == -1) || (c == '\n')) {
-            return fail(p, "unterminated string");
+            return cfg_fail(p, "unterminated string");
         }
         if ((q == '"') && (c == '\\')) {
             adv(p);
@@ -221,7 +219,7 @@ static int parse_bare(parser_t *p, value_t *v)
             break;
         }
         if (k >= (MAX_TOKEN - 1U)) {
-            return fail(p, "value too long");
+            return cfg_fail(p, "value too long");
         }
         if (c != '_') {
             tok[k++] = (char)c;
@@ -230,7 +228,7 @@ static int parse_bare(parser_t *p, value_t *v)
     }
     tok[k] = '\0';
     if (k == 0U) {
-        return fail(p, "missing value");
+        return cfg_fail(p, "missing value");
     }
     v->n = 1U;
     if (strcmp(tok, "true") == 0 || strcmp(tok, "false") == 0) {
@@ -253,11 +251,11 @@ static int parse_bare(parser_t *p, value_t *v)
     if (hex) {
         const int base = (body[1] == 'x') ? 16 : (body[1] == 'o') ? 8 : 2;
         if (sign) {
-            return fail(p, "a sign is not allowed on '%s'", tok);
+            return cfg_fail(p, "a sign is not allowed on '%s'", tok);
         }
         const unsigned long long u = strtoull(&body[2], &end, base);
         if ((errno != 0) || (end == &body[2]) || (*end != '\0') || (u > (unsigned long long)LLONG_MAX)) {
-            return fail(p, "bad integer '%s'", tok);
+            return cfg_fail(p, "bad integer '%s'", tok);
         }
         v->kind = V_INT;
         v->i[0] = (long long)u;
@@ -275,7 +273,7 @@ static int parse_bare(parser_t *p, value_t *v)
             return 0;
         }
         if ((errno == ERANGE) && (*end == '\0')) {
-            return fail(p, "integer '%s' out of range", tok);
+            return cfg_fail(p, "integer '%s' out of range", tok);
         }
     } else {
         const double d = strtod(s, &end);
@@ -303,7 +301,7 @@ static int parse_array(parser_t *p, value_t *v, int depth)
             return 0;
         }
         if (peek(p) == -1) {
-            return fail(p, "unterminated array");
+            return cfg_fail(p, "unterminated array");
         }
         value_t e;
         memset(&e, 0, sizeof(e));
@@ -321,8 +319,10 @@ static int parse_array(parser_t *p, value_t *v, int depth)
         skip_all(p);
         if (peek(p) == ',') {
             adv(p);
+        } else if (peek(p) == -1) {
+            return cfg_fail(p, "unterminated array");
         } else if (peek(p) != ']') {
-            return fail(p, "expected ',' or ']' in array");
+            return cfg_fail(p, "expected ',' or ']' in array");
         } else {
             /* closing bracket next */
         }
@@ -342,7 +342,7 @@ static int parse_inline_table(parser_t *p, int depth)
             adv(p);
         }
         if (peek(p) != '=') {
-            return fail(p, "bad inline table");
+            return cfg_fail(p, "bad inline table");
         }
         adv(p);
         skip_ws(p);
@@ -355,7 +355,7 @@ static int parse_inline_table(parser_t *p, int depth)
         if (peek(p) == ',') {
             adv(p);
         } else if (peek(p) != '}') {
-            return fail(p, "expected ',' or '}' in inline table");
+            return cfg_fail(p, "expected ',' or '}' in inline table");
         } else {
             /* closing brace next */
         }
@@ -365,7 +365,7 @@ static int parse_inline_table(parser_t *p, int depth)
 static int parse_value(parser_t *p, value_t *v, int depth)
 {
     if (depth > 8) {
-        return fail(p, "values nested too deeply");
+        return cfg_fail(p, "values nested too deeply");
     }
     const int c = peek(p);
     int r = 0;
@@ -407,7 +407,7 @@ static int read_key(parser_t *p, char key[MAX_KEY])
         adv(p);
     }
     key[k] = '\0';
-    return (k == 0U) ? fail(p, "missing key") : 0;
+    return (k == 0U) ? cfg_fail(p, "missing key") : 0;
 }
 
 static const field_t *find_field(const char *key)
@@ -434,7 +434,7 @@ static int assign_int(parser_t *p, const field_t *f, const value_t *v, thmb_conf
     default: lim = 0; break;
     }
     if ((v->kind != V_INT) || (v->i[0] < 0) || (v->i[0] > lim)) {
-        return fail(p, "key '%s': expected an integer in 0..%lld", f->name, lim);
+        return cfg_fail(p, "key '%s': expected an integer in 0..%lld", f->name, lim);
     }
     unsigned char *base = (unsigned char *)cfg + f->offset;
     if (f->type == F_U32) {
@@ -463,7 +463,7 @@ static int assign(parser_t *p, const field_t *f, const value_t *v, thmb_config_t
             }
         } else if ((v->kind == V_ARRAY) && v->array_ok && (f->count > 1U)) {
             if (v->n != f->count) {
-                r = fail(p, "key '%s': expected %zu values, got %zu", f->name, f->count, v->n);
+                r = cfg_fail(p, "key '%s': expected %zu values, got %zu", f->name, f->count, v->n);
             } else {
                 for (size_t k = 0U; k < f->count; k++) {
                     const float x = (float)v->f[k];
@@ -471,7 +471,7 @@ static int assign(parser_t *p, const field_t *f, const value_t *v, thmb_config_t
                 }
             }
         } else {
-            r = fail(p, "key '%s': expected %s", f->name, (f->count > 1U) ? "a number or an array of numbers" : "a number");
+            r = cfg_fail(p, "key '%s': expected %s", f->name, (f->count > 1U) ? "a number or an array of numbers" : "a number");
         }
         break;
     case F_MODE:
@@ -484,7 +484,7 @@ static int assign(parser_t *p, const field_t *f, const value_t *v, thmb_config_t
             } else if (strcmp(v->s, "fixed") == 0) {
                 m = (uint8_t)THMB_BOUND_FIXED;
             } else {
-                return fail(p, "key 'mode': unknown mode \"%s\" (box, paper-l2, fixed)", v->s);
+                return cfg_fail(p, "key 'mode': unknown mode \"%s\" (box, paper-l2, fixed)", v->s);
             }
             memcpy(base, &m, sizeof(m));
         } else {
@@ -493,7 +493,7 @@ static int assign(parser_t *p, const field_t *f, const value_t *v, thmb_config_t
         break;
     case F_BOOL:
         if (v->kind != V_BOOL) {
-            r = fail(p, "key '%s': expected true or false", f->name);
+            r = cfg_fail(p, "key '%s': expected true or false", f->name);
         } else {
             const bool b = v->b;
             memcpy(base, &b, sizeof(b));
@@ -505,7 +505,7 @@ static int assign(parser_t *p, const field_t *f, const value_t *v, thmb_config_t
         r = assign_int(p, f, v, cfg);
         break;
     default:
-        r = fail(p, "internal: bad field type");
+        r = cfg_fail(p, "internal: bad field type");
         break;
     }
     return r;
@@ -522,7 +522,7 @@ int thmb_config_parse(const char *text, size_t len, thmb_config_t *cfg, char *er
         err[0] = '\0';
     }
     if ((text == NULL) || (cfg == NULL)) {
-        (void)fail(&p, "no text or config");
+        (void)cfg_fail(&p, "no text or config");
         return -1;
     }
     /* Does a [monitor] table exist? (a cheap scan; headers are at line starts) */
@@ -563,13 +563,13 @@ int thmb_config_parse(const char *text, size_t len, thmb_config_t *cfg, char *er
             }
             name[k] = '\0';
             if (peek(&p) != ']') {
-                (void)fail(&p, "bad table header");
+                (void)cfg_fail(&p, "bad table header");
                 break;
             }
             adv(&p);
             if (array_table) {
                 if (peek(&p) != ']') {
-                    (void)fail(&p, "bad table header");
+                    (void)cfg_fail(&p, "bad table header");
                     break;
                 }
                 adv(&p);
@@ -584,7 +584,7 @@ int thmb_config_parse(const char *text, size_t len, thmb_config_t *cfg, char *er
         }
         skip_ws(&p);
         if (peek(&p) != '=') {
-            (void)fail(&p, "expected '=' after key '%s'", key);
+            (void)cfg_fail(&p, "expected '=' after key '%s'", key);
             break;
         }
         adv(&p);
@@ -599,12 +599,12 @@ int thmb_config_parse(const char *text, size_t len, thmb_config_t *cfg, char *er
             const field_t *f = find_field(key);
             p.line = line; /* report the key's line */
             if (f == NULL) {
-                (void)fail(&p, "unknown key '%s' in [monitor]", key);
+                (void)cfg_fail(&p, "unknown key '%s' in [monitor]", key);
                 break;
             }
             const size_t idx = (size_t)(f - fields);
             if (seen[idx]) {
-                (void)fail(&p, "key '%s' given twice", key);
+                (void)cfg_fail(&p, "key '%s' given twice", key);
                 break;
             }
             seen[idx] = true;

@@ -1,0 +1,1682 @@
+/*
+ * thmb_monitor.c - the fixed-step adaptive-threshold sensor fault monitor (thmb.h is the manual,
+ * docs/method.md the derivation of every bound used here).
+ *
+ * Structure of one thmb_step() (input at sample k+1, state of sample k):
+ *   1. argument, cycle and desired-sample checks;
+ *   2. per joint: classify the two samples, run the tests against the bounds predicted at k
+ *      (one-step, envelope, window), persistence, isolation;
+ *   3. per joint: the validated state at k+1 (measured or substituted) and the controller's values;
+ *   4. once: the model at the validated state (M^, Y, one LDL^T, X = M^-1 Y) and the forcing bounds;
+ *   5. per joint: the bounds for k+2 (stored), envelope and window bookkeeping, the output.
+ *
+ * Single precision only, no heap, no recursion, no VLA, no function pointers; every loop has a constant bound.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include "thmb.h"
+
+#include <float.h>
+#include <math.h>
+#include <stddef.h>
+
+#include "thmb_model_gen.h"
+
+/* ---- constants ------------------------------------------------------------------------------------------- */
+
+#define THMB_MAGIC 0x544D4231U /* "TMB1": set by a successful thmb_init() */
+
+/* Relative rounding allowance added to every statistic: 8 unit roundoffs of the magnitudes involved. A statistic
+ * is at most 6 float operations on its inputs; each adds at most eps/2 of the running magnitude, so 8 eps of the
+ * sum of magnitudes dominates (docs/method.md, "rounding"). */
+#define RND (8.0f * FLT_EPSILON)
+/* Relative inflation of a computed sum of non-negative bound terms (covers its own rounding). */
+#define BND_UP (1.0f + 16.0f * FLT_EPSILON)
+
+#define EPS_MAX 0.5f          /* largest accepted ||M^-1 (M - M^)||_inf; above it the model falls back */
+#define UNC_BIG_Q(cfg_, i_) (2.0f * (cfg_)->q_limit[(i_)])   /* "unknown" position uncertainty */
+#define UNC_BIG_V(cfg_, i_) (2.0f * (cfg_)->qd_limit[(i_)])  /* "unknown" velocity uncertainty */
+#define F_FALLBACK 1.0e4f     /* acceleration bound assumed after a model fallback [rad/s^2] */
+#define J_FALLBACK 1.0e6f     /* jerk bound assumed after a model fallback [rad/s^3] */
+
+#define THMB_TWO_PI 6.2831853f
+#define SQRT3 1.7320508f
+
+/* Limits of configuration values (beyond them the float arithmetic of the bounds is not meaningful). */
+#define CFG_ENC_RES_MAX 0.1f   /* rad */
+#define CFG_TACH_MAX 10.0f     /* rad/s */
+#define CFG_TAU_MAX 1.0e3f     /* N m */
+#define CFG_JERK_MAX 1.0e7f    /* rad/s^3 */
+#define CFG_FIXED_MAX 1.0e3f   /* rad, rad/s */
+#define CFG_Q_LIMIT_MAX (THMB_MODEL_Q_MAX / 4.0f)
+#define CFG_QD_LIMIT_MAX (THMB_MODEL_QD_MAX / 4.0f)
+#define CFG_QDD_LIMIT_MAX (THMB_MODEL_QDD_MAX / 10.0f)
+#define CFG_GAIN_MAX 1.0e8f
+
+/* Model-constant sampling: 5 x 5 points over (q2, q3) recover every trigonometric polynomial of degree <= 2 in
+ * each angle exactly (the inertia, Coriolis and gravity terms of a 3-R arm are of that degree). */
+#define NGRID 5
+#define NENT 27 /* 6 inertia entries + 3 gravity + 3 x 6 Coriolis coefficients per parameter set */
+
+static const thmb_output_t k_zero_out;
+
+/* ---- small helpers ----------------------------------------------------------------------------------------- */
+
+static bool fin(float x)
+{
+    return fabsf(x) <= FLT_MAX; /* false for NaN and +-Inf */
+}
+
+static float maxf(float a, float b)
+{
+    return (a > b) ? a : b;
+}
+
+static float minf(float a, float b)
+{
+    return (a < b) ? a : b;
+}
+
+/* x if finite, else 0 (outputs are always finite). */
+static float finite_or0(float x)
+{
+    return fin(x) ? x : 0.0f;
+}
+
+static uint32_t popcount32(uint32_t x)
+{
+    uint32_t v = x - ((x >> 1U) & 0x55555555U);
+    v = (v & 0x33333333U) + ((v >> 2U) & 0x33333333U);
+    v = (v + (v >> 4U)) & 0x0F0F0F0FU;
+    return (v * 0x01010101U) >> 24U;
+}
+
+static bool all_finite(const float *v, int n)
+{
+    bool ok = true;
+    for (int i = 0; i < n; i++) {
+        ok = ok && fin(v[i]);
+    }
+    return ok;
+}
+
+/* ---- defaults ---------------------------------------------------------------------------------------------- */
+
+void thmb_config_default(thmb_config_t *cfg)
+{
+    if (cfg == NULL) {
+        return;
+    }
+    cfg->dt_s = 1.0e-3f;
+    for (int i = 0; i < THMB_NJ; i++) {
+        cfg->kp[i] = 400.0f;
+        cfg->kd[i] = 40.0f;
+        cfg->enc_res_rad[i] = 1.0e-4f;
+        cfg->tach_noise[i] = 5.0e-4f;
+        cfg->tau_margin[i] = 0.02f;
+        cfg->jerk_bound[i] = 10.0f;
+        cfg->q_limit[i] = THMB_TWO_PI;
+        cfg->qd_limit[i] = 10.0f;
+        cfg->qdd_limit[i] = 200.0f;
+        cfg->fixed_pos[i] = 2.0e-4f;
+        cfg->fixed_vel[i] = 2.0e-3f;
+    }
+    for (int j = 0; j < THMB_NP; j++) {
+        cfg->p_est[j] = thmb_model_p_akb[j];
+        cfg->dp[j] = 0.003f;
+    }
+    cfg->budget_cycles = 0U;
+    cfg->window_steps = 200U;
+    cfg->mode = (uint8_t)THMB_BOUND_BOX;
+    cfg->persist_k = 1U;
+    cfg->persist_n = 1U;
+    cfg->substitution = true;
+}
+
+/* ---- envelope design (thmb_init) ----------------------------------------------------------------------------- */
+
+/* Largest singular value of a 2x2 matrix, stable closed form: (|z1| + |z2|) / 2. */
+static float sv_max2(float a, float b, float c, float d)
+{
+    const float s1 = a + d;
+    const float t1 = c - b;
+    const float s2 = a - d;
+    const float t2 = b + c;
+    return 0.5f * (sqrtf((s1 * s1) + (t1 * t1)) + sqrtf((s2 * s2) + (t2 * t2)));
+}
+
+/*
+ * One candidate P-norm: solve (A/r)^T P (A/r) - P = -Q in the scaled state (e, ed / wn), factor P = W^T W and
+ * evaluate the norm's constants. Returns false when P is not SPD or rho >= 1.
+ */
+static bool pnorm_candidate(const float A[2][2], float r, float qs, float qc, float dt, float wn, thmb_pnorm_t *pn)
+{
+    /* Scaled transition As = S^-1 A S, S = diag(1, wn); input Gs = S^-1 Gamma. */
+    const float as11 = A[0][0];
+    const float as12 = A[0][1] * wn;
+    const float as21 = A[1][0] / wn;
+    const float as22 = A[1][1];
+    const float ir = 1.0f / r;
+    const float a = as11 * ir;
+    const float b = as12 * ir;
+    const float c = as21 * ir;
+    const float d = as22 * ir;
+    /* Unknowns x = p11, y = p12, z = p22:
+     *   (a^2 - 1) x + 2ac y + c^2 z = -1
+     *   ab x + (ad + bc - 1) y + cd z = -qc*qs
+     *   b^2 x + 2bd y + (d^2 - 1) z = -qs^2 */
+    float m[3][4] = {
+        {(a * a) - 1.0f, 2.0f * a * c, c * c, -1.0f},
+        {a * b, ((a * d) + (b * c)) - 1.0f, c * d, -qc * qs},
+        {b * b, 2.0f * b * d, (d * d) - 1.0f, -(qs * qs)},
+    };
+    /* Gaussian elimination with partial pivoting (fixed 3x3). */
+    for (int col = 0; col < 3; col++) {
+        int piv = col;
+        for (int rr = col + 1; rr < 3; rr++) {
+            if (fabsf(m[rr][col]) > fabsf(m[piv][col])) {
+                piv = rr;
+            }
+        }
+        if (piv != col) {
+            for (int k = 0; k < 4; k++) {
+                const float tmp = m[col][k];
+                m[col][k] = m[piv][k];
+                m[piv][k] = tmp;
+            }
+        }
+        if (!(fabsf(m[col][col]) > 1.0e-30f)) {
+            return false;
+        }
+        const float inv = 1.0f / m[col][col];
+        for (int rr = col + 1; rr < 3; rr++) {
+            const float f = m[rr][col] * inv;
+            for (int k = col; k < 4; k++) {
+                m[rr][k] -= f * m[col][k];
+            }
+        }
+    }
+    const float z = m[2][3] / m[2][2];
+    const float y = (m[1][3] - (m[1][2] * z)) / m[1][1];
+    const float x = ((m[0][3] - (m[0][2] * z)) - (m[0][1] * y)) / m[0][0];
+    if (!(fin(x) && fin(y) && fin(z)) || !(x > 0.0f)) {
+        return false;
+    }
+    /* Normalise (the bound is invariant to a scale of P) and factor P = W^T W, W upper triangular. */
+    const float w11 = sqrtf(x);
+    const float w12 = y / w11;
+    const float r22 = z - (w12 * w12);
+    if (!(r22 > 0.0f)) {
+        return false;
+    }
+    const float w22 = sqrtf(r22);
+    const float s = 1.0f / w11;
+    const float W11 = 1.0f;
+    const float W12 = w12 * s;
+    const float W22 = w22 * s;
+    const float iW11 = 1.0f / W11;
+    const float iW22 = 1.0f / W22;
+    const float iW12 = -W12 * iW11 * iW22;
+    /* Mt = W As W^-1 */
+    const float t11 = (W11 * as11) + (W12 * as21);
+    const float t12 = (W11 * as12) + (W12 * as22);
+    const float t21 = W22 * as21;
+    const float t22 = W22 * as22;
+    const float m11 = t11 * iW11;
+    const float m12 = (t11 * iW12) + (t12 * iW22);
+    const float m21 = t21 * iW11;
+    const float m22 = (t21 * iW12) + (t22 * iW22);
+    /* Rounding margin: 16 eps times the Frobenius norm of |W| |As| |W^-1|. */
+    const float u11 = (fabsf(W11) * fabsf(as11)) + (fabsf(W12) * fabsf(as21));
+    const float u12 = (fabsf(W11) * fabsf(as12)) + (fabsf(W12) * fabsf(as22));
+    const float u21 = fabsf(W22) * fabsf(as21);
+    const float u22 = fabsf(W22) * fabsf(as22);
+    const float v11 = u11 * fabsf(iW11);
+    const float v12 = (u11 * fabsf(iW12)) + (u12 * fabsf(iW22));
+    const float v21 = u21 * fabsf(iW11);
+    const float v22 = (u21 * fabsf(iW12)) + (u22 * fabsf(iW22));
+    const float fro = sqrtf((v11 * v11) + (v12 * v12) + (v21 * v21) + (v22 * v22));
+    const float rho = (sv_max2(m11, m12, m21, m22) + (16.0f * FLT_EPSILON * fro)) * (1.0f + (4.0f * FLT_EPSILON));
+    if (!(rho < 1.0f)) {
+        return false;
+    }
+    const float g1 = 0.5f * dt * dt;
+    const float g2 = dt / wn;
+    const float wg1 = (W11 * g1) + (W12 * g2);
+    const float wg2 = W22 * g2;
+    pn->w11 = W11;
+    pn->w12 = W12;
+    pn->w22 = W22;
+    pn->rho = rho;
+    pn->gam = sqrtf((wg1 * wg1) + (wg2 * wg2)) * (1.0f + (8.0f * FLT_EPSILON));
+    /* position: |x1| <= ||row 1 of W^-1|| ||W xs||; velocity: |x2| = wn |xs2| <= wn ||row 2 of W^-1|| ||W xs|| */
+    pn->proj = sqrtf((iW11 * iW11) + (iW12 * iW12)) * (1.0f + (8.0f * FLT_EPSILON));
+    pn->nq = fabsf(W11) * (1.0f + (8.0f * FLT_EPSILON));
+    pn->nv = (sqrtf((W12 * W12) + (W22 * W22)) / wn) * (1.0f + (8.0f * FLT_EPSILON));
+    return true;
+}
+
+/*
+ * Envelope design of one joint: Schur test of the ZOH error transition, then a search over (r, Q) of the
+ * discrete Lyapunov P-norms, keeping the one that minimises the steady-state position bound and the one that
+ * minimises the velocity bound (docs/method.md, "envelope").
+ */
+static thmb_status_t envelope_design(float dt, float kp, float kd, thmb_env_const_t *env)
+{
+    const float p11 = 1.0f - (0.5f * dt * dt * kp);
+    const float p12 = dt - (0.5f * dt * dt * kd);
+    const float p21 = -dt * kp;
+    const float p22 = 1.0f - (dt * kd);
+    env->phi[0][0] = p11;
+    env->phi[0][1] = p12;
+    env->phi[1][0] = p21;
+    env->phi[1][1] = p22;
+    const float tr = p11 + p22;
+    const float det = (p11 * p22) - (p12 * p21);
+    /* Jury: |det| < 1 and |tr| < 1 + det */
+    if (!((fabsf(det) < 1.0f) && (fabsf(tr) < (1.0f + det)))) {
+        return THMB_ERR_CFG_UNSTABLE;
+    }
+    const float disc = (tr * tr) - (4.0f * det);
+    float rho_phi = 0.0f;
+    if (disc < 0.0f) {
+        rho_phi = sqrtf(det);
+    } else {
+        const float sq = sqrtf(disc);
+        rho_phi = maxf(fabsf(0.5f * (tr + sq)), fabsf(0.5f * (tr - sq)));
+    }
+    if (!(rho_phi < 1.0f)) {
+        return THMB_ERR_CFG_UNSTABLE;
+    }
+    const float wn = sqrtf(kp);
+    const float A[2][2] = {{p11, p12}, {p21, p22}};
+    static const float fr[11] = {0.02f, 0.05f, 0.1f, 0.2f, 0.3f, 0.4f, 0.5f, 0.6f, 0.7f, 0.8f, 0.9f};
+    static const float qsv[9] = {0.03f, 0.1f, 0.3f, 0.6f, 1.0f, 1.7f, 3.0f, 10.0f, 30.0f};
+    static const float qcv[7] = {-0.9f, -0.6f, -0.3f, 0.0f, 0.3f, 0.6f, 0.9f};
+    float best_pos = FLT_MAX;
+    float best_vel = FLT_MAX;
+    bool found = false;
+    for (int ir = 0; ir < 11; ir++) {
+        const float r = rho_phi + ((1.0f - rho_phi) * fr[ir]);
+        if (!(r < 1.0f) || !(r > 0.0f)) {
+            continue;
+        }
+        for (int is = 0; is < 9; is++) {
+            for (int ic = 0; ic < 7; ic++) {
+                thmb_pnorm_t pn;
+                if (!pnorm_candidate(A, r, qsv[is], qcv[ic], dt, wn, &pn)) {
+                    continue;
+                }
+                const float ss = pn.gam / (1.0f - pn.rho);
+                const float bp = pn.proj * ss;
+                const float bv = (wn * sqrtf(1.0f / (pn.w22 * pn.w22))) * ss;
+                if (bp < best_pos) {
+                    best_pos = bp;
+                    env->pos = pn;
+                    found = true;
+                }
+                if (bv < best_vel) {
+                    best_vel = bv;
+                    env->vel = pn;
+                    env->vel.proj = (wn / pn.w22) * (1.0f + (8.0f * FLT_EPSILON));
+                }
+            }
+        }
+    }
+    return found ? THMB_OK : THMB_ERR_CFG_UNSTABLE;
+}
+
+/* ---- model constants (thmb_init) ------------------------------------------------------------------------------ */
+
+/* Bounds of one trigonometric polynomial from its 5x5 samples (exact 2-D DFT, degree <= 2 per angle). */
+typedef struct {
+    float c00; /* mean */
+    float s;   /* sum of |coefficients|, >= sup |T| */
+    float h;   /* s - |c00|, >= sup |T - c00| */
+    float d;   /* sum (|m| + |n|) |c_mn|, >= sup |dT/dq2| + sup |dT/dq3| */
+} trig_bound_t;
+
+static trig_bound_t dft_bound(const float smp[NGRID * NGRID], const float cs[NGRID], const float sn[NGRID])
+{
+    trig_bound_t tb = {0.0f, 0.0f, 0.0f, 0.0f};
+    float amax = 0.0f;
+    for (int i = 0; i < (NGRID * NGRID); i++) {
+        amax = maxf(amax, fabsf(smp[i]));
+    }
+    for (int mi = 0; mi < NGRID; mi++) {
+        for (int ni = 0; ni < NGRID; ni++) {
+            /* frequencies m, n in -2..2 ; mi = m mod 5 */
+            float re = 0.0f;
+            float im = 0.0f;
+            for (int a = 0; a < NGRID; a++) {
+                for (int b = 0; b < NGRID; b++) {
+                    const int k = ((mi * a) + (ni * b)) % NGRID;
+                    const float v = smp[(a * NGRID) + b];
+                    re += v * cs[k];
+                    im -= v * sn[k];
+                }
+            }
+            re *= (1.0f / (float)(NGRID * NGRID));
+            im *= (1.0f / (float)(NGRID * NGRID));
+            const float mag = sqrtf((re * re) + (im * im));
+            const int m = (mi > 2) ? (mi - NGRID) : mi;
+            const int n = (ni > 2) ? (ni - NGRID) : ni;
+            const int am = (m < 0) ? -m : m;
+            const int an = (n < 0) ? -n : n;
+            tb.s += mag;
+            tb.d += (float)(am + an) * mag;
+            if ((mi == 0) && (ni == 0)) {
+                tb.c00 = re;
+            } else {
+                tb.h += mag;
+            }
+        }
+    }
+    /* rounding of the samples and of the 25-term sums: 1e-4 relative plus 1e-4 of the largest sample */
+    const float pad = 1.0e-4f * amax;
+    tb.s = (tb.s * 1.0001f) + pad;
+    tb.h = (tb.h * 1.0001f) + pad;
+    tb.d = (tb.d * 1.0001f) + (4.0f * pad);
+    return tb;
+}
+
+/*
+ * Samples of the 27 model entries for the parameter vector w over the 5x5 grid, into smp[entry][point]:
+ *   entries 0..5   M_lk (lk = 00, 01, 02, 11, 12, 22) of sum_j w_j dM/dp_j   (Ia3 excluded)
+ *   entries 6..8   gravity g_l
+ *   entries 9..26  Coriolis coefficient G_l,jk (l major; jk = 00, 11, 22, 01, 02, 12) of N - g = sum G qd_j qd_k
+ */
+static void model_samples(const float w[THMB_NP], const float cs[NGRID], const float sn[NGRID],
+                          float smp[NENT][NGRID * NGRID])
+{
+    static const int pair_j[3] = {0, 0, 1};
+    static const int pair_k[3] = {1, 2, 2};
+    static const int mrow[6] = {0, 0, 0, 1, 1, 2};
+    static const int mcol[6] = {0, 1, 2, 1, 2, 2};
+    for (int a = 0; a < NGRID; a++) {
+        for (int b = 0; b < NGRID; b++) {
+            const int pt = (a * NGRID) + b;
+            /* q2 = 2 pi a / 5, q3 = 2 pi b / 5: exact table values of sin / cos, angle sums by formula */
+            thmb_trig_t t;
+            t.s2 = sn[a];
+            t.c2 = cs[a];
+            t.s3 = sn[b];
+            t.c3 = cs[b];
+            t.s23 = sn[(a + b) % NGRID];
+            t.c23 = cs[(a + b) % NGRID];
+            const float zero3[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+            float Y[THMB_NJ][THMB_NP];
+            float g[THMB_NJ];
+            float qv[THMB_NJ][THMB_NJ]; /* Q(e_k) per row */
+            thmb_model_gen_regressor(&t, zero3, zero3, Y);
+            for (int l = 0; l < THMB_NJ; l++) {
+                float acc = 0.0f;
+                for (int j = 0; j < THMB_NP; j++) {
+                    acc += Y[l][j] * w[j];
+                }
+                g[l] = acc;
+                smp[6 + l][pt] = acc;
+            }
+            for (int k = 0; k < THMB_NJ; k++) {
+                float e[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+                e[k] = 1.0f;
+                float col[THMB_NJ];
+                thmb_model_gen_regressor(&t, zero3, e, Y);
+                for (int l = 0; l < THMB_NJ; l++) {
+                    float acc = 0.0f;
+                    for (int j = 0; j < THMB_NP; j++) {
+                        acc += Y[l][j] * w[j];
+                    }
+                    col[l] = acc - g[l];
+                }
+                for (int ent = 0; ent < 6; ent++) {
+                    if (mcol[ent] == k) {
+                        smp[ent][pt] = col[mrow[ent]];
+                    }
+                }
+                thmb_model_gen_regressor(&t, e, zero3, Y);
+                for (int l = 0; l < THMB_NJ; l++) {
+                    float acc = 0.0f;
+                    for (int j = 0; j < THMB_NP; j++) {
+                        acc += Y[l][j] * w[j];
+                    }
+                    qv[l][k] = acc - g[l];
+                    smp[9 + (6 * l) + k][pt] = qv[l][k];
+                }
+            }
+            for (int pr = 0; pr < 3; pr++) {
+                float e[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+                e[pair_j[pr]] = 1.0f;
+                e[pair_k[pr]] = 1.0f;
+                thmb_model_gen_regressor(&t, e, zero3, Y);
+                for (int l = 0; l < THMB_NJ; l++) {
+                    float acc = 0.0f;
+                    for (int j = 0; j < THMB_NP; j++) {
+                        acc += Y[l][j] * w[j];
+                    }
+                    smp[9 + (6 * l) + 3 + pr][pt] = ((acc - g[l]) - qv[l][pair_j[pr]]) - qv[l][pair_k[pr]];
+                }
+            }
+        }
+    }
+}
+
+/* Per-row accumulators of the model constants. */
+typedef struct {
+    float dm[THMB_NJ][THMB_NJ]; /* derivative bounds of M entries */
+    float sm[THMB_NJ][THMB_NJ]; /* sup bounds of M entries */
+    float cm[THMB_NJ][THMB_NJ]; /* means of M entries */
+    float hm[THMB_NJ][THMB_NJ]; /* sup |M - mean| */
+    float dg[THMB_NJ];
+    float dgam[THMB_NJ];
+    float sgam[THMB_NJ];
+} model_acc_t;
+
+/* Adds scale x the bounds of parameter vector w to acc (scale 1 for p_est, dp_j for the unit vector e_j). */
+static void model_accumulate(const float w[THMB_NP], float scale, float smp[NENT][NGRID * NGRID],
+                             const float cs[NGRID], const float sn[NGRID], model_acc_t *acc)
+{
+    static const int mrow[6] = {0, 0, 0, 1, 1, 2};
+    static const int mcol[6] = {0, 1, 2, 1, 2, 2};
+    model_samples(w, cs, sn, smp);
+    for (int ent = 0; ent < NENT; ent++) {
+        const trig_bound_t tb = dft_bound(smp[ent], cs, sn);
+        if (ent < 6) {
+            const int l = mrow[ent];
+            const int k = mcol[ent];
+            acc->dm[l][k] += scale * tb.d;
+            acc->sm[l][k] += scale * tb.s;
+            acc->cm[l][k] += scale * tb.c00;
+            acc->hm[l][k] += scale * tb.h;
+            if (l != k) {
+                acc->dm[k][l] += scale * tb.d;
+                acc->sm[k][l] += scale * tb.s;
+                acc->cm[k][l] += scale * tb.c00;
+                acc->hm[k][l] += scale * tb.h;
+            }
+        } else if (ent < 9) {
+            acc->dg[ent - 6] += scale * tb.d;
+        } else {
+            const int l = (ent - 9) / 6;
+            acc->dgam[l] += scale * tb.d;
+            acc->sgam[l] += scale * tb.s;
+        }
+    }
+}
+
+static void trig_tables(float cs[NGRID], float sn[NGRID])
+{
+    for (int a = 0; a < NGRID; a++) {
+        const float ang = (THMB_TWO_PI * (float)a) / (float)NGRID;
+        cs[a] = cosf(ang);
+        sn[a] = sinf(ang);
+    }
+}
+
+/* p_est part: sensitivity constants and the Gershgorin lower bound of the eigenvalues of M^(q) over all q. */
+static thmb_status_t model_constants_est(const thmb_config_t *cfg, model_acc_t *acc, float *lambda_lo)
+{
+    float smp[NENT][NGRID * NGRID];
+    float cs[NGRID];
+    float sn[NGRID];
+    trig_tables(cs, sn);
+    *acc = (model_acc_t){{{0.0f}}, {{0.0f}}, {{0.0f}}, {{0.0f}}, {0.0f}, {0.0f}, {0.0f}};
+    model_accumulate(cfg->p_est, 1.0f, smp, cs, sn, acc);
+    acc->cm[2][2] += thmb_model_ia3; /* constant: changes no derivative */
+    float lo = FLT_MAX;
+    for (int l = 0; l < THMB_NJ; l++) {
+        float off = 0.0f;
+        for (int k = 0; k < THMB_NJ; k++) {
+            if (k != l) {
+                off += acc->sm[l][k];
+            }
+        }
+        lo = minf(lo, (acc->cm[l][l] - acc->hm[l][l]) - off);
+    }
+    *lambda_lo = lo;
+    if (!(lo > 0.0f) || !fin(lo)) {
+        return THMB_ERR_CFG_PARAM_EST;
+    }
+    return THMB_OK;
+}
+
+/* Box part: adds dp_j times the bounds of each unit parameter; returns sup ||M^-1 (M - M^)||_inf bound. */
+static float model_constants_box(const thmb_config_t *cfg, model_acc_t *acc, float sdm_row[THMB_NJ],
+                                 float lambda_lo)
+{
+    float smp[NENT][NGRID * NGRID];
+    float cs[NGRID];
+    float sn[NGRID];
+    trig_tables(cs, sn);
+    model_acc_t box = {{{0.0f}}, {{0.0f}}, {{0.0f}}, {{0.0f}}, {0.0f}, {0.0f}, {0.0f}};
+    for (int j = 0; j < THMB_NP; j++) {
+        if (cfg->dp[j] > 0.0f) {
+            float e[THMB_NP] = {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
+            e[j] = 1.0f;
+            model_accumulate(e, cfg->dp[j], smp, cs, sn, &box);
+        }
+    }
+    float rowmax = 0.0f;
+    for (int l = 0; l < THMB_NJ; l++) {
+        float row = 0.0f;
+        for (int k = 0; k < THMB_NJ; k++) {
+            acc->dm[l][k] += box.dm[l][k];
+            row += box.sm[l][k];
+        }
+        acc->dg[l] += box.dg[l];
+        acc->dgam[l] += box.dgam[l];
+        acc->sgam[l] += box.sgam[l];
+        sdm_row[l] = row;
+        rowmax = maxf(rowmax, row);
+    }
+    return (SQRT3 / lambda_lo) * rowmax;
+}
+
+/* ---- configuration check --------------------------------------------------------------------------------------- */
+
+static thmb_status_t check_vec_cfg(const float *v, int n, float lo, bool lo_open, float hi, thmb_status_t bad)
+{
+    if (!all_finite(v, n)) {
+        return THMB_ERR_CFG_NONFINITE;
+    }
+    for (int i = 0; i < n; i++) {
+        const bool lo_ok = lo_open ? (v[i] > lo) : (v[i] >= lo);
+        if (!lo_ok || (v[i] > hi)) {
+            return bad;
+        }
+    }
+    return THMB_OK;
+}
+
+/* ---- init ------------------------------------------------------------------------------------------------------ */
+
+thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
+{
+    if ((mon == NULL) || (cfg == NULL)) {
+        if (mon != NULL) {
+            mon->magic = 0U;
+        }
+        return THMB_ERR_NULL;
+    }
+    mon->magic = 0U;
+    thmb_status_t st = THMB_OK;
+    /* struct order: dt_s, kp, kd (+ stability), p_est, dp, enc_res_rad, tach_noise, tau_margin, jerk_bound,
+     * q_limit, qd_limit, qdd_limit, fixed_pos, fixed_vel, budget_cycles, window_steps, mode, persist_k/n */
+    if (!fin(cfg->dt_s)) {
+        return THMB_ERR_CFG_NONFINITE;
+    }
+    if (!((cfg->dt_s >= THMB_DT_MIN_S) && (cfg->dt_s <= THMB_DT_MAX_S))) {
+        return THMB_ERR_CFG_DT;
+    }
+    st = check_vec_cfg(cfg->kp, THMB_NJ, 0.0f, true, CFG_GAIN_MAX, THMB_ERR_CFG_GAIN);
+    if (st != THMB_OK) {
+        return st;
+    }
+    st = check_vec_cfg(cfg->kd, THMB_NJ, 0.0f, true, CFG_GAIN_MAX, THMB_ERR_CFG_GAIN);
+    if (st != THMB_OK) {
+        return st;
+    }
+    for (int i = 0; i < THMB_NJ; i++) {
+        st = envelope_design(cfg->dt_s, cfg->kp[i], cfg->kd[i], &mon->env[i]);
+        if (st != THMB_OK) {
+            return st;
+        }
+    }
+    if (!all_finite(cfg->p_est, THMB_NP)) {
+        return THMB_ERR_CFG_NONFINITE;
+    }
+    for (int j = 0; j < THMB_NP; j++) {
+        if (fabsf(cfg->p_est[j]) > THMB_MODEL_P_MAX) {
+            return THMB_ERR_CFG_PARAM_EST;
+        }
+    }
+    model_acc_t acc;
+    float lambda_lo = 0.0f;
+    st = model_constants_est(cfg, &acc, &lambda_lo);
+    if (st != THMB_OK) {
+        return st;
+    }
+    st = check_vec_cfg(cfg->dp, THMB_NP, 0.0f, false, THMB_MODEL_P_MAX, THMB_ERR_CFG_PARAM_RANGE);
+    if (st != THMB_OK) {
+        return st;
+    }
+    float sdm_row[THMB_NJ];
+    const float eps_max = model_constants_box(cfg, &acc, sdm_row, lambda_lo);
+    if (!(eps_max < EPS_MAX)) {
+        return THMB_ERR_CFG_PARAM_RANGE;
+    }
+    st = check_vec_cfg(cfg->enc_res_rad, THMB_NJ, 0.0f, false, CFG_ENC_RES_MAX, THMB_ERR_CFG_SENSOR);
+    if (st == THMB_OK) {
+        st = check_vec_cfg(cfg->tach_noise, THMB_NJ, 0.0f, false, CFG_TACH_MAX, THMB_ERR_CFG_SENSOR);
+    }
+    if (st == THMB_OK) {
+        st = check_vec_cfg(cfg->tau_margin, THMB_NJ, 0.0f, false, CFG_TAU_MAX, THMB_ERR_CFG_MARGIN);
+    }
+    if (st == THMB_OK) {
+        st = check_vec_cfg(cfg->jerk_bound, THMB_NJ, 0.0f, false, CFG_JERK_MAX, THMB_ERR_CFG_MARGIN);
+    }
+    if (st == THMB_OK) {
+        st = check_vec_cfg(cfg->q_limit, THMB_NJ, 0.0f, true, CFG_Q_LIMIT_MAX, THMB_ERR_CFG_LIMITS);
+    }
+    if (st == THMB_OK) {
+        st = check_vec_cfg(cfg->qd_limit, THMB_NJ, 0.0f, true, CFG_QD_LIMIT_MAX, THMB_ERR_CFG_LIMITS);
+    }
+    if (st == THMB_OK) {
+        st = check_vec_cfg(cfg->qdd_limit, THMB_NJ, 0.0f, true, CFG_QDD_LIMIT_MAX, THMB_ERR_CFG_LIMITS);
+    }
+    if (st == THMB_OK) {
+        st = check_vec_cfg(cfg->fixed_pos, THMB_NJ, 0.0f, true, CFG_FIXED_MAX, THMB_ERR_CFG_FIXED);
+    }
+    if (st == THMB_OK) {
+        st = check_vec_cfg(cfg->fixed_vel, THMB_NJ, 0.0f, true, CFG_FIXED_MAX, THMB_ERR_CFG_FIXED);
+    }
+    if (st != THMB_OK) {
+        return st;
+    }
+    if ((cfg->window_steps < THMB_WINDOW_MIN) || (cfg->window_steps > THMB_WINDOW_MAX)) {
+        return THMB_ERR_CFG_WINDOW;
+    }
+    if (cfg->mode > (uint8_t)THMB_BOUND_FIXED) {
+        return THMB_ERR_CFG_MODE;
+    }
+    if ((cfg->persist_k < 1U) || (cfg->persist_k > cfg->persist_n) || (cfg->persist_n > THMB_PERSIST_MAX)) {
+        return THMB_ERR_CFG_PERSIST;
+    }
+
+    /* All valid: build the instance. */
+    mon->cfg = *cfg;
+    mon->cfg.substitution = cfg->substitution ? true : false;
+    for (int l = 0; l < THMB_NJ; l++) {
+        thmb_sens_t *s = &mon->sens[l];
+        s->dm_row = 0.0f;
+        for (int k = 0; k < THMB_NJ; k++) {
+            s->dm[k] = acc.dm[l][k];
+            s->dm_row += acc.dm[l][k];
+        }
+        s->dg = acc.dg[l];
+        s->dgam = acc.dgam[l];
+        s->sgam = acc.sgam[l];
+        s->sdm_row = sdm_row[l];
+    }
+    float dpm = 0.0f;
+    for (int j = 0; j < THMB_NP; j++) {
+        dpm = maxf(dpm, cfg->dp[j]);
+    }
+    mon->dp_max = dpm;
+    mon->lambda_lo = lambda_lo;
+    mon->pmask = (cfg->persist_n >= 32U) ? 0xFFFFFFFFU : ((1U << cfg->persist_n) - 1U);
+    const thmb_diag_t zd = {0U, {0U, 0U, 0U, 0U, 0U}, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U};
+    mon->diag = zd;
+    for (int i = 0; i < THMB_NJ; i++) {
+        thmb_joint_state_t *js = &mon->j[i];
+        *js = (thmb_joint_state_t){0};
+        js->isolation = (uint8_t)THMB_ISO_NONE;
+        js->q_unc = UNC_BIG_Q(cfg, i);
+        js->qd_unc = UNC_BIG_V(cfg, i);
+    }
+    mon->last_cycle = 0U;
+    mon->have_cycle = false;
+    mon->magic = THMB_MAGIC;
+    return THMB_OK;
+}
+
+/* ---- model evaluation (step and thmb_forcing_bound) ------------------------------------------------------------ */
+
+/*
+ * X = M^(q)^-1 Y(q, qd, a) and M^-1 for p_est; u per mode. Inputs must be finite and within the model's ranges
+ * (the caller checks). Cost: 4 libm trig, 74 + 26 FLOP model, LDL^T with 3 right-hand sides (56 FLOP, 3 div),
+ * X (81 mul + 54 add), u (BOX: 27 abs, 27 mul, 24 add; PAPER_L2: 27 mul, 24 add, 3 sqrt). X may be NULL.
+ */
+static thmb_status_t eval_model(const float p_est[THMB_NP], const float dp[THMB_NP], float dp_max, uint8_t mode,
+                                const float q[THMB_NJ], const float qd[THMB_NJ], const float a[THMB_NJ],
+                                float X[THMB_NJ][THMB_NP], float Minv[THMB_NJ][THMB_NJ], float u[THMB_NJ])
+{
+    thmb_trig_t t;
+    thmb_status_t st = thmb_model_trig(q, &t);
+    if (st != THMB_OK) {
+        return st;
+    }
+    float Y[THMB_NJ][THMB_NP];
+    float M[THMB_NJ][THMB_NJ];
+    thmb_model_gen_regressor(&t, qd, a, Y);
+    thmb_model_gen_inertia(&t, p_est, M);
+    for (int r = 0; r < THMB_NJ; r++) {
+        for (int c = 0; c < THMB_NJ; c++) {
+            Minv[r][c] = (r == c) ? 1.0f : 0.0f;
+        }
+    }
+    st = thmb_ldlt3_solve((const float(*)[THMB_NJ])M, &Minv[0][0], THMB_NJ, NULL);
+    if (st != THMB_OK) {
+        return st;
+    }
+    for (int i = 0; i < THMB_NJ; i++) {
+        float s1 = 0.0f;
+        float s2 = 0.0f;
+        for (int j = 0; j < THMB_NP; j++) {
+            const float x = ((Minv[i][0] * Y[0][j]) + (Minv[i][1] * Y[1][j])) + (Minv[i][2] * Y[2][j]);
+            if (X != NULL) {
+                X[i][j] = x;
+            }
+            s1 += fabsf(x) * dp[j];
+            s2 += x * x;
+        }
+        if (mode == (uint8_t)THMB_BOUND_PAPER_L2) {
+            u[i] = sqrtf(s2) * dp_max;
+        } else {
+            u[i] = s1 * BND_UP;
+        }
+        if (!fin(u[i])) {
+            return THMB_ERR_NONFINITE;
+        }
+    }
+    return THMB_OK;
+}
+
+thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ], const float qd[THMB_NJ],
+                                 const float qdd[THMB_NJ], float X[THMB_NJ][THMB_NP], float u[THMB_NJ])
+{
+    if ((cfg == NULL) || (q == NULL) || (qd == NULL) || (qdd == NULL) || (u == NULL)) {
+        return THMB_ERR_NULL;
+    }
+    for (int i = 0; i < THMB_NJ; i++) {
+        u[i] = 0.0f;
+    }
+    float Xl[THMB_NJ][THMB_NP] = {{0.0f}};
+    float Minv[THMB_NJ][THMB_NJ];
+    thmb_status_t st = THMB_OK;
+    if (!(all_finite(q, THMB_NJ) && all_finite(qd, THMB_NJ) && all_finite(qdd, THMB_NJ) &&
+          all_finite(cfg->p_est, THMB_NP) && all_finite(cfg->dp, THMB_NP))) {
+        st = THMB_ERR_NONFINITE;
+    } else {
+        float dpm = 0.0f;
+        for (int j = 0; j < THMB_NP; j++) {
+            dpm = maxf(dpm, cfg->dp[j]);
+            if ((cfg->dp[j] < 0.0f) || (fabsf(cfg->p_est[j]) > THMB_MODEL_P_MAX) || (cfg->dp[j] > THMB_MODEL_P_MAX)) {
+                st = THMB_ERR_RANGE;
+            }
+        }
+        for (int i = 0; i < THMB_NJ; i++) {
+            if ((fabsf(q[i]) > THMB_MODEL_Q_MAX) || (fabsf(qd[i]) > THMB_MODEL_QD_MAX) ||
+                (fabsf(qdd[i]) > THMB_MODEL_QDD_MAX)) {
+                st = THMB_ERR_RANGE;
+            }
+        }
+        if (st == THMB_OK) {
+            st = eval_model(cfg->p_est, cfg->dp, dpm, cfg->mode, q, qd, qdd, Xl, Minv, u);
+        }
+    }
+    if (st != THMB_OK) {
+        for (int i = 0; i < THMB_NJ; i++) {
+            u[i] = 0.0f;
+            for (int j = 0; j < THMB_NP; j++) {
+                Xl[i][j] = 0.0f;
+            }
+        }
+    }
+    if (X != NULL) {
+        for (int i = 0; i < THMB_NJ; i++) {
+            for (int j = 0; j < THMB_NP; j++) {
+                X[i][j] = Xl[i][j];
+            }
+        }
+    }
+    return st;
+}
+
+/* ---- step: per-joint pieces ------------------------------------------------------------------------------------- */
+
+/* Test of one statistic: |stat| <= bound. Updates ratio and returns true on an exceedance. */
+static bool test_exceeds(float stat, float bound, float *ratio)
+{
+    const float b = maxf(bound, FLT_MIN);
+    const float r = fabsf(stat) / b;
+    if (fin(r)) {
+        *ratio = maxf(*ratio, r);
+    } else {
+        *ratio = maxf(*ratio, 1.0e30f);
+    }
+    return !(fabsf(stat) <= bound);
+}
+
+/* Residual interval accumulator: intersection of the tests' intervals; the first one if they do not overlap. */
+typedef struct {
+    float lo, hi;
+    float lo1, hi1;
+    bool any;
+} ival_t;
+
+static void ival_add(ival_t *iv, float centre, float half)
+{
+    const float lo = centre - half;
+    const float hi = centre + half;
+    if (!iv->any) {
+        iv->lo = lo;
+        iv->hi = hi;
+        iv->lo1 = lo;
+        iv->hi1 = hi;
+        iv->any = true;
+    } else {
+        iv->lo = maxf(iv->lo, lo);
+        iv->hi = minf(iv->hi, hi);
+    }
+}
+
+static void ival_out(const ival_t *iv, thmb_channel_out_t *ch)
+{
+    if (!iv->any) {
+        ch->lo = 0.0f;
+        ch->hi = 0.0f;
+    } else if (iv->lo <= iv->hi) {
+        ch->lo = finite_or0(iv->lo);
+        ch->hi = finite_or0(iv->hi);
+    } else {
+        ch->lo = finite_or0(iv->lo1);
+        ch->hi = finite_or0(iv->hi1);
+    }
+    if (!(ch->lo <= ch->hi)) {
+        ch->lo = 0.0f;
+        ch->hi = 0.0f;
+    }
+}
+
+static uint8_t classify(bool valid, float x, float limit, bool isolated)
+{
+    uint8_t r = (uint8_t)THMB_SAMPLE_OK;
+    if (!valid) {
+        r = (uint8_t)THMB_SAMPLE_INVALID;
+    } else if (!fin(x)) {
+        r = (uint8_t)THMB_SAMPLE_NONFINITE;
+    } else if (fabsf(x) > limit) {
+        r = (uint8_t)THMB_SAMPLE_RANGE;
+    } else if (isolated) {
+        r = (uint8_t)THMB_SAMPLE_ISOLATED;
+    } else {
+        r = (uint8_t)THMB_SAMPLE_OK;
+    }
+    return r;
+}
+
+static bool enc_isolated(uint8_t iso)
+{
+    return (iso == (uint8_t)THMB_ISO_ENCODER) || (iso == (uint8_t)THMB_ISO_BOTH);
+}
+
+static bool tach_isolated(uint8_t iso)
+{
+    return (iso == (uint8_t)THMB_ISO_TACHO) || (iso == (uint8_t)THMB_ISO_BOTH);
+}
+
+/* Evidence gathered by the tests of one joint in one step. */
+typedef struct {
+    bool enc_checked, tach_checked;
+    bool ex_enc, ex_tach, ex_joint; /* isolating encoder / tacho evidence, non-isolating joint evidence */
+    bool trap_ok;                   /* the encoder/tacho trapezoid pair test ran and passed */
+    float r_enc, r_tach;            /* ratios of the isolating tests */
+} evidence_t;
+
+/* Restart all tests of a joint at the next sample (isolation is kept). */
+static void joint_restart(thmb_joint_state_t *js)
+{
+    js->state_ok = false;
+    js->have_prev = false;
+    js->env_on = false;
+    js->win_on = false;
+    js->prev_enc = false;
+    js->prev_tach = false;
+    js->hist_enc = 0U;
+    js->hist_tach = 0U;
+    js->hist_joint = 0U;
+}
+
+/*
+ * Tests of joint i at the new sample (q_m, qd_m accepted per enc_ok / tach_ok), against the state of the last
+ * step. Updates the envelope and window states and the output channels; returns the evidence.
+ */
+static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool enc_ok, bool tach_ok,
+                              thmb_joint_out_t *jo)
+{
+    const thmb_config_t *cfg = &mon->cfg;
+    thmb_joint_state_t *js = &mon->j[i];
+    const thmb_env_const_t *env = &mon->env[i];
+    evidence_t ev = {false, false, false, false, false, false, 0.0f, 0.0f};
+    const float dt = cfg->dt_s;
+    const float dt2h = 0.5f * dt * dt;
+    const float J = js->j_bound;
+    const float eq = 0.5f * cfg->enc_res_rad[i];
+    const float evn = cfg->tach_noise[i];
+    const float qm = in->q_enc[i];
+    const float vm = in->qd_tach[i];
+    const float qdes = in->q_des[i];
+    const float vdes = in->qd_des[i];
+    ival_t ie = {0.0f, 0.0f, 0.0f, 0.0f, false};
+    ival_t it = {0.0f, 0.0f, 0.0f, 0.0f, false};
+    float re = 0.0f;
+    float rt = 0.0f;
+    uint8_t te = 0U;
+    uint8_t tt = 0U;
+    const bool fixed = (cfg->mode == (uint8_t)THMB_BOUND_FIXED);
+
+    if (!js->have_prev) {
+        js->env_on = false;
+        js->win_on = false;
+    } else if (fixed) {
+        if (enc_ok) {
+            const float em = qdes - qm;
+            ev.enc_checked = true;
+            if (test_exceeds(em, cfg->fixed_pos[i], &re)) {
+                te |= (uint8_t)THMB_TEST_FIXED;
+                ev.ex_enc = true;
+            }
+            ival_add(&ie, 0.0f, cfg->fixed_pos[i]);
+            ev.r_enc = re;
+        }
+        if (tach_ok) {
+            const float edm = vdes - vm;
+            ev.tach_checked = true;
+            if (test_exceeds(edm, cfg->fixed_vel[i], &rt)) {
+                tt |= (uint8_t)THMB_TEST_FIXED;
+                ev.ex_tach = true;
+            }
+            ival_add(&it, 0.0f, cfg->fixed_vel[i]);
+            ev.r_tach = rt;
+        }
+    } else {
+        const float F = js->f_bound;
+        /* --- one-step tests from the validated state of the last step --- */
+        if (enc_ok) {
+            const float pred = (js->q_v + (dt * js->qd_v)) + (dt2h * js->v);
+            const float rnd = RND * (((fabsf(qm) + fabsf(js->q_v)) + (dt * fabsf(js->qd_v))) + (dt2h * fabsf(js->v)));
+            const float B = ((((eq + js->q_unc) + (dt * js->qd_unc)) + (dt2h * F)) + (J * dt * dt2h * (1.0f / 3.0f)) +
+                             rnd) * BND_UP;
+            float r1 = 0.0f;
+            ev.enc_checked = true;
+            if (test_exceeds(qm - pred, B, &r1)) {
+                te |= (uint8_t)THMB_TEST_STEP;
+                ev.ex_enc = true;
+            }
+            ev.r_enc = r1;
+            re = maxf(re, r1);
+            ival_add(&ie, qdes - pred, B);
+        }
+        if (tach_ok) {
+            const float pred = js->qd_v + (dt * js->v);
+            const float rnd = RND * ((fabsf(vm) + fabsf(js->qd_v)) + (dt * fabsf(js->v)));
+            const float B = ((((evn + js->qd_unc) + (dt * F)) + (J * dt2h)) + rnd) * BND_UP;
+            float r1 = 0.0f;
+            ev.tach_checked = true;
+            if (test_exceeds(vm - pred, B, &r1)) {
+                tt |= (uint8_t)THMB_TEST_STEP;
+                ev.ex_tach = true;
+            }
+            ev.r_tach = r1;
+            rt = maxf(rt, r1);
+            ival_add(&it, vdes - pred, B);
+        }
+        /* --- encoder / tacho trapezoid pair test (no model) --- */
+        if (enc_ok && tach_ok && js->prev_enc && js->prev_tach) {
+            const float c = (qm - js->q_prev) - ((0.5f * dt) * (vm + js->qd_prev));
+            const float rnd = RND * ((fabsf(qm) + fabsf(js->q_prev)) + (dt * (fabsf(vm) + fabsf(js->qd_prev))));
+            const float B = ((((2.0f * eq) + (dt * evn)) + (J * dt * dt2h * (1.0f / 6.0f))) + rnd) * BND_UP;
+            float r1 = 0.0f;
+            if (test_exceeds(c, B, &r1)) {
+                ev.ex_joint = true;
+                te |= (uint8_t)THMB_TEST_STEP;
+                tt |= (uint8_t)THMB_TEST_STEP;
+            } else {
+                ev.trap_ok = true;
+            }
+            re = maxf(re, r1);
+        }
+        /* --- envelope: propagate the nominal error and the deviation bounds, then test --- */
+        if (js->env_on) {
+            const float dq = ((qdes - js->q_des) - (dt * js->qd_des)) - (dt2h * js->qdd_des);
+            const float dv = (vdes - js->qd_des) - (dt * js->qdd_des);
+            const float a1 = env->phi[0][0] * js->env_e;
+            const float a2 = env->phi[0][1] * js->env_ed;
+            const float b1 = env->phi[1][0] * js->env_e;
+            const float b2 = env->phi[1][1] * js->env_ed;
+            const float ne = (a1 + a2) + dq;
+            const float ned = (b1 + b2) + dv;
+            const float rq = RND * ((((fabsf(a1) + fabsf(a2)) + fabsf(qdes - js->q_des)) + (dt * fabsf(js->qd_des))) +
+                                    (dt2h * fabsf(js->qdd_des)) + fabsf(ne));
+            const float rv = RND * (((fabsf(b1) + fabsf(b2)) + fabsf(vdes - js->qd_des)) + (dt * fabsf(js->qdd_des)) +
+                                    fabsf(ned));
+            const float jq = J * dt * dt2h * (1.0f / 3.0f);
+            const float jv = J * dt2h;
+            js->env_e = ne;
+            js->env_ed = ned;
+            js->env_be = (env->pos.rho * js->env_be) + (env->pos.gam * js->d_bound) +
+                         (((jq + rq) * env->pos.nq) + ((jv + rv) * env->pos.nv));
+            js->env_bv = (env->vel.rho * js->env_bv) + (env->vel.gam * js->d_bound) +
+                         (((jq + rq) * env->vel.nq) + ((jv + rv) * env->vel.nv));
+            if (!(fin(js->env_be) && fin(js->env_bv) && fin(ne) && fin(ned))) {
+                js->env_on = false;
+            } else {
+                if (enc_ok) {
+                    const float em = qdes - qm;
+                    const float B = (((env->pos.proj * js->env_be) + eq) +
+                                     (RND * ((fabsf(em) + fabsf(ne)) + fabsf(qm)))) * BND_UP;
+                    float r1 = 0.0f;
+                    if (test_exceeds(em - ne, B, &r1)) {
+                        te |= (uint8_t)THMB_TEST_ENVELOPE;
+                        ev.ex_joint = true;
+                    }
+                    re = maxf(re, r1);
+                    ival_add(&ie, ne, B);
+                }
+                if (tach_ok) {
+                    const float edm = vdes - vm;
+                    const float B = (((env->vel.proj * js->env_bv) + evn) +
+                                     (RND * ((fabsf(edm) + fabsf(ned)) + fabsf(vm)))) * BND_UP;
+                    float r1 = 0.0f;
+                    if (test_exceeds(edm - ned, B, &r1)) {
+                        tt |= (uint8_t)THMB_TEST_ENVELOPE;
+                        ev.ex_joint = true;
+                    }
+                    rt = maxf(rt, r1);
+                    ival_add(&it, ned, B);
+                }
+            }
+        }
+        /* --- consistency window (both sensors healthy and accepted) --- */
+        if (js->win_on && enc_ok && tach_ok && js->prev_tach) {
+            js->win_n = (uint16_t)(js->win_n + 1U);
+            js->win_trap += (0.5f * dt) * (js->qd_prev + vm);
+            js->win_vint += dt * js->v;
+            js->win_fint += (dt * F) + (J * dt2h);
+            js->win_rnd += FLT_EPSILON * ((fabsf(js->win_trap) + fabsf(js->win_vint)) + (dt * (fabsf(vm) + fabsf(js->v))));
+            const float n = (float)js->win_n;
+            const float cet = (qm - js->win_q0) - js->win_trap;
+            const float Bet = ((((2.0f * eq) + (n * dt * evn)) + (n * J * dt * dt2h * (1.0f / 6.0f))) + js->win_rnd +
+                               (RND * ((fabsf(qm) + fabsf(js->win_q0)) + fabsf(js->win_trap)))) * BND_UP;
+            const float ctm = (vm - js->win_qd0) - js->win_vint;
+            const float Btm = (((2.0f * evn) + js->win_fint) + js->win_rnd +
+                               (RND * ((fabsf(vm) + fabsf(js->win_qd0)) + fabsf(js->win_vint)))) * BND_UP;
+            float r1 = 0.0f;
+            float r2 = 0.0f;
+            if (test_exceeds(cet, Bet, &r1)) {
+                ev.ex_joint = true;
+                te |= (uint8_t)THMB_TEST_WINDOW;
+                tt |= (uint8_t)THMB_TEST_WINDOW;
+            }
+            if (test_exceeds(ctm, Btm, &r2)) {
+                ev.ex_tach = true;
+                tt |= (uint8_t)THMB_TEST_WINDOW;
+            }
+            ev.r_tach = maxf(ev.r_tach, r2);
+            re = maxf(re, r1);
+            rt = maxf(rt, maxf(r1, r2));
+            ival_add(&ie, qdes - (js->win_q0 + js->win_trap), Bet);
+            ival_add(&it, vdes - (js->win_qd0 + js->win_vint), Btm);
+            if (js->win_n >= cfg->window_steps) {
+                js->win_on = false; /* reopened below at this sample */
+            }
+        } else {
+            js->win_on = false;
+        }
+    }
+    jo->enc.checked = ev.enc_checked;
+    jo->tach.checked = ev.tach_checked;
+    jo->enc.tests = te;
+    jo->tach.tests = tt;
+    jo->enc.ratio = ev.enc_checked ? finite_or0(re) : 0.0f;
+    jo->tach.ratio = ev.tach_checked ? finite_or0(rt) : 0.0f;
+    ival_out(&ie, &jo->enc);
+    ival_out(&it, &jo->tach);
+    return ev;
+}
+
+/* Persistence and isolation of joint i; returns true on a new isolation event. */
+static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev)
+{
+    thmb_joint_state_t *js = &mon->j[i];
+    const uint32_t mask = mon->pmask;
+    const uint32_t k = (uint32_t)mon->cfg.persist_k;
+    const uint8_t iso0 = js->isolation;
+    bool ex_enc = ev->ex_enc;
+    bool ex_tach = ev->ex_tach;
+    if (iso0 == (uint8_t)THMB_ISO_ENCODER) {
+        ex_tach = ex_tach || ev->ex_joint; /* the tacho is the only sensor left: any tacho exceedance counts */
+    }
+    if (iso0 == (uint8_t)THMB_ISO_TACHO) {
+        ex_enc = ex_enc || ev->ex_joint;
+    }
+    if (ev->enc_checked) {
+        js->hist_enc = ((js->hist_enc << 1U) | (ex_enc ? 1U : 0U)) & mask;
+    }
+    if (ev->tach_checked) {
+        js->hist_tach = ((js->hist_tach << 1U) | (ex_tach ? 1U : 0U)) & mask;
+    }
+    if (ev->enc_checked || ev->tach_checked) {
+        js->hist_joint = ((js->hist_joint << 1U) | (ev->ex_joint ? 1U : 0U)) & mask;
+    }
+    const bool fire_enc = ev->enc_checked && ex_enc && (popcount32(js->hist_enc) >= k);
+    const bool fire_tach = ev->tach_checked && ex_tach && (popcount32(js->hist_tach) >= k);
+    const bool fire_joint = ev->ex_joint && (popcount32(js->hist_joint) >= k);
+    uint8_t iso = iso0;
+    switch (iso0) {
+    case (uint8_t)THMB_ISO_NONE:
+    case (uint8_t)THMB_ISO_PENDING:
+        if (fire_enc && fire_tach) {
+            if (ev->trap_ok) {
+                iso = (uint8_t)THMB_ISO_PENDING; /* both sensors agree with each other, not with the model */
+            } else {
+                iso = (ev->r_enc >= ev->r_tach) ? (uint8_t)THMB_ISO_ENCODER : (uint8_t)THMB_ISO_TACHO;
+            }
+        } else if (fire_enc) {
+            iso = (uint8_t)THMB_ISO_ENCODER;
+        } else if (fire_tach) {
+            iso = (uint8_t)THMB_ISO_TACHO;
+        } else if (fire_joint) {
+            iso = (uint8_t)THMB_ISO_PENDING;
+        } else {
+            iso = iso0;
+        }
+        break;
+    case (uint8_t)THMB_ISO_ENCODER:
+        iso = fire_tach ? (uint8_t)THMB_ISO_BOTH : iso0;
+        break;
+    case (uint8_t)THMB_ISO_TACHO:
+        iso = fire_enc ? (uint8_t)THMB_ISO_BOTH : iso0;
+        break;
+    default:
+        iso = iso0;
+        break;
+    }
+    const bool event = (iso != iso0);
+    if (event) {
+        js->isolation = iso;
+        js->hist_enc = 0U;
+        js->hist_tach = 0U;
+        js->hist_joint = 0U;
+        js->env_on = false; /* re-seed the envelope and the window with the new sensor status */
+        js->win_on = false;
+    }
+    return event;
+}
+
+/*
+ * Validated state of joint i at the new sample: the measurement when the sensor is usable, else a substitute
+ * (trapezoid of the validated velocities for the position; model propagation intersected with the model-aided
+ * encoder difference for the velocity). Also the controller's values.
+ */
+static void joint_validate(thmb_t *mon, int i, const thmb_input_t *in, bool enc_use, bool tach_use, bool enc_raw,
+                           bool tach_raw)
+{
+    const thmb_config_t *cfg = &mon->cfg;
+    thmb_joint_state_t *js = &mon->j[i];
+    const float dt = cfg->dt_s;
+    const float dt2h = 0.5f * dt * dt;
+    const float J = js->j_bound;
+    const float eq = 0.5f * cfg->enc_res_rad[i];
+    const float evn = cfg->tach_noise[i];
+    const float big_q = UNC_BIG_Q(cfg, i);
+    const float big_v = UNC_BIG_V(cfg, i);
+    const bool prev = js->state_ok;
+    const float F = js->f_bound;
+    float qv = 0.0f;
+    float qu = 0.0f;
+    float vv = 0.0f;
+    float vu = 0.0f;
+    /* velocity */
+    if (tach_use) {
+        vv = in->qd_tach[i];
+        vu = evn + (RND * fabsf(vv));
+    } else if (prev) {
+        const float c1 = js->qd_v + (dt * js->v);
+        const float h1 = ((js->qd_unc + (dt * F)) + (J * dt2h)) + (RND * (fabsf(c1) + (dt * fabsf(js->v))));
+        float lo = c1 - h1;
+        float hi = c1 + h1;
+        if (enc_use && js->prev_enc) {
+            const float inv_dt = 1.0f / dt; /* only on this substitution path */
+            const float c2 = ((in->q_enc[i] - js->q_prev) * inv_dt) + (0.5f * dt * js->v);
+            const float h2 = ((((2.0f * eq) * inv_dt) + (0.5f * dt * F)) + (J * dt * dt * (1.0f / 3.0f))) +
+                             (RND * ((fabsf(c2) + ((fabsf(in->q_enc[i]) + fabsf(js->q_prev)) * inv_dt))));
+            const float lo2 = c2 - h2;
+            const float hi2 = c2 + h2;
+            if ((maxf(lo, lo2) <= minf(hi, hi2))) {
+                lo = maxf(lo, lo2);
+                hi = minf(hi, hi2);
+            } else {
+                lo = lo2; /* the prediction is inconsistent with the encoder: keep the fresh information */
+                hi = hi2;
+            }
+        }
+        vv = 0.5f * (lo + hi);
+        vu = (0.5f * (hi - lo)) * BND_UP;
+    } else {
+        vv = in->qd_des[i];
+        vu = big_v;
+    }
+    /* position */
+    if (enc_use) {
+        qv = in->q_enc[i];
+        qu = eq + (RND * fabsf(qv));
+    } else if (prev) {
+        qv = js->q_v + ((0.5f * dt) * (js->qd_v + vv));
+        /* rounding: one addition to q_v (eps/2 of the result) and the increment (3 ops on dt (|qd_v| + |vv|)) */
+        qu = ((js->q_unc + ((0.5f * dt) * (js->qd_unc + vu))) + (J * dt * dt2h * (1.0f / 6.0f)) +
+              (FLT_EPSILON * (fabsf(qv) + (dt * (fabsf(js->qd_v) + fabsf(vv)))))) * (1.0f + (4.0f * FLT_EPSILON));
+    } else {
+        qv = in->q_des[i];
+        qu = big_q;
+    }
+    /* keep everything finite and within "unknown" */
+    if (!(fin(vv) && fin(vu)) || (vu >= big_v)) {
+        vv = fin(vv) ? vv : in->qd_des[i];
+        vu = big_v;
+    }
+    if (!(fin(qv) && fin(qu)) || (qu >= big_q)) {
+        qv = fin(qv) ? qv : in->q_des[i];
+        qu = big_q;
+    }
+    vv = maxf(-big_v, minf(big_v, vv));
+    qv = maxf(-big_q, minf(big_q, qv));
+    js->q_v = qv;
+    js->q_unc = qu;
+    js->qd_v = vv;
+    js->qd_unc = vu;
+    /* controller values */
+    if (enc_raw) {
+        js->q_hold = in->q_enc[i];
+    }
+    if (tach_raw) {
+        js->qd_hold = in->qd_tach[i];
+    }
+    if (enc_raw && tach_raw) {
+        js->have_hold = true;
+    }
+    if (cfg->substitution || !js->have_hold) {
+        js->q_c = qv;
+        js->qd_c = vv;
+    } else {
+        js->q_c = js->q_hold;
+        js->qd_c = js->qd_hold;
+    }
+}
+
+/*
+ * Bound on |d qdd/dt| inside the coming step, per joint (docs/method.md, "jerk"). With the torque held,
+ * M(q) dqdd/dt = -(dM/dt) qdd - dN/dt + d tau_u/dt; the model part is bounded with the Fourier derivative
+ * constants over the state box the step can reach, assuming |qdd(t)| <= A_k = 1.25 |qdd(t_k+)|max + 0.5 on the
+ * step; the assumption is then checked (a0_k + J_k dt < A_k), which makes it hold on the whole step by continuity.
+ * Returns false when the check fails (the model then falls back). About 60 FLOP.
+ */
+static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F[THMB_NJ],
+                        const float Minv[THMB_NJ][THMB_NJ], float Jb[THMB_NJ])
+{
+    const thmb_config_t *cfg = &mon->cfg;
+    const float dt = cfg->dt_s;
+    float A[THMB_NJ];
+    float a0[THMB_NJ];
+    float amax = 0.0f;
+    float bmax = 0.0f;
+    float w23 = 0.0f;
+    for (int k = 0; k < THMB_NJ; k++) {
+        const thmb_joint_state_t *js = &mon->j[k];
+        a0[k] = fabsf(v[k]) + F[k];
+        A[k] = (1.25f * a0[k]) + 0.5f;
+        /* |qd| over the step: |qd(t_k)| <= |qd_c| + |qd_c - qd_v| + qd_unc, plus dt A */
+        const float b = ((fabsf(js->qd_c) + fabsf(js->qd_c - js->qd_v)) + js->qd_unc) + (dt * A[k]);
+        bmax = maxf(bmax, b);
+        if (k > 0) {
+            w23 = maxf(w23, b);
+        }
+        amax = maxf(amax, A[k]);
+    }
+    float R[THMB_NJ];
+    for (int l = 0; l < THMB_NJ; l++) {
+        const thmb_sens_t *s = &mon->sens[l];
+        const float ma = ((s->dm[0] * A[0]) + (s->dm[1] * A[1])) + (s->dm[2] * A[2]);
+        R[l] = (w23 * ((ma + s->dg) + (s->dgam * bmax * bmax))) + (2.0f * s->sgam * bmax * amax);
+    }
+    /* true M^-1 = (I + E)^-1 M^-1(q_v): |x_i| <= w_i + eps/(1-eps) max w, with eps <= EPS_MAX bounded as for F */
+    float w[THMB_NJ];
+    float wmax = 0.0f;
+    for (int i = 0; i < THMB_NJ; i++) {
+        w[i] = ((fabsf(Minv[i][0]) * R[0]) + (fabsf(Minv[i][1]) * R[1])) + (fabsf(Minv[i][2]) * R[2]);
+        wmax = maxf(wmax, w[i]);
+    }
+    bool ok = true;
+    for (int i = 0; i < THMB_NJ; i++) {
+        Jb[i] = ((w[i] + (mon->eps_amp * wmax)) * BND_UP) + cfg->jerk_bound[i];
+        ok = ok && fin(Jb[i]) && ((a0[i] + (Jb[i] * dt)) < A[i]) && (A[i] <= mon->a_guess);
+    }
+    return ok;
+}
+
+/* ---- step ------------------------------------------------------------------------------------------------------ */
+
+static void fill_held(const thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
+{
+    uint32_t flags = (uint32_t)THMB_FLAG_NOT_CHECKED;
+    for (int i = 0; i < THMB_NJ; i++) {
+        const thmb_joint_state_t *js = &mon->j[i];
+        thmb_joint_out_t *jo = &out->joint[i];
+        jo->q_valid = finite_or0(js->q_v);
+        jo->qd_valid = finite_or0(js->qd_v);
+        jo->q_unc = finite_or0(js->q_unc);
+        jo->qd_unc = finite_or0(js->qd_unc);
+        jo->isolation = js->isolation;
+        jo->enc.fault = enc_isolated(js->isolation);
+        jo->tach.fault = tach_isolated(js->isolation);
+        if (jo->enc.fault || jo->tach.fault) {
+            flags |= (uint32_t)THMB_FLAG_FAULT_LATCHED;
+        }
+        if (in != NULL) {
+            jo->enc.residual = finite_or0(in->q_des[i] - in->q_enc[i]);
+            jo->tach.residual = finite_or0(in->qd_des[i] - in->qd_tach[i]);
+        }
+    }
+    out->flags = flags;
+}
+
+thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
+{
+    if (out != NULL) {
+        *out = k_zero_out;
+    }
+    if ((mon == NULL) || (in == NULL) || (out == NULL)) {
+        return THMB_ERR_NULL;
+    }
+    if (mon->magic != THMB_MAGIC) {
+        return THMB_ERR_NOT_INIT;
+    }
+    const thmb_config_t *cfg = &mon->cfg;
+    out->cycle = in->cycle;
+    /* cycle counter */
+    if (mon->have_cycle && (in->cycle == mon->last_cycle)) {
+        mon->diag.cycle_repeats++;
+        fill_held(mon, in, out);
+        return THMB_ERR_CYCLE_REPEAT;
+    }
+    const bool gap = mon->have_cycle && (in->cycle != (mon->last_cycle + 1U));
+    mon->last_cycle = in->cycle;
+    mon->have_cycle = true;
+    /* desired sample */
+    bool des_ok = all_finite(in->q_des, THMB_NJ) && all_finite(in->qd_des, THMB_NJ) && all_finite(in->qdd_des, THMB_NJ);
+    for (int i = 0; (i < THMB_NJ) && des_ok; i++) {
+        des_ok = (fabsf(in->q_des[i]) <= cfg->q_limit[i]) && (fabsf(in->qd_des[i]) <= cfg->qd_limit[i]) &&
+                 (fabsf(in->qdd_des[i]) <= cfg->qdd_limit[i]);
+    }
+    if (!des_ok) {
+        mon->diag.desired_rejected++;
+        for (int i = 0; i < THMB_NJ; i++) {
+            joint_restart(&mon->j[i]);
+        }
+        fill_held(mon, NULL, out);
+        return THMB_ERR_DESIRED;
+    }
+    uint32_t flags = 0U;
+    if (gap) {
+        mon->diag.cycle_gaps++;
+        flags |= (uint32_t)THMB_FLAG_CYCLE_GAP;
+        for (int i = 0; i < THMB_NJ; i++) {
+            joint_restart(&mon->j[i]);
+        }
+    }
+    mon->diag.steps++;
+
+    bool enc_ok[THMB_NJ];
+    bool tach_ok[THMB_NJ];
+    bool enc_raw[THMB_NJ];
+    bool tach_raw[THMB_NJ];
+    for (int i = 0; i < THMB_NJ; i++) {
+        thmb_joint_state_t *js = &mon->j[i];
+        thmb_joint_out_t *jo = &out->joint[i];
+        const uint8_t se = classify(in->enc_valid[i], in->q_enc[i], cfg->q_limit[i], enc_isolated(js->isolation));
+        const uint8_t stt = classify(in->tach_valid[i], in->qd_tach[i], cfg->qd_limit[i], tach_isolated(js->isolation));
+        jo->enc.sample = se;
+        jo->tach.sample = stt;
+        enc_raw[i] = (se == (uint8_t)THMB_SAMPLE_OK) || (se == (uint8_t)THMB_SAMPLE_ISOLATED);
+        tach_raw[i] = (stt == (uint8_t)THMB_SAMPLE_OK) || (stt == (uint8_t)THMB_SAMPLE_ISOLATED);
+        enc_ok[i] = (se == (uint8_t)THMB_SAMPLE_OK);
+        tach_ok[i] = (stt == (uint8_t)THMB_SAMPLE_OK);
+        if (se != (uint8_t)THMB_SAMPLE_OK) {
+            mon->diag.rejected[se]++;
+            if (se != (uint8_t)THMB_SAMPLE_ISOLATED) {
+                flags |= (uint32_t)THMB_FLAG_SAMPLE_REJECTED;
+            }
+        }
+        if (stt != (uint8_t)THMB_SAMPLE_OK) {
+            mon->diag.rejected[stt]++;
+            if (stt != (uint8_t)THMB_SAMPLE_ISOLATED) {
+                flags |= (uint32_t)THMB_FLAG_SAMPLE_REJECTED;
+            }
+        }
+        jo->enc.residual = enc_raw[i] ? finite_or0(in->q_des[i] - in->q_enc[i]) : 0.0f;
+        jo->tach.residual = tach_raw[i] ? finite_or0(in->qd_des[i] - in->qd_tach[i]) : 0.0f;
+
+        const evidence_t ev = joint_tests(mon, i, in, enc_ok[i], tach_ok[i], jo);
+        if (joint_isolate(mon, i, &ev)) {
+            flags |= (uint32_t)THMB_FLAG_NEW_FAULT;
+            mon->diag.detections++;
+        }
+        /* a sample whose isolating test exceeded is not used for the validated state, even before persistence
+         * isolates its sensor (the next sample is then checked against the substitute) */
+        const bool enc_use = enc_ok[i] && !enc_isolated(js->isolation) && !ev.ex_enc;
+        const bool tach_use = tach_ok[i] && !tach_isolated(js->isolation) && !ev.ex_tach;
+        joint_validate(mon, i, in, enc_use, tach_use, enc_raw[i], tach_raw[i]);
+        if ((!enc_isolated(js->isolation) && !ev.enc_checked) || (!tach_isolated(js->isolation) && !ev.tach_checked)) {
+            flags |= (uint32_t)THMB_FLAG_NOT_CHECKED;
+        }
+        /* raw samples of this step for the pair test, the substitution and the window */
+        js->prev_enc = enc_use;
+        js->prev_tach = tach_use;
+        js->q_prev = enc_use ? in->q_enc[i] : 0.0f;
+        js->qd_prev = tach_use ? in->qd_tach[i] : 0.0f;
+    }
+
+    /* commanded accelerations and the model at the validated state */
+    float q_v[THMB_NJ];
+    float qd_v[THMB_NJ];
+    float v[THMB_NJ];
+    float epsv[THMB_NJ];
+    for (int i = 0; i < THMB_NJ; i++) {
+        const thmb_joint_state_t *js = &mon->j[i];
+        q_v[i] = js->q_v;
+        qd_v[i] = js->qd_v;
+        const float eqc = in->q_des[i] - js->q_c;
+        const float evc = in->qd_des[i] - js->qd_c;
+        v[i] = (in->qdd_des[i] + (cfg->kd[i] * evc)) + (cfg->kp[i] * eqc);
+        epsv[i] = RND * ((fabsf(in->qdd_des[i]) + (cfg->kd[i] * (fabsf(in->qd_des[i]) + fabsf(js->qd_c)))) +
+                         (cfg->kp[i] * (fabsf(in->q_des[i]) + fabsf(js->q_c))));
+    }
+    float Minv[THMB_NJ][THMB_NJ];
+    float u[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+    bool model_ok = true;
+    for (int i = 0; i < THMB_NJ; i++) {
+        model_ok = model_ok && fin(v[i]) && (fabsf(v[i]) <= THMB_MODEL_QDD_MAX) && (fabsf(qd_v[i]) <= THMB_MODEL_QD_MAX) &&
+                   (fabsf(q_v[i]) <= THMB_MODEL_Q_MAX);
+    }
+    if (model_ok) {
+        model_ok = (eval_model(cfg->p_est, cfg->dp, mon->dp_max, cfg->mode, q_v, qd_v, v, NULL, Minv, u) == THMB_OK);
+    }
+    float F[THMB_NJ] = {F_FALLBACK, F_FALLBACK, F_FALLBACK};
+    if (model_ok) {
+        /* sensor-induced torque error, eps = ||M^-1 (M - M^)||, forcing bounds (docs/method.md) */
+        float dq23 = 0.0f;
+        float qu23 = 0.0f;
+        float bmax = 0.0f;
+        float dvmax = 0.0f;
+        float epsv_max = 0.0f;
+        /* a priori bound of |qdd| inside the step for the in-step drift of q (verified in jerk_bounds) */
+        float vmax = 0.0f;
+        for (int i = 0; i < THMB_NJ; i++) {
+            vmax = maxf(vmax, fabsf(v[i]));
+        }
+        mon->a_guess = (2.0f * vmax) + 10.0f;
+        for (int i = 0; i < THMB_NJ; i++) {
+            const thmb_joint_state_t *js = &mon->j[i];
+            const float dqc = fabsf(js->q_c - js->q_v) + js->q_unc;
+            const float dvc = fabsf(js->qd_c - js->qd_v) + js->qd_unc;
+            if (i > 0) {
+                dq23 = maxf(dq23, dqc);
+                qu23 = maxf(qu23, (js->q_unc + (cfg->dt_s * (fabsf(js->qd_v) + js->qd_unc))) +
+                                      (cfg->dt_s * cfg->dt_s * mon->a_guess));
+            }
+            bmax = maxf(bmax, fabsf(js->qd_c) + dvc);
+            dvmax = maxf(dvmax, dvc);
+            epsv_max = maxf(epsv_max, epsv[i]);
+        }
+        float tl[THMB_NJ];
+        for (int l = 0; l < THMB_NJ; l++) {
+            const thmb_sens_t *s = &mon->sens[l];
+            float mv = 0.0f;
+            for (int k = 0; k < THMB_NJ; k++) {
+                mv += s->dm[k] * (fabsf(v[k]) + epsv[k]);
+            }
+            const float ts = (dq23 * ((mv + s->dg) + (s->dgam * bmax * bmax))) + (2.0f * s->sgam * dvmax * bmax) +
+                             (s->sdm_row * epsv_max);
+            tl[l] = ts + cfg->tau_margin[l];
+        }
+        float zmax = 0.0f;
+        float eps = 0.0f;
+        float z[THMB_NJ];
+        for (int i = 0; i < THMB_NJ; i++) {
+            float w = 0.0f;
+            float e = 0.0f;
+            for (int l = 0; l < THMB_NJ; l++) {
+                const float a = fabsf(Minv[i][l]);
+                w += a * tl[l];
+                e += a * (mon->sens[l].sdm_row + (qu23 * mon->sens[l].dm_row));
+            }
+            z[i] = u[i] + w;
+            zmax = maxf(zmax, z[i]);
+            eps = maxf(eps, e);
+        }
+        eps = (eps * BND_UP) + 1.0e-5f;
+        if (!(eps < EPS_MAX)) {
+            model_ok = false;
+        } else {
+            const float amp = eps / (1.0f - eps);
+            mon->eps_amp = amp;
+            for (int i = 0; i < THMB_NJ; i++) {
+                F[i] = ((z[i] + (amp * zmax)) + epsv[i]) * BND_UP;
+                if (!fin(F[i])) {
+                    model_ok = false;
+                }
+            }
+        }
+    }
+    float Jb[THMB_NJ] = {J_FALLBACK, J_FALLBACK, J_FALLBACK};
+    if (model_ok) {
+        model_ok = jerk_bounds(mon, v, F, (const float(*)[THMB_NJ])Minv, Jb);
+    }
+    if (!model_ok) {
+        flags |= (uint32_t)THMB_FLAG_MODEL_FALLBACK;
+        mon->diag.model_fallbacks++;
+        for (int i = 0; i < THMB_NJ; i++) {
+            F[i] = F_FALLBACK;
+            Jb[i] = J_FALLBACK;
+            u[i] = 0.0f;
+        }
+    }
+
+    /* per joint: store the bounds for the next step, seed the envelope and the window, output */
+    for (int i = 0; i < THMB_NJ; i++) {
+        thmb_joint_state_t *js = &mon->j[i];
+        thmb_joint_out_t *jo = &out->joint[i];
+        const thmb_env_const_t *env = &mon->env[i];
+        const float big_q = UNC_BIG_Q(cfg, i);
+        const float big_v = UNC_BIG_V(cfg, i);
+        const bool known = (js->q_unc < big_q) && (js->qd_unc < big_v);
+        js->v = v[i];
+        js->f_bound = F[i];
+        js->j_bound = Jb[i];
+        js->d_bound = ((((cfg->kp[i] * (fabsf(js->q_c - js->q_v) + js->q_unc)) +
+                         (cfg->kd[i] * (fabsf(js->qd_c - js->qd_v) + js->qd_unc))) + F[i]) + epsv[i]) * BND_UP;
+        js->q_des = in->q_des[i];
+        js->qd_des = in->qd_des[i];
+        js->qdd_des = in->qdd_des[i];
+        js->state_ok = known;
+        js->have_prev = model_ok && known;
+        if (!js->have_prev) {
+            js->env_on = false;
+            js->win_on = false;
+        }
+        if (js->have_prev && !js->env_on) {
+            js->env_e = in->q_des[i] - js->q_v;
+            js->env_ed = in->qd_des[i] - js->qd_v;
+            js->env_be = (env->pos.nq * js->q_unc) + (env->pos.nv * js->qd_unc);
+            js->env_bv = (env->vel.nq * js->q_unc) + (env->vel.nv * js->qd_unc);
+            js->env_on = true;
+        }
+        if (js->have_prev && !js->win_on && js->prev_enc && js->prev_tach) {
+            js->win_q0 = in->q_enc[i];
+            js->win_qd0 = in->qd_tach[i];
+            js->win_trap = 0.0f;
+            js->win_vint = 0.0f;
+            js->win_fint = 0.0f;
+            js->win_rnd = 0.0f;
+            js->win_n = 0U;
+            js->win_on = true;
+        }
+        jo->q_valid = finite_or0(js->q_v);
+        jo->qd_valid = finite_or0(js->qd_v);
+        jo->q_unc = finite_or0(js->q_unc);
+        jo->qd_unc = finite_or0(js->qd_unc);
+        jo->u = finite_or0(u[i]);
+        jo->f_bound = model_ok ? finite_or0(F[i]) : 0.0f;
+        jo->jerk = model_ok ? finite_or0(Jb[i]) : 0.0f;
+        jo->isolation = js->isolation;
+        jo->enc.fault = enc_isolated(js->isolation);
+        jo->tach.fault = tach_isolated(js->isolation);
+        if (jo->enc.fault || jo->tach.fault) {
+            flags |= (uint32_t)THMB_FLAG_FAULT_LATCHED;
+        }
+    }
+    out->flags = flags;
+    return THMB_OK;
+}
+
+/* ---- the rest of the API ----------------------------------------------------------------------------------------- */
+
+thmb_status_t thmb_note_cost(thmb_t *mon, uint32_t cost, thmb_output_t *out)
+{
+    if ((mon == NULL) || (out == NULL)) {
+        return THMB_ERR_NULL;
+    }
+    if (mon->magic != THMB_MAGIC) {
+        return THMB_ERR_NOT_INIT;
+    }
+    mon->diag.cost_last = cost;
+    if (cost > mon->diag.cost_worst) {
+        mon->diag.cost_worst = cost;
+    }
+    if ((mon->cfg.budget_cycles > 0U) && (cost > mon->cfg.budget_cycles)) {
+        mon->diag.overruns++;
+        out->flags |= (uint32_t)THMB_FLAG_OVERRUN;
+    }
+    return THMB_OK;
+}
+
+thmb_status_t thmb_reset(thmb_t *mon)
+{
+    if (mon == NULL) {
+        return THMB_ERR_NULL;
+    }
+    if (mon->magic != THMB_MAGIC) {
+        return THMB_ERR_NOT_INIT;
+    }
+    for (int i = 0; i < THMB_NJ; i++) {
+        thmb_joint_state_t *js = &mon->j[i];
+        joint_restart(js);
+        js->isolation = (uint8_t)THMB_ISO_NONE;
+        js->q_unc = UNC_BIG_Q(&mon->cfg, i);
+        js->qd_unc = UNC_BIG_V(&mon->cfg, i);
+    }
+    return THMB_OK;
+}
+
+thmb_status_t thmb_get_diag(const thmb_t *mon, thmb_diag_t *diag)
+{
+    if ((mon == NULL) || (diag == NULL)) {
+        return THMB_ERR_NULL;
+    }
+    if (mon->magic != THMB_MAGIC) {
+        return THMB_ERR_NOT_INIT;
+    }
+    *diag = mon->diag;
+    return THMB_OK;
+}

@@ -1,0 +1,290 @@
+"""Replay a recorded CAN log against a monitor and reproduce the run's report.
+
+    thmb-harness replay out/hil/paper/can.log [--report out/hil/paper/report.json] [--can vcan0]
+
+A log written by :class:`~thmb_host.can_transport.CanTransport` (candump ``.log``, or any format python-can
+reads) holds both directions. The replay walks it in order: every frame that the monitor did not send
+(SYNC, Desired, Encoder, Tacho, and whatever junk was injected) is sent again, unchanged, to a fresh monitor;
+at every Status frame of the recording it waits (bounded) until the replayed monitor has answered the same
+cycle, so cycles close in the same order as in the original run. Then
+
+1. the replayed answers are compared with the recorded ones signal by signal (Status, Telemetry and EMCY;
+   ignoring the step-cost signals CostLastNs/CostWorstNs, which are wall-clock measurements);
+2. with the run's ``report.json`` (default: next to the log), the report is rebuilt: the scenario stored in
+   it is simulated again with a transport that checks that every monitor input equals the input frames of
+   the log and returns the replayed monitor's answer, and the new report is compared with the recorded one
+   (ignoring wall-clock fields: summary.wall_s/cycles_per_s/realtime_factor, tool.transport, diag).
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import can
+import numpy as np
+
+from . import frames as F
+from .can_transport import Answer, CanLink, MonitorProcess
+from .transport import Transport, TransportError
+
+NJ = 3
+#: Signals that are wall-clock measurements (or E2E bytes), not monitor outputs.
+VOLATILE_SIGNALS = {"Crc", "AliveCounter", "CostLastNs", "CostWorstNs"}
+# (Overruns counts steps over a wall-clock budget: identical only when the budget is off, the default.)
+#: Report keys that depend on the wall clock or the transport, not on the monitor.
+VOLATILE_REPORT = {("summary", "wall_s"), ("summary", "cycles_per_s"), ("summary", "realtime_factor"),
+                   ("tool", "transport"), ("diag",), ("plots",)}
+
+
+@dataclass
+class Recording:
+    """A log split into what the harness sent and what the monitor answered."""
+
+    msgs: list
+    answers: dict = field(default_factory=dict)   # cycle -> Answer (recorded)
+    emcys: list = field(default_factory=list)
+    inputs: dict = field(default_factory=dict)    # cycle -> {"Desired": sig, "Encoder": sig, "Tacho": sig}
+    harness_frames: int = 0
+
+
+def read_log(path, node: int = 1) -> Recording:
+    fs = F.FrameSet(node)
+    mon = {fs.id[n]: n for n in F.MONITOR_FRAMES}
+    inp = {fs.id[n]: n for n in ("Desired", "Encoder", "Tacho")}
+    rec = Recording(list(can.LogReader(str(path))))
+    tel_target = {}
+    for m in rec.msgs:
+        if m.is_error_frame or m.is_extended_id:
+            rec.harness_frames += 1
+            continue
+        name = mon.get(m.arbitration_id)
+        data = bytes(m.data)
+        if name is None:
+            rec.harness_frames += 1
+            n = inp.get(m.arbitration_id)
+            if n is not None and len(data) == fs.length[n] and F.crc_ok(data, fs.id[n]):
+                sig = fs.decode(n, data, check_e2e=False)
+                # the first E2E-valid frame of each kind per cycle is what the monitor used in a clean run
+                rec.inputs.setdefault(int(sig["Cycle"]), {}).setdefault(n, sig)
+            continue
+        if len(data) != fs.length[name]:
+            continue
+        sig = fs.decode(name, data, check_e2e=False)
+        if name == "Status":
+            a = Answer(int(sig["Cycle"]))
+            a.status = sig
+            rec.answers[a.cycle] = a
+            tel_target[a.cycle & 0xFFFF] = a
+        elif name in F.TELEMETRY:
+            a = tel_target.get(int(sig["CycleLow"]))
+            if a is not None:
+                a.tel[F.TELEMETRY.index(name)] = sig
+        elif name == "Emcy":
+            rec.emcys.append(sig)
+    return rec
+
+
+@dataclass
+class ReplayResult:
+    recording: Recording
+    link: CanLink
+    frames_sent: int
+    waits_timed_out: list
+    mismatches: list
+    monitor_summary: dict
+    wall_s: float
+
+    @property
+    def ok(self) -> bool:
+        return not self.mismatches and not self.waits_timed_out
+
+
+def _diff(a: dict | None, b: dict | None, what: str, out: list, limit: int = 50) -> None:
+    if a is None or b is None:
+        if (a is None) != (b is None) and len(out) < limit:
+            out.append(f"{what}: {'missing in replay' if b is None else 'not in the recording'}")
+        return
+    for k, v in a.items():
+        if k in VOLATILE_SIGNALS:
+            continue
+        w = b.get(k)
+        same = (v == w) or (isinstance(v, float) and isinstance(w, float) and math.isnan(v) and math.isnan(w))
+        if not same and len(out) < limit:
+            out.append(f"{what}.{k}: recorded {v!r}, replayed {w!r}")
+
+
+def replay(log, config: dict | None, channel: str = "vcan0", interface: str = "socketcan", node: int = 1,
+           spawn: bool = True, monitor_exe=None, wait_us: int | None = None, timeout_s: float = 5.0,
+           workdir=None, out_log=None, bus=None) -> ReplayResult:
+    """Replays ``log`` against a fresh monitor (spawned with ``config`` unless spawn=False)."""
+    rec = read_log(log, node)
+    link = CanLink(channel, node, interface, bus=bus, log=out_log)
+    proc = None
+    try:
+        if spawn:
+            proc = MonitorProcess(channel, config, node, wait_us, monitor_exe, workdir)
+            proc.start()
+            if not link.wait_heartbeat(F.HB_BOOTUP, 30.0, proc.alive):
+                raise TransportError(f"thmb-monitor did not come up: {proc.stderr_text().strip()}")
+        mon = {link.fs.id[n] for n in F.MONITOR_FRAMES}
+        status_id = link.fs.id["Status"]
+        timed_out = []
+        sent = 0
+        t0 = time.monotonic()
+        for m in rec.msgs:
+            if m.is_error_frame or m.is_extended_id or m.arbitration_id not in mon:
+                out = can.Message(arbitration_id=m.arbitration_id, data=bytes(m.data), is_fd=m.is_fd,
+                                  bitrate_switch=m.bitrate_switch, is_extended_id=m.is_extended_id,
+                                  is_error_frame=m.is_error_frame, is_remote_frame=m.is_remote_frame,
+                                  dlc=m.dlc)
+                link.send_raw(out)
+                sent += 1
+                while link.poll(0.0):   # keep the socket drained
+                    pass
+            elif m.arbitration_id == status_id and len(m.data) >= 6:
+                cyc = int.from_bytes(bytes(m.data[2:6]), "little")
+                if link.wait_answer(cyc, timeout_s) is None:
+                    timed_out.append(cyc)
+        link.drain(0.05, 2.0)
+        wall = time.monotonic() - t0
+        mism = []
+        for cyc, a in sorted(rec.answers.items()):
+            b = link.answers.get(cyc, Answer(cyc))
+            _diff(a.status, b.status, f"cycle {cyc} Status", mism)
+            for j in range(NJ):
+                _diff(a.tel[j], b.tel[j], f"cycle {cyc} {F.TELEMETRY[j]}", mism)
+        extra = sorted(set(link.answers) - set(rec.answers))
+        if extra:
+            mism.append(f"replay answered cycles the recording did not: {extra[:10]}")
+        if len(rec.emcys) != len(link.emcys):
+            mism.append(f"EMCY: {len(rec.emcys)} recorded, {len(link.emcys)} replayed")
+        for i, (a, b) in enumerate(zip(rec.emcys, link.emcys)):
+            _diff(a, {k: v for k, v in b.items() if k not in ("t", "index")}, f"EMCY {i}", mism)
+    finally:
+        summary = {}
+        if proc is not None:
+            proc.stop()
+            summary = proc.summary
+        link.close()
+    return ReplayResult(rec, link, sent, timed_out, mism, summary, wall)
+
+
+# ---------------------------------------------------------------------------------------------------- report
+def _strip_none(x):
+    if isinstance(x, dict):
+        return {k: _strip_none(v) for k, v in x.items() if v is not None}
+    if isinstance(x, list):
+        return [_strip_none(v) for v in x]
+    return x
+
+
+def scenario_of(report: dict):
+    """The Scenario a report ran (its stored effective scenario, as TOML data: no None values)."""
+    from .scenario import parse_scenario
+
+    d = _strip_none(dict(report["scenario"]))
+    src = d.pop("source", None)
+    return parse_scenario(d, name=d.get("name"), source=src)
+
+
+class ReplayTransport(Transport):
+    """Feeds the simulation the replayed monitor's answers, checking every input against the log's frames."""
+
+    name = "can"
+
+    def __init__(self, result: ReplayResult, node: int = 1):
+        self.res = result
+        self.fs = F.FrameSet(node)
+        self.input_mismatches: list = []
+
+    def start(self, monitor_config: dict) -> None:
+        pass
+
+    def _check(self, k: int, in_rec) -> None:
+        got = self.res.recording.inputs.get(k, {})
+        want = {"Desired": [("QDes", "q_des"), ("QdDes", "qd_des"), ("QddDes", "qdd_des")],
+                "Encoder": [("QEnc", "q_enc")], "Tacho": [("QdTach", "qd_tach")]}
+        for frame, pairs in want.items():
+            sig = got.get(frame)
+            if sig is None:
+                self.input_mismatches.append(f"cycle {k}: no {frame} frame in the log")
+                continue
+            for pre, fld in pairs:
+                for j in range(NJ):
+                    a = np.float32(sig[f"{pre}{j + 1}"])
+                    b = np.float32(in_rec[fld][j])
+                    if not (a == b or (np.isnan(a) and np.isnan(b))) and len(self.input_mismatches) < 50:
+                        self.input_mismatches.append(f"cycle {k}: {fld}[{j}] log {a!r} simulation {b!r}")
+            if frame != "Desired":
+                valid = "enc_valid" if frame == "Encoder" else "tach_valid"
+                for j in range(NJ):
+                    if bool(sig[f"Valid{j + 1}"]) != bool(in_rec[valid][j]) and len(self.input_mismatches) < 50:
+                        self.input_mismatches.append(f"cycle {k}: {valid}[{j}] differs")
+
+    def step_record(self, in_rec, out_rec) -> int:
+        k = int(in_rec["cycle"])
+        self._check(k, in_rec)
+        a = self.res.link.answers.get(k)
+        if a is None or not a.complete():
+            raise TransportError(f"replay: no answer for cycle {k}")
+        return self.fs.fill_record(a.status, a.tel, out_rec)
+
+    def step(self, inp):
+        raise TransportError("ReplayTransport drives records only")
+
+
+def report_diff(a, b, path=()) -> list:
+    """Differences between two reports, ignoring VOLATILE_REPORT keys."""
+    if path in VOLATILE_REPORT:
+        return []
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for k in sorted(set(a) | set(b)):
+            if path + (k,) in VOLATILE_REPORT:
+                continue
+            if k not in a or k not in b:
+                out.append(f"{'.'.join(path + (k,))}: only in {'replay' if k in b else 'recording'}")
+            else:
+                out += report_diff(a[k], b[k], path + (k,))
+        return out
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return [f"{'.'.join(path)}: length {len(a)} vs {len(b)}"]
+        out = []
+        for i, (x, y) in enumerate(zip(a, b)):
+            out += report_diff(x, y, path + (str(i),))
+        return out
+    if a != b:
+        return [f"{'.'.join(path)}: {a!r} vs {b!r}"]
+    return []
+
+
+def reproduce_report(result: ReplayResult, report: dict, node: int = 1):
+    """Rebuilds the report of a replayed run. Returns (report, report differences, input mismatches)."""
+    from .report import build_report
+    from .runner import simulate
+
+    s = scenario_of(report)
+    tp = ReplayTransport(result, node)
+    sim = simulate(s, transport=tp)
+    rep = json.loads(json.dumps(build_report(sim, sim.primary), default=_json_default, allow_nan=True))
+    rec = json.loads(json.dumps(report))
+    return rep, report_diff(_normalise(rec), _normalise(rep)), tp.input_mismatches
+
+
+def _json_default(x):
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(type(x).__name__)
+
+
+def _normalise(rep: dict) -> dict:
+    """The report as write_report() stores it (NaN -> None), for a like-for-like comparison."""
+    from .report import _jsonable
+
+    return json.loads(json.dumps(_jsonable(rep), allow_nan=False))

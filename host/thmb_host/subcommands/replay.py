@@ -1,0 +1,88 @@
+"""thmb-harness replay LOG [--report FILE] [--can CHANNEL]: replay a recorded CAN run (thmb_host.replay)."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+
+def add_subparser(sub):
+    p = sub.add_parser("replay", help="replay a recorded CAN log against a monitor and reproduce its report",
+                       description="Send the harness side of a recorded CAN log (candump .log, .blf, ...) to a fresh "
+                       "thmb-monitor in the original order, waiting for each recorded Status, then compare the "
+                       "monitor's answers with the recorded ones and, with the run's report.json (default: next to "
+                       "the log), rebuild the report from the replayed answers and compare it. Exit 0 when both "
+                       "are reproduced, 1 otherwise, 2 on bad input.")
+    p.add_argument("log", help="recorded log (written by CanTransport / hil-run)")
+    p.add_argument("--report", help="the run's report.json (default: LOG's directory/report.json if present)")
+    p.add_argument("--config", help="monitor config TOML ([monitor] table); default: the report's monitor_config")
+    p.add_argument("--can", default="vcan0", help="CAN channel (default vcan0)")
+    p.add_argument("--interface", default="socketcan", help="python-can interface (default socketcan)")
+    p.add_argument("--node", type=int, default=1, help="monitor node id (default 1)")
+    p.add_argument("--no-spawn", action="store_true", help="use the monitor already on the bus")
+    p.add_argument("--monitor", help="thmb-monitor executable (default $THMB_MONITOR or build/host/thmb-monitor)")
+    p.add_argument("--wait-us", type=int, default=None, help="thmb-monitor --wait-us")
+    p.add_argument("--timeout", type=float, default=5.0, help="bound on each wait for an answer [s]")
+    p.add_argument("--out", help="write the replay's own log (replay.log) and report (report.json) here")
+    p.set_defaults(func=_replay)
+
+
+def _replay(args) -> int:
+    import tomllib
+
+    from ..cli import UsageError
+    from ..replay import replay, reproduce_report
+
+    log = Path(args.log)
+    if not log.exists():
+        raise FileNotFoundError(f"{log}: no such log")
+    rpath = Path(args.report) if args.report else log.parent / "report.json"
+    report = json.loads(rpath.read_text()) if rpath.exists() else None
+    if args.report and report is None:
+        raise FileNotFoundError(f"{rpath}: no such report")
+    config = None
+    if args.config:
+        with open(args.config, "rb") as f:
+            config = tomllib.load(f).get("monitor", {})
+    elif report is not None:
+        config = report["monitor_config"]
+    if config is None and not args.no_spawn:
+        raise UsageError("no monitor config: give --config or --report (or --no-spawn)")
+    out = Path(args.out) if args.out else None
+    if out:
+        out.mkdir(parents=True, exist_ok=True)
+    res = replay(log, config, channel=args.can, interface=args.interface, node=args.node, spawn=not args.no_spawn,
+                 monitor_exe=args.monitor, wait_us=args.wait_us, timeout_s=args.timeout,
+                 out_log=str(out / "replay.log") if out else None)
+    n_rec = len(res.recording.answers)
+    print(f"replay: {res.frames_sent} frames sent in {res.wall_s:.1f} s, {len(res.link.answers)} of {n_rec} recorded "
+          f"cycles answered, {len(res.link.emcys)} EMCY")
+    ok = res.ok
+    if res.waits_timed_out:
+        print(f"  no answer for {len(res.waits_timed_out)} cycles: {res.waits_timed_out[:10]}")
+    if res.mismatches:
+        print(f"  answers differ from the recording ({len(res.mismatches)} shown):")
+        for m in res.mismatches[:20]:
+            print(f"    {m}")
+    else:
+        print("  answers: identical to the recording (Status, Telemetry, EMCY; step-cost signals excluded)")
+    if report is not None and res.ok:
+        rep, diffs, inp = reproduce_report(res, report, args.node)
+        if out:
+            from ..report import write_report
+
+            write_report(rep, out / "report.json")
+        if inp:
+            ok = False
+            print(f"  the log's inputs differ from the scenario's simulation ({len(inp)}): {inp[:3]}")
+        if diffs:
+            ok = False
+            print(f"  report differs from {rpath} ({len(diffs)}):")
+            for d in diffs[:20]:
+                print(f"    {d}")
+        else:
+            print(f"  report: reproduced ({rpath}; wall-clock fields excluded)")
+    elif report is None:
+        print("  report: none given (no report.json next to the log)")
+    sys.stdout.flush()
+    return 0 if ok else 1

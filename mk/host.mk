@@ -1,0 +1,42 @@
+# mk/host.mk - the host test bed (host/thmb_host): closed-loop simulator, demo, pytest, benchmark.
+#
+#   make demo        the paper's two scenarios, BOX vs PAPER_L2 vs FIXED: one-screen summary, reports + plots in $(OUT)/
+#   make test-py     every pytest file under test/py (all areas), against $(LIBTHMB_SO)
+#   make bench-sim   simulated cycles per second in-process (not a timed test)
+#   make sim         the C++ closed-loop speed path $(SIM_SO) (Pinocchio headers from the venv; ~80 s to compile)
+#   make check-long  adds check-long-testbed: the full-length closed-loop proofs (long runs, all vertices)
+#
+# Python always runs with THMB_LIB=$(abspath $(LIBTHMB_SO)); the simulator library is found next to it.
+
+SIM_SO := $(HOST_BUILD)/libthmbsim.so
+# Pinocchio (pin 4.1) ships its headers inside the venv; its CMake config requires these definitions.
+PIN_PREFIX = $(shell $(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/cmeel.prefix
+SIM_DEFS := -DBOOST_MPL_LIMIT_LIST_SIZE=30 -DBOOST_MPL_LIMIT_VECTOR_SIZE=30 -DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS \
+            -DBOOST_FUSION_INVOKE_MAX_ARITY=12 -DNDEBUG
+CXXFLAGS_SIM = -std=c++17 -O3 -fPIC -shared -Wall -Wextra $(SIM_DEFS) -isystem $(PIN_PREFIX)/include \
+               -isystem /usr/include/eigen3
+PYENV = THMB_LIB=$(abspath $(LIBTHMB_SO)) THMB_SIMLIB=$(abspath $(SIM_SO))
+PYTEST_ARGS ?=
+
+.PHONY: sim demo test-py bench-sim check-long-testbed
+TEST_TARGETS += test-py
+LONG_TARGETS += check-long-testbed
+
+sim: $(SIM_SO)
+
+$(SIM_SO): host/thmb_host/_simcore.cpp | $(SETUP_STAMP)
+	@mkdir -p $(dir $@)
+	@echo "c++ $< -> $@ (Pinocchio C++, about 80 s)"
+	$(CXX) $(CXXFLAGS_SIM) $< -o $@
+
+demo: $(SETUP_STAMP) lib sim
+	@$(PYENV) $(PY) -m thmb_host.cli demo --out $(OUT)
+
+test-py: $(SETUP_STAMP) lib sim
+	@$(PYENV) $(PY) -m pytest -q test/py $(PYTEST_ARGS)
+
+bench-sim: $(SETUP_STAMP) lib sim
+	@$(PYENV) $(PY) -m thmb_host.cli bench
+
+check-long-testbed: $(SETUP_STAMP) lib sim
+	@$(PYENV) THMB_LONG=1 $(PY) -m pytest -q test/py/test_closed_loop_proofs.py $(PYTEST_ARGS)

@@ -1,0 +1,35 @@
+# mk/monitor.mk - the monitor (firmware/core/thmb_monitor.c): cmocka unit tests and the Eigen cross-check.
+#
+#   make test-monitor   cmocka: config errors, envelope constants vs the exact l1 kernel sum, BOX = 512-vertex
+#                       enumeration, model-constant bounds, synthetic closed loop (detection, isolation,
+#                       substitution, persistence, latching, cycle handling, bad input), 100k-input fuzz loop
+#   make test-bounds    Eigen: JacobiSVD of each row of X = C row norm; BOX = vertex enumeration in double
+#
+# The unit test includes thmb_monitor.c itself (intrusive tests of its private helpers), so it links the other
+# core objects only.
+
+MONITOR_TEST_BIN := $(BUILD)/test/test_monitor
+BOUND_CHECK_BIN := $(BUILD)/test/bound_check
+MONITOR_OTHER_OBJS := $(filter-out $(HOST_BUILD)/core/thmb_monitor.o,$(CORE_OBJS))
+MONITOR_HDRS := $(wildcard firmware/include/*.h firmware/core/*.h)
+# Test code uses double for its references: the core's -Wdouble-promotion/-Wconversion do not apply to it.
+CFLAGS_MONITOR_TEST := $(CSTD) -D_DEFAULT_SOURCE -Wall -Wextra -Werror -pedantic -Wshadow -Wundef $(FPFLAGS) $(OPT) \
+                       -Ifirmware/include
+CXXFLAGS_BOUNDS := -std=c++17 -O2 -ffp-contract=off -Wall -Wextra -Werror -isystem /usr/include/eigen3 -Ifirmware/include
+
+.PHONY: test-monitor test-bounds
+TEST_TARGETS += test-monitor test-bounds
+
+$(MONITOR_TEST_BIN): test/unit/test_monitor.c firmware/core/thmb_monitor.c $(MONITOR_OTHER_OBJS) $(MONITOR_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_MONITOR_TEST) test/unit/test_monitor.c $(MONITOR_OTHER_OBJS) -lcmocka -lm -o $@
+
+test-monitor: $(MONITOR_TEST_BIN)
+	@$(MONITOR_TEST_BIN) 2>&1
+
+$(BOUND_CHECK_BIN): test/eigen/bound_check.cpp $(LIBTHMB) $(MONITOR_HDRS)
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS_BOUNDS) test/eigen/bound_check.cpp $(LIBTHMB) -lm -o $@
+
+test-bounds: $(BOUND_CHECK_BIN)
+	@$(BOUND_CHECK_BIN) 2>&1

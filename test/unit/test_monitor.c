@@ -1,0 +1,1243 @@
+/*
+ * test_monitor.c - cmocka unit tests of the monitor (firmware/core/thmb_monitor.c).
+ *
+ * Intrusive: the monitor's source is included so that its private helpers (envelope design, model constants,
+ * model evaluation) can be tested directly. References are computed in double here. The closed-loop proof with
+ * the Pinocchio plant is in test/py (the test bed); these tests use a synthetic ideal plant qdd = v, integrated
+ * exactly, with a quantised encoder and a bounded-noise tachometer.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+
+#include <cmocka.h>
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+#include "../../firmware/core/thmb_monitor.c"
+
+/* ---- helpers ------------------------------------------------------------------------------------------------ */
+
+static uint64_t rng_state = 0x9E3779B97F4A7C15ULL;
+
+static uint64_t rng_u64(void)
+{
+    uint64_t x = rng_state;
+    x ^= x << 13;
+    x ^= x >> 7;
+    x ^= x << 17;
+    rng_state = x;
+    return x;
+}
+
+/* uniform in [-1, 1] */
+static double rng_uni(void)
+{
+    return ((double)(rng_u64() >> 11) / 9007199254740992.0) * 2.0 - 1.0;
+}
+
+static void check_output_finite(const thmb_output_t *o)
+{
+    for (int i = 0; i < THMB_NJ; i++) {
+        const thmb_joint_out_t *j = &o->joint[i];
+        const float v[] = {j->enc.residual, j->enc.lo, j->enc.hi, j->enc.ratio, j->tach.residual, j->tach.lo,
+                           j->tach.hi, j->tach.ratio, j->q_valid, j->qd_valid, j->q_unc, j->qd_unc, j->u};
+        for (size_t k = 0; k < sizeof(v) / sizeof(v[0]); k++) {
+            assert_true(isfinite(v[k]));
+        }
+        assert_true(j->enc.lo <= j->enc.hi);
+        assert_true(j->tach.lo <= j->tach.hi);
+        assert_true(j->q_unc >= 0.0f);
+        assert_true(j->qd_unc >= 0.0f);
+        assert_true(j->u >= 0.0f);
+        assert_true(j->isolation <= (uint8_t)THMB_ISO_BOTH);
+        assert_true(j->enc.sample < (uint8_t)THMB_SAMPLE_REASONS);
+        assert_true(j->tach.sample < (uint8_t)THMB_SAMPLE_REASONS);
+    }
+}
+
+/* ---- synthetic closed loop: ideal plant qdd = v (exact ZOH integration), paper sine trajectory ------------- */
+
+typedef enum { F_NONE, F_STUCK, F_BIAS, F_GAIN, F_DRIFT, F_GLITCH } fkind_t;
+
+typedef struct {
+    fkind_t kind;
+    int joint;      /* 0-based */
+    bool tacho;     /* sensor: false encoder, true tacho */
+    uint32_t onset; /* first faulty cycle */
+    double size;
+    double held;
+} fault_t;
+
+typedef struct {
+    double q[THMB_NJ], qd[THMB_NJ];
+    double kp[THMB_NJ], kd[THMB_NJ];
+    double dt;
+    double enc_res, tach_noise;
+    bool substitution;
+    fault_t f;
+    uint32_t k;
+} sim_t;
+
+static const double OFF[3] = {0.0, 0.3, -0.5};
+static const double AMP[3] = {0.8, 0.5, 0.6};
+static const double OMG[3] = {1.5, 2.0, 2.5};
+
+static void desired(double t, double qd_[3], double vd[3], double ad[3])
+{
+    for (int i = 0; i < 3; i++) {
+        qd_[i] = OFF[i] + AMP[i] * sin(OMG[i] * t);
+        vd[i] = AMP[i] * OMG[i] * cos(OMG[i] * t);
+        ad[i] = -AMP[i] * OMG[i] * OMG[i] * sin(OMG[i] * t);
+    }
+}
+
+static void sim_init(sim_t *s, const thmb_config_t *cfg)
+{
+    memset(s, 0, sizeof(*s));
+    s->dt = (double)cfg->dt_s;
+    for (int i = 0; i < 3; i++) {
+        s->kp[i] = (double)cfg->kp[i];
+        s->kd[i] = (double)cfg->kd[i];
+    }
+    s->enc_res = (double)cfg->enc_res_rad[0];
+    s->tach_noise = (double)cfg->tach_noise[0];
+    s->substitution = cfg->substitution;
+    double a[3];
+    desired(0.0, s->q, s->qd, a);
+    s->f.kind = F_NONE;
+}
+
+/* Builds the monitor input of cycle s->k from the true state (quantiser, noise, fault). */
+static void sim_sense(sim_t *s, thmb_input_t *in)
+{
+    double qd_[3], vd[3], ad[3];
+    const double t = (double)s->k * s->dt;
+    desired(t, qd_, vd, ad);
+    memset(in, 0, sizeof(*in));
+    in->cycle = s->k;
+    for (int i = 0; i < 3; i++) {
+        double qm = s->enc_res * nearbyint(s->q[i] / s->enc_res);
+        double vm = s->qd[i] + s->tach_noise * rng_uni();
+        const fault_t *f = &s->f;
+        if ((f->kind != F_NONE) && (f->joint == i) && (s->k >= f->onset)) {
+            double *x = f->tacho ? &vm : &qm;
+            const double age = (double)(s->k - f->onset + 1U) * s->dt;
+            switch (f->kind) {
+            case F_STUCK:
+                *x = f->held;
+                break;
+            case F_BIAS:
+                *x += f->size;
+                break;
+            case F_GAIN:
+                *x *= (1.0 + f->size);
+                break;
+            case F_DRIFT:
+                *x += f->size * age;
+                break;
+            case F_GLITCH:
+                if (s->k == f->onset) {
+                    *x += f->size;
+                }
+                break;
+            case F_NONE:
+            default:
+                break;
+            }
+        } else if ((f->kind == F_STUCK) && (f->joint == i)) {
+            s->f.held = f->tacho ? vm : qm; /* the last healthy value */
+        }
+        in->q_des[i] = (float)qd_[i];
+        in->qd_des[i] = (float)vd[i];
+        in->qdd_des[i] = (float)ad[i];
+        in->q_enc[i] = (float)qm;
+        in->qd_tach[i] = (float)vm;
+        in->enc_valid[i] = true;
+        in->tach_valid[i] = true;
+    }
+}
+
+/* Controller (computed torque on the ideal plant: qdd = v) and exact integration over one step. */
+static void sim_advance(sim_t *s, const thmb_input_t *in, const thmb_output_t *out)
+{
+    for (int i = 0; i < 3; i++) {
+        const double qc = s->substitution ? (double)out->joint[i].q_valid : (double)in->q_enc[i];
+        const double vc = s->substitution ? (double)out->joint[i].qd_valid : (double)in->qd_tach[i];
+        const double v = (double)in->qdd_des[i] + s->kd[i] * ((double)in->qd_des[i] - vc) +
+                         s->kp[i] * ((double)in->q_des[i] - qc);
+        s->q[i] += s->dt * s->qd[i] + 0.5 * s->dt * s->dt * v;
+        s->qd[i] += s->dt * v;
+    }
+    s->k++;
+}
+
+typedef struct {
+    uint32_t first_new_fault; /* cycle of the first NEW_FAULT, UINT32_MAX if none */
+    uint8_t iso[THMB_NJ];     /* isolation at the end */
+    uint8_t iso_first[THMB_NJ]; /* isolation right after the first event */
+    uint8_t tests_seen[THMB_NJ][2];
+    bool sub_ok;              /* validated values always within their uncertainty of the truth */
+    float q_unc_end[THMB_NJ], qd_unc_end[THMB_NJ];
+    double max_track[THMB_NJ];
+} run_result_t;
+
+static run_result_t run_sim(thmb_t *mon, const thmb_config_t *cfg, const fault_t *f, uint32_t n)
+{
+    sim_t s;
+    sim_init(&s, cfg);
+    if (f != NULL) {
+        s.f = *f;
+    }
+    run_result_t r;
+    memset(&r, 0, sizeof(r));
+    r.first_new_fault = UINT32_MAX;
+    r.sub_ok = true;
+    assert_int_equal(thmb_init(mon, cfg), THMB_OK);
+    for (uint32_t k = 0; k < n; k++) {
+        thmb_input_t in;
+        thmb_output_t out;
+        sim_sense(&s, &in);
+        assert_int_equal(thmb_step(mon, &in, &out), THMB_OK);
+        check_output_finite(&out);
+        if ((out.flags & THMB_FLAG_NEW_FAULT) && (r.first_new_fault == UINT32_MAX)) {
+            r.first_new_fault = k;
+            for (int i = 0; i < 3; i++) {
+                r.iso_first[i] = out.joint[i].isolation;
+            }
+        }
+        for (int i = 0; i < 3; i++) {
+            r.tests_seen[i][0] |= out.joint[i].enc.tests;
+            r.tests_seen[i][1] |= out.joint[i].tach.tests;
+            /* validated values against the truth (true state at this sample) */
+            /* a faulty sensor that is not isolated yet legitimately corrupts its validated value */
+            const bool fault_on = (s.f.kind != F_NONE) && (s.f.joint == i) && (k >= s.f.onset);
+            const uint8_t iso = out.joint[i].isolation;
+            const bool q_check = !(fault_on && !s.f.tacho) || (iso == THMB_ISO_ENCODER);
+            const bool v_check = !(fault_on && s.f.tacho) || (iso == THMB_ISO_TACHO);
+            const double dq = q_check ? fabs((double)out.joint[i].q_valid - s.q[i]) : 0.0;
+            const double dv = v_check ? fabs((double)out.joint[i].qd_valid - s.qd[i]) : 0.0;
+            if ((dq > (double)out.joint[i].q_unc * 1.000001 + 1e-9) || (dv > (double)out.joint[i].qd_unc * 1.000001 + 1e-9)) {
+                if (r.sub_ok) {
+                    printf("    validated value outside its bound at cycle %u joint %d: dq %g (unc %g) dv %g (unc %g)\n",
+                           k, i + 1, dq, (double)out.joint[i].q_unc, dv, (double)out.joint[i].qd_unc);
+                }
+                r.sub_ok = false;
+            }
+            double qdes[3], vd[3], ad[3];
+            desired((double)k * s.dt, qdes, vd, ad);
+            r.max_track[i] = fmax(r.max_track[i], fabs(qdes[i] - s.q[i]));
+        }
+        sim_advance(&s, &in, &out);
+        if (k + 1U == n) {
+            for (int i = 0; i < 3; i++) {
+                r.iso[i] = out.joint[i].isolation;
+                r.q_unc_end[i] = out.joint[i].q_unc;
+                r.qd_unc_end[i] = out.joint[i].qd_unc;
+            }
+        }
+    }
+    return r;
+}
+
+static thmb_t g_mon; /* static, as an application holds it */
+
+/* ---- configuration ------------------------------------------------------------------------------------------ */
+
+static void test_defaults(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    thmb_config_default(NULL);
+    assert_true(c.dt_s == 1.0e-3f);
+    for (int i = 0; i < 3; i++) {
+        assert_true(c.kp[i] == 400.0f);
+        assert_true(c.kd[i] == 40.0f);
+        assert_true(c.enc_res_rad[i] == 1.0e-4f);
+        assert_true(c.tach_noise[i] == 5.0e-4f);
+        assert_true(c.tau_margin[i] == 0.02f);
+        assert_true(c.qd_limit[i] == 10.0f);
+        assert_true(c.qdd_limit[i] == 200.0f);
+    }
+    for (int j = 0; j < 9; j++) {
+        assert_true(c.p_est[j] == thmb_model_p_akb[j]);
+        assert_true(c.dp[j] == 0.003f);
+    }
+    assert_int_equal(c.window_steps, 200);
+    assert_int_equal(c.mode, THMB_BOUND_BOX);
+    assert_int_equal(c.persist_k, 1);
+    assert_int_equal(c.persist_n, 1);
+    assert_true(c.substitution);
+    assert_int_equal(c.budget_cycles, 0);
+    assert_int_equal(thmb_init(&g_mon, &c), THMB_OK);
+    printf("    sizeof(thmb_t) = %zu B, thmb_config_t %zu, thmb_output_t %zu\n", sizeof(thmb_t), sizeof(thmb_config_t),
+           sizeof(thmb_output_t));
+    assert_true(sizeof(thmb_t) < 2048U);
+}
+
+typedef struct {
+    const char *what;
+    thmb_status_t expect;
+} cfg_case_t;
+
+static thmb_status_t init_with(void (*mod)(thmb_config_t *))
+{
+    thmb_config_t c;
+    thmb_config_default(&c);
+    mod(&c);
+    return thmb_init(&g_mon, &c);
+}
+
+#define CASE(name, stmt)                                                                                               \
+    static void name(thmb_config_t *c)                                                                               \
+    {                                                                                                                  \
+        stmt;                                                                                                          \
+    }
+CASE(m_dt_nan, c->dt_s = NAN)
+CASE(m_dt_small, c->dt_s = 1e-5f)
+CASE(m_dt_big, c->dt_s = 0.5f)
+CASE(m_kp_inf, c->kp[1] = INFINITY)
+CASE(m_kp_zero, c->kp[0] = 0.0f)
+CASE(m_kd_neg, c->kd[2] = -1.0f)
+CASE(m_unstable_kp, c->kp[1] = 5.0e6f)
+CASE(m_unstable_kd, c->kd[0] = 2500.0f)
+CASE(m_pest_nan, c->p_est[3] = NAN)
+CASE(m_pest_huge, c->p_est[0] = 1e5f)
+CASE(m_pest_notspd, c->p_est[0] = -20.0f)
+CASE(m_dp_nan, c->dp[4] = NAN)
+CASE(m_dp_neg, c->dp[2] = -0.001f)
+CASE(m_dp_large, c->dp[7] = 0.5f)
+CASE(m_enc_neg, c->enc_res_rad[0] = -1e-4f)
+CASE(m_enc_big, c->enc_res_rad[1] = 1.0f)
+CASE(m_tach_nan, c->tach_noise[2] = NAN)
+CASE(m_tach_big, c->tach_noise[2] = 100.0f)
+CASE(m_tau_neg, c->tau_margin[0] = -0.1f)
+CASE(m_jerk_neg, c->jerk_bound[1] = -1.0f)
+CASE(m_jerk_inf, c->jerk_bound[1] = INFINITY)
+CASE(m_qlim_zero, c->q_limit[0] = 0.0f)
+CASE(m_qdlim_neg, c->qd_limit[1] = -1.0f)
+CASE(m_qddlim_zero, c->qdd_limit[2] = 0.0f)
+CASE(m_fixed_pos, c->fixed_pos[0] = 0.0f)
+CASE(m_fixed_vel, c->fixed_vel[2] = -1.0f)
+CASE(m_fixed_nan, c->fixed_vel[2] = NAN)
+CASE(m_window_small, c->window_steps = 5U)
+CASE(m_window_big, c->window_steps = 20000U)
+CASE(m_mode, c->mode = 3U)
+CASE(m_persist_k0, c->persist_k = 0U)
+CASE(m_persist_kn, c->persist_k = 3U; c->persist_n = 2U)
+CASE(m_persist_n, c->persist_k = 2U; c->persist_n = 33U)
+CASE(m_two_bad, c->kd[0] = 0.0f; c->enc_res_rad[0] = -1.0f) /* the first in struct order wins */
+CASE(m_two_bad2, c->dp[0] = -1.0f; c->mode = 9U)
+CASE(m_ok_zero_sensor, c->enc_res_rad[0] = 0.0f; c->tach_noise[0] = 0.0f; c->dp[3] = 0.0f)
+CASE(m_ok_underdamped, c->kd[0] = 10.0f; c->kd[1] = 10.0f; c->kd[2] = 10.0f)
+CASE(m_ok_persist, c->persist_k = 3U; c->persist_n = 32U)
+
+static void test_config_errors(void **state)
+{
+    (void)state;
+    struct {
+        void (*mod)(thmb_config_t *);
+        thmb_status_t expect;
+        const char *name;
+    } cases[] = {
+        {m_dt_nan, THMB_ERR_CFG_NONFINITE, "dt NaN"},
+        {m_dt_small, THMB_ERR_CFG_DT, "dt small"},
+        {m_dt_big, THMB_ERR_CFG_DT, "dt big"},
+        {m_kp_inf, THMB_ERR_CFG_NONFINITE, "kp inf"},
+        {m_kp_zero, THMB_ERR_CFG_GAIN, "kp 0"},
+        {m_kd_neg, THMB_ERR_CFG_GAIN, "kd < 0"},
+        {m_unstable_kp, THMB_ERR_CFG_UNSTABLE, "kp unstable"},
+        {m_unstable_kd, THMB_ERR_CFG_UNSTABLE, "kd unstable"},
+        {m_pest_nan, THMB_ERR_CFG_NONFINITE, "p_est NaN"},
+        {m_pest_huge, THMB_ERR_CFG_PARAM_EST, "p_est huge"},
+        {m_pest_notspd, THMB_ERR_CFG_PARAM_EST, "p_est not SPD"},
+        {m_dp_nan, THMB_ERR_CFG_NONFINITE, "dp NaN"},
+        {m_dp_neg, THMB_ERR_CFG_PARAM_RANGE, "dp < 0"},
+        {m_dp_large, THMB_ERR_CFG_PARAM_RANGE, "dp too large"},
+        {m_enc_neg, THMB_ERR_CFG_SENSOR, "enc < 0"},
+        {m_enc_big, THMB_ERR_CFG_SENSOR, "enc big"},
+        {m_tach_nan, THMB_ERR_CFG_NONFINITE, "tach NaN"},
+        {m_tach_big, THMB_ERR_CFG_SENSOR, "tach big"},
+        {m_tau_neg, THMB_ERR_CFG_MARGIN, "tau < 0"},
+        {m_jerk_neg, THMB_ERR_CFG_MARGIN, "jerk < 0"},
+        {m_jerk_inf, THMB_ERR_CFG_NONFINITE, "jerk inf"},
+        {m_qlim_zero, THMB_ERR_CFG_LIMITS, "q_limit 0"},
+        {m_qdlim_neg, THMB_ERR_CFG_LIMITS, "qd_limit < 0"},
+        {m_qddlim_zero, THMB_ERR_CFG_LIMITS, "qdd_limit 0"},
+        {m_fixed_pos, THMB_ERR_CFG_FIXED, "fixed_pos 0"},
+        {m_fixed_vel, THMB_ERR_CFG_FIXED, "fixed_vel < 0"},
+        {m_fixed_nan, THMB_ERR_CFG_NONFINITE, "fixed NaN"},
+        {m_window_small, THMB_ERR_CFG_WINDOW, "window small"},
+        {m_window_big, THMB_ERR_CFG_WINDOW, "window big"},
+        {m_mode, THMB_ERR_CFG_MODE, "mode"},
+        {m_persist_k0, THMB_ERR_CFG_PERSIST, "k 0"},
+        {m_persist_kn, THMB_ERR_CFG_PERSIST, "k > n"},
+        {m_persist_n, THMB_ERR_CFG_PERSIST, "n > 32"},
+        {m_two_bad, THMB_ERR_CFG_GAIN, "first bad field wins"},
+        {m_two_bad2, THMB_ERR_CFG_PARAM_RANGE, "first bad field wins (2)"},
+        {m_ok_zero_sensor, THMB_OK, "zero sensor errors"},
+        {m_ok_underdamped, THMB_OK, "underdamped"},
+        {m_ok_persist, THMB_OK, "3 of 32"},
+    };
+    for (size_t n = 0; n < sizeof(cases) / sizeof(cases[0]); n++) {
+        const thmb_status_t st = init_with(cases[n].mod);
+        if (st != cases[n].expect) {
+            printf("    case '%s': got %s, expected %s\n", cases[n].name, thmb_status_name((int)st),
+                   thmb_status_name((int)cases[n].expect));
+        }
+        assert_int_equal(st, cases[n].expect);
+        if (st != THMB_OK) {
+            /* a failed init leaves the monitor refused */
+            thmb_input_t in;
+            thmb_output_t out;
+            memset(&in, 0, sizeof(in));
+            assert_int_equal(thmb_step(&g_mon, &in, &out), THMB_ERR_NOT_INIT);
+            check_output_finite(&out);
+        }
+    }
+    assert_int_equal(thmb_init(NULL, NULL), THMB_ERR_NULL);
+    assert_int_equal(thmb_init(&g_mon, NULL), THMB_ERR_NULL);
+}
+
+/* ---- envelope constants ----------------------------------------------------------------------------------- */
+
+/* exact worst-case gains sum_n |(Phi^n Gamma)_i| (double, brute force) */
+static void l1_kernel(const thmb_env_const_t *env, double dt, double *se, double *sv)
+{
+    double x0 = 0.5 * dt * dt;
+    double x1 = dt;
+    *se = 0.0;
+    *sv = 0.0;
+    for (int k = 0; k < 400000; k++) {
+        *se += fabs(x0);
+        *sv += fabs(x1);
+        const double a = (double)env->phi[0][0] * x0 + (double)env->phi[0][1] * x1;
+        const double b = (double)env->phi[1][0] * x0 + (double)env->phi[1][1] * x1;
+        x0 = a;
+        x1 = b;
+    }
+}
+
+/* ||W S^-1 Phi S W^-1||_2 in double (largest singular value) */
+static double rho_double(const thmb_env_const_t *env, const thmb_pnorm_t *pn, double wn)
+{
+    const double a11 = env->phi[0][0], a12 = (double)env->phi[0][1] * wn, a21 = (double)env->phi[1][0] / wn,
+                 a22 = env->phi[1][1];
+    const double w11 = pn->w11, w12 = pn->w12, w22 = pn->w22;
+    const double i11 = 1.0 / w11, i22 = 1.0 / w22, i12 = -w12 / (w11 * w22);
+    const double t11 = w11 * a11 + w12 * a21, t12 = w11 * a12 + w12 * a22, t21 = w22 * a21, t22 = w22 * a22;
+    const double m11 = t11 * i11, m12 = t11 * i12 + t12 * i22, m21 = t21 * i11, m22 = t21 * i12 + t22 * i22;
+    const double f = m11 * m11 + m12 * m12 + m21 * m21 + m22 * m22;
+    const double det = m11 * m22 - m12 * m21;
+    return sqrt(0.5 * (f + sqrt(fmax(f * f - 4.0 * det * det, 0.0))));
+}
+
+static void test_envelope_constants(void **state)
+{
+    (void)state;
+    const float gains[][2] = {{400.0f, 40.0f}, {400.0f, 10.0f}, {400.0f, 80.0f}, {100.0f, 20.0f}, {2500.0f, 100.0f},
+                              {400.0f, 2.0f}};
+    const float dt = 1.0e-3f;
+    for (size_t g = 0; g < sizeof(gains) / sizeof(gains[0]); g++) {
+        thmb_env_const_t env;
+        assert_int_equal(envelope_design(dt, gains[g][0], gains[g][1], &env), THMB_OK);
+        double se, sv;
+        l1_kernel(&env, (double)dt, &se, &sv);
+        const double wn = sqrt((double)gains[g][0]);
+        const thmb_pnorm_t *pp[2] = {&env.pos, &env.vel};
+        for (int k = 0; k < 2; k++) {
+            const thmb_pnorm_t *pn = pp[k];
+            /* P = S^-T W^T W S^-1 is SPD iff the triangular W has a positive diagonal */
+            assert_true(pn->w11 > 0.0f);
+            assert_true(pn->w22 > 0.0f);
+            assert_true(pn->rho < 1.0f);
+            assert_true(rho_double(&env, pn, wn) <= (double)pn->rho);
+        }
+        const double bp = (double)env.pos.proj * env.pos.gam / (1.0 - env.pos.rho);
+        const double bv = (double)env.vel.proj * env.vel.gam / (1.0 - env.vel.rho);
+        printf("    Kp %4.0f Kd %5.1f (zeta %.2f): rho_P %.5f / %.5f; steady-state bound / exact l1 kernel sum: "
+               "position %.3f, velocity %.3f\n",
+               (double)gains[g][0], (double)gains[g][1], (double)gains[g][1] / (2.0 * wn), (double)env.pos.rho,
+               (double)env.vel.rho, bp / se, bv / sv);
+        assert_true(bp >= se);
+        assert_true(bv >= sv);
+    }
+    /* the lead's single choice r = (rho + 1)/2, Q = I (scaled state), for comparison */
+    for (int g = 0; g < 2; g++) {
+        const float kd = (g == 0) ? 40.0f : 10.0f;
+        thmb_env_const_t env;
+        assert_int_equal(envelope_design(dt, 400.0f, kd, &env), THMB_OK);
+        const float p11 = env.phi[0][0], p22 = env.phi[1][1];
+        const float tr = p11 + p22;
+        const float det = p11 * p22 - env.phi[0][1] * env.phi[1][0];
+        const float disc = tr * tr - 4.0f * det;
+        const float rho = (disc < 0.0f) ? sqrtf(det) : 0.5f * (fabsf(tr) + sqrtf(disc));
+        thmb_pnorm_t pn;
+        const float A[2][2] = {{env.phi[0][0], env.phi[0][1]}, {env.phi[1][0], env.phi[1][1]}};
+        assert_true(pnorm_candidate(A, 0.5f * (rho + 1.0f), 1.0f, 0.0f, dt, 20.0f, &pn));
+        double se, sv;
+        l1_kernel(&env, (double)dt, &se, &sv);
+        const double ss = (double)pn.gam / (1.0 - pn.rho);
+        printf("    single design r = (rho+1)/2, Q = I, Kd %.0f: position %.3f, velocity %.3f x the exact l1 sum\n",
+               (double)kd, (double)pn.proj * ss / se, (20.0 / (double)pn.w22) * ss / sv);
+    }
+}
+
+/* ---- forcing bound: BOX = vertex enumeration, PAPER_L2 <= BOX --------------------------------------------- */
+
+static void random_state(float q[3], float qd[3], float qdd[3])
+{
+    for (int i = 0; i < 3; i++) {
+        q[i] = (float)(3.14159 * rng_uni());
+        qd[i] = (float)(2.0 * rng_uni());
+        qdd[i] = (float)(5.0 * rng_uni());
+    }
+}
+
+static void test_box_equals_vertices(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    /* unequal widths too */
+    for (int j = 0; j < 9; j++) {
+        c.dp[j] = 0.003f;
+    }
+    double min_ratio[3] = {1e9, 1e9, 1e9};
+    double worst_rel = 0.0;
+    const int n = 1200;
+    for (int s = 0; s < n; s++) {
+        float q[3], qd[3], qdd[3];
+        random_state(q, qd, qdd);
+        float X[3][9], u[3], u2[3];
+        c.mode = (uint8_t)THMB_BOUND_BOX;
+        if (s >= n / 2) {
+            for (int j = 0; j < 9; j++) {
+                c.dp[j] = (float)(0.003 * (1.5 + rng_uni()));
+            }
+        }
+        assert_int_equal(thmb_forcing_bound(&c, q, qd, qdd, X, u), THMB_OK);
+        c.mode = (uint8_t)THMB_BOUND_PAPER_L2;
+        assert_int_equal(thmb_forcing_bound(&c, q, qd, qdd, NULL, u2), THMB_OK);
+        double dpm = 0.0;
+        for (int j = 0; j < 9; j++) {
+            dpm = fmax(dpm, (double)c.dp[j]);
+        }
+        for (int i = 0; i < 3; i++) {
+            double best = 0.0;
+            double l2 = 0.0;
+            for (int v = 0; v < 512; v++) {
+                double f = 0.0;
+                for (int j = 0; j < 9; j++) {
+                    const double d = ((v >> j) & 1) ? (double)c.dp[j] : -(double)c.dp[j];
+                    f += (double)X[i][j] * d;
+                }
+                best = fmax(best, fabs(f));
+            }
+            for (int j = 0; j < 9; j++) {
+                l2 += (double)X[i][j] * (double)X[i][j];
+            }
+            const double rel = fabs((double)u[i] - best) / fmax(best, 1e-30);
+            worst_rel = fmax(worst_rel, rel);
+            assert_true(rel < 1e-5);
+            assert_true((double)u[i] >= best); /* never below the enumeration */
+            assert_true(fabs((double)u2[i] - sqrt(l2) * dpm) <= 1e-5 * sqrt(l2) * dpm + 1e-30);
+            if (s < n / 2) {
+                /* equal widths: sigma * p_r <= box worst case, always */
+                assert_true((double)u2[i] <= (double)u[i] * (1.0 + 1e-6));
+                if (best > 1e-9) {
+                    min_ratio[i] = fmin(min_ratio[i], (double)u2[i] / best);
+                }
+            }
+        }
+    }
+    printf("    %d states: BOX vs 512-vertex enumeration, worst relative difference %.2e\n", n, worst_rel);
+    printf("    PAPER_L2 / BOX minimum ratio (equal widths 0.003): joint 1 %.3f, joint 2 %.3f, joint 3 %.3f "
+           "(theoretical floor 1/3)\n",
+           min_ratio[0], min_ratio[1], min_ratio[2]);
+    for (int i = 0; i < 3; i++) {
+        assert_true(min_ratio[i] >= 1.0 / 3.0 - 1e-6);
+    }
+}
+
+/* ---- model constants: the Fourier bounds hold (degree assumption and derivative bounds) ----------------- */
+
+static void test_model_constants(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    assert_int_equal(thmb_init(&g_mon, &c), THMB_OK);
+    /* 1. the degree assumption: a 5x5 DFT reconstructs M, g and the Coriolis coefficients at off-grid points */
+    float cs[NGRID], sn[NGRID];
+    trig_tables(cs, sn);
+    static float smp[NENT][NGRID * NGRID];
+    model_samples(c.p_est, cs, sn, smp);
+    double worst = 0.0;
+    for (int t = 0; t < 200; t++) {
+        const double q2 = 3.14159 * rng_uni(), q3 = 3.14159 * rng_uni();
+        float qe[3] = {0.0f, (float)q2, (float)q3};
+        thmb_trig_t tr;
+        assert_int_equal(thmb_model_trig(qe, &tr), THMB_OK);
+        float M[3][3];
+        thmb_model_gen_inertia(&tr, c.p_est, M);
+        const int mrow[6] = {0, 0, 0, 1, 1, 2};
+        const int mcol[6] = {0, 1, 2, 1, 2, 2};
+        for (int ent = 0; ent < 6; ent++) {
+            /* trigonometric interpolation of the samples */
+            double val = 0.0;
+            for (int m = -2; m <= 2; m++) {
+                for (int nn = -2; nn <= 2; nn++) {
+                    double re = 0.0, im = 0.0;
+                    for (int a = 0; a < 5; a++) {
+                        for (int b = 0; b < 5; b++) {
+                            const double ang = 2.0 * M_PI * (m * a + nn * b) / 5.0;
+                            re += smp[ent][a * 5 + b] * cos(ang);
+                            im -= smp[ent][a * 5 + b] * sin(ang);
+                        }
+                    }
+                    re /= 25.0;
+                    im /= 25.0;
+                    val += re * cos(m * q2 + nn * q3) - im * sin(m * q2 + nn * q3);
+                }
+            }
+            const double ia = (ent == 5) ? (double)thmb_model_ia3 : 0.0;
+            worst = fmax(worst, fabs(val + ia - (double)M[mrow[ent]][mcol[ent]]));
+        }
+    }
+    printf("    5x5 trigonometric interpolation of M(q) vs the model at 200 random q: max error %.2e kg m^2\n", worst);
+    assert_true(worst < 1e-5);
+    /* 2. derivative and eigenvalue bounds at random pairs of nearby states */
+    double worst_ratio = 0.0;
+    for (int t = 0; t < 3000; t++) {
+        float qa[3], qb[3], va[3], aa[3];
+        random_state(qa, va, aa);
+        for (int i = 0; i < 3; i++) {
+            qb[i] = qa[i] + (float)(0.01 * rng_uni());
+        }
+        thmb_trig_t ta, tb;
+        assert_int_equal(thmb_model_trig(qa, &ta), THMB_OK);
+        assert_int_equal(thmb_model_trig(qb, &tb), THMB_OK);
+        float Ma[3][3], Mb[3][3], Na[3], Nb[3];
+        thmb_model_gen_inertia(&ta, c.p_est, Ma);
+        thmb_model_gen_inertia(&tb, c.p_est, Mb);
+        thmb_model_gen_bias(&ta, va, c.p_est, Na);
+        thmb_model_gen_bias(&tb, va, c.p_est, Nb);
+        const double dq = fmax(fabs((double)qa[1] - qb[1]), fabs((double)qa[2] - qb[2]));
+        double vmax = 0.0;
+        for (int i = 0; i < 3; i++) {
+            vmax = fmax(vmax, fabs((double)va[i]));
+        }
+        for (int l = 0; l < 3; l++) {
+            const thmb_sens_t *s = &g_mon.sens[l];
+            double dmv = 0.0, bnd = 0.0;
+            for (int k = 0; k < 3; k++) {
+                dmv += ((double)Ma[l][k] - Mb[l][k]) * aa[k];
+                bnd += (double)s->dm[k] * fabs((double)aa[k]);
+            }
+            const double lhs = fabs(dmv) + fabs((double)Na[l] - Nb[l]);
+            const double rhs = dq * (bnd + s->dg + s->dgam * vmax * vmax) + 1e-5;
+            worst_ratio = fmax(worst_ratio, lhs / rhs);
+            assert_true(lhs <= rhs);
+        }
+        /* smallest eigenvalue of M(q) >= lambda_lo (Gershgorin bound of init) */
+        const double a = Ma[0][0], b = Ma[0][1], cc = Ma[0][2], d = Ma[1][1], e = Ma[1][2], f = Ma[2][2];
+        /* power-iteration-free check: M - lambda_lo I is positive definite (Sylvester) */
+        const double lo = g_mon.lambda_lo;
+        const double m1 = a - lo, m2 = (a - lo) * (d - lo) - b * b;
+        const double m3 = (a - lo) * ((d - lo) * (f - lo) - e * e) - b * (b * (f - lo) - e * cc) + cc * (b * e - (d - lo) * cc);
+        assert_true(m1 > 0.0 && m2 > 0.0 && m3 > 0.0);
+    }
+    printf("    sensor-torque Lipschitz bound: worst |dM v + dN| / bound = %.3f over 3000 pairs; lambda_lo = %.4f\n",
+           worst_ratio, (double)g_mon.lambda_lo);
+}
+
+/* ---- closed loop on the synthetic plant ---------------------------------------------------------------------- */
+
+static void test_fault_free_no_alarm(void **state)
+{
+    (void)state;
+    const float kds[2] = {40.0f, 10.0f};
+    const uint8_t modes[2] = {THMB_BOUND_BOX, THMB_BOUND_PAPER_L2};
+    for (int g = 0; g < 2; g++) {
+        for (int m = 0; m < 2; m++) {
+            for (int sub = 0; sub < 2; sub++) {
+                thmb_config_t c;
+                thmb_config_default(&c);
+                for (int i = 0; i < 3; i++) {
+                    c.kd[i] = kds[g];
+                }
+                c.mode = modes[m];
+                c.substitution = (sub != 0);
+                const run_result_t r = run_sim(&g_mon, &c, NULL, 3000U);
+                assert_int_equal(r.first_new_fault, UINT32_MAX);
+                assert_true(r.sub_ok);
+                for (int i = 0; i < 3; i++) {
+                    assert_int_equal(r.iso[i], THMB_ISO_NONE);
+                }
+            }
+        }
+    }
+    thmb_diag_t d;
+    assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
+    assert_int_equal(d.steps, 3000U);
+    assert_int_equal(d.detections, 0U);
+    assert_int_equal(d.model_fallbacks, 0U);
+}
+
+static void test_paper_stuck_encoder(void **state)
+{
+    (void)state;
+    const uint8_t modes[3] = {THMB_BOUND_BOX, THMB_BOUND_PAPER_L2, THMB_BOUND_FIXED};
+    for (int m = 0; m < 3; m++) {
+        thmb_config_t c;
+        thmb_config_default(&c);
+        c.mode = modes[m];
+        c.substitution = false; /* as in the paper: the controller keeps the frozen encoder */
+        const fault_t f = {F_STUCK, 0, false, 1301U, 0.0, 0.0};
+        const run_result_t r = run_sim(&g_mon, &c, &f, 2000U);
+        printf("    mode %d: stuck joint-1 encoder at 1.3 s flagged at cycle %u, isolation %d\n", (int)modes[m],
+               r.first_new_fault, (int)r.iso_first[0]);
+        if (modes[m] != THMB_BOUND_FIXED) {
+            assert_int_equal(r.first_new_fault, 1301U);
+        } else {
+            assert_true(r.first_new_fault >= 1301U);
+        }
+        assert_int_equal(r.iso_first[0], THMB_ISO_ENCODER);
+        assert_int_equal(r.iso_first[1], THMB_ISO_NONE);
+        assert_int_equal(r.iso_first[2], THMB_ISO_NONE);
+    }
+}
+
+static void test_abrupt_faults_isolated(void **state)
+{
+    (void)state;
+    /* fault times chosen at large |qd| (encoder) and large |qdd| (tacho) of each joint's sine */
+    const fkind_t kinds[3] = {F_STUCK, F_BIAS, F_GAIN};
+    const double enc_size[3] = {0.0, 1.0e-3, 0.01};
+    const double tach_size[3] = {0.0, 0.01, 0.05};
+    int n = 0;
+    for (int j = 0; j < 3; j++) {
+        const uint32_t t_vel = (uint32_t)(1000.0 * (2.0 * M_PI / OMG[j]) + 0.5) + 1U;          /* qd max */
+        const uint32_t t_acc = (uint32_t)(1000.0 * (0.5 * M_PI / OMG[j]) + 0.5) + 1U;          /* |qdd| max */
+        for (int s = 0; s < 2; s++) {
+            for (int kk = 0; kk < 3; kk++) {
+                thmb_config_t c;
+                thmb_config_default(&c);
+                const bool tacho = (s == 1);
+                /* stuck tacho: needs |qdd|; bias: any time; gains: need |q| (encoder) or |qd| (tacho) */
+                uint32_t onset = t_vel;
+                if ((tacho && (kinds[kk] == F_STUCK)) || (!tacho && (kinds[kk] == F_GAIN))) {
+                    onset = t_acc;
+                }
+                const fault_t f = {kinds[kk], j, tacho, onset, tacho ? tach_size[kk] : enc_size[kk], 0.0};
+                const run_result_t r = run_sim(&g_mon, &c, &f, onset + 50U);
+                const uint8_t want = tacho ? (uint8_t)THMB_ISO_TACHO : (uint8_t)THMB_ISO_ENCODER;
+                printf("    joint %d %s %-5s at cycle %4u: first event at %4u (latency %u), isolation %d\n", j + 1,
+                       tacho ? "tacho  " : "encoder", (kk == 0) ? "stuck" : (kk == 1) ? "bias" : "gain", onset,
+                       r.first_new_fault, r.first_new_fault - onset, (int)r.iso_first[j]);
+                assert_true(r.first_new_fault >= onset);
+                assert_true(r.first_new_fault <= onset + 5U);
+                assert_int_equal(r.iso_first[j], want);
+                for (int o = 0; o < 3; o++) {
+                    if (o != j) {
+                        assert_int_equal(r.iso_first[o], THMB_ISO_NONE);
+                    }
+                }
+                n++;
+            }
+        }
+    }
+    assert_int_equal(n, 18);
+}
+
+static void test_drift_window(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    /* 5e-3 rad/s: 5e-6 rad per step, far below the one-step threshold (~1e-4 rad) */
+    const fault_t f = {F_DRIFT, 1, false, 500U, 5.0e-3, 0.0};
+    const run_result_t r = run_sim(&g_mon, &c, &f, 1500U);
+    printf("    encoder drift 5e-3 rad/s on joint 2 from cycle 500: first event at %u, isolation %d, tests seen "
+           "enc 0x%x tach 0x%x\n",
+           r.first_new_fault, (int)r.iso_first[1], r.tests_seen[1][0], r.tests_seen[1][1]);
+    assert_true(r.first_new_fault > 500U);
+    assert_true(r.first_new_fault < 1500U);
+    assert_true((r.tests_seen[1][0] & THMB_TEST_WINDOW) != 0U);
+    assert_true((r.iso_first[1] == THMB_ISO_PENDING) || (r.iso_first[1] == THMB_ISO_ENCODER));
+    assert_int_equal(r.iso_first[0], THMB_ISO_NONE);
+    assert_int_equal(r.iso_first[2], THMB_ISO_NONE);
+}
+
+static void test_substitution(void **state)
+{
+    (void)state;
+    /* encoder of joint 1 stuck: position substituted by the integrated tachometer */
+    thmb_config_t c;
+    thmb_config_default(&c);
+    const fault_t fe = {F_STUCK, 0, false, 1301U, 0.0, 0.0};
+    run_result_t r = run_sim(&g_mon, &c, &fe, 4000U);
+    assert_int_equal(r.iso[0], THMB_ISO_ENCODER);
+    assert_true(r.sub_ok); /* |q_valid - q| <= q_unc at every step */
+    /* q_unc grows by dt * (tach noise) + jerk term per step: about 2699 * 5e-7 */
+    const double expect = 5.0e-5 + 2699.0 * 1.0e-3 * 5.0e-4;
+    printf("    encoder substituted for 2699 steps: q_unc %.3e rad (dt*ev*n + eq = %.3e; the rest is float rounding of "
+           "the running integral), tracking error max %.3e rad\n",
+           (double)r.q_unc_end[0], expect, r.max_track[0]);
+    assert_true((double)r.q_unc_end[0] < 1.5 * expect);
+    assert_true(r.max_track[0] < 2.0e-3);
+    /* tachometer of joint 3 stuck: velocity from the model and the encoder difference */
+    const fault_t ft = {F_STUCK, 2, true, 629U, 0.0, 0.0};
+    r = run_sim(&g_mon, &c, &ft, 3000U);
+    assert_int_equal(r.iso[2], THMB_ISO_TACHO);
+    assert_true(r.sub_ok);
+    printf("    tacho substituted: qd_unc at the end %.3e rad/s, tracking error max %.3e rad\n", (double)r.qd_unc_end[2],
+           r.max_track[2]);
+    assert_true(r.qd_unc_end[2] < 0.2f);
+}
+
+static void test_persistence(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    const fault_t glitch = {F_GLITCH, 0, false, 800U, 2.0e-3, 0.0};
+    /* 1-of-1: one bad sample isolates */
+    run_result_t r = run_sim(&g_mon, &c, &glitch, 900U);
+    assert_int_equal(r.first_new_fault, 800U);
+    assert_int_equal(r.iso[0], THMB_ISO_ENCODER);
+    /* 2-of-3: a single glitch is tolerated... */
+    c.persist_k = 2U;
+    c.persist_n = 3U;
+    r = run_sim(&g_mon, &c, &glitch, 900U);
+    assert_int_equal(r.first_new_fault, UINT32_MAX);
+    /* ... a persistent fault is isolated on its second sample */
+    const fault_t bias = {F_BIAS, 0, false, 800U, 2.0e-3, 0.0};
+    r = run_sim(&g_mon, &c, &bias, 900U);
+    printf("    2-of-3: glitch ignored, persistent bias flagged at cycle %u\n", r.first_new_fault);
+    assert_true(r.first_new_fault >= 801U);
+    assert_true(r.first_new_fault <= 802U);
+    assert_int_equal(r.iso[0], THMB_ISO_ENCODER);
+}
+
+/* Steps the synthetic loop by hand (for latching, reset, cycle and bad-input tests). */
+typedef struct {
+    sim_t s;
+    thmb_input_t in;
+    thmb_output_t out;
+} hand_t;
+
+static void hand_init(hand_t *h, const thmb_config_t *c)
+{
+    sim_init(&h->s, c);
+    assert_int_equal(thmb_init(&g_mon, c), THMB_OK);
+}
+
+static thmb_status_t hand_step(hand_t *h, void (*tamper)(thmb_input_t *))
+{
+    sim_sense(&h->s, &h->in);
+    if (tamper != NULL) {
+        tamper(&h->in);
+    }
+    const thmb_status_t st = thmb_step(&g_mon, &h->in, &h->out);
+    check_output_finite(&h->out);
+    sim_advance(&h->s, &h->in, &h->out);
+    return st;
+}
+
+static void tamper_stuck_j1(thmb_input_t *in)
+{
+    in->q_enc[0] = 0.5f;
+}
+
+static void test_latch_and_reset(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    c.substitution = false;
+    hand_t h;
+    hand_init(&h, &c);
+    for (int k = 0; k < 300; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    }
+    assert_int_equal(hand_step(&h, tamper_stuck_j1), THMB_OK);
+    assert_true(h.out.flags & THMB_FLAG_NEW_FAULT);
+    assert_int_equal(h.out.joint[0].isolation, THMB_ISO_ENCODER);
+    /* latched: healthy samples again, the fault stays */
+    for (int k = 0; k < 100; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+        assert_true(h.out.flags & THMB_FLAG_FAULT_LATCHED);
+        assert_true(h.out.joint[0].enc.fault);
+        assert_int_equal(h.out.joint[0].enc.sample, THMB_SAMPLE_ISOLATED);
+        assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
+    }
+    assert_int_equal(thmb_reset(&g_mon), THMB_OK);
+    assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    assert_int_equal(h.out.joint[0].isolation, THMB_ISO_NONE);
+    assert_false(h.out.flags & THMB_FLAG_FAULT_LATCHED);
+    assert_true(h.out.flags & THMB_FLAG_NOT_CHECKED); /* the first sample after a reset seeds the tests */
+    for (int k = 0; k < 50; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+        assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
+    }
+    assert_int_equal(hand_step(&h, tamper_stuck_j1), THMB_OK);
+    assert_true(h.out.flags & THMB_FLAG_NEW_FAULT);
+    thmb_diag_t d;
+    assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
+    assert_int_equal(d.detections, 2U);
+}
+
+static void test_cycle_repeat_gap(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    hand_t h;
+    hand_init(&h, &c);
+    for (int k = 0; k < 100; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    }
+    /* repeat: refused, state unchanged */
+    const thmb_t before = g_mon;
+    thmb_output_t o;
+    assert_int_equal(thmb_step(&g_mon, &h.in, &o), THMB_ERR_CYCLE_REPEAT);
+    check_output_finite(&o);
+    assert_true(memcmp(&before.j, &g_mon.j, sizeof(before.j)) == 0);
+    thmb_diag_t d;
+    assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
+    assert_int_equal(d.cycle_repeats, 1U);
+    assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    assert_true(h.out.joint[0].enc.checked);
+    /* gap: skip 5 cycles */
+    h.s.k += 5U;
+    assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    assert_true(h.out.flags & THMB_FLAG_CYCLE_GAP);
+    assert_true(h.out.flags & THMB_FLAG_NOT_CHECKED);
+    assert_false(h.out.joint[1].enc.checked);
+    assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    assert_true(h.out.joint[1].enc.checked);
+    assert_false(h.out.flags & THMB_FLAG_CYCLE_GAP);
+    assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
+    assert_int_equal(d.cycle_gaps, 1U);
+    assert_int_equal(d.detections, 0U);
+    /* wrap of the 32-bit counter is not a gap */
+    hand_init(&h, &c);
+    h.s.k = 0xFFFFFFF0U;
+    for (int k = 0; k < 40; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+        assert_false(h.out.flags & THMB_FLAG_CYCLE_GAP);
+    }
+}
+
+static int g_tamper_mode = 0;
+
+static void tamper_bad(thmb_input_t *in)
+{
+    const float nanv = NAN;
+    switch (g_tamper_mode) {
+    case 0: in->q_enc[0] = nanv; break;
+    case 1: in->qd_tach[1] = INFINITY; break;
+    case 2: in->q_enc[2] = 100.0f; break;      /* beyond q_limit */
+    case 3: in->qd_tach[0] = -50.0f; break;    /* beyond qd_limit */
+    case 4: in->enc_valid[1] = false; in->q_enc[1] = 1e30f; break;
+    case 5: in->tach_valid[2] = false; break;
+    case 6:
+        for (int i = 0; i < 3; i++) {
+            in->enc_valid[i] = false;
+            in->tach_valid[i] = false;
+        }
+        break;
+    default: break;
+    }
+}
+
+static void test_bad_inputs(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    hand_t h;
+    hand_init(&h, &c);
+    for (int k = 0; k < 100; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    }
+    const struct {
+        int joint;
+        bool tacho;
+        uint8_t reason;
+    } expect[7] = {{0, false, THMB_SAMPLE_NONFINITE}, {1, true, THMB_SAMPLE_NONFINITE}, {2, false, THMB_SAMPLE_RANGE},
+                   {0, true, THMB_SAMPLE_RANGE},      {1, false, THMB_SAMPLE_INVALID},  {2, true, THMB_SAMPLE_INVALID},
+                   {0, false, THMB_SAMPLE_INVALID}};
+    uint32_t counts[THMB_SAMPLE_REASONS] = {0};
+    for (int mode = 0; mode < 7; mode++) {
+        g_tamper_mode = mode;
+        for (int rep = 0; rep < 3; rep++) {
+            assert_int_equal(hand_step(&h, tamper_bad), THMB_OK);
+            const thmb_joint_out_t *jo = &h.out.joint[expect[mode].joint];
+            const thmb_channel_out_t *ch = expect[mode].tacho ? &jo->tach : &jo->enc;
+            assert_int_equal(ch->sample, expect[mode].reason);
+            assert_false(ch->checked);
+            assert_int_equal(ch->tests, 0);
+            assert_false(ch->fault);
+            assert_true(h.out.flags & THMB_FLAG_SAMPLE_REJECTED);
+            assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
+            counts[expect[mode].reason] += (mode == 6) ? 6U : 1U;
+        }
+        for (int k = 0; k < 20; k++) {
+            assert_int_equal(hand_step(&h, NULL), THMB_OK);
+            assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
+        }
+    }
+    thmb_diag_t d;
+    assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
+    for (int r = 1; r < 4; r++) {
+        assert_int_equal(d.rejected[r], counts[r]);
+    }
+    assert_int_equal(d.detections, 0U);
+    /* desired sample NaN / out of range: THMB_ERR_DESIRED, counted, no test, finite output */
+    thmb_output_t o;
+    thmb_input_t in = h.in;
+    in.cycle = h.s.k;
+    in.qdd_des[1] = NAN;
+    assert_int_equal(thmb_step(&g_mon, &in, &o), THMB_ERR_DESIRED);
+    check_output_finite(&o);
+    in.cycle++;
+    in.qdd_des[1] = 0.0f;
+    in.q_des[0] = 7.0f;
+    assert_int_equal(thmb_step(&g_mon, &in, &o), THMB_ERR_DESIRED);
+    check_output_finite(&o);
+    assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
+    assert_int_equal(d.desired_rejected, 2U);
+    h.s.k += 2U;
+    assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    assert_true(h.out.flags & THMB_FLAG_NOT_CHECKED);
+    for (int k = 0; k < 20; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+        assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
+    }
+}
+
+static void test_null_not_init(void **state)
+{
+    (void)state;
+    static thmb_t fresh; /* zeroed: never initialised */
+    thmb_input_t in;
+    thmb_output_t out;
+    thmb_diag_t d;
+    memset(&in, 0, sizeof(in));
+    assert_int_equal(thmb_step(NULL, &in, &out), THMB_ERR_NULL);
+    assert_int_equal(thmb_step(&fresh, NULL, &out), THMB_ERR_NULL);
+    assert_int_equal(thmb_step(&fresh, &in, NULL), THMB_ERR_NULL);
+    assert_int_equal(thmb_step(&fresh, &in, &out), THMB_ERR_NOT_INIT);
+    assert_int_equal(thmb_note_cost(NULL, 1U, &out), THMB_ERR_NULL);
+    assert_int_equal(thmb_note_cost(&fresh, 1U, NULL), THMB_ERR_NULL);
+    assert_int_equal(thmb_note_cost(&fresh, 1U, &out), THMB_ERR_NOT_INIT);
+    assert_int_equal(thmb_reset(NULL), THMB_ERR_NULL);
+    assert_int_equal(thmb_reset(&fresh), THMB_ERR_NOT_INIT);
+    assert_int_equal(thmb_get_diag(NULL, &d), THMB_ERR_NULL);
+    assert_int_equal(thmb_get_diag(&fresh, NULL), THMB_ERR_NULL);
+    assert_int_equal(thmb_get_diag(&fresh, &d), THMB_ERR_NOT_INIT);
+    thmb_config_t c;
+    thmb_config_default(&c);
+    float q[3] = {0}, u[3];
+    assert_int_equal(thmb_forcing_bound(NULL, q, q, q, NULL, u), THMB_ERR_NULL);
+    assert_int_equal(thmb_forcing_bound(&c, NULL, q, q, NULL, u), THMB_ERR_NULL);
+    assert_int_equal(thmb_forcing_bound(&c, q, q, q, NULL, NULL), THMB_ERR_NULL);
+    q[1] = NAN;
+    assert_int_equal(thmb_forcing_bound(&c, q, q, q, NULL, u), THMB_ERR_NONFINITE);
+    assert_true(u[0] == 0.0f && u[1] == 0.0f && u[2] == 0.0f);
+    q[1] = 1e4f;
+    assert_int_equal(thmb_forcing_bound(&c, q, q, q, NULL, u), THMB_ERR_RANGE);
+    q[1] = 0.0f;
+    c.p_est[0] = -30.0f;
+    assert_int_equal(thmb_forcing_bound(&c, q, q, q, NULL, u), THMB_ERR_NOT_SPD);
+}
+
+static void test_note_cost(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    c.budget_cycles = 1500U;
+    hand_t h;
+    hand_init(&h, &c);
+    assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    assert_int_equal(thmb_note_cost(&g_mon, 1200U, &h.out), THMB_OK);
+    assert_false(h.out.flags & THMB_FLAG_OVERRUN);
+    assert_int_equal(thmb_note_cost(&g_mon, 1501U, &h.out), THMB_OK);
+    assert_true(h.out.flags & THMB_FLAG_OVERRUN);
+    assert_int_equal(thmb_note_cost(&g_mon, 900U, &h.out), THMB_OK);
+    thmb_diag_t d;
+    assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
+    assert_int_equal(d.cost_last, 900U);
+    assert_int_equal(d.cost_worst, 1501U);
+    assert_int_equal(d.overruns, 1U);
+    /* budget 0: never an overrun */
+    c.budget_cycles = 0U;
+    hand_init(&h, &c);
+    assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    assert_int_equal(thmb_note_cost(&g_mon, 0xFFFFFFFFU, &h.out), THMB_OK);
+    assert_false(h.out.flags & THMB_FLAG_OVERRUN);
+}
+
+static void test_model_fallback(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    hand_t h;
+    hand_init(&h, &c);
+    for (int k = 0; k < 200; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    }
+    /* intrusive: break the estimate inside the instance (init would reject it) */
+    const float keep = g_mon.cfg.p_est[0];
+    g_mon.cfg.p_est[0] = -30.0f;
+    for (int k = 0; k < 5; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+        assert_true(h.out.flags & THMB_FLAG_MODEL_FALLBACK);
+        assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
+        for (int i = 0; i < 3; i++) {
+            assert_true(h.out.joint[i].u == 0.0f);
+        }
+    }
+    g_mon.cfg.p_est[0] = keep;
+    assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    assert_false(h.out.flags & THMB_FLAG_MODEL_FALLBACK);
+    assert_true(h.out.flags & THMB_FLAG_NOT_CHECKED); /* the tests restart after a fallback */
+    for (int k = 0; k < 100; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+        assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
+    }
+    assert_true(h.out.joint[0].enc.checked);
+    thmb_diag_t d;
+    assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
+    assert_int_equal(d.model_fallbacks, 5U);
+}
+
+static float rnd_float_any(void)
+{
+    const uint64_t r = rng_u64();
+    switch ((int)(r % 8U)) {
+    case 0: {
+        uint32_t bits = (uint32_t)(r >> 32);
+        float f;
+        memcpy(&f, &bits, sizeof(f)); /* any bit pattern: NaN, Inf, subnormal */
+        return f;
+    }
+    case 1: return NAN;
+    case 2: return (r & 256U) ? INFINITY : -INFINITY;
+    case 3: return (float)(1e6 * rng_uni());
+    default: return (float)(2.0 * rng_uni());
+    }
+}
+
+static void test_fuzz_like(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    hand_t h;
+    hand_init(&h, &c);
+    uint32_t cycle = 0U;
+    uint32_t new_faults_invalid = 0U;
+    for (int n = 0; n < 100000; n++) {
+        thmb_input_t in;
+        sim_sense(&h.s, &in);
+        const uint64_t r = rng_u64();
+        /* mostly plausible samples, mixed with garbage and invalid flags */
+        for (int i = 0; i < 3; i++) {
+            if ((r >> (3 * i)) & 1U) {
+                in.q_enc[i] = rnd_float_any();
+            }
+            if ((r >> (3 * i + 1)) & 1U) {
+                in.qd_tach[i] = rnd_float_any();
+            }
+            if ((r >> (3 * i + 2)) & 1U) {
+                in.enc_valid[i] = (rng_u64() & 1U) != 0U;
+                in.tach_valid[i] = (rng_u64() & 1U) != 0U;
+            }
+        }
+        if (((r >> 20) & 63U) == 0U) {
+            in.q_des[(r >> 30) % 3U] = rnd_float_any();
+        }
+        if (((r >> 26) & 31U) == 0U) {
+            cycle += 1U + (uint32_t)((r >> 40) & 3U);
+        } else {
+            cycle += 1U;
+        }
+        in.cycle = cycle;
+        thmb_output_t out;
+        const thmb_status_t st = thmb_step(&g_mon, &in, &out);
+        assert_true((st == THMB_OK) || (st == THMB_ERR_DESIRED) || (st == THMB_ERR_CYCLE_REPEAT));
+        check_output_finite(&out);
+        if (st == THMB_OK) {
+            for (int i = 0; i < 3; i++) {
+                const thmb_channel_out_t *ch[2] = {&out.joint[i].enc, &out.joint[i].tach};
+                for (int s = 0; s < 2; s++) {
+                    const uint8_t smp = ch[s]->sample;
+                    if ((smp == THMB_SAMPLE_INVALID) || (smp == THMB_SAMPLE_NONFINITE) || (smp == THMB_SAMPLE_RANGE)) {
+                        assert_false(ch[s]->checked);
+                        assert_int_equal(ch[s]->tests, 0);
+                    }
+                }
+            }
+            /* a step where every sample is rejected raises no new fault */
+            bool all_rej = true;
+            for (int i = 0; i < 3; i++) {
+                all_rej = all_rej && (out.joint[i].enc.sample != THMB_SAMPLE_OK) && (out.joint[i].tach.sample != THMB_SAMPLE_OK);
+            }
+            if (all_rej && (out.flags & THMB_FLAG_NEW_FAULT)) {
+                new_faults_invalid++;
+            }
+        }
+        /* keep the synthetic plant going with the desired-trajectory controller */
+        h.s.k++;
+        for (int i = 0; i < 3; i++) {
+            double qd_[3], vd[3], ad[3];
+            desired((double)h.s.k * h.s.dt, qd_, vd, ad);
+            h.s.q[i] = qd_[i];
+            h.s.qd[i] = vd[i];
+        }
+        if ((n % 5000) == 4999) {
+            assert_int_equal(thmb_reset(&g_mon), THMB_OK);
+        }
+    }
+    assert_int_equal(new_faults_invalid, 0U);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_defaults),
+        cmocka_unit_test(test_config_errors),
+        cmocka_unit_test(test_envelope_constants),
+        cmocka_unit_test(test_box_equals_vertices),
+        cmocka_unit_test(test_model_constants),
+        cmocka_unit_test(test_fault_free_no_alarm),
+        cmocka_unit_test(test_paper_stuck_encoder),
+        cmocka_unit_test(test_abrupt_faults_isolated),
+        cmocka_unit_test(test_drift_window),
+        cmocka_unit_test(test_substitution),
+        cmocka_unit_test(test_persistence),
+        cmocka_unit_test(test_latch_and_reset),
+        cmocka_unit_test(test_cycle_repeat_gap),
+        cmocka_unit_test(test_bad_inputs),
+        cmocka_unit_test(test_null_not_init),
+        cmocka_unit_test(test_note_cost),
+        cmocka_unit_test(test_model_fallback),
+        cmocka_unit_test(test_fuzz_like),
+    };
+    return cmocka_run_group_tests_name("thmb_monitor", tests, NULL, NULL);
+}
