@@ -123,13 +123,13 @@ Q_GEN_C := $(filter %.c,$(Q_GEN_CODEC))
 Q_TIDY_CFLAGS := $(CSTD) $(filter-out -Werror,$(WARN)) $(FPFLAGS) $(Q_INC)
 Q_TIDY_M4 := --target=arm-none-eabi -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 \
     --sysroot=/usr/lib/arm-none-eabi -isystem /usr/lib/arm-none-eabi/include -I$(Q_M4_PORT)
-# The Linux port is POSIX code (sockets, signals, clocks).
-Q_TIDY_LINUX := -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -I$(Q_LINUX_PORT)
+# The Linux port defines its feature-test macro itself (mk/can.mk builds it with CFLAGS_CORE).
+Q_TIDY_LINUX := -I$(Q_LINUX_PORT)
 Q_TIDY_SRCS := $(Q_HAND_SRCS) $(Q_M4_SRCS) $(Q_LINUX_SRCS)
 Q_TIDY_STAMPS := $(patsubst firmware/%.c,$(Q)/tidy/%.ok,$(Q_TIDY_SRCS))
 Q_TIDY_DEPS := .clang-tidy $(Q_HEADERS) $(wildcard $(Q_M4_PORT)/*.h $(Q_LINUX_PORT)/*.h)
 
-.PHONY: analyze analyze-cppcheck analyze-tidy analyze-deviations misra-doc
+.PHONY: analyze analyze-cppcheck analyze-tidy analyze-deviations misra-doc misra-gen-report
 TEST_TARGETS += analyze
 analyze:
 	@rc=0; \
@@ -147,13 +147,26 @@ analyze-deviations:
 misra-doc:
 	@$(Q_PY3) tools/misra_deviations.py --update-doc docs/misra.md
 
+# The MISRA findings of the generated codec, counted per rule (information for docs/misra.md, not a gate).
+misra-gen-report:
+	@rm -f $(Q)/cppcheck.ok; $(MAKE) --no-print-directory analyze-cppcheck GEN_MISRA_REPORT=1 \
+	  | grep -E '^generated codec|^cppcheck \(gen\)'
+
 # tools/quality_cppcheck.sh: one run per platform (target code as arm32, the Linux port as unix64), the
 # generated codec without the MISRA addon; stale suppressions fail.
-analyze-cppcheck:
+Q_CPPCHECK_INPUTS := $(Q_FW_SRCS) $(Q_M4_SRCS) $(Q_LINUX_SRCS) $(Q_TIDY_DEPS) tools/cppcheck-suppressions.txt \
+    tools/misra_rules.txt tools/cppcheck-misra.json tools/quality_cppcheck.sh tools/misra_deviations.py
+analyze-cppcheck: $(Q)/cppcheck.ok
+	@echo "cppcheck: clean ($(words $(Q_HAND_SRCS) $(Q_M4_SRCS) $(Q_LINUX_SRCS)) files; re-run when one of its inputs changes)"
+
+# The stamp is written only by a clean run, so an unchanged tree is not analysed twice.
+$(Q)/cppcheck.ok: $(Q_CPPCHECK_INPUTS)
+	@mkdir -p $(Q)
 	@Q_DIR=$(Q) CPPCHECK=$(CPPCHECK) PY3=$(Q_PY3) INC="$(Q_INC)" M4_PORT=$(Q_M4_PORT) LINUX_PORT=$(Q_LINUX_PORT) \
 	  TARGET_SRCS="$(Q_HAND_SRCS)" M4_SRCS="$(Q_M4_SRCS)" LINUX_SRCS="$(Q_LINUX_SRCS)" GEN_SRCS="$(Q_GEN_C)" \
-	  HEADERS="$(Q_HEADERS)" M4_HEADERS="$(wildcard $(Q_M4_PORT)/*.h)" LINUX_HEADERS="$(wildcard $(Q_LINUX_PORT)/*.h)" \
-	  bash tools/quality_cppcheck.sh
+	  GEN_MISRA_REPORT=$(GEN_MISRA_REPORT) HEADERS="$(Q_HEADERS)" M4_HEADERS="$(wildcard $(Q_M4_PORT)/*.h)" \
+	  LINUX_HEADERS="$(wildcard $(Q_LINUX_PORT)/*.h)" bash tools/quality_cppcheck.sh
+	@touch $@
 
 analyze-tidy: $(Q_TIDY_STAMPS)
 	@echo "clang-tidy: $(words $(Q_TIDY_STAMPS)) files clean"

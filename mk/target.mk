@@ -62,7 +62,8 @@ TGT_LIBS := -Wl,--start-group $(TGT_LIB) -lm -lc -lgcc -Wl,--end-group
 QEMU_M4 := $(QEMU_ARM) -M mps2-an386 -nographic -monitor none -serial none \
            -semihosting-config enable=on,target=native
 # Deterministic virtual time: 2^7 ns per instruction, so SysTick (25 MHz) counts 3.2 ticks per instruction.
-QEMU_ICOUNT := -icount shift=7,align=off,sleep=off
+QEMU_ICOUNT_SHIFT := 7
+QEMU_ICOUNT := -icount shift=$(QEMU_ICOUNT_SHIFT),align=off,sleep=off
 TGT_PY_ENV := THMB_LIB=$(TGT_PY_LIB) CROSS_COMPILE=$(CROSS_COMPILE)
 TGT_CHECK := $(TGT_PY_ENV) $(PY) test/target/check_image.py --build $(TGT) --cc "$(TGT_CC) $(TGT_CFLAGS)"
 
@@ -159,9 +160,13 @@ $(TGT)/host_trig_run.txt: $(TGT_HOST_REF_TRIG) $(TGT)/m4_trig_run.txt
 	  || { echo "host_ref_trig failed"; }; mv $@.tmp $@
 
 # The cycle budget is asserted on the profile of the windowed image (every run cut to PROFILE_WINDOW).
-$(TGT)/profile-window.json: $(TGT_WIN_ELF) tools/m4_profile.py tools/m4_timing.py
-	$(TGT_PY_ENV) $(PY) tools/m4_profile.py --elf $(TGT_WIN_ELF) --qemu "$(QEMU_M4)" --json $@ --quiet \
-	    --report $(TGT)/profile-window.txt
+$(TGT)/m4_window_run.txt: $(TGT_WIN_ELF)
+	@timeout 120 $(QEMU_M4) $(QEMU_ICOUNT) -append compare -kernel $< > $@.tmp; rc=$$?; mv $@.tmp $@; \
+	  if [ $$rc -ne 0 ]; then echo "qemu: windowed image exited with status $$rc"; fi
+
+$(TGT)/profile-window.json: $(TGT_WIN_ELF) $(TGT)/m4_window_run.txt tools/m4_profile.py tools/m4_timing.py
+	$(TGT_PY_ENV) $(PY) tools/m4_profile.py --elf $(TGT_WIN_ELF) --qemu "$(QEMU_M4)" --json $@ --quiet --no-init \
+	    --icount-run $(TGT)/m4_window_run.txt --icount-shift $(QEMU_ICOUNT_SHIFT) --report $(TGT)/profile-window.txt
 
 TGT_TEST_INPUTS := $(TGT)/m4_run.txt $(TGT)/host_run.txt $(TGT)/m4_trig_run.txt $(TGT)/host_trig_run.txt \
                    $(TGT)/profile-window.json
@@ -170,14 +175,15 @@ test-target: target $(TGT_TEST_INPUTS)
 	    --m4-trig-run $(TGT)/m4_trig_run.txt --host-trig-run $(TGT)/host_trig_run.txt \
 	    --host-trig-stats $(TGT)/host_trig_stats.txt --profile $(TGT)/profile-window.json
 
-profile: target
-	$(TGT_PY_ENV) $(PY) tools/m4_profile.py --elf $(TGT_ELF) --qemu "$(QEMU_M4)" --json $(TGT)/profile.json
+profile: target $(TGT)/m4_run.txt
+	$(TGT_PY_ENV) $(PY) tools/m4_profile.py --elf $(TGT_ELF) --qemu "$(QEMU_M4)" --json $(TGT)/profile.json \
+	    --icount-run $(TGT)/m4_run.txt --icount-shift $(QEMU_ICOUNT_SHIFT) --report $(TGT)/profile.txt
 
 # ---- host benchmark (callgrind) -----------------------------------------------------------------------
 BENCH_BIN := $(TGT)/bench_bounds
 $(BENCH_BIN): test/bench/bench_bounds.cpp $(LIBTHMB) $(TGT_HOST_EXTRA_OBJS) $(TGT_HEADERS)
 	@mkdir -p $(dir $@)
-	$(CXX) -std=c++17 -O2 -g -ffp-contract=off -fno-math-errno -Wall -Wextra -Werror -I/usr/include/eigen3 \
+	$(CXX) -std=c++17 -O2 -g -ffp-contract=off -fno-math-errno -Wall -Wextra -Werror -isystem /usr/include/eigen3 \
 	    -Ifirmware/include $< $(TGT_HOST_EXTRA_OBJS) $(LIBTHMB) -lm -o $@
 
 bench: $(BENCH_BIN) | $(SETUP_STAMP)

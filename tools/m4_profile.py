@@ -125,7 +125,7 @@ class Image:
                 ranges[-1][1] = max(ranges[-1][1], hi)
             else:
                 ranges.append([lo, hi])
-        return ",".join(f"0x{lo:x}-0x{hi - 1:x}" for lo, hi in ranges)
+        return ",".join(f"0x{lo:x}..0x{hi - 1:x}" for lo, hi in ranges)
 
     def func_of(self, pc: int):
         i = bisect.bisect_right(self.los, pc) - 1
@@ -390,6 +390,22 @@ def summarize(prof: Profile, runs_meta: list, P: int):
     return res
 
 
+def icount_check(res: dict, run_file: Path, shift: int) -> dict:
+    """SysTick under -icount counts 2^shift/40 ticks per instruction (25 MHz SysTick clock): ticks*40/2^shift
+    minus the trace's instruction count must be the same constant (the measurement's own instructions) for
+    every step, to within the tick quantisation."""
+    costs = []
+    for line in run_file.read_text(errors="replace").splitlines():
+        if line.startswith("O "):
+            costs.append(int(line.rsplit("c=", 1)[1]))
+    steps = res["per_step"]
+    if len(costs) != len(steps):
+        return {"ok": False, "why": f"{len(costs)} O lines vs {len(steps)} traced steps"}
+    off = [c * 40.0 / (1 << shift) - s["instr"] for c, s in zip(costs, steps)]
+    return {"ok": True, "steps": len(off), "offset_min": min(off), "offset_max": max(off),
+            "spread": max(off) - min(off)}
+
+
 def _mmm(v):
     if not v:
         return {"min": 0, "median": 0, "max": 0, "mean": 0}
@@ -454,6 +470,10 @@ def main(argv=None) -> int:
     ap.add_argument("--quiet", action="store_true", help="print only the summary lines")
     ap.add_argument("--timeout", type=float, default=600.0)
     ap.add_argument("--no-init", action="store_true", help="do not measure thmb_init() (faster)")
+    ap.add_argument("--icount-run", type=Path,
+                    help="output of the same image run with -icount shift=N (O lines with c=<SysTick ticks>): "
+                         "cross-check the trace's per-step instruction counts against it")
+    ap.add_argument("--icount-shift", type=int, default=7)
     a = ap.parse_args(argv)
 
     img = Image(a.elf)
@@ -469,8 +489,7 @@ def main(argv=None) -> int:
             dfilter = None
             if a.no_init:
                 # do not even log the code only thmb_init() runs (its model sampling is millions of instructions)
-                only_init = img.reach(["thmb_init"]) - img.reach(["thmb_step", "thmb_note_cost", "main"]) - {"main"}
-                only_init |= {"thmb_init"}
+                only_init = (img.reach(["thmb_init"]) - img.reach(["thmb_step", "thmb_note_cost"])) | {"thmb_init"}
                 dfilter = img.dfilter_without(only_init)
             cmd = qemu_cmd(a.qemu, a.elf, fifo, dfilter=dfilter)
             outf = open(os.path.join(td, "stdout.txt"), "w+")
@@ -495,11 +514,21 @@ def main(argv=None) -> int:
             parts = line.split()
             runs_meta.append({"name": parts[2], **{k: v for k, v in (x.split("=", 1) for x in parts[3:] if "=" in x)}})
     res = summarize(prof, runs_meta, a.P)
+    if a.icount_run:
+        res["icount_check"] = icount_check(res, a.icount_run, a.icount_shift)
     res["elf"] = str(a.elf)
     res["image_stdout_tail"] = stdout_text.splitlines()[-3:]
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
         a.json.write_text(json.dumps(res, indent=1))
+    ic = res.get("icount_check")
+    if ic:
+        if ic.get("ok"):
+            print(f"m4_profile: SysTick/-icount cross-check: ticks*40/2^{a.icount_shift} - traced instructions = "
+                  f"{ic['offset_min']:.2f} .. {ic['offset_max']:.2f} over {ic['steps']} steps "
+                  f"(spread {ic['spread']:.2f} instructions)")
+        else:
+            print(f"m4_profile: SysTick/-icount cross-check not possible: {ic['why']}")
     if a.quiet:
         w = res["worst"]
         al = res["all"]

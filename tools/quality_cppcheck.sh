@@ -8,8 +8,8 @@
 #      (--platform=arm32-wchar_t4); every finding is reported.
 #   2. the Linux daemon: core, hand-written CAN code, Linux port, as a 64-bit Unix program (--platform=unix64);
 #      only findings located in the Linux port are reported (the rest is run 1's).
-#   3. the cantools-generated codec: cppcheck's own checks only (no MISRA: it is generated, see docs/misra.md),
-#      then its MISRA findings counted per rule, for information only.
+#   3. the cantools-generated codec: cppcheck's own checks only (no MISRA: it is generated, see docs/misra.md);
+#      with GEN_MISRA_REPORT=1 (make misra-gen-report) also its MISRA findings counted per rule, for information.
 # Fails on any finding, on an inline suppression that suppresses nothing (cppcheck: unmatchedSuppression),
 # and on a project-wide entry that no run used.
 #
@@ -77,11 +77,13 @@ fi
 if ((${#gen[@]})); then
     echo "cppcheck (its own checks, no MISRA addon): generated codec ${gen[*]}"
     run gen arm32-wchar_t4 nomisra "firmware/" "${gen[@]}" || rc=1
-    mkdir -p "$out/genmisra"
-    "$CPPCHECK" --std=c99 -q "${misra[@]}" --platform=arm32-wchar_t4 $INC --suppress=missingIncludeSystem \
-        --cppcheck-build-dir="$out/genmisra" --template='{id}' "${gen[@]}" 2>&1 | grep '^misra-' | sort | uniq -c \
-        | sort -rn | awk '{s = s " " substr($2, 13) " x" $1; n += $1}
-              END {print "generated codec: " n + 0 " MISRA findings, for information only (not gating):" s}'
+    if [[ ${GEN_MISRA_REPORT:-0} == 1 ]]; then
+        mkdir -p "$out/genmisra"
+        "$CPPCHECK" --std=c99 -q "${misra[@]}" --platform=arm32-wchar_t4 $INC --suppress=missingIncludeSystem \
+            --cppcheck-build-dir="$out/genmisra" --template='{id}' "${gen[@]}" 2>&1 | grep '^misra-' | sort \
+            | uniq -c | sort -rn | awk '{s = s " " substr($2, 13) " x" $1; n += $1}
+                END {print "generated codec: " n + 0 " MISRA findings, for information only (not gating):" s}'
+    fi
 fi
 "$PY3" tools/misra_deviations.py --stale "${pairs[@]}" || rc=1
 if ((rc == 0)); then echo "cppcheck: clean"; else echo "cppcheck: FINDINGS above (file:line:col: severity: message [id])"; fi

@@ -121,6 +121,13 @@ void thmb_config_default(thmb_config_t *cfg)
         cfg->fixed_pos[i] = 2.0e-4f;
         cfg->fixed_vel[i] = 2.0e-3f;
     }
+    /* dropped products of inertia: |dtau_i| <= a_i max|qdd| + b_i max|qd|^2 (docs/model.md section 5), x 1.25 */
+    cfg->tau_margin_acc[0] = 0.025f;
+    cfg->tau_margin_acc[1] = 0.010f;
+    cfg->tau_margin_acc[2] = 0.006f;
+    cfg->tau_margin_vel2[0] = 0.045f;
+    cfg->tau_margin_vel2[1] = 0.010f;
+    cfg->tau_margin_vel2[2] = 0.002f;
     for (int j = 0; j < THMB_NP; j++) {
         cfg->p_est[j] = thmb_model_p_akb[j];
         cfg->dp[j] = 0.003f;
@@ -670,6 +677,12 @@ thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
     if (st == THMB_OK) {
         st = check_vec_cfg(cfg->fixed_vel, THMB_NJ, 0.0f, true, CFG_FIXED_MAX, THMB_ERR_CFG_FIXED);
     }
+    if (st == THMB_OK) {
+        st = check_vec_cfg(cfg->tau_margin_acc, THMB_NJ, 0.0f, false, CFG_TAU_MAX, THMB_ERR_CFG_MARGIN);
+    }
+    if (st == THMB_OK) {
+        st = check_vec_cfg(cfg->tau_margin_vel2, THMB_NJ, 0.0f, false, CFG_TAU_MAX, THMB_ERR_CFG_MARGIN);
+    }
     if (st != THMB_OK) {
         return st;
     }
@@ -703,6 +716,7 @@ thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
         dpm = maxf(dpm, cfg->dp[j]);
     }
     mon->dp_max = dpm;
+    mon->inv_dt = 1.0f / cfg->dt_s;
     mon->lambda_lo = lambda_lo;
     mon->pmask = (cfg->persist_n >= 32U) ? 0xFFFFFFFFU : ((1U << cfg->persist_n) - 1U);
     const thmb_diag_t zd = {0U, {0U, 0U, 0U, 0U, 0U}, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U};
@@ -714,6 +728,9 @@ thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
         js->q_unc = UNC_BIG_Q(cfg, i);
         js->qd_unc = UNC_BIG_V(cfg, i);
     }
+    mon->eps_amp = 0.0f;
+    mon->a_guess = 0.0f;
+    mon->f_prev_max = 0.0f;
     mon->last_cycle = 0U;
     mon->have_cycle = false;
     mon->magic = THMB_MAGIC;
@@ -749,22 +766,17 @@ static thmb_status_t eval_model(const float p_est[THMB_NP], const float dp[THMB_
     if (st != THMB_OK) {
         return st;
     }
+    const bool l2 = (mode == (uint8_t)THMB_BOUND_PAPER_L2);
     for (int i = 0; i < THMB_NJ; i++) {
-        float s1 = 0.0f;
-        float s2 = 0.0f;
+        float acc = 0.0f;
         for (int j = 0; j < THMB_NP; j++) {
             const float x = ((Minv[i][0] * Y[0][j]) + (Minv[i][1] * Y[1][j])) + (Minv[i][2] * Y[2][j]);
             if (X != NULL) {
                 X[i][j] = x;
             }
-            s1 += fabsf(x) * dp[j];
-            s2 += x * x;
+            acc += l2 ? (x * x) : (fabsf(x) * dp[j]);
         }
-        if (mode == (uint8_t)THMB_BOUND_PAPER_L2) {
-            u[i] = sqrtf(s2) * dp_max;
-        } else {
-            u[i] = s1 * BND_UP;
-        }
+        u[i] = l2 ? (sqrtf(acc) * dp_max) : (acc * BND_UP);
         if (!fin(u[i])) {
             return THMB_ERR_NONFINITE;
         }
@@ -825,16 +837,30 @@ thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ
 
 /* ---- step: per-joint pieces ------------------------------------------------------------------------------------- */
 
-/* Test of one statistic: |stat| <= bound. Updates ratio and returns true on an exceedance. */
-static bool test_exceeds(float stat, float bound, float *ratio)
+/* A ratio |stat| / bound kept as a fraction (compared by cross-multiplication: no division per test). */
+typedef struct {
+    float n, d;
+} frac_t;
+
+static void frac_max(frac_t *acc, frac_t x)
 {
-    const float b = maxf(bound, FLT_MIN);
-    const float r = fabsf(stat) / b;
-    if (fin(r)) {
-        *ratio = maxf(*ratio, r);
-    } else {
-        *ratio = maxf(*ratio, 1.0e30f);
+    if ((x.n * acc->d) > (acc->n * x.d)) {
+        *acc = x;
     }
+}
+
+/* The output ratio: one division per channel and step. */
+static float frac_value(frac_t f)
+{
+    const float r = f.n / f.d;
+    return fin(r) ? r : 1.0e30f;
+}
+
+/* Test of one statistic: |stat| <= bound. Keeps the largest ratio in *acc and returns true on an exceedance. */
+static bool test_exceeds(float stat, float bound, frac_t *acc)
+{
+    const frac_t x = {fabsf(stat), maxf(bound, FLT_MIN)};
+    frac_max(acc, x);
     return !(fabsf(stat) <= bound);
 }
 
@@ -911,7 +937,7 @@ typedef struct {
     bool enc_checked, tach_checked;
     bool ex_enc, ex_tach, ex_joint; /* isolating encoder / tacho evidence, non-isolating joint evidence */
     bool trap_ok;                   /* the encoder/tacho trapezoid pair test ran and passed */
-    float r_enc, r_tach;            /* ratios of the isolating tests */
+    frac_t r_enc, r_tach;           /* ratios of the isolating tests */
 } evidence_t;
 
 /* Restart all tests of a joint at the next sample (isolation is kept). */
@@ -938,7 +964,7 @@ static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool e
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
     const thmb_env_const_t *env = &mon->env[i];
-    evidence_t ev = {false, false, false, false, false, false, 0.0f, 0.0f};
+    evidence_t ev = {false, false, false, false, false, false, {0.0f, 1.0f}, {0.0f, 1.0f}};
     const float dt = cfg->dt_s;
     const float dt2h = 0.5f * dt * dt;
     const float J = js->j_bound;
@@ -950,8 +976,8 @@ static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool e
     const float vdes = in->qd_des[i];
     ival_t ie = {0.0f, 0.0f, 0.0f, 0.0f, false};
     ival_t it = {0.0f, 0.0f, 0.0f, 0.0f, false};
-    float re = 0.0f;
-    float rt = 0.0f;
+    frac_t re = {0.0f, 1.0f};
+    frac_t rt = {0.0f, 1.0f};
     uint8_t te = 0U;
     uint8_t tt = 0U;
     const bool fixed = (cfg->mode == (uint8_t)THMB_BOUND_FIXED);
@@ -988,28 +1014,28 @@ static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool e
             const float rnd = RND * (((fabsf(qm) + fabsf(js->q_v)) + (dt * fabsf(js->qd_v))) + (dt2h * fabsf(js->v)));
             const float B = ((((eq + js->q_unc) + (dt * js->qd_unc)) + (dt2h * F)) + (J * dt * dt2h * (1.0f / 3.0f)) +
                              rnd) * BND_UP;
-            float r1 = 0.0f;
+            frac_t r1 = {0.0f, 1.0f};
             ev.enc_checked = true;
             if (test_exceeds(qm - pred, B, &r1)) {
                 te |= (uint8_t)THMB_TEST_STEP;
                 ev.ex_enc = true;
             }
             ev.r_enc = r1;
-            re = maxf(re, r1);
+            frac_max(&re, r1);
             ival_add(&ie, qdes - pred, B);
         }
         if (tach_ok) {
             const float pred = js->qd_v + (dt * js->v);
             const float rnd = RND * ((fabsf(vm) + fabsf(js->qd_v)) + (dt * fabsf(js->v)));
             const float B = ((((evn + js->qd_unc) + (dt * F)) + (J * dt2h)) + rnd) * BND_UP;
-            float r1 = 0.0f;
+            frac_t r1 = {0.0f, 1.0f};
             ev.tach_checked = true;
             if (test_exceeds(vm - pred, B, &r1)) {
                 tt |= (uint8_t)THMB_TEST_STEP;
                 ev.ex_tach = true;
             }
             ev.r_tach = r1;
-            rt = maxf(rt, r1);
+            frac_max(&rt, r1);
             ival_add(&it, vdes - pred, B);
         }
         /* --- encoder / tacho trapezoid pair test (no model) --- */
@@ -1017,7 +1043,7 @@ static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool e
             const float c = (qm - js->q_prev) - ((0.5f * dt) * (vm + js->qd_prev));
             const float rnd = RND * ((fabsf(qm) + fabsf(js->q_prev)) + (dt * (fabsf(vm) + fabsf(js->qd_prev))));
             const float B = ((((2.0f * eq) + (dt * evn)) + (J * dt * dt2h * (1.0f / 6.0f))) + rnd) * BND_UP;
-            float r1 = 0.0f;
+            frac_t r1 = {0.0f, 1.0f};
             if (test_exceeds(c, B, &r1)) {
                 ev.ex_joint = true;
                 te |= (uint8_t)THMB_TEST_STEP;
@@ -1025,7 +1051,7 @@ static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool e
             } else {
                 ev.trap_ok = true;
             }
-            re = maxf(re, r1);
+            frac_max(&re, r1);
         }
         /* --- envelope: propagate the nominal error and the deviation bounds, then test --- */
         if (js->env_on) {
@@ -1056,24 +1082,24 @@ static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool e
                     const float em = qdes - qm;
                     const float B = (((env->pos.proj * js->env_be) + eq) +
                                      (RND * ((fabsf(em) + fabsf(ne)) + fabsf(qm)))) * BND_UP;
-                    float r1 = 0.0f;
+                    frac_t r1 = {0.0f, 1.0f};
                     if (test_exceeds(em - ne, B, &r1)) {
                         te |= (uint8_t)THMB_TEST_ENVELOPE;
                         ev.ex_joint = true;
                     }
-                    re = maxf(re, r1);
+                    frac_max(&re, r1);
                     ival_add(&ie, ne, B);
                 }
                 if (tach_ok) {
                     const float edm = vdes - vm;
                     const float B = (((env->vel.proj * js->env_bv) + evn) +
                                      (RND * ((fabsf(edm) + fabsf(ned)) + fabsf(vm)))) * BND_UP;
-                    float r1 = 0.0f;
+                    frac_t r1 = {0.0f, 1.0f};
                     if (test_exceeds(edm - ned, B, &r1)) {
                         tt |= (uint8_t)THMB_TEST_ENVELOPE;
                         ev.ex_joint = true;
                     }
-                    rt = maxf(rt, r1);
+                    frac_max(&rt, r1);
                     ival_add(&it, ned, B);
                 }
             }
@@ -1092,8 +1118,8 @@ static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool e
             const float ctm = (vm - js->win_qd0) - js->win_vint;
             const float Btm = (((2.0f * evn) + js->win_fint) + js->win_rnd +
                                (RND * ((fabsf(vm) + fabsf(js->win_qd0)) + fabsf(js->win_vint)))) * BND_UP;
-            float r1 = 0.0f;
-            float r2 = 0.0f;
+            frac_t r1 = {0.0f, 1.0f};
+            frac_t r2 = {0.0f, 1.0f};
             if (test_exceeds(cet, Bet, &r1)) {
                 ev.ex_joint = true;
                 te |= (uint8_t)THMB_TEST_WINDOW;
@@ -1103,9 +1129,10 @@ static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool e
                 ev.ex_tach = true;
                 tt |= (uint8_t)THMB_TEST_WINDOW;
             }
-            ev.r_tach = maxf(ev.r_tach, r2);
-            re = maxf(re, r1);
-            rt = maxf(rt, maxf(r1, r2));
+            frac_max(&ev.r_tach, r2);
+            frac_max(&re, r1);
+            frac_max(&rt, r1);
+            frac_max(&rt, r2);
             ival_add(&ie, qdes - (js->win_q0 + js->win_trap), Bet);
             ival_add(&it, vdes - (js->win_qd0 + js->win_vint), Btm);
             if (js->win_n >= cfg->window_steps) {
@@ -1119,8 +1146,8 @@ static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool e
     jo->tach.checked = ev.tach_checked;
     jo->enc.tests = te;
     jo->tach.tests = tt;
-    jo->enc.ratio = ev.enc_checked ? finite_or0(re) : 0.0f;
-    jo->tach.ratio = ev.tach_checked ? finite_or0(rt) : 0.0f;
+    jo->enc.ratio = ev.enc_checked ? frac_value(re) : 0.0f;
+    jo->tach.ratio = ev.tach_checked ? frac_value(rt) : 0.0f;
     ival_out(&ie, &jo->enc);
     ival_out(&it, &jo->tach);
     return ev;
@@ -1161,7 +1188,8 @@ static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev)
             if (ev->trap_ok) {
                 iso = (uint8_t)THMB_ISO_PENDING; /* both sensors agree with each other, not with the model */
             } else {
-                iso = (ev->r_enc >= ev->r_tach) ? (uint8_t)THMB_ISO_ENCODER : (uint8_t)THMB_ISO_TACHO;
+                iso = ((ev->r_enc.n * ev->r_tach.d) >= (ev->r_tach.n * ev->r_enc.d)) ? (uint8_t)THMB_ISO_ENCODER
+                                                                                      : (uint8_t)THMB_ISO_TACHO;
             }
         } else if (fire_enc) {
             iso = (uint8_t)THMB_ISO_ENCODER;
@@ -1228,7 +1256,7 @@ static void joint_validate(thmb_t *mon, int i, const thmb_input_t *in, bool enc_
         float lo = c1 - h1;
         float hi = c1 + h1;
         if (enc_use && js->prev_enc) {
-            const float inv_dt = 1.0f / dt; /* only on this substitution path */
+            const float inv_dt = mon->inv_dt;
             const float c2 = ((in->q_enc[i] - js->q_prev) * inv_dt) + (0.5f * dt * js->v);
             const float h2 = ((((2.0f * eq) * inv_dt) + (0.5f * dt * F)) + (J * dt * dt * (1.0f / 3.0f))) +
                              (RND * ((fabsf(c2) + ((fabsf(in->q_enc[i]) + fabsf(js->q_prev)) * inv_dt))));
@@ -1298,7 +1326,7 @@ static void joint_validate(thmb_t *mon, int i, const thmb_input_t *in, bool enc_
 /*
  * Bound on |d qdd/dt| inside the coming step, per joint (docs/method.md, "jerk"). With the torque held,
  * M(q) dqdd/dt = -(dM/dt) qdd - dN/dt + d tau_u/dt; the model part is bounded with the Fourier derivative
- * constants over the state box the step can reach, assuming |qdd(t)| <= A_k = 1.25 |qdd(t_k+)|max + 0.5 on the
+ * constants over the state box the step can reach, assuming |qdd(t)| <= A_k = 1.02 |qdd(t_k+)|max + 0.1 on the
  * step; the assumption is then checked (a0_k + J_k dt < A_k), which makes it hold on the whole step by continuity.
  * Returns false when the check fails (the model then falls back). About 60 FLOP.
  */
@@ -1315,7 +1343,7 @@ static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F
     for (int k = 0; k < THMB_NJ; k++) {
         const thmb_joint_state_t *js = &mon->j[k];
         a0[k] = fabsf(v[k]) + F[k];
-        A[k] = (1.25f * a0[k]) + 0.5f;
+        A[k] = (1.02f * a0[k]) + 0.1f;
         /* |qd| over the step: |qd(t_k)| <= |qd_c| + |qd_c - qd_v| + qd_unc, plus dt A */
         const float b = ((fabsf(js->qd_c) + fabsf(js->qd_c - js->qd_v)) + js->qd_unc) + (dt * A[k]);
         bmax = maxf(bmax, b);
@@ -1505,7 +1533,7 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
         for (int i = 0; i < THMB_NJ; i++) {
             vmax = maxf(vmax, fabsf(v[i]));
         }
-        mon->a_guess = (2.0f * vmax) + 10.0f;
+        mon->a_guess = (1.05f * (vmax + mon->f_prev_max)) + 0.2f;
         for (int i = 0; i < THMB_NJ; i++) {
             const thmb_joint_state_t *js = &mon->j[i];
             const float dqc = fabsf(js->q_c - js->q_v) + js->q_unc;
@@ -1528,7 +1556,10 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
             }
             const float ts = (dq23 * ((mv + s->dg) + (s->dgam * bmax * bmax))) + (2.0f * s->sgam * dvmax * bmax) +
                              (s->sdm_row * epsv_max);
-            tl[l] = ts + cfg->tau_margin[l];
+            /* unmodelled torque: constant + state-dependent part over the step (|qdd| <= a_guess, checked) */
+            const float bs = bmax + (cfg->dt_s * mon->a_guess);
+            tl[l] = (ts + cfg->tau_margin[l]) + (cfg->tau_margin_acc[l] * mon->a_guess) +
+                    (cfg->tau_margin_vel2[l] * bs * bs);
         }
         float zmax = 0.0f;
         float eps = 0.0f;
@@ -1573,6 +1604,10 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
         }
     }
 
+    mon->f_prev_max = 0.0f;
+    if (model_ok) {
+        mon->f_prev_max = maxf(maxf(F[0], F[1]), F[2]);
+    }
     /* per joint: store the bounds for the next step, seed the envelope and the window, output */
     for (int i = 0; i < THMB_NJ; i++) {
         thmb_joint_state_t *js = &mon->j[i];

@@ -97,8 +97,9 @@ typedef struct {
     float dp[THMB_NP];          /**< half-widths of the parameter box, |p - p^| <= dp (SI, absolute) */
     float enc_res_rad[THMB_NJ]; /**< encoder quantisation step (1 LSB) [rad]; the error bound is half of it */
     float tach_noise[THMB_NJ];  /**< bound on |tachometer error| [rad/s] */
-    float tau_margin[THMB_NJ];  /**< bound on unmodelled joint torque (dropped inertia products, friction,
-                                     sensor-induced torque error) [N*m] */
+    float tau_margin[THMB_NJ];  /**< constant part of the bound on unmodelled joint torque (friction, offsets,
+                                     float rounding of the controller) [N*m]; see tau_margin_acc/_vel2 for the
+                                     state-dependent part; the sensor-induced torque error is bounded online */
     float jerk_bound[THMB_NJ];  /**< allowance for the intra-step jerk that the rigid-body model does not explain
                                      (rate of unmodelled torque through M^-1) [rad/s^3]; the model part of
                                      |d qdd/dt| is bounded online and added (thmb_joint_out_t.jerk) */
@@ -107,6 +108,10 @@ typedef struct {
     float qdd_limit[THMB_NJ];   /**< |qdd_d| above this is out of range [rad/s^2] */
     float fixed_pos[THMB_NJ];   /**< FIXED mode: bound on |e| [rad] */
     float fixed_vel[THMB_NJ];   /**< FIXED mode: bound on |ed| [rad/s] */
+    float tau_margin_acc[THMB_NJ];  /**< unmodelled torque per max_k |qdd_k| (dropped inertia products)
+                                         [N*m / (rad/s^2)] */
+    float tau_margin_vel2[THMB_NJ]; /**< unmodelled torque per (max_k |qd_k|)^2 (their velocity terms)
+                                         [N*m / (rad/s)^2] */
     uint32_t budget_cycles;     /**< step cost above which thmb_note_cost() flags an overrun; 0 = off */
     uint16_t window_steps;      /**< length of the consistency window [steps] */
     uint8_t mode;               /**< thmb_bound_mode_t */
@@ -240,9 +245,11 @@ typedef struct {
     thmb_joint_state_t j[THMB_NJ];
     thmb_diag_t diag;
     float dp_max;       /* max_j dp_j (PAPER_L2) */
+    float inv_dt;       /* 1 / dt_s */
     float lambda_lo;    /* lower bound of the smallest eigenvalue of M^(q) over all q [kg m^2] */
     float eps_amp;      /* eps / (1 - eps) of the current step, eps >= ||M^(q_v)^-1 (M(q(t)) - M^(q_v))||_inf */
     float a_guess;      /* a priori bound of |qdd| inside the current step (checked after the jerk bound) */
+    float f_prev_max;   /* largest forcing bound of the last step (for a_guess) */
     uint32_t pmask;     /* persistence window mask (persist_n low bits) */
     uint32_t last_cycle;
     uint32_t magic;

@@ -32,7 +32,7 @@ typedef enum {
     THMB_ERR_CFG_PARAM_RANGE = 14,   /**< a parameter half-width dp[j] is negative or too large */
     THMB_ERR_CFG_PARAM_EST = 15,     /**< the estimated parameters give a non-SPD inertia matrix */
     THMB_ERR_CFG_SENSOR = 16,        /**< encoder resolution or tachometer noise bound negative or too large */
-    THMB_ERR_CFG_MARGIN = 17,        /**< tau_margin or jerk_bound negative or too large */
+    THMB_ERR_CFG_MARGIN = 17,        /**< tau_margin(_acc, _vel2) or jerk_bound negative or too large */
     THMB_ERR_CFG_MODE = 18,          /**< unknown bound mode */
     THMB_ERR_CFG_PERSIST = 19,       /**< persistence not 1 <= k <= n <= 32 */
     THMB_ERR_CFG_FIXED = 20,         /**< FIXED mode bound not strictly positive */

@@ -47,6 +47,8 @@ class Config(C.Structure):
         ("qdd_limit", f3),
         ("fixed_pos", f3),
         ("fixed_vel", f3),
+        ("tau_margin_acc", f3),
+        ("tau_margin_vel2", f3),
         ("budget_cycles", C.c_uint32),
         ("window_steps", C.c_uint16),
         ("mode", C.c_uint8),

@@ -51,6 +51,11 @@ struct Sim {
     double *v_cmd = nullptr;    // n x 3 commanded acceleration v_k
     const double *des = nullptr;   // n x 9: q_d, qd_d, qdd_d
     const double *noise = nullptr; // (n+1) x 3 tachometer noise
+    // the run's monitor input / output record arrays (thmb_input_t / thmb_output_t), for thmbsim_step()
+    char *in_base = nullptr;
+    long in_size = 0, off_qenc = 0, off_qdt = 0, off_ev = 0, off_tv = 0;
+    const char *out_base = nullptr;
+    long out_size = 0, off_qv = 0, off_qdv = 0, joint_size = 0;
     // controller memory: last valid sensor values used (hold on invalid samples)
     double q_hold[NJ] = {0, 0, 0}, qd_hold[NJ] = {0, 0, 0};
 
@@ -250,6 +255,55 @@ int thmbsim_control(void *h, long k, const char *q_c, long q_stride, const char 
             bad = 1;
         }
     }
+    return bad;
+}
+
+/** Tells thmbsim_step() where the run's records are: the thmb_input_t array (record size, offsets of q_enc,
+ *  qd_tach, enc_valid, tach_valid) and the thmb_output_t array (record size, offset of joint[0].q_valid and
+ *  joint[0].qd_valid, size of one joint record). */
+void thmbsim_records(void *h, char *in_base, long in_size, long off_qenc, long off_qdt, long off_ev, long off_tv,
+                     const char *out_base, long out_size, long off_qv, long off_qdv, long joint_size) {
+    Sim *s = static_cast<Sim *>(h);
+    s->in_base = in_base;
+    s->in_size = in_size;
+    s->off_qenc = off_qenc;
+    s->off_qdt = off_qdt;
+    s->off_ev = off_ev;
+    s->off_tv = off_tv;
+    s->out_base = out_base;
+    s->out_size = out_size;
+    s->off_qv = off_qv;
+    s->off_qdv = off_qdv;
+    s->joint_size = joint_size;
+}
+
+/** Healthy readings of cycle k into input record k, valid flags set. */
+void thmbsim_sense_rec(void *h, long k) {
+    Sim *s = static_cast<Sim *>(h);
+    char *r = s->in_base + s->in_size * k;
+    thmbsim_sense(h, k, r + s->off_qenc, 4, r + s->off_qdt, 4);
+    for (int j = 0; j < NJ; ++j) {
+        r[s->off_ev + j] = 1;
+        r[s->off_tv + j] = 1;
+    }
+}
+
+/** One whole cycle on the records: control step k from input record k (or, substituted != 0, from the
+ *  monitor's validated values in output record k), plant to x[k+1], healthy readings of cycle k+1 into input
+ *  record k+1. Returns 0, or 1 if the state became non-finite. */
+int thmbsim_step(void *h, long k, int substituted) {
+    Sim *s = static_cast<Sim *>(h);
+    int bad;
+    if (substituted != 0) {
+        const char *o = s->out_base + s->out_size * k;
+        bad = thmbsim_control(h, k, o + s->off_qv, s->joint_size, o + s->off_qdv, s->joint_size, nullptr, nullptr);
+    } else {
+        const char *r = s->in_base + s->in_size * k;
+        bad = thmbsim_control(h, k, r + s->off_qenc, 4, r + s->off_qdt, 4,
+                              reinterpret_cast<const unsigned char *>(r + s->off_ev),
+                              reinterpret_cast<const unsigned char *>(r + s->off_tv));
+    }
+    thmbsim_sense_rec(h, k + 1);
     return bad;
 }
 

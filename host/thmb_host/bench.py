@@ -10,7 +10,7 @@ import numpy as np
 from . import plant as pl
 from .runner import simulate
 from .scenario import parse_scenario
-from .transport import INPUT_DTYPE
+from .transport import INPUT_DTYPE, OUTPUT_DTYPE
 
 
 def _plant_only(backend: str, n: int) -> float:
@@ -21,13 +21,15 @@ def _plant_only(backend: str, n: int) -> float:
     P, E = pl.models(st.delta)
     S = pl.Simulator(P, E, dt=s.dt_s, kp=s.kp, kd=s.kd, enc_res=st.enc_res, backend=backend)
     in_raw = np.zeros(n + 1, dtype=INPUT_DTYPE)
+    out_raw = np.zeros(n, dtype=OUTPUT_DTYPE)
     S.attach(n, np.concatenate([st.des[0, :3], st.des[0, 3:6]]), st.des,
              np.zeros((n + 1, 3)), in_raw)
+    S.bind_output(out_raw)
+    step = S.step
     t0 = time.perf_counter()
     S.sense(0)
     for k in range(n):
-        S.control(k)
-        S.sense(k + 1)
+        step(k, False)
     return n / (time.perf_counter() - t0)
 
 

@@ -105,7 +105,7 @@ class MonitorProcess:
 
     def __init__(self, channel: str, config: dict | None, node: int = 1, wait_us: int | None = None,
                  exe: str | os.PathLike | None = None, workdir: str | os.PathLike | None = None,
-                 extra_args=(), heartbeat_ms: int = 100):
+                 extra_args=(), heartbeat_ms: int = 100, env: dict | None = None):
         self.exe = Path(exe) if exe else default_monitor_path()
         if not self.exe.exists():
             raise TransportError(f"{self.exe} not found: run `make thmb-monitor` (or set THMB_MONITOR)")
@@ -127,11 +127,13 @@ class MonitorProcess:
         self.proc: subprocess.Popen | None = None
         self.returncode: int | None = None
         self.summary: dict = {}
+        self.env = env                   # environment of the child (default: ours)
 
     def start(self) -> None:
         self._out = open(self.dir / "monitor.stdout", "wb")
         self._err = open(self.dir / "monitor.stderr", "wb")
-        self.proc = subprocess.Popen(self.args, stdout=self._out, stderr=self._err, stdin=subprocess.DEVNULL)
+        self.proc = subprocess.Popen(self.args, stdout=self._out, stderr=self._err, stdin=subprocess.DEVNULL,
+                                     env=self.env)
 
     def alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
@@ -365,13 +367,14 @@ class CanTransport(Transport):
     def __init__(self, channel: str = "vcan0", *, interface: str = "socketcan", node: int = 1, spawn: bool = True,
                  monitor_exe=None, wait_us: int | None = None, mode: str = "lockstep", period_s: float | None = None,
                  timeout_s: float = 5.0, boot_timeout_s: float = 30.0, log=None, workdir=None, bus=None,
-                 monitor_args=()):
+                 monitor_args=(), monitor_env: dict | None = None):
         if mode not in ("lockstep", "paced"):
             raise ValueError(f"mode must be lockstep or paced, got {mode!r}")
         self.channel, self.interface, self.node = channel, interface, node
         self.spawn, self.monitor_exe, self.wait_us = spawn, monitor_exe, wait_us
         self.mode, self.period_s, self.timeout_s, self.boot_timeout_s = mode, period_s, timeout_s, boot_timeout_s
         self.log, self.workdir, self._bus, self.monitor_args = log, workdir, bus, monitor_args
+        self.monitor_env = monitor_env
         self.link: CanLink | None = None
         self.proc: MonitorProcess | None = None
         self.config: dict | None = None
@@ -389,7 +392,7 @@ class CanTransport(Transport):
             raise TransportError(f"CAN bus {self.interface}:{self.channel}: {e}") from None
         if self.spawn:
             self.proc = MonitorProcess(self.channel, self.config, self.node, self.wait_us, self.monitor_exe,
-                                       self.workdir, self.monitor_args)
+                                       self.workdir, self.monitor_args, env=self.monitor_env)
             self.proc.start()
             if not self.link.wait_heartbeat(F.HB_BOOTUP, self.boot_timeout_s, self.proc.alive):
                 rc = self.proc.stop()

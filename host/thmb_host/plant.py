@@ -162,6 +162,12 @@ def simlib():
     L.thmbsim_sense.restype = None
     L.thmbsim_control.argtypes = [vp, lg, vp, lg, vp, lg, vp, vp]
     L.thmbsim_control.restype = i
+    L.thmbsim_records.argtypes = [vp, vp, lg, lg, lg, lg, lg, vp, lg, lg, lg, lg]
+    L.thmbsim_records.restype = None
+    L.thmbsim_sense_rec.argtypes = [vp, lg]
+    L.thmbsim_sense_rec.restype = None
+    L.thmbsim_step.argtypes = [vp, lg, i]
+    L.thmbsim_step.restype = i
     L.thmbsim_aba.argtypes = [vp] * 5
     L.thmbsim_aba.restype = None
     L.thmbsim_rnea_est.argtypes = [vp] * 5
@@ -279,6 +285,21 @@ class Simulator:
         self._jsz = sub.itemsize
         self._o_qv = sub.fields["q_valid"][1]
         self._o_qdv = sub.fields["qd_valid"][1]
+        if self._L is not None:
+            self._L.thmbsim_records(self._h, self._ibase, self._isz, self._o_qenc, self._o_qdt, self._o_ev,
+                                    self._o_tv, self._obase, self._osz, self._o_joint + self._o_qv,
+                                    self._o_joint + self._o_qdv, self._jsz)
+            self._records = True
+
+    def step(self, k: int, substituted: bool = False) -> bool:
+        """One whole cycle: control(k) then sense(k+1) (one foreign call on the C++ path). False: diverged."""
+        if self._L is not None:
+            if not getattr(self, "_records", False):
+                raise RuntimeError("Simulator.step() needs bind_output() first")
+            return self._L.thmbsim_step(self._h, k, 1 if substituted else 0) == 0
+        ok = self.control(k, substituted)
+        self.sense(k + 1)
+        return ok
 
     def control(self, k: int, substituted: bool = False) -> bool:
         """Step k: torque from the sensed (or, substituted, the monitor's validated) values; plant to x[k+1].

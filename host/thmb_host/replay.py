@@ -118,14 +118,14 @@ def _diff(a: dict | None, b: dict | None, what: str, out: list, limit: int = 50)
 
 def replay(log, config: dict | None, channel: str = "vcan0", interface: str = "socketcan", node: int = 1,
            spawn: bool = True, monitor_exe=None, wait_us: int | None = None, timeout_s: float = 5.0,
-           workdir=None, out_log=None, bus=None) -> ReplayResult:
+           workdir=None, out_log=None, bus=None, env: dict | None = None) -> ReplayResult:
     """Replays ``log`` against a fresh monitor (spawned with ``config`` unless spawn=False)."""
     rec = read_log(log, node)
     link = CanLink(channel, node, interface, bus=bus, log=out_log)
     proc = None
     try:
         if spawn:
-            proc = MonitorProcess(channel, config, node, wait_us, monitor_exe, workdir)
+            proc = MonitorProcess(channel, config, node, wait_us, monitor_exe, workdir, env=env)
             proc.start()
             if not link.wait_heartbeat(F.HB_BOOTUP, 30.0, proc.alive):
                 raise TransportError(f"thmb-monitor did not come up: {proc.stderr_text().strip()}")

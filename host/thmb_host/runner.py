@@ -203,7 +203,7 @@ def simulate(s: Scenario, modes=None, transport: Transport | None = None, setup:
         fast.append((getattr(tp, "step_addr", None), out_raw.ctypes.data, out_raw.dtype.itemsize, tp, out_raw,
                      status))
     subst = bool(s.substitution)
-    sense, control = sim.sense, sim.control
+    sense, step = sim.sense, sim.step
 
     t0 = time.perf_counter()
     sense(0)
@@ -226,11 +226,10 @@ def simulate(s: Scenario, modes=None, transport: Transport | None = None, setup:
                     status[k] = step_addr(ia, obase + k * osz)
                 else:
                     status[k] = tp.step_record(in_raw[k], out_raw[k])
-            if not control(k, subst):
+            if not step(k, subst):         # control(k) + plant to x[k+1] + healthy readings of cycle k+1
                 k_done = k + 1
                 diverged = True
                 break
-            sense(k + 1)
     finally:
         wall = time.perf_counter() - t0
         for m, (tp, _, _) in zip(modes, steppers):

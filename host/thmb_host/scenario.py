@@ -28,13 +28,22 @@ NP = 9
 MODES = ("box", "paper-l2", "fixed")
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
-# thmb_config_t fields and their shapes (1 = scalar); mirrors _clib.Config (checked in test_scenario.py).
-MONITOR_FIELDS = {
-    "dt_s": 1, "kp": NJ, "kd": NJ, "p_est": NP, "dp": NP, "enc_res_rad": NJ, "tach_noise": NJ, "tau_margin": NJ,
-    "jerk_bound": NJ, "q_limit": NJ, "qd_limit": NJ, "qdd_limit": NJ, "fixed_pos": NJ, "fixed_vel": NJ,
-    "budget_cycles": 1, "window_steps": 1, "mode": 1, "persist_k": 1, "persist_n": 1, "substitution": 1,
-}
-MONITOR_INT = {"budget_cycles", "window_steps", "persist_k", "persist_n"}
+# thmb_config_t fields and their shapes (1 = scalar), straight from the ctypes mirror of thmb.h (_clib.Config), so a
+# field added to the C struct is accepted here at once; integer fields with their largest value.
+def _monitor_fields():
+    import ctypes
+
+    from ._clib import Config
+
+    shapes, ints = {}, {}
+    for name, ty in Config._fields_:
+        shapes[name] = getattr(ty, "_length_", 1)
+        if name not in ("mode", "substitution") and ty in (ctypes.c_uint8, ctypes.c_uint16, ctypes.c_uint32):
+            ints[name] = 2 ** (8 * ctypes.sizeof(ty)) - 1
+    return shapes, ints
+
+
+MONITOR_FIELDS, MONITOR_INT = _monitor_fields()
 
 # thmb_init() status -> the monitor keys it concerns (for error messages that name the key)
 _INIT_KEYS = {
@@ -378,8 +387,7 @@ def _parse_monitor(d) -> dict:
                 raise ScenarioError(f"{key}: must be true or false (got {v!r})")
             out[k] = v
         elif k in MONITOR_INT:
-            hi = {"budget_cycles": 2 ** 32 - 1, "window_steps": 65535, "persist_k": 255, "persist_n": 255}[k]
-            out[k] = _check_num(key, v, 0, hi, integer=True)
+            out[k] = _check_num(key, v, 0, MONITOR_INT[k], integer=True)
         elif n == 1:
             out[k] = _check_num(key, v)
         else:

@@ -346,3 +346,62 @@ def test_bad_traffic_counted_over_virtual_bus():
     finally:
         link.close()
         mon.stop()
+
+
+def test_rx_model_agrees_with_c_receiver(L):
+    """Differential test: thmb_rx (C) and the Python model (thmb_host.rx_model) give the same verdict for every
+    frame of a random mix of good, corrupted, repeated, reordered, late, early and NaN traffic."""
+    from thmb_host.rx_model import RxModel
+
+    rng = np.random.default_rng(2024)
+    rx = C.create_string_buffer(L.thmb_can_sizeof(0))
+    assert L.thmb_rx_init(rx, 2) == 0
+    model = RxModel(2)
+    fs = model.fs
+    cyc = RxCycle()
+    codes = F.REASONS
+    history = []
+    n_frames = 0
+    for k in range(1500):
+        inp = MonitorInput(int(k + rng.integers(-2, 3)) if rng.random() < 0.05 else k,
+                           *(np.float32(rng.normal(0, 2, 3)) for _ in range(5)), rng.random(3) < 0.9,
+                           rng.random(3) < 0.9)
+        if rng.random() < 0.03:
+            inp.q_enc[int(rng.integers(0, 3))] = rng.choice([np.nan, np.inf, 5000.0])
+        if rng.random() < 0.03:
+            inp.qdd_des[0] = rng.choice([np.nan, -2e5])
+        frames = fs.harness_frames(inp, counter=int(rng.integers(0, 15)) if rng.random() < 0.05 else None)
+        history += frames
+        out = []
+        for cid, data in frames:
+            r = rng.random()
+            if r < 0.04:
+                continue                                              # lost
+            if r < 0.07:
+                data = bytearray(data)
+                data[int(rng.integers(0, len(data)))] ^= 1 << int(rng.integers(0, 8))
+            elif r < 0.09:
+                data = data[:int(rng.integers(0, len(data)))]
+            elif r < 0.12:
+                out.append((cid, data))                               # repeated
+            elif r < 0.14:
+                out.append(history[int(rng.integers(0, len(history)))])   # an old frame
+            out.append((cid, bytes(data)))
+        if rng.random() < 0.05:
+            out.append((int(rng.choice([0x602, 0x182, 0x7FF, 0x202])), bytes(rng.integers(0, 256, 8, dtype=np.uint8))))
+        rng.shuffle(out) if rng.random() < 0.05 else None
+        for cid, data in out:
+            v = L.thmb_rx_frame(rx, cid, bytes(data), len(data), C.byref(cyc))
+            m = model.frame(cid, bytes(data))
+            n_frames += 1
+            assert codes[v] == m, f"cycle {k} frame 0x{cid:03X} len {len(data)}: C {codes[v]}, model {m}"
+            if cyc.valid:
+                c, timed_out, miss = model.closed[-1]
+                assert (cyc.inp.cycle, cyc.timed_out, cyc.missing) == (c & 0xFFFFFFFF, timed_out, len(miss))
+        if rng.random() < 0.5:
+            assert L.thmb_rx_expire(rx, C.byref(cyc)) == model.expire()
+    cnt = (C.c_uint32 * 12)()
+    L.thmb_rx_get_counters(rx, cnt)
+    assert {r: cnt[i] for i, r in enumerate(codes)} == model.counts
+    assert sum(cnt[:11]) == n_frames
+    assert all(model.counts[r] > 0 for r in codes)                   # every reason was exercised

@@ -605,7 +605,11 @@ def cmd_test(a, res: Results) -> None:
     res.check("budget: worst-case executed instructions per thmb_step",
               prof["all"]["instr"]["max"] <= bc["step_instr_max"],
               f"{prof['all']['instr']['max']} <= {bc['step_instr_max']}")
-    # cross-check of the trace with SysTick under -icount on the same image is done in make profile (full runs)
+    ic = prof.get("icount_check") or {}
+    res.check("profile: trace instruction counts agree with SysTick under -icount (same image, every step)",
+              bool(ic.get("ok")) and ic.get("spread", 99) <= 1.0,
+              (f"ticks*40/2^7 - traced instructions in [{ic['offset_min']:.2f}, {ic['offset_max']:.2f}] over "
+               f"{ic['steps']} steps") if ic.get("ok") else ic.get("why", "no cross-check in the profile"))
 
 
 def main(argv=None) -> int:

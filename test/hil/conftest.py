@@ -1,0 +1,209 @@
+"""Fixtures of the virtual-CAN hardware-in-the-loop suite (run it with `make hil`).
+
+Needs a SocketCAN kernel with vcan0 up at mtu 72 (make hil provides it natively or in a virtme-ng guest).
+Without one the suite is skipped, or fails when THMB_HIL_REQUIRE=1 (set by tools/hil.sh).
+
+The monitor under test is the sanitizer build ($THMB_MONITOR_SAN, ASan+UBSan) when it exists, else
+$THMB_MONITOR. Every test checks that it exits 0 on SIGTERM with a clean sanitizer log.
+"""
+from __future__ import annotations
+
+import json
+import os
+import socket
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from thmb_host import frames as F
+from thmb_host.can_transport import CanLink, MonitorProcess, default_monitor_path
+from thmb_host.rx_model import RxModel
+
+CHANNEL = os.environ.get("THMB_HIL_CHANNEL", "vcan0")
+REPO = Path(__file__).resolve().parents[2]
+SAN_MARKERS = ("runtime error:", "AddressSanitizer", "LeakSanitizer", "UndefinedBehaviorSanitizer")
+
+
+def _have_vcan(ch: str) -> str | None:
+    try:
+        s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+    except (OSError, AttributeError) as e:
+        return f"no SocketCAN ({e})"
+    try:
+        s.bind((ch,))
+    except OSError as e:
+        return f"no {ch} ({e})"
+    finally:
+        s.close()
+    try:
+        mtu = int(Path(f"/sys/class/net/{ch}/mtu").read_text())
+    except OSError:
+        mtu = 0
+    return None if mtu == 72 else f"{ch} mtu {mtu}, CAN FD needs 72"
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "soak: long soak over vcan (make hil-soak)")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("-m") != "soak":
+        skip = pytest.mark.skip(reason="soak runs with `make hil-soak` (-m soak)")
+        for it in items:
+            if "soak" in it.keywords:
+                it.add_marker(skip)
+
+
+@pytest.fixture(scope="session")
+def vcan():
+    why = _have_vcan(CHANNEL)
+    if why:
+        if os.environ.get("THMB_HIL_REQUIRE") == "1":
+            pytest.fail(f"HIL needs {CHANNEL}: {why}")
+        pytest.skip(f"HIL needs {CHANNEL}: {why} (run `make hil`)")
+    return CHANNEL
+
+
+@pytest.fixture(scope="session")
+def monitor_exe():
+    san = os.environ.get("THMB_MONITOR_SAN")
+    if san and Path(san).exists():
+        return Path(san)
+    p = default_monitor_path()
+    if not p.exists():
+        pytest.fail(f"{p} missing: make thmb-monitor")
+    return p
+
+
+@pytest.fixture(scope="session")
+def hil_out():
+    p = Path(os.environ.get("HIL_OUT", REPO / "out" / "hil"))
+    p.mkdir(parents=True, exist_ok=True)
+    return p
+
+
+@pytest.fixture(scope="session")
+def healthy_inputs():
+    """The monitor inputs of the paper's fault-free run (2000 cycles) and its monitor config."""
+    from thmb_host.runner import monitor_config, run_scenario
+    from thmb_host.scenario import load_scenario
+
+    s = load_scenario("paper-fault-free")
+    res = run_scenario(s, record_inputs=True, plots=False)
+    assert res.report["summary"]["false_alarm_count"] == 0
+    return res.inputs, monitor_config(s)
+
+
+def monitor_env() -> dict:
+    env = dict(os.environ)
+    env.setdefault("ASAN_OPTIONS", "detect_leaks=1:halt_on_error=1:abort_on_error=0")
+    env.setdefault("UBSAN_OPTIONS", "halt_on_error=1:print_stacktrace=1")
+    return env
+
+
+class Harness:
+    """A monitor process, the harness's CAN link and the receiver model that predicts every verdict.
+
+    ``cycle()`` sends one cycle (with optional injections), waits for its Status when the model says its
+    SYNC opened a cycle, and checks after every Status: the monitor's receive counters equal the model's,
+    and no sensor is flagged faulty (no false fault from bad traffic)."""
+
+    def __init__(self, channel, exe, config, out: Path, wait_us=100000, node=1, log=True):
+        out.mkdir(parents=True, exist_ok=True)
+        self.out = out
+        self.wait_s = wait_us * 1e-6
+        self.node = node
+        self.proc = MonitorProcess(channel, config, node, wait_us, exe, out / "monitor", env=monitor_env())
+        self.link = CanLink(channel, node, log=[str(out / "can.log")] if log else None)
+        self.fs = self.link.fs
+        self.model = RxModel(node)
+        self.proc.start()
+        assert self.link.wait_heartbeat(F.HB_BOOTUP, 30.0, self.proc.alive), self.proc.stderr_text()
+        self.answered = 0
+        self.syncs_accepted = 0
+        self.statuses = []
+
+    def passes_filter(self, can_id: int, extended: bool = False) -> bool:
+        return not extended and (can_id == F.SYNC_ID or (can_id & F.NODE_MASK) == self.node)
+
+    def send(self, can_id: int, data: bytes, fd: bool = True) -> str | None:
+        """Sends one frame; returns the model's verdict (None: the kernel filter drops it)."""
+        self.link.send(can_id, data, fd=fd)
+        return self.model.frame(can_id, data) if self.passes_filter(can_id) else None
+
+    def frames_of(self, inp):
+        return dict(zip(F.HARNESS_FRAMES, self.fs.harness_frames(inp)))
+
+    def cycle(self, inp, drop=(), replace=None, before=(), after_sync=(), after=(), expect_answer=None):
+        """One cycle: [before...] SYNC [after_sync...] Desired Encoder Tacho [after...], where ``drop`` names
+        frames not sent and ``replace`` maps a name to the (id, data) sent instead."""
+        fr = self.frames_of(inp)
+        for f in before:
+            self.send(*f)
+        opened = False
+        if "Sync" not in drop:
+            opened = self.send(*((replace or {}).get("Sync", fr["Sync"]))) == "accepted"
+        for f in after_sync:
+            self.send(*f)
+        for n in ("Desired", "Encoder", "Tacho"):
+            if n not in drop:
+                self.send(*((replace or {}).get(n, fr[n])))
+        for f in after:
+            self.send(*f)
+        if expect_answer is None:
+            expect_answer = opened
+        if not expect_answer:
+            return None
+        self.syncs_accepted += 1
+        a = self.link.wait_answer(int(inp.cycle), self.wait_s + 10.0)
+        assert a is not None, f"no Status for cycle {inp.cycle}: {self.proc.stderr_text()[-2000:]}"
+        if self.model.open and self.model.cycle == int(inp.cycle):
+            self.model.expire()             # the monitor closed it by its wait bound
+        self.check(a)
+        return a
+
+    def check(self, a) -> None:
+        self.answered += 1
+        self.statuses.append(a)
+        st = a.status
+        got = a.counters
+        want = {r: v for r, v in self.model.counts.items() if r != "accepted"}
+        assert got == want, f"cycle {a.cycle}: monitor counters {got}, model {want}"
+        for j in (1, 2, 3):
+            assert st[f"Isolation{j}"] == 0 and st[f"EncFault{j}"] == 0 and st[f"TachFault{j}"] == 0, \
+                f"cycle {a.cycle}: false fault on joint {j}: {st}"
+        assert st["Flags"] & 0x1 == 0
+
+    def finish(self) -> dict:
+        self.link.drain(0.05, 2.0)
+        rc = self.proc.stop()
+        self.link.close()
+        err = self.proc.stderr_text()
+        assert rc == 0, f"thmb-monitor exit {rc}: {err[-2000:]}"
+        assert not any(m in err for m in SAN_MARKERS), err[-4000:]
+        s = self.proc.summary
+        assert s, "no summary line"
+        for r, v in self.model.counts.items():
+            assert s[r] == v, f"summary {r}={s[r]}, model {v}"
+        assert s["kernel_drops"] == 0 and s["bad_reads"] == 0 and s["tx_drops"] == 0 and s["tx_range_errors"] == 0
+        assert s["cycles"] == self.answered, f"monitor stepped {s['cycles']} cycles, harness saw {self.answered}"
+        assert s["detections"] == 0 and s["emcy"] == 0
+        (self.out / "summary.json").write_text(json.dumps(s, indent=2) + "\n")
+        return s
+
+
+@pytest.fixture
+def harness(vcan, monitor_exe, healthy_inputs, hil_out, request):
+    made = []
+
+    def make(wait_us=100000, log=True):
+        h = Harness(vcan, monitor_exe, healthy_inputs[1], hil_out / request.node.name, wait_us, log=log)
+        made.append(h)
+        return h
+    yield make
+    for h in made:
+        if h.proc.alive():
+            h.proc.stop()
+        h.link.close()
