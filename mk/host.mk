@@ -29,7 +29,9 @@ $(SIM_SO): host/thmb_host/_simcore.cpp | $(SETUP_STAMP)
 	@echo "c++ $< -> $@ (Pinocchio C++, about 80 s)"
 	$(CXX) $(CXXFLAGS_SIM) $< -o $@
 
-demo: $(SETUP_STAMP) lib sim
+# demo does not wait for the C++ plant (a cold compile takes ~80 s): it uses it when built, else Pinocchio's
+# Python bindings (same trajectory to 1e-12 rad, test_sim_plant.py), about 2 s more for the two runs.
+demo: $(SETUP_STAMP) lib
 	@$(PYENV) $(PY) -m thmb_host.cli demo --out $(OUT)
 
 test-py: $(SETUP_STAMP) lib sim

@@ -44,7 +44,7 @@ SAN_ENV := ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1:d
 SAN_MARKERS := 'runtime error:|AddressSanitizer|LeakSanitizer|UndefinedBehaviorSanitizer'
 # The firmware keeps every project warning; -Werror is dropped only here (GCC's -O1 + ASan adds bogus
 # -Wstringop/-Warray-bounds warnings): the warning gates are the normal builds and build-matrix.
-SAN_FW_CFLAGS := $(CSTD) $(filter-out -Werror,$(WARN)) $(FPFLAGS) $(SAN_FLAGS) $(Q_INC)
+SAN_FW_CFLAGS := $(CSTD) $(filter-out -Werror,$(WARN)) $(FPFLAGS) $(SAN_FLAGS) -fPIC $(Q_INC)
 # Tests: the flags of mk/model.mk's CFLAGS_TEST (test code may use double), without -Werror for the same reason.
 SAN_TEST_CFLAGS := $(CSTD) -Wall -Wextra -pedantic -Wshadow -Wundef $(FPFLAGS) $(SAN_FLAGS) $(Q_INC) -Itest/unit
 SAN_CXXFLAGS := -std=c++17 -ffp-contract=off -Wall -Wextra $(SAN_FLAGS) -I/usr/include/eigen3 $(Q_INC) -Itest/eigen
@@ -107,6 +107,24 @@ test-san: $(SAN_UNIT_BINS) $(SAN_EIGEN_BINS) $(SAN_SOAK_BIN)
 	test $$fail -eq 0
 
 comma := ,
+
+# The whole pytest suite (test/py, the in-process monitor and model through ctypes) against an ASan + UBSan
+# build of libthmb.so, the sanitizer runtimes preloaded into Python (leak detection off: CPython keeps its
+# arenas). The HIL suite runs the daemon's sanitizer build itself (mk/can.mk, THMB_MONITOR_SAN).
+SAN_SO := $(SAN)/libthmb.so
+SAN_PRELOAD = $(shell $(CC) -print-file-name=libasan.so):$(shell $(CC) -print-file-name=libubsan.so)
+$(SAN_SO): $(SAN_FW_OBJS)
+	$(CC) -shared $(SAN_FLAGS) $^ -lm -o $@
+
+.PHONY: san-py
+LONG_TARGETS += san-py
+san-py: $(SETUP_STAMP) $(SAN_SO) $(if $(SIM_SO),sim)
+	@set -o pipefail; THMB_LIB=$(abspath $(SAN_SO)) $(if $(SIM_SO),THMB_SIMLIB=$(abspath $(SIM_SO))) \
+	  LD_PRELOAD=$(SAN_PRELOAD) ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 \
+	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 $(PY) -m pytest -q -p no:cacheprovider test/py 2>&1 \
+	  | tee $(SAN)/pytest.log; rc=$$?; \
+	if grep -qE $(SAN_MARKERS) $(SAN)/pytest.log; then echo "san-py: sanitizer report (see above)"; exit 1; fi; \
+	exit $$rc
 
 # ---- static analysis -------------------------------------------------------------------------------------
 CPPCHECK ?= cppcheck

@@ -33,12 +33,9 @@ TGT_CFLAGS := $(CSTD) $(WARN) $(FPFLAGS) $(OPT) $(MCU) -ffunction-sections -fdat
               -fstack-usage -fcallgraph-info=su -Ifirmware/include
 TGT_LDFLAGS := $(MCU) -nostartfiles -L$(M4_PORT) -Wl,--gc-sections -Wl,--no-warn-rwx-segments
 
-# Private bring-up hook (empty in the tree): extra core sources for the target lib and the host reference.
-TGT_EXTRA_SRCS ?=
 TGT_PY_LIB ?= $(abspath $(LIBTHMB_SO))
 
-TGT_CORE_OBJS := $(patsubst firmware/%.c,$(TGT)/%.o,$(CORE_SRCS)) \
-                 $(patsubst %.c,$(TGT)/extra/%.o,$(notdir $(TGT_EXTRA_SRCS)))
+TGT_CORE_OBJS := $(patsubst firmware/%.c,$(TGT)/%.o,$(CORE_SRCS))
 TGT_CAN_OBJS := $(patsubst firmware/%.c,$(TGT)/%.o,$(CAN_SRCS))
 TGT_LIB := $(TGT)/libthmb.a
 TGT_CAN_LIB := $(if $(CAN_SRCS),$(TGT)/libthmb_can.a)
@@ -49,14 +46,17 @@ TGT_CANNED_O := $(TGT)/gen/thmb_canned.o
 TGT_ELF := $(TGT)/thmb_profile.elf
 TGT_MAP := $(TGT)/thmb_profile.map
 TGT_G474_ELF := $(TGT)/thmb_profile_g474.elf
+TGT_G474_ITM_ELF := $(TGT)/thmb_profile_g474_itm.elf
 TGT_HOST_REF := $(TGT)/host_ref
 TGT_HOST_REF_TRIG := $(TGT)/host_ref_trig
 TGT_TRIG_ELF := $(TGT)/thmb_trig.elf
 TGT_WIN_CANNED_C := $(TGT)/gen/thmb_canned_window.c
 TGT_WIN_ELF := $(TGT)/thmb_profile_window.elf
 # Cycles [start, end) of every canned run kept in the windowed image whose profile the cycle budget is asserted
-# on in make test: the paper's encoder failure is injected at t = 1.3 s (cycle 1300 at 1 kHz).
-PROFILE_WINDOW ?= 1200:1500
+# on in make test (the monitor starts fresh at `start`). It holds the paper's encoder failure at t = 1.3 s
+# (cycle 1300: detection, isolation, substitution) and, in the fault-free run, cycle 1600, the most expensive
+# step of the whole scenarios in `make profile` (docs/benchmarks.md compares the two).
+PROFILE_WINDOW ?= 1250:1650
 TGT_HEADERS := $(wildcard firmware/include/*.h firmware/core/*.h firmware/can/*.h $(M4_PORT)/*.h)
 TGT_LIBS := -Wl,--start-group $(TGT_LIB) -lm -lc -lgcc -Wl,--end-group
 QEMU_M4 := $(QEMU_ARM) -M mps2-an386 -nographic -monitor none -serial none \
@@ -70,16 +70,12 @@ TGT_CHECK := $(TGT_PY_ENV) $(PY) test/target/check_image.py --build $(TGT) --cc 
 .PHONY: target size-report test-target profile bench
 TEST_TARGETS += test-target
 
-target: $(TGT_LIB) $(TGT_CAN_LIB) $(TGT_ELF) $(TGT_G474_ELF)
+target: $(TGT_LIB) $(TGT_CAN_LIB) $(TGT_ELF) $(TGT_G474_ELF) $(TGT_G474_ITM_ELF)
 	@$(TGT_CHECK) image
 
 $(TGT)/%.o: firmware/%.c $(TGT_HEADERS)
 	@mkdir -p $(dir $@)
 	$(TGT_CC) $(TGT_CFLAGS) -I$(M4_PORT) -Ifirmware/can -c $< -o $@
-
-$(TGT)/extra/%.o: $(TGT_EXTRA_SRCS) $(TGT_HEADERS)
-	@mkdir -p $(dir $@)
-	$(TGT_CC) $(TGT_CFLAGS) -c $(filter %/$*.c,$(TGT_EXTRA_SRCS)) -o $@
 
 $(TGT_LIB): $(TGT_CORE_OBJS)
 	@rm -f $@
@@ -123,21 +119,26 @@ $(TGT_WIN_ELF): $(TGT_PORT_OBJS) $(TGT_WIN_CANNED_C) $(TGT_LIB) $(M4_PORT)/mps2_
 	$(TGT_CC) $(TGT_CFLAGS) -I$(M4_PORT) -c $(TGT_WIN_CANNED_C) -o $(TGT)/gen/thmb_canned_window.o
 	$(TGT_CC) $(TGT_LDFLAGS) -T mps2_an386.ld $(TGT_PORT_OBJS) $(TGT)/gen/thmb_canned_window.o $(TGT_LIBS) -o $@
 
-# Host reference: the same application and inputs on the host core (same flags as every host build).
-TGT_HOST_EXTRA_OBJS := $(patsubst %.c,$(TGT)/host-extra/%.o,$(notdir $(TGT_EXTRA_SRCS)))
-$(TGT)/host-extra/%.o: $(TGT_EXTRA_SRCS) $(TGT_HEADERS)
+# Board variant with SWO/ITM output instead of semihosting (runs without a semihosting debugger).
+$(TGT)/port/m4_main_itm.o: $(M4_PORT)/m4_main.c $(TGT_HEADERS)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_CORE) -c $(filter %/$*.c,$(TGT_EXTRA_SRCS)) -o $@
+	$(TGT_CC) $(TGT_CFLAGS) -DTHMB_M4_OUT_ITM -I$(M4_PORT) -c $< -o $@
 
-$(TGT_HOST_REF): test/target/host_ref.c $(M4_PORT)/profile_app.c $(TGT_CANNED_C) $(LIBTHMB) $(TGT_HOST_EXTRA_OBJS) \
+$(TGT_G474_ITM_ELF): $(filter-out %/m4_main.o,$(TGT_PORT_OBJS)) $(TGT)/port/m4_main_itm.o $(TGT_CANNED_O) $(TGT_LIB) \
+                     $(M4_PORT)/stm32g474.ld
+	$(TGT_CC) $(TGT_LDFLAGS) -T stm32g474.ld $(filter-out %/m4_main.o,$(TGT_PORT_OBJS)) $(TGT)/port/m4_main_itm.o \
+	    $(TGT_CANNED_O) $(TGT_LIBS) -o $@
+
+# Host reference: the same application and inputs on the host core (same flags as every host build).
+$(TGT_HOST_REF): test/target/host_ref.c $(M4_PORT)/profile_app.c $(TGT_CANNED_C) $(LIBTHMB) \
                  $(TGT_HEADERS)
 	$(CC) $(CFLAGS_CORE) -I$(M4_PORT) test/target/host_ref.c $(M4_PORT)/profile_app.c $(TGT_CANNED_C) \
-	    $(TGT_HOST_EXTRA_OBJS) $(LIBTHMB) -lm -o $@
+	    $(LIBTHMB) -lm -o $@
 
 $(TGT_HOST_REF_TRIG): test/target/host_ref.c test/target/trig_replay_host.c $(M4_PORT)/profile_app.c $(TGT_CANNED_C) \
-                      $(LIBTHMB) $(TGT_HOST_EXTRA_OBJS) $(TGT_HEADERS)
+                      $(LIBTHMB) $(TGT_HEADERS)
 	$(CC) $(CFLAGS_CORE) -I$(M4_PORT) test/target/host_ref.c test/target/trig_replay_host.c \
-	    $(M4_PORT)/profile_app.c $(TGT_CANNED_C) $(TGT_HOST_EXTRA_OBJS) $(LIBTHMB) -lm \
+	    $(M4_PORT)/profile_app.c $(TGT_CANNED_C) $(LIBTHMB) -lm \
 	    -Wl,--wrap=sinf -Wl,--wrap=cosf -Wl,--wrap=sincosf -o $@
 
 size-report: target
@@ -181,10 +182,10 @@ profile: target $(TGT)/m4_run.txt
 
 # ---- host benchmark (callgrind) -----------------------------------------------------------------------
 BENCH_BIN := $(TGT)/bench_bounds
-$(BENCH_BIN): test/bench/bench_bounds.cpp $(LIBTHMB) $(TGT_HOST_EXTRA_OBJS) $(TGT_HEADERS)
+$(BENCH_BIN): test/bench/bench_bounds.cpp $(LIBTHMB) $(TGT_HEADERS)
 	@mkdir -p $(dir $@)
 	$(CXX) -std=c++17 -O2 -g -ffp-contract=off -fno-math-errno -Wall -Wextra -Werror -isystem /usr/include/eigen3 \
-	    -Ifirmware/include $< $(TGT_HOST_EXTRA_OBJS) $(LIBTHMB) -lm -o $@
+	    -Ifirmware/include $< $(LIBTHMB) -lm -o $@
 
 bench: $(BENCH_BIN) | $(SETUP_STAMP)
 	$(TGT_PY_ENV) $(PY) test/bench/run_bench.py --bin $(BENCH_BIN) --valgrind $(VALGRIND) --out $(TGT)/bench

@@ -48,14 +48,21 @@ FUNC_RULES = [
      r"__math_\w+|thmb_model_trig|wrap\w*)$", "trig"),
     (r"^(thmb_ldlt3\w*|ldlt\w*|\w*solve\w*)$", "solve"),
     (r"^(thmb_model_\w+|check_(state|vec|trig)|first_error|zero)$", "model"),
-    (r"^(thmb_forcing_bound|\w*bound\w*|\w*norm\w*|\w*row\w*|\w*forcing\w*|\w*box\w*|\w*l2\w*)$", "bounds"),
+    (r"^(thmb_forcing_bound|eval_model|jerk_bounds|\w*bound\w*|\w*norm\w*|\w*forcing\w*|\w*l2\w*)$", "bounds"),
     (r"^(memset|memcpy|memmove|__aeabi_mem\w+|strlen)$", "libc"),
 ]
+# Small helpers whose cost is charged to the function they are inlined into.
+HELPERS = {"fin", "maxf", "minf", "finite_or0", "all_finite", "popcount32", "is_finite", "fabsf", "first_error",
+           "zero"}
+# thmb_step's own code after this comment computes the model and the bounds for the next step ("bounds");
+# before it, the sample checks, tests and isolation ("decision"). Without the anchor all of it is "decision".
+STEP_BOUNDS_ANCHOR = "commanded accelerations and the model"
 FILE_RULES = [
     (r"thmb_model_gen", "model"),
     (r"thmb_model", "model"),
 ]
 ENTRIES = ("thmb_step", "thmb_note_cost", "thmb_init")
+MONITOR_SRC = Path(__file__).resolve().parents[1] / "firmware" / "core" / "thmb_monitor.c"
 
 
 def run(cmd, **kw) -> str:
@@ -134,32 +141,54 @@ class Image:
         return None
 
     def inline_names(self, pcs) -> dict:
-        """pc -> (innermost function, its source file) from the DWARF line table (addr2line -f -i)."""
+        """pc -> (function, source file, line): the innermost inlined function that is not a trivial helper
+        (HELPERS: their cost goes to the function that uses them), from the DWARF info (addr2line -f -i)."""
         pcs = sorted(pcs)
         if not pcs:
             return {}
         out = run([CROSS + "addr2line", "-f", "-i", "-a", "-e", str(self.elf)],
                   input="\n".join(hex(p) for p in pcs) + "\n")
-        res = {}
+        chains = {}
         cur = None
-        first = False
-        pending_fn = None
+        pending = None
         for line in out.splitlines():
             if line.startswith("0x"):
                 cur = int(line, 16)
-                first = True
+                chains[cur] = []
+                pending = None
                 continue
-            if first and pending_fn is None:
-                pending_fn = line.strip()
-                continue
-            if first and pending_fn is not None:
-                res[cur] = (pending_fn, line.split(":")[0])
-                first = False
-                pending_fn = None
+            if pending is None:
+                pending = line.strip()
+            else:
+                loc = line.strip().split(" ")[0]
+                fname, _, ln = loc.rpartition(":")
+                chains[cur].append((pending, fname, int(ln) if ln.isdigit() else 0))
+                pending = None
+        res = {}
+        for pc, chain in chains.items():
+            pick = next((c for c in chain if c[0] not in HELPERS), chain[-1] if chain else ("??", "", 0))
+            res[pc] = pick
         return res
 
 
-def group_of(func: str, srcfile: str) -> str:
+def step_split_line(src: Path) -> int:
+    """Line of STEP_BOUNDS_ANCHOR inside thmb_step() in the monitor source (0 if not found)."""
+    try:
+        lines = src.read_text().splitlines()
+    except OSError:
+        return 0
+    in_step = False
+    for n, line in enumerate(lines, 1):
+        if line.startswith("thmb_status_t thmb_step("):
+            in_step = True
+        if in_step and STEP_BOUNDS_ANCHOR in line:
+            return n
+    return 0
+
+
+def group_of(func: str, srcfile: str, line: int = 0, split: int = 0) -> str:
+    if func == "thmb_step" and split and line >= split:
+        return "bounds"
     for rx, g in FUNC_RULES:
         if re.match(rx, func):
             return g
@@ -349,13 +378,22 @@ def summarize(prof: Profile, runs_meta: list, P: int):
                          "cycles": _mmm([c[2] + P * c[3] for c in cs])}
     # per-function breakdown (innermost inlined function), mean per step and in the worst step
     names = prof.img.inline_names(prof.pc_count.keys())
-    func_tot = {}
-    for pc, cnt in prof.pc_count.items():
-        fn, src = names.get(pc, ("??", ""))
+    split = step_split_line(MONITOR_SRC)
+    res["step_split"] = {"anchor": STEP_BOUNDS_ANCHOR, "line": split}
+
+    def attribute(pc):
+        fn, src, ln = names.get(pc, ("??", "", 0))
         if fn in ("??", ""):
             f = prof.img.func_of(pc)
             fn = f[2] if f else hex(pc)
-        g = group_of(fn, src)
+        g = group_of(fn, src, ln, split)
+        if fn == "thmb_step":
+            fn = "thmb_step (" + g + " part)"
+        return g, fn
+
+    func_tot = {}
+    for pc, cnt in prof.pc_count.items():
+        g, fn = attribute(pc)
         e = func_tot.setdefault((g, fn), [0, 0])
         e[0] += cnt
         e[1] += prof.pc_cycles.get(pc, 0) + P * prof.pc_refills.get(pc, 0)
@@ -372,11 +410,7 @@ def summarize(prof: Profile, runs_meta: list, P: int):
     wg = {g: [0, 0] for g in GROUPS}
     wf = {}
     for pc, c, r in prof.step_groups[w]:
-        fn, src = names.get(pc, ("??", ""))
-        if fn in ("??", ""):
-            f = prof.img.func_of(pc)
-            fn = f[2] if f else hex(pc)
-        g = group_of(fn, src)
+        g, fn = attribute(pc)
         wg.setdefault(g, [0, 0])
         wg[g][0] += 1
         wg[g][1] += c + P * r

@@ -263,6 +263,37 @@ static bool pnorm_candidate(const float A[2][2], float r, float qs, float qc, fl
     return true;
 }
 
+/* Search over (r, Q): keeps the design minimising the position bound and the one minimising the velocity bound. */
+static bool envelope_search(const float A[2][2], float rho_phi, float dt, float wn, thmb_env_const_t *env)
+{
+    static const float fr[11] = {0.02f, 0.05f, 0.1f, 0.2f, 0.3f, 0.4f, 0.5f, 0.6f, 0.7f, 0.8f, 0.9f};
+    static const float qsv[9] = {0.03f, 0.1f, 0.3f, 0.6f, 1.0f, 1.7f, 3.0f, 10.0f, 30.0f};
+    static const float qcv[7] = {-0.9f, -0.6f, -0.3f, 0.0f, 0.3f, 0.6f, 0.9f};
+    float best_pos = FLT_MAX;
+    float best_vel = FLT_MAX;
+    bool found = false;
+    for (int n = 0; n < (11 * 9 * 7); n++) {
+        const float r = rho_phi + ((1.0f - rho_phi) * fr[n / 63]);
+        thmb_pnorm_t pn;
+        if ((r < 1.0f) && pnorm_candidate(A, r, qsv[(n / 7) % 9], qcv[n % 7], dt, wn, &pn)) {
+            const float ss = pn.gam / (1.0f - pn.rho);
+            const float bp = pn.proj * ss;
+            const float bv = (wn / pn.w22) * ss;
+            if (bp < best_pos) {
+                best_pos = bp;
+                env->pos = pn;
+                found = true;
+            }
+            if (bv < best_vel) {
+                best_vel = bv;
+                env->vel = pn;
+                env->vel.proj = (wn / pn.w22) * (1.0f + (8.0f * FLT_EPSILON));
+            }
+        }
+    }
+    return found;
+}
+
 /*
  * Envelope design of one joint: Schur test of the ZOH error transition, then a search over (r, Q) of the
  * discrete Lyapunov P-norms, keeping the one that minimises the steady-state position bound and the one that
@@ -295,42 +326,8 @@ static thmb_status_t envelope_design(float dt, float kp, float kd, thmb_env_cons
     if (!(rho_phi < 1.0f)) {
         return THMB_ERR_CFG_UNSTABLE;
     }
-    const float wn = sqrtf(kp);
     const float A[2][2] = {{p11, p12}, {p21, p22}};
-    static const float fr[11] = {0.02f, 0.05f, 0.1f, 0.2f, 0.3f, 0.4f, 0.5f, 0.6f, 0.7f, 0.8f, 0.9f};
-    static const float qsv[9] = {0.03f, 0.1f, 0.3f, 0.6f, 1.0f, 1.7f, 3.0f, 10.0f, 30.0f};
-    static const float qcv[7] = {-0.9f, -0.6f, -0.3f, 0.0f, 0.3f, 0.6f, 0.9f};
-    float best_pos = FLT_MAX;
-    float best_vel = FLT_MAX;
-    bool found = false;
-    for (int ir = 0; ir < 11; ir++) {
-        const float r = rho_phi + ((1.0f - rho_phi) * fr[ir]);
-        if (!(r < 1.0f) || !(r > 0.0f)) {
-            continue;
-        }
-        for (int is = 0; is < 9; is++) {
-            for (int ic = 0; ic < 7; ic++) {
-                thmb_pnorm_t pn;
-                if (!pnorm_candidate(A, r, qsv[is], qcv[ic], dt, wn, &pn)) {
-                    continue;
-                }
-                const float ss = pn.gam / (1.0f - pn.rho);
-                const float bp = pn.proj * ss;
-                const float bv = (wn * sqrtf(1.0f / (pn.w22 * pn.w22))) * ss;
-                if (bp < best_pos) {
-                    best_pos = bp;
-                    env->pos = pn;
-                    found = true;
-                }
-                if (bv < best_vel) {
-                    best_vel = bv;
-                    env->vel = pn;
-                    env->vel.proj = (wn / pn.w22) * (1.0f + (8.0f * FLT_EPSILON));
-                }
-            }
-        }
-    }
-    return found ? THMB_OK : THMB_ERR_CFG_UNSTABLE;
+    return envelope_search(A, rho_phi, dt, sqrtf(kp), env) ? THMB_OK : THMB_ERR_CFG_UNSTABLE;
 }
 
 /* ---- model constants (thmb_init) ------------------------------------------------------------------------------ */
@@ -343,6 +340,25 @@ typedef struct {
     float d;   /* sum (|m| + |n|) |c_mn|, >= sup |dT/dq2| + sup |dT/dq3| */
 } trig_bound_t;
 
+/* One complex 2-D DFT coefficient c_(mi, ni) of the 5x5 samples, frequencies mi, ni in 0..4 (= m mod 5). */
+static float dft_mag(const float smp[NGRID * NGRID], const float cs[NGRID], const float sn[NGRID], int mi, int ni,
+                     float *re_out)
+{
+    float re = 0.0f;
+    float im = 0.0f;
+    for (int p = 0; p < (NGRID * NGRID); p++) {
+        const int a = p / NGRID;
+        const int b = p % NGRID;
+        const int k = ((mi * a) + (ni * b)) % NGRID;
+        re += smp[p] * cs[k];
+        im -= smp[p] * sn[k];
+    }
+    re *= (1.0f / (float)(NGRID * NGRID));
+    im *= (1.0f / (float)(NGRID * NGRID));
+    *re_out = re;
+    return sqrtf((re * re) + (im * im));
+}
+
 static trig_bound_t dft_bound(const float smp[NGRID * NGRID], const float cs[NGRID], const float sn[NGRID])
 {
     trig_bound_t tb = {0.0f, 0.0f, 0.0f, 0.0f};
@@ -350,33 +366,20 @@ static trig_bound_t dft_bound(const float smp[NGRID * NGRID], const float cs[NGR
     for (int i = 0; i < (NGRID * NGRID); i++) {
         amax = maxf(amax, fabsf(smp[i]));
     }
-    for (int mi = 0; mi < NGRID; mi++) {
-        for (int ni = 0; ni < NGRID; ni++) {
-            /* frequencies m, n in -2..2 ; mi = m mod 5 */
-            float re = 0.0f;
-            float im = 0.0f;
-            for (int a = 0; a < NGRID; a++) {
-                for (int b = 0; b < NGRID; b++) {
-                    const int k = ((mi * a) + (ni * b)) % NGRID;
-                    const float v = smp[(a * NGRID) + b];
-                    re += v * cs[k];
-                    im -= v * sn[k];
-                }
-            }
-            re *= (1.0f / (float)(NGRID * NGRID));
-            im *= (1.0f / (float)(NGRID * NGRID));
-            const float mag = sqrtf((re * re) + (im * im));
-            const int m = (mi > 2) ? (mi - NGRID) : mi;
-            const int n = (ni > 2) ? (ni - NGRID) : ni;
-            const int am = (m < 0) ? -m : m;
-            const int an = (n < 0) ? -n : n;
-            tb.s += mag;
-            tb.d += (float)(am + an) * mag;
-            if ((mi == 0) && (ni == 0)) {
-                tb.c00 = re;
-            } else {
-                tb.h += mag;
-            }
+    for (int c = 0; c < (NGRID * NGRID); c++) {
+        const int mi = c / NGRID;
+        const int ni = c % NGRID;
+        float re = 0.0f;
+        const float mag = dft_mag(smp, cs, sn, mi, ni, &re);
+        /* |m|, |n| of the frequencies -2..2 */
+        const int am = (mi > 2) ? (NGRID - mi) : mi;
+        const int an = (ni > 2) ? (NGRID - ni) : ni;
+        tb.s += mag;
+        tb.d += (float)(am + an) * mag;
+        if (c == 0) {
+            tb.c00 = re;
+        } else {
+            tb.h += mag;
         }
     }
     /* rounding of the samples and of the 25-term sums: 1e-4 relative plus 1e-4 of the largest sample */
@@ -393,78 +396,81 @@ static trig_bound_t dft_bound(const float smp[NGRID * NGRID], const float cs[NGR
  *   entries 6..8   gravity g_l
  *   entries 9..26  Coriolis coefficient G_l,jk (l major; jk = 00, 11, 22, 01, 02, 12) of N - g = sum G qd_j qd_k
  */
-static void model_samples(const float w[THMB_NP], const float cs[NGRID], const float sn[NGRID],
-                          float smp[NENT][NGRID * NGRID])
+/* Row l of Y times w. */
+static float row_dot(const float Y[THMB_NJ][THMB_NP], int l, const float w[THMB_NP])
+{
+    float acc = 0.0f;
+    for (int j = 0; j < THMB_NP; j++) {
+        acc += Y[l][j] * w[j];
+    }
+    return acc;
+}
+
+/* The 27 entries at one grid point (see model_samples). */
+static void model_samples_point(const float w[THMB_NP], const thmb_trig_t *t, int pt, float smp[NENT][NGRID * NGRID])
 {
     static const int pair_j[3] = {0, 0, 1};
     static const int pair_k[3] = {1, 2, 2};
     static const int mrow[6] = {0, 0, 0, 1, 1, 2};
     static const int mcol[6] = {0, 1, 2, 1, 2, 2};
-    for (int a = 0; a < NGRID; a++) {
-        for (int b = 0; b < NGRID; b++) {
-            const int pt = (a * NGRID) + b;
-            /* q2 = 2 pi a / 5, q3 = 2 pi b / 5: exact table values of sin / cos, angle sums by formula */
-            thmb_trig_t t;
-            t.s2 = sn[a];
-            t.c2 = cs[a];
-            t.s3 = sn[b];
-            t.c3 = cs[b];
-            t.s23 = sn[(a + b) % NGRID];
-            t.c23 = cs[(a + b) % NGRID];
-            const float zero3[THMB_NJ] = {0.0f, 0.0f, 0.0f};
-            float Y[THMB_NJ][THMB_NP];
-            float g[THMB_NJ];
-            float qv[THMB_NJ][THMB_NJ]; /* Q(e_k) per row */
-            thmb_model_gen_regressor(&t, zero3, zero3, Y);
-            for (int l = 0; l < THMB_NJ; l++) {
-                float acc = 0.0f;
-                for (int j = 0; j < THMB_NP; j++) {
-                    acc += Y[l][j] * w[j];
-                }
-                g[l] = acc;
-                smp[6 + l][pt] = acc;
-            }
-            for (int k = 0; k < THMB_NJ; k++) {
-                float e[THMB_NJ] = {0.0f, 0.0f, 0.0f};
-                e[k] = 1.0f;
-                float col[THMB_NJ];
-                thmb_model_gen_regressor(&t, zero3, e, Y);
-                for (int l = 0; l < THMB_NJ; l++) {
-                    float acc = 0.0f;
-                    for (int j = 0; j < THMB_NP; j++) {
-                        acc += Y[l][j] * w[j];
-                    }
-                    col[l] = acc - g[l];
-                }
-                for (int ent = 0; ent < 6; ent++) {
-                    if (mcol[ent] == k) {
-                        smp[ent][pt] = col[mrow[ent]];
-                    }
-                }
-                thmb_model_gen_regressor(&t, e, zero3, Y);
-                for (int l = 0; l < THMB_NJ; l++) {
-                    float acc = 0.0f;
-                    for (int j = 0; j < THMB_NP; j++) {
-                        acc += Y[l][j] * w[j];
-                    }
-                    qv[l][k] = acc - g[l];
-                    smp[9 + (6 * l) + k][pt] = qv[l][k];
-                }
-            }
-            for (int pr = 0; pr < 3; pr++) {
-                float e[THMB_NJ] = {0.0f, 0.0f, 0.0f};
-                e[pair_j[pr]] = 1.0f;
-                e[pair_k[pr]] = 1.0f;
-                thmb_model_gen_regressor(&t, e, zero3, Y);
-                for (int l = 0; l < THMB_NJ; l++) {
-                    float acc = 0.0f;
-                    for (int j = 0; j < THMB_NP; j++) {
-                        acc += Y[l][j] * w[j];
-                    }
-                    smp[9 + (6 * l) + 3 + pr][pt] = ((acc - g[l]) - qv[l][pair_j[pr]]) - qv[l][pair_k[pr]];
-                }
-            }
+    const float zero3[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+    float Y[THMB_NJ][THMB_NP];
+    float g[THMB_NJ];
+    float col[THMB_NJ][THMB_NJ]; /* col[k][l] = M_lk */
+    float qv[THMB_NJ][THMB_NJ];  /* qv[k][l] = G_l,kk = Q_l(e_k) */
+    thmb_model_gen_regressor(t, zero3, zero3, Y);
+    for (int l = 0; l < THMB_NJ; l++) {
+        g[l] = row_dot(Y, l, w);
+        smp[6 + l][pt] = g[l];
+    }
+    for (int k = 0; k < THMB_NJ; k++) {
+        float e[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+        e[k] = 1.0f;
+        thmb_model_gen_regressor(t, zero3, e, Y);
+        for (int l = 0; l < THMB_NJ; l++) {
+            col[k][l] = row_dot(Y, l, w) - g[l];
         }
+        thmb_model_gen_regressor(t, e, zero3, Y);
+        for (int l = 0; l < THMB_NJ; l++) {
+            qv[k][l] = row_dot(Y, l, w) - g[l];
+            smp[9 + (6 * l) + k][pt] = qv[k][l];
+        }
+    }
+    for (int ent = 0; ent < 6; ent++) {
+        smp[ent][pt] = col[mcol[ent]][mrow[ent]];
+    }
+    for (int pr = 0; pr < 3; pr++) {
+        float e[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+        e[pair_j[pr]] = 1.0f;
+        e[pair_k[pr]] = 1.0f;
+        thmb_model_gen_regressor(t, e, zero3, Y);
+        for (int l = 0; l < THMB_NJ; l++) {
+            smp[9 + (6 * l) + 3 + pr][pt] = ((row_dot(Y, l, w) - g[l]) - qv[pair_j[pr]][l]) - qv[pair_k[pr]][l];
+        }
+    }
+}
+
+/*
+ * Samples of the 27 model entries for the parameter vector w over the 5x5 grid, into smp[entry][point]:
+ *   entries 0..5   M_lk (lk = 00, 01, 02, 11, 12, 22) of sum_j w_j dM/dp_j   (Ia3 excluded)
+ *   entries 6..8   gravity g_l
+ *   entries 9..26  Coriolis coefficient G_l,jk (l major; jk = 00, 11, 22, 01, 02, 12) of N - g = sum G qd_j qd_k
+ * q2 = 2 pi a / 5, q3 = 2 pi b / 5: sin / cos from the tables, the angle sums by index (exact table values).
+ */
+static void model_samples(const float w[THMB_NP], const float cs[NGRID], const float sn[NGRID],
+                          float smp[NENT][NGRID * NGRID])
+{
+    for (int pt = 0; pt < (NGRID * NGRID); pt++) {
+        const int a = pt / NGRID;
+        const int b = pt % NGRID;
+        thmb_trig_t t;
+        t.s2 = sn[a];
+        t.c2 = cs[a];
+        t.s3 = sn[b];
+        t.c3 = cs[b];
+        t.s23 = sn[(a + b) % NGRID];
+        t.c23 = cs[(a + b) % NGRID];
+        model_samples_point(w, &t, pt, smp);
     }
 }
 
@@ -597,38 +603,29 @@ static thmb_status_t check_vec_cfg(const float *v, int n, float lo, bool lo_open
 
 /* ---- init ------------------------------------------------------------------------------------------------------ */
 
-thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
+/* dt_s, kp, kd and the envelope design (the stability of the sampled loop), in struct order. */
+static thmb_status_t init_dynamics(const thmb_config_t *cfg, thmb_env_const_t env[THMB_NJ])
 {
-    if ((mon == NULL) || (cfg == NULL)) {
-        if (mon != NULL) {
-            mon->magic = 0U;
-        }
-        return THMB_ERR_NULL;
-    }
-    mon->magic = 0U;
-    thmb_status_t st = THMB_OK;
-    /* struct order: dt_s, kp, kd (+ stability), p_est, dp, enc_res_rad, tach_noise, tau_margin, jerk_bound,
-     * q_limit, qd_limit, qdd_limit, fixed_pos, fixed_vel, budget_cycles, window_steps, mode, persist_k/n */
     if (!fin(cfg->dt_s)) {
         return THMB_ERR_CFG_NONFINITE;
     }
     if (!((cfg->dt_s >= THMB_DT_MIN_S) && (cfg->dt_s <= THMB_DT_MAX_S))) {
         return THMB_ERR_CFG_DT;
     }
-    st = check_vec_cfg(cfg->kp, THMB_NJ, 0.0f, true, CFG_GAIN_MAX, THMB_ERR_CFG_GAIN);
-    if (st != THMB_OK) {
-        return st;
+    thmb_status_t st = check_vec_cfg(cfg->kp, THMB_NJ, 0.0f, true, CFG_GAIN_MAX, THMB_ERR_CFG_GAIN);
+    if (st == THMB_OK) {
+        st = check_vec_cfg(cfg->kd, THMB_NJ, 0.0f, true, CFG_GAIN_MAX, THMB_ERR_CFG_GAIN);
     }
-    st = check_vec_cfg(cfg->kd, THMB_NJ, 0.0f, true, CFG_GAIN_MAX, THMB_ERR_CFG_GAIN);
-    if (st != THMB_OK) {
-        return st;
+    for (int i = 0; (i < THMB_NJ) && (st == THMB_OK); i++) {
+        st = envelope_design(cfg->dt_s, cfg->kp[i], cfg->kd[i], &env[i]);
     }
-    for (int i = 0; i < THMB_NJ; i++) {
-        st = envelope_design(cfg->dt_s, cfg->kp[i], cfg->kd[i], &mon->env[i]);
-        if (st != THMB_OK) {
-            return st;
-        }
-    }
+    return st;
+}
+
+/* p_est (finite, in range, M^ provably SPD), dp (finite, >= 0, box narrow enough); the model constants. */
+static thmb_status_t init_model(const thmb_config_t *cfg, model_acc_t *acc, float sdm_row[THMB_NJ],
+                                float *lambda_lo)
+{
     if (!all_finite(cfg->p_est, THMB_NP)) {
         return THMB_ERR_CFG_NONFINITE;
     }
@@ -637,51 +634,36 @@ thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
             return THMB_ERR_CFG_PARAM_EST;
         }
     }
-    model_acc_t acc;
-    float lambda_lo = 0.0f;
-    st = model_constants_est(cfg, &acc, &lambda_lo);
-    if (st != THMB_OK) {
-        return st;
-    }
-    st = check_vec_cfg(cfg->dp, THMB_NP, 0.0f, false, THMB_MODEL_P_MAX, THMB_ERR_CFG_PARAM_RANGE);
-    if (st != THMB_OK) {
-        return st;
-    }
-    float sdm_row[THMB_NJ];
-    const float eps_max = model_constants_box(cfg, &acc, sdm_row, lambda_lo);
-    if (!(eps_max < EPS_MAX)) {
-        return THMB_ERR_CFG_PARAM_RANGE;
-    }
-    st = check_vec_cfg(cfg->enc_res_rad, THMB_NJ, 0.0f, false, CFG_ENC_RES_MAX, THMB_ERR_CFG_SENSOR);
+    thmb_status_t st = model_constants_est(cfg, acc, lambda_lo);
     if (st == THMB_OK) {
-        st = check_vec_cfg(cfg->tach_noise, THMB_NJ, 0.0f, false, CFG_TACH_MAX, THMB_ERR_CFG_SENSOR);
+        st = check_vec_cfg(cfg->dp, THMB_NP, 0.0f, false, THMB_MODEL_P_MAX, THMB_ERR_CFG_PARAM_RANGE);
     }
     if (st == THMB_OK) {
-        st = check_vec_cfg(cfg->tau_margin, THMB_NJ, 0.0f, false, CFG_TAU_MAX, THMB_ERR_CFG_MARGIN);
+        const float eps_max = model_constants_box(cfg, acc, sdm_row, *lambda_lo);
+        if (!(eps_max < EPS_MAX)) {
+            st = THMB_ERR_CFG_PARAM_RANGE;
+        }
     }
-    if (st == THMB_OK) {
-        st = check_vec_cfg(cfg->jerk_bound, THMB_NJ, 0.0f, false, CFG_JERK_MAX, THMB_ERR_CFG_MARGIN);
-    }
-    if (st == THMB_OK) {
-        st = check_vec_cfg(cfg->q_limit, THMB_NJ, 0.0f, true, CFG_Q_LIMIT_MAX, THMB_ERR_CFG_LIMITS);
-    }
-    if (st == THMB_OK) {
-        st = check_vec_cfg(cfg->qd_limit, THMB_NJ, 0.0f, true, CFG_QD_LIMIT_MAX, THMB_ERR_CFG_LIMITS);
-    }
-    if (st == THMB_OK) {
-        st = check_vec_cfg(cfg->qdd_limit, THMB_NJ, 0.0f, true, CFG_QDD_LIMIT_MAX, THMB_ERR_CFG_LIMITS);
-    }
-    if (st == THMB_OK) {
-        st = check_vec_cfg(cfg->fixed_pos, THMB_NJ, 0.0f, true, CFG_FIXED_MAX, THMB_ERR_CFG_FIXED);
-    }
-    if (st == THMB_OK) {
-        st = check_vec_cfg(cfg->fixed_vel, THMB_NJ, 0.0f, true, CFG_FIXED_MAX, THMB_ERR_CFG_FIXED);
-    }
-    if (st == THMB_OK) {
-        st = check_vec_cfg(cfg->tau_margin_acc, THMB_NJ, 0.0f, false, CFG_TAU_MAX, THMB_ERR_CFG_MARGIN);
-    }
-    if (st == THMB_OK) {
-        st = check_vec_cfg(cfg->tau_margin_vel2, THMB_NJ, 0.0f, false, CFG_TAU_MAX, THMB_ERR_CFG_MARGIN);
+    return st;
+}
+
+/* The remaining fields, in struct order. */
+static thmb_status_t init_rest(const thmb_config_t *cfg)
+{
+    const float *const v[11] = {cfg->enc_res_rad, cfg->tach_noise, cfg->tau_margin,     cfg->jerk_bound,
+                                cfg->q_limit,     cfg->qd_limit,   cfg->qdd_limit,      cfg->fixed_pos,
+                                cfg->fixed_vel,   cfg->tau_margin_acc, cfg->tau_margin_vel2};
+    static const float hi[11] = {CFG_ENC_RES_MAX, CFG_TACH_MAX,     CFG_TAU_MAX,   CFG_JERK_MAX,
+                                 CFG_Q_LIMIT_MAX, CFG_QD_LIMIT_MAX, CFG_QDD_LIMIT_MAX, CFG_FIXED_MAX,
+                                 CFG_FIXED_MAX,   CFG_TAU_MAX,      CFG_TAU_MAX};
+    static const bool lo_open[11] = {false, false, false, false, true, true, true, true, true, false, false};
+    static const thmb_status_t bad[11] = {THMB_ERR_CFG_SENSOR, THMB_ERR_CFG_SENSOR, THMB_ERR_CFG_MARGIN,
+                                          THMB_ERR_CFG_MARGIN, THMB_ERR_CFG_LIMITS, THMB_ERR_CFG_LIMITS,
+                                          THMB_ERR_CFG_LIMITS, THMB_ERR_CFG_FIXED,  THMB_ERR_CFG_FIXED,
+                                          THMB_ERR_CFG_MARGIN, THMB_ERR_CFG_MARGIN};
+    thmb_status_t st = THMB_OK;
+    for (int n = 0; (n < 11) && (st == THMB_OK); n++) {
+        st = check_vec_cfg(v[n], THMB_NJ, 0.0f, lo_open[n], hi[n], bad[n]);
     }
     if (st != THMB_OK) {
         return st;
@@ -695,20 +677,25 @@ thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
     if ((cfg->persist_k < 1U) || (cfg->persist_k > cfg->persist_n) || (cfg->persist_n > THMB_PERSIST_MAX)) {
         return THMB_ERR_CFG_PERSIST;
     }
+    return THMB_OK;
+}
 
-    /* All valid: build the instance. */
+/* All valid: build the instance. */
+static void init_build(thmb_t *mon, const thmb_config_t *cfg, const model_acc_t *acc, const float sdm_row[THMB_NJ],
+                       float lambda_lo)
+{
     mon->cfg = *cfg;
     mon->cfg.substitution = cfg->substitution ? true : false;
     for (int l = 0; l < THMB_NJ; l++) {
         thmb_sens_t *s = &mon->sens[l];
         s->dm_row = 0.0f;
         for (int k = 0; k < THMB_NJ; k++) {
-            s->dm[k] = acc.dm[l][k];
-            s->dm_row += acc.dm[l][k];
+            s->dm[k] = acc->dm[l][k];
+            s->dm_row += acc->dm[l][k];
         }
-        s->dg = acc.dg[l];
-        s->dgam = acc.dgam[l];
-        s->sgam = acc.sgam[l];
+        s->dg = acc->dg[l];
+        s->dgam = acc->dgam[l];
+        s->sgam = acc->sgam[l];
         s->sdm_row = sdm_row[l];
     }
     float dpm = 0.0f;
@@ -733,8 +720,35 @@ thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
     mon->f_prev_max = 0.0f;
     mon->last_cycle = 0U;
     mon->have_cycle = false;
-    mon->magic = THMB_MAGIC;
-    return THMB_OK;
+}
+
+thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
+{
+    if ((mon == NULL) || (cfg == NULL)) {
+        if (mon != NULL) {
+            mon->magic = 0U;
+        }
+        return THMB_ERR_NULL;
+    }
+    mon->magic = 0U;
+    /* struct order: dt_s, kp, kd (+ stability), p_est, dp, enc_res_rad, tach_noise, tau_margin, jerk_bound,
+     * q_limit, qd_limit, qdd_limit, fixed_pos, fixed_vel, tau_margin_acc, tau_margin_vel2, budget_cycles,
+     * window_steps, mode, persist_k/n */
+    model_acc_t acc;
+    float sdm_row[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+    float lambda_lo = 0.0f;
+    thmb_status_t st = init_dynamics(cfg, mon->env);
+    if (st == THMB_OK) {
+        st = init_model(cfg, &acc, sdm_row, &lambda_lo);
+    }
+    if (st == THMB_OK) {
+        st = init_rest(cfg);
+    }
+    if (st == THMB_OK) {
+        init_build(mon, cfg, &acc, sdm_row, lambda_lo);
+        mon->magic = THMB_MAGIC;
+    }
+    return st;
 }
 
 /* ---- model evaluation (step and thmb_forcing_bound) ------------------------------------------------------------ */
@@ -767,21 +781,32 @@ static thmb_status_t eval_model(const float p_est[THMB_NP], const float dp[THMB_
         return st;
     }
     const bool l2 = (mode == (uint8_t)THMB_BOUND_PAPER_L2);
+    bool ok = true;
     for (int i = 0; i < THMB_NJ; i++) {
+        const float m0 = Minv[i][0];
+        const float m1 = Minv[i][1];
+        const float m2 = Minv[i][2];
         float acc = 0.0f;
-        for (int j = 0; j < THMB_NP; j++) {
-            const float x = ((Minv[i][0] * Y[0][j]) + (Minv[i][1] * Y[1][j])) + (Minv[i][2] * Y[2][j]);
-            if (X != NULL) {
+        if (X != NULL) {
+            for (int j = 0; j < THMB_NP; j++) {
+                const float x = ((m0 * Y[0][j]) + (m1 * Y[1][j])) + (m2 * Y[2][j]);
                 X[i][j] = x;
+                acc += l2 ? (x * x) : (fabsf(x) * dp[j]);
             }
-            acc += l2 ? (x * x) : (fabsf(x) * dp[j]);
+        } else if (l2) {
+            for (int j = 0; j < THMB_NP; j++) {
+                const float x = ((m0 * Y[0][j]) + (m1 * Y[1][j])) + (m2 * Y[2][j]);
+                acc += x * x;
+            }
+        } else {
+            for (int j = 0; j < THMB_NP; j++) {
+                acc += fabsf(((m0 * Y[0][j]) + (m1 * Y[1][j])) + (m2 * Y[2][j])) * dp[j];
+            }
         }
         u[i] = l2 ? (sqrtf(acc) * dp_max) : (acc * BND_UP);
-        if (!fin(u[i])) {
-            return THMB_ERR_NONFINITE;
-        }
+        ok = ok && fin(u[i]);
     }
-    return THMB_OK;
+    return ok ? THMB_OK : THMB_ERR_NONFINITE;
 }
 
 thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ], const float qd[THMB_NJ],
@@ -1008,12 +1033,17 @@ static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool e
         }
     } else {
         const float F = js->f_bound;
+        /* rounding allowances of this joint's statistics (docs/method.md, "rounding"): velocity-like and
+         * position-like magnitudes, shared by the tests */
+        const float vm_s = tach_ok ? fabsf(vm) : 0.0f; /* a rejected sample may be NaN: never in a bound */
+        const float qm_s = enc_ok ? fabsf(qm) : 0.0f;
+        const float mv = RND * (((vm_s + fabsf(js->qd_v)) + fabsf(js->qd_prev)) + (dt * fabsf(js->v)));
+        const float mq = (RND * ((qm_s + fabsf(js->q_v)) + fabsf(js->q_prev))) + (dt * mv);
         /* --- one-step tests from the validated state of the last step --- */
         if (enc_ok) {
             const float pred = (js->q_v + (dt * js->qd_v)) + (dt2h * js->v);
-            const float rnd = RND * (((fabsf(qm) + fabsf(js->q_v)) + (dt * fabsf(js->qd_v))) + (dt2h * fabsf(js->v)));
             const float B = ((((eq + js->q_unc) + (dt * js->qd_unc)) + (dt2h * F)) + (J * dt * dt2h * (1.0f / 3.0f)) +
-                             rnd) * BND_UP;
+                             mq) * BND_UP;
             frac_t r1 = {0.0f, 1.0f};
             ev.enc_checked = true;
             if (test_exceeds(qm - pred, B, &r1)) {
@@ -1026,8 +1056,7 @@ static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool e
         }
         if (tach_ok) {
             const float pred = js->qd_v + (dt * js->v);
-            const float rnd = RND * ((fabsf(vm) + fabsf(js->qd_v)) + (dt * fabsf(js->v)));
-            const float B = ((((evn + js->qd_unc) + (dt * F)) + (J * dt2h)) + rnd) * BND_UP;
+            const float B = ((((evn + js->qd_unc) + (dt * F)) + (J * dt2h)) + mv) * BND_UP;
             frac_t r1 = {0.0f, 1.0f};
             ev.tach_checked = true;
             if (test_exceeds(vm - pred, B, &r1)) {
@@ -1041,8 +1070,7 @@ static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool e
         /* --- encoder / tacho trapezoid pair test (no model) --- */
         if (enc_ok && tach_ok && js->prev_enc && js->prev_tach) {
             const float c = (qm - js->q_prev) - ((0.5f * dt) * (vm + js->qd_prev));
-            const float rnd = RND * ((fabsf(qm) + fabsf(js->q_prev)) + (dt * (fabsf(vm) + fabsf(js->qd_prev))));
-            const float B = ((((2.0f * eq) + (dt * evn)) + (J * dt * dt2h * (1.0f / 6.0f))) + rnd) * BND_UP;
+            const float B = ((((2.0f * eq) + (dt * evn)) + (J * dt * dt2h * (1.0f / 6.0f))) + mq) * BND_UP;
             frac_t r1 = {0.0f, 1.0f};
             if (test_exceeds(c, B, &r1)) {
                 ev.ex_joint = true;
@@ -1080,8 +1108,8 @@ static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool e
             } else {
                 if (enc_ok) {
                     const float em = qdes - qm;
-                    const float B = (((env->pos.proj * js->env_be) + eq) +
-                                     (RND * ((fabsf(em) + fabsf(ne)) + fabsf(qm)))) * BND_UP;
+                    const float B = (((env->pos.proj * js->env_be) + eq) + ((RND * (fabsf(em) + fabsf(ne))) + mq)) *
+                                    BND_UP;
                     frac_t r1 = {0.0f, 1.0f};
                     if (test_exceeds(em - ne, B, &r1)) {
                         te |= (uint8_t)THMB_TEST_ENVELOPE;
@@ -1092,8 +1120,8 @@ static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool e
                 }
                 if (tach_ok) {
                     const float edm = vdes - vm;
-                    const float B = (((env->vel.proj * js->env_bv) + evn) +
-                                     (RND * ((fabsf(edm) + fabsf(ned)) + fabsf(vm)))) * BND_UP;
+                    const float B = (((env->vel.proj * js->env_bv) + evn) + ((RND * (fabsf(edm) + fabsf(ned))) + mv)) *
+                                    BND_UP;
                     frac_t r1 = {0.0f, 1.0f};
                     if (test_exceeds(edm - ned, B, &r1)) {
                         tt |= (uint8_t)THMB_TEST_ENVELOPE;
@@ -1114,10 +1142,10 @@ static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool e
             const float n = (float)js->win_n;
             const float cet = (qm - js->win_q0) - js->win_trap;
             const float Bet = ((((2.0f * eq) + (n * dt * evn)) + (n * J * dt * dt2h * (1.0f / 6.0f))) + js->win_rnd +
-                               (RND * ((fabsf(qm) + fabsf(js->win_q0)) + fabsf(js->win_trap)))) * BND_UP;
+                               ((RND * (fabsf(js->win_q0) + fabsf(js->win_trap))) + mq)) * BND_UP;
             const float ctm = (vm - js->win_qd0) - js->win_vint;
             const float Btm = (((2.0f * evn) + js->win_fint) + js->win_rnd +
-                               (RND * ((fabsf(vm) + fabsf(js->win_qd0)) + fabsf(js->win_vint)))) * BND_UP;
+                               ((RND * (fabsf(js->win_qd0) + fabsf(js->win_vint))) + mv)) * BND_UP;
             frac_t r1 = {0.0f, 1.0f};
             frac_t r2 = {0.0f, 1.0f};
             if (test_exceeds(cet, Bet, &r1)) {
@@ -1401,13 +1429,14 @@ static void fill_held(const thmb_t *mon, const thmb_input_t *in, thmb_output_t *
 
 thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
 {
-    if (out != NULL) {
-        *out = k_zero_out;
-    }
     if ((mon == NULL) || (in == NULL) || (out == NULL)) {
+        if (out != NULL) {
+            *out = k_zero_out;
+        }
         return THMB_ERR_NULL;
     }
     if (mon->magic != THMB_MAGIC) {
+        *out = k_zero_out;
         return THMB_ERR_NOT_INIT;
     }
     const thmb_config_t *cfg = &mon->cfg;
@@ -1415,6 +1444,8 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
     /* cycle counter */
     if (mon->have_cycle && (in->cycle == mon->last_cycle)) {
         mon->diag.cycle_repeats++;
+        *out = k_zero_out;
+        out->cycle = in->cycle;
         fill_held(mon, in, out);
         return THMB_ERR_CYCLE_REPEAT;
     }
@@ -1429,6 +1460,8 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
     }
     if (!des_ok) {
         mon->diag.desired_rejected++;
+        *out = k_zero_out;
+        out->cycle = in->cycle;
         for (int i = 0; i < THMB_NJ; i++) {
             joint_restart(&mon->j[i]);
         }

@@ -274,8 +274,10 @@ def run_mdd(task: MddTask) -> dict:
     return res
 
 
-MDD_RANGES = {("encoder", "bias"): (1e-7, 1.0), ("encoder", "drift"): (1e-5, 100.0),
-              ("tacho", "bias"): (1e-6, 10.0), ("tacho", "drift"): (1e-4, 1000.0)}
+# bisection brackets: the upper ends stay well inside the monitor's range checks (a reading beyond
+# qd_limit = 10 rad/s is an invalid sample, never a fault, so detection is not monotone past it)
+MDD_RANGES = {("encoder", "bias"): (1e-7, 0.1), ("encoder", "drift"): (1e-5, 10.0),
+              ("tacho", "bias"): (1e-6, 1.0), ("tacho", "drift"): (1e-4, 100.0)}
 MDD_WINDOWS = {"bias": 50, "drift": 500}
 
 
@@ -307,6 +309,7 @@ def summarize(results: list[dict], modes, mdd: list[dict] | None = None) -> dict
         fa = sum(r["modes"][m]["false_alarm_count"] for r in results if m in r["modes"])
         ff_fa = sum(r["modes"][m]["false_alarm_count"] for r in ff)
         ff_chk = sum(r["modes"][m]["checked"] for r in ff)
+        ff_cyc = sum(r["modes"][m]["cycles"] for r in ff)
         runs_fa = sum(1 for r in ff if r["modes"][m]["false_alarm_count"] > 0)
         fdet = sum(r["modes"][m]["false_detections"] for r in results if m in r["modes"])
         worst = None
@@ -338,6 +341,7 @@ def summarize(results: list[dict], modes, mdd: list[dict] | None = None) -> dict
         pm = {
             "fault_free_runs": len(ff), "false_alarm_count_fault_free": ff_fa, "checked_samples_fault_free": ff_chk,
             "false_alarm_rate_fault_free": ff_fa / ff_chk if ff_chk else 0.0,
+            "cycles_fault_free": ff_cyc, "false_alarms_per_cycle_fault_free": ff_fa / ff_cyc if ff_cyc else 0.0,
             "fault_free_runs_with_false_alarm": runs_fa, "false_alarm_count_all": fa,
             "false_detections": fdet, "worst_ratio_fault_free": worst[0] if worst else None,
             "worst_ratio_run": worst[1] if worst else None, "first_false_alarm": first_fa,
@@ -377,6 +381,7 @@ def table(summary: dict) -> str:
     rows = [
         ("fault-free runs", "fault_free_runs", "g"),
         ("false alarms (fault-free, count)", "false_alarm_count_fault_free", "g"),
+        ("false alarms per cycle (3 joints)", "false_alarms_per_cycle_fault_free", "e"),
         ("false alarms per checked sample", "false_alarm_rate_fault_free", "e"),
         ("fault-free runs with a false alarm", "fault_free_runs_with_false_alarm", "g"),
         ("false detections (all runs)", "false_detections", "g"),

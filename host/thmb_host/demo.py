@@ -84,7 +84,7 @@ def run_demo(out="out", modes=MODES, plots_on: bool = True) -> tuple[int, str]:
         lines.append("  ".join(c.ljust(w[i]) for i, c in enumerate(cells)))
     lines.append("")
     lines.append("latency = detected cycle - first faulty cycle (0: flagged on the first faulty sample); "
-                 "false alarms = checked samples outside their bound before any fault on the joint")
+                 "false alarms = checked samples outside their bound before the run's first fault")
     lines.append(f"result: {'REPRODUCED' if ok else 'NOT reproduced'} in BOX mode (no false alarm, encoder failure "
                  f"at 1.3 s flagged at 1.301 s = cycle 1301 and isolated to the encoder); {wall:.1f} s")
     lines.append(f"outputs: {out}/<scenario>/<mode>/{{report.json,trace.csv,fig1_tach_j1.png,fig2_enc_j1.png}}, "

@@ -469,6 +469,11 @@ def parse_scenario(d: dict, name: str | None = None, source: str | None = None) 
     s.faults = [_parse_fault(f, i, s.duration_s) for i, f in enumerate(fl)]
 
     s.monitor = _parse_monitor(top.table("monitor"))
+    if "substitution" in s.monitor and s.monitor["substitution"] != s.substitution:
+        raise ScenarioError(f"monitor.substitution: must equal controller.substitution = "
+                            f"{str(s.substitution).lower()} (the controller is what uses the validated values)")
+    if "dt_s" in s.monitor and abs(s.monitor["dt_s"] - s.dt_s) > 1e-9 * s.dt_s:
+        raise ScenarioError(f"monitor.dt_s: must equal dt_s = {s.dt_s:g} (the monitor runs every control step)")
 
     e = _Table(top.table("expect"), "expect")
     modes = e.raw("modes", ["box"])

@@ -2,7 +2,8 @@
 //
 // For NSTATES deterministic states (q, qd, qdd in the joint ranges) the regressor form X = M^-1 Y (3x9) is
 // computed once through the core (thmb_forcing_bound), then each kernel runs over all states between
-// CALLGRIND_ZERO_STATS and CALLGRIND_DUMP_STATS_AT("<kernel>"), so callgrind writes one dump per kernel:
+// CALLGRIND_ZERO_STATS and CALLGRIND_DUMP_STATS_AT("<kernel>") (nothing else in between), so callgrind writes
+// one dump per kernel:
 //   core_box / core_l2       thmb_forcing_bound() end to end (trig, model, LDL^T solve, X, row bounds), BOX / PAPER_L2
 //   rows_box                 our closed-form BOX row bound u_i = sum_j |X_ij| dp_j (the core's arithmetic, given X)
 //   rows_l2                  our closed-form PAPER_L2 bound ||X_i||_2 * max_j dp_j (given X)
@@ -165,15 +166,19 @@ int main()
     k_core(&cfg_box);
     CALLGRIND_DUMP_STATS_AT("core_box");
     std::memcpy(core_box, out, sizeof out);
+    CALLGRIND_ZERO_STATS;
     k_core(&cfg_l2);
     CALLGRIND_DUMP_STATS_AT("core_l2");
     std::memcpy(core_l2, out, sizeof out);
+    CALLGRIND_ZERO_STATS;
     k_rows_box(cfg_box.dp);
     CALLGRIND_DUMP_STATS_AT("rows_box");
     std::memcpy(ref_box, out, sizeof out);
+    CALLGRIND_ZERO_STATS;
     k_rows_l2(pr);
     CALLGRIND_DUMP_STATS_AT("rows_l2");
     std::memcpy(ref_l2, out, sizeof out);
+    CALLGRIND_ZERO_STATS;
     k_svd_rows(pr);
     CALLGRIND_DUMP_STATS_AT("eigen_svd_rows");
     double worst_sv = 0.0;
@@ -183,8 +188,10 @@ int main()
                                                static_cast<double>(ref_l2[s][i]));
         }
     }
+    CALLGRIND_ZERO_STATS;
     k_svd_x();
     CALLGRIND_DUMP_STATS_AT("eigen_svd_x");
+    CALLGRIND_ZERO_STATS;
     k_vertices(cfg_box.dp);
     CALLGRIND_DUMP_STATS_AT("vertices_512");
     CALLGRIND_STOP_INSTRUMENTATION;

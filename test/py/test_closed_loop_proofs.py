@@ -43,13 +43,25 @@ WINDOW = {"stuck": 50, "zero": 5, "bias": 5, "gain": 100, "drift": 300, "noise":
 OUT = Path(os.environ.get("THMB_OUT", Path(__file__).resolve().parents[2] / "out")) / "proofs"
 
 
+_LINES: list[str] = []
+
+
 def say(msg: str) -> None:
-    """Print past pytest's capture (the numbers are the point) and keep them in out/proofs/."""
+    """Print past pytest's capture (the numbers are the point); kept for out/proofs/closed_loop_proofs.txt."""
     sys.__stdout__.write(msg + "\n")
     sys.__stdout__.flush()
+    _LINES.append(msg)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _proof_log():
+    _LINES.clear()
+    yield
     OUT.mkdir(parents=True, exist_ok=True)
-    with open(OUT / "closed_loop_proofs.txt", "a") as f:
-        f.write(msg + "\n")
+    tmp = OUT / f".closed_loop_proofs.{os.getpid()}"
+    tmp.write_text(f"# test_closed_loop_proofs.py, {'long' if LONG else 'default'} settings, "
+                   f"{time.strftime('%Y-%m-%d %H:%M:%S')}\n" + "\n".join(_LINES) + "\n")
+    tmp.replace(OUT / ("closed_loop_proofs_long.txt" if LONG else "closed_loop_proofs.txt"))
 
 
 def _t0_of(traj: str, rng) -> float:
@@ -84,7 +96,10 @@ def fault_free():
             f"worst |residual|/bound {pm['worst_ratio_fault_free']:.3f} ({pm['worst_ratio_run']})")
         if pm["first_false_alarm"]:
             say(f"[proof 1]     first: {json.dumps(rp._jsonable(pm['first_false_alarm']))}")
-    (OUT / "fault_free_summary.json").write_text(json.dumps(rp._jsonable(summ), indent=1))
+    OUT.mkdir(parents=True, exist_ok=True)
+    tmp = OUT / f".ff.{os.getpid()}"
+    tmp.write_text(json.dumps(rp._jsonable(summ), indent=1))
+    tmp.replace(OUT / ("fault_free_summary_long.json" if LONG else "fault_free_summary.json"))
     return res, summ
 
 

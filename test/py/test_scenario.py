@@ -81,6 +81,8 @@ CASES = [
     ({"monitor": {"dp": [0.003] * 8}}, "monitor.dp: must be a number or a list of 9"),
     ({"monitor": {"persist_k": 1.5}}, "monitor.persist_k: must be an integer"),
     ({"expect": {"isolated": "both"}}, "expect.isolated: must be one of"),
+    ({"monitor": {"substitution": True}}, "monitor.substitution: must equal controller.substitution"),
+    ({"monitor": {"dt_s": 0.002}}, "monitor.dt_s: must equal dt_s"),
     ({"expect": {"modes": ["l1"]}}, "expect.modes: must be a list"),
 ]
 

@@ -180,3 +180,22 @@ def test_jerk_measurement():
             a_prev = a
         assert np.allclose(S.jerk[k], best, rtol=0.02, atol=1e-3), (k, S.jerk[k], best)
     assert np.allclose(qdd[0], des[0, 6:9], atol=1e-4)   # float32 sensor values: g(q) off by ~1e-5
+
+
+def test_friction_is_applied_to_the_plant():
+    """Viscous + smoothed Coulomb friction (off by default) enter the plant as tau - fv qd - fc tanh(qd/v0)."""
+    fr = pl.Friction([0.5, 1.0, 0.2], [0.3, 0.6, 0.1], 1e-3)
+    P, _ = puma.pinocchio_model()
+    E, _ = puma.pinocchio_model(drop_products=True)
+    ref = pl.PythonPlant(P, fr)
+    pd = P.createData()
+    rng = np.random.default_rng(5)
+    q, qd, u = rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3), rng.uniform(-20, 20, 3)
+    f = fr.viscous * qd + fr.coulomb * np.tanh(qd / 1e-3)
+    assert np.allclose(ref.accel(q, qd, u), pin.aba(P, pd, q, qd, u - f), atol=1e-12)
+    assert np.allclose(pl.PythonPlant(P).accel(q, qd, u), pin.aba(P, pd, q, qd, u), atol=1e-12)
+    if pl.simlib() is not None:
+        S = pl.Simulator(P, E, dt=1e-3, kp=400, kd=40, friction=fr, backend="cpp")
+        a = np.zeros(3)
+        pl.simlib().thmbsim_aba(S._h, q.ctypes.data, qd.ctypes.data, u.ctypes.data, a.ctypes.data)
+        assert np.allclose(a, pin.aba(P, pd, q, qd, u - f), atol=1e-12)

@@ -3,8 +3,10 @@
  * control with the estimated model, plant with the true parameters inside the box, RK4), with random sensor
  * faults, invalid samples, bad desired samples, repeated and skipped cycle counters.
  *
- *     soak [--cycles N] [--seed S] [--max-false-alarms K] [--no-rss] [--quiet]
+ *     soak [--cycles N] [--seed S] [--max-false-alarms K] [--no-rss] [--quiet] [--trace FROM:TO]
  *
+ * --trace FROM:TO prints, for each cycle in [FROM, TO], what was injected and the monitor's output of every joint
+ * (to reproduce a reported false alarm: same --seed and --cycles, the cycle range around it).
  * --no-rss skips the resident-set check (under AddressSanitizer the shadow memory and the fake stacks of
  * detect_stack_use_after_return grow the RSS by themselves; the heap-call count still applies).
  *
@@ -18,8 +20,9 @@
  *     own count, diag.cycle_gaps == gaps, and diag.rejected[r] == the samples reported with reason r; the
  *     invalid/non-finite/out-of-range counters together == the injected bad samples not on isolated sensors;
  *   - no memory growth: the core makes no heap call (malloc/calloc/realloc/free are wrapped at link time and
- *     counted) and the resident set does not grow between 10 % of the run and its end (64 KiB tolerance for
- *     code pages first touched late);
+ *     counted), the heap in use by the whole process (glibc mallinfo2) is the same at 10 % of the run and at
+ *     its end, and the resident set grows by less than 512 KiB between the two (code and libm pages that a
+ *     rare path touches for the first time late in the run are paged in then; that is not growth);
  *   - with --max-false-alarms K (default: not asserted), at most K new faults outside the fault episodes.
  * Reported: cycles/s, detections and latency of the injected faults, wrong isolations, false alarms.
  */
@@ -31,6 +34,9 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 
 #include "thmb.h"
 #include "thmb_model.h"
@@ -92,6 +98,17 @@ static long rss_kib(void)
     }
     fclose(f);
     return v;
+}
+
+/* Bytes of heap in use by the whole process (0 where glibc's mallinfo2 is not available). */
+static unsigned long heap_in_use(void)
+{
+#if defined(__GLIBC__) && ((__GLIBC__ > 2) || (__GLIBC_MINOR__ >= 33))
+    const struct mallinfo2 mi = mallinfo2();
+    return (unsigned long)(mi.uordblks + mi.hblkhd);
+#else
+    return 0UL;
+#endif
 }
 
 /* ---- plant: M(q) qdd + N(q, qd) = tau with the true parameters ----------------------------------------- */
@@ -164,6 +181,39 @@ static void desired(const traj_t *tr, double t, float q[3], float qd[3], float q
     }
 }
 
+/*
+ * One control cycle of the plant: computed-torque law with the estimated model at the controller's state (qc, qdc)
+ * and the desired sample at *t, held for dt while the true plant integrates (4 RK4 sub-steps); *t advances by dt.
+ * Returns false when the model refuses the state (the caller restarts the plant).
+ */
+static bool plant_cycle(const thmb_config_t *cfg, const float p_true[THMB_NP], const traj_t *tr, double *t, float q[3],
+                        float qd[3], const float qc[3], const float qdc[3])
+{
+    float q_d[3], qd_d[3], qdd_d[3], tau[3];
+    thmb_trig_t tt;
+    float M[3][3], N[3], v[3];
+    desired(tr, *t, q_d, qd_d, qdd_d);
+    bool ok = thmb_model_trig(qc, &tt) == THMB_OK && thmb_model_inertia(&tt, cfg->p_est, M) == THMB_OK &&
+              thmb_model_bias(&tt, qdc, cfg->p_est, N) == THMB_OK;
+    for (int i = 0; i < 3; i++) {
+        v[i] = qdd_d[i] + cfg->kd[i] * (qd_d[i] - qdc[i]) + cfg->kp[i] * (q_d[i] - qc[i]);
+    }
+    for (int i = 0; i < 3 && ok; i++) {
+        tau[i] = N[i];
+        for (int c = 0; c < 3; c++) {
+            tau[i] += M[i][c] * v[c];
+        }
+    }
+    for (int sub = 0; sub < 4 && ok; sub++) {
+        ok = rk4(p_true, q, qd, tau, cfg->dt_s / 4.0f);
+    }
+    *t += (double)cfg->dt_s;
+    for (int i = 0; i < 3 && ok; i++) {
+        ok = isfinite(q[i]) && isfinite(qd[i]) && fabsf(q[i] - q_d[i]) < 0.5f;
+    }
+    return ok;
+}
+
 /* ---- faults ------------------------------------------------------------------------------------------- */
 enum { F_BIAS, F_STUCK, F_DRIFT, F_ZERO, F_GAIN, F_BURST, F_KINDS };
 static const char *const fault_name[F_KINDS] = {"bias", "stuck", "drift", "zero", "gain", "burst"};
@@ -215,6 +265,7 @@ int main(int argc, char **argv)
     long max_false = -1;
     bool quiet = false;
     bool check_rss = true;
+    unsigned long trace_from = 1UL, trace_to = 0UL;
     unsigned long k = 0UL;
     for (int a = 1; a < argc; a++) {
         if (strcmp(argv[a], "--cycles") == 0 && a + 1 < argc) {
@@ -223,12 +274,16 @@ int main(int argc, char **argv)
             seed = strtoull(argv[++a], NULL, 10);
         } else if (strcmp(argv[a], "--max-false-alarms") == 0 && a + 1 < argc) {
             max_false = strtol(argv[++a], NULL, 10);
+        } else if (strcmp(argv[a], "--trace") == 0 && a + 1 < argc) {
+            char *end = NULL;
+            trace_from = strtoul(argv[++a], &end, 10);
+            trace_to = (end != NULL && *end == ':') ? strtoul(end + 1, NULL, 10) : trace_from;
         } else if (strcmp(argv[a], "--no-rss") == 0) {
             check_rss = false;
         } else if (strcmp(argv[a], "--quiet") == 0) {
             quiet = true;
         } else {
-            fprintf(stderr, "usage: %s [--cycles N] [--seed S] [--max-false-alarms K] [--no-rss] [--quiet]\n", argv[0]);
+            fprintf(stderr, "usage: %s [--cycles N] [--seed S] [--max-false-alarms K] [--no-rss] [--quiet] [--trace FROM:TO]\n", argv[0]);
             return 2;
         }
     }
@@ -256,6 +311,8 @@ int main(int argc, char **argv)
     /* counters */
     unsigned long calls = 0, n_ok = 0, n_repeat = 0, n_desired = 0, n_gaps = 0, reported[THMB_SAMPLE_REASONS] = {0};
     unsigned long injected[4] = {0}, injected_masked = 0, plant_resets = 0, false_alarms = 0, resets = 0;
+    unsigned long other_joint_alarms = 0;
+    unsigned long wrong_by_kind[F_KINDS][2] = {{0}};
     unsigned long episodes = 0, detected = 0, wrong = 0, lat_sum = 0, lat_max = 0, undetected_by_kind[F_KINDS] = {0};
     episode_t ep = {0};
     unsigned long next_event = 300UL + rng_below(2700U);
@@ -270,6 +327,12 @@ int main(int argc, char **argv)
     }
     uint8_t prev_iso[3] = {0, 0, 0};
     long rss_warm = -1;
+    unsigned long heap_warm = 0UL;
+    /* Print once before the loop, so stdout's buffer is allocated before the heap is measured at 10 %. */
+    printf("soak: seed %llu, %lu cycles, dt %g s, mode %u, substitution on\n", seed, cycles, (double)dt,
+           (unsigned)cfg.mode);
+    fflush(stdout);
+    unsigned long last_gap = 0UL, last_desired = 0UL, last_repeat = 0UL;
     const unsigned long heap_before = heap_calls;
     const clock_t t0 = clock();
     double t = 0.0;
@@ -306,6 +369,7 @@ int main(int argc, char **argv)
                     undetected_by_kind[ep.kind]++;
                 }
                 wrong += ep.wrong ? 1UL : 0UL;
+                wrong_by_kind[ep.kind][ep.sensor] += ep.wrong ? 1UL : 0UL;
                 ep.active = false;
                 if (thmb_reset(&mon) != THMB_OK) {
                     FAIL("thmb_reset failed");
@@ -316,16 +380,29 @@ int main(int argc, char **argv)
             }
         }
 
-        desired(&tr, t, q_d, qd_d, qdd_d);
         thmb_input_t in;
         memset(&in, 0, sizeof in);
         uint32_t inc = 1U;
         const bool gap = rng_p(0.001);
         if (gap) {
+            /* inc - 1 samples never reach the monitor; meanwhile the controller runs on the (healthy) sensors */
             inc = 2U + rng_below(4U);
+            for (uint32_t m = 1U; m < inc; m++) {
+                float qm[3], qdm[3];
+                for (int j = 0; j < 3; j++) {
+                    qm[j] = cfg.enc_res_rad[j] * roundf(q[j] / cfg.enc_res_rad[j]);
+                    qdm[j] = qd[j];
+                }
+                (void)plant_cycle(&cfg, p_true, &tr, &t, q, qd, qm, qdm);
+            }
+            for (int j = 0; j < 3; j++) {
+                qv[j] = cfg.enc_res_rad[j] * roundf(q[j] / cfg.enc_res_rad[j]);
+                qdv[j] = qd[j];
+            }
         }
         cycle += inc;
         in.cycle = cycle;
+        desired(&tr, t, q_d, qd_d, qdd_d); /* the sample of this cycle (after any missed ones) */
         int inj[3][2] = {{0}};
         for (int j = 0; j < 3; j++) {
             in.q_des[j] = q_d[j];
@@ -345,8 +422,15 @@ int main(int argc, char **argv)
             in.qd_tach[j] = qt;
             in.enc_valid[j] = true;
             in.tach_valid[j] = true;
+            /* a sensor fault may itself drive a valid sample past the joint limit: that is a RANGE rejection */
+            if (fabsf(qe) > cfg.q_limit[j]) {
+                inj[j][0] = INJ_RANGE;
+            }
+            if (fabsf(qt) > cfg.qd_limit[j]) {
+                inj[j][1] = INJ_RANGE;
+            }
             for (int s = 0; s < 2; s++) {
-                if (!rng_p(0.006)) {
+                if ((inj[j][s] != INJ_NONE) || !rng_p(0.006)) {
                     continue;
                 }
                 const int kind = 1 + (int)rng_below(3U);
@@ -375,6 +459,8 @@ int main(int argc, char **argv)
 
         const thmb_status_t st = thmb_step(&mon, &in, &out);
         calls++;
+        last_gap = gap ? k : last_gap;
+        last_desired = bad_desired ? k : last_desired;
         if (!out_finite(&out)) {
             FAIL("non-finite value in the output (status %d)", (int)st);
         }
@@ -444,8 +530,21 @@ int main(int argc, char **argv)
                         if ((ep.sensor == 0 && new_tach) || (ep.sensor == 1 && new_enc)) {
                             ep.wrong = true;
                         }
+                    } else if (ep.active && k >= ep.onset && (new_enc || new_tach || iso == THMB_ISO_PENDING)) {
+                        other_joint_alarms++; /* another joint during a fault episode: reported apart */
                     } else if (k >= quiet_until && (new_enc || new_tach || iso == THMB_ISO_PENDING)) {
                         false_alarms++;
+                        if (false_alarms <= 5UL) {
+                            const thmb_channel_out_t *e = &out.joint[j].enc;
+                            const thmb_channel_out_t *v = &out.joint[j].tach;
+                            printf("soak: false alarm at cycle %lu joint %d: isolation %u -> %u; enc r %.3g [%.3g, %.3g] "
+                                   "tests 0x%x sample %u; tach r %.3g [%.3g, %.3g] tests 0x%x sample %u; cycles since "
+                                   "reset %lu, gap %lu, bad desired %lu, repeat %lu\n",
+                                   k, j, prev_iso[j], iso, (double)e->residual, (double)e->lo, (double)e->hi,
+                                   e->tests, e->sample, (double)v->residual, (double)v->lo, (double)v->hi, v->tests,
+                                   v->sample, k - (quiet_until - 50UL), k - last_gap, k - last_desired,
+                                   k - last_repeat);
+                        }
                     }
                 }
                 prev_iso[j] = iso;
@@ -454,6 +553,7 @@ int main(int argc, char **argv)
         if (rng_p(0.001)) { /* the transport delivers the same cycle again */
             const thmb_status_t st2 = thmb_step(&mon, &in, &out);
             calls++;
+            last_repeat = k;
             if (st2 != THMB_ERR_CYCLE_REPEAT) {
                 FAIL("repeated cycle: status %s, expected THMB_ERR_CYCLE_REPEAT", thmb_status_name((int)st2));
             } else {
@@ -461,6 +561,20 @@ int main(int argc, char **argv)
             }
             if (!out_finite(&out)) {
                 FAIL("non-finite value in the output of a repeated cycle");
+            }
+        }
+        if (k >= trace_from && k <= trace_to) {
+            printf("trace %lu: cycle %lu status %s flags 0x%03lx%s%s%s\n", k, (unsigned long)in.cycle,
+                   thmb_status_name((int)st), (unsigned long)out.flags, gap ? " GAP" : "", bad_desired ? " BAD-DESIRED" : "",
+                   (ep.active && k >= ep.onset) ? " (fault episode)" : "");
+            for (int j = 0; j < 3; j++) {
+                const thmb_joint_out_t *x = &out.joint[j];
+                printf("trace %lu:   j%d iso %u | enc inj %d smp %u chk %d r % .3e [% .3e, % .3e] t%x | tach inj %d smp %u chk %d "
+                       "r % .3e [% .3e, % .3e] t%x | q-qv % .2e (unc %.2e) qd-qdv % .2e (unc %.2e)\n",
+                       k, j, x->isolation, inj[j][0], x->enc.sample, x->enc.checked, (double)x->enc.residual,
+                       (double)x->enc.lo, (double)x->enc.hi, x->enc.tests, inj[j][1], x->tach.sample, x->tach.checked,
+                       (double)x->tach.residual, (double)x->tach.lo, (double)x->tach.hi, x->tach.tests,
+                       (double)(q[j] - x->q_valid), (double)x->q_unc, (double)(qd[j] - x->qd_valid), (double)x->qd_unc);
             }
         }
         if (st == THMB_OK) {
@@ -471,44 +585,22 @@ int main(int argc, char **argv)
         }
 
         /* computed-torque control with the estimated model at the validated state */
-        float tau[3];
-        {
-            thmb_trig_t tt;
-            float M[3][3], N[3], v[3];
-            bool ok = thmb_model_trig(qv, &tt) == THMB_OK && thmb_model_inertia(&tt, cfg.p_est, M) == THMB_OK &&
-                      thmb_model_bias(&tt, qdv, cfg.p_est, N) == THMB_OK;
+        if (!plant_cycle(&cfg, p_true, &tr, &t, q, qd, qv, qdv)) {
+            /* an undetected fault drove the plant away: restart it on the trajectory */
+            desired(&tr, t, q, qd, qdd_d);
             for (int i = 0; i < 3; i++) {
-                v[i] = qdd_d[i] + cfg.kd[i] * (qd_d[i] - qdv[i]) + cfg.kp[i] * (q_d[i] - qv[i]);
+                qv[i] = q[i];
+                qdv[i] = qd[i];
             }
-            for (int i = 0; i < 3 && ok; i++) {
-                tau[i] = N[i];
-                for (int c = 0; c < 3; c++) {
-                    tau[i] += M[i][c] * v[c];
-                }
+            plant_resets++;
+            if (thmb_reset(&mon) != THMB_OK) {
+                FAIL("thmb_reset failed");
             }
-            bool plant_ok = ok;
-            for (int sub = 0; sub < 4 && plant_ok; sub++) {
-                plant_ok = rk4(p_true, q, qd, tau, dt / 4.0f);
-            }
-            t += (double)dt;
-            for (int i = 0; i < 3 && plant_ok; i++) {
-                plant_ok = isfinite(q[i]) && isfinite(qd[i]) && fabsf(q[i] - q_d[i]) < 0.5f;
-            }
-            if (!plant_ok) { /* an undetected fault drove the plant away: restart it on the trajectory */
-                desired(&tr, t, q, qd, qdd_d);
-                for (int i = 0; i < 3; i++) {
-                    qv[i] = q[i];
-                    qdv[i] = qd[i];
-                }
-                plant_resets++;
-                if (thmb_reset(&mon) != THMB_OK) {
-                    FAIL("thmb_reset failed");
-                }
-                quiet_until = k + 50UL;
-            }
+            quiet_until = k + 50UL;
         }
         if (k == cycles / 10UL) {
             rss_warm = rss_kib();
+            heap_warm = heap_in_use();
         }
         if (!quiet && k > 0UL && k % 200000UL == 0UL) {
             printf("soak: %lu cycles ...\n", k);
@@ -517,6 +609,7 @@ int main(int argc, char **argv)
     }
     const double secs = (double)(clock() - t0) / CLOCKS_PER_SEC;
     const long rss_end = rss_kib();
+    const unsigned long heap_end = heap_in_use();
 
     thmb_diag_t d;
     if (thmb_get_diag(&mon, &d) != THMB_OK) {
@@ -550,14 +643,17 @@ int main(int argc, char **argv)
     if (heap_calls != heap_before) {
         FAIL("the core made %lu heap calls", heap_calls - heap_before);
     }
-    if (check_rss && rss_warm > 0 && rss_end > rss_warm + 64) {
+    if (heap_end != heap_warm) {
+        FAIL("heap in use grew from %lu to %lu bytes", heap_warm, heap_end);
+    }
+    if (check_rss && rss_warm > 0 && rss_end > rss_warm + 512) {
         FAIL("resident set grew from %ld KiB to %ld KiB", rss_warm, rss_end);
     }
     if (max_false >= 0 && (long)false_alarms > max_false) {
         FAIL("%lu false alarms > %ld", false_alarms, max_false);
     }
 
-    printf("soak: seed %llu, %lu cycles in %.2f s (%.0f cycles/s), %lu thmb_step calls\n", seed, cycles, secs,
+    printf("soak: %lu cycles in %.2f s (%.0f cycles/s), %lu thmb_step calls\n", cycles, secs,
            secs > 0.0 ? (double)cycles / secs : 0.0, calls);
     printf("soak: statuses: %lu OK, %lu THMB_ERR_DESIRED, %lu THMB_ERR_CYCLE_REPEAT; %lu cycle gaps\n", n_ok,
            n_desired, n_repeat, n_gaps);
@@ -567,15 +663,20 @@ int main(int argc, char **argv)
            (unsigned long)d.rejected[1], (unsigned long)d.rejected[2], (unsigned long)d.rejected[3],
            (unsigned long)d.rejected[4], (unsigned long)d.detections);
     printf("soak: fault episodes %lu, detected %lu (latency mean %.1f, max %lu cycles), wrong isolation %lu, "
-           "false alarms %lu, monitor resets %lu, plant restarts %lu\n",
-           episodes, detected, detected ? (double)lat_sum / (double)detected : 0.0, lat_max, wrong, false_alarms,
-           resets, plant_resets);
+           "isolations on another joint during an episode %lu, false alarms (no fault injected) %lu, monitor resets "
+           "%lu, plant restarts %lu\n",
+           episodes, detected, detected ? (double)lat_sum / (double)detected : 0.0, lat_max, wrong,
+           other_joint_alarms, false_alarms, resets, plant_resets);
     printf("soak: undetected by kind:");
     for (int i = 0; i < F_KINDS; i++) {
         printf(" %s %lu", fault_name[i], undetected_by_kind[i]);
     }
-    printf("\nsoak: memory: RSS %ld KiB at 10 %%, %ld KiB at the end; heap calls by the core: %lu\n", rss_warm,
-           rss_end, heap_calls - heap_before);
+    printf("\nsoak: wrong isolation by fault (sensor faulted):");
+    for (int i = 0; i < F_KINDS; i++) {
+        printf(" %s enc %lu tach %lu", fault_name[i], wrong_by_kind[i][0], wrong_by_kind[i][1]);
+    }
+    printf("\nsoak: memory: RSS %ld KiB at 10 %%, %ld KiB at the end; heap in use %lu / %lu bytes; heap calls by "
+           "the core: %lu\n", rss_warm, rss_end, heap_warm, heap_end, heap_calls - heap_before);
     if (failures != 0) {
         printf("soak: FAILED (%d violations)\n", failures);
         return 1;

@@ -210,7 +210,8 @@ def berkeley(path: Path) -> list:
     for line in sh([CROSS + "size", "-B", str(path)]).splitlines()[1:]:
         p = line.split()
         if len(p) >= 6:
-            rows.append((p[5] if len(p) == 6 else " ".join(p[5:]), int(p[0]), int(p[1]), int(p[2])))
+            name = p[5] if len(p) == 6 else " ".join(p[5:])
+            rows.append((name.split(" (ex ")[0], int(p[0]), int(p[1]), int(p[2])))
     return rows
 
 
@@ -302,7 +303,7 @@ def print_sizes(s: dict, st: dict | None = None) -> None:
 
 # ---- stack and call graph -----------------------------------------------------------------------------------
 
-def stack_analysis(build: Path, root: str = "thmb_step") -> dict:
+def stack_analysis(build: Path, root: str = "thmb_step", exclude=()) -> dict:
     """Worst-case stack depth of root over the call graph of the linked image (disassembly), cross-checked with
     GCC's .su files for the core; fails on recursion or indirect calls."""
     elf = build / "thmb_profile.elf"
@@ -355,6 +356,8 @@ def stack_analysis(build: Path, root: str = "thmb_step") -> dict:
     recursion = []
 
     def worst(f):
+        if f in exclude:
+            return (0, [])
         if f in memo:
             return memo[f]
         if f in onstack:
@@ -384,7 +387,7 @@ def stack_analysis(build: Path, root: str = "thmb_step") -> dict:
     # GCC's own numbers for the core functions on the path
     su = {}
     for p in build.rglob("*.su"):
-        if "/core/" not in str(p) and "/extra/" not in str(p):
+        if p.relative_to(build).parts[0] != "core":
             continue
         for line in p.read_text().splitlines():
             parts = line.split("\t")
@@ -402,7 +405,7 @@ def stack_analysis(build: Path, root: str = "thmb_step") -> dict:
                 mism.append(f"{f}: .su {su[base][0]} vs disassembly {frame.get(f, 0)}")
     ci_indirect = []
     for p in build.rglob("*.ci"):
-        if "/core/" in str(p) and "__indirect_call" in p.read_text():
+        if p.relative_to(build).parts[0] == "core" and "__indirect_call" in p.read_text():
             ci_indirect.append(p.name)
     return {"worst": total, "path": path, "reachable": sorted(reach), "recursion": recursion,
             "indirect": ind, "su_mismatch": mism, "dynamic": dynamic, "ci_indirect": ci_indirect,
@@ -453,9 +456,33 @@ def parse_run(path: Path) -> dict:
 
 
 def ulp(a: int, b: int) -> int:
+    """Distance of two float bit patterns in units in the last place (number of floats between them)."""
     def key(u):
         return -(u & 0x7FFFFFFF) if u & 0x80000000 else u
     return abs(key(a) - key(b))
+
+
+def fval(u: int) -> float:
+    return struct.unpack("<f", struct.pack("<I", u))[0]
+
+
+def ulp_of(x: float) -> float:
+    """Spacing of float32 numbers at magnitude x (2^-149 below the normal range)."""
+    import math
+    x = abs(x)
+    if x < 1.1754944e-38:
+        return 2.0 ** -149
+    return 2.0 ** (math.frexp(x)[1] - 24)
+
+
+# For lo/hi the difference is measured in ULPs of the larger end of the interval (lo = centre - half-width can
+# cancel to a tiny number whose own ULP says nothing about the accuracy of the bound).
+PARTNER = {}
+for _i, _n in enumerate(FIELDS):
+    if _n.endswith(".lo"):
+        PARTNER[_i] = _i + 1
+    elif _n.endswith(".hi"):
+        PARTNER[_i] = _i - 1
 
 
 def compare(m4: dict, host: dict, n_runs: int | None = None) -> dict:
@@ -481,14 +508,20 @@ def compare(m4: dict, host: dict, n_runs: int | None = None) -> dict:
                 continue
             if i in INT_FIELDS:
                 int_diff += 1
-                per_field.setdefault(FIELDS[i], {"steps": 0, "max_ulp": None})["steps"] += 1
+                per_field.setdefault(FIELDS[i], {"steps": 0, "max_ulp": None, "max_scaled": None})["steps"] += 1
             else:
-                e = per_field.setdefault(FIELDS[i], {"steps": 0, "max_ulp": 0})
+                e = per_field.setdefault(FIELDS[i], {"steps": 0, "max_ulp": 0, "max_scaled": 0.0})
                 e["steps"] += 1
                 e["max_ulp"] = max(e["max_ulp"], ulp(x, y))
+                scale = max(abs(fval(x)), abs(fval(y)))
+                if i in PARTNER:
+                    j = PARTNER[i]
+                    scale = max(scale, abs(fval(a["w"][j])), abs(fval(b["w"][j])))
+                e["max_scaled"] = max(e["max_scaled"], abs(fval(x) - fval(y)) / ulp_of(scale))
     max_ulp = max([v["max_ulp"] for v in per_field.values() if v["max_ulp"] is not None] or [0])
+    max_scaled = max([v["max_scaled"] for v in per_field.values() if v["max_scaled"] is not None] or [0.0])
     return {"steps_m4": len(mo), "steps_host": len(ho), "compared": n, "identical": identical,
-            "int_field_diffs": int_diff, "status_diffs": status_diff, "fields": per_field, "max_ulp": max_ulp,
+            "int_field_diffs": int_diff, "status_diffs": status_diff, "fields": per_field, "max_ulp": max_ulp, "max_scaled": max_scaled,
             "first_diff": first_diff}
 
 
@@ -508,10 +541,15 @@ def diag_equal(m4: dict, host: dict, runs: int) -> list:
 def cmd_test(a, res: Results) -> None:
     b = budgets()
     build = a.build
-    image_checks(build, res)
+    image_checks(build, res, fatal_can=bool(b.get("can", {}).get("soft_double_fatal", True)))
     s = sizes(build, a.cc)
     st = stack_analysis(build)
+    unreachable = b["stack"].get("unreachable", {})
+    stx = stack_analysis(build, exclude=set(unreachable))
     print_sizes(s, st)
+    if unreachable:
+        print(f"  without the paths documented unreachable in budgets.toml ({', '.join(unreachable)}): "
+              f"{stx['worst']} B: " + " -> ".join(f"{f}({b_})" for f, b_ in stx["path"]))
 
     # sizes
     bs = b["size"]
@@ -533,8 +571,10 @@ def cmd_test(a, res: Results) -> None:
     res.check("stack: .su files agree with the disassembly, no dynamic frames",
               not st["su_mismatch"] and not st["dynamic"],
               "; ".join(st["su_mismatch"] + st["dynamic"]) or "all core frames static and equal")
-    res.check("budget: worst-case stack of thmb_step (static, call graph)", st["worst"] <= bst["step_stack_max"],
-              f"{st['worst']} B <= {bst['step_stack_max']} B")
+    res.check("budget: worst-case stack of thmb_step (static, whole call graph incl. libm)",
+              st["worst"] <= bst["step_stack_max_graph"], f"{st['worst']} B <= {bst['step_stack_max_graph']} B")
+    res.check("budget: worst-case stack of thmb_step (static, without the documented-unreachable libm paths)",
+              stx["worst"] <= bst["step_stack_max"], f"{stx['worst']} B <= {bst['step_stack_max']} B")
 
     # the emulated run
     m4 = parse_run(a.m4_run)
@@ -551,12 +591,14 @@ def cmd_test(a, res: Results) -> None:
     res.check("M4 vs host (native libm): status, flags, tests, isolation identical in every step",
               c["int_field_diffs"] == 0 and c["status_diffs"] == 0,
               f"{c['int_field_diffs']} integer-field and {c['status_diffs']} status differences")
-    detail = (f"{c['identical']}/{c['compared']} steps bit-identical; max {c['max_ulp']} ULP"
-              + ("; " + ", ".join(f"{k}: {v['steps']} steps, {v['max_ulp']} ULP"
-                                  for k, v in sorted(c["fields"].items(), key=lambda kv: -(kv[1]['max_ulp'] or 0))[:6])
+    detail = (f"{c['identical']}/{c['compared']} steps bit-identical; max {c['max_scaled']:.1f} ULP of the field "
+              f"(raw {c['max_ulp']})"
+              + ("; " + ", ".join(f"{k}: {v['steps']} steps, {v['max_scaled']:.1f} ULP"
+                                  for k, v in sorted(c["fields"].items(),
+                                                     key=lambda kv: -(kv[1]['max_scaled'] or 0))[:6])
                  if c["fields"] else ""))
-    res.check(f"M4 vs host (native libm): floats within {cmp_b['native_max_ulp']} ULP (sinf/cosf differ)",
-              c["max_ulp"] <= cmp_b["native_max_ulp"], detail)
+    res.check(f"M4 vs host (native libm): floats within {cmp_b['native_max_ulp']} ULP (newlib vs glibc sinf/cosf)",
+              c["max_scaled"] <= cmp_b["native_max_ulp"], detail)
     nruns = len(host["R"])
     dbad = diag_equal(m4, host, nruns)
     res.check("M4 vs host: diagnostics counters equal", not dbad, str(dbad[:1]) if dbad else f"{nruns} runs")
@@ -590,7 +632,9 @@ def cmd_test(a, res: Results) -> None:
     # measured stack
     ks = [int(k["step_max"]) for k in m4["K"]]
     res.check("stack painted on the M4: deepest thmb_step use <= the static bound",
-              bool(ks) and max(ks) <= st["worst"], f"measured {max(ks) if ks else '?'} B, static {st['worst']} B")
+              bool(ks) and max(ks) <= stx["worst"],
+              f"measured {max(ks) if ks else '?'} B (stack pass, every run), "
+              f"static {stx['worst']} B ({st['worst']} B with every libm path)")
 
     # cycles (windowed profile)
     prof = json.loads(a.profile.read_text())
@@ -635,6 +679,11 @@ def main(argv=None) -> int:
         s = sizes(a.build, a.cc)
         st = stack_analysis(a.build)
         print_sizes(s, st)
+        unreachable = budgets()["stack"].get("unreachable", {})
+        if unreachable:
+            stx = stack_analysis(a.build, exclude=set(unreachable))
+            print(f"  without the paths documented unreachable ({', '.join(unreachable)}): {stx['worst']} B: "
+                  + " -> ".join(f"{f}({b_})" for f, b_ in stx["path"]))
         (a.build / "size-report.json").write_text(json.dumps({"sizes": s, "stack": st}, indent=1))
         return 0
     cmd_test(a, res)

@@ -126,6 +126,24 @@ static void test_errors(void **state)
     assert_non_null(strstr(err, "cannot open"));
 }
 
+static void test_table_covers_the_struct(void **state)
+{
+    (void)state;
+    char err[200] = "";
+    if (thmb_config_table_check(err, sizeof(err)) != 0) {
+        print_error("%s\n", err);
+        fail();
+    }
+    /* every field name parses */
+    thmb_config_t c;
+    for (size_t k = 0U; k < NFIELDS; k++) {
+        char text[128];
+        const char *v = (fields[k].type == F_BOOL) ? "true" : (fields[k].type == F_F32) ? "1.5" : "1";
+        (void)snprintf(text, sizeof(text), "[monitor]\n%s = %s\n", fields[k].name, v);
+        assert_int_equal(parse(text, &c, err), 0);
+    }
+}
+
 static void test_load_file(void **state)
 {
     (void)state;
@@ -154,6 +172,7 @@ int main(void)
         cmocka_unit_test(test_scenario_file),
         cmocka_unit_test(test_bare_table_and_special_values),
         cmocka_unit_test(test_errors),
+        cmocka_unit_test(test_table_covers_the_struct),
         cmocka_unit_test(test_load_file),
     };
     return cmocka_run_group_tests_name("config_file", tests, NULL, NULL);

@@ -3,6 +3,10 @@
  * painting. See profile_app.h. On QEMU the cost unit is SysTick ticks under -icount (an instruction count
  * scaled by 2^shift / 40 ns); on a board with a DWT it is core clock cycles.
  *
+ * Output goes through semihosting (QEMU, OpenOCD, pyOCD). Built with -DTHMB_M4_OUT_ITM it goes to ITM stimulus
+ * port 0 instead (SWO trace; the debugger must configure the TPIU/SWO pin and enable ITM port 0), no semihosting
+ * call is made at all (the command line is then empty: default passes) and the image ends in a WFI loop.
+ *
  * SPDX-License-Identifier: MIT
  */
 #include <stdint.h>
@@ -18,10 +22,31 @@ extern uint32_t __stack_limit__;
 
 int main(void);
 
+#ifdef THMB_M4_OUT_ITM
+#define ITM_PORT0_U8 (*(volatile uint8_t *)0xE0000000U)
+#define ITM_PORT0_U32 (*(volatile uint32_t *)0xE0000000U)
+#define ITM_TER (*(volatile uint32_t *)0xE0000E00U)
+#define ITM_TCR (*(volatile uint32_t *)0xE0000E80U)
+
+void thmb_app_write(const char *s, size_t n)
+{
+    size_t i;
+    if (((ITM_TCR & 1U) == 0U) || ((ITM_TER & 1U) == 0U)) {
+        return; /* ITM or port 0 not enabled by the debugger: drop the output */
+    }
+    for (i = 0U; i < n; i++) {
+        while (ITM_PORT0_U32 == 0U) {
+            /* FIFO full */
+        }
+        ITM_PORT0_U8 = (uint8_t)s[i];
+    }
+}
+#else
 void thmb_app_write(const char *s, size_t n)
 {
     semihost_write(s, n);
 }
+#endif
 
 uint32_t thmb_app_cost_begin(void)
 {
@@ -65,13 +90,22 @@ uint32_t thmb_app_stack_depth(uintptr_t sp)
 int main(void)
 {
     static char cmdline[128];
+    int rc;
     const m4_counter_t src = m4_cycles_init();
+#ifndef THMB_M4_OUT_ITM
     (void)semihost_get_cmdline(cmdline, sizeof cmdline);
-    semihost_write("# cost counter: ", 16U);
+#endif
+    thmb_app_write("# cost counter: ", 16U);
     if (src == M4_COUNTER_DWT) {
-        semihost_write("DWT CYCCNT (core cycles)\n", 25U);
+        thmb_app_write("DWT CYCCNT (core cycles)\n", 25U);
     } else {
-        semihost_write("SysTick (no DWT: QEMU -icount ticks)\n", 37U);
+        thmb_app_write("SysTick (no DWT: QEMU -icount ticks)\n", 37U);
     }
-    return thmb_app_main(cmdline);
+    rc = thmb_app_main(cmdline);
+#ifdef THMB_M4_OUT_ITM
+    for (;;) {
+        __asm__ volatile("wfi");
+    }
+#endif
+    return rc;
 }

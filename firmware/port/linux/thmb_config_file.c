@@ -46,6 +46,9 @@ static const field_t fields[] = {
     FIELD(qdd_limit, F_F32, THMB_NJ),
     FIELD(fixed_pos, F_F32, THMB_NJ),
     FIELD(fixed_vel, F_F32, THMB_NJ),
+    FIELD(tau_margin_acc, F_F32, THMB_NJ),
+    FIELD(tau_margin_vel2, F_F32, THMB_NJ),
+
     FIELD(budget_cycles, F_U32, 1U),
     FIELD(window_steps, F_U16, 1U),
     FIELD(mode, F_MODE, 1U),
@@ -509,6 +512,41 @@ static int assign(parser_t *p, const field_t *f, const value_t *v, thmb_config_t
         break;
     }
     return r;
+}
+
+static size_t type_size(ftype_t t)
+{
+    size_t n = 0U;
+    switch (t) {
+    case F_F32: n = sizeof(float); break;
+    case F_U32: n = sizeof(uint32_t); break;
+    case F_U16: n = sizeof(uint16_t); break;
+    case F_U8: n = sizeof(uint8_t); break;
+    case F_MODE: n = sizeof(uint8_t); break;
+    case F_BOOL: n = sizeof(bool); break;
+    default: n = 0U; break;
+    }
+    return n;
+}
+
+int thmb_config_table_check(char *err, size_t errlen)
+{
+    size_t end = 0U;
+    for (size_t k = 0U; k < NFIELDS; k++) {
+        const field_t *f = &fields[k];
+        /* in struct order, and no gap a field could hide in (only padding: less than 4 bytes) */
+        if ((f->offset < end) || ((f->offset - end) >= sizeof(float))) {
+            (void)snprintf(err, errlen, "field table out of date at '%s' (offset %zu, previous end %zu)", f->name,
+                           f->offset, end);
+            return -1;
+        }
+        end = f->offset + (f->count * type_size(f->type));
+    }
+    if ((sizeof(thmb_config_t) - end) >= sizeof(float)) {
+        (void)snprintf(err, errlen, "field table out of date: it ends at %zu of %zu bytes", end, sizeof(thmb_config_t));
+        return -1;
+    }
+    return 0;
 }
 
 int thmb_config_parse(const char *text, size_t len, thmb_config_t *cfg, char *err, size_t errlen)

@@ -46,6 +46,13 @@ extern "C" {
  */
 int thmb_config_parse(const char *text, size_t len, thmb_config_t *cfg, char *err, size_t errlen);
 
+/**
+ * Self-check of the reader's field table against thmb_config_t: every byte of the struct but padding
+ * belongs to a named field (a field added to thmb.h but not here fails). Returns 0, or -1 with a message.
+ * thmb-monitor runs it at start-up (exit 3); test/unit/test_config_file.c runs it too.
+ */
+int thmb_config_table_check(char *err, size_t errlen);
+
 /** Reads and parses the file at `path` (see thmb_config_parse()). Returns 0, a line number or -1. */
 int thmb_config_load(const char *path, thmb_config_t *cfg, char *err, size_t errlen);
 

@@ -437,6 +437,13 @@ int main(int argc, char **argv)
 
     thmb_config_t cfg;
     thmb_config_default(&cfg);
+    {
+        char err[256];
+        if (thmb_config_table_check(err, sizeof(err)) != 0) {
+            fprintf(stderr, "thmb-monitor: internal: config reader %s\n", err);
+            return EXIT_CONFIG;
+        }
+    }
     if (o.config != NULL) {
         char err[256];
         const int line = thmb_config_load(o.config, &cfg, err, sizeof(err));
