@@ -3,9 +3,9 @@
 #
 #   make thmb-monitor   $(BUILD)/host/thmb-monitor, and the ASan+UBSan build $(BUILD)/host-san/thmb-monitor
 #   make check-codec    regenerating firmware/can/thmb_frames.[ch] from thmb.dbc gives the committed files
-#                       (ignoring cantools' date line), and the CAN layer links on Cortex-M4F without any
-#                       soft-double helper (__aeabi_d*, __aeabi_f2d, ...)
-#   make regen-codec    regenerate the codec (also part of `make regen`)
+#                       (ignoring cantools' date line), docs/frames.md's frame tables match the DBC, and the
+#                       CAN layer links on Cortex-M4F without any soft-double helper (__aeabi_d*, __aeabi_f2d)
+#   make regen-codec    regenerate the codec and the frame tables of docs/frames.md (also part of `make regen`)
 #   make test-can       cmocka (E2E golden vectors, classification, rx assembly, tx range checks, config
 #                       reader), check-codec, pytest test/py/test_frames.py (C/Python byte equality, the
 #                       protocol over a python-can virtual bus)                                  (make test)
@@ -33,7 +33,8 @@ ARM_NM ?= arm-none-eabi-nm
 HIL_OUT := $(abspath $(OUT))/hil
 HIL_SOAK_CYCLES ?= 100000
 HIL_ARGS ?=
-CAN_PY_ENV := THMB_LIB=$(abspath $(LIBTHMB_SO)) THMB_MONITOR=$(abspath $(THMB_MONITOR)) \
+CAN_PY_ENV := THMB_LIB=$(abspath $(LIBTHMB_SO)) THMB_SIMLIB=$(abspath $(HOST_BUILD)/libthmbsim.so) \
+              THMB_MONITOR=$(abspath $(THMB_MONITOR)) \
               THMB_MONITOR_SAN=$(abspath $(THMB_MONITOR_SAN))
 
 .PHONY: thmb-monitor check-codec regen-codec test-can hil hil-soak
@@ -44,6 +45,7 @@ regen: regen-codec
 
 regen-codec: $(SETUP_STAMP)
 	@bash tools/gen_codec.sh
+	@$(PY) tools/gen_frames_doc.py
 
 # ---- the daemon -------------------------------------------------------------------------------------------
 $(THMB_MONITOR): $(CAN_MON_SRCS) $(CORE_SRCS) $(CAN_SRCS) $(CAN_HDRS)
@@ -67,6 +69,7 @@ $(CAN_M4_ELF): test/unit/can_m4_link.c $(CAN_SRCS) $(CAN_HDRS)
 
 check-codec: $(SETUP_STAMP) $(CAN_M4_ELF)
 	@bash tools/gen_codec.sh --check
+	@$(PY) tools/gen_frames_doc.py --check
 	@if $(ARM_NM) $(CAN_M4_ELF) | grep -E ' __aeabi_(d[a-z0-9]+|f2d|[iu]2d|l2d|ul2d)$$'; then \
 	  echo "check-codec: FAILED: soft-double helpers linked into the Cortex-M4F CAN layer (above)"; exit 1; \
 	else echo "check-codec: Cortex-M4F link of firmware/can: no soft-double helper ($$(arm-none-eabi-size $(CAN_M4_ELF) | awk 'NR==2{print $$1}') B text)"; fi
@@ -80,7 +83,7 @@ $(CAN_CFG_TEST_BIN): test/unit/test_config_file.c firmware/port/linux/thmb_confi
 	@mkdir -p $(dir $@)
 	$(CC) $(CAN_TEST_CFLAGS) test/unit/test_config_file.c -lcmocka -lm -o $@
 
-test-can: $(SETUP_STAMP) $(CAN_TEST_BIN) $(CAN_CFG_TEST_BIN) $(LIBTHMB_SO)
+test-can: $(SETUP_STAMP) $(CAN_TEST_BIN) $(CAN_CFG_TEST_BIN) $(LIBTHMB_SO) $(THMB_MONITOR)
 	@set -o pipefail; fails=0; \
 	$(CAN_TEST_BIN) 2>&1 || fails=$$((fails+1)); \
 	$(CAN_CFG_TEST_BIN) 2>&1 || fails=$$((fails+1)); \
@@ -89,9 +92,9 @@ test-can: $(SETUP_STAMP) $(CAN_TEST_BIN) $(CAN_CFG_TEST_BIN) $(LIBTHMB_SO)
 	test $$fails -eq 0
 
 # ---- hardware in the loop ---------------------------------------------------------------------------------
-hil: $(SETUP_STAMP) $(LIBTHMB_SO) $(THMB_MONITOR) $(THMB_MONITOR_SAN)
+hil: $(SETUP_STAMP) $(LIBTHMB_SO) $(THMB_MONITOR) $(THMB_MONITOR_SAN) $(HOST_BUILD)/libthmbsim.so
 	@$(CAN_PY_ENV) HIL_OUT=$(HIL_OUT) PY=$(PY) bash tools/hil.sh $(HIL_ARGS)
 
-hil-soak: $(SETUP_STAMP) $(LIBTHMB_SO) $(THMB_MONITOR) $(THMB_MONITOR_SAN)
+hil-soak: $(SETUP_STAMP) $(LIBTHMB_SO) $(THMB_MONITOR) $(THMB_MONITOR_SAN) $(HOST_BUILD)/libthmbsim.so
 	@$(CAN_PY_ENV) HIL_OUT=$(abspath $(OUT))/hil-soak PY=$(PY) THMB_HIL_SOAK_CYCLES=$(HIL_SOAK_CYCLES) \
 	  bash tools/hil.sh -m soak $(HIL_ARGS)

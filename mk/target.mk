@@ -56,7 +56,7 @@ TGT_WIN_ELF := $(TGT)/thmb_profile_window.elf
 # on in make test (the monitor starts fresh at `start`). It holds the paper's encoder failure at t = 1.3 s
 # (cycle 1300: detection, isolation, substitution) and, in the fault-free run, cycle 1600, the most expensive
 # step of the whole scenarios in `make profile` (docs/benchmarks.md compares the two).
-PROFILE_WINDOW ?= 1250:1650
+PROFILE_WINDOW ?= 1200:1650
 TGT_HEADERS := $(wildcard firmware/include/*.h firmware/core/*.h firmware/can/*.h $(M4_PORT)/*.h)
 TGT_LIBS := -Wl,--start-group $(TGT_LIB) -lm -lc -lgcc -Wl,--end-group
 QEMU_M4 := $(QEMU_ARM) -M mps2-an386 -nographic -monitor none -serial none \

@@ -9,12 +9,13 @@ target and the host reference see bit-identical inputs and configurations.
 
     tools/export_canned.py --out build/target/gen/thmb_canned.c            # the default runs (below)
     tools/export_canned.py --out F --run paper-encoder-fault:box --run paper-fault-free:paper-l2
-    tools/export_canned.py --out F --window 1250:1450                       # keep cycles [1250, 1450) of each run
+    tools/export_canned.py --out F --window 1250:1650   # keep cycles [1250, 1650) of each run (the monitor then
+                                                        # starts fresh at cycle 1250 on the target)
 
 A run is SCENARIO[:MODE] (SCENARIO = a file stem in host/scenarios/ or a path to a .toml; MODE = box,
-paper-l2 or fixed; default: the scenario's own mode). With `--analytic` (or when the runner is not
-importable) the inputs come from an analytic sine trajectory with ideal quantized sensors and a stuck joint-1
-encoder from t = 1.3 s instead; the source string written into the image says which.
+paper-l2 or fixed; default: the scenario's own mode). With `--analytic` the inputs come instead from an analytic
+sine trajectory with ideal quantized sensors and a stuck joint-1 encoder from t = 1.3 s (no plant simulation;
+for a target build without the harness); the source string written into the image says which.
 
 Needs the host library (THMB_LIB or build/host/libthmb.so) for the configuration defaults.
 """
@@ -220,11 +221,8 @@ def main(argv=None) -> int:
             continue
         try:
             runs.append(from_runner(spec))
-        except (ImportError, NoScenario) as e:
-            print(f"export_canned: WARNING: harness not usable ({e}); using the analytic sine for {spec}",
-                  file=sys.stderr)
-            runs.append(analytic(spec))
-            how = "analytic sine (harness not available)"
+        except NoScenario as e:
+            raise SystemExit(f"export_canned: {e}") from None
     if a.window:
         lo, _, hi = a.window.partition(":")
         for r in runs:

@@ -35,14 +35,31 @@ have_native_vcan() {
   return 0
 }
 
-pytest_args=(-m pytest -p no:cacheprovider -q -rfEs test/hil --junitxml="$HIL_OUT/junit.xml" "$@")
+# Phase 1 (here, natively): the in-process references the bus runs are compared with.
 t0=$(date +%s)
+if ! "$PY" test/hil/prepare.py "$HIL_OUT" > "$HIL_OUT/prepare.log" 2>&1; then
+  cat "$HIL_OUT/prepare.log"
+  echo "hil: preparing the in-process references failed"
+  exit 1
+fi
+
+# Phase 2: the bus tests, on native vcan0 or in the guest.
+mexpr="not post"
+for a in "$@"; do [[ $a == soak ]] && mexpr="soak"; done
+user_args=()
+skip_next=0
+for a in "$@"; do   # -m EXPR from the caller replaces the default marker expression
+  if ((skip_next)); then mexpr=$a; skip_next=0; continue; fi
+  if [[ $a == -m ]]; then skip_next=1; continue; fi
+  user_args+=("$a")
+done
+pytest_args=(-m pytest -p no:cacheprovider -q -rfEs test/hil -m "$mexpr" --junitxml="$HIL_OUT/junit.xml" "${user_args[@]}")
 if have_native_vcan; then
   echo "hil: native vcan0 ($(uname -r))"
   "$PY" "${pytest_args[@]}" 2>&1 | tee "$HIL_OUT/pytest.log"
   rc=${PIPESTATUS[0]}
 else
-  echo "hil: no vcan in this kernel ($(uname -r)): running the suite in a virtme-ng guest (TCG, 10-20 s boot)"
+  echo "hil: no vcan in this kernel ($(uname -r)): running the bus tests in a virtme-ng guest (TCG)"
   bash tools/vng_run.sh --rwdir "$HIL_OUT" -- bash -c "$(printf '%q ' "$PY" "${pytest_args[@]}") > $(printf '%q' "$HIL_OUT/pytest.log") 2>&1"
   rc=$?
   if [[ -f $HIL_OUT/pytest.log ]]; then
@@ -51,6 +68,17 @@ else
     echo "hil: the guest produced no pytest.log (exit $rc)"
   fi
 fi
-echo "hil: $(( $(date +%s) - t0 )) s in total, results in $HIL_OUT"
-tail -n 1 "$HIL_OUT/pytest.log" 2>/dev/null | grep -q ' in [0-9.]*s' && tail -n 1 "$HIL_OUT/pytest.log"
-exit $rc
+bus_line=$(tail -n 1 "$HIL_OUT/pytest.log" 2>/dev/null)
+
+# Phase 3 (here): reports rebuilt from the logged bus answers vs the in-process reports.
+post_rc=0
+if [[ $mexpr == "not post" ]]; then
+  "$PY" -m pytest -p no:cacheprovider -q -rfEs test/hil -m post --junitxml="$HIL_OUT/junit-post.xml" 2>&1 | tee "$HIL_OUT/pytest-post.log"
+  post_rc=${PIPESTATUS[0]}
+fi
+echo "hil: $(( $(date +%s) - t0 )) s in total (prepare + bus tests + host checks), results in $HIL_OUT"
+echo "hil: bus tests: $bus_line"
+if [[ $mexpr == "not post" ]]; then
+  tail -n 1 "$HIL_OUT/pytest-post.log"
+fi
+(( rc == 0 && post_rc == 0 ))

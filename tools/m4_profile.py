@@ -42,27 +42,27 @@ import m4_timing  # noqa: E402
 CROSS = os.environ.get("CROSS_COMPILE", "arm-none-eabi-")
 GROUPS = ["trig", "model", "solve", "bounds", "decision", "libc"]
 
-# Innermost (inlined) function name -> group, first match wins; then the source file; else "decision".
+# Innermost (inlined) function name -> group, first match wins; then the source file; else "decision" (the
+# rest of thmb_monitor.c: argument and sample checks, the tests, persistence, isolation, validation, outputs).
 FUNC_RULES = [
     (r"^(sinf|cosf|sincosf|__kernel_(sin|cos|rem_pio2)f|__ieee754_rem_pio2f|floorf|scalbnf|fabsf|"
      r"__math_\w+|thmb_model_trig|wrap\w*)$", "trig"),
     (r"^(thmb_ldlt3\w*|ldlt\w*|\w*solve\w*)$", "solve"),
     (r"^(thmb_model_\w+|check_(state|vec|trig)|first_error|zero)$", "model"),
-    (r"^(thmb_forcing_bound|eval_model|jerk_bounds|\w*bound\w*|\w*norm\w*|\w*forcing\w*|\w*l2\w*)$", "bounds"),
+    # the monitor's bound computation: X = M^-1 Y and the row bounds, the torque/jerk/forcing bounds, and the
+    # second half of each joint's step (bounds stored for the next step, envelope and window bookkeeping)
+    (r"^(thmb_forcing_bound|eval_model|step_model|step_joint_back|\w*bounds?\w*|forcing_\w+|\w*norm\w*)$",
+     "bounds"),
     (r"^(memset|memcpy|memmove|__aeabi_mem\w+|strlen)$", "libc"),
 ]
 # Small helpers whose cost is charged to the function they are inlined into.
 HELPERS = {"fin", "maxf", "minf", "finite_or0", "all_finite", "popcount32", "is_finite", "fabsf", "first_error",
            "zero"}
-# thmb_step's own code after this comment computes the model and the bounds for the next step ("bounds");
-# before it, the sample checks, tests and isolation ("decision"). Without the anchor all of it is "decision".
-STEP_BOUNDS_ANCHOR = "commanded accelerations and the model"
 FILE_RULES = [
     (r"thmb_model_gen", "model"),
     (r"thmb_model", "model"),
 ]
 ENTRIES = ("thmb_step", "thmb_note_cost", "thmb_init")
-MONITOR_SRC = Path(__file__).resolve().parents[1] / "firmware" / "core" / "thmb_monitor.c"
 
 
 def run(cmd, **kw) -> str:
@@ -171,24 +171,7 @@ class Image:
         return res
 
 
-def step_split_line(src: Path) -> int:
-    """Line of STEP_BOUNDS_ANCHOR inside thmb_step() in the monitor source (0 if not found)."""
-    try:
-        lines = src.read_text().splitlines()
-    except OSError:
-        return 0
-    in_step = False
-    for n, line in enumerate(lines, 1):
-        if line.startswith("thmb_status_t thmb_step("):
-            in_step = True
-        if in_step and STEP_BOUNDS_ANCHOR in line:
-            return n
-    return 0
-
-
-def group_of(func: str, srcfile: str, line: int = 0, split: int = 0) -> str:
-    if func == "thmb_step" and split and line >= split:
-        return "bounds"
+def group_of(func: str, srcfile: str) -> str:
     for rx, g in FUNC_RULES:
         if re.match(rx, func):
             return g
@@ -378,18 +361,12 @@ def summarize(prof: Profile, runs_meta: list, P: int):
                          "cycles": _mmm([c[2] + P * c[3] for c in cs])}
     # per-function breakdown (innermost inlined function), mean per step and in the worst step
     names = prof.img.inline_names(prof.pc_count.keys())
-    split = step_split_line(MONITOR_SRC)
-    res["step_split"] = {"anchor": STEP_BOUNDS_ANCHOR, "line": split}
-
     def attribute(pc):
-        fn, src, ln = names.get(pc, ("??", "", 0))
+        fn, src, _ln = names.get(pc, ("??", "", 0))
         if fn in ("??", ""):
             f = prof.img.func_of(pc)
             fn = f[2] if f else hex(pc)
-        g = group_of(fn, src, ln, split)
-        if fn == "thmb_step":
-            fn = "thmb_step (" + g + " part)"
-        return g, fn
+        return group_of(fn, src), fn
 
     func_tot = {}
     for pc, cnt in prof.pc_count.items():

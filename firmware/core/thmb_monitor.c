@@ -397,11 +397,11 @@ static trig_bound_t dft_bound(const float smp[NGRID * NGRID], const float cs[NGR
  *   entries 9..26  Coriolis coefficient G_l,jk (l major; jk = 00, 11, 22, 01, 02, 12) of N - g = sum G qd_j qd_k
  */
 /* Row l of Y times w. */
-static float row_dot(const float Y[THMB_NJ][THMB_NP], int l, const float w[THMB_NP])
+static float row_dot(const float row[THMB_NP], const float w[THMB_NP])
 {
     float acc = 0.0f;
     for (int j = 0; j < THMB_NP; j++) {
-        acc += Y[l][j] * w[j];
+        acc += row[j] * w[j];
     }
     return acc;
 }
@@ -420,7 +420,7 @@ static void model_samples_point(const float w[THMB_NP], const thmb_trig_t *t, in
     float qv[THMB_NJ][THMB_NJ];  /* qv[k][l] = G_l,kk = Q_l(e_k) */
     thmb_model_gen_regressor(t, zero3, zero3, Y);
     for (int l = 0; l < THMB_NJ; l++) {
-        g[l] = row_dot(Y, l, w);
+        g[l] = row_dot(Y[l], w);
         smp[6 + l][pt] = g[l];
     }
     for (int k = 0; k < THMB_NJ; k++) {
@@ -428,11 +428,11 @@ static void model_samples_point(const float w[THMB_NP], const thmb_trig_t *t, in
         e[k] = 1.0f;
         thmb_model_gen_regressor(t, zero3, e, Y);
         for (int l = 0; l < THMB_NJ; l++) {
-            col[k][l] = row_dot(Y, l, w) - g[l];
+            col[k][l] = row_dot(Y[l], w) - g[l];
         }
         thmb_model_gen_regressor(t, e, zero3, Y);
         for (int l = 0; l < THMB_NJ; l++) {
-            qv[k][l] = row_dot(Y, l, w) - g[l];
+            qv[k][l] = row_dot(Y[l], w) - g[l];
             smp[9 + (6 * l) + k][pt] = qv[k][l];
         }
     }
@@ -445,7 +445,7 @@ static void model_samples_point(const float w[THMB_NP], const thmb_trig_t *t, in
         e[pair_k[pr]] = 1.0f;
         thmb_model_gen_regressor(t, e, zero3, Y);
         for (int l = 0; l < THMB_NJ; l++) {
-            smp[9 + (6 * l) + 3 + pr][pt] = ((row_dot(Y, l, w) - g[l]) - qv[pair_j[pr]][l]) - qv[pair_k[pr]][l];
+            smp[9 + (6 * l) + 3 + pr][pt] = ((row_dot(Y[l], w) - g[l]) - qv[pair_j[pr]][l]) - qv[pair_k[pr]][l];
         }
     }
 }
@@ -753,34 +753,10 @@ thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
 
 /* ---- model evaluation (step and thmb_forcing_bound) ------------------------------------------------------------ */
 
-/*
- * X = M^(q)^-1 Y(q, qd, a) and M^-1 for p_est; u per mode. Inputs must be finite and within the model's ranges
- * (the caller checks). Cost: 4 libm trig, 74 + 26 FLOP model, LDL^T with 3 right-hand sides (56 FLOP, 3 div),
- * X (81 mul + 54 add), u (BOX: 27 abs, 27 mul, 24 add; PAPER_L2: 27 mul, 24 add, 3 sqrt). X may be NULL.
- */
-static thmb_status_t eval_model(const float p_est[THMB_NP], const float dp[THMB_NP], float dp_max, uint8_t mode,
-                                const float q[THMB_NJ], const float qd[THMB_NJ], const float a[THMB_NJ],
-                                float X[THMB_NJ][THMB_NP], float Minv[THMB_NJ][THMB_NJ], float u[THMB_NJ])
+/* u_i per mode from M^-1 and Y (and X when X is not NULL). BOX: 27 abs, 27 mul, 27 add; PAPER_L2: 3 sqrt. */
+static bool forcing_u(const float Minv[THMB_NJ][THMB_NJ], const float Y[THMB_NJ][THMB_NP], const float dp[THMB_NP],
+                      float dp_max, bool l2, float X[THMB_NJ][THMB_NP], float u[THMB_NJ])
 {
-    thmb_trig_t t;
-    thmb_status_t st = thmb_model_trig(q, &t);
-    if (st != THMB_OK) {
-        return st;
-    }
-    float Y[THMB_NJ][THMB_NP];
-    float M[THMB_NJ][THMB_NJ];
-    thmb_model_gen_regressor(&t, qd, a, Y);
-    thmb_model_gen_inertia(&t, p_est, M);
-    for (int r = 0; r < THMB_NJ; r++) {
-        for (int c = 0; c < THMB_NJ; c++) {
-            Minv[r][c] = (r == c) ? 1.0f : 0.0f;
-        }
-    }
-    st = thmb_ldlt3_solve((const float(*)[THMB_NJ])M, &Minv[0][0], THMB_NJ, NULL);
-    if (st != THMB_OK) {
-        return st;
-    }
-    const bool l2 = (mode == (uint8_t)THMB_BOUND_PAPER_L2);
     bool ok = true;
     for (int i = 0; i < THMB_NJ; i++) {
         const float m0 = Minv[i][0];
@@ -806,7 +782,65 @@ static thmb_status_t eval_model(const float p_est[THMB_NP], const float dp[THMB_
         u[i] = l2 ? (sqrtf(acc) * dp_max) : (acc * BND_UP);
         ok = ok && fin(u[i]);
     }
-    return ok ? THMB_OK : THMB_ERR_NONFINITE;
+    return ok;
+}
+
+/*
+ * X = M^(q)^-1 Y(q, qd, a) and M^-1 for p_est; u per mode. Inputs must be finite and within the model's ranges
+ * (the caller checks). Cost: 4 libm trig, 74 + 26 FLOP model, LDL^T with 3 right-hand sides (56 FLOP, 3 div),
+ * then forcing_u (BOX: X fused, 135 + 81 FLOP). X may be NULL.
+ */
+static thmb_status_t eval_model(const float p_est[THMB_NP], const float dp[THMB_NP], float dp_max, uint8_t mode,
+                                const float q[THMB_NJ], const float qd[THMB_NJ], const float a[THMB_NJ],
+                                float X[THMB_NJ][THMB_NP], float Minv[THMB_NJ][THMB_NJ], float u[THMB_NJ])
+{
+    thmb_trig_t t;
+    thmb_status_t st = thmb_model_trig(q, &t);
+    if (st != THMB_OK) {
+        return st;
+    }
+    float Y[THMB_NJ][THMB_NP];
+    float M[THMB_NJ][THMB_NJ];
+    thmb_model_gen_regressor(&t, qd, a, Y);
+    thmb_model_gen_inertia(&t, p_est, M);
+    for (int r = 0; r < THMB_NJ; r++) {
+        for (int c = 0; c < THMB_NJ; c++) {
+            Minv[r][c] = (r == c) ? 1.0f : 0.0f;
+        }
+    }
+    st = thmb_ldlt3_solve((const float(*)[THMB_NJ])M, &Minv[0][0], THMB_NJ, NULL);
+    if (st == THMB_OK) {
+        const bool ok = forcing_u((const float(*)[THMB_NJ])Minv, (const float(*)[THMB_NP])Y, dp, dp_max,
+                                  mode == (uint8_t)THMB_BOUND_PAPER_L2, X, u);
+        st = ok ? THMB_OK : THMB_ERR_NONFINITE;
+    }
+    return st;
+}
+
+/* Argument checks of thmb_forcing_bound(); the largest half-width in *dp_max. */
+static thmb_status_t forcing_args(const thmb_config_t *cfg, const float q[THMB_NJ], const float qd[THMB_NJ],
+                                  const float qdd[THMB_NJ], float *dp_max)
+{
+    if (!(all_finite(q, THMB_NJ) && all_finite(qd, THMB_NJ) && all_finite(qdd, THMB_NJ) &&
+          all_finite(cfg->p_est, THMB_NP) && all_finite(cfg->dp, THMB_NP))) {
+        return THMB_ERR_NONFINITE;
+    }
+    thmb_status_t st = THMB_OK;
+    float dpm = 0.0f;
+    for (int j = 0; j < THMB_NP; j++) {
+        dpm = maxf(dpm, cfg->dp[j]);
+        if ((cfg->dp[j] < 0.0f) || (fabsf(cfg->p_est[j]) > THMB_MODEL_P_MAX) || (cfg->dp[j] > THMB_MODEL_P_MAX)) {
+            st = THMB_ERR_RANGE;
+        }
+    }
+    for (int i = 0; i < THMB_NJ; i++) {
+        if ((fabsf(q[i]) > THMB_MODEL_Q_MAX) || (fabsf(qd[i]) > THMB_MODEL_QD_MAX) ||
+            (fabsf(qdd[i]) > THMB_MODEL_QDD_MAX)) {
+            st = THMB_ERR_RANGE;
+        }
+    }
+    *dp_max = dpm;
+    return st;
 }
 
 thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ], const float qd[THMB_NJ],
@@ -815,52 +849,27 @@ thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ
     if ((cfg == NULL) || (q == NULL) || (qd == NULL) || (qdd == NULL) || (u == NULL)) {
         return THMB_ERR_NULL;
     }
-    for (int i = 0; i < THMB_NJ; i++) {
-        u[i] = 0.0f;
-    }
     float Xl[THMB_NJ][THMB_NP] = {{0.0f}};
     float Minv[THMB_NJ][THMB_NJ];
-    thmb_status_t st = THMB_OK;
-    if (!(all_finite(q, THMB_NJ) && all_finite(qd, THMB_NJ) && all_finite(qdd, THMB_NJ) &&
-          all_finite(cfg->p_est, THMB_NP) && all_finite(cfg->dp, THMB_NP))) {
-        st = THMB_ERR_NONFINITE;
-    } else {
-        float dpm = 0.0f;
-        for (int j = 0; j < THMB_NP; j++) {
-            dpm = maxf(dpm, cfg->dp[j]);
-            if ((cfg->dp[j] < 0.0f) || (fabsf(cfg->p_est[j]) > THMB_MODEL_P_MAX) || (cfg->dp[j] > THMB_MODEL_P_MAX)) {
-                st = THMB_ERR_RANGE;
-            }
-        }
-        for (int i = 0; i < THMB_NJ; i++) {
-            if ((fabsf(q[i]) > THMB_MODEL_Q_MAX) || (fabsf(qd[i]) > THMB_MODEL_QD_MAX) ||
-                (fabsf(qdd[i]) > THMB_MODEL_QDD_MAX)) {
-                st = THMB_ERR_RANGE;
-            }
-        }
-        if (st == THMB_OK) {
-            st = eval_model(cfg->p_est, cfg->dp, dpm, cfg->mode, q, qd, qdd, Xl, Minv, u);
-        }
+    float dpm = 0.0f;
+    thmb_status_t st = forcing_args(cfg, q, qd, qdd, &dpm);
+    if (st == THMB_OK) {
+        st = eval_model(cfg->p_est, cfg->dp, dpm, cfg->mode, q, qd, qdd, Xl, Minv, u);
     }
-    if (st != THMB_OK) {
-        for (int i = 0; i < THMB_NJ; i++) {
+    for (int i = 0; i < THMB_NJ; i++) {
+        if (st != THMB_OK) {
             u[i] = 0.0f;
-            for (int j = 0; j < THMB_NP; j++) {
-                Xl[i][j] = 0.0f;
-            }
         }
-    }
-    if (X != NULL) {
-        for (int i = 0; i < THMB_NJ; i++) {
-            for (int j = 0; j < THMB_NP; j++) {
-                X[i][j] = Xl[i][j];
+        for (int j = 0; j < THMB_NP; j++) {
+            if (X != NULL) {
+                X[i][j] = (st == THMB_OK) ? Xl[i][j] : 0.0f;
             }
         }
     }
     return st;
 }
 
-/* ---- step: per-joint pieces ------------------------------------------------------------------------------------- */
+/* ---- step: tests ------------------------------------------------------------------------------------------------ */
 
 /* A ratio |stat| / bound kept as a fraction (compared by cross-multiplication: no division per test). */
 typedef struct {
@@ -881,53 +890,58 @@ static float frac_value(frac_t f)
     return fin(r) ? r : 1.0e30f;
 }
 
-/* Test of one statistic: |stat| <= bound. Keeps the largest ratio in *acc and returns true on an exceedance. */
-static bool test_exceeds(float stat, float bound, frac_t *acc)
+/* Everything one channel's tests produce in one step. */
+typedef struct {
+    frac_t r;       /* largest ratio of all tests of the channel */
+    frac_t r_iso;   /* largest ratio of its isolating tests */
+    float lo, hi;   /* intersection of the tests' residual intervals */
+    uint8_t tests;  /* THMB_TEST_* exceeded */
+    bool checked;
+    bool ex;        /* an isolating test exceeded */
+} chan_t;
+
+/* Evidence gathered by the tests of one joint in one step. */
+typedef struct {
+    chan_t enc, tach;
+    bool ex_joint; /* non-isolating (joint) evidence: envelope, window c_et, pair test */
+    bool trap_ok;  /* the encoder/tacho pair test ran and passed */
+} evidence_t;
+
+/* One joint's samples of this step. */
+typedef struct {
+    float qm, vm, qdes, vdes;
+    bool enc_ok, tach_ok;
+} jsample_t;
+
+/* |stat| <= bound on channel ch, interval centre +- bound on the residual scale; returns true on an exceedance. */
+static bool chan_test(chan_t *ch, float stat, float bound, float centre, uint8_t test_bit)
 {
     const frac_t x = {fabsf(stat), maxf(bound, FLT_MIN)};
-    frac_max(acc, x);
-    return !(fabsf(stat) <= bound);
+    frac_max(&ch->r, x);
+    ch->lo = maxf(ch->lo, centre - bound);
+    ch->hi = minf(ch->hi, centre + bound);
+    const bool ex = !(fabsf(stat) <= bound);
+    if (ex) {
+        ch->tests |= test_bit;
+    }
+    ch->checked = true;
+    return ex;
 }
 
-/* Residual interval accumulator: intersection of the tests' intervals; the first one if they do not overlap. */
-typedef struct {
-    float lo, hi;
-    float lo1, hi1;
-    bool any;
-} ival_t;
-
-static void ival_add(ival_t *iv, float centre, float half)
+static void chan_out(const chan_t *ch, thmb_channel_out_t *o)
 {
-    const float lo = centre - half;
-    const float hi = centre + half;
-    if (!iv->any) {
-        iv->lo = lo;
-        iv->hi = hi;
-        iv->lo1 = lo;
-        iv->hi1 = hi;
-        iv->any = true;
-    } else {
-        iv->lo = maxf(iv->lo, lo);
-        iv->hi = minf(iv->hi, hi);
+    o->checked = ch->checked;
+    o->tests = ch->tests;
+    o->ratio = ch->checked ? frac_value(ch->r) : 0.0f;
+    /* no test: [0, 0]; tests that disagree (only after an exceedance): the gap between them */
+    float lo = ch->checked ? minf(ch->lo, ch->hi) : 0.0f;
+    float hi = ch->checked ? maxf(ch->lo, ch->hi) : 0.0f;
+    if (!(fin(lo) && fin(hi))) {
+        lo = 0.0f;
+        hi = 0.0f;
     }
-}
-
-static void ival_out(const ival_t *iv, thmb_channel_out_t *ch)
-{
-    if (!iv->any) {
-        ch->lo = 0.0f;
-        ch->hi = 0.0f;
-    } else if (iv->lo <= iv->hi) {
-        ch->lo = finite_or0(iv->lo);
-        ch->hi = finite_or0(iv->hi);
-    } else {
-        ch->lo = finite_or0(iv->lo1);
-        ch->hi = finite_or0(iv->hi1);
-    }
-    if (!(ch->lo <= ch->hi)) {
-        ch->lo = 0.0f;
-        ch->hi = 0.0f;
-    }
+    o->lo = lo;
+    o->hi = hi;
 }
 
 static uint8_t classify(bool valid, float x, float limit, bool isolated)
@@ -957,14 +971,6 @@ static bool tach_isolated(uint8_t iso)
     return (iso == (uint8_t)THMB_ISO_TACHO) || (iso == (uint8_t)THMB_ISO_BOTH);
 }
 
-/* Evidence gathered by the tests of one joint in one step. */
-typedef struct {
-    bool enc_checked, tach_checked;
-    bool ex_enc, ex_tach, ex_joint; /* isolating encoder / tacho evidence, non-isolating joint evidence */
-    bool trap_ok;                   /* the encoder/tacho trapezoid pair test ran and passed */
-    frac_t r_enc, r_tach;           /* ratios of the isolating tests */
-} evidence_t;
-
 /* Restart all tests of a joint at the next sample (isolation is kept). */
 static void joint_restart(thmb_joint_state_t *js)
 {
@@ -979,245 +985,206 @@ static void joint_restart(thmb_joint_state_t *js)
     js->hist_joint = 0U;
 }
 
-/*
- * Tests of joint i at the new sample (q_m, qd_m accepted per enc_ok / tach_ok), against the state of the last
- * step. Updates the envelope and window states and the output channels; returns the evidence.
- */
-static evidence_t joint_tests(thmb_t *mon, int i, const thmb_input_t *in, bool enc_ok, bool tach_ok,
-                              thmb_joint_out_t *jo)
+/* FIXED mode: constant bounds on the measured errors (the test bed's baseline). */
+static void tests_fixed(const thmb_config_t *cfg, int i, const jsample_t *s, evidence_t *ev)
+{
+    if (s->enc_ok) {
+        ev->enc.ex = chan_test(&ev->enc, s->qdes - s->qm, cfg->fixed_pos[i], 0.0f, (uint8_t)THMB_TEST_FIXED);
+        ev->enc.r_iso = ev->enc.r;
+    }
+    if (s->tach_ok) {
+        ev->tach.ex = chan_test(&ev->tach, s->vdes - s->vm, cfg->fixed_vel[i], 0.0f, (uint8_t)THMB_TEST_FIXED);
+        ev->tach.r_iso = ev->tach.r;
+    }
+}
+
+/* Test 1 (one step ahead from the validated state of the last step) and the model-free pair test. */
+static void tests_step(const thmb_t *mon, int i, const jsample_t *s, float mq, float mv, evidence_t *ev)
 {
     const thmb_config_t *cfg = &mon->cfg;
-    thmb_joint_state_t *js = &mon->j[i];
-    const thmb_env_const_t *env = &mon->env[i];
-    evidence_t ev = {false, false, false, false, false, false, {0.0f, 1.0f}, {0.0f, 1.0f}};
+    const thmb_joint_state_t *js = &mon->j[i];
     const float dt = cfg->dt_s;
     const float dt2h = 0.5f * dt * dt;
     const float J = js->j_bound;
     const float eq = 0.5f * cfg->enc_res_rad[i];
     const float evn = cfg->tach_noise[i];
-    const float qm = in->q_enc[i];
-    const float vm = in->qd_tach[i];
-    const float qdes = in->q_des[i];
-    const float vdes = in->qd_des[i];
-    ival_t ie = {0.0f, 0.0f, 0.0f, 0.0f, false};
-    ival_t it = {0.0f, 0.0f, 0.0f, 0.0f, false};
-    frac_t re = {0.0f, 1.0f};
-    frac_t rt = {0.0f, 1.0f};
-    uint8_t te = 0U;
-    uint8_t tt = 0U;
-    const bool fixed = (cfg->mode == (uint8_t)THMB_BOUND_FIXED);
+    if (s->enc_ok) {
+        const float pred = (js->q_v + (dt * js->qd_v)) + (dt2h * js->v);
+        const float B = ((((eq + js->q_unc) + (dt * js->qd_unc)) + (dt2h * js->f_bound)) +
+                         ((J * dt * dt2h * (1.0f / 3.0f)) + mq)) * BND_UP;
+        ev->enc.ex = chan_test(&ev->enc, s->qm - pred, B, s->qdes - pred, (uint8_t)THMB_TEST_STEP);
+        ev->enc.r_iso = ev->enc.r;
+    }
+    if (s->tach_ok) {
+        const float pred = js->qd_v + (dt * js->v);
+        const float B = ((((evn + js->qd_unc) + (dt * js->f_bound)) + (J * dt2h)) + mv) * BND_UP;
+        ev->tach.ex = chan_test(&ev->tach, s->vm - pred, B, s->vdes - pred, (uint8_t)THMB_TEST_STEP);
+        ev->tach.r_iso = ev->tach.r;
+    }
+    if (s->enc_ok && s->tach_ok && js->prev_enc && js->prev_tach) {
+        /* encoder difference vs tacho trapezoid: no model; trapezoid remainder dt^3/12 |jerk| */
+        const float c = (s->qm - js->q_prev) - ((0.5f * dt) * (s->vm + js->qd_prev));
+        const float B = ((((2.0f * eq) + (dt * evn)) + (J * dt * dt2h * (1.0f / 6.0f))) + mq) * BND_UP;
+        const frac_t x = {fabsf(c), maxf(B, FLT_MIN)};
+        frac_max(&ev->enc.r, x);
+        if (!(fabsf(c) <= B)) {
+            ev->ex_joint = true;
+            ev->enc.tests |= (uint8_t)THMB_TEST_STEP;
+            ev->tach.tests |= (uint8_t)THMB_TEST_STEP;
+        } else {
+            ev->trap_ok = true;
+        }
+    }
+}
 
+/* Test 2: propagate the nominal error and the two P-norm deviation bounds by one step, then test. */
+static void tests_envelope(thmb_t *mon, int i, const jsample_t *s, float mq, float mv, evidence_t *ev)
+{
+    const thmb_config_t *cfg = &mon->cfg;
+    thmb_joint_state_t *js = &mon->j[i];
+    const thmb_env_const_t *env = &mon->env[i];
+    const float dt = cfg->dt_s;
+    const float dt2h = 0.5f * dt * dt;
+    const float J = js->j_bound;
+    const float dq = ((s->qdes - js->q_des) - (dt * js->qd_des)) - (dt2h * js->qdd_des);
+    const float dv = (s->vdes - js->qd_des) - (dt * js->qdd_des);
+    const float a1 = env->phi[0][0] * js->env_e;
+    const float a2 = env->phi[0][1] * js->env_ed;
+    const float b1 = env->phi[1][0] * js->env_e;
+    const float b2 = env->phi[1][1] * js->env_ed;
+    const float ne = (a1 + a2) + dq;
+    const float ned = (b1 + b2) + dv;
+    /* one step of the recursion: rounding of the nominal update, jerk remainder (dt^3/6, dt^2/2) J */
+    const float rq = RND * ((((fabsf(a1) + fabsf(a2)) + fabsf(s->qdes - js->q_des)) + fabsf(ne)) +
+                            (dt * (fabsf(js->qd_des) + (dt * fabsf(js->qdd_des)))));
+    const float rv = RND * ((((fabsf(b1) + fabsf(b2)) + fabsf(s->vdes - js->qd_des)) + fabsf(ned)) +
+                            (dt * fabsf(js->qdd_des)));
+    const float bq = (J * dt * dt2h * (1.0f / 3.0f)) + rq;
+    const float bv = (J * dt2h) + rv;
+    js->env_e = ne;
+    js->env_ed = ned;
+    js->env_be = ((env->pos.rho * js->env_be) + (env->pos.gam * js->d_bound)) + ((bq * env->pos.nq) + (bv * env->pos.nv));
+    js->env_bv = ((env->vel.rho * js->env_bv) + (env->vel.gam * js->d_bound)) + ((bq * env->vel.nq) + (bv * env->vel.nv));
+    if (!(fin(js->env_be) && fin(js->env_bv) && fin(ne) && fin(ned))) {
+        js->env_on = false;
+        return;
+    }
+    if (s->enc_ok) {
+        const float em = s->qdes - s->qm;
+        const float B = (((env->pos.proj * js->env_be) + (0.5f * cfg->enc_res_rad[i])) +
+                         ((RND * (fabsf(em) + fabsf(ne))) + mq)) * BND_UP;
+        ev->ex_joint = chan_test(&ev->enc, em - ne, B, ne, (uint8_t)THMB_TEST_ENVELOPE) || ev->ex_joint;
+    }
+    if (s->tach_ok) {
+        const float edm = s->vdes - s->vm;
+        const float B = (((env->vel.proj * js->env_bv) + cfg->tach_noise[i]) +
+                         ((RND * (fabsf(edm) + fabsf(ned))) + mv)) * BND_UP;
+        ev->ex_joint = chan_test(&ev->tach, edm - ned, B, ned, (uint8_t)THMB_TEST_ENVELOPE) || ev->ex_joint;
+    }
+}
+
+/* Test 3: the consistency window (both sensors accepted and healthy, the last tacho sample too). */
+static void tests_window(thmb_t *mon, int i, const jsample_t *s, float mq, float mv, evidence_t *ev)
+{
+    const thmb_config_t *cfg = &mon->cfg;
+    thmb_joint_state_t *js = &mon->j[i];
+    const float dt = cfg->dt_s;
+    const float dt2h = 0.5f * dt * dt;
+    const float J = js->j_bound;
+    const float eq = 0.5f * cfg->enc_res_rad[i];
+    const float evn = cfg->tach_noise[i];
+    js->win_n = (uint16_t)(js->win_n + 1U);
+    js->win_trap += (0.5f * dt) * (js->qd_prev + s->vm);
+    js->win_vint += dt * js->v;
+    js->win_fint += (dt * js->f_bound) + (J * dt2h);
+    js->win_rnd += FLT_EPSILON * ((fabsf(js->win_trap) + fabsf(js->win_vint)) + (dt * (fabsf(s->vm) + fabsf(js->v))));
+    const float n = (float)js->win_n;
+    const float cet = (s->qm - js->win_q0) - js->win_trap;
+    const float Bet = ((((2.0f * eq) + (n * dt * evn)) + (n * J * dt * dt2h * (1.0f / 6.0f))) +
+                       ((js->win_rnd + (RND * (fabsf(js->win_q0) + fabsf(js->win_trap)))) + mq)) * BND_UP;
+    const float ctm = (s->vm - js->win_qd0) - js->win_vint;
+    const float Btm = (((2.0f * evn) + js->win_fint) +
+                       ((js->win_rnd + (RND * (fabsf(js->win_qd0) + fabsf(js->win_vint)))) + mv)) * BND_UP;
+    /* c_et: joint evidence, reported on both channels; c_tm: isolating tacho evidence */
+    const frac_t x = {fabsf(cet), maxf(Bet, FLT_MIN)};
+    frac_max(&ev->tach.r, x);
+    if (chan_test(&ev->enc, cet, Bet, s->qdes - (js->win_q0 + js->win_trap), (uint8_t)THMB_TEST_WINDOW)) {
+        ev->ex_joint = true;
+        ev->tach.tests |= (uint8_t)THMB_TEST_WINDOW;
+    }
+    if (chan_test(&ev->tach, ctm, Btm, s->vdes - (js->win_qd0 + js->win_vint), (uint8_t)THMB_TEST_WINDOW)) {
+        ev->tach.ex = true;
+    }
+    const frac_t y = {fabsf(ctm), maxf(Btm, FLT_MIN)};
+    frac_max(&ev->tach.r_iso, y);
+    if (js->win_n >= cfg->window_steps) {
+        js->win_on = false; /* reopened at this sample */
+    }
+}
+
+/*
+ * Tests of joint i at the new samples, against the state of the last step. Updates the envelope and window
+ * states and the output channels; returns the evidence.
+ */
+static evidence_t joint_tests(thmb_t *mon, int i, const jsample_t *s, thmb_joint_out_t *jo)
+{
+    thmb_joint_state_t *js = &mon->j[i];
+    evidence_t ev;
+    chan_t *const ch[2] = {&ev.enc, &ev.tach};
+    for (int c = 0; c < 2; c++) {
+        ch[c]->r.n = 0.0f;
+        ch[c]->r.d = 1.0f;
+        ch[c]->r_iso.n = 0.0f;
+        ch[c]->r_iso.d = 1.0f;
+        ch[c]->lo = -FLT_MAX;
+        ch[c]->hi = FLT_MAX;
+        ch[c]->tests = 0U;
+        ch[c]->checked = false;
+        ch[c]->ex = false;
+    }
+    ev.ex_joint = false;
+    ev.trap_ok = false;
     if (!js->have_prev) {
         js->env_on = false;
         js->win_on = false;
-    } else if (fixed) {
-        if (enc_ok) {
-            const float em = qdes - qm;
-            ev.enc_checked = true;
-            if (test_exceeds(em, cfg->fixed_pos[i], &re)) {
-                te |= (uint8_t)THMB_TEST_FIXED;
-                ev.ex_enc = true;
-            }
-            ival_add(&ie, 0.0f, cfg->fixed_pos[i]);
-            ev.r_enc = re;
-        }
-        if (tach_ok) {
-            const float edm = vdes - vm;
-            ev.tach_checked = true;
-            if (test_exceeds(edm, cfg->fixed_vel[i], &rt)) {
-                tt |= (uint8_t)THMB_TEST_FIXED;
-                ev.ex_tach = true;
-            }
-            ival_add(&it, 0.0f, cfg->fixed_vel[i]);
-            ev.r_tach = rt;
-        }
+    } else if (mon->cfg.mode == (uint8_t)THMB_BOUND_FIXED) {
+        tests_fixed(&mon->cfg, i, s, &ev);
     } else {
-        const float F = js->f_bound;
-        /* rounding allowances of this joint's statistics (docs/method.md, "rounding"): velocity-like and
-         * position-like magnitudes, shared by the tests */
-        const float vm_s = tach_ok ? fabsf(vm) : 0.0f; /* a rejected sample may be NaN: never in a bound */
-        const float qm_s = enc_ok ? fabsf(qm) : 0.0f;
+        /* rounding allowances shared by the tests (docs/method.md, "rounding"); a rejected sample may be NaN and
+         * never enters a bound */
+        const float dt = mon->cfg.dt_s;
+        const float vm_s = s->tach_ok ? fabsf(s->vm) : 0.0f;
+        const float qm_s = s->enc_ok ? fabsf(s->qm) : 0.0f;
         const float mv = RND * (((vm_s + fabsf(js->qd_v)) + fabsf(js->qd_prev)) + (dt * fabsf(js->v)));
         const float mq = (RND * ((qm_s + fabsf(js->q_v)) + fabsf(js->q_prev))) + (dt * mv);
-        /* --- one-step tests from the validated state of the last step --- */
-        if (enc_ok) {
-            const float pred = (js->q_v + (dt * js->qd_v)) + (dt2h * js->v);
-            const float B = ((((eq + js->q_unc) + (dt * js->qd_unc)) + (dt2h * F)) + (J * dt * dt2h * (1.0f / 3.0f)) +
-                             mq) * BND_UP;
-            frac_t r1 = {0.0f, 1.0f};
-            ev.enc_checked = true;
-            if (test_exceeds(qm - pred, B, &r1)) {
-                te |= (uint8_t)THMB_TEST_STEP;
-                ev.ex_enc = true;
-            }
-            ev.r_enc = r1;
-            frac_max(&re, r1);
-            ival_add(&ie, qdes - pred, B);
-        }
-        if (tach_ok) {
-            const float pred = js->qd_v + (dt * js->v);
-            const float B = ((((evn + js->qd_unc) + (dt * F)) + (J * dt2h)) + mv) * BND_UP;
-            frac_t r1 = {0.0f, 1.0f};
-            ev.tach_checked = true;
-            if (test_exceeds(vm - pred, B, &r1)) {
-                tt |= (uint8_t)THMB_TEST_STEP;
-                ev.ex_tach = true;
-            }
-            ev.r_tach = r1;
-            frac_max(&rt, r1);
-            ival_add(&it, vdes - pred, B);
-        }
-        /* --- encoder / tacho trapezoid pair test (no model) --- */
-        if (enc_ok && tach_ok && js->prev_enc && js->prev_tach) {
-            const float c = (qm - js->q_prev) - ((0.5f * dt) * (vm + js->qd_prev));
-            const float B = ((((2.0f * eq) + (dt * evn)) + (J * dt * dt2h * (1.0f / 6.0f))) + mq) * BND_UP;
-            frac_t r1 = {0.0f, 1.0f};
-            if (test_exceeds(c, B, &r1)) {
-                ev.ex_joint = true;
-                te |= (uint8_t)THMB_TEST_STEP;
-                tt |= (uint8_t)THMB_TEST_STEP;
-            } else {
-                ev.trap_ok = true;
-            }
-            frac_max(&re, r1);
-        }
-        /* --- envelope: propagate the nominal error and the deviation bounds, then test --- */
+        tests_step(mon, i, s, mq, mv, &ev);
         if (js->env_on) {
-            const float dq = ((qdes - js->q_des) - (dt * js->qd_des)) - (dt2h * js->qdd_des);
-            const float dv = (vdes - js->qd_des) - (dt * js->qdd_des);
-            const float a1 = env->phi[0][0] * js->env_e;
-            const float a2 = env->phi[0][1] * js->env_ed;
-            const float b1 = env->phi[1][0] * js->env_e;
-            const float b2 = env->phi[1][1] * js->env_ed;
-            const float ne = (a1 + a2) + dq;
-            const float ned = (b1 + b2) + dv;
-            const float rq = RND * ((((fabsf(a1) + fabsf(a2)) + fabsf(qdes - js->q_des)) + (dt * fabsf(js->qd_des))) +
-                                    (dt2h * fabsf(js->qdd_des)) + fabsf(ne));
-            const float rv = RND * (((fabsf(b1) + fabsf(b2)) + fabsf(vdes - js->qd_des)) + (dt * fabsf(js->qdd_des)) +
-                                    fabsf(ned));
-            const float jq = J * dt * dt2h * (1.0f / 3.0f);
-            const float jv = J * dt2h;
-            js->env_e = ne;
-            js->env_ed = ned;
-            js->env_be = (env->pos.rho * js->env_be) + (env->pos.gam * js->d_bound) +
-                         (((jq + rq) * env->pos.nq) + ((jv + rv) * env->pos.nv));
-            js->env_bv = (env->vel.rho * js->env_bv) + (env->vel.gam * js->d_bound) +
-                         (((jq + rq) * env->vel.nq) + ((jv + rv) * env->vel.nv));
-            if (!(fin(js->env_be) && fin(js->env_bv) && fin(ne) && fin(ned))) {
-                js->env_on = false;
-            } else {
-                if (enc_ok) {
-                    const float em = qdes - qm;
-                    const float B = (((env->pos.proj * js->env_be) + eq) + ((RND * (fabsf(em) + fabsf(ne))) + mq)) *
-                                    BND_UP;
-                    frac_t r1 = {0.0f, 1.0f};
-                    if (test_exceeds(em - ne, B, &r1)) {
-                        te |= (uint8_t)THMB_TEST_ENVELOPE;
-                        ev.ex_joint = true;
-                    }
-                    frac_max(&re, r1);
-                    ival_add(&ie, ne, B);
-                }
-                if (tach_ok) {
-                    const float edm = vdes - vm;
-                    const float B = (((env->vel.proj * js->env_bv) + evn) + ((RND * (fabsf(edm) + fabsf(ned))) + mv)) *
-                                    BND_UP;
-                    frac_t r1 = {0.0f, 1.0f};
-                    if (test_exceeds(edm - ned, B, &r1)) {
-                        tt |= (uint8_t)THMB_TEST_ENVELOPE;
-                        ev.ex_joint = true;
-                    }
-                    frac_max(&rt, r1);
-                    ival_add(&it, ned, B);
-                }
-            }
+            tests_envelope(mon, i, s, mq, mv, &ev);
         }
-        /* --- consistency window (both sensors healthy and accepted) --- */
-        if (js->win_on && enc_ok && tach_ok && js->prev_tach) {
-            js->win_n = (uint16_t)(js->win_n + 1U);
-            js->win_trap += (0.5f * dt) * (js->qd_prev + vm);
-            js->win_vint += dt * js->v;
-            js->win_fint += (dt * F) + (J * dt2h);
-            js->win_rnd += FLT_EPSILON * ((fabsf(js->win_trap) + fabsf(js->win_vint)) + (dt * (fabsf(vm) + fabsf(js->v))));
-            const float n = (float)js->win_n;
-            const float cet = (qm - js->win_q0) - js->win_trap;
-            const float Bet = ((((2.0f * eq) + (n * dt * evn)) + (n * J * dt * dt2h * (1.0f / 6.0f))) + js->win_rnd +
-                               ((RND * (fabsf(js->win_q0) + fabsf(js->win_trap))) + mq)) * BND_UP;
-            const float ctm = (vm - js->win_qd0) - js->win_vint;
-            const float Btm = (((2.0f * evn) + js->win_fint) + js->win_rnd +
-                               ((RND * (fabsf(js->win_qd0) + fabsf(js->win_vint))) + mv)) * BND_UP;
-            frac_t r1 = {0.0f, 1.0f};
-            frac_t r2 = {0.0f, 1.0f};
-            if (test_exceeds(cet, Bet, &r1)) {
-                ev.ex_joint = true;
-                te |= (uint8_t)THMB_TEST_WINDOW;
-                tt |= (uint8_t)THMB_TEST_WINDOW;
-            }
-            if (test_exceeds(ctm, Btm, &r2)) {
-                ev.ex_tach = true;
-                tt |= (uint8_t)THMB_TEST_WINDOW;
-            }
-            frac_max(&ev.r_tach, r2);
-            frac_max(&re, r1);
-            frac_max(&rt, r1);
-            frac_max(&rt, r2);
-            ival_add(&ie, qdes - (js->win_q0 + js->win_trap), Bet);
-            ival_add(&it, vdes - (js->win_qd0 + js->win_vint), Btm);
-            if (js->win_n >= cfg->window_steps) {
-                js->win_on = false; /* reopened below at this sample */
-            }
+        if (js->win_on && s->enc_ok && s->tach_ok && js->prev_tach) {
+            tests_window(mon, i, s, mq, mv, &ev);
         } else {
             js->win_on = false;
         }
     }
-    jo->enc.checked = ev.enc_checked;
-    jo->tach.checked = ev.tach_checked;
-    jo->enc.tests = te;
-    jo->tach.tests = tt;
-    jo->enc.ratio = ev.enc_checked ? frac_value(re) : 0.0f;
-    jo->tach.ratio = ev.tach_checked ? frac_value(rt) : 0.0f;
-    ival_out(&ie, &jo->enc);
-    ival_out(&it, &jo->tach);
+    chan_out(&ev.enc, &jo->enc);
+    chan_out(&ev.tach, &jo->tach);
     return ev;
 }
 
-/* Persistence and isolation of joint i; returns true on a new isolation event. */
-static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev)
+/* ---- step: isolation and validated state --------------------------------------------------------------------------- */
+
+/* The isolation decision table (docs/method.md, "isolation"). */
+static uint8_t iso_decide(uint8_t iso0, bool fire_enc, bool fire_tach, bool fire_joint, const evidence_t *ev)
 {
-    thmb_joint_state_t *js = &mon->j[i];
-    const uint32_t mask = mon->pmask;
-    const uint32_t k = (uint32_t)mon->cfg.persist_k;
-    const uint8_t iso0 = js->isolation;
-    bool ex_enc = ev->ex_enc;
-    bool ex_tach = ev->ex_tach;
-    if (iso0 == (uint8_t)THMB_ISO_ENCODER) {
-        ex_tach = ex_tach || ev->ex_joint; /* the tacho is the only sensor left: any tacho exceedance counts */
-    }
-    if (iso0 == (uint8_t)THMB_ISO_TACHO) {
-        ex_enc = ex_enc || ev->ex_joint;
-    }
-    if (ev->enc_checked) {
-        js->hist_enc = ((js->hist_enc << 1U) | (ex_enc ? 1U : 0U)) & mask;
-    }
-    if (ev->tach_checked) {
-        js->hist_tach = ((js->hist_tach << 1U) | (ex_tach ? 1U : 0U)) & mask;
-    }
-    if (ev->enc_checked || ev->tach_checked) {
-        js->hist_joint = ((js->hist_joint << 1U) | (ev->ex_joint ? 1U : 0U)) & mask;
-    }
-    const bool fire_enc = ev->enc_checked && ex_enc && (popcount32(js->hist_enc) >= k);
-    const bool fire_tach = ev->tach_checked && ex_tach && (popcount32(js->hist_tach) >= k);
-    const bool fire_joint = ev->ex_joint && (popcount32(js->hist_joint) >= k);
     uint8_t iso = iso0;
-    switch (iso0) {
-    case (uint8_t)THMB_ISO_NONE:
-    case (uint8_t)THMB_ISO_PENDING:
+    if ((iso0 == (uint8_t)THMB_ISO_NONE) || (iso0 == (uint8_t)THMB_ISO_PENDING)) {
         if (fire_enc && fire_tach) {
+            const bool enc_larger = (ev->enc.r_iso.n * ev->tach.r_iso.d) >= (ev->tach.r_iso.n * ev->enc.r_iso.d);
             if (ev->trap_ok) {
                 iso = (uint8_t)THMB_ISO_PENDING; /* both sensors agree with each other, not with the model */
             } else {
-                iso = ((ev->r_enc.n * ev->r_tach.d) >= (ev->r_tach.n * ev->r_enc.d)) ? (uint8_t)THMB_ISO_ENCODER
-                                                                                      : (uint8_t)THMB_ISO_TACHO;
+                iso = enc_larger ? (uint8_t)THMB_ISO_ENCODER : (uint8_t)THMB_ISO_TACHO;
             }
         } else if (fire_enc) {
             iso = (uint8_t)THMB_ISO_ENCODER;
@@ -1228,17 +1195,39 @@ static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev)
         } else {
             iso = iso0;
         }
-        break;
-    case (uint8_t)THMB_ISO_ENCODER:
+    } else if (iso0 == (uint8_t)THMB_ISO_ENCODER) {
         iso = fire_tach ? (uint8_t)THMB_ISO_BOTH : iso0;
-        break;
-    case (uint8_t)THMB_ISO_TACHO:
+    } else if (iso0 == (uint8_t)THMB_ISO_TACHO) {
         iso = fire_enc ? (uint8_t)THMB_ISO_BOTH : iso0;
-        break;
-    default:
+    } else {
         iso = iso0;
-        break;
     }
+    return iso;
+}
+
+/* Persistence and isolation of joint i; returns true on a new isolation event. */
+static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev)
+{
+    thmb_joint_state_t *js = &mon->j[i];
+    const uint32_t mask = mon->pmask;
+    const uint32_t k = (uint32_t)mon->cfg.persist_k;
+    const uint8_t iso0 = js->isolation;
+    /* with one sensor isolated, the other is the only one left: any of its exceedances counts */
+    const bool ex_enc = ev->enc.ex || ((iso0 == (uint8_t)THMB_ISO_TACHO) && ev->ex_joint);
+    const bool ex_tach = ev->tach.ex || ((iso0 == (uint8_t)THMB_ISO_ENCODER) && ev->ex_joint);
+    if (ev->enc.checked) {
+        js->hist_enc = ((js->hist_enc << 1U) | (ex_enc ? 1U : 0U)) & mask;
+    }
+    if (ev->tach.checked) {
+        js->hist_tach = ((js->hist_tach << 1U) | (ex_tach ? 1U : 0U)) & mask;
+    }
+    if (ev->enc.checked || ev->tach.checked) {
+        js->hist_joint = ((js->hist_joint << 1U) | (ev->ex_joint ? 1U : 0U)) & mask;
+    }
+    const bool fire_enc = ev->enc.checked && ex_enc && (popcount32(js->hist_enc) >= k);
+    const bool fire_tach = ev->tach.checked && ex_tach && (popcount32(js->hist_tach) >= k);
+    const bool fire_joint = ev->ex_joint && (popcount32(js->hist_joint) >= k);
+    const uint8_t iso = iso_decide(iso0, fire_enc, fire_tach, fire_joint, ev);
     const bool event = (iso != iso0);
     if (event) {
         js->isolation = iso;
@@ -1251,112 +1240,108 @@ static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev)
     return event;
 }
 
+/* Substitute velocity: model propagation intersected with the model-aided encoder difference. */
+static void subst_velocity(const thmb_t *mon, int i, const jsample_t *s, bool enc_use, float *vv, float *vu)
+{
+    const thmb_config_t *cfg = &mon->cfg;
+    const thmb_joint_state_t *js = &mon->j[i];
+    const float dt = cfg->dt_s;
+    const float J = js->j_bound;
+    const float F = js->f_bound;
+    const float c1 = js->qd_v + (dt * js->v);
+    const float h1 = ((js->qd_unc + (dt * F)) + (J * 0.5f * dt * dt)) + (RND * (fabsf(c1) + (dt * fabsf(js->v))));
+    float lo = c1 - h1;
+    float hi = c1 + h1;
+    if (enc_use && js->prev_enc) {
+        const float inv_dt = mon->inv_dt;
+        const float c2 = ((s->qm - js->q_prev) * inv_dt) + (0.5f * dt * js->v);
+        const float h2 = ((((cfg->enc_res_rad[i] * inv_dt) + (0.5f * dt * F)) + (J * dt * dt * (1.0f / 3.0f))) +
+                          (RND * (fabsf(c2) + ((fabsf(s->qm) + fabsf(js->q_prev)) * inv_dt))));
+        const float lo2 = c2 - h2;
+        const float hi2 = c2 + h2;
+        if (maxf(lo, lo2) <= minf(hi, hi2)) {
+            lo = maxf(lo, lo2);
+            hi = minf(hi, hi2);
+        } else {
+            lo = lo2; /* the prediction is inconsistent with the encoder: keep the fresh information */
+            hi = hi2;
+        }
+    }
+    *vv = 0.5f * (lo + hi);
+    *vu = (0.5f * (hi - lo)) * BND_UP;
+}
+
 /*
  * Validated state of joint i at the new sample: the measurement when the sensor is usable, else a substitute
- * (trapezoid of the validated velocities for the position; model propagation intersected with the model-aided
- * encoder difference for the velocity). Also the controller's values.
+ * (trapezoid of the validated velocities for the position; subst_velocity() for the velocity). Also the
+ * controller's values.
  */
-static void joint_validate(thmb_t *mon, int i, const thmb_input_t *in, bool enc_use, bool tach_use, bool enc_raw,
+static void joint_validate(thmb_t *mon, int i, const jsample_t *s, bool enc_use, bool tach_use, bool enc_raw,
                            bool tach_raw)
 {
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
     const float dt = cfg->dt_s;
-    const float dt2h = 0.5f * dt * dt;
-    const float J = js->j_bound;
-    const float eq = 0.5f * cfg->enc_res_rad[i];
-    const float evn = cfg->tach_noise[i];
     const float big_q = UNC_BIG_Q(cfg, i);
     const float big_v = UNC_BIG_V(cfg, i);
     const bool prev = js->state_ok;
-    const float F = js->f_bound;
-    float qv = 0.0f;
-    float qu = 0.0f;
-    float vv = 0.0f;
-    float vu = 0.0f;
-    /* velocity */
+    float vv = s->vdes;
+    float vu = big_v;
     if (tach_use) {
-        vv = in->qd_tach[i];
-        vu = evn + (RND * fabsf(vv));
+        vv = s->vm;
+        vu = cfg->tach_noise[i] + (RND * fabsf(vv));
     } else if (prev) {
-        const float c1 = js->qd_v + (dt * js->v);
-        const float h1 = ((js->qd_unc + (dt * F)) + (J * dt2h)) + (RND * (fabsf(c1) + (dt * fabsf(js->v))));
-        float lo = c1 - h1;
-        float hi = c1 + h1;
-        if (enc_use && js->prev_enc) {
-            const float inv_dt = mon->inv_dt;
-            const float c2 = ((in->q_enc[i] - js->q_prev) * inv_dt) + (0.5f * dt * js->v);
-            const float h2 = ((((2.0f * eq) * inv_dt) + (0.5f * dt * F)) + (J * dt * dt * (1.0f / 3.0f))) +
-                             (RND * ((fabsf(c2) + ((fabsf(in->q_enc[i]) + fabsf(js->q_prev)) * inv_dt))));
-            const float lo2 = c2 - h2;
-            const float hi2 = c2 + h2;
-            if ((maxf(lo, lo2) <= minf(hi, hi2))) {
-                lo = maxf(lo, lo2);
-                hi = minf(hi, hi2);
-            } else {
-                lo = lo2; /* the prediction is inconsistent with the encoder: keep the fresh information */
-                hi = hi2;
-            }
-        }
-        vv = 0.5f * (lo + hi);
-        vu = (0.5f * (hi - lo)) * BND_UP;
+        subst_velocity(mon, i, s, enc_use, &vv, &vu);
     } else {
-        vv = in->qd_des[i];
-        vu = big_v;
+        /* unknown */
     }
-    /* position */
+    float qv = s->qdes;
+    float qu = big_q;
     if (enc_use) {
-        qv = in->q_enc[i];
-        qu = eq + (RND * fabsf(qv));
+        qv = s->qm;
+        qu = (0.5f * cfg->enc_res_rad[i]) + (RND * fabsf(qv));
     } else if (prev) {
+        /* trapezoid; rounding: one addition to q_v (eps/2 of the result) and the increment */
         qv = js->q_v + ((0.5f * dt) * (js->qd_v + vv));
-        /* rounding: one addition to q_v (eps/2 of the result) and the increment (3 ops on dt (|qd_v| + |vv|)) */
-        qu = ((js->q_unc + ((0.5f * dt) * (js->qd_unc + vu))) + (J * dt * dt2h * (1.0f / 6.0f)) +
+        qu = ((js->q_unc + ((0.5f * dt) * (js->qd_unc + vu))) + (js->j_bound * dt * dt * dt * (1.0f / 12.0f)) +
               (FLT_EPSILON * (fabsf(qv) + (dt * (fabsf(js->qd_v) + fabsf(vv)))))) * (1.0f + (4.0f * FLT_EPSILON));
     } else {
-        qv = in->q_des[i];
-        qu = big_q;
+        /* unknown */
     }
     /* keep everything finite and within "unknown" */
     if (!(fin(vv) && fin(vu)) || (vu >= big_v)) {
-        vv = fin(vv) ? vv : in->qd_des[i];
+        vv = fin(vv) ? vv : s->vdes;
         vu = big_v;
     }
     if (!(fin(qv) && fin(qu)) || (qu >= big_q)) {
-        qv = fin(qv) ? qv : in->q_des[i];
+        qv = fin(qv) ? qv : s->qdes;
         qu = big_q;
     }
-    vv = maxf(-big_v, minf(big_v, vv));
-    qv = maxf(-big_q, minf(big_q, qv));
-    js->q_v = qv;
+    js->qd_v = maxf(-big_v, minf(big_v, vv));
+    js->q_v = maxf(-big_q, minf(big_q, qv));
     js->q_unc = qu;
-    js->qd_v = vv;
     js->qd_unc = vu;
-    /* controller values */
+    /* controller values: validated (substitution) or the last raw samples that passed validation */
     if (enc_raw) {
-        js->q_hold = in->q_enc[i];
+        js->q_hold = s->qm;
     }
     if (tach_raw) {
-        js->qd_hold = in->qd_tach[i];
+        js->qd_hold = s->vm;
     }
-    if (enc_raw && tach_raw) {
-        js->have_hold = true;
-    }
-    if (cfg->substitution || !js->have_hold) {
-        js->q_c = qv;
-        js->qd_c = vv;
-    } else {
-        js->q_c = js->q_hold;
-        js->qd_c = js->qd_hold;
-    }
+    js->have_hold = js->have_hold || (enc_raw && tach_raw);
+    const bool use_v = cfg->substitution || !js->have_hold;
+    js->q_c = use_v ? js->q_v : js->q_hold;
+    js->qd_c = use_v ? js->qd_v : js->qd_hold;
 }
+
+/* ---- step: model bounds ------------------------------------------------------------------------------------------ */
 
 /*
  * Bound on |d qdd/dt| inside the coming step, per joint (docs/method.md, "jerk"). With the torque held,
  * M(q) dqdd/dt = -(dM/dt) qdd - dN/dt + d tau_u/dt; the model part is bounded with the Fourier derivative
  * constants over the state box the step can reach, assuming |qdd(t)| <= A_k = 1.02 |qdd(t_k+)|max + 0.1 on the
  * step; the assumption is then checked (a0_k + J_k dt < A_k), which makes it hold on the whole step by continuity.
- * Returns false when the check fails (the model then falls back). About 60 FLOP.
+ * Returns false when the check fails (the model then falls back). About 90 FLOP.
  */
 static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F[THMB_NJ],
                         const float Minv[THMB_NJ][THMB_NJ], float Jb[THMB_NJ])
@@ -1375,9 +1360,7 @@ static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F
         /* |qd| over the step: |qd(t_k)| <= |qd_c| + |qd_c - qd_v| + qd_unc, plus dt A */
         const float b = ((fabsf(js->qd_c) + fabsf(js->qd_c - js->qd_v)) + js->qd_unc) + (dt * A[k]);
         bmax = maxf(bmax, b);
-        if (k > 0) {
-            w23 = maxf(w23, b);
-        }
+        w23 = (k > 0) ? maxf(w23, b) : w23;
         amax = maxf(amax, A[k]);
     }
     float R[THMB_NJ];
@@ -1386,7 +1369,7 @@ static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F
         const float ma = ((s->dm[0] * A[0]) + (s->dm[1] * A[1])) + (s->dm[2] * A[2]);
         R[l] = (w23 * ((ma + s->dg) + (s->dgam * bmax * bmax))) + (2.0f * s->sgam * bmax * amax);
     }
-    /* true M^-1 = (I + E)^-1 M^-1(q_v): |x_i| <= w_i + eps/(1-eps) max w, with eps <= EPS_MAX bounded as for F */
+    /* true M^-1 = (I + E)^-1 M^-1(q_v): |x_i| <= w_i + eps/(1-eps) max w */
     float w[THMB_NJ];
     float wmax = 0.0f;
     for (int i = 0; i < THMB_NJ; i++) {
@@ -1398,6 +1381,121 @@ static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F
         Jb[i] = ((w[i] + (mon->eps_amp * wmax)) * BND_UP) + cfg->jerk_bound[i];
         ok = ok && fin(Jb[i]) && ((a0[i] + (Jb[i] * dt)) < A[i]) && (A[i] <= mon->a_guess);
     }
+    return ok;
+}
+
+/* Torque-level bounds of each row: sensor-induced torque error (section 4.3) plus unmodelled torque (4.4). */
+static void torque_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[THMB_NJ], float tl[THMB_NJ],
+                          float *qu23)
+{
+    const thmb_config_t *cfg = &mon->cfg;
+    const float dt = cfg->dt_s;
+    float vmax = 0.0f;
+    float dq23 = 0.0f;
+    float bmax = 0.0f;
+    float dvmax = 0.0f;
+    float epsv_max = 0.0f;
+    float qu = 0.0f;
+    for (int i = 0; i < THMB_NJ; i++) {
+        vmax = maxf(vmax, fabsf(v[i]));
+    }
+    /* a priori bound of |qdd| inside the step (checked in jerk_bounds) */
+    mon->a_guess = (1.05f * (vmax + mon->f_prev_max)) + 0.2f;
+    for (int i = 0; i < THMB_NJ; i++) {
+        const thmb_joint_state_t *js = &mon->j[i];
+        const float dqc = fabsf(js->q_c - js->q_v) + js->q_unc;
+        const float dvc = fabsf(js->qd_c - js->qd_v) + js->qd_unc;
+        if (i > 0) {
+            dq23 = maxf(dq23, dqc);
+            qu = maxf(qu, (js->q_unc + (dt * (fabsf(js->qd_v) + js->qd_unc))) + (dt * dt * mon->a_guess));
+        }
+        bmax = maxf(bmax, fabsf(js->qd_c) + dvc);
+        dvmax = maxf(dvmax, dvc);
+        epsv_max = maxf(epsv_max, epsv[i]);
+    }
+    const float bs = bmax + (dt * mon->a_guess);
+    for (int l = 0; l < THMB_NJ; l++) {
+        const thmb_sens_t *s = &mon->sens[l];
+        const float mv = ((s->dm[0] * (fabsf(v[0]) + epsv[0])) + (s->dm[1] * (fabsf(v[1]) + epsv[1]))) +
+                         (s->dm[2] * (fabsf(v[2]) + epsv[2]));
+        const float ts = ((dq23 * ((mv + s->dg) + (s->dgam * bmax * bmax))) + (2.0f * s->sgam * dvmax * bmax)) +
+                         (s->sdm_row * epsv_max);
+        tl[l] = ((ts + cfg->tau_margin[l]) + (cfg->tau_margin_acc[l] * mon->a_guess)) +
+                (cfg->tau_margin_vel2[l] * bs * bs);
+    }
+    *qu23 = qu;
+}
+
+/* F_i = z_i + eps/(1-eps) max z + eps_v,i (section 4.5); false when eps >= EPS_MAX. */
+static bool forcing_bounds(thmb_t *mon, const float Minv[THMB_NJ][THMB_NJ], const float u[THMB_NJ],
+                           const float tl[THMB_NJ], float qu23, const float epsv[THMB_NJ], float F[THMB_NJ])
+{
+    float zmax = 0.0f;
+    float eps = 0.0f;
+    float z[THMB_NJ];
+    for (int i = 0; i < THMB_NJ; i++) {
+        float w = 0.0f;
+        float e = 0.0f;
+        for (int l = 0; l < THMB_NJ; l++) {
+            const float a = fabsf(Minv[i][l]);
+            w += a * tl[l];
+            e += a * (mon->sens[l].sdm_row + (qu23 * mon->sens[l].dm_row));
+        }
+        z[i] = u[i] + w;
+        zmax = maxf(zmax, z[i]);
+        eps = maxf(eps, e);
+    }
+    eps = (eps * BND_UP) + 1.0e-5f;
+    if (!(eps < EPS_MAX)) {
+        return false;
+    }
+    const float amp = eps / (1.0f - eps);
+    mon->eps_amp = amp;
+    bool ok = true;
+    for (int i = 0; i < THMB_NJ; i++) {
+        F[i] = ((z[i] + (amp * zmax)) + epsv[i]) * BND_UP;
+        ok = ok && fin(F[i]);
+    }
+    return ok;
+}
+
+/* Commanded accelerations, the model at the validated state and all bounds of the coming step. */
+static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float epsv[THMB_NJ], float u[THMB_NJ],
+                       float F[THMB_NJ], float Jb[THMB_NJ])
+{
+    const thmb_config_t *cfg = &mon->cfg;
+    float q_v[THMB_NJ];
+    float qd_v[THMB_NJ];
+    bool ok = true;
+    for (int i = 0; i < THMB_NJ; i++) {
+        const thmb_joint_state_t *js = &mon->j[i];
+        q_v[i] = js->q_v;
+        qd_v[i] = js->qd_v;
+        v[i] = (in->qdd_des[i] + (cfg->kd[i] * (in->qd_des[i] - js->qd_c))) + (cfg->kp[i] * (in->q_des[i] - js->q_c));
+        epsv[i] = RND * ((fabsf(in->qdd_des[i]) + (cfg->kd[i] * (fabsf(in->qd_des[i]) + fabsf(js->qd_c)))) +
+                         (cfg->kp[i] * (fabsf(in->q_des[i]) + fabsf(js->q_c))));
+        ok = ok && (fabsf(v[i]) <= THMB_MODEL_QDD_MAX); /* also false for NaN */
+        u[i] = 0.0f;
+        F[i] = F_FALLBACK;
+        Jb[i] = J_FALLBACK;
+    }
+    float Minv[THMB_NJ][THMB_NJ];
+    ok = ok && (eval_model(cfg->p_est, cfg->dp, mon->dp_max, cfg->mode, q_v, qd_v, v, NULL, Minv, u) == THMB_OK);
+    if (ok) {
+        float tl[THMB_NJ];
+        float qu23 = 0.0f;
+        torque_bounds(mon, v, epsv, tl, &qu23);
+        ok = forcing_bounds(mon, (const float(*)[THMB_NJ])Minv, u, tl, qu23, epsv, F);
+        ok = ok && jerk_bounds(mon, v, F, (const float(*)[THMB_NJ])Minv, Jb);
+    }
+    if (!ok) {
+        for (int i = 0; i < THMB_NJ; i++) {
+            u[i] = 0.0f;
+            F[i] = F_FALLBACK;
+            Jb[i] = J_FALLBACK;
+        }
+    }
+    mon->f_prev_max = ok ? maxf(maxf(F[0], F[1]), F[2]) : 0.0f;
     return ok;
 }
 
@@ -1427,7 +1525,8 @@ static void fill_held(const thmb_t *mon, const thmb_input_t *in, thmb_output_t *
     out->flags = flags;
 }
 
-thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
+/* Argument, cycle-counter and desired-sample checks. THMB_OK: the step runs (*gap set on a counter jump). */
+static thmb_status_t step_admit(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out, bool *gap)
 {
     if ((mon == NULL) || (in == NULL) || (out == NULL)) {
         if (out != NULL) {
@@ -1440,8 +1539,6 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
         return THMB_ERR_NOT_INIT;
     }
     const thmb_config_t *cfg = &mon->cfg;
-    out->cycle = in->cycle;
-    /* cycle counter */
     if (mon->have_cycle && (in->cycle == mon->last_cycle)) {
         mon->diag.cycle_repeats++;
         *out = k_zero_out;
@@ -1449,13 +1546,13 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
         fill_held(mon, in, out);
         return THMB_ERR_CYCLE_REPEAT;
     }
-    const bool gap = mon->have_cycle && (in->cycle != (mon->last_cycle + 1U));
+    *gap = mon->have_cycle && (in->cycle != (mon->last_cycle + 1U));
     mon->last_cycle = in->cycle;
     mon->have_cycle = true;
-    /* desired sample */
-    bool des_ok = all_finite(in->q_des, THMB_NJ) && all_finite(in->qd_des, THMB_NJ) && all_finite(in->qdd_des, THMB_NJ);
-    for (int i = 0; (i < THMB_NJ) && des_ok; i++) {
-        des_ok = (fabsf(in->q_des[i]) <= cfg->q_limit[i]) && (fabsf(in->qd_des[i]) <= cfg->qd_limit[i]) &&
+    bool des_ok = true;
+    for (int i = 0; i < THMB_NJ; i++) {
+        /* NaN fails every comparison */
+        des_ok = des_ok && (fabsf(in->q_des[i]) <= cfg->q_limit[i]) && (fabsf(in->qd_des[i]) <= cfg->qd_limit[i]) &&
                  (fabsf(in->qdd_des[i]) <= cfg->qdd_limit[i]);
     }
     if (!des_ok) {
@@ -1468,6 +1565,115 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
         fill_held(mon, NULL, out);
         return THMB_ERR_DESIRED;
     }
+    return THMB_OK;
+}
+
+/* Joint i, first half: classify the samples, test, isolate, validate. Returns THMB_FLAG_* bits. */
+static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, thmb_joint_out_t *jo)
+{
+    const thmb_config_t *cfg = &mon->cfg;
+    thmb_joint_state_t *js = &mon->j[i];
+    uint32_t flags = 0U;
+    const uint8_t se = classify(in->enc_valid[i], in->q_enc[i], cfg->q_limit[i], enc_isolated(js->isolation));
+    const uint8_t stt = classify(in->tach_valid[i], in->qd_tach[i], cfg->qd_limit[i], tach_isolated(js->isolation));
+    const bool enc_raw = (se == (uint8_t)THMB_SAMPLE_OK) || (se == (uint8_t)THMB_SAMPLE_ISOLATED);
+    const bool tach_raw = (stt == (uint8_t)THMB_SAMPLE_OK) || (stt == (uint8_t)THMB_SAMPLE_ISOLATED);
+    const jsample_t s = {in->q_enc[i], in->qd_tach[i], in->q_des[i], in->qd_des[i], se == (uint8_t)THMB_SAMPLE_OK,
+                         stt == (uint8_t)THMB_SAMPLE_OK};
+    const uint8_t reasons[2] = {se, stt};
+    for (int c = 0; c < 2; c++) {
+        if (reasons[c] != (uint8_t)THMB_SAMPLE_OK) {
+            mon->diag.rejected[reasons[c]]++;
+            flags |= (reasons[c] != (uint8_t)THMB_SAMPLE_ISOLATED) ? (uint32_t)THMB_FLAG_SAMPLE_REJECTED : 0U;
+        }
+    }
+    jo->enc.sample = se;
+    jo->tach.sample = stt;
+    jo->enc.residual = enc_raw ? (s.qdes - s.qm) : 0.0f;
+    jo->tach.residual = tach_raw ? (s.vdes - s.vm) : 0.0f;
+
+    const evidence_t ev = joint_tests(mon, i, &s, jo);
+    if (joint_isolate(mon, i, &ev)) {
+        flags |= (uint32_t)THMB_FLAG_NEW_FAULT;
+        mon->diag.detections++;
+    }
+    /* a sample whose isolating test exceeded is not used for the validated state, even before persistence
+     * isolates its sensor (the next sample is then checked against the substitute) */
+    const bool enc_use = s.enc_ok && !enc_isolated(js->isolation) && !ev.enc.ex;
+    const bool tach_use = s.tach_ok && !tach_isolated(js->isolation) && !ev.tach.ex;
+    joint_validate(mon, i, &s, enc_use, tach_use, enc_raw, tach_raw);
+    if ((!enc_isolated(js->isolation) && !ev.enc.checked) || (!tach_isolated(js->isolation) && !ev.tach.checked)) {
+        flags |= (uint32_t)THMB_FLAG_NOT_CHECKED;
+    }
+    /* raw samples of this step for the pair test, the substitution and the window */
+    js->prev_enc = enc_use;
+    js->prev_tach = tach_use;
+    js->q_prev = enc_use ? s.qm : 0.0f;
+    js->qd_prev = tach_use ? s.vm : 0.0f;
+    return flags;
+}
+
+/* Joint i, second half: store the bounds for the next step, seed the envelope and the window, output. */
+static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, float v, float epsv, float u, float F,
+                                float Jb, bool model_ok, thmb_joint_out_t *jo)
+{
+    const thmb_config_t *cfg = &mon->cfg;
+    thmb_joint_state_t *js = &mon->j[i];
+    const thmb_env_const_t *env = &mon->env[i];
+    const bool known = (js->q_unc < UNC_BIG_Q(cfg, i)) && (js->qd_unc < UNC_BIG_V(cfg, i));
+    js->v = v;
+    js->f_bound = F;
+    js->j_bound = Jb;
+    js->d_bound = ((((cfg->kp[i] * (fabsf(js->q_c - js->q_v) + js->q_unc)) +
+                     (cfg->kd[i] * (fabsf(js->qd_c - js->qd_v) + js->qd_unc))) + F) + epsv) * BND_UP;
+    js->q_des = in->q_des[i];
+    js->qd_des = in->qd_des[i];
+    js->qdd_des = in->qdd_des[i];
+    js->state_ok = known;
+    js->have_prev = model_ok && known;
+    if (!js->have_prev) {
+        js->env_on = false;
+        js->win_on = false;
+    }
+    if (js->have_prev && !js->env_on) {
+        js->env_e = in->q_des[i] - js->q_v;
+        js->env_ed = in->qd_des[i] - js->qd_v;
+        js->env_be = (env->pos.nq * js->q_unc) + (env->pos.nv * js->qd_unc);
+        js->env_bv = (env->vel.nq * js->q_unc) + (env->vel.nv * js->qd_unc);
+        js->env_on = true;
+    }
+    if (js->have_prev && !js->win_on && js->prev_enc && js->prev_tach) {
+        js->win_q0 = in->q_enc[i];
+        js->win_qd0 = in->qd_tach[i];
+        js->win_trap = 0.0f;
+        js->win_vint = 0.0f;
+        js->win_fint = 0.0f;
+        js->win_rnd = 0.0f;
+        js->win_n = 0U;
+        js->win_on = true;
+    }
+    /* every value below is finite by construction (clamped, or checked in step_model) */
+    jo->q_valid = js->q_v;
+    jo->qd_valid = js->qd_v;
+    jo->q_unc = js->q_unc;
+    jo->qd_unc = js->qd_unc;
+    jo->u = u;
+    jo->f_bound = model_ok ? F : 0.0f;
+    jo->jerk = model_ok ? Jb : 0.0f;
+    jo->isolation = js->isolation;
+    jo->enc.fault = enc_isolated(js->isolation);
+    jo->tach.fault = tach_isolated(js->isolation);
+    return (jo->enc.fault || jo->tach.fault) ? (uint32_t)THMB_FLAG_FAULT_LATCHED : 0U;
+}
+
+thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
+{
+    bool gap = false;
+    const thmb_status_t st = step_admit(mon, in, out, &gap);
+    if (st != THMB_OK) {
+        return st;
+    }
+    out->cycle = in->cycle;
     uint32_t flags = 0U;
     if (gap) {
         mon->diag.cycle_gaps++;
@@ -1477,222 +1683,21 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
         }
     }
     mon->diag.steps++;
-
-    bool enc_ok[THMB_NJ];
-    bool tach_ok[THMB_NJ];
-    bool enc_raw[THMB_NJ];
-    bool tach_raw[THMB_NJ];
     for (int i = 0; i < THMB_NJ; i++) {
-        thmb_joint_state_t *js = &mon->j[i];
-        thmb_joint_out_t *jo = &out->joint[i];
-        const uint8_t se = classify(in->enc_valid[i], in->q_enc[i], cfg->q_limit[i], enc_isolated(js->isolation));
-        const uint8_t stt = classify(in->tach_valid[i], in->qd_tach[i], cfg->qd_limit[i], tach_isolated(js->isolation));
-        jo->enc.sample = se;
-        jo->tach.sample = stt;
-        enc_raw[i] = (se == (uint8_t)THMB_SAMPLE_OK) || (se == (uint8_t)THMB_SAMPLE_ISOLATED);
-        tach_raw[i] = (stt == (uint8_t)THMB_SAMPLE_OK) || (stt == (uint8_t)THMB_SAMPLE_ISOLATED);
-        enc_ok[i] = (se == (uint8_t)THMB_SAMPLE_OK);
-        tach_ok[i] = (stt == (uint8_t)THMB_SAMPLE_OK);
-        if (se != (uint8_t)THMB_SAMPLE_OK) {
-            mon->diag.rejected[se]++;
-            if (se != (uint8_t)THMB_SAMPLE_ISOLATED) {
-                flags |= (uint32_t)THMB_FLAG_SAMPLE_REJECTED;
-            }
-        }
-        if (stt != (uint8_t)THMB_SAMPLE_OK) {
-            mon->diag.rejected[stt]++;
-            if (stt != (uint8_t)THMB_SAMPLE_ISOLATED) {
-                flags |= (uint32_t)THMB_FLAG_SAMPLE_REJECTED;
-            }
-        }
-        jo->enc.residual = enc_raw[i] ? finite_or0(in->q_des[i] - in->q_enc[i]) : 0.0f;
-        jo->tach.residual = tach_raw[i] ? finite_or0(in->qd_des[i] - in->qd_tach[i]) : 0.0f;
-
-        const evidence_t ev = joint_tests(mon, i, in, enc_ok[i], tach_ok[i], jo);
-        if (joint_isolate(mon, i, &ev)) {
-            flags |= (uint32_t)THMB_FLAG_NEW_FAULT;
-            mon->diag.detections++;
-        }
-        /* a sample whose isolating test exceeded is not used for the validated state, even before persistence
-         * isolates its sensor (the next sample is then checked against the substitute) */
-        const bool enc_use = enc_ok[i] && !enc_isolated(js->isolation) && !ev.ex_enc;
-        const bool tach_use = tach_ok[i] && !tach_isolated(js->isolation) && !ev.ex_tach;
-        joint_validate(mon, i, in, enc_use, tach_use, enc_raw[i], tach_raw[i]);
-        if ((!enc_isolated(js->isolation) && !ev.enc_checked) || (!tach_isolated(js->isolation) && !ev.tach_checked)) {
-            flags |= (uint32_t)THMB_FLAG_NOT_CHECKED;
-        }
-        /* raw samples of this step for the pair test, the substitution and the window */
-        js->prev_enc = enc_use;
-        js->prev_tach = tach_use;
-        js->q_prev = enc_use ? in->q_enc[i] : 0.0f;
-        js->qd_prev = tach_use ? in->qd_tach[i] : 0.0f;
+        flags |= step_joint_front(mon, i, in, &out->joint[i]);
     }
-
-    /* commanded accelerations and the model at the validated state */
-    float q_v[THMB_NJ];
-    float qd_v[THMB_NJ];
     float v[THMB_NJ];
     float epsv[THMB_NJ];
-    for (int i = 0; i < THMB_NJ; i++) {
-        const thmb_joint_state_t *js = &mon->j[i];
-        q_v[i] = js->q_v;
-        qd_v[i] = js->qd_v;
-        const float eqc = in->q_des[i] - js->q_c;
-        const float evc = in->qd_des[i] - js->qd_c;
-        v[i] = (in->qdd_des[i] + (cfg->kd[i] * evc)) + (cfg->kp[i] * eqc);
-        epsv[i] = RND * ((fabsf(in->qdd_des[i]) + (cfg->kd[i] * (fabsf(in->qd_des[i]) + fabsf(js->qd_c)))) +
-                         (cfg->kp[i] * (fabsf(in->q_des[i]) + fabsf(js->q_c))));
-    }
-    float Minv[THMB_NJ][THMB_NJ];
-    float u[THMB_NJ] = {0.0f, 0.0f, 0.0f};
-    bool model_ok = true;
-    for (int i = 0; i < THMB_NJ; i++) {
-        model_ok = model_ok && fin(v[i]) && (fabsf(v[i]) <= THMB_MODEL_QDD_MAX) && (fabsf(qd_v[i]) <= THMB_MODEL_QD_MAX) &&
-                   (fabsf(q_v[i]) <= THMB_MODEL_Q_MAX);
-    }
-    if (model_ok) {
-        model_ok = (eval_model(cfg->p_est, cfg->dp, mon->dp_max, cfg->mode, q_v, qd_v, v, NULL, Minv, u) == THMB_OK);
-    }
-    float F[THMB_NJ] = {F_FALLBACK, F_FALLBACK, F_FALLBACK};
-    if (model_ok) {
-        /* sensor-induced torque error, eps = ||M^-1 (M - M^)||, forcing bounds (docs/method.md) */
-        float dq23 = 0.0f;
-        float qu23 = 0.0f;
-        float bmax = 0.0f;
-        float dvmax = 0.0f;
-        float epsv_max = 0.0f;
-        /* a priori bound of |qdd| inside the step for the in-step drift of q (verified in jerk_bounds) */
-        float vmax = 0.0f;
-        for (int i = 0; i < THMB_NJ; i++) {
-            vmax = maxf(vmax, fabsf(v[i]));
-        }
-        mon->a_guess = (1.05f * (vmax + mon->f_prev_max)) + 0.2f;
-        for (int i = 0; i < THMB_NJ; i++) {
-            const thmb_joint_state_t *js = &mon->j[i];
-            const float dqc = fabsf(js->q_c - js->q_v) + js->q_unc;
-            const float dvc = fabsf(js->qd_c - js->qd_v) + js->qd_unc;
-            if (i > 0) {
-                dq23 = maxf(dq23, dqc);
-                qu23 = maxf(qu23, (js->q_unc + (cfg->dt_s * (fabsf(js->qd_v) + js->qd_unc))) +
-                                      (cfg->dt_s * cfg->dt_s * mon->a_guess));
-            }
-            bmax = maxf(bmax, fabsf(js->qd_c) + dvc);
-            dvmax = maxf(dvmax, dvc);
-            epsv_max = maxf(epsv_max, epsv[i]);
-        }
-        float tl[THMB_NJ];
-        for (int l = 0; l < THMB_NJ; l++) {
-            const thmb_sens_t *s = &mon->sens[l];
-            float mv = 0.0f;
-            for (int k = 0; k < THMB_NJ; k++) {
-                mv += s->dm[k] * (fabsf(v[k]) + epsv[k]);
-            }
-            const float ts = (dq23 * ((mv + s->dg) + (s->dgam * bmax * bmax))) + (2.0f * s->sgam * dvmax * bmax) +
-                             (s->sdm_row * epsv_max);
-            /* unmodelled torque: constant + state-dependent part over the step (|qdd| <= a_guess, checked) */
-            const float bs = bmax + (cfg->dt_s * mon->a_guess);
-            tl[l] = (ts + cfg->tau_margin[l]) + (cfg->tau_margin_acc[l] * mon->a_guess) +
-                    (cfg->tau_margin_vel2[l] * bs * bs);
-        }
-        float zmax = 0.0f;
-        float eps = 0.0f;
-        float z[THMB_NJ];
-        for (int i = 0; i < THMB_NJ; i++) {
-            float w = 0.0f;
-            float e = 0.0f;
-            for (int l = 0; l < THMB_NJ; l++) {
-                const float a = fabsf(Minv[i][l]);
-                w += a * tl[l];
-                e += a * (mon->sens[l].sdm_row + (qu23 * mon->sens[l].dm_row));
-            }
-            z[i] = u[i] + w;
-            zmax = maxf(zmax, z[i]);
-            eps = maxf(eps, e);
-        }
-        eps = (eps * BND_UP) + 1.0e-5f;
-        if (!(eps < EPS_MAX)) {
-            model_ok = false;
-        } else {
-            const float amp = eps / (1.0f - eps);
-            mon->eps_amp = amp;
-            for (int i = 0; i < THMB_NJ; i++) {
-                F[i] = ((z[i] + (amp * zmax)) + epsv[i]) * BND_UP;
-                if (!fin(F[i])) {
-                    model_ok = false;
-                }
-            }
-        }
-    }
-    float Jb[THMB_NJ] = {J_FALLBACK, J_FALLBACK, J_FALLBACK};
-    if (model_ok) {
-        model_ok = jerk_bounds(mon, v, F, (const float(*)[THMB_NJ])Minv, Jb);
-    }
+    float u[THMB_NJ];
+    float F[THMB_NJ];
+    float Jb[THMB_NJ];
+    const bool model_ok = step_model(mon, in, v, epsv, u, F, Jb);
     if (!model_ok) {
         flags |= (uint32_t)THMB_FLAG_MODEL_FALLBACK;
         mon->diag.model_fallbacks++;
-        for (int i = 0; i < THMB_NJ; i++) {
-            F[i] = F_FALLBACK;
-            Jb[i] = J_FALLBACK;
-            u[i] = 0.0f;
-        }
     }
-
-    mon->f_prev_max = 0.0f;
-    if (model_ok) {
-        mon->f_prev_max = maxf(maxf(F[0], F[1]), F[2]);
-    }
-    /* per joint: store the bounds for the next step, seed the envelope and the window, output */
     for (int i = 0; i < THMB_NJ; i++) {
-        thmb_joint_state_t *js = &mon->j[i];
-        thmb_joint_out_t *jo = &out->joint[i];
-        const thmb_env_const_t *env = &mon->env[i];
-        const float big_q = UNC_BIG_Q(cfg, i);
-        const float big_v = UNC_BIG_V(cfg, i);
-        const bool known = (js->q_unc < big_q) && (js->qd_unc < big_v);
-        js->v = v[i];
-        js->f_bound = F[i];
-        js->j_bound = Jb[i];
-        js->d_bound = ((((cfg->kp[i] * (fabsf(js->q_c - js->q_v) + js->q_unc)) +
-                         (cfg->kd[i] * (fabsf(js->qd_c - js->qd_v) + js->qd_unc))) + F[i]) + epsv[i]) * BND_UP;
-        js->q_des = in->q_des[i];
-        js->qd_des = in->qd_des[i];
-        js->qdd_des = in->qdd_des[i];
-        js->state_ok = known;
-        js->have_prev = model_ok && known;
-        if (!js->have_prev) {
-            js->env_on = false;
-            js->win_on = false;
-        }
-        if (js->have_prev && !js->env_on) {
-            js->env_e = in->q_des[i] - js->q_v;
-            js->env_ed = in->qd_des[i] - js->qd_v;
-            js->env_be = (env->pos.nq * js->q_unc) + (env->pos.nv * js->qd_unc);
-            js->env_bv = (env->vel.nq * js->q_unc) + (env->vel.nv * js->qd_unc);
-            js->env_on = true;
-        }
-        if (js->have_prev && !js->win_on && js->prev_enc && js->prev_tach) {
-            js->win_q0 = in->q_enc[i];
-            js->win_qd0 = in->qd_tach[i];
-            js->win_trap = 0.0f;
-            js->win_vint = 0.0f;
-            js->win_fint = 0.0f;
-            js->win_rnd = 0.0f;
-            js->win_n = 0U;
-            js->win_on = true;
-        }
-        jo->q_valid = finite_or0(js->q_v);
-        jo->qd_valid = finite_or0(js->qd_v);
-        jo->q_unc = finite_or0(js->q_unc);
-        jo->qd_unc = finite_or0(js->qd_unc);
-        jo->u = finite_or0(u[i]);
-        jo->f_bound = model_ok ? finite_or0(F[i]) : 0.0f;
-        jo->jerk = model_ok ? finite_or0(Jb[i]) : 0.0f;
-        jo->isolation = js->isolation;
-        jo->enc.fault = enc_isolated(js->isolation);
-        jo->tach.fault = tach_isolated(js->isolation);
-        if (jo->enc.fault || jo->tach.fault) {
-            flags |= (uint32_t)THMB_FLAG_FAULT_LATCHED;
-        }
+        flags |= step_joint_back(mon, i, in, v[i], epsv[i], u[i], F[i], Jb[i], model_ok, &out->joint[i]);
     }
     out->flags = flags;
     return THMB_OK;

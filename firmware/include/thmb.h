@@ -74,9 +74,11 @@ typedef enum {
 } thmb_sample_t;
 
 /** Tests, as bits of thmb_channel_out_t.tests. */
-#define THMB_TEST_STEP 0x01U     /**< one-step-ahead test from the last validated state */
+#define THMB_TEST_STEP 0x01U     /**< one-step-ahead test from the last validated state (or the encoder/tacho
+                                       trapezoid pair test, set on both channels) */
 #define THMB_TEST_ENVELOPE 0x02U /**< accumulated closed-loop envelope since the last reset */
-#define THMB_TEST_WINDOW 0x04U   /**< encoder/tacho/model consistency over the current window */
+#define THMB_TEST_WINDOW 0x04U   /**< consistency over the current window: encoder vs integrated tacho (both
+                                       channels), tacho vs integrated commanded acceleration (tacho) */
 #define THMB_TEST_FIXED 0x08U    /**< FIXED-mode constant bound */
 
 /** Step flags, bits of thmb_output_t.flags. */
@@ -135,7 +137,9 @@ typedef struct {
 /** Result of one sensor channel (encoder: position error, tachometer: velocity error). */
 typedef struct {
     float residual;  /**< measured tracking error: q_des - q_enc [rad] or qd_des - qd_tach [rad/s] */
-    float lo, hi;    /**< interval the residual was checked against (intersection of the tests), same unit */
+    float lo, hi;    /**< interval the residual was checked against: intersection of the intervals of the tests
+                          that ran, same unit; [0, 0] when unchecked; if they do not intersect (possible only
+                          after an exceedance) the gap between them (lo <= hi always) */
     float ratio;     /**< largest |test statistic| / bound over the tests run (> 1: exceeded); 0 if unchecked */
     uint8_t tests;   /**< THMB_TEST_* bits of the tests that exceeded this step */
     uint8_t sample;  /**< thmb_sample_t */
@@ -262,7 +266,8 @@ void thmb_config_default(thmb_config_t *cfg);
 /**
  * Validates *cfg and initialises *mon. Returns THMB_OK or the THMB_ERR_CFG_* code of the first bad field
  * (checked in struct order), THMB_ERR_NULL. On error *mon is left uninitialised (thmb_step() refuses it).
- * O(1), no floating-point exceptions, runs the envelope design (a 2x2 Lyapunov solve per joint).
+ * O(1), no floating-point exceptions: the envelope design (693 closed-form 2x2 Lyapunov solves per joint) and the
+ * model constants (2,250 regressor evaluations on a 5x5 grid of q2, q3); about 7.7 M cycles on a Cortex-M4F.
  */
 thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg);
 
@@ -271,7 +276,8 @@ thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg);
  * THMB_ERR_NULL, THMB_ERR_NOT_INIT, THMB_ERR_CYCLE_REPEAT (input ignored, state unchanged) or THMB_ERR_DESIRED
  * (desired sample non-finite/out of range: no test this cycle, validated values held, the tests restart).
  * On any non-OK return *out still holds finite values and the rejection is counted.
- * O(1): one model evaluation (Y, M), one 3x3 LDL^T with 12 right-hand sides, and the tests.
+ * O(1): one model evaluation (Y, M), one 3x3 LDL^T (3 right-hand sides: M^-1), X = M^-1 Y, the bounds, the
+ * tests. Cost and stack: docs/method.md section 13.
  */
 thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out);
 
@@ -290,7 +296,9 @@ thmb_status_t thmb_get_diag(const thmb_t *mon, thmb_diag_t *diag);
 
 /**
  * Forcing bound of one state, exposed for tests and benchmarks: X = M^(q)^-1 Y(q, qd, qdd) for p_est and
- * u_i per the mode (BOX or PAPER_L2). X may be NULL. Returns model errors (THMB_ERR_NOT_SPD, ...).
+ * u_i per the mode (PAPER_L2; BOX for BOX and FIXED) [rad/s^2]. X may be NULL. Needs no thmb_init(). Returns
+ * THMB_ERR_NULL, THMB_ERR_NONFINITE, THMB_ERR_RANGE (an input beyond the model's limits, dp < 0),
+ * THMB_ERR_NOT_SPD; X and u are zeroed on error.
  */
 thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ], const float qd[THMB_NJ],
                                  const float qdd[THMB_NJ], float X[THMB_NJ][THMB_NP], float u[THMB_NJ]);

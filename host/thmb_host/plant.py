@@ -9,7 +9,8 @@ base z, base parameters exactly ``P_AKB + delta``. Optional joint friction (off 
 subtracted from the applied torque. Integration: classic RK4 with ``nsub`` (>= 4) equal sub-steps per control step,
 the torque held constant over the step. On request the exact intra-step jerk ``d qdd/dt = (dqdd/dq) qd +
 (dqdd/dqd) qdd`` (torque held) is evaluated at every sub-step point and at the step's end (forward directional
-difference, eps = 1e-7, error ~1e-6 relative) and its per-step maximum recorded, to check the monitor's ``jerk_bound`` assumption.
+difference, eps = 1e-7, error ~1e-6 relative) and its per-step maximum recorded, to check the monitor's jerk
+assumption (its per-step bound thmb_joint_out_t.jerk, which includes cfg.jerk_bound).
 
 Two interchangeable back ends run one closed-loop step (controller + plant + healthy sensors):
 

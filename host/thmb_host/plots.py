@@ -63,13 +63,19 @@ def _panel(ax, trace, ch, j, t_range=None, title=None, unit="rad", faults=None, 
     ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
 
 
-def fig1(trace, path, title=None) -> None:
-    """Paper Fig. 1 style: joint-1 tachometer bounds (dashed) vs velocity error (solid)."""
+def fig1(trace, path, title=None, zoom=(1.0, 1.05)) -> None:
+    """Paper Fig. 1 style: joint-1 tachometer bounds (dashed) vs velocity error (solid), whole run and a 50 ms
+    zoom (at 1 kHz the tachometer noise fills the full-run panel)."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    _panel(ax, trace, "tach", 0, unit="rad/s",
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    _panel(axes[0], trace, "tach", 0, unit="rad/s",
            title=title or f"Thresholds for joint 1 tachometer ({trace.mode.upper()})")
-    ax.legend(fontsize=7, loc="upper right")
+    t = trace.a["t"]
+    if len(t) and t[-1] < zoom[1]:
+        zoom = (max(0.0, t[-1] - (zoom[1] - zoom[0])), t[-1])
+    _panel(axes[1], trace, "tach", 0, t_range=zoom, unit="rad/s", title=f"zoom: {zoom[0]:.3f} .. {zoom[1]:.3f} s")
+    for ax in axes:
+        ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -52,7 +52,8 @@ class Trace:
                  "q_valid", "qd_valid", "q_unc", "qd_unc", "u", "f_bound", "jerk", "isolation")
     UNITS = {"t": "s", "q_des": "rad", "qd_des": "rad/s", "qdd_des": "rad/s^2", "q_true": "rad", "qd_true": "rad/s",
              "q_enc": "rad", "qd_tach": "rad/s", "e_true": "rad", "ed_true": "rad/s", "tau": "N*m",
-             "v_cmd": "rad/s^2", "jerk_true": "rad/s^3", "f_bound": "rad/s^2", "jerk": "rad/s^3", "enc_residual": "rad", "enc_lo": "rad", "enc_hi": "rad",
+             "v_cmd": "rad/s^2", "jerk_true": "rad/s^3", "f_bound": "rad/s^2", "jerk": "rad/s^3",
+             "enc_residual": "rad", "enc_lo": "rad", "enc_hi": "rad",
              "tach_residual": "rad/s", "tach_lo": "rad/s", "tach_hi": "rad/s", "q_valid": "rad", "qd_valid": "rad/s",
              "q_unc": "rad", "qd_unc": "rad/s", "u": "rad/s^2"}
 

@@ -27,7 +27,6 @@ import numpy as np
 
 from . import firmware as fw
 from . import plant as pl
-from .faults import Fault
 from .scenario import MODES, Scenario, ScenarioError, monitor_init_error
 from .sensors import Tachometer
 from .transport import INPUT_DTYPE, OUTPUT_DTYPE, InProcessTransport, MonitorInput, Transport

@@ -32,11 +32,13 @@ class RxModel:
         self.have_sync = self.open = self.have_closed = False
         self.got: set = set()
         self.closed: list = []      # (cycle, timed_out, missing kinds) of every closed cycle
+        self.snapshots: dict = {}   # cycle -> the counters when it closed (what its Status frame carries)
 
     def _close(self, timed_out: bool) -> None:
         miss = [k for k in KINDS[:3] if k not in self.got]
         self.counts["missing"] += len(miss)
         self.closed.append((self.cycle, timed_out, miss))
+        self.snapshots[self.cycle] = {r: v for r, v in self.counts.items() if r != "accepted"}
         self.open = False
         self.have_closed = True
         self.last_closed = self.cycle

@@ -46,14 +46,14 @@ def _have_vcan(ch: str) -> str | None:
 
 def pytest_configure(config):
     config.addinivalue_line("markers", "soak: long soak over vcan (make hil-soak)")
+    config.addinivalue_line("markers", "post: host-side checks of the bus runs' artifacts (after the guest)")
 
 
 def pytest_collection_modifyitems(config, items):
-    if config.getoption("-m") != "soak":
-        skip = pytest.mark.skip(reason="soak runs with `make hil-soak` (-m soak)")
-        for it in items:
-            if "soak" in it.keywords:
-                it.add_marker(skip)
+    mexpr = config.getoption("-m") or ""
+    for it in items:
+        if "soak" in it.keywords and "soak" not in mexpr:
+            it.add_marker(pytest.mark.skip(reason="soak runs with `make hil-soak` (-m soak)"))
 
 
 @pytest.fixture(scope="session")
@@ -84,16 +84,30 @@ def hil_out():
     return p
 
 
-@pytest.fixture(scope="session")
-def healthy_inputs():
-    """The monitor inputs of the paper's fault-free run (2000 cycles) and its monitor config."""
-    from thmb_host.runner import monitor_config, run_scenario
-    from thmb_host.scenario import load_scenario
+def reference(name: str, hil_out: Path) -> dict:
+    """The in-process reference of a scenario (test/hil/prepare.py): computed natively before the guest boots
+    (tools/hil.sh), or here when missing (a native vcan run without the script)."""
+    d = hil_out / "ref" / name
+    if not (d / "outputs.npy").exists():
+        import sys
 
-    s = load_scenario("paper-fault-free")
-    res = run_scenario(s, record_inputs=True, plots=False)
-    assert res.report["summary"]["false_alarm_count"] == 0
-    return res.inputs, monitor_config(s)
+        sys.path.insert(0, str(Path(__file__).parent))
+        from prepare import prepare
+
+        prepare(hil_out)
+    return {"inputs": np.load(d / "inputs.npy"), "outputs": np.load(d / "outputs.npy"),
+            "status": np.load(d / "status.npy"), "report": json.loads((d / "report.json").read_text()),
+            "config": json.loads((d / "config.json").read_text()), "dir": d}
+
+
+@pytest.fixture(scope="session")
+def healthy_inputs(hil_out):
+    """The monitor inputs of the paper's fault-free run (2000 cycles, as MonitorInput) and its monitor config."""
+    from thmb_host.transport import MonitorInput
+
+    ref = reference("paper-fault-free", hil_out)
+    assert ref["report"]["summary"]["false_alarm_count"] == 0
+    return [MonitorInput.from_record(r) for r in ref["inputs"]], ref["config"]
 
 
 def monitor_env() -> dict:
@@ -133,10 +147,28 @@ class Harness:
         self.link.send(can_id, data, fd=fd)
         return self.model.frame(can_id, data) if self.passes_filter(can_id) else None
 
+    def send_fast(self, can_id: int, data: bytes) -> str | None:
+        """As send(), through the bus's raw socket (a struct canfd_frame per write: ~10x cheaper under TCG)."""
+        import struct
+
+        frame = struct.pack("=IBB2x64s", can_id, len(data), 0x01, bytes(data))   # CANFD_BRS
+        for attempt in range(1000):
+            try:
+                self.link.bus.socket.send(frame)
+                break
+            except OSError as e:           # ENOBUFS: the queue is full for a moment
+                if e.errno not in (105, 11) or attempt == 999:
+                    raise
+                self.link.enobufs += 1
+                time.sleep(0.001)
+        self.link.frames_sent += 1
+        return self.model.frame(can_id, data) if self.passes_filter(can_id) else None
+
     def frames_of(self, inp):
         return dict(zip(F.HARNESS_FRAMES, self.fs.harness_frames(inp)))
 
-    def cycle(self, inp, drop=(), replace=None, before=(), after_sync=(), after=(), expect_answer=None):
+    def cycle(self, inp, drop=(), replace=None, before=(), after_sync=(), after=(), expect_answer=None,
+              timeout_s: float = 10.0):
         """One cycle: [before...] SYNC [after_sync...] Desired Encoder Tacho [after...], where ``drop`` names
         frames not sent and ``replace`` maps a name to the (id, data) sent instead."""
         fr = self.frames_of(inp)
@@ -157,7 +189,7 @@ class Harness:
         if not expect_answer:
             return None
         self.syncs_accepted += 1
-        a = self.link.wait_answer(int(inp.cycle), self.wait_s + 10.0)
+        a = self.link.wait_answer(int(inp.cycle), self.wait_s + timeout_s)
         assert a is not None, f"no Status for cycle {inp.cycle}: {self.proc.stderr_text()[-2000:]}"
         if self.model.open and self.model.cycle == int(inp.cycle):
             self.model.expire()             # the monitor closed it by its wait bound
@@ -169,7 +201,7 @@ class Harness:
         self.statuses.append(a)
         st = a.status
         got = a.counters
-        want = {r: v for r, v in self.model.counts.items() if r != "accepted"}
+        want = self.model.snapshots.get(a.cycle)       # the counters when the model closed that cycle
         assert got == want, f"cycle {a.cycle}: monitor counters {got}, model {want}"
         for j in (1, 2, 3):
             assert st[f"Isolation{j}"] == 0 and st[f"EncFault{j}"] == 0 and st[f"TachFault{j}"] == 0, \

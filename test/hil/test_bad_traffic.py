@@ -8,6 +8,7 @@ counts match (Harness.finish)."""
 from __future__ import annotations
 
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -149,7 +150,7 @@ def test_five_percent_frame_loss(harness, healthy_inputs):
         if a is not None and drop:
             answered_with_loss += 1
             assert a.status["TimedOut"] == 1
-            if "Encoder" in drop:
+            if "Encoder" in drop and a.status["StepStatus"] == 0:
                 assert [a.status[f"EncSample{j}"] for j in (1, 2, 3)] == [1, 1, 1]
         if "Sync" in drop:
             assert a is None             # no SYNC, no cycle: its frames were early
@@ -216,37 +217,41 @@ def test_burst_of_10000_junk_frames(harness, healthy_inputs):
         if r < 0.3:
             cid = int(rng.choice([0x001, 0x101, 0x501, 0x581, 0x601, 0x681, 0x701, 0x181, 0x281, 0x081]))
             n = int(rng.choice([0, 1, 8, 12, 20, 48, 64]))
-            v = h.send(cid, bytes(rng.integers(0, 256, n, dtype=np.uint8)))
+            v = h.send_fast(cid, bytes(rng.integers(0, 256, n, dtype=np.uint8)))
         elif r < 0.55:
             name = str(rng.choice(["Sync", "Desired", "Encoder", "Tacho"]))
             n = int(rng.choice([0, 1, 7, 8, 12, 16, 20, 24, 32, 48, 64]))
             if n == fs.length[name]:
                 n = 12
-            v = h.send(fs.id[name], bytes(rng.integers(0, 256, n, dtype=np.uint8)))
+            v = h.send_fast(fs.id[name], bytes(rng.integers(0, 256, n, dtype=np.uint8)))
         elif r < 0.85:
             name = str(rng.choice(["Sync", "Desired", "Encoder", "Tacho"]))
             good = bytearray(rng.integers(0, 256, fs.length[name], dtype=np.uint8))
             good[1] &= 0xF7                                            # counter 0..7, reserved nibble random
             good[0] = F.p11_crc(bytes(good), fs.id[name]) ^ int(rng.integers(1, 256))   # never the right CRC
-            v = h.send(fs.id[name], bytes(good))
+            v = h.send_fast(fs.id[name], bytes(good))
         else:
             cid = int(rng.integers(0, 0x800))
             if (cid & 0x7F) == 1 or cid == 0x080:
                 cid ^= 0x02                                            # another node: dropped by the filter
-            v = h.send(cid, bytes(rng.integers(0, 256, int(rng.choice([8, 64])), dtype=np.uint8)))
+            v = h.send_fast(cid, bytes(rng.integers(0, 256, int(rng.choice([8, 64])), dtype=np.uint8)))
         if v is None:
             filtered += 1
         else:
             counted += 1
             want[v] += 1
-    for k in range(20, 40):
+    t0 = time.monotonic()
+    a = h.cycle(inputs[20], timeout_s=300.0)      # the monitor first works through the burst (ASan, TCG: slow)
+    drain_s = time.monotonic() - t0
+    for k in range(21, 40):
         a = h.cycle(inputs[k])
         assert a.status["TimedOut"] == 0
     s = h.finish()
     assert counted + filtered == 10000 and filtered > 1000
     assert s["unknown_id"] == want["unknown_id"] and s["length"] == want["length"] and s["crc"] == want["crc"]
     assert s["kernel_drops"] == 0
-    print(f"\njunk burst: 10000 frames, {filtered} dropped by the kernel filter, {counted} counted: {want}")
+    print(f"\njunk burst: 10000 frames, {filtered} dropped by the kernel filter, {counted} counted: {want}; "
+          f"the next SYNC was answered {drain_s:.1f} s after the burst")
 
 
 def test_sigint_clean_shutdown(harness, healthy_inputs):

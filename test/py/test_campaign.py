@@ -1,8 +1,6 @@
 """Campaigns: deterministic for a seed, parallel == serial, summary table, bisection of the detectable size."""
 import json
 
-import pytest
-
 from thmb_host import campaign as cp
 
 

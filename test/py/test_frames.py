@@ -405,3 +405,42 @@ def test_rx_model_agrees_with_c_receiver(L):
     assert {r: cnt[i] for i, r in enumerate(codes)} == model.counts
     assert sum(cnt[:11]) == n_frames
     assert all(model.counts[r] > 0 for r in codes)                   # every reason was exercised
+
+
+def test_monitor_exit_codes(tmp_path):
+    """thmb-monitor's documented exit status: 2 usage, 3 configuration (with the thmb_status_name), 4 socket."""
+    import socket
+    import subprocess
+
+    from thmb_host.can_transport import default_monitor_path
+
+    exe = default_monitor_path()
+    if not exe.exists():
+        pytest.skip(f"{exe} not built (make thmb-monitor)")
+
+    def run(*args):
+        p = subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=20)
+        return p.returncode, p.stderr
+
+    assert run()[0] == 2
+    assert run("--can")[0] == 2
+    assert run("--can", "vcan0", "--node", "0")[0] == 2
+    assert run("--can", "vcan0", "--wait-us", "x")[0] == 2
+    assert run("--can", "vcan0", "--bogus", "1")[0] == 2
+    rc, out = run("--help")
+    assert rc == 0
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[monitor]\nkq = 1\n")
+    rc, err = run("--can", "vcan0", "--config", str(bad))
+    assert rc == 3 and "unknown key 'kq'" in err and ":2:" in err
+    dt = tmp_path / "dt.toml"
+    dt.write_text("[monitor]\ndt_s = 1.0\n")
+    rc, err = run("--can", "vcan0", "--config", str(dt))
+    assert rc == 3 and "THMB_ERR_CFG_DT" in err
+    assert run("--can", "vcan0", "--config", str(tmp_path / "missing.toml"))[0] == 3
+    try:
+        socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW).close()
+        rc, err = run("--can", "nosuchcan0")          # SocketCAN present: no such interface
+    except OSError:
+        rc, err = run("--can", "vcan0")               # this kernel has no SocketCAN at all
+    assert rc == 4, err

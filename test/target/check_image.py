@@ -583,6 +583,9 @@ def cmd_test(a, res: Results) -> None:
     hs = re.search(r"sizeof_thmb_t=(\d+)", m4["H"] or "")
     res.check("sizeof(thmb_t) on the M4 (image) equals the probe", bool(hs) and int(hs.group(1)) ==
               s["types"]["thmb_t"], hs.group(0) if hs else "no H line")
+    src = re.search(r"source=(.*)$", m4["H"] or "")
+    res.check("canned inputs recorded from the harness's closed loop (paper scenarios)",
+              bool(src) and src.group(1).startswith("harness runner"), src.group(1) if src else "no H line")
     nsteps = len(host["O"])
     res.check("host reference ran", host["E"] == "E status=0" and nsteps > 0, f"{nsteps} steps")
     res.check("same number of steps on M4 and host", len(m4["O"]) == nsteps, f"{len(m4['O'])} vs {nsteps}")

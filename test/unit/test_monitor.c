@@ -1217,6 +1217,60 @@ static void test_fuzz_like(void **state)
     assert_int_equal(new_faults_invalid, 0U);
 }
 
+
+/* Magnitudes of the bounds at the defaults (docs/method.md section 11): synthetic ideal plant, paper sine. */
+static void test_magnitudes(void **state)
+{
+    (void)state;
+    const float kds[2] = {40.0f, 10.0f};
+    for (int g = 0; g < 2; g++) {
+        thmb_config_t c;
+        thmb_config_default(&c);
+        for (int i = 0; i < 3; i++) {
+            c.kd[i] = kds[g];
+        }
+        sim_t s;
+        sim_init(&s, &c);
+        assert_int_equal(thmb_init(&g_mon, &c), THMB_OK);
+        double mx[3][7];
+        memset(mx, 0, sizeof(mx));
+        for (uint32_t k = 0; k < 3000U; k++) {
+            thmb_input_t in;
+            thmb_output_t out;
+            sim_sense(&s, &in);
+            assert_int_equal(thmb_step(&g_mon, &in, &out), THMB_OK);
+            for (int i = 0; (i < 3) && (k > 2500U); i++) {
+                const thmb_joint_state_t *js = &g_mon.j[i];
+                const double dt = 1e-3;
+                const double v[7] = {
+                    0.5 * c.enc_res_rad[i] + js->q_unc + dt * js->qd_unc + 0.5 * dt * dt * js->f_bound +
+                        js->j_bound * dt * dt * dt / 6.0,
+                    c.tach_noise[i] + js->qd_unc + dt * js->f_bound + 0.5 * js->j_bound * dt * dt,
+                    (double)g_mon.env[i].pos.proj * js->env_be + 0.5 * c.enc_res_rad[i],
+                    (double)g_mon.env[i].vel.proj * js->env_bv + c.tach_noise[i],
+                    out.joint[i].u, out.joint[i].f_bound, out.joint[i].jerk};
+                for (int z = 0; z < 7; z++) {
+                    mx[i][z] = fmax(mx[i][z], v[z]);
+                }
+            }
+            sim_advance(&s, &in, &out);
+        }
+        static const char *const nm[7] = {"one-step B_q [rad]", "one-step B_v [rad/s]", "envelope pos [rad]",
+                                          "envelope vel [rad/s]", "u (BOX) [rad/s^2]", "F [rad/s^2]",
+                                          "J [rad/s^3]"};
+        printf("    Kd %.0f, worst over t in (2.5, 3] s (joints 1, 2, 3):\n", (double)kds[g]);
+        for (int z = 0; z < 7; z++) {
+            printf("      %-22s %.3e %.3e %.3e\n", nm[z], mx[0][z], mx[1][z], mx[2][z]);
+        }
+        for (int i = 0; i < 3; i++) {
+            assert_true(mx[i][0] < 1.2e-4);  /* two half-LSBs dominate */
+            assert_true(mx[i][1] < 1.3e-3);  /* two noise bounds dominate */
+            assert_true(mx[i][5] > mx[i][4]); /* F contains u */
+            assert_true(mx[i][6] >= (double)c.jerk_bound[i]);
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1225,6 +1279,7 @@ int main(void)
         cmocka_unit_test(test_envelope_constants),
         cmocka_unit_test(test_box_equals_vertices),
         cmocka_unit_test(test_model_constants),
+        cmocka_unit_test(test_magnitudes),
         cmocka_unit_test(test_fault_free_no_alarm),
         cmocka_unit_test(test_paper_stuck_encoder),
         cmocka_unit_test(test_abrupt_faults_isolated),

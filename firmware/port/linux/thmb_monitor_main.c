@@ -2,7 +2,7 @@
  * thmb_monitor_main.c - thmb-monitor: the thmb monitor as a SocketCAN (CAN FD) process.
  *
  *   thmb-monitor --can IFACE [--config FILE] [--node N] [--wait-us N] [--budget-ns N]
- *                [--heartbeat-ms N] [--quiet]
+ *                [--heartbeat-ms N] [--telemetry-every N] [--quiet]
  *
  *   --can IFACE       CAN interface (vcan0, can0, ...); must be up with mtu 72 (CAN FD)
  *   --config FILE     thmb_config_t from the [monitor] table of FILE (thmb_config_file.h); default: the
@@ -12,6 +12,9 @@
  *   --budget-ns N     step cost budget [ns] (thmb_config_t.budget_cycles on Linux; 0 = off, the default, or
  *                     the config file's value when this option is not given)
  *   --heartbeat-ms N  heartbeat period (default 100; 0 = only boot-up and stop)
+ *   --telemetry-every N  send the three Telemetry frames for every N-th cycle only (default 1 = every cycle;
+ *                     0 = never): on a real bus at 1 kHz the full answer needs CAN FD with an 8 Mbit/s data
+ *                     phase (docs/frames.md, "Bus load"); the lock-step harness transport needs N = 1
  *   --quiet           no per-event log lines on stderr (the summary is still printed)
  *
  * Behaviour (docs/hil.md): a raw CAN_RAW socket with CAN FD frames and kernel filters (SYNC and every COB-ID
@@ -82,6 +85,7 @@ typedef struct {
     unsigned long budget_ns;
     bool budget_given;
     unsigned long heartbeat_ms;
+    unsigned long telemetry_every;
     bool quiet;
 } options_t;
 
@@ -95,6 +99,7 @@ typedef struct {
     uint64_t emcy_out;         /* EMCY frames sent */
     uint64_t tx_range_errors;  /* cycles where thmb_tx_cycle() left a frame out */
     uint64_t tx_drops;         /* frames not sent after the bounded retry */
+    uint64_t tel_skipped;      /* Telemetry frames left out by --telemetry-every */
     uint64_t kernel_drops;     /* frames the kernel dropped (socket queue full, SO_RXQ_OVFL) */
     uint64_t bad_reads;        /* reads that were not a CAN/CAN FD frame */
     uint64_t socket_errors;    /* receive errors */
@@ -103,7 +108,7 @@ typedef struct {
 static void usage(FILE *f)
 {
     fprintf(f, "usage: thmb-monitor --can IFACE [--config FILE] [--node N] [--wait-us N] [--budget-ns N]\n"
-               "                    [--heartbeat-ms N] [--quiet]\n"
+               "                    [--heartbeat-ms N] [--telemetry-every N] [--quiet]\n"
                "exit status: 0 clean shutdown, 2 usage, 3 configuration error, 4 socket error\n");
 }
 
@@ -128,6 +133,7 @@ static int parse_args(int argc, char **argv, options_t *o)
     o->node = 1U;
     o->wait_us = 800UL;
     o->heartbeat_ms = 100UL;
+    o->telemetry_every = 1UL;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = (i + 1 < argc) ? argv[i + 1] : NULL;
@@ -165,6 +171,11 @@ static int parse_args(int argc, char **argv, options_t *o)
         } else if (strcmp(a, "--heartbeat-ms") == 0) {
             if (!parse_ulong(v, 0UL, 600000UL, &o->heartbeat_ms)) {
                 fprintf(stderr, "thmb-monitor: --heartbeat-ms must be 0..600000, got '%s'\n", v);
+                return -1;
+            }
+        } else if (strcmp(a, "--telemetry-every") == 0) {
+            if (!parse_ulong(v, 0UL, 1000000UL, &o->telemetry_every)) {
+                fprintf(stderr, "thmb-monitor: --telemetry-every must be 0..1000000, got '%s'\n", v);
                 return -1;
             }
         } else {
@@ -288,6 +299,7 @@ typedef struct {
     thmb_tx_t tx;
     stats_t st;
     int64_t wait_ns;  /* --wait-us */
+    uint32_t telemetry_every; /* --telemetry-every */
     int64_t deadline; /* when the open cycle expires (CLOCK_MONOTONIC ns) */
     bool quiet;
 } app_t;
@@ -314,7 +326,13 @@ static void do_cycle(app_t *a, const thmb_rx_cycle_t *c)
     if (thmb_tx_cycle(&a->tx, st, &out, c, counters, &diag, frames, &n) != THMB_OK) {
         a->st.tx_range_errors++;
     }
+    const bool tel = (a->telemetry_every != 0U) && ((c->in.cycle % a->telemetry_every) == 0U);
     for (uint32_t i = 0U; i < n; i++) {
+        const uint32_t fn = frames[i].id & ~THMB_CAN_NODE_MASK;
+        if (!tel && ((fn == 0x280U) || (fn == 0x380U) || (fn == 0x480U))) {
+            a->st.tel_skipped++;
+            continue;
+        }
         if (send_frame(a->fd, &frames[i])) {
             a->st.frames_out++;
             a->st.emcy_out += ((frames[i].id & ~THMB_CAN_NODE_MASK) == THMB_CAN_SYNC_ID) ? 1U : 0U;
@@ -417,9 +435,9 @@ static void print_summary(const app_t *a)
         printf(" %s=%" PRIu32, name, c[r]);
     }
     printf(" kernel_drops=%" PRIu64 " bad_reads=%" PRIu64 " tx_drops=%" PRIu64 " tx_range_errors=%" PRIu64
-           " socket_errors=%" PRIu64 " cost_worst_ns=%" PRIu32 " overruns=%" PRIu32 "\n",
-           a->st.kernel_drops, a->st.bad_reads, a->st.tx_drops, a->st.tx_range_errors, a->st.socket_errors,
-           d.cost_worst, d.overruns);
+           " telemetry_skipped=%" PRIu64 " socket_errors=%" PRIu64 " cost_worst_ns=%" PRIu32 " overruns=%" PRIu32 "\n",
+           a->st.kernel_drops, a->st.bad_reads, a->st.tx_drops, a->st.tx_range_errors, a->st.tel_skipped,
+           a->st.socket_errors, d.cost_worst, d.overruns);
     (void)fflush(stdout);
 }
 
@@ -495,6 +513,7 @@ int main(int argc, char **argv)
             o.node, o.wait_us, cfg.budget_cycles, (unsigned)cfg.mode);
 
     a->wait_ns = (int64_t)o.wait_us * 1000LL;
+    a->telemetry_every = (uint32_t)o.telemetry_every;
     const int64_t hb_ns = (int64_t)o.heartbeat_ms * 1000000LL;
     int64_t next_hb = now_ns() + hb_ns;
     uint32_t errors = 0U;
