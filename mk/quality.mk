@@ -198,10 +198,12 @@ $(Q)/tidy/%.ok: firmware/%.c $(Q_TIDY_DEPS)
 	  echo "clang-tidy: $< FAILED"; exit 1; fi
 
 # ---- build matrix ----------------------------------------------------------------------------------------
-# Every firmware source (the generated codec included) with each compiler x word size x C standard, with the
-# project warnings and -Werror; then the soak and the fuzz replay linked and run as 32-bit programs.
+# Every firmware source (the generated codec and the Linux port included; the Cortex-M4 port is built by
+# mk/target.mk with arm-none-eabi-gcc) with each compiler x word size x C standard, with the project warnings
+# and -Werror; then the soak and the fuzz replay linked and run as 32-bit programs.
 Q_MATRIX := gcc-m64-c99 gcc-m32-c99 clang-m64-c99 clang-m32-c99 gcc-m32-c11 clang-m64-c11
-Q_MATRIX_OBJS := $(foreach m,$(Q_MATRIX),$(patsubst firmware/%.c,$(Q)/matrix/$(m)/%.o,$(Q_FW_SRCS)))
+Q_MATRIX_SRCS := $(Q_FW_SRCS) $(Q_LINUX_SRCS)
+Q_MATRIX_OBJS := $(foreach m,$(Q_MATRIX),$(patsubst firmware/%.c,$(Q)/matrix/$(m)/%.o,$(Q_MATRIX_SRCS)))
 Q_M32_SOAK := $(if $(Q_HAVE_MONITOR),$(Q)/matrix/soak-m32)
 Q_M32_REPLAY := $(if $(Q_HAVE_MONITOR),$(Q)/matrix/replay-step-m32)
 q_cc = $(word 1,$(subst -, ,$(1)))
@@ -212,7 +214,7 @@ define Q_MATRIX_RULE
 $(Q)/matrix/$(1)/%.o: firmware/%.c $(Q_HEADERS)
 	@mkdir -p $$(dir $$@)
 	@$(call q_cc,$(1)) $(call q_std,$(1)) $(call q_arch,$(1)) $(filter-out $(CSTD),$(CFLAGS_CORE)) -Ifirmware/core \
-	  -Ifirmware/can -c $$< -o $$@ || { echo "build-matrix: $(1): $$< FAILED"; exit 1; }
+	  -Ifirmware/can -I$(Q_LINUX_PORT) -c $$< -o $$@ || { echo "build-matrix: $(1): $$< FAILED"; exit 1; }
 endef
 $(foreach m,$(Q_MATRIX),$(eval $(call Q_MATRIX_RULE,$(m))))
 
@@ -234,7 +236,7 @@ build-matrix:
 	  $(Q_M32_SOAK) --cycles 20000 --quiet | tail -1 || exit 1; \
 	  $(Q_M32_REPLAY) fuzz_step-m32 test/fuzz/corpus/fuzz_step || exit 1; \
 	else echo "build-matrix: 32-bit soak SKIPPED: firmware/core/thmb_monitor.c does not exist yet"; fi; \
-	echo "=== build-matrix: $(words $(Q_FW_SRCS)) firmware files x $(words $(Q_MATRIX)) configurations" \
+	echo "=== build-matrix: $(words $(Q_MATRIX_SRCS)) firmware files x $(words $(Q_MATRIX)) configurations" \
 	  "($(Q_MATRIX)) built with -Werror"
 
 .PHONY: build-matrix-objs
@@ -368,7 +370,7 @@ coverage: $(SETUP_STAMP) $(COV_UNIT_BINS)
 # ---- soak -------------------------------------------------------------------------------------------------
 SOAK_CYCLES ?= 1000000
 SOAK_SEED ?= 1
-SOAK_VG_CYCLES ?= 20000
+SOAK_VG_CYCLES ?= 100000
 SOAK_FLAGS :=
 SOAK_BIN := $(Q)/soak
 # Heap calls of the core are counted by wrapping malloc & co at link time (soak.c).

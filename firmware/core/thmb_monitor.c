@@ -31,7 +31,7 @@
  * sum of magnitudes dominates (docs/method.md, "rounding"). */
 #define RND (8.0f * FLT_EPSILON)
 /* Relative inflation of a computed sum of non-negative bound terms (covers its own rounding). */
-#define BND_UP (1.0f + 16.0f * FLT_EPSILON)
+#define BND_UP (1.0f + (16.0f * FLT_EPSILON))
 
 #define EPS_MAX 0.5f          /* largest accepted ||M^-1 (M - M^)||_inf; above it the model falls back */
 #define UNC_BIG_Q(cfg_, i_) (2.0f * (cfg_)->q_limit[(i_)])   /* "unknown" position uncertainty */
@@ -57,10 +57,18 @@
  * each angle exactly (the inertia, Coriolis and gravity terms of a 3-R arm are of that degree). */
 #define NGRID 5
 #define NENT 27 /* 6 inertia entries + 3 gravity + 3 x 6 Coriolis coefficients per parameter set */
-
-static const thmb_output_t k_zero_out;
+#define INV_NGRID2 0.04f /* 1 / (NGRID * NGRID), exact enough: the DFT pad covers its rounding */
 
 /* ---- small helpers ----------------------------------------------------------------------------------------- */
+
+/* Matrices wrapped in structs: a const pointer to the struct gives a read-only array without a cast (C99). */
+typedef struct {
+    float a[THMB_NJ][THMB_NJ];
+} mat3_t;
+
+typedef struct {
+    float a[THMB_NJ][THMB_NP];
+} mat39_t;
 
 static bool fin(float x)
 {
@@ -217,13 +225,14 @@ static bool pnorm_candidate(const float A[2][2], float r, float qs, float qc, fl
         return false;
     }
     const float w22 = sqrtf(r22);
+    /* normalised so that W11 = 1 (the bound is invariant to a scale of P) */
     const float s = 1.0f / w11;
     const float W11 = 1.0f;
     const float W12 = w12 * s;
     const float W22 = w22 * s;
-    const float iW11 = 1.0f / W11;
+    const float iW11 = 1.0f;
     const float iW22 = 1.0f / W22;
-    const float iW12 = -W12 * iW11 * iW22;
+    const float iW12 = -W12 * iW22;
     /* Mt = W As W^-1 */
     const float t11 = (W11 * as11) + (W12 * as21);
     const float t12 = (W11 * as12) + (W12 * as22);
@@ -353,8 +362,8 @@ static float dft_mag(const float smp[NGRID * NGRID], const float cs[NGRID], cons
         re += smp[p] * cs[k];
         im -= smp[p] * sn[k];
     }
-    re *= (1.0f / (float)(NGRID * NGRID));
-    im *= (1.0f / (float)(NGRID * NGRID));
+    re *= INV_NGRID2;
+    im *= INV_NGRID2;
     *re_out = re;
     return sqrtf((re * re) + (im * im));
 }
@@ -372,10 +381,10 @@ static trig_bound_t dft_bound(const float smp[NGRID * NGRID], const float cs[NGR
         float re = 0.0f;
         const float mag = dft_mag(smp, cs, sn, mi, ni, &re);
         /* |m|, |n| of the frequencies -2..2 */
-        const int am = (mi > 2) ? (NGRID - mi) : mi;
-        const int an = (ni > 2) ? (NGRID - ni) : ni;
+        const int am = ((mi > 2) ? (NGRID - mi) : mi);
+        const int an = ((ni > 2) ? (NGRID - ni) : ni);
         tb.s += mag;
-        tb.d += (float)(am + an) * mag;
+        tb.d += ((float)am + (float)an) * mag;
         if (c == 0) {
             tb.c00 = re;
         } else {
@@ -517,6 +526,21 @@ static void model_accumulate(const float w[THMB_NP], float scale, float smp[NENT
     }
 }
 
+static void acc_zero(model_acc_t *acc)
+{
+    for (int l = 0; l < THMB_NJ; l++) {
+        for (int k = 0; k < THMB_NJ; k++) {
+            acc->dm[l][k] = 0.0f;
+            acc->sm[l][k] = 0.0f;
+            acc->cm[l][k] = 0.0f;
+            acc->hm[l][k] = 0.0f;
+        }
+        acc->dg[l] = 0.0f;
+        acc->dgam[l] = 0.0f;
+        acc->sgam[l] = 0.0f;
+    }
+}
+
 static void trig_tables(float cs[NGRID], float sn[NGRID])
 {
     for (int a = 0; a < NGRID; a++) {
@@ -533,7 +557,7 @@ static thmb_status_t model_constants_est(const thmb_config_t *cfg, model_acc_t *
     float cs[NGRID];
     float sn[NGRID];
     trig_tables(cs, sn);
-    *acc = (model_acc_t){{{0.0f}}, {{0.0f}}, {{0.0f}}, {{0.0f}}, {0.0f}, {0.0f}, {0.0f}};
+    acc_zero(acc);
     model_accumulate(cfg->p_est, 1.0f, smp, cs, sn, acc);
     acc->cm[2][2] += thmb_model_ia3; /* constant: changes no derivative */
     float lo = FLT_MAX;
@@ -561,7 +585,8 @@ static float model_constants_box(const thmb_config_t *cfg, model_acc_t *acc, flo
     float cs[NGRID];
     float sn[NGRID];
     trig_tables(cs, sn);
-    model_acc_t box = {{{0.0f}}, {{0.0f}}, {{0.0f}}, {{0.0f}}, {0.0f}, {0.0f}, {0.0f}};
+    model_acc_t box;
+    acc_zero(&box);
     for (int j = 0; j < THMB_NP; j++) {
         if (cfg->dp[j] > 0.0f) {
             float e[THMB_NP] = {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
@@ -705,7 +730,11 @@ static void init_build(thmb_t *mon, const thmb_config_t *cfg, const model_acc_t 
     mon->dp_max = dpm;
     mon->inv_dt = 1.0f / cfg->dt_s;
     mon->lambda_lo = lambda_lo;
-    mon->pmask = (cfg->persist_n >= 32U) ? 0xFFFFFFFFU : ((1U << cfg->persist_n) - 1U);
+    uint32_t mask = 0U;
+    for (uint32_t b = 0U; b < (uint32_t)cfg->persist_n; b++) {
+        mask = (mask << 1U) | 1U;
+    }
+    mon->pmask = mask;
     const thmb_diag_t zd = {0U, {0U, 0U, 0U, 0U, 0U}, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U};
     mon->diag = zd;
     for (int i = 0; i < THMB_NJ; i++) {
@@ -754,20 +783,21 @@ thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
 /* ---- model evaluation (step and thmb_forcing_bound) ------------------------------------------------------------ */
 
 /* u_i per mode from M^-1 and Y (and X when X is not NULL). BOX: 27 abs, 27 mul, 27 add; PAPER_L2: 3 sqrt. */
-static bool forcing_u(const float Minv[THMB_NJ][THMB_NJ], const float Y[THMB_NJ][THMB_NP], const float dp[THMB_NP],
-                      float dp_max, bool l2, float X[THMB_NJ][THMB_NP], float u[THMB_NJ])
+static bool forcing_u(const mat3_t *Minv, const mat39_t *Yw, const float dp[THMB_NP], float dp_max, bool l2,
+                      mat39_t *X, float u[THMB_NJ])
 {
+    const float(*const Y)[THMB_NP] = Yw->a;
     bool ok = true;
     for (int i = 0; i < THMB_NJ; i++) {
-        const float m0 = Minv[i][0];
-        const float m1 = Minv[i][1];
-        const float m2 = Minv[i][2];
+        const float m0 = Minv->a[i][0];
+        const float m1 = Minv->a[i][1];
+        const float m2 = Minv->a[i][2];
         float acc = 0.0f;
         if (X != NULL) {
             for (int j = 0; j < THMB_NP; j++) {
                 const float x = ((m0 * Y[0][j]) + (m1 * Y[1][j])) + (m2 * Y[2][j]);
-                X[i][j] = x;
-                acc += l2 ? (x * x) : (fabsf(x) * dp[j]);
+                X->a[i][j] = x;
+                acc += (l2 ? (x * x) : (fabsf(x) * dp[j]));
             }
         } else if (l2) {
             for (int j = 0; j < THMB_NP; j++) {
@@ -779,7 +809,7 @@ static bool forcing_u(const float Minv[THMB_NJ][THMB_NJ], const float Y[THMB_NJ]
                 acc += fabsf(((m0 * Y[0][j]) + (m1 * Y[1][j])) + (m2 * Y[2][j])) * dp[j];
             }
         }
-        u[i] = l2 ? (sqrtf(acc) * dp_max) : (acc * BND_UP);
+        u[i] = (l2 ? (sqrtf(acc) * dp_max) : (acc * BND_UP));
         ok = ok && fin(u[i]);
     }
     return ok;
@@ -791,27 +821,27 @@ static bool forcing_u(const float Minv[THMB_NJ][THMB_NJ], const float Y[THMB_NJ]
  * then forcing_u (BOX: X fused, 135 + 81 FLOP). X may be NULL.
  */
 static thmb_status_t eval_model(const float p_est[THMB_NP], const float dp[THMB_NP], float dp_max, uint8_t mode,
-                                const float q[THMB_NJ], const float qd[THMB_NJ], const float a[THMB_NJ],
-                                float X[THMB_NJ][THMB_NP], float Minv[THMB_NJ][THMB_NJ], float u[THMB_NJ])
+                                const float q[THMB_NJ], const float qd[THMB_NJ], const float a[THMB_NJ], mat39_t *X,
+                                mat3_t *Minv, float u[THMB_NJ])
 {
     thmb_trig_t t;
     thmb_status_t st = thmb_model_trig(q, &t);
     if (st != THMB_OK) {
         return st;
     }
-    float Y[THMB_NJ][THMB_NP];
-    float M[THMB_NJ][THMB_NJ];
-    thmb_model_gen_regressor(&t, qd, a, Y);
-    thmb_model_gen_inertia(&t, p_est, M);
+    mat39_t Y;
+    mat3_t M;
+    thmb_model_gen_regressor(&t, qd, a, Y.a);
+    thmb_model_gen_inertia(&t, p_est, M.a);
     for (int r = 0; r < THMB_NJ; r++) {
         for (int c = 0; c < THMB_NJ; c++) {
-            Minv[r][c] = (r == c) ? 1.0f : 0.0f;
+            Minv->a[r][c] = (r == c) ? 1.0f : 0.0f;
         }
     }
-    st = thmb_ldlt3_solve((const float(*)[THMB_NJ])M, &Minv[0][0], THMB_NJ, NULL);
+    const mat3_t *const Mc = &M;
+    st = thmb_ldlt3_solve(Mc->a, &Minv->a[0][0], THMB_NJ, NULL);
     if (st == THMB_OK) {
-        const bool ok = forcing_u((const float(*)[THMB_NJ])Minv, (const float(*)[THMB_NP])Y, dp, dp_max,
-                                  mode == (uint8_t)THMB_BOUND_PAPER_L2, X, u);
+        const bool ok = forcing_u(Minv, &Y, dp, dp_max, mode == (uint8_t)THMB_BOUND_PAPER_L2, X, u);
         st = ok ? THMB_OK : THMB_ERR_NONFINITE;
     }
     return st;
@@ -849,12 +879,12 @@ thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ
     if ((cfg == NULL) || (q == NULL) || (qd == NULL) || (qdd == NULL) || (u == NULL)) {
         return THMB_ERR_NULL;
     }
-    float Xl[THMB_NJ][THMB_NP] = {{0.0f}};
-    float Minv[THMB_NJ][THMB_NJ];
+    mat39_t Xl;
     float dpm = 0.0f;
     thmb_status_t st = forcing_args(cfg, q, qd, qdd, &dpm);
     if (st == THMB_OK) {
-        st = eval_model(cfg->p_est, cfg->dp, dpm, cfg->mode, q, qd, qdd, Xl, Minv, u);
+        mat3_t Minv;
+        st = eval_model(cfg->p_est, cfg->dp, dpm, cfg->mode, q, qd, qdd, &Xl, &Minv, u);
     }
     for (int i = 0; i < THMB_NJ; i++) {
         if (st != THMB_OK) {
@@ -862,7 +892,7 @@ thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ
         }
         for (int j = 0; j < THMB_NP; j++) {
             if (X != NULL) {
-                X[i][j] = (st == THMB_OK) ? Xl[i][j] : 0.0f;
+                X[i][j] = (st == THMB_OK) ? Xl.a[i][j] : 0.0f;
             }
         }
     }
@@ -873,7 +903,8 @@ thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ
 
 /* A ratio |stat| / bound kept as a fraction (compared by cross-multiplication: no division per test). */
 typedef struct {
-    float n, d;
+    float n; /* |statistic| */
+    float d; /* bound (> 0) */
 } frac_t;
 
 static void frac_max(frac_t *acc, frac_t x)
@@ -894,7 +925,8 @@ static float frac_value(frac_t f)
 typedef struct {
     frac_t r;       /* largest ratio of all tests of the channel */
     frac_t r_iso;   /* largest ratio of its isolating tests */
-    float lo, hi;   /* intersection of the tests' residual intervals */
+    float lo;       /* intersection of the tests' residual intervals */
+    float hi;
     uint8_t tests;  /* THMB_TEST_* exceeded */
     bool checked;
     bool ex;        /* an isolating test exceeded */
@@ -902,16 +934,34 @@ typedef struct {
 
 /* Evidence gathered by the tests of one joint in one step. */
 typedef struct {
-    chan_t enc, tach;
+    chan_t enc;
+    chan_t tach;
     bool ex_joint; /* non-isolating (joint) evidence: envelope, window c_et, pair test */
     bool trap_ok;  /* the encoder/tacho pair test ran and passed */
 } evidence_t;
 
 /* One joint's samples of this step. */
 typedef struct {
-    float qm, vm, qdes, vdes;
-    bool enc_ok, tach_ok;
+    float qm;   /* encoder sample */
+    float vm;   /* tacho sample */
+    float qdes; /* desired position */
+    float vdes; /* desired velocity */
+    bool enc_ok;
+    bool tach_ok;
 } jsample_t;
+
+static void chan_init(chan_t *ch)
+{
+    ch->r.n = 0.0f;
+    ch->r.d = 1.0f;
+    ch->r_iso.n = 0.0f;
+    ch->r_iso.d = 1.0f;
+    ch->lo = -FLT_MAX;
+    ch->hi = FLT_MAX;
+    ch->tests = 0U;
+    ch->checked = false;
+    ch->ex = false;
+}
 
 /* |stat| <= bound on channel ch, interval centre +- bound on the residual scale; returns true on an exceedance. */
 static bool chan_test(chan_t *ch, float stat, float bound, float centre, uint8_t test_bit)
@@ -1130,18 +1180,8 @@ static evidence_t joint_tests(thmb_t *mon, int i, const jsample_t *s, thmb_joint
 {
     thmb_joint_state_t *js = &mon->j[i];
     evidence_t ev;
-    chan_t *const ch[2] = {&ev.enc, &ev.tach};
-    for (int c = 0; c < 2; c++) {
-        ch[c]->r.n = 0.0f;
-        ch[c]->r.d = 1.0f;
-        ch[c]->r_iso.n = 0.0f;
-        ch[c]->r_iso.d = 1.0f;
-        ch[c]->lo = -FLT_MAX;
-        ch[c]->hi = FLT_MAX;
-        ch[c]->tests = 0U;
-        ch[c]->checked = false;
-        ch[c]->ex = false;
-    }
+    chan_init(&ev.enc);
+    chan_init(&ev.tach);
     ev.ex_joint = false;
     ev.trap_ok = false;
     if (!js->have_prev) {
@@ -1177,32 +1217,30 @@ static evidence_t joint_tests(thmb_t *mon, int i, const jsample_t *s, thmb_joint
 /* The isolation decision table (docs/method.md, "isolation"). */
 static uint8_t iso_decide(uint8_t iso0, bool fire_enc, bool fire_tach, bool fire_joint, const evidence_t *ev)
 {
-    uint8_t iso = iso0;
-    if ((iso0 == (uint8_t)THMB_ISO_NONE) || (iso0 == (uint8_t)THMB_ISO_PENDING)) {
-        if (fire_enc && fire_tach) {
-            const bool enc_larger = (ev->enc.r_iso.n * ev->tach.r_iso.d) >= (ev->tach.r_iso.n * ev->enc.r_iso.d);
-            if (ev->trap_ok) {
-                iso = (uint8_t)THMB_ISO_PENDING; /* both sensors agree with each other, not with the model */
-            } else {
-                iso = enc_larger ? (uint8_t)THMB_ISO_ENCODER : (uint8_t)THMB_ISO_TACHO;
-            }
-        } else if (fire_enc) {
-            iso = (uint8_t)THMB_ISO_ENCODER;
-        } else if (fire_tach) {
-            iso = (uint8_t)THMB_ISO_TACHO;
-        } else if (fire_joint) {
-            iso = (uint8_t)THMB_ISO_PENDING;
-        } else {
-            iso = iso0;
-        }
-    } else if (iso0 == (uint8_t)THMB_ISO_ENCODER) {
-        iso = fire_tach ? (uint8_t)THMB_ISO_BOTH : iso0;
-    } else if (iso0 == (uint8_t)THMB_ISO_TACHO) {
-        iso = fire_enc ? (uint8_t)THMB_ISO_BOTH : iso0;
-    } else {
-        iso = iso0;
+    if (iso0 == (uint8_t)THMB_ISO_ENCODER) {
+        return fire_tach ? (uint8_t)THMB_ISO_BOTH : iso0;
     }
-    return iso;
+    if (iso0 == (uint8_t)THMB_ISO_TACHO) {
+        return fire_enc ? (uint8_t)THMB_ISO_BOTH : iso0;
+    }
+    if (iso0 == (uint8_t)THMB_ISO_BOTH) {
+        return iso0;
+    }
+    /* NONE or PENDING */
+    if (fire_enc && fire_tach) {
+        const bool enc_larger = (ev->enc.r_iso.n * ev->tach.r_iso.d) >= (ev->tach.r_iso.n * ev->enc.r_iso.d);
+        if (ev->trap_ok) {
+            return (uint8_t)THMB_ISO_PENDING; /* both sensors agree with each other, not with the model */
+        }
+        return enc_larger ? (uint8_t)THMB_ISO_ENCODER : (uint8_t)THMB_ISO_TACHO;
+    }
+    if (fire_enc) {
+        return (uint8_t)THMB_ISO_ENCODER;
+    }
+    if (fire_tach) {
+        return (uint8_t)THMB_ISO_TACHO;
+    }
+    return fire_joint ? (uint8_t)THMB_ISO_PENDING : iso0;
 }
 
 /* Persistence and isolation of joint i; returns true on a new isolation event. */
@@ -1343,8 +1381,8 @@ static void joint_validate(thmb_t *mon, int i, const jsample_t *s, bool enc_use,
  * step; the assumption is then checked (a0_k + J_k dt < A_k), which makes it hold on the whole step by continuity.
  * Returns false when the check fails (the model then falls back). About 90 FLOP.
  */
-static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F[THMB_NJ],
-                        const float Minv[THMB_NJ][THMB_NJ], float Jb[THMB_NJ])
+static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F[THMB_NJ], const mat3_t *Minv,
+                        float Jb[THMB_NJ])
 {
     const thmb_config_t *cfg = &mon->cfg;
     const float dt = cfg->dt_s;
@@ -1373,7 +1411,7 @@ static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F
     float w[THMB_NJ];
     float wmax = 0.0f;
     for (int i = 0; i < THMB_NJ; i++) {
-        w[i] = ((fabsf(Minv[i][0]) * R[0]) + (fabsf(Minv[i][1]) * R[1])) + (fabsf(Minv[i][2]) * R[2]);
+        w[i] = ((fabsf(Minv->a[i][0]) * R[0]) + (fabsf(Minv->a[i][1]) * R[1])) + (fabsf(Minv->a[i][2]) * R[2]);
         wmax = maxf(wmax, w[i]);
     }
     bool ok = true;
@@ -1427,7 +1465,7 @@ static void torque_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[
 }
 
 /* F_i = z_i + eps/(1-eps) max z + eps_v,i (section 4.5); false when eps >= EPS_MAX. */
-static bool forcing_bounds(thmb_t *mon, const float Minv[THMB_NJ][THMB_NJ], const float u[THMB_NJ],
+static bool forcing_bounds(thmb_t *mon, const mat3_t *Minv, const float u[THMB_NJ],
                            const float tl[THMB_NJ], float qu23, const float epsv[THMB_NJ], float F[THMB_NJ])
 {
     float zmax = 0.0f;
@@ -1437,7 +1475,7 @@ static bool forcing_bounds(thmb_t *mon, const float Minv[THMB_NJ][THMB_NJ], cons
         float w = 0.0f;
         float e = 0.0f;
         for (int l = 0; l < THMB_NJ; l++) {
-            const float a = fabsf(Minv[i][l]);
+            const float a = fabsf(Minv->a[i][l]);
             w += a * tl[l];
             e += a * (mon->sens[l].sdm_row + (qu23 * mon->sens[l].dm_row));
         }
@@ -1479,14 +1517,14 @@ static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], fl
         F[i] = F_FALLBACK;
         Jb[i] = J_FALLBACK;
     }
-    float Minv[THMB_NJ][THMB_NJ];
-    ok = ok && (eval_model(cfg->p_est, cfg->dp, mon->dp_max, cfg->mode, q_v, qd_v, v, NULL, Minv, u) == THMB_OK);
+    mat3_t Minv;
+    ok = ok && (eval_model(cfg->p_est, cfg->dp, mon->dp_max, cfg->mode, q_v, qd_v, v, NULL, &Minv, u) == THMB_OK);
     if (ok) {
         float tl[THMB_NJ];
         float qu23 = 0.0f;
         torque_bounds(mon, v, epsv, tl, &qu23);
-        ok = forcing_bounds(mon, (const float(*)[THMB_NJ])Minv, u, tl, qu23, epsv, F);
-        ok = ok && jerk_bounds(mon, v, F, (const float(*)[THMB_NJ])Minv, Jb);
+        ok = forcing_bounds(mon, &Minv, u, tl, qu23, epsv, F);
+        ok = ok && jerk_bounds(mon, v, F, &Minv, Jb);
     }
     if (!ok) {
         for (int i = 0; i < THMB_NJ; i++) {
@@ -1528,6 +1566,7 @@ static void fill_held(const thmb_t *mon, const thmb_input_t *in, thmb_output_t *
 /* Argument, cycle-counter and desired-sample checks. THMB_OK: the step runs (*gap set on a counter jump). */
 static thmb_status_t step_admit(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out, bool *gap)
 {
+    static const thmb_output_t k_zero_out; /* all zero: finite */
     if ((mon == NULL) || (in == NULL) || (out == NULL)) {
         if (out != NULL) {
             *out = k_zero_out;

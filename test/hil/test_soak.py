@@ -12,6 +12,7 @@ encoder sample (see the test_bad_traffic NaN test) is open: set THMB_HIL_SOAK_EN
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 
@@ -48,10 +49,9 @@ def test_soak(harness, healthy_inputs):
     k = 0
     cycle = 0
     while k < n_total:
-        inp = inputs[k % seg]
         if k % seg == 0 and k:
             cycle += 1                                   # a gap between segments
-        inp.cycle = cycle
+        inp = dataclasses.replace(inputs[k % seg], cycle=cycle)
         fr = h.frames_of(inp)
         kind = str(rng.choice(kinds)) if rng.random() < 0.06 else None
         kw = {}
