@@ -66,7 +66,7 @@ read -r -a m4 <<< "${M4_SRCS:-}"
 read -r -a linux <<< "${LINUX_SRCS:-}"
 read -r -a gen <<< "${GEN_SRCS:-}"
 
-echo "cppcheck + MISRA C:2012 addon: target program, ${#target[@]} files (arm32)"
+echo "cppcheck + MISRA C:2012 addon: target program, $((${#target[@]} + ${#m4[@]})) files (arm32)"
 run target arm32-wchar_t4 misra "firmware/" "${target[@]}" "${m4[@]}" || rc=1
 if ((${#linux[@]})); then
     echo "cppcheck + MISRA C:2012 addon: Linux daemon, ${#linux[@]} port files + the core and CAN code (unix64)"

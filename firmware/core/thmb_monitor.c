@@ -381,8 +381,14 @@ static trig_bound_t dft_bound(const float smp[NGRID * NGRID], const float cs[NGR
         float re = 0.0f;
         const float mag = dft_mag(smp, cs, sn, mi, ni, &re);
         /* |m|, |n| of the frequencies -2..2 */
-        const int am = ((mi > 2) ? (NGRID - mi) : mi);
-        const int an = ((ni > 2) ? (NGRID - ni) : ni);
+        int am = mi;
+        int an = ni;
+        if (mi > 2) {
+            am = NGRID - mi;
+        }
+        if (ni > 2) {
+            an = NGRID - ni;
+        }
         tb.s += mag;
         tb.d += ((float)am + (float)an) * mag;
         if (c == 0) {
@@ -786,6 +792,9 @@ thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
 static bool forcing_u(const mat3_t *Minv, const mat39_t *Yw, const float dp[THMB_NP], float dp_max, bool l2,
                       mat39_t *X, float u[THMB_NJ])
 {
+    /* CPPCHECK-DEVIATION(ctuuninitvar): the caller's Y is written in full by thmb_model_gen_regressor() (generated
+     * straight-line code, every entry assigned); the cross-TU check does not follow that store */
+    /* cppcheck-suppress ctuuninitvar */
     const float(*const Y)[THMB_NP] = Yw->a;
     bool ok = true;
     for (int i = 0; i < THMB_NJ; i++) {
@@ -797,7 +806,11 @@ static bool forcing_u(const mat3_t *Minv, const mat39_t *Yw, const float dp[THMB
             for (int j = 0; j < THMB_NP; j++) {
                 const float x = ((m0 * Y[0][j]) + (m1 * Y[1][j])) + (m2 * Y[2][j]);
                 X->a[i][j] = x;
-                acc += (l2 ? (x * x) : (fabsf(x) * dp[j]));
+                if (l2) {
+                    acc += x * x;
+                } else {
+                    acc += fabsf(x) * dp[j];
+                }
             }
         } else if (l2) {
             for (int j = 0; j < THMB_NP; j++) {
@@ -1539,6 +1552,38 @@ static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], fl
 
 /* ---- step ------------------------------------------------------------------------------------------------------ */
 
+static void chan_zero(thmb_channel_out_t *ch)
+{
+    ch->residual = 0.0f;
+    ch->lo = 0.0f;
+    ch->hi = 0.0f;
+    ch->ratio = 0.0f;
+    ch->tests = 0U;
+    ch->sample = (uint8_t)THMB_SAMPLE_OK;
+    ch->checked = false;
+    ch->fault = false;
+}
+
+/* All outputs zero (finite), for the refused steps. */
+static void out_zero(thmb_output_t *out)
+{
+    out->cycle = 0U;
+    out->flags = 0U;
+    for (int i = 0; i < THMB_NJ; i++) {
+        thmb_joint_out_t *jo = &out->joint[i];
+        chan_zero(&jo->enc);
+        chan_zero(&jo->tach);
+        jo->q_valid = 0.0f;
+        jo->qd_valid = 0.0f;
+        jo->q_unc = 0.0f;
+        jo->qd_unc = 0.0f;
+        jo->u = 0.0f;
+        jo->f_bound = 0.0f;
+        jo->jerk = 0.0f;
+        jo->isolation = (uint8_t)THMB_ISO_NONE;
+    }
+}
+
 static void fill_held(const thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
 {
     uint32_t flags = (uint32_t)THMB_FLAG_NOT_CHECKED;
@@ -1566,21 +1611,20 @@ static void fill_held(const thmb_t *mon, const thmb_input_t *in, thmb_output_t *
 /* Argument, cycle-counter and desired-sample checks. THMB_OK: the step runs (*gap set on a counter jump). */
 static thmb_status_t step_admit(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out, bool *gap)
 {
-    static const thmb_output_t k_zero_out; /* all zero: finite */
     if ((mon == NULL) || (in == NULL) || (out == NULL)) {
         if (out != NULL) {
-            *out = k_zero_out;
+            out_zero(out);
         }
         return THMB_ERR_NULL;
     }
     if (mon->magic != THMB_MAGIC) {
-        *out = k_zero_out;
+        out_zero(out);
         return THMB_ERR_NOT_INIT;
     }
     const thmb_config_t *cfg = &mon->cfg;
     if (mon->have_cycle && (in->cycle == mon->last_cycle)) {
         mon->diag.cycle_repeats++;
-        *out = k_zero_out;
+        out_zero(out);
         out->cycle = in->cycle;
         fill_held(mon, in, out);
         return THMB_ERR_CYCLE_REPEAT;
@@ -1596,7 +1640,7 @@ static thmb_status_t step_admit(thmb_t *mon, const thmb_input_t *in, thmb_output
     }
     if (!des_ok) {
         mon->diag.desired_rejected++;
-        *out = k_zero_out;
+        out_zero(out);
         out->cycle = in->cycle;
         for (int i = 0; i < THMB_NJ; i++) {
             joint_restart(&mon->j[i]);

@@ -137,9 +137,10 @@ typedef struct {
 /** Result of one sensor channel (encoder: position error, tachometer: velocity error). */
 typedef struct {
     float residual;  /**< measured tracking error: q_des - q_enc [rad] or qd_des - qd_tach [rad/s] */
-    float lo, hi;    /**< interval the residual was checked against: intersection of the intervals of the tests
-                          that ran, same unit; [0, 0] when unchecked; if they do not intersect (possible only
-                          after an exceedance) the gap between them (lo <= hi always) */
+    float lo;        /**< interval [lo, hi] the residual was checked against: intersection of the intervals of
+                          the tests that ran, same unit; [0, 0] when unchecked; if they do not intersect (possible
+                          only after an exceedance) the gap between them (lo <= hi always) */
+    float hi;        /**< upper end of that interval */
     float ratio;     /**< largest |test statistic| / bound over the tests run (> 1: exceeded); 0 if unchecked */
     uint8_t tests;   /**< THMB_TEST_* bits of the tests that exceeded this step */
     uint8_t sample;  /**< thmb_sample_t */
@@ -184,41 +185,57 @@ typedef struct {
 
 /** Per-joint private state. Do not touch (docs/method.md names every member's role). */
 typedef struct {
-    float q_v, qd_v;        /* validated position and velocity at the last step */
-    float q_unc, qd_unc;    /* their uncertainty half-widths */
-    float q_c, qd_c;        /* values the controller used at the last step */
-    float q_hold, qd_hold;  /* last raw sample that passed validation (the controller's values without substitution) */
-    float q_prev, qd_prev;  /* raw samples of the last step (meaningful when prev_enc / prev_tach) */
+    float q_v;        /* validated position and velocity at the last step */
+    float qd_v;
+    float q_unc;    /* their uncertainty half-widths */
+    float qd_unc;
+    float q_c;        /* values the controller used at the last step */
+    float qd_c;
+    float q_hold;           /* last raw sample that passed validation (the controller's values without substitution) */
+    float qd_hold;
+    float q_prev;           /* raw samples of the last step (meaningful when prev_enc / prev_tach) */
+    float qd_prev;
     float v;                /* commanded acceleration of the last step */
     float f_bound;          /* bound on |qdd(t_k+) - v| of the last step (all terms) */
     float j_bound;          /* bound on |d qdd/dt| inside the last step */
     float d_bound;          /* bound on the envelope input Kp n_q + Kd n_v - (qdd - v) of the last step */
-    float q_des, qd_des, qdd_des; /* desired sample of the last step */
-    float env_e, env_ed;    /* nominal error prediction of the envelope */
-    float env_be, env_bv;   /* envelope states: P-norm bounds of the deviation (position- and velocity-tuned P) */
-    float win_q0, win_qd0;  /* window start samples */
+    float q_des; /* desired sample of the last step */
+    float qd_des;
+    float qdd_des;
+    float env_e;    /* nominal error prediction of the envelope */
+    float env_ed;
+    float env_be;           /* envelope states: P-norm bounds of the deviation (position- and velocity-tuned P) */
+    float env_bv;
+    float win_q0;  /* window start samples */
+    float win_qd0;
     float win_trap;         /* trapezoidal integral of the tachometer over the window */
     float win_vint;         /* integral of the commanded acceleration over the window */
     float win_fint;         /* integral of the acceleration bound (incl. jerk term) over the window */
     float win_rnd;          /* rounding bound of the window sums */
-    uint32_t hist_enc, hist_tach, hist_joint; /* persistence histories (bit 0 = this step) */
+    uint32_t hist_enc;      /* persistence histories (bit 0 = this step): isolating encoder evidence, */
+    uint32_t hist_tach;     /* isolating tacho evidence, */
+    uint32_t hist_joint;    /* joint evidence */
     uint16_t win_n;         /* steps in the current window */
     uint8_t isolation;      /* thmb_isolation_t */
     bool state_ok;          /* the validated state of the last step is known (substitutes can propagate it) */
     bool have_prev;         /* ... and the model bounds of the last step are valid: the tests can run */
     bool have_hold;         /* q_hold/qd_hold hold a sample */
-    bool prev_enc, prev_tach; /* the raw samples of the last step were accepted and the sensors healthy */
+    bool prev_enc; /* the raw samples of the last step were accepted and the sensors healthy */
+    bool prev_tach;
     bool env_on;            /* the envelope is seeded */
     bool win_on;            /* a window is open */
 } thmb_joint_state_t;
 
 /** P-norm ||x|| = ||W S^-1 x||_2 (S = diag(1, wn)) of one envelope design (private). */
 typedef struct {
-    float w11, w12, w22; /* upper-triangular W, P = S^-T W^T W S^-1 */
+    float w11; /* upper-triangular W, P = S^-T W^T W S^-1 */
+    float w12;
+    float w22;
     float rho;           /* ||Phi|| in this norm, rounding margin included, < 1 */
     float gam;           /* norm of the input column Gamma = [dt^2/2, dt] */
     float proj;          /* |c^T x| <= proj * ||x|| for c = e1 (position design) or e2 (velocity design) */
-    float nq, nv;        /* norm of a unit position / unit velocity vector */
+    float nq;        /* norm of a unit position / unit velocity vector */
+    float nv;
 } thmb_pnorm_t;
 
 /** Per-joint envelope constants computed by thmb_init() (discrete Lyapunov P-norm embedding). */

@@ -54,7 +54,9 @@ def read_log(path, node: int = 1) -> Recording:
     fs = F.FrameSet(node)
     mon = {fs.id[n]: n for n in F.MONITOR_FRAMES}
     inp = {fs.id[n]: n for n in ("Desired", "Encoder", "Tacho")}
-    rec = Recording(list(can.LogReader(str(path))))
+    # Sorted by kernel timestamp: a socket may receive the harness's own echo of a frame after the monitor's
+    # answer to it (two CPUs' receive backlogs), the timestamps keep the causal order.
+    rec = Recording(sorted(can.LogReader(str(path)), key=lambda m: m.timestamp))
     tel_target = {}
     for m in rec.msgs:
         if m.is_error_frame or m.is_extended_id:

@@ -93,7 +93,7 @@ def test_flagged_in_status_of_first_faulty_cycle_then_emcy(paper_run):
     assert (e["Joint"], e["Sensor"], e["CycleLow"], e["ErrorRegister"]) == (1, 2, 1301, 0x21)
     assert e["t"] >= L.answers[1301].t_status
     # in the candump log the EMCY comes right after the Status of cycle 1301, before its Telemetry
-    msgs = list(can.LogReader(str(out / "can.log")))
+    msgs = sorted(can.LogReader(str(out / "can.log")), key=lambda m: m.timestamp)
     i = next(i for i, m in enumerate(msgs)
              if m.arbitration_id == 0x181 and bytes(m.data[2:6]) == (1301).to_bytes(4, "little"))
     assert msgs[i + 1].arbitration_id == 0x081
