@@ -348,22 +348,23 @@ $(COV)/unit/%: test/unit/%.c $(COV)/libthmb_cov.a $(Q_HEADERS)
 .PHONY: coverage
 coverage: $(SETUP_STAMP) $(COV_UNIT_BINS)
 	@set -o pipefail; if [ -z "$(COV_UNIT_BINS)" ]; then echo "coverage: SKIPPED: no unit tests yet"; exit 0; fi; \
-	find $(COV) -name '*.gcda' -delete; \
+	find $(COV) -name '*.gcda' -delete; rm -f $(COV)/gen-summary.json; \
 	tfail=0; for b in $(COV_UNIT_BINS); do \
 	  $$b > $$b.log 2>&1 || { tfail=$$((tfail+1)); grep -E 'FAILED|ERROR|LINE' $$b.log; echo "coverage: $$b failed"; }; done; \
-	g="$(GCOVR) --root . --object-directory $(COV) --exclude-unreachable-branches"; \
+	g="$(GCOVR) --root . --object-directory $(COV) --exclude-unreachable-branches $(COV)"; \
 	ex="$(foreach f,$(Q_GEN_C),--exclude $(f))"; \
 	echo "=== coverage of firmware/ from $(words $(COV_UNIT_BINS)) unit test programs: lines"; \
 	$$g --filter firmware/ $$ex --txt --txt-metric line 2>&1 | grep -v '^(INFO)\|^(WARNING) Deprecated\|^Directory:\|^---\+$$' | cut -c1-150; \
 	echo "=== branches"; \
 	$$g --filter firmware/ $$ex --txt --txt-metric branch 2>&1 | grep -v '^(INFO)\|^(WARNING) Deprecated\|^Directory:\|^---\+$$' | cut -c1-150; \
 	for f in $(Q_GEN_C); do \
-	  $$g --filter $$f --json-summary $(COV)/gen-summary.json 2>/dev/null >/dev/null; \
+	  $$g --filter $$f --json-summary $(COV)/gen-summary.json 2>&1 >/dev/null | grep -v '^(INFO)\|^(WARNING) Deprecated'; \
 	  $(Q_PY3) -c 'import json; s=json.load(open("$(COV)/gen-summary.json")); \
 	    print("generated codec %s (not in the table, see docs/coverage.md): lines %.1f %%, branches %.1f %%" \
 	          % ("'$$f'", s["line_percent"], s["branch_percent"]))'; \
 	done; \
-	$$g --filter firmware/core/ --json-summary $(COV)/core-summary.json 2>/dev/null >/dev/null; \
+	rm -f $(COV)/core-summary.json; \
+	$$g --filter firmware/core/ --json-summary $(COV)/core-summary.json 2>&1 >/dev/null | grep -v '^(INFO)\|^(WARNING) Deprecated'; \
 	$(Q_PY3) -c 'import json,sys; s=json.load(open("$(COV)/core-summary.json")); \
 	  l=s["line_percent"]; b=s["branch_percent"]; ok=l>=$(COVERAGE_MIN_LINE) and b>=$(COVERAGE_MIN_BRANCH); \
 	  print("=== coverage of firmware/core/: lines %.1f %% (target >= $(COVERAGE_MIN_LINE)), branches %.1f %% " \

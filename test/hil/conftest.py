@@ -190,7 +190,14 @@ class Harness:
             return None
         self.syncs_accepted += 1
         a = self.link.wait_answer(int(inp.cycle), self.wait_s + timeout_s)
-        assert a is not None, f"no Status for cycle {inp.cycle}: {self.proc.stderr_text()[-2000:]}"
+        if a is None:
+            L = self.link
+            part = L.answers.get(int(inp.cycle))
+            raise AssertionError(
+                f"no complete answer for cycle {inp.cycle} (have status: {part is not None and part.status is not None}, "
+                f"telemetry: {None if part is None else [t is not None for t in part.tel]}); harness saw "
+                f"{L.frames_seen} frames, last answers {sorted(L.answers)[-3:]}, E2E {L.e2e_errors}, orphan "
+                f"telemetry {L.orphan_telemetry}; monitor alive {self.proc.alive()}: {self.proc.stderr_text()[-1500:]}")
         if self.model.open and self.model.cycle == int(inp.cycle):
             self.model.expire()             # the monitor closed it by its wait bound
         self.check(a)

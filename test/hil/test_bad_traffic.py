@@ -241,7 +241,7 @@ def test_burst_of_10000_junk_frames(harness, healthy_inputs):
             counted += 1
             want[v] += 1
     t0 = time.monotonic()
-    a = h.cycle(inputs[20], timeout_s=300.0)      # the monitor first works through the burst (ASan, TCG: slow)
+    a = h.cycle(inputs[20], timeout_s=60.0)      # the monitor first works through the burst (ASan, TCG: slow)
     drain_s = time.monotonic() - t0
     for k in range(21, 40):
         a = h.cycle(inputs[k])
