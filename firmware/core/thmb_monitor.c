@@ -1291,41 +1291,48 @@ static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev)
     return event;
 }
 
-/* Substitute velocity: model propagation intersected with the model-aided encoder difference. */
-static void subst_velocity(const thmb_t *mon, int i, const jsample_t *s, bool enc_use, float *vv, float *vu)
+/* Intersection of two intervals (centre, half-width), padded for rounding; the second one if they are disjoint. */
+static void isect(float c1, float h1, float c2, float h2, float *c, float *h)
 {
-    const thmb_config_t *cfg = &mon->cfg;
-    const thmb_joint_state_t *js = &mon->j[i];
-    const float dt = cfg->dt_s;
-    const float J = js->j_bound;
-    const float F = js->f_bound;
-    const float c1 = js->qd_v + (dt * js->v);
-    const float h1 = ((js->qd_unc + (dt * F)) + (J * 0.5f * dt * dt)) + (RND * (fabsf(c1) + (dt * fabsf(js->v))));
-    float lo = c1 - h1;
-    float hi = c1 + h1;
-    if (enc_use && js->prev_enc) {
-        const float inv_dt = mon->inv_dt;
-        const float c2 = ((s->qm - js->q_prev) * inv_dt) + (0.5f * dt * js->v);
-        const float h2 = ((((cfg->enc_res_rad[i] * inv_dt) + (0.5f * dt * F)) + (J * dt * dt * (1.0f / 3.0f))) +
-                          (RND * (fabsf(c2) + ((fabsf(s->qm) + fabsf(js->q_prev)) * inv_dt))));
-        const float lo2 = c2 - h2;
-        const float hi2 = c2 + h2;
-        if (maxf(lo, lo2) <= minf(hi, hi2)) {
-            lo = maxf(lo, lo2);
-            hi = minf(hi, hi2);
-        } else {
-            lo = lo2; /* the prediction is inconsistent with the encoder: keep the fresh information */
-            hi = hi2;
-        }
+    const float lo = maxf(c1 - h1, c2 - h2);
+    const float hi = minf(c1 + h1, c2 + h2);
+    if (lo <= hi) {
+        *c = 0.5f * (lo + hi);
+        *h = ((0.5f * (hi - lo)) + (RND * (fabsf(lo) + fabsf(hi)))) * BND_UP;
+    } else {
+        *c = c2; /* disjoint: keep the fresh information */
+        *h = h2;
     }
-    *vv = 0.5f * (lo + hi);
-    *vu = (0.5f * (hi - lo)) * BND_UP;
+}
+
+/* Velocity at the new sample predicted from the validated state of the last step: centre, half-width. */
+static void pred_velocity(const thmb_t *mon, int i, float *c, float *h)
+{
+    const thmb_joint_state_t *js = &mon->j[i];
+    const float dt = mon->cfg.dt_s;
+    const float c1 = js->qd_v + (dt * js->v);
+    *c = c1;
+    *h = ((js->qd_unc + (dt * js->f_bound)) + (js->j_bound * 0.5f * dt * dt)) + (RND * (fabsf(c1) + (dt * fabsf(js->v))));
+}
+
+/* Model-aided encoder difference: (q_m[k+1] - q_m[k]) / dt + dt/2 v_k, remainder dt/2 F + J dt^2 / 3. */
+static void diff_velocity(const thmb_t *mon, int i, const jsample_t *s, float *c, float *h)
+{
+    const thmb_joint_state_t *js = &mon->j[i];
+    const float dt = mon->cfg.dt_s;
+    const float inv_dt = mon->inv_dt;
+    const float c2 = ((s->qm - js->q_prev) * inv_dt) + (0.5f * dt * js->v);
+    *c = c2;
+    *h = ((((mon->cfg.enc_res_rad[i] * inv_dt) + (0.5f * dt * js->f_bound)) + (js->j_bound * dt * dt * (1.0f / 3.0f))) +
+          (RND * (fabsf(c2) + ((fabsf(s->qm) + fabsf(js->q_prev)) * inv_dt))));
 }
 
 /*
- * Validated state of joint i at the new sample: the measurement when the sensor is usable, else a substitute
- * (trapezoid of the validated velocities for the position; subst_velocity() for the velocity). Also the
- * controller's values.
+ * Validated state of joint i at the new sample, a set-membership update (docs/method.md, "validated state"):
+ * each usable measurement interval is intersected with the interval predicted from the last validated state
+ * (model propagation for the velocity, trapezoid of the validated velocities for the position). Without a usable
+ * measurement the prediction is the substitute (for the velocity intersected with the model-aided encoder
+ * difference). Also the controller's values.
  */
 static void joint_validate(thmb_t *mon, int i, const jsample_t *s, bool enc_use, bool tach_use, bool enc_raw,
                            bool tach_raw)
@@ -1336,28 +1343,50 @@ static void joint_validate(thmb_t *mon, int i, const jsample_t *s, bool enc_use,
     const float big_q = UNC_BIG_Q(cfg, i);
     const float big_v = UNC_BIG_V(cfg, i);
     const bool prev = js->state_ok;
+    /* velocity */
     float vv = s->vdes;
     float vu = big_v;
+    float pc = 0.0f;
+    float ph = 0.0f;
+    if (prev) {
+        pred_velocity(mon, i, &pc, &ph);
+    }
     if (tach_use) {
+        const float mh = cfg->tach_noise[i] + (RND * fabsf(s->vm));
         vv = s->vm;
-        vu = cfg->tach_noise[i] + (RND * fabsf(vv));
+        vu = mh;
+        if (prev) {
+            isect(pc, ph, s->vm, mh, &vv, &vu);
+        }
     } else if (prev) {
-        subst_velocity(mon, i, s, enc_use, &vv, &vu);
+        vv = pc;
+        vu = ph;
+        if (enc_use && js->prev_enc) {
+            float dc = 0.0f;
+            float dh = 0.0f;
+            diff_velocity(mon, i, s, &dc, &dh);
+            isect(pc, ph, dc, dh, &vv, &vu);
+        }
     } else {
         /* unknown */
     }
+    /* position */
     float qv = s->qdes;
     float qu = big_q;
-    if (enc_use) {
-        qv = s->qm;
-        qu = (0.5f * cfg->enc_res_rad[i]) + (RND * fabsf(qv));
-    } else if (prev) {
-        /* trapezoid; rounding: one addition to q_v (eps/2 of the result) and the increment */
+    if (prev) {
+        /* trapezoid of the validated velocities; rounding: one addition to q_v and the increment */
         qv = js->q_v + ((0.5f * dt) * (js->qd_v + vv));
         qu = ((js->q_unc + ((0.5f * dt) * (js->qd_unc + vu))) + (js->j_bound * dt * dt * dt * (1.0f / 12.0f)) +
               (FLT_EPSILON * (fabsf(qv) + (dt * (fabsf(js->qd_v) + fabsf(vv)))))) * (1.0f + (4.0f * FLT_EPSILON));
-    } else {
-        /* unknown */
+    }
+    if (enc_use) {
+        const float mh = (0.5f * cfg->enc_res_rad[i]) + (RND * fabsf(s->qm));
+        if (prev) {
+            isect(qv, qu, s->qm, mh, &qv, &qu);
+        } else {
+            qv = s->qm;
+            qu = mh;
+        }
     }
     /* keep everything finite and within "unknown" */
     if (!(fin(vv) && fin(vu)) || (vu >= big_v)) {
