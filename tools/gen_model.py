@@ -538,10 +538,13 @@ const char *const thmb_model_gen_param_names[THMB_NP] = {{
 
 #include "thmb_model.h"
 
-/** FLOPs of each generated function (mul + add/sub + neg in the emitted code). */
-#define THMB_MODEL_GEN_FLOP_REGRESSOR {pr_y.flops}
-#define THMB_MODEL_GEN_FLOP_INERTIA {pr_m.flops}
-#define THMB_MODEL_GEN_FLOP_BIAS {pr_n.flops}
+/*
+ * FLOPs of each generated function (mul + add/sub + neg in the emitted code), kept as a comment: no code
+ * uses them (MISRA C:2012 Rule 2.5, no unused macros), tools/gen_model.py --stats prints them.
+ *   thmb_model_gen_regressor  {pr_y.flops}
+ *   thmb_model_gen_inertia    {pr_m.flops}
+ *   thmb_model_gen_bias       {pr_n.flops}
+ */
 
 /** Names of the base parameters, order of p[] and of the columns of Y. */
 extern const char *const thmb_model_gen_param_names[THMB_NP];

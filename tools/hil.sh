@@ -72,13 +72,15 @@ bus_line=$(tail -n 1 "$HIL_OUT/pytest.log" 2>/dev/null)
 
 # Phase 3 (here): reports rebuilt from the logged bus answers vs the in-process reports.
 post_rc=0
-if [[ $mexpr == "not post" ]]; then
+if [[ $mexpr == "not post" && ${#user_args[@]} -eq 0 ]]; then
   "$PY" -m pytest -p no:cacheprovider -q -rfEs test/hil -m post --junitxml="$HIL_OUT/junit-post.xml" 2>&1 | tee "$HIL_OUT/pytest-post.log"
   post_rc=${PIPESTATUS[0]}
 fi
 echo "hil: $(( $(date +%s) - t0 )) s in total (prepare + bus tests + host checks), results in $HIL_OUT"
 echo "hil: bus tests: $bus_line"
-if [[ $mexpr == "not post" ]]; then
+if [[ -f $HIL_OUT/pytest-post.log ]]; then
   tail -n 1 "$HIL_OUT/pytest-post.log"
+else
+  echo "hil: host checks skipped (pytest arguments given: $*)"
 fi
 (( rc == 0 && post_rc == 0 ))

@@ -12,10 +12,13 @@
 
 #include "thmb_model.h"
 
-/** FLOPs of each generated function (mul + add/sub + neg in the emitted code). */
-#define THMB_MODEL_GEN_FLOP_REGRESSOR 74
-#define THMB_MODEL_GEN_FLOP_INERTIA 26
-#define THMB_MODEL_GEN_FLOP_BIAS 60
+/*
+ * FLOPs of each generated function (mul + add/sub + neg in the emitted code), kept as a comment: no code
+ * uses them (MISRA C:2012 Rule 2.5, no unused macros), tools/gen_model.py --stats prints them.
+ *   thmb_model_gen_regressor  74
+ *   thmb_model_gen_inertia    26
+ *   thmb_model_gen_bias       60
+ */
 
 /** Names of the base parameters, order of p[] and of the columns of Y. */
 extern const char *const thmb_model_gen_param_names[THMB_NP];

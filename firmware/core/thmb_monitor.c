@@ -1328,11 +1328,11 @@ static void diff_velocity(const thmb_t *mon, int i, const jsample_t *s, float *c
 }
 
 /*
- * Validated state of joint i at the new sample, a set-membership update (docs/method.md, "validated state"):
- * each usable measurement interval is intersected with the interval predicted from the last validated state
- * (model propagation for the velocity, trapezoid of the validated velocities for the position). Without a usable
- * measurement the prediction is the substitute (for the velocity intersected with the model-aided encoder
- * difference). Also the controller's values.
+ * Validated state of joint i at the new sample (docs/method.md, "validated state"). Velocity: a set-membership
+ * update, the tacho interval intersected with the model propagation of the last validated velocity (so a tacho
+ * drift faster than the model allows empties the intersection: the tacho test fires); without a usable tacho the
+ * propagation intersected with the model-aided encoder difference. Position: the encoder sample; without it the
+ * trapezoid of the validated velocities. Also the controller's values.
  */
 static void joint_validate(thmb_t *mon, int i, const jsample_t *s, bool enc_use, bool tach_use, bool enc_raw,
                            bool tach_raw)
@@ -1370,23 +1370,21 @@ static void joint_validate(thmb_t *mon, int i, const jsample_t *s, bool enc_use,
     } else {
         /* unknown */
     }
-    /* position */
+    /* position: the encoder sample itself when usable (not intersected with the prediction, so that the encoder's
+     * one-step test stays local: a prediction carrying tacho history would let a slow tacho fault look like an
+     * encoder fault); else the trapezoid of the validated velocities */
     float qv = s->qdes;
     float qu = big_q;
-    if (prev) {
-        /* trapezoid of the validated velocities; rounding: one addition to q_v and the increment */
+    if (enc_use) {
+        qv = s->qm;
+        qu = (0.5f * cfg->enc_res_rad[i]) + (RND * fabsf(s->qm));
+    } else if (prev) {
+        /* rounding: one addition to q_v and the increment */
         qv = js->q_v + ((0.5f * dt) * (js->qd_v + vv));
         qu = ((js->q_unc + ((0.5f * dt) * (js->qd_unc + vu))) + (js->j_bound * dt * dt * dt * (1.0f / 12.0f)) +
               (FLT_EPSILON * (fabsf(qv) + (dt * (fabsf(js->qd_v) + fabsf(vv)))))) * (1.0f + (4.0f * FLT_EPSILON));
-    }
-    if (enc_use) {
-        const float mh = (0.5f * cfg->enc_res_rad[i]) + (RND * fabsf(s->qm));
-        if (prev) {
-            isect(qv, qu, s->qm, mh, &qv, &qu);
-        } else {
-            qv = s->qm;
-            qu = mh;
-        }
+    } else {
+        /* unknown */
     }
     /* keep everything finite and within "unknown" */
     if (!(fin(vv) && fin(vu)) || (vu >= big_v)) {

@@ -162,6 +162,23 @@ class MonitorProcess:
         return self.returncode
 
 
+def _big_rcvbuf(bus, size: int = 8 << 20) -> None:
+    """A large receive queue for a socketcan bus (it also gets our own frames back: bursts of injected traffic
+    would otherwise overflow it and drop the monitor's answers). SO_RCVBUFFORCE needs CAP_NET_ADMIN."""
+    import socket
+
+    sock = getattr(bus, "socket", None)
+    if sock is None:
+        return
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, 33, size)           # SO_RCVBUFFORCE
+    except OSError:
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
+        except OSError:
+            pass
+
+
 # ---------------------------------------------------------------------------------------------------- the link
 @dataclass
 class Answer:
@@ -197,6 +214,7 @@ class CanLink:
             if interface == "socketcan":
                 kw.update(fd=fd, can_filters=filters)
             bus = can.Bus(**kw)
+            _big_rcvbuf(bus)
         self.bus = bus
         self.writers = []
         for p in ([log] if isinstance(log, (str, os.PathLike)) else (log or [])):

@@ -235,6 +235,9 @@ def test_burst_of_10000_junk_frames(harness, healthy_inputs):
             if (cid & 0x7F) == 1 or cid == 0x080:
                 cid ^= 0x02                                            # another node: dropped by the filter
             v = h.send_fast(cid, bytes(rng.integers(0, 256, int(rng.choice([8, 64])), dtype=np.uint8)))
+        if i % 500 == 499:
+            while h.link.poll(0.0):       # keep our own socket drained (it receives every junk frame back)
+                pass
         if v is None:
             filtered += 1
         else:

@@ -29,7 +29,7 @@ static uint32_t overhead = 0U;
 
 uint32_t m4_cycles_now(void)
 {
-    uint32_t t;
+    uint32_t t = 0U;
     if (source == M4_COUNTER_DWT) {
         t = DWT_CYCCNT;
     } else {
@@ -42,10 +42,14 @@ uint32_t m4_cycles_elapsed(uint32_t start)
 {
     const uint32_t now = m4_cycles_now();
     uint32_t d = now - start;
+    uint32_t cost = 0U;
     if (source == M4_COUNTER_SYSTICK) {
         d &= SYST_MASK;
     }
-    return (d > overhead) ? (d - overhead) : 0U;
+    if (d > overhead) {
+        cost = d - overhead;
+    }
+    return cost;
 }
 
 m4_counter_t m4_cycles_source(void)
@@ -60,9 +64,9 @@ uint32_t m4_cycles_overhead(void)
 
 m4_counter_t m4_cycles_init(void)
 {
-    uint32_t a;
-    uint32_t b;
-    uint32_t i;
+    uint32_t a = 0U;
+    uint32_t b = 0U;
+    uint32_t i = 0U;
     volatile uint32_t spin = 0U;
 
     DEMCR |= DEMCR_TRCENA;

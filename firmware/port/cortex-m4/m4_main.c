@@ -18,7 +18,7 @@
 #define STACK_PATTERN 0xC0FFEE55U
 #define PAINT_BYTES 4096U /* window painted below the caller's SP; a depth equal to it means "at least" */
 
-extern uint32_t __stack_limit__;
+extern uint32_t thmb_stack_limit;
 
 int main(void);
 
@@ -30,7 +30,7 @@ int main(void);
 
 void thmb_app_write(const char *s, size_t n)
 {
-    size_t i;
+    size_t i = 0U;
     if (((ITM_TCR & 1U) == 0U) || ((ITM_TER & 1U) == 0U)) {
         return; /* ITM or port 0 not enabled by the debugger: drop the output */
     }
@@ -62,9 +62,11 @@ uint32_t thmb_app_cost_end(uint32_t start)
  * is the caller's SP at the call. */
 __attribute__((noinline)) uintptr_t thmb_app_stack_paint(void)
 {
-    uintptr_t sp;
-    volatile uint32_t *p = &__stack_limit__;
-    __asm__ volatile("mov %0, sp" : "=r"(sp));
+    uintptr_t sp = 0U;
+    volatile uint32_t *p = &thmb_stack_limit;
+    /* TIDY-DEVIATION(hicpp-no-assembler): the stack pass needs the caller's SP itself, which C cannot name
+     * (CMSIS's __get_MSP() is the same MRS/MOV); this leaf is checked to push nothing (test/target). */
+    __asm__ volatile("mov %0, sp" : "=r"(sp)); /* NOLINT(hicpp-no-assembler) */
     if ((sp - (uintptr_t)p) > PAINT_BYTES) {
         p = (volatile uint32_t *)(sp - PAINT_BYTES);
     }
@@ -77,7 +79,7 @@ __attribute__((noinline)) uintptr_t thmb_app_stack_paint(void)
 
 uint32_t thmb_app_stack_depth(uintptr_t sp)
 {
-    const volatile uint32_t *p = &__stack_limit__;
+    const volatile uint32_t *p = &thmb_stack_limit;
     if ((sp - (uintptr_t)p) > PAINT_BYTES) {
         p = (const volatile uint32_t *)(sp - PAINT_BYTES);
     }
@@ -90,7 +92,6 @@ uint32_t thmb_app_stack_depth(uintptr_t sp)
 int main(void)
 {
     static char cmdline[128];
-    int rc;
     const m4_counter_t src = m4_cycles_init();
 #ifndef THMB_M4_OUT_ITM
     (void)semihost_get_cmdline(cmdline, sizeof cmdline);
@@ -101,11 +102,14 @@ int main(void)
     } else {
         thmb_app_write("SysTick (no DWT: QEMU -icount ticks)\n", 37U);
     }
-    rc = thmb_app_main(cmdline);
 #ifdef THMB_M4_OUT_ITM
+    (void)thmb_app_main(cmdline); /* no semihosting exit: the status is in the output's E line */
     for (;;) {
-        __asm__ volatile("wfi");
+        /* TIDY-DEVIATION(hicpp-no-assembler): WFI (idle until the debugger stops the core) has no C form;
+         * CMSIS's __WFI() is the same instruction. */
+        __asm__ volatile("wfi"); /* NOLINT(hicpp-no-assembler) */
     }
+#else
+    return thmb_app_main(cmdline);
 #endif
-    return rc;
 }

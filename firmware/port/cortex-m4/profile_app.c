@@ -6,18 +6,19 @@
  */
 #include "profile_app.h"
 
+#include <stdbool.h>
 #include <string.h>
 
 #define OUT_WORDS 50U
 #define LINE_MAX 640U
 #define MAX_STEPS 8192U
+#define NGAPS 8U /* Shell sort gap sequence length */
 
 static char line[LINE_MAX];
 static size_t line_len = 0U;
 
 static thmb_t mon;
 static uint32_t costs[MAX_STEPS];   /* cost of every step of the current run */
-static uint32_t sorted[MAX_STEPS];  /* scratch for the median */
 
 /* ---- text output ----------------------------------------------------------------------------------- */
 
@@ -38,28 +39,30 @@ static void put_char(char c)
 
 static void put_str(const char *s)
 {
-    while (*s != '\0') {
-        put_char(*s);
-        s++;
+    const char *p = s;
+    while (*p != '\0') {
+        put_char(*p);
+        p++;
     }
 }
 
 static void put_hex(uint32_t v)
 {
     static const char digits[] = "0123456789abcdef";
-    int shift;
-    for (shift = 28; shift >= 0; shift -= 4) {
-        put_char(digits[(v >> (uint32_t)shift) & 0xFU]);
+    for (uint32_t k = 0U; k < 8U; k++) {
+        const uint32_t shift = 28U - (4U * k); /* most significant nibble first */
+        put_char(digits[(v >> shift) & 0xFU]);
     }
 }
 
 static void put_dec(uint32_t v)
 {
+    static const char digits[] = "0123456789";
     char buf[10];
     uint32_t n = 0U;
     uint32_t x = v;
     do {
-        buf[n] = (char)('0' + (char)(x % 10U));
+        buf[n] = digits[x % 10U];
         n++;
         x /= 10U;
     } while (x != 0U);
@@ -87,8 +90,12 @@ static void end_line(void)
 
 static uint32_t float_bits(float f)
 {
-    uint32_t u;
-    memcpy(&u, &f, sizeof u);
+    uint32_t u = 0U;
+    /* MISRA-DEVIATION(Rule 21.15): the O lines carry each float's exact bit pattern (NaN payloads included) for
+     * the bit-exact comparison with the host; copying its object representation with memcpy is the only way C99
+     * defines (a pointer cast breaks the aliasing rule 6.5p7, and the project uses no unions). */
+    /* cppcheck-suppress misra-c2012-21.15 */
+    (void)memcpy(&u, &f, sizeof u);
     return u;
 }
 
@@ -98,37 +105,42 @@ static uint32_t channel_bits(const thmb_channel_out_t *c)
            ((uint32_t)(c->fault ? 1U : 0U) << 24);
 }
 
+/* Appends v to w[] at *n (dropped once w[] is full: the layout below fills it exactly). */
+static void push_word(uint32_t w[OUT_WORDS], uint32_t *n, uint32_t v)
+{
+    if (*n < OUT_WORDS) {
+        w[*n] = v;
+        *n += 1U;
+    }
+}
+
 static uint32_t serialize(const thmb_output_t *o, uint32_t w[OUT_WORDS])
 {
     uint32_t n = 0U;
-    uint32_t j;
-    uint32_t i;
     uint32_t h = 2166136261U;
-    w[n++] = o->cycle;
-    w[n++] = o->flags;
-    for (j = 0U; j < (uint32_t)THMB_NJ; j++) {
+    push_word(w, &n, o->cycle);
+    push_word(w, &n, o->flags);
+    for (uint32_t j = 0U; j < (uint32_t)THMB_NJ; j++) {
         const thmb_joint_out_t *jo = &o->joint[j];
         const thmb_channel_out_t *ch[2];
-        uint32_t c;
         ch[0] = &jo->enc;
         ch[1] = &jo->tach;
-        for (c = 0U; c < 2U; c++) {
-            w[n++] = float_bits(ch[c]->residual);
-            w[n++] = float_bits(ch[c]->lo);
-            w[n++] = float_bits(ch[c]->hi);
-            w[n++] = float_bits(ch[c]->ratio);
-            w[n++] = channel_bits(ch[c]);
+        for (uint32_t c = 0U; c < 2U; c++) {
+            push_word(w, &n, float_bits(ch[c]->residual));
+            push_word(w, &n, float_bits(ch[c]->lo));
+            push_word(w, &n, float_bits(ch[c]->hi));
+            push_word(w, &n, float_bits(ch[c]->ratio));
+            push_word(w, &n, channel_bits(ch[c]));
         }
-        w[n++] = float_bits(jo->q_valid);
-        w[n++] = float_bits(jo->qd_valid);
-        w[n++] = float_bits(jo->q_unc);
-        w[n++] = float_bits(jo->qd_unc);
-        w[n++] = float_bits(jo->u);
-        w[n++] = (uint32_t)jo->isolation;
+        push_word(w, &n, float_bits(jo->q_valid));
+        push_word(w, &n, float_bits(jo->qd_valid));
+        push_word(w, &n, float_bits(jo->q_unc));
+        push_word(w, &n, float_bits(jo->qd_unc));
+        push_word(w, &n, float_bits(jo->u));
+        push_word(w, &n, (uint32_t)jo->isolation);
     }
-    for (i = 0U; i < n; i++) {
-        uint32_t b;
-        for (b = 0U; b < 4U; b++) {
+    for (uint32_t i = 0U; i < n; i++) {
+        for (uint32_t b = 0U; b < 4U; b++) {
             h ^= (w[i] >> (8U * b)) & 0xFFU;
             h *= 16777619U;
         }
@@ -139,7 +151,6 @@ static uint32_t serialize(const thmb_output_t *o, uint32_t w[OUT_WORDS])
 static void put_output(thmb_status_t st, const thmb_output_t *o, uint32_t cost)
 {
     uint32_t w[OUT_WORDS];
-    uint32_t i;
     const uint32_t h = serialize(o, w);
     put_str("O ");
     put_hex(o->cycle);
@@ -147,7 +158,7 @@ static void put_output(thmb_status_t st, const thmb_output_t *o, uint32_t cost)
     put_hex((uint32_t)st);
     put_char(' ');
     put_hex(h);
-    for (i = 0U; i < OUT_WORDS; i++) {
+    for (uint32_t i = 0U; i < OUT_WORDS; i++) {
         put_char(' ');
         put_hex(w[i]);
     }
@@ -160,17 +171,16 @@ static void put_output(thmb_status_t st, const thmb_output_t *o, uint32_t cost)
 static uint32_t median(const uint32_t *v, uint32_t n)
 {
     /* Shell sort of a copy (Ciura's gaps): O(n^1.3), run once per run, outside every measured region. */
-    static const uint32_t gaps[] = {701U, 301U, 132U, 57U, 23U, 10U, 4U, 1U};
-    uint32_t g;
-    uint32_t i;
+    static const uint32_t gaps[NGAPS] = {701U, 301U, 132U, 57U, 23U, 10U, 4U, 1U};
+    static uint32_t sorted[MAX_STEPS]; /* scratch: too large for the stack */
     uint32_t m = 0U;
     if (n > 0U) {
-        for (i = 0U; i < n; i++) {
+        for (uint32_t i = 0U; i < n; i++) {
             sorted[i] = v[i];
         }
-        for (g = 0U; g < (uint32_t)(sizeof gaps / sizeof gaps[0]); g++) {
+        for (uint32_t g = 0U; g < NGAPS; g++) {
             const uint32_t gap = gaps[g];
-            for (i = gap; i < n; i++) {
+            for (uint32_t i = gap; i < n; i++) {
                 const uint32_t x = sorted[i];
                 uint32_t k = i;
                 while ((k >= gap) && (sorted[k - gap] > x)) {
@@ -187,12 +197,11 @@ static uint32_t median(const uint32_t *v, uint32_t n)
 
 static void put_diag(uint32_t run, const thmb_diag_t *d)
 {
-    uint32_t i;
     put_str("D ");
     put_dec(run);
     put_kv("steps", d->steps);
     put_str(" rejected=");
-    for (i = 0U; i < (uint32_t)THMB_SAMPLE_REASONS; i++) {
+    for (uint32_t i = 0U; i < (uint32_t)THMB_SAMPLE_REASONS; i++) {
         if (i > 0U) {
             put_char(',');
         }
@@ -218,8 +227,17 @@ typedef struct {
     uint32_t last;        /* cost of the last step */
     uint32_t worst_cycle; /* cycle of the largest cost */
     uint32_t stack_max;   /* deepest stack use of one thmb_step() [bytes] */
-    uint32_t bad;         /* inconsistencies found (step statuses that are not a documented code, ...) */
 } run_stats_t;
+
+/* The steps of a run that are measured: all of them, at most MAX_STEPS (the size of costs[]). */
+static uint32_t clamp_steps(uint32_t count)
+{
+    uint32_t n = count;
+    if (n > MAX_STEPS) {
+        n = MAX_STEPS;
+    }
+    return n;
+}
 
 /* Runs one canned run; pass flags: print O lines, paint the stack, budget override (0 = the run's). */
 static int run_one(uint32_t r, int print, int paint, uint32_t budget, run_stats_t *rs)
@@ -228,11 +246,10 @@ static int run_one(uint32_t r, int print, int paint, uint32_t budget, run_stats_
     thmb_config_t cfg = run->cfg;
     thmb_output_t out;
     thmb_diag_t diag;
-    thmb_status_t st;
-    uint32_t k;
-    const uint32_t n = (run->count < MAX_STEPS) ? run->count : MAX_STEPS;
+    thmb_status_t st = THMB_OK;
+    const uint32_t n = clamp_steps(run->count);
 
-    memset(rs, 0, sizeof *rs);
+    (void)memset(rs, 0, sizeof *rs);
     cfg.budget_cycles = budget;
     st = thmb_init(&mon, &cfg);
     put_str("R ");
@@ -244,15 +261,15 @@ static int run_one(uint32_t r, int print, int paint, uint32_t budget, run_stats_
     put_kv("budget", budget);
     put_kv("init", (uint32_t)st);
     end_line();
-    if (st != THMB_OK) {
-        return 1;
+    if ((st != THMB_OK) || (run->first > thmb_canned_ninputs) || (n > (thmb_canned_ninputs - run->first))) {
+        return 1; /* a configuration the monitor refuses, or a run outside thmb_canned_inputs[] */
     }
-    for (k = 0U; k < n; k++) {
+    for (uint32_t k = 0U; k < n; k++) {
         const thmb_input_t *in = &thmb_canned_inputs[run->first + k];
-        uint32_t t0;
-        uint32_t cost;
+        uint32_t t0 = 0U;
+        uint32_t cost = 0U;
         uintptr_t sp = 0U;
-        memset(&out, 0, sizeof out);
+        (void)memset(&out, 0, sizeof out);
         if (paint != 0) {
             sp = thmb_app_stack_paint();
         }
@@ -288,7 +305,7 @@ static int run_one(uint32_t r, int print, int paint, uint32_t budget, run_stats_
     put_dec(r);
     {
         uint32_t mn = 0xFFFFFFFFU;
-        for (k = 0U; k < n; k++) {
+        for (uint32_t k = 0U; k < n; k++) {
             if (costs[k] < mn) {
                 mn = costs[k];
             }
@@ -332,8 +349,7 @@ int thmb_app_main(const char *cmdline)
     const int do_compare = has_word(cl, "compare");
     const int do_profile = has_word(cl, "profile");
     int fails = 0;
-    uint32_t r;
-    run_stats_t rs;
+    run_stats_t rs = {0U, 0U, 0U, 0U, 0U, 0U};
 
     put_str("H thmb-profile 1");
     put_kv("runs", thmb_canned_nruns);
@@ -344,16 +360,16 @@ int thmb_app_main(const char *cmdline)
     end_line();
 
     if ((do_compare != 0) || (do_profile != 0)) {
-        for (r = 0U; r < thmb_canned_nruns; r++) {
+        for (uint32_t r = 0U; r < thmb_canned_nruns; r++) {
             fails += run_one(r, do_compare, 0, 0U, &rs);
         }
     }
     if ((has_word(cl, "overrun") != 0) && (thmb_canned_nruns > 0U)) {
         /* Budget = the median cost of run 0: the steps above it must be flagged, and only those. */
-        uint32_t budget;
-        const uint32_t n0 = (thmb_canned_runs[0].count < MAX_STEPS) ? thmb_canned_runs[0].count : MAX_STEPS;
+        uint32_t budget = 0U;
+        const uint32_t n0 = clamp_steps(thmb_canned_runs[0].count);
         thmb_diag_t d;
-        int ok;
+        bool ok = false;
         fails += run_one(0U, 0, 0, 0U, &rs);
         budget = median(costs, n0);
         if (budget == 0U) {
@@ -371,14 +387,14 @@ int thmb_app_main(const char *cmdline)
         put_kv("diag_overruns", d.overruns);
         put_kv("worst", d.cost_worst);
         put_kv("last", d.cost_last);
-        put_kv("ok", (ok != 0) ? 1U : 0U);
+        put_kv("ok", ok ? 1U : 0U);
         end_line();
-        if (ok == 0) {
+        if (!ok) {
             fails++;
         }
     }
     if ((has_word(cl, "stack") != 0) && (thmb_canned_nruns > 0U)) {
-        for (r = 0U; r < thmb_canned_nruns; r++) {
+        for (uint32_t r = 0U; r < thmb_canned_nruns; r++) {
             fails += run_one(r, 0, 1, 0U, &rs);
             put_str("K stack");
             put_kv("run", r);

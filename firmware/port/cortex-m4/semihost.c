@@ -17,13 +17,16 @@
 
 static uint32_t semihost_call(uint32_t op, const void *arg)
 {
+    /* TIDY-DEVIATION(hicpp-no-assembler): a semihosting call is the BKPT 0xAB instruction with the operation in r0
+     * and its argument in r1 (the ARM semihosting ABI); C can neither bind a variable to a register nor emit BKPT.
+     * The assembly is confined to these three lines. */
+    /* NOLINTBEGIN(hicpp-no-assembler) */
     register uint32_t r0 __asm__("r0") = op;
     register const void *r1 __asm__("r1") = arg;
     __asm__ volatile("bkpt 0xAB" : "+r"(r0) : "r"(r1) : "memory");
+    /* NOLINTEND(hicpp-no-assembler) */
     return r0;
 }
-
-static uint32_t tt_handle = 0xFFFFFFFFU;
 
 void semihost_write0(const char *s)
 {
@@ -32,6 +35,7 @@ void semihost_write0(const char *s)
 
 void semihost_write(const char *buf, size_t n)
 {
+    static uint32_t tt_handle = 0xFFFFFFFFU; /* the ":tt" handle, opened on the first write */
     if (tt_handle == 0xFFFFFFFFU) {
         static const char tt[] = ":tt";
         const uint32_t open_args[3] = {(uint32_t)(uintptr_t)tt, OPEN_MODE_W, 3U};

@@ -1,14 +1,14 @@
 /*
  * thmb_m4_sections.ld - output sections shared by mps2_an386.ld and stm32g474.ld (included after MEMORY).
- * Symbols for startup_m4.c: __data_load__/__data_start__/__data_end__, __bss_start__/__bss_end__,
- * __stack_top__, and __stack_limit__ (lowest stack address; the stack region is __stack_size__ bytes).
+ * Symbols for startup_m4.c: thmb_data_load/thmb_data_start/thmb_data_end, thmb_bss_start/thmb_bss_end,
+ * thmb_stack_top, and thmb_stack_limit (lowest stack address; the stack region is thmb_stack_size bytes).
  * There is no heap: no .heap section, no end/_end symbol for _sbrk, so any malloc use fails to link.
  *
  * SPDX-License-Identifier: MIT
  */
 ENTRY(Reset_Handler)
 
-__stack_size__ = 16K;
+thmb_stack_size = 16K;
 
 SECTIONS
 {
@@ -28,29 +28,29 @@ SECTIONS
     .data :
     {
         . = ALIGN(4);
-        __data_start__ = .;
+        thmb_data_start = .;
         *(.data .data.*)
         . = ALIGN(4);
-        __data_end__ = .;
+        thmb_data_end = .;
     } > RAM AT > FLASH
-    __data_load__ = LOADADDR(.data);
+    thmb_data_load = LOADADDR(.data);
 
     .bss (NOLOAD) :
     {
         . = ALIGN(4);
-        __bss_start__ = .;
+        thmb_bss_start = .;
         *(.bss .bss.* COMMON)
         . = ALIGN(4);
-        __bss_end__ = .;
+        thmb_bss_end = .;
     } > RAM
 
     .stack (NOLOAD) :
     {
         . = ALIGN(8);
-        __stack_limit__ = .;
-        . = . + __stack_size__;
+        thmb_stack_limit = .;
+        . = . + thmb_stack_size;
         . = ALIGN(8);
-        __stack_top__ = .;
+        thmb_stack_top = .;
     } > RAM
 
 }
