@@ -233,11 +233,32 @@ class CanLink:
         self.e2e_errors: dict[str, int] = {}
         self.frames_sent = 0
         self.enobufs = 0
+        # Every frame we sent, until its echo comes back on our socket: python-can's is_rx is False for every
+        # frame on vcan, so this is how an echo is told from a frame of someone else (the monitor) -- also for
+        # junk injected under a monitor identifier. The logs then carry the true direction (T ours, R theirs).
+        self._own: dict[tuple[int, bytes], int] = {}
         self.frames_seen = 0
         self.closed = False
 
     # -------------------------------------------------------------------------------------------- sending
+    def note_own(self, can_id: int, data: bytes) -> None:
+        """Remembers a frame we send, so that its echo is recognised (see _handle)."""
+        key = (int(can_id), bytes(data))
+        self._own[key] = self._own.get(key, 0) + 1
+
+    def _is_own(self, msg: can.Message) -> bool:
+        key = (msg.arbitration_id, bytes(msg.data))
+        n = self._own.get(key, 0)
+        if n == 0:
+            return False
+        if n == 1:
+            del self._own[key]
+        else:
+            self._own[key] = n - 1
+        return True
+
     def send(self, can_id: int, data: bytes, fd: bool = True) -> None:
+        self.note_own(can_id, data)
         msg = can.Message(arbitration_id=int(can_id), data=bytes(data), is_extended_id=False, is_fd=fd,
                           bitrate_switch=fd)
         for attempt in range(200):
@@ -253,6 +274,7 @@ class CanLink:
         raise TransportError(f"send 0x{can_id:03X}: ENOBUFS persisted")
 
     def send_raw(self, msg: can.Message) -> None:
+        self.note_own(msg.arbitration_id, bytes(msg.data))
         for attempt in range(200):
             try:
                 self.bus.send(msg)
@@ -274,17 +296,20 @@ class CanLink:
     # -------------------------------------------------------------------------------------------- receiving
     def _handle(self, msg: can.Message) -> None:
         self.frames_seen += 1
+        own = self._is_own(msg)
+        msg.is_rx = not own
         for w in self.writers:
             w.on_message_received(msg)
-        if msg.is_error_frame or msg.is_extended_id:
-            return
         cid = msg.arbitration_id
-        name = self.monitor_ids.get(cid)
-        if name is None:
-            hname = self.harness_ids.get(cid)
-            if hname is not None and len(msg.data) >= 6:
+        if own:
+            if cid in self.harness_ids and len(msg.data) >= 6 and not msg.is_extended_id:
                 cyc = int.from_bytes(bytes(msg.data[2:6]), "little")
                 self.own_ts[(cyc, cid)] = msg.timestamp
+            return
+        if msg.is_error_frame or msg.is_extended_id:
+            return
+        name = self.monitor_ids.get(cid)
+        if name is None:
             return
         data = bytes(msg.data)
         cls = self.e2e[cid].check(data, self.fs.length[name], cid, self.fs.offset[name])

@@ -48,6 +48,14 @@ class Recording:
     emcys: list = field(default_factory=list)
     inputs: dict = field(default_factory=dict)    # cycle -> {"Desired": sig, "Encoder": sig, "Tacho": sig}
     harness_frames: int = 0
+    directional: bool = False
+
+
+def is_harness(m, rec: "Recording", monitor_ids) -> bool:
+    """True for a frame the harness sent (to be replayed), False for the monitor's."""
+    if rec.directional:
+        return not m.is_rx
+    return m.is_error_frame or m.is_extended_id or m.arbitration_id not in monitor_ids
 
 
 def read_log(path, node: int = 1) -> Recording:
@@ -58,14 +66,19 @@ def read_log(path, node: int = 1) -> Recording:
     # answer to it (two CPUs' receive backlogs), the timestamps keep the causal order.
     rec = Recording(sorted(can.LogReader(str(path)), key=lambda m: m.timestamp))
     tel_target = {}
+    # Direction: CanLink logs its own frames as T and everything else as R. Logs without any R frame (other
+    # tools on vcan, where python-can marks every frame T) fall back to the identifiers.
+    rec.directional = any(m.is_rx for m in rec.msgs)
     for m in rec.msgs:
-        if m.is_error_frame or m.is_extended_id:
+        if is_harness(m, rec, mon):
             rec.harness_frames += 1
+        if m.is_error_frame or m.is_extended_id:
             continue
-        name = mon.get(m.arbitration_id)
+        name = None if is_harness(m, rec, mon) else mon.get(m.arbitration_id)
         data = bytes(m.data)
         if name is None:
-            rec.harness_frames += 1
+            if not is_harness(m, rec, mon):
+                continue
             n = inp.get(m.arbitration_id)
             if n is not None and len(data) == fs.length[n] and F.crc_ok(data, fs.id[n]):
                 sig = fs.decode(n, data, check_e2e=False)
@@ -137,7 +150,7 @@ def replay(log, config: dict | None, channel: str = "vcan0", interface: str = "s
         sent = 0
         t0 = time.monotonic()
         for m in rec.msgs:
-            if m.is_error_frame or m.is_extended_id or m.arbitration_id not in mon:
+            if is_harness(m, rec, mon):
                 out = can.Message(arbitration_id=m.arbitration_id, data=bytes(m.data), is_fd=m.is_fd,
                                   bitrate_switch=m.bitrate_switch, is_extended_id=m.is_extended_id,
                                   is_error_frame=m.is_error_frame, is_remote_frame=m.is_remote_frame,

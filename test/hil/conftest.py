@@ -124,7 +124,7 @@ class Harness:
     SYNC opened a cycle, and checks after every Status: the monitor's receive counters equal the model's,
     and no sensor is flagged faulty (no false fault from bad traffic)."""
 
-    def __init__(self, channel, exe, config, out: Path, wait_us=100000, node=1, log=True):
+    def __init__(self, channel, exe, config, out: Path, wait_us=100000, node=1, log=True, fast=False):
         out.mkdir(parents=True, exist_ok=True)
         self.out = out
         self.wait_s = wait_us * 1e-6
@@ -137,6 +137,7 @@ class Harness:
         assert self.link.wait_heartbeat(F.HB_BOOTUP, 30.0, self.proc.alive), self.proc.stderr_text()
         self.answered = 0
         self.syncs_accepted = 0
+        self.fast = fast              # cycle() sends through the raw socket (soak: ~10x cheaper under TCG)
         self.statuses = []
 
     def passes_filter(self, can_id: int, extended: bool = False) -> bool:
@@ -151,6 +152,7 @@ class Harness:
         """As send(), through the bus's raw socket (a struct canfd_frame per write: ~10x cheaper under TCG)."""
         import struct
 
+        self.link.note_own(can_id, data)
         frame = struct.pack("=IBB2x64s", can_id, len(data), 0x01, bytes(data))   # CANFD_BRS
         for attempt in range(1000):
             try:
@@ -172,18 +174,19 @@ class Harness:
         """One cycle: [before...] SYNC [after_sync...] Desired Encoder Tacho [after...], where ``drop`` names
         frames not sent and ``replace`` maps a name to the (id, data) sent instead."""
         fr = self.frames_of(inp)
+        send = self.send_fast if self.fast else self.send
         for f in before:
-            self.send(*f)
+            send(*f)
         opened = False
         if "Sync" not in drop:
-            opened = self.send(*((replace or {}).get("Sync", fr["Sync"]))) == "accepted"
+            opened = send(*((replace or {}).get("Sync", fr["Sync"]))) == "accepted"
         for f in after_sync:
-            self.send(*f)
+            send(*f)
         for n in ("Desired", "Encoder", "Tacho"):
             if n not in drop:
-                self.send(*((replace or {}).get(n, fr[n])))
+                send(*((replace or {}).get(n, fr[n])))
         for f in after:
-            self.send(*f)
+            send(*f)
         if expect_answer is None:
             expect_answer = opened
         if not expect_answer:
@@ -237,8 +240,9 @@ class Harness:
 def harness(vcan, monitor_exe, healthy_inputs, hil_out, request):
     made = []
 
-    def make(wait_us=100000, log=True):
-        h = Harness(vcan, monitor_exe, healthy_inputs[1], hil_out / request.node.name, wait_us, log=log)
+    def make(wait_us=100000, log=True, fast=False, exe=None):
+        h = Harness(vcan, exe or monitor_exe, healthy_inputs[1], hil_out / request.node.name, wait_us, log=log,
+                    fast=fast)
         made.append(h)
         return h
     yield make

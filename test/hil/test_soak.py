@@ -34,7 +34,7 @@ def rss_kib(pid: int) -> int:
 def test_soak(harness, healthy_inputs):
     n_total = int(os.environ.get("THMB_HIL_SOAK_CYCLES", "100000"))
     with_enc = os.environ.get("THMB_HIL_SOAK_ENC_INVALID") == "1"
-    h = harness(wait_us=100000, log=False)
+    h = harness(wait_us=100000, log=False, fast=True)
     inputs = healthy_inputs[0]
     rng = np.random.default_rng(100000)
     fs = h.fs
