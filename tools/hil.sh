@@ -53,7 +53,7 @@ for a in "$@"; do   # -m EXPR from the caller replaces the default marker expres
   if [[ $a == -m ]]; then skip_next=1; continue; fi
   user_args+=("$a")
 done
-pytest_args=(-m pytest -p no:cacheprovider -q -rfEs test/hil -m "$mexpr" --junitxml="$HIL_OUT/junit.xml" "${user_args[@]}")
+pytest_args=(-m pytest -p no:cacheprovider -q -rfEsP test/hil -m "$mexpr" --junitxml="$HIL_OUT/junit.xml" "${user_args[@]}")
 if have_native_vcan; then
   echo "hil: native vcan0 ($(uname -r))"
   "$PY" "${pytest_args[@]}" 2>&1 | tee "$HIL_OUT/pytest.log"

@@ -1327,65 +1327,86 @@ static void diff_velocity(const thmb_t *mon, int i, const jsample_t *s, float *c
           (RND * (fabsf(c2) + ((fabsf(s->qm) + fabsf(js->q_prev)) * inv_dt))));
 }
 
+/* Validated velocity (centre, half-width) of joint i at the new sample; big_v when unknown. */
+static void validate_velocity(const thmb_t *mon, int i, const jsample_t *s, bool enc_use, bool tach_use, float *vv,
+                              float *vu)
+{
+    const thmb_joint_state_t *js = &mon->j[i];
+    const bool prev = js->state_ok;
+    float pc = 0.0f;
+    float ph = 0.0f;
+    *vv = s->vdes;
+    *vu = UNC_BIG_V(&mon->cfg, i);
+    if (prev) {
+        pred_velocity(mon, i, &pc, &ph);
+    }
+    if (tach_use) {
+        const float mh = mon->cfg.tach_noise[i] + (RND * fabsf(s->vm));
+        *vv = s->vm;
+        *vu = mh;
+        if (prev) {
+            isect(pc, ph, s->vm, mh, vv, vu);
+        }
+    } else if (prev) {
+        *vv = pc;
+        *vu = ph;
+        if (enc_use && js->prev_enc) {
+            float dc = 0.0f;
+            float dh = 0.0f;
+            diff_velocity(mon, i, s, &dc, &dh);
+            isect(pc, ph, dc, dh, vv, vu);
+        }
+    } else {
+        /* unknown */
+    }
+}
+
+/*
+ * Validated position of joint i: the encoder sample itself when usable (not intersected with the prediction, so
+ * that the encoder's one-step test stays local: a prediction carrying tacho history would let a slow tacho fault
+ * look like an encoder fault); else the trapezoid of the validated velocities (vv, vu: the new one).
+ */
+static void validate_position(const thmb_t *mon, int i, const jsample_t *s, bool enc_use, float vv, float vu,
+                              float *qv, float *qu)
+{
+    const thmb_joint_state_t *js = &mon->j[i];
+    const float dt = mon->cfg.dt_s;
+    *qv = s->qdes;
+    *qu = UNC_BIG_Q(&mon->cfg, i);
+    if (enc_use) {
+        *qv = s->qm;
+        *qu = (0.5f * mon->cfg.enc_res_rad[i]) + (RND * fabsf(s->qm));
+    } else if (js->state_ok) {
+        /* rounding: one addition to q_v and the increment */
+        const float q = js->q_v + ((0.5f * dt) * (js->qd_v + vv));
+        *qv = q;
+        *qu = ((js->q_unc + ((0.5f * dt) * (js->qd_unc + vu))) + (js->j_bound * dt * dt * dt * (1.0f / 12.0f)) +
+               (FLT_EPSILON * (fabsf(q) + (dt * (fabsf(js->qd_v) + fabsf(vv)))))) * (1.0f + (4.0f * FLT_EPSILON));
+    } else {
+        /* unknown */
+    }
+}
+
 /*
  * Validated state of joint i at the new sample (docs/method.md, "validated state"). Velocity: a set-membership
  * update, the tacho interval intersected with the model propagation of the last validated velocity (so a tacho
  * drift faster than the model allows empties the intersection: the tacho test fires); without a usable tacho the
- * propagation intersected with the model-aided encoder difference. Position: the encoder sample; without it the
- * trapezoid of the validated velocities. Also the controller's values.
+ * propagation intersected with the model-aided encoder difference. Position: validate_position(). Also the
+ * controller's values.
  */
 static void joint_validate(thmb_t *mon, int i, const jsample_t *s, bool enc_use, bool tach_use, bool enc_raw,
                            bool tach_raw)
 {
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
-    const float dt = cfg->dt_s;
     const float big_q = UNC_BIG_Q(cfg, i);
     const float big_v = UNC_BIG_V(cfg, i);
-    const bool prev = js->state_ok;
-    /* velocity */
-    float vv = s->vdes;
-    float vu = big_v;
-    float pc = 0.0f;
-    float ph = 0.0f;
-    if (prev) {
-        pred_velocity(mon, i, &pc, &ph);
-    }
-    if (tach_use) {
-        const float mh = cfg->tach_noise[i] + (RND * fabsf(s->vm));
-        vv = s->vm;
-        vu = mh;
-        if (prev) {
-            isect(pc, ph, s->vm, mh, &vv, &vu);
-        }
-    } else if (prev) {
-        vv = pc;
-        vu = ph;
-        if (enc_use && js->prev_enc) {
-            float dc = 0.0f;
-            float dh = 0.0f;
-            diff_velocity(mon, i, s, &dc, &dh);
-            isect(pc, ph, dc, dh, &vv, &vu);
-        }
-    } else {
-        /* unknown */
-    }
-    /* position: the encoder sample itself when usable (not intersected with the prediction, so that the encoder's
-     * one-step test stays local: a prediction carrying tacho history would let a slow tacho fault look like an
-     * encoder fault); else the trapezoid of the validated velocities */
-    float qv = s->qdes;
-    float qu = big_q;
-    if (enc_use) {
-        qv = s->qm;
-        qu = (0.5f * cfg->enc_res_rad[i]) + (RND * fabsf(s->qm));
-    } else if (prev) {
-        /* rounding: one addition to q_v and the increment */
-        qv = js->q_v + ((0.5f * dt) * (js->qd_v + vv));
-        qu = ((js->q_unc + ((0.5f * dt) * (js->qd_unc + vu))) + (js->j_bound * dt * dt * dt * (1.0f / 12.0f)) +
-              (FLT_EPSILON * (fabsf(qv) + (dt * (fabsf(js->qd_v) + fabsf(vv)))))) * (1.0f + (4.0f * FLT_EPSILON));
-    } else {
-        /* unknown */
-    }
+    float vv = 0.0f;
+    float vu = 0.0f;
+    float qv = 0.0f;
+    float qu = 0.0f;
+    validate_velocity(mon, i, s, enc_use, tach_use, &vv, &vu);
+    validate_position(mon, i, s, enc_use, vv, vu, &qv, &qu);
     /* keep everything finite and within "unknown" */
     if (!(fin(vv) && fin(vu)) || (vu >= big_v)) {
         vv = fin(vv) ? vv : s->vdes;

@@ -31,9 +31,11 @@ transmit path (libthmb.so) in a thread on a python-can ``virtual`` bus: the whol
 from __future__ import annotations
 
 import ctypes as C
+import errno
 import math
 import os
 import signal
+import struct
 import subprocess
 import tempfile
 import threading
@@ -216,6 +218,7 @@ class CanLink:
             bus = can.Bus(**kw)
             _big_rcvbuf(bus)
         self.bus = bus
+        self._raw_ok = interface == "socketcan" and fd
         self.writers = []
         for p in ([log] if isinstance(log, (str, os.PathLike)) else (log or [])):
             Path(p).parent.mkdir(parents=True, exist_ok=True)
@@ -259,6 +262,24 @@ class CanLink:
 
     def send(self, can_id: int, data: bytes, fd: bool = True) -> None:
         self.note_own(can_id, data)
+        sock = getattr(self.bus, "socket", None) if self._raw_ok else None
+        if sock is not None:
+            # socketcan: write the struct can(fd)_frame to python-can's own socket; the same kernel path as
+            # bus.send() without its per-call Python overhead (~10x cheaper under TCG, which matters at 1 kHz)
+            n = len(data)
+            frame = (struct.pack("=IBB2x64s", int(can_id), n, 0x01, bytes(data)) if fd else
+                     struct.pack("=IB3x8s", int(can_id), n, bytes(data)))
+            for attempt in range(200):
+                try:
+                    sock.send(frame)
+                    self.frames_sent += 1
+                    return
+                except OSError as e:
+                    if e.errno not in (errno.ENOBUFS, errno.EAGAIN):
+                        raise TransportError(f"send 0x{can_id:03X}: {e}") from None
+                    self.enobufs += 1
+                    time.sleep(0.0005 * (attempt + 1))
+            raise TransportError(f"send 0x{can_id:03X}: ENOBUFS persisted")
         msg = can.Message(arbitration_id=int(can_id), data=bytes(data), is_extended_id=False, is_fd=fd,
                           bitrate_switch=fd)
         for attempt in range(200):
@@ -504,14 +525,20 @@ class CanTransport(Transport):
     def timing(self) -> dict:
         """Response time per cycle: Status k minus the last input frame (Tacho) of k, from frame timestamps."""
         L = self.link
-        tid = L.fs.id["Tacho"]
-        resp = []
+        tid, sid = L.fs.id["Tacho"], L.fs.id["Sync"]
+        resp, cyc = [], []
         for k in self.cycles:
             a = L.answers.get(k & 0xFFFFFFFF)
             t_in = L.own_ts.get((k & 0xFFFFFFFF, tid))
+            t_sync = L.own_ts.get((k & 0xFFFFFFFF, sid))
             if a is not None and a.t_status is not None and t_in is not None:
                 resp.append(a.t_status - t_in)
-        out = {"mode": self.mode, "cycles": len(self.cycles), "response": _stats_us(resp), "late_slots": self.late_slots}
+            if a is not None and a.t_status is not None and t_sync is not None:
+                cyc.append(a.t_status - t_sync)
+        # response: Status k - the last input frame of k (negative: the wait bound closed the cycle first);
+        # cycle: Status k - SYNC k
+        out = {"mode": self.mode, "cycles": len(self.cycles), "response": _stats_us(resp), "cycle": _stats_us(cyc),
+               "late_slots": self.late_slots}
         if len(self.cycles) > 1:
             sid = L.fs.id["Sync"]
             ts = [L.own_ts.get((k & 0xFFFFFFFF, sid)) for k in self.cycles]

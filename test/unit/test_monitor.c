@@ -791,8 +791,8 @@ static void test_substitution(void **state)
     assert_true(r.sub_ok); /* |q_valid - q| <= q_unc at every step */
     /* q_unc grows by dt * (tach noise) + jerk term per step: about 2699 * 5e-7 */
     const double expect = 5.0e-5 + 2699.0 * 1.0e-3 * 5.0e-4;
-    printf("    encoder substituted for 2699 steps: q_unc %.3e rad (dt*ev*n + eq = %.3e; the rest is float rounding of "
-           "the running integral), tracking error max %.3e rad\n",
+    printf("    encoder substituted for 2699 steps: q_unc %.3e rad (dt*ev*n + eq = %.3e; the validated velocity's "
+           "half-width is below ev, float rounding of the running integral adds), tracking error max %.3e rad\n",
            (double)r.q_unc_end[0], expect, r.max_track[0]);
     assert_true((double)r.q_unc_end[0] < 1.5 * expect);
     assert_true(r.max_track[0] < 2.0e-3);
