@@ -788,6 +788,42 @@ thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
 
 /* ---- model evaluation (step and thmb_forcing_bound) ------------------------------------------------------------ */
 
+/*
+ * Row 3 of the regressor Y is zero in its first Y2_NZ0 columns (joint 3's torque does not depend on the joint-1
+ * and joint-2 parameters p1..p6: firmware/core/thmb_model_gen.c assigns literal 0.0f there;
+ * a regenerated model must keep this or change Y2_NZ0). M^-1 is finite here (thmb_ldlt3_solve() checks), so the
+ * skipped products m2 * 0 are signed zeros.
+ */
+#define Y2_NZ0 6
+
+/*
+ * The sum of row (m0 m1 m2) of X = M^-1 Y without storing X: sum x_j^2 (l2) or sum |x_j| dp_j. Y[2][0..Y2_NZ0-1]
+ * are structural zeros: m2 * 0 would add a signed zero, which leaves x_j^2 and |x_j| bit-for-bit unchanged, so the
+ * term is skipped there. BOX: 21 mul, 15 add, 9 abs, 9 mul, 9 add.
+ */
+static float row_acc(float m0, float m1, float m2, const float Y[THMB_NJ][THMB_NP], const float dp[THMB_NP], bool l2)
+{
+    float acc = 0.0f;
+    if (l2) {
+        for (int j = 0; j < Y2_NZ0; j++) {
+            const float x = (m0 * Y[0][j]) + (m1 * Y[1][j]);
+            acc += x * x;
+        }
+        for (int j = Y2_NZ0; j < THMB_NP; j++) {
+            const float x = ((m0 * Y[0][j]) + (m1 * Y[1][j])) + (m2 * Y[2][j]);
+            acc += x * x;
+        }
+    } else {
+        for (int j = 0; j < Y2_NZ0; j++) {
+            acc += fabsf((m0 * Y[0][j]) + (m1 * Y[1][j])) * dp[j];
+        }
+        for (int j = Y2_NZ0; j < THMB_NP; j++) {
+            acc += fabsf(((m0 * Y[0][j]) + (m1 * Y[1][j])) + (m2 * Y[2][j])) * dp[j];
+        }
+    }
+    return acc;
+}
+
 /* u_i per mode from M^-1 and Y (and X when X is not NULL). BOX: 27 abs, 27 mul, 27 add; PAPER_L2: 3 sqrt. */
 static bool forcing_u(const mat3_t *Minv, const mat39_t *Yw, const float dp[THMB_NP], float dp_max, bool l2,
                       mat39_t *X, float u[THMB_NJ])
@@ -812,15 +848,8 @@ static bool forcing_u(const mat3_t *Minv, const mat39_t *Yw, const float dp[THMB
                     acc += fabsf(x) * dp[j];
                 }
             }
-        } else if (l2) {
-            for (int j = 0; j < THMB_NP; j++) {
-                const float x = ((m0 * Y[0][j]) + (m1 * Y[1][j])) + (m2 * Y[2][j]);
-                acc += x * x;
-            }
         } else {
-            for (int j = 0; j < THMB_NP; j++) {
-                acc += fabsf(((m0 * Y[0][j]) + (m1 * Y[1][j])) + (m2 * Y[2][j])) * dp[j];
-            }
+            acc = row_acc(m0, m1, m2, Y, dp, l2);
         }
         u[i] = (l2 ? (sqrtf(acc) * dp_max) : (acc * BND_UP));
         ok = ok && fin(u[i]);
@@ -831,7 +860,7 @@ static bool forcing_u(const mat3_t *Minv, const mat39_t *Yw, const float dp[THMB
 /*
  * X = M^(q)^-1 Y(q, qd, a) and M^-1 for p_est; u per mode. Inputs must be finite and within the model's ranges
  * (the caller checks). Cost: 4 libm trig, 74 + 26 FLOP model, LDL^T with 3 right-hand sides (56 FLOP, 3 div),
- * then forcing_u (BOX: X fused, 135 + 81 FLOP). X may be NULL.
+ * then forcing_u (BOX: X fused, 135 + 81 FLOP; 99 + 81 with X NULL, the structural zeros skipped). X may be NULL.
  */
 static thmb_status_t eval_model(const float p_est[THMB_NP], const float dp[THMB_NP], float dp_max, uint8_t mode,
                                 const float q[THMB_NJ], const float qd[THMB_NJ], const float a[THMB_NJ], mat39_t *X,
@@ -1388,6 +1417,34 @@ static void validate_position(const thmb_t *mon, int i, const jsample_t *s, bool
 }
 
 /*
+ * Keep a validated (centre, half-width) pair finite and within "unknown": a non-finite centre becomes the fallback
+ * (the desired value), a non-finite or too wide half-width becomes big (the "unknown" width).
+ */
+static void limit_unknown(float *c, float *h, float fallback, float big)
+{
+    if (!(fin(*c) && fin(*h)) || (*h >= big)) {
+        *c = fin(*c) ? *c : fallback;
+        *h = big;
+    }
+}
+
+/* Controller values: validated (substitution) or the last raw samples that passed validation. */
+static void controller_values(thmb_joint_state_t *js, const jsample_t *s, bool substitution, bool enc_raw,
+                              bool tach_raw)
+{
+    if (enc_raw) {
+        js->q_hold = s->qm;
+    }
+    if (tach_raw) {
+        js->qd_hold = s->vm;
+    }
+    js->have_hold = js->have_hold || (enc_raw && tach_raw);
+    const bool use_v = substitution || !js->have_hold;
+    js->q_c = use_v ? js->q_v : js->q_hold;
+    js->qd_c = use_v ? js->qd_v : js->qd_hold;
+}
+
+/*
  * Validated state of joint i at the new sample (docs/method.md, "validated state"). Velocity: a set-membership
  * update, the tacho interval intersected with the model propagation of the last validated velocity (so a tacho
  * drift faster than the model allows empties the intersection: the tacho test fires); without a usable tacho the
@@ -1408,29 +1465,13 @@ static void joint_validate(thmb_t *mon, int i, const jsample_t *s, bool enc_use,
     validate_velocity(mon, i, s, enc_use, tach_use, &vv, &vu);
     validate_position(mon, i, s, enc_use, vv, vu, &qv, &qu);
     /* keep everything finite and within "unknown" */
-    if (!(fin(vv) && fin(vu)) || (vu >= big_v)) {
-        vv = fin(vv) ? vv : s->vdes;
-        vu = big_v;
-    }
-    if (!(fin(qv) && fin(qu)) || (qu >= big_q)) {
-        qv = fin(qv) ? qv : s->qdes;
-        qu = big_q;
-    }
+    limit_unknown(&vv, &vu, s->vdes, big_v);
+    limit_unknown(&qv, &qu, s->qdes, big_q);
     js->qd_v = maxf(-big_v, minf(big_v, vv));
     js->q_v = maxf(-big_q, minf(big_q, qv));
     js->q_unc = qu;
     js->qd_unc = vu;
-    /* controller values: validated (substitution) or the last raw samples that passed validation */
-    if (enc_raw) {
-        js->q_hold = s->qm;
-    }
-    if (tach_raw) {
-        js->qd_hold = s->vm;
-    }
-    js->have_hold = js->have_hold || (enc_raw && tach_raw);
-    const bool use_v = cfg->substitution || !js->have_hold;
-    js->q_c = use_v ? js->q_v : js->q_hold;
-    js->qd_c = use_v ? js->qd_v : js->qd_hold;
+    controller_values(js, s, cfg->substitution, enc_raw, tach_raw);
 }
 
 /* ---- step: model bounds ------------------------------------------------------------------------------------------ */
@@ -1532,13 +1573,17 @@ static bool forcing_bounds(thmb_t *mon, const mat3_t *Minv, const float u[THMB_N
     float zmax = 0.0f;
     float eps = 0.0f;
     float z[THMB_NJ];
+    float er[THMB_NJ]; /* the same for every row i: computed once */
+    for (int l = 0; l < THMB_NJ; l++) {
+        er[l] = mon->sens[l].sdm_row + (qu23 * mon->sens[l].dm_row);
+    }
     for (int i = 0; i < THMB_NJ; i++) {
         float w = 0.0f;
         float e = 0.0f;
         for (int l = 0; l < THMB_NJ; l++) {
             const float a = fabsf(Minv->a[i][l]);
             w += a * tl[l];
-            e += a * (mon->sens[l].sdm_row + (qu23 * mon->sens[l].dm_row));
+            e += a * er[l];
         }
         z[i] = u[i] + w;
         zmax = maxf(zmax, z[i]);

@@ -120,16 +120,18 @@ def monitor_env() -> dict:
 class Harness:
     """A monitor process, the harness's CAN link and the receiver model that predicts every verdict.
 
-    ``cycle()`` sends one cycle (with optional injections), waits for its Status when the model says its
-    SYNC opened a cycle, and checks after every Status: the monitor's receive counters equal the model's,
-    and no sensor is flagged faulty (no false fault from bad traffic)."""
+    ``cycle()`` sends one cycle (with optional injections) and collects its Status when the model says its
+    SYNC opened a cycle; after every Status it checks that the monitor's receive counters equal the model's
+    at the moment that cycle closed, and that no sensor is flagged faulty (no false fault from bad traffic)."""
 
-    def __init__(self, channel, exe, config, out: Path, wait_us=100000, node=1, log=True, fast=False):
+    def __init__(self, channel, exe, config, out: Path, wait_us=2000000, node=1, log=True, fast=False,
+                 close_by_sync=True, extra_args=()):
         out.mkdir(parents=True, exist_ok=True)
         self.out = out
         self.wait_s = wait_us * 1e-6
         self.node = node
-        self.proc = MonitorProcess(channel, config, node, wait_us, exe, out / "monitor", env=monitor_env())
+        self.proc = MonitorProcess(channel, config, node, wait_us, exe, out / "monitor", extra_args,
+                                   env=monitor_env())
         self.link = CanLink(channel, node, log=[str(out / "can.log")] if log else None)
         self.fs = self.link.fs
         self.model = RxModel(node)
@@ -138,6 +140,9 @@ class Harness:
         self.answered = 0
         self.syncs_accepted = 0
         self.fast = fast              # cycle() sends through the raw socket (soak: ~10x cheaper under TCG)
+        self.close_by_sync = close_by_sync
+        self.pending: int | None = None
+        self.by_cycle: dict = {}
         self.statuses = []
 
     def passes_filter(self, can_id: int, extended: bool = False) -> bool:
@@ -169,10 +174,15 @@ class Harness:
     def frames_of(self, inp):
         return dict(zip(F.HARNESS_FRAMES, self.fs.harness_frames(inp)))
 
-    def cycle(self, inp, drop=(), replace=None, before=(), after_sync=(), after=(), expect_answer=None,
-              timeout_s: float = 10.0):
+    def cycle(self, inp, drop=(), replace=None, before=(), after_sync=(), after=(), timeout_s: float = 10.0):
         """One cycle: [before...] SYNC [after_sync...] Desired Encoder Tacho [after...], where ``drop`` names
-        frames not sent and ``replace`` maps a name to the (id, data) sent instead."""
+        frames not sent and ``replace`` maps a name to the (id, data) sent instead.
+
+        A complete cycle is answered at once and waited for. An incomplete one (a frame dropped or rejected)
+        is, with close_by_sync (the default), left open: the next cycle's SYNC closes it, so no test waits for
+        the wait bound (under TCG a stall longer than the bound would otherwise turn frames late). Without
+        close_by_sync, or when the next SYNC is not accepted, the harness waits for the bound to expire.
+        Answers are collected in ``self.by_cycle``; returns the answer of this cycle if it is in, else None."""
         fr = self.frames_of(inp)
         send = self.send_fast if self.fast else self.send
         for f in before:
@@ -180,6 +190,7 @@ class Harness:
         opened = False
         if "Sync" not in drop:
             opened = send(*((replace or {}).get("Sync", fr["Sync"]))) == "accepted"
+        self._settle_pending(timeout_s)          # a previous cycle closed by this SYNC (or by its bound)
         for f in after_sync:
             send(*f)
         for n in ("Desired", "Encoder", "Tacho"):
@@ -187,24 +198,40 @@ class Harness:
                 send(*((replace or {}).get(n, fr[n])))
         for f in after:
             send(*f)
-        if expect_answer is None:
-            expect_answer = opened
-        if not expect_answer:
+        if not opened:
             return None
         self.syncs_accepted += 1
-        a = self.link.wait_answer(int(inp.cycle), self.wait_s + timeout_s)
+        k = int(inp.cycle)
+        if self.model.open and self.model.cycle == k:        # incomplete: still open
+            self.pending = k
+            if not self.close_by_sync:
+                self._settle_pending(timeout_s)
+            return self.by_cycle.get(k)
+        self._wait(k, timeout_s)
+        return self.by_cycle[k]
+
+    def _settle_pending(self, timeout_s: float) -> None:
+        """Waits for the answer of a cycle left open; when the model still has it open (no new SYNC closed
+        it), the monitor closes it by its wait bound: the model follows after the answer arrived."""
+        if self.pending is None:
+            return
+        k, self.pending = self.pending, None
+        self._wait(k, timeout_s)
+
+    def _wait(self, k: int, timeout_s: float) -> None:
+        a = self.link.wait_answer(k, self.wait_s + timeout_s)
         if a is None:
             L = self.link
-            part = L.answers.get(int(inp.cycle))
+            part = L.answers.get(k)
             raise AssertionError(
-                f"no complete answer for cycle {inp.cycle} (have status: {part is not None and part.status is not None}, "
+                f"no complete answer for cycle {k} (have status: {part is not None and part.status is not None}, "
                 f"telemetry: {None if part is None else [t is not None for t in part.tel]}); harness saw "
                 f"{L.frames_seen} frames, last answers {sorted(L.answers)[-3:]}, E2E {L.e2e_errors}, orphan "
                 f"telemetry {L.orphan_telemetry}; monitor alive {self.proc.alive()}: {self.proc.stderr_text()[-1500:]}")
-        if self.model.open and self.model.cycle == int(inp.cycle):
-            self.model.expire()             # the monitor closed it by its wait bound
+        if self.model.open and self.model.cycle == k:
+            self.model.expire()                 # the monitor closed it by its wait bound
+        self.by_cycle[k] = a
         self.check(a)
-        return a
 
     def check(self, a) -> None:
         self.answered += 1
@@ -219,6 +246,7 @@ class Harness:
         assert st["Flags"] & 0x1 == 0
 
     def finish(self) -> dict:
+        self._settle_pending(10.0)
         self.link.drain(0.05, 2.0)
         rc = self.proc.stop()
         self.link.close()
@@ -240,9 +268,9 @@ class Harness:
 def harness(vcan, monitor_exe, healthy_inputs, hil_out, request):
     made = []
 
-    def make(wait_us=100000, log=True, fast=False, exe=None):
+    def make(wait_us=2000000, log=True, fast=False, exe=None, close_by_sync=True, extra_args=()):
         h = Harness(vcan, exe or monitor_exe, healthy_inputs[1], hil_out / request.node.name, wait_us, log=log,
-                    fast=fast)
+                    fast=fast, close_by_sync=close_by_sync, extra_args=extra_args)
         made.append(h)
         return h
     yield make

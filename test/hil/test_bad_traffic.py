@@ -101,7 +101,7 @@ def test_nan_and_out_of_range_payloads(harness, healthy_inputs):
     h = harness()
     inputs = healthy_inputs[0]
     fs = h.fs
-    kinds = []
+    kinds = {}
     for k in range(80):
         inp = inputs[k]
         c = k % 15
@@ -117,9 +117,13 @@ def test_nan_and_out_of_range_payloads(harness, healthy_inputs):
         elif k % 8 == 6:
             qdd = np.array(inp.qdd_des, dtype=np.float32)
             qdd[2] = np.inf
-            rep["Desired"], kind = (fs.id["Desired"], fs.desired(k, c, inp.q_des, inp.qd_des, qdd, strict=False)), "des-inf"
-        a = h.cycle(inp, replace=rep)
-        st = a.status
+            rep["Desired"], kind = (fs.id["Desired"], fs.desired(k, c, inp.q_des, inp.qd_des, qdd, strict=False)), \
+                "des-inf"
+        h.cycle(inp, replace=rep)
+        kinds[k] = kind
+    s = h.finish()
+    for k, kind in kinds.items():
+        st = h.by_cycle[k].status
         if kind == "enc-nan":            # the frame is rejected: every encoder is stale, reported invalid
             assert st["TimedOut"] == 1 and [st[f"EncOk{j}"] for j in (1, 2, 3)] == [0, 0, 0]
             assert [st[f"EncSample{j}"] for j in (1, 2, 3)] == [1, 1, 1]
@@ -130,8 +134,6 @@ def test_nan_and_out_of_range_payloads(harness, healthy_inputs):
             assert st["DesiredOk"] == 0 and st["StepStatus"] == 32
         else:
             assert st["StepStatus"] == 0 and st["TimedOut"] == 0
-        kinds.append(kind)
-    s = h.finish()
     assert s["nonfinite"] == 20 and s["range"] == 10 and s["missing"] == 30
     assert s["step_desired"] == 10
 
@@ -141,20 +143,24 @@ def test_five_percent_frame_loss(harness, healthy_inputs):
     inputs = healthy_inputs[0]
     rng = np.random.default_rng(5)
     lost = 0
-    answered_with_loss = 0
+    drops = {}
     n = 400
     for k in range(n):
         drop = tuple(name for name in F.HARNESS_FRAMES if rng.random() < 0.05)
         lost += len(drop)
-        a = h.cycle(inputs[k], drop=drop)
-        if a is not None and drop:
-            answered_with_loss += 1
+        drops[k] = drop
+        h.cycle(inputs[k], drop=drop)
+    s = h.finish()
+    for k, drop in drops.items():
+        a = h.by_cycle.get(k)
+        if "Sync" in drop:
+            assert a is None             # no SYNC, no cycle: its frames were early
+            continue
+        assert a is not None
+        if drop:
             assert a.status["TimedOut"] == 1
             if "Encoder" in drop and a.status["StepStatus"] == 0:
                 assert [a.status[f"EncSample{j}"] for j in (1, 2, 3)] == [1, 1, 1]
-        if "Sync" in drop:
-            assert a is None             # no SYNC, no cycle: its frames were early
-    s = h.finish()
     frac = lost / (4 * n)
     assert 0.03 < frac < 0.07, frac
     assert s["missing"] > 0 and s["early"] > 0
@@ -164,7 +170,7 @@ def test_five_percent_frame_loss(harness, healthy_inputs):
 
 
 def test_late_frame(harness, healthy_inputs):
-    h = harness(wait_us=50000)
+    h = harness(wait_us=500000, close_by_sync=False)     # the cycle is closed by its wait bound here
     inputs = healthy_inputs[0]
     for k in range(50):
         inp = inputs[k]
@@ -244,7 +250,7 @@ def test_burst_of_10000_junk_frames(harness, healthy_inputs):
             counted += 1
             want[v] += 1
     t0 = time.monotonic()
-    a = h.cycle(inputs[20], timeout_s=60.0)      # the monitor first works through the burst (ASan, TCG: slow)
+    a = h.cycle(inputs[20], timeout_s=120.0)     # the monitor first works through the burst (ASan, TCG: slow)
     drain_s = time.monotonic() - t0
     for k in range(21, 40):
         a = h.cycle(inputs[k])
@@ -266,3 +272,16 @@ def test_sigint_clean_shutdown(harness, healthy_inputs):
     assert h.link.wait_heartbeat(F.HB_STOPPED, 2.0)
     s = h.finish()
     assert s["cycles"] == 10
+
+
+def test_overrun_flag_over_can(harness, healthy_inputs):
+    """--budget-ns 1: every step costs more than its budget; the Status frame carries THMB_FLAG_OVERRUN, the
+    overrun count and the measured cost (CLOCK_MONOTONIC ns around thmb_step)."""
+    h = harness(extra_args=("--budget-ns", "1"))
+    for k in range(10):
+        a = h.cycle(healthy_inputs[0][k])
+        st = a.status
+        assert st["Flags"] & 0x20 and st["Overruns"] == k + 1
+        assert 0 < st["CostLastNs"] <= st["CostWorstNs"]
+    s = h.finish()
+    assert s["overruns"] == 10

@@ -7,7 +7,7 @@ with a gap, so the monitor restarts its tests (THMB_FLAG_CYCLE_GAP) instead of s
 
 Injections (each cycle at most one, about 6 % of cycles): wrong DLC, unknown id, bad CRC, repeated frame, an old
 frame (out of order), NaN / out-of-range encoder or tachometer value, a lost frame, a late frame, a burst of 10
-junk frames. Invalid encoder samples are left out while firmware/core's false tachometer fault after a stale
+junk frames. The monitor is the optimised build (its RSS is measured). Invalid encoder samples are left out while firmware/core's false tachometer fault after a stale
 encoder sample (see the test_bad_traffic NaN test) is open: set THMB_HIL_SOAK_ENC_INVALID=1 to include them.
 """
 from __future__ import annotations
@@ -34,7 +34,11 @@ def rss_kib(pid: int) -> int:
 def test_soak(harness, healthy_inputs):
     n_total = int(os.environ.get("THMB_HIL_SOAK_CYCLES", "100000"))
     with_enc = os.environ.get("THMB_HIL_SOAK_ENC_INVALID") == "1"
-    h = harness(wait_us=100000, log=False, fast=True)
+    # The optimised build: RSS growth is what is measured here (ASan's own bookkeeping grows by itself; the
+    # sanitizer build runs every other HIL test).
+    from thmb_host.can_transport import default_monitor_path
+
+    h = harness(wait_us=100000, log=False, fast=True, exe=default_monitor_path())
     inputs = healthy_inputs[0]
     rng = np.random.default_rng(100000)
     fs = h.fs
@@ -44,6 +48,7 @@ def test_soak(harness, healthy_inputs):
         kinds += ["enc_nan"]
     injected = {k: 0 for k in kinds}
     prev = None
+    late = None                 # a Tacho frame held back, sent after the next cycle's SYNC (then it is late)
     rss0 = None
     t0 = time.monotonic()
     k = 0
@@ -87,11 +92,14 @@ def test_soak(harness, healthy_inputs):
         elif kind == "junk":
             kw["before"] = [(int(rng.choice([0x601, 0x281, 0x001])), bytes(rng.integers(0, 256, 8, dtype=np.uint8)))
                             for _ in range(10)]
+        if late is not None:
+            kw["after_sync"] = list(kw.get("after_sync", [])) + [late]
+            late = None
         if kind:
             injected[kind] += 1
         h.cycle(inp, **kw)
         if kind == "late":
-            h.send(*fr["Tacho"])
+            late = fr["Tacho"]
         prev = fr
         k += 1
         cycle += 1
