@@ -1430,7 +1430,7 @@ static void limit_unknown(float *c, float *h, float fallback, float big)
 
 /* Controller values: validated (substitution) or the last raw samples that passed validation. */
 static void controller_values(thmb_joint_state_t *js, const jsample_t *s, bool substitution, bool enc_raw,
-                              bool tach_raw)
+                              bool tach_raw, float eq, float ev)
 {
     if (enc_raw) {
         js->q_hold = s->qm;
@@ -1442,6 +1442,22 @@ static void controller_values(thmb_joint_state_t *js, const jsample_t *s, bool s
     const bool use_v = substitution || !js->have_hold;
     js->q_c = use_v ? js->q_v : js->q_hold;
     js->qd_c = use_v ? js->qd_v : js->qd_hold;
+    /*
+     * Without substitution the monitor cannot know which value the controller used for a sample that the
+     * monitor rejected: the controller's own reading (within eq of the truth, the truth within q_unc of q_v)
+     * or its last one (q_hold = q_c). |q_ctrl - q_c| <= |q_c - q_v| + q_unc + eq covers both; step_model()
+     * adds Kp and Kd times these to the commanded-acceleration uncertainty (docs/method.md, "controller values").
+     */
+    js->cq_unc = 0.0f;
+    js->cv_unc = 0.0f;
+    if (!substitution) {
+        if (!enc_raw) {
+            js->cq_unc = (fabsf(js->q_c - js->q_v) + js->q_unc) + eq;
+        }
+        if (!tach_raw) {
+            js->cv_unc = (fabsf(js->qd_c - js->qd_v) + js->qd_unc) + ev;
+        }
+    }
 }
 
 /*
@@ -1471,7 +1487,7 @@ static void joint_validate(thmb_t *mon, int i, const jsample_t *s, bool enc_use,
     js->q_v = maxf(-big_q, minf(big_q, qv));
     js->q_unc = qu;
     js->qd_unc = vu;
-    controller_values(js, s, cfg->substitution, enc_raw, tach_raw);
+    controller_values(js, s, cfg->substitution, enc_raw, tach_raw, 0.5f * cfg->enc_res_rad[i], cfg->tach_noise[i]);
 }
 
 /* ---- step: model bounds ------------------------------------------------------------------------------------------ */
@@ -1616,8 +1632,9 @@ static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], fl
         q_v[i] = js->q_v;
         qd_v[i] = js->qd_v;
         v[i] = (in->qdd_des[i] + (cfg->kd[i] * (in->qd_des[i] - js->qd_c))) + (cfg->kp[i] * (in->q_des[i] - js->q_c));
-        epsv[i] = RND * ((fabsf(in->qdd_des[i]) + (cfg->kd[i] * (fabsf(in->qd_des[i]) + fabsf(js->qd_c)))) +
-                         (cfg->kp[i] * (fabsf(in->q_des[i]) + fabsf(js->q_c))));
+        epsv[i] = (RND * ((fabsf(in->qdd_des[i]) + (cfg->kd[i] * (fabsf(in->qd_des[i]) + fabsf(js->qd_c)))) +
+                          (cfg->kp[i] * (fabsf(in->q_des[i]) + fabsf(js->q_c))))) +
+                  ((cfg->kp[i] * js->cq_unc) + (cfg->kd[i] * js->cv_unc));
         ok = ok && (fabsf(v[i]) <= THMB_MODEL_QDD_MAX); /* also false for NaN */
         u[i] = 0.0f;
         F[i] = F_FALLBACK;

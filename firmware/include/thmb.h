@@ -192,6 +192,8 @@ typedef struct {
     float q_c;        /* values the controller used at the last step */
     float qd_c;
     float q_hold;           /* last raw sample that passed validation (the controller's values without substitution) */
+    float cq_unc;           /* bound on |controller's position value - q_c| (a rejected sample, no substitution) */
+    float cv_unc;           /* same for the velocity value */
     float qd_hold;
     float q_prev;           /* raw samples of the last step (meaningful when prev_enc / prev_tach) */
     float qd_prev;
