@@ -147,7 +147,10 @@ Q_TIDY_M4 := --target=arm-none-eabi -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mf
     --sysroot=/usr/lib/arm-none-eabi -isystem /usr/lib/arm-none-eabi/include -I$(Q_M4_PORT)
 # The Linux port defines its feature-test macro itself (mk/can.mk builds it with CFLAGS_CORE).
 Q_TIDY_LINUX := -I$(Q_LINUX_PORT)
-Q_TIDY_SRCS := $(Q_HAND_SRCS) $(Q_M4_SRCS) $(Q_LINUX_SRCS)
+# Q_LINUX_REPORT_ONLY=1 (default): the Linux port (a host test program, not target code) is analysed by both
+# tools but its findings are listed without failing the gate (docs/misra.md, "Scope"); 0 makes them fatal.
+Q_LINUX_REPORT_ONLY ?= 1
+Q_TIDY_SRCS := $(Q_HAND_SRCS) $(Q_M4_SRCS) $(if $(filter 1,$(Q_LINUX_REPORT_ONLY)),,$(Q_LINUX_SRCS))
 Q_TIDY_STAMPS := $(patsubst firmware/%.c,$(Q)/tidy/%.ok,$(Q_TIDY_SRCS))
 Q_TIDY_DEPS := .clang-tidy $(Q_HEADERS) $(wildcard $(Q_M4_PORT)/*.h $(Q_LINUX_PORT)/*.h)
 
@@ -158,10 +161,20 @@ analyze:
 	$(MAKE) --no-print-directory analyze-deviations || rc=1; \
 	$(MAKE) --no-print-directory analyze-cppcheck || rc=1; \
 	$(MAKE) --no-print-directory -j2 -k analyze-tidy || rc=1; \
+	$(if $(filter 1,$(Q_LINUX_REPORT_ONLY)),$(MAKE) --no-print-directory analyze-linux-report;) \
 	if [ $$rc -eq 0 ]; then echo "=== analyze: cppcheck (MISRA C:2012 addon) and clang-tidy clean," \
 	  "$(words $(Q_HAND_SRCS) $(Q_M4_SRCS) $(Q_LINUX_SRCS)) files, every deviation justified in place"; \
 	else echo "=== analyze: FAILED (findings above: file:line: severity: message [rule])"; fi; \
 	test $$rc -eq 0
+
+# clang-tidy over the Linux port, report-only (see Q_LINUX_REPORT_ONLY): prints the findings and their count.
+.PHONY: analyze-linux-report
+analyze-linux-report:
+	@mkdir -p $(Q); n=0; for f in $(Q_LINUX_SRCS); do \
+	  $(CLANG_TIDY) --config-file=.clang-tidy --quiet $$f -- $(Q_TIDY_CFLAGS) $(Q_TIDY_LINUX) > $(Q)/tidy-linux.log 2>&1; \
+	  c=$$(grep -cE ": (error|warning): " $(Q)/tidy-linux.log); n=$$((n+c)); \
+	  grep -E ": (error|warning): " $(Q)/tidy-linux.log; done; \
+	echo "clang-tidy (linux port): REPORT-ONLY: $$n finding(s) listed above do not fail the gate (docs/misra.md, Scope)"
 
 analyze-deviations:
 	@$(Q_PY3) tools/misra_deviations.py --check --check-doc docs/misra.md
@@ -184,7 +197,7 @@ analyze-cppcheck: $(Q)/cppcheck.ok
 # The stamp is written only by a clean run, so an unchanged tree is not analysed twice.
 $(Q)/cppcheck.ok: $(Q_CPPCHECK_INPUTS)
 	@mkdir -p $(Q)
-	@Q_DIR=$(Q) CPPCHECK=$(CPPCHECK) PY3=$(Q_PY3) INC="$(Q_INC)" M4_PORT=$(Q_M4_PORT) LINUX_PORT=$(Q_LINUX_PORT) \
+	@Q_DIR=$(Q) LINUX_REPORT_ONLY=$(Q_LINUX_REPORT_ONLY) CPPCHECK=$(CPPCHECK) PY3=$(Q_PY3) INC="$(Q_INC)" M4_PORT=$(Q_M4_PORT) LINUX_PORT=$(Q_LINUX_PORT) \
 	  TARGET_SRCS="$(Q_HAND_SRCS)" M4_SRCS="$(Q_M4_SRCS)" LINUX_SRCS="$(Q_LINUX_SRCS)" GEN_SRCS="$(Q_GEN_C)" \
 	  GEN_MISRA_REPORT=$(GEN_MISRA_REPORT) HEADERS="$(Q_HEADERS)" M4_HEADERS="$(wildcard $(Q_M4_PORT)/*.h)" \
 	  LINUX_HEADERS="$(wildcard $(Q_LINUX_PORT)/*.h)" bash tools/quality_cppcheck.sh

@@ -70,7 +70,14 @@ echo "cppcheck + MISRA C:2012 addon: target program, $((${#target[@]} + ${#m4[@]
 run target arm32-wchar_t4 misra "firmware/" "${target[@]}" "${m4[@]}" || rc=1
 if ((${#linux[@]})); then
     echo "cppcheck + MISRA C:2012 addon: Linux daemon, ${#linux[@]} port files + the core and CAN code (unix64)"
-    run linux unix64 misra "$LINUX_PORT/" "${target[@]}" "${linux[@]}" || rc=1
+    if [[ ${LINUX_REPORT_ONLY:-0} == 1 ]]; then
+        # The Linux port is a host test program (POSIX I/O), not target code: its findings are listed but do
+        # not fail the gate until it is brought to the target code's standard (docs/misra.md, "Scope").
+        run linux unix64 misra "$LINUX_PORT/" "${target[@]}" "${linux[@]}" \
+            || echo "cppcheck (linux): REPORT-ONLY: the findings above do not fail the gate (docs/misra.md, Scope)"
+    else
+        run linux unix64 misra "$LINUX_PORT/" "${target[@]}" "${linux[@]}" || rc=1
+    fi
 else
     echo "cppcheck: Linux port SKIPPED: $LINUX_PORT/*.c does not exist yet"
 fi

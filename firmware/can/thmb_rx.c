@@ -14,13 +14,6 @@
 #define RX_GOT_ALL 0x07U      /* Desired | Encoder | Tacho */
 #define E2E_OFF 0U            /* E2E header offset of every received frame (test_can.c checks the DBC) */
 
-static const uint32_t dbc_ids[THMB_RX_KINDS] = {
-    THMB_FRAMES_DESIRED_FRAME_ID, THMB_FRAMES_ENCODER_FRAME_ID, THMB_FRAMES_TACHO_FRAME_ID,
-    THMB_FRAMES_SYNC_FRAME_ID};
-static const size_t dbc_lens[THMB_RX_KINDS] = {
-    THMB_FRAMES_DESIRED_LENGTH, THMB_FRAMES_ENCODER_LENGTH, THMB_FRAMES_TACHO_LENGTH,
-    THMB_FRAMES_SYNC_LENGTH};
-
 /* Verdict of one float: finite first (NaN fails every range check), then the DBC range. */
 static thmb_can_reason_t check_value(float v, bool in_range)
 {
@@ -43,6 +36,9 @@ static thmb_can_reason_t first_reject(thmb_can_reason_t acc, thmb_can_reason_t r
 
 thmb_status_t thmb_rx_init(thmb_rx_t *rx, uint8_t node)
 {
+    static const uint32_t rx_dbc_ids[THMB_RX_KINDS] = {
+        THMB_FRAMES_DESIRED_FRAME_ID, THMB_FRAMES_ENCODER_FRAME_ID, THMB_FRAMES_TACHO_FRAME_ID,
+        THMB_FRAMES_SYNC_FRAME_ID};
     thmb_status_t st = THMB_OK;
     if (rx == NULL) {
         st = THMB_ERR_NULL;
@@ -52,7 +48,7 @@ thmb_status_t thmb_rx_init(thmb_rx_t *rx, uint8_t node)
         (void)memset(rx, 0, sizeof(*rx));
         for (uint32_t k = 0U; k < (uint32_t)THMB_RX_KINDS; k++) {
             thmb_e2e_rx_init(&rx->e2e[k]);
-            rx->ids[k] = thmb_can_cob_id(dbc_ids[k], node);
+            rx->ids[k] = thmb_can_cob_id(rx_dbc_ids[k], node);
         }
         rx->node = node;
         rx->magic = RX_MAGIC;
@@ -282,6 +278,9 @@ static thmb_can_reason_t e2e_verdict(thmb_e2e_class_t cls)
 thmb_can_reason_t thmb_rx_frame(thmb_rx_t *rx, uint32_t id, const uint8_t *data, size_t len,
                                 thmb_rx_cycle_t *closed)
 {
+    static const size_t dbc_lens[THMB_RX_KINDS] = {
+        THMB_FRAMES_DESIRED_LENGTH, THMB_FRAMES_ENCODER_LENGTH, THMB_FRAMES_TACHO_LENGTH,
+        THMB_FRAMES_SYNC_LENGTH};
     thmb_can_reason_t r = THMB_CAN_ACCEPTED;
     if (closed != NULL) {
         closed->valid = false;

@@ -15,12 +15,11 @@
 #define E2E_OFF_TAIL 6U       /* E2E header offset of EMCY and Heartbeat (bytes 6-7) */
 #define TEL_VALUES 15U        /* float32 signals of a Telemetry frame */
 
-static const uint32_t dbc_ids[THMB_TX_KINDS] = {
-    THMB_FRAMES_STATUS_FRAME_ID,       THMB_FRAMES_TELEMETRY_J1_FRAME_ID, THMB_FRAMES_TELEMETRY_J2_FRAME_ID,
-    THMB_FRAMES_TELEMETRY_J3_FRAME_ID, THMB_FRAMES_EMCY_FRAME_ID,         THMB_FRAMES_HEARTBEAT_FRAME_ID};
-
 thmb_status_t thmb_tx_init(thmb_tx_t *tx, uint8_t node)
 {
+    static const uint32_t tx_dbc_ids[THMB_TX_KINDS] = {
+        THMB_FRAMES_STATUS_FRAME_ID,       THMB_FRAMES_TELEMETRY_J1_FRAME_ID, THMB_FRAMES_TELEMETRY_J2_FRAME_ID,
+        THMB_FRAMES_TELEMETRY_J3_FRAME_ID, THMB_FRAMES_EMCY_FRAME_ID,         THMB_FRAMES_HEARTBEAT_FRAME_ID};
     thmb_status_t st = THMB_OK;
     if (tx == NULL) {
         st = THMB_ERR_NULL;
@@ -29,7 +28,7 @@ thmb_status_t thmb_tx_init(thmb_tx_t *tx, uint8_t node)
     } else {
         (void)memset(tx, 0, sizeof(*tx));
         for (uint32_t k = 0U; k < (uint32_t)THMB_TX_KINDS; k++) {
-            tx->ids[k] = thmb_can_cob_id(dbc_ids[k], node);
+            tx->ids[k] = thmb_can_cob_id(tx_dbc_ids[k], node);
         }
         for (uint32_t j = 0U; j < (uint32_t)THMB_NJ; j++) {
             tx->iso[j] = (uint8_t)THMB_ISO_NONE;
