@@ -56,6 +56,10 @@ thmb_status_t thmb_rx_init(thmb_rx_t *rx, uint8_t node)
     return st;
 }
 
+/* MISRA-DEVIATION(Rule 8.7): thmb_rx_kind_of() is public API (thmb_rx.h): the application, the unit tests and
+ * the fuzz harness classify identifiers with it; that the analysed program calls it only from this file does
+ * not make it private. */
+/* cppcheck-suppress misra-c2012-8.7 */
 thmb_rx_kind_t thmb_rx_kind_of(const thmb_rx_t *rx, uint32_t id)
 {
     thmb_rx_kind_t kind = THMB_RX_KINDS;
@@ -303,7 +307,10 @@ thmb_can_reason_t thmb_rx_frame(thmb_rx_t *rx, uint32_t id, const uint8_t *data,
             case THMB_RX_DESIRED: r = rx_desired(rx, data, len); break;
             case THMB_RX_ENCODER: r = rx_encoder(rx, data, len); break;
             case THMB_RX_TACHO: r = rx_tacho(rx, data, len); break;
-            case THMB_RX_KINDS: r = THMB_CAN_REJ_UNKNOWN_ID; break;
+            /* TIDY-DEVIATION(bugprone-branch-clone): -Wswitch-enum requires the THMB_RX_KINDS case and MISRA
+             * Rule 16.4 the default; both are the same unreachable rejection (kind_of never returns a value
+             * above THMB_RX_KINDS, and THMB_RX_KINDS is rejected above), kept identical on purpose. */
+            case THMB_RX_KINDS: r = THMB_CAN_REJ_UNKNOWN_ID; break; /* NOLINT(bugprone-branch-clone) */
             default: r = THMB_CAN_REJ_UNKNOWN_ID; break;
             }
         }

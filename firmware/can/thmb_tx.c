@@ -355,6 +355,57 @@ static thmb_status_t build_emcy(thmb_tx_t *tx, uint32_t cycle, uint32_t joint, u
     return st;
 }
 
+/* The cycle's Status frame into frames[*n] (*n counts it when built); false when it could not be built. */
+static bool cycle_status(thmb_tx_t *tx, thmb_status_t step_status, const thmb_output_t *out,
+                         const thmb_rx_cycle_t *cyc, const uint32_t rx_counters[THMB_CAN_REASONS],
+                         const thmb_diag_t *diag, thmb_can_frame_t frames[THMB_TX_MAX_FRAMES], uint32_t *n)
+{
+    const bool ok = (build_status(tx, step_status, out, cyc, rx_counters, diag, &frames[*n]) == THMB_OK);
+    if (ok) {
+        (*n)++;
+    }
+    return ok;
+}
+
+/* One EMCY frame per joint whose isolation changed, from frames[*n] on (*n counts those built); the new
+ * isolation is remembered either way. False when one could not be built. */
+static bool cycle_emcys(thmb_tx_t *tx, uint32_t cycle, const thmb_output_t *out,
+                        thmb_can_frame_t frames[THMB_TX_MAX_FRAMES], uint32_t *n)
+{
+    bool ok = true;
+    for (uint32_t j = 0U; j < (uint32_t)THMB_NJ; j++) {
+        const uint8_t iso = out->joint[j].isolation;
+        if (iso != tx->iso[j]) {
+            if (build_emcy(tx, cycle, j, iso, &frames[*n]) == THMB_OK) {
+                (*n)++;
+            } else {
+                ok = false;
+            }
+            tx->iso[j] = iso;
+        }
+    }
+    return ok;
+}
+
+/* The three Telemetry frames, from frames[*n] on (*n counts those built); false when one could not be built. */
+static bool cycle_telemetry(thmb_tx_t *tx, uint32_t cycle, const thmb_output_t *out,
+                            thmb_can_frame_t frames[THMB_TX_MAX_FRAMES], uint32_t *n)
+{
+    const thmb_status_t t1 = build_tel_j1(tx, cycle, &out->joint[0], &frames[*n]);
+    if (t1 == THMB_OK) {
+        (*n)++;
+    }
+    const thmb_status_t t2 = build_tel_j2(tx, cycle, &out->joint[1], &frames[*n]);
+    if (t2 == THMB_OK) {
+        (*n)++;
+    }
+    const thmb_status_t t3 = build_tel_j3(tx, cycle, &out->joint[2], &frames[*n]);
+    if (t3 == THMB_OK) {
+        (*n)++;
+    }
+    return (t1 == THMB_OK) && (t2 == THMB_OK) && (t3 == THMB_OK);
+}
+
 thmb_status_t thmb_tx_cycle(thmb_tx_t *tx, thmb_status_t step_status, const thmb_output_t *out,
                             const thmb_rx_cycle_t *cyc, const uint32_t rx_counters[THMB_CAN_REASONS],
                             const thmb_diag_t *diag, thmb_can_frame_t frames[THMB_TX_MAX_FRAMES],
@@ -371,37 +422,15 @@ thmb_status_t thmb_tx_cycle(thmb_tx_t *tx, thmb_status_t step_status, const thmb
         uint32_t n = 0U;
         const uint32_t cycle = cyc->in.cycle;
         (void)memset(frames, 0, sizeof(thmb_can_frame_t) * THMB_TX_MAX_FRAMES);
-        if (build_status(tx, step_status, out, cyc, rx_counters, diag, &frames[n]) == THMB_OK) {
-            n++;
-        } else {
+        if (!cycle_status(tx, step_status, out, cyc, rx_counters, diag, frames, &n)) {
             st = THMB_ERR_RANGE;
         }
         if (step_status == THMB_OK) {
-            for (uint32_t j = 0U; j < (uint32_t)THMB_NJ; j++) {
-                const uint8_t iso = out->joint[j].isolation;
-                if (iso != tx->iso[j]) {
-                    if (build_emcy(tx, cycle, j, iso, &frames[n]) == THMB_OK) {
-                        n++;
-                    } else {
-                        st = THMB_ERR_RANGE;
-                    }
-                    tx->iso[j] = iso;
-                }
+            if (!cycle_emcys(tx, cycle, out, frames, &n)) {
+                st = THMB_ERR_RANGE;
             }
         }
-        const thmb_status_t t1 = build_tel_j1(tx, cycle, &out->joint[0], &frames[n]);
-        if (t1 == THMB_OK) {
-            n++;
-        }
-        const thmb_status_t t2 = build_tel_j2(tx, cycle, &out->joint[1], &frames[n]);
-        if (t2 == THMB_OK) {
-            n++;
-        }
-        const thmb_status_t t3 = build_tel_j3(tx, cycle, &out->joint[2], &frames[n]);
-        if (t3 == THMB_OK) {
-            n++;
-        }
-        if ((t1 != THMB_OK) || (t2 != THMB_OK) || (t3 != THMB_OK)) {
+        if (!cycle_telemetry(tx, cycle, out, frames, &n)) {
             st = THMB_ERR_RANGE;
         }
         *n_frames = n;
