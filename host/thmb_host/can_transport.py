@@ -639,9 +639,6 @@ class InProcessCanMonitor:
                                       is_extended_id=False))
 
     def _step(self) -> None:
-        from . import _clib
-
-        out = _clib.Output()
         st = self.mon.step_input(self.cyc.inp)
         out = st.out
         d = self.mon.diag()
