@@ -147,9 +147,10 @@ Q_TIDY_M4 := --target=arm-none-eabi -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mf
     --sysroot=/usr/lib/arm-none-eabi -isystem /usr/lib/arm-none-eabi/include -I$(Q_M4_PORT)
 # The Linux port defines its feature-test macro itself (mk/can.mk builds it with CFLAGS_CORE).
 Q_TIDY_LINUX := -I$(Q_LINUX_PORT)
-# Q_LINUX_REPORT_ONLY=1 (default): the Linux port (a host test program, not target code) is analysed by both
-# tools but its findings are listed without failing the gate (docs/misra.md, "Scope"); 0 makes them fatal.
-Q_LINUX_REPORT_ONLY ?= 1
+# The Linux port (the thmb-monitor daemon) is gated like the target code: any finding fails (docs/misra.md,
+# "Scope"). Q_LINUX_REPORT_ONLY=1 lists its findings without failing the gate (while reworking the port; never
+# in CI): cppcheck still runs, clang-tidy runs through analyze-linux-report.
+Q_LINUX_REPORT_ONLY ?= 0
 Q_TIDY_SRCS := $(Q_HAND_SRCS) $(Q_M4_SRCS) $(if $(filter 1,$(Q_LINUX_REPORT_ONLY)),,$(Q_LINUX_SRCS))
 Q_TIDY_STAMPS := $(patsubst firmware/%.c,$(Q)/tidy/%.ok,$(Q_TIDY_SRCS))
 Q_TIDY_DEPS := .clang-tidy $(Q_HEADERS) $(wildcard $(Q_M4_PORT)/*.h $(Q_LINUX_PORT)/*.h)
@@ -163,7 +164,8 @@ analyze:
 	$(MAKE) --no-print-directory -j2 -k analyze-tidy || rc=1; \
 	$(if $(filter 1,$(Q_LINUX_REPORT_ONLY)),$(MAKE) --no-print-directory analyze-linux-report;) \
 	if [ $$rc -eq 0 ]; then echo "=== analyze: cppcheck (MISRA C:2012 addon) and clang-tidy clean," \
-	  "$(words $(Q_HAND_SRCS) $(Q_M4_SRCS) $(Q_LINUX_SRCS)) files, every deviation justified in place"; \
+	  "$(words $(Q_HAND_SRCS) $(Q_M4_SRCS) $(Q_LINUX_SRCS)) files, every deviation justified in place$(if \
+	  $(filter 1,$(Q_LINUX_REPORT_ONLY)), (Linux port REPORT-ONLY: its findings are listed above, not gated))"; \
 	else echo "=== analyze: FAILED (findings above: file:line: severity: message [rule])"; fi; \
 	test $$rc -eq 0
 
@@ -184,18 +186,20 @@ misra-doc:
 
 # The MISRA findings of the generated codec, counted per rule (information for docs/misra.md, not a gate).
 misra-gen-report:
-	@rm -f $(Q)/cppcheck.ok; $(MAKE) --no-print-directory analyze-cppcheck GEN_MISRA_REPORT=1 \
+	@rm -f $(Q_CPPCHECK_STAMP); $(MAKE) --no-print-directory analyze-cppcheck GEN_MISRA_REPORT=1 \
 	  | grep -E '^generated codec|^cppcheck \(gen\)'
 
 # tools/quality_cppcheck.sh: one run per platform (target code as arm32, the Linux port as unix64), the
 # generated codec without the MISRA addon; stale suppressions fail.
 Q_CPPCHECK_INPUTS := $(Q_FW_SRCS) $(Q_M4_SRCS) $(Q_LINUX_SRCS) $(Q_TIDY_DEPS) tools/cppcheck-suppressions.txt \
     tools/misra_rules.txt tools/cppcheck-misra.json tools/quality_cppcheck.sh tools/misra_deviations.py
-analyze-cppcheck: $(Q)/cppcheck.ok
+# The stamp is per mode: a report-only run (which passes with Linux-port findings) never satisfies a gating one.
+Q_CPPCHECK_STAMP := $(Q)/cppcheck$(if $(filter 1,$(Q_LINUX_REPORT_ONLY)),-linux-report-only).ok
+analyze-cppcheck: $(Q_CPPCHECK_STAMP)
 	@echo "cppcheck: clean ($(words $(Q_HAND_SRCS) $(Q_M4_SRCS) $(Q_LINUX_SRCS)) files; re-run when one of its inputs changes)"
 
 # The stamp is written only by a clean run, so an unchanged tree is not analysed twice.
-$(Q)/cppcheck.ok: $(Q_CPPCHECK_INPUTS)
+$(Q_CPPCHECK_STAMP): $(Q_CPPCHECK_INPUTS)
 	@mkdir -p $(Q)
 	@Q_DIR=$(Q) LINUX_REPORT_ONLY=$(Q_LINUX_REPORT_ONLY) CPPCHECK=$(CPPCHECK) PY3=$(Q_PY3) INC="$(Q_INC)" M4_PORT=$(Q_M4_PORT) LINUX_PORT=$(Q_LINUX_PORT) \
 	  TARGET_SRCS="$(Q_HAND_SRCS)" M4_SRCS="$(Q_M4_SRCS)" LINUX_SRCS="$(Q_LINUX_SRCS)" GEN_SRCS="$(Q_GEN_C)" \

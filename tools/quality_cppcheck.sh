@@ -7,15 +7,16 @@
 #   1. the target library and image: core, hand-written CAN code, Cortex-M4 port, as the 32-bit ARM target
 #      (--platform=arm32-wchar_t4); every finding is reported.
 #   2. the Linux daemon: core, hand-written CAN code, Linux port, as a 64-bit Unix program (--platform=unix64);
-#      only findings located in the Linux port are reported (the rest is run 1's).
+#      only findings located in the Linux port are reported (the rest is run 1's). They fail the gate like
+#      run 1's; LINUX_REPORT_ONLY=1 (make analyze Q_LINUX_REPORT_ONLY=1) lists them without failing.
 #   3. the cantools-generated codec: cppcheck's own checks only (no MISRA: it is generated, see docs/misra.md);
 #      with GEN_MISRA_REPORT=1 (make misra-gen-report) also its MISRA findings counted per rule, for information.
 # Fails on any finding, on an inline suppression that suppresses nothing (cppcheck: unmatchedSuppression),
 # and on a project-wide entry that no run used.
 #
 # Inputs (environment): Q_DIR, CPPCHECK, INC, M4_PORT, LINUX_PORT, TARGET_SRCS (core + CAN), M4_SRCS, LINUX_SRCS,
-#                       GEN_SRCS, HEADERS,
-#                       M4_HEADERS, LINUX_HEADERS, PY3
+#                       GEN_SRCS, HEADERS, M4_HEADERS, LINUX_HEADERS, PY3, LINUX_REPORT_ONLY (0: gating, the
+#                       default), GEN_MISRA_REPORT
 set -uo pipefail
 : "${Q_DIR:?}" "${CPPCHECK:=cppcheck}" "${PY3:=python3}"
 out="$Q_DIR/cppcheck"
@@ -71,8 +72,7 @@ run target arm32-wchar_t4 misra "firmware/" "${target[@]}" "${m4[@]}" || rc=1
 if ((${#linux[@]})); then
     echo "cppcheck + MISRA C:2012 addon: Linux daemon, ${#linux[@]} port files + the core and CAN code (unix64)"
     if [[ ${LINUX_REPORT_ONLY:-0} == 1 ]]; then
-        # The Linux port is a host test program (POSIX I/O), not target code: its findings are listed but do
-        # not fail the gate until it is brought to the target code's standard (docs/misra.md, "Scope").
+        # Listed, not gating: only on request, while reworking the port (docs/misra.md, "Scope").
         run linux unix64 misra "$LINUX_PORT/" "${target[@]}" "${linux[@]}" \
             || echo "cppcheck (linux): REPORT-ONLY: the findings above do not fail the gate (docs/misra.md, Scope)"
     else

@@ -17,10 +17,15 @@
  * integer outside its field's range, or a key given twice is an error naming the line and the key. If
  * the file has a `[monitor]` table only that table is read and every other table is skipped (their
  * values are parsed far enough to be skipped: strings, multi-line strings, nested arrays, inline tables,
- * dates); a file without one is read as a bare monitor table. Floating-point values are parsed to double
- * with strtod() and then rounded to float, exactly as the Python harness does (float(x) -> ctypes
- * c_float), so both sides configure bit-identical monitors. Validation of the values themselves is
- * thmb_init()'s job.
+ * dates); a file without one is read as a bare monitor table. A key's value is at depth 0, an element of
+ * it at depth 1, ...; a value at depth 9 is the error "values nested too deeply" (the deepest number is
+ * the 1 in `x = [[[[[[[[1]]]]]]]]`). The reader is iterative, so no input makes it recurse. Floating-point
+ * values are parsed to double with strtod() and then rounded to float, exactly as the Python harness does
+ * (float(x) -> ctypes c_float), so both sides configure bit-identical monitors; a decimal out of double's
+ * range is kept as strtod() rounds it (inf, or a subnormal or 0), as float() does. Validation of the values themselves is thmb_init()'s job.
+ *
+ * Errors name the line: for an unknown key, a key given twice or a value of the wrong type or range, the
+ * key's line (also when its value spans lines); for a syntax error, the line where the reader stopped.
  *
  * This is a TOML subset (TOML 1.0 syntax for what it reads): no dotted keys in [monitor], no escapes
  * other than \" \\ \n \t in strings it interprets.
@@ -38,11 +43,13 @@
 extern "C" {
 #endif
 
-#define THMB_CONFIG_FILE_MAX (256U * 1024U) /**< largest accepted file [bytes] */
+#define THMB_CONFIG_FILE_MAX 262144U /**< largest accepted file [bytes] (256 KiB) */
 
 /**
  * Parses `len` bytes of TOML text into *cfg. Returns 0 on success; on error a positive line number (or -1
- * for errors without a line) and a one-line message in err[0..errlen-1] ("unknown key 'kq'", ...).
+ * for errors without a line: NULL text or cfg) and a one-line message in err[0..errlen-1] ("unknown key
+ * 'kq'", ...; cut to errlen; err may be NULL). Fields assigned before an error keep their new value.
+ * Cost: O(len) time, a fixed ~1.5 KiB of stack, no heap.
  */
 int thmb_config_parse(const char *text, size_t len, thmb_config_t *cfg, char *err, size_t errlen);
 
