@@ -1,7 +1,7 @@
 # mk/host.mk - the host test bed (host/thmb_host): closed-loop simulator, demo, pytest, benchmark.
 #
 #   make demo        the paper's two scenarios, BOX vs PAPER_L2 vs FIXED: one-screen summary, reports + plots in $(OUT)/
-#   make test-py     every pytest file under test/py (all areas), against $(LIBTHMB_SO)
+#   make test-py     every pytest file under test/py (all areas but test_frames.py, which test-can runs), against $(LIBTHMB_SO)
 #   make bench-sim   simulated cycles per second in-process (not a timed test)
 #   make sim         the C++ closed-loop speed path $(SIM_SO) (Pinocchio headers from the venv; ~80 s to compile)
 #   make check-long  adds check-long-testbed: the full-length closed-loop proofs (long runs, all vertices)
@@ -34,8 +34,9 @@ $(SIM_SO): host/thmb_host/_simcore.cpp | $(SETUP_STAMP)
 demo: $(SETUP_STAMP) lib
 	@$(PYENV) $(PY) -m thmb_host.cli demo --out $(OUT)
 
+# test/py/test_frames.py (the C/Python frame byte equality) is run by test-can, with the codec it checks.
 test-py: $(SETUP_STAMP) lib sim
-	@$(PYENV) $(PY) -m pytest -q test/py $(PYTEST_ARGS)
+	@$(PYENV) $(PY) -m pytest -q test/py --ignore=test/py/test_frames.py $(PYTEST_ARGS)
 
 bench-sim: $(SETUP_STAMP) lib sim
 	@$(PYENV) $(PY) -m thmb_host.cli bench

@@ -41,6 +41,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "fuzz_reader.h"
 #include "thmb.h"
 #include "thmb_can.h"
 #include "thmb_e2e.h"
@@ -53,50 +54,11 @@
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
-#define CHECK(cond)                                                                                    \
-    do {                                                                                               \
-        if (!(cond)) {                                                                                 \
-            fprintf(stderr, "fuzz_rx: property violated at %s:%d: %s\n", __FILE__, __LINE__, #cond); \
-            abort();                                                                                   \
-        }                                                                                              \
-    } while (0)
+#define CHECK(cond) CHECK_PROPERTY("fuzz_rx", cond)
 
 #define MAX_FRAMES 4000
 #define DBC_VALUE_MAX 1000.0f /* firmware/can/thmb.dbc: |q|, |qd| signals */
 #define DBC_QDD_MAX 1.0e5f    /* firmware/can/thmb.dbc: |qdd| signals */
-
-typedef struct {
-    const uint8_t *p;
-    size_t n;
-} reader_t;
-
-static uint8_t rd_u8(reader_t *r)
-{
-    uint8_t v = 0U;
-    if (r->n > 0U) {
-        v = r->p[0];
-        r->p++;
-        r->n--;
-    }
-    return v;
-}
-
-static uint32_t rd_u32(reader_t *r)
-{
-    uint32_t v = 0U;
-    for (unsigned i = 0U; i < 4U; i++) {
-        v |= (uint32_t)rd_u8(r) << (8U * i);
-    }
-    return v;
-}
-
-static float rd_f32(reader_t *r)
-{
-    const uint32_t u = rd_u32(r);
-    float f;
-    memcpy(&f, &u, sizeof f);
-    return f;
-}
 
 static bool in_range_of(float v, float max)
 {
