@@ -346,7 +346,8 @@ GCOVR ?= $(VENV)/bin/gcovr
 COVERAGE_MIN_LINE ?= 95
 COVERAGE_MIN_BRANCH ?= 90
 COVERAGE_STRICT ?= 1
-COV_FLAGS := --coverage -O0 -g
+# -fprofile-update=atomic: a test may run the core on several threads (test_sincos.c); plain counters would race
+COV_FLAGS := --coverage -O0 -g -fprofile-update=atomic
 COV_FW_OBJS := $(patsubst firmware/%.c,$(COV)/fw/%.o,$(Q_TEST_LINK_SRCS))
 COV_UNIT_BINS := $(patsubst test/unit/%.c,$(COV)/unit/%,$(SAN_UNIT_SRCS))
 

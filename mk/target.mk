@@ -55,8 +55,8 @@ TGT_WIN_ELF := $(TGT)/thmb_profile_window.elf
 # Cycles [start, end) of every canned run kept in the windowed image whose profile the cycle budget is asserted
 # on in make test (the monitor starts fresh at `start`, a multiple of the 200-step consistency window so the
 # steps cost what they cost in the full run). It holds the paper's encoder failure (first faulty sample: cycle
-# 1301; detection, isolation, substitution) and, in the fault-free run, cycle 1600, the most expensive step of
-# the whole scenarios in `make profile` (docs/benchmarks.md compares the two).
+# 1301; detection, isolation, substitution), which is also the most expensive step of the whole scenarios in
+# `make profile`, and the fault-free run's steady state up to cycle 1650 (docs/benchmarks.md compares the two).
 PROFILE_WINDOW ?= 1200:1650
 TGT_HEADERS := $(wildcard firmware/include/*.h firmware/core/*.h firmware/can/*.h $(M4_PORT)/*.h)
 TGT_LIBS := -Wl,--start-group $(TGT_LIB) -lm -lc -lgcc -Wl,--end-group

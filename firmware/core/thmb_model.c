@@ -1,6 +1,7 @@
 /*
  * thmb_model.c - the hand-written part of the PUMA 560 model: argument checks, angle wrapping and trig,
- * the public wrappers around the generated expressions (thmb_model_gen.c), and the 3x3 LDL^T solver.
+ * a float sin/cos kernel, the public wrappers around the generated expressions (thmb_model_gen.c), and the 3x3
+ * LDL^T solver.
  *
  * Validation is done once per public call, on a fast path of one compare per value; the slow path that tells
  * a NaN/Inf from an out-of-range value runs only on bad input. Core modules that have validated their
@@ -25,7 +26,28 @@
 #define INV_TWO_PI 0.15915494f
 #define PI_F 3.1415927f
 
-/* Largest accepted |s|, |c| in a thmb_trig_t: sinf/cosf give [-1, 1]; the angle-sum products add rounding. */
+/* Constants of the sin/cos kernel (wrap_sincos()), printed by tools/gen_sincos.py (`--check` compares them with
+ * these). pi/2 = SC_PIO2_1 + SC_PIO2_2 + SC_PIO2_3 to 1.1e-23 rad, each part the float nearest to what the
+ * previous ones leave. sin r = r + r z S(z), cos r = 1 - z/2 + z^2 C(z), z = r^2, |r| <= pi/4 (+ 2^-20):
+ * S(z) = S1 + S2 z + S3 z^2 + S4 z^3 and C(z) = C1 + C2 z + C3 z^2 are minimax (Remez) for the error relative to
+ * sin r and cos r, their coefficients rounded to float one at a time (the higher ones refitted): approximation
+ * error at most 1.6e-10 (sin) and 1.2e-10 (cos) relative, i.e. 0.003 ulp. docs/model.md gives the measured
+ * error of the whole kernel over every float in [-pi, pi]. */
+#define SC_TWO_OVER_PI 0.636619747f
+#define SC_PIO2_1 1.57079637f
+#define SC_PIO2_2 (-4.37113883e-08f)
+#define SC_PIO2_3 (-1.71512451e-15f)
+#define SC_S1 (-0.166666672f)
+#define SC_S2 0.0083333794f
+#define SC_S3 (-0.000198530644f)
+#define SC_S4 2.83251006e-06f
+#define SC_C1 0.0416666456f
+#define SC_C2 (-0.00138873095f)
+#define SC_C3 2.44323273e-05f
+/* Below 2^-12, sin x rounds to x (x^2 / 6 < 2^-26): returning x keeps the sign of -0. */
+#define SC_TINY 0.000244140625f
+
+/* Largest accepted |s|, |c| in a thmb_trig_t: wrap_sincos() gives [-1, 1]; the angle-sum products add rounding. */
 #define TRIG_MAX 1.0001f
 
 static bool is_finite(float x)
@@ -90,6 +112,53 @@ static float wrap_pi(float x)
     return r;
 }
 
+/*
+ * *s = sin q, *c = cos q for |q| <= THMB_MODEL_Q_MAX: q is wrapped to x in [-pi, pi] (wrap_pi(); it can end up to
+ * about 1e-6 beyond pi), then x = k pi/2 + r with k = round(x 2/pi), |k| <= 2 (it stays 2 up to |x| = 3.9),
+ * and sin/cos of r by the polynomials above, swapped and negated by the quadrant k mod 4. Float + - * only,
+ * no table, no branch besides the conditional selects (and wrap_pi()'s one). Odd/even exactly: sin(-x) = -sin x,
+ * cos(-x) = cos x bit for bit, sin(-0) = -0 (the SC_TINY select). Measured error: docs/model.md.
+ *   a = x - k PIO2_1 is exact: k PIO2_1 is exact (k is 0, +-1 or +-2), and where k != 0, |x| > 0.5, so x and
+ *     k PIO2_1 are multiples of 2^-24 and so is a, with |a| < 1.
+ *   rh + rl = a - k (PIO2_2 + PIO2_3) by a Fast2Sum of a and b = k PIO2_2 (exact), which is exact as a == 0 or
+ *     |a| > |b|: for k = +-1 and |x| >= 1, x and PIO2_1 are multiples of 2^-23 > |b| = 4.4e-8; for k = +-1 and
+ *     |x| < 1, |a| > 0.57; for k = +-2 (|x| > 2), x and 2 PIO2_1 are multiples of 2^-22 > |b| = 8.7e-8.
+ *     rl also takes k PIO2_3 (its rounding is below 2^-70).
+ *   sin(rh + rl) = sin rh + rl cos rh and cos(rh + rl) = cos rh - rl sin rh (|rl| <= ulp(rh) / 2, second order
+ *     terms below 2^-48 relative); cos rh: w = 1 - z/2, whose rounding error ((1 - w) - z/2, exact by Sterbenz)
+ *     goes back into the tail, as in fdlibm's __kernel_cosf.
+ * Cost: 2 compares, 2 conversions, 36 FLOP, 2 conditional negations (+ wrap_pi(): 1 compare, 8 FLOP for |q| > pi).
+ * Inlined (twice) into thmb_model_trig(): 43 cycles less on the M4 than two calls, for 340 B of flash.
+ */
+static inline void wrap_sincos(float q, float *s, float *c)
+{
+    const float x = wrap_pi(q);
+    const float kf = x * SC_TWO_OVER_PI;
+    const float half = (kf >= 0.0f) ? 0.5f : -0.5f;
+    const float kh = kf + half;
+    const int32_t ki = (int32_t)kh; /* truncation: round(kf), half away from zero */
+    const float k = (float)ki;
+    const float a = x - (k * SC_PIO2_1);
+    const float b = k * SC_PIO2_2;
+    const float rh = a - b;
+    const float rl = ((a - rh) - b) - (k * SC_PIO2_3);
+    const float z = rh * rh;
+    const float hz = 0.5f * z;
+    const float w = 1.0f - hz;
+    const float ps = z * (SC_S1 + (z * (SC_S2 + (z * (SC_S3 + (z * SC_S4))))));
+    const float pc = (z * z) * (SC_C1 + (z * (SC_C2 + (z * SC_C3))));
+    const float sr = rh + ((rh * ps) + (rl * w));
+    const float cr = w + ((((1.0f - w) - hz) + pc) - (rh * rl));
+    /* quadrant n = k mod 4 (two's complement): sin x = sr, cr, -sr, -cr and cos x = cr, -sr, -cr, sr */
+    const uint32_t n = (uint32_t)ki & 3U;
+    const bool odd = (n & 1U) != 0U;
+    const float sm = odd ? cr : sr;
+    const float cm = odd ? sr : cr;
+    const float sx = ((n & 2U) != 0U) ? -sm : sm;
+    *s = (fabsf(x) < SC_TINY) ? x : sx;
+    *c = (((n + 1U) & 2U) != 0U) ? -cm : cm;
+}
+
 const char *thmb_model_param_name(int j)
 {
     const char *name = "";
@@ -107,12 +176,12 @@ thmb_status_t thmb_model_trig(const float q[THMB_NJ], thmb_trig_t *out)
             st = check_vec(q, THMB_NJ, THMB_MODEL_Q_MAX);
         }
         if (st == THMB_OK) {
-            const float q2 = wrap_pi(q[1]);
-            const float q3 = wrap_pi(q[2]);
-            const float s2 = sinf(q2);
-            const float c2 = cosf(q2);
-            const float s3 = sinf(q3);
-            const float c3 = cosf(q3);
+            float s2 = 0.0f;
+            float c2 = 0.0f;
+            float s3 = 0.0f;
+            float c3 = 0.0f;
+            wrap_sincos(q[1], &s2, &c2);
+            wrap_sincos(q[2], &s3, &c3);
             out->s2 = s2;
             out->c2 = c2;
             out->s3 = s3;

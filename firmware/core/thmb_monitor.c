@@ -550,9 +550,12 @@ static void acc_zero(model_acc_t *acc)
 static void trig_tables(float cs[NGRID], float sn[NGRID])
 {
     for (int a = 0; a < NGRID; a++) {
-        const float ang = (THMB_TWO_PI * (float)a) / (float)NGRID;
-        cs[a] = cosf(ang);
-        sn[a] = sinf(ang);
+        /* the model's own sine/cosine (thmb_model_trig wraps the angle): the same bits on every target */
+        const float q[THMB_NJ] = {0.0f, (THMB_TWO_PI * (float)a) / (float)NGRID, 0.0f};
+        thmb_trig_t t;
+        (void)thmb_model_trig(q, &t); /* cannot fail: the angle is finite and below 2 pi */
+        cs[a] = t.c2;
+        sn[a] = t.s2;
     }
 }
 
@@ -734,7 +737,21 @@ static void init_build(thmb_t *mon, const thmb_config_t *cfg, const model_acc_t 
         dpm = maxf(dpm, cfg->dp[j]);
     }
     mon->dp_max = dpm;
-    mon->inv_dt = 1.0f / cfg->dt_s;
+    thmb_step_const_t *k = &mon->k;
+    const float dt = cfg->dt_s;
+    k->dt = dt;
+    k->inv_dt = 1.0f / dt;
+    k->dt_h = 0.5f * dt;
+    k->dt2_h = 0.5f * dt * dt;
+    k->dt3_6 = dt * k->dt2_h * (1.0f / 3.0f);
+    k->dt3_12 = dt * k->dt2_h * (1.0f / 6.0f);
+    k->dt2_3 = dt * dt * (1.0f / 3.0f);
+    for (int i = 0; i < THMB_NJ; i++) {
+        k->eq[i] = 0.5f * cfg->enc_res_rad[i];
+        k->eq_dt[i] = cfg->enc_res_rad[i] * k->inv_dt;
+        k->big_q[i] = UNC_BIG_Q(cfg, i);
+        k->big_v[i] = UNC_BIG_V(cfg, i);
+    }
     mon->lambda_lo = lambda_lo;
     uint32_t mask = 0U;
     for (uint32_t b = 0U; b < (uint32_t)cfg->persist_n; b++) {
@@ -797,31 +814,53 @@ thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
 #define Y2_NZ0 6
 
 /*
- * The sum of row (m0 m1 m2) of X = M^-1 Y without storing X: sum x_j^2 (l2) or sum |x_j| dp_j. Y[2][0..Y2_NZ0-1]
- * are structural zeros: m2 * 0 would add a signed zero, which leaves x_j^2 and |x_j| bit-for-bit unchanged, so the
- * term is skipped there. BOX: 21 mul, 15 add, 9 abs, 9 mul, 9 add.
+ * The sums of the three rows of X = M^-1 Y without storing X: acc_i = sum_j x_ij^2 (l2) or sum_j |x_ij| dp_j.
+ * Column-outer, so that each Y column and dp_j is loaded once and M^-1 stays in registers; each row still sums
+ * over j = 0..8 in order, with x_ij = (m_i0 Y_0j + m_i1 Y_1j) + m_i2 Y_2j. Y[2][0..Y2_NZ0-1] are structural zeros:
+ * m_i2 * 0 would add a signed zero, which leaves x^2 and |x| bit-for-bit unchanged, so the term is skipped there.
+ * BOX: 63 mul, 45 add, 27 abs, 27 mul, 27 add.
  */
-static float row_acc(float m0, float m1, float m2, const float Y[THMB_NJ][THMB_NP], const float dp[THMB_NP], bool l2)
+static void rows_acc(const mat3_t *Minv, const float Y[THMB_NJ][THMB_NP], const float dp[THMB_NP], bool l2,
+                     float acc[THMB_NJ])
 {
-    float acc = 0.0f;
-    if (l2) {
-        for (int j = 0; j < Y2_NZ0; j++) {
-            const float x = (m0 * Y[0][j]) + (m1 * Y[1][j]);
-            acc += x * x;
+    const float m00 = Minv->a[0][0];
+    const float m01 = Minv->a[0][1];
+    const float m02 = Minv->a[0][2];
+    const float m10 = Minv->a[1][0];
+    const float m11 = Minv->a[1][1];
+    const float m12 = Minv->a[1][2];
+    const float m20 = Minv->a[2][0];
+    const float m21 = Minv->a[2][1];
+    const float m22 = Minv->a[2][2];
+    float s0 = 0.0f;
+    float s1 = 0.0f;
+    float s2 = 0.0f;
+    for (int j = 0; j < THMB_NP; j++) {
+        const float y0 = Y[0][j];
+        const float y1 = Y[1][j];
+        float x0 = (m00 * y0) + (m01 * y1);
+        float x1 = (m10 * y0) + (m11 * y1);
+        float x2 = (m20 * y0) + (m21 * y1);
+        if (j >= Y2_NZ0) {
+            const float y2 = Y[2][j];
+            x0 += m02 * y2;
+            x1 += m12 * y2;
+            x2 += m22 * y2;
         }
-        for (int j = Y2_NZ0; j < THMB_NP; j++) {
-            const float x = ((m0 * Y[0][j]) + (m1 * Y[1][j])) + (m2 * Y[2][j]);
-            acc += x * x;
-        }
-    } else {
-        for (int j = 0; j < Y2_NZ0; j++) {
-            acc += fabsf((m0 * Y[0][j]) + (m1 * Y[1][j])) * dp[j];
-        }
-        for (int j = Y2_NZ0; j < THMB_NP; j++) {
-            acc += fabsf(((m0 * Y[0][j]) + (m1 * Y[1][j])) + (m2 * Y[2][j])) * dp[j];
+        if (l2) {
+            s0 += x0 * x0;
+            s1 += x1 * x1;
+            s2 += x2 * x2;
+        } else {
+            const float d = dp[j];
+            s0 += fabsf(x0) * d;
+            s1 += fabsf(x1) * d;
+            s2 += fabsf(x2) * d;
         }
     }
-    return acc;
+    acc[0] = s0;
+    acc[1] = s1;
+    acc[2] = s2;
 }
 
 /* u_i per mode from M^-1 and Y (and X when X is not NULL). BOX: 27 abs, 27 mul, 27 add; PAPER_L2: 3 sqrt. */
@@ -832,26 +871,28 @@ static bool forcing_u(const mat3_t *Minv, const mat39_t *Yw, const float dp[THMB
      * straight-line code, every entry assigned); the cross-TU check does not follow that store */
     /* cppcheck-suppress ctuuninitvar */
     const float(*const Y)[THMB_NP] = Yw->a;
-    bool ok = true;
-    for (int i = 0; i < THMB_NJ; i++) {
-        const float m0 = Minv->a[i][0];
-        const float m1 = Minv->a[i][1];
-        const float m2 = Minv->a[i][2];
-        float acc = 0.0f;
-        if (X != NULL) {
+    float acc[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+    if (X != NULL) {
+        for (int i = 0; i < THMB_NJ; i++) {
+            const float m0 = Minv->a[i][0];
+            const float m1 = Minv->a[i][1];
+            const float m2 = Minv->a[i][2];
             for (int j = 0; j < THMB_NP; j++) {
                 const float x = ((m0 * Y[0][j]) + (m1 * Y[1][j])) + (m2 * Y[2][j]);
                 X->a[i][j] = x;
                 if (l2) {
-                    acc += x * x;
+                    acc[i] += x * x;
                 } else {
-                    acc += fabsf(x) * dp[j];
+                    acc[i] += fabsf(x) * dp[j];
                 }
             }
-        } else {
-            acc = row_acc(m0, m1, m2, Y, dp, l2);
         }
-        u[i] = (l2 ? (sqrtf(acc) * dp_max) : (acc * BND_UP));
+    } else {
+        rows_acc(Minv, Y, dp, l2, acc);
+    }
+    bool ok = true;
+    for (int i = 0; i < THMB_NJ; i++) {
+        u[i] = (l2 ? (sqrtf(acc[i]) * dp_max) : (acc[i] * BND_UP));
         ok = ok && fin(u[i]);
     }
     return ok;
@@ -949,7 +990,7 @@ typedef struct {
     float d; /* bound (> 0) */
 } frac_t;
 
-static void frac_max(frac_t *acc, frac_t x)
+static inline void frac_max(frac_t *acc, frac_t x)
 {
     if ((x.n * acc->d) > (acc->n * x.d)) {
         *acc = x;
@@ -992,7 +1033,7 @@ typedef struct {
     bool tach_ok;
 } jsample_t;
 
-static void chan_init(chan_t *ch)
+static inline void chan_init(chan_t *ch)
 {
     ch->r.n = 0.0f;
     ch->r.d = 1.0f;
@@ -1006,9 +1047,9 @@ static void chan_init(chan_t *ch)
 }
 
 /* |stat| <= bound on channel ch, interval centre +- bound on the residual scale; returns true on an exceedance. */
-static bool chan_test(chan_t *ch, float stat, float bound, float centre, uint8_t test_bit)
+static inline bool chan_test(chan_t *ch, float stat, float bound, float centre, uint8_t test_bit)
 {
-    const frac_t x = {fabsf(stat), maxf(bound, FLT_MIN)};
+    const frac_t x = {fabsf(stat), bound + FLT_MIN};
     frac_max(&ch->r, x);
     ch->lo = maxf(ch->lo, centre - bound);
     ch->hi = minf(ch->hi, centre + bound);
@@ -1020,7 +1061,7 @@ static bool chan_test(chan_t *ch, float stat, float bound, float centre, uint8_t
     return ex;
 }
 
-static void chan_out(const chan_t *ch, thmb_channel_out_t *o)
+static inline void chan_out(const chan_t *ch, thmb_channel_out_t *o)
 {
     o->checked = ch->checked;
     o->tests = ch->tests;
@@ -1093,17 +1134,17 @@ static void tests_fixed(const thmb_config_t *cfg, int i, const jsample_t *s, evi
 /* Test 1 (one step ahead from the validated state of the last step) and the model-free pair test. */
 static void tests_step(const thmb_t *mon, int i, const jsample_t *s, float mq, float mv, evidence_t *ev)
 {
-    const thmb_config_t *cfg = &mon->cfg;
+    const thmb_step_const_t *k = &mon->k;
     const thmb_joint_state_t *js = &mon->j[i];
-    const float dt = cfg->dt_s;
-    const float dt2h = 0.5f * dt * dt;
+    const float dt = k->dt;
+    const float dt2h = k->dt2_h;
     const float J = js->j_bound;
-    const float eq = 0.5f * cfg->enc_res_rad[i];
-    const float evn = cfg->tach_noise[i];
+    const float eq = k->eq[i];
+    const float evn = mon->cfg.tach_noise[i];
     if (s->enc_ok) {
         const float pred = (js->q_v + (dt * js->qd_v)) + (dt2h * js->v);
         const float B = ((((eq + js->q_unc) + (dt * js->qd_unc)) + (dt2h * js->f_bound)) +
-                         ((J * dt * dt2h * (1.0f / 3.0f)) + mq)) * BND_UP;
+                         ((J * k->dt3_6) + mq)) * BND_UP;
         ev->enc.ex = chan_test(&ev->enc, s->qm - pred, B, s->qdes - pred, (uint8_t)THMB_TEST_STEP);
         ev->enc.r_iso = ev->enc.r;
     }
@@ -1115,9 +1156,9 @@ static void tests_step(const thmb_t *mon, int i, const jsample_t *s, float mq, f
     }
     if (s->enc_ok && s->tach_ok && js->prev_enc && js->prev_tach) {
         /* encoder difference vs tacho trapezoid: no model; trapezoid remainder dt^3/12 |jerk| */
-        const float c = (s->qm - js->q_prev) - ((0.5f * dt) * (s->vm + js->qd_prev));
-        const float B = ((((2.0f * eq) + (dt * evn)) + (J * dt * dt2h * (1.0f / 6.0f))) + mq) * BND_UP;
-        const frac_t x = {fabsf(c), maxf(B, FLT_MIN)};
+        const float c = (s->qm - js->q_prev) - (k->dt_h * (s->vm + js->qd_prev));
+        const float B = ((((2.0f * eq) + (dt * evn)) + (J * k->dt3_12)) + mq) * BND_UP;
+        const frac_t x = {fabsf(c), B + FLT_MIN};
         frac_max(&ev->enc.r, x);
         if (!(fabsf(c) <= B)) {
             ev->ex_joint = true;
@@ -1135,8 +1176,8 @@ static void tests_envelope(thmb_t *mon, int i, const jsample_t *s, float mq, flo
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
     const thmb_env_const_t *env = &mon->env[i];
-    const float dt = cfg->dt_s;
-    const float dt2h = 0.5f * dt * dt;
+    const float dt = mon->k.dt;
+    const float dt2h = mon->k.dt2_h;
     const float J = js->j_bound;
     const float dq = ((s->qdes - js->q_des) - (dt * js->qd_des)) - (dt2h * js->qdd_des);
     const float dv = (s->vdes - js->qd_des) - (dt * js->qdd_des);
@@ -1151,7 +1192,7 @@ static void tests_envelope(thmb_t *mon, int i, const jsample_t *s, float mq, flo
                             (dt * (fabsf(js->qd_des) + (dt * fabsf(js->qdd_des)))));
     const float rv = RND * ((((fabsf(b1) + fabsf(b2)) + fabsf(s->vdes - js->qd_des)) + fabsf(ned)) +
                             (dt * fabsf(js->qdd_des)));
-    const float bq = (J * dt * dt2h * (1.0f / 3.0f)) + rq;
+    const float bq = (J * mon->k.dt3_6) + rq;
     const float bv = (J * dt2h) + rv;
     js->env_e = ne;
     js->env_ed = ned;
@@ -1163,7 +1204,7 @@ static void tests_envelope(thmb_t *mon, int i, const jsample_t *s, float mq, flo
     }
     if (s->enc_ok) {
         const float em = s->qdes - s->qm;
-        const float B = (((env->pos.proj * js->env_be) + (0.5f * cfg->enc_res_rad[i])) +
+        const float B = (((env->pos.proj * js->env_be) + mon->k.eq[i]) +
                          ((RND * (fabsf(em) + fabsf(ne))) + mq)) * BND_UP;
         ev->ex_joint = chan_test(&ev->enc, em - ne, B, ne, (uint8_t)THMB_TEST_ENVELOPE) || ev->ex_joint;
     }
@@ -1180,25 +1221,25 @@ static void tests_window(thmb_t *mon, int i, const jsample_t *s, float mq, float
 {
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
-    const float dt = cfg->dt_s;
-    const float dt2h = 0.5f * dt * dt;
+    const float dt = mon->k.dt;
+    const float dt2h = mon->k.dt2_h;
     const float J = js->j_bound;
-    const float eq = 0.5f * cfg->enc_res_rad[i];
+    const float eq = mon->k.eq[i];
     const float evn = cfg->tach_noise[i];
     js->win_n = (uint16_t)(js->win_n + 1U);
-    js->win_trap += (0.5f * dt) * (js->qd_prev + s->vm);
+    js->win_trap += mon->k.dt_h * (js->qd_prev + s->vm);
     js->win_vint += dt * js->v;
     js->win_fint += (dt * js->f_bound) + (J * dt2h);
     js->win_rnd += FLT_EPSILON * ((fabsf(js->win_trap) + fabsf(js->win_vint)) + (dt * (fabsf(s->vm) + fabsf(js->v))));
     const float n = (float)js->win_n;
     const float cet = (s->qm - js->win_q0) - js->win_trap;
-    const float Bet = ((((2.0f * eq) + (n * dt * evn)) + (n * J * dt * dt2h * (1.0f / 6.0f))) +
+    const float Bet = ((((2.0f * eq) + (n * dt * evn)) + (n * J * mon->k.dt3_12)) +
                        ((js->win_rnd + (RND * (fabsf(js->win_q0) + fabsf(js->win_trap)))) + mq)) * BND_UP;
     const float ctm = (s->vm - js->win_qd0) - js->win_vint;
     const float Btm = (((2.0f * evn) + js->win_fint) +
                        ((js->win_rnd + (RND * (fabsf(js->win_qd0) + fabsf(js->win_vint)))) + mv)) * BND_UP;
     /* c_et: joint evidence, reported on both channels; c_tm: isolating tacho evidence */
-    const frac_t x = {fabsf(cet), maxf(Bet, FLT_MIN)};
+    const frac_t x = {fabsf(cet), Bet + FLT_MIN};
     frac_max(&ev->tach.r, x);
     if (chan_test(&ev->enc, cet, Bet, s->qdes - (js->win_q0 + js->win_trap), (uint8_t)THMB_TEST_WINDOW)) {
         ev->ex_joint = true;
@@ -1207,7 +1248,7 @@ static void tests_window(thmb_t *mon, int i, const jsample_t *s, float mq, float
     if (chan_test(&ev->tach, ctm, Btm, s->vdes - (js->win_qd0 + js->win_vint), (uint8_t)THMB_TEST_WINDOW)) {
         ev->tach.ex = true;
     }
-    const frac_t y = {fabsf(ctm), maxf(Btm, FLT_MIN)};
+    const frac_t y = {fabsf(ctm), Btm + FLT_MIN};
     frac_max(&ev->tach.r_iso, y);
     if (js->win_n >= cfg->window_steps) {
         js->win_on = false; /* reopened at this sample */
@@ -1234,7 +1275,7 @@ static evidence_t joint_tests(thmb_t *mon, int i, const jsample_t *s, thmb_joint
     } else {
         /* rounding allowances shared by the tests (docs/method.md, "rounding"); a rejected sample may be NaN and
          * never enters a bound */
-        const float dt = mon->cfg.dt_s;
+        const float dt = mon->k.dt;
         const float vm_s = s->tach_ok ? fabsf(s->vm) : 0.0f;
         const float qm_s = s->enc_ok ? fabsf(s->qm) : 0.0f;
         const float mv = RND * (((vm_s + fabsf(js->qd_v)) + fabsf(js->qd_prev)) + (dt * fabsf(js->v)));
@@ -1321,7 +1362,7 @@ static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev)
 }
 
 /* Intersection of two intervals (centre, half-width), padded for rounding; the second one if they are disjoint. */
-static void isect(float c1, float h1, float c2, float h2, float *c, float *h)
+static inline void isect(float c1, float h1, float c2, float h2, float *c, float *h)
 {
     const float lo = maxf(c1 - h1, c2 - h2);
     const float hi = minf(c1 + h1, c2 + h2);
@@ -1338,21 +1379,21 @@ static void isect(float c1, float h1, float c2, float h2, float *c, float *h)
 static void pred_velocity(const thmb_t *mon, int i, float *c, float *h)
 {
     const thmb_joint_state_t *js = &mon->j[i];
-    const float dt = mon->cfg.dt_s;
+    const float dt = mon->k.dt;
     const float c1 = js->qd_v + (dt * js->v);
     *c = c1;
-    *h = ((js->qd_unc + (dt * js->f_bound)) + (js->j_bound * 0.5f * dt * dt)) + (RND * (fabsf(c1) + (dt * fabsf(js->v))));
+    *h = ((js->qd_unc + (dt * js->f_bound)) + (js->j_bound * mon->k.dt2_h)) + (RND * (fabsf(c1) + (dt * fabsf(js->v))));
 }
 
 /* Model-aided encoder difference: (q_m[k+1] - q_m[k]) / dt + dt/2 v_k, remainder dt/2 F + J dt^2 / 3. */
 static void diff_velocity(const thmb_t *mon, int i, const jsample_t *s, float *c, float *h)
 {
     const thmb_joint_state_t *js = &mon->j[i];
-    const float dt = mon->cfg.dt_s;
-    const float inv_dt = mon->inv_dt;
-    const float c2 = ((s->qm - js->q_prev) * inv_dt) + (0.5f * dt * js->v);
+    const thmb_step_const_t *k = &mon->k;
+    const float inv_dt = k->inv_dt;
+    const float c2 = ((s->qm - js->q_prev) * inv_dt) + (k->dt_h * js->v);
     *c = c2;
-    *h = ((((mon->cfg.enc_res_rad[i] * inv_dt) + (0.5f * dt * js->f_bound)) + (js->j_bound * dt * dt * (1.0f / 3.0f))) +
+    *h = ((((k->eq_dt[i]) + (k->dt_h * js->f_bound)) + (js->j_bound * k->dt2_3)) +
           (RND * (fabsf(c2) + ((fabsf(s->qm) + fabsf(js->q_prev)) * inv_dt))));
 }
 
@@ -1365,7 +1406,7 @@ static void validate_velocity(const thmb_t *mon, int i, const jsample_t *s, bool
     float pc = 0.0f;
     float ph = 0.0f;
     *vv = s->vdes;
-    *vu = UNC_BIG_V(&mon->cfg, i);
+    *vu = mon->k.big_v[i];
     if (prev) {
         pred_velocity(mon, i, &pc, &ph);
     }
@@ -1399,17 +1440,18 @@ static void validate_position(const thmb_t *mon, int i, const jsample_t *s, bool
                               float *qv, float *qu)
 {
     const thmb_joint_state_t *js = &mon->j[i];
-    const float dt = mon->cfg.dt_s;
+    const thmb_step_const_t *k = &mon->k;
+    const float dt = k->dt;
     *qv = s->qdes;
-    *qu = UNC_BIG_Q(&mon->cfg, i);
+    *qu = k->big_q[i];
     if (enc_use) {
         *qv = s->qm;
-        *qu = (0.5f * mon->cfg.enc_res_rad[i]) + (RND * fabsf(s->qm));
+        *qu = k->eq[i] + (RND * fabsf(s->qm));
     } else if (js->state_ok) {
         /* rounding: one addition to q_v and the increment */
-        const float q = js->q_v + ((0.5f * dt) * (js->qd_v + vv));
+        const float q = js->q_v + (k->dt_h * (js->qd_v + vv));
         *qv = q;
-        *qu = ((js->q_unc + ((0.5f * dt) * (js->qd_unc + vu))) + (js->j_bound * dt * dt * dt * (1.0f / 12.0f)) +
+        *qu = ((js->q_unc + (k->dt_h * (js->qd_unc + vu))) + (js->j_bound * k->dt3_12) +
                (FLT_EPSILON * (fabsf(q) + (dt * (fabsf(js->qd_v) + fabsf(vv)))))) * (1.0f + (4.0f * FLT_EPSILON));
     } else {
         /* unknown */
@@ -1420,7 +1462,7 @@ static void validate_position(const thmb_t *mon, int i, const jsample_t *s, bool
  * Keep a validated (centre, half-width) pair finite and within "unknown": a non-finite centre becomes the fallback
  * (the desired value), a non-finite or too wide half-width becomes big (the "unknown" width).
  */
-static void limit_unknown(float *c, float *h, float fallback, float big)
+static inline void limit_unknown(float *c, float *h, float fallback, float big)
 {
     if (!(fin(*c) && fin(*h)) || (*h >= big)) {
         *c = fin(*c) ? *c : fallback;
@@ -1472,8 +1514,8 @@ static void joint_validate(thmb_t *mon, int i, const jsample_t *s, bool enc_use,
 {
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
-    const float big_q = UNC_BIG_Q(cfg, i);
-    const float big_v = UNC_BIG_V(cfg, i);
+    const float big_q = mon->k.big_q[i];
+    const float big_v = mon->k.big_v[i];
     float vv = 0.0f;
     float vu = 0.0f;
     float qv = 0.0f;
@@ -1487,7 +1529,7 @@ static void joint_validate(thmb_t *mon, int i, const jsample_t *s, bool enc_use,
     js->q_v = maxf(-big_q, minf(big_q, qv));
     js->q_unc = qu;
     js->qd_unc = vu;
-    controller_values(js, s, cfg->substitution, enc_raw, tach_raw, 0.5f * cfg->enc_res_rad[i], cfg->tach_noise[i]);
+    controller_values(js, s, cfg->substitution, enc_raw, tach_raw, mon->k.eq[i], cfg->tach_noise[i]);
 }
 
 /* ---- step: model bounds ------------------------------------------------------------------------------------------ */
@@ -1503,7 +1545,7 @@ static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F
                         float Jb[THMB_NJ])
 {
     const thmb_config_t *cfg = &mon->cfg;
-    const float dt = cfg->dt_s;
+    const float dt = mon->k.dt;
     float A[THMB_NJ];
     float a0[THMB_NJ];
     float amax = 0.0f;
@@ -1545,7 +1587,7 @@ static void torque_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[
                           float *qu23)
 {
     const thmb_config_t *cfg = &mon->cfg;
-    const float dt = cfg->dt_s;
+    const float dt = mon->k.dt;
     float vmax = 0.0f;
     float dq23 = 0.0f;
     float bmax = 0.0f;
@@ -1791,9 +1833,13 @@ static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, thm
         mon->diag.detections++;
     }
     /* a sample whose isolating test exceeded is not used for the validated state, even before persistence
-     * isolates its sensor (the next sample is then checked against the substitute) */
-    const bool enc_use = s.enc_ok && !enc_isolated(js->isolation) && !ev.enc.ex;
-    const bool tach_use = s.tach_ok && !tach_isolated(js->isolation) && !ev.tach.ex;
+     * isolates its sensor (the next sample is then checked against the substitute); except when both exceeded
+     * and the encoder/tacho pair test passed: the two sensors agree with each other and not with the model (a
+     * plant disturbance, THMB_ISO_PENDING), so the state follows the sensors, and the next step's tests and pair
+     * test start from what they measured (else the model's stale prediction would blame a healthy sensor) */
+    const bool model_disagrees = ev.trap_ok && ev.enc.ex && ev.tach.ex;
+    const bool enc_use = s.enc_ok && !enc_isolated(js->isolation) && (!ev.enc.ex || model_disagrees);
+    const bool tach_use = s.tach_ok && !tach_isolated(js->isolation) && (!ev.tach.ex || model_disagrees);
     joint_validate(mon, i, &s, enc_use, tach_use, enc_raw, tach_raw);
     if ((!enc_isolated(js->isolation) && !ev.enc.checked) || (!tach_isolated(js->isolation) && !ev.tach.checked)) {
         flags |= (uint32_t)THMB_FLAG_NOT_CHECKED;
@@ -1813,7 +1859,7 @@ static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, floa
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
     const thmb_env_const_t *env = &mon->env[i];
-    const bool known = (js->q_unc < UNC_BIG_Q(cfg, i)) && (js->qd_unc < UNC_BIG_V(cfg, i));
+    const bool known = (js->q_unc < mon->k.big_q[i]) && (js->qd_unc < mon->k.big_v[i]);
     js->v = v;
     js->f_bound = F;
     js->j_bound = Jb;
@@ -1929,8 +1975,8 @@ thmb_status_t thmb_reset(thmb_t *mon)
         thmb_joint_state_t *js = &mon->j[i];
         joint_restart(js);
         js->isolation = (uint8_t)THMB_ISO_NONE;
-        js->q_unc = UNC_BIG_Q(&mon->cfg, i);
-        js->qd_unc = UNC_BIG_V(&mon->cfg, i);
+        js->q_unc = mon->k.big_q[i];
+        js->qd_unc = mon->k.big_v[i];
     }
     return THMB_OK;
 }

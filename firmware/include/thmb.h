@@ -260,6 +260,21 @@ typedef struct {
     float sdm_row;     /* sum_k sup |M(p_est + delta) - M(p_est)|_lk over the box [kg m^2] */
 } thmb_sens_t;
 
+/** Constants of the step derived from the configuration by thmb_init() (private; docs/method.md, "cost"). */
+typedef struct {
+    float dt;              /* dt_s */
+    float inv_dt;          /* 1 / dt_s */
+    float dt_h;            /* dt / 2 */
+    float dt2_h;           /* dt^2 / 2 */
+    float dt3_6;           /* dt^3 / 6: jerk remainder of a position prediction */
+    float dt3_12;          /* dt^3 / 12: jerk remainder of a trapezoid */
+    float dt2_3;           /* dt^2 / 3: jerk remainder of the model-aided encoder difference */
+    float eq[THMB_NJ];     /* enc_res_rad / 2: encoder error bound [rad] */
+    float eq_dt[THMB_NJ];  /* enc_res_rad / dt [rad/s] */
+    float big_q[THMB_NJ];  /* 2 q_limit: the "unknown" position uncertainty [rad] */
+    float big_v[THMB_NJ];  /* 2 qd_limit: the "unknown" velocity uncertainty [rad/s] */
+} thmb_step_const_t;
+
 /** Monitor instance: caller-owned, statically allocated. All members are private; read them through outputs. */
 typedef struct {
     thmb_config_t cfg;
@@ -267,8 +282,8 @@ typedef struct {
     thmb_sens_t sens[THMB_NJ];
     thmb_joint_state_t j[THMB_NJ];
     thmb_diag_t diag;
+    thmb_step_const_t k;
     float dp_max;       /* max_j dp_j (PAPER_L2) */
-    float inv_dt;       /* 1 / dt_s */
     float lambda_lo;    /* lower bound of the smallest eigenvalue of M^(q) over all q [kg m^2] */
     float eps_amp;      /* eps / (1 - eps) of the current step, eps >= ||M^(q_v)^-1 (M(q(t)) - M^(q_v))||_inf */
     float a_guess;      /* a priori bound of |qdd| inside the current step (checked after the jerk bound) */

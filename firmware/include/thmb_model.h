@@ -77,13 +77,19 @@ extern const float thmb_model_ia3;
 const char *thmb_model_param_name(int j);
 
 /**
- * Wraps q2 and q3 to [-pi, pi] and evaluates their sin/cos (2 sinf + 2 cosf).
+ * Wraps q2 and q3 to [-pi, pi] and evaluates their sin/cos with the core's own float kernel (no libm call).
  * Returns THMB_ERR_NULL, THMB_ERR_NONFINITE, or THMB_ERR_RANGE (|q_j| > THMB_MODEL_Q_MAX); on error *out is zeroed.
  * All three q_j are checked; q1 is not otherwise used (nothing depends on it).
  * Wrapping: only when |q| > pi; k = round(q / 2pi), r = q - k 2pi with 2pi split in three (Cody-Waite): r is
  * within about one float ulp of the exact remainder (< 3e-7 rad) for |q| <= THMB_MODEL_Q_MAX, far below the
  * spacing of q itself at large |q| (6e-5 rad at 1000). s23 = s2 c3 + c2 s3 and c23 = c2 c3 - s2 s3 (6 FLOP).
- * Cost: 4 libm calls (sinf, cosf on [-pi, pi]) dominate: about 60-150 cycles each on a Cortex-M4 with newlib.
+ * sin/cos: Cody-Waite reduction by pi/2 and minimax polynomials on [-pi/4, pi/4] (thmb_model.c,
+ * tools/gen_sincos.py), float + - * only, so every platform that rounds IEEE single precision alike (no FMA
+ * contraction, no x87 excess precision) gets the same bits. Error over every float in [-pi, pi]: at most 0.78 ulp
+ * (sin 0.774, cos 0.783; correctly rounded for 99.9 % of the floats), |s|, |c| <= 1, |s^2 + c^2 - 1| <= 2.1 * 2^-24;
+ * sin is odd and cos even bit for bit (docs/model.md).
+ * Cost: 2 x (36 FLOP: 17 mul, 19 add; 2 conversions, 3 compares); the whole call is about 225 cycles on a
+ * Cortex-M4F (with newlib's sinf/cosf it was 410-500).
  */
 thmb_status_t thmb_model_trig(const float q[THMB_NJ], thmb_trig_t *out);
 

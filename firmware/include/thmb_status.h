@@ -28,7 +28,9 @@ typedef enum {
     THMB_ERR_CFG_NONFINITE = 10,     /**< a configuration field is NaN or infinite */
     THMB_ERR_CFG_DT = 11,            /**< dt_s outside [THMB_DT_MIN_S, THMB_DT_MAX_S] */
     THMB_ERR_CFG_GAIN = 12,          /**< kp or kd not strictly positive */
-    THMB_ERR_CFG_UNSTABLE = 13,      /**< the sampled (ZOH) error dynamics are not Schur stable for dt, kp, kd */
+    THMB_ERR_CFG_UNSTABLE = 13,      /**< the sampled (ZOH) error dynamics for dt, kp, kd are not Schur stable
+                                          with margin: a pole on or outside the unit circle or within about 2e-6
+                                          of it, where no P-norm design contracts in float (docs/method.md §7.2) */
     THMB_ERR_CFG_PARAM_RANGE = 14,   /**< a parameter half-width dp[j] is negative or too large */
     THMB_ERR_CFG_PARAM_EST = 15,     /**< the estimated parameters give a non-SPD inertia matrix */
     THMB_ERR_CFG_SENSOR = 16,        /**< encoder resolution or tachometer noise bound negative or too large */

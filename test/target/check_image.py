@@ -38,6 +38,9 @@ STDIO = re.compile(r"(printf|scanf)|^(puts|putchar|fputs|fputc|fwrite|fflush|_wr
 # External symbols the core may use (everything else, e.g. errno, stdio or heap, fails the check).
 CORE_EXTERNALS = {"sinf", "cosf", "sincosf", "sqrtf", "fabsf", "floorf", "ceilf", "roundf", "truncf", "fmodf",
                   "rintf", "nearbyintf", "memset", "memcpy", "memmove", "memcmp"}
+# libm trig: newlib's and glibc's differ by an ULP now and then, so while the core calls one of these the M4 and
+# host outputs cannot be compared bit for bit (budgets.toml [compare]).
+LIBM_TRIG = {"sinf", "cosf", "sincosf"}
 
 # The 50 words of an O line (profile_app.h).
 FIELDS = ["cycle", "flags"]
@@ -160,6 +163,15 @@ def _soft_double_users(lib: Path) -> list:
     return users
 
 
+def core_imports(build: Path) -> set:
+    """External symbols of the core library libthmb.a (undefined in it, defined elsewhere)."""
+    lib = archive_undefined(build / "libthmb.a")
+    ext = set()
+    for und in lib["members"].values():
+        ext |= {u for u in und if u not in lib["defined"]}
+    return ext
+
+
 def image_checks(build: Path, res: Results, fatal_can: bool = True) -> None:
     elf = build / "thmb_profile.elf"
     syms = nm_defined(elf)
@@ -171,9 +183,7 @@ def image_checks(build: Path, res: Results, fatal_can: bool = True) -> None:
     stdio = sorted(s for s in syms if STDIO.search(s))
     res.check("image: no printf/stdio/errno", not stdio, ", ".join(stdio) or "none linked")
     lib = archive_undefined(build / "libthmb.a")
-    ext = set()
-    for member, und in lib["members"].items():
-        ext |= {u for u in und if u not in lib["defined"]}
+    ext = core_imports(build)
     bad = sorted(ext - CORE_EXTERNALS)
     res.check("core library: external symbols only from the allowed libm/libc set", not bad,
               ("not allowed: " + ", ".join(bad)) if bad else "uses " + ", ".join(sorted(ext)))
@@ -600,8 +610,17 @@ def cmd_test(a, res: Results) -> None:
                                   for k, v in sorted(c["fields"].items(),
                                                      key=lambda kv: -(kv[1]['max_scaled'] or 0))[:6])
                  if c["fields"] else ""))
-    res.check(f"M4 vs host (native libm): floats within {cmp_b['native_max_ulp']} ULP (newlib vs glibc sinf/cosf)",
-              c["max_scaled"] <= cmp_b["native_max_ulp"], detail)
+    core_trig = sorted(core_imports(build) & LIBM_TRIG)
+    if core_trig:
+        # Some core function still calls libm trig (newlib on the M4, glibc on the host): bit-for-bit equality
+        # cannot hold; reported (WARN) and held to the libm allowance instead.
+        res.check(f"M4 vs host (native libm): floats within {cmp_b['native_max_ulp']} ULP", c["max_scaled"] <=
+                  cmp_b["native_max_ulp"], f"the core still calls {', '.join(core_trig)}: {detail}", fatal=False)
+        res.check(f"M4 vs host (native libm): floats within {cmp_b['libm_trig_max_ulp']} ULP while the core calls "
+                  f"{', '.join(core_trig)} (newlib vs glibc)", c["max_scaled"] <= cmp_b["libm_trig_max_ulp"], detail)
+    else:
+        res.check(f"M4 vs host (native libm): floats within {cmp_b['native_max_ulp']} ULP (the core calls no libm "
+                  f"trig: same arithmetic)", c["max_scaled"] <= cmp_b["native_max_ulp"], detail)
     nruns = len(host["R"])
     dbad = diag_equal(m4, host, nruns)
     res.check("M4 vs host: diagnostics counters equal", not dbad, str(dbad[:1]) if dbad else f"{nruns} runs")
@@ -611,10 +630,15 @@ def cmd_test(a, res: Results) -> None:
     stats = a.host_trig_stats.read_text() if a.host_trig_stats and a.host_trig_stats.exists() else ""
     sm = re.search(r"calls=(\d+) hits=(\d+) misses=(\d+) glibc_differs=(\d+) max_ulp=(\d+)", stats)
     ct = compare(mt, ht)
-    res.check("trig replay: every host sinf/cosf answered with the M4's value",
-              bool(sm) and int(sm.group(3)) == 0 and int(sm.group(1)) > 0,
-              (f"{sm.group(1)} calls, {sm.group(3)} misses; glibc differs from newlib in {sm.group(4)} "
-               f"(max {sm.group(5)} ULP)") if sm else "no stats")
+    if core_trig:
+        res.check("trig replay: every host sinf/cosf answered with the M4's value",
+                  bool(sm) and int(sm.group(3)) == 0 and int(sm.group(1)) > 0,
+                  (f"{sm.group(1)} calls, {sm.group(3)} misses; glibc differs from newlib in {sm.group(4)} "
+                   f"(max {sm.group(5)} ULP)") if sm else "no stats")
+    else:
+        # the replay wrapper reports only once it is called: no stats line means no call
+        res.check("trig replay: no sinf/cosf/sincosf call left to replay (the core uses its own kernel)",
+                  not sm or int(sm.group(1)) == 0, f"{sm.group(1)} calls" if sm else "0 calls")
     res.check("M4 vs host with the same sinf/cosf values: bit-for-bit identical outputs",
               ct["identical"] == ct["compared"] == len(ht["O"]) == len(mt["O"]) and len(ht["O"]) > 0,
               f"{ct['identical']}/{ct['compared']} steps identical"
@@ -626,7 +650,7 @@ def cmd_test(a, res: Results) -> None:
     v = m4["V"][0] if m4["V"] else {}
     ok = (v.get("ok") == "1" and int(v.get("expected", 0)) > 0 and v.get("flagged") == v.get("expected")
           == v.get("diag_overruns"))
-    res.check("forced overrun (budget_cycles = median cost): THMB_FLAG_OVERRUN and diag.overruns",
+    res.check("forced overrun (budget_cycles = lower-quartile cost - 1): THMB_FLAG_OVERRUN and diag.overruns",
               ok, " ".join(f"{k}={v[k]}" for k in ("budget", "steps", "expected", "flagged", "diag_overruns",
                                                     "worst", "last") if k in v) or "no V line")
     vh = host["V"][0] if host["V"] else {}

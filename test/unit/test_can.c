@@ -1,7 +1,8 @@
 /*
  * test_can.c - cmocka tests of the CAN layer: E2E (profile 11 golden vectors, classification), the E2E
  * offsets against the generated codec, cycle assembly and every reject reason (thmb_rx), the frame
- * builders with their range checks (thmb_tx), and a random-bytes robustness run.
+ * builders with their range checks, signal by signal (thmb_tx), reason/class names, type sizes, COB-ID
+ * allocation, the argument edges of every function, and a random-bytes robustness run.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -14,6 +15,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "thmb_can.h"
 #include "thmb_e2e.h"
 #include "thmb_frames.h"
 #include "thmb_rx.h"
@@ -775,6 +777,219 @@ static void test_rx_random_bytes(void **state)
     (void)closed;
 }
 
+/* ---- names, sizes, identifiers, argument edges (docs/coverage.md) ------------------------------------------ */
+
+static void test_names_sizes_cob_ids(void **state)
+{
+    (void)state;
+    static const char *const reasons[THMB_CAN_REASONS] = {"ACCEPTED", "UNKNOWN_ID", "LENGTH", "CRC", "REPEATED",
+                                                          "SEQUENCE", "NONFINITE", "RANGE", "LATE", "EARLY",
+                                                          "DUPLICATE", "MISSING"};
+    for (int r = 0; r < (int)THMB_CAN_REASONS; r++) {
+        assert_string_equal(thmb_can_reason_name(r), reasons[r]);
+    }
+    assert_string_equal(thmb_can_reason_name((int)THMB_CAN_REASONS), "UNKNOWN");
+    assert_string_equal(thmb_can_reason_name(1000), "UNKNOWN");
+    static const char *const classes[6] = {"OK", "REPEATED", "WRONG_SEQUENCE", "CRC_ERROR", "LENGTH_ERROR", "MISSING"};
+    for (int k = 0; k < 6; k++) {
+        assert_string_equal(thmb_e2e_class_name(k), classes[k]);
+    }
+    assert_string_equal(thmb_e2e_class_name(-1), "UNKNOWN");
+    /* the sizes a binding allocates (host/thmb_host/can_transport.py) */
+    assert_int_equal(thmb_can_sizeof(0), sizeof(thmb_rx_t));
+    assert_int_equal(thmb_can_sizeof(1), sizeof(thmb_tx_t));
+    assert_int_equal(thmb_can_sizeof(2), sizeof(thmb_rx_cycle_t));
+    assert_int_equal(thmb_can_sizeof(3), sizeof(thmb_can_frame_t));
+    assert_int_equal(thmb_can_sizeof(4), 0U);
+    assert_int_equal(thmb_can_sizeof(-1), 0U);
+    /* CiA 301 allocation: function code kept, node bits replaced; SYNC not node-addressed; 11 bits only */
+    assert_int_equal(thmb_can_cob_id(0x181U, 1U), 0x181U);
+    assert_int_equal(thmb_can_cob_id(0x181U, 0x42U), 0x1C2U);
+    assert_int_equal(thmb_can_cob_id(0x701U, 127U), 0x77FU);
+    assert_int_equal(thmb_can_cob_id(0x080U, 127U), 0x080U);
+    assert_int_equal(thmb_can_cob_id(0x880U, 5U), 0x080U);  /* bit 11 dropped first: SYNC */
+    assert_int_equal(thmb_can_cob_id(0x1201U, 5U), 0x205U); /* only the 11-bit identifier */
+    assert_int_equal(thmb_can_cob_id(0x201U, 0x85U), 0x205U); /* node masked to its 7 bits */
+}
+
+static void test_e2e_argument_edges(void **state)
+{
+    (void)state;
+    uint8_t f[8] = {0U, 3U, 1U, 2U, 3U, 4U, 5U, 6U};
+    assert_int_equal(thmb_e2e_p11_crc(NULL, 8U, 0U, 0x0301U), 0U);
+    assert_int_equal(thmb_e2e_p11_crc(f, 1U, 0U, 0x0301U), 0U);
+    assert_int_equal(thmb_e2e_p11_crc(f, 0U, 0U, 0x0301U), 0U);
+    thmb_e2e_rx_init(NULL); /* ignored */
+    thmb_e2e_rx_t st;
+    thmb_e2e_rx_init(&st);
+    assert_int_equal(thmb_e2e_protect(f, 8U, 0U, 0x0301U, 3U), THMB_OK);
+    /* a header offset past the end of a frame of the expected length */
+    assert_int_equal(thmb_e2e_check(&st, f, 8U, 8U, 7U, 0x0301U), THMB_E2E_LENGTH_ERROR);
+    assert_false(st.have_last);
+    assert_int_equal(thmb_e2e_check(&st, f, 8U, 8U, 0U, 0x0301U), THMB_E2E_OK);
+    assert_true(st.have_last);
+    assert_int_equal(st.last_counter, 3U);
+}
+
+static void test_rx_argument_edges(void **state)
+{
+    (void)state;
+    thmb_rx_t rx;
+    thmb_rx_t raw;
+    memset(&raw, 0, sizeof(raw)); /* never initialised */
+    thmb_rx_cycle_t c;
+    uint8_t b[64];
+    sender_t s = {1U, {0}};
+    size_t n = mk_sync(&s, 1U, b);
+    assert_int_equal(thmb_rx_kind_of(NULL, 0x080U), THMB_RX_KINDS);
+    assert_int_equal(thmb_rx_kind_of(&raw, 0x080U), THMB_RX_KINDS);
+    c.valid = true;
+    assert_int_equal(thmb_rx_frame(&raw, 0x080U, b, n, &c), THMB_CAN_REJ_LENGTH);
+    assert_false(c.valid);
+    assert_int_equal(thmb_rx_frame(&raw, 0x080U, b, n, NULL), THMB_CAN_REJ_LENGTH);
+    assert_false(thmb_rx_is_open(NULL));
+    assert_false(thmb_rx_is_open(&raw));
+    assert_false(thmb_rx_expire(NULL, &c));
+    assert_false(c.valid);
+    assert_false(thmb_rx_expire(&raw, &c));
+    assert_int_equal(thmb_rx_counter(NULL, 0), 0U);
+
+    /* the same assembly without a `closed` argument: cycles still close, every frame is counted */
+    assert_int_equal(thmb_rx_init(&rx, 1U), THMB_OK);
+    assert_int_equal(thmb_rx_frame(&rx, 0x080U, b, n, NULL), THMB_CAN_ACCEPTED);
+    assert_false(thmb_rx_expire(&rx, NULL)); /* nowhere to put it: the cycle stays open */
+    assert_true(thmb_rx_is_open(&rx));
+    n = mk_sync(&s, 2U, b); /* closes cycle 1 (timed out) into nowhere */
+    assert_int_equal(thmb_rx_frame(&rx, 0x080U, b, n, NULL), THMB_CAN_ACCEPTED);
+    assert_int_equal(thmb_rx_counter(&rx, THMB_CAN_MISSING), 3U);
+    n = mk_desired(&s, 2U, Q, QD, QDD, b);
+    assert_int_equal(thmb_rx_frame(&rx, 0x201U, b, n, NULL), THMB_CAN_ACCEPTED);
+    n = mk_sensor(&s, 1, 2U, QE, ALL, b);
+    assert_int_equal(thmb_rx_frame(&rx, 0x301U, b, n, NULL), THMB_CAN_ACCEPTED);
+    n = mk_sensor(&s, 0, 2U, QT, ALL, b);
+    assert_int_equal(thmb_rx_frame(&rx, 0x401U, b, n, NULL), THMB_CAN_ACCEPTED);
+    assert_false(thmb_rx_is_open(&rx)); /* complete: closed */
+    assert_int_equal(thmb_rx_counter(&rx, THMB_CAN_ACCEPTED), 5U);
+    assert_int_equal(thmb_rx_counter(&rx, -1), 0U);
+    assert_int_equal(thmb_rx_get_counters(&rx, NULL), THMB_ERR_NULL);
+
+    /* Desired frames: NaN/Inf and out-of-range values, each position; NaN outranks a range error */
+    n = mk_sync(&s, 3U, b);
+    assert_int_equal(thmb_rx_frame(&rx, 0x080U, b, n, &c), THMB_CAN_ACCEPTED);
+    for (int which = 0; which < 9; which++) {
+        float q[3], qd[3], qdd[3];
+        memcpy(q, Q, sizeof(q));
+        memcpy(qd, QD, sizeof(qd));
+        memcpy(qdd, QDD, sizeof(qdd));
+        float *const v[3] = {q, qd, qdd};
+        const float over[3] = {1000.5f, -1001.0f, 1.5e5f}; /* DBC ranges +-1000, +-1000, +-1e5 */
+        v[which / 3][which % 3] = over[which / 3];
+        n = mk_desired(&s, 3U, q, qd, qdd, b);
+        assert_int_equal(thmb_rx_frame(&rx, 0x201U, b, n, &c), THMB_CAN_REJ_RANGE);
+        v[which / 3][which % 3] = ((which & 1) != 0) ? NAN : -INFINITY;
+        n = mk_desired(&s, 3U, q, qd, qdd, b);
+        assert_int_equal(thmb_rx_frame(&rx, 0x201U, b, n, &c), THMB_CAN_REJ_NONFINITE);
+        v[(which / 3 + 1) % 3][which % 3] = over[(which / 3 + 1) % 3];
+        n = mk_desired(&s, 3U, q, qd, qdd, b);
+        assert_int_equal(thmb_rx_frame(&rx, 0x201U, b, n, &c), THMB_CAN_REJ_NONFINITE);
+    }
+    assert_int_equal(thmb_rx_counter(&rx, THMB_CAN_REJ_RANGE), 9U);
+    assert_int_equal(thmb_rx_counter(&rx, THMB_CAN_REJ_NONFINITE), 18U);
+    /* none of them was stored: the good frame is still accepted for cycle 3 */
+    n = mk_desired(&s, 3U, Q, QD, QDD, b);
+    assert_int_equal(thmb_rx_frame(&rx, 0x201U, b, n, &c), THMB_CAN_ACCEPTED);
+    assert_true(thmb_rx_expire(&rx, &c));
+    assert_true(c.desired_ok);
+    assert_memory_equal(c.in.qdd_des, QDD, sizeof(QDD));
+}
+
+static void test_tx_argument_edges(void **state)
+{
+    (void)state;
+    thmb_tx_t tx;
+    thmb_output_t o;
+    thmb_rx_cycle_t cyc;
+    thmb_diag_t d;
+    thmb_can_frame_t f[THMB_TX_MAX_FRAMES];
+    uint32_t cnt[THMB_CAN_REASONS] = {0};
+    uint32_t n = 99U;
+    memset(&cyc, 0, sizeof(cyc));
+    memset(&d, 0, sizeof(d));
+    assert_int_equal(thmb_tx_init(NULL, 1U), THMB_ERR_NULL);
+    assert_int_equal(thmb_tx_init(&tx, 128U), THMB_ERR_RANGE);
+    assert_int_equal(thmb_tx_init(&tx, 2U), THMB_OK);
+    fill_output(&o, 9U);
+    o.joint[0].isolation = 0U;
+    assert_int_equal(thmb_tx_cycle(&tx, THMB_OK, NULL, &cyc, cnt, &d, f, &n), THMB_ERR_NULL);
+    assert_int_equal(thmb_tx_cycle(&tx, THMB_OK, &o, NULL, cnt, &d, f, &n), THMB_ERR_NULL);
+    assert_int_equal(thmb_tx_cycle(&tx, THMB_OK, &o, &cyc, NULL, &d, f, &n), THMB_ERR_NULL);
+    assert_int_equal(thmb_tx_cycle(&tx, THMB_OK, &o, &cyc, cnt, NULL, f, &n), THMB_ERR_NULL);
+    assert_int_equal(thmb_tx_cycle(&tx, THMB_OK, &o, &cyc, cnt, &d, NULL, &n), THMB_ERR_NULL);
+    assert_int_equal(thmb_tx_cycle(&tx, THMB_OK, &o, &cyc, cnt, &d, f, NULL), THMB_ERR_NULL);
+    assert_int_equal(n, 99U); /* untouched */
+    assert_int_equal(thmb_tx_heartbeat(NULL, 5U, &f[0]), THMB_ERR_NULL);
+    assert_int_equal(thmb_tx_emcy_count(NULL), 0U);
+    /* a status code that does not fit the 8-bit StepStatus: the Status frame is left out */
+    assert_int_equal(thmb_tx_cycle(&tx, (thmb_status_t)-1, &o, &cyc, cnt, &d, f, &n), THMB_ERR_RANGE);
+    assert_int_equal(n, 3U);
+    assert_int_equal(f[0].id, 0x282U);
+    assert_int_equal(thmb_tx_cycle(&tx, THMB_OK, &o, &cyc, cnt, &d, f, &n), THMB_OK);
+    assert_int_equal(n, 4U);
+
+    /* every narrow Status signal out of its DBC range, one at a time: Status left out, Telemetry still sent */
+    for (int j = 0; j < 3; j++) {
+        for (int sig = 0; sig < 4; sig++) {
+            fill_output(&o, 9U);
+            o.joint[0].isolation = 0U;
+            thmb_joint_out_t *jo = &o.joint[j];
+            switch (sig) {
+            case 0: jo->enc.tests = 16U; break;  /* 4-bit signal */
+            case 1: jo->tach.tests = 0x80U; break;
+            case 2: jo->enc.sample = 5U; break;  /* range 0..4 */
+            default: jo->tach.sample = 15U; break;
+            }
+            assert_int_equal(thmb_tx_cycle(&tx, THMB_OK, &o, &cyc, cnt, &d, f, &n), THMB_ERR_RANGE);
+            assert_int_equal(n, 3U);
+            for (uint32_t k = 0U; k < n; k++) {
+                assert_true(f[k].id != 0x182U); /* no Status */
+            }
+        }
+        /* an isolation outside 0..4: no Status, and its EMCY (sensor out of range) is not sent either; the
+         * new value is remembered, so the return to NONE raises a reset EMCY */
+        fill_output(&o, 9U);
+        o.joint[0].isolation = 0U;
+        o.joint[j].isolation = 5U;
+        const uint32_t emcy0 = thmb_tx_emcy_count(&tx);
+        assert_int_equal(thmb_tx_cycle(&tx, THMB_OK, &o, &cyc, cnt, &d, f, &n), THMB_ERR_RANGE);
+        assert_int_equal(n, 3U);
+        assert_int_equal(thmb_tx_emcy_count(&tx), emcy0);
+        o.joint[j].isolation = 0U;
+        assert_int_equal(thmb_tx_cycle(&tx, THMB_OK, &o, &cyc, cnt, &d, f, &n), THMB_OK);
+        assert_int_equal(n, 5U); /* Status, the reset EMCY, 3 Telemetry */
+        assert_int_equal(thmb_tx_emcy_count(&tx), emcy0 + 1U);
+    }
+
+    /* every Telemetry value NaN or infinite, one at a time: only that joint's frame is left out */
+    for (int j = 0; j < 3; j++) {
+        for (int v = 0; v < 15; v++) {
+            fill_output(&o, 9U);
+            o.joint[0].isolation = 0U;
+            thmb_joint_out_t *jo = &o.joint[j];
+            float *const val[15] = {&jo->enc.residual, &jo->enc.lo,     &jo->enc.hi,    &jo->enc.ratio,
+                                    &jo->tach.residual, &jo->tach.lo,   &jo->tach.hi,   &jo->tach.ratio,
+                                    &jo->q_valid,       &jo->qd_valid,  &jo->q_unc,     &jo->qd_unc,
+                                    &jo->u,             &jo->f_bound,   &jo->jerk};
+            *val[v] = ((v & 1) != 0) ? NAN : INFINITY;
+            assert_int_equal(thmb_tx_cycle(&tx, THMB_OK, &o, &cyc, cnt, &d, f, &n), THMB_ERR_RANGE);
+            assert_int_equal(n, 3U); /* Status + the two other joints */
+            assert_int_equal(f[0].id, 0x182U);
+            for (uint32_t k = 1U; k < n; k++) {
+                assert_true(f[k].id != thmb_can_cob_id(0x281U + 0x100U * (uint32_t)j, 2U));
+            }
+        }
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -792,6 +1007,10 @@ int main(void)
         cmocka_unit_test(test_tx_frames_roundtrip),
         cmocka_unit_test(test_tx_range_checks),
         cmocka_unit_test(test_rx_random_bytes),
+        cmocka_unit_test(test_names_sizes_cob_ids),
+        cmocka_unit_test(test_e2e_argument_edges),
+        cmocka_unit_test(test_rx_argument_edges),
+        cmocka_unit_test(test_tx_argument_edges),
     };
     return cmocka_run_group_tests_name("can", tests, NULL, NULL);
 }

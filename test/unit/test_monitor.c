@@ -8,6 +8,7 @@
  *
  * SPDX-License-Identifier: MIT
  */
+#include <float.h>
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -66,7 +67,11 @@ static void check_output_finite(const thmb_output_t *o)
 
 /* ---- synthetic closed loop: ideal plant qdd = v (exact ZOH integration), paper sine trajectory ------------- */
 
-typedef enum { F_NONE, F_STUCK, F_BIAS, F_GAIN, F_DRIFT, F_GLITCH } fkind_t;
+/* Sensor faults (F_DRIFT adds size * t, F_DRIFT2 size * t^2 / 2, t from the onset), and F_PLANT: no sensor fault,
+ * an extra plant acceleration `size` [rad/s^2] on the joint from the step that starts at sample `onset`, for `held`
+ * steps (a collision, a payload or model error: both sensors follow the true motion, which leaves the model's
+ * prediction). */
+typedef enum { F_NONE, F_STUCK, F_BIAS, F_GAIN, F_DRIFT, F_DRIFT2, F_GLITCH, F_PLANT } fkind_t;
 
 typedef struct {
     fkind_t kind;
@@ -84,6 +89,8 @@ typedef struct {
     double enc_res, tach_noise;
     bool substitution;
     fault_t f;
+    fault_t f2;                           /* a second fault (F_NONE unless a test sets it) */
+    double q_hold[THMB_NJ], qd_hold[THMB_NJ]; /* without substitution: the controller's last usable readings */
     uint32_t k;
 } sim_t;
 
@@ -114,9 +121,52 @@ static void sim_init(sim_t *s, const thmb_config_t *cfg)
     double a[3];
     desired(0.0, s->q, s->qd, a);
     s->f.kind = F_NONE;
+    s->f2.kind = F_NONE;
+    for (int i = 0; i < 3; i++) {
+        s->q_hold[i] = s->q[i];
+        s->qd_hold[i] = s->qd[i];
+    }
 }
 
-/* Builds the monitor input of cycle s->k from the true state (quantiser, noise, fault). */
+/* Applies fault f (if it concerns joint i at cycle k) to the samples qm, vm; a stuck fault remembers the last
+ * healthy value. */
+static void apply_fault(fault_t *f, int i, uint32_t k, double dt, double *qm, double *vm)
+{
+    if ((f->kind != F_NONE) && (f->joint == i) && (k >= f->onset)) {
+        double *x = f->tacho ? vm : qm;
+        const double age = (double)(k - f->onset + 1U) * dt;
+        switch (f->kind) {
+        case F_STUCK:
+            *x = f->held;
+            break;
+        case F_BIAS:
+            *x += f->size;
+            break;
+        case F_GAIN:
+            *x *= (1.0 + f->size);
+            break;
+        case F_DRIFT:
+            *x += f->size * age;
+            break;
+        case F_DRIFT2:
+            *x += 0.5 * f->size * age * age;
+            break;
+        case F_GLITCH:
+            if (k == f->onset) {
+                *x += f->size;
+            }
+            break;
+        case F_PLANT: /* the sensors are healthy */
+        case F_NONE:
+        default:
+            break;
+        }
+    } else if ((f->kind == F_STUCK) && (f->joint == i)) {
+        f->held = f->tacho ? *vm : *qm; /* the last healthy value */
+    }
+}
+
+/* Builds the monitor input of cycle s->k from the true state (quantiser, noise, faults f and f2). */
 static void sim_sense(sim_t *s, thmb_input_t *in)
 {
     double qd_[3], vd[3], ad[3];
@@ -127,35 +177,8 @@ static void sim_sense(sim_t *s, thmb_input_t *in)
     for (int i = 0; i < 3; i++) {
         double qm = s->enc_res * nearbyint(s->q[i] / s->enc_res);
         double vm = s->qd[i] + s->tach_noise * rng_uni();
-        const fault_t *f = &s->f;
-        if ((f->kind != F_NONE) && (f->joint == i) && (s->k >= f->onset)) {
-            double *x = f->tacho ? &vm : &qm;
-            const double age = (double)(s->k - f->onset + 1U) * s->dt;
-            switch (f->kind) {
-            case F_STUCK:
-                *x = f->held;
-                break;
-            case F_BIAS:
-                *x += f->size;
-                break;
-            case F_GAIN:
-                *x *= (1.0 + f->size);
-                break;
-            case F_DRIFT:
-                *x += f->size * age;
-                break;
-            case F_GLITCH:
-                if (s->k == f->onset) {
-                    *x += f->size;
-                }
-                break;
-            case F_NONE:
-            default:
-                break;
-            }
-        } else if ((f->kind == F_STUCK) && (f->joint == i)) {
-            s->f.held = f->tacho ? vm : qm; /* the last healthy value */
-        }
+        apply_fault(&s->f, i, s->k, s->dt, &qm, &vm);
+        apply_fault(&s->f2, i, s->k, s->dt, &qm, &vm);
         in->q_des[i] = (float)qd_[i];
         in->qd_des[i] = (float)vd[i];
         in->qdd_des[i] = (float)ad[i];
@@ -166,14 +189,26 @@ static void sim_sense(sim_t *s, thmb_input_t *in)
     }
 }
 
-/* Controller (computed torque on the ideal plant: qdd = v) and exact integration over one step. */
+/* Controller (computed torque on the ideal plant: qdd = v) and exact integration over one step. Without
+ * substitution the controller uses its own readings, and keeps the last one for a sample flagged invalid or
+ * not finite. */
 static void sim_advance(sim_t *s, const thmb_input_t *in, const thmb_output_t *out)
 {
     for (int i = 0; i < 3; i++) {
-        const double qc = s->substitution ? (double)out->joint[i].q_valid : (double)in->q_enc[i];
-        const double vc = s->substitution ? (double)out->joint[i].qd_valid : (double)in->qd_tach[i];
-        const double v = (double)in->qdd_des[i] + s->kd[i] * ((double)in->qd_des[i] - vc) +
-                         s->kp[i] * ((double)in->q_des[i] - qc);
+        if (in->enc_valid[i] && isfinite(in->q_enc[i])) {
+            s->q_hold[i] = (double)in->q_enc[i];
+        }
+        if (in->tach_valid[i] && isfinite(in->qd_tach[i])) {
+            s->qd_hold[i] = (double)in->qd_tach[i];
+        }
+        const double qc = s->substitution ? (double)out->joint[i].q_valid : s->q_hold[i];
+        const double vc = s->substitution ? (double)out->joint[i].qd_valid : s->qd_hold[i];
+        double v = (double)in->qdd_des[i] + s->kd[i] * ((double)in->qd_des[i] - vc) +
+                   s->kp[i] * ((double)in->q_des[i] - qc);
+        const fault_t *f = &s->f;
+        if ((f->kind == F_PLANT) && (f->joint == i) && (s->k >= f->onset) && ((double)(s->k - f->onset) < f->held)) {
+            v += f->size; /* constant over the step: the motion stays a parabola, the trapezoid stays exact */
+        }
         s->q[i] += s->dt * s->qd[i] + 0.5 * s->dt * s->dt * v;
         s->qd[i] += s->dt * v;
     }
@@ -1271,6 +1306,526 @@ static void test_magnitudes(void **state)
     }
 }
 
+
+/* ---- coverage of the rarely taken paths (docs/coverage.md) -------------------------------------------------- */
+
+size_t thmb_sizeof(int which); /* firmware/core/thmb_sizeof.c: no header, the Python binding calls it */
+
+/* The layout the binding mirrors, and the +Inf pivots of the LDL^T that M^ of a bad estimate could produce. */
+static void test_sizeof_and_inf_pivots(void **state)
+{
+    (void)state;
+    assert_int_equal(thmb_sizeof(0), sizeof(thmb_config_t));
+    assert_int_equal(thmb_sizeof(1), sizeof(thmb_input_t));
+    assert_int_equal(thmb_sizeof(2), sizeof(thmb_output_t));
+    assert_int_equal(thmb_sizeof(3), sizeof(thmb_diag_t));
+    assert_int_equal(thmb_sizeof(4), sizeof(thmb_trig_t));
+    assert_int_equal(thmb_sizeof(5), sizeof(thmb_t));
+    const int unknown[4] = {-1, 6, 100, -2147483647 - 1};
+    for (int k = 0; k < 4; k++) {
+        assert_int_equal(thmb_sizeof(unknown[k]), 0U);
+    }
+    /* A pivot of +Inf after a positive first pivot (d1 = M11 - l10 m10 is +Inf only through M11 itself, d2 through
+     * M22): not SPD, the pivots reported up to the failing one, later ones 0, the solution zeroed. */
+    for (int p = 1; p < 3; p++) {
+        float M[3][3] = {{4.0f, 2.0f, -1.0f}, {2.0f, 3.0f, 0.3f}, {-1.0f, 0.3f, 1.07f}};
+        M[p][p] = INFINITY;
+        float B[3 * 2] = {1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f};
+        float d[3] = {-1.0f, -1.0f, -1.0f};
+        assert_int_equal(thmb_ldlt3_solve((const float(*)[3])M, B, 2, d), THMB_ERR_NOT_SPD);
+        assert_true(d[0] == 4.0f);
+        assert_true(isinf(d[p]) && (d[p] > 0.0f));
+        if (p == 1) {
+            assert_true(d[2] == 0.0f);
+        } else {
+            assert_true(fabsf(d[1] - 2.0f) <= 1e-6f); /* 3 - 2 * 2 / 4 */
+        }
+        for (int k = 0; k < 6; k++) {
+            assert_true(B[k] == 0.0f);
+        }
+    }
+}
+
+/* Spectral radius of the (float) ZOH transition of a design, in double. */
+static double phi_radius(const thmb_env_const_t *env)
+{
+    const double p11 = env->phi[0][0], p12 = env->phi[0][1], p21 = env->phi[1][0], p22 = env->phi[1][1];
+    const double tr = p11 + p22, det = p11 * p22 - p12 * p21, disc = tr * tr - 4.0 * det;
+    if (disc < 0.0) {
+        return sqrt(det);
+    }
+    return fmax(fabs(0.5 * (tr + sqrt(disc))), fabs(0.5 * (tr - sqrt(disc))));
+}
+
+/*
+ * The envelope design at the edge of what single precision can certify. Every gain here is accepted by the range
+ * checks (kp, kd in (0, 1e8], dt in [1e-4, 2e-2]); the loop is refused exactly when no P-norm candidate has
+ * rho < 1 after the rounding margin, which needs a pole of the sampled loop within about 1e-6 of the unit
+ * circle. The cases drive each rejection of a candidate (singular Lyapunov system, P indefinite, W not
+ * factorable, rho >= 1) and of the design (r rounds to 1, rho(Phi) rounds to 1, no candidate, Jury).
+ */
+static void test_envelope_design_limits(void **state)
+{
+    (void)state;
+    static const struct {
+        float dt, kp, kd;
+        thmb_status_t expect;
+        const char *what;
+    } cases[] = {
+        {1.0e-3f, 1.1e6f, 2150.0f, THMB_ERR_CFG_UNSTABLE, "poles 0.5 and -1.2: |det| < 1, Jury's trace test fails"},
+        {1.0e-4f, 10.0f, 19996.1016f, THMB_ERR_CFG_UNSTABLE, "Jury passes, the pole -1 + 5e-8 rounds onto the circle"},
+        {1.0e-4f, 1.0f, 9503.85547f, THMB_ERR_CFG_UNSTABLE, "slow pole 1 - 1e-8: every search radius r rounds to 1"},
+        {1.30332133e-4f, 21.5443306f, 15345.4092f, THMB_ERR_CFG_UNSTABLE,
+         "pole -1 + 9e-8: singular Lyapunov systems (pivot guard)"},
+        {1.0e-4f, 100.0f, 19999.998f, THMB_ERR_CFG_UNSTABLE, "pole -1 + 2.5e-7: P not factorable (r22 <= 0)"},
+        {1.0e-4f, 3.1622777f, 316.227753f, THMB_ERR_CFG_UNSTABLE,
+         "slow pole 1 - 1e-6: inside the 16 eps rounding margin of every candidate"},
+        {1.0e-4f, 3.1622777f, 31.622776f, THMB_OK,
+         "slow pole 1 - 1e-5: candidates with P indefinite or rho >= 1 dropped, a design kept"},
+    };
+    for (size_t n = 0; n < sizeof(cases) / sizeof(cases[0]); n++) {
+        thmb_env_const_t env;
+        memset(&env, 0, sizeof(env));
+        const thmb_status_t st = envelope_design(cases[n].dt, cases[n].kp, cases[n].kd, &env);
+        const double rad = phi_radius(&env);
+        printf("    dt %.3g kp %.6g kd %.6g: %s, |z|max of Phi = 1 %+.2e (%s)\n", (double)cases[n].dt,
+               (double)cases[n].kp, (double)cases[n].kd, thmb_status_name((int)st), rad - 1.0, cases[n].what);
+        assert_int_equal(st, cases[n].expect);
+        /* the same answer through the public API (joint 2 carries the gains) */
+        thmb_config_t c;
+        thmb_config_default(&c);
+        c.dt_s = cases[n].dt;
+        c.kp[1] = cases[n].kp;
+        c.kd[1] = cases[n].kd;
+        assert_int_equal(thmb_init(&g_mon, &c), cases[n].expect);
+        if (st == THMB_OK) {
+            const double wn = sqrt((double)cases[n].kp);
+            const thmb_pnorm_t *pp[2] = {&env.pos, &env.vel};
+            for (int k = 0; k < 2; k++) {
+                assert_true(pp[k]->w11 > 0.0f);
+                assert_true(pp[k]->w22 > 0.0f);
+                assert_true(pp[k]->rho < 1.0f);
+                assert_true(rho_double(&env, pp[k], wn) <= (double)pp[k]->rho);
+            }
+            assert_true(rad < 1.0 - 5.0e-6);
+        } else {
+            /* refused only at the edge: a pole on or outside the circle, or within 2e-6 of it */
+            assert_true(rad > 1.0 - 2.0e-6);
+        }
+    }
+}
+
+/* A disturbance of the plant (not a sensor): both sensors follow the true motion and agree with each other. */
+static void test_plant_disturbance_pending(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    hand_t h;
+    hand_init(&h, &c);
+    /* an unmodelled 200 rad/s^2 on joint 1 during the step 700 -> 701 (a bump): constant over the step, so the
+     * motion is a parabola and the encoder/tacho trapezoid stays exact */
+    const fault_t bump = {F_PLANT, 0, false, 700U, 200.0, 1.0};
+    h.s.f = bump;
+    float q700 = 0.0f, v700 = 0.0f;
+    for (int k = 0; k <= 700; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+        assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
+        q700 = h.in.q_enc[0];
+        v700 = h.in.qd_tach[0];
+    }
+    assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    const thmb_joint_out_t *jo = &h.out.joint[0];
+    /* the two samples agree: the pair statistic is far inside its bound 2 eq + dt ev (+ jerk and rounding) */
+    const double pair = ((double)h.in.q_enc[0] - q700) - 0.5e-3 * ((double)h.in.qd_tach[0] + v700);
+    const double pair_bound = 2.0 * 0.5 * (double)c.enc_res_rad[0] + 1.0e-3 * (double)c.tach_noise[0];
+    printf("    plant bump: both one-step tests exceeded (encoder ratio %.2f, tacho %.1f), pair statistic %.2e rad "
+           "(bound %.2e): isolation %d\n",
+           (double)jo->enc.ratio, (double)jo->tach.ratio, fabs(pair), pair_bound, (int)jo->isolation);
+    assert_true(fabs(pair) <= pair_bound);
+    assert_true(jo->enc.ratio > 1.0f);
+    assert_true(jo->tach.ratio > 1.0f);
+    assert_true(jo->enc.tests & THMB_TEST_STEP);
+    assert_true(jo->tach.tests & THMB_TEST_STEP);
+    /* neither sensor blamed: the joint is PENDING, the event flagged and counted */
+    assert_int_equal(jo->isolation, THMB_ISO_PENDING);
+    assert_false(jo->enc.fault);
+    assert_false(jo->tach.fault);
+    assert_true(h.out.flags & THMB_FLAG_NEW_FAULT);
+    assert_false(h.out.flags & THMB_FLAG_FAULT_LATCHED);
+    assert_int_equal(h.out.joint[1].isolation, THMB_ISO_NONE);
+    assert_int_equal(h.out.joint[2].isolation, THMB_ISO_NONE);
+    thmb_diag_t d;
+    assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
+    assert_int_equal(d.detections, 1U);
+    /* After the bump: the samples of the PENDING step were kept for the validated state (the sensors agreed
+     * with each other), so the next steps test against what they measured: no healthy sensor is blamed, no new
+     * event, and the joint stays PENDING (latched) with both sensors in use. */
+    int fired = 0;
+    for (int k = 0; k < 300; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+        for (int i = 0; i < THMB_NJ; i++) {
+            const thmb_joint_out_t *o = &h.out.joint[i];
+            assert_false(o->enc.fault);
+            assert_false(o->tach.fault);
+            fired += ((o->enc.ratio > 1.0f) || (o->tach.ratio > 1.0f)) ? 1 : 0;
+        }
+        assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
+        assert_int_equal(h.out.joint[0].isolation, THMB_ISO_PENDING);
+    }
+    printf("    after the bump, cycles 702-1001: no sensor isolated, %d exceedances\n", fired);
+    assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
+    assert_int_equal(d.detections, 1U);
+}
+
+/* thmb_forcing_bound(): every argument error, X and u zeroed on each. */
+static void test_forcing_bound_errors(void **state)
+{
+    (void)state;
+    const float q0[3] = {0.1f, 0.2f, -0.3f}, qd0[3] = {0.5f, -0.5f, 1.0f}, qdd0[3] = {1.0f, 2.0f, -3.0f};
+    enum { A_Q, A_QD, A_QDD, A_PEST, A_DP };
+    static const struct {
+        int arg, idx;
+        float v;
+        thmb_status_t expect;
+    } cases[] = {
+        {A_QD, 2, NAN, THMB_ERR_NONFINITE},      {A_QDD, 0, INFINITY, THMB_ERR_NONFINITE},
+        {A_PEST, 4, NAN, THMB_ERR_NONFINITE},    {A_DP, 8, -INFINITY, THMB_ERR_NONFINITE},
+        {A_Q, 0, 1.001e3f, THMB_ERR_RANGE},      {A_QD, 1, -1.001e3f, THMB_ERR_RANGE},
+        {A_QDD, 2, 1.001e5f, THMB_ERR_RANGE},    {A_DP, 3, -1.0e-3f, THMB_ERR_RANGE},
+        {A_PEST, 6, -1.001e4f, THMB_ERR_RANGE},  {A_DP, 5, 1.001e4f, THMB_ERR_RANGE},
+    };
+    for (size_t n = 0; n < sizeof(cases) / sizeof(cases[0]); n++) {
+        thmb_config_t c;
+        thmb_config_default(&c);
+        float q[3], qd[3], qdd[3];
+        memcpy(q, q0, sizeof(q));
+        memcpy(qd, qd0, sizeof(qd));
+        memcpy(qdd, qdd0, sizeof(qdd));
+        float *const tgt[5] = {q, qd, qdd, c.p_est, c.dp};
+        tgt[cases[n].arg][cases[n].idx] = cases[n].v;
+        float X[3][9], u[3];
+        for (int i = 0; i < 3; i++) {
+            u[i] = 7.0f;
+            for (int j = 0; j < 9; j++) {
+                X[i][j] = 7.0f;
+            }
+        }
+        assert_int_equal(thmb_forcing_bound(&c, q, qd, qdd, X, u), cases[n].expect);
+        for (int i = 0; i < 3; i++) {
+            assert_true(u[i] == 0.0f);
+            for (int j = 0; j < 9; j++) {
+                assert_true(X[i][j] == 0.0f);
+            }
+        }
+    }
+    thmb_config_t c;
+    thmb_config_default(&c);
+    float u[3];
+    assert_int_equal(thmb_forcing_bound(&c, q0, NULL, qdd0, NULL, u), THMB_ERR_NULL);
+    assert_int_equal(thmb_forcing_bound(&c, q0, qd0, NULL, NULL, u), THMB_ERR_NULL);
+    assert_int_equal(thmb_forcing_bound(&c, q0, qd0, qdd0, NULL, u), THMB_OK);
+    /* an estimate whose M^ is SPD but nearly singular (ZZ1R = 1e-30, joint 1 decoupled): M^-1 ~ 1e30 is finite,
+     * X = M^-1 Y ~ 1e35 at qdd1 = 1e5 is finite, u = sum |X| dp overflows: THMB_ERR_NONFINITE, not an Inf bound */
+    for (int j = 0; j < 9; j++) {
+        c.p_est[j] = 0.0f;
+        c.dp[j] = 1.0e4f;
+    }
+    c.p_est[0] = 1.0e-30f;
+    c.p_est[3] = 1.0f;
+    const float big[3] = {1.0e5f, 0.0f, 0.0f};
+    float X[3][9];
+    for (int m = 0; m < 2; m++) {
+        c.mode = (m == 0) ? (uint8_t)THMB_BOUND_BOX : (uint8_t)THMB_BOUND_PAPER_L2;
+        X[0][0] = 7.0f;
+        u[0] = 7.0f;
+        assert_int_equal(thmb_forcing_bound(&c, q0, qd0, big, X, u), THMB_ERR_NONFINITE);
+        assert_true(u[0] == 0.0f && u[1] == 0.0f && u[2] == 0.0f);
+        assert_true(X[0][0] == 0.0f);
+    }
+}
+
+static void tamper_repeat_nan(thmb_input_t *in)
+{
+    in->q_enc[1] = NAN;
+    in->qd_tach[2] = -INFINITY;
+}
+
+/* Refused steps and saturations of the step outputs. */
+static void test_step_edges(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    hand_t h;
+    hand_init(&h, &c);
+    for (int k = 0; k < 50; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    }
+    /* a repeated cycle with non-finite samples: refused, the held outputs finite (residual 0 for a NaN sample) */
+    thmb_input_t in = h.in;
+    tamper_repeat_nan(&in);
+    thmb_output_t o;
+    assert_int_equal(thmb_step(&g_mon, &in, &o), THMB_ERR_CYCLE_REPEAT);
+    check_output_finite(&o);
+    assert_true(o.joint[1].enc.residual == 0.0f);
+    assert_true(o.joint[2].tach.residual == 0.0f);
+    assert_true(o.joint[0].enc.residual == in.q_des[0] - in.q_enc[0]);
+    assert_true(o.flags & THMB_FLAG_NOT_CHECKED);
+    /* a desired velocity beyond qd_limit: THMB_ERR_DESIRED */
+    in.cycle++;
+    in.qd_des[2] = 10.5f;
+    assert_int_equal(thmb_step(&g_mon, &in, &o), THMB_ERR_DESIRED);
+    check_output_finite(&o);
+    thmb_diag_t d;
+    assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
+    assert_int_equal(d.desired_rejected, 1U);
+    assert_int_equal(d.cycle_repeats, 1U);
+
+    /* FIXED mode with the smallest normal bound: a residual of 10 rad gives |e| / (bound + FLT_MIN) > FLT_MAX;
+     * the ratio saturates at 1e30 instead of Inf */
+    thmb_config_default(&c);
+    c.mode = (uint8_t)THMB_BOUND_FIXED;
+    c.q_limit[0] = 20.0f;
+    c.fixed_pos[0] = FLT_MIN;
+    assert_int_equal(thmb_init(&g_mon, &c), THMB_OK);
+    memset(&in, 0, sizeof(in));
+    for (int i = 0; i < 3; i++) {
+        in.enc_valid[i] = true;
+        in.tach_valid[i] = true;
+    }
+    assert_int_equal(thmb_step(&g_mon, &in, &o), THMB_OK);
+    in.cycle = 1U;
+    in.q_des[0] = 5.0f;
+    in.q_enc[0] = -5.0f;
+    assert_int_equal(thmb_step(&g_mon, &in, &o), THMB_OK);
+    check_output_finite(&o);
+    assert_true(o.joint[0].enc.ratio == 1.0e30f);
+    assert_true(o.joint[0].enc.tests & THMB_TEST_FIXED);
+    assert_int_equal(o.joint[0].isolation, THMB_ISO_ENCODER);
+
+    /* a commanded acceleration beyond the model's range (kp = 1e5, a 1.5 rad step of the desired position):
+     * the model is not evaluated, the bounds fall back, nothing is flagged as a sensor fault */
+    thmb_config_default(&c);
+    c.kp[0] = 1.0e5f;
+    c.kd[0] = 600.0f;
+    assert_int_equal(thmb_init(&g_mon, &c), THMB_OK);
+    memset(&in, 0, sizeof(in));
+    for (int i = 0; i < 3; i++) {
+        in.enc_valid[i] = true;
+        in.tach_valid[i] = true;
+    }
+    assert_int_equal(thmb_step(&g_mon, &in, &o), THMB_OK);
+    assert_false(o.flags & THMB_FLAG_MODEL_FALLBACK);
+    in.cycle = 1U;
+    in.q_des[0] = 1.5f; /* v = kp * 1.5 = 1.5e5 > THMB_MODEL_QDD_MAX */
+    assert_int_equal(thmb_step(&g_mon, &in, &o), THMB_OK);
+    check_output_finite(&o);
+    assert_true(o.flags & THMB_FLAG_MODEL_FALLBACK);
+    assert_false(o.flags & THMB_FLAG_NEW_FAULT);
+    for (int i = 0; i < 3; i++) {
+        assert_true(o.joint[i].u == 0.0f);
+        assert_true(o.joint[i].f_bound == 0.0f);
+    }
+    assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
+    assert_int_equal(d.model_fallbacks, 1U);
+}
+
+static int g_rej_joint = 0;
+
+static void tamper_rej(thmb_input_t *in)
+{
+    in->q_enc[g_rej_joint] = NAN;         /* encoder of this joint rejected (non-finite) */
+    in->tach_valid[(g_rej_joint + 1) % 3] = false; /* tachometer of the next joint rejected (invalid) */
+}
+
+static void tamper_first_tach_invalid(thmb_input_t *in)
+{
+    in->tach_valid[0] = false;
+}
+
+/* Without substitution the controller uses its own (possibly held) readings: the monitor bounds that. */
+static void test_no_substitution_rejections(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    c.substitution = false;
+    hand_t h;
+    hand_init(&h, &c);
+    /* the very first sample of joint 1 has no tachometer: no raw pair held yet, so the controller values of the
+     * monitor are its validated ones */
+    assert_int_equal(hand_step(&h, tamper_first_tach_invalid), THMB_OK);
+    assert_false(g_mon.j[0].have_hold);
+    assert_true(g_mon.j[0].q_c == g_mon.j[0].q_v);
+    assert_true(g_mon.j[0].qd_c == g_mon.j[0].qd_v);
+    assert_true(g_mon.j[1].have_hold);
+    for (int k = 0; k < 300; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+        assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
+    }
+    for (int j = 0; j < 3; j++) {
+        g_rej_joint = j;
+        for (int rep = 0; rep < 3; rep++) {
+            assert_int_equal(hand_step(&h, tamper_rej), THMB_OK);
+            assert_true(h.out.flags & THMB_FLAG_SAMPLE_REJECTED);
+            assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
+            const thmb_joint_state_t *je = &g_mon.j[j];
+            const thmb_joint_state_t *jt = &g_mon.j[(j + 1) % 3];
+            /* the controller value of a rejected sample is uncertain by |q_c - q_v| + q_unc + eq (and the same for
+             * the velocity): the held raw value and the truth both lie within it */
+            const double eq = 0.5 * (double)c.enc_res_rad[j];
+            assert_true(fabs((double)je->cq_unc - (fabs((double)je->q_c - je->q_v) + je->q_unc + eq)) <= 1e-9);
+            assert_true(je->cq_unc > 0.0f);
+            assert_true(je->q_c == je->q_hold);
+            assert_true(jt->cv_unc > 0.0f);
+            assert_true(je->cv_unc == 0.0f);
+        }
+        for (int k = 0; k < 100; k++) {
+            assert_int_equal(hand_step(&h, NULL), THMB_OK);
+            assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
+        }
+        assert_true(g_mon.j[j].cq_unc == 0.0f);
+        assert_true(g_mon.j[(j + 1) % 3].cv_unc == 0.0f);
+    }
+    thmb_diag_t d;
+    assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
+    assert_int_equal(d.detections, 0U);
+    assert_int_equal(d.rejected[THMB_SAMPLE_NONFINITE], 9U);
+    assert_int_equal(d.rejected[THMB_SAMPLE_INVALID], 10U);
+}
+
+/* Persistence on the tachometer: one exceedance is remembered but does not fire; the window closes after it. */
+static void test_persistence_tacho(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    c.persist_k = 2U;
+    c.persist_n = 3U;
+    hand_t h;
+    hand_init(&h, &c);
+    const fault_t glitch = {F_GLITCH, 1, true, 850U, 0.05, 0.0}; /* mid-window (windows of 200 steps) */
+    h.s.f = glitch;
+    for (int k = 0; k < 850; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    }
+    assert_true(g_mon.j[1].win_on);
+    assert_int_equal(hand_step(&h, NULL), THMB_OK); /* cycle 850: the glitch */
+    assert_true(h.out.joint[1].tach.tests & THMB_TEST_STEP);
+    assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
+    assert_int_equal(popcount32(g_mon.j[1].hist_tach), 1U);
+    assert_false(g_mon.j[1].prev_tach); /* the exceeding sample is not used */
+    assert_true(g_mon.j[1].win_on);
+    assert_int_equal(hand_step(&h, NULL), THMB_OK); /* 851: the window needs the last tacho sample: it closes */
+    assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
+    assert_false(h.out.joint[1].tach.tests & THMB_TEST_WINDOW);
+    for (int k = 0; k < 100; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+        assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
+    }
+    assert_true(g_mon.j[1].win_on); /* reopened */
+    assert_int_equal(h.out.joint[1].isolation, THMB_ISO_NONE);
+    /* a persistent tacho bias is isolated at its second sample */
+    const fault_t bias = {F_BIAS, 1, true, h.s.k, 0.05, 0.0};
+    h.s.f = bias;
+    assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
+    assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    assert_true(h.out.flags & THMB_FLAG_NEW_FAULT);
+    assert_int_equal(h.out.joint[1].isolation, THMB_ISO_TACHO);
+}
+
+/* The remaining sensor of a joint after the first one is isolated keeps being checked (with the substitute's
+ * uncertainty in its bounds); its fault isolates it too: BOTH. */
+static void test_second_fault_both(void **state)
+{
+    (void)state;
+    static const struct {
+        fault_t first, second;
+        uint8_t iso1;
+    } cases[2] = {
+        /* tacho of joint 3 stuck, then its encoder drifts with a constant acceleration of 2 rad/s^2 */
+        {{F_STUCK, 2, true, 629U, 0.0, 0.0}, {F_DRIFT2, 2, false, 1200U, 2.0, 0.0}, THMB_ISO_TACHO},
+        /* encoder of joint 1 stuck, then its tacho drifts by 0.5 rad/s per second */
+        {{F_STUCK, 0, false, 1301U, 0.0, 0.0}, {F_DRIFT, 0, true, 1600U, 0.5, 0.0}, THMB_ISO_ENCODER},
+    };
+    for (int n = 0; n < 2; n++) {
+        thmb_config_t c;
+        thmb_config_default(&c);
+        hand_t h;
+        hand_init(&h, &c);
+        h.s.f = cases[n].first;
+        h.s.f2 = cases[n].second;
+        const int j = cases[n].first.joint;
+        uint32_t t1 = 0U, t2 = 0U;
+        uint8_t tests2 = 0U;
+        for (uint32_t k = 0; k < 3000U; k++) {
+            assert_int_equal(hand_step(&h, NULL), THMB_OK);
+            const thmb_joint_out_t *jo = &h.out.joint[j];
+            if ((h.out.flags & THMB_FLAG_NEW_FAULT) && (t1 == 0U)) {
+                t1 = k;
+                assert_int_equal(jo->isolation, cases[n].iso1);
+            } else if ((h.out.flags & THMB_FLAG_NEW_FAULT) && (t2 == 0U)) {
+                t2 = k;
+                tests2 = (cases[n].iso1 == THMB_ISO_TACHO) ? jo->enc.tests : jo->tach.tests;
+                assert_int_equal(jo->isolation, THMB_ISO_BOTH);
+            }
+        }
+        printf("    joint %d: %s isolated at %u, then the %s drift from %u: BOTH at %u (tests 0x%x)\n", j + 1,
+               (cases[n].iso1 == THMB_ISO_TACHO) ? "tacho" : "encoder", t1,
+               (cases[n].iso1 == THMB_ISO_TACHO) ? "encoder" : "tacho", cases[n].second.onset, t2, tests2);
+        assert_true(t1 >= cases[n].first.onset);
+        assert_true(t2 >= cases[n].second.onset);
+        assert_int_equal(h.out.joint[j].isolation, THMB_ISO_BOTH);
+    }
+}
+
+/* An estimate that thmb_init() accepts but whose M^ is all but singular: the forcing bound overflows, every step
+ * falls back (flagged, counted, no test, no fault, finite outputs) instead of publishing an infinite bound. */
+static void test_degenerate_estimate_fallback(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    for (int j = 0; j < 9; j++) {
+        c.p_est[j] = 0.0f;
+        c.dp[j] = 0.0f; /* no box: the init check eps_max = sqrt(3) / lambda_lo * 0 < 0.5 holds for any lambda_lo */
+    }
+    c.p_est[0] = 1.0e-37f; /* ZZ1R: M^_11 = 1e-37 kg m^2, constant; M^-1_11 = 1e37 is still a float */
+    c.p_est[3] = 1.0f;     /* ZZ2R */
+    c.tau_margin[0] = 1.0e3f;
+    assert_int_equal(thmb_init(&g_mon, &c), THMB_OK);
+    assert_true(g_mon.lambda_lo > 0.0f && g_mon.lambda_lo < 1.0e-36f);
+    thmb_input_t in;
+    memset(&in, 0, sizeof(in));
+    for (int i = 0; i < 3; i++) {
+        in.enc_valid[i] = true;
+        in.tach_valid[i] = true;
+    }
+    for (uint32_t k = 0; k < 20U; k++) {
+        in.cycle = k;
+        thmb_output_t o;
+        assert_int_equal(thmb_step(&g_mon, &in, &o), THMB_OK);
+        check_output_finite(&o);
+        assert_true(o.flags & THMB_FLAG_MODEL_FALLBACK);
+        assert_true(o.flags & THMB_FLAG_NOT_CHECKED);
+        assert_false(o.flags & THMB_FLAG_NEW_FAULT);
+        for (int i = 0; i < 3; i++) {
+            assert_true(o.joint[i].f_bound == 0.0f);
+            assert_false(o.joint[i].enc.checked);
+        }
+    }
+    thmb_diag_t d;
+    assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
+    assert_int_equal(d.model_fallbacks, 20U);
+    /* the bound that overflowed: |M^-1_11| tau_margin_1 = 1e37 * 1e3 */
+    float q[3] = {0.0f, 0.0f, 0.0f};
+    float u[3];
+    assert_int_equal(thmb_forcing_bound(&c, q, q, q, NULL, u), THMB_OK);
+    assert_true(u[0] == 0.0f); /* dp = 0: the parametric part alone is finite */
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1293,6 +1848,15 @@ int main(void)
         cmocka_unit_test(test_note_cost),
         cmocka_unit_test(test_model_fallback),
         cmocka_unit_test(test_fuzz_like),
+        cmocka_unit_test(test_sizeof_and_inf_pivots),
+        cmocka_unit_test(test_envelope_design_limits),
+        cmocka_unit_test(test_plant_disturbance_pending),
+        cmocka_unit_test(test_forcing_bound_errors),
+        cmocka_unit_test(test_step_edges),
+        cmocka_unit_test(test_no_substitution_rejections),
+        cmocka_unit_test(test_persistence_tacho),
+        cmocka_unit_test(test_second_fault_both),
+        cmocka_unit_test(test_degenerate_estimate_fallback),
     };
     return cmocka_run_group_tests_name("thmb_monitor", tests, NULL, NULL);
 }

@@ -168,7 +168,8 @@ static void put_output(thmb_status_t st, const thmb_output_t *o, uint32_t cost)
 
 /* ---- statistics ------------------------------------------------------------------------------------ */
 
-static uint32_t median(const uint32_t *v, uint32_t n)
+/* The element of rank n * num / den (num < den) of v[0..n-1]: den = 2, num = 1 is the median. */
+static uint32_t order_stat(const uint32_t *v, uint32_t n, uint32_t num, uint32_t den)
 {
     /* Shell sort of a copy (Ciura's gaps): O(n^1.3), run once per run, outside every measured region. */
     static const uint32_t gaps[NGAPS] = {701U, 301U, 132U, 57U, 23U, 10U, 4U, 1U};
@@ -190,7 +191,7 @@ static uint32_t median(const uint32_t *v, uint32_t n)
                 sorted[k] = x;
             }
         }
-        m = sorted[n / 2U];
+        m = sorted[(n * num) / den];
     }
     return m;
 }
@@ -312,7 +313,7 @@ static int run_one(uint32_t r, int print, int paint, uint32_t budget, run_stats_
         }
         put_kv("cost_min", (n > 0U) ? mn : 0U);
     }
-    put_kv("cost_median", median(costs, n));
+    put_kv("cost_median", order_stat(costs, n, 1U, 2U));
     put_kv("cost_max", rs->worst);
     put_kv("worst_cycle", rs->worst_cycle);
     end_line();
@@ -365,15 +366,16 @@ int thmb_app_main(const char *cmdline)
         }
     }
     if ((has_word(cl, "overrun") != 0) && (thmb_canned_nruns > 0U)) {
-        /* Budget = the median cost of run 0: the steps above it must be flagged, and only those. */
+        /* Budget = the lower-quartile cost of run 0, minus one tick: every step at or above it (at least three
+         * quarters of them; under -icount many steps cost the same) must be flagged, and only those. */
         uint32_t budget = 0U;
         const uint32_t n0 = clamp_steps(thmb_canned_runs[0].count);
         thmb_diag_t d;
         bool ok = false;
         fails += run_one(0U, 0, 0, 0U, &rs);
-        budget = median(costs, n0);
-        if (budget == 0U) {
-            budget = 1U;
+        budget = order_stat(costs, n0, 1U, 4U);
+        if (budget > 1U) {
+            budget--;
         }
         fails += run_one(0U, 0, 0, budget, &rs);
         (void)thmb_get_diag(&mon, &d);
