@@ -7,12 +7,20 @@ with a gap, so the monitor restarts its tests (THMB_FLAG_CYCLE_GAP) instead of s
 
 Injections (each cycle at most one, about 6 % of cycles): wrong DLC, unknown id, bad CRC, repeated frame, an old
 frame (out of order), NaN / out-of-range encoder or tachometer value, a lost frame, a late frame, a burst of 10
-junk frames. The monitor is the optimised build (its RSS is measured). Invalid encoder samples are left out while firmware/core's false tachometer fault after a stale
-encoder sample (see the test_bad_traffic NaN test) is open: set THMB_HIL_SOAK_ENC_INVALID=1 to include them.
+junk frames. The monitor is the optimised build (its RSS is measured). Invalid encoder samples are in
+(THMB_HIL_SOAK_ENC_INVALID=0 leaves them out).
+
+Timing: the monitor closes a cycle whose frames are not all in by its wait bound, so a stall of the harness
+between a SYNC and the cycle's last frame longer than the bound would count frames missing that the model saw
+arrive. With a 100 ms bound two runs (same seed) failed so, by one or two "missing" frames, at cycles 40,850 and
+30,377: timing, not logic. The bound is now 500 ms (under TCG everything runs about 10x slower), and Python's
+garbage collector (the likeliest stall: its full passes walk the growing answer history) runs only between
+cycles, when the monitor has no cycle open.
 """
 from __future__ import annotations
 
 import dataclasses
+import gc
 import os
 import time
 
@@ -33,12 +41,12 @@ def rss_kib(pid: int) -> int:
 
 def test_soak(harness, healthy_inputs):
     n_total = int(os.environ.get("THMB_HIL_SOAK_CYCLES", "100000"))
-    with_enc = os.environ.get("THMB_HIL_SOAK_ENC_INVALID") == "1"
+    with_enc = os.environ.get("THMB_HIL_SOAK_ENC_INVALID", "1") == "1"
     # The optimised build: RSS growth is what is measured here (ASan's own bookkeeping grows by itself; the
     # sanitizer build runs every other HIL test).
     from thmb_host.can_transport import default_monitor_path
 
-    h = harness(wait_us=100000, log=False, fast=True, exe=default_monitor_path())
+    h = harness(wait_us=500000, log=False, fast=True, exe=default_monitor_path())
     inputs = healthy_inputs[0]
     rng = np.random.default_rng(100000)
     fs = h.fs
@@ -53,7 +61,10 @@ def test_soak(harness, healthy_inputs):
     t0 = time.monotonic()
     k = 0
     cycle = 0
+    gc.disable()
     while k < n_total:
+        if (k % 500 == 0) and (h.pending is None) and (late is None):
+            gc.collect()                                 # nothing open in the monitor now
         if k % seg == 0 and k:
             cycle += 1                                   # a gap between segments
         inp = dataclasses.replace(inputs[k % seg], cycle=cycle)
@@ -105,6 +116,7 @@ def test_soak(harness, healthy_inputs):
         cycle += 1
         if k == 1000:
             rss0 = rss_kib(h.proc.proc.pid)
+    gc.enable()
     rss1 = rss_kib(h.proc.proc.pid)
     wall = time.monotonic() - t0
     s = h.finish()
