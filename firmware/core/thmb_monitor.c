@@ -550,12 +550,15 @@ static void acc_zero(model_acc_t *acc)
 static void trig_tables(float cs[NGRID], float sn[NGRID])
 {
     for (int a = 0; a < NGRID; a++) {
-        /* the model's own sine/cosine (thmb_model_trig wraps the angle): the same bits on every target */
-        const float q[THMB_NJ] = {0.0f, (THMB_TWO_PI * (float)a) / (float)NGRID, 0.0f};
+        /* the model's own sine/cosine (the same bits on every target), of angles in [0, pi] only: the grid's upper
+         * half is the mirror 2 pi - x (cos even, sin odd), exact, where wrapping x > pi to x - 2 pi in float would
+         * cost an absolute error of about ulp(2 pi) */
+        const int am = (a <= (NGRID / 2)) ? a : (NGRID - a);
+        const float q[THMB_NJ] = {0.0f, (THMB_TWO_PI * (float)am) / (float)NGRID, 0.0f};
         thmb_trig_t t;
-        (void)thmb_model_trig(q, &t); /* cannot fail: the angle is finite and below 2 pi */
+        (void)thmb_model_trig(q, &t); /* cannot fail: the angle is finite and in [0, pi] */
         cs[a] = t.c2;
-        sn[a] = t.s2;
+        sn[a] = (a <= (NGRID / 2)) ? t.s2 : -t.s2;
     }
 }
 

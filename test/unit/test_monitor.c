@@ -890,6 +890,14 @@ static thmb_status_t hand_step(hand_t *h, void (*tamper)(thmb_input_t *))
     return st;
 }
 
+/* n fault-free steps, each accepted. */
+static void hand_run(hand_t *h, int n)
+{
+    for (int k = 0; k < n; k++) {
+        assert_int_equal(hand_step(h, NULL), THMB_OK);
+    }
+}
+
 static void tamper_stuck_j1(thmb_input_t *in)
 {
     in->q_enc[0] = 0.5f;
@@ -903,9 +911,7 @@ static void test_latch_and_reset(void **state)
     c.substitution = false;
     hand_t h;
     hand_init(&h, &c);
-    for (int k = 0; k < 300; k++) {
-        assert_int_equal(hand_step(&h, NULL), THMB_OK);
-    }
+    hand_run(&h, 300);
     assert_int_equal(hand_step(&h, tamper_stuck_j1), THMB_OK);
     assert_true(h.out.flags & THMB_FLAG_NEW_FAULT);
     assert_int_equal(h.out.joint[0].isolation, THMB_ISO_ENCODER);
@@ -940,9 +946,7 @@ static void test_cycle_repeat_gap(void **state)
     thmb_config_default(&c);
     hand_t h;
     hand_init(&h, &c);
-    for (int k = 0; k < 100; k++) {
-        assert_int_equal(hand_step(&h, NULL), THMB_OK);
-    }
+    hand_run(&h, 100);
     /* repeat: refused, state unchanged */
     const thmb_t before = g_mon;
     thmb_output_t o;
@@ -1004,9 +1008,7 @@ static void test_bad_inputs(void **state)
     thmb_config_default(&c);
     hand_t h;
     hand_init(&h, &c);
-    for (int k = 0; k < 100; k++) {
-        assert_int_equal(hand_step(&h, NULL), THMB_OK);
-    }
+    hand_run(&h, 100);
     const struct {
         int joint;
         bool tacho;
@@ -1133,9 +1135,7 @@ static void test_model_fallback(void **state)
     thmb_config_default(&c);
     hand_t h;
     hand_init(&h, &c);
-    for (int k = 0; k < 200; k++) {
-        assert_int_equal(hand_step(&h, NULL), THMB_OK);
-    }
+    hand_run(&h, 200);
     /* intrusive: break the estimate inside the instance (init would reject it) */
     const float keep = g_mon.cfg.p_est[0];
     g_mon.cfg.p_est[0] = -30.0f;
@@ -1559,9 +1559,7 @@ static void test_step_edges(void **state)
     thmb_config_default(&c);
     hand_t h;
     hand_init(&h, &c);
-    for (int k = 0; k < 50; k++) {
-        assert_int_equal(hand_step(&h, NULL), THMB_OK);
-    }
+    hand_run(&h, 50);
     /* a repeated cycle with non-finite samples: refused, the held outputs finite (residual 0 for a NaN sample) */
     thmb_input_t in = h.in;
     tamper_repeat_nan(&in);
@@ -1707,9 +1705,7 @@ static void test_persistence_tacho(void **state)
     hand_init(&h, &c);
     const fault_t glitch = {F_GLITCH, 1, true, 850U, 0.05, 0.0}; /* mid-window (windows of 200 steps) */
     h.s.f = glitch;
-    for (int k = 0; k < 850; k++) {
-        assert_int_equal(hand_step(&h, NULL), THMB_OK);
-    }
+    hand_run(&h, 850);
     assert_true(g_mon.j[1].win_on);
     assert_int_equal(hand_step(&h, NULL), THMB_OK); /* cycle 850: the glitch */
     assert_true(h.out.joint[1].tach.tests & THMB_TEST_STEP);
