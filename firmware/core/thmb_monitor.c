@@ -34,8 +34,6 @@
 #define BND_UP (1.0f + (16.0f * FLT_EPSILON))
 
 #define EPS_MAX 0.5f          /* largest accepted ||M^-1 (M - M^)||_inf; above it the model falls back */
-#define UNC_BIG_Q(cfg_, i_) (2.0f * (cfg_)->q_limit[(i_)])   /* "unknown" position uncertainty */
-#define UNC_BIG_V(cfg_, i_) (2.0f * (cfg_)->qd_limit[(i_)])  /* "unknown" velocity uncertainty */
 #define F_FALLBACK 1.0e4f     /* acceleration bound assumed after a model fallback [rad/s^2] */
 #define J_FALLBACK 1.0e6f     /* jerk bound assumed after a model fallback [rad/s^3] */
 
@@ -752,8 +750,8 @@ static void init_build(thmb_t *mon, const thmb_config_t *cfg, const model_acc_t 
     for (int i = 0; i < THMB_NJ; i++) {
         k->eq[i] = 0.5f * cfg->enc_res_rad[i];
         k->eq_dt[i] = cfg->enc_res_rad[i] * k->inv_dt;
-        k->big_q[i] = UNC_BIG_Q(cfg, i);
-        k->big_v[i] = UNC_BIG_V(cfg, i);
+        k->big_q[i] = 2.0f * cfg->q_limit[i]; /* the "unknown" uncertainties */
+        k->big_v[i] = 2.0f * cfg->qd_limit[i];
     }
     mon->lambda_lo = lambda_lo;
     uint32_t mask = 0U;
@@ -767,8 +765,8 @@ static void init_build(thmb_t *mon, const thmb_config_t *cfg, const model_acc_t 
         thmb_joint_state_t *js = &mon->j[i];
         *js = (thmb_joint_state_t){0};
         js->isolation = (uint8_t)THMB_ISO_NONE;
-        js->q_unc = UNC_BIG_Q(cfg, i);
-        js->qd_unc = UNC_BIG_V(cfg, i);
+        js->q_unc = k->big_q[i];
+        js->qd_unc = k->big_v[i];
     }
     mon->eps_amp = 0.0f;
     mon->a_guess = 0.0f;

@@ -890,6 +890,13 @@ static thmb_status_t hand_step(hand_t *h, void (*tamper)(thmb_input_t *))
     return st;
 }
 
+/* The default configuration in *c, and the hand-driven loop and the monitor initialised with it. */
+static void hand_default(hand_t *h, thmb_config_t *c)
+{
+    thmb_config_default(c);
+    hand_init(h, c);
+}
+
 /* n fault-free steps, each accepted. */
 static void hand_run(hand_t *h, int n)
 {
@@ -943,9 +950,8 @@ static void test_cycle_repeat_gap(void **state)
 {
     (void)state;
     thmb_config_t c;
-    thmb_config_default(&c);
     hand_t h;
-    hand_init(&h, &c);
+    hand_default(&h, &c);
     hand_run(&h, 100);
     /* repeat: refused, state unchanged */
     const thmb_t before = g_mon;
@@ -1005,9 +1011,8 @@ static void test_bad_inputs(void **state)
 {
     (void)state;
     thmb_config_t c;
-    thmb_config_default(&c);
     hand_t h;
-    hand_init(&h, &c);
+    hand_default(&h, &c);
     hand_run(&h, 100);
     const struct {
         int joint;
@@ -1132,9 +1137,8 @@ static void test_model_fallback(void **state)
 {
     (void)state;
     thmb_config_t c;
-    thmb_config_default(&c);
     hand_t h;
-    hand_init(&h, &c);
+    hand_default(&h, &c);
     hand_run(&h, 200);
     /* intrusive: break the estimate inside the instance (init would reject it) */
     const float keep = g_mon.cfg.p_est[0];
@@ -1182,9 +1186,8 @@ static void test_fuzz_like(void **state)
 {
     (void)state;
     thmb_config_t c;
-    thmb_config_default(&c);
     hand_t h;
-    hand_init(&h, &c);
+    hand_default(&h, &c);
     uint32_t cycle = 0U;
     uint32_t new_faults_invalid = 0U;
     for (int n = 0; n < 100000; n++) {
@@ -1420,9 +1423,8 @@ static void test_plant_disturbance_pending(void **state)
 {
     (void)state;
     thmb_config_t c;
-    thmb_config_default(&c);
     hand_t h;
-    hand_init(&h, &c);
+    hand_default(&h, &c);
     /* an unmodelled 200 rad/s^2 on joint 1 during the step 700 -> 701 (a bump): constant over the step, so the
      * motion is a parabola and the encoder/tacho trapezoid stays exact */
     const fault_t bump = {F_PLANT, 0, false, 700U, 200.0, 1.0};
@@ -1556,9 +1558,8 @@ static void test_step_edges(void **state)
 {
     (void)state;
     thmb_config_t c;
-    thmb_config_default(&c);
     hand_t h;
-    hand_init(&h, &c);
+    hand_default(&h, &c);
     hand_run(&h, 50);
     /* a repeated cycle with non-finite samples: refused, the held outputs finite (residual 0 for a NaN sample) */
     thmb_input_t in = h.in;
