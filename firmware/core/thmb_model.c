@@ -289,8 +289,8 @@ thmb_status_t thmb_model_torque(const thmb_trig_t *t, const float qd[THMB_NJ], c
 
 /* LDL^T of the lower triangle of M: pivots piv[], inverse pivots inv[], multipliers l10, l20, l21.
  * Returns THMB_ERR_NOT_SPD at the first pivot that is not in (0, FLT_MAX]; later pivots stay 0. */
-static thmb_status_t ldlt3_factor(const float M[THMB_NJ][THMB_NJ], float piv[THMB_NJ], float inv[THMB_NJ],
-                                  float l[THMB_NJ])
+static inline thmb_status_t ldlt3_factor(const float M[THMB_NJ][THMB_NJ], float piv[THMB_NJ], float inv[THMB_NJ],
+                                         float l[THMB_NJ])
 {
     /* 3 divisions, 7 mul, 4 add/sub */
     thmb_status_t st = THMB_ERR_NOT_SPD;
@@ -358,6 +358,64 @@ thmb_status_t thmb_ldlt3_solve(const float M[THMB_NJ][THMB_NJ], float *B, int nr
         d[0] = piv[0];
         d[1] = piv[1];
         d[2] = piv[2];
+    }
+    return st;
+}
+
+thmb_status_t thmb_ldlt3_inverse(const float M[THMB_NJ][THMB_NJ], float Minv[THMB_NJ][THMB_NJ])
+{
+    thmb_status_t st = THMB_ERR_NULL;
+    if ((M != NULL) && (Minv != NULL)) {
+        float piv[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+        float inv[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+        float l[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+        st = ldlt3_factor(M, piv, inv, l);
+        if (st == THMB_OK) {
+            /*
+             * thmb_ldlt3_solve()'s substitutions with B = I, less the operations whose result is exact: a product
+             * with the identity's 1 (x * 1 = x), a difference with its 0 after a product (1 - l * 0 = 1, since
+             * inv > 0 and l finite) and the sums with those zeros. Differences from 0 stay "0.0f - a": for a = +0
+             * that is +0 where -a would be -0, so every entry has thmb_ldlt3_solve()'s bits. 20 FLOP instead of 45.
+             */
+            const float l10 = l[0];
+            const float l20 = l[1];
+            const float l21 = l[2];
+            /* column 0: y = (1, -l10, -l20 - l21 y1) */
+            const float a1 = 0.0f - l10;
+            const float a2 = (0.0f - l20) - (l21 * a1);
+            const float x20 = a2 * inv[2];
+            const float x10 = (a1 * inv[1]) - (l21 * x20);
+            const float x00 = (inv[0] - (l10 * x10)) - (l20 * x20);
+            /* column 1: y = (0, 1, -l21) */
+            const float b2 = 0.0f - l21;
+            const float x21 = b2 * inv[2];
+            const float x11 = inv[1] - (l21 * x21);
+            const float x01 = (0.0f - (l10 * x11)) - (l20 * x21);
+            /* column 2: y = (0, 0, 1) */
+            const float x22 = inv[2];
+            const float x12 = 0.0f - (l21 * x22);
+            const float x02 = (0.0f - (l10 * x12)) - (l20 * x22);
+            Minv[0][0] = x00;
+            Minv[0][1] = x01;
+            Minv[0][2] = x02;
+            Minv[1][0] = x10;
+            Minv[1][1] = x11;
+            Minv[1][2] = x12;
+            Minv[2][0] = x20;
+            Minv[2][1] = x21;
+            Minv[2][2] = x22;
+            /* the same finiteness check, on the same sum, as thmb_ldlt3_solve() */
+            float sum = 0.0f;
+            sum += (x00 + x10) + x20;
+            sum += (x01 + x11) + x21;
+            sum += (x02 + x12) + x22;
+            if (!is_finite(sum)) {
+                st = THMB_ERR_NONFINITE;
+            }
+        }
+        if (st != THMB_OK) {
+            zero(&Minv[0][0], THMB_NJ * THMB_NJ);
+        }
     }
     return st;
 }

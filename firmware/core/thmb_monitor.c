@@ -57,6 +57,17 @@
 #define NENT 27 /* 6 inertia entries + 3 gravity + 3 x 6 Coriolis coefficients per parameter set */
 #define INV_NGRID2 0.04f /* 1 / (NGRID * NGRID), exact enough: the DFT pad covers its rounding */
 
+/* Full unrolling of the short fixed-count loops of the step (a hint; no effect on the result: the same operations
+ * in the same order). gcc -O2 leaves them rolled; unrolled, the per-joint bounds cost about 7 % fewer cycles on
+ * the Cortex-M4 for 1.4 KB of flash (docs/benchmarks.md). */
+#if defined(__GNUC__) && !defined(__clang__) && (__GNUC__ >= 8)
+#define THMB_UNROLL3 _Pragma("GCC unroll 3")
+#define THMB_UNROLL9 _Pragma("GCC unroll 9")
+#else
+#define THMB_UNROLL3
+#define THMB_UNROLL9
+#endif
+
 /* ---- small helpers ----------------------------------------------------------------------------------------- */
 
 /* Matrices wrapped in structs: a const pointer to the struct gives a read-only array without a cast (C99). */
@@ -836,23 +847,38 @@ static void rows_acc(const mat3_t *Minv, const float Y[THMB_NJ][THMB_NP], const 
     float s0 = 0.0f;
     float s1 = 0.0f;
     float s2 = 0.0f;
-    for (int j = 0; j < THMB_NP; j++) {
-        const float y0 = Y[0][j];
-        const float y1 = Y[1][j];
-        float x0 = (m00 * y0) + (m01 * y1);
-        float x1 = (m10 * y0) + (m11 * y1);
-        float x2 = (m20 * y0) + (m21 * y1);
-        if (j >= Y2_NZ0) {
-            const float y2 = Y[2][j];
-            x0 += m02 * y2;
-            x1 += m12 * y2;
-            x2 += m22 * y2;
-        }
-        if (l2) {
+    if (l2) {
+        THMB_UNROLL9
+        for (int j = 0; j < THMB_NP; j++) {
+            const float y0 = Y[0][j];
+            const float y1 = Y[1][j];
+            float x0 = (m00 * y0) + (m01 * y1);
+            float x1 = (m10 * y0) + (m11 * y1);
+            float x2 = (m20 * y0) + (m21 * y1);
+            if (j >= Y2_NZ0) {
+                const float y2 = Y[2][j];
+                x0 += m02 * y2;
+                x1 += m12 * y2;
+                x2 += m22 * y2;
+            }
             s0 += x0 * x0;
             s1 += x1 * x1;
             s2 += x2 * x2;
-        } else {
+        }
+    } else {
+        THMB_UNROLL9
+        for (int j = 0; j < THMB_NP; j++) {
+            const float y0 = Y[0][j];
+            const float y1 = Y[1][j];
+            float x0 = (m00 * y0) + (m01 * y1);
+            float x1 = (m10 * y0) + (m11 * y1);
+            float x2 = (m20 * y0) + (m21 * y1);
+            if (j >= Y2_NZ0) {
+                const float y2 = Y[2][j];
+                x0 += m02 * y2;
+                x1 += m12 * y2;
+                x2 += m22 * y2;
+            }
             const float d = dp[j];
             s0 += fabsf(x0) * d;
             s1 += fabsf(x1) * d;
@@ -891,12 +917,11 @@ static bool forcing_u(const mat3_t *Minv, const mat39_t *Yw, const float dp[THMB
     } else {
         rows_acc(Minv, Y, dp, l2, acc);
     }
-    bool ok = true;
     for (int i = 0; i < THMB_NJ; i++) {
         u[i] = (l2 ? (sqrtf(acc[i]) * dp_max) : (acc[i] * BND_UP));
-        ok = ok && fin(u[i]);
     }
-    return ok;
+    /* u >= 0 (or NaN): the sum is finite exactly when all three are (or it overflows: then refused too) */
+    return fin((u[0] + u[1]) + u[2]);
 }
 
 /*
@@ -917,13 +942,8 @@ static thmb_status_t eval_model(const float p_est[THMB_NP], const float dp[THMB_
     mat3_t M;
     thmb_model_gen_regressor(&t, qd, a, Y.a);
     thmb_model_gen_inertia(&t, p_est, M.a);
-    for (int r = 0; r < THMB_NJ; r++) {
-        for (int c = 0; c < THMB_NJ; c++) {
-            Minv->a[r][c] = (r == c) ? 1.0f : 0.0f;
-        }
-    }
     const mat3_t *const Mc = &M;
-    st = thmb_ldlt3_solve(Mc->a, &Minv->a[0][0], THMB_NJ, NULL);
+    st = thmb_ldlt3_inverse(Mc->a, Minv->a);
     if (st == THMB_OK) {
         const bool ok = forcing_u(Minv, &Y, dp, dp_max, mode == (uint8_t)THMB_BOUND_PAPER_L2, X, u);
         st = ok ? THMB_OK : THMB_ERR_NONFINITE;
@@ -1068,9 +1088,17 @@ static inline void chan_out(const chan_t *ch, thmb_channel_out_t *o)
     o->tests = ch->tests;
     o->ratio = ch->checked ? frac_value(ch->r) : 0.0f;
     /* no test: [0, 0]; tests that disagree (only after an exceedance): the gap between them */
-    float lo = ch->checked ? minf(ch->lo, ch->hi) : 0.0f;
-    float hi = ch->checked ? maxf(ch->lo, ch->hi) : 0.0f;
-    if (!(fin(lo) && fin(hi))) {
+    float lo = 0.0f;
+    float hi = 0.0f;
+    if (ch->checked) {
+        lo = ch->lo;
+        hi = ch->hi;
+        if (lo > hi) {
+            lo = ch->hi;
+            hi = ch->lo;
+        }
+    }
+    if (!fin(hi - lo)) { /* either end NaN or infinite (or the width beyond FLT_MAX) */
         lo = 0.0f;
         hi = 0.0f;
     }
@@ -1095,6 +1123,8 @@ static uint8_t classify(bool valid, float x, float limit, bool isolated)
     return r;
 }
 
+/* Which sensors an isolation state excludes: ENCODER and BOTH the encoder, TACHO and BOTH the tachometer (TACHO
+ * and BOTH are the two largest values of thmb_isolation_t, a public ABI: one compare). */
 static bool enc_isolated(uint8_t iso)
 {
     return (iso == (uint8_t)THMB_ISO_ENCODER) || (iso == (uint8_t)THMB_ISO_BOTH);
@@ -1102,7 +1132,7 @@ static bool enc_isolated(uint8_t iso)
 
 static bool tach_isolated(uint8_t iso)
 {
-    return (iso == (uint8_t)THMB_ISO_TACHO) || (iso == (uint8_t)THMB_ISO_BOTH);
+    return iso >= (uint8_t)THMB_ISO_TACHO;
 }
 
 /* Restart all tests of a joint at the next sample (isolation is kept). */
@@ -1199,7 +1229,8 @@ static void tests_envelope(thmb_t *mon, int i, const jsample_t *s, float mq, flo
     js->env_ed = ned;
     js->env_be = ((env->pos.rho * js->env_be) + (env->pos.gam * js->d_bound)) + ((bq * env->pos.nq) + (bv * env->pos.nv));
     js->env_bv = ((env->vel.rho * js->env_bv) + (env->vel.gam * js->d_bound)) + ((bq * env->vel.nq) + (bv * env->vel.nv));
-    if (!(fin(js->env_be) && fin(js->env_bv) && fin(ne) && fin(ned))) {
+    /* one check for the four: a sum is NaN or infinite when one of them is (or when it overflows, also refused) */
+    if (!fin((js->env_be + js->env_bv) + (ne + ned))) {
         js->env_on = false;
         return;
     }
@@ -1465,7 +1496,7 @@ static void validate_position(const thmb_t *mon, int i, const jsample_t *s, bool
  */
 static inline void limit_unknown(float *c, float *h, float fallback, float big)
 {
-    if (!(fin(*c) && fin(*h)) || (*h >= big)) {
+    if (!fin(*c + *h) || (*h >= big)) { /* either NaN or infinite, or beyond FLT_MAX together */
         *c = fin(*c) ? *c : fallback;
         *h = big;
     }
@@ -1552,6 +1583,7 @@ static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F
     float amax = 0.0f;
     float bmax = 0.0f;
     float w23 = 0.0f;
+    THMB_UNROLL3
     for (int k = 0; k < THMB_NJ; k++) {
         const thmb_joint_state_t *js = &mon->j[k];
         a0[k] = fabsf(v[k]) + F[k];
@@ -1563,6 +1595,7 @@ static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F
         amax = maxf(amax, A[k]);
     }
     float R[THMB_NJ];
+    THMB_UNROLL3
     for (int l = 0; l < THMB_NJ; l++) {
         const thmb_sens_t *s = &mon->sens[l];
         const float ma = ((s->dm[0] * A[0]) + (s->dm[1] * A[1])) + (s->dm[2] * A[2]);
@@ -1571,14 +1604,17 @@ static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F
     /* true M^-1 = (I + E)^-1 M^-1(q_v): |x_i| <= w_i + eps/(1-eps) max w */
     float w[THMB_NJ];
     float wmax = 0.0f;
+    THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
         w[i] = ((fabsf(Minv->a[i][0]) * R[0]) + (fabsf(Minv->a[i][1]) * R[1])) + (fabsf(Minv->a[i][2]) * R[2]);
         wmax = maxf(wmax, w[i]);
     }
     bool ok = true;
+    THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
         Jb[i] = ((w[i] + (mon->eps_amp * wmax)) * BND_UP) + cfg->jerk_bound[i];
-        ok = ok && fin(Jb[i]) && ((a0[i] + (Jb[i] * dt)) < A[i]) && (A[i] <= mon->a_guess);
+        /* false for a NaN or infinite Jb too (A is finite: F and v are) */
+        ok = ok && ((a0[i] + (Jb[i] * dt)) < A[i]) && (A[i] <= mon->a_guess);
     }
     return ok;
 }
@@ -1595,11 +1631,13 @@ static void torque_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[
     float dvmax = 0.0f;
     float epsv_max = 0.0f;
     float qu = 0.0f;
+    THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
         vmax = maxf(vmax, fabsf(v[i]));
     }
     /* a priori bound of |qdd| inside the step (checked in jerk_bounds) */
     mon->a_guess = (1.05f * (vmax + mon->f_prev_max)) + 0.2f;
+    THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
         const thmb_joint_state_t *js = &mon->j[i];
         const float dqc = fabsf(js->q_c - js->q_v) + js->q_unc;
@@ -1613,6 +1651,7 @@ static void torque_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[
         epsv_max = maxf(epsv_max, epsv[i]);
     }
     const float bs = bmax + (dt * mon->a_guess);
+    THMB_UNROLL3
     for (int l = 0; l < THMB_NJ; l++) {
         const thmb_sens_t *s = &mon->sens[l];
         const float mv = ((s->dm[0] * (fabsf(v[0]) + epsv[0])) + (s->dm[1] * (fabsf(v[1]) + epsv[1]))) +
@@ -1633,12 +1672,15 @@ static bool forcing_bounds(thmb_t *mon, const mat3_t *Minv, const float u[THMB_N
     float eps = 0.0f;
     float z[THMB_NJ];
     float er[THMB_NJ]; /* the same for every row i: computed once */
+    THMB_UNROLL3
     for (int l = 0; l < THMB_NJ; l++) {
         er[l] = mon->sens[l].sdm_row + (qu23 * mon->sens[l].dm_row);
     }
+    THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
         float w = 0.0f;
         float e = 0.0f;
+        THMB_UNROLL3
         for (int l = 0; l < THMB_NJ; l++) {
             const float a = fabsf(Minv->a[i][l]);
             w += a * tl[l];
@@ -1654,12 +1696,12 @@ static bool forcing_bounds(thmb_t *mon, const mat3_t *Minv, const float u[THMB_N
     }
     const float amp = eps / (1.0f - eps);
     mon->eps_amp = amp;
-    bool ok = true;
+    THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
         F[i] = ((z[i] + (amp * zmax)) + epsv[i]) * BND_UP;
-        ok = ok && fin(F[i]);
     }
-    return ok;
+    /* F >= 0 (or NaN): one check for the three */
+    return fin((F[0] + F[1]) + F[2]);
 }
 
 /* Commanded accelerations, the model at the validated state and all bounds of the coming step. */
@@ -1670,6 +1712,7 @@ static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], fl
     float q_v[THMB_NJ];
     float qd_v[THMB_NJ];
     bool ok = true;
+    THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
         const thmb_joint_state_t *js = &mon->j[i];
         q_v[i] = js->q_v;
@@ -1786,6 +1829,7 @@ static thmb_status_t step_admit(thmb_t *mon, const thmb_input_t *in, thmb_output
     mon->last_cycle = in->cycle;
     mon->have_cycle = true;
     bool des_ok = true;
+    THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
         /* NaN fails every comparison */
         des_ok = des_ok && (fabsf(in->q_des[i]) <= cfg->q_limit[i]) && (fabsf(in->qd_des[i]) <= cfg->qd_limit[i]) &&
@@ -1817,6 +1861,7 @@ static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, thm
     const jsample_t s = {in->q_enc[i], in->qd_tach[i], in->q_des[i], in->qd_des[i], se == (uint8_t)THMB_SAMPLE_OK,
                          stt == (uint8_t)THMB_SAMPLE_OK};
     const uint8_t reasons[2] = {se, stt};
+    THMB_UNROLL3
     for (int c = 0; c < 2; c++) {
         if (reasons[c] != (uint8_t)THMB_SAMPLE_OK) {
             mon->diag.rejected[reasons[c]]++;

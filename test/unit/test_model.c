@@ -598,6 +598,78 @@ static void test_ldlt_errors(void **state)
     assert_true(all_zero(B, NJ));
 }
 
+/* thmb_ldlt3_inverse() == thmb_ldlt3_solve(M, I, 3) bit for bit: the model's M at random states, random SPD
+ * matrices over 12 decades of scale (with tiny, signed-zero and huge multipliers), and the error cases. */
+static void ldlt_inverse_same(const float M[NJ][NJ], thmb_status_t want)
+{
+    float B[NJ * NJ] = {1.0f, 0.0f, 0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 0.0f, 1.0f};
+    float Minv[NJ][NJ];
+    fill(&Minv[0][0], NJ * NJ, 7.0f);
+    const thmb_status_t s1 = thmb_ldlt3_solve(M, B, NJ, NULL);
+    const thmb_status_t s2 = thmb_ldlt3_inverse(M, Minv);
+    assert_int_equal(s1, want);
+    assert_int_equal(s2, want);
+    assert_memory_equal(B, &Minv[0][0], sizeof B);
+}
+
+static void test_ldlt_inverse(void **state)
+{
+    (void)state;
+    int n_model = 0;
+    for (int n = 0; n < 2000; n++) {
+        thmb_trig_t t;
+        float M[NJ][NJ];
+        trig_of(urand(-PI, PI), urand(-PI, PI), urand(-PI, PI), &t);
+        assert_int_equal(thmb_model_inertia(&t, thmb_model_p_akb, M), THMB_OK);
+        ldlt_inverse_same(CM(M), THMB_OK);
+        n_model++;
+    }
+    for (int n = 0; n < 20000; n++) {
+        /* M = A A^T + diag, A with entries of random sign and magnitude 10^[-6, 6] (some exactly 0 or -0) */
+        double A[NJ][NJ];
+        for (int i = 0; i < NJ; i++) {
+            for (int j = 0; j < NJ; j++) {
+                const double m = pow(10.0, urand(-6.0, 6.0));
+                const double r = urand(0.0, 1.0);
+                A[i][j] = (r < 0.05) ? 0.0 : ((r < 0.1) ? -0.0 : ((r < 0.55) ? m : -m));
+            }
+        }
+        float M[NJ][NJ];
+        for (int i = 0; i < NJ; i++) {
+            for (int j = 0; j < NJ; j++) {
+                double s = (i == j) ? pow(10.0, urand(-6.0, 6.0)) : 0.0;
+                for (int k = 0; k < NJ; k++) {
+                    s += A[i][k] * A[j][k];
+                }
+                M[i][j] = (float)s;
+            }
+        }
+        float B[NJ * NJ] = {1.0f, 0.0f, 0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 0.0f, 1.0f};
+        float Minv[NJ][NJ];
+        const thmb_status_t s1 = thmb_ldlt3_solve(CM(M), B, NJ, NULL);
+        assert_int_equal(thmb_ldlt3_inverse(CM(M), Minv), s1); /* OK, or NOT_SPD/NONFINITE after float rounding */
+        assert_memory_equal(B, &Minv[0][0], sizeof B);
+    }
+    /* errors: NULL, not SPD (a pivot 0, negative, NaN, Inf), overflow through a tiny pivot: Minv zeroed */
+    const float good[NJ][NJ] = {{4.0f, 2.0f, -1.0f}, {2.0f, 3.0f, 0.3f}, {-1.0f, 0.3f, 1.07f}};
+    float Minv[NJ][NJ];
+    assert_int_equal(thmb_ldlt3_inverse(NULL, Minv), THMB_ERR_NULL);
+    assert_int_equal(thmb_ldlt3_inverse(good, NULL), THMB_ERR_NULL);
+    const float bad[] = {0.0f, -1.0f, NAN, INFINITY};
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        for (int p = 0; p < NJ; p++) {
+            float M[NJ][NJ];
+            memcpy(M, good, sizeof M);
+            M[p][p] = bad[k];
+            ldlt_inverse_same(CM(M), THMB_ERR_NOT_SPD);
+        }
+    }
+    /* every entry finite (2e38 on the diagonal), their sum is not: the same overflow check as the solve */
+    const float tiny[NJ][NJ] = {{5e-39f, 0.0f, 0.0f}, {0.0f, 5e-39f, 0.0f}, {0.0f, 0.0f, 5e-39f}};
+    ldlt_inverse_same(tiny, THMB_ERR_NONFINITE);
+    printf("[ info     ] LDL^T inverse: bit-identical to the solve on %d model and 20000 random matrices\n", n_model);
+}
+
 static void test_status_names(void **state)
 {
     (void)state;
@@ -637,6 +709,7 @@ int main(void)
         cmocka_unit_test(test_ldlt_known_answer),
         cmocka_unit_test(test_ldlt_model),
         cmocka_unit_test(test_ldlt_errors),
+        cmocka_unit_test(test_ldlt_inverse),
         cmocka_unit_test(test_status_names),
     };
     return cmocka_run_group_tests_name("model", tests, NULL, NULL);
