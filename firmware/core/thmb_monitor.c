@@ -820,7 +820,7 @@ thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
 /*
  * Row 3 of the regressor Y is zero in its first Y2_NZ0 columns (joint 3's torque does not depend on the joint-1
  * and joint-2 parameters p1..p6: firmware/core/thmb_model_gen.c assigns literal 0.0f there;
- * a regenerated model must keep this or change Y2_NZ0). M^-1 is finite here (thmb_ldlt3_solve() checks), so the
+ * a regenerated model must keep this or change Y2_NZ0). M^-1 is finite here (thmb_ldlt3_inverse() checks), so the
  * skipped products m2 * 0 are signed zeros.
  */
 #define Y2_NZ0 6
@@ -926,8 +926,9 @@ static bool forcing_u(const mat3_t *Minv, const mat39_t *Yw, const float dp[THMB
 
 /*
  * X = M^(q)^-1 Y(q, qd, a) and M^-1 for p_est; u per mode. Inputs must be finite and within the model's ranges
- * (the caller checks). Cost: 4 libm trig, 74 + 26 FLOP model, LDL^T with 3 right-hand sides (56 FLOP, 3 div),
- * then forcing_u (BOX: X fused, 135 + 81 FLOP; 99 + 81 with X NULL, the structural zeros skipped). X may be NULL.
+ * (the caller checks). Cost: 2 sin/cos kernels, 70 + 26 FLOP model, LDL^T and M^-1 (thmb_ldlt3_inverse(): 46 FLOP,
+ * 3 div), then forcing_u (BOX: X fused, 135 + 81 FLOP; 99 + 81 with X NULL, the structural zeros skipped). X may be
+ * NULL.
  */
 static thmb_status_t eval_model(const float p_est[THMB_NP], const float dp[THMB_NP], float dp_max, uint8_t mode,
                                 const float q[THMB_NJ], const float qd[THMB_NJ], const float a[THMB_NJ], mat39_t *X,

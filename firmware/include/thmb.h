@@ -302,7 +302,7 @@ void thmb_config_default(thmb_config_t *cfg);
  * Validates *cfg and initialises *mon. Returns THMB_OK or the THMB_ERR_CFG_* code of the first bad field
  * (checked in struct order), THMB_ERR_NULL. On error *mon is left uninitialised (thmb_step() refuses it).
  * O(1), no floating-point exceptions: the envelope design (693 closed-form 2x2 Lyapunov solves per joint) and the
- * model constants (2,250 regressor evaluations on a 5x5 grid of q2, q3); about 7.7 M cycles on a Cortex-M4F.
+ * model constants (2,250 regressor evaluations on a 5x5 grid of q2, q3); about 8.2 M cycles on a Cortex-M4F.
  */
 thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg);
 

@@ -144,7 +144,7 @@ thmb_status_t thmb_ldlt3_solve(const float M[THMB_NJ][THMB_NJ], float *B, int nr
 /**
  * M^-1 of a symmetric positive definite 3x3 matrix through the same LDL^T: bit-for-bit the result of
  * thmb_ldlt3_solve(M, I, 3, NULL) (the operations on the identity's zeros and ones whose result is exact are left
- * out), at 3 divisions, 11 FLOP for the factors, 20 for the inverse and 8 for the finiteness check (45 + 9 with the
+ * out), at 3 divisions, 11 FLOP for the factors, 26 for the inverse and 9 for the finiteness check (45 + 9 with the
  * general solve). Only the lower triangle of M is read. Returns THMB_ERR_NULL, THMB_ERR_NOT_SPD or
  * THMB_ERR_NONFINITE (Minv then zeroed) as thmb_ldlt3_solve() does.
  */

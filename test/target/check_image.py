@@ -648,9 +648,10 @@ def cmd_test(a, res: Results) -> None:
 
     # overrun
     v = m4["V"][0] if m4["V"] else {}
-    ok = (v.get("ok") == "1" and int(v.get("expected", 0)) > 0 and v.get("flagged") == v.get("expected")
-          == v.get("diag_overruns"))
-    res.check("forced overrun (budget_cycles = lower-quartile cost - 1): THMB_FLAG_OVERRUN and diag.overruns",
+    ok = (v.get("ok") == "1" and 0 < int(v.get("expected", 0)) < int(v.get("steps", 0))
+          and v.get("flagged") == v.get("expected") == v.get("diag_overruns"))
+    res.check("forced overrun (budget_cycles in the widest gap of the step costs): THMB_FLAG_OVERRUN and "
+              "diag.overruns on exactly the steps above it, and steps on both sides",
               ok, " ".join(f"{k}={v[k]}" for k in ("budget", "steps", "expected", "flagged", "diag_overruns",
                                                     "worst", "last") if k in v) or "no V line")
     vh = host["V"][0] if host["V"] else {}

@@ -168,12 +168,14 @@ static void put_output(thmb_status_t st, const thmb_output_t *o, uint32_t cost)
 
 /* ---- statistics ------------------------------------------------------------------------------------ */
 
-/* The element of rank n * num / den (num < den) of v[0..n-1]: den = 2, num = 1 is the median. */
+static uint32_t sorted[MAX_STEPS]; /* order_stat()'s sorted copy (scratch: too large for the stack) */
+
+/* The element of rank n * num / den (num < den) of v[0..n-1]: den = 2, num = 1 is the median. Leaves the sorted
+ * copy in sorted[]. */
 static uint32_t order_stat(const uint32_t *v, uint32_t n, uint32_t num, uint32_t den)
 {
     /* Shell sort of a copy (Ciura's gaps): O(n^1.3), run once per run, outside every measured region. */
     static const uint32_t gaps[NGAPS] = {701U, 301U, 132U, 57U, 23U, 10U, 4U, 1U};
-    static uint32_t sorted[MAX_STEPS]; /* scratch: too large for the stack */
     uint32_t m = 0U;
     if (n > 0U) {
         for (uint32_t i = 0U; i < n; i++) {
@@ -194,6 +196,29 @@ static uint32_t order_stat(const uint32_t *v, uint32_t n, uint32_t num, uint32_t
         m = sorted[(n * num) / den];
     }
     return m;
+}
+
+/*
+ * A budget between two groups of step costs: the middle of the widest gap between neighbouring sorted costs of
+ * v[0..n-1], searched over its middle 80 % (so both groups hold at least a tenth of the steps). The SysTick
+ * measurement under -icount moves a cost by a tick from run to run; a gap of hundreds of ticks (the paper fault
+ * run: before and after the isolation) keeps every step on its side. 0 when n < 10.
+ */
+static uint32_t split_budget(const uint32_t *v, uint32_t n)
+{
+    uint32_t budget = 0U;
+    if (n >= 10U) {
+        uint32_t widest = 0U;
+        (void)order_stat(v, n, 1U, 2U);
+        for (uint32_t i = n / 10U; (i + 1U) < ((n * 9U) / 10U); i++) {
+            const uint32_t gap = sorted[i + 1U] - sorted[i];
+            if (gap > widest) {
+                widest = gap;
+                budget = sorted[i] + (gap / 2U);
+            }
+        }
+    }
+    return budget;
 }
 
 static void put_diag(uint32_t run, const thmb_diag_t *d)
@@ -366,21 +391,18 @@ int thmb_app_main(const char *cmdline)
         }
     }
     if ((has_word(cl, "overrun") != 0) && (thmb_canned_nruns > 0U)) {
-        /* Budget = the lower-quartile cost of run 0, minus one tick: every step at or above it (at least three
-         * quarters of them; under -icount many steps cost the same) must be flagged, and only those. */
+        /* Budget in the widest gap between the step costs of run 0 (split_budget()): the steps above it must be
+         * flagged, and only those; both groups must be non-empty. */
         uint32_t budget = 0U;
         const uint32_t n0 = clamp_steps(thmb_canned_runs[0].count);
         thmb_diag_t d;
         bool ok = false;
         fails += run_one(0U, 0, 0, 0U, &rs);
-        budget = order_stat(costs, n0, 1U, 4U);
-        if (budget > 1U) {
-            budget--;
-        }
+        budget = split_budget(costs, n0);
         fails += run_one(0U, 0, 0, budget, &rs);
         (void)thmb_get_diag(&mon, &d);
-        ok = (rs.expected > 0U) && (rs.flagged == rs.expected) && (d.overruns == rs.expected) &&
-             (d.cost_worst == rs.worst) && (d.cost_last == rs.last);
+        ok = (budget > 0U) && (rs.expected > 0U) && (rs.expected < n0) && (rs.flagged == rs.expected) &&
+             (d.overruns == rs.expected) && (d.cost_worst == rs.worst) && (d.cost_last == rs.last);
         put_str("V overrun");
         put_kv("budget", budget);
         put_kv("steps", n0);
