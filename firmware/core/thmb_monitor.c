@@ -58,8 +58,8 @@
 #define INV_NGRID2 0.04f /* 1 / (NGRID * NGRID), exact enough: the DFT pad covers its rounding */
 
 /* Full unrolling of the short fixed-count loops of the step (a hint; no effect on the result: the same operations
- * in the same order). gcc -O2 leaves them rolled; unrolled, the per-joint bounds cost about 7 % fewer cycles on
- * the Cortex-M4 for 1.4 KB of flash (docs/benchmarks.md). */
+ * in the same order). gcc -O2 leaves them rolled; unrolled, the per-joint bounds cost 544 fewer cycles per step on
+ * the Cortex-M4 for 1.4 KB of flash, the row sums of X 102 fewer for 1.4 KB (docs/benchmarks.md, "Sizes"). */
 #if defined(__GNUC__) && !defined(__clang__) && (__GNUC__ >= 8)
 #define THMB_UNROLL3 _Pragma("GCC unroll 3")
 #define THMB_UNROLL9 _Pragma("GCC unroll 9")
@@ -825,69 +825,60 @@ thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
  */
 #define Y2_NZ0 6
 
+/* Column j of X = M^-1 Y: x_i = (m_i0 Y_0j + m_i1 Y_1j) + m_i2 Y_2j, the last term skipped where Y_2j is a
+ * structural zero (j < Y2_NZ0). */
+static inline void x_column(const mat3_t *Minv, const float Y[THMB_NJ][THMB_NP], int j, float x[THMB_NJ])
+{
+    const float y0 = Y[0][j];
+    const float y1 = Y[1][j];
+    THMB_UNROLL3
+    for (int i = 0; i < THMB_NJ; i++) {
+        x[i] = (Minv->a[i][0] * y0) + (Minv->a[i][1] * y1);
+    }
+    if ((j >= Y2_NZ0) && (j < THMB_NP)) { /* the callers' j is a constant of the unrolled loop: no test is left */
+        const float y2 = Y[2][j];
+        THMB_UNROLL3
+        for (int i = 0; i < THMB_NJ; i++) {
+            x[i] += Minv->a[i][2] * y2;
+        }
+    }
+}
+
 /*
  * The sums of the three rows of X = M^-1 Y without storing X: acc_i = sum_j x_ij^2 (l2) or sum_j |x_ij| dp_j.
  * Column-outer, so that each Y column and dp_j is loaded once and M^-1 stays in registers; each row still sums
- * over j = 0..8 in order, with x_ij = (m_i0 Y_0j + m_i1 Y_1j) + m_i2 Y_2j. Y[2][0..Y2_NZ0-1] are structural zeros:
- * m_i2 * 0 would add a signed zero, which leaves x^2 and |x| bit-for-bit unchanged, so the term is skipped there.
+ * over j = 0..8 in order (x_column()). Y[2][0..Y2_NZ0-1] are structural zeros: m_i2 * 0 would add a signed zero,
+ * which leaves x^2 and |x| bit-for-bit unchanged, so the term is skipped there. One fully unrolled loop per mode
+ * (the mode test outside the loop: 102 cycles less per step on the M4 than one rolled loop testing it per column).
  * BOX: 63 mul, 45 add, 27 abs, 27 mul, 27 add.
  */
 static void rows_acc(const mat3_t *Minv, const float Y[THMB_NJ][THMB_NP], const float dp[THMB_NP], bool l2,
                      float acc[THMB_NJ])
 {
-    const float m00 = Minv->a[0][0];
-    const float m01 = Minv->a[0][1];
-    const float m02 = Minv->a[0][2];
-    const float m10 = Minv->a[1][0];
-    const float m11 = Minv->a[1][1];
-    const float m12 = Minv->a[1][2];
-    const float m20 = Minv->a[2][0];
-    const float m21 = Minv->a[2][1];
-    const float m22 = Minv->a[2][2];
-    float s0 = 0.0f;
-    float s1 = 0.0f;
-    float s2 = 0.0f;
+    float s[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+    float x[THMB_NJ];
     if (l2) {
         THMB_UNROLL9
         for (int j = 0; j < THMB_NP; j++) {
-            const float y0 = Y[0][j];
-            const float y1 = Y[1][j];
-            float x0 = (m00 * y0) + (m01 * y1);
-            float x1 = (m10 * y0) + (m11 * y1);
-            float x2 = (m20 * y0) + (m21 * y1);
-            if (j >= Y2_NZ0) {
-                const float y2 = Y[2][j];
-                x0 += m02 * y2;
-                x1 += m12 * y2;
-                x2 += m22 * y2;
+            x_column(Minv, Y, j, x);
+            THMB_UNROLL3
+            for (int i = 0; i < THMB_NJ; i++) {
+                s[i] += x[i] * x[i];
             }
-            s0 += x0 * x0;
-            s1 += x1 * x1;
-            s2 += x2 * x2;
         }
     } else {
         THMB_UNROLL9
         for (int j = 0; j < THMB_NP; j++) {
-            const float y0 = Y[0][j];
-            const float y1 = Y[1][j];
-            float x0 = (m00 * y0) + (m01 * y1);
-            float x1 = (m10 * y0) + (m11 * y1);
-            float x2 = (m20 * y0) + (m21 * y1);
-            if (j >= Y2_NZ0) {
-                const float y2 = Y[2][j];
-                x0 += m02 * y2;
-                x1 += m12 * y2;
-                x2 += m22 * y2;
+            x_column(Minv, Y, j, x);
+            THMB_UNROLL3
+            for (int i = 0; i < THMB_NJ; i++) {
+                s[i] += fabsf(x[i]) * dp[j];
             }
-            const float d = dp[j];
-            s0 += fabsf(x0) * d;
-            s1 += fabsf(x1) * d;
-            s2 += fabsf(x2) * d;
         }
     }
-    acc[0] = s0;
-    acc[1] = s1;
-    acc[2] = s2;
+    for (int i = 0; i < THMB_NJ; i++) {
+        acc[i] = s[i];
+    }
 }
 
 /* u_i per mode from M^-1 and Y (and X when X is not NULL). BOX: 27 abs, 27 mul, 27 add; PAPER_L2: 3 sqrt. */
