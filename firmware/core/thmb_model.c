@@ -374,8 +374,8 @@ thmb_status_t thmb_ldlt3_inverse(const float M[THMB_NJ][THMB_NJ], float Minv[THM
             /*
              * thmb_ldlt3_solve()'s substitutions with B = I, less the operations whose result is exact: a product
              * with the identity's 1 (x * 1 = x), a product with its 0 (1 - l * 0 = 1: after a successful
-             * factorisation every l is finite, as are inv[0] and inv[1]; an infinite pivot in any of them makes a
-             * later pivot -Inf or NaN) and the sums with those zeros. Differences from 0 stay "0.0f - a": for a = +0
+             * factorisation every l is finite, as are inv[0] and inv[1]: an infinite one of them makes a later
+             * pivot -Inf or NaN, which ldlt3_factor() refuses) and the sums with those zeros. Differences from 0 stay "0.0f - a": for a = +0
              * that is +0 where -a would be -0, so every entry has thmb_ldlt3_solve()'s bits (test_model.c checks
              * 22,000 matrices). 26 FLOP instead of 45.
              */
