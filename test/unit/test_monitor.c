@@ -897,6 +897,14 @@ static void hand_default(hand_t *h, thmb_config_t *c)
     hand_init(h, c);
 }
 
+/* The same without substitution: the controller keeps its own readings, as in the paper. */
+static void hand_no_substitution(hand_t *h, thmb_config_t *c)
+{
+    thmb_config_default(c);
+    c->substitution = false;
+    hand_init(h, c);
+}
+
 /* n fault-free steps, each accepted. */
 static void hand_run(hand_t *h, int n)
 {
@@ -914,10 +922,8 @@ static void test_latch_and_reset(void **state)
 {
     (void)state;
     thmb_config_t c;
-    thmb_config_default(&c);
-    c.substitution = false;
     hand_t h;
-    hand_init(&h, &c);
+    hand_no_substitution(&h, &c);
     hand_run(&h, 300);
     assert_int_equal(hand_step(&h, tamper_stuck_j1), THMB_OK);
     assert_true(h.out.flags & THMB_FLAG_NEW_FAULT);
@@ -1648,10 +1654,8 @@ static void test_no_substitution_rejections(void **state)
 {
     (void)state;
     thmb_config_t c;
-    thmb_config_default(&c);
-    c.substitution = false;
     hand_t h;
-    hand_init(&h, &c);
+    hand_no_substitution(&h, &c);
     /* the very first sample of joint 1 has no tachometer: no raw pair held yet, so the controller values of the
      * monitor are its validated ones */
     assert_int_equal(hand_step(&h, tamper_first_tach_invalid), THMB_OK);
