@@ -168,31 +168,36 @@ static void put_output(thmb_status_t st, const thmb_output_t *o, uint32_t cost)
 
 /* ---- statistics ------------------------------------------------------------------------------------ */
 
-static uint32_t sorted[MAX_STEPS]; /* order_stat()'s sorted copy (scratch: too large for the stack) */
+static uint32_t sorted[MAX_STEPS]; /* sort_copy()'s result (scratch: too large for the stack) */
 
-/* The element of rank n * num / den (num < den) of v[0..n-1]: den = 2, num = 1 is the median. Leaves the sorted
- * copy in sorted[]. */
+/* sorted[0..n-1] = v[0..n-1] in ascending order. Shell sort (Ciura's gaps): O(n^1.3), run once per run, outside
+ * every measured region. */
+static void sort_copy(const uint32_t *v, uint32_t n)
+{
+    static const uint32_t gaps[NGAPS] = {701U, 301U, 132U, 57U, 23U, 10U, 4U, 1U};
+    for (uint32_t i = 0U; i < n; i++) {
+        sorted[i] = v[i];
+    }
+    for (uint32_t g = 0U; g < NGAPS; g++) {
+        const uint32_t gap = gaps[g];
+        for (uint32_t i = gap; i < n; i++) {
+            const uint32_t x = sorted[i];
+            uint32_t k = i;
+            while ((k >= gap) && (sorted[k - gap] > x)) {
+                sorted[k] = sorted[k - gap];
+                k -= gap;
+            }
+            sorted[k] = x;
+        }
+    }
+}
+
+/* The element of rank n * num / den (num < den) of v[0..n-1]: den = 2, num = 1 is the median. */
 static uint32_t order_stat(const uint32_t *v, uint32_t n, uint32_t num, uint32_t den)
 {
-    /* Shell sort of a copy (Ciura's gaps): O(n^1.3), run once per run, outside every measured region. */
-    static const uint32_t gaps[NGAPS] = {701U, 301U, 132U, 57U, 23U, 10U, 4U, 1U};
     uint32_t m = 0U;
     if (n > 0U) {
-        for (uint32_t i = 0U; i < n; i++) {
-            sorted[i] = v[i];
-        }
-        for (uint32_t g = 0U; g < NGAPS; g++) {
-            const uint32_t gap = gaps[g];
-            for (uint32_t i = gap; i < n; i++) {
-                const uint32_t x = sorted[i];
-                uint32_t k = i;
-                while ((k >= gap) && (sorted[k - gap] > x)) {
-                    sorted[k] = sorted[k - gap];
-                    k -= gap;
-                }
-                sorted[k] = x;
-            }
-        }
+        sort_copy(v, n);
         m = sorted[(n * num) / den];
     }
     return m;
@@ -201,7 +206,7 @@ static uint32_t order_stat(const uint32_t *v, uint32_t n, uint32_t num, uint32_t
 /*
  * A budget between two groups of step costs: the middle of the widest gap between neighbouring sorted costs of
  * v[0..n-1], searched over its middle 80 % (so both groups hold at least a tenth of the steps). The SysTick
- * measurement under -icount moves a cost by a tick from run to run; a gap of hundreds of ticks (the paper fault
+ * measurement under -icount moves a cost by a tick from run to run; a gap of about 1,000 ticks (the paper fault
  * run: before and after the isolation) keeps every step on its side. 0 when n < 10.
  */
 static uint32_t split_budget(const uint32_t *v, uint32_t n)
@@ -209,7 +214,7 @@ static uint32_t split_budget(const uint32_t *v, uint32_t n)
     uint32_t budget = 0U;
     if (n >= 10U) {
         uint32_t widest = 0U;
-        (void)order_stat(v, n, 1U, 2U);
+        sort_copy(v, n);
         for (uint32_t i = n / 10U; (i + 1U) < ((n * 9U) / 10U); i++) {
             const uint32_t gap = sorted[i + 1U] - sorted[i];
             if (gap > widest) {
