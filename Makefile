@@ -32,6 +32,9 @@ CFLAGS_CORE := $(CSTD) $(WARN) $(FPFLAGS) $(OPT) -Ifirmware/include
 
 # Sources of the portable core (no I/O). Generated files are committed.
 CORE_SRCS := $(sort $(wildcard firmware/core/*.c))
+# The monitor's files by concern: included by firmware/core/thmb_monitor.c (one translation unit), so only
+# dependencies here, never compiled on their own.
+CORE_PARTS := $(sort $(wildcard firmware/core/monitor/*))
 CAN_SRCS := $(sort $(wildcard firmware/can/*.c))
 
 TEST_TARGETS :=

@@ -17,7 +17,7 @@
 # HIL_ARGS=... passes extra pytest arguments (e.g. HIL_ARGS="-k paper"); HIL_GUEST=1 forces the guest.
 
 CAN_INC := -Ifirmware/include -Ifirmware/can -Ifirmware/port/linux
-CAN_HDRS := $(wildcard firmware/include/*.h firmware/can/*.h firmware/core/*.h firmware/port/linux/*.h)
+CAN_HDRS := $(wildcard firmware/include/*.h firmware/can/*.h firmware/core/*.h firmware/port/linux/*.h) $(CORE_PARTS)
 CAN_MON_SRCS := $(sort $(wildcard firmware/port/linux/*.c))
 THMB_MONITOR := $(HOST_BUILD)/thmb-monitor
 THMB_MONITOR_SAN := $(BUILD)/host-san/thmb-monitor

@@ -9,11 +9,11 @@ LIBTHMB_SO := $(HOST_BUILD)/libthmb.so
 .PHONY: lib
 lib: $(LIBTHMB) $(LIBTHMB_SO)
 
-$(HOST_BUILD)/%.o: firmware/%.c $(wildcard firmware/include/*.h firmware/core/*.h firmware/can/*.h)
+$(HOST_BUILD)/%.o: firmware/%.c $(wildcard firmware/include/*.h firmware/core/*.h firmware/can/*.h) $(CORE_PARTS)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_CORE) -c $< -o $@
 
-$(HOST_BUILD)/pic/%.o: firmware/%.c $(wildcard firmware/include/*.h firmware/core/*.h firmware/can/*.h)
+$(HOST_BUILD)/pic/%.o: firmware/%.c $(wildcard firmware/include/*.h firmware/core/*.h firmware/can/*.h) $(CORE_PARTS)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_CORE) -fPIC -Ifirmware/can -c $< -o $@
 

@@ -58,7 +58,7 @@ TGT_WIN_ELF := $(TGT)/thmb_profile_window.elf
 # 1301; detection, isolation, substitution), which is also the most expensive step of the whole scenarios in
 # `make profile`, and the fault-free run's steady state up to cycle 1650 (docs/benchmarks.md compares the two).
 PROFILE_WINDOW ?= 1200:1650
-TGT_HEADERS := $(wildcard firmware/include/*.h firmware/core/*.h firmware/can/*.h $(M4_PORT)/*.h)
+TGT_HEADERS := $(wildcard firmware/include/*.h firmware/core/*.h firmware/can/*.h $(M4_PORT)/*.h) $(CORE_PARTS)
 TGT_LIBS := -Wl,--start-group $(TGT_LIB) -lm -lc -lgcc -Wl,--end-group
 QEMU_M4 := $(QEMU_ARM) -M mps2-an386 -nographic -monitor none -serial none \
            -semihosting-config enable=on,target=native

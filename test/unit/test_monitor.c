@@ -1,5 +1,5 @@
 /*
- * test_monitor.c - cmocka unit tests of the monitor (firmware/core/thmb_monitor.c).
+ * test_monitor.c - cmocka unit tests of the monitor (firmware/core/thmb_monitor.c and monitor/).
  *
  * Intrusive: the monitor's source is included so that its private helpers (envelope design, model constants,
  * model evaluation) can be tested directly. References are computed in double here. The closed-loop proof with

@@ -1,0 +1,172 @@
+/*
+ * thmb_internal.h - the monitor's private constants, small helpers and shared types (not installed; the API is
+ * thmb.h). Included once, by firmware/core/thmb_monitor.c, before the files of this folder.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#ifndef THMB_INTERNAL_H
+#define THMB_INTERNAL_H
+
+#include <float.h>
+#include <math.h>
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "thmb.h"
+
+/* ---- constants ------------------------------------------------------------------------------------------- */
+
+#define THMB_MAGIC 0x544D4231U /* "TMB1": set by a successful thmb_init() */
+
+/* Relative rounding allowance added to every statistic: 8 unit roundoffs of the magnitudes involved. A statistic
+ * is at most 6 float operations on its inputs; each adds at most eps/2 of the running magnitude, so 8 eps of the
+ * sum of magnitudes dominates (docs/method.md, "rounding"). */
+#define RND (8.0f * FLT_EPSILON)
+/* Relative inflation of a computed sum of non-negative bound terms (covers its own rounding). */
+#define BND_UP (1.0f + (16.0f * FLT_EPSILON))
+
+#define EPS_MAX 0.5f          /* largest accepted ||M^-1 (M - M^)||_inf; above it the model falls back */
+#define F_FALLBACK 1.0e4f     /* acceleration bound assumed after a model fallback [rad/s^2] */
+#define J_FALLBACK 1.0e6f     /* jerk bound assumed after a model fallback [rad/s^3] */
+
+#define THMB_TWO_PI 6.2831853f
+#define SQRT3 1.7320508f
+
+/* Limits of configuration values (beyond them the float arithmetic of the bounds is not meaningful). */
+#define CFG_ENC_RES_MAX 0.1f   /* rad */
+#define CFG_TACH_MAX 10.0f     /* rad/s */
+#define CFG_TAU_MAX 1.0e3f     /* N m */
+#define CFG_JERK_MAX 1.0e7f    /* rad/s^3 */
+#define CFG_FIXED_MAX 1.0e3f   /* rad, rad/s */
+#define CFG_Q_LIMIT_MAX (THMB_MODEL_Q_MAX / 4.0f)
+#define CFG_QD_LIMIT_MAX (THMB_MODEL_QD_MAX / 4.0f)
+#define CFG_QDD_LIMIT_MAX (THMB_MODEL_QDD_MAX / 10.0f)
+#define CFG_GAIN_MAX 1.0e8f
+
+/* Model-constant sampling: 5 x 5 points over (q2, q3) recover every trigonometric polynomial of degree <= 2 in
+ * each angle exactly (the inertia, Coriolis and gravity terms of a 3-R arm are of that degree). */
+#define NGRID 5
+#define NENT 27 /* 6 inertia entries + 3 gravity + 3 x 6 Coriolis coefficients per parameter set */
+#define INV_NGRID2 0.04f /* 1 / (NGRID * NGRID), exact enough: the DFT pad covers its rounding */
+
+/* Full unrolling of the short fixed-count loops of the step (a hint; no effect on the result: the same operations
+ * in the same order). gcc -O2 leaves them rolled; unrolled, the per-joint bounds cost 544 fewer cycles per step on
+ * the Cortex-M4 for 1.4 KB of flash, the row sums of X 102 fewer for 1.4 KB (docs/benchmarks.md, "Sizes"). */
+#if defined(__GNUC__) && !defined(__clang__) && (__GNUC__ >= 8)
+#define THMB_UNROLL3 _Pragma("GCC unroll 3")
+#define THMB_UNROLL9 _Pragma("GCC unroll 9")
+#else
+#define THMB_UNROLL3
+#define THMB_UNROLL9
+#endif
+/* ---- small helpers ----------------------------------------------------------------------------------------- */
+
+/* Matrices wrapped in structs: a const pointer to the struct gives a read-only array without a cast (C99). */
+typedef struct {
+    float a[THMB_NJ][THMB_NJ];
+} mat3_t;
+
+typedef struct {
+    float a[THMB_NJ][THMB_NP];
+} mat39_t;
+
+static inline bool fin(float x)
+{
+    return fabsf(x) <= FLT_MAX; /* false for NaN and +-Inf */
+}
+
+static inline float maxf(float a, float b)
+{
+    return (a > b) ? a : b;
+}
+
+static inline float minf(float a, float b)
+{
+    return (a < b) ? a : b;
+}
+
+/* x if finite, else 0 (outputs are always finite). */
+static inline float finite_or0(float x)
+{
+    return fin(x) ? x : 0.0f;
+}
+
+static inline uint32_t popcount32(uint32_t x)
+{
+    uint32_t v = x - ((x >> 1U) & 0x55555555U);
+    v = (v & 0x33333333U) + ((v >> 2U) & 0x33333333U);
+    v = (v + (v >> 4U)) & 0x0F0F0F0FU;
+    return (v * 0x01010101U) >> 24U;
+}
+
+static inline bool all_finite(const float *v, int n)
+{
+    bool ok = true;
+    for (int i = 0; i < n; i++) {
+        ok = ok && fin(v[i]);
+    }
+    return ok;
+}
+
+/* ---- types shared by the step's files ----------------------------------------------------------------------- */
+
+/* A ratio |stat| / bound kept as a fraction (compared by cross-multiplication: no division per test). */
+typedef struct {
+    float n; /* |statistic| */
+    float d; /* bound (> 0) */
+} frac_t;
+
+/* Everything one channel's tests produce in one step. */
+typedef struct {
+    frac_t r;       /* largest ratio of all tests of the channel */
+    frac_t r_iso;   /* largest ratio of its isolating tests */
+    float lo;       /* intersection of the tests' residual intervals */
+    float hi;
+    uint8_t tests;  /* THMB_TEST_* exceeded */
+    bool checked;
+    bool ex;        /* an isolating test exceeded */
+} chan_t;
+
+/* Evidence gathered by the tests of one joint in one step. */
+typedef struct {
+    chan_t enc;
+    chan_t tach;
+    bool ex_joint; /* non-isolating (joint) evidence: envelope, window c_et, pair test */
+    bool trap_ok;  /* the encoder/tacho pair test ran and passed */
+} evidence_t;
+
+/* One joint's samples of this step. */
+typedef struct {
+    float qm;   /* encoder sample */
+    float vm;   /* tacho sample */
+    float qdes; /* desired position */
+    float vdes; /* desired velocity */
+    bool enc_ok;
+    bool tach_ok;
+} jsample_t;
+
+/* Per-row accumulators of the model constants. */
+typedef struct {
+    float dm[THMB_NJ][THMB_NJ]; /* derivative bounds of M entries */
+    float sm[THMB_NJ][THMB_NJ]; /* sup bounds of M entries */
+    float cm[THMB_NJ][THMB_NJ]; /* means of M entries */
+    float hm[THMB_NJ][THMB_NJ]; /* sup |M - mean| */
+    float dg[THMB_NJ];
+    float dgam[THMB_NJ];
+    float sgam[THMB_NJ];
+} model_acc_t;
+
+/* Which sensors an isolation state excludes: ENCODER and BOTH the encoder, TACHO and BOTH the tachometer (TACHO
+ * and BOTH are the two largest values of thmb_isolation_t, a public ABI: one compare). */
+static inline bool enc_isolated(uint8_t iso)
+{
+    return (iso == (uint8_t)THMB_ISO_ENCODER) || (iso == (uint8_t)THMB_ISO_BOTH);
+}
+
+static inline bool tach_isolated(uint8_t iso)
+{
+    return iso >= (uint8_t)THMB_ISO_TACHO;
+}
+
+#endif /* THMB_INTERNAL_H */
