@@ -155,3 +155,112 @@ def comparison_figure(fault_free: dict, faulty: dict, faults_by_mode: dict, path
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+# ---------------------------------------------------------------------------------------------------- campaigns
+CAMPAIGN_PLOTS = ("latency_by_fault.png", "mdd.png", "worst_ratio.png")
+MODE_COLORS = {"box": "tab:blue", "paper-l2": "tab:orange", "fixed": "tab:green"}
+
+
+def _grid(n: int, cols: int = 4):
+    cols = max(1, min(cols, n))
+    return (n + cols - 1) // cols, cols
+
+
+def campaign_plots(summary: dict, results: list[dict], out_dir) -> list[str]:
+    """The summary plots of a campaign (thmb-harness campaign, campaign-plot DIR): ``latency_by_fault.png``
+    (detection latency histogram per fault kind and sensor, one colour per mode), ``mdd.png`` (minimum detectable
+    size per joint and sensor, bisection), ``worst_ratio.png`` (worst |residual|/bound per joint over the
+    fault-free runs, checked samples only). Returns the names written (a plot without data is skipped)."""
+    plt = _plt()
+    out = Path(out_dir)
+    modes = summary["modes"]
+    written = []
+
+    # latency histograms per fault kind
+    lat = {}
+    for r in results:
+        if r["group"] != "fault":
+            continue
+        for m, x in r["modes"].items():
+            for f in x["faults"]:
+                if f["latency_cycles"] is not None:
+                    lat.setdefault(f"{f['sensor']} {f['kind']}", {}).setdefault(m, []).append(f["latency_cycles"])
+    if lat:
+        keys = sorted(lat)
+        nr, nc = _grid(len(keys))
+        fig, axs = plt.subplots(nr, nc, figsize=(3.6 * nc, 2.6 * nr), squeeze=False)
+        for ax, k in zip(axs.flat, keys):
+            top = max(max(v) for v in lat[k].values())
+            bins = np.arange(-0.5, max(top, 4) + 1.5) if top < 60 else np.linspace(0, top + 1, 40)
+            ms = [m for m in modes if lat[k].get(m)]
+            ax.hist([lat[k][m] for m in ms], bins=bins, histtype="bar", color=[MODE_COLORS.get(m) for m in ms],
+                    label=[f"{m} ({len(lat[k][m])})" for m in ms])
+            ax.set_title(k, fontsize=9)
+            ax.set_xlabel("latency [cycles]", fontsize=8)
+            ax.set_ylabel("faults", fontsize=8)
+            ax.tick_params(labelsize=7)
+            ax.legend(fontsize=6)
+        for ax in list(axs.flat)[len(keys):]:
+            ax.axis("off")
+        fig.suptitle("detection latency per fault kind (detected faults; latency 0 = first faulty sample)",
+                     fontsize=10)
+        fig.tight_layout()
+        fig.savefig(out / "latency_by_fault.png", dpi=110)
+        plt.close(fig)
+        written.append("latency_by_fault.png")
+
+    # minimum detectable size per joint and sensor
+    mdd = [x for x in (summary.get("mdd") or []) if x.get("mdd") is not None]
+    if mdd:
+        keys = sorted({(x["kind"], x["sensor"]) for x in mdd})
+        joints = sorted({x["joint"] for x in mdd})
+        nr, nc = _grid(len(keys), 2)
+        fig, axs = plt.subplots(nr, nc, figsize=(4.6 * nc, 2.9 * nr), squeeze=False)
+        w = 0.8 / max(1, len(modes))
+        for ax, (kind, sensor) in zip(axs.flat, keys):
+            for i, m in enumerate(modes):
+                vals = [next((x["mdd"] for x in mdd if (x["kind"], x["sensor"], x["joint"], x["mode"]) ==
+                              (kind, sensor, j, m)), np.nan) for j in joints]
+                ax.bar(np.arange(len(joints)) + (i - (len(modes) - 1) / 2) * w, vals, w, label=m,
+                       color=MODE_COLORS.get(m))
+            unit = ("rad" if sensor == "encoder" else "rad/s") + ("/s" if kind == "drift" else "")
+            ax.set_yscale("log")
+            ax.set_xticks(np.arange(len(joints)), [f"joint {j}" for j in joints], fontsize=8)
+            ax.set_ylabel(f"[{unit}]", fontsize=8)
+            ax.set_title(f"{sensor} {kind}", fontsize=9)
+            ax.legend(fontsize=7)
+        for ax in list(axs.flat)[len(keys):]:
+            ax.axis("off")
+        fig.suptitle("minimum detectable fault size (bisection: detected and isolated within the window)",
+                     fontsize=10)
+        fig.tight_layout()
+        fig.savefig(out / "mdd.png", dpi=110)
+        plt.close(fig)
+        written.append("mdd.png")
+
+    # worst residual / bound per joint over the fault-free runs
+    pm = summary["per_mode"]
+    have = [m for m in modes if any(v is not None for vals in pm[m].get("worst_ratio_per_joint", {}).values()
+                                    for v in vals)]
+    if have:
+        sensors = ("encoder", "tacho")
+        fig, axs = plt.subplots(1, len(sensors), figsize=(9.5, 3.2), squeeze=False)
+        w = 0.8 / max(1, len(have))
+        for ax, sensor in zip(axs.flat, sensors):
+            nj = max(len(pm[m]["worst_ratio_per_joint"][sensor]) for m in have)
+            for i, m in enumerate(have):
+                vals = [np.nan if v is None else v for v in pm[m]["worst_ratio_per_joint"][sensor]]
+                ax.bar(np.arange(len(vals)) + (i - (len(have) - 1) / 2) * w, vals, w, label=m,
+                       color=MODE_COLORS.get(m))
+            ax.axhline(1.0, color="tab:red", lw=0.9, ls="--", label="bound (alarm above)")
+            ax.set_xticks(np.arange(nj), [f"joint {j + 1}" for j in range(nj)], fontsize=8)
+            ax.set_ylabel("max |residual| / bound", fontsize=8)
+            ax.set_title(sensor, fontsize=9)
+            ax.legend(fontsize=7)
+        fig.suptitle("worst residual/bound ratio per joint, fault-free runs (checked samples only)", fontsize=10)
+        fig.tight_layout()
+        fig.savefig(out / "worst_ratio.png", dpi=110)
+        plt.close(fig)
+        written.append("worst_ratio.png")
+    return written

@@ -188,21 +188,11 @@ def replay(log, config: dict | None, channel: str = "vcan0", interface: str = "s
 
 
 # ---------------------------------------------------------------------------------------------------- report
-def _strip_none(x):
-    if isinstance(x, dict):
-        return {k: _strip_none(v) for k, v in x.items() if v is not None}
-    if isinstance(x, list):
-        return [_strip_none(v) for v in x]
-    return x
-
-
 def scenario_of(report: dict):
-    """The Scenario a report ran (its stored effective scenario, as TOML data: no None values)."""
-    from .scenario import parse_scenario
+    """The Scenario a report ran (its stored effective scenario)."""
+    from .scenario import scenario_from_dict
 
-    d = _strip_none(dict(report["scenario"]))
-    src = d.pop("source", None)
-    return parse_scenario(d, name=d.get("name"), source=src)
+    return scenario_from_dict(report["scenario"])
 
 
 class ReplayTransport(Transport):

@@ -189,11 +189,11 @@ def build_report(sim, mode: str) -> dict:
                 ent["first_exceedance_cycle"] = int(k0 + exc[0])
         faults.append(ent)
 
-    # false alarms
+    # false alarms; ratios over checked samples only (None for a channel that had none)
     fa_list = []
     fa_count = 0
     checked_healthy = 0
-    max_ratio = {"encoder": [0.0] * NJ, "tacho": [0.0] * NJ}
+    max_ratio = {"encoder": [None] * NJ, "tacho": [None] * NJ}
     for ch, sensor in (("enc", "encoder"), ("tach", "tacho")):
         c = jo[ch]
         chk = c["checked"].astype(bool) & healthy
@@ -202,9 +202,8 @@ def build_report(sim, mode: str) -> dict:
         fa_count += int(exc.sum())
         r = np.where(chk, c["ratio"], 0.0)
         for j in range(NJ):
-            if r.shape[0]:
-                mx = np.nanmax(r[:, j]) if np.any(chk[:, j]) else 0.0
-                max_ratio[sensor][j] = _f(mx)
+            if np.any(chk[:, j]):
+                max_ratio[sensor][j] = _f(np.nanmax(r[:, j]))
         for k, j in zip(*np.nonzero(exc)):
             if len(fa_list) >= MAX_LISTED:
                 break
@@ -243,15 +242,17 @@ def build_report(sim, mode: str) -> dict:
     lat = [f["latency_cycles"] for f in det]
     jerk_max = S.jerk[:n].max(axis=0) if n else np.zeros(NJ)
     jb = np.asarray(mr.config.get("jerk_bound", [math.nan] * NJ), dtype=float)
-    # the monitor's per-step bound on the intra-step jerk (thmb_joint_out_t.jerk, > 0 when it has a state)
+    # the monitor's per-step bound on the intra-step jerk (thmb_joint_out_t.jerk, > 0 when it has a state), over
+    # the healthy cycles of steps that ran (a refused step's output holds no bound)
     jout = jo["jerk"].astype(float)
-    jh = healthy & (jout > 0)
+    jh = healthy & (jout > 0) & (mr.status[:n] == 0)[:, None]
+    n_jerk = int(jh.sum())
     jratio = np.where(jh, S.jerk[:n] / np.where(jout > 0, jout, 1.0), 0.0)
     jviol = np.argwhere(jh & (S.jerk[:n] > jout))
     summary = {
         "cycles": int(n), "cycles_planned": int(s.n_steps), "diverged": bool(sim.diverged),
         "duration_s": n * s.dt_s,
-        "false_alarm_count": fa_count, "false_alarm_rate": fa_count / checked_healthy if checked_healthy else 0.0,
+        "false_alarm_count": fa_count, "false_alarm_rate": fa_count / checked_healthy if checked_healthy else None,
         "false_alarms_listed": len(fa_list), "checked_channel_cycles": checked_healthy,
         "false_detection_count": len(false_det),
         "secondary_alarm_count": sec_count, "secondary_detection_count": len(sec_det),
@@ -263,12 +264,14 @@ def build_report(sim, mode: str) -> dict:
         "tracking_error_final": [_f(x) for x in (np.abs(e_true[-1]) if n else np.zeros(NJ))],
         "velocity_error_max": [_f(x) for x in (np.abs(ed_true).max(axis=0) if n else np.zeros(NJ))],
         "jerk_max": [_f(x) for x in jerk_max], "jerk_bound": [_f(x) for x in jb],
-        "jerk_ratio_max": [_f(x) for x in (jratio.max(axis=0) if n else np.zeros(NJ))],
-        "jerk_bound_holds": not len(jviol),
+        "jerk_ratio_max": [(_f(jratio[:, j].max()) if jh[:, j].any() else None) for j in range(NJ)],
+        "jerk_bound_samples": n_jerk,
+        "jerk_bound_holds": (not len(jviol)) if n_jerk else None,
         "jerk_bound_first_violation": None if not len(jviol) else {
             "cycle": int(jviol[0][0]), "joint": int(jviol[0][1]) + 1, "jerk": _f(S.jerk[jviol[0][0], jviol[0][1]]),
             "bound": _f(jout[jviol[0][0], jviol[0][1]])},
         "step_status": status_counts,
+        "monitoring": coverage(o, mr.status[:n]),
         "wall_s": sim.wall_s, "cycles_per_s": n / sim.wall_s if sim.wall_s > 0 else None,
         "realtime_factor": (n * s.dt_s) / sim.wall_s if sim.wall_s > 0 else None,
     }
@@ -289,6 +292,79 @@ def build_report(sim, mode: str) -> dict:
         "summary": summary,
         "diag": mr.diag,
     }
+
+
+#: unchecked-sample reasons of ``summary.monitoring.unchecked`` (thmb_sample_t names, plus the step-level ones)
+UNCHECKED_REASONS = ("isolated", "startup", "step_refused", "invalid", "nonfinite", "range", "no_prediction")
+#: reasons that are no sign of a run that did not happen: an isolated sensor is ignored by design, and the first
+#: step that runs has no prediction to check against
+EXPECTED_UNCHECKED = ("isolated", "startup")
+#: default of --min-checked: the least share of a run's samples, isolated and start-up ones excepted, that must
+#: have been checked (run, hil-run, replay, campaign)
+MIN_CHECKED = 0.9
+
+
+def coverage(out_raw, status) -> dict:
+    """How many sensor samples of a run the monitor checked, and why the others were not (``summary.monitoring``).
+
+    out_raw: (n,) thmb_output_t records; status: (n,) thmb_step() results. A sample is one channel (encoder or
+    tachometer) of one joint at one cycle. Unchecked reasons: ``isolated`` (the sensor is isolated),
+    ``step_refused`` (thmb_step() refused the input, e.g. THMB_ERR_DESIRED: nothing of that cycle was checked),
+    ``invalid``/``nonfinite``/``range`` (the sample was rejected), ``startup`` (the first step that ran: no
+    prediction yet), ``no_prediction`` (any later step without a prediction, e.g. after a cycle gap).
+    ``checked_share`` = checked / (samples - isolated - startup), None when that is 0."""
+    jo = out_raw["joint"]
+    n = int(len(status))
+    nj = int(jo.shape[1]) if jo.ndim == 2 else 0
+    ran = np.asarray(status) == 0
+    first = int(np.argmax(ran)) if ran.any() else n
+    unchecked = dict.fromkeys(UNCHECKED_REASONS, 0)
+    checked = 0
+    for ch in ("enc", "tach"):
+        c = jo[ch]
+        chk = c["checked"].astype(bool)
+        checked += int(chk.sum())
+        un = ~chk
+        refused = un & ~ran[:, None]
+        unchecked["step_refused"] += int(refused.sum())
+        un = un & ran[:, None]
+        smp = c["sample"]
+        for code, name in ((4, "isolated"), (1, "invalid"), (2, "nonfinite"), (3, "range")):
+            unchecked[name] += int((un & (smp == code)).sum())
+        other = un & (smp == 0)
+        if first < n:
+            unchecked["startup"] += int(other[first].sum())
+            other[first] = False
+        unchecked["no_prediction"] += int(other.sum())
+    total = 2 * nj * n
+    eligible = total - unchecked["isolated"] - unchecked["startup"]
+    return {"samples": total, "checked": checked, "checked_share": checked / eligible if eligible > 0 else None,
+            "unchecked": unchecked,
+            "unchecked_unexpected": sum(v for k, v in unchecked.items() if k not in EXPECTED_UNCHECKED),
+            "steps": n, "steps_refused": int(n - ran.sum())}
+
+
+def coverage_verdict(mon: dict, min_checked: float = MIN_CHECKED, what: str = "run") -> tuple[list, list, list]:
+    """(info lines, warnings, failures) about a run's ``summary.monitoring``: prints how many samples were checked,
+    warns when samples went unchecked for another reason than an isolation (or the start-up step), fails when the
+    checked share is below min_checked (or nothing could be checked)."""
+    un = mon["unchecked"]
+    share = mon["checked_share"]
+    info = [f"checked {mon['checked']} of {mon['samples']} sensor samples"
+            + (f" ({100 * share:.1f} % of those not isolated)" if share is not None else "")
+            + "".join(f", {un[k]} {k}" for k in EXPECTED_UNCHECKED if un[k])]
+    warn, fail = [], []
+    bad = {k: v for k, v in un.items() if v and k not in EXPECTED_UNCHECKED}
+    if bad:
+        why = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in bad.items())
+        warn.append(f"{what}: {sum(bad.values())} of {mon['samples']} samples unchecked for another reason than an "
+                    f"isolation: {why}" + (f" ({mon['steps_refused']} of {mon['steps']} steps refused)"
+                                          if mon["steps_refused"] else ""))
+    if share is None or share < min_checked:
+        got = "nothing" if not mon["checked"] else f"{100 * share:.1f} %" if share is not None else "0 %"
+        fail.append(f"{what}: the monitor checked {got} of its samples (isolated and start-up ones excepted), "
+                    f"less than --min-checked {min_checked:g}")
+    return info, warn, fail
 
 
 def _param_names():

@@ -495,6 +495,21 @@ def parse_scenario(d: dict, name: str | None = None, source: str | None = None) 
     return s
 
 
+def _strip_none(x):
+    if isinstance(x, dict):
+        return {k: _strip_none(v) for k, v in x.items() if v is not None}
+    if isinstance(x, list):
+        return [_strip_none(v) for v in x]
+    return x
+
+
+def scenario_from_dict(d: dict) -> Scenario:
+    """A Scenario back from ``Scenario.to_dict()`` (as a report or a campaign file stores it): the same run."""
+    d = _strip_none(dict(d))
+    src = d.pop("source", None)
+    return parse_scenario(d, name=d.get("name"), source=src)
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Reads and validates a scenario file. A bare name ("paper-fault-free") is looked up in host/scenarios/."""
     p = Path(path)

@@ -1,6 +1,8 @@
 """Helpers shared by the subcommands."""
 from __future__ import annotations
 
+import sys
+
 from ..scenario import MODES, load_scenario
 
 
@@ -16,3 +18,36 @@ def scenario_with_mode(path, mode):
 
 def fmt_cycle(c, dt):
     return "-" if c is None else f"{c * dt:.3f} s (cycle {c})"
+
+
+def add_min_checked(p):
+    from ..report import MIN_CHECKED
+
+    p.add_argument("--min-checked", type=_share, default=MIN_CHECKED, metavar="SHARE",
+                   help="fail when the monitor checked less than this share of the run's sensor samples, isolated "
+                   f"and start-up samples excepted (0..1, default {MIN_CHECKED:g})")
+
+
+def _share(x):
+    import argparse
+
+    try:
+        v = float(x)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a share in [0, 1], got {x!r}") from None
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a share in [0, 1], got {x!r}")
+    return v
+
+
+def coverage_failures(rep: dict, min_checked: float, quiet: bool = False, what: str = "run") -> list[str]:
+    """Prints how many samples the run's monitor checked (stdout) and the warnings (stderr); returns the failures."""
+    from ..report import coverage_verdict
+
+    info, warn, fail = coverage_verdict(rep["summary"]["monitoring"], min_checked, what)
+    if not quiet:
+        for ln in info:
+            print(f"  {ln}")
+    for w in warn:
+        sys.stderr.write(f"thmb-harness: warning: {w}\n")
+    return fail
