@@ -10,9 +10,16 @@ Encoder and Tacho (docs/frames.md) and waits (bounded) for the Status and the th
 cycle, which carry every field of thmb_output_t bit for bit, so the run's report equals the in-process one.
 
 Modes
-  lockstep  send cycle k, wait for its answer, send cycle k+1: exact cycle accounting (default).
+  lockstep  send cycle k, wait for its answer, send cycle k+1: exact cycle accounting (default). The spawned
+            monitor's wait bound defaults to LOCKSTEP_WAIT_US (5 s): a cycle closes when its frames are in, never
+            early because the harness (or a guest's vCPU) was slow; the harness waits that bound plus timeout_s.
   paced     as lockstep, but cycle k is sent at t0 + k * period (default: the config's dt_s, 1 kHz): the
-            timing mode. A cycle whose answer comes after its slot makes the next one late (counted).
+            timing mode. The monitor keeps its real-time wait bound (thmb-monitor's default, 800 us): a cycle
+            whose frames come later is closed by it (timed out, counted). A cycle whose answer comes after its
+            slot makes the next one late (counted).
+
+A timed-out cycle (Status TimedOut = 1: closed by the wait bound or the next SYNC before all its frames were in)
+is counted (``timed_out_cycles()``); response times are taken over complete cycles only.
 
 Timing: the bus is opened with receive_own_messages, so the harness's own frames come back with kernel
 timestamps (SO_TIMESTAMPNS) on the same socket as the monitor's answers; ``timing()`` reports the response
@@ -52,6 +59,9 @@ from .transport import OUTPUT_DTYPE, MonitorInput, MonitorOutput, Transport, Tra
 REPO = Path(__file__).resolve().parents[2]
 NJ = 3
 MODES = {"box": 0, "paper-l2": 1, "fixed": 2}
+#: thmb-monitor --wait-us in lock-step runs and replays: long enough that no cycle is closed before its frames
+#: are in (the lock-step harness sends all of them; under TCG a vCPU can stall for tens of ms)
+LOCKSTEP_WAIT_US = 5_000_000
 
 
 def default_monitor_path() -> Path:
@@ -181,6 +191,22 @@ def _big_rcvbuf(bus, size: int = 8 << 20) -> None:
             pass
 
 
+def bus_error(e: Exception, interface: str, channel: str) -> str:
+    """A one-line explanation of a bus that would not open: what is missing and how to get it."""
+    err = getattr(e, "errno", None) or getattr(getattr(e, "__cause__", None), "errno", None)
+    text = str(e)
+    if err == errno.EAFNOSUPPORT or "Address family not supported" in text:
+        return (f"this kernel has no SocketCAN ({interface}:{channel}: AF_CAN, {text}). Run the command in the "
+                "virtme-ng guest, which has vcan0: tools/vng_run.sh -- .venv/bin/thmb-harness ... (docs/hil.md, "
+                "\"The guest\"); `make hil` does so. A recorded log replays without any bus: thmb-harness replay "
+                "--in-process LOG")
+    if err == errno.ENODEV or "No such device" in text:
+        return (f"no CAN interface {channel!r} ({text}): create it (sudo modprobe vcan; sudo ip link add dev "
+                f"{channel} type vcan; sudo ip link set {channel} mtu 72 up; docs/hil.md), or run in the "
+                "virtme-ng guest: tools/vng_run.sh -- ...")
+    return f"CAN bus {interface}:{channel}: {text}"
+
+
 # ---------------------------------------------------------------------------------------------------- the link
 @dataclass
 class Answer:
@@ -215,7 +241,10 @@ class CanLink:
             kw = dict(interface=interface, channel=channel, receive_own_messages=True)
             if interface == "socketcan":
                 kw.update(fd=fd, can_filters=filters)
-            bus = can.Bus(**kw)
+            try:
+                bus = can.Bus(**kw)
+            except (OSError, can.CanError) as e:
+                raise TransportError(bus_error(e, interface, channel)) from None
             _big_rcvbuf(bus)
         self.bus = bus
         self._raw_ok = interface == "socketcan" and fd
@@ -418,9 +447,9 @@ class CanLink:
 def _stats_us(x) -> dict:
     a = np.asarray([v for v in x if v is not None and math.isfinite(v)], dtype=float) * 1e6
     if a.size == 0:
-        return {"n": 0, "p50_us": None, "p99_us": None, "max_us": None}
+        return {"n": 0, "p50_us": None, "p99_us": None, "max_us": None, "min_us": None}
     return {"n": int(a.size), "p50_us": float(np.percentile(a, 50)), "p99_us": float(np.percentile(a, 99)),
-            "max_us": float(a.max()), "mean_us": float(a.mean())}
+            "max_us": float(a.max()), "mean_us": float(a.mean()), "min_us": float(a.min())}
 
 
 class CanTransport(Transport):
@@ -434,8 +463,13 @@ class CanTransport(Transport):
                  monitor_args=(), monitor_env: dict | None = None):
         if mode not in ("lockstep", "paced"):
             raise ValueError(f"mode must be lockstep or paced, got {mode!r}")
+        if wait_us is None and mode == "lockstep":
+            wait_us = LOCKSTEP_WAIT_US
         self.channel, self.interface, self.node = channel, interface, node
         self.spawn, self.monitor_exe, self.wait_us = spawn, monitor_exe, wait_us
+        # the bound on one wait for an answer: the monitor's wait bound (when known) plus timeout_s
+        if wait_us is not None:
+            timeout_s = timeout_s + wait_us * 1e-6
         self.mode, self.period_s, self.timeout_s, self.boot_timeout_s = mode, period_s, timeout_s, boot_timeout_s
         self.log, self.workdir, self._bus, self.monitor_args = log, workdir, bus, monitor_args
         self.monitor_env = monitor_env
@@ -453,7 +487,7 @@ class CanTransport(Transport):
         try:
             self.link = CanLink(self.channel, self.node, self.interface, bus=self._bus, log=self.log)
         except (OSError, can.CanError) as e:
-            raise TransportError(f"CAN bus {self.interface}:{self.channel}: {e}") from None
+            raise TransportError(bus_error(e, self.interface, self.channel)) from None
         if self.spawn:
             self.proc = MonitorProcess(self.channel, self.config, self.node, self.wait_us, self.monitor_exe,
                                        self.workdir, self.monitor_args, env=self.monitor_env)
@@ -522,23 +556,39 @@ class CanTransport(Transport):
         return self.link.fs.fill_record(a.status, a.tel, out_rec)
 
     # -------------------------------------------------------------------------------------------- figures
+    def timed_out_cycles(self) -> list[int]:
+        """Cycles the monitor closed before all their frames were in (Status TimedOut = 1)."""
+        L = self.link
+        out = []
+        for k in self.cycles:
+            a = L.answers.get(k & 0xFFFFFFFF)
+            if a is not None and a.status is not None and a.status["TimedOut"]:
+                out.append(k)
+        return out
+
     def timing(self) -> dict:
-        """Response time per cycle: Status k minus the last input frame (Tacho) of k, from frame timestamps."""
+        """Response time per complete cycle: Status k minus the last input frame (Tacho) of k, from the frames'
+        kernel timestamps. A timed-out cycle's Status answers inputs that were not all in, so it is left out
+        (its 'response' would be meaningless, even negative) and counted in ``timed_out``."""
         L = self.link
         tid, sid = L.fs.id["Tacho"], L.fs.id["Sync"]
         resp, cyc = [], []
+        timed_out = set(self.timed_out_cycles())
         for k in self.cycles:
             a = L.answers.get(k & 0xFFFFFFFF)
+            if a is None or a.t_status is None or k in timed_out:
+                continue
             t_in = L.own_ts.get((k & 0xFFFFFFFF, tid))
             t_sync = L.own_ts.get((k & 0xFFFFFFFF, sid))
-            if a is not None and a.t_status is not None and t_in is not None:
+            if t_in is not None:
                 resp.append(a.t_status - t_in)
-            if a is not None and a.t_status is not None and t_sync is not None:
+            if t_sync is not None:
                 cyc.append(a.t_status - t_sync)
-        # response: Status k - the last input frame of k (negative: the wait bound closed the cycle first);
-        # cycle: Status k - SYNC k
-        out = {"mode": self.mode, "cycles": len(self.cycles), "response": _stats_us(resp), "cycle": _stats_us(cyc),
-               "late_slots": self.late_slots}
+        # response: Status k - the last input frame of k; cycle: Status k - SYNC k; complete cycles only
+        out = {"mode": self.mode, "cycles": len(self.cycles), "timed_out": len(timed_out),
+               "timed_out_first": sorted(timed_out)[:20], "complete": len(self.cycles) - len(timed_out),
+               "response": _stats_us(resp), "cycle": _stats_us(cyc), "late_slots": self.late_slots,
+               "wait_us": self.wait_us if self.spawn else None, "spawned": self.spawn}
         if len(self.cycles) > 1:
             sid = L.fs.id["Sync"]
             ts = [L.own_ts.get((k & 0xFFFFFFFF, sid)) for k in self.cycles]
@@ -587,12 +637,13 @@ class CanTransport(Transport):
 
 
 # ---------------------------------------------------------------------------------------------------- in-process
-class InProcessCanMonitor:
-    """The monitor's CAN path (thmb_rx -> thmb_step -> thmb_tx, all C from libthmb.so) in a thread on a
-    python-can bus (``virtual`` for host tests): the daemon's logic without sockets or a kernel."""
+class CanPath:
+    """What thmb-monitor does with each frame, without a socket: its kernel filter, then thmb_rx -> thmb_step ->
+    thmb_note_cost -> thmb_tx_cycle, all C from libthmb.so, one call per frame (firmware/port/linux's on_frame and
+    do_cycle). ``frame()`` and ``expire()`` return the frames the monitor sends in answer, [(can_id, bytes)].
+    The step cost is noted as 0 ns (no wall clock here; CostLastNs/CostWorstNs are wall-clock signals)."""
 
-    def __init__(self, config: dict, channel: str = "thmb-virtual", node: int = 1, interface: str = "virtual",
-                 wait_s: float = 0.5):
+    def __init__(self, config: dict, node: int = 1):
         from . import _clib
         from . import firmware as fw
 
@@ -619,55 +670,105 @@ class InProcessCanMonitor:
             raise ImportError("thmb_rx_cycle_t / thmb_can_frame_t layout mismatch")
         if L.thmb_rx_init(self.rx, node) != 0 or L.thmb_tx_init(self.tx, node) != 0:
             raise TransportError("rx/tx init failed")
-        self.node, self.wait_s = node, wait_s
-        self.bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
+        self.node = node
         self.counters = (C.c_uint32 * 12)()
         self.frames = (CanFrame * 7)()
-        self._stop = threading.Event()
         self.cycles = 0
+        self.timed_out = 0
+        self.filtered = 0
+        self.last_reason = None
+
+    def accepts(self, can_id: int, extended: bool = False, remote: bool = False, error: bool = False) -> bool:
+        """thmb-monitor's kernel filter: SYNC 0x080 and the 11-bit data frames of this node (id & 0x7F == node)."""
+        ok = not (extended or remote or error) and (can_id == F.SYNC_ID or (can_id & F.NODE_MASK) == self.node)
+        if not ok:
+            self.filtered += 1
+        return ok
+
+    def _step(self) -> list:
+        st = self.mon.step_input(self.cyc.inp)
+        out = st.out
+        self.mon.note_cost(0, out)
+        d = self.mon.diag()
+        self.L.thmb_rx_get_counters(self.rx, self.counters)
+        n = C.c_uint32(0)
+        self.L.thmb_tx_cycle(self.tx, st.status, C.byref(out), C.byref(self.cyc), self.counters, C.byref(d),
+                             self.frames, C.byref(n))
+        self.cycles += 1
+        self.timed_out += 1 if self.cyc.timed_out else 0
+        return [(int(self.frames[i].id), bytes(self.frames[i].data[:self.frames[i].len])) for i in range(n.value)]
+
+    def frame(self, can_id: int, data: bytes) -> list:
+        """One received frame (already through accepts()); the answer frames of a cycle it closed."""
+        self.cyc.valid = False
+        self.last_reason = self.L.thmb_rx_frame(self.rx, int(can_id), bytes(data), len(data), C.byref(self.cyc))
+        return self._step() if self.cyc.valid else []
+
+    def opened_cycle(self, can_id: int) -> bool:
+        """The last frame was an accepted SYNC (it opened a cycle: the wait bound starts)."""
+        return self.last_reason == 0 and can_id == F.SYNC_ID
+
+    def is_open(self) -> bool:
+        return bool(self.L.thmb_rx_is_open(self.rx))
+
+    def expire(self) -> list:
+        """The wait bound of the open cycle has passed: close it (timed out) and answer it."""
+        self.cyc.valid = False
+        if self.L.thmb_rx_expire(self.rx, C.byref(self.cyc)):
+            return self._step()
+        return []
+
+    def heartbeat(self, state: int):
+        f = CanFrame()
+        if self.L.thmb_tx_heartbeat(self.tx, state, C.byref(f)) == 0:
+            return int(f.id), bytes(f.data[:f.len])
+        return None
+
+
+class InProcessCanMonitor:
+    """The monitor's CAN path (:class:`CanPath`: thmb_rx -> thmb_step -> thmb_tx, all C from libthmb.so) in a
+    thread on a python-can bus (``virtual`` for host tests): the daemon's logic without sockets or a kernel."""
+
+    def __init__(self, config: dict, channel: str = "thmb-virtual", node: int = 1, interface: str = "virtual",
+                 wait_s: float = 0.5):
+        self.path = CanPath(config, node)
+        self.node, self.wait_s = node, wait_s
+        self.bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
+        self._stop = threading.Event()
         self.thread = threading.Thread(target=self._run, name="thmb-can-monitor", daemon=True)
+
+    @property
+    def cycles(self) -> int:
+        return self.path.cycles
 
     def start(self):
         self._send_hb(F.HB_BOOTUP)
         self.thread.start()
         return self
 
-    def _send_hb(self, state: int) -> None:
-        f = CanFrame()
-        if self.L.thmb_tx_heartbeat(self.tx, state, C.byref(f)) == 0:
-            self.bus.send(can.Message(arbitration_id=f.id, data=bytes(f.data[:f.len]), is_fd=True,
-                                      is_extended_id=False))
+    def _send(self, frames) -> None:
+        for cid, data in frames:
+            self.bus.send(can.Message(arbitration_id=cid, data=data, is_fd=True, is_extended_id=False,
+                                      bitrate_switch=True))
 
-    def _step(self) -> None:
-        st = self.mon.step_input(self.cyc.inp)
-        out = st.out
-        d = self.mon.diag()
-        self.L.thmb_rx_get_counters(self.rx, self.counters)
-        n = C.c_uint32(0)
-        self.L.thmb_tx_cycle(self.tx, st.status, C.byref(out), C.byref(self.cyc), self.counters, C.byref(d),
-                             self.frames, C.byref(n))
-        for i in range(n.value):
-            f = self.frames[i]
-            self.bus.send(can.Message(arbitration_id=f.id, data=bytes(f.data[:f.len]), is_fd=True,
-                                      is_extended_id=False, bitrate_switch=True))
-        self.cycles += 1
+    def _send_hb(self, state: int) -> None:
+        f = self.path.heartbeat(state)
+        if f is not None:
+            self.bus.send(can.Message(arbitration_id=f[0], data=f[1], is_fd=True, is_extended_id=False))
 
     def _run(self) -> None:
         deadline = None
+        P = self.path
         while not self._stop.is_set():
             timeout = 0.05 if deadline is None else max(0.0, min(0.05, deadline - time.monotonic()))
             msg = self.bus.recv(timeout=timeout)
-            if msg is not None and not msg.is_error_frame:
-                data = bytes(msg.data)
-                r = self.L.thmb_rx_frame(self.rx, msg.arbitration_id | (0x80000000 if msg.is_extended_id else 0),
-                                         data, len(data), C.byref(self.cyc))
-                if self.cyc.valid:
-                    self._step()
-                if r == 0 and msg.arbitration_id == F.SYNC_ID:
+            if msg is not None and P.accepts(msg.arbitration_id, msg.is_extended_id, msg.is_remote_frame,
+                                             msg.is_error_frame):
+                self._send(P.frame(msg.arbitration_id, bytes(msg.data)))
+                if P.opened_cycle(msg.arbitration_id):
                     deadline = time.monotonic() + self.wait_s
-            if deadline is not None and time.monotonic() >= deadline and self.L.thmb_rx_is_open(self.rx):
-                if self.L.thmb_rx_expire(self.rx, C.byref(self.cyc)):
-                    self._step()
+            if deadline is not None and time.monotonic() >= deadline and P.is_open():
+                self._send(P.expire())
                 deadline = None
 
     def stop(self) -> None:

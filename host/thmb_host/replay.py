@@ -14,6 +14,16 @@ cycle, so cycles close in the same order as in the original run. Then
    it is simulated again with a transport that checks that every monitor input equals the input frames of
    the log and returns the replayed monitor's answer, and the new report is compared with the recorded one
    (ignoring wall-clock fields: summary.wall_s/cycles_per_s/realtime_factor, tool.transport, diag).
+
+Over a socket (:func:`replay`) the fresh thmb-monitor runs with the lock-step wait bound LOCKSTEP_WAIT_US (5 s)
+unless told otherwise, so a cycle of a clean lock-step log closes when its frames are in, as in the recording;
+at a recorded Status of a cycle that timed out in the recording the replay waits out that bound.
+
+Without a bus (:func:`replay_in_process`, ``thmb-harness replay --in-process``) the same frames go, in the same
+order, through thmb-monitor's kernel filter and its C receive, step and transmit path (can_transport.CanPath:
+thmb_rx, thmb_step, thmb_tx of libthmb.so) in this process; a cycle still open at its recorded Status is closed
+there as the wait bound closed it in the recording (thmb_rx_expire). No kernel, no timing: a log recorded on a
+real robot is analysed on any machine, deterministically.
 """
 from __future__ import annotations
 
@@ -21,14 +31,12 @@ import json
 import math
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
-
 import can
 import numpy as np
 
 from . import frames as F
-from .can_transport import Answer, CanLink, MonitorProcess
-from .transport import Transport, TransportError
+from .can_transport import LOCKSTEP_WAIT_US, Answer, CanLink, CanPath, MonitorProcess
+from .transport import OUTPUT_DTYPE, Transport, TransportError
 
 NJ = 3
 #: Signals that are wall-clock measurements (or E2E bytes), not monitor outputs.
@@ -131,11 +139,37 @@ def _diff(a: dict | None, b: dict | None, what: str, out: list, limit: int = 50)
             out.append(f"{what}.{k}: recorded {v!r}, replayed {w!r}")
 
 
+def compare(rec: Recording, link: CanLink) -> list:
+    """Differences between the recorded answers and the replayed ones (Status, Telemetry, EMCY)."""
+    mism = []
+    for cyc, a in sorted(rec.answers.items()):
+        b = link.answers.get(cyc, Answer(cyc))
+        _diff(a.status, b.status, f"cycle {cyc} Status", mism)
+        for j in range(len(F.TELEMETRY)):
+            _diff(a.tel[j], b.tel[j], f"cycle {cyc} {F.TELEMETRY[j]}", mism)
+    extra = sorted(set(link.answers) - set(rec.answers))
+    if extra:
+        mism.append(f"replay answered cycles the recording did not: {extra[:10]}")
+    if len(rec.emcys) != len(link.emcys):
+        mism.append(f"EMCY: {len(rec.emcys)} recorded, {len(link.emcys)} replayed")
+    for i, (a, b) in enumerate(zip(rec.emcys, link.emcys)):
+        _diff(a, {k: v for k, v in b.items() if k not in ("t", "index")}, f"EMCY {i}", mism)
+    return mism
+
+
+def _timed_out_in_recording(m) -> bool:
+    return len(m.data) >= 8 and bool(m.data[7] & 0x80)        # Status.TimedOut: bit 63
+
+
 def replay(log, config: dict | None, channel: str = "vcan0", interface: str = "socketcan", node: int = 1,
            spawn: bool = True, monitor_exe=None, wait_us: int | None = None, timeout_s: float = 5.0,
            workdir=None, out_log=None, bus=None, env: dict | None = None) -> ReplayResult:
-    """Replays ``log`` against a fresh monitor (spawned with ``config`` unless spawn=False)."""
+    """Replays ``log`` against a fresh monitor (spawned with ``config`` unless spawn=False). The spawned monitor's
+    wait bound is ``wait_us`` (default LOCKSTEP_WAIT_US); each wait for a recorded Status is bounded by
+    timeout_s, plus the wait bound where the recording says that cycle timed out."""
     rec = read_log(log, node)
+    if spawn and wait_us is None:
+        wait_us = LOCKSTEP_WAIT_US
     link = CanLink(channel, node, interface, bus=bus, log=out_log)
     proc = None
     try:
@@ -161,23 +195,12 @@ def replay(log, config: dict | None, channel: str = "vcan0", interface: str = "s
                     pass
             elif m.arbitration_id == status_id and len(m.data) >= 6:
                 cyc = int.from_bytes(bytes(m.data[2:6]), "little")
-                if link.wait_answer(cyc, timeout_s) is None:
+                bound = timeout_s + (wait_us * 1e-6 if wait_us and _timed_out_in_recording(m) else 0.0)
+                if link.wait_answer(cyc, bound) is None:
                     timed_out.append(cyc)
         link.drain(0.05, 2.0)
         wall = time.monotonic() - t0
-        mism = []
-        for cyc, a in sorted(rec.answers.items()):
-            b = link.answers.get(cyc, Answer(cyc))
-            _diff(a.status, b.status, f"cycle {cyc} Status", mism)
-            for j in range(NJ):
-                _diff(a.tel[j], b.tel[j], f"cycle {cyc} {F.TELEMETRY[j]}", mism)
-        extra = sorted(set(link.answers) - set(rec.answers))
-        if extra:
-            mism.append(f"replay answered cycles the recording did not: {extra[:10]}")
-        if len(rec.emcys) != len(link.emcys):
-            mism.append(f"EMCY: {len(rec.emcys)} recorded, {len(link.emcys)} replayed")
-        for i, (a, b) in enumerate(zip(rec.emcys, link.emcys)):
-            _diff(a, {k: v for k, v in b.items() if k not in ("t", "index")}, f"EMCY {i}", mism)
+        mism = compare(rec, link)
     finally:
         summary = {}
         if proc is not None:
@@ -185,6 +208,71 @@ def replay(log, config: dict | None, channel: str = "vcan0", interface: str = "s
             summary = proc.summary
         link.close()
     return ReplayResult(rec, link, sent, timed_out, mism, summary, wall)
+
+
+class _NoBus:
+    """CanLink's bus when there is none (in-process replay): nothing is ever received."""
+
+    def recv(self, timeout=None):
+        return None
+
+    def shutdown(self):
+        pass
+
+
+def replay_in_process(log, config: dict, node: int = 1, out_log=None) -> ReplayResult:
+    """Replays ``log`` through thmb-monitor's receive, step and transmit path in this process (CanPath), no bus.
+    Frames go in the recorded order; a cycle still open at its recorded Status is closed by the wait bound there
+    (the recording says the monitor closed it then)."""
+    rec = read_log(log, node)
+    link = CanLink("in-process", node, bus=_NoBus(), log=out_log)
+    path = CanPath(config, node)
+    mon = {link.fs.id[n] for n in F.MONITOR_FRAMES}
+    status_id = link.fs.id["Status"]
+    timed_out, sent = [], 0
+    t0 = time.monotonic()
+
+    def answer(frames, ts):
+        for cid, data in frames:
+            link._handle(can.Message(arbitration_id=cid, data=data, is_fd=True, bitrate_switch=True,
+                                     is_extended_id=False, timestamp=ts))
+
+    try:
+        for m in rec.msgs:
+            if is_harness(m, rec, mon):
+                msg = can.Message(arbitration_id=m.arbitration_id, data=bytes(m.data), is_fd=m.is_fd,
+                                  bitrate_switch=m.bitrate_switch, is_extended_id=m.is_extended_id,
+                                  is_error_frame=m.is_error_frame, is_remote_frame=m.is_remote_frame,
+                                  timestamp=m.timestamp, dlc=m.dlc)
+                link.note_own(msg.arbitration_id, bytes(msg.data))
+                link._handle(msg)                      # logged as ours (T), timestamp kept
+                sent += 1
+                if path.accepts(m.arbitration_id, m.is_extended_id, m.is_remote_frame, m.is_error_frame):
+                    answer(path.frame(m.arbitration_id, bytes(m.data)), m.timestamp)
+            elif m.arbitration_id == status_id and len(m.data) >= 6:
+                cyc = int.from_bytes(bytes(m.data[2:6]), "little")
+                a = link.answers.get(cyc)
+                if (a is None or a.status is None) and path.is_open():
+                    answer(path.expire(), m.timestamp)
+                if link.answers.get(cyc) is None:
+                    timed_out.append(cyc)
+        mism = compare(rec, link)
+    finally:
+        link.close()
+    summary = {"cycles": path.cycles, "timed_out": path.timed_out, "filtered": path.filtered}
+    return ReplayResult(rec, link, sent, timed_out, mism, summary, time.monotonic() - t0)
+
+
+def answers_coverage(link: CanLink) -> dict:
+    """report.coverage() of the monitor's answers on a link (complete answers, in cycle order)."""
+    from .report import coverage
+
+    done = [a for _, a in sorted(link.answers.items()) if a.complete()]
+    out = np.zeros(len(done), dtype=OUTPUT_DTYPE)
+    status = np.zeros(len(done), dtype=np.int32)
+    for i, a in enumerate(done):
+        status[i] = link.fs.fill_record(a.status, a.tel, out[i])
+    return coverage(out, status)
 
 
 # ---------------------------------------------------------------------------------------------------- report

@@ -7,8 +7,10 @@ The joint-1 encoder failure at 1.3 s (paper Fig. 2): every cycle's monitor input
   report built from the bus answers equals the in-process report: test_reports.py checks it on the host);
 * the failure is flagged in the Status frame of the first faulty cycle (1301), the EMCY follows;
 * detection latency in cycles (asserted: 0) and in microseconds from kernel timestamps (reported);
-* the recorded candump log, replayed against a fresh monitor, reproduces every answer;
-* a paced (1 kHz) run gives the timing figures (reported, not asserted: TCG inflates them about 10x).
+* the lock-step run and the replay use the defaults (the lock-step wait bound): no cycle times out;
+* the recorded candump log, replayed against a fresh monitor with the defaults, reproduces every answer;
+* a paced (1 kHz) run gives the timing figures (reported, not asserted: TCG inflates them about 10x); its
+  response times are taken over the complete cycles only, the timed-out ones are counted.
 
 (The plant simulation itself does not run here: with substitution off the monitor's inputs do not depend on its
 outputs, and under TCG the Pinocchio plant and its import cost minutes. test/py/test_frames.py runs the full
@@ -22,7 +24,7 @@ import can
 import numpy as np
 import pytest
 
-from thmb_host.can_transport import CanTransport
+from thmb_host.can_transport import LOCKSTEP_WAIT_US, CanTransport
 from thmb_host.replay import replay
 from thmb_host.transport import OUTPUT_DTYPE
 
@@ -57,8 +59,9 @@ def paper_run(vcan, monitor_exe, hil_out):
     ref = reference("paper-encoder-fault", hil_out)
     out = hil_out / "paper"
     out.mkdir(parents=True, exist_ok=True)
-    tp = CanTransport(vcan, monitor_exe=monitor_exe, monitor_env=monitor_env(), wait_us=5000000,
+    tp = CanTransport(vcan, monitor_exe=monitor_exe, monitor_env=monitor_env(),
                       log=[str(out / "can.log"), str(out / "can.blf")], workdir=out / "monitor")
+    assert tp.wait_us == LOCKSTEP_WAIT_US                 # the lock-step default
     outs, status = drive(tp, ref)
     np.save(out / "outputs.npy", outs)
     lat = tp.detection_latency(1301, 1, "encoder")
@@ -80,6 +83,9 @@ def test_answers_equal_in_process(paper_run):
     assert all(ms[r] == 0 for r in ("unknown_id", "length", "crc", "repeated", "sequence", "nonfinite", "range",
                                     "late", "early", "duplicate", "missing", "timed_out", "kernel_drops"))
     assert tp.link.e2e_errors == {} and tp.link.orphan_telemetry == 0
+    t = tp.timing()
+    assert t["timed_out"] == 0 and t["complete"] == 2000 and t["response"]["n"] == 2000
+    assert t["response"]["min_us"] > 0                    # a complete cycle's Status follows its last frame
 
 
 def test_flagged_in_status_of_first_faulty_cycle_then_emcy(paper_run):
@@ -114,8 +120,8 @@ def test_detection_latency(paper_run):
 def test_replay_reproduces_the_answers(paper_run, monitor_exe, hil_out, vcan):
     ref, outs, status, tp, out = paper_run
     d = hil_out / "paper-replay"
-    rr = replay(out / "can.log", ref["config"], channel=vcan, monitor_exe=monitor_exe, wait_us=5000000, workdir=d,
-                out_log=str(d / "replay.log"), env=monitor_env())
+    rr = replay(out / "can.log", ref["config"], channel=vcan, monitor_exe=monitor_exe, workdir=d,
+                out_log=str(d / "replay.log"), env=monitor_env())          # the defaults
     assert rr.waits_timed_out == [] and rr.mismatches == [], rr.mismatches[:10]
     assert len(rr.link.answers) == 2000 and len(rr.link.emcys) == 1
     print(f"\nreplay: {rr.frames_sent} frames in {rr.wall_s:.1f} s, every answer reproduced")
@@ -132,10 +138,13 @@ def test_paced_1khz_timing(vcan, monitor_exe, hil_out):
     t = tp.timing()
     t["monitor_summary"] = tp.monitor_summary
     (out / "timing.json").write_text(json.dumps(t, indent=2) + "\n")
-    assert t["cycles"] == n and t["response"]["n"] == n
+    assert tp.wait_us is None                             # paced: the monitor's real-time wait bound
+    assert t["cycles"] == n and t["timed_out"] == tp.monitor_summary.get("timed_out")
+    assert t["response"]["n"] == t["complete"] == n - t["timed_out"]
+    assert t["response"]["n"] == 0 or t["response"]["min_us"] > 0
     if tp.monitor_summary.get("timed_out", 0) == 0:      # no frame arrived after the 800 us wait bound
         assert first_difference(outs, ref["outputs"][:n]) is None
     r, p = t["response"], t.get("sync_period", {})
     print(f"\npaced 1 kHz over vcan: response p50 {r['p50_us']:.0f} us, p99 {r['p99_us']:.0f} us, "
           f"max {r['max_us']:.0f} us; SYNC period p50 {p.get('p50_us', 0):.0f} us, p99 {p.get('p99_us', 0):.0f} us; "
-          f"late slots {t['late_slots']} of {t['cycles']}; monitor timed out {tp.monitor_summary.get('timed_out')}")
+          f"late slots {t['late_slots']} of {t['cycles']}; timed out {t['timed_out']} (excluded from the response)")

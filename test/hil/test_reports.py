@@ -11,7 +11,7 @@ import json
 
 import pytest
 
-from thmb_host.replay import read_log, reproduce_report
+from thmb_host.replay import read_log, replay_in_process, reproduce_report
 from thmb_host.report import write_report
 
 pytestmark = pytest.mark.post
@@ -42,3 +42,17 @@ def test_report_from_the_bus_equals_in_process(hil_out, log):
     f = rep["faults"][0]
     assert (f["detected_cycle"], f["latency_cycles"], f["isolated_sensor"]) == (1301, 0, "encoder")
     assert rep["tool"]["transport"] == "can" and rep["summary"]["false_alarm_count"] == 0
+
+
+def test_in_process_replay_of_the_bus_log_reproduces_it(hil_out):
+    """`replay --in-process`: the log recorded over the guest's vcan0, through the C receive/step/transmit path in
+    this process (no kernel CAN here): every answer and the report reproduced."""
+    path = hil_out / "paper" / "can.log"
+    if not path.exists():
+        pytest.fail(f"{path} missing: the bus tests did not run")
+    ref = json.loads((hil_out / "ref" / "paper-encoder-fault" / "report.json").read_text())
+    rr = replay_in_process(path, ref["monitor_config"], out_log=str(hil_out / "paper" / "replay-in-process.log"))
+    assert rr.ok, (rr.waits_timed_out[:5], rr.mismatches[:10])
+    assert len(rr.link.answers) == 2000 and len(rr.link.emcys) == 1
+    rep, diffs, inp = reproduce_report(rr, ref)
+    assert inp == [] and diffs == [], (inp[:5], diffs[:10])
