@@ -3,7 +3,9 @@
 #   make demo        the paper's two scenarios, BOX vs PAPER_L2 vs FIXED: one-screen summary, reports + plots in $(OUT)/
 #   make test-py     every pytest file under test/py (all areas but test_frames.py, which test-can runs), against $(LIBTHMB_SO)
 #   make bench-sim   simulated cycles per second in-process (not a timed test)
-#   make sim         the C++ closed-loop speed path $(SIM_SO) (Pinocchio headers from the venv; ~80 s to compile)
+#   make sim         the C++ closed-loop speed path $(SIM_SO) (Pinocchio headers from the venv; ~80 s to compile;
+#                    tools/setup.sh builds it, so every simulating command uses it)
+#   make bench-campaign  campaign throughput: runs/s per core on the local pool and on Dask against one core
 #   make check-long  adds check-long-testbed: the full-length closed-loop proofs (long runs, all vertices)
 #
 # Python always runs with THMB_LIB=$(abspath $(LIBTHMB_SO)); the simulator library is found next to it.
@@ -18,20 +20,23 @@ CXXFLAGS_SIM = -std=c++17 -O3 -fPIC -shared -Wall -Wextra $(SIM_DEFS) -isystem $
 PYENV = THMB_LIB=$(abspath $(LIBTHMB_SO)) THMB_SIMLIB=$(abspath $(SIM_SO))
 PYTEST_ARGS ?=
 
-.PHONY: sim demo test-py bench-sim check-long-testbed
+.PHONY: sim demo test-py bench-sim bench-campaign check-long-testbed print-sim-so
 TEST_TARGETS += test-py
 LONG_TARGETS += check-long-testbed
 
 sim: $(SIM_SO)
+
+print-sim-so:
+	@echo $(SIM_SO)
 
 $(SIM_SO): host/thmb_host/_simcore.cpp | $(SETUP_STAMP)
 	@mkdir -p $(dir $@)
 	@echo "c++ $< -> $@ (Pinocchio C++, about 80 s)"
 	$(CXX) $(CXXFLAGS_SIM) $< -o $@
 
-# demo does not wait for the C++ plant (a cold compile takes ~80 s): it uses it when built, else Pinocchio's
-# Python bindings (same trajectory to 1e-12 rad, test_sim_plant.py), about 2 s more for the two runs.
-demo: $(SETUP_STAMP) lib
+# demo runs on the C++ plant: the set-up builds it (and this rule rebuilds it after a `make clean`); the report
+# and the summary name the plant that ran.
+demo: $(SETUP_STAMP) lib sim
 	@$(PYENV) $(PY) -m thmb_host.cli demo --out $(OUT)
 
 # test/py/test_frames.py (the C/Python frame byte equality) is run by test-can, with the codec it checks.
@@ -40,6 +45,10 @@ test-py: $(SETUP_STAMP) lib sim
 
 bench-sim: $(SETUP_STAMP) lib sim
 	@$(PYENV) $(PY) -m thmb_host.cli bench
+
+BENCH_CAMPAIGN_ARGS ?=
+bench-campaign: $(SETUP_STAMP) lib sim
+	@$(PYENV) $(PY) -m thmb_host.cli bench-campaign $(BENCH_CAMPAIGN_ARGS)
 
 check-long-testbed: $(SETUP_STAMP) lib sim
 	@$(PYENV) THMB_LONG=1 $(PY) -m pytest -q test/py/test_closed_loop_proofs.py $(PYTEST_ARGS)

@@ -4,6 +4,8 @@
 #   1. Debian packages (apt-get, as root): installs only the missing ones.
 #   2. A project-local virtual environment ./.venv from the pinned requirements.txt,
 #      with the host harness (host/) installed in editable mode.
+#   3. The C++ Pinocchio plant build/host/libthmbsim.so (`make sim`, about 80 s once; make skips it when it is
+#      up to date), which every simulating command then uses (25x faster than the Python plant).
 #
 # Prints what it does, skips what is already there, and fails with a clear message when a
 # package is missing and it is not root. Re-running it is cheap (a few dpkg queries).
@@ -48,15 +50,23 @@ stamp=.venv/.thmb-setup
 want=$(cat requirements.txt host/pyproject.toml | sha256sum | cut -d' ' -f1)
 if [[ -f $stamp && $(cat "$stamp") == "$want" ]]; then
   echo "setup: .venv up to date"
-  exit 0
+else
+  if [[ ! -x .venv/bin/python ]]; then
+    echo "setup: creating .venv ($($PY --version))"
+    "$PY" -m venv .venv
+  fi
+  echo "setup: pip install -r requirements.txt"
+  .venv/bin/pip install -q --disable-pip-version-check -r requirements.txt
+  echo "setup: pip install -e host/"
+  .venv/bin/pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e host/ >/dev/null 2>&1
+  echo "$want" > "$stamp"
 fi
-if [[ ! -x .venv/bin/python ]]; then
-  echo "setup: creating .venv ($($PY --version))"
-  "$PY" -m venv .venv
+# The fast plant (needs the venv's Pinocchio headers, hence after step 2). The stamp is written by now, so the
+# sub-make does not run this script again.
+if "${MAKE:-make}" --no-print-directory -q sim 2>/dev/null; then
+  echo "setup: C++ plant up to date ($(${MAKE:-make} --no-print-directory -s print-sim-so))"
+else
+  echo "setup: building the C++ plant (make sim, about 80 s)"
+  "${MAKE:-make}" --no-print-directory sim
 fi
-echo "setup: pip install -r requirements.txt"
-.venv/bin/pip install -q --disable-pip-version-check -r requirements.txt
-echo "setup: pip install -e host/"
-.venv/bin/pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e host/ >/dev/null 2>&1
-echo "$want" > "$stamp"
 echo "setup: done"

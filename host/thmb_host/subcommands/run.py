@@ -31,6 +31,10 @@ def summary_lines(rep: dict) -> list[str]:
              f"{s['cycles']} cycles, false alarms {s['false_alarm_count']} ({rate}), "
              f"false detections {s['false_detection_count']}, "
              f"max |e| {max(s['tracking_error_max']):.3g} rad, {s['realtime_factor']:.1f}x real time"]
+    if rep["tool"]["plant_backend"] == "python":
+        from ..plant import simlib_path
+
+        lines.append(f"  plant: Pinocchio's Python bindings (the C++ plant {simlib_path()} is not built: `make sim`)")
     for f in rep["faults"]:
         lines.append(f"  fault j{f['joint']} {f['sensor']} {f['kind']} onset {fmt_cycle(f['onset_cycle'], dt)}: "
                      f"detected {fmt_cycle(f['detected_cycle'], dt)}, latency {f['latency_cycles']} cycles, "
