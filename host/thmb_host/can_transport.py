@@ -671,8 +671,8 @@ class CanPath:
         if L.thmb_rx_init(self.rx, node) != 0 or L.thmb_tx_init(self.tx, node) != 0:
             raise TransportError("rx/tx init failed")
         self.node = node
-        self.counters = (C.c_uint32 * 12)()
-        self.frames = (CanFrame * 7)()
+        self.counters = (C.c_uint32 * len(F.REASONS))()
+        self.frames = (CanFrame * (1 + 2 * len(F.TELEMETRY)))()    # THMB_TX_MAX_FRAMES: Status + NJ EMCY + NJ Telemetry
         self.cycles = 0
         self.timed_out = 0
         self.filtered = 0

@@ -167,6 +167,27 @@ def _grid(n: int, cols: int = 4):
     return (n + cols - 1) // cols, cols
 
 
+def _finish(plt, fig, axs, used: int, title: str, path: Path, written: list) -> None:
+    """Blanks the unused panels, titles, saves and closes a campaign figure."""
+    for ax in list(axs.flat)[used:]:
+        ax.axis("off")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    written.append(path.name)
+
+
+def _grouped_bars(ax, series: list, xlabels: list, ylabel: str, title: str) -> None:
+    """One bar group per x label, one bar per (mode, values) series."""
+    w = 0.8 / max(1, len(series))
+    for i, (m, vals) in enumerate(series):
+        ax.bar(np.arange(len(vals)) + (i - (len(series) - 1) / 2) * w, vals, w, label=m, color=MODE_COLORS.get(m))
+    ax.set_xticks(np.arange(len(xlabels)), xlabels, fontsize=8)
+    ax.set_ylabel(ylabel, fontsize=8)
+    ax.set_title(title, fontsize=9)
+
+
 def campaign_plots(summary: dict, results: list[dict], out_dir) -> list[str]:
     """The summary plots of a campaign (thmb-harness campaign, campaign-plot DIR): ``latency_by_fault.png``
     (detection latency histogram per fault kind and sensor, one colour per mode), ``mdd.png`` (minimum detectable
@@ -201,14 +222,8 @@ def campaign_plots(summary: dict, results: list[dict], out_dir) -> list[str]:
             ax.set_ylabel("faults", fontsize=8)
             ax.tick_params(labelsize=7)
             ax.legend(fontsize=6)
-        for ax in list(axs.flat)[len(keys):]:
-            ax.axis("off")
-        fig.suptitle("detection latency per fault kind (detected faults; latency 0 = first faulty sample)",
-                     fontsize=10)
-        fig.tight_layout()
-        fig.savefig(out / "latency_by_fault.png", dpi=110)
-        plt.close(fig)
-        written.append("latency_by_fault.png")
+        _finish(plt, fig, axs, len(keys), "detection latency per fault kind (detected faults; latency 0 = first "
+                "faulty sample)", out / "latency_by_fault.png", written)
 
     # minimum detectable size per joint and sensor
     mdd = [x for x in (summary.get("mdd") or []) if x.get("mdd") is not None]
@@ -217,27 +232,15 @@ def campaign_plots(summary: dict, results: list[dict], out_dir) -> list[str]:
         joints = sorted({x["joint"] for x in mdd})
         nr, nc = _grid(len(keys), 2)
         fig, axs = plt.subplots(nr, nc, figsize=(4.6 * nc, 2.9 * nr), squeeze=False)
-        w = 0.8 / max(1, len(modes))
         for ax, (kind, sensor) in zip(axs.flat, keys):
-            for i, m in enumerate(modes):
-                vals = [next((x["mdd"] for x in mdd if (x["kind"], x["sensor"], x["joint"], x["mode"]) ==
-                              (kind, sensor, j, m)), np.nan) for j in joints]
-                ax.bar(np.arange(len(joints)) + (i - (len(modes) - 1) / 2) * w, vals, w, label=m,
-                       color=MODE_COLORS.get(m))
+            series = [(m, [next((x["mdd"] for x in mdd if (x["kind"], x["sensor"], x["joint"], x["mode"]) ==
+                                 (kind, sensor, j, m)), np.nan) for j in joints]) for m in modes]
             unit = ("rad" if sensor == "encoder" else "rad/s") + ("/s" if kind == "drift" else "")
+            _grouped_bars(ax, series, [f"joint {j}" for j in joints], f"[{unit}]", f"{sensor} {kind}")
             ax.set_yscale("log")
-            ax.set_xticks(np.arange(len(joints)), [f"joint {j}" for j in joints], fontsize=8)
-            ax.set_ylabel(f"[{unit}]", fontsize=8)
-            ax.set_title(f"{sensor} {kind}", fontsize=9)
             ax.legend(fontsize=7)
-        for ax in list(axs.flat)[len(keys):]:
-            ax.axis("off")
-        fig.suptitle("minimum detectable fault size (bisection: detected and isolated within the window)",
-                     fontsize=10)
-        fig.tight_layout()
-        fig.savefig(out / "mdd.png", dpi=110)
-        plt.close(fig)
-        written.append("mdd.png")
+        _finish(plt, fig, axs, len(keys), "minimum detectable fault size (bisection: detected and isolated within "
+                "the window)", out / "mdd.png", written)
 
     # worst residual / bound per joint over the fault-free runs
     pm = summary["per_mode"]
@@ -246,21 +249,12 @@ def campaign_plots(summary: dict, results: list[dict], out_dir) -> list[str]:
     if have:
         sensors = ("encoder", "tacho")
         fig, axs = plt.subplots(1, len(sensors), figsize=(9.5, 3.2), squeeze=False)
-        w = 0.8 / max(1, len(have))
         for ax, sensor in zip(axs.flat, sensors):
-            nj = max(len(pm[m]["worst_ratio_per_joint"][sensor]) for m in have)
-            for i, m in enumerate(have):
-                vals = [np.nan if v is None else v for v in pm[m]["worst_ratio_per_joint"][sensor]]
-                ax.bar(np.arange(len(vals)) + (i - (len(have) - 1) / 2) * w, vals, w, label=m,
-                       color=MODE_COLORS.get(m))
+            series = [(m, [np.nan if v is None else v for v in pm[m]["worst_ratio_per_joint"][sensor]]) for m in have]
+            nj = max(len(v) for _, v in series)
+            _grouped_bars(ax, series, [f"joint {j + 1}" for j in range(nj)], "max |residual| / bound", sensor)
             ax.axhline(1.0, color="tab:red", lw=0.9, ls="--", label="bound (alarm above)")
-            ax.set_xticks(np.arange(nj), [f"joint {j + 1}" for j in range(nj)], fontsize=8)
-            ax.set_ylabel("max |residual| / bound", fontsize=8)
-            ax.set_title(sensor, fontsize=9)
             ax.legend(fontsize=7)
-        fig.suptitle("worst residual/bound ratio per joint, fault-free runs (checked samples only)", fontsize=10)
-        fig.tight_layout()
-        fig.savefig(out / "worst_ratio.png", dpi=110)
-        plt.close(fig)
-        written.append("worst_ratio.png")
+        _finish(plt, fig, axs, len(sensors), "worst residual/bound ratio per joint, fault-free runs (checked "
+                "samples only)", out / "worst_ratio.png", written)
     return written

@@ -138,7 +138,7 @@ def test_paced_1khz_timing(vcan, monitor_exe, hil_out):
     t = tp.timing()
     t["monitor_summary"] = tp.monitor_summary
     (out / "timing.json").write_text(json.dumps(t, indent=2) + "\n")
-    assert tp.wait_us is None                             # paced: the monitor's real-time wait bound
+    assert tp.wait_us == 800                              # paced: a real-time wait bound, passed on
     assert t["cycles"] == n and t["timed_out"] == tp.monitor_summary.get("timed_out")
     assert t["response"]["n"] == t["complete"] == n - t["timed_out"]
     assert t["response"]["n"] == 0 or t["response"]["min_us"] > 0

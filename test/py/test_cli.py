@@ -9,7 +9,7 @@ import pytest
 
 from thmb_host.cli import build_parser, main
 
-SUBCOMMANDS = ("run", "campaign", "plot", "demo", "bench")
+SUBCOMMANDS = ("run", "campaign", "campaign-plot", "plot", "demo", "bench", "bench-campaign", "replay", "hil-run")
 
 
 def call(argv, capsys):
