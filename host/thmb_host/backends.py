@@ -133,6 +133,11 @@ class LocalPool:
         return [i for b in todo for i, _ in b]
 
 
+#: Dask settings for campaign workers: no statistical profiler, no GIL sampling, a slower system monitor
+QUIET_WORKERS = {"distributed.worker.profile.enabled": False, "distributed.admin.system-monitor.gil.enabled": False,
+                 "distributed.admin.system-monitor.interval": "2s"}
+
+
 class DaskBackend:
     """A Dask distributed cluster: ``scheduler`` address, or a LocalCluster of ``workers`` processes."""
 
@@ -156,10 +161,15 @@ class DaskBackend:
         import logging
 
         try:
+            import dask
             from distributed import Client, LocalCluster
         except ImportError as e:           # pragma: no cover - pinned in requirements.txt
             raise RuntimeError(f"--backend dask needs dask.distributed ({e})") from None
         logging.getLogger("distributed").setLevel(logging.ERROR)
+        # the workers' sampling profiler (every 10 ms) and GIL monitor (1 ms) cost CPU that the runs need; a
+        # LocalCluster's nannies hand this configuration to their workers (workers of a cluster of your own take
+        # it from their own dask configuration: docs/campaigns.md)
+        dask.config.set(QUIET_WORKERS)
         if self.scheduler:
             self.client = Client(self.scheduler, timeout="30s")
         else:

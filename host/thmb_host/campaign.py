@@ -414,6 +414,10 @@ def summarize(results: list[dict], modes, mdd: list[dict] | None = None, min_che
         }
         pm = {
             "runs": len(ran), "runs_checked_too_little": len(short),
+            "samples_checked": sum(r["modes"][m]["checked_all"] for r in ran),
+            "samples": sum(r["modes"][m]["samples"] for r in ran),
+            "samples_unchecked_unexpected": sum(r["modes"][m]["unchecked_unexpected"] for r in ran),
+            "runs_with_unexpected_unchecked": sum(1 for r in ran if r["modes"][m]["unchecked_unexpected"]),
             "failed_runs": [r["name"] for r in short[:20]],
             "fault_free_runs": len(ff), "false_alarm_count_fault_free": ff_fa, "checked_samples_fault_free": ff_chk,
             "false_alarm_rate_fault_free": ff_fa / ff_chk if ff_chk else None,
@@ -473,7 +477,9 @@ def table(summary: dict) -> str:
     cl = round(summary.get("confidence", st.CONFIDENCE) * 100)
     tg = summary.get("targets", TARGETS)
     rows = [
+        ("sensor samples checked (all runs)", "samples_checked", "n"),
         ("runs that checked too little (failed)", "runs_checked_too_little", "g"),
+        ("checked samples, fault-free runs", "checked_samples_fault_free", "n"),
         ("fault-free runs", "fault_free_runs", "g"),
         ("false alarms (fault-free, count)", "false_alarm_count_fault_free", "g"),
         ("false alarms per cycle (all joints)", "false_alarms_per_cycle_fault_free", "e"),
@@ -661,7 +667,8 @@ class Campaign:
             chunk_runs: int | None = None, chunk_s: float = 5.0, plots: bool = True) -> dict:
         """Runs the campaign (the tasks not yet stored in out_dir, with ``resume``) on ``backend`` (default: the
         local pool of ``jobs`` processes); returns {summary, results, meta, info}. With out_dir, finished tasks go
-        to Parquet chunks as they finish (at least every chunk_runs tasks or chunk_s seconds) and the outputs
+        to Parquet chunks as they finish (every chunk_runs tasks, default tasks/50 within 10..1000, or chunk_s
+        seconds, whichever comes first) and the outputs
         are written at the end. Raises CampaignIncomplete when tasks could not be run (the rest is stored)."""
         from .backends import LocalPool
         from .campaign_store import Store
@@ -693,7 +700,7 @@ class Campaign:
         bar = _bar(len(tasks), "campaign", progress, initial=len(texts))
         buf = []
         last = [time.monotonic()]
-        every = chunk_runs or max(1, min(1000, len(tasks) // 50))
+        every = chunk_runs or max(10, min(1000, len(tasks) // 50))
 
         def flush():
             if store is not None and buf:

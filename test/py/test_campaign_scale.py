@@ -186,6 +186,8 @@ def test_a_run_that_checked_too_little_is_a_failed_run(tmp_path, capsys):
     box = js["per_mode"]["box"]
     assert box["runs_checked_too_little"] == 2 and box["fault_free_runs"] == 0
     assert box["statistics"]["false_alarm_per_run"]["trials"] == 0 and box["false_alarm_rate_fault_free"] is None
-    assert "checked less than --min-checked" in cap.err
+    assert "checked less than --min-checked" in cap.err and "unchecked for another reason than an isolation" in cap.err
+    assert box["samples_checked"] < 0.9 * box["samples"] and box["runs_with_unexpected_unchecked"] == 2
+    assert "sensor samples checked (all runs)" in cap.out
     rows = (tmp_path / "c" / "runs.csv").read_text().splitlines()
     assert all(r.split(",")[12] == "True" for r in rows[1:])

@@ -56,7 +56,7 @@ def add_subparser(sub):
                    "cores); --backend local: the same as --jobs")
     p.add_argument("--jobs", type=int, default=None, help="local worker processes (default: all cores)")
     p.add_argument("--chunk-runs", type=int, default=None, metavar="N",
-                   help="write a result chunk every N finished tasks (default: tasks/50, 1..1000)")
+                   help="write a result chunk every N finished tasks (default: tasks/50, within 10..1000)")
     p.add_argument("--chunk-seconds", type=float, default=5.0, metavar="S",
                    help="... or every S seconds, whichever comes first (default 5)")
     p.add_argument("--no-plots", action="store_true", help="skip the summary plots")
@@ -107,8 +107,11 @@ def _campaign(args) -> int:
         c = _from_args(args)
         st = Store(out)
         if st.exists():
-            prev = st.open()
-            rows, _ = st.load()
+            try:
+                prev = st.open()
+                rows, _ = st.load()
+            except StoreError as e:
+                raise UsageError(f"{e} (remove {out} or choose another --out)") from None
             if len(rows) < prev.get("tasks", 0):
                 raise UsageError(f"{out} holds an unfinished campaign ({len(rows)} of {prev.get('tasks')} tasks): "
                                  f"finish it with --resume {out}, or remove it / choose another --out")
@@ -138,6 +141,11 @@ def _campaign(args) -> int:
     print(table(res["summary"]))
     print(f"wrote {out}/summary.json, summary.txt, runs.csv, chunks/*.parquet"
           + "".join(f", {p}" for p in info.get("plots", [])))
+    for mode, pm in res["summary"]["per_mode"].items():
+        if pm["runs_with_unexpected_unchecked"]:
+            sys.stderr.write(f"thmb-harness: warning: {mode}: {pm['samples_unchecked_unexpected']} samples in "
+                             f"{pm['runs_with_unexpected_unchecked']} runs unchecked for another reason than an "
+                             "isolation (runs.csv: checked_share)\n")
     errs = list(res["summary"]["errors"])
     for mode, pm in res["summary"]["per_mode"].items():
         if pm["runs_checked_too_little"]:
