@@ -52,6 +52,13 @@ def harness(*args, **kw):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 
+def _alive(p) -> bool:
+    try:
+        return p.is_running() and p.status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return False
+
+
 def test_dask_local_cluster_equals_local_pool(tmp_path):
     a, b = tmp_path / "local", tmp_path / "dask"
     ra = small().run(out_dir=a, progress=False, backend=LocalPool(2), plots=False)
@@ -103,7 +110,7 @@ def test_sigkill_midway_then_resume_equals_an_uninterrupted_run(tmp_path, capsys
         if p.poll() is None:
             p.kill()
     psutil.wait_procs(kids, timeout=10)
-    assert not any(k.is_running() and k.status() != psutil.STATUS_ZOMBIE for k in kids)
+    assert not any(_alive(k) for k in kids), "a worker outlived its driver"
     done = stored(d)
     assert 3 <= len(done) < N_TASKS, "the campaign was not killed midway"
     assert not (d / "summary.json").exists()
