@@ -333,8 +333,10 @@ def summarize(results: list[dict], modes, mdd: list[dict] | None = None, min_che
     """Per-mode summary of job results (and bisection results), with exact confidence bounds.
 
     A run whose monitor checked less than ``min_checked`` of its samples (isolated and start-up samples excepted;
-    report.coverage) is a failed run: it is counted and named, and left out of the fault-free statistics (it is
-    not a clean run). Ratios and "holds" figures are taken over checked samples only (None where there were none).
+    report.coverage) is a failed run: it is counted and named, and in the per-run false-alarm statistic a
+    fault-free run counts as clean only with no false alarm and enough samples checked (a run that checked too
+    little counts as an event, like a false alarm). Ratios and "holds" figures are taken over checked samples
+    only (None where there were none).
     targets: {"per_sample": p, "per_run": p} target false-alarm rates; the summary states how many fault-free
     samples / runs with no false alarm would show them at ``confidence``."""
     targets = dict(TARGETS, **(targets or {}))
@@ -350,13 +352,15 @@ def summarize(results: list[dict], modes, mdd: list[dict] | None = None, min_che
         ran = [r for r in results if m in r["modes"]]
         short = [r for r in ran if checked_too_little(r["modes"][m], min_checked)]
         short_idx = {r["index"] for r in short}
-        ff = [r for r in ran if r["group"] == "fault-free" and r["index"] not in short_idx]
+        ff = [r for r in ran if r["group"] == "fault-free"]
         fr = [r for r in ran if r["group"] == "fault"]
         fa = sum(r["modes"][m]["false_alarm_count"] for r in ran)
         ff_fa = sum(r["modes"][m]["false_alarm_count"] for r in ff)
         ff_chk = sum(r["modes"][m]["checked"] for r in ff)
         ff_cyc = sum(r["modes"][m]["cycles"] for r in ff)
         runs_fa = sum(1 for r in ff if r["modes"][m]["false_alarm_count"] > 0)
+        # a fault-free run is clean only if it had no false alarm and its monitor checked enough of it
+        runs_bad = sum(1 for r in ff if r["modes"][m]["false_alarm_count"] > 0 or r["index"] in short_idx)
         fdet = sum(r["modes"][m]["false_detections"] for r in ran)
         worst = None
         nj = max((len(v) for r in ff for v in r["modes"][m]["max_ratio"].values()), default=0)
@@ -397,7 +401,7 @@ def summarize(results: list[dict], modes, mdd: list[dict] | None = None, min_che
         n_samp = st.samples_needed(targets["per_sample"], confidence)
         n_runs = st.samples_needed(targets["per_run"], confidence)
         stats = {
-            "false_alarm_per_run": st.rate_block(runs_fa, len(ff), confidence),
+            "false_alarm_per_run": st.rate_block(runs_bad, len(ff), confidence),
             "false_alarm_per_checked_sample": st.rate_block(ff_fa, ff_chk, confidence),
             "detection": {"events": det, "trials": n_f, "rate": det / n_f if n_f else None,
                           f"lower{cl}": st.cp_lower(det, n_f, confidence)},
@@ -423,7 +427,7 @@ def summarize(results: list[dict], modes, mdd: list[dict] | None = None, min_che
             "false_alarm_rate_fault_free": ff_fa / ff_chk if ff_chk else None,
             f"false_alarm_rate_fault_free_upper{cl}": stats["false_alarm_per_checked_sample"][f"upper{cl}"],
             "cycles_fault_free": ff_cyc, "false_alarms_per_cycle_fault_free": ff_fa / ff_cyc if ff_cyc else None,
-            "fault_free_runs_with_false_alarm": runs_fa,
+            "fault_free_runs_with_false_alarm": runs_fa, "fault_free_runs_failed": runs_bad,
             f"false_alarm_per_run_upper{cl}": stats["false_alarm_per_run"][f"upper{cl}"],
             "false_alarm_count_all": fa,
             "false_detections": fdet, "worst_ratio_fault_free": worst[0] if worst else None,
@@ -486,7 +490,8 @@ def table(summary: dict) -> str:
         ("false alarms per checked sample", "false_alarm_rate_fault_free", "e"),
         (f"  {cl}% upper bound (exact)", f"false_alarm_rate_fault_free_upper{cl}", "e"),
         ("fault-free runs with a false alarm", "fault_free_runs_with_false_alarm", "g"),
-        (f"  P(false alarm in a run), {cl}% upper", f"false_alarm_per_run_upper{cl}", "e"),
+        ("  ... or that checked too little (failed)", "fault_free_runs_failed", "g"),
+        (f"  P(failed fault-free run), {cl}% upper", f"false_alarm_per_run_upper{cl}", "e"),
         (f"fault-free samples needed for < {tg['per_sample']:g}/sample", "fault_free_samples_needed", "n"),
         ("  = fault-free runs of this length", "fault_free_runs_needed", "n"),
         ("false detections (all runs)", "false_detections", "g"),

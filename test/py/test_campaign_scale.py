@@ -170,6 +170,7 @@ def test_summary_states_bounds_and_sample_sizes():
     s = pm["statistics"]
     n_ff, chk = pm["fault_free_runs"], pm["checked_samples_fault_free"]
     assert s["false_alarm_per_run"] == {"events": 0, "trials": n_ff, "rate": 0.0, "upper95": stats.cp_upper(0, n_ff)}
+    assert pm["fault_free_runs_failed"] == 0
     assert s["false_alarm_per_checked_sample"]["upper95"] == stats.cp_upper(pm["false_alarm_count_fault_free"], chk)
     assert s["detection"]["lower95"] == stats.cp_lower(pm["detected"], pm["faults"])
     assert s["latency_cycles"]["p50"] == pm["latency_p50"] and "encoder:stuck" in s["latency_cycles_by_fault"]
@@ -191,8 +192,10 @@ def test_a_run_that_checked_too_little_is_a_failed_run(tmp_path, capsys):
     assert rc == 1
     js = json.loads((tmp_path / "c" / "summary.json").read_text())
     box = js["per_mode"]["box"]
-    assert box["runs_checked_too_little"] == 2 and box["fault_free_runs"] == 0
-    assert box["statistics"]["false_alarm_per_run"]["trials"] == 0 and box["false_alarm_rate_fault_free"] is None
+    assert box["runs_checked_too_little"] == 2 and box["fault_free_runs"] == 2
+    # not clean runs: in the per-run statistic each counts as a failed run, as a false alarm would
+    assert box["fault_free_runs_with_false_alarm"] == 0 and box["fault_free_runs_failed"] == 2
+    assert box["statistics"]["false_alarm_per_run"] == {"events": 2, "trials": 2, "rate": 1.0, "upper95": 1.0}
     assert "checked less than --min-checked" in cap.err and "unchecked for another reason than an isolation" in cap.err
     assert box["samples_checked"] < 0.9 * box["samples"] and box["runs_with_unexpected_unchecked"] == 2
     assert "sensor samples checked (all runs)" in cap.out
