@@ -1,7 +1,8 @@
 # mk/host.mk - the host test bed (host/thmb_host): closed-loop simulator, demo, pytest, benchmark.
 #
 #   make demo        the paper's two scenarios, BOX vs PAPER_L2 vs FIXED: one-screen summary, reports + plots in $(OUT)/
-#   make test-py     every pytest file under test/py (all areas but test_frames.py, which test-can runs), against $(LIBTHMB_SO)
+#   make test-py     every pytest file under test/py (all areas but test_frames.py, which test-can runs, and the
+#                    robot proofs, which test-robots runs), against $(LIBTHMB_SO)
 #   make bench-sim   simulated cycles per second in-process (not a timed test)
 #   make sim         the C++ closed-loop speed path $(SIM_SO) (Pinocchio headers from the venv; ~80 s to compile)
 #   make check-long  adds check-long-testbed: the full-length closed-loop proofs (long runs, all vertices)
@@ -36,7 +37,7 @@ demo: $(SETUP_STAMP) lib
 
 # test/py/test_frames.py (the C/Python frame byte equality) is run by test-can, with the codec it checks.
 test-py: $(SETUP_STAMP) lib sim
-	@$(PYENV) $(PY) -m pytest -q test/py --ignore=test/py/test_frames.py $(PYTEST_ARGS)
+	@$(PYENV) $(PY) -m pytest -q test/py --ignore=test/py/test_frames.py $(addprefix --ignore=,$(ROBOT_PY_TESTS)) $(PYTEST_ARGS)
 
 bench-sim: $(SETUP_STAMP) lib sim
 	@$(PYENV) $(PY) -m thmb_host.cli bench

@@ -951,12 +951,26 @@ def bound_tables(robot, bp, qdep) -> dict:
         return T
 
     unit = [table(coef[j], amax[j]) for j in range(npb)]
-    cn = np.zeros(coef.shape[1:], dtype=complex)
-    sn_ = np.zeros(smp.shape[1:])
-    for j in range(ncol):                                # fixed order (no BLAS): reproducible
-        cn = cn + w_nom[j] * coef[j]
-        sn_ = sn_ + w_nom[j] * smp[j]
-    nom = table(cn, np.max(np.abs(sn_), axis=1))
+    def combo(w):
+        cn = np.zeros(coef.shape[1:], dtype=complex)
+        sn_ = np.zeros(smp.shape[1:])
+        for j in range(ncol):                            # fixed order (no BLAS): reproducible
+            cn = cn + w[j] * coef[j]
+            sn_ = sn_ + w[j] * smp[j]
+        return table(cn, np.max(np.abs(sn_), axis=1))
+
+    # p_nom with the known terms as the C code writes them (float literals) and as they are (exact): the table
+    # bounds both; cm is the former's
+    nom = combo(w_nom)
+    kex = [float(bp["p_full_exact"][bp["idx"].index(c)]) for c in known]
+    if kex != kf32:
+        other = combo(np.array(pf32 + kex))
+        for key in ("dm", "sm"):
+            nom[key] = [[max(a, b) for a, b in zip(ra, rb)] for ra, rb in zip(nom[key], other[key])]
+        for key in ("dg", "dgam", "sgam"):
+            nom[key] = [max(a, b) for a, b in zip(nom[key], other[key])]
+        nom["hm"] = [max(h1, float(f32_up(h2 + abs(c2 - c1)))) for h1, h2, c1, c2 in
+                     zip(nom["hm"], other["hm"], nom["cm"], other["cm"])]
     return {"nom": nom, "unit": unit, "degree_check_states": nr, "grid_points": npt,
             "worst_reconstruction": worst}
 

@@ -78,19 +78,27 @@ def frac(x) -> Fraction:
 
 
 def sin_cos(rad) -> tuple[Fraction, Fraction]:
-    """sin, cos of an angle [rad]: exact at quarter turns (within SNAP_RAD), else the double values as rationals."""
+    """sin, cos of an angle [rad] as rationals exactly on the unit circle (s^2 + c^2 = 1, so products of
+    rotations stay exactly orthogonal and the regrouping stays exact): quarter turns (within SNAP_RAD) exactly,
+    otherwise s = 2t/(1+t^2), c = (1-t^2)/(1+t^2) with t the double tan(x/2) (within 1e-16 of sin, cos)."""
     x = float(rad)
     k = round(x / (math.pi / 2))
     if abs(x - k * math.pi / 2) <= SNAP_RAD:
         return ((F(0), F(1)), (F(1), F(0)), (F(0), F(-1)), (F(-1), F(0)))[k % 4]
-    return frac(math.sin(x)), frac(math.cos(x))
+    x = math.remainder(x, 2 * math.pi)
+    flip = abs(x) > math.pi / 2
+    if flip:
+        x -= math.copysign(math.pi, x)
+    t = F(math.tan(x / 2))
+    s, c = 2 * t / (1 + t * t), (1 - t * t) / (1 + t * t)
+    return (-s, -c) if flip else (s, c)
 
 
 def sin_cos_deg(deg) -> tuple[Fraction, Fraction]:
     q, rem = divmod(float(deg), 90.0)
     if rem == 0.0:
         return ((F(0), F(1)), (F(1), F(0)), (F(0), F(-1)), (F(-1), F(0)))[int(q) % 4]
-    return frac(math.sin(math.radians(deg))), frac(math.cos(math.radians(deg)))
+    return sin_cos(math.radians(deg))
 
 
 def eye3(one=1) -> Mat:
@@ -322,11 +330,22 @@ class Robot:
                 pf[names.index(n)] += d[j]
         if self.kind == "dh" or drop_dropped or delta is not None:
             for i in range(self.nj):
-                x = pf[11 * i: 11 * i + 10]
-                model.inertias[i + 1] = pin.Inertia.FromDynamicParameters(np.array(x))
+                model.inertias[i + 1] = _pin_inertia(pf[11 * i: 11 * i + 10], self.links[i].name)
         model.armature = np.array([pf[11 * i + 10] for i in range(self.nj)])
         model.gravity.linear = np.array([float(g) for g in self.gravity_root])
         return model, model.createData()
+
+
+def _pin_inertia(x, where: str):
+    """Pinocchio inertia from (m, mc, I at the origin): a massless link (PUMA link 1: only Izz) has no COM."""
+    import pinocchio as pin
+
+    if x[0] > 0.0:
+        return pin.Inertia.FromDynamicParameters(np.array(x))
+    if x[0] == 0.0 and not np.any(x[1:4]):
+        J = np.array([[x[4], x[5], x[7]], [x[5], x[6], x[8]], [x[7], x[8], x[9]]])
+        return pin.Inertia(0.0, np.zeros(3), J)
+    raise ValueError(f"{where}: mass {x[0]:g} with first moments {x[1:4]} is not a body")
 
 
 def _pin_revolute(axis):
@@ -614,13 +633,22 @@ def _joint_transform(j: _UJoint, q) -> tuple[Mat, Vec]:
 
 
 def _unit(a: Vec, jname: str) -> Vec:
+    """The axis as a unit vector; when its length is not rational, a rational point exactly on the unit sphere
+    within 1e-16 of it (inverse stereographic projection of the double direction)."""
     n2 = dot(a, a)
     if n2 == 0:
         raise RobotError(f"URDF joint {jname!r}: axis is zero")
     if n2 == 1:
         return a
+    r = F(math.isqrt(n2.numerator), math.isqrt(n2.denominator))
+    if r * r == n2:
+        return [x / r for x in a]
     n = math.sqrt(float(n2))
-    return [frac(float(x) / n) for x in a]
+    u = [float(x) / n for x in a]
+    sg = 1.0 if u[2] <= 0.0 else -1.0                  # project from the pole farther from u
+    X, Y = F(u[0] / (1.0 + sg * u[2])), F(u[1] / (1.0 + sg * u[2]))
+    d = 1 + X * X + Y * Y
+    return [2 * X / d, 2 * Y / d, F(int(sg)) * (1 - X * X - Y * Y) / d]
 
 
 def _parse_urdf(t: _T, folder: Path, nlimit: int):

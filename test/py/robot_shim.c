@@ -1,0 +1,46 @@
+/*
+ * robot_shim.c - a tiny driver for one generated model (robots/<name>/gen/thmb_robot_gen.c) compiled alone
+ * into a shared library for test/py/test_robots.py: fills thmb_trig_t (sin/cos of the float angle in double,
+ * rounded to float; then the generated angle sums) and evaluates every generated function at n states.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <math.h>
+#include <string.h>
+
+#include "thmb_robot_gen.h"
+
+int shim_nj(void);
+int shim_np(void);
+int shim_ntrig(void);
+int shim_nang(void);
+void shim_eval(int n, const float *q, const float *qd, const float *qdd, const float *p, float *Y, float *M,
+               float *N, float *K, float *trig);
+
+int shim_nj(void) { return THMB_NJ; }
+int shim_np(void) { return THMB_NP; }
+int shim_ntrig(void) { return THMB_NTRIG; }
+int shim_nang(void) { return THMB_NANG; }
+
+/* q, qd, qdd: n x NJ; p: NP (the same for every state); Y: n x NJ x NP; M: n x NJ x NJ; N, K: n x NJ;
+ * trig: n x THMB_TRIG_NFLOAT (the struct as floats). */
+void shim_eval(int n, const float *q, const float *qd, const float *qdd, const float *p, float *Y, float *M,
+               float *N, float *K, float *trig)
+{
+    for (int k = 0; k < n; k++) {
+        thmb_trig_t t;
+        const float *qk = q + (k * THMB_NJ);
+        for (int i = 0; i < THMB_NTRIG; i++) {
+            const double a = (double)qk[thmb_model_gen_qdep[i]];
+            t.s[i] = (float)sin(a);
+            t.c[i] = (float)cos(a);
+        }
+        thmb_model_gen_trig_fill(&t);
+        memcpy(trig + (k * THMB_TRIG_NFLOAT), &t, sizeof t);
+        thmb_model_gen_regressor(&t, qd + (k * THMB_NJ), qdd + (k * THMB_NJ),
+                                 (float (*)[THMB_NP])(Y + (k * THMB_NJ * THMB_NP)));
+        thmb_model_gen_inertia(&t, p, (float (*)[THMB_NJ])(M + (k * THMB_NJ * THMB_NJ)));
+        thmb_model_gen_bias(&t, qd + (k * THMB_NJ), p, N + (k * THMB_NJ));
+        thmb_model_gen_known(&t, qd + (k * THMB_NJ), qdd + (k * THMB_NJ), K + (k * THMB_NJ));
+    }
+}
