@@ -674,12 +674,49 @@ class Emitter:
                 inline[s_] = v
             else:
                 kept.append((s_, v))
-        # a single-use definition written into its user must not cost more than the two apart
-        final_defs, final_out = [], []
-        for s_, v in kept:
-            final_defs.append((s_, v))
-        for lhs, e in outputs:
-            final_out.append((lhs, sp.sympify(e).xreplace(inline)))
+        outs = [(lhs, sp.sympify(e).xreplace(inline)) for lhs, e in outputs]
+        # then, if it saves FLOPs, sympy.cse across every right-hand side (products shared by different
+        # intermediates), the definitions put in dependency order
+        best = None
+        for variant in (self._plain, self._cse):
+            defs_v, outs_v = variant(kept, outs)
+            txt, pr = self._print(sig, doc, defs_v, outs_v, tail)
+            if best is None or pr.flops < best[1].flops:
+                best = (txt, pr)
+                self.last_program = (defs_v, outs_v)
+        return best
+
+    @staticmethod
+    def _plain(kept, outs):
+        return kept, outs
+
+    @staticmethod
+    def _cse(kept, outs):
+        exprs = [v for _, v in kept] + [e for _, e in outs]
+        repl, red = sp.cse(exprs, symbols=sp.numbered_symbols("u"), optimizations="basic", order="none")
+        pool = list(repl) + [(s_, v) for (s_, _), v in zip(kept, red[:len(kept)])]
+        final_out = list(zip([lhs for lhs, _ in outs], red[len(kept):]))
+        names = {s_ for s_, _ in pool}
+        deps = {s_: {a for a in v.free_symbols if a in names} for s_, v in pool}
+        rank = {s_: i for i, (s_, _) in enumerate(pool)}
+        done, order = set(), {}
+        for s_, _ in pool:              # depth-first, dependencies first, stable
+            stack = [(s_, False)]
+            while stack:
+                x, expanded = stack.pop()
+                if x in done:
+                    continue
+                if expanded:
+                    done.add(x)
+                    order[x] = len(order)
+                    continue
+                stack.append((x, True))
+                for y in sorted(deps[x] - done, key=rank.get, reverse=True):
+                    stack.append((y, False))
+        vals = dict(pool)
+        return [(x, vals[x]) for x in sorted(order, key=order.get)], final_out
+
+    def _print(self, sig, doc, final_defs, final_out, tail):
         used = set()
         for _, v in final_defs:
             used |= {a.name for a in v.free_symbols}
@@ -1063,7 +1100,6 @@ def generate(robot) -> dict:
             used |= {a.name for a in sp.sympify(e).free_symbols}
     em = Emitter(sy, nj, npb, used)
     qdep = em.qdep or [0]
-    check_err = check_model(robot, bp, sy, d, progs)
     mirror = "\n".join(f"    M[{j}][{i}] = M[{i}][{j}];" for i in range(nj) for j in range(i + 1, nj))
     docs = {"Y": f"Y(q, qd, qdd), {nj}x{npb}: Y[i][j] = d tau_i / d p_j.",
             "M": "M(q) for parameters p, the known terms included; the lower triangle mirrors the upper.",
@@ -1077,7 +1113,9 @@ def generate(robot) -> dict:
                                   tail=mirror if k == "M" else "")
         else:
             txt, pr = em.program(sig, docs[k], progs[k][0], outs[k], tail=mirror if k == "M" else "")
+            progs[k] = em.last_program                  # what is printed is what gets checked
         funcs[k], prs[k] = _voids(txt, params), pr
+    check_err = check_model(robot, bp, sy, d, progs)
     fill_body, pr_fill = em.trig_fill()
     bounds = bound_tables(robot, bp, qdep)
     files = emit_files(robot, bp, em, qdep, funcs, prs, fill_body, pr_fill, zero_y, bounds, method)
