@@ -36,6 +36,7 @@ import itertools
 import json
 import math
 import random
+import re
 import sys
 import tempfile
 import time
@@ -692,7 +693,9 @@ class Emitter:
 
     @staticmethod
     def _cse(kept, outs):
-        exprs = [v for _, v in kept] + [e for _, e in outs]
+        # numbers as atoms (gen_model.atomize): cse then cannot scale a sum by a constant and its inverse
+        # (with the 2^-53-denominator rationals of a general rotation it would print 2.3e31f * ... or inff)
+        exprs = [atomize(v) for _, v in kept] + [atomize(e) for _, e in outs]
         repl, red = sp.cse(exprs, symbols=sp.numbered_symbols("u"), optimizations="basic", order="none")
         pool = list(repl) + [(s_, v) for (s_, _), v in zip(kept, red[:len(kept)])]
         final_out = list(zip([lhs for lhs, _ in outs], red[len(kept):]))
@@ -1114,6 +1117,8 @@ def generate(robot) -> dict:
         else:
             txt, pr = em.program(sig, docs[k], progs[k][0], outs[k], tail=mirror if k == "M" else "")
             progs[k] = em.last_program                  # what is printed is what gets checked
+        if re.search(r"\b(inff|nanf)\b", txt):
+            raise SystemExit(f"gen_robot: {robot.name}: a constant of {SIG[k][0].split('(')[0]} is not a float")
         funcs[k], prs[k] = _voids(txt, params), pr
     check_err = check_model(robot, bp, sy, d, progs)
     fill_body, pr_fill = em.trig_fill()

@@ -7,8 +7,8 @@
  * The functions do not validate anything: the core checks the arguments and calls them. Y's structural zeros
  * are literal 0.0f in the code and 1 in thmb_model_gen_y_zero. FLOPs (mul + add/sub + neg in the code):
  *   thmb_model_gen_trig_fill  0
- *   thmb_model_gen_regressor  1084
- *   thmb_model_gen_inertia    435
+ *   thmb_model_gen_regressor  1044
+ *   thmb_model_gen_inertia    403
  *   thmb_model_gen_bias       568
  *   thmb_model_gen_known      0
  *
@@ -50,11 +50,11 @@ extern const unsigned char thmb_model_gen_y_zero[THMB_NJ][THMB_NP];
 /** sa/ca of *t from its s/c (angle-sum formulas). 0 FLOP. */
 void thmb_model_gen_trig_fill(thmb_trig_t *t);
 
-/** Y(q, qd, qdd), 6x40, row-major: tau = Y p + tau0. 1084 FLOP (626 mul, 390 add/sub, 68 neg). */
+/** Y(q, qd, qdd), 6x40, row-major: tau = Y p + tau0. 1044 FLOP (586 mul, 390 add/sub, 68 neg). */
 void thmb_model_gen_regressor(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
                               float Y[THMB_NJ][THMB_NP]);
 
-/** M(q) for base parameters p, the known terms included, full symmetric. 435 FLOP (244 mul, 179 add/sub, 12 neg). */
+/** M(q) for base parameters p, the known terms included, full symmetric. 403 FLOP (213 mul, 179 add/sub, 11 neg). */
 void thmb_model_gen_inertia(const thmb_trig_t *t, const float p[THMB_NP], float M[THMB_NJ][THMB_NJ]);
 
 /** N(q, qd) for base parameters p (Coriolis, centripetal, gravity), the known terms included. 568 FLOP (323 mul, 230 add/sub, 15 neg). */

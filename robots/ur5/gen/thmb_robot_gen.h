@@ -7,8 +7,8 @@
  * The functions do not validate anything: the core checks the arguments and calls them. Y's structural zeros
  * are literal 0.0f in the code and 1 in thmb_model_gen_y_zero. FLOPs (mul + add/sub + neg in the code):
  *   thmb_model_gen_trig_fill  0
- *   thmb_model_gen_regressor  1118
- *   thmb_model_gen_inertia    443
+ *   thmb_model_gen_regressor  1081
+ *   thmb_model_gen_inertia    400
  *   thmb_model_gen_bias       585
  *   thmb_model_gen_known      0
  *
@@ -50,11 +50,11 @@ extern const unsigned char thmb_model_gen_y_zero[THMB_NJ][THMB_NP];
 /** sa/ca of *t from its s/c (angle-sum formulas). 0 FLOP. */
 void thmb_model_gen_trig_fill(thmb_trig_t *t);
 
-/** Y(q, qd, qdd), 6x36, row-major: tau = Y p + tau0. 1118 FLOP (629 mul, 392 add/sub, 97 neg). */
+/** Y(q, qd, qdd), 6x36, row-major: tau = Y p + tau0. 1081 FLOP (592 mul, 392 add/sub, 97 neg). */
 void thmb_model_gen_regressor(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
                               float Y[THMB_NJ][THMB_NP]);
 
-/** M(q) for base parameters p, the known terms included, full symmetric. 443 FLOP (259 mul, 175 add/sub, 9 neg). */
+/** M(q) for base parameters p, the known terms included, full symmetric. 400 FLOP (217 mul, 174 add/sub, 9 neg). */
 void thmb_model_gen_inertia(const thmb_trig_t *t, const float p[THMB_NP], float M[THMB_NJ][THMB_NJ]);
 
 /** N(q, qd) for base parameters p (Coriolis, centripetal, gravity), the known terms included. 585 FLOP (331 mul, 235 add/sub, 19 neg). */
