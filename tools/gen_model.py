@@ -422,8 +422,17 @@ for _k in range(NP):
     LOADS[f"p{_k}"] = f"p[{_k}]"
 
 
-def emit_function(sig: str, doc: str, outputs: list[tuple[str, sp.Expr]], extra: dict | None = None):
-    """C body for the assignments `outputs` (lvalue, expr) after CSE. Returns (text, printer)."""
+RATE_LOADS = (("qd23", "qd[1] + qd[2]", 1), ("qdd23", "qdd[1] + qdd[2]", 1))
+
+
+def emit_function(sig: str, doc: str, outputs: list[tuple[str, sp.Expr]], extra: dict | None = None,
+                  loads: dict | None = None, rate_loads=RATE_LOADS, tail: str = ""):
+    """C body for the assignments `outputs` (lvalue, expr) after CSE. Returns (text, printer).
+
+    loads: symbol name -> C source of its value, emitted (when used) in this order; rate_loads: (name, C sum,
+    number of additions) after them; tail: lines before the closing brace. The defaults are this PUMA model's
+    (tools/gen_robot.py passes a robot's)."""
+    loads = LOADS if loads is None else loads
     exprs = [e for _, e in outputs]
     repl, red = sp.cse(exprs, symbols=sp.numbered_symbols("x"), optimizations="basic", order="canonical")
     used = set()
@@ -433,15 +442,13 @@ def emit_function(sig: str, doc: str, outputs: list[tuple[str, sp.Expr]], extra:
         used |= {s.name for s in e.free_symbols}
     pr = CPrinter({})
     lines = [f"/* {doc} */", sig, "{"]
-    for name in LOADS:
+    for name in loads:
         if name in used:
-            lines.append(f"    const float {name} = {LOADS[name]};")
-    if "qd23" in used:
-        lines.append("    const float qd23 = qd[1] + qd[2];")
-        pr.add += 1
-    if "qdd23" in used:
-        lines.append("    const float qdd23 = qdd[1] + qdd[2];")
-        pr.add += 1
+            lines.append(f"    const float {name} = {loads[name]};")
+    for name, src, nadd in rate_loads:
+        if name in used:
+            lines.append(f"    const float {name} = {src};")
+            pr.add += nadd
     for sym, val in repl:
         lines.append(f"    const float {sym.name} = {pr.expr(val)};")
     for (lhs, _), e in zip(outputs, red):
@@ -450,6 +457,8 @@ def emit_function(sig: str, doc: str, outputs: list[tuple[str, sp.Expr]], extra:
             txt = f"{txt} + {extra[lhs]}" if txt != "0.0f" else extra[lhs]
             pr.add += 0 if txt == extra[lhs] else 1
         lines.append(f"    {lhs} = {txt};")
+    if tail:
+        lines.append(tail)
     lines.append("}")
     return "\n".join(lines), pr
 

@@ -50,7 +50,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "host"))
 sys.path.insert(0, str(ROOT / "tools"))
 import robot_dyn as rd  # noqa: E402
-from gen_model import CPrinter, atomize, c_float, const_symbol, deatomize  # noqa: E402,F401
+from gen_model import CPrinter, atomize, c_float, deatomize, emit_function, zero_if_empty  # noqa: E402
 from thmb_host.robot import (FULL_KINDS, KHALIL_ORDER, UNITS, RobotError, load_robot,  # noqa: E402
                              resolve_per_param, shipped_robots)
 
@@ -612,38 +612,8 @@ class Emitter:
                 self.rate_loads.append((name, " + ".join(f"{arr}[{j}]" for j in key), len(key) - 1))
 
     def function(self, sig: str, doc: str, outputs, extra=None, tail: str = ""):
-        exprs = [e for _, e in outputs]
-        repl, red = sp.cse(exprs, symbols=sp.numbered_symbols("x"), optimizations="basic", order="canonical")
-        used = set()
-        for _, v in repl:
-            used |= {s.name for s in v.free_symbols}
-        for e in red:
-            used |= {s.name for s in e.free_symbols}
-        pr = CPrinter({})
-        lines = [f"/* {doc} */", sig, "{"]
-        nload = 0
-        for name, src in self.loads.items():
-            if name in used:
-                lines.append(f"    const float {name} = {src};")
-                nload += 1
-        for name, src, nadd in self.rate_loads:
-            if name in used:
-                lines.append(f"    const float {name} = {src};")
-                pr.add += nadd
-        for sym, val in repl:
-            lines.append(f"    const float {sym.name} = {pr.expr(val)};")
-        for (lhs, _), e in zip(outputs, red):
-            txt = pr.expr(e)
-            if extra and lhs in extra:
-                txt = f"{txt} + {extra[lhs]}" if txt != "0.0f" else extra[lhs]
-                pr.add += 0 if txt == extra[lhs] else 1
-            lines.append(f"    {lhs} = {txt};")
-        if tail:
-            lines.append(tail)
-        if not used and "(void)" not in tail:
-            pass
-        lines.append("}")
-        return "\n".join(lines), pr
+        """The expanded derivation's outputs: sympy.cse, then tools/gen_model.py's emitter with these loads."""
+        return emit_function(sig, doc, outputs, extra=extra, loads=self.loads, rate_loads=self.rate_loads, tail=tail)
 
     def program(self, sig: str, doc: str, defs, outputs, tail: str = ""):
         """C body for a tape program: only the definitions the outputs need; a definition used once is written
@@ -781,8 +751,6 @@ def _cnt(pr) -> str:
     return f"{pr.flops} FLOP ({pr.mul} mul, {pr.add} add/sub, {pr.neg} neg)"
 
 
-def zero_if_empty(e):
-    return sp.Integer(0) if e == 0 else e
 
 
 # ---------------------------------------------------------------------------------------------------- checks
@@ -1068,7 +1036,12 @@ def generate(robot) -> dict:
     sy = Symbols(nj, npb)
     method = robot.derivation
     if method == "auto":
-        method = "expanded" if nj <= EXPAND_MAX_NJ else "recursive"
+        # expanded: up to 3 joints whose placements are quarter turns and axes along x, y or z (DH-like); a general
+        # rotation makes the expansion slow and long (a 3-joint test arm: 140 s, 1527 regressor FLOP against
+        # 3 s, 446 recursive)
+        quarter = all(x in (-1, 0, 1) for jt in robot.joints for row in jt.R0 for x in row) and \
+            all(x in (-1, 0, 1) for jt in robot.joints for x in jt.axis)
+        method = "expanded" if nj <= EXPAND_MAX_NJ and quarter else "recursive"
     d = derive_expanded(robot, bp, sy) if method == "expanded" else derive_recursive(robot, bp, sy)
     # structural zeros of Y: numerically and exactly zero columns entries
     zero_y = [[False] * npb for _ in range(nj)]

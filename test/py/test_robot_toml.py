@@ -240,10 +240,11 @@ def test_new_arms_need_no_code_change(tmp_path):
     assert gen["qdep"] == [0, 1] and gen["derivation"] == "expanded"
     joints, links = urdf_arm()
     f = write_urdf_robot(tmp_path / "tri", joints, links, ["a", "b", "c"], {"finger_j": 0.4},
-                         extra='[model]\ngravity = [0.0, 0.0, -9.81]\nderivation = "recursive"')
+                         extra='[model]\ngravity = [0.0, 0.0, -9.81]')
     _generate(f)
     gen = _prove(f, tmp_path / "t")
     assert gen["qdep"] == [0, 1, 2]          # the tilted mount: gravity is not along axis 1
+    assert gen["derivation"] == "recursive"  # "auto" with general rotations
 
 
 # ---------------------------------------------------------------------------------------------------- the PUMA
