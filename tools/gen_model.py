@@ -118,18 +118,25 @@ def derive_tau() -> list[sp.Expr]:
     T = sp.Integer(0)
     U = sp.Integer(0)
     for i in range(NJ):
-        k = str(i + 1)
         v = R[i].T * (po[i].applyfunc(ddt) + w1.cross(po[i]))             # origin velocity, frame i
-        ms = sp.Matrix([PHI["MX" + k], PHI["MY" + k], PHI["MZ" + k]])
-        J = sp.Matrix([[PHI["XX" + k], PHI["XY" + k], PHI["XZ" + k]],
-                       [PHI["XY" + k], PHI["YY" + k], PHI["YZ" + k]],
-                       [PHI["XZ" + k], PHI["YZ" + k], PHI["ZZ" + k]]])
-        # kinetic energy with origin parameters: 1/2 m v.v + v.(w x ms) + 1/2 w.J w
-        T += (sp.Rational(1, 2) * PHI["M" + k] * (v.T * v)[0] + (v.T * w[i].cross(ms))[0]
-              + sp.Rational(1, 2) * (w[i].T * J * w[i])[0])
-        U -= (g0.T * (PHI["M" + k] * po[i] + R[i] * ms))[0]
+        t_i, u_i = link_energy(PHI, str(i + 1), v, w[i], po[i], R[i], g0)
+        T += t_i
+        U += u_i
     lag = sp.expand(T - U)
     return [sp.expand(ddt(sp.diff(lag, QD[j])) - ddq(lag, j)) for j in range(NJ)]
+
+
+def link_energy(phi: dict, k: str, v, w, po, R, g0):
+    """(T, U) of link k with origin parameters phi["XXk"] .. phi["Mk"]: kinetic energy 1/2 m v.v + v.(w x ms)
+    + 1/2 w.J w (v: origin velocity, w: angular velocity, both in the link frame), potential -g0.(m po + R ms)
+    (po, R: origin and orientation in the frame g0 is written in). Also used by tools/gen_robot.py."""
+    ms = sp.Matrix([phi["MX" + k], phi["MY" + k], phi["MZ" + k]])
+    J = sp.Matrix([[phi["XX" + k], phi["XY" + k], phi["XZ" + k]],
+                   [phi["XY" + k], phi["YY" + k], phi["YZ" + k]],
+                   [phi["XZ" + k], phi["YZ" + k], phi["ZZ" + k]]])
+    T = (sp.Rational(1, 2) * phi["M" + k] * (v.T * v)[0] + (v.T * w.cross(ms))[0]
+         + sp.Rational(1, 2) * (w.T * J * w)[0])
+    return T, -(g0.T * (phi["M" + k] * po + R * ms))[0]
 
 
 # ---- 4: simplification -------------------------------------------------------------------------------------
@@ -145,21 +152,23 @@ def _ops(e: sp.Expr) -> int:
     return flops(e)
 
 
-def _reduce_trig(c: sp.Expr) -> sp.Expr:
-    """Greedy: apply an identity while it lowers the FLOP count of the trig polynomial c."""
+def _reduce_trig(c: sp.Expr, rules=None) -> sp.Expr:
+    """Greedy: apply an identity (of rules, default _RULES) while it lowers the FLOP count of the trig polynomial c."""
     best = sp.expand(c)
     improved = True
     while improved:
         improved = False
-        for old, new in _RULES:
+        for old, new in (_RULES if rules is None else rules):
             cand = sp.expand(best.subs(old, new))
             if _ops(cand) < _ops(best):
                 best, improved = cand, True
     return best
 
 
-def _by_monomials(e: sp.Expr, gens) -> sp.Expr:
-    """Collect e over monomials of gens (rates, parameters), reducing each trig coefficient."""
+def _by_monomials(e: sp.Expr, gens, reduce=None) -> sp.Expr:
+    """Collect e over monomials of gens (rates, parameters), reducing each trig coefficient (reduce, default
+    _reduce_trig)."""
+    reduce = _reduce_trig if reduce is None else reduce
     e = sp.expand(e)
     if e == 0:
         return e
@@ -167,7 +176,7 @@ def _by_monomials(e: sp.Expr, gens) -> sp.Expr:
     terms = []
     for mon, coef in sorted(poly.terms(), key=lambda t: t[0]):
         m = sp.Mul(*[g ** k for g, k in zip(gens, mon)])
-        terms.append(m * _reduce_trig(coef))
+        terms.append(m * reduce(coef))
     return sp.Add(*terms)
 
 
@@ -196,11 +205,11 @@ def atomize(e: sp.Expr) -> sp.Expr:
     return e
 
 
-def _factor_forms(e: sp.Expr) -> sp.Expr:
-    """The cheapest of a few equivalent forms of e (as printed), numbers kept as atoms."""
+def _factor_forms(e: sp.Expr, trig=TRIG) -> sp.Expr:
+    """The cheapest of a few equivalent forms of e (as printed), numbers kept as atoms; trig: the trig symbols."""
     e = atomize(e)
     ex = sp.expand(e)
-    cands = [e, ex, sp.collect(ex, TRIG), sp.factor_terms(e), sp.factor_terms(sp.collect(ex, TRIG))]
+    cands = [e, ex, sp.collect(ex, trig), sp.factor_terms(e), sp.factor_terms(sp.collect(ex, trig))]
     return min(cands, key=lambda x: (_ops(x), sp.srepr(x)))
 
 

@@ -50,7 +50,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "host"))
 sys.path.insert(0, str(ROOT / "tools"))
 import robot_dyn as rd  # noqa: E402
-from gen_model import CPrinter, atomize, c_float, deatomize, emit_function, zero_if_empty  # noqa: E402
+from gen_model import (CPrinter, _by_monomials, _factor_forms, _reduce_trig, atomize, c_float, deatomize,  # noqa: E402
+                       emit_function, link_energy, zero_if_empty)
 from thmb_host.robot import (FULL_KINDS, KHALIL_ORDER, UNITS, RobotError, load_robot,  # noqa: E402
                              resolve_per_param, shipped_robots)
 
@@ -378,15 +379,10 @@ class Expanded:
         U = sp.Integer(0)
         P = self.PHI
         for i in range(nj):
-            k = str(i + 1)
             v = R1[i].T * (po[i].applyfunc(self.ddt) + w1.cross(po[i]))
-            ms = sp.Matrix([P["MX" + k], P["MY" + k], P["MZ" + k]])
-            Jm = sp.Matrix([[P["XX" + k], P["XY" + k], P["XZ" + k]],
-                            [P["XY" + k], P["YY" + k], P["YZ" + k]],
-                            [P["XZ" + k], P["YZ" + k], P["ZZ" + k]]])
-            T += (sp.Rational(1, 2) * P["M" + k] * (v.T * v)[0] + (v.T * w[i].cross(ms))[0]
-                  + sp.Rational(1, 2) * (w[i].T * Jm * w[i])[0])
-            U -= (g1.T * (P["M" + k] * po[i] + R1[i] * ms))[0]
+            t_i, u_i = link_energy(P, str(i + 1), v, w[i], po[i], R1[i], g1)
+            T += t_i
+            U += u_i
         lag = sp.expand(T - U)
         return [sp.expand(self.ddt(sp.diff(lag, QD[j])) - self.ddq(lag, j)) + P[f"Ia{j + 1}"] * self.sy.QDD[j]
                 for j in range(nj)]
@@ -438,32 +434,13 @@ class Simplifier:
         return p.flops
 
     def reduce_trig(self, c):
-        best = sp.expand(c)
-        improved = True
-        while improved:
-            improved = False
-            for old, new in self.rules:
-                cand = sp.expand(best.subs(old, new))
-                if self.ops(cand) < self.ops(best):
-                    best, improved = cand, True
-        return best
+        return _reduce_trig(c, self.rules)
 
     def by_monomials(self, e, gens):
-        e = sp.expand(e)
-        if e == 0:
-            return e
-        poly = sp.Poly(e, *gens)
-        terms = []
-        for mon, coef in sorted(poly.terms(), key=lambda t: t[0]):
-            m = sp.Mul(*[g ** k for g, k in zip(gens, mon)])
-            terms.append(m * self.reduce_trig(coef))
-        return sp.Add(*terms)
+        return _by_monomials(e, gens, self.reduce_trig)
 
     def forms(self, e):
-        e = atomize(e)
-        ex = sp.expand(e)
-        cands = [e, ex, sp.collect(ex, self.trig), sp.factor_terms(e), sp.factor_terms(sp.collect(ex, self.trig))]
-        return min(cands, key=lambda x: (self.ops(x), sp.srepr(x)))
+        return _factor_forms(e, self.trig)
 
     def __call__(self, e, gens):
         e = sp.expand(e)
