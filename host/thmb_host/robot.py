@@ -317,18 +317,22 @@ class Robot:
                 model.appendBodyToJoint(parent, pin.Inertia.Zero(), pin.SE3.Identity())
         pf = self.p_full()
         names = self.full_names()
+        changed = False
         if drop_dropped or delta is not None:
             gen = gen or self.generated()
         if drop_dropped:
             for n in gen["dropped"]:
                 pf[names.index(n)] = 0.0
+                changed = True
         if delta is not None:
             d = np.asarray(delta, dtype=float).reshape(-1)
             if d.shape != (gen["np"],):
                 raise ValueError(f"delta needs {gen['np']} values, got {d.shape}")
             for j, n in enumerate(gen["indep"]):
                 pf[names.index(n)] += d[j]
-        if self.kind == "dh" or drop_dropped or delta is not None:
+            changed = True
+        # a URDF's bodies stay Pinocchio's own (an independent parse) unless something is changed
+        if self.kind == "dh" or changed:
             for i in range(self.nj):
                 model.inertias[i + 1] = _pin_inertia(pf[11 * i: 11 * i + 10], self.links[i].name)
         model.armature = np.array([pf[11 * i + 10] for i in range(self.nj)])
