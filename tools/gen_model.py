@@ -53,6 +53,8 @@ QD = sp.symbols("qd1:4")
 QDD = sp.symbols("qdd1:4")
 QD23, QDD23 = sp.symbols("qd23 qdd23")          # qd2 + qd3, qdd2 + qdd3 (the absolute rates of link 3)
 PS = sp.symbols("p0:9")                          # the 9 base parameters, C p[0..8]
+NX = len(puma.EXTRA_NAMES)                       # out-of-span parameters of a payload on link 3
+PX = sp.symbols(f"px0:{NX}")                     # their values, C px[0..3]
 PHI = {f"{k}{i}": sp.Symbol(f"{k}{i}") for i in range(1, NJ + 1) for k in puma.KHALIL}
 
 
@@ -226,8 +228,12 @@ def derive() -> dict:
     # full regressor columns of the kept link parameters (tau is linear in PHI)
     ycols = [[sp.expand(sp.diff(tau[i], PHI[k])) for k in puma.KEPT] for i in range(NJ)]
     check_regrouping(tau, ycols)
+    # out-of-span columns: the link-3 parameters a payload makes non-zero that the base set cannot express
+    xcols = [[sp.expand(sp.diff(tau[i], PHI[k])) for k in puma.EXTRA_NAMES] for i in range(NJ)]
+    check_payload_map(tau, ycols, xcols)
     rates = list(QD) + list(QDD)
     Y = [[simplify(ycols[i][j], rates) for j in range(NP)] for i in range(NJ)]
+    Yx = [[simplify(xcols[i][j], rates) for j in range(NX)] for i in range(NJ)]
     # M(q) = sum_k p_k dY_k/dqdd (+ Ia3 on M33, added in the emitted code); upper triangle
     Mx = {}
     for i in range(NJ):
@@ -238,9 +244,15 @@ def derive() -> dict:
     zero_qdd = {a: 0 for a in QDD}
     Nx = [simplify(sum(PS[k] * ycols[i][k].subs(zero_qdd) for k in range(NP)), list(QD) + list(PS))
           for i in range(NJ)]
+    # the out-of-span columns' inertia, upper triangle
+    Mxx = {}
+    for i in range(NJ):
+        for j in range(i, NJ):
+            Mxx[(i, j)] = simplify(sum(PX[k] * sp.diff(xcols[i][k], QDD[j]) for k in range(NX)), list(PX))
     check_simplified(ycols, Y, Mx, Nx)
-    return {"Y": Y, "M": Mx, "N": Nx, "tau": tau, "ycols": ycols, "phi": phi_syms,
-            "seconds": time.perf_counter() - t0}
+    check_simplified_x(xcols, Yx, Mxx)
+    return {"Y": Y, "M": Mx, "N": Nx, "Yx": Yx, "Mx": Mxx, "tau": tau, "ycols": ycols, "xcols": xcols,
+            "phi": phi_syms, "seconds": time.perf_counter() - t0}
 
 
 def _trig_subs(rng: random.Random) -> dict:
@@ -285,6 +297,54 @@ def check_regrouping(tau, ycols) -> None:
             red = sum(b[j] * _num(ycols[i][j], subs) for j in range(NP))
             if abs(full - red) > 1e-9 * max(1.0, abs(full)):
                 raise SystemExit(f"gen_model: regrouping check failed, joint {i + 1}: {full} vs {red}")
+
+
+def check_payload_map(tau, ycols, xcols) -> None:
+    """The payload map (thmb_host.puma.payload_map(), from the regrouping) against the dynamics: the torque of
+    link 3's full parameters equals Y_base B_base + Y_x B_x at random states, and with random link parameters
+    (XY2, YZ2 zero) sum_k phi_k Y_k == Y_base . base(phi) + Y_x . (MX3, XY3, XZ3, YZ3)."""
+    rng = random.Random(3)
+    B = puma.payload_map()
+    for _ in range(5):
+        subs = _trig_subs(rng) | _rate_subs(rng)
+        yb = [[_num(ycols[i][j], subs) for j in range(NP)] + [_num(xcols[i][j], subs) for j in range(NX)]
+              for i in range(NJ)]
+        for k, name in enumerate(puma.KHALIL):
+            col = [_num(sp.diff(tau[i], PHI[f"{name}3"]), subs) for i in range(NJ)]
+            red = [sum(yb[i][j] * B[j, k] for j in range(NP + NX)) for i in range(NJ)]
+            for i in range(NJ):
+                if abs(col[i] - red[i]) > 1e-9 * max(1.0, abs(col[i])):
+                    raise SystemExit(f"gen_model: payload map check failed, {name}3, joint {i + 1}")
+        phi = {k: (0.0 if k in ("XY2", "YZ2") else rng.uniform(-1, 1)) for k in PHI}
+        for k in PHI:
+            if k.startswith("M") and k[1:].isdigit():
+                phi[k] = rng.uniform(0.5, 5)
+        origin = dict(phi)
+        origin.update({"Ia1": 0.0, "Ia2": 0.0, "Ia3": 0.0})
+        b = puma.extended_params(origin)
+        subs2 = subs | {PHI[k]: v for k, v in phi.items()}
+        for i in range(NJ):
+            full = _num(tau[i], subs2)
+            red = (sum(b[j] * _num(ycols[i][j], subs2) for j in range(NP))
+                   + sum(b[NP + j] * _num(xcols[i][j], subs2) for j in range(NX)))
+            if abs(full - red) > 1e-9 * max(1.0, abs(full)):
+                raise SystemExit(f"gen_model: extended regrouping check failed, joint {i + 1}: {full} vs {red}")
+
+
+def check_simplified_x(xcols, Yx, Mxx) -> None:
+    """The simplified out-of-span columns and their inertia equal the raw ones at random states."""
+    rng = random.Random(4)
+    for _ in range(20):
+        subs = _trig_subs(rng) | _rate_subs(rng) | {p: rng.uniform(-2, 2) for p in PX}
+        for i in range(NJ):
+            for j in range(NX):
+                a, b = _num(xcols[i][j], subs), _num(Yx[i][j], subs)
+                if abs(a - b) > 1e-9 * max(1.0, abs(a)):
+                    raise SystemExit(f"gen_model: simplification changed Yx[{i}][{j}]")
+            for j in range(i, NJ):
+                m_raw = sum(subs[PX[k]] * _num(sp.diff(xcols[i][k], QDD[j]), subs) for k in range(NX))
+                if abs(m_raw - _num(Mxx[(i, j)], subs)) > 1e-9 * max(1.0, abs(m_raw)):
+                    raise SystemExit(f"gen_model: simplification changed Mx[{i}][{j}]")
 
 
 def check_simplified(ycols, Y, Mx, Nx) -> None:
@@ -420,6 +480,8 @@ LOADS = {
 }
 for _k in range(NP):
     LOADS[f"p{_k}"] = f"p[{_k}]"
+for _k in range(NX):
+    LOADS[f"px{_k}"] = f"px[{_k}]"
 
 
 def emit_function(sig: str, doc: str, outputs: list[tuple[str, sp.Expr]], extra: dict | None = None):
@@ -458,6 +520,202 @@ def zero_if_empty(e):
     return sp.Integer(0) if e == 0 else e
 
 
+# ---- |dM/dp|: the entrywise bound of M(p + delta) - M(p) for |delta| <= w (issue 14) ------------------------
+def emit_dabs(name: str, doc: str, cols, nparam: int, wname: str):
+    """C function A_lk = sum_j w_j |d M_lk / d p_j (q)| for the parameter columns cols[i][j] (rows i)."""
+    pr = CPrinter({})
+    used = set()
+    rows = []
+    for i in range(NJ):
+        for k in range(i, NJ):
+            terms = []
+            for j in range(nparam):
+                g = _reduce_trig(sp.expand(sp.diff(cols[i][j], QDD[k])))
+                if g == 0:
+                    continue
+                coef, rest = g.as_coeff_Mul()
+                coef = abs(coef)
+                txt = f"{wname}[{j}]"
+                if coef != 1:
+                    txt = f"({c_float(float(coef))}*{txt})"
+                    pr.mul += 1
+                if rest != 1:
+                    used |= {x.name for x in rest.free_symbols}
+                    body = pr.expr(atomize(rest))
+                    nonneg = all(isinstance(f, sp.Pow) and f.exp % 2 == 0 for f in sp.Mul.make_args(rest))
+                    if not nonneg:
+                        body = f"fabsf({body})"
+                    txt = f"{txt}*{CPrinter._group(body) if nonneg else body}"
+                    pr.mul += 1
+                terms.append(txt)
+            if terms:
+                pr.add += len(terms) - 1
+            rows.append((i, k, " + ".join(terms) if terms else "0.0f"))
+    lines = [f"/* {doc} */",
+             f"void {name}(const thmb_trig_t *t, const float {wname}[{'THMB_NP' if nparam == NP else 'THMB_NX'}], "
+             "float A[THMB_NJ][THMB_NJ])", "{"]
+    for n in ("s2", "c2", "s3", "c3", "s23", "c23"):
+        if n in used:
+            lines.append(f"    const float {n} = t->{n};")
+    for i, k, txt in rows:
+        lines.append(f"    A[{i}][{k}] = {txt};")
+    for i in range(NJ):
+        for k in range(i + 1, NJ):
+            lines.append(f"    A[{k}][{i}] = A[{i}][{k}];")
+    lines.append("}")
+    return "\n".join(lines), pr
+
+
+# ---- sensitivity bounds of the model, the tables thmb_init() combines (docs/method.md section 4.3) -----------
+GRID = 5
+PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))     # Coriolis coefficients G_l,jk, N - g = sum G qd_j qd_k
+
+
+def _entities(col) -> dict:
+    """The trig polynomials of one parameter column col[l]: M[l][k], g[l], G[l][pair]."""
+    zero_qd = {a: 0 for a in QD}
+    zero_qdd = {a: 0 for a in QDD}
+    M = [[sp.expand(sp.diff(col[l], QDD[k])) for k in range(NJ)] for l in range(NJ)]
+    g = [sp.expand(col[l].xreplace(zero_qd | zero_qdd)) for l in range(NJ)]
+    G = []
+    for l in range(NJ):
+        c = sp.Poly(sp.expand(col[l].xreplace(zero_qdd) - g[l]), *QD)
+        row = []
+        for j, k in PAIRS:
+            mono = [0] * NJ
+            mono[j] += 1
+            mono[k] += 1
+            row.append(c.coeff_monomial(tuple(mono)))
+        G.append(row)
+    return {"M": M, "g": g, "G": G}
+
+
+def _grid_angles():
+    a = np.arange(GRID) * 2.0 * np.pi / GRID
+    return np.meshgrid(a, a, indexing="ij")
+
+
+def _sample(e, q2, q3) -> np.ndarray:
+    f = sp.lambdify(TRIG, deatomize(sp.sympify(e)), "numpy")
+    v = f(np.sin(q2), np.cos(q2), np.sin(q3), np.cos(q3), np.sin(q2 + q3), np.cos(q2 + q3))
+    return np.broadcast_to(np.asarray(v, dtype=float), q2.shape).copy()
+
+
+def _fourier(smp: np.ndarray) -> np.ndarray:
+    """Coefficients c_mn (index m mod 5, n mod 5) of the degree-2 trigonometric polynomial with these samples."""
+    return np.fft.fft2(smp) / float(GRID * GRID)
+
+
+_FREQ = np.array([0, 1, 2, -2, -1])
+_ORDER = np.abs(_FREQ)[:, None] + np.abs(_FREQ)[None, :]
+
+
+def _check_degree(e, c: np.ndarray, rng) -> None:
+    """The 5x5 coefficients reproduce e at random angles: e is of degree <= 2 in q2 and in q3."""
+    q2 = np.array([rng.uniform(-np.pi, np.pi) for _ in range(12)])
+    q3 = np.array([rng.uniform(-np.pi, np.pi) for _ in range(12)])
+    exact = _sample(e, q2, q3)
+    ph = np.exp(1j * (_FREQ[:, None, None] * q2[None, None, :] + _FREQ[None, :, None] * q3[None, None, :]))
+    rec = np.real(np.sum(c[:, :, None] * ph, axis=(0, 1)))
+    scale = max(1.0, float(np.abs(exact).max()))
+    if not np.all(np.abs(rec - exact) <= 1e-9 * scale):
+        raise SystemExit(f"gen_model: a model entry is not of degree <= 2 in q2, q3 (5x5 DFT does not reproduce it): {e}")
+
+
+def _bounds_of(ent: dict, known_m22: float, rng) -> dict:
+    """Real-valued (double) bounds of one parameter set's entities; known_m22 adds a constant to M_22."""
+    q2, q3 = _grid_angles()
+    out = {k: np.zeros((NJ, NJ)) for k in ("dm", "sm")}
+    out.update({k: np.zeros(NJ) for k in ("cm", "hm", "dg", "dgam", "sgam")})
+    pad = {k: np.zeros_like(v) for k, v in out.items()}
+
+    def tb(e, const=0.0):
+        smp = _sample(e, q2, q3) + const
+        c = _fourier(smp)
+        _check_degree(e, _fourier(smp - const), rng)
+        mag = np.abs(c)
+        return {"s": mag.sum(), "d": float((_ORDER * mag).sum()), "c00": float(c[0, 0].real),
+                "h": mag.sum() - abs(c[0, 0]), "amax": float(np.abs(smp).max())}
+
+    for l in range(NJ):
+        for k in range(NJ):
+            b = tb(ent["M"][l][k], known_m22 if (l == k == NJ - 1) else 0.0)
+            out["dm"][l, k], out["sm"][l, k] = b["d"], b["s"]
+            pad["dm"][l, k] = pad["sm"][l, k] = b["amax"]
+            if l == k:
+                c00 = b["c00"]
+                if abs(c00) <= 1e-12 * b["amax"]:      # FFT noise of a zero mean: exactly 0, the noise into hm
+                    b["h"] += abs(c00)
+                    c00 = 0.0
+                out["cm"][l], out["hm"][l] = c00, b["h"]
+                pad["cm"][l] = pad["hm"][l] = b["amax"]
+        b = tb(ent["g"][l])
+        out["dg"][l], pad["dg"][l] = b["d"], b["amax"]
+        for e in ent["G"][l]:
+            b = tb(e)
+            out["dgam"][l] += b["d"]
+            out["sgam"][l] += b["s"]
+            pad["dgam"][l] = max(pad["dgam"][l], b["amax"])
+            pad["sgam"][l] = max(pad["sgam"][l], b["amax"])
+    return {"val": out, "pad": pad}
+
+
+def f32_up(x: float) -> np.float32:
+    """The smallest float32 >= x."""
+    f = np.float32(x)
+    if float(f) < x:
+        f = np.nextafter(f, np.float32(np.inf))
+    return f
+
+
+#: Relative and absolute (of the largest sample) pad of every table bound: covers the double FFT's rounding
+#: (about 25 x 2^-53 of the largest sample) with a wide margin.
+PAD_REL = 1e-6
+PAD_ABS = 1e-9
+
+
+def round_bounds(b: dict) -> dict:
+    """Outward float32 rounding: bounds up (after the pad), cm to nearest with its error moved into hm."""
+    v, pd = b["val"], b["pad"]
+    out = {}
+    for k in ("dm", "sm", "dg", "dgam", "sgam"):
+        out[k] = np.vectorize(lambda x, a: f32_up(x * (1.0 + PAD_REL) + PAD_ABS * a), otypes=[np.float32])(
+            v[k], pd[k])
+    cm = v["cm"].astype(np.float32)
+    err = np.abs(cm.astype(float) - v["cm"])
+    out["cm"] = cm
+    out["hm"] = np.array([f32_up(v["hm"][l] * (1.0 + PAD_REL) + PAD_ABS * pd["hm"][l] + 2.0 * err[l])
+                          for l in range(NJ)], dtype=np.float32)
+    return out
+
+
+def model_bounds(d: dict) -> dict:
+    """{"nom": bounds of p = thmb_model_p_akb (float values) with Ia3, "unit": [bounds of e_j, j < NP + NX]}."""
+    rng = np.random.default_rng(5)
+    cols = [[d["ycols"][i][j] for i in range(NJ)] for j in range(NP)]
+    cols += [[d["xcols"][i][j] for i in range(NJ)] for j in range(NX)]
+    ents = [_entities(c) for c in cols]
+    unit = [round_bounds(_bounds_of(e, 0.0, rng)) for e in ents]
+    p_nom = [float(np.float32(x)) for x in puma.P_AKB]
+    nom_col = [sp.expand(sum(sp.Rational(p_nom[j]) * cols[j][l] for j in range(NP))) for l in range(NJ)]
+    ia3 = float(puma.IA3)
+    nb = _bounds_of(_entities(nom_col), ia3, rng)
+    nb["val"]["hm"][NJ - 1] += abs(ia3 - float(np.float32(ia3)))   # C's M22 carries float(Ia3)
+    return {"nom": round_bounds(nb), "unit": unit}
+
+
+def _c_arr(a) -> str:
+    a = np.asarray(a)
+    if a.ndim == 1:
+        return "{" + ", ".join(c_float(float(x)) for x in a) + "}"
+    return "{" + ", ".join(_c_arr(r) for r in a) + "}"
+
+
+def bounds_init(b: dict, indent: str) -> str:
+    f = ", ".join(f".{k} = {_c_arr(b[k])}" for k in ("dm", "sm", "cm", "hm", "dg", "dgam", "sgam"))
+    return f"{indent}{{{f}}}"
+
+
 def generate() -> dict[Path, str]:
     d = derive()
     Y, Mx, Nx = d["Y"], d["M"], d["N"]
@@ -481,30 +739,61 @@ def generate() -> dict[Path, str]:
         "                         float N[THMB_NJ])",
         "N(q, qd) = Y(q, qd, 0) p: Coriolis, centripetal and gravity torques.",
         [(f"N[{i}]", zero_if_empty(Nx[i])) for i in range(NJ)])
-
+    f_yx, pr_yx = emit_function(
+        "void thmb_model_gen_regressor_x(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],\n"
+        "                                float Yx[THMB_NJ][THMB_NX])",
+        "Out-of-span columns Yx(q, qd, qdd), 3x4: Yx[i][j] = d tau_i / d px_j (px: MX3 XY3 XZ3 YZ3).",
+        [(f"Yx[{i}][{j}]", zero_if_empty(d["Yx"][i][j])) for i in range(NJ) for j in range(NX)])
+    mxouts = []
+    for i in range(NJ):
+        for j in range(i, NJ):
+            mxouts.append((f"M[{i}][{j}]", zero_if_empty(d["Mx"][(i, j)])))
+    f_mx, pr_mx = emit_function(
+        "void thmb_model_gen_inertia_x(const thmb_trig_t *t, const float px[THMB_NX], float M[THMB_NJ][THMB_NJ])",
+        "The out-of-span parameters' part of M(q): sum_j px_j d M / d px_j (no known term).",
+        mxouts)
+    f_mx = f_mx[:-1] + mirror + "\n}"
+    f_da, pr_da = emit_dabs("thmb_model_gen_inertia_dabs",
+                            "A_lk = sum_j w_j |d M_lk / d p_j (q)| >= |M(q; p + delta) - M(q; p)|_lk for |delta_j| <= w_j.",
+                            d["ycols"], NP, "w")
+    f_dx, pr_dx = emit_dabs("thmb_model_gen_inertia_dabs_x",
+                            "The same for the out-of-span parameters: A_lk = sum_j wx_j |d M_lk / d px_j (q)|.",
+                            d["xcols"], NX, "wx")
+    bounds = model_bounds(d)
+    pmap = puma.payload_map()
     p_akb = puma.P_AKB
     ia3 = puma.IA3
-    counts = {"regressor": pr_y, "inertia": pr_m, "bias": pr_n}
+    counts = {"regressor": pr_y, "inertia": pr_m, "bias": pr_n, "regressor_x": pr_yx, "inertia_x": pr_mx,
+              "inertia_dabs": pr_da, "inertia_dabs_x": pr_dx}
 
     def cnt(pr):
         return f"{pr.flops} FLOP ({pr.mul} mul, {pr.add} add/sub, {pr.neg} neg)"
 
+    def col_comment(j):
+        return (puma.PARAM_NAMES + puma.EXTRA_NAMES)[j]
+
+    unit_rows = ",\n".join(bounds_init(bounds["unit"][j], "    ") + f" /* {col_comment(j)} */"
+                           for j in range(NP + NX))
+    map_rows = "\n".join(f"    {_c_arr(pmap[j])}, /* {col_comment(j)} */" for j in range(NP + NX))
+    flop_lines = "\n".join(f" *   thmb_model_gen_{k:<15s} {cnt(v)}" for k, v in counts.items())
+    flop_hdr = "\n".join(f" *   thmb_model_gen_{k:<15s} {v.flops}" for k, v in counts.items())
     src = f"""/*
- * thmb_model_gen.c - PUMA 560 joints 1-3 (AKB86): regressor Y, inertia M and bias N in single precision.
+ * thmb_model_gen.c - PUMA 560 joints 1-3 (AKB86): regressor Y, inertia M and bias N in single precision, the
+ * out-of-span columns of a payload on link 3, |dM/dp|, the payload map and the model's sensitivity bounds.
  *
  * generated by tools/gen_model.py, do not edit. Regenerate with `make regen-model`; `make test` fails
  * if this file differs from what the generator produces (test/py/test_generated_model.py).
  *
  * Source table: host/thmb_host/data/puma560_akb.toml (AKB86, modified DH, motor inertias included).
  * Inputs are s2 c2 s3 c3 s23 c23 (thmb_trig_t), qd, qdd, p; no trig call, no division, no branch.
- * FLOP counts (operators in the code below, loads/stores not counted):
- *   thmb_model_gen_regressor  {cnt(pr_y)}
- *   thmb_model_gen_inertia    {cnt(pr_m)}
- *   thmb_model_gen_bias       {cnt(pr_n)}
+ * FLOP counts (operators in the code below, loads/stores not counted; fabsf not counted):
+{flop_lines}
  *
  * SPDX-License-Identifier: MIT
  */
 #include "thmb_model_gen.h"
+
+#include <math.h>
 
 /* AKB86 base parameters, motor inertias included: {", ".join(f"{n} = {v:.8g}" for n, v in zip(puma.PARAM_NAMES, p_akb))}. */
 const float thmb_model_p_akb[THMB_NP] = {{
@@ -514,8 +803,33 @@ const float thmb_model_p_akb[THMB_NP] = {{
 /* Ia3 = Jm3 * G3^2 = {ia3:.8g} kg*m^2. */
 const float thmb_model_ia3 = {c_float(ia3)};
 
+/* The default payload point (the wrist centre, link-3 frame) [m] and the rated payload [kg] (the table's [payload]). */
+const float thmb_model_payload_point[3] = {_c_arr(puma.PAYLOAD_POINT)};
+const float thmb_model_payload_rated_kg = {c_float(puma.PAYLOAD_RATED_KG)};
+
 const char *const thmb_model_gen_param_names[THMB_NP] = {{
     {", ".join(f'"{n}"' for n in puma.PARAM_NAMES)}
+}};
+
+const char *const thmb_model_gen_xparam_names[THMB_NX] = {{
+    {", ".join(f'"{n}"' for n in puma.EXTRA_NAMES)}
+}};
+
+/* Payload map: row j = d(parameter j of the 9 base + 4 out-of-span) / d(link-3 parameter k), k in Khalil's order
+ * XX3 XY3 XZ3 YY3 YZ3 ZZ3 MX3 MY3 MZ3 M3 (link-frame inertia about the frame-3 origin, first moments, mass); from
+ * the regrouping (thmb_host.puma.payload_map()), checked against the symbolic dynamics by the generator. */
+const float thmb_model_gen_payload_map[THMB_NPX][THMB_NPHI] = {{
+{map_rows}
+}};
+
+/* Sensitivity bounds over all q (exact 5x5 DFT in double of each trigonometric polynomial, rounded outward to float
+ * after a {PAD_REL:g} relative pad; docs/method.md section 4.3): for p = thmb_model_p_akb with Ia3, ... */
+const thmb_model_gen_bounds_t thmb_model_gen_bounds_nom =
+{bounds_init(bounds["nom"], "    ")};
+
+/* ... and for each unit parameter (9 base, then MX3 XY3 XZ3 YZ3), no known term. */
+const thmb_model_gen_bounds_t thmb_model_gen_bounds_unit[THMB_NPX] = {{
+{unit_rows}
 }};
 
 {f_y}
@@ -523,13 +837,22 @@ const char *const thmb_model_gen_param_names[THMB_NP] = {{
 {f_m}
 
 {f_n}
+
+{f_yx}
+
+{f_mx}
+
+{f_da}
+
+{f_dx}
 """
     hdr = f"""/*
  * thmb_model_gen.h - private interface of the generated model (firmware/core/thmb_model_gen.c).
  *
  * generated by tools/gen_model.py, do not edit.
  *
- * These functions do not validate anything: firmware/core/thmb_model.c checks the arguments and calls them.
+ * These functions do not validate anything: firmware/core/thmb_model.c and the monitor check the arguments and
+ * call them.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -541,13 +864,33 @@ const char *const thmb_model_gen_param_names[THMB_NP] = {{
 /*
  * FLOPs of each generated function (mul + add/sub + neg in the emitted code), kept as a comment: no code
  * uses them (MISRA C:2012 Rule 2.5, no unused macros), tools/gen_model.py --stats prints them.
- *   thmb_model_gen_regressor  {pr_y.flops}
- *   thmb_model_gen_inertia    {pr_m.flops}
- *   thmb_model_gen_bias       {pr_n.flops}
+{flop_hdr}
  */
+
+/**
+ * Bounds over all q of one parameter set's model (docs/method.md section 4.3). M: the inertia entries, g: the
+ * gravity torque of row l, G_l,jk: the six Coriolis/centripetal coefficients of row l (N - g = sum_(j<=k) G qd_j qd_k).
+ * "d" bounds are sums over q2, q3 of sup |d ./d q_m|.
+ */
+typedef struct {{
+    float dm[THMB_NJ][THMB_NJ]; /* d bound of M_lk */
+    float sm[THMB_NJ][THMB_NJ]; /* sup |M_lk| */
+    float cm[THMB_NJ];          /* mean of M_ll over the torus (signed) */
+    float hm[THMB_NJ];          /* sup |M_ll - cm_l| */
+    float dg[THMB_NJ];          /* d bound of g_l */
+    float dgam[THMB_NJ];        /* sum of the six G_l,jk's d bounds */
+    float sgam[THMB_NJ];        /* sum of the six G_l,jk's sups */
+}} thmb_model_gen_bounds_t;
 
 /** Names of the base parameters, order of p[] and of the columns of Y. */
 extern const char *const thmb_model_gen_param_names[THMB_NP];
+/** Names of the out-of-span parameters, order of px[] and of the columns of Yx. */
+extern const char *const thmb_model_gen_xparam_names[THMB_NX];
+/** d(9 base + 4 out-of-span parameters) / d(link-3 parameters XX3 XY3 XZ3 YY3 YZ3 ZZ3 MX3 MY3 MZ3 M3). */
+extern const float thmb_model_gen_payload_map[THMB_NPX][THMB_NPHI];
+/** Bounds for p = thmb_model_p_akb (Ia3 included) and for each unit parameter (base, then out-of-span). */
+extern const thmb_model_gen_bounds_t thmb_model_gen_bounds_nom;
+extern const thmb_model_gen_bounds_t thmb_model_gen_bounds_unit[THMB_NPX];
 
 /** Y(q, qd, qdd), 3x9, row-major. {cnt(pr_y)}. */
 void thmb_model_gen_regressor(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
@@ -558,6 +901,19 @@ void thmb_model_gen_inertia(const thmb_trig_t *t, const float p[THMB_NP], float 
 
 /** N(q, qd) for parameters p (Coriolis, centripetal, gravity). {cnt(pr_n)}. */
 void thmb_model_gen_bias(const thmb_trig_t *t, const float qd[THMB_NJ], const float p[THMB_NP], float N[THMB_NJ]);
+
+/** Out-of-span columns Yx(q, qd, qdd), 3x4 (MX3 XY3 XZ3 YZ3). {cnt(pr_yx)}. */
+void thmb_model_gen_regressor_x(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
+                                float Yx[THMB_NJ][THMB_NX]);
+
+/** The out-of-span parameters' part of M(q), full symmetric 3x3. {cnt(pr_mx)}. */
+void thmb_model_gen_inertia_x(const thmb_trig_t *t, const float px[THMB_NX], float M[THMB_NJ][THMB_NJ]);
+
+/** A_lk = sum_j w_j |d M_lk / d p_j (q)|, full symmetric 3x3 (w >= 0). {cnt(pr_da)}. */
+void thmb_model_gen_inertia_dabs(const thmb_trig_t *t, const float w[THMB_NP], float A[THMB_NJ][THMB_NJ]);
+
+/** A_lk = sum_j wx_j |d M_lk / d px_j (q)|, full symmetric 3x3 (wx >= 0). {cnt(pr_dx)}. */
+void thmb_model_gen_inertia_dabs_x(const thmb_trig_t *t, const float wx[THMB_NX], float A[THMB_NJ][THMB_NJ]);
 
 #endif /* THMB_MODEL_GEN_H */
 """

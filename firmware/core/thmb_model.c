@@ -168,6 +168,15 @@ const char *thmb_model_param_name(int j)
     return name;
 }
 
+const char *thmb_model_xparam_name(int j)
+{
+    const char *name = "";
+    if ((j >= 0) && (j < THMB_NX)) {
+        name = thmb_model_gen_xparam_names[j];
+    }
+    return name;
+}
+
 thmb_status_t thmb_model_trig(const float q[THMB_NJ], thmb_trig_t *out)
 {
     thmb_status_t st = THMB_ERR_NULL;

@@ -10,7 +10,8 @@
 
 size_t thmb_sizeof(int which);
 
-/** Size of a public type: 0 config, 1 input, 2 output, 3 diag, 4 trig, 5 thmb_t; 0 for other values. */
+/** Size of a public type: 0 config, 1 input, 2 output, 3 diag, 4 trig, 5 thmb_t, 6 thmb_cfg_report_t,
+ * 7 thmb_box_spec_t; 0 for other values. */
 size_t thmb_sizeof(int which)
 {
     size_t n = 0U;
@@ -21,6 +22,8 @@ size_t thmb_sizeof(int which)
     case 3: n = sizeof(thmb_diag_t); break;
     case 4: n = sizeof(thmb_trig_t); break;
     case 5: n = sizeof(thmb_t); break;
+    case 6: n = sizeof(thmb_cfg_report_t); break;
+    case 7: n = sizeof(thmb_box_spec_t); break;
     default: n = 0U; break;
     }
     return n;

@@ -27,6 +27,7 @@ const char *thmb_status_name(int status)
     case (int)THMB_ERR_CFG_FIXED: name = "THMB_ERR_CFG_FIXED"; break;
     case (int)THMB_ERR_CFG_WINDOW: name = "THMB_ERR_CFG_WINDOW"; break;
     case (int)THMB_ERR_CFG_LIMITS: name = "THMB_ERR_CFG_LIMITS"; break;
+    case (int)THMB_ERR_CFG_PAYLOAD: name = "THMB_ERR_CFG_PAYLOAD"; break;
     case (int)THMB_ERR_NOT_INIT: name = "THMB_ERR_NOT_INIT"; break;
     case (int)THMB_ERR_CYCLE_REPEAT: name = "THMB_ERR_CYCLE_REPEAT"; break;
     case (int)THMB_ERR_DESIRED: name = "THMB_ERR_DESIRED"; break;

@@ -46,6 +46,15 @@ extern "C" {
 #define THMB_WINDOW_MIN 10U    /**< shortest consistency window [steps] */
 #define THMB_WINDOW_MAX 10000U /**< longest consistency window [steps] */
 #define THMB_PERSIST_MAX 32U   /**< longest persistence history n [samples] */
+#define THMB_DP_REL_MAX 10.0f  /**< largest accepted relative half-width dp_rel */
+#define THMB_PAYLOAD_MAX_KG 1.0e3f /**< largest accepted payload mass [kg] */
+#define THMB_PAYLOAD_DIST_MAX 10.0f /**< largest accepted |payload_point| component and payload_com half-width [m] */
+/**
+ * Largest true-M factor eps (docs/method.md §4.5) the Neumann bound is used up to. thmb_init() refuses a box whose
+ * eps reaches it at a state of its joint-range grid; a step where it is reached anyway takes the wider
+ * eigenvalue bound (THMB_FLAG_WIDE_BOUND).
+ */
+#define THMB_EPS_MAX 0.8f
 
 /** How the parameter term is bounded, and which tests run. */
 typedef enum {
@@ -89,6 +98,10 @@ typedef enum {
 #define THMB_FLAG_NOT_CHECKED 0x0010U    /**< some sensor could not be checked (first step, gap, rejected) */
 #define THMB_FLAG_OVERRUN 0x0020U        /**< the step exceeded budget_cycles (set by thmb_note_cost()) */
 #define THMB_FLAG_MODEL_FALLBACK 0x0040U /**< the model could not be evaluated (M not SPD); bounds widened */
+#define THMB_FLAG_WIDE_BOUND 0x0080U     /**< eps >= THMB_EPS_MAX at this state: the forcing and jerk bounds come from
+                                              the true inertia's smallest-eigenvalue bound (wider, still rigorous) */
+#define THMB_FLAG_BOX_UNION 0x0100U      /**< a box change is under way (thmb_update_box()): this step's bounds hold
+                                              for the union of the old and the new box */
 
 /** Monitor configuration. Fill with thmb_config_default(), then change fields; thmb_init() validates all. */
 typedef struct {
@@ -114,6 +127,12 @@ typedef struct {
                                          [N*m / (rad/s^2)] */
     float tau_margin_vel2[THMB_NJ]; /**< unmodelled torque per (max_k |qd_k|)^2 (their velocity terms)
                                          [N*m / (rad/s)^2] */
+    float dp_rel[THMB_NP];      /**< relative half-widths of the parameter box: the half-width of p_j is the larger
+                                     of dp_j and dp_rel_j * |p_est_j| (0: dp alone) */
+    float payload_min_kg;       /**< unknown payload rigidly held by the last joint's link: its mass lies in */
+    float payload_max_kg;       /**< [payload_min_kg, payload_max_kg] [kg] (0, 0: none) */
+    float payload_point[3];     /**< its centre of mass, in the last link's frame [m] (default: the wrist centre) */
+    float payload_com[3];       /**< half-widths of a box around payload_point that holds its centre of mass [m] */
     uint32_t budget_cycles;     /**< step cost above which thmb_note_cost() flags an overrun; 0 = off */
     uint16_t window_steps;      /**< length of the consistency window [steps] */
     uint8_t mode;               /**< thmb_bound_mode_t */
@@ -169,6 +188,39 @@ typedef struct {
     thmb_joint_out_t joint[THMB_NJ];
 } thmb_output_t;
 
+/** Why a configuration (or a box change) was refused: thmb_cfg_report_t.reason. */
+typedef enum {
+    THMB_WHY_NONE = 0,   /**< accepted */
+    THMB_WHY_VALUE = 1,  /**< a value outside its range: value, limit (and index) say which */
+    THMB_WHY_EPS = 2,    /**< box too wide: the true-M factor eps = value >= limit = THMB_EPS_MAX at state q, joint
+                              `joint`, largest share parameter `param` */
+    THMB_WHY_EST = 3,    /**< p_est gives an inertia matrix not provably positive definite (value: the Gershgorin
+                              lower bound of its eigenvalues, row `joint`) */
+    THMB_WHY_OTHER = 4   /**< refused for another reason (the status says which) */
+} thmb_why_t;
+
+/** Details of a refusal by thmb_init_report() or thmb_update_box(): what to print besides the status. */
+typedef struct {
+    const char *key;    /**< thmb_config_t field at fault ("dp", "dp_rel", "payload_max_kg", ...) or "" */
+    float value;        /**< the offending number (a field value, eps, an eigenvalue bound) */
+    float limit;        /**< the limit it breaks */
+    float q[THMB_NJ];   /**< THMB_WHY_EPS: the state where eps reaches the limit [rad] */
+    int32_t status;     /**< thmb_status_t of the refusal (THMB_OK: accepted) */
+    int16_t index;      /**< element of the field (joint or parameter index), -1 for a scalar or none */
+    int8_t joint;       /**< 0-based joint to blame, -1 for none */
+    int8_t param;       /**< 0-based parameter to blame (0..8 base, 9..12 out-of-span MX3 XY3 XZ3 YZ3), -1: none,
+                             THMB_NPX: the payload mass */
+    uint8_t reason;     /**< thmb_why_t */
+} thmb_cfg_report_t;
+
+/** The uncertainty that thmb_update_box() changes while running (same meaning as the thmb_config_t fields). */
+typedef struct {
+    float dp[THMB_NP];
+    float dp_rel[THMB_NP];
+    float payload_min_kg;
+    float payload_max_kg;
+} thmb_box_spec_t;
+
 /** Counters since thmb_init(); they only grow (wrapping at 2^32). */
 typedef struct {
     uint32_t steps;                        /**< accepted steps */
@@ -181,6 +233,8 @@ typedef struct {
     uint32_t cost_last;                    /**< cost of the last step, port units (thmb_note_cost()) */
     uint32_t cost_worst;                   /**< worst step cost seen */
     uint32_t overruns;                     /**< steps whose cost exceeded budget_cycles */
+    uint32_t wide_bounds;                  /**< steps with THMB_FLAG_WIDE_BOUND */
+    uint32_t box_updates;                  /**< accepted thmb_update_box() calls */
 } thmb_diag_t;
 
 /** Per-joint private state. Do not touch (docs/method.md names every member's role). */
@@ -248,8 +302,8 @@ typedef struct {
 } thmb_env_const_t;
 
 /**
- * Per-joint model sensitivity constants from thmb_init() (private): bounds over all q of the derivatives of
- * the estimated-plus-box model, from its exact 2-D Fourier series (docs/method.md, "sensor-induced torque").
+ * Per-joint model sensitivity constants of one box (private): bounds over all q of the derivatives of the
+ * estimated-plus-box model, combined from the generated per-parameter tables (docs/method.md §4.3).
  */
 typedef struct {
     float dm[THMB_NJ]; /* sum over q2, q3 of sup |d M_lk / d q_m| (p_est plus box) [kg m^2 / rad] */
@@ -259,6 +313,26 @@ typedef struct {
     float sgam;        /* sum over the 6 Coriolis coefficients of their sup [kg m^2] */
     float sdm_row;     /* sum_k sup |M(p_est + delta) - M(p_est)|_lk over the box [kg m^2] */
 } thmb_sens_t;
+
+/**
+ * One parameter box as the step uses it (private; docs/method.md §4.7): the true extended parameters are
+ * p_est + m b + d with m in [m_lo, m_hi] (b: the payload's parameters per kg) and |d_j| <= w_j.
+ */
+typedef struct {
+    float w[THMB_NPX];      /* half-widths: the arm box (base) plus the payload's centre-of-mass box (all) */
+    float w_arm[THMB_NP];   /* the arm box alone: max(dp, dp_rel |p_est|), rounded up */
+    float p_f[THMB_NP];     /* base parameters of the factored inertia: p_est + m_c b (m_c: mid mass) */
+    float px_f[THMB_NX];    /* its out-of-span parameters m_c b_x */
+    thmb_sens_t sens[THMB_NJ];
+    float m_lo;             /* payload mass interval [kg] */
+    float m_hi;
+    float m_abs;            /* max |m| */
+    float m_w;              /* (m_hi - m_lo) / 2 */
+    float w_max;            /* max_j w_j over the base parameters (PAPER_L2) */
+    float lam_true;         /* lower bound of the smallest eigenvalue of the true M over all q and the box [kg m^2] */
+    bool pay;               /* a payload direction is active (m_abs > 0) */
+    bool xw;                /* some out-of-span half-width is non-zero (a centre-of-mass box) */
+} thmb_box_t;
 
 /** Constants of the step derived from the configuration by thmb_init() (private; docs/method.md, "cost"). */
 typedef struct {
@@ -280,18 +354,20 @@ typedef struct {
 typedef struct {
     thmb_config_t cfg;
     thmb_env_const_t env[THMB_NJ];
-    thmb_sens_t sens[THMB_NJ];
+    thmb_box_t box[2];  /* box[box_cur] is used; the other holds the next box during a change (thmb_update_box) */
+    float pay_b[THMB_NPX]; /* extended parameters of a unit point mass at payload_point (payload map x point) */
+    float pay_dev[THMB_NPX]; /* half-widths per kg of the extended parameters when the COM moves in payload_com */
     thmb_joint_state_t j[THMB_NJ];
     thmb_diag_t diag;
     thmb_step_const_t k;
-    float dp_max;       /* max_j dp_j (PAPER_L2) */
     float lambda_lo;    /* lower bound of the smallest eigenvalue of M^(q) over all q [kg m^2] */
-    float eps_amp;      /* eps / (1 - eps) of the current step, eps >= ||M^(q_v)^-1 (M(q(t)) - M^(q_v))||_inf */
     float a_guess;      /* a priori bound of |qdd| inside the current step (checked after the jerk bound) */
     float f_prev_max;   /* largest forcing bound of the last step (for a_guess) */
     uint32_t pmask;     /* persistence window mask (persist_n low bits) */
     uint32_t last_cycle;
     uint32_t magic;
+    uint16_t box_hold;  /* steps left on the union box before box[1 - box_cur] takes over */
+    uint8_t box_cur;    /* 0 or 1 */
     bool have_cycle;    /* last_cycle is meaningful */
 } thmb_t;
 
@@ -300,11 +376,41 @@ void thmb_config_default(thmb_config_t *cfg);
 
 /**
  * Validates *cfg and initialises *mon. Returns THMB_OK or the THMB_ERR_CFG_* code of the first bad field
- * (checked in struct order), THMB_ERR_NULL. On error *mon is left uninitialised (thmb_step() refuses it).
- * O(1), no floating-point exceptions: the envelope design (693 closed-form 2x2 Lyapunov solves per joint) and the
- * model constants (2,250 regressor evaluations on a 5x5 grid of q2, q3); about 8.2 M cycles on a Cortex-M4F.
+ * (the fields checked in struct order, then the parameter box as a whole), THMB_ERR_NULL. On error *mon is left
+ * uninitialised (thmb_step() refuses it). The box is refused (THMB_ERR_CFG_PARAM_RANGE) when the true-M factor eps
+ * reaches THMB_EPS_MAX at a state of a 24 x 24 grid over the configured range of q2, q3 (docs/method.md §4.5). O(1), no floating-point exceptions: the envelope design (693
+ * closed-form 2x2 Lyapunov solves per joint), the model constants (a combination of the generated tables) and the
+ * eps grid; docs/method.md §13 gives its cost on a Cortex-M4F.
  */
 thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg);
+
+/** thmb_init() that also says why it refused: *rep (may be NULL) is filled in every case (reason NONE on success). */
+thmb_status_t thmb_init_report(thmb_t *mon, const thmb_config_t *cfg, thmb_cfg_report_t *rep);
+
+/**
+ * Changes the parameter box and the payload mass interval while running (a grasp, a release), in O(1): about
+ * 5,000 cycles on a Cortex-M4F (docs/method.md §4.8; `make profile` measures it). Call it between two thmb_step()
+ * calls, say before the step of sample k. Contract: the true parameters lay in the old box up to t_k, change at
+ * step boundaries only (A6: a change spread over a step adds its rate to the unmodelled jerk), lie in the union of
+ * the old and new boxes over [t_k, t_(k + hold_steps)] and in the new box from then on. Steps k .. k + hold_steps - 1
+ * compute their bounds for the union (THMB_FLAG_BOX_UNION), later steps for the new box; no step goes unchecked.
+ * A call during a change starts a new change from the union in use. The payload point and its centre-of-mass box
+ * stay as configured. Refuses (state unchanged, *rep says why; rep may be NULL) a value out of range, or a union box
+ * whose eps reaches THMB_EPS_MAX on an 8 x 8 grid of the joint range (THMB_WHY_EPS; thmb_init() checks 24 x 24: a
+ * state between the points where eps >= THMB_EPS_MAX takes the flagged wide bound). Returns THMB_ERR_NULL,
+ * THMB_ERR_NOT_INIT, THMB_ERR_CFG_NONFINITE, THMB_ERR_CFG_PARAM_RANGE or THMB_ERR_CFG_PAYLOAD.
+ */
+thmb_status_t thmb_update_box(thmb_t *mon, const thmb_box_spec_t *spec, uint16_t hold_steps, thmb_cfg_report_t *rep);
+
+/** thmb_update_box() with the mass interval [m_lo, m_hi] [kg] and the box in use (the configured dp, dp_rel). */
+thmb_status_t thmb_update_payload(thmb_t *mon, float m_lo, float m_hi, uint16_t hold_steps, thmb_cfg_report_t *rep);
+
+/**
+ * Fills the uncertainty of *cfg the way users state it: every base parameter within +-rel of p_est (dp = 0,
+ * dp_rel = rel) and an unknown payload of 0 .. payload_max_kg at the default point (the wrist centre), centre of mass
+ * exactly there. thmb_init() validates the values. Cannot fail (NULL is ignored).
+ */
+void thmb_config_set_uncertainty(thmb_config_t *cfg, float rel, float payload_max_kg);
 
 /**
  * Runs one monitor step. Returns THMB_OK when the step ran (the output is complete, even with rejected samples),

@@ -29,6 +29,13 @@ extern "C" {
 
 #define THMB_NJ 3 /**< number of modelled joints */
 #define THMB_NP 9 /**< number of variant base parameters */
+/**
+ * Number of out-of-span parameters: link-3 parameters (MX3, XY3, XZ3, YZ3) that are zero (or dropped) for the bare
+ * arm, so the 9 base parameters leave them out, and that a payload on link 3 makes non-zero (docs/method.md §4.7).
+ */
+#define THMB_NX 4
+#define THMB_NPX (THMB_NP + THMB_NX) /**< base plus out-of-span parameters */
+#define THMB_NPHI 10                 /**< inertial parameters of one link (Khalil order XX XY XZ YY YZ ZZ MX MY MZ M) */
 
 /** Largest accepted |qd| [rad/s] and |qdd| [rad/s^2] for the model functions (keeps every output finite). */
 #define THMB_MODEL_QD_MAX 1.0e3f
@@ -72,9 +79,15 @@ typedef struct {
 extern const float thmb_model_p_akb[THMB_NP];
 /** The known, separate motor inertia of joint 3, Ia3 = Jm3 * G3^2 [kg*m^2]. */
 extern const float thmb_model_ia3;
+/** The default payload point in link 3's frame (the wrist centre) [m], and the arm's rated payload [kg]. */
+extern const float thmb_model_payload_point[3];
+extern const float thmb_model_payload_rated_kg;
 
 /** Name of parameter j ("ZZ1R", ...), or "" for j out of range. Cannot fail. */
 const char *thmb_model_param_name(int j);
+
+/** Name of out-of-span parameter j (0..THMB_NX-1: "MX3", "XY3", "XZ3", "YZ3"), or "" for j out of range. */
+const char *thmb_model_xparam_name(int j);
 
 /**
  * Wraps q2 and q3 to [-pi, pi] and evaluates their sin/cos with the core's own float kernel (no libm call).

@@ -31,7 +31,8 @@ typedef enum {
     THMB_ERR_CFG_UNSTABLE = 13,      /**< the sampled (ZOH) error dynamics for dt, kp, kd are not Schur stable
                                           with margin: a pole on or outside the unit circle or within about 2e-6
                                           of it, where no P-norm design contracts in float (docs/method.md §7.2) */
-    THMB_ERR_CFG_PARAM_RANGE = 14,   /**< a parameter half-width dp[j] is negative or too large */
+    THMB_ERR_CFG_PARAM_RANGE = 14,   /**< a parameter half-width (dp, dp_rel) is negative or too large, or the
+                                          box is too wide for a rigorous bound (thmb_cfg_report_t says why) */
     THMB_ERR_CFG_PARAM_EST = 15,     /**< the estimated parameters give a non-SPD inertia matrix */
     THMB_ERR_CFG_SENSOR = 16,        /**< encoder resolution or tachometer noise bound negative or too large */
     THMB_ERR_CFG_MARGIN = 17,        /**< tau_margin(_acc, _vel2) or jerk_bound negative or too large */
@@ -40,6 +41,7 @@ typedef enum {
     THMB_ERR_CFG_FIXED = 20,         /**< FIXED mode bound not strictly positive */
     THMB_ERR_CFG_WINDOW = 21,        /**< window_steps outside [THMB_WINDOW_MIN, THMB_WINDOW_MAX] */
     THMB_ERR_CFG_LIMITS = 22,        /**< a joint position/velocity/acceleration limit not strictly positive */
+    THMB_ERR_CFG_PAYLOAD = 23,       /**< payload mass interval, point or centre-of-mass box out of range */
 
     /* thmb_step(). */
     THMB_ERR_NOT_INIT = 30,     /**< the monitor was not initialised by a successful thmb_init() */

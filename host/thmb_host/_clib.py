@@ -49,6 +49,11 @@ class Config(C.Structure):
         ("fixed_vel", f3),
         ("tau_margin_acc", f3),
         ("tau_margin_vel2", f3),
+        ("dp_rel", f9),
+        ("payload_min_kg", C.c_float),
+        ("payload_max_kg", C.c_float),
+        ("payload_point", C.c_float * 3),
+        ("payload_com", C.c_float * 3),
         ("budget_cycles", C.c_uint32),
         ("window_steps", C.c_uint16),
         ("mode", C.c_uint8),
@@ -118,6 +123,35 @@ class Diag(C.Structure):
         ("cost_last", C.c_uint32),
         ("cost_worst", C.c_uint32),
         ("overruns", C.c_uint32),
+        ("wide_bounds", C.c_uint32),
+        ("box_updates", C.c_uint32),
+    ]
+
+
+class CfgReport(C.Structure):
+    """thmb_cfg_report_t: why thmb_init_report() / thmb_update_box() refused."""
+
+    _fields_ = [
+        ("key", C.c_char_p),
+        ("value", C.c_float),
+        ("limit", C.c_float),
+        ("q", f3),
+        ("status", C.c_int32),
+        ("index", C.c_int16),
+        ("joint", C.c_int8),
+        ("param", C.c_int8),
+        ("reason", C.c_uint8),
+    ]
+
+
+class BoxSpec(C.Structure):
+    """thmb_box_spec_t: the uncertainty thmb_update_box() changes."""
+
+    _fields_ = [
+        ("dp", f9),
+        ("dp_rel", f9),
+        ("payload_min_kg", C.c_float),
+        ("payload_max_kg", C.c_float),
     ]
 
 
@@ -138,6 +172,8 @@ def lib(path: str | os.PathLike | None = None) -> C.CDLL:
     L.thmb_status_name.argtypes = [C.c_int]
     L.thmb_model_param_name.restype = C.c_char_p
     L.thmb_model_param_name.argtypes = [C.c_int]
+    L.thmb_model_xparam_name.restype = C.c_char_p
+    L.thmb_model_xparam_name.argtypes = [C.c_int]
     for name, args in {
         "thmb_model_trig": [fp, C.POINTER(Trig)],
         "thmb_model_regressor": [C.POINTER(Trig), fp, fp, fp],
@@ -146,6 +182,9 @@ def lib(path: str | os.PathLike | None = None) -> C.CDLL:
         "thmb_model_torque": [C.POINTER(Trig), fp, fp, fp, fp],
         "thmb_ldlt3_solve": [fp, fp, C.c_int, fp],
         "thmb_init": [C.c_void_p, C.POINTER(Config)],
+        "thmb_init_report": [C.c_void_p, C.POINTER(Config), C.POINTER(CfgReport)],
+        "thmb_update_box": [C.c_void_p, C.POINTER(BoxSpec), C.c_uint16, C.POINTER(CfgReport)],
+        "thmb_update_payload": [C.c_void_p, C.c_float, C.c_float, C.c_uint16, C.POINTER(CfgReport)],
         "thmb_step": [C.c_void_p, C.POINTER(Input), C.POINTER(Output)],
         "thmb_note_cost": [C.c_void_p, C.c_uint32, C.POINTER(Output)],
         "thmb_reset": [C.c_void_p],
@@ -157,6 +196,8 @@ def lib(path: str | os.PathLike | None = None) -> C.CDLL:
         fn.restype = C.c_int
     L.thmb_config_default.argtypes = [C.POINTER(Config)]
     L.thmb_config_default.restype = None
+    L.thmb_config_set_uncertainty.argtypes = [C.POINTER(Config), C.c_float, C.c_float]
+    L.thmb_config_set_uncertainty.restype = None
     L.thmb_sizeof.argtypes = [C.c_int]
     L.thmb_sizeof.restype = C.c_size_t
     _check_layout(L)
@@ -166,7 +207,7 @@ def lib(path: str | os.PathLike | None = None) -> C.CDLL:
 
 
 # Index passed to thmb_sizeof() (firmware/core/thmb_sizeof.c) -> ctypes type mirrored here.
-_SIZED = {0: Config, 1: Input, 2: Output, 3: Diag, 4: Trig}
+_SIZED = {0: Config, 1: Input, 2: Output, 3: Diag, 4: Trig, 6: CfgReport, 7: BoxSpec}
 
 
 def _check_layout(L: C.CDLL) -> None:

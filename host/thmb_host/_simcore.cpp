@@ -307,6 +307,16 @@ int thmbsim_step(void *h, long k, int substituted) {
     return bad;
 }
 
+/** Replaces the plant's body inertia of joint i (0-based) from here on (a payload grasped or released): inert[10]
+ *  as in the model description (mass, COM lever, COM inertia xx xy yy xz yz zz). */
+void thmbsim_set_inertia(void *h, int i, const double *inert) {
+    Sim *s = static_cast<Sim *>(h);
+    Eigen::Matrix3d Ic;
+    Ic << inert[4], inert[5], inert[7], inert[5], inert[6], inert[8], inert[7], inert[8], inert[9];
+    s->plant.inertias[static_cast<size_t>(i) + 1] =
+        pinocchio::Inertia(inert[0], Eigen::Vector3d(inert[1], inert[2], inert[3]), Ic);
+}
+
 /** Pinocchio ABA of the plant (for tests): a = aba(q, qd, tau - friction(qd)). */
 void thmbsim_aba(void *h, const double *q, const double *qd, const double *tau, double *a) {
     Sim *s = static_cast<Sim *>(h);

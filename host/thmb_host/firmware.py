@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _clib
-from ._clib import NJ, NP, Config, Diag, Input, Output, Trig
+from ._clib import NJ, NP, BoxSpec, CfgReport, Config, Diag, Input, Output, Trig
 
 BOX, PAPER_L2, FIXED = 0, 1, 2
 MODES = {"box": BOX, "paper-l2": PAPER_L2, "fixed": FIXED}
@@ -29,6 +29,12 @@ FLAG_CYCLE_GAP = 0x0008
 FLAG_NOT_CHECKED = 0x0010
 FLAG_OVERRUN = 0x0020
 FLAG_MODEL_FALLBACK = 0x0040
+FLAG_WIDE_BOUND = 0x0080
+FLAG_BOX_UNION = 0x0100
+
+#: thmb_why_t
+WHY_NONE, WHY_VALUE, WHY_EPS, WHY_EST, WHY_OTHER = range(5)
+NX = 4
 
 TEST_STEP, TEST_ENVELOPE, TEST_WINDOW, TEST_FIXED = 0x01, 0x02, 0x04, 0x08
 
@@ -150,6 +156,70 @@ def config_to_dict(cfg: Config) -> dict:
     return out
 
 
+def set_uncertainty(cfg: Config, rel: float, payload_max_kg: float = 0.0) -> Config:
+    """thmb_config_set_uncertainty(): every base parameter +-rel of p_est, a payload 0 .. payload_max_kg at the
+    default point. Returns cfg."""
+    _clib.lib().thmb_config_set_uncertainty(C.byref(cfg), float(rel), float(payload_max_kg))
+    return cfg
+
+
+def arm_box(cfg) -> np.ndarray:
+    """The arm's half-widths max(dp_j, dp_rel_j |p_est_j|) of a Config or a config dict (double precision: the
+    monitor rounds its float value up, so a plant drawn inside this box is inside the monitor's)."""
+    d = config_to_dict(cfg) if isinstance(cfg, Config) else cfg
+    p = np.abs(np.asarray(d["p_est"], dtype=np.float32).astype(float))
+    return np.maximum(np.asarray(d["dp"], dtype=np.float32).astype(float),
+                      np.asarray(d["dp_rel"], dtype=np.float32).astype(float) * p)
+
+
+def param_label(j: int) -> str:
+    """The name of extended parameter j (0..8 base, 9..12 out-of-span), or 'the payload mass' for j == 13."""
+    L = _clib.lib()
+    if 0 <= j < NP:
+        return "parameter " + L.thmb_model_param_name(j).decode()
+    if NP <= j < NP + NX:
+        return "parameter " + L.thmb_model_xparam_name(j - NP).decode()
+    return "the payload mass"
+
+
+def report_dict(rep: CfgReport) -> dict:
+    return {"status": int(rep.status), "status_name": status_name(int(rep.status)), "reason": int(rep.reason),
+            "key": (rep.key or b"").decode(), "index": int(rep.index), "value": float(rep.value),
+            "limit": float(rep.limit), "q": [float(x) for x in rep.q], "joint": int(rep.joint),
+            "param": int(rep.param)}
+
+
+def refusal_message(rep: dict) -> str:
+    """The one-line refusal message of a thmb_cfg_report_t (as a dict), the same text thmb-monitor prints
+    (firmware/port/linux/thmb_config_file.c, thmb_cfg_report_format())."""
+    key = rep["key"] or "config"
+    idx = f"[{rep['index']}]" if rep["index"] >= 0 and rep["reason"] == WHY_VALUE else ""
+    why = rep["reason"]
+    if why == WHY_EPS:
+        q = ", ".join(f"{x:.3g}" for x in rep["q"])
+        return (f"monitor.{key}: box too wide at joint {rep['joint'] + 1}: eps {rep['value']:.3g} >= "
+                f"{rep['limit']:.3g} at q = [{q}] (largest share: {param_label(rep['param'])})")
+    if why == WHY_EST:
+        return (f"monitor.p_est: the estimated inertia matrix is not provably positive definite (Gershgorin lower "
+                f"bound {rep['value']:.3g} kg*m^2 in row {rep['joint'] + 1})")
+    if why == WHY_VALUE:
+        return (f"monitor.{key}{idx}: {rep['value']:.6g} is out of range (limit {rep['limit']:.6g}; "
+                f"{rep['status_name']})")
+    return f"monitor.{key}: rejected ({rep['status_name']})"
+
+
+class RefusedError(ThmbError):
+    """thmb_init_report() or thmb_update_box() refused; .report holds the details, str() the message."""
+
+    def __init__(self, func: str, report: dict):
+        self.report = report
+        super().__init__(func, report["status"])
+        self.args = (refusal_message(report),)
+
+    def __str__(self):
+        return self.args[0]
+
+
 def forcing_bound(cfg: Config, q, qd, qdd):
     """(X 3x9, u 3) of thmb_forcing_bound() for cfg's p_est, dp and mode."""
     L = _clib.lib()
@@ -176,7 +246,9 @@ class Monitor:
         self._L = _clib.lib()
         self._buf = C.create_string_buffer(_clib.sizeof_monitor())
         self.cfg = default_config() if cfg is None else cfg
-        _check("thmb_init", self._L.thmb_init(self._buf, C.byref(self.cfg)))
+        rep = CfgReport()
+        if self._L.thmb_init_report(self._buf, C.byref(self.cfg), C.byref(rep)) != 0:
+            raise RefusedError("thmb_init", report_dict(rep))
         self._in = Input()
         self._out = Output()
 
@@ -185,6 +257,33 @@ class Monitor:
         """Status thmb_init() returns for cfg (0 = OK), without raising."""
         buf = C.create_string_buffer(_clib.sizeof_monitor())
         return int(_clib.lib().thmb_init(buf, C.byref(cfg)))
+
+    @staticmethod
+    def init_report(cfg: Config) -> dict:
+        """thmb_init_report() for cfg, without raising: the report as a dict (status 0 = accepted)."""
+        buf = C.create_string_buffer(_clib.sizeof_monitor())
+        rep = CfgReport()
+        _clib.lib().thmb_init_report(buf, C.byref(cfg), C.byref(rep))
+        return report_dict(rep)
+
+    def update_payload(self, m_lo: float, m_hi: float, hold_steps: int = 1) -> None:
+        """thmb_update_payload(): the payload mass interval from the next step on (union for hold_steps steps)."""
+        rep = CfgReport()
+        if self._L.thmb_update_payload(self._buf, float(m_lo), float(m_hi), int(hold_steps), C.byref(rep)) != 0:
+            raise RefusedError("thmb_update_payload", report_dict(rep))
+
+    def update_box(self, dp=None, dp_rel=None, payload_min_kg=None, payload_max_kg=None, hold_steps: int = 1) -> None:
+        """thmb_update_box(): unspecified parts keep the values of the configuration passed to the constructor."""
+        spec = BoxSpec()
+        c = self.cfg
+        for j in range(NP):
+            spec.dp[j] = c.dp[j] if dp is None else np.broadcast_to(np.asarray(dp, float), (NP,))[j]
+            spec.dp_rel[j] = c.dp_rel[j] if dp_rel is None else np.broadcast_to(np.asarray(dp_rel, float), (NP,))[j]
+        spec.payload_min_kg = c.payload_min_kg if payload_min_kg is None else payload_min_kg
+        spec.payload_max_kg = c.payload_max_kg if payload_max_kg is None else payload_max_kg
+        rep = CfgReport()
+        if self._L.thmb_update_box(self._buf, C.byref(spec), int(hold_steps), C.byref(rep)) != 0:
+            raise RefusedError("thmb_update_box", report_dict(rep))
 
     def step(self, cycle, q_des, qd_des, qdd_des, q_enc, qd_tach, enc_valid=(True,) * NJ,
              tach_valid=(True,) * NJ) -> StepResult:

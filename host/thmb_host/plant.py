@@ -35,12 +35,19 @@ NJ = 3
 REPO = Path(__file__).resolve().parents[2]
 
 
-def models(delta=None, drop_products: bool = False, gravity: float = -9.81):
+def models(delta=None, drop_products: bool = False, gravity: float = -9.81, payload=None):
     """(plant, estimate) Pinocchio models: the plant with base-parameter error ``delta`` (None: zero), full link
-    parameters unless drop_products; the estimate = the 9-parameter AKB model (p_est = P_AKB)."""
-    plant, _ = puma.pinocchio_model(delta=delta, drop_products=drop_products, gravity=gravity)
+    parameters unless drop_products, and an optional payload ``(mass, point)`` on link 3 (puma.origin_params); the
+    estimate = the 9-parameter AKB model (p_est = P_AKB), which knows nothing of the payload."""
+    plant, _ = puma.pinocchio_model(delta=delta, drop_products=drop_products, gravity=gravity, payload=payload)
     est, _ = puma.pinocchio_model(delta=None, drop_products=True, gravity=gravity)
     return plant, est
+
+
+def describe_inertia(In) -> np.ndarray:
+    """(10,) mass, COM lever (3), COM inertia xx xy yy xz yz zz of a pinocchio.Inertia (for _simcore)."""
+    Ic = In.inertia
+    return np.array([In.mass, *In.lever, Ic[0, 0], Ic[0, 1], Ic[1, 1], Ic[0, 2], Ic[1, 2], Ic[2, 2]])
 
 
 def describe_model(model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -57,9 +64,7 @@ def describe_model(model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarra
         M = model.jointPlacements[i]
         place[i - 1, :9] = M.rotation.reshape(-1)
         place[i - 1, 9:] = M.translation
-        In = model.inertias[i]
-        Ic = In.inertia
-        inert[i - 1] = [In.mass, *In.lever, Ic[0, 0], Ic[0, 1], Ic[1, 1], Ic[0, 2], Ic[1, 2], Ic[2, 2]]
+        inert[i - 1] = describe_inertia(model.inertias[i])
     return place, inert, np.array(model.armature, dtype=float), np.array(model.gravity.linear, dtype=float)
 
 
@@ -169,6 +174,8 @@ def simlib():
     L.thmbsim_sense_rec.restype = None
     L.thmbsim_step.argtypes = [vp, lg, i]
     L.thmbsim_step.restype = i
+    L.thmbsim_set_inertia.argtypes = [vp, i, vp]
+    L.thmbsim_set_inertia.restype = None
     L.thmbsim_aba.argtypes = [vp] * 5
     L.thmbsim_aba.restype = None
     L.thmbsim_rnea_est.argtypes = [vp] * 5
@@ -225,6 +232,14 @@ class Simulator:
         else:
             self._plant = PythonPlant(plant_model, self.friction)
             self._ctl = ComputedTorque(est_model, self.kp, self.kd)
+
+    def set_plant_inertia(self, joint: int, inertia) -> None:
+        """From the next step on, body `joint` (1-based) of the plant has this pinocchio.Inertia (a grasp)."""
+        if self._L is not None:
+            a = np.ascontiguousarray(describe_inertia(inertia))
+            self._L.thmbsim_set_inertia(self._h, int(joint) - 1, _ptr(a))
+        else:
+            self._plant.model.inertias[int(joint)] = inertia
 
     def __del__(self):
         if getattr(self, "_h", None) and self._L is not None:

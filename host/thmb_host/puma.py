@@ -62,6 +62,12 @@ TABLE = load_table()
 LINKS = TABLE["link"]
 #: Gravity in the base frame [m/s^2].
 G0 = np.array(TABLE["gravity"]["g0"], dtype=float)
+#: Default payload point on link 3 (the wrist centre, frame 3) [m] and the rated payload [kg].
+PAYLOAD_POINT = np.array(TABLE["payload"]["point"], dtype=float)
+PAYLOAD_RATED_KG = float(TABLE["payload"]["rated_kg"])
+#: The out-of-span parameters: link-3 parameters a payload makes non-zero that the 9 base parameters cannot
+#: express (the columns THMB_NX of the C model, in this order).
+EXTRA_NAMES = ("MX3", "XY3", "XZ3", "YZ3")
 
 
 def sin_cos_deg(deg: float) -> tuple[float, float]:
@@ -90,11 +96,22 @@ def _link_origin(L: dict) -> dict:
             "MX": ms[0], "MY": ms[1], "MZ": ms[2], "M": m}
 
 
-def origin_params(delta=None, drop_products: bool = False) -> dict:
+def payload_params(mass: float, point) -> dict:
+    """Link-frame parameters of a point mass ``mass`` [kg] at ``point`` (frame 3) [m]: keys ``XX3 .. M3``."""
+    m = float(mass)
+    rx, ry, rz = (float(x) for x in point)
+    return {"XX3": m * (ry * ry + rz * rz), "XY3": -m * rx * ry, "XZ3": -m * rx * rz, "YY3": m * (rx * rx + rz * rz),
+            "YZ3": -m * ry * rz, "ZZ3": m * (rx * rx + ry * ry), "MX3": m * rx, "MY3": m * ry, "MZ3": m * rz,
+            "M3": m}
+
+
+def origin_params(delta=None, drop_products: bool = False, payload=None) -> dict:
     """Link-frame parameters of the table: keys ``XX1 .. M3`` (Khalil order per link) and ``Ia1 .. Ia3``.
 
     drop_products: zero XY2, YZ2 and YZ3 (the products the 9-parameter model drops).
     delta: optional 9 base-parameter errors, applied by :func:`apply_base_delta`.
+    payload: optional ``(mass [kg], point [m, frame 3])``: a point mass rigidly attached to link 3, added to its
+    parameters (after drop_products, so a payload's products of inertia are kept).
     """
     out: dict[str, float] = {}
     for i, L in enumerate(LINKS, 1):
@@ -107,20 +124,25 @@ def origin_params(delta=None, drop_products: bool = False) -> dict:
             out[k] = 0.0
     if delta is not None:
         out = apply_base_delta(delta, out)
+    if payload is not None:
+        for k, v in payload_params(*payload).items():
+            out[k] = out[k] + v
     return out
 
 
 def apply_base_delta(delta9, origin: dict | None = None) -> dict:
     """Map a base-parameter error onto link parameters: a copy of ``origin`` (default: the table's) with
-    ``delta9[j]`` added to the kept link parameter ``KEPT[j]`` (ZZ1 XX2 XZ2 ZZ2 MX2 MY2 XX3 ZZ3 MY3), masses
-    unchanged. Each kept parameter enters only its own base parameter, with coefficient 1, so
+    ``delta9[j]`` added to the kept link parameter ``KEPT[j]`` (ZZ1 XX2 XZ2 ZZ2 MX2 MY2 XX3 ZZ3 MY3; for ZZ1R to
+    the motor inertia Ia1, which enters the torques exactly as ZZ1), masses unchanged. Each kept parameter enters only its own base parameter, with coefficient 1, so
     ``base_params(apply_base_delta(d, o)) == base_params(o) + d`` (up to rounding of the additions)."""
     d = np.asarray(delta9, dtype=float).reshape(-1)
     if d.shape != (len(KEPT),):
         raise ValueError(f"delta needs {len(KEPT)} values, got {d.shape}")
     out = dict(origin_params() if origin is None else origin)
     for k, dj in zip(KEPT, d):
-        out[k] = out[k] + float(dj)
+        # ZZ1R's error goes to the motor inertia Ia1: it enters the dynamics exactly as ZZ1 does (M_11 only, a
+        # constant), and link 1 (massless) keeps a physical inertia for any error
+        out["Ia1" if k == "ZZ1" else k] += float(dj)
     return out
 
 
@@ -163,6 +185,24 @@ def base_params(origin: dict) -> np.ndarray:
     return np.array([b[n] for n in PARAM_NAMES], dtype=float)
 
 
+def extended_params(origin: dict) -> np.ndarray:
+    """The 9 base parameters followed by the out-of-span ones (``EXTRA_NAMES``) of link parameters ``origin``."""
+    b = regroup(origin)
+    return np.array([b[n] for n in PARAM_NAMES + EXTRA_NAMES], dtype=float)
+
+
+def payload_map() -> np.ndarray:
+    """(13, 10): d(extended parameters) / d(link-3 parameters in Khalil order XX3 .. M3). The regrouping is linear
+    in the link parameters, so column k is the regrouping of the unit vector of parameter k."""
+    zero = {k: 0.0 for k in origin_params()}
+    cols = []
+    for k in KHALIL:
+        o = dict(zero)
+        o[f"{k}3"] = 1.0
+        cols.append(extended_params(o))
+    return np.array(cols).T
+
+
 #: AKB86 base parameters, motor inertias included (the C model's thmb_model_p_akb).
 P_AKB = base_params(origin_params())
 #: Reflected motor inertia of joint 3, Jm3*G3^2 [kg*m^2], the known term tau0 = [0, 0, IA3*qdd3].
@@ -178,8 +218,8 @@ def mdh_placement(i: int) -> tuple[np.ndarray, np.ndarray]:
     return R, p
 
 
-def pinocchio_model(delta=None, drop_products: bool = False, gravity: float = -9.81):
-    """The 3-link arm in Pinocchio, built from :func:`origin_params` (same delta/drop_products meaning).
+def pinocchio_model(delta=None, drop_products: bool = False, gravity: float = -9.81, payload=None):
+    """The 3-link arm in Pinocchio, built from :func:`origin_params` (same delta/drop_products/payload meaning).
 
     Frames: MDH placements as fixed joint placements followed by revolute-Z joints; each body's inertia is the
     origin inertia moved to the COM by the parallel-axis rule; motor inertia Jm*G^2 as ``model.armature``;
@@ -187,7 +227,7 @@ def pinocchio_model(delta=None, drop_products: bool = False, gravity: float = -9
     """
     import pinocchio as pin
 
-    o = origin_params(delta=delta, drop_products=drop_products)
+    o = origin_params(delta=delta, drop_products=drop_products, payload=payload)
     model = pin.Model()
     model.name = "puma560_akb_j123"
     parent = 0

@@ -98,7 +98,8 @@ class Setup:
 
 def prepare(s: Scenario) -> Setup:
     cfg = monitor_config(s)
-    box = np.array(s.box if s.box is not None else cfg["dp"], dtype=float)
+    # the plant's parameter error is drawn in [plant] box, by default the monitor's arm box max(dp, dp_rel |p_est|)
+    box = np.array(s.box if s.box is not None else fw.arm_box(cfg), dtype=float)
     enc_res = np.array(s.encoder_res if s.encoder_res is not None else cfg["enc_res_rad"], dtype=float)
     tach = np.array(s.tach_noise if s.tach_noise is not None else cfg["tach_noise"], dtype=float)
     n = s.n_steps
@@ -164,7 +165,8 @@ def simulate(s: Scenario, modes=None, transport: Transport | None = None, setup:
                 raise ScenarioError(err)
         cfgs[m] = c
 
-    plant_model, est_model = pl.models(st.delta, drop_products=s.drop_products, gravity=s.gravity)
+    payload = (s.payload_kg, s.payload_point) if s.payload_kg > 0.0 else None
+    plant_model, est_model = pl.models(st.delta, drop_products=s.drop_products, gravity=s.gravity, payload=payload)
     sim = pl.Simulator(plant_model, est_model, dt=s.dt_s, kp=s.kp, kd=s.kd, nsub=s.substeps, enc_res=st.enc_res,
                        friction=pl.Friction(s.friction_viscous, s.friction_coulomb, s.coulomb_vel), jerk=s.jerk,
                        backend=None if s.backend == "auto" else s.backend)
@@ -203,6 +205,9 @@ def simulate(s: Scenario, modes=None, transport: Transport | None = None, setup:
                      status))
     subst = bool(s.substitution)
     sense, step = sim.sense, sim.step
+    events = payload_events(s, st, n)
+    if events and (transport is not None or len(steppers) != 1):
+        raise RunError("payload_change needs one in-process monitor (it calls thmb_update_payload)")
 
     t0 = time.perf_counter()
     sense(0)
@@ -219,6 +224,12 @@ def simulate(s: Scenario, modes=None, transport: Transport | None = None, setup:
                         ok[k, j] = False
                 else:
                     f.observe(k, float(col[k, j]))
+            while events and events[0][0] == k:
+                _, what, arg = events.pop(0)
+                if what == "monitor":
+                    steppers[0][0].update_payload(*arg)
+                else:
+                    sim.set_plant_inertia(3, arg)
             ia = ibase + k * isz
             for step_addr, obase, osz, tp, out_raw, status in fast:
                 if step_addr is not None:
@@ -239,6 +250,23 @@ def simulate(s: Scenario, modes=None, transport: Transport | None = None, setup:
                     pass
             tp.close()
     return Sim(st, sim, in_raw, runs, modes[0], k_done, wall, diverged)
+
+
+def payload_events(s: Scenario, st: Setup, n: int) -> list:
+    """[(cycle, "monitor" | "plant", argument)] of the scenario's [[payload_change]] tables, in cycle order: at cycle
+    k = at_s / dt the monitor is told the new mass interval before its step of cycle k (thmb_update_payload, union for
+    hold_steps steps), and plant_delay_steps later the plant's link 3 carries plant_kg from that step on."""
+    ev = []
+    for c in s.payload_changes:
+        k = int(round(c["at_s"] / s.dt_s))
+        ev.append((k, "monitor", (c["monitor_kg"][0], c["monitor_kg"][1], c["hold_steps"])))
+        kp = k + int(c["plant_delay_steps"])
+        if kp < n:
+            payload = (c["plant_kg"], s.payload_point) if c["plant_kg"] > 0.0 else None
+            m, _ = pl.models(st.delta, drop_products=s.drop_products, gravity=s.gravity, payload=payload)
+            ev.append((kp, "plant", m.inertias[3]))
+    ev.sort(key=lambda e: (e[0], 0 if e[1] == "monitor" else 1))
+    return ev
 
 
 # ---------------------------------------------------------------------------------------------------- public API

@@ -22,6 +22,7 @@ import numpy as np
 
 from . import trajectory as tr
 from .faults import KINDS, SENSORS, Fault
+from .puma import PAYLOAD_POINT
 
 NJ = 3
 NP = 9
@@ -44,16 +45,6 @@ def _monitor_fields():
 
 
 MONITOR_FIELDS, MONITOR_INT = _monitor_fields()
-
-# thmb_init() status -> the monitor keys it concerns (for error messages that name the key)
-_INIT_KEYS = {
-    10: None,  # non-finite: found by scanning
-    11: ("dt_s",), 12: ("kp", "kd"), 13: ("kp", "kd", "dt_s"), 14: ("dp",), 15: ("p_est",),
-    16: ("enc_res_rad", "tach_noise"), 17: ("tau_margin", "jerk_bound"), 18: ("mode",),
-    19: ("persist_k", "persist_n"), 20: ("fixed_pos", "fixed_vel"), 21: ("window_steps",),
-    22: ("q_limit", "qd_limit", "qdd_limit"),
-}
-
 
 class ScenarioError(ValueError):
     """A scenario file or table is invalid; the message starts with the offending key."""
@@ -192,6 +183,9 @@ class Scenario:
     delta: np.ndarray | None = None
     box: np.ndarray | None = None
     param_seed: int = 0
+    payload_kg: float = 0.0
+    payload_point: np.ndarray | None = None
+    payload_changes: list = field(default_factory=list)
     drop_products: bool = False
     substeps: int = 4
     gravity: float = -9.81
@@ -256,7 +250,8 @@ class Scenario:
              "seed": self.seed, "trajectory": {k: cv(v) for k, v in self.trajectory.items()},
              "controller": {"kp": cv(self.kp), "kd": cv(self.kd), "substitution": self.substitution},
              "plant": {"param_error": self.param_error, "vertex": self.vertex, "delta": cv(self.delta),
-                       "box": cv(self.box), "param_seed": self.param_seed, "drop_products": self.drop_products,
+                       "box": cv(self.box), "param_seed": self.param_seed, "payload_kg": self.payload_kg,
+                       "payload_point": cv(self.payload_point), "drop_products": self.drop_products,
                        "substeps": self.substeps, "gravity": self.gravity,
                        "friction_viscous": cv(self.friction_viscous), "friction_coulomb": cv(self.friction_coulomb),
                        "coulomb_vel": self.coulomb_vel, "initial_error_q": cv(self.initial_error_q),
@@ -264,6 +259,7 @@ class Scenario:
              "sensors": {"encoder_res": cv(self.encoder_res), "tach_noise": cv(self.tach_noise),
                          "noise_seed": self.noise_seed},
              "faults": [dict(f) for f in self.faults],
+             "payload_change": [dict(c) for c in self.payload_changes],
              "monitor": {k: cv(v) for k, v in self.monitor.items()}}
         if self.source:
             d["source"] = self.source
@@ -396,22 +392,33 @@ def _parse_monitor(d) -> dict:
 
 
 def monitor_init_error(monitor: dict) -> str | None:
-    """None if thmb_init() accepts the [monitor] table, else 'monitor.<key>: <status name> ...' (needs libthmb)."""
+    """None if thmb_init() accepts the [monitor] table, else the refusal message of its thmb_cfg_report_t:
+    'monitor.<key>: <why, with the numbers>' (firmware.refusal_message(); needs libthmb)."""
     from . import firmware as fw
 
     cfg = fw.config_from_dict({k: (fw.MODES[v] if k == "mode" else v) for k, v in monitor.items()})
-    st = fw.Monitor.init_status(cfg)
-    if st == 0:
+    rep = fw.Monitor.init_report(cfg)
+    if rep["status"] == 0:
         return None
-    name = fw.status_name(st)
-    keys = _INIT_KEYS.get(st)
-    if st == 10:
-        full = fw.config_to_dict(cfg)
-        keys = tuple(k for k, v in full.items() if not np.all(np.isfinite(np.asarray(v, dtype=float))))
-    if keys:
-        vals = "; ".join(f"{k} = {fw.config_to_dict(cfg)[k]}" for k in keys)
-        return f"monitor.{keys[0]}: rejected by thmb_init ({name}); {vals}"
-    return f"monitor: rejected by thmb_init ({name})"
+    return fw.refusal_message(rep)
+
+
+def _parse_payload_change(d, i: int, duration: float) -> dict:
+    t = _Table(d, f"payload_change[{i}]")
+    for k in ("at_s", "plant_kg", "monitor_kg"):
+        if not t.has(k):
+            _missing(t, k)
+    c = {"at_s": t.num("at_s", None, lo=0.0), "plant_kg": t.num("plant_kg", None, lo=0.0, hi=1e3)}
+    if c["at_s"] >= duration:
+        raise ScenarioError(f"{t.key('at_s')}: must be < duration_s = {duration:g} (got {c['at_s']:g})")
+    mk = t.vec("monitor_kg", None, n=2, lo=0.0, hi=1e3)
+    if mk[0] > mk[1]:
+        raise ScenarioError(f"{t.key('monitor_kg')}: must be [lo, hi] with lo <= hi (got {mk.tolist()})")
+    c["monitor_kg"] = mk.tolist()
+    c["hold_steps"] = t.num("hold_steps", 1, lo=0, hi=65535, integer=True)
+    c["plant_delay_steps"] = t.num("plant_delay_steps", 0, lo=0, hi=65535, integer=True)
+    t.done()
+    return c
 
 
 # ---------------------------------------------------------------------------------------------------- top level
@@ -443,8 +450,10 @@ def parse_scenario(d: dict, name: str | None = None, source: str | None = None) 
         s.delta = p.vec("delta", None, NP, -1.0, 1.0)
     elif p.has("delta"):
         raise ScenarioError("plant.delta: only allowed with param_error = \"explicit\"")
-    s.box = p.vec("box", None, NP, 0.0, 1.0) if p.has("box") else None
+    s.box = p.vec("box", None, NP, 0.0, 100.0) if p.has("box") else None
     s.param_seed = p.num("param_seed", s.seed, lo=0, integer=True)
+    s.payload_kg = p.num("payload_kg", 0.0, lo=0.0, hi=1e3)
+    s.payload_point = p.vec("payload_point", PAYLOAD_POINT.tolist(), n=3, lo=-10.0, hi=10.0)
     s.drop_products = p.boolean("drop_products", False)
     s.substeps = p.num("substeps", 4, 4, 256, integer=True)
     s.gravity = p.num("gravity", -9.81, -100.0, 100.0)
@@ -467,6 +476,12 @@ def parse_scenario(d: dict, name: str | None = None, source: str | None = None) 
     if not isinstance(fl, list):
         raise ScenarioError("faults: must be an array of tables ([[faults]])")
     s.faults = [_parse_fault(f, i, s.duration_s) for i, f in enumerate(fl)]
+
+    pc = top.raw("payload_change", [])
+    if not isinstance(pc, list):
+        raise ScenarioError("payload_change: must be an array of tables ([[payload_change]])")
+    s.payload_changes = sorted((_parse_payload_change(c, i, s.duration_s) for i, c in enumerate(pc)),
+                               key=lambda c: c["at_s"])
 
     s.monitor = _parse_monitor(top.table("monitor"))
     if "substitution" in s.monitor and s.monitor["substitution"] != s.substitution:

@@ -161,6 +161,10 @@ class Transport:
     def close(self) -> None:
         pass
 
+    def update_payload(self, m_lo: float, m_hi: float, hold_steps: int = 1) -> None:
+        """Optional: thmb_update_payload() on the monitor before its next step (a grasp or release)."""
+        raise TransportError(f"the {self.name} transport cannot change the monitor's payload box")
+
     def step_record(self, in_rec, out_rec) -> int:
         """Fast path: one step on raw records (in: INPUT_DTYPE, out: OUTPUT_DTYPE, filled in place).
         Returns the step status. Default: through step()."""
@@ -224,6 +228,10 @@ class InProcessTransport(Transport):
         for name in OUTPUT_DTYPE.names:      # works for np.void rows of an array and for 0-d arrays
             out_rec[name] = src[name]
         return st
+
+    def update_payload(self, m_lo: float, m_hi: float, hold_steps: int = 1) -> None:
+        self._need()
+        self.monitor.update_payload(m_lo, m_hi, hold_steps)
 
     def diag(self) -> dict:
         self._need()

@@ -19,6 +19,7 @@
 #include <cmocka.h>
 
 #include "thmb_model.h"
+#include "../../firmware/core/thmb_model_gen.h"
 
 #define NJ THMB_NJ
 #define NP THMB_NP
@@ -114,6 +115,79 @@ static void test_parameters(void **state)
     near(thmb_model_ia3, 0.86243, 1e-5, "ia3", 0, 0);
     assert_string_equal(thmb_model_param_name(-1), "");
     assert_string_equal(thmb_model_param_name(NP), "");
+    const char *const x_names[THMB_NX] = {"MX3", "XY3", "XZ3", "YZ3"};
+    for (int j = 0; j < THMB_NX; j++) {
+        assert_string_equal(thmb_model_xparam_name(j), x_names[j]);
+    }
+    assert_string_equal(thmb_model_xparam_name(-1), "");
+    assert_string_equal(thmb_model_xparam_name(THMB_NX), "");
+}
+
+/* The out-of-span columns and |dM/dp| (issue 14): Yx(q, 0, e_k) - Yx(q, 0, 0) is column k of M_x; A = sum w |dM/dp|
+ * bounds |M(p + d) - M(p)| for |d| <= w and is reached at the sign vertex of each entry. */
+static void test_extended_model(void **state)
+{
+    (void)state;
+    double worst_col = 0.0, worst_vertex = 0.0;
+    for (int t = 0; t < 500; t++) {
+        const float q[NJ] = {0.0f, (float)urand(-3.1, 3.1), (float)urand(-3.1, 3.1)};
+        thmb_trig_t tr;
+        assert_int_equal(thmb_model_trig(q, &tr), THMB_OK);
+        const float z[NJ] = {0.0f, 0.0f, 0.0f};
+        float px[THMB_NX], w[NP], wx[THMB_NX];
+        for (int j = 0; j < THMB_NX; j++) {
+            px[j] = (float)urand(-1.0, 1.0);
+            wx[j] = (float)urand(0.0, 1.0);
+        }
+        for (int j = 0; j < NP; j++) {
+            w[j] = (float)urand(0.0, 1.0);
+        }
+        float Mx[NJ][NJ], Y0[NJ][THMB_NX], Yk[NJ][THMB_NX];
+        thmb_model_gen_inertia_x(&tr, px, Mx);
+        thmb_model_gen_regressor_x(&tr, z, z, Y0);
+        for (int k = 0; k < NJ; k++) {
+            float e[NJ] = {0.0f, 0.0f, 0.0f};
+            e[k] = 1.0f;
+            thmb_model_gen_regressor_x(&tr, z, e, Yk);
+            for (int l = 0; l < NJ; l++) {
+                double col = 0.0;
+                for (int j = 0; j < THMB_NX; j++) {
+                    col += ((double)Yk[l][j] - Y0[l][j]) * px[j];
+                }
+                worst_col = fmax(worst_col, fabs(col - Mx[l][k]));
+            }
+        }
+        float A[NJ][NJ], Ax[NJ][NJ];
+        thmb_model_gen_inertia_dabs(&tr, w, A);
+        thmb_model_gen_inertia_dabs_x(&tr, wx, Ax);
+        for (int l = 0; l < NJ; l++) {
+            for (int k = 0; k < NJ; k++) {
+                /* the vertex d_j = w_j sign(dM_lk/dp_j) reaches A_lk */
+                double s = 0.0, sx = 0.0;
+                for (int j = 0; j < NP; j++) {
+                    float e[NP] = {0.0f};
+                    float M[NJ][NJ];
+                    e[j] = 1.0f;
+                    thmb_model_gen_inertia(&tr, e, M);
+                    const double d = (double)M[l][k] - ((l == 2 && k == 2) ? (double)thmb_model_ia3 : 0.0);
+                    s += fabs(d) * w[j];
+                }
+                for (int j = 0; j < THMB_NX; j++) {
+                    float e[THMB_NX] = {0.0f};
+                    float M[NJ][NJ];
+                    e[j] = 1.0f;
+                    thmb_model_gen_inertia_x(&tr, e, M);
+                    sx += fabs((double)M[l][k]) * wx[j];
+                }
+                worst_vertex = fmax(worst_vertex, fmax(fabs(s - A[l][k]), fabs(sx - Ax[l][k])));
+                assert_true(A[l][k] >= 0.0f && Ax[l][k] >= 0.0f && A[l][k] == A[k][l] && Ax[l][k] == Ax[k][l]);
+            }
+        }
+    }
+    printf("[ info     ] out-of-span columns: Yx qdd-columns vs M_x worst %.2e; |dM/dp| vs the vertex sum worst %.2e\n",
+           worst_col, worst_vertex);
+    assert_true(worst_col < 1e-5);
+    assert_true(worst_vertex < 1e-5);
 }
 
 static void test_vectors_inertia_gravity(void **state)
@@ -680,6 +754,7 @@ static void test_status_names(void **state)
     assert_string_equal(thmb_status_name(THMB_ERR_NOT_SPD), "THMB_ERR_NOT_SPD");
     assert_string_equal(thmb_status_name(THMB_ERR_CFG_DT), "THMB_ERR_CFG_DT");
     assert_string_equal(thmb_status_name(THMB_ERR_CFG_LIMITS), "THMB_ERR_CFG_LIMITS");
+    assert_string_equal(thmb_status_name(THMB_ERR_CFG_PAYLOAD), "THMB_ERR_CFG_PAYLOAD");
     assert_string_equal(thmb_status_name(THMB_ERR_DESIRED), "THMB_ERR_DESIRED");
     assert_string_equal(thmb_status_name(1), "THMB_UNKNOWN");
     assert_string_equal(thmb_status_name(-5), "THMB_UNKNOWN");
@@ -691,7 +766,7 @@ static void test_status_names(void **state)
         assert_true(strncmp(n, "THMB_", 5) == 0);
         named += (strcmp(n, "THMB_UNKNOWN") != 0) ? 1 : 0;
     }
-    assert_int_equal(named, 21);
+    assert_int_equal(named, 22);
 }
 
 int main(void)
@@ -711,6 +786,7 @@ int main(void)
         cmocka_unit_test(test_ldlt_errors),
         cmocka_unit_test(test_ldlt_inverse),
         cmocka_unit_test(test_status_names),
+        cmocka_unit_test(test_extended_model),
     };
     return cmocka_run_group_tests_name("model", tests, NULL, NULL);
 }

@@ -306,6 +306,12 @@ static void test_defaults(void **state)
     for (int j = 0; j < 9; j++) {
         assert_true(c.p_est[j] == thmb_model_p_akb[j]);
         assert_true(c.dp[j] == 0.003f);
+        assert_true(c.dp_rel[j] == 0.0f);
+    }
+    assert_true(c.payload_min_kg == 0.0f && c.payload_max_kg == 0.0f);
+    for (int m = 0; m < 3; m++) {
+        assert_true(c.payload_point[m] == thmb_model_payload_point[m]);
+        assert_true(c.payload_com[m] == 0.0f);
     }
     assert_int_equal(c.window_steps, 200);
     assert_int_equal(c.mode, THMB_BOUND_BOX);
@@ -606,94 +612,123 @@ static void test_box_equals_vertices(void **state)
 
 /* ---- model constants: the Fourier bounds hold (degree assumption and derivative bounds) ----------------- */
 
+/* sup over random q of |entry - bound|: the generated per-parameter tables bound M, and the combination for p_est */
+static void check_table_sups(const float p[THMB_NP], const thmb_model_gen_bounds_t *b, bool known, double *worst)
+{
+    for (int t = 0; t < 400; t++) {
+        const float qe[3] = {0.0f, (float)(3.14159 * rng_uni()), (float)(3.14159 * rng_uni())};
+        thmb_trig_t tr;
+        assert_int_equal(thmb_model_trig(qe, &tr), THMB_OK);
+        float M[3][3];
+        thmb_model_gen_inertia(&tr, p, M);
+        if (!known) {
+            M[2][2] -= thmb_model_ia3;
+        }
+        for (int l = 0; l < 3; l++) {
+            for (int k = 0; k < 3; k++) {
+                const double r = fabs((double)M[l][k]) / ((double)b->sm[l][k] + 1e-6);
+                *worst = fmax(*worst, r);
+                assert_true(fabs((double)M[l][k]) <= (double)b->sm[l][k] + 1e-6);
+            }
+            assert_true(fabs((double)M[l][l] - (double)b->cm[l]) <= (double)b->hm[l] + 1e-6);
+        }
+    }
+}
+
 static void test_model_constants(void **state)
 {
     (void)state;
     thmb_config_t c;
     thmb_config_default(&c);
     assert_int_equal(thmb_init(&g_mon, &c), THMB_OK);
-    /* 1. the degree assumption: a 5x5 DFT reconstructs M, g and the Coriolis coefficients at off-grid points */
-    float cs[NGRID], sn[NGRID];
-    trig_tables(cs, sn);
-    static float smp[NENT][NGRID * NGRID];
-    model_samples(c.p_est, cs, sn, smp);
-    double worst = 0.0;
-    for (int t = 0; t < 200; t++) {
-        const double q2 = 3.14159 * rng_uni(), q3 = 3.14159 * rng_uni();
-        float qe[3] = {0.0f, (float)q2, (float)q3};
-        thmb_trig_t tr;
-        assert_int_equal(thmb_model_trig(qe, &tr), THMB_OK);
-        float M[3][3];
-        thmb_model_gen_inertia(&tr, c.p_est, M);
-        const int mrow[6] = {0, 0, 0, 1, 1, 2};
-        const int mcol[6] = {0, 1, 2, 1, 2, 2};
-        for (int ent = 0; ent < 6; ent++) {
-            /* trigonometric interpolation of the samples */
-            double val = 0.0;
-            for (int m = -2; m <= 2; m++) {
-                for (int nn = -2; nn <= 2; nn++) {
-                    double re = 0.0, im = 0.0;
-                    for (int a = 0; a < 5; a++) {
-                        for (int b = 0; b < 5; b++) {
-                            const double ang = 2.0 * M_PI * (m * a + nn * b) / 5.0;
-                            re += smp[ent][a * 5 + b] * cos(ang);
-                            im -= smp[ent][a * 5 + b] * sin(ang);
-                        }
-                    }
-                    re /= 25.0;
-                    im /= 25.0;
-                    val += re * cos(m * q2 + nn * q3) - im * sin(m * q2 + nn * q3);
+    /* 1. the generated tables (exact 5x5 DFT in double, rounded up) bound the entries they describe */
+    double worst_sup = 0.0;
+    check_table_sups(thmb_model_p_akb, &thmb_model_gen_bounds_nom, true, &worst_sup);
+    for (int j = 0; j < THMB_NP; j++) {
+        float e[THMB_NP] = {0.0f};
+        e[j] = 1.0f;
+        check_table_sups(e, &thmb_model_gen_bounds_unit[j], false, &worst_sup);
+    }
+    printf("    generated sup tables: largest |M_lk(q)| / bound at 4000 random q = %.4f (<= 1: they hold)\n", worst_sup);
+    /* 2. derivative and eigenvalue bounds at random pairs of nearby states, for the paper's box and for +-20 % with
+     * a 2.5 kg payload (the sensitivity constants cover the estimate plus the box's delta-robot) */
+    for (int cfgn = 0; cfgn < 2; cfgn++) {
+        if (cfgn == 1) {
+            thmb_config_set_uncertainty(&c, 0.2f, 2.5f);
+            assert_int_equal(thmb_init(&g_mon, &c), THMB_OK);
+        }
+        const thmb_box_t *bx = &g_mon.box[g_mon.box_cur];
+        double worst_ratio = 0.0;
+        for (int t = 0; t < 3000; t++) {
+            float qa[3], qb[3], va[3], aa[3];
+            random_state(qa, va, aa);
+            for (int i = 0; i < 3; i++) {
+                qb[i] = qa[i] + (float)(0.01 * rng_uni());
+            }
+            /* a parameter vector in the box: p_est + m b + d (cfgn 0: the paper box, no payload) */
+            float p[THMB_NP];
+            float px[THMB_NX];
+            const double m = (cfgn == 1) ? 2.5 * (0.5 + 0.5 * rng_uni()) : 0.0;
+            for (int j = 0; j < THMB_NPX; j++) {
+                const double v = m * (double)g_mon.pay_b[j] + (double)bx->w[j] * rng_uni();
+                if (j < THMB_NP) {
+                    p[j] = (float)((double)c.p_est[j] + v);
+                } else {
+                    px[j - THMB_NP] = (float)v;
                 }
             }
-            const double ia = (ent == 5) ? (double)thmb_model_ia3 : 0.0;
-            worst = fmax(worst, fabs(val + ia - (double)M[mrow[ent]][mcol[ent]]));
-        }
-    }
-    printf("    5x5 trigonometric interpolation of M(q) vs the model at 200 random q: max error %.2e kg m^2\n", worst);
-    assert_true(worst < 1e-5);
-    /* 2. derivative and eigenvalue bounds at random pairs of nearby states */
-    double worst_ratio = 0.0;
-    for (int t = 0; t < 3000; t++) {
-        float qa[3], qb[3], va[3], aa[3];
-        random_state(qa, va, aa);
-        for (int i = 0; i < 3; i++) {
-            qb[i] = qa[i] + (float)(0.01 * rng_uni());
-        }
-        thmb_trig_t ta, tb;
-        assert_int_equal(thmb_model_trig(qa, &ta), THMB_OK);
-        assert_int_equal(thmb_model_trig(qb, &tb), THMB_OK);
-        float Ma[3][3], Mb[3][3], Na[3], Nb[3];
-        thmb_model_gen_inertia(&ta, c.p_est, Ma);
-        thmb_model_gen_inertia(&tb, c.p_est, Mb);
-        thmb_model_gen_bias(&ta, va, c.p_est, Na);
-        thmb_model_gen_bias(&tb, va, c.p_est, Nb);
-        const double dq = fmax(fabs((double)qa[1] - qb[1]), fabs((double)qa[2] - qb[2]));
-        double vmax = 0.0;
-        for (int i = 0; i < 3; i++) {
-            vmax = fmax(vmax, fabs((double)va[i]));
-        }
-        for (int l = 0; l < 3; l++) {
-            const thmb_sens_t *s = &g_mon.sens[l];
-            double dmv = 0.0, bnd = 0.0;
-            for (int k = 0; k < 3; k++) {
-                dmv += ((double)Ma[l][k] - Mb[l][k]) * aa[k];
-                bnd += (double)s->dm[k] * fabs((double)aa[k]);
+            thmb_trig_t ta, tb;
+            assert_int_equal(thmb_model_trig(qa, &ta), THMB_OK);
+            assert_int_equal(thmb_model_trig(qb, &tb), THMB_OK);
+            float Ma[3][3], Mb[3][3], Na[3], Nb[3], Xa[3][3], Xb[3][3], Ya[3][THMB_NX], Yb[3][THMB_NX];
+            const float z3[3] = {0.0f, 0.0f, 0.0f};
+            thmb_model_gen_inertia(&ta, p, Ma);
+            thmb_model_gen_inertia(&tb, p, Mb);
+            thmb_model_gen_inertia_x(&ta, px, Xa);
+            thmb_model_gen_inertia_x(&tb, px, Xb);
+            thmb_model_gen_bias(&ta, va, p, Na);
+            thmb_model_gen_bias(&tb, va, p, Nb);
+            thmb_model_gen_regressor_x(&ta, va, z3, Ya);
+            thmb_model_gen_regressor_x(&tb, va, z3, Yb);
+            const double dq = fmax(fabs((double)qa[1] - qb[1]), fabs((double)qa[2] - qb[2]));
+            double vmax = 0.0;
+            for (int i = 0; i < 3; i++) {
+                vmax = fmax(vmax, fabs((double)va[i]));
             }
-            const double lhs = fabs(dmv) + fabs((double)Na[l] - Nb[l]);
-            const double rhs = dq * (bnd + s->dg + s->dgam * vmax * vmax) + 1e-5;
-            worst_ratio = fmax(worst_ratio, lhs / rhs);
-            assert_true(lhs <= rhs);
+            for (int l = 0; l < 3; l++) {
+                const thmb_sens_t *sn = &bx->sens[l];
+                double dmv = 0.0, bnd = 0.0, dnx = 0.0;
+                for (int k = 0; k < 3; k++) {
+                    dmv += (((double)Ma[l][k] + Xa[l][k]) - ((double)Mb[l][k] + Xb[l][k])) * aa[k];
+                    bnd += (double)sn->dm[k] * fabs((double)aa[k]);
+                }
+                for (int k = 0; k < THMB_NX; k++) {
+                    dnx += ((double)Ya[l][k] - (double)Yb[l][k]) * px[k];
+                }
+                const double lhs = fabs(dmv) + fabs((double)Na[l] - Nb[l] + dnx);
+                const double rhs = dq * (bnd + sn->dg + sn->dgam * vmax * vmax) + 1e-5;
+                worst_ratio = fmax(worst_ratio, lhs / rhs);
+                assert_true(lhs <= rhs);
+            }
+            /* smallest eigenvalue of M(q) >= the estimate's bound (cfgn 0: M^ itself) and of the true M >= lam_true */
+            const double lo = (cfgn == 0) ? (double)g_mon.lambda_lo : (double)bx->lam_true;
+            double Mt[3][3];
+            for (int l = 0; l < 3; l++) {
+                for (int k = 0; k < 3; k++) {
+                    Mt[l][k] = (double)Ma[l][k] + Xa[l][k];
+                }
+            }
+            const double a = Mt[0][0], b = Mt[0][1], cc = Mt[0][2], d = Mt[1][1], e = Mt[1][2], f = Mt[2][2];
+            /* Sylvester: M - lo I positive definite */
+            const double m1 = a - lo, m2 = (a - lo) * (d - lo) - b * b;
+            const double m3 = (a - lo) * ((d - lo) * (f - lo) - e * e) - b * (b * (f - lo) - e * cc) + cc * (b * e - (d - lo) * cc);
+            assert_true(m1 > 0.0 && m2 > 0.0 && m3 > 0.0);
         }
-        /* smallest eigenvalue of M(q) >= lambda_lo (Gershgorin bound of init) */
-        const double a = Ma[0][0], b = Ma[0][1], cc = Ma[0][2], d = Ma[1][1], e = Ma[1][2], f = Ma[2][2];
-        /* power-iteration-free check: M - lambda_lo I is positive definite (Sylvester) */
-        const double lo = g_mon.lambda_lo;
-        const double m1 = a - lo, m2 = (a - lo) * (d - lo) - b * b;
-        const double m3 = (a - lo) * ((d - lo) * (f - lo) - e * e) - b * (b * (f - lo) - e * cc) + cc * (b * e - (d - lo) * cc);
-        assert_true(m1 > 0.0 && m2 > 0.0 && m3 > 0.0);
+        printf("    %s: sensor-torque Lipschitz bound: worst |dM v + dN| / bound = %.3f over 3000 pairs; lambda_lo %.4f, "
+               "lam_true %.4f kg m^2\n",
+               (cfgn == 0) ? "paper box" : "+-20 %% and 0..2.5 kg", worst_ratio, (double)g_mon.lambda_lo,
+               (double)bx->lam_true);
     }
-    printf("    sensor-torque Lipschitz bound: worst |dM v + dN| / bound = %.3f over 3000 pairs; lambda_lo = %.4f\n",
-           worst_ratio, (double)g_mon.lambda_lo);
 }
 
 /* ---- closed loop on the synthetic plant ---------------------------------------------------------------------- */
@@ -1146,9 +1181,9 @@ static void test_model_fallback(void **state)
     hand_t h;
     hand_default(&h, &c);
     hand_run(&h, 200);
-    /* intrusive: break the estimate inside the instance (init would reject it) */
-    const float keep = g_mon.cfg.p_est[0];
-    g_mon.cfg.p_est[0] = -30.0f;
+    /* intrusive: break the factored inertia's parameters inside the instance (init would reject them) */
+    const float keep = g_mon.box[g_mon.box_cur].p_f[0];
+    g_mon.box[g_mon.box_cur].p_f[0] = -30.0f;
     for (int k = 0; k < 5; k++) {
         assert_int_equal(hand_step(&h, NULL), THMB_OK);
         assert_true(h.out.flags & THMB_FLAG_MODEL_FALLBACK);
@@ -1157,7 +1192,7 @@ static void test_model_fallback(void **state)
             assert_true(h.out.joint[i].u == 0.0f);
         }
     }
-    g_mon.cfg.p_est[0] = keep;
+    g_mon.box[g_mon.box_cur].p_f[0] = keep;
     assert_int_equal(hand_step(&h, NULL), THMB_OK);
     assert_false(h.out.flags & THMB_FLAG_MODEL_FALLBACK);
     assert_true(h.out.flags & THMB_FLAG_NOT_CHECKED); /* the tests restart after a fallback */
@@ -1330,7 +1365,9 @@ static void test_sizeof_and_inf_pivots(void **state)
     assert_int_equal(thmb_sizeof(3), sizeof(thmb_diag_t));
     assert_int_equal(thmb_sizeof(4), sizeof(thmb_trig_t));
     assert_int_equal(thmb_sizeof(5), sizeof(thmb_t));
-    const int unknown[4] = {-1, 6, 100, -2147483647 - 1};
+    assert_int_equal(thmb_sizeof(6), sizeof(thmb_cfg_report_t));
+    assert_int_equal(thmb_sizeof(7), sizeof(thmb_box_spec_t));
+    const int unknown[4] = {-1, 8, 100, -2147483647 - 1};
     for (int k = 0; k < 4; k++) {
         assert_int_equal(thmb_sizeof(unknown[k]), 0U);
     }
@@ -1782,8 +1819,9 @@ static void test_second_fault_both(void **state)
     }
 }
 
-/* An estimate that thmb_init() accepts but whose M^ is all but singular: the forcing bound overflows, every step
- * falls back (flagged, counted, no test, no fault, finite outputs) instead of publishing an infinite bound. */
+/* A factored inertia that is all but singular (thmb_init() refuses such an estimate: its eigenvalue bound is below
+ * the tables' rounding pad, so it is put into the instance): the forcing bound overflows, every step falls back
+ * (flagged, counted, no test, no fault, finite outputs) instead of publishing an infinite bound. */
 static void test_degenerate_estimate_fallback(void **state)
 {
     (void)state;
@@ -1791,13 +1829,24 @@ static void test_degenerate_estimate_fallback(void **state)
     thmb_config_default(&c);
     for (int j = 0; j < 9; j++) {
         c.p_est[j] = 0.0f;
-        c.dp[j] = 0.0f; /* no box: the init check eps_max = sqrt(3) / lambda_lo * 0 < 0.5 holds for any lambda_lo */
+        c.dp[j] = 0.0f;
     }
     c.p_est[0] = 1.0e-37f; /* ZZ1R: M^_11 = 1e-37 kg m^2, constant; M^-1_11 = 1e37 is still a float */
     c.p_est[3] = 1.0f;     /* ZZ2R */
     c.tau_margin[0] = 1.0e3f;
-    assert_int_equal(thmb_init(&g_mon, &c), THMB_OK);
-    assert_true(g_mon.lambda_lo > 0.0f && g_mon.lambda_lo < 1.0e-36f);
+    assert_int_equal(thmb_init(&g_mon, &c), THMB_ERR_CFG_PARAM_EST);
+    thmb_config_t c2;
+    thmb_config_default(&c2);
+    for (int j = 0; j < 9; j++) {
+        c2.dp[j] = 0.0f;
+    }
+    c2.tau_margin[0] = 1.0e3f;
+    assert_int_equal(thmb_init(&g_mon, &c2), THMB_OK);
+    const float lam_keep = g_mon.box[g_mon.box_cur].lam_true;
+    for (int j = 0; j < 9; j++) {
+        g_mon.box[g_mon.box_cur].p_f[j] = c.p_est[j];
+    }
+    g_mon.box[g_mon.box_cur].lam_true = 0.0f; /* no eigenvalue bound either (else the wide bound takes over) */
     thmb_input_t in;
     memset(&in, 0, sizeof(in));
     for (int i = 0; i < 3; i++) {
@@ -1820,11 +1869,493 @@ static void test_degenerate_estimate_fallback(void **state)
     thmb_diag_t d;
     assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
     assert_int_equal(d.model_fallbacks, 20U);
+    /* with the true inertia's eigenvalue bound the step does not need M_f: the wide bound, flagged, checked */
+    g_mon.box[g_mon.box_cur].lam_true = lam_keep;
+    for (uint32_t k = 20U; k < 30U; k++) {
+        in.cycle = k;
+        thmb_output_t o;
+        assert_int_equal(thmb_step(&g_mon, &in, &o), THMB_OK);
+        check_output_finite(&o);
+        assert_false(o.flags & THMB_FLAG_MODEL_FALLBACK);
+        assert_true(o.flags & THMB_FLAG_WIDE_BOUND);
+        assert_true((o.joint[0].f_bound > 0.0f) && (o.joint[0].f_bound < 1.0e5f));
+    }
+    assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
+    assert_int_equal(d.wide_bounds, 10U);
     /* the bound that overflowed: |M^-1_11| tau_margin_1 = 1e37 * 1e3 */
     float q[3] = {0.0f, 0.0f, 0.0f};
     float u[3];
     assert_int_equal(thmb_forcing_bound(&c, q, q, q, NULL, u), THMB_OK);
     assert_true(u[0] == 0.0f); /* dp = 0: the parametric part alone is finite */
+}
+
+/* ---- realistic uncertainty (docs/method.md §4.5, §4.7, §4.8) ---------------------------------------------------- */
+
+/* dM/dP_j(q) in double for the 9 base and 4 out-of-span parameters (the generated model with unit parameters). */
+static void unit_inertias(const thmb_trig_t *t, double D[THMB_NPX][3][3])
+{
+    for (int j = 0; j < THMB_NPX; j++) {
+        float e[THMB_NP] = {0.0f};
+        float ex[THMB_NX] = {0.0f};
+        float M[3][3];
+        if (j < THMB_NP) {
+            e[j] = 1.0f;
+            thmb_model_gen_inertia(t, e, M);
+            M[2][2] -= thmb_model_ia3;
+        } else {
+            ex[j - THMB_NP] = 1.0f;
+            thmb_model_gen_inertia_x(t, ex, M);
+        }
+        for (int l = 0; l < 3; l++) {
+            for (int k = 0; k < 3; k++) {
+                D[j][l][k] = (double)M[l][k];
+            }
+        }
+    }
+}
+
+static void inv3(double A[3][3], double R[3][3])
+{
+    const double det = A[0][0] * (A[1][1] * A[2][2] - A[1][2] * A[2][1]) - A[0][1] * (A[1][0] * A[2][2] - A[1][2] * A[2][0]) +
+                       A[0][2] * (A[1][0] * A[2][1] - A[1][1] * A[2][0]);
+    R[0][0] = (A[1][1] * A[2][2] - A[1][2] * A[2][1]) / det;
+    R[0][1] = (A[0][2] * A[2][1] - A[0][1] * A[2][2]) / det;
+    R[0][2] = (A[0][1] * A[1][2] - A[0][2] * A[1][1]) / det;
+    R[1][0] = (A[1][2] * A[2][0] - A[1][0] * A[2][2]) / det;
+    R[1][1] = (A[0][0] * A[2][2] - A[0][2] * A[2][0]) / det;
+    R[1][2] = (A[0][2] * A[1][0] - A[0][0] * A[1][2]) / det;
+    R[2][0] = (A[1][0] * A[2][1] - A[1][1] * A[2][0]) / det;
+    R[2][1] = (A[0][1] * A[2][0] - A[0][0] * A[2][1]) / det;
+    R[2][2] = (A[0][0] * A[1][1] - A[0][1] * A[1][0]) / det;
+}
+
+/*
+ * The exact max over the box's vertices of ||M_f^-1 (M(p) - M_f)||_inf at q, in double (convex in the parameters,
+ * so the max over the box is at a vertex): the base and out-of-span half-widths above 1e-6 and the payload mass are
+ * enumerated, the rest (rounding widths) bounded by their entrywise share.
+ */
+static double eps_exact(const thmb_box_t *bx, const float pay_b[THMB_NPX], const thmb_trig_t *t)
+{
+    double D[THMB_NPX][3][3];
+    unit_inertias(t, D);
+    double Mf[3][3] = {{0.0}};
+    double Db[3][3] = {{0.0}};
+    for (int j = 0; j < THMB_NPX; j++) {
+        const double pf = (j < THMB_NP) ? (double)bx->p_f[j] : (double)bx->px_f[j - THMB_NP];
+        for (int l = 0; l < 3; l++) {
+            for (int k = 0; k < 3; k++) {
+                Mf[l][k] += pf * D[j][l][k];
+                Db[l][k] += (double)pay_b[j] * D[j][l][k];
+            }
+        }
+    }
+    Mf[2][2] += (double)thmb_model_ia3;
+    double Mi[3][3];
+    inv3(Mf, Mi);
+    int act[THMB_NPX + 1];
+    int na = 0;
+    double slack[3] = {0.0, 0.0, 0.0};
+    for (int j = 0; j < THMB_NPX; j++) {
+        if (bx->w[j] > 1e-6f) {
+            act[na++] = j;
+        } else {
+            for (int i = 0; i < 3; i++) {
+                for (int k = 0; k < 3; k++) {
+                    for (int l = 0; l < 3; l++) {
+                        slack[i] += fabs(Mi[i][l]) * fabs(D[j][l][k]) * (double)bx->w[j];
+                    }
+                }
+            }
+        }
+    }
+    if (bx->pay) {
+        act[na++] = THMB_NPX; /* the payload mass, half-width m_w along D_b */
+    }
+    double best = 0.0;
+    for (uint32_t v = 0; v < (1U << na); v++) {
+        double dM[3][3] = {{0.0}};
+        for (int a = 0; a < na; a++) {
+            const double sg = ((v >> a) & 1U) ? 1.0 : -1.0;
+            const int j = act[a];
+            for (int l = 0; l < 3; l++) {
+                for (int k = 0; k < 3; k++) {
+                    dM[l][k] += (j == THMB_NPX) ? sg * (double)bx->m_w * Db[l][k] : sg * (double)bx->w[j] * D[j][l][k];
+                }
+            }
+        }
+        for (int i = 0; i < 3; i++) {
+            double row = slack[i];
+            for (int k = 0; k < 3; k++) {
+                double e = 0.0;
+                for (int l = 0; l < 3; l++) {
+                    e += Mi[i][l] * dM[l][k];
+                }
+                row += fabs(e);
+            }
+            best = fmax(best, row);
+        }
+    }
+    return best;
+}
+
+/* The C eps at q (no motion): eps_rows() for the monitor's box, padded, max over the rows. */
+static double eps_c(const thmb_box_t *bx, const float pay_b[THMB_NPX], const thmb_trig_t *t)
+{
+    mat3_t M, Minv;
+    box_inertia(bx, t, &M);
+    const mat3_t *Mc = &M;
+    assert_int_equal(thmb_ldlt3_inverse(Mc->a, Minv.a), THMB_OK);
+    float e[3];
+    eps_rows(bx, pay_b, t, &Minv, e, NULL);
+    return fmax(fmax((double)eps_pad(e[0]), (double)eps_pad(e[1])), (double)eps_pad(e[2]));
+}
+
+/* Oracle (issue 14): the C eps >= the exact vertex maximum at >= 1,000 random states, and not looser than 1.5x. */
+static void test_eps_oracle(void **state)
+{
+    (void)state;
+    struct {
+        const char *name;
+        float rel, m_max, com;
+        int n;
+    } cases[] = {{"+-5 %", 0.05f, 0.0f, 0.0f, 1000},
+                 {"+-20 %", 0.2f, 0.0f, 0.0f, 1200},
+                 {"payload 0..2.5 kg (paper box)", 0.0f, 2.5f, 0.0f, 1000},
+                 {"+-20 % and 0..2.5 kg", 0.2f, 2.5f, 0.0f, 1000},
+                 {"+-10 %, 0..1 kg, COM box +-0.05 m", 0.1f, 1.0f, 0.05f, 200}};
+    for (size_t n = 0; n < sizeof(cases) / sizeof(cases[0]); n++) {
+        thmb_config_t c;
+        thmb_config_default(&c);
+        if (cases[n].rel > 0.0f) {
+            thmb_config_set_uncertainty(&c, cases[n].rel, cases[n].m_max);
+        } else {
+            c.payload_max_kg = cases[n].m_max;
+        }
+        for (int m = 0; m < 3; m++) {
+            c.payload_com[m] = cases[n].com;
+        }
+        assert_int_equal(thmb_init(&g_mon, &c), THMB_OK);
+        const thmb_box_t *bx = &g_mon.box[g_mon.box_cur];
+        double worst = 0.0, loosest = 0.0, tightest = 1e9;
+        for (int s = 0; s < cases[n].n; s++) {
+            const float q[3] = {(float)(3.14159 * rng_uni()), (float)(3.14159 * rng_uni()), (float)(3.14159 * rng_uni())};
+            thmb_trig_t t;
+            assert_int_equal(thmb_model_trig(q, &t), THMB_OK);
+            const double ex = eps_exact(bx, g_mon.pay_b, &t);
+            const double ec = eps_c(bx, g_mon.pay_b, &t);
+            assert_true(ec >= ex);
+            worst = fmax(worst, ex);
+            loosest = fmax(loosest, ec / ex);
+            tightest = fmin(tightest, ec / ex);
+        }
+        printf("    eps oracle, %s: %d states, exact max %.3f, C / exact in [%.4f, %.4f] (limit 1.5)\n", cases[n].name,
+               cases[n].n, worst, tightest, loosest);
+        assert_true(loosest <= 1.5);
+    }
+}
+
+/* Forcing-bound oracle: at random states and true parameters in the box (vertices and interior, payload mass
+ * included), |a - v| = |M(p)^-1 (Y(q, qd, v)(p_est - p))| (no sensor error, no unmodelled torque) stays within F
+ * of step_model(); for the Neumann bound and, in a box widened by hand, for the wide eigenvalue bound. */
+static void test_forcing_oracle(void **state)
+{
+    (void)state;
+    struct {
+        const char *name;
+        float rel, m_max, poke;
+    } cases[] = {{"+-20 %", 0.2f, 0.0f, 0.0f},
+                 {"0..2.5 kg", 0.0f, 2.5f, 0.0f},
+                 {"+-20 % and 0..2.5 kg", 0.2f, 2.5f, 0.0f},
+                 {"+-30 % (installed by hand: eps up to 0.84, wide bound)", 0.2f, 0.0f, 0.3f},
+                 {"+-40 % (installed by hand: eps up to 1.12, wide bound)", 0.2f, 0.0f, 0.4f}};
+    for (size_t n = 0; n < sizeof(cases) / sizeof(cases[0]); n++) {
+        thmb_config_t c;
+        thmb_config_default(&c);
+        if (cases[n].rel > 0.0f) {
+            thmb_config_set_uncertainty(&c, cases[n].rel, cases[n].m_max);
+        } else {
+            c.payload_max_kg = cases[n].m_max;
+        }
+        for (int i = 0; i < 3; i++) {
+            c.tau_margin[i] = 0.0f;
+            c.tau_margin_acc[i] = 0.0f;
+            c.tau_margin_vel2[i] = 0.0f;
+        }
+        assert_int_equal(thmb_init(&g_mon, &c), THMB_OK);
+        if (cases[n].poke > 0.0f) {
+            /* a consistent, wider box (constants and eigenvalue bound rebuilt); init's grid would refuse it */
+            est_const_t e;
+            float w_arm[THMB_NP], zero[THMB_NP] = {0.0f}, rel[THMB_NP];
+            int8_t row = 0;
+            for (int j = 0; j < THMB_NP; j++) {
+                rel[j] = cases[n].poke;
+            }
+            est_constants(c.p_est, &e);
+            arm_widths(c.p_est, zero, rel, w_arm);
+            box_build(&e, c.p_est, w_arm, 0.0f, 0.0f, g_mon.pay_b, g_mon.pay_dev, &g_mon.box[g_mon.box_cur], &row);
+        }
+        const thmb_box_t *bx = &g_mon.box[g_mon.box_cur];
+        int wide_steps = 0;
+        int fallbacks = 0;
+        double worst = 0.0;
+        for (int s = 0; s < 1500; s++) {
+            float q[3], qd[3], a[3];
+            random_state(q, qd, a);
+            thmb_input_t in;
+            memset(&in, 0, sizeof(in));
+            for (int i = 0; i < 3; i++) {
+                thmb_joint_state_t *js = &g_mon.j[i];
+                js->q_v = q[i];
+                js->qd_v = qd[i];
+                js->q_c = q[i];
+                js->qd_c = qd[i];
+                js->q_unc = 0.0f;
+                js->qd_unc = 0.0f;
+                js->cq_unc = 0.0f;
+                js->cv_unc = 0.0f;
+                js->j_bound = 0.0f;
+                in.q_des[i] = q[i];
+                in.qd_des[i] = qd[i];
+                in.qdd_des[i] = a[i];
+            }
+            g_mon.f_prev_max = 0.0f;
+            float v[3], epsv[3], u[3], F[3], Jb[3];
+            bool wide = false;
+            const bool ok = step_model(&g_mon, &in, v, epsv, u, F, Jb, &wide);
+            wide_steps += wide ? 1 : 0;
+            if (!ok) {
+                assert_true(cases[n].poke > 0.35f); /* only where no rigorous bound exists: eps >= 1, Gershgorin <= 0 */
+                fallbacks++;
+                continue;
+            }
+            /* the true parameters: p_est + m b + d */
+            const int vert = (int)(rng_u64() & 0x3FFFU);
+            const bool interior = (s % 3) == 0;
+            const double m = bx->pay ? (interior ? (double)bx->m_hi * 0.5 * (1.0 + rng_uni()) : (double)((vert >> 13) & 1) * bx->m_hi) : 0.0;
+            double dlt[THMB_NPX];
+            for (int j = 0; j < THMB_NPX; j++) {
+                const double sg = interior ? rng_uni() : (((vert >> (j % 13)) & 1) ? 1.0 : -1.0);
+                dlt[j] = m * (double)g_mon.pay_b[j] + sg * (double)bx->w[j] * 0.999;
+            }
+            thmb_trig_t t;
+            assert_int_equal(thmb_model_trig(q, &t), THMB_OK);
+            double D[THMB_NPX][3][3];
+            unit_inertias(&t, D);
+            float Y[3][THMB_NP], Yx[3][THMB_NX];
+            thmb_model_gen_regressor(&t, qd, v, Y);
+            thmb_model_gen_regressor_x(&t, qd, v, Yx);
+            double Mt[3][3] = {{0.0}}, z[3] = {0.0, 0.0, 0.0};
+            for (int j = 0; j < THMB_NPX; j++) {
+                const double pj = (j < THMB_NP) ? (double)c.p_est[j] + dlt[j] : dlt[j];
+                for (int l = 0; l < 3; l++) {
+                    for (int k = 0; k < 3; k++) {
+                        Mt[l][k] += pj * D[j][l][k];
+                    }
+                    z[l] -= ((j < THMB_NP) ? (double)Y[l][j] : (double)Yx[l][j - THMB_NP]) * dlt[j];
+                }
+            }
+            Mt[2][2] += (double)thmb_model_ia3;
+            double Mi[3][3];
+            inv3(Mt, Mi);
+            for (int i = 0; i < 3; i++) {
+                const double ai = Mi[i][0] * z[0] + Mi[i][1] * z[1] + Mi[i][2] * z[2];
+                worst = fmax(worst, fabs(ai) / (double)F[i]);
+                if (!(fabs(ai) <= (double)F[i])) {
+                    printf("    state %d joint %d: |a - v| %g > F %g (wide %d, u %g, lam_true %g)\n", s, i + 1, fabs(ai),
+                           (double)F[i], (int)wide, (double)u[i], (double)bx->lam_true);
+                }
+                assert_true(fabs(ai) <= (double)F[i]);
+            }
+        }
+        printf("    forcing oracle, %s: 1500 states, worst |a - v| / F = %.3f, %d steps on the wide bound, %d model "
+               "fallbacks\n", cases[n].name, worst, wide_steps, fallbacks);
+        if (cases[n].poke > 0.0f) {
+            assert_true(wide_steps > 0);
+        } else {
+            assert_int_equal(wide_steps, 0);
+        }
+    }
+}
+
+/* Refusals name the field, the joint or parameter, and the numbers (thmb_cfg_report_t). */
+static void test_box_refusals(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    thmb_cfg_report_t r;
+    /* eps too large on the grid */
+    thmb_config_default(&c);
+    thmb_config_set_uncertainty(&c, 0.3f, 0.0f);
+    assert_int_equal(thmb_init_report(&g_mon, &c, &r), THMB_ERR_CFG_PARAM_RANGE);
+    assert_int_equal(r.reason, THMB_WHY_EPS);
+    assert_string_equal(r.key, "dp_rel");
+    assert_true(r.value >= THMB_EPS_MAX && r.limit == THMB_EPS_MAX);
+    assert_true(r.joint >= 0 && r.joint < 3 && r.param >= 0 && r.param < THMB_NP);
+    assert_true(fabsf(r.q[1]) <= 3.1416f && fabsf(r.q[2]) <= 3.1416f);
+    printf("    +-30 %%: eps %.3f >= %.1f at q = [%.3g, %.3g, %.3g], joint %d, parameter %s\n", (double)r.value,
+           (double)r.limit, (double)r.q[0], (double)r.q[1], (double)r.q[2], r.joint + 1, thmb_model_param_name(r.param));
+    /* the same box over a narrower joint range: the grid covers only that range */
+    c.q_limit[1] = 0.6f;
+    c.q_limit[2] = 0.6f;
+    const thmb_status_t narrow = thmb_init_report(&g_mon, &c, &r);
+    printf("    the same with |q2|, |q3| <= 0.6 rad: %s\n", thmb_status_name((int)narrow));
+    assert_int_equal(narrow, THMB_OK);
+    assert_int_equal(r.reason, THMB_WHY_NONE);
+    /* a payload far too heavy for a rigorous bound: the mass is to blame */
+    thmb_config_default(&c);
+    c.payload_max_kg = 30.0f;
+    assert_int_equal(thmb_init_report(&g_mon, &c, &r), THMB_ERR_CFG_PARAM_RANGE);
+    assert_int_equal(r.reason, THMB_WHY_EPS);
+    assert_string_equal(r.key, "payload_max_kg");
+    assert_int_equal(r.param, THMB_NPX);
+    /* one parameter to blame: ZZ3 +- 2 kg m^2 against M_33 = 0.95 */
+    thmb_config_default(&c);
+    c.dp[7] = 2.0f;
+    assert_int_equal(thmb_init_report(&g_mon, &c, &r), THMB_ERR_CFG_PARAM_RANGE);
+    assert_int_equal(r.reason, THMB_WHY_EPS);
+    assert_string_equal(r.key, "dp");
+    assert_int_equal(r.index, 7);
+    assert_int_equal(r.param, 7);
+    assert_true(r.value >= THMB_EPS_MAX);
+    /* values out of range */
+    struct {
+        int what;
+        thmb_status_t st;
+        const char *key;
+        int index;
+    } vcases[] = {{0, THMB_ERR_CFG_PARAM_RANGE, "dp_rel", 2}, {1, THMB_ERR_CFG_PARAM_RANGE, "dp_rel", 0},
+                  {2, THMB_ERR_CFG_PAYLOAD, "payload_max_kg", -1},  {3, THMB_ERR_CFG_NONFINITE, "payload_max_kg", -1},
+                  {4, THMB_ERR_CFG_PAYLOAD, "payload_point", 1},    {5, THMB_ERR_CFG_PAYLOAD, "payload_com", 0},
+                  {6, THMB_ERR_CFG_PAYLOAD, "payload_min_kg", -1},  {7, THMB_ERR_CFG_PAYLOAD, "payload_max_kg", -1},
+                  {8, THMB_ERR_CFG_PARAM_EST, "p_est", -1},         {9, THMB_ERR_CFG_GAIN, "kp", 1}};
+    for (size_t n = 0; n < sizeof(vcases) / sizeof(vcases[0]); n++) {
+        thmb_config_default(&c);
+        switch (vcases[n].what) {
+        case 0: c.dp_rel[2] = -0.1f; break;
+        case 1: c.dp_rel[0] = 11.0f; break;
+        case 2: c.payload_min_kg = 1.0f; c.payload_max_kg = 0.5f; break;
+        case 3: c.payload_max_kg = NAN; break;
+        case 4: c.payload_point[1] = 20.0f; break;
+        case 5: c.payload_com[0] = -0.1f; break;
+        case 6: c.payload_min_kg = -1.0f; break;
+        case 7: c.payload_max_kg = 2000.0f; break;
+        case 8: c.p_est[0] = -20.0f; break;
+        default: c.kp[1] = -1.0f; break;
+        }
+        const thmb_status_t st = thmb_init_report(&g_mon, &c, &r);
+        if ((st != vcases[n].st) || (strcmp(r.key, vcases[n].key) != 0) || (r.index != vcases[n].index)) {
+            printf("    value case %d: %s key '%s' index %d\n", vcases[n].what, thmb_status_name((int)st), r.key, r.index);
+        }
+        assert_int_equal(st, vcases[n].st);
+        assert_int_equal(r.status, (int32_t)st);
+        assert_string_equal(r.key, vcases[n].key);
+        assert_int_equal(r.index, vcases[n].index);
+        assert_int_equal(r.reason, (vcases[n].what == 8) ? THMB_WHY_EST : THMB_WHY_VALUE);
+    }
+    /* accepted: the issue's aims */
+    thmb_config_default(&c);
+    thmb_config_set_uncertainty(&c, 0.2f, 0.0f);
+    assert_int_equal(thmb_init_report(&g_mon, &c, &r), THMB_OK);
+    thmb_config_set_uncertainty(&c, 0.2f, 2.5f);
+    assert_int_equal(thmb_init_report(&g_mon, &c, &r), THMB_OK);
+    thmb_config_set_uncertainty(NULL, 0.2f, 0.0f);
+    assert_int_equal(thmb_init_report(NULL, &c, &r), THMB_ERR_NULL);
+    assert_int_equal(r.status, THMB_ERR_NULL);
+}
+
+/* thmb_update_box(): the union for hold_steps steps, then the new box; refusals change nothing. */
+static void test_update_box(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    hand_t h;
+    hand_default(&h, &c);
+    hand_run(&h, 100);
+    thmb_cfg_report_t r;
+    const thmb_box_t old = g_mon.box[g_mon.box_cur];
+    assert_int_equal(thmb_update_payload(&g_mon, 0.5f, 2.5f, 3U, &r), THMB_OK);
+    assert_int_equal(r.reason, THMB_WHY_NONE);
+    /* the union: the hull of both boxes */
+    const thmb_box_t *ub = &g_mon.box[g_mon.box_cur];
+    const thmb_box_t *nb = &g_mon.box[1U - g_mon.box_cur];
+    assert_true(ub->m_lo == 0.0f && ub->m_hi == 2.5f && nb->m_lo == 0.5f && nb->m_hi == 2.5f);
+    for (int j = 0; j < THMB_NP; j++) {
+        assert_true(ub->w_arm[j] >= old.w_arm[j] && ub->w_arm[j] >= nb->w_arm[j]);
+    }
+    /* u for the union >= u for either box at the same state */
+    {
+        const float q[3] = {0.1f, 0.7f, -1.1f}, qd[3] = {0.5f, -0.3f, 0.8f}, a[3] = {1.0f, -2.0f, 3.0f};
+        mat3_t Minv;
+        model_ws_t ws;
+        float u0[3], u1[3], u2[3], e[3];
+        assert_int_equal(eval_model(&old, g_mon.pay_b, 0U, q, qd, a, NULL, &Minv, u0, e, &ws), THMB_OK);
+        assert_int_equal(eval_model(nb, g_mon.pay_b, 0U, q, qd, a, NULL, &Minv, u1, e, &ws), THMB_OK);
+        assert_int_equal(eval_model(ub, g_mon.pay_b, 0U, q, qd, a, NULL, &Minv, u2, e, &ws), THMB_OK);
+        /* the union's u covers both boxes' parameter sets; with another factoring centre it need not exceed either */
+        printf("    u at one state, joint 3: no payload %.3g, 0.5..2.5 kg %.3g, union %.3g rad/s^2\n", (double)u0[2],
+               (double)u1[2], (double)u2[2]);
+    }
+    const uint8_t cur0 = g_mon.box_cur;
+    for (int k = 0; k < 3; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+        assert_true(h.out.flags & THMB_FLAG_BOX_UNION);
+        assert_false(h.out.flags & THMB_FLAG_NOT_CHECKED);
+        assert_true(h.out.joint[2].enc.checked && h.out.joint[2].tach.checked);
+    }
+    assert_true(g_mon.box_cur != cur0);
+    assert_true(g_mon.box[g_mon.box_cur].m_lo == 0.5f);
+    assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    assert_false(h.out.flags & THMB_FLAG_BOX_UNION);
+    assert_true(g_mon.cfg.payload_min_kg == 0.5f && g_mon.cfg.payload_max_kg == 2.5f);
+    /* a refusal changes nothing */
+    thmb_t before = g_mon;
+    thmb_box_spec_t sp;
+    for (int j = 0; j < THMB_NP; j++) {
+        sp.dp[j] = g_mon.cfg.dp[j];
+        sp.dp_rel[j] = 0.0f;
+    }
+    sp.payload_min_kg = 0.0f;
+    sp.payload_max_kg = 5000.0f;
+    assert_int_equal(thmb_update_box(&g_mon, &sp, 1U, &r), THMB_ERR_CFG_PAYLOAD);
+    assert_string_equal(r.key, "payload_max_kg");
+    sp.payload_max_kg = 1.0f;
+    sp.dp[7] = 2.0f;
+    assert_int_equal(thmb_update_box(&g_mon, &sp, 1U, &r), THMB_ERR_CFG_PARAM_RANGE);
+    assert_int_equal(r.reason, THMB_WHY_EPS);
+    assert_int_equal(r.param, 7);
+    sp.dp[7] = NAN;
+    assert_int_equal(thmb_update_box(&g_mon, &sp, 1U, &r), THMB_ERR_CFG_NONFINITE);
+    assert_int_equal(memcmp(&before, &g_mon, sizeof(g_mon)), 0);
+    assert_int_equal(thmb_update_box(NULL, &sp, 1U, &r), THMB_ERR_NULL);
+    assert_int_equal(thmb_update_box(&g_mon, NULL, 1U, NULL), THMB_ERR_NULL);
+    assert_int_equal(thmb_update_payload(NULL, 0.0f, 1.0f, 1U, &r), THMB_ERR_NULL);
+    /* hold 0: the new box at once; a change during a change starts from the union in use */
+    assert_int_equal(thmb_update_payload(&g_mon, 0.0f, 0.0f, 0U, NULL), THMB_OK);
+    assert_true(g_mon.box_hold == 0U && g_mon.box[g_mon.box_cur].m_hi == 0.0f);
+    assert_int_equal(thmb_update_payload(&g_mon, 1.0f, 1.5f, 5U, NULL), THMB_OK);
+    assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    assert_int_equal(thmb_update_payload(&g_mon, 2.0f, 2.2f, 2U, NULL), THMB_OK);
+    assert_true(g_mon.box[g_mon.box_cur].m_lo == 0.0f && g_mon.box[g_mon.box_cur].m_hi == 2.2f);
+    assert_true(g_mon.box_hold == 2U && g_mon.box[1U - g_mon.box_cur].m_lo == 2.0f);
+    /* the dp / dp_rel part: +-20 % from the paper box, and back */
+    for (int j = 0; j < THMB_NP; j++) {
+        sp.dp[j] = 0.0f;
+        sp.dp_rel[j] = 0.2f;
+    }
+    sp.payload_min_kg = 0.0f;
+    sp.payload_max_kg = 0.0f;
+    assert_int_equal(thmb_update_box(&g_mon, &sp, 1U, &r), THMB_OK);
+    for (int k = 0; k < 50; k++) {
+        assert_int_equal(hand_step(&h, NULL), THMB_OK);
+        assert_false(h.out.flags & (THMB_FLAG_NEW_FAULT | THMB_FLAG_MODEL_FALLBACK | THMB_FLAG_WIDE_BOUND));
+    }
+    thmb_diag_t d;
+    assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
+    assert_int_equal(d.box_updates, 5U);
+    thmb_t fresh;
+    memset(&fresh, 0, sizeof(fresh));
+    assert_int_equal(thmb_update_payload(&fresh, 0.0f, 1.0f, 1U, &r), THMB_ERR_NOT_INIT);
+    assert_int_equal(thmb_update_box(&fresh, &sp, 1U, &r), THMB_ERR_NOT_INIT);
 }
 
 int main(void)
@@ -1858,6 +2389,10 @@ int main(void)
         cmocka_unit_test(test_persistence_tacho),
         cmocka_unit_test(test_second_fault_both),
         cmocka_unit_test(test_degenerate_estimate_fallback),
+        cmocka_unit_test(test_eps_oracle),
+        cmocka_unit_test(test_forcing_oracle),
+        cmocka_unit_test(test_box_refusals),
+        cmocka_unit_test(test_update_box),
     };
     return cmocka_run_group_tests_name("thmb_monitor", tests, NULL, NULL);
 }

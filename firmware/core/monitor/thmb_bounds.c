@@ -75,14 +75,60 @@ static void rows_acc(const mat3_t *Minv, const float Y[THMB_NJ][THMB_NP], const 
     }
 }
 
-/* u_i per mode from M^-1 and Y (and X when X is not NULL). BOX: 27 abs, 27 mul, 27 add; PAPER_L2: 3 sqrt. */
-static bool forcing_u(const mat3_t *Minv, const mat39_t *Yw, const float dp[THMB_NP], float dp_max, bool l2,
-                      mat39_t *X, float u[THMB_NJ])
+/* Everything the model evaluation at one state leaves for the bounds (the wide bound needs Y, Yx and y_b). */
+typedef struct {
+    thmb_trig_t t;
+    mat3_t M;                   /* the factored inertia M_f at the state */
+    mat3_t S;                   /* entrywise bound of |M(q; p) - M_f| over the box (eps_rows()) */
+    mat39_t Y;
+    float Yx[THMB_NJ][THMB_NX]; /* out-of-span columns (with a payload) */
+    float yb[THMB_NJ];          /* the payload's torque per kg, Y b + Yx b_x (with a payload) */
+} model_ws_t;
+
+/*
+ * The payload's share of u (docs/method.md §4.7): its single direction, max_m |m x_b,i| = m_abs |(M_f^-1 y_b)_i|, and
+ * the out-of-span half-widths, sum_j |(M_f^-1 Yx)_ij| w_x,j. 12 + 6 + 33 FLOP per row and the generated Yx.
+ */
+static void payload_u(const thmb_box_t *bx, const float pay_b[THMB_NPX], const mat3_t *Minv, const float qd[THMB_NJ],
+                      const float a[THMB_NJ], model_ws_t *ws, float acc[THMB_NJ])
+{
+    thmb_model_gen_regressor_x(&ws->t, qd, a, ws->Yx);
+    THMB_UNROLL3
+    for (int l = 0; l < THMB_NJ; l++) {
+        float y = 0.0f;
+        THMB_UNROLL9
+        for (int j = 0; j < THMB_NP; j++) {
+            y += ws->Y.a[l][j] * pay_b[j];
+        }
+        for (int j = 0; j < THMB_NX; j++) {
+            y += ws->Yx[l][j] * pay_b[THMB_NP + j];
+        }
+        ws->yb[l] = y;
+    }
+    THMB_UNROLL3
+    for (int i = 0; i < THMB_NJ; i++) {
+        const float m0 = Minv->a[i][0];
+        const float m1 = Minv->a[i][1];
+        const float m2 = Minv->a[i][2];
+        float s = bx->m_abs * fabsf(((m0 * ws->yb[0]) + (m1 * ws->yb[1])) + (m2 * ws->yb[2]));
+        for (int j = 0; j < THMB_NX; j++) {
+            s += fabsf(((m0 * ws->Yx[0][j]) + (m1 * ws->Yx[1][j])) + (m2 * ws->Yx[2][j])) * bx->w[THMB_NP + j];
+        }
+        acc[i] += s;
+    }
+}
+
+/* u_i per mode from M^-1 and Y (and X when X is not NULL), plus the payload's share. BOX: 27 abs, 27 mul, 27 add;
+ * PAPER_L2: 3 sqrt. */
+static bool forcing_u(const thmb_box_t *bx, const float pay_b[THMB_NPX], const mat3_t *Minv, bool l2,
+                      const float qd[THMB_NJ], const float a[THMB_NJ], model_ws_t *ws, mat39_t *X, float u[THMB_NJ])
 {
     /* CPPCHECK-DEVIATION(ctuuninitvar): the caller's Y is written in full by thmb_model_gen_regressor() (generated
      * straight-line code, every entry assigned); the cross-TU check does not follow that store */
+    const mat39_t *const Yw = &ws->Y;
     /* cppcheck-suppress ctuuninitvar */
     const float(*const Y)[THMB_NP] = Yw->a;
+    const float *const dp = bx->w;
     float acc[THMB_NJ] = {0.0f, 0.0f, 0.0f};
     if (X != NULL) {
         for (int i = 0; i < THMB_NJ; i++) {
@@ -102,64 +148,80 @@ static bool forcing_u(const mat3_t *Minv, const mat39_t *Yw, const float dp[THMB
     } else {
         rows_acc(Minv, Y, dp, l2, acc);
     }
+    if (l2) {
+        THMB_UNROLL3
+        for (int i = 0; i < THMB_NJ; i++) {
+            acc[i] = sqrtf(acc[i]) * bx->w_max;
+        }
+    }
+    if (bx->pay) {
+        payload_u(bx, pay_b, Minv, qd, a, ws, acc);
+    }
+    THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
-        u[i] = (l2 ? (sqrtf(acc[i]) * dp_max) : (acc[i] * BND_UP));
+        u[i] = acc[i] * BND_UP;
     }
     /* u >= 0 (or NaN): the sum is finite exactly when all three are (or it overflows: then refused too) */
     return fin((u[0] + u[1]) + u[2]);
 }
 
 /*
- * X = M^(q)^-1 Y(q, qd, a) and M^-1 for p_est; u per mode. Inputs must be finite and within the model's ranges
- * (the caller checks). Cost: 2 sin/cos kernels, 70 + 26 FLOP model, LDL^T and M^-1 (thmb_ldlt3_inverse(): 46 FLOP,
- * 3 div), then forcing_u (BOX: X fused, 135 + 81 FLOP; 99 + 81 with X NULL, the structural zeros skipped). X may be
- * NULL.
+ * X = M_f(q)^-1 Y(q, qd, a) and M_f^-1 for box bx (M_f: the inertia at the box's centre, p_est without a payload);
+ * u per mode; with eps not NULL the true-M factor's state part (eps_rows(), padded later). Inputs must be finite and
+ * within the model's ranges (the caller checks). Cost: 2 sin/cos kernels, 70 + 26 FLOP model, LDL^T and M^-1
+ * (thmb_ldlt3_inverse(): 46 FLOP, 3 div), then forcing_u (BOX: X fused, 135 + 81 FLOP; 99 + 81 with X NULL, the
+ * structural zeros skipped), eps 29 + 21 FLOP; a payload adds payload_u() and its eps direction. X may be NULL.
  */
-static thmb_status_t eval_model(const float p_est[THMB_NP], const float dp[THMB_NP], float dp_max, uint8_t mode,
-                                const float q[THMB_NJ], const float qd[THMB_NJ], const float a[THMB_NJ], mat39_t *X,
-                                mat3_t *Minv, float u[THMB_NJ])
+static thmb_status_t eval_model(const thmb_box_t *bx, const float pay_b[THMB_NPX], uint8_t mode, const float q[THMB_NJ],
+                                const float qd[THMB_NJ], const float a[THMB_NJ], mat39_t *X, mat3_t *Minv,
+                                float u[THMB_NJ], float eps[THMB_NJ], model_ws_t *ws)
 {
-    thmb_trig_t t;
-    thmb_status_t st = thmb_model_trig(q, &t);
+    thmb_status_t st = thmb_model_trig(q, &ws->t);
     if (st != THMB_OK) {
         return st;
     }
-    mat39_t Y;
-    mat3_t M;
-    thmb_model_gen_regressor(&t, qd, a, Y.a);
-    thmb_model_gen_inertia(&t, p_est, M.a);
-    const mat3_t *const Mc = &M;
+    thmb_model_gen_regressor(&ws->t, qd, a, ws->Y.a);
+    box_inertia(bx, &ws->t, &ws->M);
+    const mat3_t *const Mc = &ws->M;
     st = thmb_ldlt3_inverse(Mc->a, Minv->a);
     if (st == THMB_OK) {
-        const bool ok = forcing_u(Minv, &Y, dp, dp_max, mode == (uint8_t)THMB_BOUND_PAPER_L2, X, u);
+        const bool ok = forcing_u(bx, pay_b, Minv, mode == (uint8_t)THMB_BOUND_PAPER_L2, qd, a, ws, X, u);
         st = ok ? THMB_OK : THMB_ERR_NONFINITE;
+    }
+    if ((st == THMB_OK) && (eps != NULL)) {
+        eps_rows(bx, pay_b, &ws->t, Minv, eps, &ws->S);
     }
     return st;
 }
 
-/* Argument checks of thmb_forcing_bound(); the largest half-width in *dp_max. */
+/* Argument checks of thmb_forcing_bound(). */
 static thmb_status_t forcing_args(const thmb_config_t *cfg, const float q[THMB_NJ], const float qd[THMB_NJ],
-                                  const float qdd[THMB_NJ], float *dp_max)
+                                  const float qdd[THMB_NJ])
 {
     if (!(all_finite(q, THMB_NJ) && all_finite(qd, THMB_NJ) && all_finite(qdd, THMB_NJ) &&
-          all_finite(cfg->p_est, THMB_NP) && all_finite(cfg->dp, THMB_NP))) {
+          all_finite(cfg->p_est, THMB_NP) && all_finite(cfg->dp, THMB_NP) && all_finite(cfg->dp_rel, THMB_NP) &&
+          all_finite(cfg->payload_point, 3) && all_finite(cfg->payload_com, 3) && fin(cfg->payload_min_kg) &&
+          fin(cfg->payload_max_kg))) {
         return THMB_ERR_NONFINITE;
     }
     thmb_status_t st = THMB_OK;
-    float dpm = 0.0f;
     for (int j = 0; j < THMB_NP; j++) {
-        dpm = maxf(dpm, cfg->dp[j]);
-        if ((cfg->dp[j] < 0.0f) || (fabsf(cfg->p_est[j]) > THMB_MODEL_P_MAX) || (cfg->dp[j] > THMB_MODEL_P_MAX)) {
+        if ((cfg->dp[j] < 0.0f) || (fabsf(cfg->p_est[j]) > THMB_MODEL_P_MAX) || (cfg->dp[j] > THMB_MODEL_P_MAX) ||
+            (cfg->dp_rel[j] < 0.0f) || (cfg->dp_rel[j] > THMB_DP_REL_MAX)) {
             st = THMB_ERR_RANGE;
         }
     }
     for (int i = 0; i < THMB_NJ; i++) {
         if ((fabsf(q[i]) > THMB_MODEL_Q_MAX) || (fabsf(qd[i]) > THMB_MODEL_QD_MAX) ||
-            (fabsf(qdd[i]) > THMB_MODEL_QDD_MAX)) {
+            (fabsf(qdd[i]) > THMB_MODEL_QDD_MAX) || (fabsf(cfg->payload_point[i]) > THMB_PAYLOAD_DIST_MAX) ||
+            !((cfg->payload_com[i] >= 0.0f) && (cfg->payload_com[i] <= THMB_PAYLOAD_DIST_MAX))) {
             st = THMB_ERR_RANGE;
         }
     }
-    *dp_max = dpm;
+    if (!((cfg->payload_min_kg >= 0.0f) && (cfg->payload_min_kg <= cfg->payload_max_kg) &&
+          (cfg->payload_max_kg <= THMB_PAYLOAD_MAX_KG))) {
+        st = THMB_ERR_RANGE;
+    }
     return st;
 }
 
@@ -170,11 +232,22 @@ thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ
         return THMB_ERR_NULL;
     }
     mat39_t Xl;
-    float dpm = 0.0f;
-    thmb_status_t st = forcing_args(cfg, q, qd, qdd, &dpm);
+    thmb_status_t st = forcing_args(cfg, q, qd, qdd);
     if (st == THMB_OK) {
+        /* the box as thmb_init() builds it (est_constants() and box_build() are pure) */
+        est_const_t e;
+        float w_arm[THMB_NP];
+        float pb[THMB_NPX];
+        float pd[THMB_NPX];
+        thmb_box_t bx;
+        int8_t row = 0;
+        est_constants(cfg->p_est, &e);
+        arm_widths(cfg->p_est, cfg->dp, cfg->dp_rel, w_arm);
+        payload_vectors(cfg->payload_point, cfg->payload_com, pb, pd);
+        box_build(&e, cfg->p_est, w_arm, cfg->payload_min_kg, cfg->payload_max_kg, pb, pd, &bx, &row);
         mat3_t Minv;
-        st = eval_model(cfg->p_est, cfg->dp, dpm, cfg->mode, q, qd, qdd, &Xl, &Minv, u);
+        model_ws_t ws;
+        st = eval_model(&bx, pb, cfg->mode, q, qd, qdd, &Xl, &Minv, u, NULL, &ws);
     }
     for (int i = 0; i < THMB_NJ; i++) {
         if (st != THMB_OK) {
@@ -191,14 +264,31 @@ thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ
 /* ---- step: model bounds ------------------------------------------------------------------------------------------ */
 
 /*
+ * How the true M^-1 is bounded in a step (docs/method.md §4.5): the Neumann factor (eps < 1: |(M^-1 z)_i| <= |(M_f^-1
+ * z)_i| + row_i max_k |(M_f^-1 z)_k|, row_i = e_i / (1 - eps)) and, in a wide step, the eigenvalue bound lam
+ * (|(M^-1 z)_i| <= ||z||_2 / lam); the smaller wins where both exist.
+ */
+typedef struct {
+    float row[THMB_NJ]; /* e_i / (1 - eps), rounded up (neumann only) */
+    float lam;          /* lower bound of the true M's smallest eigenvalue over the step (wide only; 0: none) */
+    bool neumann;       /* eps < EPS_NEUMANN */
+    bool wide;          /* eps >= THMB_EPS_MAX */
+} minv_t;
+
+/* The Neumann series is used up to this eps (1 - eps >= 1e-3 keeps the factor finite and its rounding small). */
+#define EPS_NEUMANN 0.999f
+
+/*
  * Bound on |d qdd/dt| inside the coming step, per joint (docs/method.md, "jerk"). With the torque held,
  * M(q) dqdd/dt = -(dM/dt) qdd - dN/dt + d tau_u/dt; the model part is bounded with the Fourier derivative
- * constants over the state box the step can reach, assuming |qdd(t)| <= A_k = 1.02 |qdd(t_k+)|max + 0.1 on the
- * step; the assumption is then checked (a0_k + J_k dt < A_k), which makes it hold on the whole step by continuity.
- * Returns false when the check fails (the model then falls back). About 90 FLOP.
+ * constants over the state box the step can reach, assuming |qdd(t)| <= A_k = 1.02 |qdd(t_k+)|max + 0.1 +
+ * 1.5 dt Jest_k on the step (Jest: an estimate of this step's J); the assumption is then checked (a0_k + J_k dt < A_k
+ * and A_k <= the a priori bound a_guess), which makes it hold on the whole step by continuity. The true M^-1 as in
+ * minv_t. Returns false when the check fails (the caller retries with J as the estimate, then falls back).
+ * About 90 FLOP.
  */
-static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F[THMB_NJ], const mat3_t *Minv,
-                        float Jb[THMB_NJ])
+static bool jerk_bounds(const thmb_t *mon, const thmb_box_t *bx, const minv_t *mi, const float v[THMB_NJ],
+                        const float F[THMB_NJ], const mat3_t *Minv, const float Jest[THMB_NJ], float Jb[THMB_NJ])
 {
     const thmb_config_t *cfg = &mon->cfg;
     const float dt = mon->k.dt;
@@ -211,7 +301,7 @@ static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F
     for (int k = 0; k < THMB_NJ; k++) {
         const thmb_joint_state_t *js = &mon->j[k];
         a0[k] = fabsf(v[k]) + F[k];
-        A[k] = (1.02f * a0[k]) + 0.1f;
+        A[k] = ((1.02f * a0[k]) + 0.1f) + ((1.5f * dt) * Jest[k]);
         /* |qd| over the step: |qd(t_k)| <= |qd_c| + |qd_c - qd_v| + qd_unc, plus dt A */
         const float b = ((fabsf(js->qd_c) + fabsf(js->qd_c - js->qd_v)) + js->qd_unc) + (dt * A[k]);
         bmax = maxf(bmax, b);
@@ -221,11 +311,11 @@ static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F
     float R[THMB_NJ];
     THMB_UNROLL3
     for (int l = 0; l < THMB_NJ; l++) {
-        const thmb_sens_t *s = &mon->sens[l];
+        const thmb_sens_t *s = &bx->sens[l];
         const float ma = ((s->dm[0] * A[0]) + (s->dm[1] * A[1])) + (s->dm[2] * A[2]);
         R[l] = (w23 * ((ma + s->dg) + (s->dgam * bmax * bmax))) + (2.0f * s->sgam * bmax * amax);
     }
-    /* true M^-1 = (I + E)^-1 M^-1(q_v): |x_i| <= w_i + eps/(1-eps) max w */
+    /* Neumann: |x_i| <= w_i + row_i max w, w = |M_f^-1| R */
     float w[THMB_NJ];
     float wmax = 0.0f;
     THMB_UNROLL3
@@ -233,23 +323,30 @@ static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F
         w[i] = ((fabsf(Minv->a[i][0]) * R[0]) + (fabsf(Minv->a[i][1]) * R[1])) + (fabsf(Minv->a[i][2]) * R[2]);
         wmax = maxf(wmax, w[i]);
     }
+    /* eigenvalue: |(M^-1 R)_i| <= ||R||_2 / lam (sqrtf and the division round correctly) */
+    const float we = (mi->wide && (mi->lam > 0.0f))
+                         ? ((sqrtf(((R[0] * R[0]) + (R[1] * R[1])) + (R[2] * R[2])) / mi->lam) * BND_UP)
+                         : FLT_MAX;
     bool ok = true;
     THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
-        Jb[i] = ((w[i] + (mon->eps_amp * wmax)) * BND_UP) + cfg->jerk_bound[i];
+        const float wn = mi->neumann ? ((w[i] + (mi->row[i] * wmax)) * BND_UP) : FLT_MAX;
+        Jb[i] = minf(wn, we) + cfg->jerk_bound[i];
         /* false for a NaN or infinite Jb too (A is finite: F and v are) */
         ok = ok && ((a0[i] + (Jb[i] * dt)) < A[i]) && (A[i] <= mon->a_guess);
     }
     return ok;
 }
 
-/* Torque-level bounds of each row: sensor-induced torque error (section 4.3) plus unmodelled torque (4.4). */
-static void torque_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[THMB_NJ], float tl[THMB_NJ],
-                          float *qu23)
+/*
+ * Torque-level bounds of each row: sensor-induced torque error (section 4.3) plus unmodelled torque (4.4), for the
+ * a priori acceleration bound a_guess of the step (checked in jerk_bounds()).
+ */
+static void torque_bounds(const thmb_t *mon, const thmb_box_t *bx, const float v[THMB_NJ], const float epsv[THMB_NJ],
+                          float a_guess, float tl[THMB_NJ], float *qu23)
 {
     const thmb_config_t *cfg = &mon->cfg;
     const float dt = mon->k.dt;
-    float vmax = 0.0f;
     float dq23 = 0.0f;
     float bmax = 0.0f;
     float dvmax = 0.0f;
@@ -257,53 +354,52 @@ static void torque_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[
     float qu = 0.0f;
     THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
-        vmax = maxf(vmax, fabsf(v[i]));
-    }
-    /* a priori bound of |qdd| inside the step (checked in jerk_bounds) */
-    mon->a_guess = (1.05f * (vmax + mon->f_prev_max)) + 0.2f;
-    THMB_UNROLL3
-    for (int i = 0; i < THMB_NJ; i++) {
         const thmb_joint_state_t *js = &mon->j[i];
         const float dqc = fabsf(js->q_c - js->q_v) + js->q_unc;
         const float dvc = fabsf(js->qd_c - js->qd_v) + js->qd_unc;
         if (i > 0) {
             dq23 = maxf(dq23, dqc);
-            qu = maxf(qu, (js->q_unc + (dt * (fabsf(js->qd_v) + js->qd_unc))) + (dt * dt * mon->a_guess));
+            qu = maxf(qu, (js->q_unc + (dt * (fabsf(js->qd_v) + js->qd_unc))) + (dt * dt * a_guess));
         }
         bmax = maxf(bmax, fabsf(js->qd_c) + dvc);
         dvmax = maxf(dvmax, dvc);
         epsv_max = maxf(epsv_max, epsv[i]);
     }
-    const float bs = bmax + (dt * mon->a_guess);
+    const float bs = bmax + (dt * a_guess);
     THMB_UNROLL3
     for (int l = 0; l < THMB_NJ; l++) {
-        const thmb_sens_t *s = &mon->sens[l];
+        const thmb_sens_t *s = &bx->sens[l];
         const float mv = ((s->dm[0] * (fabsf(v[0]) + epsv[0])) + (s->dm[1] * (fabsf(v[1]) + epsv[1]))) +
                          (s->dm[2] * (fabsf(v[2]) + epsv[2]));
         const float ts = ((dq23 * ((mv + s->dg) + (s->dgam * bmax * bmax))) + (2.0f * s->sgam * dvmax * bmax)) +
                          (s->sdm_row * epsv_max);
-        tl[l] = ((ts + cfg->tau_margin[l]) + (cfg->tau_margin_acc[l] * mon->a_guess)) +
-                (cfg->tau_margin_vel2[l] * bs * bs);
+        tl[l] = ((ts + cfg->tau_margin[l]) + (cfg->tau_margin_acc[l] * a_guess)) + (cfg->tau_margin_vel2[l] * bs * bs);
     }
     *qu23 = qu;
 }
 
-/* F_i = z_i + eps/(1-eps) max z + eps_v,i (section 4.5); false when eps >= EPS_MAX. */
-static bool forcing_bounds(thmb_t *mon, const mat3_t *Minv, const float u[THMB_NJ],
-                           const float tl[THMB_NJ], float qu23, const float epsv[THMB_NJ], float F[THMB_NJ])
+/*
+ * The true-M factor over the step (section 4.5): per row e_i, the state part from eval_model() plus the motion's
+ * qu23 dm_row through |M_f^-1|, padded; eps = max e_i. With eps < EPS_NEUMANN: F_i = z_i + e_i/(1-eps) max z +
+ * eps_v,i (z = u + |M_f^-1| tl), and mi's Neumann rows. Returns eps.
+ */
+static float forcing_bounds(const thmb_box_t *bx, const mat3_t *Minv, const float u[THMB_NJ], const float tl[THMB_NJ],
+                            float qu23, const float epsv[THMB_NJ], const float eps_state[THMB_NJ], minv_t *mi,
+                            float F[THMB_NJ])
 {
     float zmax = 0.0f;
     float eps = 0.0f;
     float z[THMB_NJ];
+    float erow[THMB_NJ];
     float er[THMB_NJ]; /* the same for every row i: computed once */
     THMB_UNROLL3
     for (int l = 0; l < THMB_NJ; l++) {
-        er[l] = mon->sens[l].sdm_row + (qu23 * mon->sens[l].dm_row);
+        er[l] = qu23 * bx->sens[l].dm_row;
     }
     THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
         float w = 0.0f;
-        float e = 0.0f;
+        float e = eps_state[i];
         THMB_UNROLL3
         for (int l = 0; l < THMB_NJ; l++) {
             const float a = fabsf(Minv->a[i][l]);
@@ -312,29 +408,87 @@ static bool forcing_bounds(thmb_t *mon, const mat3_t *Minv, const float u[THMB_N
         }
         z[i] = u[i] + w;
         zmax = maxf(zmax, z[i]);
-        eps = maxf(eps, e);
+        erow[i] = eps_pad(e);
+        eps = maxf(eps, erow[i]);
     }
-    eps = (eps * BND_UP) + 1.0e-5f;
-    if (!(eps < EPS_MAX)) {
-        return false;
-    }
-    const float amp = eps / (1.0f - eps);
-    mon->eps_amp = amp;
+    mi->neumann = eps < EPS_NEUMANN; /* false for NaN */
+    mi->wide = !(eps < THMB_EPS_MAX);
+    mi->lam = 0.0f;
     THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
-        F[i] = ((z[i] + (amp * zmax)) + epsv[i]) * BND_UP;
+        mi->row[i] = 0.0f;
     }
-    /* F >= 0 (or NaN): one check for the three */
-    return fin((F[0] + F[1]) + F[2]);
+    if (mi->neumann) {
+        /* x = (I + E)^-1 z = z - E x: |x_i| <= |z_i| + e_i ||x||_inf, ||x||_inf <= ||z||_inf / (1 - eps) */
+        const float inv = 1.0f / (1.0f - eps);
+        THMB_UNROLL3
+        for (int i = 0; i < THMB_NJ; i++) {
+            mi->row[i] = (erow[i] * inv) * BND_UP;
+            F[i] = ((z[i] + (mi->row[i] * zmax)) + epsv[i]) * BND_UP;
+        }
+    }
+    return eps;
 }
 
-/* Commanded accelerations, the model at the validated state and all bounds of the coming step. */
+/*
+ * The wide step's eigenvalue bound (docs/method.md §4.5): the larger of the box's global Gershgorin bound lam_true and
+ * Gershgorin at this state, min_l (M_f,ll - S_ll - m_l - sum_(k != l) (|M_f,lk| + S_lk)) with S the entrywise spread of
+ * the box (eps_rows()) and m_l = qu23 dm_row_l the step's motion; then, where it is positive, |(M^-1 z)_i| <=
+ * ||z||_2 / lam with the torque-level z_l = sum_j |Y_lj| w_j + m_abs |y_b,l| + sum_j |Yx_lj| w_x,j + tl_l, F the
+ * smaller of that and the Neumann F (when eps < EPS_NEUMANN). Returns false when neither exists.
+ */
+static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float tl[THMB_NJ], float qu23,
+                         const float epsv[THMB_NJ], minv_t *mi, float F[THMB_NJ])
+{
+    float lo = FLT_MAX;
+    for (int l = 0; l < THMB_NJ; l++) {
+        float off = 0.0f;
+        for (int k = 0; k < THMB_NJ; k++) {
+            off += (k != l) ? (fabsf(ws->M.a[l][k]) + ws->S.a[l][k]) : 0.0f;
+        }
+        const float loss = ((ws->S.a[l][l] + off) + (qu23 * bx->sens[l].dm_row)) * BND_UP;
+        lo = minf(lo, (ws->M.a[l][l] - loss) - (1.0e-5f * (fabsf(ws->M.a[l][l]) + loss)));
+    }
+    mi->lam = maxf(lo, bx->lam_true);
+    if (!(mi->lam > 0.0f)) {
+        mi->lam = 0.0f;
+        return mi->neumann;
+    }
+    float ss = 0.0f;
+    for (int l = 0; l < THMB_NJ; l++) {
+        float z = 0.0f;
+        for (int j = 0; j < THMB_NP; j++) {
+            z += fabsf(ws->Y.a[l][j]) * bx->w[j];
+        }
+        if (bx->pay) {
+            z += bx->m_abs * fabsf(ws->yb[l]);
+            for (int j = 0; j < THMB_NX; j++) {
+                z += fabsf(ws->Yx[l][j]) * bx->w[THMB_NP + j];
+            }
+        }
+        z = (z * BND_UP) + tl[l];
+        ss += z * z;
+    }
+    const float zi = (sqrtf(ss) / mi->lam) * BND_UP;
+    for (int i = 0; i < THMB_NJ; i++) {
+        const float fe = (zi + epsv[i]) * BND_UP;
+        F[i] = mi->neumann ? minf(F[i], fe) : fe;
+    }
+    return true;
+}
+
+/*
+ * Commanded accelerations, the model at the validated state and all bounds of the coming step, for the box in use.
+ * Returns false for a model fallback; *wide is set when the step took the wide bound.
+ */
 static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float epsv[THMB_NJ], float u[THMB_NJ],
-                       float F[THMB_NJ], float Jb[THMB_NJ])
+                       float F[THMB_NJ], float Jb[THMB_NJ], bool *wide)
 {
     const thmb_config_t *cfg = &mon->cfg;
+    const thmb_box_t *bx = &mon->box[mon->box_cur];
     float q_v[THMB_NJ];
     float qd_v[THMB_NJ];
+    float vmax = 0.0f;
     bool ok = true;
     THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
@@ -346,20 +500,60 @@ static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], fl
                           (cfg->kp[i] * (fabsf(in->q_des[i]) + fabsf(js->q_c))))) +
                   ((cfg->kp[i] * js->cq_unc) + (cfg->kd[i] * js->cv_unc));
         ok = ok && (fabsf(v[i]) <= THMB_MODEL_QDD_MAX); /* also false for NaN */
+        vmax = maxf(vmax, fabsf(v[i]));
         u[i] = 0.0f;
         F[i] = F_FALLBACK;
         Jb[i] = J_FALLBACK;
     }
+    *wide = false;
     mat3_t Minv;
-    ok = ok && (eval_model(cfg->p_est, cfg->dp, mon->dp_max, cfg->mode, q_v, qd_v, v, NULL, &Minv, u) == THMB_OK);
+    model_ws_t ws;
+    float eps_state[THMB_NJ];
+    ok = ok && (eval_model(bx, mon->pay_b, cfg->mode, q_v, qd_v, v, NULL, &Minv, u, eps_state, &ws) == THMB_OK);
     if (ok) {
-        float tl[THMB_NJ];
-        float qu23 = 0.0f;
-        torque_bounds(mon, v, epsv, tl, &qu23);
-        ok = forcing_bounds(mon, &Minv, u, tl, qu23, epsv, F);
-        ok = ok && jerk_bounds(mon, v, F, &Minv, Jb);
+        /* the a priori bound of |qdd| inside the step, a_guess, and the jerk estimates start from the last step's F
+         * and J; when this step needs larger ones (the first steps, a box change, a wide step), once or twice more
+         * with the values found (the checks of jerk_bounds() decide) */
+        float Jest[THMB_NJ];
+        float jmax = 0.0f;
+        THMB_UNROLL3
+        for (int i = 0; i < THMB_NJ; i++) {
+            const float jp = mon->j[i].j_bound;
+            Jest[i] = (jp < J_FALLBACK) ? jp : 0.0f;
+            jmax = maxf(jmax, Jest[i]);
+        }
+        float ag = ((1.05f * (vmax + mon->f_prev_max)) + 0.2f) + ((1.5f * mon->k.dt) * jmax);
+        bool done = false;
+        for (int pass = 0; (pass < 3) && !done && ok; pass++) {
+            float tl[THMB_NJ];
+            float qu23 = 0.0f;
+            minv_t mi;
+            torque_bounds(mon, bx, v, epsv, ag, tl, &qu23);
+            (void)forcing_bounds(bx, &Minv, u, tl, qu23, epsv, eps_state, &mi, F);
+            *wide = mi.wide;
+            if (mi.wide) {
+                ok = wide_forcing(bx, &ws, tl, qu23, epsv, &mi, F);
+            }
+            ok = ok && fin((F[0] + F[1]) + F[2]); /* F >= 0 (or NaN): one check for the three */
+            if (ok) {
+                mon->a_guess = ag;
+                done = jerk_bounds(mon, bx, &mi, v, F, &Minv, Jest, Jb);
+                if (!done) {
+                    /* next pass: this pass's J as the estimate, a_guess above the A it then needs */
+                    float need = 0.0f;
+                    THMB_UNROLL3
+                    for (int i = 0; i < THMB_NJ; i++) {
+                        Jest[i] = minf(Jb[i], J_FALLBACK);
+                        need = maxf(need, (fabsf(v[i]) + F[i]) + ((1.5f * mon->k.dt) * Jest[i]));
+                    }
+                    ag = maxf(ag, (1.1f * need) + 0.2f);
+                }
+            }
+        }
+        ok = ok && done;
     }
     if (!ok) {
+        *wide = false;
         for (int i = 0; i < THMB_NJ; i++) {
             u[i] = 0.0f;
             F[i] = F_FALLBACK;

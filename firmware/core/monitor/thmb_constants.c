@@ -1,275 +1,383 @@
 /*
- * thmb_constants.c - the model constants of thmb_init(): bounds over all q of the estimated-plus-box model's inertia,
- * gravity and Coriolis terms and of their derivatives, from the exact 2-D Fourier series of each entry
- * (docs/method.md section 4.3), and the Gershgorin lower bound of M^(q)'s eigenvalues.
+ * thmb_constants.c - the model constants of a parameter box (thmb_init(), thmb_update_box()): the generated
+ * per-parameter Fourier bounds (thmb_model_gen_bounds_nom / _unit, docs/method.md §4.3) combined for p_est and the
+ * box, the Gershgorin lower bounds of the estimated and of the true inertia's eigenvalues, the payload's parameter
+ * vectors from the payload map (§4.7), the true-M factor eps at a state (§4.5) and thmb_init()'s eps grid.
  *
  * Part of thmb_monitor.c, which includes it after thmb_internal.h: not compiled on its own.
  *
  * SPDX-License-Identifier: MIT
  */
 
-/* ---- model constants (thmb_init) ------------------------------------------------------------------------------ */
+/* ---- combinations of the generated tables ----------------------------------------------------------------------- */
 
-/* Bounds of one trigonometric polynomial from its 5x5 samples (exact 2-D DFT, degree <= 2 per angle). */
-typedef struct {
-    float c00; /* mean */
-    float s;   /* sum of |coefficients|, >= sup |T| */
-    float h;   /* s - |c00|, >= sup |T - c00| */
-    float d;   /* sum (|m| + |n|) |c_mn|, >= sup |dT/dq2| + sup |dT/dq3| */
-} trig_bound_t;
-
-/* One complex 2-D DFT coefficient c_(mi, ni) of the 5x5 samples, frequencies mi, ni in 0..4 (= m mod 5). */
-static float dft_mag(const float smp[NGRID * NGRID], const float cs[NGRID], const float sn[NGRID], int mi, int ni,
-                     float *re_out)
+/*
+ * acc += wa * u for every bound (wa >= |ws|): a parameter that moves by ws exactly and by up to wa - |ws| either way.
+ * The signed mean moves by ws u.cm (it is linear in the parameters); the unknown part, (wa - |ws|) |u.cm|, is a
+ * spread of the diagonal like hm.
+ */
+static void bounds_add(thmb_model_gen_bounds_t *acc, float wa, float ws, const thmb_model_gen_bounds_t *u)
 {
-    float re = 0.0f;
-    float im = 0.0f;
-    for (int p = 0; p < (NGRID * NGRID); p++) {
-        const int a = p / NGRID;
-        const int b = p % NGRID;
-        const int k = ((mi * a) + (ni * b)) % NGRID;
-        re += smp[p] * cs[k];
-        im -= smp[p] * sn[k];
-    }
-    re *= INV_NGRID2;
-    im *= INV_NGRID2;
-    *re_out = re;
-    return sqrtf((re * re) + (im * im));
-}
-
-static trig_bound_t dft_bound(const float smp[NGRID * NGRID], const float cs[NGRID], const float sn[NGRID])
-{
-    trig_bound_t tb = {0.0f, 0.0f, 0.0f, 0.0f};
-    float amax = 0.0f;
-    for (int i = 0; i < (NGRID * NGRID); i++) {
-        amax = maxf(amax, fabsf(smp[i]));
-    }
-    for (int c = 0; c < (NGRID * NGRID); c++) {
-        const int mi = c / NGRID;
-        const int ni = c % NGRID;
-        float re = 0.0f;
-        const float mag = dft_mag(smp, cs, sn, mi, ni, &re);
-        /* |m|, |n| of the frequencies -2..2 */
-        int am = mi;
-        int an = ni;
-        if (mi > 2) {
-            am = NGRID - mi;
-        }
-        if (ni > 2) {
-            an = NGRID - ni;
-        }
-        tb.s += mag;
-        tb.d += ((float)am + (float)an) * mag;
-        if (c == 0) {
-            tb.c00 = re;
-        } else {
-            tb.h += mag;
-        }
-    }
-    /* rounding of the samples and of the 25-term sums: 1e-4 relative plus 1e-4 of the largest sample */
-    const float pad = 1.0e-4f * amax;
-    tb.s = (tb.s * 1.0001f) + pad;
-    tb.h = (tb.h * 1.0001f) + pad;
-    tb.d = (tb.d * 1.0001f) + (4.0f * pad);
-    return tb;
-}
-
-/* Row l of Y times w. */
-static float row_dot(const float row[THMB_NP], const float w[THMB_NP])
-{
-    float acc = 0.0f;
-    for (int j = 0; j < THMB_NP; j++) {
-        acc += row[j] * w[j];
-    }
-    return acc;
-}
-
-/* The 27 entries at one grid point (see model_samples). */
-static void model_samples_point(const float w[THMB_NP], const thmb_trig_t *t, int pt, float smp[NENT][NGRID * NGRID])
-{
-    static const int pair_j[3] = {0, 0, 1};
-    static const int pair_k[3] = {1, 2, 2};
-    static const int mrow[6] = {0, 0, 0, 1, 1, 2};
-    static const int mcol[6] = {0, 1, 2, 1, 2, 2};
-    const float zero3[THMB_NJ] = {0.0f, 0.0f, 0.0f};
-    float Y[THMB_NJ][THMB_NP];
-    float g[THMB_NJ];
-    float col[THMB_NJ][THMB_NJ]; /* col[k][l] = M_lk */
-    float qv[THMB_NJ][THMB_NJ];  /* qv[k][l] = G_l,kk = Q_l(e_k) */
-    thmb_model_gen_regressor(t, zero3, zero3, Y);
+    const float wu = wa - fabsf(ws);
     for (int l = 0; l < THMB_NJ; l++) {
-        g[l] = row_dot(Y[l], w);
-        smp[6 + l][pt] = g[l];
-    }
-    for (int k = 0; k < THMB_NJ; k++) {
-        float e[THMB_NJ] = {0.0f, 0.0f, 0.0f};
-        e[k] = 1.0f;
-        thmb_model_gen_regressor(t, zero3, e, Y);
-        for (int l = 0; l < THMB_NJ; l++) {
-            col[k][l] = row_dot(Y[l], w) - g[l];
+        for (int k = 0; k < THMB_NJ; k++) {
+            acc->dm[l][k] += wa * u->dm[l][k];
+            acc->sm[l][k] += wa * u->sm[l][k];
         }
-        thmb_model_gen_regressor(t, e, zero3, Y);
-        for (int l = 0; l < THMB_NJ; l++) {
-            qv[k][l] = row_dot(Y[l], w) - g[l];
-            smp[9 + (6 * l) + k][pt] = qv[k][l];
+        acc->cm[l] += ws * u->cm[l];
+        acc->hm[l] += (wa * u->hm[l]) + (wu * fabsf(u->cm[l]));
+        acc->dg[l] += wa * u->dg[l];
+        acc->dgam[l] += wa * u->dgam[l];
+        acc->sgam[l] += wa * u->sgam[l];
+    }
+}
+
+/* Rounds every bound of acc up by CONST_PAD (the float sums above stay below it). */
+static void bounds_pad(thmb_model_gen_bounds_t *acc)
+{
+    const float up = 1.0f + CONST_PAD;
+    for (int l = 0; l < THMB_NJ; l++) {
+        for (int k = 0; k < THMB_NJ; k++) {
+            acc->dm[l][k] *= up;
+            acc->sm[l][k] *= up;
+        }
+        acc->hm[l] *= up;
+        acc->dg[l] *= up;
+        acc->dgam[l] *= up;
+        acc->sgam[l] *= up;
+    }
+}
+
+/*
+ * Gershgorin lower bound of the smallest eigenvalue over all q of the inertia with bounds b: min over rows l of
+ * cm_l - hm_l - sum_(k != l) sm_lk, less the rounding of that difference. The row giving it goes to *row.
+ */
+static float gershgorin_lo(const thmb_model_gen_bounds_t *b, const float cabs[THMB_NJ], int8_t *row)
+{
+    float lo = FLT_MAX;
+    for (int l = 0; l < THMB_NJ; l++) {
+        float off = 0.0f;
+        for (int k = 0; k < THMB_NJ; k++) {
+            off += (k != l) ? b->sm[l][k] : 0.0f;
+        }
+        const float loss = b->hm[l] + off;
+        const float v = (b->cm[l] - loss) - (CONST_PAD * ((cabs[l] + loss) + fabsf(b->cm[l])));
+        if (v < lo) {
+            lo = v;
+            *row = (int8_t)l;
         }
     }
-    for (int ent = 0; ent < 6; ent++) {
-        smp[ent][pt] = col[mcol[ent]][mrow[ent]];
+    return lo;
+}
+
+/* The estimate's constants: nominal table + sum_j |p_est_j - p_nom_j| unit_j, and the eigenvalue bound of M^. */
+static void est_constants(const float p_est[THMB_NP], est_const_t *e)
+{
+    e->b = thmb_model_gen_bounds_nom;
+    for (int l = 0; l < THMB_NJ; l++) {
+        e->cabs[l] = fabsf(e->b.cm[l]);
     }
-    for (int pr = 0; pr < 3; pr++) {
-        float e[THMB_NJ] = {0.0f, 0.0f, 0.0f};
-        e[pair_j[pr]] = 1.0f;
-        e[pair_k[pr]] = 1.0f;
-        thmb_model_gen_regressor(t, e, zero3, Y);
+    for (int j = 0; j < THMB_NP; j++) {
+        const float d = p_est[j] - thmb_model_p_akb[j];
+        const thmb_model_gen_bounds_t *u = &thmb_model_gen_bounds_unit[j];
+        bounds_add(&e->b, fabsf(d), d, u);
         for (int l = 0; l < THMB_NJ; l++) {
-            smp[9 + (6 * l) + 3 + pr][pt] = ((row_dot(Y[l], w) - g[l]) - qv[pair_j[pr]][l]) - qv[pair_k[pr]][l];
+            e->cabs[l] += fabsf(d) * fabsf(u->cm[l]);
+        }
+    }
+    for (int l = 0; l < THMB_NJ; l++) {
+        e->b.hm[l] += CONST_PAD * e->cabs[l]; /* the rounding of the signed mean */
+    }
+    bounds_pad(&e->b);
+    e->row = 0;
+    e->lambda_lo = gershgorin_lo(&e->b, e->cabs, &e->row);
+}
+
+/* ---- the payload's parameter vectors (docs/method.md §4.7) ------------------------------------------------------- */
+
+/*
+ * Extended parameters of a unit point mass at r (b = payload map x phi(r), phi: the link parameters of the point
+ * mass per kg, Khalil order), and per kg the half-widths dev of their change when the centre of mass moves in the box
+ * r +- h, plus the rounding of b (so that m b +- m dev holds every true payload of mass m).
+ */
+static void payload_vectors(const float r[3], const float h[3], float b[THMB_NPX], float dev[THMB_NPX])
+{
+    const float x = r[0];
+    const float y = r[1];
+    const float z = r[2];
+    const float ax = fabsf(x);
+    const float ay = fabsf(y);
+    const float az = fabsf(z);
+    /* phi(r) and the bounds of |phi(r') - phi(r)| for |r' - r| <= h (componentwise): |a'b' - ab| <= ha(|b| + hb) + |a|hb,
+     * |a'^2 - a^2| <= ha(2|a| + ha) */
+    const float sq[3] = {h[0] * ((2.0f * ax) + h[0]), h[1] * ((2.0f * ay) + h[1]), h[2] * ((2.0f * az) + h[2])};
+    const float phi[THMB_NPHI] = {(y * y) + (z * z), -(x * y), -(x * z), (x * x) + (z * z), -(y * z),
+                                  (x * x) + (y * y), x, y, z, 1.0f};
+    const float dphi[THMB_NPHI] = {sq[1] + sq[2],
+                                   (h[0] * (ay + h[1])) + (ax * h[1]),
+                                   (h[0] * (az + h[2])) + (ax * h[2]),
+                                   sq[0] + sq[2],
+                                   (h[1] * (az + h[2])) + (ay * h[2]),
+                                   sq[0] + sq[1],
+                                   h[0],
+                                   h[1],
+                                   h[2],
+                                   0.0f};
+    const float aphi[THMB_NPHI] = {(y * y) + (z * z), ax * ay, ax * az, (x * x) + (z * z), ay * az, (x * x) + (y * y),
+                                   ax, ay, az, 1.0f};
+    for (int j = 0; j < THMB_NPX; j++) {
+        float s = 0.0f;
+        float sa = 0.0f;
+        float sd = 0.0f;
+        for (int k = 0; k < THMB_NPHI; k++) {
+            const float m = thmb_model_gen_payload_map[j][k];
+            s += m * phi[k];
+            sa += fabsf(m) * aphi[k];
+            sd += fabsf(m) * dphi[k];
+        }
+        b[j] = s;
+        /* rounding: phi (2 operations), the map's entries (nearest float) and the 10-term sum: below 16 eps of sa */
+        dev[j] = (sd + ((16.0f * FLT_EPSILON) * sa)) * (1.0f + CONST_PAD);
+    }
+}
+
+/* ---- one box (docs/method.md §4.7) --------------------------------------------------------------------------------- */
+
+/* The arm's half-widths max(dp_j, dp_rel_j |p_est_j|), rounded up. */
+static void arm_widths(const float p_est[THMB_NP], const float dp[THMB_NP], const float dp_rel[THMB_NP],
+                       float w[THMB_NP])
+{
+    for (int j = 0; j < THMB_NP; j++) {
+        w[j] = maxf(dp[j], (dp_rel[j] * fabsf(p_est[j])) * BND_UP);
+    }
+}
+
+/*
+ * Builds box *bx from the arm's half-widths, the payload mass interval and the payload vectors: the step's half-widths
+ * and factoring centre, the sensitivity constants (estimate + sum_j omega_j unit_j with omega_j = w_j + m_abs |b_j|) and
+ * the eigenvalue bound of the true inertia (the arm box alone: a payload adds a positive semi-definite inertia).
+ * *row gets the Gershgorin row of lam_true.
+ */
+static void box_build(const est_const_t *e, const float p_est[THMB_NP], const float w_arm[THMB_NP], float m_lo,
+                      float m_hi, const float pay_b[THMB_NPX], const float pay_dev[THMB_NPX], thmb_box_t *bx,
+                      int8_t *row)
+{
+    const float m_abs = maxf(fabsf(m_lo), fabsf(m_hi));
+    const float m_c = 0.5f * (m_lo + m_hi);
+    bx->m_lo = m_lo;
+    bx->m_hi = m_hi;
+    bx->m_abs = m_abs;
+    /* |m - fl(m_c)| <= m_w for m in [m_lo, m_hi]: half the width plus the rounding of m_c */
+    bx->m_w = ((0.5f * (m_hi - m_lo)) + (FLT_EPSILON * m_abs)) * BND_UP;
+    bx->pay = m_abs > 0.0f;
+    bx->xw = false;
+    float wmax = 0.0f;
+    thmb_model_gen_bounds_t arm = e->b;
+    thmb_model_gen_bounds_t all = e->b;
+    for (int j = 0; j < THMB_NPX; j++) {
+        const float wd = (m_abs * pay_dev[j]) * BND_UP;
+        if (j < THMB_NP) {
+            bx->w_arm[j] = w_arm[j];
+            bx->w[j] = (wd > 0.0f) ? ((w_arm[j] + wd) * BND_UP) : w_arm[j];
+            /* the centre m_c b_j rounds: its error (eps |m_c b_j| + eps |p_f|) widens the box (none without one) */
+            const float cb = m_c * pay_b[j];
+            bx->p_f[j] = p_est[j] + cb;
+            if (fabsf(cb) > 0.0f) {
+                bx->w[j] += FLT_EPSILON * (fabsf(cb) + fabsf(bx->p_f[j]));
+            }
+            wmax = maxf(wmax, bx->w[j]);
+            bounds_add(&arm, w_arm[j], 0.0f, &thmb_model_gen_bounds_unit[j]);
+        } else {
+            const float cb = m_c * pay_b[j];
+            bx->px_f[j - THMB_NP] = cb;
+            bx->w[j] = (wd + (FLT_EPSILON * fabsf(cb))) * BND_UP;
+            bx->xw = bx->xw || (bx->w[j] > 0.0f);
+        }
+        bounds_add(&all, bx->w[j] + (m_abs * fabsf(pay_b[j])), 0.0f, &thmb_model_gen_bounds_unit[j]);
+    }
+    bx->w_max = wmax;
+    bounds_pad(&arm);
+    bounds_pad(&all);
+    bx->lam_true = gershgorin_lo(&arm, e->cabs, row);
+    for (int l = 0; l < THMB_NJ; l++) {
+        thmb_sens_t *s = &bx->sens[l];
+        s->dm_row = 0.0f;
+        s->sdm_row = 0.0f;
+        for (int k = 0; k < THMB_NJ; k++) {
+            s->dm[k] = all.dm[l][k];
+            s->dm_row += all.dm[l][k];
+            s->sdm_row += all.sm[l][k] - e->b.sm[l][k]; /* the box part of sup |M| */
+        }
+        s->dm_row *= BND_UP;
+        s->sdm_row = maxf(s->sdm_row, 0.0f) * (1.0f + CONST_PAD);
+        s->dg = all.dg[l];
+        s->dgam = all.dgam[l];
+        s->sgam = all.sgam[l];
+    }
+}
+
+/* ---- the true-M factor at a state (docs/method.md §4.5) --------------------------------------------------------- */
+
+/* The factored inertia M_f(q) = M(p_f) + M_x(px_f) (the out-of-span part only with a payload). */
+static void box_inertia(const thmb_box_t *bx, const thmb_trig_t *t, mat3_t *M)
+{
+    thmb_model_gen_inertia(t, bx->p_f, M->a);
+    if (bx->pay) {
+        mat3_t Mx;
+        thmb_model_gen_inertia_x(t, bx->px_f, Mx.a);
+        THMB_UNROLL3
+        for (int l = 0; l < THMB_NJ; l++) {
+            THMB_UNROLL3
+            for (int k = 0; k < THMB_NJ; k++) {
+                M->a[l][k] += Mx.a[l][k];
+            }
         }
     }
 }
 
 /*
- * Samples of the 27 model entries for the parameter vector w over the 5x5 grid, into smp[entry][point]:
- *   entries 0..5   M_lk (lk = 00, 01, 02, 11, 12, 22) of sum_j w_j dM/dp_j   (Ia3 excluded)
- *   entries 6..8   gravity g_l
- *   entries 9..26  Coriolis coefficient G_l,jk (l major; jk = 00, 11, 22, 01, 02, 12) of N - g = sum G qd_j qd_k
- * q2 = 2 pi a / 5, q3 = 2 pi b / 5: sin / cos from the tables, the angle sums by index (exact table values).
+ * e_i >= max over the box of sum_k |(M_f(q)^-1 (M(q; p) - M_f(q)))_ik| at this q (no motion): the entrywise bound
+ * sum_l |Minv_il| sum_k A_lk(q) with A = sum_j w_j |dM/dp_j| (generated), plus, with a payload, the exact
+ * m_w sum_k |(Minv D_b)_ik| of its single direction D_b = M(q; b) (Ia3 excluded). Before the rounding pad. With S not
+ * NULL, S >= |M(q; p) - M_f(q)| entrywise over the box (A + m_w |D_b|; the wide bound's Gershgorin test).
  */
-static void model_samples(const float w[THMB_NP], const float cs[NGRID], const float sn[NGRID],
-                          float smp[NENT][NGRID * NGRID])
+static void eps_rows(const thmb_box_t *bx, const float pay_b[THMB_NPX], const thmb_trig_t *t, const mat3_t *Minv,
+                     float e[THMB_NJ], mat3_t *S)
 {
-    for (int pt = 0; pt < (NGRID * NGRID); pt++) {
-        const int a = pt / NGRID;
-        const int b = pt % NGRID;
-        thmb_trig_t t;
-        t.s2 = sn[a];
-        t.c2 = cs[a];
-        t.s3 = sn[b];
-        t.c3 = cs[b];
-        t.s23 = sn[(a + b) % NGRID];
-        t.c23 = cs[(a + b) % NGRID];
-        model_samples_point(w, &t, pt, smp);
-    }
-}
-
-/* Adds scale x the bounds of parameter vector w to acc (scale 1 for p_est, dp_j for the unit vector e_j). */
-static void model_accumulate(const float w[THMB_NP], float scale, float smp[NENT][NGRID * NGRID],
-                             const float cs[NGRID], const float sn[NGRID], model_acc_t *acc)
-{
-    static const int mrow[6] = {0, 0, 0, 1, 1, 2};
-    static const int mcol[6] = {0, 1, 2, 1, 2, 2};
-    model_samples(w, cs, sn, smp);
-    for (int ent = 0; ent < NENT; ent++) {
-        const trig_bound_t tb = dft_bound(smp[ent], cs, sn);
-        if (ent < 6) {
-            const int l = mrow[ent];
-            const int k = mcol[ent];
-            acc->dm[l][k] += scale * tb.d;
-            acc->sm[l][k] += scale * tb.s;
-            acc->cm[l][k] += scale * tb.c00;
-            acc->hm[l][k] += scale * tb.h;
-            if (l != k) {
-                acc->dm[k][l] += scale * tb.d;
-                acc->sm[k][l] += scale * tb.s;
-                acc->cm[k][l] += scale * tb.c00;
-                acc->hm[k][l] += scale * tb.h;
-            }
-        } else if (ent < 9) {
-            acc->dg[ent - 6] += scale * tb.d;
-        } else {
-            const int l = (ent - 9) / 6;
-            acc->dgam[l] += scale * tb.d;
-            acc->sgam[l] += scale * tb.s;
-        }
-    }
-}
-
-static void acc_zero(model_acc_t *acc)
-{
-    for (int l = 0; l < THMB_NJ; l++) {
-        for (int k = 0; k < THMB_NJ; k++) {
-            acc->dm[l][k] = 0.0f;
-            acc->sm[l][k] = 0.0f;
-            acc->cm[l][k] = 0.0f;
-            acc->hm[l][k] = 0.0f;
-        }
-        acc->dg[l] = 0.0f;
-        acc->dgam[l] = 0.0f;
-        acc->sgam[l] = 0.0f;
-    }
-}
-
-static void trig_tables(float cs[NGRID], float sn[NGRID])
-{
-    for (int a = 0; a < NGRID; a++) {
-        /* the model's own sine/cosine (the same bits on every target), of angles in [0, pi] only: the grid's upper
-         * half is the mirror 2 pi - x (cos even, sin odd), exact, where wrapping x > pi to x - 2 pi in float would
-         * cost an absolute error of about ulp(2 pi) */
-        const int am = (a <= (NGRID / 2)) ? a : (NGRID - a);
-        const float q[THMB_NJ] = {0.0f, (THMB_TWO_PI * (float)am) / (float)NGRID, 0.0f};
-        thmb_trig_t t;
-        (void)thmb_model_trig(q, &t); /* cannot fail: the angle is finite and in [0, pi] */
-        cs[a] = t.c2;
-        sn[a] = (a <= (NGRID / 2)) ? t.s2 : -t.s2;
-    }
-}
-
-/* p_est part: sensitivity constants and the Gershgorin lower bound of the eigenvalues of M^(q) over all q. */
-static thmb_status_t model_constants_est(const thmb_config_t *cfg, model_acc_t *acc, float *lambda_lo)
-{
-    float smp[NENT][NGRID * NGRID];
-    float cs[NGRID];
-    float sn[NGRID];
-    trig_tables(cs, sn);
-    acc_zero(acc);
-    model_accumulate(cfg->p_est, 1.0f, smp, cs, sn, acc);
-    acc->cm[2][2] += thmb_model_ia3; /* constant: changes no derivative */
-    float lo = FLT_MAX;
-    for (int l = 0; l < THMB_NJ; l++) {
-        float off = 0.0f;
-        for (int k = 0; k < THMB_NJ; k++) {
-            if (k != l) {
-                off += acc->sm[l][k];
+    mat3_t A;
+    thmb_model_gen_inertia_dabs(t, bx->w, A.a);
+    if (bx->pay) {
+        mat3_t Ax;
+        thmb_model_gen_inertia_dabs_x(t, &bx->w[THMB_NP], Ax.a);
+        THMB_UNROLL3
+        for (int l = 0; l < THMB_NJ; l++) {
+            THMB_UNROLL3
+            for (int k = 0; k < THMB_NJ; k++) {
+                A.a[l][k] += Ax.a[l][k];
             }
         }
-        lo = minf(lo, (acc->cm[l][l] - acc->hm[l][l]) - off);
     }
-    *lambda_lo = lo;
-    if (!(lo > 0.0f) || !fin(lo)) {
-        return THMB_ERR_CFG_PARAM_EST;
+    float er[THMB_NJ];
+    THMB_UNROLL3
+    for (int l = 0; l < THMB_NJ; l++) {
+        er[l] = (A.a[l][0] + A.a[l][1]) + A.a[l][2];
     }
-    return THMB_OK;
+    if (S != NULL) {
+        *S = A;
+    }
+    THMB_UNROLL3
+    for (int i = 0; i < THMB_NJ; i++) {
+        e[i] = ((fabsf(Minv->a[i][0]) * er[0]) + (fabsf(Minv->a[i][1]) * er[1])) + (fabsf(Minv->a[i][2]) * er[2]);
+    }
+    if (bx->pay) {
+        mat3_t D;
+        mat3_t Dx;
+        thmb_model_gen_inertia(t, pay_b, D.a);
+        thmb_model_gen_inertia_x(t, &pay_b[THMB_NP], Dx.a);
+        D.a[2][2] -= thmb_model_ia3; /* D_b has no known term (the rounding: below the eps pad) */
+        if (S != NULL) {
+            THMB_UNROLL3
+            for (int l = 0; l < THMB_NJ; l++) {
+                THMB_UNROLL3
+                for (int k = 0; k < THMB_NJ; k++) {
+                    S->a[l][k] += bx->m_w * fabsf(D.a[l][k] + Dx.a[l][k]);
+                }
+            }
+        }
+        THMB_UNROLL3
+        for (int i = 0; i < THMB_NJ; i++) {
+            float s = 0.0f;
+            THMB_UNROLL3
+            for (int k = 0; k < THMB_NJ; k++) {
+                const float bik = ((Minv->a[i][0] * (D.a[0][k] + Dx.a[0][k])) +
+                                   (Minv->a[i][1] * (D.a[1][k] + Dx.a[1][k]))) +
+                                  (Minv->a[i][2] * (D.a[2][k] + Dx.a[2][k]));
+                s += fabsf(bik);
+            }
+            e[i] += bx->m_w * s;
+        }
+    }
 }
 
-/* Box part: adds dp_j times the bounds of each unit parameter; returns sup ||M^-1 (M - M^)||_inf bound. */
-static float model_constants_box(const thmb_config_t *cfg, model_acc_t *acc, float sdm_row[THMB_NJ],
-                                 float lambda_lo)
+/* Padding of a computed eps (float rounding of M, M^-1, A; sin/cos): relative BND_UP and 1e-5 absolute. */
+static inline float eps_pad(float e)
 {
-    float smp[NENT][NGRID * NGRID];
-    float cs[NGRID];
-    float sn[NGRID];
-    trig_tables(cs, sn);
-    model_acc_t box;
-    acc_zero(&box);
-    for (int j = 0; j < THMB_NP; j++) {
-        if (cfg->dp[j] > 0.0f) {
-            float e[THMB_NP] = {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
-            e[j] = 1.0f;
-            model_accumulate(e, cfg->dp[j], smp, cs, sn, &box);
+    return (e * BND_UP) + 1.0e-5f;
+}
+
+/*
+ * The eps grid of thmb_init() (n = EPS_GRID) and thmb_update_box() (EPS_GRID_UPDATE): the largest eps_rows() over an
+ * n x n grid of q2, q3 in [-L, L] (L = min(q_limit, pi) per joint; q1 does not enter). Returns false when M_f is not
+ * SPD at a grid point (then eps = FLT_MAX). *eps, the joint (row) and the state of the largest value.
+ */
+static bool eps_grid(const thmb_box_t *bx, const float pay_b[THMB_NPX], const float q_limit[THMB_NJ], int n,
+                     float *eps, int8_t *joint, float q_at[THMB_NJ])
+{
+    const float L2 = minf(q_limit[1], THMB_PI);
+    const float L3 = minf(q_limit[2], THMB_PI);
+    float worst = -1.0f;
+    bool ok = true;
+    for (int a = 0; (a < n) && ok; a++) {
+        for (int b = 0; (b < n) && ok; b++) {
+            const float fa = (float)a / (float)(n - 1);
+            const float fb = (float)b / (float)(n - 1);
+            const float q[THMB_NJ] = {0.0f, (-L2) + ((2.0f * L2) * fa), (-L3) + ((2.0f * L3) * fb)};
+            thmb_trig_t t;
+            mat3_t M;
+            mat3_t Minv;
+            (void)thmb_model_trig(q, &t); /* cannot fail: |q| <= pi */
+            box_inertia(bx, &t, &M);
+            const mat3_t *const Mc = &M;
+            ok = thmb_ldlt3_inverse(Mc->a, Minv.a) == THMB_OK;
+            float e[THMB_NJ] = {FLT_MAX, FLT_MAX, FLT_MAX};
+            if (ok) {
+                eps_rows(bx, pay_b, &t, &Minv, e, NULL);
+            }
+            for (int i = 0; i < THMB_NJ; i++) {
+                const float v = ok ? eps_pad(e[i]) : FLT_MAX;
+                if (v > worst) {
+                    worst = v;
+                    *joint = (int8_t)i;
+                    for (int m = 0; m < THMB_NJ; m++) {
+                        q_at[m] = q[m];
+                    }
+                }
+            }
         }
     }
-    float rowmax = 0.0f;
-    for (int l = 0; l < THMB_NJ; l++) {
-        float row = 0.0f;
-        for (int k = 0; k < THMB_NJ; k++) {
-            acc->dm[l][k] += box.dm[l][k];
-            row += box.sm[l][k];
-        }
-        acc->dg[l] += box.dg[l];
-        acc->dgam[l] += box.dgam[l];
-        acc->sgam[l] += box.sgam[l];
-        sdm_row[l] = row;
-        rowmax = maxf(rowmax, row);
+    *eps = worst;
+    return ok;
+}
+
+/*
+ * The parameter with the largest share of eps in row i at state q (for the refusal message): per parameter j,
+ * sum_l |Minv_il| sum_k w_j |dM_lk/dp_j| ; the payload mass (index THMB_NPX) with its m_w sum_k |(Minv D_b)_ik|.
+ */
+static int8_t eps_blame(const thmb_box_t *bx, const float pay_b[THMB_NPX], const float q[THMB_NJ], int i)
+{
+    thmb_trig_t t;
+    mat3_t M;
+    mat3_t Minv;
+    (void)thmb_model_trig(q, &t);
+    box_inertia(bx, &t, &M);
+    const mat3_t *const Mc = &M;
+    if (thmb_ldlt3_inverse(Mc->a, Minv.a) != THMB_OK) {
+        return -1;
     }
-    return (SQRT3 / lambda_lo) * rowmax;
+    int8_t best = -1;
+    float bestv = -1.0f;
+    for (int j = 0; j <= THMB_NPX; j++) {
+        thmb_box_t one = *bx;
+        for (int m = 0; m < THMB_NPX; m++) {
+            one.w[m] = (m == j) ? bx->w[m] : 0.0f;
+        }
+        one.m_w = (j == THMB_NPX) ? bx->m_w : 0.0f;
+        float e[THMB_NJ];
+        eps_rows(&one, pay_b, &t, &Minv, e, NULL);
+        if (e[i] > bestv) {
+            bestv = e[i];
+            best = (int8_t)j;
+        }
+    }
+    return best;
 }

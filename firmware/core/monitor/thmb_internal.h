@@ -26,12 +26,19 @@
 /* Relative inflation of a computed sum of non-negative bound terms (covers its own rounding). */
 #define BND_UP (1.0f + (16.0f * FLT_EPSILON))
 
-#define EPS_MAX 0.5f          /* largest accepted ||M^-1 (M - M^)||_inf; above it the model falls back */
 #define F_FALLBACK 1.0e4f     /* acceleration bound assumed after a model fallback [rad/s^2] */
 #define J_FALLBACK 1.0e6f     /* jerk bound assumed after a model fallback [rad/s^3] */
 
 #define THMB_TWO_PI 6.2831853f
-#define SQRT3 1.7320508f
+#define THMB_PI 3.1415927f     /* float(pi), slightly above pi */
+
+/* Relative pad of every combination of the generated model tables (at most 14 float terms per sum: their rounding
+ * is below 14 x 2^-24 = 8.3e-7 of the sum) and of the payload vectors. */
+#define CONST_PAD 1.0e-5f
+/* The eps grids (docs/method.md §4.5): EPS_GRID x EPS_GRID states over the configured q2, q3 range at thmb_init(),
+ * EPS_GRID_UPDATE x EPS_GRID_UPDATE for the union box of thmb_update_box() (a coarser check within its cycle budget). */
+#define EPS_GRID 24
+#define EPS_GRID_UPDATE 8
 
 /* Limits of configuration values (beyond them the float arithmetic of the bounds is not meaningful). */
 #define CFG_ENC_RES_MAX 0.1f   /* rad */
@@ -44,11 +51,6 @@
 #define CFG_QDD_LIMIT_MAX (THMB_MODEL_QDD_MAX / 10.0f)
 #define CFG_GAIN_MAX 1.0e8f
 
-/* Model-constant sampling: 5 x 5 points over (q2, q3) recover every trigonometric polynomial of degree <= 2 in
- * each angle exactly (the inertia, Coriolis and gravity terms of a 3-R arm are of that degree). */
-#define NGRID 5
-#define NENT 27 /* 6 inertia entries + 3 gravity + 3 x 6 Coriolis coefficients per parameter set */
-#define INV_NGRID2 0.04f /* 1 / (NGRID * NGRID), exact enough: the DFT pad covers its rounding */
 
 /* Full unrolling of the short fixed-count loops of the step (a hint; no effect on the result: the same operations
  * in the same order). gcc -O2 leaves them rolled; unrolled, the per-joint bounds cost 544 fewer cycles per step on
@@ -146,16 +148,13 @@ typedef struct {
     bool tach_ok;
 } jsample_t;
 
-/* Per-row accumulators of the model constants. */
+/* The estimate's model constants (the generated tables combined for p_est) and its eigenvalue bound. */
 typedef struct {
-    float dm[THMB_NJ][THMB_NJ]; /* derivative bounds of M entries */
-    float sm[THMB_NJ][THMB_NJ]; /* sup bounds of M entries */
-    float cm[THMB_NJ][THMB_NJ]; /* means of M entries */
-    float hm[THMB_NJ][THMB_NJ]; /* sup |M - mean| */
-    float dg[THMB_NJ];
-    float dgam[THMB_NJ];
-    float sgam[THMB_NJ];
-} model_acc_t;
+    thmb_model_gen_bounds_t b; /* bounds for p_est */
+    float cabs[THMB_NJ];       /* |cm| terms summed (their rounding moves into hm) */
+    float lambda_lo;           /* Gershgorin lower bound of the eigenvalues of M^(q) over all q */
+    int8_t row;                /* the row that gives it */
+} est_const_t;
 
 /* Which sensors an isolation state excludes: ENCODER and BOTH the encoder, TACHO and BOTH the tachometer (TACHO
  * and BOTH are the two largest values of thmb_isolation_t, a public ABI: one compare). */

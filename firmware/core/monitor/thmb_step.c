@@ -244,6 +244,20 @@ static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, floa
     return (jo->enc.fault || jo->tach.fault) ? (uint32_t)THMB_FLAG_FAULT_LATCHED : 0U;
 }
 
+/* After a step's bounds: one step of a box change used up; the new box takes over after the last (§4.8). */
+static uint32_t box_advance(thmb_t *mon)
+{
+    uint32_t flags = 0U;
+    if (mon->box_hold > 0U) {
+        flags = (uint32_t)THMB_FLAG_BOX_UNION;
+        mon->box_hold--;
+        if (mon->box_hold == 0U) {
+            mon->box_cur = (uint8_t)(1U - mon->box_cur);
+        }
+    }
+    return flags;
+}
+
 thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
 {
     bool gap = false;
@@ -269,11 +283,17 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
     float u[THMB_NJ];
     float F[THMB_NJ];
     float Jb[THMB_NJ];
-    const bool model_ok = step_model(mon, in, v, epsv, u, F, Jb);
+    bool wide = false;
+    const bool model_ok = step_model(mon, in, v, epsv, u, F, Jb, &wide);
     if (!model_ok) {
         flags |= (uint32_t)THMB_FLAG_MODEL_FALLBACK;
         mon->diag.model_fallbacks++;
     }
+    if (wide) {
+        flags |= (uint32_t)THMB_FLAG_WIDE_BOUND;
+        mon->diag.wide_bounds++;
+    }
+    flags |= box_advance(mon);
     for (int i = 0; i < THMB_NJ; i++) {
         flags |= step_joint_back(mon, i, in, v[i], epsv[i], u[i], F[i], Jb[i], model_ok, &out->joint[i]);
     }
