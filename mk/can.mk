@@ -79,9 +79,11 @@ $(CAN_TEST_BIN): test/unit/test_can.c $(CAN_SRCS) $(CAN_HDRS)
 	@mkdir -p $(dir $@)
 	$(CC) $(CAN_TEST_CFLAGS) test/unit/test_can.c $(CAN_SRCS) -lcmocka -lm -o $@
 
-$(CAN_CFG_TEST_BIN): test/unit/test_config_file.c firmware/port/linux/thmb_config_file.c $(CAN_HDRS)
+# The reader's refusal messages name parameters and status codes: the model and status sources of the core.
+CAN_CFG_CORE := firmware/core/thmb_model.c firmware/core/thmb_model_gen.c firmware/core/thmb_status.c
+$(CAN_CFG_TEST_BIN): test/unit/test_config_file.c firmware/port/linux/thmb_config_file.c $(CAN_CFG_CORE) $(CAN_HDRS)
 	@mkdir -p $(dir $@)
-	$(CC) $(CAN_TEST_CFLAGS) test/unit/test_config_file.c -lcmocka -lm -o $@
+	$(CC) $(CAN_TEST_CFLAGS) test/unit/test_config_file.c $(CAN_CFG_CORE) -lcmocka -lm -o $@
 
 test-can: $(SETUP_STAMP) $(CAN_TEST_BIN) $(CAN_CFG_TEST_BIN) $(LIBTHMB_SO) $(THMB_MONITOR)
 	@set -o pipefail; fails=0; \

@@ -17,7 +17,7 @@ SIM_DEFS := -DBOOST_MPL_LIMIT_LIST_SIZE=30 -DBOOST_MPL_LIMIT_VECTOR_SIZE=30 -DBO
             -DBOOST_FUSION_INVOKE_MAX_ARITY=12 -DNDEBUG
 CXXFLAGS_SIM = -std=c++17 -O3 -fPIC -shared -Wall -Wextra $(SIM_DEFS) -isystem $(PIN_PREFIX)/include \
                -isystem /usr/include/eigen3
-PYENV = THMB_LIB=$(abspath $(LIBTHMB_SO)) THMB_SIMLIB=$(abspath $(SIM_SO))
+PYENV = THMB_LIB=$(abspath $(LIBTHMB_SO)) THMB_SIMLIB=$(abspath $(SIM_SO)) THMB_MONITOR=$(abspath $(THMB_MONITOR))
 PYTEST_ARGS ?=
 
 .PHONY: sim demo test-py bench-sim bench-campaign check-long-testbed print-sim-so
@@ -40,7 +40,8 @@ demo: $(SETUP_STAMP) lib sim
 	@$(PYENV) $(PY) -m thmb_host.cli demo --out $(OUT)
 
 # test/py/test_frames.py (the C/Python frame byte equality) is run by test-can, with the codec it checks.
-test-py: $(SETUP_STAMP) lib sim
+# thmb-monitor: test_uncertainty.py checks that the daemon prints the harness's refusal messages
+test-py: $(SETUP_STAMP) lib sim $(THMB_MONITOR)
 	@$(PYENV) $(PY) -m pytest -q test/py --ignore=test/py/test_frames.py $(PYTEST_ARGS)
 
 bench-sim: $(SETUP_STAMP) lib sim

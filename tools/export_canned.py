@@ -12,8 +12,10 @@ target and the host reference see bit-identical inputs and configurations.
     tools/export_canned.py --out F --window 1250:1650   # keep cycles [1250, 1650) of each run (the monitor then
                                                         # starts fresh at cycle 1250 on the target)
 
-A run is SCENARIO[:MODE] (SCENARIO = a file stem in host/scenarios/ or a path to a .toml; MODE = box,
-paper-l2 or fixed; default: the scenario's own mode). With `--analytic` the inputs come instead from an analytic
+A run is SCENARIO[:MODE][@START:END] (SCENARIO = a file stem in host/scenarios/ or a path to a .toml; MODE = box,
+paper-l2 or fixed; default: the scenario's own mode; @START:END keeps that run's cycles [START, END) only). A
+scenario's [[payload_change]] tables become thmb_update_box() calls of the run (a change before the kept cycles is
+folded into the run's configuration). With `--analytic` the inputs come instead from an analytic
 sine trajectory with ideal quantized sensors and a stuck joint-1 encoder from t = 1.3 s (no plant simulation;
 for a target build without the harness); the source string written into the image says which.
 
@@ -33,7 +35,22 @@ sys.path.insert(0, str(REPO / "host"))
 from thmb_host import firmware  # noqa: E402
 from thmb_host._clib import NJ, Config, Input  # noqa: E402
 
-DEFAULT_RUNS = ["paper-encoder-fault:box", "paper-encoder-fault:paper-l2", "paper-fault-free:box"]
+# payload-grasp: +-20 % box, a 2.5 kg part grasped at cycle 1300 and released at 1400 (thmb_update_box() calls); only
+# cycles 1250-1450 of it, so the image still fits the STM32G474's 512 KiB of flash
+DEFAULT_RUNS = ["paper-encoder-fault:box", "paper-encoder-fault:paper-l2", "paper-fault-free:box",
+                "payload-grasp:box@1250:1450"]
+
+
+@dataclass
+class BoxEvent:
+    """A thmb_update_box() call before the step of `cycle` (the scenario's [[payload_change]])."""
+
+    cycle: int
+    hold: int
+    dp: list
+    dp_rel: list
+    m_lo: float
+    m_hi: float
 
 
 @dataclass
@@ -41,6 +58,7 @@ class CannedRun:
     name: str
     cfg: Config
     inputs: list = field(default_factory=list)  # objects with the MonitorInput attributes
+    boxes: list = field(default_factory=list)   # BoxEvent, in cycle order
 
 
 @dataclass
@@ -77,6 +95,7 @@ def from_runner(spec: str) -> CannedRun:
     from thmb_host import runner  # the testbed's closed loop (Pinocchio plant, controller, sensors, faults)
     from thmb_host.scenario import load_scenario
 
+    spec, _, win = spec.partition("@")
     scen, _, mode = spec.partition(":")
     path = _scenario_path(scen)
     s = load_scenario(path)
@@ -86,7 +105,22 @@ def from_runner(spec: str) -> CannedRun:
     if not res.inputs:
         raise SystemExit(f"export_canned: the runner recorded no inputs for {spec}")
     cfg = firmware.config_from_dict(runner.monitor_config(s))
-    return CannedRun(f"{path.stem}/{mode or s.mode}", cfg, list(res.inputs))
+    boxes = [BoxEvent(int(round(c["at_s"] / s.dt_s)), int(c["hold_steps"]), list(cfg.dp), list(cfg.dp_rel),
+                      float(c["monitor_kg"][0]), float(c["monitor_kg"][1])) for c in s.payload_changes]
+    run = CannedRun(f"{path.stem}/{mode or s.mode}", cfg, list(res.inputs), boxes)
+    if win:
+        lo, _, hi = win.partition(":")
+        cut(run, int(lo), int(hi))
+    return run
+
+
+def cut(run: CannedRun, lo: int, hi: int) -> None:
+    """Keeps the inputs with lo <= cycle < hi; box changes before lo go into the configuration, later ones stay."""
+    run.inputs = [x for x in run.inputs if lo <= int(x.cycle) < hi]
+    for b in [b for b in run.boxes if b.cycle < lo]:
+        run.cfg.payload_min_kg, run.cfg.payload_max_kg = b.m_lo, b.m_hi
+    run.boxes = [b for b in run.boxes if lo <= b.cycle < hi]
+    run.name += f"@{lo}-{hi}"
 
 
 def analytic(spec: str, steps: int = 2000) -> CannedRun:
@@ -156,6 +190,12 @@ def config_init(cfg: Config) -> str:
     return "{" + ", ".join(parts) + "}"
 
 
+def box_init(b: BoxEvent) -> str:
+    arr = lambda v: "{" + ", ".join(cfloat(float(x)) for x in v) + "}"  # noqa: E731
+    return (f"{{{int(b.cycle)}U, {int(b.hold)}U, {{{arr(b.dp)}, {arr(b.dp_rel)}, {cfloat(b.m_lo)}, "
+            f"{cfloat(b.m_hi)}}}}}")
+
+
 def input_init(s) -> str:
     def arr(vals, kind):
         if kind == "b":
@@ -196,7 +236,10 @@ def write_c(runs: list[CannedRun], out: Path, source: str) -> None:
     lines += ["};", f"const uint32_t thmb_canned_ninputs = {first}U;", "",
               "const thmb_canned_run_t thmb_canned_runs[] = {"]
     for r, f0, n in table:
-        lines.append(f'    {{"{r.name}", {config_init(r.cfg)}, {f0}U, {n}U}},')
+        if len(r.boxes) > 2:
+            raise SystemExit(f"export_canned: {r.name}: at most 2 box changes per run (thmb_canned_run_t)")
+        bx = [box_init(b) for b in r.boxes] + ["{0U, 0U, {{0}, {0}, 0.0f, 0.0f}}"] * (2 - len(r.boxes))
+        lines.append(f'    {{"{r.name}", {config_init(r.cfg)}, {f0}U, {n}U, {len(r.boxes)}U, {{{", ".join(bx)}}}}},')
     lines += ["};", f"const uint32_t thmb_canned_nruns = {len(runs)}U;", ""]
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(".tmp")
@@ -226,8 +269,7 @@ def main(argv=None) -> int:
     if a.window:
         lo, _, hi = a.window.partition(":")
         for r in runs:
-            r.inputs = [s for s in r.inputs if int(lo) <= int(s.cycle) < int(hi)]
-            r.name += f"@{lo}-{hi}"
+            cut(r, int(lo), int(hi))
     source = f"{how}: " + ",".join(r.name for r in runs)
     write_c(runs, a.out, source)
     print(f"export_canned: {sum(len(r.inputs) for r in runs)} inputs in {len(runs)} runs -> {a.out} ({how})")

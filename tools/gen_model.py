@@ -249,9 +249,12 @@ def derive() -> dict:
     for i in range(NJ):
         for j in range(i, NJ):
             Mxx[(i, j)] = simplify(sum(PX[k] * sp.diff(xcols[i][k], QDD[j]) for k in range(NX)), list(PX))
+    # their bias (Coriolis, centripetal, gravity): Yx(q, qd, 0) px
+    Nxx = [simplify(sum(PX[k] * xcols[i][k].subs(zero_qdd) for k in range(NX)), list(QD) + list(PX))
+           for i in range(NJ)]
     check_simplified(ycols, Y, Mx, Nx)
-    check_simplified_x(xcols, Yx, Mxx)
-    return {"Y": Y, "M": Mx, "N": Nx, "Yx": Yx, "Mx": Mxx, "tau": tau, "ycols": ycols, "xcols": xcols,
+    check_simplified_x(xcols, Yx, Mxx, Nxx)
+    return {"Y": Y, "M": Mx, "N": Nx, "Yx": Yx, "Mx": Mxx, "Nx": Nxx, "tau": tau, "ycols": ycols, "xcols": xcols,
             "phi": phi_syms, "seconds": time.perf_counter() - t0}
 
 
@@ -331,8 +334,8 @@ def check_payload_map(tau, ycols, xcols) -> None:
                 raise SystemExit(f"gen_model: extended regrouping check failed, joint {i + 1}: {full} vs {red}")
 
 
-def check_simplified_x(xcols, Yx, Mxx) -> None:
-    """The simplified out-of-span columns and their inertia equal the raw ones at random states."""
+def check_simplified_x(xcols, Yx, Mxx, Nxx) -> None:
+    """The simplified out-of-span columns, their inertia and bias equal the raw ones at random states."""
     rng = random.Random(4)
     for _ in range(20):
         subs = _trig_subs(rng) | _rate_subs(rng) | {p: rng.uniform(-2, 2) for p in PX}
@@ -345,6 +348,9 @@ def check_simplified_x(xcols, Yx, Mxx) -> None:
                 m_raw = sum(subs[PX[k]] * _num(sp.diff(xcols[i][k], QDD[j]), subs) for k in range(NX))
                 if abs(m_raw - _num(Mxx[(i, j)], subs)) > 1e-9 * max(1.0, abs(m_raw)):
                     raise SystemExit(f"gen_model: simplification changed Mx[{i}][{j}]")
+            n_raw = sum(subs[PX[k]] * _num(xcols[i][k], subs | {a: 0.0 for a in QDD}) for k in range(NX))
+            if abs(n_raw - _num(Nxx[i], subs)) > 1e-9 * max(1.0, abs(n_raw)):
+                raise SystemExit(f"gen_model: simplification changed Nx[{i}]")
 
 
 def check_simplified(ycols, Y, Mx, Nx) -> None:
@@ -626,7 +632,7 @@ def _bounds_of(ent: dict, known_m22: float, rng) -> dict:
     """Real-valued (double) bounds of one parameter set's entities; known_m22 adds a constant to M_22."""
     q2, q3 = _grid_angles()
     out = {k: np.zeros((NJ, NJ)) for k in ("dm", "sm")}
-    out.update({k: np.zeros(NJ) for k in ("cm", "hm", "dg", "dgam", "sgam")})
+    out.update({k: np.zeros(NJ) for k in ("cm", "hm", "dg", "sg", "dgam", "sgam")})
     pad = {k: np.zeros_like(v) for k, v in out.items()}
 
     def tb(e, const=0.0):
@@ -651,6 +657,7 @@ def _bounds_of(ent: dict, known_m22: float, rng) -> dict:
                 pad["cm"][l] = pad["hm"][l] = b["amax"]
         b = tb(ent["g"][l])
         out["dg"][l], pad["dg"][l] = b["d"], b["amax"]
+        out["sg"][l], pad["sg"][l] = b["s"], b["amax"]
         for e in ent["G"][l]:
             b = tb(e)
             out["dgam"][l] += b["d"]
@@ -678,7 +685,7 @@ def round_bounds(b: dict) -> dict:
     """Outward float32 rounding: bounds up (after the pad), cm to nearest with its error moved into hm."""
     v, pd = b["val"], b["pad"]
     out = {}
-    for k in ("dm", "sm", "dg", "dgam", "sgam"):
+    for k in ("dm", "sm", "dg", "sg", "dgam", "sgam"):
         out[k] = np.vectorize(lambda x, a: f32_up(x * (1.0 + PAD_REL) + PAD_ABS * a), otypes=[np.float32])(
             v[k], pd[k])
     cm = v["cm"].astype(np.float32)
@@ -712,7 +719,7 @@ def _c_arr(a) -> str:
 
 
 def bounds_init(b: dict, indent: str) -> str:
-    f = ", ".join(f".{k} = {_c_arr(b[k])}" for k in ("dm", "sm", "cm", "hm", "dg", "dgam", "sgam"))
+    f = ", ".join(f".{k} = {_c_arr(b[k])}" for k in ("dm", "sm", "cm", "hm", "dg", "sg", "dgam", "sgam"))
     return f"{indent}{{{f}}}"
 
 
@@ -753,6 +760,11 @@ def generate() -> dict[Path, str]:
         "The out-of-span parameters' part of M(q): sum_j px_j d M / d px_j (no known term).",
         mxouts)
     f_mx = f_mx[:-1] + mirror + "\n}"
+    f_nx, pr_nx = emit_function(
+        "void thmb_model_gen_bias_x(const thmb_trig_t *t, const float qd[THMB_NJ], const float px[THMB_NX],\n"
+        "                           float N[THMB_NJ])",
+        "The out-of-span parameters' part of N(q, qd) = Yx(q, qd, 0) px.",
+        [(f"N[{i}]", zero_if_empty(d["Nx"][i])) for i in range(NJ)])
     f_da, pr_da = emit_dabs("thmb_model_gen_inertia_dabs",
                             "A_lk = sum_j w_j |d M_lk / d p_j (q)| >= |M(q; p + delta) - M(q; p)|_lk for |delta_j| <= w_j.",
                             d["ycols"], NP, "w")
@@ -764,7 +776,7 @@ def generate() -> dict[Path, str]:
     p_akb = puma.P_AKB
     ia3 = puma.IA3
     counts = {"regressor": pr_y, "inertia": pr_m, "bias": pr_n, "regressor_x": pr_yx, "inertia_x": pr_mx,
-              "inertia_dabs": pr_da, "inertia_dabs_x": pr_dx}
+              "bias_x": pr_nx, "inertia_dabs": pr_da, "inertia_dabs_x": pr_dx}
 
     def cnt(pr):
         return f"{pr.flops} FLOP ({pr.mul} mul, {pr.add} add/sub, {pr.neg} neg)"
@@ -842,6 +854,8 @@ const thmb_model_gen_bounds_t thmb_model_gen_bounds_unit[THMB_NPX] = {{
 
 {f_mx}
 
+{f_nx}
+
 {f_da}
 
 {f_dx}
@@ -878,6 +892,7 @@ typedef struct {{
     float cm[THMB_NJ];          /* mean of M_ll over the torus (signed) */
     float hm[THMB_NJ];          /* sup |M_ll - cm_l| */
     float dg[THMB_NJ];          /* d bound of g_l */
+    float sg[THMB_NJ];          /* sup |g_l| */
     float dgam[THMB_NJ];        /* sum of the six G_l,jk's d bounds */
     float sgam[THMB_NJ];        /* sum of the six G_l,jk's sups */
 }} thmb_model_gen_bounds_t;
@@ -908,6 +923,9 @@ void thmb_model_gen_regressor_x(const thmb_trig_t *t, const float qd[THMB_NJ], c
 
 /** The out-of-span parameters' part of M(q), full symmetric 3x3. {cnt(pr_mx)}. */
 void thmb_model_gen_inertia_x(const thmb_trig_t *t, const float px[THMB_NX], float M[THMB_NJ][THMB_NJ]);
+
+/** The out-of-span parameters' part of N(q, qd) (Coriolis, centripetal, gravity). {cnt(pr_nx)}. */
+void thmb_model_gen_bias_x(const thmb_trig_t *t, const float qd[THMB_NJ], const float px[THMB_NX], float N[THMB_NJ]);
 
 /** A_lk = sum_j w_j |d M_lk / d p_j (q)|, full symmetric 3x3 (w >= 0). {cnt(pr_da)}. */
 void thmb_model_gen_inertia_dabs(const thmb_trig_t *t, const float w[THMB_NP], float A[THMB_NJ][THMB_NJ]);

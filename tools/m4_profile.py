@@ -62,7 +62,7 @@ FILE_RULES = [
     (r"thmb_model_gen", "model"),
     (r"thmb_model", "model"),
 ]
-ENTRIES = ("thmb_step", "thmb_note_cost", "thmb_init")
+ENTRIES = ("thmb_step", "thmb_note_cost", "thmb_init", "thmb_update_box")
 
 
 def run(cmd, **kw) -> str:
@@ -354,7 +354,7 @@ def summarize(prof: Profile, runs_meta: list, P: int):
                   14 * (c[4].get("div", 0) + c[4].get("sqrt", 0)) for c in steps]
     res["flops"] = _mmm(flops_each)
     res["fp_floor_cycles"] = _mmm(floor_each)
-    for name in ("thmb_note_cost", "thmb_init"):
+    for name in ("thmb_note_cost", "thmb_init", "thmb_update_box"):
         cs = [c for c in prof.calls if c[0] == name]
         if cs:
             res[name] = {"calls": len(cs), "instr": _mmm([c[1] for c in cs]),
@@ -446,7 +446,7 @@ def print_report(res: dict, out=sys.stdout):
     fl, ff = res["flops"], res["fp_floor_cycles"]
     p(f"  over all steps: FLOP min/med/max {fl['min']}/{fl['median']}/{fl['max']}, "
       f"FLOP-count floor cycles {ff['min']}/{ff['median']}/{ff['max']}")
-    for name in ("thmb_note_cost", "thmb_init"):
+    for name in ("thmb_note_cost", "thmb_init", "thmb_update_box"):
         if name in res:
             r = res[name]
             p(f"  {name}: {r['calls']} calls, {r['instr']['max']} instructions / {r['cycles']['max']} cycles at most")

@@ -21,6 +21,7 @@
  *   thmb_model_gen_bias            60
  *   thmb_model_gen_regressor_x     63
  *   thmb_model_gen_inertia_x       14
+ *   thmb_model_gen_bias_x          59
  *   thmb_model_gen_inertia_dabs    29
  *   thmb_model_gen_inertia_dabs_x  23
  */
@@ -36,6 +37,7 @@ typedef struct {
     float cm[THMB_NJ];          /* mean of M_ll over the torus (signed) */
     float hm[THMB_NJ];          /* sup |M_ll - cm_l| */
     float dg[THMB_NJ];          /* d bound of g_l */
+    float sg[THMB_NJ];          /* sup |g_l| */
     float dgam[THMB_NJ];        /* sum of the six G_l,jk's d bounds */
     float sgam[THMB_NJ];        /* sum of the six G_l,jk's sups */
 } thmb_model_gen_bounds_t;
@@ -66,6 +68,9 @@ void thmb_model_gen_regressor_x(const thmb_trig_t *t, const float qd[THMB_NJ], c
 
 /** The out-of-span parameters' part of M(q), full symmetric 3x3. 14 FLOP (11 mul, 3 add/sub, 0 neg). */
 void thmb_model_gen_inertia_x(const thmb_trig_t *t, const float px[THMB_NX], float M[THMB_NJ][THMB_NJ]);
+
+/** The out-of-span parameters' part of N(q, qd) (Coriolis, centripetal, gravity). 59 FLOP (43 mul, 16 add/sub, 0 neg). */
+void thmb_model_gen_bias_x(const thmb_trig_t *t, const float qd[THMB_NJ], const float px[THMB_NX], float N[THMB_NJ]);
 
 /** A_lk = sum_j w_j |d M_lk / d p_j (q)|, full symmetric 3x3 (w >= 0). 29 FLOP (20 mul, 9 add/sub, 0 neg). */
 void thmb_model_gen_inertia_dabs(const thmb_trig_t *t, const float w[THMB_NP], float A[THMB_NJ][THMB_NJ]);

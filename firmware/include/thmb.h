@@ -324,6 +324,9 @@ typedef struct {
     float p_f[THMB_NP];     /* base parameters of the factored inertia: p_est + m_c b (m_c: mid mass) */
     float px_f[THMB_NX];    /* its out-of-span parameters m_c b_x */
     thmb_sens_t sens[THMB_NJ];
+    float xm[THMB_NJ][THMB_NJ]; /* the out-of-span half-widths as torque: |sum_j w_x,j Yx_lj| <= sum_k xm_lk |a_k| + */
+    float xg[THMB_NJ];          /* xg_l + xc_l max|qd|^2 (from the tables' sups; 0 without a payload) */
+    float xc[THMB_NJ];
     float m_lo;             /* payload mass interval [kg] */
     float m_hi;
     float m_abs;            /* max |m| */
@@ -384,7 +387,10 @@ void thmb_config_default(thmb_config_t *cfg);
  */
 thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg);
 
-/** thmb_init() that also says why it refused: *rep (may be NULL) is filled in every case (reason NONE on success). */
+/**
+ * thmb_init() that also says why it refused: *rep (may be NULL) is filled in every case. On success the reason is
+ * THMB_WHY_NONE and value, limit, q, joint give the largest eps on the grid, the limit THMB_EPS_MAX and where.
+ */
 thmb_status_t thmb_init_report(thmb_t *mon, const thmb_config_t *cfg, thmb_cfg_report_t *rep);
 
 /**

@@ -8,10 +8,18 @@
    (campaign.DEFAULT_FAULT_SIZES, docs/scenarios.md), is detected and isolated; latencies are printed;
 3. tolerance: after an isolated encoder failure with substitution on, the tracking error stays bounded to the end;
 4. the monitor's jerk assumption: the simulated plant's intra-step |d qdd/dt| never exceeds the monitor's per-step
-   jerk bound (thmb_joint_out_t.jerk, which includes cfg.jerk_bound) in a healthy run.
+   jerk bound (thmb_joint_out_t.jerk, which includes cfg.jerk_bound) in a healthy run;
+5. realistic uncertainty (issue 14): the same fault-free sweep (512 vertices + 200 random draws x 3 trajectories x
+   2 gain sets, BOX) with the monitor configured for +-20 % on every base parameter (dp_rel = 0.2, the plant drawn in
+   that box) and for an unknown payload of 0..2.5 kg at the wrist centre (payload_max_kg = 2.5; the plant is the full
+   Pinocchio arm with the mass added: 0 or 2.5 kg at the vertices, uniform in between for the random draws): zero
+   false alarms; and the fault runs of proof 2 at +-20 %, with a 2.5 kg payload in the 0..2.5 kg box, and with the
+   monitor told 2.3..2.7 kg (a grasp): every fault detected within the same windows and isolated to the right sensor
+   (the slow tachometer faults of docs/method.md §17 counted, not asserted, in the first two).
 
 Default (make test): 0.5 s fault-free runs, 512 vertices + 200 random draws (random draws start at a random phase
-of the trajectory), 3 trajectories x 2 gain sets = 4272 runs, each fed to the three modes, on all cores.
+of the trajectory), 3 trajectories x 2 gain sets = 4272 runs, each fed to the three modes, on all cores; proof 5
+runs 2 x 4272 more (BOX only) and 3 x 210 fault runs.
 THMB_LONG=1 (make check-long): 2 s runs, 512 vertices + 1000 draws, more fault times.
 Numbers are printed to the terminal and written to out/proofs/closed_loop_proofs.txt.
 """
@@ -275,3 +283,135 @@ def test_tolerance_after_encoder_failure(joint, kind):
     assert not rep["summary"]["diverged"]
     assert after < 1e-3
     assert late <= max(2.0 * e[700:1700, joint - 1].max(), 5 * pre)
+
+
+# ------------------------------------------------------------------------------------------------ proof 5
+#: the uncertainty set-ups of proof 5: the monitor's [monitor] changes, and the plant's payload per draw
+REALISTIC = {
+    "rel20": {"monitor": {"dp": 0.0, "dp_rel": 0.2}, "payload": False},
+    "payload": {"monitor": {"payload_max_kg": 2.5}, "payload": True},
+}
+
+
+def _payload_of(label: str, rng) -> float:
+    """0 or 2.5 kg at the vertices (by the parity of the vertex index: decorrelated from each parameter's sign),
+    uniform in [0, 2.5] kg for the random draws."""
+    if label.startswith("v"):
+        return 2.5 * (bin(int(label[1:])).count("1") % 2)
+    return float(rng.uniform(0.0, 2.5))
+
+
+@pytest.fixture(scope="module", params=sorted(REALISTIC))
+def realistic_ff(request):
+    name = request.param
+    spec = REALISTIC[name]
+    base = cp.base_scenario(None, FF_DURATION).with_changes(monitor=spec["monitor"])
+    jobs = []
+    rng = np.random.default_rng(2025)
+    prng = np.random.default_rng(31)
+
+    def draws(lst):
+        if not spec["payload"]:
+            return lst
+        return [(label, dict(ch, payload_kg=_payload_of(label, prng))) for label, ch in lst]
+
+    verts = draws(cp.param_draws(0, range(512), 0))
+    for traj in TRAJECTORIES:
+        jobs += cp.fault_free_jobs(base, [traj], GAINS, verts, ("box",), start=len(jobs), noise_seed=1)
+        for label, ch in draws(cp.param_draws(N_RANDOM, (), 7)):
+            jobs += cp.fault_free_jobs(base, [(traj, _t0_of(traj, rng))], GAINS, [(label, ch)], ("box",),
+                                       start=len(jobs), noise_seed=1)
+    t0 = time.perf_counter()
+    res = cp.run_jobs(jobs, progress=False)
+    summ = cp.summarize(res, ("box",))
+    pm = summ["per_mode"]["box"]
+    say(f"[proof 5] {name}: {len(jobs)} fault-free runs (3 trajectories x 2 gain sets x (512 vertices + {N_RANDOM} "
+        f"random draws)), monitor {spec['monitor']}{', plant payload 0 / 2.5 kg at the vertices, uniform between' if spec['payload'] else ''}, "
+        f"{time.perf_counter() - t0:.0f} s wall: false alarms {pm['false_alarm_count_fault_free']}, false detections "
+        f"{pm['false_detections']}, worst |residual|/bound {pm['worst_ratio_fault_free']:.3f} ({pm['worst_ratio_run']})")
+    return name, res, summ
+
+
+def test_realistic_no_false_alarm_box(realistic_ff):
+    """Proof 5a: zero false alarms in BOX mode at +-20 % and with a 0..2.5 kg payload; no run refused or diverged,
+    no unchecked stretch (model fallback) in any run."""
+    name, res, summ = realistic_ff
+    assert not summ["errors"], summ["errors"][:3]
+    assert len(res) == len(TRAJECTORIES) * len(GAINS) * (512 + N_RANDOM)
+    assert all(not r["modes"]["box"]["diverged"] for r in res)
+    pm = summ["per_mode"]["box"]
+    first, count = _offenders(res, "box")
+    assert pm["false_alarm_count_fault_free"] == 0 and pm["false_detections"] == 0, \
+        f"{name}: BOX false alarms in {count} runs, e.g. " + "; ".join(first)
+    bad = [(r["name"], r["modes"]["box"]["jerk_violation"]) for r in res if not r["modes"]["box"]["jerk_ok"]]
+    assert not bad, bad[:3]
+
+
+#: the fault runs of proof 5b: the +-20 % box; the 0..2.5 kg box with the plant carrying 2.5 kg; and the same plant with
+#: the monitor told the payload as after a grasp (2.3..2.7 kg)
+REALISTIC_FAULTS = {
+    "rel20": ({"dp": 0.0, "dp_rel": 0.2}, 0.0),
+    "payload": ({"payload_max_kg": 2.5}, 2.5),
+    "grasped": ({"payload_min_kg": 2.3, "payload_max_kg": 2.7}, 2.5),
+}
+#: tachometer faults that grow slowly against the wider velocity band of a realistic box (docs/method.md §17): their
+#: isolation is counted and printed, not asserted, except in the "grasped" set-up (all asserted)
+SLOW_TACHO = {("tacho", "stuck"), ("tacho", "drift"), ("tacho", "gain")}
+
+
+@pytest.fixture(scope="module", params=sorted(REALISTIC_FAULTS))
+def realistic_faults(request):
+    name = request.param
+    mon, plant_kg = REALISTIC_FAULTS[name]
+    base = cp.base_scenario(None, max(FAULT_TIMES) + 0.6).with_changes(monitor=mon, payload_kg=plant_kg)
+    faults = []
+    for kind, sensor, joint in _fault_cases():
+        f = {"joint": joint, "sensor": sensor, "kind": kind}
+        if (sensor, kind) in cp.DEFAULT_FAULT_SIZES:
+            f["size"] = cp.DEFAULT_FAULT_SIZES[(sensor, kind)]
+        faults.append(f)
+    jobs = cp.fault_jobs(base, ["paper"], GAINS, faults, FAULT_TIMES, cp.param_draws(1, (), 13), ("box",),
+                         noise_seed=4, substitution=True)
+    jobs += cp.fault_jobs(base, ["multisine"], GAINS[:1], faults, FAULT_TIMES[:1], cp.param_draws(1, (), 14), ("box",),
+                          start=len(jobs), noise_seed=5, substitution=True)
+    t0 = time.perf_counter()
+    res = cp.run_jobs(jobs, progress=False)
+    summ = cp.summarize(res, ("box",))
+    pm = summ["per_mode"]["box"]
+    by_kind = {}
+    slow_wrong = []
+    for r in res:
+        f = r["modes"]["box"]["faults"][0] if r["modes"].get("box") else None
+        if f and f["latency_cycles"] is not None:
+            by_kind.setdefault(f"{f['kind']}/{f['sensor']}", []).append(f["latency_cycles"])
+        if f and (f["sensor"], f["kind"]) in SLOW_TACHO and not f["isolation_correct"]:
+            slow_wrong.append(f"{r['name']} -> {f['isolated_sensor']}")
+    nslow = sum(1 for r in res if (r["labels"]["sensor"], r["labels"]["kind"]) in SLOW_TACHO)
+    say(f"[proof 5] {name}: {len(jobs)} fault runs, monitor {mon}, plant payload {plant_kg:g} kg, "
+        f"{time.perf_counter() - t0:.0f} s wall: detected {pm['detected']}/{pm['faults']}, isolated correctly "
+        f"{pm['isolated_correctly']}, latency p50 {pm['latency_p50']} p99 {pm['latency_p99']} max {pm['latency_max']} "
+        f"cycles; max by kind/sensor: " + ", ".join(f"{k} {max(v)}" for k, v in sorted(by_kind.items())))
+    say(f"[proof 5] {name}: slow tachometer faults (stuck, drift, gain) isolated to the encoder instead: "
+        f"{len(slow_wrong)} of {nslow}" + (f" ({'; '.join(slow_wrong[:4])}{' ...' if len(slow_wrong) > 4 else ''})"
+                                           if slow_wrong else ""))
+    return name, res
+
+
+def test_realistic_faults_detected_and_isolated(realistic_faults):
+    """Proof 5b: the campaign's fault kinds at +-20 % and with 2.5 kg: every one detected within its window with no
+    false alarm before it, and isolated to the right sensor; the slow tachometer faults of docs/method.md §17 are
+    held to that only when the monitor knows the payload to +-0.2 kg (counted and printed otherwise)."""
+    name, res = realistic_faults
+    bad = []
+    for r in res:
+        x = r["modes"].get("box")
+        if r["error"] is not None or x is None:
+            bad.append((r["name"], r["error"]))
+            continue
+        f = x["faults"][0]
+        kind = r["labels"]["kind"]
+        slow = (r["labels"]["sensor"], kind) in SLOW_TACHO and name != "grasped"
+        if (x["false_alarm_count"] or f["detected_cycle"] is None or f["latency_cycles"] > WINDOW[kind]
+                or (not f["isolation_correct"] and not slow)):
+            bad.append((r["name"], f, x["first_false_alarm"]))
+    assert not bad, f"{name}: {len(bad)} of {len(res)} fault runs fail, e.g. {bad[:3]}"

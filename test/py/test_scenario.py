@@ -124,5 +124,7 @@ def test_docs_cover_every_key():
               "param_seed", "drop_products", "substeps", "gravity", "friction_viscous", "friction_coulomb",
               "coulomb_vel", "initial_error_q", "initial_error_qd", "backend", "jerk", "encoder_res", "tach_noise",
               "noise_seed", "joint", "sensor", "onset_s", "size", "value", "duration_s", "period_s", "on_s",
-              "modes", "detected_cycle", "isolated", "false_alarms", "latency_max", "tracking_error_max"):
+              "modes", "detected_cycle", "isolated", "false_alarms", "latency_max", "tracking_error_max",
+              "payload_kg", "payload_point", "at_s", "plant_kg", "monitor_kg", "hold_steps", "plant_delay_steps",
+              "dp_rel"):
         assert k in keys, k

@@ -440,7 +440,7 @@ def _count_regs(lst: str, fp: bool = False) -> int:
 # ---- run outputs -------------------------------------------------------------------------------------------
 
 def parse_run(path: Path) -> dict:
-    out = {"O": [], "D": [], "V": [], "K": [], "H": None, "E": None, "R": [], "P": []}
+    out = {"O": [], "D": [], "V": [], "K": [], "H": None, "E": None, "R": [], "P": [], "B": []}
     for line in path.read_text(errors="replace").splitlines():
         if line.startswith("O "):
             p = line.split()
@@ -456,6 +456,8 @@ def parse_run(path: Path) -> dict:
             out["K"].append(dict(kv.split("=", 1) for kv in line.split()[2:]))
         elif line.startswith("R "):
             out["R"].append(line)
+        elif line.startswith("B "):
+            out["B"].append(dict(kv.split("=", 1) for kv in line.split()[2:]) | {"run": line.split()[1]})
         elif line.startswith("P "):
             out["P"].append(dict(kv.split("=", 1) for kv in line.split()[2:]) | {"run": line.split()[1]})
         elif line.startswith("H "):
@@ -670,13 +672,30 @@ def cmd_test(a, res: Results) -> None:
     w = prof["worst"]
     res.check("profile: every instruction of the step path is in the timing table",
               not prof["unknown_mnemonics"], ", ".join(prof["unknown_mnemonics"]) or "all known")
-    res.check("budget: worst-case estimated cycles per thmb_step (P=2, windowed profile)",
-              prof["all"]["cycles"]["max"] <= bc["step_cycles_max"],
-              f"{prof['all']['cycles']['max']} <= {bc['step_cycles_max']} (P=1..3: {w['cycles_P1']}..{w['cycles_P3']};"
-              f" {prof['all']['steps']} steps; instructions max {prof['all']['instr']['max']})")
-    res.check("budget: worst-case executed instructions per thmb_step",
-              prof["all"]["instr"]["max"] <= bc["step_instr_max"],
-              f"{prof['all']['instr']['max']} <= {bc['step_instr_max']}")
+    # the paper's runs and the payload runs (a payload box adds its direction and out-of-span columns) separately
+    paper = [r for r in prof["runs"] if not str(r["name"]).startswith("payload-")]
+    pay = [r for r in prof["runs"] if str(r["name"]).startswith("payload-")]
+    pc = max(r["cycles"]["max"] for r in paper)
+    pi = max(r["instr"]["max"] for r in paper)
+    res.check("budget: worst-case estimated cycles per thmb_step, the paper's runs (P=2, windowed profile)",
+              pc <= bc["step_cycles_max"],
+              f"{pc} <= {bc['step_cycles_max']} ({sum(r['steps'] for r in paper)} steps; instructions max {pi})")
+    res.check("budget: worst-case executed instructions per thmb_step, the paper's runs", pi <= bc["step_instr_max"],
+              f"{pi} <= {bc['step_instr_max']}")
+    qc = max((r["cycles"]["max"] for r in pay), default=None)
+    qm = max((r["cycles"]["median"] for r in pay), default=None)
+    res.check("budget: worst-case estimated cycles per thmb_step with a payload box (the payload-grasp run)",
+              qc is not None and qc <= bc["payload_step_cycles_max"],
+              f"{qc} <= {bc['payload_step_cycles_max']} (median {qm}; P=1..3 of the worst of all runs: "
+              f"{w['cycles_P1']}..{w['cycles_P3']})" if qc is not None else "no payload run in the profile")
+    bu = prof.get("thmb_update_box")
+    res.check("box changes ran on the M4 and the host, accepted (B lines: thmb_update_box() status 0)",
+              bool(m4["B"]) and len(m4["B"]) == len(host["B"]) and all(x["status"] == "0" for x in m4["B"] + host["B"]),
+              f"{len(m4['B'])} on the M4, {len(host['B'])} on the host")
+    res.check("budget: estimated cycles of a thmb_update_box() call (within one 1 kHz period at 170 MHz)",
+              bool(bu) and bu["cycles"]["max"] <= bc["update_cycles_max"],
+              (f"{bu['cycles']['max']} <= {bc['update_cycles_max']} ({bu['calls']} calls, "
+               f"{bu['instr']['max']} instructions)") if bu else "no thmb_update_box() call in the profile")
     ic = prof.get("icount_check") or {}
     res.check("profile: trace instruction counts agree with SysTick under -icount (same image, every step)",
               bool(ic.get("ok")) and ic.get("spread", 99) <= 1.0,

@@ -300,6 +300,54 @@ static void test_table_covers_the_struct(void **state)
     }
 }
 
+/* The uncertainty keys (issue 14) and the refusal messages thmb-monitor prints. */
+static void test_uncertainty_keys_and_messages(void **state)
+{
+    (void)state;
+    thmb_config_t c;
+    char err[200];
+    assert_int_equal(parse("dp_rel = 0.2\npayload_min_kg = 0.5\npayload_max_kg = 2.5\npayload_point = [0.0, 0.4, -0.01]\n"
+                           "payload_com = 0.02\n", &c, err), 0);
+    for (int j = 0; j < THMB_NP; j++) {
+        assert_true(c.dp_rel[j] == 0.2f);
+    }
+    assert_true(c.payload_min_kg == 0.5f && c.payload_max_kg == 2.5f);
+    assert_true(c.payload_point[1] == 0.4f && c.payload_point[2] == -0.01f && c.payload_com[0] == 0.02f);
+    assert_int_equal(parse("payload_point = [1, 2]\n", &c, err), 1);
+    thmb_cfg_report_t r;
+    memset(&r, 0, sizeof(r));
+    r.key = "dp_rel";
+    r.reason = (uint8_t)THMB_WHY_EPS;
+    r.status = (int32_t)THMB_ERR_CFG_PARAM_RANGE;
+    r.value = 0.8371f;
+    r.limit = THMB_EPS_MAX;
+    r.q[1] = 1.5025f;
+    r.q[2] = 1.7757f;
+    r.joint = 0;
+    r.param = 0;
+    char msg[256];
+    assert_int_equal(thmb_cfg_report_format(&r, msg, sizeof(msg)), 0);
+    assert_string_equal(msg, "monitor.dp_rel: box too wide at joint 1: eps 0.837 >= 0.8 at q = [0, 1.5, 1.78] (largest "
+                             "share: parameter ZZ1R)");
+    r.param = THMB_NPX;
+    r.key = "payload_max_kg";
+    assert_int_equal(thmb_cfg_report_format(&r, msg, sizeof(msg)), 0);
+    assert_non_null(strstr(msg, "(largest share: the payload mass)"));
+    r.param = THMB_NP + 1;
+    assert_int_equal(thmb_cfg_report_format(&r, msg, sizeof(msg)), 0);
+    assert_non_null(strstr(msg, "parameter XY3"));
+    r.reason = (uint8_t)THMB_WHY_VALUE;
+    r.status = (int32_t)THMB_ERR_CFG_PAYLOAD;
+    r.key = "payload_point";
+    r.index = 1;
+    r.value = 20.0f;
+    r.limit = 10.0f;
+    assert_int_equal(thmb_cfg_report_format(&r, msg, sizeof(msg)), 0);
+    assert_string_equal(msg, "monitor.payload_point[1]: 20 is out of range (limit 10; THMB_ERR_CFG_PAYLOAD)");
+    assert_int_equal(thmb_cfg_report_format(NULL, msg, sizeof(msg)), -1);
+    assert_int_equal(thmb_cfg_report_format(&r, NULL, 0U), -1);
+}
+
 static void test_load_file(void **state)
 {
     (void)state;
@@ -333,6 +381,7 @@ int main(void)
         cmocka_unit_test(test_values),
         cmocka_unit_test(test_table_covers_the_struct),
         cmocka_unit_test(test_load_file),
+        cmocka_unit_test(test_uncertainty_keys_and_messages),
     };
     return cmocka_run_group_tests_name("config_file", tests, NULL, NULL);
 }

@@ -2001,12 +2001,12 @@ static double eps_exact(const thmb_box_t *bx, const float pay_b[THMB_NPX], const
 /* The C eps at q (no motion): eps_rows() for the monitor's box, padded, max over the rows. */
 static double eps_c(const thmb_box_t *bx, const float pay_b[THMB_NPX], const thmb_trig_t *t)
 {
-    mat3_t M, Minv;
-    box_inertia(bx, t, &M);
+    mat3_t M, Db, Minv;
+    box_inertia(bx, pay_b, t, &M, &Db);
     const mat3_t *Mc = &M;
     assert_int_equal(thmb_ldlt3_inverse(Mc->a, Minv.a), THMB_OK);
     float e[3];
-    eps_rows(bx, pay_b, t, &Minv, e, NULL);
+    eps_rows(bx, &Db, t, &Minv, e);
     return fmax(fmax((double)eps_pad(e[0]), (double)eps_pad(e[1])), (double)eps_pad(e[2]));
 }
 
@@ -2065,6 +2065,7 @@ static void test_forcing_oracle(void **state)
         float rel, m_max, poke;
     } cases[] = {{"+-20 %", 0.2f, 0.0f, 0.0f},
                  {"0..2.5 kg", 0.0f, 2.5f, 0.0f},
+                 {"2.0..2.6 kg (a grasp: the centre's offset does most)", 0.0f, -2.6f, 0.0f},
                  {"+-20 % and 0..2.5 kg", 0.2f, 2.5f, 0.0f},
                  {"+-30 % (installed by hand: eps up to 0.84, wide bound)", 0.2f, 0.0f, 0.3f},
                  {"+-40 % (installed by hand: eps up to 1.12, wide bound)", 0.2f, 0.0f, 0.4f}};
@@ -2073,6 +2074,9 @@ static void test_forcing_oracle(void **state)
         thmb_config_default(&c);
         if (cases[n].rel > 0.0f) {
             thmb_config_set_uncertainty(&c, cases[n].rel, cases[n].m_max);
+        } else if (cases[n].m_max < 0.0f) {
+            c.payload_min_kg = 2.0f;
+            c.payload_max_kg = -cases[n].m_max;
         } else {
             c.payload_max_kg = cases[n].m_max;
         }
@@ -2119,9 +2123,9 @@ static void test_forcing_oracle(void **state)
                 in.qdd_des[i] = a[i];
             }
             g_mon.f_prev_max = 0.0f;
-            float v[3], epsv[3], u[3], F[3], Jb[3];
+            float v[3], cc[3], epsv[3], u[3], F[3], Jb[3];
             bool wide = false;
-            const bool ok = step_model(&g_mon, &in, v, epsv, u, F, Jb, &wide);
+            const bool ok = step_model(&g_mon, &in, v, cc, epsv, u, F, Jb, &wide);
             wide_steps += wide ? 1 : 0;
             if (!ok) {
                 assert_true(cases[n].poke > 0.35f); /* only where no rigorous bound exists: eps >= 1, Gershgorin <= 0 */
@@ -2131,7 +2135,8 @@ static void test_forcing_oracle(void **state)
             /* the true parameters: p_est + m b + d */
             const int vert = (int)(rng_u64() & 0x3FFFU);
             const bool interior = (s % 3) == 0;
-            const double m = bx->pay ? (interior ? (double)bx->m_hi * 0.5 * (1.0 + rng_uni()) : (double)((vert >> 13) & 1) * bx->m_hi) : 0.0;
+            const double mf = interior ? 0.5 * (1.0 + rng_uni()) : (double)((vert >> 13) & 1);
+            const double m = bx->pay ? (double)bx->m_lo + mf * ((double)bx->m_hi - (double)bx->m_lo) : 0.0;
             double dlt[THMB_NPX];
             for (int j = 0; j < THMB_NPX; j++) {
                 const double sg = interior ? rng_uni() : (((vert >> (j % 13)) & 1) ? 1.0 : -1.0);
@@ -2158,7 +2163,8 @@ static void test_forcing_oracle(void **state)
             double Mi[3][3];
             inv3(Mt, Mi);
             for (int i = 0; i < 3; i++) {
-                const double ai = Mi[i][0] * z[0] + Mi[i][1] * z[1] + Mi[i][2] * z[2];
+                /* the bound is about the centre v + c of the acceleration (c: the payload centre's known offset) */
+                const double ai = Mi[i][0] * z[0] + Mi[i][1] * z[1] + Mi[i][2] * z[2] - (double)cc[i];
                 worst = fmax(worst, fabs(ai) / (double)F[i]);
                 if (!(fabs(ai) <= (double)F[i])) {
                     printf("    state %d joint %d: |a - v| %g > F %g (wide %d, u %g, lam_true %g)\n", s, i + 1, fabs(ai),
@@ -2252,12 +2258,23 @@ static void test_box_refusals(void **state)
         assert_int_equal(r.index, vcases[n].index);
         assert_int_equal(r.reason, (vcases[n].what == 8) ? THMB_WHY_EST : THMB_WHY_VALUE);
     }
-    /* accepted: the aims */
+    /* accepted: the aims, with the grid's largest eps in the report */
     thmb_config_default(&c);
+    assert_int_equal(thmb_init_report(&g_mon, &c, &r), THMB_OK);
+    printf("    accepted: paper box eps <= %.3f", (double)r.value);
+    assert_true(r.reason == THMB_WHY_NONE && r.value < 0.01f && r.limit == THMB_EPS_MAX);
     thmb_config_set_uncertainty(&c, 0.2f, 0.0f);
     assert_int_equal(thmb_init_report(&g_mon, &c, &r), THMB_OK);
+    printf(", +-20 %% %.3f", (double)r.value);
+    thmb_config_default(&c);
+    c.payload_max_kg = 2.5f;
+    assert_int_equal(thmb_init_report(&g_mon, &c, &r), THMB_OK);
+    printf(", 0..2.5 kg %.3f", (double)r.value);
     thmb_config_set_uncertainty(&c, 0.2f, 2.5f);
     assert_int_equal(thmb_init_report(&g_mon, &c, &r), THMB_OK);
+    printf(", +-20 %% and 0..2.5 kg %.3f (joint %d at q = [%.3g, %.3g, %.3g])\n", (double)r.value, r.joint + 1,
+           (double)r.q[0], (double)r.q[1], (double)r.q[2]);
+    assert_true(r.value < THMB_EPS_MAX);
     thmb_config_set_uncertainty(NULL, 0.2f, 0.0f);
     assert_int_equal(thmb_init_report(NULL, &c, &r), THMB_ERR_NULL);
     assert_int_equal(r.status, THMB_ERR_NULL);

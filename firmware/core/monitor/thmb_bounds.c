@@ -75,53 +75,53 @@ static void rows_acc(const mat3_t *Minv, const float Y[THMB_NJ][THMB_NP], const 
     }
 }
 
-/* Everything the model evaluation at one state leaves for the bounds (the wide bound needs Y, Yx and y_b). */
+/* Everything the model evaluation at one state leaves for the bounds (the wide bound needs M_f, Y and y_b). */
 typedef struct {
     thmb_trig_t t;
     mat3_t M;                   /* the factored inertia M_f at the state */
-    mat3_t S;                   /* entrywise bound of |M(q; p) - M_f| over the box (eps_rows()) */
-    mat39_t Y;
-    float Yx[THMB_NJ][THMB_NX]; /* out-of-span columns (with a payload) */
-    float yb[THMB_NJ];          /* the payload's torque per kg, Y b + Yx b_x (with a payload) */
+    mat3_t Db;                  /* the payload's direction D_b (with a payload; box_inertia()) */
+    mat39_t Y;                  /* Y(q_v, qd_v, alpha) */
+    float alpha[THMB_NJ];       /* the centre of the acceleration, v + c (v without a payload) */
+    float c[THMB_NJ];           /* c = -m_c M_f^-1 y_b(v): the payload centre's known offset (0 without one) */
+    float yb[THMB_NJ];          /* the payload's inverse dynamics per kg at alpha, D_b alpha + n_b (with a payload) */
 } model_ws_t;
 
 /*
- * The payload's share of u (docs/method.md §4.7): its single direction, max_m |m x_b,i| = m_abs |(M_f^-1 y_b)_i|, and
- * the out-of-span half-widths, sum_j |(M_f^-1 Yx)_ij| w_x,j. 12 + 6 + 33 FLOP per row and the generated Yx.
+ * The payload's centre (docs/method.md §4.7): its inverse dynamics per kg y_b(a) = D_b a + n_b(q, qd) (n_b from the
+ * generated bias functions with p = b), the known offset c = -m_c M_f^-1 y_b(v) of the acceleration, the centre
+ * alpha = v + c at which the regressor is then evaluated, and y_b(alpha) = y_b(v) + D_b c. 120 + 27 FLOP.
  */
-static void payload_u(const thmb_box_t *bx, const float pay_b[THMB_NPX], const mat3_t *Minv, const float qd[THMB_NJ],
-                      const float a[THMB_NJ], model_ws_t *ws, float acc[THMB_NJ])
+static void payload_centre(const thmb_box_t *bx, const float pay_b[THMB_NPX], const mat3_t *Minv,
+                           const float qd[THMB_NJ], const float v[THMB_NJ], model_ws_t *ws)
 {
-    thmb_model_gen_regressor_x(&ws->t, qd, a, ws->Yx);
+    float nb[THMB_NJ];
+    float nx[THMB_NJ];
+    thmb_model_gen_bias(&ws->t, qd, pay_b, nb);
+    thmb_model_gen_bias_x(&ws->t, qd, &pay_b[THMB_NP], nx);
+    const float mc = 0.5f * (bx->m_lo + bx->m_hi);
+    float y[THMB_NJ];
     THMB_UNROLL3
     for (int l = 0; l < THMB_NJ; l++) {
-        float y = 0.0f;
-        THMB_UNROLL9
-        for (int j = 0; j < THMB_NP; j++) {
-            y += ws->Y.a[l][j] * pay_b[j];
-        }
-        for (int j = 0; j < THMB_NX; j++) {
-            y += ws->Yx[l][j] * pay_b[THMB_NP + j];
-        }
-        ws->yb[l] = y;
+        y[l] = (((ws->Db.a[l][0] * v[0]) + (ws->Db.a[l][1] * v[1])) + (ws->Db.a[l][2] * v[2])) + (nb[l] + nx[l]);
     }
     THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
-        const float m0 = Minv->a[i][0];
-        const float m1 = Minv->a[i][1];
-        const float m2 = Minv->a[i][2];
-        float s = bx->m_abs * fabsf(((m0 * ws->yb[0]) + (m1 * ws->yb[1])) + (m2 * ws->yb[2]));
-        for (int j = 0; j < THMB_NX; j++) {
-            s += fabsf(((m0 * ws->Yx[0][j]) + (m1 * ws->Yx[1][j])) + (m2 * ws->Yx[2][j])) * bx->w[THMB_NP + j];
-        }
-        acc[i] += s;
+        ws->c[i] = -(mc * (((Minv->a[i][0] * y[0]) + (Minv->a[i][1] * y[1])) + (Minv->a[i][2] * y[2])));
+        ws->alpha[i] = v[i] + ws->c[i];
+    }
+    THMB_UNROLL3
+    for (int l = 0; l < THMB_NJ; l++) {
+        ws->yb[l] = y[l] + (((ws->Db.a[l][0] * ws->c[0]) + (ws->Db.a[l][1] * ws->c[1])) + (ws->Db.a[l][2] * ws->c[2]));
     }
 }
 
-/* u_i per mode from M^-1 and Y (and X when X is not NULL), plus the payload's share. BOX: 27 abs, 27 mul, 27 add;
- * PAPER_L2: 3 sqrt. */
-static bool forcing_u(const thmb_box_t *bx, const float pay_b[THMB_NPX], const mat3_t *Minv, bool l2,
-                      const float qd[THMB_NJ], const float a[THMB_NJ], model_ws_t *ws, mat39_t *X, float u[THMB_NJ])
+/*
+ * u_i per mode from M^-1 and Y (and X when X is not NULL), plus the payload's mass half-width m_w |(M_f^-1 y_b)_i|
+ * about its centre (the out-of-span half-widths enter as torque, torque_bounds()). BOX: 27 abs, 27 mul, 27 add;
+ * PAPER_L2: 3 sqrt.
+ */
+static bool forcing_u(const thmb_box_t *bx, const mat3_t *Minv, bool l2, const model_ws_t *ws, mat39_t *X,
+                      float u[THMB_NJ])
 {
     /* CPPCHECK-DEVIATION(ctuuninitvar): the caller's Y is written in full by thmb_model_gen_regressor() (generated
      * straight-line code, every entry assigned); the cross-TU check does not follow that store */
@@ -155,7 +155,11 @@ static bool forcing_u(const thmb_box_t *bx, const float pay_b[THMB_NPX], const m
         }
     }
     if (bx->pay) {
-        payload_u(bx, pay_b, Minv, qd, a, ws, acc);
+        THMB_UNROLL3
+        for (int i = 0; i < THMB_NJ; i++) {
+            acc[i] += bx->m_w * fabsf(((Minv->a[i][0] * ws->yb[0]) + (Minv->a[i][1] * ws->yb[1])) +
+                                      (Minv->a[i][2] * ws->yb[2]));
+        }
     }
     THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
@@ -166,30 +170,39 @@ static bool forcing_u(const thmb_box_t *bx, const float pay_b[THMB_NPX], const m
 }
 
 /*
- * X = M_f(q)^-1 Y(q, qd, a) and M_f^-1 for box bx (M_f: the inertia at the box's centre, p_est without a payload);
- * u per mode; with eps not NULL the true-M factor's state part (eps_rows(), padded later). Inputs must be finite and
- * within the model's ranges (the caller checks). Cost: 2 sin/cos kernels, 70 + 26 FLOP model, LDL^T and M^-1
- * (thmb_ldlt3_inverse(): 46 FLOP, 3 div), then forcing_u (BOX: X fused, 135 + 81 FLOP; 99 + 81 with X NULL, the
- * structural zeros skipped), eps 29 + 21 FLOP; a payload adds payload_u() and its eps direction. X may be NULL.
+ * M_f^-1 for box bx (M_f: the inertia at the box's centre, M^ without a payload), the acceleration's centre alpha
+ * (v + c with a payload, payload_centre(); v without), X = M_f(q)^-1 Y(q, qd, alpha); u per mode; with eps not NULL
+ * the true-M factor's state part (eps_rows(), padded later). Inputs must be finite and within the model's ranges (the
+ * caller checks). Cost: 2 sin/cos kernels, 70 + 26 FLOP model, LDL^T and M^-1 (thmb_ldlt3_inverse(): 46 FLOP, 3 div),
+ * then forcing_u (BOX: X fused, 135 + 81 FLOP; 99 + 81 with X NULL, the structural zeros skipped), eps 29 + 21 FLOP;
+ * a payload adds its inertia and bias, payload_centre() and its eps direction. X may be NULL.
  */
 static thmb_status_t eval_model(const thmb_box_t *bx, const float pay_b[THMB_NPX], uint8_t mode, const float q[THMB_NJ],
-                                const float qd[THMB_NJ], const float a[THMB_NJ], mat39_t *X, mat3_t *Minv,
+                                const float qd[THMB_NJ], const float v[THMB_NJ], mat39_t *X, mat3_t *Minv,
                                 float u[THMB_NJ], float eps[THMB_NJ], model_ws_t *ws)
 {
     thmb_status_t st = thmb_model_trig(q, &ws->t);
     if (st != THMB_OK) {
         return st;
     }
-    thmb_model_gen_regressor(&ws->t, qd, a, ws->Y.a);
-    box_inertia(bx, &ws->t, &ws->M);
+    box_inertia(bx, pay_b, &ws->t, &ws->M, &ws->Db);
     const mat3_t *const Mc = &ws->M;
     st = thmb_ldlt3_inverse(Mc->a, Minv->a);
+    THMB_UNROLL3
+    for (int i = 0; i < THMB_NJ; i++) {
+        ws->c[i] = 0.0f;
+        ws->alpha[i] = v[i];
+    }
+    if ((st == THMB_OK) && bx->pay) {
+        payload_centre(bx, pay_b, Minv, qd, v, ws);
+    }
+    thmb_model_gen_regressor(&ws->t, qd, ws->alpha, ws->Y.a);
     if (st == THMB_OK) {
-        const bool ok = forcing_u(bx, pay_b, Minv, mode == (uint8_t)THMB_BOUND_PAPER_L2, qd, a, ws, X, u);
-        st = ok ? THMB_OK : THMB_ERR_NONFINITE;
+        const bool ok = forcing_u(bx, Minv, mode == (uint8_t)THMB_BOUND_PAPER_L2, ws, X, u);
+        st = (ok && fin((ws->alpha[0] + ws->alpha[1]) + ws->alpha[2])) ? THMB_OK : THMB_ERR_NONFINITE;
     }
     if ((st == THMB_OK) && (eps != NULL)) {
-        eps_rows(bx, pay_b, &ws->t, Minv, eps, &ws->S);
+        eps_rows(bx, &ws->Db, &ws->t, Minv, eps);
     }
     return st;
 }
@@ -340,10 +353,12 @@ static bool jerk_bounds(const thmb_t *mon, const thmb_box_t *bx, const minv_t *m
 
 /*
  * Torque-level bounds of each row: sensor-induced torque error (section 4.3) plus unmodelled torque (4.4), for the
- * a priori acceleration bound a_guess of the step (checked in jerk_bounds()).
+ * a priori acceleration bound a_guess of the step (checked in jerk_bounds()). With a payload the delta-robot and the
+ * estimate's inertia are evaluated at alpha = v + c (|.| <= |v| + |c|), and the out-of-span half-widths add their
+ * torque sum_k xm_lk |alpha_k| + xg_l + xc_l b^2 (§4.7).
  */
-static void torque_bounds(const thmb_t *mon, const thmb_box_t *bx, const float v[THMB_NJ], const float epsv[THMB_NJ],
-                          float a_guess, float tl[THMB_NJ], float *qu23)
+static void torque_bounds(const thmb_t *mon, const thmb_box_t *bx, const float v[THMB_NJ], const float c[THMB_NJ],
+                          const float epsv[THMB_NJ], float a_guess, float tl[THMB_NJ], float *qu23)
 {
     const thmb_config_t *cfg = &mon->cfg;
     const float dt = mon->k.dt;
@@ -366,14 +381,25 @@ static void torque_bounds(const thmb_t *mon, const thmb_box_t *bx, const float v
         epsv_max = maxf(epsv_max, epsv[i]);
     }
     const float bs = bmax + (dt * a_guess);
+    float va[THMB_NJ];
+    THMB_UNROLL3
+    for (int k = 0; k < THMB_NJ; k++) {
+        va[k] = (fabsf(v[k]) + fabsf(c[k])) + epsv[k];
+    }
     THMB_UNROLL3
     for (int l = 0; l < THMB_NJ; l++) {
         const thmb_sens_t *s = &bx->sens[l];
-        const float mv = ((s->dm[0] * (fabsf(v[0]) + epsv[0])) + (s->dm[1] * (fabsf(v[1]) + epsv[1]))) +
-                         (s->dm[2] * (fabsf(v[2]) + epsv[2]));
+        const float mv = ((s->dm[0] * va[0]) + (s->dm[1] * va[1])) + (s->dm[2] * va[2]);
         const float ts = ((dq23 * ((mv + s->dg) + (s->dgam * bmax * bmax))) + (2.0f * s->sgam * dvmax * bmax)) +
                          (s->sdm_row * epsv_max);
         tl[l] = ((ts + cfg->tau_margin[l]) + (cfg->tau_margin_acc[l] * a_guess)) + (cfg->tau_margin_vel2[l] * bs * bs);
+    }
+    if (bx->pay) {
+        THMB_UNROLL3
+        for (int l = 0; l < THMB_NJ; l++) {
+            tl[l] += ((((bx->xm[l][0] * va[0]) + (bx->xm[l][1] * va[1])) + (bx->xm[l][2] * va[2])) + bx->xg[l]) +
+                     (bx->xc[l] * bmax * bmax);
+        }
     }
     *qu23 = qu;
 }
@@ -381,7 +407,7 @@ static void torque_bounds(const thmb_t *mon, const thmb_box_t *bx, const float v
 /*
  * The true-M factor over the step (section 4.5): per row e_i, the state part from eval_model() plus the motion's
  * qu23 dm_row through |M_f^-1|, padded; eps = max e_i. With eps < EPS_NEUMANN: F_i = z_i + e_i/(1-eps) max z +
- * eps_v,i (z = u + |M_f^-1| tl), and mi's Neumann rows. Returns eps.
+ * eps_v,i (z = u + |M_f^-1| tl), the bound of |qdd - alpha| (§4.7), and mi's Neumann rows. Returns eps.
  */
 static float forcing_bounds(const thmb_box_t *bx, const mat3_t *Minv, const float u[THMB_NJ], const float tl[THMB_NJ],
                             float qu23, const float epsv[THMB_NJ], const float eps_state[THMB_NJ], minv_t *mi,
@@ -406,9 +432,9 @@ static float forcing_bounds(const thmb_box_t *bx, const mat3_t *Minv, const floa
             w += a * tl[l];
             e += a * er[l];
         }
+        erow[i] = eps_pad(e);
         z[i] = u[i] + w;
         zmax = maxf(zmax, z[i]);
-        erow[i] = eps_pad(e);
         eps = maxf(eps, erow[i]);
     }
     mi->neumann = eps < EPS_NEUMANN; /* false for NaN */
@@ -433,20 +459,22 @@ static float forcing_bounds(const thmb_box_t *bx, const mat3_t *Minv, const floa
 /*
  * The wide step's eigenvalue bound (docs/method.md §4.5): the larger of the box's global Gershgorin bound lam_true and
  * Gershgorin at this state, min_l (M_f,ll - S_ll - m_l - sum_(k != l) (|M_f,lk| + S_lk)) with S the entrywise spread of
- * the box (eps_rows()) and m_l = qu23 dm_row_l the step's motion; then, where it is positive, |(M^-1 z)_i| <=
- * ||z||_2 / lam with the torque-level z_l = sum_j |Y_lj| w_j + m_abs |y_b,l| + sum_j |Yx_lj| w_x,j + tl_l, F the
- * smaller of that and the Neumann F (when eps < EPS_NEUMANN). Returns false when neither exists.
+ * the box (box_spread()) and m_l = qu23 dm_row_l the step's motion; then, where it is positive, |(M^-1 z)_i| <=
+ * ||z||_2 / lam with the torque-level z_l = sum_j |Y_lj(alpha)| w_j + m_w |y_b,l(alpha)| + tl_l (the bound of
+ * |qdd - alpha|), the smaller of that and the Neumann F (when eps < EPS_NEUMANN). Returns false when neither exists.
  */
 static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float tl[THMB_NJ], float qu23,
                          const float epsv[THMB_NJ], minv_t *mi, float F[THMB_NJ])
 {
+    mat3_t S; /* the box's entrywise spread at the state (a wide step only: computed here) */
+    box_spread(bx, &ws->Db, &ws->t, &S);
     float lo = FLT_MAX;
     for (int l = 0; l < THMB_NJ; l++) {
         float off = 0.0f;
         for (int k = 0; k < THMB_NJ; k++) {
-            off += (k != l) ? (fabsf(ws->M.a[l][k]) + ws->S.a[l][k]) : 0.0f;
+            off += (k != l) ? (fabsf(ws->M.a[l][k]) + S.a[l][k]) : 0.0f;
         }
-        const float loss = ((ws->S.a[l][l] + off) + (qu23 * bx->sens[l].dm_row)) * BND_UP;
+        const float loss = ((S.a[l][l] + off) + (qu23 * bx->sens[l].dm_row)) * BND_UP;
         lo = minf(lo, (ws->M.a[l][l] - loss) - (1.0e-5f * (fabsf(ws->M.a[l][l]) + loss)));
     }
     mi->lam = maxf(lo, bx->lam_true);
@@ -461,10 +489,7 @@ static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float
             z += fabsf(ws->Y.a[l][j]) * bx->w[j];
         }
         if (bx->pay) {
-            z += bx->m_abs * fabsf(ws->yb[l]);
-            for (int j = 0; j < THMB_NX; j++) {
-                z += fabsf(ws->Yx[l][j]) * bx->w[THMB_NP + j];
-            }
+            z += bx->m_w * fabsf(ws->yb[l]);
         }
         z = (z * BND_UP) + tl[l];
         ss += z * z;
@@ -479,10 +504,11 @@ static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float
 
 /*
  * Commanded accelerations, the model at the validated state and all bounds of the coming step, for the box in use.
+ * c: the known offset of the acceleration with a payload (0 without): F bounds |qdd - (v + c)| (§4.7).
  * Returns false for a model fallback; *wide is set when the step took the wide bound.
  */
-static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float epsv[THMB_NJ], float u[THMB_NJ],
-                       float F[THMB_NJ], float Jb[THMB_NJ], bool *wide)
+static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float c[THMB_NJ], float epsv[THMB_NJ],
+                       float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ], bool *wide)
 {
     const thmb_config_t *cfg = &mon->cfg;
     const thmb_box_t *bx = &mon->box[mon->box_cur];
@@ -500,7 +526,7 @@ static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], fl
                           (cfg->kp[i] * (fabsf(in->q_des[i]) + fabsf(js->q_c))))) +
                   ((cfg->kp[i] * js->cq_unc) + (cfg->kd[i] * js->cv_unc));
         ok = ok && (fabsf(v[i]) <= THMB_MODEL_QDD_MAX); /* also false for NaN */
-        vmax = maxf(vmax, fabsf(v[i]));
+        c[i] = 0.0f;
         u[i] = 0.0f;
         F[i] = F_FALLBACK;
         Jb[i] = J_FALLBACK;
@@ -510,6 +536,19 @@ static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], fl
     model_ws_t ws;
     float eps_state[THMB_NJ];
     ok = ok && (eval_model(bx, mon->pay_b, cfg->mode, q_v, qd_v, v, NULL, &Minv, u, eps_state, &ws) == THMB_OK);
+    const float *const vc = ws.alpha; /* the centre of the acceleration, v + c (read only when ok) */
+    THMB_UNROLL3
+    for (int i = 0; (i < THMB_NJ) && ok; i++) {
+        c[i] = ws.c[i];
+        vmax = maxf(vmax, fabsf(vc[i]));
+        if (bx->pay) {
+            /* rounding of c = -m_c M_f^-1 y_b(v) (far below 1e-5 of m_c sum |M_f^-1| |y_b|) and of v + c: the identity
+             * of §4.7 holds for the float alpha up to M_f times this residual */
+            const float mag = ((fabsf(Minv.a[i][0]) * fabsf(ws.yb[0])) + (fabsf(Minv.a[i][1]) * fabsf(ws.yb[1]))) +
+                              (fabsf(Minv.a[i][2]) * fabsf(ws.yb[2]));
+            epsv[i] += (1.0e-5f * ((0.5f * (bx->m_lo + bx->m_hi)) * mag)) + (FLT_EPSILON * (fabsf(v[i]) + fabsf(c[i])));
+        }
+    }
     if (ok) {
         /* the a priori bound of |qdd| inside the step, a_guess, and the jerk estimates start from the last step's F
          * and J; when this step needs larger ones (the first steps, a box change, a wide step), once or twice more
@@ -528,7 +567,7 @@ static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], fl
             float tl[THMB_NJ];
             float qu23 = 0.0f;
             minv_t mi;
-            torque_bounds(mon, bx, v, epsv, ag, tl, &qu23);
+            torque_bounds(mon, bx, v, c, epsv, ag, tl, &qu23);
             (void)forcing_bounds(bx, &Minv, u, tl, qu23, epsv, eps_state, &mi, F);
             *wide = mi.wide;
             if (mi.wide) {
@@ -537,14 +576,14 @@ static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], fl
             ok = ok && fin((F[0] + F[1]) + F[2]); /* F >= 0 (or NaN): one check for the three */
             if (ok) {
                 mon->a_guess = ag;
-                done = jerk_bounds(mon, bx, &mi, v, F, &Minv, Jest, Jb);
+                done = jerk_bounds(mon, bx, &mi, vc, F, &Minv, Jest, Jb);
                 if (!done) {
                     /* next pass: this pass's J as the estimate, a_guess above the A it then needs */
                     float need = 0.0f;
                     THMB_UNROLL3
                     for (int i = 0; i < THMB_NJ; i++) {
                         Jest[i] = minf(Jb[i], J_FALLBACK);
-                        need = maxf(need, (fabsf(v[i]) + F[i]) + ((1.5f * mon->k.dt) * Jest[i]));
+                        need = maxf(need, (fabsf(vc[i]) + F[i]) + ((1.5f * mon->k.dt) * Jest[i]));
                     }
                     ag = maxf(ag, (1.1f * need) + 0.2f);
                 }
@@ -555,6 +594,7 @@ static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], fl
     if (!ok) {
         *wide = false;
         for (int i = 0; i < THMB_NJ; i++) {
+            c[i] = 0.0f;
             u[i] = 0.0f;
             F[i] = F_FALLBACK;
             Jb[i] = J_FALLBACK;

@@ -27,8 +27,25 @@ static void bounds_add(thmb_model_gen_bounds_t *acc, float wa, float ws, const t
         acc->cm[l] += ws * u->cm[l];
         acc->hm[l] += (wa * u->hm[l]) + (wu * fabsf(u->cm[l]));
         acc->dg[l] += wa * u->dg[l];
+        acc->sg[l] += wa * u->sg[l];
         acc->dgam[l] += wa * u->dgam[l];
         acc->sgam[l] += wa * u->sgam[l];
+    }
+}
+
+static void bounds_zero(thmb_model_gen_bounds_t *acc)
+{
+    for (int l = 0; l < THMB_NJ; l++) {
+        for (int k = 0; k < THMB_NJ; k++) {
+            acc->dm[l][k] = 0.0f;
+            acc->sm[l][k] = 0.0f;
+        }
+        acc->cm[l] = 0.0f;
+        acc->hm[l] = 0.0f;
+        acc->dg[l] = 0.0f;
+        acc->sg[l] = 0.0f;
+        acc->dgam[l] = 0.0f;
+        acc->sgam[l] = 0.0f;
     }
 }
 
@@ -43,6 +60,7 @@ static void bounds_pad(thmb_model_gen_bounds_t *acc)
         }
         acc->hm[l] *= up;
         acc->dg[l] *= up;
+        acc->sg[l] *= up;
         acc->dgam[l] *= up;
         acc->sgam[l] *= up;
     }
@@ -196,6 +214,21 @@ static void box_build(const est_const_t *e, const float p_est[THMB_NP], const fl
         bounds_add(&all, bx->w[j] + (m_abs * fabsf(pay_b[j])), 0.0f, &thmb_model_gen_bounds_unit[j]);
     }
     bx->w_max = wmax;
+    /* the out-of-span half-widths as torque (§4.7): |sum_j w_x,j Yx_lj(q, qd, a)| <= sum_k xm_lk |a_k| + xg_l +
+     * xc_l max|qd|^2 from the tables' sups of their inertia, gravity and Coriolis coefficients */
+    thmb_model_gen_bounds_t xw;
+    bounds_zero(&xw);
+    for (int j = THMB_NP; j < THMB_NPX; j++) {
+        bounds_add(&xw, bx->w[j], 0.0f, &thmb_model_gen_bounds_unit[j]);
+    }
+    bounds_pad(&xw);
+    for (int l = 0; l < THMB_NJ; l++) {
+        for (int k = 0; k < THMB_NJ; k++) {
+            bx->xm[l][k] = xw.sm[l][k];
+        }
+        bx->xg[l] = xw.sg[l];
+        bx->xc[l] = xw.sgam[l];
+    }
     bounds_pad(&arm);
     bounds_pad(&all);
     bx->lam_true = gershgorin_lo(&arm, e->cabs, row);
@@ -218,18 +251,50 @@ static void box_build(const est_const_t *e, const float p_est[THMB_NP], const fl
 
 /* ---- the true-M factor at a state (docs/method.md §4.5) --------------------------------------------------------- */
 
-/* The factored inertia M_f(q) = M(p_f) + M_x(px_f) (the out-of-span part only with a payload). */
-static void box_inertia(const thmb_box_t *bx, const thmb_trig_t *t, mat3_t *M)
+/*
+ * The factored inertia M_f(q) = M(p_f) + m_c M_x(b_x) (M_x linear: px_f = m_c b_x) and, with a payload, its direction
+ * D_b = M(b) - Ia3 e3 e3^T + M_x(b_x), the inertia of 1 kg at the payload point (M_x(b_x) evaluated once for both).
+ */
+static void box_inertia(const thmb_box_t *bx, const float pay_b[THMB_NPX], const thmb_trig_t *t, mat3_t *M,
+                        mat3_t *Db)
 {
     thmb_model_gen_inertia(t, bx->p_f, M->a);
     if (bx->pay) {
         mat3_t Mx;
-        thmb_model_gen_inertia_x(t, bx->px_f, Mx.a);
+        thmb_model_gen_inertia_x(t, &pay_b[THMB_NP], Mx.a);
+        thmb_model_gen_inertia(t, pay_b, Db->a);
+        Db->a[2][2] -= thmb_model_ia3; /* D_b has no known term (the rounding: below the eps pad) */
+        const float mc = 0.5f * (bx->m_lo + bx->m_hi);
         THMB_UNROLL3
         for (int l = 0; l < THMB_NJ; l++) {
             THMB_UNROLL3
             for (int k = 0; k < THMB_NJ; k++) {
-                M->a[l][k] += Mx.a[l][k];
+                M->a[l][k] += mc * Mx.a[l][k];
+                Db->a[l][k] += Mx.a[l][k];
+            }
+        }
+    }
+}
+
+/*
+ * The box's entrywise spread at q: A = sum_j w_j |dM/dp_j(q)| (generated) plus, with a payload, the out-of-span
+ * half-widths' sup xm (box_build()), and
+ * with Db not NULL also + m_w |D_b|: then S >= |M(q; P) - M_f(q)| entrywise over the box (the wide bound's Gershgorin
+ * test at the state).
+ */
+static void box_spread(const thmb_box_t *bx, const mat3_t *Db, const thmb_trig_t *t, mat3_t *S)
+{
+    thmb_model_gen_inertia_dabs(t, bx->w, S->a);
+    if (bx->pay) {
+        THMB_UNROLL3
+        for (int l = 0; l < THMB_NJ; l++) {
+            THMB_UNROLL3
+            for (int k = 0; k < THMB_NJ; k++) {
+                /* the out-of-span half-widths by their sups (rounding-sized for a point payload) */
+                S->a[l][k] += bx->xm[l][k];
+                if (Db != NULL) {
+                    S->a[l][k] += bx->m_w * fabsf(Db->a[l][k]);
+                }
             }
         }
     }
@@ -238,61 +303,30 @@ static void box_inertia(const thmb_box_t *bx, const thmb_trig_t *t, mat3_t *M)
 /*
  * e_i >= max over the box of sum_k |(M_f(q)^-1 (M(q; p) - M_f(q)))_ik| at this q (no motion): the entrywise bound
  * sum_l |Minv_il| sum_k A_lk(q) with A = sum_j w_j |dM/dp_j| (generated), plus, with a payload, the exact
- * m_w sum_k |(Minv D_b)_ik| of its single direction D_b = M(q; b) (Ia3 excluded). Before the rounding pad. With S not
- * NULL, S >= |M(q; p) - M_f(q)| entrywise over the box (A + m_w |D_b|; the wide bound's Gershgorin test).
+ * m_w sum_k |(Minv D_b)_ik| of its single direction D_b (box_inertia()). Before the rounding pad.
  */
-static void eps_rows(const thmb_box_t *bx, const float pay_b[THMB_NPX], const thmb_trig_t *t, const mat3_t *Minv,
-                     float e[THMB_NJ], mat3_t *S)
+static void eps_rows(const thmb_box_t *bx, const mat3_t *Db, const thmb_trig_t *t, const mat3_t *Minv,
+                     float e[THMB_NJ])
 {
     mat3_t A;
-    thmb_model_gen_inertia_dabs(t, bx->w, A.a);
-    if (bx->pay) {
-        mat3_t Ax;
-        thmb_model_gen_inertia_dabs_x(t, &bx->w[THMB_NP], Ax.a);
-        THMB_UNROLL3
-        for (int l = 0; l < THMB_NJ; l++) {
-            THMB_UNROLL3
-            for (int k = 0; k < THMB_NJ; k++) {
-                A.a[l][k] += Ax.a[l][k];
-            }
-        }
-    }
+    box_spread(bx, NULL, t, &A);
     float er[THMB_NJ];
     THMB_UNROLL3
     for (int l = 0; l < THMB_NJ; l++) {
         er[l] = (A.a[l][0] + A.a[l][1]) + A.a[l][2];
-    }
-    if (S != NULL) {
-        *S = A;
     }
     THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
         e[i] = ((fabsf(Minv->a[i][0]) * er[0]) + (fabsf(Minv->a[i][1]) * er[1])) + (fabsf(Minv->a[i][2]) * er[2]);
     }
     if (bx->pay) {
-        mat3_t D;
-        mat3_t Dx;
-        thmb_model_gen_inertia(t, pay_b, D.a);
-        thmb_model_gen_inertia_x(t, &pay_b[THMB_NP], Dx.a);
-        D.a[2][2] -= thmb_model_ia3; /* D_b has no known term (the rounding: below the eps pad) */
-        if (S != NULL) {
-            THMB_UNROLL3
-            for (int l = 0; l < THMB_NJ; l++) {
-                THMB_UNROLL3
-                for (int k = 0; k < THMB_NJ; k++) {
-                    S->a[l][k] += bx->m_w * fabsf(D.a[l][k] + Dx.a[l][k]);
-                }
-            }
-        }
         THMB_UNROLL3
         for (int i = 0; i < THMB_NJ; i++) {
             float s = 0.0f;
             THMB_UNROLL3
             for (int k = 0; k < THMB_NJ; k++) {
-                const float bik = ((Minv->a[i][0] * (D.a[0][k] + Dx.a[0][k])) +
-                                   (Minv->a[i][1] * (D.a[1][k] + Dx.a[1][k]))) +
-                                  (Minv->a[i][2] * (D.a[2][k] + Dx.a[2][k]));
-                s += fabsf(bik);
+                s += fabsf(((Minv->a[i][0] * Db->a[0][k]) + (Minv->a[i][1] * Db->a[1][k])) +
+                           (Minv->a[i][2] * Db->a[2][k]));
             }
             e[i] += bx->m_w * s;
         }
@@ -324,14 +358,15 @@ static bool eps_grid(const thmb_box_t *bx, const float pay_b[THMB_NPX], const fl
             const float q[THMB_NJ] = {0.0f, (-L2) + ((2.0f * L2) * fa), (-L3) + ((2.0f * L3) * fb)};
             thmb_trig_t t;
             mat3_t M;
+            mat3_t Db;
             mat3_t Minv;
             (void)thmb_model_trig(q, &t); /* cannot fail: |q| <= pi */
-            box_inertia(bx, &t, &M);
+            box_inertia(bx, pay_b, &t, &M, &Db);
             const mat3_t *const Mc = &M;
             ok = thmb_ldlt3_inverse(Mc->a, Minv.a) == THMB_OK;
             float e[THMB_NJ] = {FLT_MAX, FLT_MAX, FLT_MAX};
             if (ok) {
-                eps_rows(bx, pay_b, &t, &Minv, e, NULL);
+                eps_rows(bx, &Db, &t, &Minv, e);
             }
             for (int i = 0; i < THMB_NJ; i++) {
                 const float v = ok ? eps_pad(e[i]) : FLT_MAX;
@@ -357,9 +392,10 @@ static int8_t eps_blame(const thmb_box_t *bx, const float pay_b[THMB_NPX], const
 {
     thmb_trig_t t;
     mat3_t M;
+    mat3_t Db;
     mat3_t Minv;
     (void)thmb_model_trig(q, &t);
-    box_inertia(bx, &t, &M);
+    box_inertia(bx, pay_b, &t, &M, &Db);
     const mat3_t *const Mc = &M;
     if (thmb_ldlt3_inverse(Mc->a, Minv.a) != THMB_OK) {
         return -1;
@@ -373,7 +409,7 @@ static int8_t eps_blame(const thmb_box_t *bx, const float pay_b[THMB_NPX], const
         }
         one.m_w = (j == THMB_NPX) ? bx->m_w : 0.0f;
         float e[THMB_NJ];
-        eps_rows(&one, pay_b, &t, &Minv, e, NULL);
+        eps_rows(&one, &Db, &t, &Minv, e);
         if (e[i] > bestv) {
             bestv = e[i];
             best = (int8_t)j;

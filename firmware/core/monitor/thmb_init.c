@@ -263,6 +263,15 @@ static thmb_status_t box_check_eps(const thmb_box_t *bx, const float pay_b[THMB_
     float q[THMB_NJ] = {0.0f, 0.0f, 0.0f};
     const bool spd = eps_grid(bx, pay_b, cfg->q_limit, n, &eps, &joint, q);
     thmb_status_t st = THMB_OK;
+    if ((rep != NULL) && (rep->status == (int32_t)THMB_OK)) {
+        /* accepted so far: the report carries the grid's largest eps and where (reason stays NONE) */
+        rep->value = eps;
+        rep->limit = THMB_EPS_MAX;
+        rep->joint = joint;
+        for (int i = 0; i < THMB_NJ; i++) {
+            rep->q[i] = q[i];
+        }
+    }
     if (!spd || !(eps < THMB_EPS_MAX)) {
         const int8_t j = spd ? eps_blame(bx, pay_b, q, joint) : (int8_t)-1;
         st = rep_fail(rep, THMB_ERR_CFG_PARAM_RANGE, THMB_WHY_EPS, box_key(dp, dp_rel, cfg->p_est, bx, j),

@@ -191,19 +191,21 @@ static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, thm
     return flags;
 }
 
-/* Joint i, second half: store the bounds for the next step, seed the envelope and the window, output. */
-static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, float v, float epsv, float u, float F,
-                                float Jb, bool model_ok, thmb_joint_out_t *jo)
+/* Joint i, second half: store the bounds for the next step (v + c, the centre of the acceleration, and F, the bound
+ * of |qdd - (v + c)|), seed the envelope and the window, output. */
+static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, float v, float c, float epsv, float u,
+                                float F, float Jb, bool model_ok, thmb_joint_out_t *jo)
 {
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
     const thmb_env_const_t *env = &mon->env[i];
     const bool known = (js->q_unc < mon->k.big_q[i]) && (js->qd_unc < mon->k.big_v[i]);
-    js->v = v;
+    js->v = v + c;
     js->f_bound = F;
     js->j_bound = Jb;
+    /* the envelope's input is relative to the commanded v: |qdd - v| <= F + |c| */
     js->d_bound = ((((cfg->kp[i] * (fabsf(js->q_c - js->q_v) + js->q_unc)) +
-                     (cfg->kd[i] * (fabsf(js->qd_c - js->qd_v) + js->qd_unc))) + F) + epsv) * BND_UP;
+                     (cfg->kd[i] * (fabsf(js->qd_c - js->qd_v) + js->qd_unc))) + (F + fabsf(c))) + epsv) * BND_UP;
     js->q_des = in->q_des[i];
     js->qd_des = in->qd_des[i];
     js->qdd_des = in->qdd_des[i];
@@ -236,7 +238,7 @@ static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, floa
     jo->q_unc = js->q_unc;
     jo->qd_unc = js->qd_unc;
     jo->u = u;
-    jo->f_bound = model_ok ? F : 0.0f;
+    jo->f_bound = model_ok ? ((F + fabsf(c)) * BND_UP) : 0.0f;
     jo->jerk = model_ok ? Jb : 0.0f;
     jo->isolation = js->isolation;
     jo->enc.fault = enc_isolated(js->isolation);
@@ -279,12 +281,13 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
         flags |= step_joint_front(mon, i, in, &out->joint[i]);
     }
     float v[THMB_NJ];
+    float c[THMB_NJ];
     float epsv[THMB_NJ];
     float u[THMB_NJ];
     float F[THMB_NJ];
     float Jb[THMB_NJ];
     bool wide = false;
-    const bool model_ok = step_model(mon, in, v, epsv, u, F, Jb, &wide);
+    const bool model_ok = step_model(mon, in, v, c, epsv, u, F, Jb, &wide);
     if (!model_ok) {
         flags |= (uint32_t)THMB_FLAG_MODEL_FALLBACK;
         mon->diag.model_fallbacks++;
@@ -295,7 +298,7 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
     }
     flags |= box_advance(mon);
     for (int i = 0; i < THMB_NJ; i++) {
-        flags |= step_joint_back(mon, i, in, v[i], epsv[i], u[i], F[i], Jb[i], model_ok, &out->joint[i]);
+        flags |= step_joint_back(mon, i, in, v[i], c[i], epsv[i], u[i], F[i], Jb[i], model_ok, &out->joint[i]);
     }
     out->flags = flags;
     return THMB_OK;

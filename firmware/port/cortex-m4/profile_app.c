@@ -279,6 +279,7 @@ static int run_one(uint32_t r, int print, int paint, uint32_t budget, run_stats_
     thmb_diag_t diag;
     thmb_status_t st = THMB_OK;
     const uint32_t n = clamp_steps(run->count);
+    int fails = 0;
 
     (void)memset(rs, 0, sizeof *rs);
     cfg.budget_cycles = budget;
@@ -300,6 +301,20 @@ static int run_one(uint32_t r, int print, int paint, uint32_t budget, run_stats_
         uint32_t t0 = 0U;
         uint32_t cost = 0U;
         uintptr_t sp = 0U;
+        for (uint32_t b = 0U; (b < run->nbox) && (b < 2U); b++) {
+            if (run->box[b].cycle == in->cycle) {
+                t0 = thmb_app_cost_begin();
+                const thmb_status_t bst = thmb_update_box(&mon, &run->box[b].spec, run->box[b].hold, NULL);
+                cost = thmb_app_cost_end(t0);
+                put_str("B ");
+                put_dec(r);
+                put_kv("cycle", in->cycle);
+                put_kv("status", (uint32_t)bst);
+                put_kv("c", cost);
+                end_line();
+                fails += (bst == THMB_OK) ? 0 : 1;
+            }
+        }
         (void)memset(&out, 0, sizeof out);
         if (paint != 0) {
             sp = thmb_app_stack_paint();
@@ -347,7 +362,7 @@ static int run_one(uint32_t r, int print, int paint, uint32_t budget, run_stats_
     put_kv("cost_max", rs->worst);
     put_kv("worst_cycle", rs->worst_cycle);
     end_line();
-    return 0;
+    return fails;
 }
 
 static int has_word(const char *s, const char *w)

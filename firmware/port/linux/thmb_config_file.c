@@ -56,6 +56,11 @@ static const field_t fields[] = {
     {"fixed_vel", F_F32, offsetof(thmb_config_t, fixed_vel), THMB_NJ},
     {"tau_margin_acc", F_F32, offsetof(thmb_config_t, tau_margin_acc), THMB_NJ},
     {"tau_margin_vel2", F_F32, offsetof(thmb_config_t, tau_margin_vel2), THMB_NJ},
+    {"dp_rel", F_F32, offsetof(thmb_config_t, dp_rel), THMB_NP},
+    {"payload_min_kg", F_F32, offsetof(thmb_config_t, payload_min_kg), 1U},
+    {"payload_max_kg", F_F32, offsetof(thmb_config_t, payload_max_kg), 1U},
+    {"payload_point", F_F32, offsetof(thmb_config_t, payload_point), 3U},
+    {"payload_com", F_F32, offsetof(thmb_config_t, payload_com), 3U},
 
     {"budget_cycles", F_U32, offsetof(thmb_config_t, budget_cycles), 1U},
     {"window_steps", F_U16, offsetof(thmb_config_t, window_steps), 1U},
@@ -1028,4 +1033,56 @@ int thmb_config_load(const char *path, thmb_config_t *cfg, char *err, size_t err
     }
     buf[n] = '\0';
     return thmb_config_parse(buf, n, cfg, err, errlen);
+}
+
+/* ---- refusal messages ------------------------------------------------------------------------------------ */
+
+/* "parameter ZZ1R", "parameter MX3" or "the payload mass" for a report's param. */
+static void param_label(int j, char *buf, size_t n)
+{
+    if ((j >= 0) && (j < THMB_NP)) {
+        (void)snprintf(buf, n, "parameter %s", thmb_model_param_name(j));
+    } else if ((j >= THMB_NP) && (j < THMB_NPX)) {
+        (void)snprintf(buf, n, "parameter %s", thmb_model_xparam_name(j - THMB_NP));
+    } else {
+        (void)snprintf(buf, n, "the payload mass");
+    }
+}
+
+int thmb_cfg_report_format(const thmb_cfg_report_t *rep, char *buf, size_t n)
+{
+    if ((rep == NULL) || (buf == NULL) || (n == 0U)) {
+        return -1;
+    }
+    const char *key = ((rep->key != NULL) && (rep->key[0] != '\0')) ? rep->key : "config";
+    char what[48];
+    param_label(rep->param, what, sizeof(what));
+    int w = 0;
+    switch (rep->reason) {
+    case (uint8_t)THMB_WHY_NONE:
+        w = snprintf(buf, n, "monitor: accepted");
+        break;
+    case (uint8_t)THMB_WHY_EPS:
+        w = snprintf(buf, n, "monitor.%s: box too wide at joint %d: eps %.3g >= %.3g at q = [%.3g, %.3g, %.3g] "
+                     "(largest share: %s)", key, rep->joint + 1, (double)rep->value, (double)rep->limit,
+                     (double)rep->q[0], (double)rep->q[1], (double)rep->q[2], what);
+        break;
+    case (uint8_t)THMB_WHY_EST:
+        w = snprintf(buf, n, "monitor.p_est: the estimated inertia matrix is not provably positive definite "
+                     "(Gershgorin lower bound %.3g kg*m^2 in row %d)", (double)rep->value, rep->joint + 1);
+        break;
+    case (uint8_t)THMB_WHY_VALUE:
+        if (rep->index >= 0) {
+            w = snprintf(buf, n, "monitor.%s[%d]: %.6g is out of range (limit %.6g; %s)", key, (int)rep->index,
+                         (double)rep->value, (double)rep->limit, thmb_status_name((int)rep->status));
+        } else {
+            w = snprintf(buf, n, "monitor.%s: %.6g is out of range (limit %.6g; %s)", key, (double)rep->value,
+                         (double)rep->limit, thmb_status_name((int)rep->status));
+        }
+        break;
+    default:
+        w = snprintf(buf, n, "monitor.%s: rejected (%s)", key, thmb_status_name((int)rep->status));
+        break;
+    }
+    return (w < 0) ? -1 : 0;
 }

@@ -9,6 +9,8 @@
  *     dt_s = 0.001
  *     kp = [400.0, 400.0, 400.0]
  *     dp = 0.003              # a scalar sets every element of an array field
+ *     dp_rel = 0.2            # or: +-20 % of every |p_est| (the larger of dp and dp_rel |p_est| counts)
+ *     payload_max_kg = 2.5    # an unknown payload of 0 .. 2.5 kg at payload_point
  *     persist_k = 1
  *     substitution = false
  *
@@ -62,6 +64,13 @@ int thmb_config_table_check(char *err, size_t errlen);
 
 /** Reads and parses the file at `path` (see thmb_config_parse()). Returns 0, a line number or -1. */
 int thmb_config_load(const char *path, thmb_config_t *cfg, char *err, size_t errlen);
+
+/**
+ * The one-line message of a refusal (thmb_init_report(), thmb_update_box()) into buf[0..n-1] (cut to n), e.g.
+ * "monitor.dp_rel: box too wide at joint 1: eps 0.837 >= 0.8 at q = [0, 1.5, 1.78] (largest share: parameter
+ * ZZ1R)"; the same text as the harness's firmware.refusal_message(). Returns 0, or -1 for NULL arguments.
+ */
+int thmb_cfg_report_format(const thmb_cfg_report_t *rep, char *buf, size_t n);
 
 #ifdef __cplusplus
 }

@@ -875,8 +875,12 @@ static int init_app(app_t *a, const options_t *o, thmb_config_t *cfg)
     if (rc != EXIT_CLEAN) {
         return rc;
     }
-    const thmb_status_t ist = thmb_init(&a->mon, cfg);
+    thmb_cfg_report_t rep;
+    const thmb_status_t ist = thmb_init_report(&a->mon, cfg, &rep);
     if (ist != THMB_OK) {
+        char msg[ERR_MAX];
+        (void)thmb_cfg_report_format(&rep, msg, sizeof(msg));
+        diag("thmb-monitor: %s\n", msg);
         diag("thmb-monitor: thmb_init refused the configuration: %s (%d)\n", thmb_status_name((int)ist), (int)ist);
         return EXIT_CONFIG;
     }
