@@ -7,6 +7,7 @@
 #                    tools/setup.sh builds it, so every simulating command uses it)
 #   make bench-campaign  campaign throughput: runs/s per core on the local pool and on Dask against one core
 #   make check-long  adds check-long-testbed: the full-length closed-loop proofs (long runs, all vertices)
+#   make sharpness   minimum detectable faults vs the monitor's uncertainty -> docs/sharpness.md, docs/sharpness.png
 #
 # Python always runs with THMB_LIB=$(abspath $(LIBTHMB_SO)); the simulator library is found next to it.
 
@@ -20,7 +21,7 @@ CXXFLAGS_SIM = -std=c++17 -O3 -fPIC -shared -Wall -Wextra $(SIM_DEFS) -isystem $
 PYENV = THMB_LIB=$(abspath $(LIBTHMB_SO)) THMB_SIMLIB=$(abspath $(SIM_SO)) THMB_MONITOR=$(abspath $(THMB_MONITOR))
 PYTEST_ARGS ?=
 
-.PHONY: sim demo test-py bench-sim bench-campaign check-long-testbed print-sim-so
+.PHONY: sim demo test-py bench-sim bench-campaign check-long-testbed print-sim-so sharpness
 TEST_TARGETS += test-py
 LONG_TARGETS += check-long-testbed
 
@@ -53,3 +54,6 @@ bench-campaign: $(SETUP_STAMP) lib sim
 
 check-long-testbed: $(SETUP_STAMP) lib sim
 	@$(PYENV) THMB_LONG=1 $(PY) -m pytest -q test/py/test_closed_loop_proofs.py $(PYTEST_ARGS)
+
+sharpness: $(SETUP_STAMP) lib sim
+	@$(PYENV) $(PY) tools/sharpness.py --out docs
