@@ -556,6 +556,9 @@ def emit_dabs(name: str, doc: str, cols, nparam: int, wname: str):
                 terms.append(txt)
             if terms:
                 pr.add += len(terms) - 1
+            if len(terms) > 1:   # MISRA 12.1: each product of a sum in parentheses (the sum's order is unchanged)
+                terms = [f"({t})" if "*" in t and not (t.startswith("(") and t.count("(") == 1) else t
+                         for t in terms]
             rows.append((i, k, " + ".join(terms) if terms else "0.0f"))
     lines = [f"/* {doc} */",
              f"void {name}(const thmb_trig_t *t, const float {wname}[{'THMB_NP' if nparam == NP else 'THMB_NX'}], "

@@ -123,9 +123,9 @@ static void payload_centre(const thmb_box_t *bx, const float pay_b[THMB_NPX], co
 static bool forcing_u(const thmb_box_t *bx, const mat3_t *Minv, bool l2, const model_ws_t *ws, mat39_t *X,
                       float u[THMB_NJ])
 {
+    const mat39_t *const Yw = &ws->Y;
     /* CPPCHECK-DEVIATION(ctuuninitvar): the caller's Y is written in full by thmb_model_gen_regressor() (generated
      * straight-line code, every entry assigned); the cross-TU check does not follow that store */
-    const mat39_t *const Yw = &ws->Y;
     /* cppcheck-suppress ctuuninitvar */
     const float(*const Y)[THMB_NP] = Yw->a;
     const float *const dp = bx->w;
@@ -503,6 +503,83 @@ static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float
 }
 
 /*
+ * The payload centre's offset c of the step (copied from the model evaluation) and its float rounding, added to eps_v:
+ * c = -m_c M_f^-1 y_b(v) is far below 1e-5 of m_c sum |M_f^-1| |y_b| off, and v + c rounds by eps |v + c| (the
+ * identity of §4.7 holds for the float alpha up to M_f times this residual). Returns max |alpha_i|.
+ */
+static float centre_out(const thmb_box_t *bx, const mat3_t *Minv, const model_ws_t *ws, const float v[THMB_NJ],
+                        float c[THMB_NJ], float epsv[THMB_NJ])
+{
+    float vmax = 0.0f;
+    THMB_UNROLL3
+    for (int i = 0; i < THMB_NJ; i++) {
+        c[i] = ws->c[i];
+        vmax = maxf(vmax, fabsf(ws->alpha[i]));
+    }
+    if (bx->pay) {
+        const float mc = 0.5f * (bx->m_lo + bx->m_hi);
+        THMB_UNROLL3
+        for (int i = 0; i < THMB_NJ; i++) {
+            const float mag = ((fabsf(Minv->a[i][0]) * fabsf(ws->yb[0])) + (fabsf(Minv->a[i][1]) * fabsf(ws->yb[1]))) +
+                              (fabsf(Minv->a[i][2]) * fabsf(ws->yb[2]));
+            epsv[i] += (1.0e-5f * (mc * mag)) + (FLT_EPSILON * (fabsf(v[i]) + fabsf(c[i])));
+        }
+    }
+    return vmax;
+}
+
+/*
+ * The step's F and J for box bx, from the model evaluation ws (M_f^-1, u, the state part of eps): the a priori bound of
+ * |qdd| inside the step, a_guess, and the jerk estimates start from the last step's F and J; when this step needs
+ * larger ones (the first steps, a box change, a wide step), once or twice more with the values found (the checks of
+ * jerk_bounds() decide). Returns false when no pass succeeds or a bound is not finite (model fallback).
+ */
+static bool step_passes(thmb_t *mon, const thmb_box_t *bx, const mat3_t *Minv, const model_ws_t *ws,
+                        const float v[THMB_NJ], const float epsv[THMB_NJ], const float u[THMB_NJ],
+                        const float eps_state[THMB_NJ], float vmax, float F[THMB_NJ], float Jb[THMB_NJ], bool *wide)
+{
+    const float *const vc = ws->alpha; /* the centre of the acceleration, v + c */
+    float Jest[THMB_NJ];
+    float jmax = 0.0f;
+    THMB_UNROLL3
+    for (int i = 0; i < THMB_NJ; i++) {
+        const float jp = mon->j[i].j_bound;
+        Jest[i] = (jp < J_FALLBACK) ? jp : 0.0f;
+        jmax = maxf(jmax, Jest[i]);
+    }
+    float ag = ((1.05f * (vmax + mon->f_prev_max)) + 0.2f) + ((1.5f * mon->k.dt) * jmax);
+    bool ok = true;
+    bool done = false;
+    for (int pass = 0; (pass < 3) && !done && ok; pass++) {
+        float tl[THMB_NJ];
+        float qu23 = 0.0f;
+        minv_t mi;
+        torque_bounds(mon, bx, v, ws->c, epsv, ag, tl, &qu23);
+        (void)forcing_bounds(bx, Minv, u, tl, qu23, epsv, eps_state, &mi, F);
+        *wide = mi.wide;
+        if (mi.wide) {
+            ok = wide_forcing(bx, ws, tl, qu23, epsv, &mi, F);
+        }
+        ok = ok && fin((F[0] + F[1]) + F[2]); /* F >= 0 (or NaN): one check for the three */
+        if (ok) {
+            mon->a_guess = ag;
+            done = jerk_bounds(mon, bx, &mi, vc, F, Minv, Jest, Jb);
+        }
+        if (ok && !done) {
+            /* next pass: this pass's J as the estimate, a_guess above the A it then needs */
+            float need = 0.0f;
+            THMB_UNROLL3
+            for (int i = 0; i < THMB_NJ; i++) {
+                Jest[i] = minf(Jb[i], J_FALLBACK);
+                need = maxf(need, (fabsf(vc[i]) + F[i]) + ((1.5f * mon->k.dt) * Jest[i]));
+            }
+            ag = maxf(ag, (1.1f * need) + 0.2f);
+        }
+    }
+    return ok && done;
+}
+
+/*
  * Commanded accelerations, the model at the validated state and all bounds of the coming step, for the box in use.
  * c: the known offset of the acceleration with a payload (0 without): F bounds |qdd - (v + c)| (§4.7).
  * Returns false for a model fallback; *wide is set when the step took the wide bound.
@@ -514,7 +591,6 @@ static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], fl
     const thmb_box_t *bx = &mon->box[mon->box_cur];
     float q_v[THMB_NJ];
     float qd_v[THMB_NJ];
-    float vmax = 0.0f;
     bool ok = true;
     THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
@@ -536,60 +612,9 @@ static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], fl
     model_ws_t ws;
     float eps_state[THMB_NJ];
     ok = ok && (eval_model(bx, mon->pay_b, cfg->mode, q_v, qd_v, v, NULL, &Minv, u, eps_state, &ws) == THMB_OK);
-    const float *const vc = ws.alpha; /* the centre of the acceleration, v + c (read only when ok) */
-    THMB_UNROLL3
-    for (int i = 0; (i < THMB_NJ) && ok; i++) {
-        c[i] = ws.c[i];
-        vmax = maxf(vmax, fabsf(vc[i]));
-        if (bx->pay) {
-            /* rounding of c = -m_c M_f^-1 y_b(v) (far below 1e-5 of m_c sum |M_f^-1| |y_b|) and of v + c: the identity
-             * of §4.7 holds for the float alpha up to M_f times this residual */
-            const float mag = ((fabsf(Minv.a[i][0]) * fabsf(ws.yb[0])) + (fabsf(Minv.a[i][1]) * fabsf(ws.yb[1]))) +
-                              (fabsf(Minv.a[i][2]) * fabsf(ws.yb[2]));
-            epsv[i] += (1.0e-5f * ((0.5f * (bx->m_lo + bx->m_hi)) * mag)) + (FLT_EPSILON * (fabsf(v[i]) + fabsf(c[i])));
-        }
-    }
     if (ok) {
-        /* the a priori bound of |qdd| inside the step, a_guess, and the jerk estimates start from the last step's F
-         * and J; when this step needs larger ones (the first steps, a box change, a wide step), once or twice more
-         * with the values found (the checks of jerk_bounds() decide) */
-        float Jest[THMB_NJ];
-        float jmax = 0.0f;
-        THMB_UNROLL3
-        for (int i = 0; i < THMB_NJ; i++) {
-            const float jp = mon->j[i].j_bound;
-            Jest[i] = (jp < J_FALLBACK) ? jp : 0.0f;
-            jmax = maxf(jmax, Jest[i]);
-        }
-        float ag = ((1.05f * (vmax + mon->f_prev_max)) + 0.2f) + ((1.5f * mon->k.dt) * jmax);
-        bool done = false;
-        for (int pass = 0; (pass < 3) && !done && ok; pass++) {
-            float tl[THMB_NJ];
-            float qu23 = 0.0f;
-            minv_t mi;
-            torque_bounds(mon, bx, v, c, epsv, ag, tl, &qu23);
-            (void)forcing_bounds(bx, &Minv, u, tl, qu23, epsv, eps_state, &mi, F);
-            *wide = mi.wide;
-            if (mi.wide) {
-                ok = wide_forcing(bx, &ws, tl, qu23, epsv, &mi, F);
-            }
-            ok = ok && fin((F[0] + F[1]) + F[2]); /* F >= 0 (or NaN): one check for the three */
-            if (ok) {
-                mon->a_guess = ag;
-                done = jerk_bounds(mon, bx, &mi, vc, F, &Minv, Jest, Jb);
-                if (!done) {
-                    /* next pass: this pass's J as the estimate, a_guess above the A it then needs */
-                    float need = 0.0f;
-                    THMB_UNROLL3
-                    for (int i = 0; i < THMB_NJ; i++) {
-                        Jest[i] = minf(Jb[i], J_FALLBACK);
-                        need = maxf(need, (fabsf(vc[i]) + F[i]) + ((1.5f * mon->k.dt) * Jest[i]));
-                    }
-                    ag = maxf(ag, (1.1f * need) + 0.2f);
-                }
-            }
-        }
-        ok = ok && done;
+        const float vmax = centre_out(bx, &Minv, &ws, v, c, epsv);
+        ok = step_passes(mon, bx, &Minv, &ws, v, epsv, u, eps_state, vmax, F, Jb, wide);
     }
     if (!ok) {
         *wide = false;

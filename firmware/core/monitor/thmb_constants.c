@@ -190,8 +190,10 @@ static void box_build(const est_const_t *e, const float p_est[THMB_NP], const fl
     bx->pay = m_abs > 0.0f;
     bx->xw = false;
     float wmax = 0.0f;
-    thmb_model_gen_bounds_t arm = e->b;
-    thmb_model_gen_bounds_t all = e->b;
+    thmb_model_gen_bounds_t arm;
+    thmb_model_gen_bounds_t all;
+    arm = e->b;
+    all = e->b;
     for (int j = 0; j < THMB_NPX; j++) {
         const float wd = (m_abs * pay_dev[j]) * BND_UP;
         if (j < THMB_NP) {
@@ -269,6 +271,9 @@ static void box_inertia(const thmb_box_t *bx, const float pay_b[THMB_NPX], const
         for (int l = 0; l < THMB_NJ; l++) {
             THMB_UNROLL3
             for (int k = 0; k < THMB_NJ; k++) {
+                /* CPPCHECK-DEVIATION(uninitvar): thmb_model_gen_inertia_x() writes all nine entries of Mx (generated
+                 * straight-line code, every entry assigned); the check does not follow that store across units */
+                /* cppcheck-suppress uninitvar */
                 M->a[l][k] += mc * Mx.a[l][k];
                 Db->a[l][k] += Mx.a[l][k];
             }
@@ -317,6 +322,9 @@ static void eps_rows(const thmb_box_t *bx, const mat3_t *Db, const thmb_trig_t *
     }
     THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
+        /* CPPCHECK-DEVIATION(uninitvar): every caller passes the Minv that thmb_ldlt3_inverse() wrote in full (it
+         * returned THMB_OK); the check does not follow that store across units */
+        /* cppcheck-suppress uninitvar */
         e[i] = ((fabsf(Minv->a[i][0]) * er[0]) + (fabsf(Minv->a[i][1]) * er[1])) + (fabsf(Minv->a[i][2]) * er[2]);
     }
     if (bx->pay) {
@@ -353,8 +361,9 @@ static bool eps_grid(const thmb_box_t *bx, const float pay_b[THMB_NPX], const fl
     bool ok = true;
     for (int a = 0; (a < n) && ok; a++) {
         for (int b = 0; (b < n) && ok; b++) {
-            const float fa = (float)a / (float)(n - 1);
-            const float fb = (float)b / (float)(n - 1);
+            const float den = (float)n - 1.0f;
+            const float fa = (float)a / den;
+            const float fb = (float)b / den;
             const float q[THMB_NJ] = {0.0f, (-L2) + ((2.0f * L2) * fa), (-L3) + ((2.0f * L3) * fb)};
             thmb_trig_t t;
             mat3_t M;
@@ -403,7 +412,8 @@ static int8_t eps_blame(const thmb_box_t *bx, const float pay_b[THMB_NPX], const
     int8_t best = -1;
     float bestv = -1.0f;
     for (int j = 0; j <= THMB_NPX; j++) {
-        thmb_box_t one = *bx;
+        thmb_box_t one;
+        one = *bx;
         for (int m = 0; m < THMB_NPX; m++) {
             one.w[m] = (m == j) ? bx->w[m] : 0.0f;
         }

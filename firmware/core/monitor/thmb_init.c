@@ -273,7 +273,10 @@ static thmb_status_t box_check_eps(const thmb_box_t *bx, const float pay_b[THMB_
         }
     }
     if (!spd || !(eps < THMB_EPS_MAX)) {
-        const int8_t j = spd ? eps_blame(bx, pay_b, q, joint) : (int8_t)-1;
+        int8_t j = -1;
+        if (spd) {
+            j = eps_blame(bx, pay_b, q, joint);
+        }
         st = rep_fail(rep, THMB_ERR_CFG_PARAM_RANGE, THMB_WHY_EPS, box_key(dp, dp_rel, cfg->p_est, bx, j),
                       ((j >= 0) && (j < THMB_NPX)) ? j : -1, eps, THMB_EPS_MAX);
         if (rep != NULL) {
@@ -349,6 +352,10 @@ static void init_build(thmb_t *mon, const thmb_config_t *cfg, const est_const_t 
     mon->have_cycle = false;
 }
 
+/* MISRA-DEVIATION(Rule 8.7): thmb_init_report() is public API (thmb.h): the Linux daemon, the harness and the unit
+ * tests initialise through it to get the refusal's details; that the M4 image reaches it only through thmb_init()
+ * does not make it private. */
+/* cppcheck-suppress misra-c2012-8.7 */
 thmb_status_t thmb_init_report(thmb_t *mon, const thmb_config_t *cfg, thmb_cfg_report_t *rep)
 {
     rep_clear(rep);

@@ -270,6 +270,27 @@ static uint32_t clamp_steps(uint32_t count)
     return n;
 }
 
+/* The run's box changes due before the step of this cycle: thmb_update_box() timed, one B line each; the refusals. */
+static int box_events(const thmb_canned_run_t *run, uint32_t r, uint32_t cycle)
+{
+    int fails = 0;
+    for (uint32_t b = 0U; (b < run->nbox) && (b < 2U); b++) {
+        if (run->box[b].cycle == cycle) {
+            const uint32_t t0 = thmb_app_cost_begin();
+            const thmb_status_t bst = thmb_update_box(&mon, &run->box[b].spec, run->box[b].hold, NULL);
+            const uint32_t cost = thmb_app_cost_end(t0);
+            put_str("B ");
+            put_dec(r);
+            put_kv("cycle", cycle);
+            put_kv("status", (uint32_t)bst);
+            put_kv("c", cost);
+            end_line();
+            fails += (bst == THMB_OK) ? 0 : 1;
+        }
+    }
+    return fails;
+}
+
 /* Runs one canned run; pass flags: print O lines, paint the stack, budget override (0 = the run's). */
 static int run_one(uint32_t r, int print, int paint, uint32_t budget, run_stats_t *rs)
 {
@@ -301,20 +322,7 @@ static int run_one(uint32_t r, int print, int paint, uint32_t budget, run_stats_
         uint32_t t0 = 0U;
         uint32_t cost = 0U;
         uintptr_t sp = 0U;
-        for (uint32_t b = 0U; (b < run->nbox) && (b < 2U); b++) {
-            if (run->box[b].cycle == in->cycle) {
-                t0 = thmb_app_cost_begin();
-                const thmb_status_t bst = thmb_update_box(&mon, &run->box[b].spec, run->box[b].hold, NULL);
-                cost = thmb_app_cost_end(t0);
-                put_str("B ");
-                put_dec(r);
-                put_kv("cycle", in->cycle);
-                put_kv("status", (uint32_t)bst);
-                put_kv("c", cost);
-                end_line();
-                fails += (bst == THMB_OK) ? 0 : 1;
-            }
-        }
+        fails += box_events(run, r, in->cycle);
         (void)memset(&out, 0, sizeof out);
         if (paint != 0) {
             sp = thmb_app_stack_paint();
