@@ -499,8 +499,10 @@ def main(argv=None) -> int:
             os.mkfifo(fifo)
             dfilter = None
             if a.no_init:
-                # do not even log the code only thmb_init() runs (its model sampling is millions of instructions)
-                only_init = (img.reach(["thmb_init"]) - img.reach(["thmb_step", "thmb_note_cost"])) | {"thmb_init"}
+                # do not even log the code only thmb_init() runs (its model sampling is millions of instructions);
+                # what thmb_update_box() shares with it (the box constants, the eps grid) stays logged
+                only_init = (img.reach(["thmb_init"]) -
+                             img.reach(["thmb_step", "thmb_note_cost", "thmb_update_box"])) | {"thmb_init"}
                 dfilter = img.dfilter_without(only_init)
             cmd = qemu_cmd(a.qemu, a.elf, fifo, dfilter=dfilter)
             outf = open(os.path.join(td, "stdout.txt"), "w+")

@@ -270,8 +270,9 @@ static uint32_t clamp_steps(uint32_t count)
     return n;
 }
 
-/* The run's box changes due before the step of this cycle: thmb_update_box() timed, one B line each; the refusals. */
-static int box_events(const thmb_canned_run_t *run, uint32_t r, uint32_t cycle)
+/* The run's box changes due before the step of this cycle: thmb_update_box() timed, one B line each in the printing
+ * pass (print != 0); returns the refusals. */
+static int box_events(const thmb_canned_run_t *run, uint32_t r, uint32_t cycle, int print)
 {
     int fails = 0;
     for (uint32_t b = 0U; (b < run->nbox) && (b < 2U); b++) {
@@ -279,12 +280,14 @@ static int box_events(const thmb_canned_run_t *run, uint32_t r, uint32_t cycle)
             const uint32_t t0 = thmb_app_cost_begin();
             const thmb_status_t bst = thmb_update_box(&mon, &run->box[b].spec, run->box[b].hold, NULL);
             const uint32_t cost = thmb_app_cost_end(t0);
-            put_str("B ");
-            put_dec(r);
-            put_kv("cycle", cycle);
-            put_kv("status", (uint32_t)bst);
-            put_kv("c", cost);
-            end_line();
+            if (print != 0) {
+                put_str("B ");
+                put_dec(r);
+                put_kv("cycle", cycle);
+                put_kv("status", (uint32_t)bst);
+                put_kv("c", cost);
+                end_line();
+            }
             fails += (bst == THMB_OK) ? 0 : 1;
         }
     }
@@ -322,7 +325,7 @@ static int run_one(uint32_t r, int print, int paint, uint32_t budget, run_stats_
         uint32_t t0 = 0U;
         uint32_t cost = 0U;
         uintptr_t sp = 0U;
-        fails += box_events(run, r, in->cycle);
+        fails += box_events(run, r, in->cycle, print);
         (void)memset(&out, 0, sizeof out);
         if (paint != 0) {
             sp = thmb_app_stack_paint();
