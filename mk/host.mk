@@ -8,6 +8,7 @@
 #                    tools/setup.sh builds it, so every simulating command uses it)
 #   make bench-campaign  campaign throughput: runs/s per core on the local pool and on Dask against one core
 #   make check-long  adds check-long-testbed: the full-length closed-loop proofs (long runs, all vertices)
+#   make sharpness   minimum detectable faults vs the monitor's uncertainty -> docs/sharpness.md, docs/sharpness.png
 #
 # Python always runs with THMB_LIB=$(abspath $(LIBTHMB_SO)); the simulator library is found next to it.
 
@@ -18,10 +19,10 @@ SIM_DEFS := -DBOOST_MPL_LIMIT_LIST_SIZE=30 -DBOOST_MPL_LIMIT_VECTOR_SIZE=30 -DBO
             -DBOOST_FUSION_INVOKE_MAX_ARITY=12 -DNDEBUG
 CXXFLAGS_SIM = -std=c++17 -O3 -fPIC -shared -Wall -Wextra $(SIM_DEFS) -isystem $(PIN_PREFIX)/include \
                -isystem /usr/include/eigen3
-PYENV = THMB_LIB=$(abspath $(LIBTHMB_SO)) THMB_SIMLIB=$(abspath $(SIM_SO))
+PYENV = THMB_LIB=$(abspath $(LIBTHMB_SO)) THMB_SIMLIB=$(abspath $(SIM_SO)) THMB_MONITOR=$(abspath $(THMB_MONITOR))
 PYTEST_ARGS ?=
 
-.PHONY: sim demo test-py bench-sim bench-campaign check-long-testbed print-sim-so
+.PHONY: sim demo test-py bench-sim bench-campaign check-long-testbed print-sim-so sharpness
 TEST_TARGETS += test-py
 LONG_TARGETS += check-long-testbed
 
@@ -41,7 +42,8 @@ demo: $(SETUP_STAMP) lib sim
 	@$(PYENV) $(PY) -m thmb_host.cli demo --out $(OUT)
 
 # test/py/test_frames.py (the C/Python frame byte equality) is run by test-can, with the codec it checks.
-test-py: $(SETUP_STAMP) lib sim
+# thmb-monitor: test_uncertainty.py checks that the daemon prints the harness's refusal messages
+test-py: $(SETUP_STAMP) lib sim $(THMB_MONITOR)
 	@$(PYENV) $(PY) -m pytest -q test/py --ignore=test/py/test_frames.py $(addprefix --ignore=,$(ROBOT_PY_TESTS)) $(PYTEST_ARGS)
 
 bench-sim: $(SETUP_STAMP) lib sim
@@ -53,3 +55,6 @@ bench-campaign: $(SETUP_STAMP) lib sim
 
 check-long-testbed: $(SETUP_STAMP) lib sim
 	@$(PYENV) THMB_LONG=1 $(PY) -m pytest -q test/py/test_closed_loop_proofs.py $(PYTEST_ARGS)
+
+sharpness: $(SETUP_STAMP) lib sim
+	@$(PYENV) $(PY) tools/sharpness.py --out docs
