@@ -6,8 +6,11 @@
 #   make analyze            cppcheck (MISRA addon) + clang-tidy over firmware/, deviation pairing   (make test)
 #   make build-matrix       firmware with gcc and clang, -m64 and -m32, C99 and C11, -Werror;
 #                           the soak and the fuzz replay run as -m32 binaries                      (make test)
-#   make test-fuzz-replay   the committed corpus through every fuzz harness (ASan+UBSan)           (make test)
-#   make fuzz [FUZZ_SECONDS=60]   libFuzzer, each harness for FUZZ_SECONDS
+#   make test-fuzz-replay   the committed corpus and regressions through every fuzz harness (ASan+UBSan) (make test)
+#   make test-codec-diff    the C codec vs host/thmb_host/frames.py on corpus + generated frames     (make test)
+#   make fuzz [FUZZ_SECONDS=60]   libFuzzer, each harness for FUZZ_SECONDS: executions, exec/s, coverage
+#   make fuzz-cov           source coverage of firmware/ per harness (llvm-cov) from its corpus
+#   make fuzz-long [FUZZ_LONG_RUNS=10000000]   that many executions per harness, merged into the corpus (check-long)
 #   make fuzz-corpus [FUZZ_CORPUS_SECONDS=30]   regenerate test/fuzz/corpus/ (seeds + fuzz + merge)
 #   make coverage           line + branch coverage of firmware/ from the unit tests (gcovr table)
 #   make soak [SOAK_CYCLES=1000000 SOAK_SEED=1]   in-process soak                                 (check-long)
@@ -18,7 +21,7 @@
 #
 # A gate whose code under test does not exist yet prints "SKIPPED: <reason>" and passes; it never skips
 # code that exists. Every build goes to $(BUILD)/{san,quality,fuzz,cov}; nothing is written into the tree
-# except by misra-doc and fuzz-corpus.
+# except by misra-doc, fuzz-corpus and fuzz-long (the corpus).
 
 Q := $(BUILD)/quality
 SAN := $(BUILD)/san
@@ -242,10 +245,10 @@ $(foreach m,$(Q_MATRIX),$(eval $(call Q_MATRIX_RULE,$(m))))
 $(Q)/matrix/soak-m32: test/soak/soak.c $(patsubst firmware/%.c,$(Q)/matrix/clang-m32-c99/%.o,$(CORE_SRCS))
 	clang -m32 $(CSTD) -O2 $(FPFLAGS) -Wall -Wextra $(Q_INC) $^ $(SOAK_WRAP) -lm -o $@
 
-$(Q)/matrix/replay-step-m32: test/fuzz/fuzz_step.c test/fuzz/replay_main.c \
+$(Q)/matrix/replay-step-m32: test/fuzz/fuzz_step.c test/fuzz/replay_main.c $(wildcard test/fuzz/*.h) \
                              $(patsubst firmware/%.c,$(Q)/matrix/clang-m32-c99/%.o,$(CORE_SRCS))
 	clang -m32 -std=c99 -D_POSIX_C_SOURCE=200809L -O1 -g -fsanitize=undefined -fno-sanitize-recover=all \
-	  $(FPFLAGS) -Wall -Wextra $(Q_INC) $^ -lm -o $@
+	  $(FPFLAGS) -Wall -Wextra $(Q_INC) $(filter-out %.h,$^) -lm -o $@
 
 .PHONY: build-matrix
 TEST_TARGETS += build-matrix
@@ -264,26 +267,77 @@ build-matrix:
 build-matrix-objs: $(Q_MATRIX_OBJS)
 
 # ---- fuzzing ----------------------------------------------------------------------------------------------
+# The harnesses (test/fuzz/, docs/quality.md "Fuzz harnesses"), each built once its code under test exists:
+#   fuzz_step         thmb_step() sequences on monitors initialised once per process (fuzz_monitor.h)
+#   fuzz_config       binary configuration overrides, one thmb_init() per input, then steps
+#   fuzz_config_file  the [monitor] TOML reader (port/linux/thmb_config_file.c), then thmb_init()
+#   fuzz_rx           the CAN receive path (thmb_rx), thmb_step(), thmb_tx
+#   fuzz_daemon       the daemon loop without sockets (port/linux/thmb_daemon.c): frames in, frames out;
+#                     a structure-aware mutator (LLVMFuzzerCustomMutator)
+# Logs and work directories: $(FZ)/logs/<harness>/ (libFuzzer runs there, so its -jobs logs fuzz-N.log land there
+# too), $(FZ)/work, $(FZ)/long, $(FZ)/artifacts. Only fuzz-corpus and fuzz-long write into the tree (the corpus).
 FUZZ_SECONDS ?= 60
 FUZZ_CORPUS_SECONDS ?= 30
 FUZZ_JOBS ?= 1
+FUZZ_LONG_RUNS ?= 10000000
+FUZZ_LONG_NICE ?= 10
 FZ_CC ?= clang
 FZ_SAN := -fsanitize=address,undefined -fsanitize=float-divide-by-zero -fno-sanitize-recover=all
 FZ_CFLAGS := -std=c99 -D_POSIX_C_SOURCE=200809L -g -O1 $(FPFLAGS) -Wall -Wextra $(Q_INC)
-# Harnesses whose code under test exists: fuzz_step needs the monitor, fuzz_rx the receiver.
-FZ_HARNESSES := $(if $(Q_HAVE_MONITOR),fuzz_step) $(if $(Q_HAVE_RX),fuzz_rx)
+Q_HAVE_DAEMON := $(wildcard firmware/port/linux/thmb_daemon.c)
+Q_HAVE_CFG_FILE := $(wildcard firmware/port/linux/thmb_config_file.c)
+FZ_HARNESSES := $(if $(Q_HAVE_MONITOR),fuzz_step fuzz_config) $(if $(Q_HAVE_RX),fuzz_rx) \
+                $(if $(and $(Q_HAVE_MONITOR),$(Q_HAVE_CFG_FILE)),fuzz_config_file) \
+                $(if $(and $(Q_HAVE_MONITOR),$(Q_HAVE_RX),$(Q_HAVE_DAEMON)),fuzz_daemon)
+FUZZ_LONG_HARNESSES ?= $(FZ_HARNESSES)
 FZ_RX_DEFS := -DFUZZ_RX_MONITOR=$(if $(Q_HAVE_MONITOR),1,0)
-# Firmware objects instrumented for libFuzzer's coverage feedback (fuzzer-no-link) and for the replay.
-FZ_FW_OBJS := $(patsubst firmware/%.c,$(FZ)/fw/%.o,$(Q_FW_SRCS))
-FZ_RP_OBJS := $(patsubst firmware/%.c,$(FZ)/rp/%.o,$(Q_FW_SRCS))
+# Longest input per harness [bytes]: it bounds the cost of one execution (fuzz_step: about 140 nominal steps,
+# fuzz_daemon: about 36 whole cycles).
+FZ_MAXLEN_fuzz_step := 1024
+FZ_MAXLEN_fuzz_config := 1024
+FZ_MAXLEN_fuzz_config_file := 4096
+FZ_MAXLEN_fuzz_rx := 2048
+FZ_MAXLEN_fuzz_daemon := 4096
+FZ_OPTS_fuzz_config_file := -dict=$(abspath test/fuzz/toml.dict)
+# fuzz-long: runs per harness. fuzz_config pays one thmb_init() per input (tens of inputs per second under
+# ASan + UBSan), so 10^7 would take days; its default is what fits in about an hour (docs/quality.md).
+FUZZ_LONG_RUNS_fuzz_config ?= 100000
+fz_long_runs = $(or $(FUZZ_LONG_RUNS_$(1)),$(FUZZ_LONG_RUNS))
+fz_opts = -max_len=$(FZ_MAXLEN_$(1)) -timeout=10 -rss_limit_mb=2048 $(FZ_OPTS_$(1))
+# Directories a harness replays and measures: the committed corpus (minimised) and the regressions (kept as is).
+fz_dirs = $(abspath $(wildcard test/fuzz/corpus/$(1) test/fuzz/regress/$(1)))
+# $(call fz_run,HARNESS,OPTIONS): libFuzzer from $(FZ)/logs/HARNESS with absolute paths.
+fz_run = mkdir -p $(FZ)/logs/$(1) $(FZ)/artifacts && cd $(FZ)/logs/$(1) && $(abspath $(FZ)/$(1)) $(call fz_opts,$(1)) \
+         -artifact_prefix=$(abspath $(FZ)/artifacts)/$(1)- $(2)
+FZ_REPORT := $(Q_PY3) test/fuzz/fuzz_report.py
+# Everything but the daemon's main(): the harnesses link the config reader and the socket-free daemon loop.
+FZ_SRCS := $(Q_FW_SRCS) $(filter-out %/thmb_monitor_main.c,$(Q_LINUX_SRCS))
+FZ_DEPS := $(Q_HEADERS) $(wildcard test/fuzz/*.h)
+# Firmware objects instrumented for libFuzzer's coverage feedback (fuzzer-no-link) and for the replay. The numerical
+# core gets edge counters without comparison tracing: its compares are loop bounds and float tests, which give the
+# mutator nothing to aim at, and tracing them took 40 % of fuzz_daemon's time (perf); so do the harnesses (their
+# compares are property checks). The CAN layer and the port (identifiers, lengths, CRCs, the TOML reader) keep it.
+FZ_CORE_COV := -fno-sanitize-coverage=trace-cmp
+FZ_FW_OBJS := $(patsubst firmware/%.c,$(FZ)/fw/%.o,$(FZ_SRCS))
+FZ_RP_OBJS := $(patsubst firmware/%.c,$(FZ)/rp/%.o,$(FZ_SRCS))
+# Source-based coverage (llvm-cov) of what each harness's corpus reaches.
+FZ_COV := $(FZ)/cov
+FZ_COV_OBJS := $(patsubst firmware/%.c,$(FZ_COV)/fw/%.o,$(FZ_SRCS))
+FZ_COV_FLAGS := -fprofile-instr-generate -fcoverage-mapping -O0
+LLVM_PROFDATA ?= llvm-profdata
+LLVM_COV ?= llvm-cov
 
 $(FZ)/fw/%.o: firmware/%.c $(Q_HEADERS)
 	@mkdir -p $(dir $@)
-	$(FZ_CC) $(FZ_CFLAGS) $(FZ_SAN) -fsanitize=fuzzer-no-link -c $< -o $@
+	$(FZ_CC) $(FZ_CFLAGS) $(FZ_SAN) -fsanitize=fuzzer-no-link $(if $(filter core/%,$*),$(FZ_CORE_COV)) -c $< -o $@
 
 $(FZ)/rp/%.o: firmware/%.c $(Q_HEADERS)
 	@mkdir -p $(dir $@)
 	$(FZ_CC) $(FZ_CFLAGS) $(FZ_SAN) -c $< -o $@
+
+$(FZ_COV)/fw/%.o: firmware/%.c $(Q_HEADERS)
+	@mkdir -p $(dir $@)
+	@$(FZ_CC) $(FZ_CFLAGS) $(FZ_COV_FLAGS) -c $< -o $@
 
 $(FZ)/libfw.a: $(FZ_FW_OBJS)
 	@rm -f $@; $(AR) rcs $@ $^
@@ -291,55 +345,108 @@ $(FZ)/libfw.a: $(FZ_FW_OBJS)
 $(FZ)/librp.a: $(FZ_RP_OBJS)
 	@rm -f $@; $(AR) rcs $@ $^
 
-$(FZ)/%: test/fuzz/%.c $(FZ)/libfw.a $(Q_HEADERS)
-	$(FZ_CC) $(FZ_CFLAGS) $(FZ_RX_DEFS) $(FZ_SAN) -fsanitize=fuzzer $< $(FZ)/libfw.a -lm -o $@
+$(FZ_COV)/libcov.a: $(FZ_COV_OBJS)
+	@rm -f $@; $(AR) rcs $@ $^
 
-$(FZ)/replay-%: test/fuzz/%.c test/fuzz/replay_main.c $(FZ)/librp.a $(Q_HEADERS)
+$(FZ)/%: test/fuzz/%.c $(FZ)/libfw.a $(FZ_DEPS)
+	$(FZ_CC) $(FZ_CFLAGS) $(FZ_RX_DEFS) -DFZ_LIBFUZZER=1 $(FZ_SAN) -fsanitize=fuzzer $(FZ_CORE_COV) $< $(FZ)/libfw.a \
+	  -lm -o $@
+
+$(FZ)/replay-%: test/fuzz/%.c test/fuzz/replay_main.c $(FZ)/librp.a $(FZ_DEPS)
 	$(FZ_CC) $(FZ_CFLAGS) $(FZ_RX_DEFS) $(FZ_SAN) $< test/fuzz/replay_main.c $(FZ)/librp.a -lm -o $@
 
-.PHONY: fuzz fuzz-corpus test-fuzz-replay
+$(FZ_COV)/replay-%: test/fuzz/%.c test/fuzz/replay_main.c $(FZ_COV)/libcov.a $(FZ_DEPS)
+	@$(FZ_CC) $(FZ_CFLAGS) $(FZ_RX_DEFS) $(FZ_COV_FLAGS) $< test/fuzz/replay_main.c $(FZ_COV)/libcov.a -lm -o $@
+
+.PHONY: fuzz fuzz-cov fuzz-long fuzz-corpus test-fuzz-replay test-codec-diff codec-diff
+# Each harness for FUZZ_SECONDS on the committed corpus (new inputs go to $(FZ)/work/<harness>), one at a time;
+# then the source coverage of corpus + work per harness (fuzz-cov).
 fuzz: $(addprefix $(FZ)/,$(FZ_HARNESSES))
 	@if [ -z "$(FZ_HARNESSES)" ]; then echo "fuzz: SKIPPED: no code under test yet"; exit 0; fi; \
-	for h in $(FZ_HARNESSES); do \
-	  mkdir -p $(FZ)/work/$$h $(FZ)/artifacts; \
-	  echo "--- $$h for $(FUZZ_SECONDS) s (new inputs: $(FZ)/work/$$h; seeds: test/fuzz/corpus/$$h)"; \
-	  $(FZ)/$$h -max_total_time=$(FUZZ_SECONDS) -jobs=$(FUZZ_JOBS) -workers=$(FUZZ_JOBS) -print_final_stats=1 \
-	    -artifact_prefix=$(FZ)/artifacts/$$h- -timeout=10 -rss_limit_mb=2048 -max_len=4096 \
-	    $(FZ)/work/$$h test/fuzz/corpus/$$h > $(FZ)/$$h.log 2>&1; rc=$$?; \
-	  grep -E '^#[0-9]+ +(INITED|DONE)|^stat::(number_of_executed_units|average_exec_per_sec|peak_rss_mb)|cov: ' \
-	    $(FZ)/$$h.log | grep -E 'INITED|DONE|stat::' ; \
-	  if [ $$rc -ne 0 ]; then grep -E 'ERROR|property violated|SUMMARY|Test unit written' $(FZ)/$$h.log; \
-	    echo "fuzz: $$h FOUND A FAILURE (log $(FZ)/$$h.log; reproducer in $(FZ)/artifacts/)"; exit 1; fi; \
-	done; echo "=== fuzz: $(FZ_HARNESSES): no failure in $(FUZZ_SECONDS) s each"
+	fail=0; mkdir -p $(FZ)/logs; $(foreach h,$(FZ_HARNESSES),mkdir -p $(FZ)/work/$(h); \
+	  echo "--- $(h) for $(FUZZ_SECONDS) s (new inputs: $(FZ)/work/$(h); log: $(FZ)/logs/$(h).log)"; \
+	  ( $(call fz_run,$(h),-max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 \
+	      $(if $(filter-out 1,$(FUZZ_JOBS)),-jobs=$(FUZZ_JOBS) -workers=$(FUZZ_JOBS)) \
+	      $(abspath $(FZ)/work/$(h)) $(call fz_dirs,$(h))) ) > $(FZ)/logs/$(h).log 2>&1 \
+	    || { $(FZ_REPORT) failure $(h) $(FZ)/logs/$(h).log; fail=1; }; \
+	  $(if $(filter-out 1,$(FUZZ_JOBS)),cat $(FZ)/logs/$(h)/fuzz-*.log >> $(FZ)/logs/$(h).log 2>/dev/null;) \
+	  $(FZ_REPORT) libfuzzer $(h) $(FZ)/logs/$(h).log; ) \
+	if [ $$fail -ne 0 ]; then echo "=== fuzz: FOUND A FAILURE (reproducer in $(FZ)/artifacts/)"; exit 1; fi; \
+	$(MAKE) --no-print-directory fuzz-cov FZ_COV_EXTRA=work; \
+	echo "=== fuzz: $(strip $(FZ_HARNESSES)): no failure in $(FUZZ_SECONDS) s each"
+
+# Source coverage (llvm-cov: lines, branches) of firmware/ reached by each harness's committed corpus and
+# regressions, plus $(FZ)/$(FZ_COV_EXTRA)/<harness> when given (work: make fuzz, long: make fuzz-long).
+FZ_COV_EXTRA ?=
+fuzz-cov: $(addprefix $(FZ_COV)/replay-,$(FZ_HARNESSES))
+	@set -e; $(foreach h,$(FZ_HARNESSES),rm -f $(FZ_COV)/$(h).profraw; \
+	  LLVM_PROFILE_FILE=$(FZ_COV)/$(h).profraw $(FZ_COV)/replay-$(h) $(h) $(call fz_dirs,$(h)) \
+	    $(if $(FZ_COV_EXTRA),$(wildcard $(FZ)/$(FZ_COV_EXTRA)/$(h))) > /dev/null; \
+	  $(LLVM_PROFDATA) merge -sparse $(FZ_COV)/$(h).profraw -o $(FZ_COV)/$(h).profdata; \
+	  $(LLVM_COV) report $(FZ_COV)/replay-$(h) -instr-profile=$(FZ_COV)/$(h).profdata $(FZ_SRCS) > $(FZ_COV)/$(h).txt; \
+	  $(FZ_REPORT) cov $(h) $(FZ_COV)/$(h).txt;)
+
+# >= FUZZ_LONG_RUNS executions per harness (niced, one harness at a time), new inputs merged into the committed
+# corpus (libFuzzer -merge=1 on edge coverage: the union, minimised), then the coverage and a long differential
+# codec check on the merged corpus. Writes test/fuzz/corpus/.
+LONG_TARGETS += fuzz-long
+fuzz-long: $(addprefix $(FZ)/,$(FZ_HARNESSES)) $(SETUP_STAMP)
+	@set -e; mkdir -p $(FZ)/logs; $(foreach h,$(FUZZ_LONG_HARNESSES),rm -rf $(FZ)/long/$(h) $(FZ)/merged/$(h); \
+	  mkdir -p $(FZ)/long/$(h) $(FZ)/merged/$(h) test/fuzz/corpus/$(h); \
+	  echo "--- $(h): $(call fz_long_runs,$(h)) executions (nice -n $(FUZZ_LONG_NICE); log $(FZ)/logs/$(h)-long.log)"; \
+	  ( $(call fz_run,$(h),-runs=$(call fz_long_runs,$(h)) -print_final_stats=1 $(abspath $(FZ)/long/$(h)) \
+	      $(call fz_dirs,$(h))) ) > $(FZ)/logs/$(h)-long.log 2>&1 \
+	    || { $(FZ_REPORT) failure $(h) $(FZ)/logs/$(h)-long.log; exit 1; }; \
+	  $(FZ_REPORT) libfuzzer $(h) $(FZ)/logs/$(h)-long.log --min-runs $(call fz_long_runs,$(h)); \
+	  before=$$(ls test/fuzz/corpus/$(h) | wc -l); \
+	  ( $(call fz_run,$(h),-merge=1 -use_counters=0 -use_value_profile=0 $(abspath $(FZ)/merged/$(h)) \
+	      $(abspath test/fuzz/corpus/$(h) $(FZ)/long/$(h))) ) > $(FZ)/logs/$(h)-merge.log 2>&1; \
+	  rm -f test/fuzz/corpus/$(h)/*; cp $(FZ)/merged/$(h)/* test/fuzz/corpus/$(h)/; \
+	  echo "$(h): corpus $$before -> $$(ls test/fuzz/corpus/$(h) | wc -l) inputs" \
+	       "($$(du -sk test/fuzz/corpus/$(h) | cut -f1) KiB) after merging $$(ls $(FZ)/long/$(h) | wc -l) new ones";) \
+	$(MAKE) --no-print-directory fuzz-cov; \
+	$(MAKE) --no-print-directory codec-diff CODEC_DIFF_FRAMES=$(CODEC_DIFF_LONG_FRAMES)
 
 # Regenerate the committed corpus: structured seeds, a short fuzz run, then a merge that keeps one input per
 # coverage feature (the committed corpus stays small). Run it when a harness or its code changes shape.
-fuzz-corpus: $(addprefix $(FZ)/,$(FZ_HARNESSES))
-	@set -e; for h in $(FZ_HARNESSES); do \
-	  rm -rf $(FZ)/seeds/$$h $(FZ)/grow/$$h; mkdir -p $(FZ)/seeds/$$h $(FZ)/grow/$$h test/fuzz/corpus/$$h; \
-	  cp test/fuzz/corpus/$$h/* $(FZ)/grow/$$h/ 2>/dev/null || true; \
-	  $(PY) test/fuzz/make_seeds.py $$h $(FZ)/seeds/$$h; \
-	  $(FZ)/$$h -max_total_time=$(FUZZ_CORPUS_SECONDS) -seed=1 -max_len=4096 -timeout=10 \
-	    -artifact_prefix=$(FZ)/grow/crash- $(FZ)/grow/$$h $(FZ)/seeds/$$h > $(FZ)/grow/$$h.log 2>&1; \
-	  rm -f test/fuzz/corpus/$$h/*; \
-	  $(FZ)/$$h -merge=1 -use_counters=0 -use_value_profile=0 test/fuzz/corpus/$$h $(FZ)/seeds/$$h $(FZ)/grow/$$h \
-	    > $(FZ)/grow/$$h.merge.log 2>&1; \
-	  echo "fuzz-corpus: $$h: $$(ls test/fuzz/corpus/$$h | wc -l) inputs," \
-	       "$$(du -sk test/fuzz/corpus/$$h | cut -f1) KiB in test/fuzz/corpus/$$h"; \
-	done
+fuzz-corpus: $(addprefix $(FZ)/,$(FZ_HARNESSES)) $(SETUP_STAMP)
+	@set -e; mkdir -p $(FZ)/logs; $(foreach h,$(FZ_HARNESSES),rm -rf $(FZ)/seeds/$(h) $(FZ)/grow/$(h) $(FZ)/merged/$(h); \
+	  mkdir -p $(FZ)/seeds/$(h) $(FZ)/grow/$(h) $(FZ)/merged/$(h) test/fuzz/corpus/$(h); \
+	  cp test/fuzz/corpus/$(h)/* $(FZ)/grow/$(h)/ 2>/dev/null || true; \
+	  $(PY) test/fuzz/make_seeds.py $(h) $(FZ)/seeds/$(h); \
+	  ( $(call fz_run,$(h),-max_total_time=$(FUZZ_CORPUS_SECONDS) -seed=1 $(abspath $(FZ)/grow/$(h) \
+	      $(FZ)/seeds/$(h))) ) > $(FZ)/logs/$(h)-grow.log 2>&1 \
+	    || { $(FZ_REPORT) failure $(h) $(FZ)/logs/$(h)-grow.log; exit 1; }; \
+	  ( $(call fz_run,$(h),-merge=1 -use_counters=0 -use_value_profile=0 $(abspath $(FZ)/merged/$(h) \
+	      $(FZ)/seeds/$(h) $(FZ)/grow/$(h))) ) > $(FZ)/logs/$(h)-merge.log 2>&1; \
+	  rm -f test/fuzz/corpus/$(h)/*; cp $(FZ)/merged/$(h)/* test/fuzz/corpus/$(h)/; \
+	  echo "fuzz-corpus: $(h): $$(ls test/fuzz/corpus/$(h) | wc -l) inputs," \
+	       "$$(du -sk test/fuzz/corpus/$(h) | cut -f1) KiB in test/fuzz/corpus/$(h)";)
 
 TEST_TARGETS += test-fuzz-replay
 test-fuzz-replay: $(addprefix $(FZ)/replay-,$(FZ_HARNESSES))
 	@set -o pipefail; n=0; \
-	for h in fuzz_step fuzz_rx; do \
+	for h in fuzz_step fuzz_config fuzz_config_file fuzz_rx fuzz_daemon; do \
 	  case " $(FZ_HARNESSES) " in *" $$h "*) ;; \
-	    *) echo "test-fuzz-replay: $$h SKIPPED: its code under test does not exist yet" \
-	            "($$( [ $$h = fuzz_step ] && echo firmware/core/thmb_monitor.c || echo firmware/can/thmb_rx.c))"; \
-	       continue;; esac; \
+	    *) echo "test-fuzz-replay: $$h SKIPPED: its code under test does not exist yet"; continue;; esac; \
 	  if [ -z "$$(ls test/fuzz/corpus/$$h 2>/dev/null)" ]; then \
 	    echo "test-fuzz-replay: $$h: no committed corpus in test/fuzz/corpus/$$h (run make fuzz-corpus)"; exit 1; fi; \
-	  $(SAN_ENV) $(FZ)/replay-$$h $$h test/fuzz/corpus/$$h 2>&1 || exit 1; n=$$((n+1)); \
-	done; echo "=== test-fuzz-replay: $$n harnesses replayed their committed corpus under ASan + UBSan"
+	  dirs=test/fuzz/corpus/$$h; [ -d test/fuzz/regress/$$h ] && dirs="$$dirs test/fuzz/regress/$$h"; \
+	  $(SAN_ENV) $(FZ)/replay-$$h $$h $$dirs 2>&1 || exit 1; n=$$((n+1)); \
+	done; echo "=== test-fuzz-replay: $$n harnesses replayed their committed corpus and regressions under ASan + UBSan"
+
+# Differential codec check (test/fuzz/codec_diff.py): the fuzz_daemon corpus's frames, then CODEC_DIFF_FRAMES
+# generated ones, through the C codec and receiver (libthmb.so, ctypes) and through host/thmb_host/frames.py
+# (cantools, the same DBC) with its receiver model: the same verdict, E2E result and every decoded value.
+CODEC_DIFF_FRAMES ?= 20000
+CODEC_DIFF_LONG_FRAMES ?= 1000000
+CODEC_DIFF_SEED ?= 1
+codec-diff: $(SETUP_STAMP) $(LIBTHMB_SO)
+	@THMB_LIB=$(abspath $(LIBTHMB_SO)) $(PY) test/fuzz/codec_diff.py --frames $(CODEC_DIFF_FRAMES) \
+	  --seed $(CODEC_DIFF_SEED) $(wildcard test/fuzz/corpus/fuzz_daemon test/fuzz/regress/fuzz_daemon)
+
+TEST_TARGETS += test-codec-diff
+test-codec-diff: codec-diff
 
 # ---- coverage ---------------------------------------------------------------------------------------------
 GCOVR ?= $(VENV)/bin/gcovr

@@ -2,15 +2,17 @@
  * fuzz_rx.c - libFuzzer harness (a): the CAN receive path, fed arbitrary identifiers, lengths and bytes:
  * thmb_rx_frame() (identifier filter, length, E2E CRC/counter, cycle assembly, generated unpack, payload
  * checks) and thmb_rx_expire(); every closed cycle then goes through thmb_step() (when the monitor is built
- * in: FUZZ_RX_MONITOR=1, set by mk/quality.mk once firmware/core/thmb_monitor.c exists) and thmb_tx_cycle()
- * (range check + generated pack + E2E of the answer). A violated property calls abort().
+ * in: FUZZ_RX_MONITOR=1, set by mk/quality.mk once firmware/core/thmb_monitor.c exists), on a copy of one of the
+ * monitors fuzz_monitor.h initialises once per process, and thmb_tx_cycle() (range check + generated pack + E2E
+ * of the answer). A violated property calls abort(). The whole daemon loop (frames in, frames out) is
+ * fuzz_daemon.c.
  *
  * Properties:
  *   R1  thmb_rx_frame() returns a verdict < THMB_CAN_MISSING; it never reads outside data[0..len-1] (the
  *       frame is an exact-size heap copy: ASan sees any overread); closed->valid only with a closed cycle.
  *   R2  counters add up: the verdict counters (0..10) sum to the frames fed, THMB_CAN_MISSING equals the sum
  *       of `missing` over the closed cycles, and each verdict counter grew by the number of its verdicts.
- *   R3  a closed cycle is sane: missing <= 3; a valid-flagged encoder/tacho value is finite and inside the DBC
+ *   R3  a closed cycle is sane: missing <= THMB_RX_DATA_KINDS; a valid-flagged encoder/tacho value is finite and inside the DBC
  *       range (|q| <= 1000 rad, |qd| <= 1000 rad/s, |qdd| <= 1e5 rad/s^2); desired_ok false => every desired
  *       value is NaN,
  *       desired_ok true => every desired value is finite and in range.
@@ -23,6 +25,7 @@
  *
  * Input layout (little-endian; a short input reads as zeros):
  *   u8 node_sel   node = 1 + node_sel % 127; 255: node 0 (invalid: thmb_rx_init must refuse it)
+ *   u8 mon_sel    the monitor: table entry mon_sel % FZ_ENTRIES of fuzz_monitor.h (FUZZ_RX_MONITOR=1 only)
  *   then per frame, until the input ends (at most 4000 frames):
  *   u8 ctl        bits 0-2: 0 SYNC, 1 Desired, 2 Encoder, 3 Tacho (this node), 4 a data frame of another
  *                 node, 5 u16 identifier (& 0x7FF), 6 u32 identifier (any value), 7 thmb_rx_expire()
@@ -33,18 +36,11 @@
  *                        the input) instead of the monitor's
  *                 bit 7: payload from the input (len bytes) else a repeating pattern of one input byte
  */
-#include <math.h>
-#include <stdbool.h>
-#include <stddef.h>
-#include <stdint.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-
-#include "fuzz_reader.h"
-#include "thmb.h"
+#define FZ_HARNESS "fuzz_rx"
+#include "fuzz_monitor.h"
 #include "thmb_can.h"
 #include "thmb_e2e.h"
+#include "thmb_frames.h"
 #include "thmb_rx.h"
 #include "thmb_tx.h"
 
@@ -72,7 +68,7 @@ static bool in_range(float v)
 
 static void check_cycle(const thmb_rx_cycle_t *c)
 {
-    CHECK(c->missing <= 3U);
+    CHECK(c->missing <= THMB_RX_DATA_KINDS);
     for (int j = 0; j < THMB_NJ; j++) {
         if (c->in.enc_valid[j]) {
             CHECK(in_range(c->in.q_enc[j]));
@@ -145,6 +141,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 
     const uint8_t node_sel = rd_u8(&r);
     const uint8_t node = (node_sel == 255U) ? 0U : (uint8_t)(1U + (node_sel % 127U));
+    const uint8_t mon_sel = rd_u8(&r);
     const thmb_status_t ist = thmb_rx_init(&rx, node);
     if (node == 0U) {
         CHECK(ist == THMB_ERR_RANGE);
@@ -153,21 +150,27 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     }
     CHECK(ist == THMB_OK);
     CHECK(thmb_tx_init(&tx, node) == THMB_OK);
-    const uint32_t ids[THMB_RX_KINDS] = {thmb_can_cob_id(0x201U, node), thmb_can_cob_id(0x301U, node),
-                                         thmb_can_cob_id(0x401U, node), THMB_CAN_SYNC_ID};
-    static const size_t dbc_len[THMB_RX_KINDS] = {48U, 20U, 20U, 8U};
+    static const uint32_t dbc_ids[THMB_RX_KINDS] = {THMB_FRAMES_DESIRED_FRAME_ID, THMB_FRAMES_ENCODER_FRAME_ID,
+                                                    THMB_FRAMES_TACHO_FRAME_ID, THMB_FRAMES_SYNC_FRAME_ID};
+    const uint32_t ids[THMB_RX_KINDS] = {thmb_can_cob_id(dbc_ids[0], node), thmb_can_cob_id(dbc_ids[1], node),
+                                         thmb_can_cob_id(dbc_ids[2], node), thmb_can_cob_id(dbc_ids[3], node)};
+    static const size_t dbc_len[THMB_RX_KINDS] = {THMB_FRAMES_DESIRED_LENGTH, THMB_FRAMES_ENCODER_LENGTH,
+                                                   THMB_FRAMES_TACHO_LENGTH, THMB_FRAMES_SYNC_LENGTH};
     static const thmb_rx_kind_t sel_kind[4] = {THMB_RX_SYNC, THMB_RX_DESIRED, THMB_RX_ENCODER, THMB_RX_TACHO};
     for (int k = 0; k < (int)THMB_RX_KINDS; k++) {
         CHECK(thmb_rx_kind_of(&rx, ids[k]) == (thmb_rx_kind_t)k);
     }
 
 #if FUZZ_RX_MONITOR
-    static thmb_t mon;
-    thmb_config_t cfg;
+    static thmb_t mon; /* a copy of the table entry per input */
     thmb_output_t out;
-    bool fault_prev[THMB_NJ][2] = {{false}};
-    thmb_config_default(&cfg);
-    CHECK(thmb_init(&mon, &cfg) == THMB_OK);
+    bool fault_prev[THMB_NJ][2];
+    const fz_entry_t *e = fz_entry(mon_sel);
+    CHECK(e->init_ok);
+    memcpy(&mon, &e->mon, sizeof mon);
+    memcpy(fault_prev, e->fault, sizeof fault_prev);
+#else
+    (void)mon_sel;
 #endif
 
     for (int f = 0; (f < MAX_FRAMES) && (r.n > 0U); f++) {
@@ -188,7 +191,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 id = ids[kind];
             } else if (sel == 4U) {
                 const uint8_t other = (uint8_t)(1U + ((node + 1U + (rd_u8(&r) % 126U)) % 127U));
-                id = thmb_can_cob_id(0x201U + 0x100U * (uint32_t)(rd_u8(&r) % 3U), other);
+                id = thmb_can_cob_id(dbc_ids[rd_u8(&r) % THMB_RX_DATA_KINDS], other);
             } else if (sel == 5U) {
                 id = (uint32_t)rd_u8(&r) | ((uint32_t)rd_u8(&r) << 8);
                 id &= THMB_CAN_SFF_MASK;

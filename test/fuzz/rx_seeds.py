@@ -69,10 +69,12 @@ def seeds_rx() -> dict[str, bytes]:
     db = _db()
     rng = random.Random(7)
     s: dict[str, bytes] = {}
-    node1 = bytes([0])  # node 1
+    node1 = bytes([0, 0])  # node 1, the paper's monitor (fuzz_monitor.h table entry 0)
     s["clean_cycles"] = node1 + b"".join(cycle_frames(db, k) for k in range(60))
-    s["node_42"] = bytes([41]) + b"".join(cycle_frames(db, k) for k in range(20))
-    s["invalid_node"] = bytes([255]) + cycle_frames(db, 0)
+    s["node_42"] = bytes([41, 6]) + b"".join(cycle_frames(db, k) for k in range(20))        # PAPER_L2
+    s["invalid_node"] = bytes([255, 0]) + cycle_frames(db, 0)
+    s["fixed_warm"] = bytes([0, 4 + 12]) + b"".join(cycle_frames(db, k) for k in range(20))  # FIXED, mid-window
+    s["isolated"] = bytes([0, 3 * 12]) + b"".join(cycle_frames(db, k) for k in range(20))    # encoder isolated
     s["stale_flags"] = node1 + b"".join(
         cycle_frames(db, k, enc_valid=(k % 3 != 0, 1, 1), tach_valid=(1, k % 4 != 1, 1)) for k in range(40))
     s["missing_and_expire"] = node1 + b"".join(

@@ -203,6 +203,11 @@ static void test_error_lines(void **state)
     check_err("dt_s = 1\r\nkp = 2\r\n = 3\r\n", 3, "missing key");
     check_err("[[faults]\n", 1, "bad table header");
     check_err("[monitor] x\n", 1, "unexpected text");
+    /* a quoted key the line ends before closing: an error on the key's line (found by fuzz_config_file: the
+     * newline was taken for the closing quote and the next line named) */
+    check_err("# c\n\"un\n a = 1\n", 2, "unterminated quoted key");
+    check_err("[monitor]\n'kp", 2, "unterminated quoted key");
+    check_err("[monitor]\n\"kp\" = [1, 2, 3]\n'kd\n", 3, "unterminated quoted key");
     /* errors without a line */
     thmb_config_t c;
     char err[200];

@@ -653,33 +653,44 @@ static size_t key_put(char key[MAX_KEY], size_t k, char c)
     return n;
 }
 
-/* A quoted key part (the current character is its quote); returns the new key length. */
-static size_t read_quoted_key(parser_t *p, char key[MAX_KEY], size_t k)
+/* A quoted key part (the current character is its quote), appended to key[0..*k-1]; a quote that the line (or
+ * the text) ends before closing is an error on the key's line. */
+static int read_quoted_key(parser_t *p, char key[MAX_KEY], size_t *k)
 {
     const char q = peek(p);
-    size_t n = k;
+    size_t n = *k;
+    int r = 0;
     adv(p);
     while ((!at_end(p)) && (!is(p, q)) && (!is(p, '\n'))) {
         n = key_put(key, n, peek(p));
         adv(p);
     }
-    adv(p);
-    return n;
+    *k = n;
+    if (is(p, q)) {
+        adv(p);
+    } else {
+        r = cfg_fail(p, "unterminated quoted key");
+    }
+    return r;
 }
 
 static int read_key(parser_t *p, char key[MAX_KEY])
 {
     size_t k = 0U;
-    while ((!at_end(p)) && (!ends_key(peek(p)))) {
+    int r = 0;
+    while ((r == 0) && (!at_end(p)) && (!ends_key(peek(p)))) {
         if (is(p, '"') || is(p, '\'')) {
-            k = read_quoted_key(p, key, k);
+            r = read_quoted_key(p, key, &k);
         } else {
             k = key_put(key, k, peek(p));
             adv(p);
         }
     }
     key[k] = '\0';
-    return (k == 0U) ? cfg_fail(p, "missing key") : 0;
+    if ((r == 0) && (k == 0U)) {
+        r = cfg_fail(p, "missing key");
+    }
+    return r;
 }
 
 /* The index of the field named key, NFIELDS if there is none. */

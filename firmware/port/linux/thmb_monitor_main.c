@@ -23,7 +23,8 @@
  * arrives; the monitor then runs thmb_step(), measures its cost with CLOCK_MONOTONIC, calls thmb_note_cost()
  * and sends Status, EMCY (on a new detection) and the three Telemetry frames of that cycle (thmb_tx). It
  * never blocks forever (ppoll with a timeout; sends are non-blocking with a bounded retry) and never exits
- * on bad input: every frame gets a verdict that is counted. SIGINT/SIGTERM: heartbeat "stopped", a summary
+ * on bad input: every frame gets a verdict that is counted. What happens to a frame and to a closed cycle is
+ * thmb_daemon.c (no sockets: test/fuzz/fuzz_daemon.c fuzzes it); this file is the socket, clock and signal side. SIGINT/SIGTERM: heartbeat "stopped", a summary
  * line of all counters on stdout, exit 0.
  *
  * Exit status: 0 clean shutdown; 2 usage error; 3 configuration error (file syntax, or thmb_init() refused
@@ -66,6 +67,7 @@
 
 #include "thmb.h"
 #include "thmb_config_file.h"
+#include "thmb_daemon.h"
 #include "thmb_frames.h"
 #include "thmb_rx.h"
 #include "thmb_tx.h"
@@ -79,7 +81,6 @@
 #define SEND_RETRIES 20U          /* bounded retry of a send on ENOBUFS/EAGAIN */
 #define SOCKET_ERRORS_FATAL 1000U /* consecutive receive errors before giving up (exit 4) */
 #define RCVBUF_BYTES (8 * 1024 * 1024)
-#define STEP_STATUS_SLOTS 64U     /* thmb_step() results counted by code 0..63 (63: any larger code) */
 #define CTRL_WORDS 8U             /* recvmsg() control buffer [8-byte words]: the SO_RXQ_OVFL message needs
                                    * CMSG_SPACE(4) = 24 bytes on LP64, 16 on ILP32 */
 #define SUMMARY_MAX 1024U         /* the summary line: 772 characters with every counter at its maximum */
@@ -91,11 +92,8 @@
 #define IDLE_WAKE_NS 100000000LL  /* wake at least every 100 ms */
 #define ERROR_PAUSE_NS 10000000L  /* pause after a socket error [ns] */
 
-/* Function codes (COB-ID without the node bits) of the frames this process sends, from thmb.dbc. */
+/* Function code (COB-ID without the node bits) of the EMCY frame, from thmb.dbc. */
 #define FC_EMCY (THMB_FRAMES_EMCY_FRAME_ID & ~THMB_CAN_NODE_MASK)
-#define FC_TELEMETRY_J1 (THMB_FRAMES_TELEMETRY_J1_FRAME_ID & ~THMB_CAN_NODE_MASK)
-#define FC_TELEMETRY_J2 (THMB_FRAMES_TELEMETRY_J2_FRAME_ID & ~THMB_CAN_NODE_MASK)
-#define FC_TELEMETRY_J3 (THMB_FRAMES_TELEMETRY_J3_FRAME_ID & ~THMB_CAN_NODE_MASK)
 
 static volatile sig_atomic_t g_stop = 0;
 
@@ -471,17 +469,12 @@ static bool send_frame(int fd, const thmb_can_frame_t *f)
 
 /* ---- the monitor process --------------------------------------------------------------------------------- */
 
-/* Counters of the process (the monitor's and the receiver's are read from them at the end). */
+/* Counters of the socket side (the per-frame/per-cycle ones are thmb_daemon_t's, the monitor's and the
+ * receiver's are read from them at the end). */
 typedef struct {
-    uint64_t frames_in;                       /* frames read from the socket */
-    uint64_t cycles;                          /* cycles closed and stepped */
-    uint64_t timed_out;                       /* cycles closed by the wait bound or the next SYNC */
-    uint64_t step_status[STEP_STATUS_SLOTS];  /* thmb_step() results by status code (0..63) */
     uint64_t frames_out;                      /* frames sent */
     uint64_t emcy_out;                        /* EMCY frames sent */
-    uint64_t tx_range_errors;                 /* cycles where thmb_tx_cycle() left a frame out */
     uint64_t tx_drops;                        /* frames not sent after the bounded retry */
-    uint64_t tel_skipped;                     /* Telemetry frames left out by --telemetry-every */
     uint64_t kernel_drops;                    /* frames the kernel dropped (socket queue full, SO_RXQ_OVFL) */
     uint64_t bad_reads;                       /* reads that were not a CAN/CAN FD frame */
     uint64_t socket_errors;                   /* receive errors */
@@ -489,12 +482,10 @@ typedef struct {
 
 typedef struct {
     int fd;
-    thmb_t mon;
-    thmb_rx_t rx;
-    thmb_tx_t tx;
+    thmb_daemon_t d;              /* monitor, receiver, transmitter and their counters (thmb_daemon.h) */
+    thmb_daemon_answer_t ans;     /* the answer of the cycle being closed */
     stats_t st;
     int64_t wait_ns;              /* --wait-us */
-    uint32_t telemetry_every;     /* --telemetry-every */
     int64_t hb_ns;                /* --heartbeat-ms (0: off) */
     int64_t deadline;             /* when the open cycle expires (CLOCK_MONOTONIC ns) */
     int64_t next_hb;              /* when the next heartbeat is due */
@@ -502,62 +493,29 @@ typedef struct {
     bool quiet;
 } app_t;
 
-static bool is_telemetry(uint32_t id)
+/* Sends the answer of a closed cycle (a->ans: thmb_daemon_frame() / thmb_daemon_expire() built it). */
+static void send_answer(app_t *a)
 {
-    const uint32_t fc = id & ~THMB_CAN_NODE_MASK;
-    return (fc == FC_TELEMETRY_J1) || (fc == FC_TELEMETRY_J2) || (fc == FC_TELEMETRY_J3);
-}
-
-/* Sends the frames of one cycle (Telemetry only on every telemetry_every-th cycle). */
-static void send_cycle(app_t *a, const thmb_can_frame_t *frames, uint32_t n, uint32_t cycle)
-{
-    const bool tel = (a->telemetry_every != 0U) && ((cycle % a->telemetry_every) == 0U);
-    for (uint32_t i = 0U; i < n; i++) {
-        if ((!tel) && is_telemetry(frames[i].id)) {
-            a->st.tel_skipped++;
-        } else if (send_frame(a->fd, &frames[i])) {
+    const thmb_daemon_answer_t *ans = &a->ans;
+    for (uint32_t i = 0U; i < ans->n_frames; i++) {
+        if (send_frame(a->fd, &ans->frames[i])) {
             a->st.frames_out++;
-            a->st.emcy_out += ((frames[i].id & ~THMB_CAN_NODE_MASK) == FC_EMCY) ? 1U : 0U;
+            a->st.emcy_out += ((ans->frames[i].id & ~THMB_CAN_NODE_MASK) == FC_EMCY) ? 1U : 0U;
         } else {
             a->st.tx_drops++;
         }
     }
-}
-
-/* Runs the monitor on one closed cycle and sends its answer. */
-static void do_cycle(app_t *a, const thmb_rx_cycle_t *c)
-{
-    thmb_output_t out;
-    thmb_diag_t diagnostics;
-    uint32_t counters[THMB_CAN_REASONS];
-    thmb_can_frame_t frames[THMB_TX_MAX_FRAMES];
-    uint32_t n = 0U;
-    (void)memset(&out, 0, sizeof(out));
-    const int64_t t0 = now_ns();
-    const thmb_status_t st = thmb_step(&a->mon, &c->in, &out);
-    const int64_t dt = now_ns() - t0;
-    const uint32_t cost = (dt < 0) ? 0U : ((dt > (int64_t)UINT32_MAX) ? UINT32_MAX : (uint32_t)dt);
-    /* these three only fail on NULL or uninitialised arguments, which a, out, diagnostics and counters are not */
-    (void)thmb_note_cost(&a->mon, cost, &out);
-    (void)thmb_get_diag(&a->mon, &diagnostics);
-    (void)thmb_rx_get_counters(&a->rx, counters);
-    a->st.cycles++;
-    a->st.timed_out += c->timed_out ? 1U : 0U;
-    a->st.step_status[((unsigned)st < STEP_STATUS_SLOTS) ? (unsigned)st : (STEP_STATUS_SLOTS - 1U)]++;
-    if (thmb_tx_cycle(&a->tx, st, &out, c, counters, &diagnostics, frames, &n) != THMB_OK) {
-        a->st.tx_range_errors++;
-    }
-    send_cycle(a, frames, n, c->in.cycle);
-    if ((!a->quiet) && ((out.flags & THMB_FLAG_NEW_FAULT) != 0U)) {
-        diag("thmb-monitor: cycle %" PRIu32 ": new detection, isolation %u %u %u\n", c->in.cycle,
-             (unsigned)out.joint[0].isolation, (unsigned)out.joint[1].isolation, (unsigned)out.joint[2].isolation);
+    if ((!a->quiet) && ((ans->out.flags & THMB_FLAG_NEW_FAULT) != 0U)) {
+        diag("thmb-monitor: cycle %" PRIu32 ": new detection, isolation %u %u %u\n", ans->cycle.in.cycle,
+             (unsigned)ans->out.joint[0].isolation, (unsigned)ans->out.joint[1].isolation,
+             (unsigned)ans->out.joint[2].isolation);
     }
 }
 
 static void send_heartbeat(app_t *a, uint8_t state)
 {
     thmb_can_frame_t f;
-    if (thmb_tx_heartbeat(&a->tx, state, &f) == THMB_OK) {
+    if (thmb_tx_heartbeat(&a->d.tx, state, &f) == THMB_OK) {
         if (send_frame(a->fd, &f)) {
             a->st.frames_out++;
         } else {
@@ -606,15 +564,12 @@ static void on_frame(app_t *a, const struct canfd_frame *cf, ssize_t n)
         a->st.bad_reads++;
         return;
     }
-    a->st.frames_in++;
     const size_t len = (cf->len <= CANFD_MAX_DLEN) ? cf->len : (size_t)CANFD_MAX_DLEN;
-    thmb_rx_cycle_t closed;
-    (void)memset(&closed, 0, sizeof(closed));
-    const thmb_can_reason_t r = thmb_rx_frame(&a->rx, cf->can_id, cf->data, len, &closed);
-    if (closed.valid) {
-        do_cycle(a, &closed);
+    const thmb_can_reason_t r = thmb_daemon_frame(&a->d, cf->can_id, cf->data, len, &a->ans);
+    if (a->ans.valid) {
+        send_answer(a);
     }
-    if ((r == THMB_CAN_ACCEPTED) && (thmb_rx_kind_of(&a->rx, cf->can_id) == THMB_RX_SYNC)) {
+    if ((r == THMB_CAN_ACCEPTED) && (thmb_rx_kind_of(&a->d.rx, cf->can_id) == THMB_RX_SYNC)) {
         a->deadline = now_ns() + a->wait_ns; /* the wait bound of the cycle this SYNC opened */
     }
 }
@@ -667,7 +622,7 @@ static bool drain(app_t *a)
 static int64_t next_timeout(const app_t *a, int64_t now)
 {
     int64_t timeout = IDLE_WAKE_NS;
-    if (thmb_rx_is_open(&a->rx)) {
+    if (thmb_rx_is_open(&a->d.rx)) {
         timeout = a->deadline - now;
     }
     if ((a->hb_ns > 0) && ((a->next_hb - now) < timeout)) {
@@ -708,11 +663,9 @@ static int on_poll(app_t *a, short revents)
 /* Closes the open cycle when its wait bound has passed, and sends a heartbeat when one is due. */
 static void on_time(app_t *a)
 {
-    if (thmb_rx_is_open(&a->rx) && (now_ns() >= a->deadline)) {
-        thmb_rx_cycle_t closed;
-        (void)memset(&closed, 0, sizeof(closed));
-        if (thmb_rx_expire(&a->rx, &closed)) {
-            do_cycle(a, &closed);
+    if (thmb_rx_is_open(&a->d.rx) && (now_ns() >= a->deadline)) {
+        if (thmb_daemon_expire(&a->d, &a->ans)) {
+            send_answer(a);
         }
     }
     if ((a->hb_ns > 0) && (now_ns() >= a->next_hb)) {
@@ -812,13 +765,14 @@ static void print_summary(const app_t *a)
     (void)memset(c, 0, sizeof(c));
     (void)memset(&d, 0, sizeof(d));
     (void)memset(&l, 0, sizeof(l));
-    (void)thmb_rx_get_counters(&a->rx, c); /* cannot fail: a->rx is initialised */
-    (void)thmb_get_diag(&a->mon, &d);      /* cannot fail: a->mon is initialised */
+    const thmb_daemon_stats_t *ds = &a->d.st;
+    (void)thmb_rx_get_counters(&a->d.rx, c); /* cannot fail: the receiver is initialised */
+    (void)thmb_get_diag(&a->d.mon, &d);      /* cannot fail: the monitor is initialised */
     line_add(&l, "thmb-monitor: summary: cycles=%" PRIu64 " timed_out=%" PRIu64 " step_ok=%" PRIu64
              " step_cycle_repeat=%" PRIu64 " step_desired=%" PRIu64 " frames_in=%" PRIu64 " frames_out=%" PRIu64
              " emcy=%" PRIu64 " detections=%" PRIu32,
-             a->st.cycles, a->st.timed_out, a->st.step_status[THMB_OK], a->st.step_status[THMB_ERR_CYCLE_REPEAT],
-             a->st.step_status[THMB_ERR_DESIRED], a->st.frames_in, a->st.frames_out, a->st.emcy_out, d.detections);
+             ds->cycles, ds->timed_out, ds->step_status[THMB_OK], ds->step_status[THMB_ERR_CYCLE_REPEAT],
+             ds->step_status[THMB_ERR_DESIRED], ds->frames_in, a->st.frames_out, a->st.emcy_out, d.detections);
     for (int r = 0; r < (int)THMB_CAN_REASONS; r++) {
         char name[32];
         const char *s = thmb_can_reason_name(r);
@@ -832,7 +786,7 @@ static void print_summary(const app_t *a)
     line_add(&l, " kernel_drops=%" PRIu64 " bad_reads=%" PRIu64 " tx_drops=%" PRIu64 " tx_range_errors=%" PRIu64
              " telemetry_skipped=%" PRIu64 " socket_errors=%" PRIu64 " cost_worst_ns=%" PRIu32 " overruns=%" PRIu32
              "\n",
-             a->st.kernel_drops, a->st.bad_reads, a->st.tx_drops, a->st.tx_range_errors, a->st.tel_skipped,
+             a->st.kernel_drops, a->st.bad_reads, a->st.tx_drops, ds->tx_range_errors, ds->tel_skipped,
              a->st.socket_errors, d.cost_worst, d.overruns);
     if (l.truncated) {
         diag("thmb-monitor: internal: the summary does not fit %u bytes\n", SUMMARY_MAX);
@@ -875,23 +829,18 @@ static int init_app(app_t *a, const options_t *o, thmb_config_t *cfg)
     if (rc != EXIT_CLEAN) {
         return rc;
     }
-    const thmb_status_t ist = thmb_init(&a->mon, cfg);
+    const thmb_status_t ist = thmb_init(&a->d.mon, cfg);
     if (ist != THMB_OK) {
         diag("thmb-monitor: thmb_init refused the configuration: %s (%d)\n", thmb_status_name((int)ist), (int)ist);
         return EXIT_CONFIG;
     }
-    const uint8_t node = (uint8_t)o->num[OPT_NODE];
-    thmb_status_t nst = thmb_rx_init(&a->rx, node);
-    if (nst == THMB_OK) {
-        nst = thmb_tx_init(&a->tx, node);
-    }
-    if (nst != THMB_OK) {
+    if (thmb_daemon_start(&a->d, (uint8_t)o->num[OPT_NODE], (uint32_t)o->num[OPT_TELEMETRY_EVERY], now_ns) !=
+        THMB_OK) {
         diag("thmb-monitor: bad node %lu\n", o->num[OPT_NODE]);
         return EXIT_USAGE;
     }
     a->quiet = o->quiet;
     a->wait_ns = (int64_t)o->num[OPT_WAIT_US] * NS_PER_US;
-    a->telemetry_every = (uint32_t)o->num[OPT_TELEMETRY_EVERY];
     a->hb_ns = (int64_t)o->num[OPT_HEARTBEAT_MS] * NS_PER_MS;
     return EXIT_CLEAN;
 }

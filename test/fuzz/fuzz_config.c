@@ -1,0 +1,141 @@
+/*
+ * fuzz_config.c - libFuzzer harness: thmb_init() with a fuzzed configuration (binary overrides of the defaults),
+ * then a fuzzed sequence of thmb_step() inputs on it (the step records and properties P2-P11 of fuzz_monitor.h).
+ * It pays one thmb_init() per input (about 10 ms under ASan + UBSan), so it runs at tens of inputs per second;
+ * fuzz_step.c fuzzes the steps fast on monitors initialised once, fuzz_config_file.c the TOML reader.
+ *
+ * Properties: P1 thmb_init() returns THMB_OK or a THMB_ERR_CFG_* code; after an error thmb_step() refuses the
+ * monitor (THMB_ERR_NOT_INIT); P1b a configuration with a NaN/Inf float, dt_s outside its range, a gain <= 0,
+ * an unknown mode, a bad persistence, a window outside its range or a limit <= 0 is never taken; then P2-P11.
+ *
+ * Input layout (all little-endian; a short input is padded with zeros, so every byte string is valid):
+ *   u8  n_over            low 3 bits: number of configuration overrides (0..7); bit 3: substitution on;
+ *                         bits 4-5: bound mode (0 BOX, 1 PAPER_L2, 2 FIXED, 3 raw byte below)
+ *   n_over x { u8 field; u8 kind; [f32 raw if kind % 8 == 0] }  field % (number of floats) indexes the floats
+ *                         of the config in struct order (dt_s, kp[], kd[], p_est[], dp[], ..., tau_margin_vel2[]),
+ *                         kind % 8: 0 raw f32, 1 x(1 + k/256), 2 x 2^(k-8), 3 zero, 4 negated, 5 NaN, 6 +Inf,
+ *                         7 the smallest subnormal (k = kind / 8)
+ *   u8  ints              bits 0-1: persist_k/n choice; bits 2-3: window choice; bits 4-5: budget choice;
+ *                         bits 6-7: the mode when bits 4-5 of n_over are 3
+ *   u32 cycle0            the cycle before the first step (exercises the 2^32 wrap)
+ *   then step records (fuzz_monitor.h) until the input ends, at most MAX_STEPS
+ */
+#define FZ_HARNESS "fuzz_config"
+#include "fuzz_monitor.h"
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+
+#define MAX_STEPS 2000 /* bounds the run time of one input */
+#define MAX_FLOATS 256U
+
+/* Pointers to every float of the configuration, in struct order. */
+static size_t config_floats(thmb_config_t *c, float **out)
+{
+    size_t n = 0U;
+    out[n++] = &c->dt_s;
+#define ADD_ARR(a)                                               \
+    for (size_t i_ = 0U; i_ < sizeof(a) / sizeof((a)[0]); i_++) { \
+        out[n++] = &(a)[i_];                                     \
+    }
+    ADD_ARR(c->kp)
+    ADD_ARR(c->kd)
+    ADD_ARR(c->p_est)
+    ADD_ARR(c->dp)
+    ADD_ARR(c->enc_res_rad)
+    ADD_ARR(c->tach_noise)
+    ADD_ARR(c->tau_margin)
+    ADD_ARR(c->jerk_bound)
+    ADD_ARR(c->q_limit)
+    ADD_ARR(c->qd_limit)
+    ADD_ARR(c->qdd_limit)
+    ADD_ARR(c->fixed_pos)
+    ADD_ARR(c->fixed_vel)
+    ADD_ARR(c->tau_margin_acc)
+    ADD_ARR(c->tau_margin_vel2)
+#undef ADD_ARR
+    return n;
+}
+
+static bool is_cfg_error(thmb_status_t st)
+{
+    return (st >= THMB_ERR_CFG_NONFINITE) && (st <= THMB_ERR_CFG_LIMITS);
+}
+
+/* P1b: a configuration that breaks one of thmb.h's plain rules (no judgement of magnitudes) is never taken. */
+static bool plainly_bad(const thmb_config_t *c, float *const *fl, size_t nfl)
+{
+    bool bad = false;
+    for (size_t k = 0U; k < nfl; k++) {
+        bad = bad || !isfinite(*fl[k]);
+    }
+    bad = bad || !((c->dt_s >= THMB_DT_MIN_S) && (c->dt_s <= THMB_DT_MAX_S));
+    for (int j = 0; j < THMB_NJ; j++) {
+        bad = bad || !(c->kp[j] > 0.0f) || !(c->kd[j] > 0.0f);
+        bad = bad || !(c->q_limit[j] > 0.0f) || !(c->qd_limit[j] > 0.0f) || !(c->qdd_limit[j] > 0.0f);
+    }
+    bad = bad || (c->mode > (uint8_t)THMB_BOUND_FIXED);
+    bad = bad || (c->persist_k < 1U) || (c->persist_k > c->persist_n) || (c->persist_n > THMB_PERSIST_MAX);
+    bad = bad || (c->window_steps < THMB_WINDOW_MIN) || (c->window_steps > THMB_WINDOW_MAX);
+    return bad;
+}
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    reader_t r = {data, size};
+    static thmb_t mon; /* static, as an application would hold it; re-zeroed per input */
+    thmb_config_t cfg;
+    float *fl[MAX_FLOATS];
+
+    memset(&mon, 0, sizeof mon);
+    thmb_config_default(&cfg);
+    const size_t nfl = config_floats(&cfg, fl);
+    /* every float of thmb_config_t is listed (they precede budget_cycles): a new float field fails here */
+    FZ_CHECK((nfl <= MAX_FLOATS) && (nfl * sizeof(float) == offsetof(thmb_config_t, budget_cycles)));
+
+    const uint8_t head = rd_u8(&r);
+    const unsigned n_over = head & 7U;
+    cfg.substitution = (head & 8U) != 0U;
+    const unsigned mode_sel = (head >> 4) & 3U;
+    for (unsigned k = 0U; k < n_over; k++) {
+        float *f = fl[rd_u8(&r) % nfl];
+        const uint8_t kind = rd_u8(&r);
+        const float kk = (float)(kind / 8U);
+        switch (kind % 8U) {
+        case 0U: *f = rd_f32(&r); break;
+        case 1U: *f *= 1.0f + kk / 256.0f; break;
+        case 2U: *f *= ldexpf(1.0f, (int)(kind / 8U) - 8); break;
+        case 3U: *f = 0.0f; break;
+        case 4U: *f = -*f; break;
+        case 5U: *f = NAN; break;
+        case 6U: *f = INFINITY; break;
+        default: *f = 1.4e-45f; break;
+        }
+    }
+    const uint8_t ints = rd_u8(&r);
+    static const uint8_t pk[4][2] = {{1U, 1U}, {2U, 3U}, {3U, 32U}, {0U, 40U}}; /* last: invalid */
+    cfg.persist_k = pk[ints & 3U][0];
+    cfg.persist_n = pk[ints & 3U][1];
+    static const uint16_t win[4] = {0U, 10U, 200U, 10001U}; /* 0: keep the default; last: invalid */
+    if (win[(ints >> 2) & 3U] != 0U) {
+        cfg.window_steps = win[(ints >> 2) & 3U];
+    }
+    static const uint32_t budget[4] = {0U, 1U, 1000U, 0xFFFFFFFFU};
+    cfg.budget_cycles = budget[(ints >> 4) & 3U];
+    cfg.mode = (mode_sel == 3U) ? (uint8_t)(ints >> 6) : (uint8_t)mode_sel;
+
+    const uint32_t cycle = rd_u32(&r);
+    const thmb_status_t ist = thmb_init(&mon, &cfg);
+    if (ist != THMB_OK) {
+        FZ_CHECK(is_cfg_error(ist)); /* P1 */
+        thmb_input_t in;
+        thmb_output_t out;
+        memset(&in, 0, sizeof in);
+        in.cycle = cycle;
+        FZ_CHECK(thmb_step(&mon, &in, &out) == THMB_ERR_NOT_INIT);
+        return 0;
+    }
+    FZ_CHECK(!plainly_bad(&cfg, fl, nfl)); /* P1b */
+    bool fault_prev[THMB_NJ][2] = {{false}};
+    fz_run_steps(&mon, &cfg, &r, cycle, 0U, fault_prev, MAX_STEPS);
+    return 0;
+}

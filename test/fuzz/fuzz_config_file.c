@@ -1,0 +1,291 @@
+/*
+ * fuzz_config_file.c - libFuzzer harness: thmb-monitor's `[monitor]` TOML reader (firmware/port/linux/
+ * thmb_config_file.c), from the bytes of a file to thmb_config_t and thmb_init(), as thmb-monitor --config does
+ * (thmb_config_default() first). Seeds: the shipped scenario files and the [monitor] tables the host writes for
+ * them (test/fuzz/make_seeds.py); dictionary: test/fuzz/toml.dict.
+ *
+ * Properties, on every input (the whole input is the file):
+ *   C1  no crash and no sanitizer report; the reader never reads outside the text (an exact-size heap copy,
+ *       not NUL-terminated).
+ *   C2  the result is 0 (accepted) or an error naming a line inside the file: 1 <= line <= (newlines + 1), i.e.
+ *       a line of the text or the end of the text.
+ *   C3  an error comes with a one-line, non-empty message; an error about a key ("unknown key 'k'", "key 'k'
+ *       ...") names the line the key is written on (a bare key, on a line without quotes: it appears there).
+ *   C4  the reader is a function of the bytes: a second parse gives the same result, message and configuration.
+ *   C5  an accepted file gives a configuration that thmb_init() takes or refuses with a THMB_ERR_CFG_* code (the
+ *       field kind, thmb_status_name()); a configuration that breaks a plain rule of thmb.h (NaN/Inf float, dt_s
+ *       outside its range, a gain or a limit <= 0, an unknown mode, a bad persistence, a window outside its
+ *       range) is never taken: nothing passes silently.
+ *   C6  an accepted configuration, written back as a [monitor] table (every field; floats with 9 significant
+ *       digits, inf/nan as TOML spells them), reads back to the same configuration, bit for bit (NaN as NaN).
+ *
+ * thmb_init() is a pure function of the configuration, so its result is remembered for the last FZ_MEMO
+ * distinct accepted configurations (a fuzzer revisits the same ones constantly; each thmb_init() costs about
+ * 10 ms under ASan + UBSan).
+ */
+#define FZ_HARNESS "fuzz_config_file"
+#include "fuzz_monitor.h"
+
+#include <ctype.h>
+#include <stdarg.h>
+
+#include "thmb_config_file.h"
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+
+#define CHECK(cond) FZ_CHECK(cond)
+
+#define ERR_LEN 256U
+#define FZ_MEMO 4096U
+#define OUT_MAX 8192U
+
+/* ---- thmb_init() memo ------------------------------------------------------------------------------------- */
+
+typedef struct {
+    bool used;
+    thmb_config_t cfg;
+    thmb_status_t st;
+} memo_t;
+
+static uint32_t cfg_hash(const thmb_config_t *c)
+{
+    const uint8_t *b = (const uint8_t *)c;
+    uint32_t h = 2166136261U; /* FNV-1a */
+    for (size_t i = 0U; i < sizeof *c; i++) {
+        h = (h ^ b[i]) * 16777619U;
+    }
+    return h;
+}
+
+static thmb_status_t init_memo(const thmb_config_t *c, bool *fresh)
+{
+    static memo_t memo[FZ_MEMO];
+    static thmb_t mon;
+    memo_t *m = &memo[cfg_hash(c) % FZ_MEMO];
+    *fresh = !(m->used && (memcmp(&m->cfg, c, sizeof *c) == 0));
+    if (*fresh) {
+        m->used = true;
+        m->cfg = *c;
+        m->st = thmb_init(&mon, c);
+    }
+    return m->st;
+}
+
+/* ---- the writer of C6 ------------------------------------------------------------------------------------- */
+
+typedef struct {
+    char s[OUT_MAX];
+    size_t n;
+} out_t;
+
+static void put(out_t *o, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void put(out_t *o, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    const int k = vsnprintf(&o->s[o->n], OUT_MAX - o->n, fmt, ap);
+    va_end(ap);
+    CHECK((k >= 0) && ((size_t)k < OUT_MAX - o->n));
+    o->n += (size_t)k;
+}
+
+static void put_float(out_t *o, float f)
+{
+    if (isnan(f)) {
+        put(o, "nan");
+    } else if (isinf(f)) {
+        put(o, f > 0.0f ? "inf" : "-inf");
+    } else {
+        char b[48];
+        (void)snprintf(b, sizeof b, "%.9g", (double)f);
+        /* a float literal, so that -0 stays -0.0 (TOML's integer -0 is 0) */
+        put(o, "%s%s", b, (strpbrk(b, ".e") == NULL) ? ".0" : "");
+    }
+}
+
+static void put_floats(out_t *o, const char *name, const float *v, size_t n)
+{
+    put(o, "%s = [", name);
+    for (size_t k = 0U; k < n; k++) {
+        put(o, "%s", (k > 0U) ? ", " : "");
+        put_float(o, v[k]);
+    }
+    put(o, "]\n");
+}
+
+#define PUT_ARR(o, c, f) put_floats((o), #f, (c)->f, sizeof((c)->f) / sizeof((c)->f[0]))
+
+static void write_config(const thmb_config_t *c, out_t *o)
+{
+    o->n = 0U;
+    put(o, "# C6 round trip\n[monitor]\ndt_s = ");
+    put_float(o, c->dt_s);
+    put(o, "\n");
+    PUT_ARR(o, c, kp);
+    PUT_ARR(o, c, kd);
+    PUT_ARR(o, c, p_est);
+    PUT_ARR(o, c, dp);
+    PUT_ARR(o, c, enc_res_rad);
+    PUT_ARR(o, c, tach_noise);
+    PUT_ARR(o, c, tau_margin);
+    PUT_ARR(o, c, jerk_bound);
+    PUT_ARR(o, c, q_limit);
+    PUT_ARR(o, c, qd_limit);
+    PUT_ARR(o, c, qdd_limit);
+    PUT_ARR(o, c, fixed_pos);
+    PUT_ARR(o, c, fixed_vel);
+    PUT_ARR(o, c, tau_margin_acc);
+    PUT_ARR(o, c, tau_margin_vel2);
+    put(o, "budget_cycles = %u\nwindow_steps = %u\nmode = %u\npersist_k = %u\npersist_n = %u\nsubstitution = %s\n",
+        (unsigned)c->budget_cycles, (unsigned)c->window_steps, (unsigned)c->mode, (unsigned)c->persist_k,
+        (unsigned)c->persist_n, c->substitution ? "true" : "false");
+}
+
+/* Same configuration: every float bit for bit (any NaN equals any NaN), the integers equal. */
+static bool same_config(const thmb_config_t *a, const thmb_config_t *b)
+{
+    const size_t nf = offsetof(thmb_config_t, budget_cycles) / sizeof(float);
+    const float *fa = &a->dt_s;
+    const float *fb = &b->dt_s;
+    for (size_t k = 0U; k < nf; k++) {
+        if (!((isnan(fa[k]) && isnan(fb[k])) || (memcmp(&fa[k], &fb[k], sizeof(float)) == 0))) {
+            return false;
+        }
+    }
+    return (a->budget_cycles == b->budget_cycles) && (a->window_steps == b->window_steps) && (a->mode == b->mode) &&
+           (a->persist_k == b->persist_k) && (a->persist_n == b->persist_n) && (a->substitution == b->substitution);
+}
+
+/* ---- the properties ----------------------------------------------------------------------------------------- */
+
+/* C5: the plain rules of thmb.h (no judgement of magnitudes that thmb_init() makes from the model). */
+static bool plainly_bad(const thmb_config_t *c)
+{
+    bool bad = false;
+    const size_t nf = offsetof(thmb_config_t, budget_cycles) / sizeof(float);
+    const float *f = &c->dt_s;
+    for (size_t k = 0U; k < nf; k++) {
+        bad = bad || !isfinite(f[k]);
+    }
+    bad = bad || !((c->dt_s >= THMB_DT_MIN_S) && (c->dt_s <= THMB_DT_MAX_S));
+    for (int j = 0; j < THMB_NJ; j++) {
+        bad = bad || !(c->kp[j] > 0.0f) || !(c->kd[j] > 0.0f);
+        bad = bad || !(c->q_limit[j] > 0.0f) || !(c->qd_limit[j] > 0.0f) || !(c->qdd_limit[j] > 0.0f);
+    }
+    bad = bad || (c->mode > (uint8_t)THMB_BOUND_FIXED);
+    bad = bad || (c->persist_k < 1U) || (c->persist_k > c->persist_n) || (c->persist_n > THMB_PERSIST_MAX);
+    bad = bad || (c->window_steps < THMB_WINDOW_MIN) || (c->window_steps > THMB_WINDOW_MAX);
+    return bad;
+}
+
+/* The text of line `line` (1-based) of t[0..n-1] into *start, *len. */
+static void line_of(const char *t, size_t n, int line, size_t *start, size_t *len)
+{
+    size_t i = 0U;
+    for (int l = 1; (l < line) && (i < n); i++) {
+        if (t[i] == '\n') {
+            l++;
+        }
+    }
+    size_t e = i;
+    while ((e < n) && (t[e] != '\n')) {
+        e++;
+    }
+    *start = i;
+    *len = e - i;
+}
+
+static bool bare_key(const char *k, size_t n)
+{
+    bool ok = n > 0U;
+    for (size_t i = 0U; ok && (i < n); i++) {
+        ok = (isalnum((unsigned char)k[i]) != 0) || (k[i] == '_') || (k[i] == '-');
+    }
+    return ok;
+}
+
+/* C3: a message about a key names the key's line. */
+static void check_key_line(const char *t, size_t n, int line, const char *err)
+{
+    const char *q = strstr(err, "key '");
+    if (q == NULL) {
+        return;
+    }
+    q += 5;
+    const char *e = strchr(q, '\'');
+    if ((e == NULL) || !bare_key(q, (size_t)(e - q))) {
+        return;
+    }
+    size_t s = 0U;
+    size_t len = 0U;
+    line_of(t, n, line, &s, &len);
+    if ((memchr(&t[s], '"', len) != NULL) || (memchr(&t[s], '\'', len) != NULL)) {
+        return; /* quoted key parts are joined with the bare ones: the key is not written as one word */
+    }
+    const size_t kl = (size_t)(e - q);
+    bool found = false;
+    for (size_t i = s; (i + kl <= s + len) && !found; i++) {
+        found = memcmp(&t[i], q, kl) == 0;
+    }
+    CHECK(found);
+}
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    char *text = malloc(size > 0U ? size : 1U); /* exact size, no NUL after it: ASan catches any overread */
+    CHECK(text != NULL);
+    memcpy(text, data, size);
+    thmb_config_t cfg;
+    thmb_config_t again;
+    char err[ERR_LEN];
+    char err2[ERR_LEN];
+    memset(&cfg, 0, sizeof cfg); /* padding too: C4 compares the bytes */
+    memset(&again, 0, sizeof again);
+    thmb_config_default(&cfg);
+    thmb_config_default(&again);
+    memset(err, 0x5A, sizeof err);
+    const int line = thmb_config_parse(text, size, &cfg, err, sizeof err);
+    const int line2 = thmb_config_parse(text, size, &again, err2, sizeof err2);
+    CHECK(memchr(err, '\0', sizeof err) != NULL);
+    CHECK((line == line2) && (strcmp(err, err2) == 0) && (memcmp(&cfg, &again, sizeof cfg) == 0)); /* C4 */
+
+    size_t newlines = 0U;
+    for (size_t i = 0U; i < size; i++) {
+        newlines += (text[i] == '\n') ? 1U : 0U;
+    }
+    if (line != 0) {
+        CHECK((line >= 1) && ((size_t)line <= newlines + 1U)); /* C2 */
+        CHECK((err[0] != '\0') && (strchr(err, '\n') == NULL)); /* C3 */
+        check_key_line(text, size, line, err);
+        free(text);
+        return 0;
+    }
+    CHECK(err[0] == '\0');
+    free(text);
+
+    bool fresh = false;
+    const thmb_status_t st = init_memo(&cfg, &fresh); /* C5 */
+    if (st != THMB_OK) {
+        CHECK((st >= THMB_ERR_CFG_NONFINITE) && (st <= THMB_ERR_CFG_LIMITS));
+        CHECK(strncmp(thmb_status_name((int)st), "THMB_ERR_CFG_", 13U) == 0);
+    } else {
+        CHECK(!plainly_bad(&cfg));
+    }
+
+    static out_t o; /* C6 */
+    write_config(&cfg, &o);
+    thmb_config_t back;
+    memset(&back, 0, sizeof back);
+    thmb_config_default(&back);
+    const int bl = thmb_config_parse(o.s, o.n, &back, err, sizeof err);
+    if ((bl != 0) || !same_config(&cfg, &back)) {
+        fprintf(stderr, "fuzz_config_file: round trip: line %d: %s\n%.*s", bl, err, (int)o.n, o.s);
+    }
+    CHECK(bl == 0);
+    CHECK(same_config(&cfg, &back));
+    if (getenv("FUZZ_VERBOSE") != NULL) {
+        fprintf(stderr, "fuzz_config_file: accepted; thmb_init: %s%s\n", thmb_status_name((int)st),
+                fresh ? "" : " (remembered)");
+    }
+    return 0;
+}

@@ -1,0 +1,447 @@
+/*
+ * fuzz_monitor.h - what the monitor harnesses share (test/fuzz/fuzz_step.c, fuzz_config.c, fuzz_rx.c,
+ * fuzz_daemon.c): the nominal trajectory, the table of monitors initialised once per process, and the step
+ * driver that checks the monitor's contract after every call.
+ *
+ * The table (fz_entry): FZ_NCFG configurations x FZ_NWARM warm states, each an initialised thmb_t that a harness
+ * copies per input (thmb_init() costs about 10 ms under ASan + UBSan; the copy of a thmb_t 0.2 us):
+ *   configurations  0 the paper's set-up (thmb_config_default: BOX, substitution on)   1 the same, substitution off
+ *                   2 underdamped gains (Kd 10: zeta 0.25), BOX                          3 the same, substitution off
+ *                   4 FIXED                                                             5 FIXED, substitution off
+ *                   6 PAPER_L2                                                          7 PAPER_L2, substitution off
+ *                   8 underdamped, PAPER_L2                                             9 persistence 2-of-3, window 10,
+ *                                                                                         budget 1000
+ *                  10 persistence 3-of-32, window 10000, budget 1                      11 dt 2 ms, dp 0
+ *   warm states     0 fresh from thmb_init()          1 after 150 nominal steps (mid-window)
+ *                   2 after 199 nominal steps (the 200-step window closes on the next one)
+ *                   3 after 100 nominal steps, an encoder bias (0.02 rad) on joint 1 until it is isolated
+ *                     (at most 300 steps)
+ *                   4 the same with a tachometer bias (0.5 rad/s) on joint 2 (joint 1 when THMB_NJ is 1)
+ * Entry index = configuration + FZ_NCFG * warm state; an input selects one with a byte (sel % FZ_ENTRIES), so
+ * sel < FZ_NCFG is a fresh monitor.
+ *
+ * Step records (fz_run_steps; little-endian; a short input reads as zeros):
+ *   u8  ctl               bits 0-1: cycle +1 / +1 / repeat / gap (u8 follows: +2..+257);
+ *                         bit 2: raw desired (3 x THMB_NJ f32 follow) else the nominal trajectory;
+ *                         bit 3: raw sensors (2 x THMB_NJ f32 follow) else nominal + perturbation (2 x THMB_NJ u8);
+ *                         bit 4: an invalid-flag byte follows (bit i clears enc_valid[i], bit 3+i tach_valid[i],
+ *                         joints 1-3);
+ *                         bit 5: thmb_note_cost() with a u32 cost; bit 6: thmb_reset() before the step;
+ *                         bit 7: thmb_forcing_bound() at the raw/nominal state of this step
+ *
+ * Properties (thmb.h is the contract), checked by fz_run_steps():
+ *   P2  thmb_step() on an initialised monitor returns THMB_OK, THMB_ERR_CYCLE_REPEAT or THMB_ERR_DESIRED only.
+ *   P3  every float of thmb_output_t is finite after every call, whatever the status; q_unc, qd_unc, u >= 0;
+ *       ratio >= 0; lo <= hi.
+ *   P4  enum-valued fields are in range (sample < THMB_SAMPLE_REASONS, isolation <= THMB_ISO_BOTH).
+ *   P5  a sample that the caller flagged invalid, or that is NaN/Inf, is reported so (INVALID / NONFINITE,
+ *       or ISOLATED when its sensor is already isolated); a finite valid sample is never reported INVALID or
+ *       NONFINITE; a finite sample beyond the joint limit is reported RANGE (or ISOLATED).
+ *   P6  a rejected channel (INVALID, NONFINITE, RANGE) is not checked, has no exceeded test bit and does not
+ *       become faulty in that step: an invalid sample never produces a new isolation.
+ *   P7  a step in which every sample is rejected raises no THMB_FLAG_NEW_FAULT.
+ *   P8  latched faults stay latched until thmb_reset(); THMB_FLAG_FAULT_LATCHED == (some channel faulty).
+ *   P9  counters add up: diag.steps + diag.cycle_repeats + diag.desired_rejected grow by the number of
+ *       thmb_step() calls; diag.rejected[r] grows by the number of channels reported with reason r in the
+ *       accepted (THMB_OK) steps.
+ *   P10 thmb_note_cost() flags an overrun exactly when budget_cycles > 0 and cost > budget_cycles.
+ *   P11 thmb_forcing_bound() at a fuzzed state: on THMB_OK every X and u is finite and u >= 0.
+ *
+ * A harness defines FZ_HARNESS (its name, for the messages) before including this file.
+ */
+#ifndef THMB_FUZZ_MONITOR_H
+#define THMB_FUZZ_MONITOR_H
+
+#include <math.h>
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fuzz_reader.h"
+#include "thmb.h"
+
+#define FZ_CHECK(cond) CHECK_PROPERTY(FZ_HARNESS, cond)
+
+#define FZ_NCFG 12U
+#define FZ_NWARM 5U
+#define FZ_ENTRIES (FZ_NCFG * FZ_NWARM)
+
+/* ---- the nominal trajectory: q_d = a_j sin(w_j t) ------------------------------------------------------ */
+
+static inline float fz_amp(int j)
+{
+    static const float a[3] = {0.6f, 0.4f, 0.5f};
+    return a[j % 3];
+}
+
+static inline float fz_omega(int j)
+{
+    static const float w[3] = {3.1f, 4.2f, 2.3f};
+    return w[j % 3];
+}
+
+/* Desired values of trajectory step k (t = k dt) into *in; sensors exact and valid. */
+static inline void fz_nominal(uint32_t k, float dt, thmb_input_t *in)
+{
+    const float t = (float)k * dt;
+    for (int j = 0; j < THMB_NJ; j++) {
+        const float a = fz_amp(j);
+        const float w = fz_omega(j);
+        const float s = sinf(w * t);
+        const float c = cosf(w * t);
+        in->q_des[j] = a * s;
+        in->qd_des[j] = a * w * c;
+        in->qdd_des[j] = -a * w * w * s;
+        in->q_enc[j] = in->q_des[j];
+        in->qd_tach[j] = in->qd_des[j];
+        in->enc_valid[j] = true;
+        in->tach_valid[j] = true;
+    }
+}
+
+/* ---- the table ------------------------------------------------------------------------------------------- */
+
+typedef struct {
+    thmb_t mon;               /* initialised (and warmed up) monitor: copy it, never step it */
+    thmb_config_t cfg;        /* its configuration */
+    uint32_t next_cycle;      /* the cycle that continues it without a gap (0 for a fresh monitor) */
+    uint32_t k0;              /* trajectory steps already run (the next step is k0) */
+    bool fault[THMB_NJ][2];   /* latched faults after the warm-up (encoder, tachometer) */
+    uint8_t isolation[THMB_NJ];
+    bool init_ok;             /* thmb_init() took the configuration (every table entry must) */
+} fz_entry_t;
+
+static inline void fz_config(unsigned idx, thmb_config_t *c)
+{
+    thmb_config_default(c);
+    const unsigned base = idx & ~1U; /* 0..7: pairs differing in substitution */
+    if (idx < 8U) {
+        c->substitution = (idx & 1U) == 0U;
+    }
+    for (int j = 0; j < THMB_NJ; j++) {
+        if ((base == 2U) || (idx == 8U)) {
+            c->kd[j] = 10.0f; /* Kp 400, Kd 10: zeta 0.25 (host/scenarios/underdamped.toml) */
+        }
+    }
+    if ((base == 4U)) {
+        c->mode = (uint8_t)THMB_BOUND_FIXED;
+    } else if ((base == 6U) || (idx == 8U)) {
+        c->mode = (uint8_t)THMB_BOUND_PAPER_L2;
+    } else {
+        /* BOX */
+    }
+    if (idx == 9U) {
+        c->persist_k = 2U;
+        c->persist_n = 3U;
+        c->window_steps = (uint16_t)THMB_WINDOW_MIN;
+        c->budget_cycles = 1000U;
+    } else if (idx == 10U) {
+        c->persist_k = 3U;
+        c->persist_n = (uint8_t)THMB_PERSIST_MAX;
+        c->window_steps = (uint16_t)THMB_WINDOW_MAX;
+        c->budget_cycles = 1U;
+    } else if (idx == 11U) {
+        c->dt_s = 2.0e-3f;
+        for (int p = 0; p < THMB_NP; p++) {
+            c->dp[p] = 0.0f;
+        }
+    } else {
+        /* as above */
+    }
+}
+
+/* Runs `n` steps of the nominal trajectory on e, the joint `fj` encoder (sensor 0) or tachometer (sensor 1)
+ * biased from step `from` on (sensor < 0: no fault), and stops early once that sensor is isolated. */
+static inline void fz_warm(fz_entry_t *e, uint32_t n, int fj, int sensor, uint32_t from)
+{
+    thmb_input_t in;
+    thmb_output_t out;
+    memset(&in, 0, sizeof in);
+    memset(&out, 0, sizeof out);
+    for (uint32_t s = 0U; s < n; s++) {
+        fz_nominal(e->k0, e->cfg.dt_s, &in);
+        in.cycle = e->next_cycle;
+        if ((sensor == 0) && (s >= from)) {
+            in.q_enc[fj] += 0.02f;
+        } else if ((sensor == 1) && (s >= from)) {
+            in.qd_tach[fj] += 0.5f;
+        } else {
+            /* healthy */
+        }
+        FZ_CHECK(thmb_step(&e->mon, &in, &out) == THMB_OK);
+        e->next_cycle++;
+        e->k0++;
+        for (int j = 0; j < THMB_NJ; j++) {
+            e->fault[j][0] = out.joint[j].enc.fault;
+            e->fault[j][1] = out.joint[j].tach.fault;
+            e->isolation[j] = out.joint[j].isolation;
+        }
+        if ((sensor >= 0) && e->fault[fj][sensor]) {
+            break;
+        }
+    }
+}
+
+/* Entry sel % FZ_ENTRIES of the table; the whole table is built on the first call (once per process). */
+static inline const fz_entry_t *fz_entry(unsigned sel)
+{
+    static fz_entry_t table[FZ_ENTRIES];
+    static bool built = false;
+    if (!built) {
+        for (unsigned w = 0U; w < FZ_NWARM; w++) {
+            for (unsigned c = 0U; c < FZ_NCFG; c++) {
+                fz_entry_t *e = &table[c + (FZ_NCFG * w)];
+                memset(e, 0, sizeof *e);
+                fz_config(c, &e->cfg);
+                e->init_ok = thmb_init(&e->mon, &e->cfg) == THMB_OK;
+                FZ_CHECK(e->init_ok);
+                switch (w) {
+                case 1U: fz_warm(e, 150U, 0, -1, 0U); break;
+                case 2U: fz_warm(e, 199U, 0, -1, 0U); break;
+                case 3U: fz_warm(e, 400U, 0, 0, 100U); break;
+                case 4U: fz_warm(e, 400U, (THMB_NJ > 1) ? 1 : 0, 1, 100U); break;
+                default: break;
+                }
+            }
+        }
+        built = true;
+    }
+    return &table[sel % FZ_ENTRIES];
+}
+
+/* ---- the step driver ------------------------------------------------------------------------------------- */
+
+/* Floats are checked after every call; the other fields only after THMB_OK (a refused input may leave them). */
+static inline void fz_check_channel(const thmb_channel_out_t *c, bool ok)
+{
+    FZ_CHECK(isfinite(c->residual));
+    FZ_CHECK(isfinite(c->lo));
+    FZ_CHECK(isfinite(c->hi));
+    FZ_CHECK(isfinite(c->ratio));
+    FZ_CHECK(c->ratio >= 0.0f);
+    if (ok) {
+        FZ_CHECK(c->sample < (uint8_t)THMB_SAMPLE_REASONS);
+        if (c->checked) {
+            FZ_CHECK(c->lo <= c->hi);
+        }
+    }
+}
+
+/* P3, P4 on a whole output. */
+static inline void fz_check_output(const thmb_output_t *o, bool ok)
+{
+    for (int j = 0; j < THMB_NJ; j++) {
+        const thmb_joint_out_t *jo = &o->joint[j];
+        fz_check_channel(&jo->enc, ok);
+        fz_check_channel(&jo->tach, ok);
+        FZ_CHECK(isfinite(jo->q_valid));
+        FZ_CHECK(isfinite(jo->qd_valid));
+        FZ_CHECK(isfinite(jo->q_unc) && (jo->q_unc >= 0.0f));
+        FZ_CHECK(isfinite(jo->qd_unc) && (jo->qd_unc >= 0.0f));
+        FZ_CHECK(isfinite(jo->u) && (jo->u >= 0.0f));
+        FZ_CHECK(isfinite(jo->f_bound));
+        FZ_CHECK(isfinite(jo->jerk));
+        if (ok) {
+            FZ_CHECK(jo->isolation <= (uint8_t)THMB_ISO_BOTH);
+            FZ_CHECK((jo->f_bound >= 0.0f) && (jo->jerk >= 0.0f));
+        }
+    }
+}
+
+static inline bool fz_rejected(uint8_t sample)
+{
+    return (sample == (uint8_t)THMB_SAMPLE_INVALID) || (sample == (uint8_t)THMB_SAMPLE_NONFINITE) ||
+           (sample == (uint8_t)THMB_SAMPLE_RANGE);
+}
+
+/* P5 for one channel: what the monitor must report for the sample we gave it. */
+static inline void fz_check_reason(uint8_t sample, bool valid, float value, float limit)
+{
+    if (sample == (uint8_t)THMB_SAMPLE_ISOLATED) {
+        return; /* an isolated sensor's sample is ignored whatever it is */
+    }
+    if (!valid) {
+        FZ_CHECK(sample == (uint8_t)THMB_SAMPLE_INVALID);
+    } else if (!isfinite(value)) {
+        FZ_CHECK(sample == (uint8_t)THMB_SAMPLE_NONFINITE);
+    } else {
+        FZ_CHECK(sample != (uint8_t)THMB_SAMPLE_INVALID);
+        FZ_CHECK(sample != (uint8_t)THMB_SAMPLE_NONFINITE);
+        if (fabsf(value) > limit * 1.000001f) {
+            FZ_CHECK(sample == (uint8_t)THMB_SAMPLE_RANGE);
+        }
+    }
+}
+
+static inline float fz_perturb(uint8_t b, float scale)
+{
+    /* b in 0..255 -> (b - 128) / 32 * scale: up to +-4 scales, zero at 128 */
+    return ((float)b - 128.0f) * (scale / 32.0f);
+}
+
+/* P5-P8 of one accepted step; fault_prev[j][s] (encoder, tachometer) is updated. */
+static inline void fz_check_accepted(const thmb_config_t *cfg, const thmb_input_t *in, const thmb_output_t *out,
+                                     bool fault_prev[][2], uint32_t reported[THMB_SAMPLE_REASONS])
+{
+    bool all_rejected = true;
+    bool any_fault = false;
+    bool new_fault = false;
+    FZ_CHECK(out->cycle == in->cycle);
+    for (int j = 0; j < THMB_NJ; j++) {
+        const thmb_channel_out_t *ch[2] = {&out->joint[j].enc, &out->joint[j].tach};
+        const bool valid[2] = {in->enc_valid[j], in->tach_valid[j]};
+        const float value[2] = {in->q_enc[j], in->qd_tach[j]};
+        const float limit[2] = {cfg->q_limit[j], cfg->qd_limit[j]};
+        for (int s = 0; s < 2; s++) {
+            fz_check_reason(ch[s]->sample, valid[s], value[s], limit[s]); /* P5 */
+            reported[ch[s]->sample]++;
+            if (fz_rejected(ch[s]->sample)) {
+                FZ_CHECK(!ch[s]->checked); /* P6 */
+                FZ_CHECK(ch[s]->tests == 0U);
+                FZ_CHECK(!(ch[s]->fault && !fault_prev[j][s]));
+            } else {
+                all_rejected = all_rejected && (ch[s]->sample == (uint8_t)THMB_SAMPLE_ISOLATED);
+            }
+            if (fault_prev[j][s]) {
+                FZ_CHECK(ch[s]->fault); /* P8: latched */
+            }
+            new_fault = new_fault || (ch[s]->fault && !fault_prev[j][s]);
+            any_fault = any_fault || ch[s]->fault;
+            fault_prev[j][s] = ch[s]->fault;
+        }
+    }
+    if (all_rejected) {
+        FZ_CHECK((out->flags & THMB_FLAG_NEW_FAULT) == 0U); /* P7 */
+    }
+    if (new_fault) {
+        FZ_CHECK((out->flags & THMB_FLAG_NEW_FAULT) != 0U);
+    }
+    FZ_CHECK(((out->flags & THMB_FLAG_FAULT_LATCHED) != 0U) == any_fault); /* P8 */
+}
+
+/* Reads one step record's inputs (layout above) into *in for trajectory step k. */
+static inline void fz_read_step(reader_t *r, uint8_t ctl, uint32_t k, const thmb_config_t *cfg, thmb_input_t *in)
+{
+    fz_nominal(k, cfg->dt_s, in);
+    if ((ctl & 4U) != 0U) {
+        for (int j = 0; j < THMB_NJ; j++) {
+            in->q_des[j] = rd_f32(r);
+            in->qd_des[j] = rd_f32(r);
+            in->qdd_des[j] = rd_f32(r);
+        }
+    }
+    if ((ctl & 8U) != 0U) {
+        for (int j = 0; j < THMB_NJ; j++) {
+            in->q_enc[j] = rd_f32(r);
+            in->qd_tach[j] = rd_f32(r);
+        }
+    } else {
+        for (int j = 0; j < THMB_NJ; j++) {
+            in->q_enc[j] = in->q_des[j] + fz_perturb(rd_u8(r), cfg->enc_res_rad[j]);
+            in->qd_tach[j] = in->qd_des[j] + fz_perturb(rd_u8(r), cfg->tach_noise[j]);
+        }
+    }
+    const uint8_t inv = ((ctl & 16U) != 0U) ? rd_u8(r) : 0U;
+    for (int j = 0; j < THMB_NJ; j++) {
+        const unsigned jj = (unsigned)(j % 3);
+        in->enc_valid[j] = (inv & (1U << jj)) == 0U;
+        in->tach_valid[j] = (inv & (8U << jj)) == 0U;
+    }
+}
+
+/* P10, P11 after a step. */
+static inline void fz_cost_and_bound(thmb_t *mon, const thmb_config_t *cfg, reader_t *r, uint8_t ctl,
+                                     thmb_status_t st, const thmb_input_t *in, thmb_output_t *out)
+{
+    if ((ctl & 32U) != 0U) { /* P10 */
+        const uint32_t cost = rd_u32(r);
+        const uint32_t flags_before = out->flags;
+        FZ_CHECK(thmb_note_cost(mon, cost, out) == THMB_OK);
+        const bool over = (cfg->budget_cycles > 0U) && (cost > cfg->budget_cycles);
+        if (st == THMB_OK) {
+            FZ_CHECK(((out->flags & THMB_FLAG_OVERRUN) != 0U) == (over || ((flags_before & THMB_FLAG_OVERRUN) != 0U)));
+        }
+        fz_check_output(out, st == THMB_OK);
+    }
+    if ((ctl & 128U) != 0U) { /* P11 */
+        float X[THMB_NJ][THMB_NP];
+        float u[THMB_NJ];
+        const thmb_status_t fs = thmb_forcing_bound(cfg, in->q_enc, in->qd_tach, in->qdd_des, X, u);
+        if (fs == THMB_OK) {
+            for (int i = 0; i < THMB_NJ; i++) {
+                FZ_CHECK(isfinite(u[i]) && (u[i] >= 0.0f));
+                for (int j = 0; j < THMB_NP; j++) {
+                    FZ_CHECK(isfinite(X[i][j]));
+                }
+            }
+        }
+    }
+}
+
+/*
+ * Runs step records from r (at most max_steps, until the input ends) on an initialised monitor whose last step
+ * had cycle `cycle` (so +1 continues it), from trajectory step k0, with the latched faults fault_prev; checks
+ * P2-P11 after every call.
+ */
+static inline void fz_run_steps(thmb_t *mon, const thmb_config_t *cfg, reader_t *r, uint32_t cycle, uint32_t k0,
+                                bool fault_prev[][2], int max_steps)
+{
+    thmb_diag_t d0;
+    FZ_CHECK(thmb_get_diag(mon, &d0) == THMB_OK);
+    uint32_t calls = 0U;
+    uint32_t reported[THMB_SAMPLE_REASONS] = {0U};
+    thmb_input_t in;
+    thmb_output_t out;
+    memset(&in, 0, sizeof in);
+
+    for (int step = 0; (step < max_steps) && (r->n > 0U); step++) {
+        const uint8_t ctl = rd_u8(r);
+        switch (ctl & 3U) {
+        case 2U: break; /* repeat */
+        case 3U: cycle += 2U + (uint32_t)rd_u8(r); break;
+        default: cycle += 1U; break;
+        }
+        fz_read_step(r, ctl, k0 + (uint32_t)step, cfg, &in);
+        in.cycle = cycle;
+        if ((ctl & 64U) != 0U) {
+            FZ_CHECK(thmb_reset(mon) == THMB_OK);
+            memset(fault_prev, 0, sizeof(bool) * 2U * (size_t)THMB_NJ);
+        }
+        /* Garbage in: an accepted step must write every field it reports (UBSan traps a bool left at 0xA5);
+         * a refused one must leave finite floats (0xA5A5A5A5 is a finite float, so NaN garbage is used). */
+        memset(&out, 0xA5, sizeof out);
+        for (int j = 0; j < THMB_NJ; j++) {
+            out.joint[j].q_valid = NAN;
+            out.joint[j].enc.lo = NAN;
+            out.joint[j].tach.hi = NAN;
+        }
+        const thmb_status_t st = thmb_step(mon, &in, &out);
+        calls++;
+        FZ_CHECK((st == THMB_OK) || (st == THMB_ERR_CYCLE_REPEAT) || (st == THMB_ERR_DESIRED)); /* P2 */
+        fz_check_output(&out, st == THMB_OK);                                                    /* P3, P4 */
+        if (st == THMB_OK) {
+            fz_check_accepted(cfg, &in, &out, fault_prev, reported);
+        }
+        fz_cost_and_bound(mon, cfg, r, ctl, st, &in, &out);
+    }
+
+    thmb_diag_t d1; /* P9 */
+    FZ_CHECK(thmb_get_diag(mon, &d1) == THMB_OK);
+    FZ_CHECK((d1.steps - d0.steps) + (d1.cycle_repeats - d0.cycle_repeats) + (d1.desired_rejected - d0.desired_rejected) ==
+             calls);
+    for (int k = 1; k < (int)THMB_SAMPLE_REASONS; k++) {
+        FZ_CHECK(d1.rejected[k] - d0.rejected[k] == reported[k]);
+    }
+    if (getenv("FUZZ_VERBOSE") != NULL) { /* how deep an input gets */
+        fprintf(stderr, "%s: %u calls: %u accepted, %u repeats, %u desired rejected, %u detections, "
+                "rejected samples %u/%u/%u/%u\n", FZ_HARNESS, (unsigned)calls, (unsigned)(d1.steps - d0.steps),
+                (unsigned)(d1.cycle_repeats - d0.cycle_repeats), (unsigned)(d1.desired_rejected - d0.desired_rejected),
+                (unsigned)(d1.detections - d0.detections), (unsigned)reported[1], (unsigned)reported[2],
+                (unsigned)reported[3], (unsigned)reported[4]);
+    }
+}
+
+#endif
