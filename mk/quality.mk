@@ -292,12 +292,12 @@ FZ_HARNESSES := $(if $(Q_HAVE_MONITOR),fuzz_step fuzz_config) $(if $(Q_HAVE_RX),
 FUZZ_LONG_HARNESSES ?= $(FZ_HARNESSES)
 FZ_RX_DEFS := -DFUZZ_RX_MONITOR=$(if $(Q_HAVE_MONITOR),1,0)
 # Longest input per harness [bytes]: it bounds the cost of one execution (fuzz_step: about 140 nominal steps,
-# fuzz_daemon: about 36 whole cycles).
+# fuzz_daemon: about 18 whole cycles, enough for a detection: the table's monitors come warmed up).
 FZ_MAXLEN_fuzz_step := 1024
 FZ_MAXLEN_fuzz_config := 1024
 FZ_MAXLEN_fuzz_config_file := 4096
 FZ_MAXLEN_fuzz_rx := 2048
-FZ_MAXLEN_fuzz_daemon := 4096
+FZ_MAXLEN_fuzz_daemon := 2048
 FZ_OPTS_fuzz_config_file := -dict=$(abspath test/fuzz/toml.dict)
 # fuzz-long: runs per harness. fuzz_config pays one thmb_init() per input (tens of inputs per second under
 # ASan + UBSan), so 10^7 would take days; its default is what fits in about an hour (docs/quality.md).
@@ -307,17 +307,23 @@ fz_opts = -max_len=$(FZ_MAXLEN_$(1)) -timeout=10 -rss_limit_mb=2048 $(FZ_OPTS_$(
 # Directories a harness replays and measures: the committed corpus (minimised) and the regressions (kept as is).
 fz_dirs = $(abspath $(wildcard test/fuzz/corpus/$(1) test/fuzz/regress/$(1)))
 # $(call fz_run,HARNESS,OPTIONS): libFuzzer from $(FZ)/logs/HARNESS with absolute paths.
-fz_run = mkdir -p $(FZ)/logs/$(1) $(FZ)/artifacts && cd $(FZ)/logs/$(1) && $(abspath $(FZ)/$(1)) $(call fz_opts,$(1)) \
+# ASan's quarantine is cut from 256 MB to 64 MB: hours-long runs stay well inside -rss_limit_mb.
+FZ_ENV := ASAN_OPTIONS=quarantine_size_mb=64
+FZ_NICE :=
+fz_run = mkdir -p $(FZ)/logs/$(1) $(FZ)/artifacts && cd $(FZ)/logs/$(1) && $(FZ_ENV) $(FZ_NICE) $(abspath $(FZ)/$(1)) \
+         $(call fz_opts,$(1)) \
          -artifact_prefix=$(abspath $(FZ)/artifacts)/$(1)- $(2)
 FZ_REPORT := $(Q_PY3) test/fuzz/fuzz_report.py
 # Everything but the daemon's main(): the harnesses link the config reader and the socket-free daemon loop.
 FZ_SRCS := $(Q_FW_SRCS) $(filter-out %/thmb_monitor_main.c,$(Q_LINUX_SRCS))
 FZ_DEPS := $(Q_HEADERS) $(wildcard test/fuzz/*.h)
 # Firmware objects instrumented for libFuzzer's coverage feedback (fuzzer-no-link) and for the replay. The numerical
-# core gets edge counters without comparison tracing: its compares are loop bounds and float tests, which give the
-# mutator nothing to aim at, and tracing them took 40 % of fuzz_daemon's time (perf); so do the harnesses (their
-# compares are property checks). The CAN layer and the port (identifiers, lengths, CRCs, the TOML reader) keep it.
+# core and the transmitter get edge counters without comparison tracing: their compares are loop bounds and tests
+# of computed values, which give the mutator nothing to aim at, and tracing them took 40 % of fuzz_daemon's time
+# (perf); so do the harnesses (their compares are property checks). The receive side and the port (identifiers,
+# lengths, cycles, CRCs, the TOML reader) keep it; test/fuzz/coverage_ignore.txt leaves the CRC loops out.
 FZ_CORE_COV := -fno-sanitize-coverage=trace-cmp
+FZ_NO_CMP := core/% can/thmb_tx
 FZ_FW_OBJS := $(patsubst firmware/%.c,$(FZ)/fw/%.o,$(FZ_SRCS))
 FZ_RP_OBJS := $(patsubst firmware/%.c,$(FZ)/rp/%.o,$(FZ_SRCS))
 # Source-based coverage (llvm-cov) of what each harness's corpus reaches.
@@ -327,9 +333,10 @@ FZ_COV_FLAGS := -fprofile-instr-generate -fcoverage-mapping -O0
 LLVM_PROFDATA ?= llvm-profdata
 LLVM_COV ?= llvm-cov
 
-$(FZ)/fw/%.o: firmware/%.c $(Q_HEADERS)
+$(FZ)/fw/%.o: firmware/%.c $(Q_HEADERS) test/fuzz/coverage_ignore.txt
 	@mkdir -p $(dir $@)
-	$(FZ_CC) $(FZ_CFLAGS) $(FZ_SAN) -fsanitize=fuzzer-no-link $(if $(filter core/%,$*),$(FZ_CORE_COV)) -c $< -o $@
+	$(FZ_CC) $(FZ_CFLAGS) $(FZ_SAN) -fsanitize=fuzzer-no-link $(if $(filter $(FZ_NO_CMP),$*),$(FZ_CORE_COV)) \
+	  -fsanitize-coverage-ignorelist=test/fuzz/coverage_ignore.txt -c $< -o $@
 
 $(FZ)/rp/%.o: firmware/%.c $(Q_HEADERS)
 	@mkdir -p $(dir $@)
@@ -390,6 +397,7 @@ fuzz-cov: $(addprefix $(FZ_COV)/replay-,$(FZ_HARNESSES))
 # corpus (libFuzzer -merge=1 on edge coverage: the union, minimised), then the coverage and a long differential
 # codec check on the merged corpus. Writes test/fuzz/corpus/.
 LONG_TARGETS += fuzz-long
+fuzz-long: FZ_NICE = nice -n $(FUZZ_LONG_NICE)
 fuzz-long: $(addprefix $(FZ)/,$(FZ_HARNESSES)) $(SETUP_STAMP)
 	@set -e; mkdir -p $(FZ)/logs; $(foreach h,$(FUZZ_LONG_HARNESSES),rm -rf $(FZ)/long/$(h) $(FZ)/merged/$(h); \
 	  mkdir -p $(FZ)/long/$(h) $(FZ)/merged/$(h) test/fuzz/corpus/$(h); \

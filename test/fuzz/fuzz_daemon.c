@@ -15,9 +15,11 @@
  *       the daemon's frames_in equals the frames fed.
  *   D2  a cycle is answered exactly when one closes (an accepted frame that completes it, an accepted SYNC or an
  *       expiry while one is open); every closed cycle gets exactly one Status frame, first, E2E-valid, carrying
- *       the cycle, the step status, DesiredOk, TimedOut, the valid bits and the receive counters (mod 2^16) at
- *       that moment; thmb_step() returned OK, CYCLE_REPEAT or DESIRED (DESIRED whenever the Desired frame is
- *       missing).
+ *       the cycle, the step status, flags, DesiredOk, TimedOut, the valid bits, every channel's isolation, fault,
+ *       checked, tests and sample fields, the step cost of the fake clock (last, worst, overruns) and the receive
+ *       counters (mod 2^16) at that moment; thmb_step() returned OK, CYCLE_REPEAT exactly when the cycle repeats
+ *       the last one stepped (the table's warm monitors have stepped already), else DESIRED whenever the Desired
+ *       frame is missing.
  *   D3  EMCY frames: one per joint whose isolation changed in a THMB_OK step, with the CiA 301 code of the new
  *       isolation, and none otherwise.
  *   D4  Telemetry: THMB_NJ frames on a cycle whose number is a multiple of telemetry_every, carrying the output
@@ -143,6 +145,8 @@ typedef struct {
     uint32_t detections;
     uint8_t iso[THMB_NJ];     /* isolation last reported per joint (thmb_tx sends EMCY on a change) */
     uint8_t mon_iso[THMB_NJ]; /* the monitor's isolation after its last step */
+    bool have_last;           /* the monitor has stepped: last_cycle is its last cycle */
+    uint32_t last_cycle;
     bool fault_prev[THMB_NJ][2];
 } tally_t;
 
@@ -206,8 +210,16 @@ static void check_answer(const thmb_daemon_t *d, const thmb_config_t *cfg, uint8
     const thmb_status_t st = a->step_status;
     CHECK(c->valid);
     CHECK((st == THMB_OK) || (st == THMB_ERR_CYCLE_REPEAT) || (st == THMB_ERR_DESIRED));
-    if (!c->desired_ok) {
+    /* a repeat of the last stepped cycle is refused first (the table's warm monitors have stepped already),
+     * then a missing Desired frame */
+    const bool repeat = t->have_last && (c->in.cycle == t->last_cycle);
+    CHECK((st == THMB_ERR_CYCLE_REPEAT) == repeat);
+    if (!c->desired_ok && !repeat) {
         CHECK(st == THMB_ERR_DESIRED);
+    }
+    if (!repeat) {
+        t->have_last = true;
+        t->last_cycle = c->in.cycle;
     }
     fz_check_output(&a->out, st == THMB_OK); /* D6 */
     if (st == THMB_OK) {
@@ -235,6 +247,29 @@ static void check_answer(const thmb_daemon_t *d, const thmb_config_t *cfg, uint8
         CHECK(enc_ok[j] == (c->in.enc_valid[j] ? 1U : 0U));
         CHECK(tach_ok[j] == (c->in.tach_valid[j] ? 1U : 0U));
     }
+    const uint8_t iso[THMB_NJ] = {s.isolation1, s.isolation2, s.isolation3};
+    const uint8_t fault[THMB_NJ][2] = {{s.enc_fault1, s.tach_fault1}, {s.enc_fault2, s.tach_fault2},
+                                       {s.enc_fault3, s.tach_fault3}};
+    const uint8_t checked[THMB_NJ][2] = {{s.enc_checked1, s.tach_checked1}, {s.enc_checked2, s.tach_checked2},
+                                         {s.enc_checked3, s.tach_checked3}};
+    const uint8_t tests[THMB_NJ][2] = {{s.enc_tests1, s.tach_tests1}, {s.enc_tests2, s.tach_tests2},
+                                       {s.enc_tests3, s.tach_tests3}};
+    const uint8_t sample[THMB_NJ][2] = {{s.enc_sample1, s.tach_sample1}, {s.enc_sample2, s.tach_sample2},
+                                        {s.enc_sample3, s.tach_sample3}};
+    for (int j = 0; j < THMB_NJ; j++) {
+        const thmb_channel_out_t *ch[2] = {&a->out.joint[j].enc, &a->out.joint[j].tach};
+        CHECK(iso[j] == a->out.joint[j].isolation);
+        for (int k = 0; k < 2; k++) {
+            CHECK(fault[j][k] == (ch[k]->fault ? 1U : 0U));
+            CHECK(checked[j][k] == (ch[k]->checked ? 1U : 0U));
+            CHECK(tests[j][k] == ch[k]->tests);
+            CHECK(sample[j][k] == ch[k]->sample);
+        }
+    }
+    thmb_diag_t dg;
+    CHECK(thmb_get_diag(&d->mon, &dg) == THMB_OK);
+    CHECK((s.cost_last_ns == fz_cost) && (dg.cost_last == fz_cost)); /* the fake clock's step cost */
+    CHECK((s.cost_worst_ns == dg.cost_worst) && (s.overruns == dg.overruns) && (dg.cost_worst >= fz_cost));
     const uint16_t rej[THMB_CAN_REASONS - 1] = {s.rej_unknown_id, s.rej_length, s.rej_crc, s.rej_repeated,
                                                 s.rej_sequence, s.rej_nonfinite, s.rej_range, s.rej_late,
                                                 s.rej_early, s.rej_duplicate, s.missing};
@@ -349,6 +384,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     memset(&t, 0, sizeof t);
     memcpy(t.fault_prev, e->fault, sizeof t.fault_prev);
     memcpy(t.mon_iso, e->isolation, sizeof t.mon_iso);
+    t.have_last = e->k0 > 0U;
+    t.last_cycle = e->next_cycle - 1U;
     thmb_diag_t d0;
     CHECK(thmb_get_diag(&d.mon, &d0) == THMB_OK);
     const uint32_t emcy0 = thmb_tx_emcy_count(&d.tx);
@@ -394,9 +431,6 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         CHECK(ans.valid == expect_close); /* D2 */
         if (ans.valid) {
             check_answer(&d, &e->cfg, node, &ans, after, &t);
-            thmb_diag_t dg;
-            CHECK(thmb_get_diag(&d.mon, &dg) == THMB_OK);
-            CHECK(dg.cost_last == fz_cost);
         }
     }
 
@@ -637,15 +671,18 @@ static void mutate_signal(rec_t *x, thmb_rx_kind_t k)
     }
 }
 
-static bool insert_at(prog_t *p, size_t at, const rec_t *x)
+/* Inserts n records at `at` (as many as fit). */
+static void insert_many(prog_t *p, size_t at, const rec_t *x, size_t n)
 {
-    if (p->n >= FZ_MAX_RECS) {
-        return false;
-    }
-    memmove(&p->r[at + 1U], &p->r[at], (p->n - at) * sizeof p->r[0]);
-    p->r[at] = *x;
-    p->n++;
-    return true;
+    const size_t k = (p->n + n <= FZ_MAX_RECS) ? n : FZ_MAX_RECS - p->n;
+    memmove(&p->r[at + k], &p->r[at], (p->n - at) * sizeof p->r[0]);
+    memcpy(&p->r[at], x, k * sizeof p->r[0]);
+    p->n += k;
+}
+
+static void insert_at(prog_t *p, size_t at, const rec_t *x)
+{
+    insert_many(p, at, x, 1U);
 }
 
 /* The cycle of the last SYNC before record `at` (or a guess). */
@@ -665,7 +702,9 @@ static uint32_t cycle_before(const prog_t *p, size_t at, uint8_t node)
  * a missing or reordered frame, invalid flags. */
 static void insert_cycles(prog_t *p, uint8_t node)
 {
-    size_t at = rnd((uint32_t)p->n + 1U);
+    static rec_t run[32U * (THMB_RX_KINDS + 1U)];
+    size_t n = 0U;
+    const size_t at = rnd((uint32_t)p->n + 1U);
     const uint32_t c0 = cycle_before(p, at, node) + ((rnd(8U) == 0U) ? 2U + rnd(300U) : 1U);
     const uint32_t runs = 1U + rnd(32U);
     const int fj = (rnd(2U) == 0U) ? -1 : (int)rnd((uint32_t)THMB_NJ);
@@ -689,23 +728,14 @@ static void insert_cycles(prog_t *p, uint8_t node)
             if (i == skip) {
                 continue;
             }
-            rec_t x;
-            build(&x, order[i], node, c, (k >= onset) ? fj : -1, fs, bias, invalid);
-            if (!insert_at(p, at, &x)) {
-                return;
-            }
-            at++;
+            build(&run[n++], order[i], node, c, (k >= onset) ? fj : -1, fs, bias, invalid);
         }
         if ((skip != 99U) && (rnd(2U) == 0U)) {
-            rec_t e;
-            memset(&e, 0, sizeof e);
-            e.op = OP_EXPIRE;
-            if (!insert_at(p, at, &e)) {
-                return;
-            }
-            at++;
+            memset(&run[n], 0, sizeof run[n]);
+            run[n++].op = OP_EXPIRE;
         }
     }
+    insert_many(p, at, run, n);
 }
 
 /* E2E: every frame of this node with its DBC length gets the next alive counter of its identifier and a fresh
@@ -776,7 +806,7 @@ size_t LLVMFuzzerCustomMutator(uint8_t *data, size_t size, size_t max_size, unsi
         p.n--;
     } else if (what == 8U) {
         const rec_t x = p.r[rnd((uint32_t)p.n)];
-        (void)insert_at(&p, rnd((uint32_t)p.n + 1U), &x);
+        insert_at(&p, rnd((uint32_t)p.n + 1U), &x);
     } else if (what == 9U) {
         const size_t a = rnd((uint32_t)p.n);
         const size_t b = rnd((uint32_t)p.n);
@@ -788,7 +818,7 @@ size_t LLVMFuzzerCustomMutator(uint8_t *data, size_t size, size_t max_size, unsi
         memset(&x, 0, sizeof x);
         x.op = (uint8_t)(OP_EXPIRE + rnd(3U));
         x.arg = (x.op == OP_COST) ? ((rnd(2U) == 0U) ? rnd(5000U) : 0xFFFFFFF0U + rnd(16U)) : rnd(256U);
-        (void)insert_at(&p, rnd((uint32_t)p.n + 1U), &x);
+        insert_at(&p, rnd((uint32_t)p.n + 1U), &x);
     } else {
         p.hdr[rnd(FZ_HDR)] = (uint8_t)rnd(256U);
     }

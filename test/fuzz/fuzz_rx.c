@@ -16,9 +16,10 @@
  *       range (|q| <= 1000 rad, |qd| <= 1000 rad/s, |qdd| <= 1e5 rad/s^2); desired_ok false => every desired
  *       value is NaN,
  *       desired_ok true => every desired value is finite and in range.
- *   R4  (monitor) thmb_step() on a closed cycle returns OK, CYCLE_REPEAT or DESIRED; every output float is
- *       finite; a channel whose sample was flagged invalid by the receiver is reported INVALID or ISOLATED and
- *       does not become faulty in that step; desired_ok false gives THMB_ERR_DESIRED.
+ *   R4  (monitor) thmb_step() on a closed cycle returns OK, CYCLE_REPEAT or DESIRED: CYCLE_REPEAT exactly when
+ *       the cycle repeats the last one stepped (a warm table monitor has stepped already), else DESIRED whenever
+ *       desired_ok is false; every output float is finite; a channel whose sample was flagged invalid by the
+ *       receiver is reported INVALID or ISOLATED and does not become faulty in that step.
  *   R5  thmb_tx_cycle() returns OK or THMB_ERR_RANGE, at most THMB_TX_MAX_FRAMES frames, each with a length
  *       <= 64 and a valid E2E CRC; with a fuzzed thmb_output_t (arbitrary float bits) it still never has
  *       undefined behaviour (float-to-integer conversions are range-checked first).
@@ -99,11 +100,18 @@ static void check_tx(thmb_status_t st, const thmb_can_frame_t *frames, uint32_t 
 }
 
 #if FUZZ_RX_MONITOR
-static void check_step(const thmb_rx_cycle_t *c, thmb_status_t st, const thmb_output_t *o, bool fault_prev[][2])
+static void check_step(const thmb_rx_cycle_t *c, thmb_status_t st, const thmb_output_t *o, bool fault_prev[][2],
+                       bool *have_last, uint32_t *last_cycle)
 {
     CHECK((st == THMB_OK) || (st == THMB_ERR_CYCLE_REPEAT) || (st == THMB_ERR_DESIRED));
-    if (!c->desired_ok) {
-        CHECK(st != THMB_OK);
+    const bool repeat = *have_last && (c->in.cycle == *last_cycle);
+    CHECK((st == THMB_ERR_CYCLE_REPEAT) == repeat);
+    if (!c->desired_ok && !repeat) {
+        CHECK(st == THMB_ERR_DESIRED);
+    }
+    if (!repeat) {
+        *have_last = true;
+        *last_cycle = c->in.cycle;
     }
     for (int j = 0; j < THMB_NJ; j++) {
         const thmb_joint_out_t *jo = &o->joint[j];
@@ -169,6 +177,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     CHECK(e->init_ok);
     memcpy(&mon, &e->mon, sizeof mon);
     memcpy(fault_prev, e->fault, sizeof fault_prev);
+    bool have_last = e->k0 > 0U; /* the monitor has stepped (warm): last_cycle is its last cycle */
+    uint32_t last_cycle = e->next_cycle - 1U;
 #else
     (void)mon_sel;
 #endif
@@ -253,7 +263,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             thmb_status_t step_st = THMB_ERR_DESIRED;
 #if FUZZ_RX_MONITOR
             step_st = thmb_step(&mon, &closed.in, &out);
-            check_step(&closed, step_st, &out, fault_prev); /* R4 */
+            check_step(&closed, step_st, &out, fault_prev, &have_last, &last_cycle); /* R4 */
             o = out;
             CHECK(thmb_get_diag(&mon, &d) == THMB_OK);
 #endif
