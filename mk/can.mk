@@ -7,7 +7,7 @@
 #                       CAN layer links on Cortex-M4F without any soft-double helper (__aeabi_d*, __aeabi_f2d)
 #   make regen-codec    regenerate the codec and the frame tables of docs/frames.md (also part of `make regen`)
 #   make test-can       cmocka (E2E golden vectors, classification, rx assembly, tx range checks, config
-#                       reader), check-codec, pytest test/py/test_frames.py (C/Python byte equality, the
+#                       reader, the daemon's socket-free loop), check-codec, pytest test/py/test_frames.py (C/Python byte equality, the
 #                       protocol over a python-can virtual bus)                                  (make test)
 #   make hil            pytest test/hil against thmb-monitor on vcan0: natively when this kernel has vcan,
 #                       else inside a throw-away virtme-ng guest (tools/vng_run.sh); results in
@@ -26,6 +26,7 @@ CAN_SAN_FLAGS := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omi
 CAN_TEST_CFLAGS := $(CSTD) -Wall -Wextra -Werror -pedantic -Wshadow -Wundef $(FPFLAGS) $(OPT) $(CAN_INC)
 CAN_TEST_BIN := $(BUILD)/test/test_can
 CAN_CFG_TEST_BIN := $(BUILD)/test/test_config_file
+CAN_DAEMON_TEST_BIN := $(BUILD)/test/test_daemon
 CAN_M4_ELF := $(BUILD)/can-m4/can_m4_link.elf
 CAN_M4_FLAGS := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -ffunction-sections -fdata-sections
 ARM_CC ?= arm-none-eabi-gcc
@@ -83,10 +84,16 @@ $(CAN_CFG_TEST_BIN): test/unit/test_config_file.c firmware/port/linux/thmb_confi
 	@mkdir -p $(dir $@)
 	$(CC) $(CAN_TEST_CFLAGS) test/unit/test_config_file.c -lcmocka -lm -o $@
 
-test-can: $(SETUP_STAMP) $(CAN_TEST_BIN) $(CAN_CFG_TEST_BIN) $(LIBTHMB_SO) $(THMB_MONITOR)
+$(CAN_DAEMON_TEST_BIN): test/unit/test_daemon.c firmware/port/linux/thmb_daemon.c $(CORE_SRCS) $(CAN_SRCS) $(CAN_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CAN_TEST_CFLAGS) test/unit/test_daemon.c firmware/port/linux/thmb_daemon.c $(CORE_SRCS) $(CAN_SRCS) \
+	  -lcmocka -lm -o $@
+
+test-can: $(SETUP_STAMP) $(CAN_TEST_BIN) $(CAN_CFG_TEST_BIN) $(CAN_DAEMON_TEST_BIN) $(LIBTHMB_SO) $(THMB_MONITOR)
 	@set -o pipefail; fails=0; \
 	$(CAN_TEST_BIN) 2>&1 || fails=$$((fails+1)); \
 	$(CAN_CFG_TEST_BIN) 2>&1 || fails=$$((fails+1)); \
+	$(CAN_DAEMON_TEST_BIN) 2>&1 || fails=$$((fails+1)); \
 	$(MAKE) --no-print-directory check-codec || fails=$$((fails+1)); \
 	$(CAN_PY_ENV) $(PY) -m pytest -q -p no:cacheprovider test/py/test_frames.py 2>&1 || fails=$$((fails+1)); \
 	test $$fails -eq 0

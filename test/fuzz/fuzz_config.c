@@ -56,29 +56,6 @@ static size_t config_floats(thmb_config_t *c, float **out)
     return n;
 }
 
-static bool is_cfg_error(thmb_status_t st)
-{
-    return (st >= THMB_ERR_CFG_NONFINITE) && (st <= THMB_ERR_CFG_LIMITS);
-}
-
-/* P1b: a configuration that breaks one of thmb.h's plain rules (no judgement of magnitudes) is never taken. */
-static bool plainly_bad(const thmb_config_t *c, float *const *fl, size_t nfl)
-{
-    bool bad = false;
-    for (size_t k = 0U; k < nfl; k++) {
-        bad = bad || !isfinite(*fl[k]);
-    }
-    bad = bad || !((c->dt_s >= THMB_DT_MIN_S) && (c->dt_s <= THMB_DT_MAX_S));
-    for (int j = 0; j < THMB_NJ; j++) {
-        bad = bad || !(c->kp[j] > 0.0f) || !(c->kd[j] > 0.0f);
-        bad = bad || !(c->q_limit[j] > 0.0f) || !(c->qd_limit[j] > 0.0f) || !(c->qdd_limit[j] > 0.0f);
-    }
-    bad = bad || (c->mode > (uint8_t)THMB_BOUND_FIXED);
-    bad = bad || (c->persist_k < 1U) || (c->persist_k > c->persist_n) || (c->persist_n > THMB_PERSIST_MAX);
-    bad = bad || (c->window_steps < THMB_WINDOW_MIN) || (c->window_steps > THMB_WINDOW_MAX);
-    return bad;
-}
-
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     reader_t r = {data, size};
@@ -126,7 +103,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     const uint32_t cycle = rd_u32(&r);
     const thmb_status_t ist = thmb_init(&mon, &cfg);
     if (ist != THMB_OK) {
-        FZ_CHECK(is_cfg_error(ist)); /* P1 */
+        FZ_CHECK(fz_is_cfg_error(ist)); /* P1 */
         thmb_input_t in;
         thmb_output_t out;
         memset(&in, 0, sizeof in);
@@ -134,7 +111,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         FZ_CHECK(thmb_step(&mon, &in, &out) == THMB_ERR_NOT_INIT);
         return 0;
     }
-    FZ_CHECK(!plainly_bad(&cfg, fl, nfl)); /* P1b */
+    FZ_CHECK(!fz_plainly_bad(&cfg)); /* P1b */
     bool fault_prev[THMB_NJ][2] = {{false}};
     fz_run_steps(&mon, &cfg, &r, cycle, 0U, fault_prev, MAX_STEPS);
     return 0;

@@ -158,26 +158,6 @@ static bool same_config(const thmb_config_t *a, const thmb_config_t *b)
 
 /* ---- the properties ----------------------------------------------------------------------------------------- */
 
-/* C5: the plain rules of thmb.h (no judgement of magnitudes that thmb_init() makes from the model). */
-static bool plainly_bad(const thmb_config_t *c)
-{
-    bool bad = false;
-    const size_t nf = offsetof(thmb_config_t, budget_cycles) / sizeof(float);
-    const float *f = &c->dt_s;
-    for (size_t k = 0U; k < nf; k++) {
-        bad = bad || !isfinite(f[k]);
-    }
-    bad = bad || !((c->dt_s >= THMB_DT_MIN_S) && (c->dt_s <= THMB_DT_MAX_S));
-    for (int j = 0; j < THMB_NJ; j++) {
-        bad = bad || !(c->kp[j] > 0.0f) || !(c->kd[j] > 0.0f);
-        bad = bad || !(c->q_limit[j] > 0.0f) || !(c->qd_limit[j] > 0.0f) || !(c->qdd_limit[j] > 0.0f);
-    }
-    bad = bad || (c->mode > (uint8_t)THMB_BOUND_FIXED);
-    bad = bad || (c->persist_k < 1U) || (c->persist_k > c->persist_n) || (c->persist_n > THMB_PERSIST_MAX);
-    bad = bad || (c->window_steps < THMB_WINDOW_MIN) || (c->window_steps > THMB_WINDOW_MAX);
-    return bad;
-}
-
 /* The text of line `line` (1-based) of t[0..n-1] into *start, *len. */
 static void line_of(const char *t, size_t n, int line, size_t *start, size_t *len)
 {
@@ -266,10 +246,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     bool fresh = false;
     const thmb_status_t st = init_memo(&cfg, &fresh); /* C5 */
     if (st != THMB_OK) {
-        CHECK((st >= THMB_ERR_CFG_NONFINITE) && (st <= THMB_ERR_CFG_LIMITS));
+        CHECK(fz_is_cfg_error(st));
         CHECK(strncmp(thmb_status_name((int)st), "THMB_ERR_CFG_", 13U) == 0);
     } else {
-        CHECK(!plainly_bad(&cfg));
+        CHECK(!fz_plainly_bad(&cfg));
     }
 
     static out_t o; /* C6 */

@@ -572,6 +572,17 @@ static float nudge(float v)
     }
 }
 
+/* The fields of an Encoder or Tacho frame (one layout shape: the cycle, 3 Valid bits, 3 values). */
+static void sensor_fields(uint32_t c, uint8_t invalid, const float *v, uint32_t *cycle, uint8_t *valid[3],
+                          float *val[3])
+{
+    *cycle = c;
+    for (unsigned j = 0U; j < 3U; j++) {
+        *valid[j] = (uint8_t)(((invalid >> j) & 1U) == 0U);
+        *val[j] = v[j];
+    }
+}
+
 /* Packs a frame of kind k for cycle c: desired = the nominal trajectory at c, sensors = it plus a fault. */
 static void build(rec_t *x, thmb_rx_kind_t k, uint8_t node, uint32_t c, int fault_j, int fault_s, float bias,
                   uint8_t invalid)
@@ -609,23 +620,15 @@ static void build(rec_t *x, thmb_rx_kind_t k, uint8_t node, uint32_t c, int faul
         n = thmb_frames_desired_pack(x->data, &m, sizeof x->data);
     } else if (k == THMB_RX_ENCODER) {
         struct thmb_frames_encoder_t m = {0};
-        m.cycle = c;
-        m.valid1 = (invalid & 1U) == 0U;
-        m.valid2 = (invalid & 2U) == 0U;
-        m.valid3 = (invalid & 4U) == 0U;
-        m.q_enc1 = in.q_enc[0];
-        m.q_enc2 = in.q_enc[1];
-        m.q_enc3 = in.q_enc[2];
+        uint8_t *vb[3] = {&m.valid1, &m.valid2, &m.valid3};
+        float *vv[3] = {&m.q_enc1, &m.q_enc2, &m.q_enc3};
+        sensor_fields(c, invalid, in.q_enc, &m.cycle, vb, vv);
         n = thmb_frames_encoder_pack(x->data, &m, sizeof x->data);
     } else {
         struct thmb_frames_tacho_t m = {0};
-        m.cycle = c;
-        m.valid1 = (invalid & 8U) == 0U;
-        m.valid2 = (invalid & 16U) == 0U;
-        m.valid3 = (invalid & 32U) == 0U;
-        m.qd_tach1 = in.qd_tach[0];
-        m.qd_tach2 = in.qd_tach[1];
-        m.qd_tach3 = in.qd_tach[2];
+        uint8_t *vb[3] = {&m.valid1, &m.valid2, &m.valid3};
+        float *vv[3] = {&m.qd_tach1, &m.qd_tach2, &m.qd_tach3};
+        sensor_fields(c, (uint8_t)(invalid >> 3), in.qd_tach, &m.cycle, vb, vv);
         n = thmb_frames_tacho_pack(x->data, &m, sizeof x->data);
     }
     if (n != (int)x->len) {

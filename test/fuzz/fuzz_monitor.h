@@ -212,6 +212,35 @@ static inline const fz_entry_t *fz_entry(unsigned sel)
     return &table[sel % FZ_ENTRIES];
 }
 
+/* ---- configurations ---------------------------------------------------------------------------------------- */
+
+static inline bool fz_is_cfg_error(thmb_status_t st)
+{
+    return (st >= THMB_ERR_CFG_NONFINITE) && (st <= THMB_ERR_CFG_LIMITS);
+}
+
+/* A configuration that breaks one of thmb.h's plain rules (no judgement of magnitudes that thmb_init() makes
+ * from the model): a NaN/Inf float, dt_s outside its range, a gain or a limit <= 0, an unknown mode, a bad
+ * persistence, a window outside its range. thmb_init() must never take one. The floats of thmb_config_t are
+ * the ones before budget_cycles (fuzz_config.c checks that). */
+static inline bool fz_plainly_bad(const thmb_config_t *c)
+{
+    bool bad = false;
+    const float *f = &c->dt_s;
+    for (size_t k = 0U; k < offsetof(thmb_config_t, budget_cycles) / sizeof(float); k++) {
+        bad = bad || !isfinite(f[k]);
+    }
+    bad = bad || !((c->dt_s >= THMB_DT_MIN_S) && (c->dt_s <= THMB_DT_MAX_S));
+    for (int j = 0; j < THMB_NJ; j++) {
+        bad = bad || !(c->kp[j] > 0.0f) || !(c->kd[j] > 0.0f);
+        bad = bad || !(c->q_limit[j] > 0.0f) || !(c->qd_limit[j] > 0.0f) || !(c->qdd_limit[j] > 0.0f);
+    }
+    bad = bad || (c->mode > (uint8_t)THMB_BOUND_FIXED);
+    bad = bad || (c->persist_k < 1U) || (c->persist_k > c->persist_n) || (c->persist_n > THMB_PERSIST_MAX);
+    bad = bad || (c->window_steps < THMB_WINDOW_MIN) || (c->window_steps > THMB_WINDOW_MAX);
+    return bad;
+}
+
 /* ---- the step driver ------------------------------------------------------------------------------------- */
 
 /* Floats are checked after every call; the other fields only after THMB_OK (a refused input may leave them). */
