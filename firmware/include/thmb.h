@@ -46,6 +46,8 @@ extern "C" {
 #define THMB_WINDOW_MIN 10U    /**< shortest consistency window [steps] */
 #define THMB_WINDOW_MAX 10000U /**< longest consistency window [steps] */
 #define THMB_PERSIST_MAX 32U   /**< longest persistence history n [samples] */
+#define THMB_GAP_MAX 1000U     /**< largest cfg.gap_max [cycles] */
+#define THMB_CURV_MAX 5000U    /**< longest curvature half-window cfg.curv_steps [steps] */
 
 /** How the parameter term is bounded, and which tests run. */
 typedef enum {
@@ -60,7 +62,10 @@ typedef enum {
     THMB_ISO_PENDING = 1,  /**< a test fired but the faulty sensor is not decided yet */
     THMB_ISO_ENCODER = 2,  /**< encoder isolated; position substituted by integrated tachometer */
     THMB_ISO_TACHO = 3,    /**< tachometer isolated; velocity substituted by the model-aided encoder difference */
-    THMB_ISO_BOTH = 4      /**< both isolated: the joint is no longer monitored (validated values held) */
+    THMB_ISO_BOTH = 4,     /**< both isolated: the joint is no longer monitored (validated values held) */
+    THMB_ISO_ESCALATED = 5 /**< a fault was flagged (PENDING) but not isolated within cfg.pending_max cycles: the
+                                joint asks the controller to stop (THMB_FLAG_STOP_REQUEST); both single-fault
+                                hypotheses keep being tested, and an isolation still follows when one is refuted */
 } thmb_isolation_t;
 
 /** Why a sample was (not) used; one counter per reason in thmb_diag_t. */
@@ -85,10 +90,13 @@ typedef enum {
 #define THMB_FLAG_NEW_FAULT 0x0001U      /**< a sensor was isolated (or a joint went PENDING) this step */
 #define THMB_FLAG_FAULT_LATCHED 0x0002U  /**< some sensor is isolated */
 #define THMB_FLAG_SAMPLE_REJECTED 0x0004U /**< at least one sample was rejected this step */
-#define THMB_FLAG_CYCLE_GAP 0x0008U      /**< the cycle counter skipped; the tests restarted */
+#define THMB_FLAG_CYCLE_GAP 0x0008U      /**< the cycle counter skipped: the validated state was carried across the
+                                              missing cycles (or, past cfg.gap_max, dropped: thmb_joint_out_t.lost) */
 #define THMB_FLAG_NOT_CHECKED 0x0010U    /**< some sensor could not be checked (first step, gap, rejected) */
 #define THMB_FLAG_OVERRUN 0x0020U        /**< the step exceeded budget_cycles (set by thmb_note_cost()) */
 #define THMB_FLAG_MODEL_FALLBACK 0x0040U /**< the model could not be evaluated (M not SPD); bounds widened */
+#define THMB_FLAG_STOP_REQUEST 0x0080U   /**< some joint asks the controller to stop: ESCALATED, BOTH, or lost with its
+                                              encoder isolated (the joint can no longer be monitored) */
 
 /** Monitor configuration. Fill with thmb_config_default(), then change fields; thmb_init() validates all. */
 typedef struct {
@@ -120,6 +128,13 @@ typedef struct {
     uint8_t persist_k;          /**< a test fires after k exceedances ... */
     uint8_t persist_n;          /**< ... within the last n samples (default 1-of-1, as in the paper) */
     bool substitution;          /**< true: the controller uses the monitor's validated values */
+    float qdd_max[THMB_NJ];     /**< bound on |qdd| of the true joint at all times (assumption A9: the arm's acceleration
+                                     limit) [rad/s^2]; used where the monitor has no model bound: across cycle gaps
+                                     and to re-acquire a velocity from encoder differences */
+    uint16_t gap_max;           /**< longest cycle gap (cycles missing) across which the validated state is carried;
+                                     a longer one drops it (thmb_joint_out_t.lost) */
+    uint16_t pending_max;       /**< cycles a joint may stay PENDING before it is ESCALATED */
+    uint16_t curv_steps;        /**< half-length m of the encoder curvature test [steps] */
 } thmb_config_t;
 
 /** Inputs of one step: what a joint controller sees at sample `cycle`. */
@@ -160,6 +175,10 @@ typedef struct {
     float f_bound;           /**< bound on |qdd - v| over the coming step, all terms (u included) [rad/s^2] */
     float jerk;              /**< bound on |d qdd/dt| inside the coming step: model part + cfg.jerk_bound [rad/s^3] */
     uint8_t isolation;       /**< thmb_isolation_t */
+    bool lost;               /**< the validated state was dropped at a cycle gap longer than cfg.gap_max and is not
+                                  re-acquired yet (a healthy joint re-acquires at that sample, an isolated tachometer's
+                                  joint one sample later, an isolated encoder's joint only at thmb_reset(): a
+                                  tachometer cannot give a position back) */
 } thmb_joint_out_t;
 
 /** Result of one step. */
@@ -214,6 +233,7 @@ typedef struct {
     float win_vint;         /* integral of the commanded acceleration over the window */
     float win_fint;         /* integral of the acceleration bound (incl. jerk term) over the window */
     float win_rnd;          /* rounding bound of the window sums */
+    float win_jint;         /* sum of the trapezoid remainders J dt^3 / 12 over the window */
     uint32_t hist_enc;      /* persistence histories (bit 0 = this step): isolating encoder evidence, */
     uint32_t hist_tach;     /* isolating tacho evidence, */
     uint32_t hist_joint;    /* joint evidence */
@@ -226,6 +246,45 @@ typedef struct {
     bool prev_tach;
     bool env_on;            /* the envelope is seeded */
     bool win_on;            /* a window is open */
+    /* while PENDING/ESCALATED: the two single-fault hypotheses (docs/method.md section 17) */
+    float ht_q;             /* H_T, tachometer faulty: the state from the encoder and the model */
+    float ht_qd;
+    float ht_qu;
+    float ht_qdu;
+    float he_q;             /* H_E, encoder faulty: the state from the tachometer and the model */
+    float he_qd;
+    float he_qu;
+    float he_qdu;
+    float f_t;              /* forcing bound of the last step valid under H_T */
+    float v_e;              /* acceleration the model predicts under H_E (at its pose, for the applied torque) */
+    float f_e;              /* bound on |qdd - v_e| of the last step under H_E */
+    /* encoder curvature test: second difference of e_m over the last two half-windows against the model */
+    float cv_me;            /* current half: error model, ZOH double integral of -(v - qdd_d) and the desired
+                               remainders, from zero at its start */
+    float cv_mv;
+    float cv_fm;            /* the same for the bound terms */
+    float cv_fv;
+    float cv_fpos;          /* position-type bound terms */
+    float cv_rnd;           /* rounding bound of the position-level sums */
+    float cv_rv;            /* rounding bound of the velocity-level sums */
+    float cv_me1;           /* the same of the previous half */
+    float cv_mv1;
+    float cv_fm1;
+    float cv_fv1;
+    float cv_fpos1;
+    float cv_rnd1;
+    float cv_rv1;
+    float cv_e0;            /* e_m at the start of the previous half and at the start of the current one */
+    float cv_e1;
+    uint16_t cv_n;          /* steps since the start */
+    uint16_t pend_n;        /* cycles PENDING or ESCALATED (saturates) */
+    bool cv_on;             /* a curvature half-window is open */
+    bool cv_prev;           /* ... and the previous one is complete */
+    bool hyp_on;            /* the hypothesis states are running */
+    bool ft_ok;             /* f_t holds (the last step's H_T bounds were computed) */
+    bool fe_ok;             /* v_e, f_e hold */
+    bool cv_block;          /* no TACHO decision until a curvature test passes (it fired since PENDING) */
+    bool lost;              /* the state was dropped at a gap and is not re-acquired yet */
 } thmb_joint_state_t;
 
 /** P-norm ||x|| = ||W S^-1 x||_2 (S = diag(1, wn)) of one envelope design (private). */
@@ -293,6 +352,7 @@ typedef struct {
     uint32_t last_cycle;
     uint32_t magic;
     bool have_cycle;    /* last_cycle is meaningful */
+    uint32_t state_cycle; /* cycle of the last accepted step (the validated state's sample) */
 } thmb_t;
 
 /** Fills *cfg with the paper's set-up (docs/method.md lists every default). Cannot fail (NULL is ignored). */

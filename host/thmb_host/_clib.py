@@ -55,6 +55,10 @@ class Config(C.Structure):
         ("persist_k", C.c_uint8),
         ("persist_n", C.c_uint8),
         ("substitution", C.c_bool),
+        ("qdd_max", f3),
+        ("gap_max", C.c_uint16),
+        ("pending_max", C.c_uint16),
+        ("curv_steps", C.c_uint16),
     ]
 
 
@@ -96,6 +100,7 @@ class JointOut(C.Structure):
         ("f_bound", C.c_float),
         ("jerk", C.c_float),
         ("isolation", C.c_uint8),
+        ("lost", C.c_bool),
     ]
 
 

@@ -905,6 +905,17 @@ static void hand_no_substitution(hand_t *h, thmb_config_t *c)
     hand_init(h, c);
 }
 
+/* n cycles the monitor does not see (a lost SYNC): the plant moves on, the controller holding the monitor's last
+ * output (with substitution) or using its own readings. */
+static void hand_skip(hand_t *h, uint32_t n)
+{
+    for (uint32_t m = 0U; m < n; m++) {
+        thmb_input_t in;
+        sim_sense(&h->s, &in);
+        sim_advance(&h->s, &in, &h->out);
+    }
+}
+
 /* n fault-free steps, each accepted. */
 static void hand_run(hand_t *h, int n)
 {
@@ -970,17 +981,35 @@ static void test_cycle_repeat_gap(void **state)
     assert_int_equal(d.cycle_repeats, 1U);
     assert_int_equal(hand_step(&h, NULL), THMB_OK);
     assert_true(h.out.joint[0].enc.checked);
-    /* gap: skip 5 cycles */
-    h.s.k += 5U;
+    /* gap: 5 cycles missing (the counter skips): the state is carried across, the samples are checked at once */
+    hand_skip(&h, 5U);
     assert_int_equal(hand_step(&h, NULL), THMB_OK);
     assert_true(h.out.flags & THMB_FLAG_CYCLE_GAP);
-    assert_true(h.out.flags & THMB_FLAG_NOT_CHECKED);
-    assert_false(h.out.joint[1].enc.checked);
+    assert_false(h.out.flags & THMB_FLAG_NOT_CHECKED);
+    for (int i = 0; i < 3; i++) {
+        assert_true(h.out.joint[i].enc.checked && h.out.joint[i].tach.checked);
+        assert_false(h.out.joint[i].lost);
+    }
     assert_int_equal(hand_step(&h, NULL), THMB_OK);
     assert_true(h.out.joint[1].enc.checked);
     assert_false(h.out.flags & THMB_FLAG_CYCLE_GAP);
+    /* a gap past gap_max drops the state: lost on every joint at that sample, re-acquired at the next */
+    hand_skip(&h, (uint32_t)c.gap_max + 1U);
+    assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    assert_true(h.out.flags & THMB_FLAG_CYCLE_GAP);
+    assert_true(h.out.flags & THMB_FLAG_NOT_CHECKED);
+    assert_false(h.out.flags & THMB_FLAG_STOP_REQUEST);
+    for (int i = 0; i < 3; i++) {
+        assert_true(h.out.joint[i].lost);
+        assert_false(h.out.joint[i].enc.checked);
+    }
+    assert_int_equal(hand_step(&h, NULL), THMB_OK);
+    for (int i = 0; i < 3; i++) {
+        assert_false(h.out.joint[i].lost);
+        assert_true(h.out.joint[i].enc.checked && h.out.joint[i].tach.checked);
+    }
     assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
-    assert_int_equal(d.cycle_gaps, 1U);
+    assert_int_equal(d.cycle_gaps, 2U);
     assert_int_equal(d.detections, 0U);
     /* wrap of the 32-bit counter is not a gap */
     hand_init(&h, &c);
@@ -1067,9 +1096,11 @@ static void test_bad_inputs(void **state)
     check_output_finite(&o);
     assert_int_equal(thmb_get_diag(&g_mon, &d), THMB_OK);
     assert_int_equal(d.desired_rejected, 2U);
-    h.s.k += 2U;
+    hand_skip(&h, 2U);
+    /* the two refused cycles are bridged like a gap (the counter did not skip): checked at once */
     assert_int_equal(hand_step(&h, NULL), THMB_OK);
-    assert_true(h.out.flags & THMB_FLAG_NOT_CHECKED);
+    assert_false(h.out.flags & THMB_FLAG_NOT_CHECKED);
+    assert_false(h.out.flags & THMB_FLAG_CYCLE_GAP);
     for (int k = 0; k < 20; k++) {
         assert_int_equal(hand_step(&h, NULL), THMB_OK);
         assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);

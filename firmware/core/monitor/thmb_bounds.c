@@ -328,24 +328,38 @@ static bool forcing_bounds(thmb_t *mon, const mat3_t *Minv, const float u[THMB_N
     return fin((F[0] + F[1]) + F[2]);
 }
 
-/* Commanded accelerations, the model at the validated state and all bounds of the coming step. */
-static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float epsv[THMB_NJ], float u[THMB_NJ],
-                       float F[THMB_NJ], float Jb[THMB_NJ])
+/* Commanded accelerations of the coming step and their uncertainty eps_v (float rounding, controller values);
+ * false when one is beyond the model's range. */
+static bool step_command(const thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float epsv[THMB_NJ])
 {
     const thmb_config_t *cfg = &mon->cfg;
-    float q_v[THMB_NJ];
-    float qd_v[THMB_NJ];
     bool ok = true;
     THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
         const thmb_joint_state_t *js = &mon->j[i];
-        q_v[i] = js->q_v;
-        qd_v[i] = js->qd_v;
         v[i] = (in->qdd_des[i] + (cfg->kd[i] * (in->qd_des[i] - js->qd_c))) + (cfg->kp[i] * (in->q_des[i] - js->q_c));
         epsv[i] = (RND * ((fabsf(in->qdd_des[i]) + (cfg->kd[i] * (fabsf(in->qd_des[i]) + fabsf(js->qd_c)))) +
                           (cfg->kp[i] * (fabsf(in->q_des[i]) + fabsf(js->q_c))))) +
                   ((cfg->kp[i] * js->cq_unc) + (cfg->kd[i] * js->cv_unc));
         ok = ok && (fabsf(v[i]) <= THMB_MODEL_QDD_MAX); /* also false for NaN */
+    }
+    return ok;
+}
+
+/* The model at the validated state and all bounds of the coming step for the commanded accelerations v (within
+ * epsv of the controller's); ok: v is in range. */
+static bool step_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float u[THMB_NJ],
+                        float F[THMB_NJ], float Jb[THMB_NJ])
+{
+    const thmb_config_t *cfg = &mon->cfg;
+    float q_v[THMB_NJ];
+    float qd_v[THMB_NJ];
+    bool ok = ok_in;
+    THMB_UNROLL3
+    for (int i = 0; i < THMB_NJ; i++) {
+        const thmb_joint_state_t *js = &mon->j[i];
+        q_v[i] = js->q_v;
+        qd_v[i] = js->qd_v;
         u[i] = 0.0f;
         F[i] = F_FALLBACK;
         Jb[i] = J_FALLBACK;
@@ -368,4 +382,12 @@ static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], fl
     }
     mon->f_prev_max = ok ? maxf(maxf(F[0], F[1]), F[2]) : 0.0f;
     return ok;
+}
+
+/* Commanded accelerations, the model at the validated state and all bounds of the coming step. */
+static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float epsv[THMB_NJ], float u[THMB_NJ],
+                       float F[THMB_NJ], float Jb[THMB_NJ])
+{
+    const bool ok = step_command(mon, in, v, epsv);
+    return step_bounds(mon, v, epsv, ok, u, F, Jb);
 }

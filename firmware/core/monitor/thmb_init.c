@@ -45,6 +45,12 @@ void thmb_config_default(thmb_config_t *cfg)
     cfg->persist_k = 1U;
     cfg->persist_n = 1U;
     cfg->substitution = true;
+    for (int i = 0; i < THMB_NJ; i++) {
+        cfg->qdd_max[i] = 200.0f;
+    }
+    cfg->gap_max = 20U;
+    cfg->pending_max = 3000U;
+    cfg->curv_steps = 250U;
 }
 /* ---- configuration check --------------------------------------------------------------------------------------- */
 
@@ -137,6 +143,15 @@ static thmb_status_t init_rest(const thmb_config_t *cfg)
     if ((cfg->persist_k < 1U) || (cfg->persist_k > cfg->persist_n) || (cfg->persist_n > THMB_PERSIST_MAX)) {
         return THMB_ERR_CFG_PERSIST;
     }
+    /* fault tolerance across gaps and undecided faults (docs/method.md, "gaps", section 17) */
+    st = check_vec_cfg(cfg->qdd_max, THMB_NJ, 0.0f, true, CFG_QDD_LIMIT_MAX, THMB_ERR_CFG_LIMITS);
+    if (st != THMB_OK) {
+        return st;
+    }
+    if ((cfg->gap_max > THMB_GAP_MAX) || (cfg->pending_max < 1U) || (cfg->curv_steps < THMB_WINDOW_MIN) ||
+        (cfg->curv_steps > THMB_CURV_MAX)) {
+        return THMB_ERR_CFG_WINDOW;
+    }
     return THMB_OK;
 }
 
@@ -198,6 +213,7 @@ static void init_build(thmb_t *mon, const thmb_config_t *cfg, const model_acc_t 
     mon->f_prev_max = 0.0f;
     mon->last_cycle = 0U;
     mon->have_cycle = false;
+    mon->state_cycle = 0U;
 }
 
 thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
@@ -211,7 +227,7 @@ thmb_status_t thmb_init(thmb_t *mon, const thmb_config_t *cfg)
     mon->magic = 0U;
     /* struct order: dt_s, kp, kd (+ stability), p_est, dp, enc_res_rad, tach_noise, tau_margin, jerk_bound,
      * q_limit, qd_limit, qdd_limit, fixed_pos, fixed_vel, tau_margin_acc, tau_margin_vel2, budget_cycles,
-     * window_steps, mode, persist_k/n */
+     * window_steps, mode, persist_k/n, substitution, qdd_max, gap_max, pending_max, curv_steps */
     model_acc_t acc;
     float sdm_row[THMB_NJ] = {0.0f, 0.0f, 0.0f};
     float lambda_lo = 0.0f;

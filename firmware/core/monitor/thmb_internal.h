@@ -132,9 +132,38 @@ typedef struct {
 typedef struct {
     chan_t enc;
     chan_t tach;
-    bool ex_joint; /* non-isolating (joint) evidence: envelope, window c_et, pair test */
+    bool ex_joint; /* non-isolating (joint) evidence: envelope, window, pair and curvature tests, per state */
     bool trap_ok;  /* the encoder/tacho pair test ran and passed */
+    bool cv_ran;   /* the curvature test was evaluated this step ... */
+    bool cv_ex;    /* ... and exceeded */
+    bool win_ran;  /* the window test ran: win_q0 + win_trap is the tacho-integrated position of this sample */
+    float win_qu;  /* its bound: eq + n dt ev + n J dt^3 / 12 + rounding */
 } evidence_t;
+
+/* A validated state: centres and half-widths (docs/method.md sections 6 and 10). */
+typedef struct {
+    float q;
+    float qd;
+    float qu;
+    float qdu;
+} vstate_t;
+
+/* How a state reaches the new sample from the last one: over one step with the model's bounds (a9 false), or
+ * with nothing but |qdd| <= cfg.qdd_max (a9 true: across a cycle gap, or where no model bound holds for that
+ * state); then v = 0, f = qdd_max, j = 0 (docs/method.md, "gaps"). */
+typedef struct {
+    float v;     /* commanded acceleration of the last step */
+    float f;     /* bound on |qdd - v| over the elapsed time */
+    float j;     /* bound on the jerk inside the step */
+    float h;     /* elapsed time [s] */
+    float inv_h; /* 1 / h */
+    float h_h;   /* h / 2 */
+    float h2_h;  /* h^2 / 2 */
+    float h2_3;  /* h^2 / 3 */
+    float h3_6;  /* h^3 / 6 */
+    float t_rem; /* remainder of the trapezoid of two velocities: j h^3 / 12, or f h^2 / 4 with a9 */
+    bool a9;
+} prop_t;
 
 /* One joint's samples of this step. */
 typedef struct {
@@ -157,8 +186,7 @@ typedef struct {
     float sgam[THMB_NJ];
 } model_acc_t;
 
-/* Which sensors an isolation state excludes: ENCODER and BOTH the encoder, TACHO and BOTH the tachometer (TACHO
- * and BOTH are the two largest values of thmb_isolation_t, a public ABI: one compare). */
+/* Which sensors an isolation state excludes: ENCODER and BOTH the encoder, TACHO and BOTH the tachometer. */
 static inline bool enc_isolated(uint8_t iso)
 {
     return (iso == (uint8_t)THMB_ISO_ENCODER) || (iso == (uint8_t)THMB_ISO_BOTH);
@@ -166,7 +194,51 @@ static inline bool enc_isolated(uint8_t iso)
 
 static inline bool tach_isolated(uint8_t iso)
 {
-    return iso >= (uint8_t)THMB_ISO_TACHO;
+    return (iso == (uint8_t)THMB_ISO_TACHO) || (iso == (uint8_t)THMB_ISO_BOTH);
+}
+
+/* PENDING and ESCALATED: a fault was flagged and not isolated; the two single-fault hypotheses run. */
+static inline bool iso_undecided(uint8_t iso)
+{
+    return (iso == (uint8_t)THMB_ISO_PENDING) || (iso == (uint8_t)THMB_ISO_ESCALATED);
+}
+
+/* ---- propagation descriptors ------------------------------------------------------------------------------------ */
+
+/* One step with the model's bounds v, f, j of the last step. */
+static inline prop_t prop_step(const thmb_step_const_t *k, float v, float f, float j)
+{
+    const prop_t p = {v, f, j, k->dt, k->inv_dt, k->dt_h, k->dt2_h, k->dt2_3, k->dt3_6, j * k->dt3_12, false};
+    return p;
+}
+
+/* h seconds with nothing known but |qdd| <= a (assumption A9): v = 0, f = a, j = 0. */
+static inline prop_t prop_a9(float h, float inv_h, float a)
+{
+    const float h2 = h * h;
+    const prop_t p = {0.0f, a, 0.0f, h, inv_h, 0.5f * h, 0.5f * h2, h2 * (1.0f / 3.0f), h2 * h * (1.0f / 6.0f),
+                      0.25f * a * h2, true};
+    return p;
+}
+
+/* The main validated state of joint i as a vstate_t, and back. */
+static inline vstate_t main_state(const thmb_joint_state_t *js)
+{
+    const vstate_t x = {js->q_v, js->qd_v, js->q_unc, js->qd_unc};
+    return x;
+}
+
+static inline void set_main(thmb_joint_state_t *js, const vstate_t *x)
+{
+    js->q_v = x->q;
+    js->qd_v = x->qd;
+    js->q_unc = x->qu;
+    js->qd_unc = x->qdu;
+}
+
+static inline bool state_known(const thmb_t *mon, int i, const vstate_t *x)
+{
+    return (x->qu < mon->k.big_q[i]) && (x->qdu < mon->k.big_v[i]);
 }
 
 #endif /* THMB_INTERNAL_H */

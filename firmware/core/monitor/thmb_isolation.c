@@ -1,6 +1,7 @@
 /*
  * thmb_isolation.c - persistence, the isolation decision table, the validated state (set-membership velocity update,
- * substitution of an isolated sensor) and the values the controller used (docs/method.md sections 6, 9, 10).
+ * substitution of an isolated sensor), its propagation across cycle gaps, the two single-fault hypotheses of a
+ * PENDING joint and the values the controller used (docs/method.md sections 6, 9, 10 and 17).
  *
  * Part of thmb_monitor.c, which includes it after thmb_internal.h: not compiled on its own.
  *
@@ -9,7 +10,8 @@
 
 /* ---- step: isolation and validated state --------------------------------------------------------------------------- */
 
-/* The isolation decision table (docs/method.md, "isolation"). */
+/* The isolation decision table (docs/method.md, "isolation"). fire_tach is already false where a TACHO decision is
+ * blocked (cv_block). */
 static uint8_t iso_decide(uint8_t iso0, bool fire_enc, bool fire_tach, bool fire_joint, const evidence_t *ev)
 {
     if (iso0 == (uint8_t)THMB_ISO_ENCODER) {
@@ -21,7 +23,15 @@ static uint8_t iso_decide(uint8_t iso0, bool fire_enc, bool fire_tach, bool fire
     if (iso0 == (uint8_t)THMB_ISO_BOTH) {
         return iso0;
     }
-    /* NONE or PENDING */
+    if (iso_undecided(iso0)) {
+        /* a hypothesis is refuted by the tests that hold under it: the encoder's against H_T, the tachometer's
+         * against H_E; both refuted (a plant disturbance, or two faults): undecided */
+        if (fire_enc != fire_tach) {
+            return fire_enc ? (uint8_t)THMB_ISO_ENCODER : (uint8_t)THMB_ISO_TACHO;
+        }
+        return iso0;
+    }
+    /* NONE */
     if (fire_enc && fire_tach) {
         const bool enc_larger = (ev->enc.r_iso.n * ev->tach.r_iso.d) >= (ev->tach.r_iso.n * ev->enc.r_iso.d);
         if (ev->trap_ok) {
@@ -38,8 +48,10 @@ static uint8_t iso_decide(uint8_t iso0, bool fire_enc, bool fire_tach, bool fire
     return fire_joint ? (uint8_t)THMB_ISO_PENDING : iso0;
 }
 
-/* Persistence and isolation of joint i; returns true on a new isolation event. */
-static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev)
+/* Persistence, isolation and the PENDING time limit of joint i (elapsed: cycles since the last state); returns true
+ * on a new isolation event. Leaving PENDING/ESCALATED for a sensor, the main state becomes the surviving
+ * hypothesis (the substitute then starts from a state that never used the faulty sensor since the flag). */
+static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev, uint32_t elapsed)
 {
     thmb_joint_state_t *js = &mon->j[i];
     const uint32_t mask = mon->pmask;
@@ -57,18 +69,49 @@ static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev)
     if (ev->enc.checked || ev->tach.checked) {
         js->hist_joint = ((js->hist_joint << 1U) | (ev->ex_joint ? 1U : 0U)) & mask;
     }
+    const bool undecided = iso_undecided(iso0);
+    if (undecided && ev->cv_ran) {
+        js->cv_block = ev->cv_ex; /* the curvature test speaks for the encoder: no TACHO while it fails */
+    }
     const bool fire_enc = ev->enc.checked && ex_enc && (popcount32(js->hist_enc) >= k);
-    const bool fire_tach = ev->tach.checked && ex_tach && (popcount32(js->hist_tach) >= k);
+    const bool fire_tach = ev->tach.checked && ex_tach && (popcount32(js->hist_tach) >= k) &&
+                           !(undecided && js->cv_block);
     const bool fire_joint = ev->ex_joint && (popcount32(js->hist_joint) >= k);
-    const uint8_t iso = iso_decide(iso0, fire_enc, fire_tach, fire_joint, ev);
+    uint8_t iso = iso_decide(iso0, fire_enc, fire_tach, fire_joint, ev);
+    if (iso == (uint8_t)THMB_ISO_PENDING) {
+        const uint32_t n = (iso0 == (uint8_t)THMB_ISO_PENDING) ? ((uint32_t)js->pend_n + elapsed) : 0U;
+        js->pend_n = (uint16_t)((n < 0xFFFFU) ? n : 0xFFFFU);
+        if (js->pend_n >= mon->cfg.pending_max) {
+            iso = (uint8_t)THMB_ISO_ESCALATED;
+        }
+    }
     const bool event = (iso != iso0);
     if (event) {
         js->isolation = iso;
+        if (js->hyp_on && (iso == (uint8_t)THMB_ISO_ENCODER)) {
+            const vstate_t x = {js->he_q, js->he_qd, js->he_qu, js->he_qdu};
+            set_main(js, &x);
+            js->fe_ok = false;
+        } else if (js->hyp_on && (iso == (uint8_t)THMB_ISO_TACHO)) {
+            const vstate_t x = {js->ht_q, js->ht_qd, js->ht_qu, js->ht_qdu};
+            set_main(js, &x);
+            js->ft_ok = false;
+        } else {
+            /* NONE -> PENDING: the hypotheses start after this sample's validation (hyp_on stays false) */
+        }
+        if (!iso_undecided(iso)) {
+            js->hyp_on = false;
+        } else if (!undecided) {
+            js->cv_block = ev->cv_ran && ev->cv_ex;
+        } else {
+            /* PENDING -> ESCALATED: the hypotheses go on */
+        }
         js->hist_enc = 0U;
         js->hist_tach = 0U;
         js->hist_joint = 0U;
-        js->env_on = false; /* re-seed the envelope and the window with the new sensor status */
+        js->env_on = false; /* re-seed the envelope, the window and the curvature test with the new sensor status */
         js->win_on = false;
+        js->cv_on = false;
     }
     return event;
 }
@@ -87,57 +130,57 @@ static inline void isect(float c1, float h1, float c2, float h2, float *c, float
     }
 }
 
-/* Velocity at the new sample predicted from the validated state of the last step: centre, half-width. */
-static void pred_velocity(const thmb_t *mon, int i, float *c, float *h)
+/* Velocity at the new sample predicted from state x: centre, half-width. */
+static inline void pred_velocity(const vstate_t *x, const prop_t *p, float *c, float *h)
 {
-    const thmb_joint_state_t *js = &mon->j[i];
-    const float dt = mon->k.dt;
-    const float c1 = js->qd_v + (dt * js->v);
+    const float c1 = x->qd + (p->h * p->v);
     *c = c1;
-    *h = ((js->qd_unc + (dt * js->f_bound)) + (js->j_bound * mon->k.dt2_h)) + (RND * (fabsf(c1) + (dt * fabsf(js->v))));
+    *h = ((x->qdu + (p->h * p->f)) + (p->j * p->h2_h)) + (RND * (fabsf(c1) + (p->h * fabsf(p->v))));
 }
 
-/* Model-aided encoder difference: (q_m[k+1] - q_m[k]) / dt + dt/2 v_k, remainder dt/2 F + J dt^2 / 3. */
-static void diff_velocity(const thmb_t *mon, int i, const jsample_t *s, float *c, float *h)
+/* Model-aided encoder difference: (q_m[new] - q_m[last]) / h + h/2 v, remainder h/2 f + j h^2 / 3 (with a9: the
+ * mean velocity over h is within h/2 qdd_max of the end velocity). */
+static inline void diff_velocity(const prop_t *p, float qm, float q_prev, float enc_res, float *c, float *h)
 {
-    const thmb_joint_state_t *js = &mon->j[i];
-    const thmb_step_const_t *k = &mon->k;
-    const float inv_dt = k->inv_dt;
-    const float c2 = ((s->qm - js->q_prev) * inv_dt) + (k->dt_h * js->v);
+    const float c2 = ((qm - q_prev) * p->inv_h) + (p->h_h * p->v);
     *c = c2;
-    *h = ((((k->eq_dt[i]) + (k->dt_h * js->f_bound)) + (js->j_bound * k->dt2_3)) +
-          (RND * (fabsf(c2) + ((fabsf(s->qm) + fabsf(js->q_prev)) * inv_dt))));
+    *h = ((((enc_res * p->inv_h)) + (p->h_h * p->f)) + (p->j * p->h2_3)) +
+         (RND * (fabsf(c2) + ((fabsf(qm) + fabsf(q_prev)) * p->inv_h)));
 }
 
-/* Validated velocity (centre, half-width) of joint i at the new sample; big_v when unknown. */
-static void validate_velocity(const thmb_t *mon, int i, const jsample_t *s, bool enc_use, bool tach_use, float *vv,
-                              float *vu)
+/* Validated velocity (centre, half-width) at the new sample from state x (known: x holds), the tacho sample vm
+ * (tach_use) and the encoder difference to q_prev (diff_use); big_v when nothing is known. */
+static void validate_velocity(const thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, bool known,
+                              const prop_t *p, bool diff_use, bool tach_use, float *vv, float *vu)
 {
     const thmb_joint_state_t *js = &mon->j[i];
-    const bool prev = js->state_ok;
     float pc = 0.0f;
     float ph = 0.0f;
     *vv = s->vdes;
     *vu = mon->k.big_v[i];
-    if (prev) {
-        pred_velocity(mon, i, &pc, &ph);
+    if (known) {
+        pred_velocity(x, p, &pc, &ph);
     }
     if (tach_use) {
         const float mh = mon->cfg.tach_noise[i] + (RND * fabsf(s->vm));
         *vv = s->vm;
         *vu = mh;
-        if (prev) {
+        if (known) {
             isect(pc, ph, s->vm, mh, vv, vu);
         }
-    } else if (prev) {
+    } else if (known) {
         *vv = pc;
         *vu = ph;
-        if (enc_use && js->prev_enc) {
+        if (diff_use) {
             float dc = 0.0f;
             float dh = 0.0f;
-            diff_velocity(mon, i, s, &dc, &dh);
+            diff_velocity(p, s->qm, js->q_prev, mon->cfg.enc_res_rad[i], &dc, &dh);
             isect(pc, ph, dc, dh, vv, vu);
         }
+    } else if (diff_use) {
+        /* re-acquire from the encoder difference: only |qdd| <= qdd_max is known (A9) */
+        const prop_t a = p->a9 ? *p : prop_a9(mon->k.dt, mon->k.inv_dt, mon->cfg.qdd_max[i]);
+        diff_velocity(&a, s->qm, js->q_prev, mon->cfg.enc_res_rad[i], vv, vu);
     } else {
         /* unknown */
     }
@@ -148,23 +191,21 @@ static void validate_velocity(const thmb_t *mon, int i, const jsample_t *s, bool
  * that the encoder's one-step test stays local: a prediction carrying tacho history would let a slow tacho fault
  * look like an encoder fault); else the trapezoid of the validated velocities (vv, vu: the new one).
  */
-static void validate_position(const thmb_t *mon, int i, const jsample_t *s, bool enc_use, float vv, float vu,
-                              float *qv, float *qu)
+static void validate_position(const thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, bool known,
+                              const prop_t *p, bool enc_use, float vv, float vu, float *qv, float *qu)
 {
-    const thmb_joint_state_t *js = &mon->j[i];
     const thmb_step_const_t *k = &mon->k;
-    const float dt = k->dt;
     *qv = s->qdes;
     *qu = k->big_q[i];
     if (enc_use) {
         *qv = s->qm;
         *qu = k->eq[i] + (RND * fabsf(s->qm));
-    } else if (js->state_ok) {
-        /* rounding: one addition to q_v and the increment */
-        const float q = js->q_v + (k->dt_h * (js->qd_v + vv));
+    } else if (known) {
+        /* rounding: one addition to q and the increment */
+        const float q = x->q + (p->h_h * (x->qd + vv));
         *qv = q;
-        *qu = ((js->q_unc + (k->dt_h * (js->qd_unc + vu))) + (js->j_bound * k->dt3_12) +
-               (FLT_EPSILON * (fabsf(q) + (dt * (fabsf(js->qd_v) + fabsf(vv)))))) * (1.0f + (4.0f * FLT_EPSILON));
+        *qu = ((x->qu + (p->h_h * (x->qdu + vu))) + p->t_rem +
+               (FLT_EPSILON * (fabsf(q) + (p->h * (fabsf(x->qd) + fabsf(vv)))))) * (1.0f + (4.0f * FLT_EPSILON));
     } else {
         /* unknown */
     }
@@ -180,6 +221,25 @@ static inline void limit_unknown(float *c, float *h, float fallback, float big)
         *c = fin(*c) ? *c : fallback;
         *h = big;
     }
+}
+
+/* The state x (known: it holds) propagated by p to the new sample with the given sensor use, limited and clamped. */
+static vstate_t validate_state(const thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, bool known,
+                               const prop_t *p, bool enc_use, bool diff_use, bool tach_use)
+{
+    const float big_q = mon->k.big_q[i];
+    const float big_v = mon->k.big_v[i];
+    float vv = 0.0f;
+    float vu = 0.0f;
+    float qv = 0.0f;
+    float qu = 0.0f;
+    validate_velocity(mon, i, s, x, known, p, diff_use, tach_use, &vv, &vu);
+    validate_position(mon, i, s, x, known, p, enc_use, vv, vu, &qv, &qu);
+    /* keep everything finite and within "unknown" */
+    limit_unknown(&vv, &vu, s->vdes, big_v);
+    limit_unknown(&qv, &qu, s->qdes, big_q);
+    const vstate_t o = {maxf(-big_q, minf(big_q, qv)), maxf(-big_v, minf(big_v, vv)), qu, vu};
+    return o;
 }
 
 /* Controller values: validated (substitution) or the last raw samples that passed validation. */
@@ -215,31 +275,82 @@ static void controller_values(thmb_joint_state_t *js, const jsample_t *s, bool s
 }
 
 /*
- * Validated state of joint i at the new sample (docs/method.md, "validated state"). Velocity: a set-membership
- * update, the tacho interval intersected with the model propagation of the last validated velocity (so a tacho
- * drift faster than the model allows empties the intersection: the tacho test fires); without a usable tacho the
- * propagation intersected with the model-aided encoder difference. Position: validate_position(). Also the
- * controller's values.
+ * The two single-fault hypotheses of a PENDING/ESCALATED joint at the new sample (docs/method.md section 17).
+ * H_T (tachometer faulty) is the state a TACHO isolation would have: the encoder and the model, with the forcing
+ * bound f_t computed for it (or only |qdd| <= qdd_max where f_t does not hold); H_E (encoder faulty) the state an
+ * ENCODER isolation would have: the tachometer and the model. start: the joint went PENDING at this sample; H_T
+ * then starts from the encoder difference (A9), H_E from the window's tacho-integrated position when the window
+ * ran (the encoder trusted at the window start, A10), else from the main state.
  */
-static void joint_validate(thmb_t *mon, int i, const jsample_t *s, bool enc_use, bool tach_use, bool enc_raw,
-                           bool tach_raw)
+static void joint_hypotheses(thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, bool start,
+                             const evidence_t *ev)
+{
+    thmb_joint_state_t *js = &mon->j[i];
+    const thmb_step_const_t *k = &mon->k;
+    const bool diff_use = s->enc_ok && js->prev_enc;
+    if (start) {
+        const vstate_t none = {s->qdes, s->vdes, k->big_q[i], k->big_v[i]};
+        const vstate_t t = validate_state(mon, i, s, &none, false, gp, s->enc_ok, diff_use, false);
+        js->ht_q = t.q;
+        js->ht_qd = t.qd;
+        js->ht_qu = t.qu;
+        js->ht_qdu = t.qdu;
+        js->he_q = js->q_v;
+        js->he_qu = js->q_unc;
+        if (ev->win_ran) {
+            js->he_q = js->win_q0 + js->win_trap;
+            js->he_qu = ev->win_qu;
+        }
+        js->he_qd = js->qd_v;
+        js->he_qdu = js->qd_unc;
+        js->hyp_on = true;
+        js->ft_ok = false;
+        js->fe_ok = false;
+        return;
+    }
+    const vstate_t xt = {js->ht_q, js->ht_qd, js->ht_qu, js->ht_qdu};
+    const vstate_t xe = {js->he_q, js->he_qd, js->he_qu, js->he_qdu};
+    prop_t pt = *gp;
+    prop_t pe = *gp;
+    if (!gp->a9) {
+        const prop_t a = prop_a9(k->dt, k->inv_dt, mon->cfg.qdd_max[i]);
+        pt = js->ft_ok ? prop_step(k, js->v, js->f_t, js->j_bound) : a;
+        pe = js->fe_ok ? prop_step(k, js->v_e, js->f_e, js->j_bound) : a;
+    }
+    const vstate_t t = validate_state(mon, i, s, &xt, state_known(mon, i, &xt), &pt, s->enc_ok, diff_use, false);
+    const vstate_t e = validate_state(mon, i, s, &xe, state_known(mon, i, &xe), &pe, false, false, s->tach_ok);
+    js->ht_q = t.q;
+    js->ht_qd = t.qd;
+    js->ht_qu = t.qu;
+    js->ht_qdu = t.qdu;
+    js->he_q = e.q;
+    js->he_qd = e.qd;
+    js->he_qu = e.qu;
+    js->he_qdu = e.qdu;
+}
+
+/*
+ * Validated state of joint i at the new sample (docs/method.md, "validated state"), propagated by gp from the last
+ * one. Velocity: a set-membership update, the tacho interval intersected with the model propagation of the last
+ * validated velocity (so a tacho drift faster than the model allows empties the intersection: the tacho test
+ * fires); without a usable tacho the propagation intersected with the model-aided encoder difference. Position:
+ * validate_position(). Then the hypotheses of an undecided joint and the controller's values.
+ */
+static void joint_validate(thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, bool enc_use, bool tach_use,
+                           bool enc_raw, bool tach_raw, const evidence_t *ev)
 {
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
-    const float big_q = mon->k.big_q[i];
-    const float big_v = mon->k.big_v[i];
-    float vv = 0.0f;
-    float vu = 0.0f;
-    float qv = 0.0f;
-    float qu = 0.0f;
-    validate_velocity(mon, i, s, enc_use, tach_use, &vv, &vu);
-    validate_position(mon, i, s, enc_use, vv, vu, &qv, &qu);
-    /* keep everything finite and within "unknown" */
-    limit_unknown(&vv, &vu, s->vdes, big_v);
-    limit_unknown(&qv, &qu, s->qdes, big_q);
-    js->qd_v = maxf(-big_v, minf(big_v, vv));
-    js->q_v = maxf(-big_q, minf(big_q, qv));
-    js->q_unc = qu;
-    js->qd_unc = vu;
+    const vstate_t x = main_state(js);
+    const bool diff_use = enc_use && js->prev_enc;
+    const vstate_t o = validate_state(mon, i, s, &x, js->state_ok, gp, enc_use, diff_use, tach_use);
+    const bool undecided = iso_undecided(js->isolation);
+    if (undecided && js->hyp_on) {
+        joint_hypotheses(mon, i, s, gp, false, ev);
+    }
+    set_main(js, &o);
+    if (undecided && !js->hyp_on) {
+        joint_hypotheses(mon, i, s, gp, true, ev);
+    }
     controller_values(js, s, cfg->substitution, enc_raw, tach_raw, mon->k.eq[i], cfg->tach_noise[i]);
 }

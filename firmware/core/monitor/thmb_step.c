@@ -25,18 +25,34 @@ static uint8_t classify(bool valid, float x, float limit, bool isolated)
     return r;
 }
 
-/* Restart all tests of a joint at the next sample (isolation is kept). */
+/* Restart all tests of a joint at the next sample, dropping its validated state (isolation is kept). */
 static void joint_restart(thmb_joint_state_t *js)
 {
     js->state_ok = false;
     js->have_prev = false;
     js->env_on = false;
     js->win_on = false;
+    js->cv_on = false;
+    js->hyp_on = false;
+    js->ft_ok = false;
+    js->fe_ok = false;
     js->prev_enc = false;
     js->prev_tach = false;
     js->hist_enc = 0U;
     js->hist_tach = 0U;
     js->hist_joint = 0U;
+}
+
+/* THMB_FLAG_FAULT_LATCHED and THMB_FLAG_STOP_REQUEST of one joint: a sensor isolated; no fault-tolerant monitoring
+ * left (ESCALATED, BOTH, or the state lost with the encoder isolated). */
+static uint32_t joint_flags(const thmb_joint_state_t *js)
+{
+    const uint8_t iso = js->isolation;
+    uint32_t f = (enc_isolated(iso) || tach_isolated(iso)) ? (uint32_t)THMB_FLAG_FAULT_LATCHED : 0U;
+    if ((iso == (uint8_t)THMB_ISO_ESCALATED) || (iso == (uint8_t)THMB_ISO_BOTH) || (js->lost && enc_isolated(iso))) {
+        f |= (uint32_t)THMB_FLAG_STOP_REQUEST;
+    }
+    return f;
 }
 
 /* ---- step ------------------------------------------------------------------------------------------------------ */
@@ -70,6 +86,7 @@ static void out_zero(thmb_output_t *out)
         jo->f_bound = 0.0f;
         jo->jerk = 0.0f;
         jo->isolation = (uint8_t)THMB_ISO_NONE;
+        jo->lost = false;
     }
 }
 
@@ -84,11 +101,10 @@ static void fill_held(const thmb_t *mon, const thmb_input_t *in, thmb_output_t *
         jo->q_unc = finite_or0(js->q_unc);
         jo->qd_unc = finite_or0(js->qd_unc);
         jo->isolation = js->isolation;
+        jo->lost = js->lost;
         jo->enc.fault = enc_isolated(js->isolation);
         jo->tach.fault = tach_isolated(js->isolation);
-        if (jo->enc.fault || jo->tach.fault) {
-            flags |= (uint32_t)THMB_FLAG_FAULT_LATCHED;
-        }
+        flags |= joint_flags(js);
         if (in != NULL) {
             jo->enc.residual = finite_or0(in->q_des[i] - in->q_enc[i]);
             jo->tach.residual = finite_or0(in->qd_des[i] - in->qd_tach[i]);
@@ -129,20 +145,20 @@ static thmb_status_t step_admit(thmb_t *mon, const thmb_input_t *in, thmb_output
                  (fabsf(in->qdd_des[i]) <= cfg->qdd_limit[i]);
     }
     if (!des_ok) {
+        /* no step: the next accepted one propagates the state across this cycle, as across a gap */
         mon->diag.desired_rejected++;
         out_zero(out);
         out->cycle = in->cycle;
-        for (int i = 0; i < THMB_NJ; i++) {
-            joint_restart(&mon->j[i]);
-        }
         fill_held(mon, NULL, out);
         return THMB_ERR_DESIRED;
     }
     return THMB_OK;
 }
 
-/* Joint i, first half: classify the samples, test, isolate, validate. Returns THMB_FLAG_* bits. */
-static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, thmb_joint_out_t *jo)
+/* Joint i, first half: classify the samples, test, isolate, validate; gp: how the last state reaches this sample
+ * (elapsed cycles). Returns THMB_FLAG_* bits. */
+static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, const prop_t *gp, uint32_t elapsed,
+                                 thmb_joint_out_t *jo)
 {
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
@@ -166,8 +182,8 @@ static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, thm
     jo->enc.residual = enc_raw ? (s.qdes - s.qm) : 0.0f;
     jo->tach.residual = tach_raw ? (s.vdes - s.vm) : 0.0f;
 
-    const evidence_t ev = joint_tests(mon, i, &s, jo);
-    if (joint_isolate(mon, i, &ev)) {
+    const evidence_t ev = joint_tests(mon, i, &s, gp, jo);
+    if (joint_isolate(mon, i, &ev, elapsed)) {
         flags |= (uint32_t)THMB_FLAG_NEW_FAULT;
         mon->diag.detections++;
     }
@@ -179,7 +195,7 @@ static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, thm
     const bool model_disagrees = ev.trap_ok && ev.enc.ex && ev.tach.ex;
     const bool enc_use = s.enc_ok && !enc_isolated(js->isolation) && (!ev.enc.ex || model_disagrees);
     const bool tach_use = s.tach_ok && !tach_isolated(js->isolation) && (!ev.tach.ex || model_disagrees);
-    joint_validate(mon, i, &s, enc_use, tach_use, enc_raw, tach_raw);
+    joint_validate(mon, i, &s, gp, enc_use, tach_use, enc_raw, tach_raw, &ev);
     if ((!enc_isolated(js->isolation) && !ev.enc.checked) || (!tach_isolated(js->isolation) && !ev.tach.checked)) {
         flags |= (uint32_t)THMB_FLAG_NOT_CHECKED;
     }
@@ -191,13 +207,25 @@ static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, thm
     return flags;
 }
 
-/* Joint i, second half: store the bounds for the next step, seed the envelope and the window, output. */
-static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, float v, float epsv, float u, float F,
-                                float Jb, bool model_ok, thmb_joint_out_t *jo)
+/* max(h, |c - c2| + h2): the half-width around c of the hull of the intervals c +- h and c2 +- h2. */
+static inline float hull_w(float c, float h, float c2, float h2)
+{
+    return maxf(h, (fabsf(c - c2) + h2) * BND_UP);
+}
+
+/* Joint i, second half: store the bounds for the next step, seed the envelope, the window and the curvature test,
+ * output. dropped: this sample's step dropped the state (a gap past gap_max). */
+static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, const float *bounds, bool model_ok,
+                                bool dropped, thmb_joint_out_t *jo)
 {
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
     const thmb_env_const_t *env = &mon->env[i];
+    const float v = bounds[0];
+    const float epsv = bounds[1];
+    const float u = bounds[2];
+    const float F = bounds[3];
+    const float Jb = bounds[4];
     const bool known = (js->q_unc < mon->k.big_q[i]) && (js->qd_unc < mon->k.big_v[i]);
     js->v = v;
     js->f_bound = F;
@@ -212,6 +240,7 @@ static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, floa
     if (!js->have_prev) {
         js->env_on = false;
         js->win_on = false;
+        js->cv_on = false;
     }
     if (js->have_prev && !js->env_on) {
         js->env_e = in->q_des[i] - js->q_v;
@@ -226,22 +255,210 @@ static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, floa
         js->win_trap = 0.0f;
         js->win_vint = 0.0f;
         js->win_fint = 0.0f;
+        js->win_jint = 0.0f;
         js->win_rnd = 0.0f;
         js->win_n = 0U;
         js->win_on = true;
+    }
+    if (js->have_prev && !js->cv_on && js->prev_enc) {
+        curv_seed(js, in->q_des[i], in->q_enc[i]);
+    }
+    if (known && !dropped) {
+        js->lost = false;
     }
     /* every value below is finite by construction (clamped, or checked in step_model) */
     jo->q_valid = js->q_v;
     jo->qd_valid = js->qd_v;
     jo->q_unc = js->q_unc;
     jo->qd_unc = js->qd_unc;
+    if (js->hyp_on) {
+        /* undecided: the reported uncertainty covers both hypotheses (one of them holds) */
+        jo->q_unc = hull_w(js->q_v, hull_w(js->q_v, js->q_unc, js->ht_q, js->ht_qu), js->he_q, js->he_qu);
+        jo->qd_unc = hull_w(js->qd_v, hull_w(js->qd_v, js->qd_unc, js->ht_qd, js->ht_qdu), js->he_qd, js->he_qdu);
+    }
     jo->u = u;
     jo->f_bound = model_ok ? F : 0.0f;
     jo->jerk = model_ok ? Jb : 0.0f;
     jo->isolation = js->isolation;
+    jo->lost = js->lost;
     jo->enc.fault = enc_isolated(js->isolation);
     jo->tach.fault = tach_isolated(js->isolation);
-    return (jo->enc.fault || jo->tach.fault) ? (uint32_t)THMB_FLAG_FAULT_LATCHED : 0U;
+    return joint_flags(js);
+}
+
+/* Relative float error allowed for one evaluation of the model torque tau^ = Y p + tau_0 (the allowance of
+ * docs/method.md section 4.4 for the controller's own evaluation). */
+#define TAU_RND 1.0e-5f
+
+/*
+ * H_E's commanded acceleration for joint j (docs/method.md section 17): the controller applied
+ * tau = tau^(q_c, qd_c, v); at the pose and velocity of H_E (q_e, qd_e: joint j's replaced) the model accelerates by
+ * v_e = v + M^(q_e)^-1 [tau^(q_c, qd_c, v) - tau^(q_e, qd_e, v)]. epsv_e: eps_v plus the float error of that
+ * difference through M^-1. False when the model cannot be evaluated there.
+ */
+static bool hyp_e_command(const thmb_t *mon, int j, const float v[THMB_NJ], const float epsv[THMB_NJ],
+                          float v_e[THMB_NJ], float epsv_e[THMB_NJ])
+{
+    const thmb_config_t *cfg = &mon->cfg;
+    float qc[THMB_NJ];
+    float vc[THMB_NJ];
+    float qe[THMB_NJ];
+    float ve[THMB_NJ];
+    for (int i = 0; i < THMB_NJ; i++) {
+        qc[i] = mon->j[i].q_c;
+        vc[i] = mon->j[i].qd_c;
+        qe[i] = qc[i];
+        ve[i] = vc[i];
+    }
+    qe[j] = mon->j[j].he_q;
+    ve[j] = mon->j[j].he_qd;
+    thmb_trig_t tc;
+    thmb_trig_t te;
+    float tau_c[THMB_NJ];
+    float tau_e[THMB_NJ];
+    mat3_t M;
+    float d[THMB_NJ];
+    bool ok = (thmb_model_trig(qc, &tc) == THMB_OK) && (thmb_model_trig(qe, &te) == THMB_OK) &&
+              (thmb_model_torque(&tc, vc, v, cfg->p_est, tau_c) == THMB_OK) &&
+              (thmb_model_torque(&te, ve, v, cfg->p_est, tau_e) == THMB_OK) &&
+              (thmb_model_inertia(&te, cfg->p_est, M.a) == THMB_OK);
+    float e[THMB_NJ];
+    for (int i = 0; i < THMB_NJ; i++) {
+        d[i] = ok ? (tau_c[i] - tau_e[i]) : 0.0f;
+        e[i] = ok ? (TAU_RND * (fabsf(tau_c[i]) + fabsf(tau_e[i]))) : 0.0f;
+    }
+    mat3_t Minv;
+    const mat3_t *Mc = &M;
+    ok = ok && (thmb_ldlt3_inverse(Mc->a, Minv.a) == THMB_OK);
+    for (int i = 0; i < THMB_NJ; i++) {
+        float dv = 0.0f;
+        float ev = 0.0f;
+        for (int l = 0; l < THMB_NJ; l++) {
+            dv += Minv.a[i][l] * d[l];
+            ev += fabsf(Minv.a[i][l]) * (e[l] + (RND * fabsf(d[l])));
+        }
+        v_e[i] = ok ? (v[i] + dv) : v[i];
+        epsv_e[i] = ok ? ((epsv[i] + ev) + (RND * (fabsf(v[i]) + fabsf(dv)))) * BND_UP : epsv[i];
+        ok = ok && fin(v_e[i] + epsv_e[i]) && (fabsf(v_e[i]) <= THMB_MODEL_QDD_MAX);
+    }
+    return ok;
+}
+
+/* step_bounds() for a view of the state, with the a-priori acceleration bound from f_prev (the last step's largest
+ * forcing bound) and, if its check fails (a view's bound may exceed the last step's by more than the bootstrap
+ * allows), once more from f_prev + VIEW_F_STEP: any a-priori bound is valid once checked (jerk_bounds()). */
+#define VIEW_F_STEP 1.0f
+static bool view_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float f_prev,
+                        float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ], float *f_next)
+{
+    mon->f_prev_max = f_prev;
+    bool ok = step_bounds(mon, v, epsv, ok_in, u, F, Jb);
+    if (!ok && ok_in) {
+        mon->f_prev_max = f_prev + VIEW_F_STEP;
+        ok = step_bounds(mon, v, epsv, ok_in, u, F, Jb);
+    }
+    *f_next = maxf(*f_next, mon->f_prev_max);
+    return ok;
+}
+
+/* Per joint, the uncertainties of a bounds view: the main state's (0), widened to H_T (1), to both hypotheses (2). */
+typedef struct {
+    float qu[3][THMB_NJ];
+    float qdu[3][THMB_NJ];
+} hull_t;
+
+/* Sets the joints' uncertainties to a view: joint j to level lj, the other undecided joints to both hypotheses,
+ * the decided ones to their own. */
+static void set_view(thmb_t *mon, const hull_t *hl, int j, int lj)
+{
+    for (int i = 0; i < THMB_NJ; i++) {
+        thmb_joint_state_t *js = &mon->j[i];
+        const int l = !js->hyp_on ? 0 : ((i == j) ? lj : 2);
+        js->q_unc = hl->qu[l][i];
+        js->qd_unc = hl->qdu[l][i];
+    }
+}
+
+/*
+ * The model bounds of the coming step with undecided joints (docs/method.md section 17). For each undecided joint j:
+ * f_t, with j widened to H_T (the encoder-trusting state) and the other undecided joints to both hypotheses; then
+ * v_e and f_e at H_E's state of j (its pose, velocity and uncertainty in place of the main state and of the
+ * controller's values, the applied torque kept through v_e). Every other test (and the main state) uses the bound
+ * that holds under either: max(F_T, F_E + |v_e - v|); the jerk bound the larger of the two.
+ */
+static bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float epsv[THMB_NJ],
+                           float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ])
+{
+    hull_t hl;
+    for (int i = 0; i < THMB_NJ; i++) {
+        const thmb_joint_state_t *js = &mon->j[i];
+        hl.qu[0][i] = js->q_unc;
+        hl.qdu[0][i] = js->qd_unc;
+        hl.qu[1][i] = hull_w(js->q_v, js->q_unc, js->ht_q, js->ht_qu);
+        hl.qdu[1][i] = hull_w(js->qd_v, js->qd_unc, js->ht_qd, js->ht_qdu);
+        hl.qu[2][i] = hull_w(js->q_v, hl.qu[1][i], js->he_q, js->he_qu);
+        hl.qdu[2][i] = hull_w(js->qd_v, hl.qdu[1][i], js->he_qd, js->he_qdu);
+        F[i] = 0.0f;
+        Jb[i] = 0.0f;
+        u[i] = 0.0f;
+    }
+    const float f_prev = mon->f_prev_max;
+    float f_next = 0.0f;
+    bool ok = step_command(mon, in, v, epsv);
+    for (int j = 0; j < THMB_NJ; j++) {
+        thmb_joint_state_t *jj = &mon->j[j];
+        if (jj->hyp_on) {
+            float ut[THMB_NJ];
+            float ft[THMB_NJ];
+            float jt[THMB_NJ];
+            set_view(mon, &hl, j, 1);
+            const bool ok_t = view_bounds(mon, v, epsv, ok, f_prev, ut, ft, jt, &f_next);
+            jj->f_t = ft[j];
+            jj->ft_ok = ok_t;
+            /* H_E: joint j at its pose; the controller's values there too (the applied torque is in v_e) */
+            float ve[THMB_NJ];
+            float epse[THMB_NJ];
+            float ue[THMB_NJ];
+            float fe[THMB_NJ];
+            float je[THMB_NJ];
+            const bool ok_c = ok && hyp_e_command(mon, j, v, epsv, ve, epse);
+            const float save[4] = {jj->q_v, jj->qd_v, jj->q_c, jj->qd_c};
+            set_view(mon, &hl, j, 2);
+            jj->q_v = jj->he_q;
+            jj->qd_v = jj->he_qd;
+            jj->q_c = jj->he_q;
+            jj->qd_c = jj->he_qd;
+            jj->q_unc = jj->he_qu;
+            jj->qd_unc = jj->he_qdu;
+            const bool ok_e = view_bounds(mon, ve, epse, ok_c, f_prev, ue, fe, je, &f_next);
+            jj->q_v = save[0];
+            jj->qd_v = save[1];
+            jj->q_c = save[2];
+            jj->qd_c = save[3];
+            jj->v_e = ve[j];
+            jj->f_e = fe[j];
+            jj->fe_ok = ok_e;
+            ok = ok && ok_t && ok_e;
+            for (int i = 0; i < THMB_NJ; i++) {
+                F[i] = maxf(F[i], maxf(ft[i], (fe[i] + fabsf(ve[i] - v[i])) * BND_UP));
+                Jb[i] = maxf(Jb[i], maxf(jt[i], je[i]));
+                u[i] = maxf(u[i], ut[i]);
+            }
+        }
+    }
+    for (int i = 0; i < THMB_NJ; i++) {
+        mon->j[i].q_unc = hl.qu[0][i];
+        mon->j[i].qd_unc = hl.qdu[0][i];
+    }
+    if (!ok) {
+        for (int i = 0; i < THMB_NJ; i++) {
+            u[i] = 0.0f;
+            F[i] = F_FALLBACK;
+            Jb[i] = J_FALLBACK;
+        }
+    }
+    mon->f_prev_max = ok ? f_next : 0.0f;
+    return ok;
 }
 
 thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
@@ -253,29 +470,48 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
     }
     out->cycle = in->cycle;
     uint32_t flags = 0U;
+    /* cycles since the last accepted step: 1, or across a gap (or refused desired samples) carried when at most
+     * gap_max are missing, else the state is dropped (a backward jump included) */
+    const uint32_t elapsed = in->cycle - mon->state_cycle;
+    mon->state_cycle = in->cycle;
+    const bool carry = (elapsed >= 2U) && ((elapsed - 1U) <= (uint32_t)mon->cfg.gap_max);
+    const bool dropped = (elapsed != 1U) && !carry;
     if (gap) {
         mon->diag.cycle_gaps++;
         flags |= (uint32_t)THMB_FLAG_CYCLE_GAP;
-        for (int i = 0; i < THMB_NJ; i++) {
-            joint_restart(&mon->j[i]);
-        }
+    }
+    float h = mon->k.dt;
+    float inv_h = mon->k.inv_dt;
+    if (carry) {
+        h = (float)elapsed * mon->k.dt;
+        inv_h = 1.0f / h;
     }
     mon->diag.steps++;
+    bool hyp = false;
     for (int i = 0; i < THMB_NJ; i++) {
-        flags |= step_joint_front(mon, i, in, &out->joint[i]);
+        thmb_joint_state_t *js = &mon->j[i];
+        if (dropped) {
+            js->lost = js->lost || js->state_ok;
+            joint_restart(js);
+        }
+        const prop_t gp = carry ? prop_a9(h, inv_h, mon->cfg.qdd_max[i])
+                                : prop_step(&mon->k, js->v, js->f_bound, js->j_bound);
+        flags |= step_joint_front(mon, i, in, &gp, elapsed, &out->joint[i]);
+        hyp = hyp || js->hyp_on;
     }
     float v[THMB_NJ];
     float epsv[THMB_NJ];
     float u[THMB_NJ];
     float F[THMB_NJ];
     float Jb[THMB_NJ];
-    const bool model_ok = step_model(mon, in, v, epsv, u, F, Jb);
+    const bool model_ok = hyp ? step_model_hyp(mon, in, v, epsv, u, F, Jb) : step_model(mon, in, v, epsv, u, F, Jb);
     if (!model_ok) {
         flags |= (uint32_t)THMB_FLAG_MODEL_FALLBACK;
         mon->diag.model_fallbacks++;
     }
     for (int i = 0; i < THMB_NJ; i++) {
-        flags |= step_joint_back(mon, i, in, v[i], epsv[i], u[i], F[i], Jb[i], model_ok, &out->joint[i]);
+        const float b[5] = {v[i], epsv[i], u[i], F[i], Jb[i]};
+        flags |= step_joint_back(mon, i, in, b, model_ok, dropped, &out->joint[i]);
     }
     out->flags = flags;
     return THMB_OK;
@@ -316,6 +552,9 @@ thmb_status_t thmb_reset(thmb_t *mon)
         js->isolation = (uint8_t)THMB_ISO_NONE;
         js->q_unc = mon->k.big_q[i];
         js->qd_unc = mon->k.big_v[i];
+        js->lost = false;
+        js->pend_n = 0U;
+        js->cv_block = false;
     }
     return THMB_OK;
 }

@@ -89,42 +89,57 @@ static void tests_fixed(const thmb_config_t *cfg, int i, const jsample_t *s, evi
     }
 }
 
-/* Test 1 (one step ahead from the validated state of the last step) and the model-free pair test. */
-static void tests_step(const thmb_t *mon, int i, const jsample_t *s, float mq, float mv, evidence_t *ev)
+/* Test 1, encoder: one step (or across a gap, p->a9) ahead from the validated state x. Returns the exceedance. */
+static bool test_step_enc(const thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, const prop_t *p, float mq,
+                          evidence_t *ev)
+{
+    const float pred = (x->q + (p->h * x->qd)) + (p->h2_h * p->v);
+    const float B = ((((mon->k.eq[i] + x->qu) + (p->h * x->qdu)) + (p->h2_h * p->f)) + ((p->j * p->h3_6) + mq)) *
+                    BND_UP;
+    const bool ex = chan_test(&ev->enc, s->qm - pred, B, s->qdes - pred, (uint8_t)THMB_TEST_STEP);
+    ev->enc.r_iso = ev->enc.r;
+    return ex;
+}
+
+/* Test 1, tachometer: one step (or across a gap) ahead from the validated state x. Returns the exceedance. */
+static bool test_step_tach(const thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, const prop_t *p, float mv,
+                           evidence_t *ev)
+{
+    const float pred = x->qd + (p->h * p->v);
+    const float B = ((((mon->cfg.tach_noise[i] + x->qdu) + (p->h * p->f)) + (p->j * p->h2_h)) + mv) * BND_UP;
+    const bool ex = chan_test(&ev->tach, s->vm - pred, B, s->vdes - pred, (uint8_t)THMB_TEST_STEP);
+    ev->tach.r_iso = ev->tach.r;
+    return ex;
+}
+
+/* The tachometer's one-step check without the validated state's memory: the last raw sample propagated one step.
+ * A slow acceleration error (a model error, or an encoder drift the model follows) moves the intersected state away
+ * from a healthy tachometer; a tachometer fault of this sample also leaves this check. */
+static bool tach_memoryless_ex(const thmb_t *mon, int i, const jsample_t *s, const prop_t *p)
+{
+    const thmb_joint_state_t *js = &mon->j[i];
+    const float c = (s->vm - js->qd_prev) - (p->h * p->v);
+    const float B = (((2.0f * mon->cfg.tach_noise[i]) + (p->h * p->f)) + (p->j * p->h2_h) +
+                     (RND * ((fabsf(s->vm) + fabsf(js->qd_prev)) + (p->h * fabsf(p->v))))) * BND_UP;
+    return !(fabsf(c) <= B);
+}
+
+/* The model-free pair test: encoder difference vs tacho trapezoid (both sensors accepted at both samples). */
+static void test_pair(const thmb_t *mon, int i, const jsample_t *s, float mq, evidence_t *ev)
 {
     const thmb_step_const_t *k = &mon->k;
     const thmb_joint_state_t *js = &mon->j[i];
-    const float dt = k->dt;
-    const float dt2h = k->dt2_h;
-    const float J = js->j_bound;
-    const float eq = k->eq[i];
-    const float evn = mon->cfg.tach_noise[i];
-    if (s->enc_ok) {
-        const float pred = (js->q_v + (dt * js->qd_v)) + (dt2h * js->v);
-        const float B = ((((eq + js->q_unc) + (dt * js->qd_unc)) + (dt2h * js->f_bound)) +
-                         ((J * k->dt3_6) + mq)) * BND_UP;
-        ev->enc.ex = chan_test(&ev->enc, s->qm - pred, B, s->qdes - pred, (uint8_t)THMB_TEST_STEP);
-        ev->enc.r_iso = ev->enc.r;
-    }
-    if (s->tach_ok) {
-        const float pred = js->qd_v + (dt * js->v);
-        const float B = ((((evn + js->qd_unc) + (dt * js->f_bound)) + (J * dt2h)) + mv) * BND_UP;
-        ev->tach.ex = chan_test(&ev->tach, s->vm - pred, B, s->vdes - pred, (uint8_t)THMB_TEST_STEP);
-        ev->tach.r_iso = ev->tach.r;
-    }
-    if (s->enc_ok && s->tach_ok && js->prev_enc && js->prev_tach) {
-        /* encoder difference vs tacho trapezoid: no model; trapezoid remainder dt^3/12 |jerk| */
-        const float c = (s->qm - js->q_prev) - (k->dt_h * (s->vm + js->qd_prev));
-        const float B = ((((2.0f * eq) + (dt * evn)) + (J * k->dt3_12)) + mq) * BND_UP;
-        const frac_t x = {fabsf(c), B + FLT_MIN};
-        frac_max(&ev->enc.r, x);
-        if (!(fabsf(c) <= B)) {
-            ev->ex_joint = true;
-            ev->enc.tests |= (uint8_t)THMB_TEST_STEP;
-            ev->tach.tests |= (uint8_t)THMB_TEST_STEP;
-        } else {
-            ev->trap_ok = true;
-        }
+    /* encoder difference vs tacho trapezoid: no model; trapezoid remainder dt^3/12 |jerk| */
+    const float c = (s->qm - js->q_prev) - (k->dt_h * (s->vm + js->qd_prev));
+    const float B = ((((2.0f * k->eq[i]) + (k->dt * mon->cfg.tach_noise[i])) + (js->j_bound * k->dt3_12)) + mq) * BND_UP;
+    const frac_t x = {fabsf(c), B + FLT_MIN};
+    frac_max(&ev->enc.r, x);
+    if (!(fabsf(c) <= B)) {
+        ev->ex_joint = true;
+        ev->enc.tests |= (uint8_t)THMB_TEST_STEP;
+        ev->tach.tests |= (uint8_t)THMB_TEST_STEP;
+    } else {
+        ev->trap_ok = true;
     }
 }
 
@@ -175,8 +190,11 @@ static void tests_envelope(thmb_t *mon, int i, const jsample_t *s, float mq, flo
     }
 }
 
-/* Test 3: the consistency window (both sensors accepted and healthy, the last tacho sample too). */
-static void tests_window(thmb_t *mon, int i, const jsample_t *s, float mq, float mv, evidence_t *ev)
+/* Test 3: the consistency window (both sensors accepted and healthy, the last tacho sample too). c_et is joint
+ * evidence; c_tm holds only while the position the forcing bound assumed is right, so it isolates the tachometer
+ * only where that bound covers an encoder fault too (undecided: the bound of the hypotheses' hull), else it is joint
+ * evidence (docs/method.md section 10). */
+static void tests_window(thmb_t *mon, int i, const jsample_t *s, float mq, float mv, bool und, evidence_t *ev)
 {
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
@@ -189,46 +207,216 @@ static void tests_window(thmb_t *mon, int i, const jsample_t *s, float mq, float
     js->win_trap += mon->k.dt_h * (js->qd_prev + s->vm);
     js->win_vint += dt * js->v;
     js->win_fint += (dt * js->f_bound) + (J * dt2h);
+    js->win_jint += J * mon->k.dt3_12;
     js->win_rnd += FLT_EPSILON * ((fabsf(js->win_trap) + fabsf(js->win_vint)) + (dt * (fabsf(s->vm) + fabsf(js->v))));
     const float n = (float)js->win_n;
+    const float qt = js->win_q0 + js->win_trap;
+    const float tach_int = (((n * dt * evn) + js->win_jint) + (js->win_rnd + (RND * (fabsf(js->win_q0) + fabsf(js->win_trap))))) * BND_UP;
     const float cet = (s->qm - js->win_q0) - js->win_trap;
-    const float Bet = ((((2.0f * eq) + (n * dt * evn)) + (n * J * mon->k.dt3_12)) +
-                       ((js->win_rnd + (RND * (fabsf(js->win_q0) + fabsf(js->win_trap)))) + mq)) * BND_UP;
+    const float Bet = (((2.0f * eq) + tach_int) + mq) * BND_UP;
     const float ctm = (s->vm - js->win_qd0) - js->win_vint;
     const float Btm = (((2.0f * evn) + js->win_fint) +
                        ((js->win_rnd + (RND * (fabsf(js->win_qd0) + fabsf(js->win_vint)))) + mv)) * BND_UP;
-    /* c_et: joint evidence, reported on both channels; c_tm: isolating tacho evidence */
+    /* the tacho-integrated position of this sample, trusting the encoder at the window start (hypothesis H_E) */
+    ev->win_ran = true;
+    ev->win_qu = ((eq + tach_int) + (FLT_EPSILON * fabsf(qt))) * BND_UP;
+    /* c_et: joint evidence, reported on both channels */
     const frac_t x = {fabsf(cet), Bet + FLT_MIN};
     frac_max(&ev->tach.r, x);
-    if (chan_test(&ev->enc, cet, Bet, s->qdes - (js->win_q0 + js->win_trap), (uint8_t)THMB_TEST_WINDOW)) {
+    if (chan_test(&ev->enc, cet, Bet, s->qdes - qt, (uint8_t)THMB_TEST_WINDOW)) {
         ev->ex_joint = true;
         ev->tach.tests |= (uint8_t)THMB_TEST_WINDOW;
     }
     if (chan_test(&ev->tach, ctm, Btm, s->vdes - (js->win_qd0 + js->win_vint), (uint8_t)THMB_TEST_WINDOW)) {
-        ev->tach.ex = true;
+        if (und) {
+            ev->tach.ex = true;
+        } else {
+            ev->ex_joint = true;
+        }
     }
-    const frac_t y = {fabsf(ctm), Btm + FLT_MIN};
-    frac_max(&ev->tach.r_iso, y);
+    if (und) {
+        const frac_t y = {fabsf(ctm), Btm + FLT_MIN};
+        frac_max(&ev->tach.r_iso, y);
+    }
     if (js->win_n >= cfg->window_steps) {
         js->win_on = false; /* reopened at this sample */
     }
 }
 
 /*
- * Tests of joint i at the new samples, against the state of the last step. Updates the envelope and window
- * states and the output channels; returns the evidence.
+ * Test 4: the encoder's curvature against the model (docs/method.md section 8). Over the last two half-windows of
+ * m = curv_steps steps, the second difference e_m(P2) - 2 e_m(P1) + e_m(P0) of the measured error equals the
+ * model's (the ZOH double integral of -(v - qdd_d) and the desired trajectory's remainders) plus a triangular-kernel
+ * sum of the acceleration errors |qdd - v| <= f and of the jerk remainders: no tachometer, no initial velocity. Each
+ * half accumulates from zero; the pair combines them exactly (me(2m) - 2 me(m) = me_2 + m dt mv_1 - me_1), so the
+ * test slides by one half. An encoder drift has no curvature, but it moves the true arm off the measured pose, where
+ * gravity and inertia differ: the acceleration error then grows past f. f: the bound that holds for the state the
+ * test is about (f_t while undecided: the encoder-trusting hypothesis H_T). Exceeded: the encoder (undecided: H_T
+ * refuted), else joint evidence.
  */
-static evidence_t joint_tests(thmb_t *mon, int i, const jsample_t *s, thmb_joint_out_t *jo)
+static void tests_curv(thmb_t *mon, int i, const jsample_t *s, float f, bool und, evidence_t *ev)
+{
+    const thmb_step_const_t *k = &mon->k;
+    thmb_joint_state_t *js = &mon->j[i];
+    const float dt = k->dt;
+    const float dt2h = k->dt2_h;
+    const float J = js->j_bound;
+    const float w = js->v - js->qdd_des;
+    const float dd = s->qdes - js->q_des;
+    const float dq = (dd - (dt * js->qd_des)) - (dt2h * js->qdd_des);
+    const float dv = (s->vdes - js->qd_des) - (dt * js->qdd_des);
+    const float me = ((js->cv_me + (dt * js->cv_mv)) - (dt2h * w)) + dq;
+    const float mvn = (js->cv_mv - (dt * w)) + dv;
+    const float pos = (dt2h * f) + (J * k->dt3_6);
+    /* rounding: each operation's result, and the velocity-level errors carried into the position level */
+    js->cv_rv += RND * (((fabsf(mvn) + fabsf(js->cv_mv)) + (dt * fabsf(w))) + (fabsf(dv) + (dt * fabsf(js->qdd_des))));
+    js->cv_rnd += (dt * js->cv_rv) +
+                  (RND * ((((fabsf(me) + fabsf(js->cv_me)) + (dt * fabsf(js->cv_mv))) + (dt2h * fabsf(w))) +
+                          ((fabsf(dq) + fabsf(dd)) + (dt * (fabsf(js->qd_des) + fabsf(js->qdd_des))))));
+    js->cv_me = me;
+    js->cv_mv = mvn;
+    js->cv_fm = (js->cv_fm + (dt * js->cv_fv)) + pos;
+    js->cv_fv += (dt * f) + (J * dt2h);
+    js->cv_fpos += pos;
+    js->cv_n = (uint16_t)(js->cv_n + 1U);
+    if (js->cv_n < mon->cfg.curv_steps) {
+        return;
+    }
+    /* a half-window ends at this sample */
+    if (!s->enc_ok) {
+        js->cv_on = false; /* reopened at the next usable encoder sample */
+        js->cv_prev = false;
+        return;
+    }
+    const float e2 = s->qdes - s->qm;
+    if (js->cv_prev) {
+        const float mh = (float)mon->cfg.curv_steps * dt;
+        const float model = (me - js->cv_me1) + (mh * js->cv_mv1);
+        const float centre = ((2.0f * js->cv_e1) - js->cv_e0) + model;
+        const float kern = ((js->cv_fm - js->cv_fm1) + (mh * js->cv_fv1)) + (2.0f * js->cv_fpos1);
+        const float mag = (((fabsf(e2) + (2.0f * fabsf(js->cv_e1))) + fabsf(js->cv_e0)) +
+                           (((fabsf(me) + fabsf(js->cv_me1)) + (mh * fabsf(js->cv_mv1))) +
+                            ((fabsf(js->cv_fm) + fabsf(js->cv_fm1)) + (mh * js->cv_fv1))));
+        const float B = (((4.0f * k->eq[i]) + kern) +
+                         (((js->cv_rnd + js->cv_rnd1) + (mh * js->cv_rv1)) + (RND * mag))) * BND_UP;
+        const bool ex = chan_test(&ev->enc, e2 - centre, B, s->qdes - (s->qm - (e2 - centre)), (uint8_t)THMB_TEST_WINDOW);
+        ev->cv_ran = true;
+        ev->cv_ex = ex;
+        if (ex && und) {
+            ev->enc.ex = true;
+        } else if (ex) {
+            ev->ex_joint = true;
+        } else {
+            /* passed */
+        }
+        if (und) {
+            const frac_t y = {fabsf(e2 - centre), B + FLT_MIN};
+            frac_max(&ev->enc.r_iso, y);
+        }
+    }
+    /* the current half becomes the previous one */
+    js->cv_me1 = js->cv_me;
+    js->cv_mv1 = js->cv_mv;
+    js->cv_fm1 = js->cv_fm;
+    js->cv_fv1 = js->cv_fv;
+    js->cv_fpos1 = js->cv_fpos;
+    js->cv_rnd1 = js->cv_rnd;
+    js->cv_rv1 = js->cv_rv;
+    js->cv_e0 = js->cv_e1;
+    js->cv_e1 = e2;
+    js->cv_prev = true;
+    js->cv_me = 0.0f;
+    js->cv_mv = 0.0f;
+    js->cv_fm = 0.0f;
+    js->cv_fv = 0.0f;
+    js->cv_fpos = 0.0f;
+    js->cv_rnd = 0.0f;
+    js->cv_rv = 0.0f;
+    js->cv_n = 0U;
+}
+
+/* Opens a curvature half-window at this sample (the encoder sample e_m = qdes - qm usable); no previous half. */
+static void curv_seed(thmb_joint_state_t *js, float qdes, float qm)
+{
+    js->cv_e1 = qdes - qm;
+    js->cv_me = 0.0f;
+    js->cv_mv = 0.0f;
+    js->cv_fm = 0.0f;
+    js->cv_fv = 0.0f;
+    js->cv_fpos = 0.0f;
+    js->cv_rnd = 0.0f;
+    js->cv_rv = 0.0f;
+    js->cv_n = 0U;
+    js->cv_on = true;
+    js->cv_prev = false;
+}
+
+static inline void evidence_init(evidence_t *ev)
+{
+    chan_init(&ev->enc);
+    chan_init(&ev->tach);
+    ev->ex_joint = false;
+    ev->trap_ok = false;
+    ev->cv_ran = false;
+    ev->cv_ex = false;
+    ev->win_ran = false;
+    ev->win_qu = 0.0f;
+}
+
+/* Across a gap (gp->a9): the one-step tests from the state, nothing accumulated (docs/method.md, "gaps"). */
+static void tests_gap(const thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, evidence_t *ev)
+{
+    const thmb_joint_state_t *js = &mon->j[i];
+    const vstate_t x = {js->q_v, js->qd_v, js->q_unc, js->qd_unc};
+    const vstate_t xt = {js->ht_q, js->ht_qd, js->ht_qu, js->ht_qdu};
+    const bool und = iso_undecided(js->isolation);
+    /* undecided: the encoder is tested against the state that never used the tachometer (H_T) */
+    const vstate_t xh = {js->he_q, js->he_qd, js->he_qu, js->he_qdu};
+    const vstate_t *xe = (und && js->hyp_on) ? &xt : &x;
+    /* ... and the tachometer against the state that never used the encoder (H_E) */
+    const vstate_t *xv = (und && js->hyp_on) ? &xh : &x;
+    const float vm_s = s->tach_ok ? fabsf(s->vm) : 0.0f;
+    const float qm_s = s->enc_ok ? fabsf(s->qm) : 0.0f;
+    const float mv = RND * (vm_s + fabsf(xv->qd));
+    const float mq = (RND * ((qm_s + fabsf(xe->q)) + (gp->h * fabsf(xe->qd))));
+    if (s->enc_ok && state_known(mon, i, xe)) {
+        ev->enc.ex = test_step_enc(mon, i, s, xe, gp, mq, ev);
+    }
+    if (s->tach_ok && state_known(mon, i, xv)) {
+        ev->tach.ex = test_step_tach(mon, i, s, xv, gp, mv, ev);
+    }
+}
+
+/*
+ * Tests of joint i at the new samples, against the state of the last step propagated by gp (one step, or a gap).
+ * Updates the envelope, window and curvature states and the output channels; returns the evidence. Which test
+ * isolates which sensor depends on the joint's state (docs/method.md section 10): NONE, the one-step tests (the
+ * tachometer's only when its memoryless check agrees); undecided, the tests that hold under each single-fault
+ * hypothesis (the encoder against H_T, with f_t; the tachometer against H_E); one sensor isolated, any test of
+ * the other.
+ */
+static evidence_t joint_tests(thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, thmb_joint_out_t *jo)
 {
     thmb_joint_state_t *js = &mon->j[i];
     evidence_t ev;
-    chan_init(&ev.enc);
-    chan_init(&ev.tach);
-    ev.ex_joint = false;
-    ev.trap_ok = false;
-    if (!js->have_prev) {
+    evidence_init(&ev);
+    const uint8_t iso = js->isolation;
+    const bool und = iso_undecided(iso);
+    if (gp->a9) {
         js->env_on = false;
         js->win_on = false;
+        js->cv_on = false;
+        if (!js->state_ok) {
+            /* nothing to test against */
+        } else if (mon->cfg.mode == (uint8_t)THMB_BOUND_FIXED) {
+            tests_fixed(&mon->cfg, i, s, &ev);
+        } else {
+            tests_gap(mon, i, s, gp, &ev);
+        }
+    } else if (!js->have_prev) {
+        js->env_on = false;
+        js->win_on = false;
+        js->cv_on = false;
     } else if (mon->cfg.mode == (uint8_t)THMB_BOUND_FIXED) {
         tests_fixed(&mon->cfg, i, s, &ev);
     } else {
@@ -239,14 +427,57 @@ static evidence_t joint_tests(thmb_t *mon, int i, const jsample_t *s, thmb_joint
         const float qm_s = s->enc_ok ? fabsf(s->qm) : 0.0f;
         const float mv = RND * (((vm_s + fabsf(js->qd_v)) + fabsf(js->qd_prev)) + (dt * fabsf(js->v)));
         const float mq = (RND * ((qm_s + fabsf(js->q_v)) + fabsf(js->q_prev))) + (dt * mv);
-        tests_step(mon, i, s, mq, mv, &ev);
-        if (js->env_on) {
+        const vstate_t x = main_state(js);
+        if (s->enc_ok && !und) {
+            const prop_t p = prop_step(&mon->k, js->v, js->f_bound, js->j_bound);
+            ev.enc.ex = test_step_enc(mon, i, s, &x, &p, mq, &ev);
+        } else if (s->enc_ok && js->hyp_on && js->ft_ok) {
+            /* H_T: the encoder against the state that never used the tachometer, with the bound that holds for it */
+            const vstate_t xt = {js->ht_q, js->ht_qd, js->ht_qu, js->ht_qdu};
+            const prop_t p = prop_step(&mon->k, js->v, js->f_t, js->j_bound);
+            const float mqt = (RND * ((qm_s + fabsf(xt.q)) + fabsf(js->q_prev))) +
+                              (dt * (RND * ((fabsf(xt.qd) + fabsf(js->qd_prev)) + (dt * fabsf(js->v)))));
+            if (state_known(mon, i, &xt)) {
+                ev.enc.ex = test_step_enc(mon, i, s, &xt, &p, mqt, &ev);
+            }
+        } else {
+            /* no encoder test */
+        }
+        if (s->tach_ok && !und) {
+            const prop_t p = prop_step(&mon->k, js->v, js->f_bound, js->j_bound);
+            const bool ex = test_step_tach(mon, i, s, &x, &p, mv, &ev);
+            /* NONE: a tacho exceedance isolates the tachometer only when its memoryless check agrees */
+            const bool iso_ok = (iso != (uint8_t)THMB_ISO_NONE) || !js->prev_tach || tach_memoryless_ex(mon, i, s, &p);
+            ev.tach.ex = ex && iso_ok;
+            ev.ex_joint = ev.ex_joint || (ex && !iso_ok);
+        } else if (s->tach_ok && js->hyp_on && js->fe_ok) {
+            /* H_E: the tachometer against the state that never used the encoder, with the acceleration the model
+             * predicts at that state's pose for the applied torque */
+            const vstate_t xe = {js->he_q, js->he_qd, js->he_qu, js->he_qdu};
+            const prop_t p = prop_step(&mon->k, js->v_e, js->f_e, js->j_bound);
+            const float mve = RND * (((vm_s + fabsf(xe.qd)) + fabsf(js->qd_prev)) + (dt * fabsf(js->v_e)));
+            if (state_known(mon, i, &xe)) {
+                ev.tach.ex = test_step_tach(mon, i, s, &xe, &p, mve, &ev);
+            }
+        } else {
+            /* no tacho test */
+        }
+        if (s->enc_ok && s->tach_ok && js->prev_enc && js->prev_tach) {
+            test_pair(mon, i, s, mq, &ev);
+        }
+        if (js->env_on && !und) {
             tests_envelope(mon, i, s, mq, mv, &ev);
         }
         if (js->win_on && s->enc_ok && s->tach_ok && js->prev_tach) {
-            tests_window(mon, i, s, mq, mv, &ev);
+            tests_window(mon, i, s, mq, mv, und, &ev);
         } else {
             js->win_on = false;
+        }
+        const bool cv_f_ok = !und || js->ft_ok;
+        if (js->cv_on && cv_f_ok) {
+            tests_curv(mon, i, s, und ? js->f_t : js->f_bound, und, &ev);
+        } else {
+            js->cv_on = false;
         }
     }
     chan_out(&ev.enc, &jo->enc);
