@@ -109,6 +109,10 @@ static thmb_status_t build_status(thmb_tx_t *tx, thmb_status_t step_status, cons
     m.tach_checked1 = bit(jo[0].tach.checked);
     m.tach_checked2 = bit(jo[1].tach.checked);
     m.tach_checked3 = bit(jo[2].tach.checked);
+    m.lost1 = bit(jo[0].lost);
+    m.lost2 = bit(jo[1].lost);
+    m.lost3 = bit(jo[2].lost);
+    m.stop_request = bit((out->flags & (uint32_t)THMB_FLAG_STOP_REQUEST) != 0U);
     m.enc_tests1 = jo[0].enc.tests;
     m.enc_tests2 = jo[1].enc.tests;
     m.enc_tests3 = jo[2].enc.tests;
@@ -325,6 +329,8 @@ static uint16_t emcy_code(uint8_t iso)
         code = THMB_EMCY_SENSOR_POSITION;
     } else if (iso == (uint8_t)THMB_ISO_TACHO) {
         code = THMB_EMCY_SENSOR_SPEED;
+    } else if (iso == (uint8_t)THMB_ISO_ESCALATED) {
+        code = THMB_EMCY_STOP_REQUEST;
     } else {
         code = THMB_EMCY_SENSOR; /* PENDING, BOTH */
     }
@@ -339,7 +345,7 @@ static thmb_status_t build_emcy(thmb_tx_t *tx, uint32_t cycle, uint32_t joint, u
     m.error_code = emcy_code(iso);
     m.error_register = (iso == (uint8_t)THMB_ISO_NONE) ? 0U : THMB_EMCY_REGISTER;
     m.joint = (uint8_t)(joint + 1U);
-    /* Sensor 0 = reset (isolation NONE); the DBC range 1..4 applies to detections. */
+    /* Sensor 0 = reset (isolation NONE); the DBC range 1..5 applies to detections. */
     m.sensor = iso;
     m.cycle_low = (uint16_t)(cycle & 0xFFFFU);
     if (thmb_frames_emcy_joint_is_in_range(m.joint) &&

@@ -8,7 +8,8 @@
  *                                  2^16 on the wire), the step cost (last, worst) and the overrun count
  *   2. EMCY        (0x080 + node)  one per joint whose isolation changed this cycle (step status THMB_OK):
  *                                  to PENDING 0x7300, ENCODER 0x7320, TACHO 0x7310, BOTH 0x7300 (Sensor = 4),
- *                                  back to NONE 0x0000 (error reset); CiA 301 layout (docs/frames.md)
+ *                                  ESCALATED 0xFF01 (stop request), back to NONE 0x0000 (error reset); CiA 301
+ *                                  layout (docs/frames.md)
  *   3. TelemetryJ1..J3 (0x280/0x380/0x480 + node)  residuals, bounds, ratios, validated values,
  *                                  uncertainties, u, f_bound and jerk of each joint, float32 bit-for-bit
  *                                  (with the low 16 bits of the cycle)
@@ -53,6 +54,8 @@ typedef enum {
 #define THMB_EMCY_SENSOR 0x7300U         /**< sensor fault, not yet isolated (PENDING) or both sensors */
 #define THMB_EMCY_SENSOR_SPEED 0x7310U   /**< tachometer (speed sensor) isolated as faulty */
 #define THMB_EMCY_SENSOR_POSITION 0x7320U /**< encoder (position sensor) isolated as faulty */
+#define THMB_EMCY_STOP_REQUEST 0xFF01U   /**< device specific: a fault flagged PENDING was not isolated within
+                                              cfg.pending_max cycles (ESCALATED): the joint asks for a stop */
 #define THMB_EMCY_REGISTER 0x21U         /**< error register 0x1001: generic (bit 0) + device profile (bit 5) */
 
 /** Heartbeat states (CiA 301 NMT state codes). */

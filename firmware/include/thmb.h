@@ -255,7 +255,8 @@ typedef struct {
     float he_qd;
     float he_qu;
     float he_qdu;
-    float f_t;              /* forcing bound of the last step valid under H_T */
+    float v_t;              /* acceleration the model predicts under H_T (at its state, for the applied torque) */
+    float f_t;              /* bound on |qdd - v_t| of the last step under H_T */
     float v_e;              /* acceleration the model predicts under H_E (at its pose, for the applied torque) */
     float f_e;              /* bound on |qdd - v_e| of the last step under H_E */
     /* encoder curvature test: second difference of e_m over the last two half-windows against the model */

@@ -19,7 +19,7 @@ from ._clib import NJ, NP, Config, Diag, Input, Output, Trig
 
 BOX, PAPER_L2, FIXED = 0, 1, 2
 MODES = {"box": BOX, "paper-l2": PAPER_L2, "fixed": FIXED}
-ISOLATION = {0: "none", 1: "pending", 2: "encoder", 3: "tacho", 4: "both"}
+ISOLATION = {0: "none", 1: "pending", 2: "encoder", 3: "tacho", 4: "both", 5: "escalated"}
 SAMPLE = {0: "ok", 1: "invalid", 2: "nonfinite", 3: "range", 4: "isolated"}
 
 FLAG_NEW_FAULT = 0x0001

@@ -53,7 +53,7 @@ TEL_FIELDS = {"EncResidual": "enc_residual", "EncLo": "enc_lo", "EncHi": "enc_hi
               "FBound": "f_bound", "Jerk": "jerk"}
 
 #: CiA 301 EMCY error codes thmb sends (thmb_tx.h).
-EMCY_CODES = {0x0000: "reset", 0x7300: "sensor", 0x7310: "tachometer", 0x7320: "encoder"}
+EMCY_CODES = {0x0000: "reset", 0x7300: "sensor", 0x7310: "tachometer", 0x7320: "encoder", 0xFF01: "stop-request"}
 HB_BOOTUP, HB_STOPPED, HB_OPERATIONAL = 0x00, 0x04, 0x05
 
 
@@ -256,6 +256,7 @@ class FrameSet:
             kw[f"{ch}_checked"] = np.array([bool(status[f"{pre}Checked{j + 1}"]) for j in range(NJ)])
             kw[f"{ch}_fault"] = np.array([bool(status[f"{pre}Fault{j + 1}"]) for j in range(NJ)])
         kw["isolation"] = np.array([status[f"Isolation{j + 1}"] for j in range(NJ)], dtype=np.uint8)
+        kw["lost"] = np.array([bool(status[f"Lost{j + 1}"]) for j in range(NJ)])
         return MonitorOutput(cycle=int(status["Cycle"]), status=int(status["StepStatus"]), flags=int(status["Flags"]),
                              **kw)
 
@@ -284,6 +285,7 @@ class FrameSet:
             jo[j]["f_bound"] = t["FBound"]
             jo[j]["jerk"] = t["Jerk"]
             jo[j]["isolation"] = status[f"Isolation{j + 1}"]
+            jo[j]["lost"] = bool(status[f"Lost{j + 1}"])
         return int(status["StepStatus"])
 
     # The monitor side in Python (tests compare it byte for byte with thmb_tx_cycle()).
@@ -292,9 +294,11 @@ class FrameSet:
                      cost_worst: int = 0, overruns: int = 0) -> bytes:
         v = {"Cycle": int(out.cycle) & 0xFFFFFFFF, "StepStatus": int(step_status), "Flags": int(out.flags),
              "DesiredOk": int(bool(desired_ok)), "TimedOut": int(bool(timed_out)), "CostLastNs": int(cost_last),
-             "CostWorstNs": int(cost_worst), "Overruns": int(overruns)}
+             "CostWorstNs": int(cost_worst), "Overruns": int(overruns),
+             "StopRequest": int(bool(int(out.flags) & 0x80))}
         for j in range(NJ):
             n = j + 1
+            v[f"Lost{n}"] = int(bool(out.lost[j]))
             v[f"EncOk{n}"] = int(bool(enc_ok[j]))
             v[f"TachOk{n}"] = int(bool(tach_ok[j]))
             v[f"Isolation{n}"] = int(out.isolation[j])

@@ -11,10 +11,14 @@ Definitions used by the report (per monitor run):
   using a faulty sensor), counted separately;
 * a **false detection** is a joint whose isolation state leaves NONE while the system is healthy (a **secondary
   detection**: on a joint without a fault of its own, after a fault elsewhere);
-* a fault is **detected** at the first cycle >= its onset cycle at which its joint's isolation state is not NONE
-  (the monitor declared a fault: PENDING or an isolated sensor); ``latency_cycles = detected_cycle -
-  onset_cycle`` (0 = flagged on the first faulty sample); it is **isolated** to the sensor the joint's isolation
-  state names when it first becomes ENCODER, TACHO or BOTH.
+* a fault is **detected** by the first change of its joint's isolation state at or after its onset cycle (from
+  NONE: the first cycle the state is not NONE; on a joint already PENDING or with a sensor isolated: the next
+  event); ``latency_cycles = detected_cycle - onset_cycle`` (0 = flagged on the first faulty sample); it is
+  **isolated** to the sensor(s) the state names at the first decision after that which names a sensor not named
+  before the onset (ENCODER, TACHO or BOTH), and correctly so when those are all faulty then (BOTH is correct when
+  both sensors are faulty); it is **declared before onset** when its own sensor was already named before it began
+  (a false or earlier detection masked it: then it has no detection of its own). docs/report-schema.md lists the
+  rules with the multi-fault cases.
 """
 from __future__ import annotations
 
@@ -30,7 +34,10 @@ from . import firmware as fw
 
 SCHEMA = "thmb-report/1"
 NJ = 3
-ISO_NAMES = {0: None, 1: "pending", 2: "encoder", 3: "tacho", 4: "both"}
+ISO_NAMES = {0: None, 1: "pending", 2: "encoder", 3: "tacho", 4: "both", 5: "escalated"}
+#: sensors a thmb_isolation_t names as faulty
+ISO_SENSORS = {0: frozenset(), 1: frozenset(), 2: frozenset({"encoder"}), 3: frozenset({"tacho"}),
+               4: frozenset({"encoder", "tacho"}), 5: frozenset()}
 MAX_LISTED = 1000  # false alarms listed individually (all are counted)
 
 
@@ -158,36 +165,7 @@ def build_report(sim, mode: str) -> dict:
     healthy = np.broadcast_to(cyc < k_first, (n, NJ))                   # the whole system is healthy
     secondary = (cyc >= k_first) & (cyc < first_onset[None, :])          # fault elsewhere, none here (yet)
 
-    faults = []
-    for f in st.faults:
-        j = f.joint - 1
-        k0 = f.k_on
-        ent = {"joint": f.joint, "sensor": f.sensor, "kind": f.kind, "onset_s": f.onset_s, "onset_cycle": int(k0),
-               "params": f.describe(), "detected_cycle": None, "detected_s": None, "latency_cycles": None,
-               "isolated_sensor": None, "isolated_cycle": None, "isolation_correct": False,
-               "first_exceedance_cycle": None, "declared_before_onset": False}
-        if k0 < n:
-            if k0 > 0 and iso[k0 - 1, j] != 0:
-                ent["declared_before_onset"] = True
-            decl = np.nonzero(iso[k0:, j] != 0)[0]
-            if len(decl) and not ent["declared_before_onset"]:
-                kd = int(k0 + decl[0])
-                ent["detected_cycle"] = kd
-                ent["detected_s"] = kd * s.dt_s
-                ent["latency_cycles"] = kd - int(k0)
-            decided = np.nonzero(iso[k0:, j] >= 2)[0]
-            if len(decided):
-                ki = int(k0 + decided[0])
-                ent["isolated_cycle"] = ki
-                ent["isolated_sensor"] = ISO_NAMES[int(iso[ki, j])]
-            elif n > k0 and iso[n - 1, j] == 1:
-                ent["isolated_sensor"] = "pending"
-            ent["isolation_correct"] = ent["isolated_sensor"] == f.sensor
-            ch = "enc" if f.sensor == "encoder" else "tach"
-            exc = np.nonzero(jo[ch]["tests"][k0:, j] != 0)[0]
-            if len(exc):
-                ent["first_exceedance_cycle"] = int(k0 + exc[0])
-        faults.append(ent)
+    faults = [fault_entry(f, iso[:, j], jo, n, s.dt_s, st.faults) for f, j in ((f, f.joint - 1) for f in st.faults)]
 
     # false alarms
     fa_list = []
@@ -257,6 +235,7 @@ def build_report(sim, mode: str) -> dict:
         "secondary_alarm_count": sec_count, "secondary_detection_count": len(sec_det),
         "faults_total": len(faults), "faults_detected": len(det),
         "faults_isolated_correctly": sum(1 for f in faults if f["isolation_correct"]),
+        "faults_escalated": sum(1 for f in faults if f["escalated_cycle"] is not None),
         "latency_max_cycles": max(lat) if lat else None,
         "max_ratio_fault_free": max_ratio,
         "tracking_error_max": [_f(x) for x in (np.abs(e_true).max(axis=0) if n else np.zeros(NJ))],
@@ -289,6 +268,64 @@ def build_report(sim, mode: str) -> dict:
         "summary": summary,
         "diag": mr.diag,
     }
+
+
+def faulty_sensors(faults, joint: int, k: int) -> frozenset:
+    """Sensors of ``joint`` (1-based) with an active fault at cycle k."""
+    return frozenset(f.sensor for f in faults if f.joint == joint and f.k_on <= k < f.k_end)
+
+
+def fault_entry(f, iso_j, jo, n: int, dt_s: float, all_faults) -> dict:
+    """The report entry of one injected fault (docs/report-schema.md, "faults[i]" and the multi-fault rules).
+
+    iso_j: the joint's thmb_isolation_t per cycle; jo: the joint outputs (for the channel tests); all_faults: every
+    fault of the run (which sensors are faulty when the monitor decides)."""
+    j = f.joint - 1
+    k0 = int(f.k_on)
+    ent = {"joint": f.joint, "sensor": f.sensor, "kind": f.kind, "onset_s": f.onset_s, "onset_cycle": k0,
+           "params": f.describe(), "detected_cycle": None, "detected_s": None, "latency_cycles": None,
+           "isolated_sensor": None, "isolated_cycle": None, "isolation_correct": False,
+           "first_exceedance_cycle": None, "declared_before_onset": False, "escalated_cycle": None}
+    if k0 >= n:
+        return ent
+    prev = int(iso_j[k0 - 1]) if k0 > 0 else 0
+    named0 = ISO_SENSORS[prev]
+    tail = np.asarray(iso_j[k0:n], dtype=int)
+    if f.sensor in named0:
+        # its sensor was already declared faulty: masked, no detection of its own
+        ent["declared_before_onset"] = True
+        ent["isolated_sensor"] = ISO_NAMES[prev]
+        before = np.nonzero(np.asarray(iso_j[:k0], dtype=int) != prev)[0]
+        ent["isolated_cycle"] = int(before[-1]) + 1 if len(before) else 0
+        ent["isolation_correct"] = named0 <= faulty_sensors(all_faults, f.joint, k0)
+    else:
+        chg = np.nonzero(tail != prev)[0]
+        if len(chg):
+            kd = k0 + int(chg[0])
+            ent["detected_cycle"] = kd
+            ent["detected_s"] = kd * dt_s
+            ent["latency_cycles"] = kd - k0
+            # the first decision that names a sensor not named before the onset
+            new = np.array([bool(ISO_SENSORS[int(x)] - named0) for x in iso_j[kd:n]], dtype=bool)
+            dec = np.nonzero(new)[0]
+            if len(dec):
+                ki = kd + int(dec[0])
+                named = ISO_SENSORS[int(iso_j[ki])]
+                ent["isolated_cycle"] = ki
+                ent["isolated_sensor"] = ISO_NAMES[int(iso_j[ki])]
+                ent["isolation_correct"] = f.sensor in named and named <= faulty_sensors(all_faults, f.joint, ki)
+            elif int(iso_j[n - 1]) == 1:
+                ent["isolated_sensor"] = "pending"
+            elif int(iso_j[n - 1]) == 5:
+                ent["isolated_sensor"] = "escalated"
+    esc = np.nonzero(tail == 5)[0]
+    if len(esc):
+        ent["escalated_cycle"] = k0 + int(esc[0])
+    ch = "enc" if f.sensor == "encoder" else "tach"
+    exc = np.nonzero(jo[ch]["tests"][k0:n, j] != 0)[0]
+    if len(exc):
+        ent["first_exceedance_cycle"] = int(k0 + exc[0])
+    return ent
 
 
 def _param_names():

@@ -141,11 +141,17 @@ class Sim:
         return self.n_done
 
 
+#: step status recorded for a cycle the monitor did not see (``simulate(..., skip=...)``)
+SKIPPED = -1
+
+
 def simulate(s: Scenario, modes=None, transport: Transport | None = None, setup: Setup | None = None,
-             check_config: bool = True) -> Sim:
+             check_config: bool = True, skip=None) -> Sim:
     """Runs the closed loop once. ``modes``: monitor modes to run side by side in-process (default: the
     scenario's); ``transport``: drive the (single) primary monitor through this transport instead.
-    With substitution on only one monitor may run (it closes the loop)."""
+    With substitution on only one monitor may run (it closes the loop). ``skip``: a bool per cycle, True where the
+    monitor does not see the cycle (a lost SYNC): its status is SKIPPED, its output repeats the last one (the
+    controller holds the last validated values), and the next cycle the monitor sees is a gap."""
     st = setup or prepare(s)
     n = s.n_steps
     primary_mode = mode_name(st.cfg["mode"])
@@ -221,7 +227,11 @@ def simulate(s: Scenario, modes=None, transport: Transport | None = None, setup:
                     f.observe(k, float(col[k, j]))
             ia = ibase + k * isz
             for step_addr, obase, osz, tp, out_raw, status in fast:
-                if step_addr is not None:
+                if skip is not None and skip[k]:
+                    if k > 0:
+                        out_raw[k] = out_raw[k - 1]
+                    status[k] = SKIPPED
+                elif step_addr is not None:
                     status[k] = step_addr(ia, obase + k * osz)
                 else:
                     status[k] = tp.step_record(in_raw[k], out_raw[k])

@@ -37,7 +37,7 @@ NJ = 3
 INPUT_DTYPE = np.dtype(_clib.Input)
 OUTPUT_DTYPE = np.dtype(_clib.Output)
 CHANNEL_FIELDS = ("residual", "lo", "hi", "ratio", "tests", "sample", "checked", "fault")
-JOINT_FIELDS = ("q_valid", "qd_valid", "q_unc", "qd_unc", "u", "f_bound", "jerk", "isolation")
+JOINT_FIELDS = ("q_valid", "qd_valid", "q_unc", "qd_unc", "u", "f_bound", "jerk", "isolation", "lost")
 
 
 class TransportError(RuntimeError):
@@ -115,6 +115,7 @@ class MonitorOutput:
     f_bound: np.ndarray
     jerk: np.ndarray
     isolation: np.ndarray
+    lost: np.ndarray
 
     @classmethod
     def from_record(cls, rec, status: int) -> "MonitorOutput":

@@ -43,4 +43,4 @@ class FixedTransport(Transport):
             tach_ratio=(np.abs(ed) / self.vel).astype(np.float32), tach_tests=(ex_t * 8).astype(np.uint8),
             tach_sample=z(np.uint8), tach_checked=ok_t, tach_fault=self.iso == 3,
             q_valid=np.asarray(inp.q_enc, dtype=np.float32), qd_valid=np.asarray(inp.qd_tach, dtype=np.float32),
-            q_unc=z(), qd_unc=z(), u=z(), f_bound=z(), jerk=z(), isolation=self.iso.copy())
+            q_unc=z(), qd_unc=z(), u=z(), f_bound=z(), jerk=z(), isolation=self.iso.copy(), lost=z(bool))

@@ -137,7 +137,9 @@ typedef struct {
     bool cv_ran;   /* the curvature test was evaluated this step ... */
     bool cv_ex;    /* ... and exceeded */
     bool win_ran;  /* the window test ran: win_q0 + win_trap is the tacho-integrated position of this sample */
-    float win_qu;  /* its bound: eq + n dt ev + n J dt^3 / 12 + rounding */
+    float win_qu;  /* its bound: eq + n dt ev + sum J dt^3 / 12 + rounding */
+    float win_qd;  /* ... and win_qd0 + win_vint the model-integrated velocity of this sample */
+    float win_qdu; /* its bound: ev + sum (dt F + J dt^2 / 2) + rounding */
 } evidence_t;
 
 /* A validated state: centres and half-widths (docs/method.md sections 6 and 10). */

@@ -298,8 +298,10 @@ static void joint_hypotheses(thmb_t *mon, int i, const jsample_t *s, const prop_
         js->he_q = js->q_v;
         js->he_qu = js->q_unc;
         if (ev->win_ran) {
+            /* A10: the fault began within the window; each hypothesis trusts the other sensor at its start */
             js->he_q = js->win_q0 + js->win_trap;
             js->he_qu = ev->win_qu;
+            isect(t.qd, t.qdu, ev->win_qd, ev->win_qdu, &js->ht_qd, &js->ht_qdu);
         }
         js->he_qd = js->qd_v;
         js->he_qdu = js->qd_unc;
@@ -314,7 +316,7 @@ static void joint_hypotheses(thmb_t *mon, int i, const jsample_t *s, const prop_
     prop_t pe = *gp;
     if (!gp->a9) {
         const prop_t a = prop_a9(k->dt, k->inv_dt, mon->cfg.qdd_max[i]);
-        pt = js->ft_ok ? prop_step(k, js->v, js->f_t, js->j_bound) : a;
+        pt = js->ft_ok ? prop_step(k, js->v_t, js->f_t, js->j_bound) : a;
         pe = js->fe_ok ? prop_step(k, js->v_e, js->f_e, js->j_bound) : a;
     }
     const vstate_t t = validate_state(mon, i, s, &xt, state_known(mon, i, &xt), &pt, s->enc_ok, diff_use, false);

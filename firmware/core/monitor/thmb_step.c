@@ -291,13 +291,13 @@ static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, cons
 #define TAU_RND 1.0e-5f
 
 /*
- * H_E's commanded acceleration for joint j (docs/method.md section 17): the controller applied
- * tau = tau^(q_c, qd_c, v); at the pose and velocity of H_E (q_e, qd_e: joint j's replaced) the model accelerates by
- * v_e = v + M^(q_e)^-1 [tau^(q_c, qd_c, v) - tau^(q_e, qd_e, v)]. epsv_e: eps_v plus the float error of that
- * difference through M^-1. False when the model cannot be evaluated there.
+ * The acceleration the model predicts for joint j's hypothesis state (docs/method.md section 17): the controller
+ * applied tau = tau^(q_c, qd_c, v); at the hypothesis' pose and velocity (q_h, qd_h: joint j's replaced) the model
+ * accelerates by v_h = v + M^(q_h)^-1 [tau^(q_c, qd_c, v) - tau^(q_h, qd_h, v)]. epsv_h: eps_v plus the float error
+ * of that difference through M^-1. False when the model cannot be evaluated there.
  */
-static bool hyp_e_command(const thmb_t *mon, int j, const float v[THMB_NJ], const float epsv[THMB_NJ],
-                          float v_e[THMB_NJ], float epsv_e[THMB_NJ])
+static bool hyp_command(const thmb_t *mon, int j, float q_h, float qd_h, const float v[THMB_NJ],
+                        const float epsv[THMB_NJ], float v_h[THMB_NJ], float epsv_h[THMB_NJ])
 {
     const thmb_config_t *cfg = &mon->cfg;
     float qc[THMB_NJ];
@@ -310,8 +310,8 @@ static bool hyp_e_command(const thmb_t *mon, int j, const float v[THMB_NJ], cons
         qe[i] = qc[i];
         ve[i] = vc[i];
     }
-    qe[j] = mon->j[j].he_q;
-    ve[j] = mon->j[j].he_qd;
+    qe[j] = q_h;
+    ve[j] = qd_h;
     thmb_trig_t tc;
     thmb_trig_t te;
     float tau_c[THMB_NJ];
@@ -337,9 +337,9 @@ static bool hyp_e_command(const thmb_t *mon, int j, const float v[THMB_NJ], cons
             dv += Minv.a[i][l] * d[l];
             ev += fabsf(Minv.a[i][l]) * (e[l] + (RND * fabsf(d[l])));
         }
-        v_e[i] = ok ? (v[i] + dv) : v[i];
-        epsv_e[i] = ok ? ((epsv[i] + ev) + (RND * (fabsf(v[i]) + fabsf(dv)))) * BND_UP : epsv[i];
-        ok = ok && fin(v_e[i] + epsv_e[i]) && (fabsf(v_e[i]) <= THMB_MODEL_QDD_MAX);
+        v_h[i] = ok ? (v[i] + dv) : v[i];
+        epsv_h[i] = ok ? ((epsv[i] + ev) + (RND * (fabsf(v[i]) + fabsf(dv)))) * BND_UP : epsv[i];
+        ok = ok && fin(v_h[i] + epsv_h[i]) && (fabsf(v_h[i]) <= THMB_MODEL_QDD_MAX);
     }
     return ok;
 }
@@ -361,30 +361,60 @@ static bool view_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[TH
     return ok;
 }
 
-/* Per joint, the uncertainties of a bounds view: the main state's (0), widened to H_T (1), to both hypotheses (2). */
+/* Per joint, the uncertainties of a bounds view: the main state's (0), widened to both hypotheses (1). */
 typedef struct {
-    float qu[3][THMB_NJ];
-    float qdu[3][THMB_NJ];
+    float qu[2][THMB_NJ];
+    float qdu[2][THMB_NJ];
 } hull_t;
 
-/* Sets the joints' uncertainties to a view: joint j to level lj, the other undecided joints to both hypotheses,
- * the decided ones to their own. */
-static void set_view(thmb_t *mon, const hull_t *hl, int j, int lj)
+/* Sets the joints' uncertainties for a view of joint j's hypotheses: the other undecided joints widened to both
+ * of theirs, the decided ones (and j, which the caller then sets) their own. */
+static void set_view(thmb_t *mon, const hull_t *hl, int j)
 {
     for (int i = 0; i < THMB_NJ; i++) {
         thmb_joint_state_t *js = &mon->j[i];
-        const int l = !js->hyp_on ? 0 : ((i == j) ? lj : 2);
+        const int l = (js->hyp_on && (i != j)) ? 1 : 0;
         js->q_unc = hl->qu[l][i];
         js->qd_unc = hl->qdu[l][i];
     }
 }
 
 /*
- * The model bounds of the coming step with undecided joints (docs/method.md section 17). For each undecided joint j:
- * f_t, with j widened to H_T (the encoder-trusting state) and the other undecided joints to both hypotheses; then
- * v_e and f_e at H_E's state of j (its pose, velocity and uncertainty in place of the main state and of the
- * controller's values, the applied torque kept through v_e). Every other test (and the main state) uses the bound
- * that holds under either: max(F_T, F_E + |v_e - v|); the jerk bound the larger of the two.
+ * One hypothesis of undecided joint j (hyp 0: H_T, the encoder-trusting state; 1: H_E, the tachometer-trusting
+ * one): the acceleration v_h the model predicts at its state for the applied torque, and the bounds of the coming
+ * step there: joint j at the hypothesis' pose, velocity and uncertainty (and the controller's values there: the
+ * applied torque is in v_h), the other undecided joints widened to both hypotheses. Returns the bounds' validity;
+ * F_h, J_h for every joint.
+ */
+static bool hyp_view(thmb_t *mon, const hull_t *hl, int j, int hyp, const float v[THMB_NJ], const float epsv[THMB_NJ],
+                     bool ok_in, float f_prev, float v_h[THMB_NJ], float F_h[THMB_NJ], float J_h[THMB_NJ],
+                     float u_h[THMB_NJ], float *f_next)
+{
+    thmb_joint_state_t *jj = &mon->j[j];
+    const vstate_t x = (hyp == 0) ? (vstate_t){jj->ht_q, jj->ht_qd, jj->ht_qu, jj->ht_qdu}
+                                  : (vstate_t){jj->he_q, jj->he_qd, jj->he_qu, jj->he_qdu};
+    float epsv_h[THMB_NJ];
+    const bool ok_c = ok_in && hyp_command(mon, j, x.q, x.qd, v, epsv, v_h, epsv_h);
+    const vstate_t save = main_state(jj);
+    const float qc = jj->q_c;
+    const float qdc = jj->qd_c;
+    set_view(mon, hl, j);
+    set_main(jj, &x);
+    jj->q_c = x.q;
+    jj->qd_c = x.qd;
+    const bool ok = view_bounds(mon, v_h, epsv_h, ok_c, f_prev, u_h, F_h, J_h, f_next);
+    set_main(jj, &save);
+    jj->q_c = qc;
+    jj->qd_c = qdc;
+    return ok;
+}
+
+/*
+ * The model bounds of the coming step with undecided joints (docs/method.md section 17). For each undecided joint j
+ * and each of its hypotheses: the acceleration the model predicts at that hypothesis' state and the bound on the
+ * difference to it (v_t, f_t for H_T; v_e, f_e for H_E), for the tests that hold under it. Every other test (and
+ * the main state) uses the bound that holds under either: max over the hypotheses of F_h + |v_h - v|; the jerk bound
+ * the largest.
  */
 static bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float epsv[THMB_NJ],
                            float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ])
@@ -394,10 +424,8 @@ static bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ]
         const thmb_joint_state_t *js = &mon->j[i];
         hl.qu[0][i] = js->q_unc;
         hl.qdu[0][i] = js->qd_unc;
-        hl.qu[1][i] = hull_w(js->q_v, js->q_unc, js->ht_q, js->ht_qu);
-        hl.qdu[1][i] = hull_w(js->qd_v, js->qd_unc, js->ht_qd, js->ht_qdu);
-        hl.qu[2][i] = hull_w(js->q_v, hl.qu[1][i], js->he_q, js->he_qu);
-        hl.qdu[2][i] = hull_w(js->qd_v, hl.qdu[1][i], js->he_qd, js->he_qdu);
+        hl.qu[1][i] = hull_w(js->q_v, hull_w(js->q_v, js->q_unc, js->ht_q, js->ht_qu), js->he_q, js->he_qu);
+        hl.qdu[1][i] = hull_w(js->qd_v, hull_w(js->qd_v, js->qd_unc, js->ht_qd, js->ht_qdu), js->he_qd, js->he_qdu);
         F[i] = 0.0f;
         Jb[i] = 0.0f;
         u[i] = 0.0f;
@@ -407,42 +435,26 @@ static bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ]
     bool ok = step_command(mon, in, v, epsv);
     for (int j = 0; j < THMB_NJ; j++) {
         thmb_joint_state_t *jj = &mon->j[j];
-        if (jj->hyp_on) {
-            float ut[THMB_NJ];
-            float ft[THMB_NJ];
-            float jt[THMB_NJ];
-            set_view(mon, &hl, j, 1);
-            const bool ok_t = view_bounds(mon, v, epsv, ok, f_prev, ut, ft, jt, &f_next);
-            jj->f_t = ft[j];
-            jj->ft_ok = ok_t;
-            /* H_E: joint j at its pose; the controller's values there too (the applied torque is in v_e) */
-            float ve[THMB_NJ];
-            float epse[THMB_NJ];
-            float ue[THMB_NJ];
-            float fe[THMB_NJ];
-            float je[THMB_NJ];
-            const bool ok_c = ok && hyp_e_command(mon, j, v, epsv, ve, epse);
-            const float save[4] = {jj->q_v, jj->qd_v, jj->q_c, jj->qd_c};
-            set_view(mon, &hl, j, 2);
-            jj->q_v = jj->he_q;
-            jj->qd_v = jj->he_qd;
-            jj->q_c = jj->he_q;
-            jj->qd_c = jj->he_qd;
-            jj->q_unc = jj->he_qu;
-            jj->qd_unc = jj->he_qdu;
-            const bool ok_e = view_bounds(mon, ve, epse, ok_c, f_prev, ue, fe, je, &f_next);
-            jj->q_v = save[0];
-            jj->qd_v = save[1];
-            jj->q_c = save[2];
-            jj->qd_c = save[3];
-            jj->v_e = ve[j];
-            jj->f_e = fe[j];
-            jj->fe_ok = ok_e;
-            ok = ok && ok_t && ok_e;
+        for (int hyp = 0; (hyp < 2) && jj->hyp_on; hyp++) {
+            float vh[THMB_NJ];
+            float fh[THMB_NJ];
+            float jh[THMB_NJ];
+            float uh[THMB_NJ];
+            const bool okh = hyp_view(mon, &hl, j, hyp, v, epsv, ok, f_prev, vh, fh, jh, uh, &f_next);
+            if (hyp == 0) {
+                jj->v_t = vh[j];
+                jj->f_t = fh[j];
+                jj->ft_ok = okh;
+            } else {
+                jj->v_e = vh[j];
+                jj->f_e = fh[j];
+                jj->fe_ok = okh;
+            }
+            ok = ok && okh;
             for (int i = 0; i < THMB_NJ; i++) {
-                F[i] = maxf(F[i], maxf(ft[i], (fe[i] + fabsf(ve[i] - v[i])) * BND_UP));
-                Jb[i] = maxf(Jb[i], maxf(jt[i], je[i]));
-                u[i] = maxf(u[i], ut[i]);
+                F[i] = maxf(F[i], (fh[i] + fabsf(vh[i] - v[i])) * BND_UP);
+                Jb[i] = maxf(Jb[i], jh[i]);
+                u[i] = maxf(u[i], uh[i]);
             }
         }
     }

@@ -217,9 +217,13 @@ static void tests_window(thmb_t *mon, int i, const jsample_t *s, float mq, float
     const float ctm = (s->vm - js->win_qd0) - js->win_vint;
     const float Btm = (((2.0f * evn) + js->win_fint) +
                        ((js->win_rnd + (RND * (fabsf(js->win_qd0) + fabsf(js->win_vint)))) + mv)) * BND_UP;
-    /* the tacho-integrated position of this sample, trusting the encoder at the window start (hypothesis H_E) */
+    /* the tacho-integrated position of this sample, trusting the encoder at the window start (hypothesis H_E),
+     * and the model-integrated velocity, trusting the tachometer there (H_T) */
     ev->win_ran = true;
     ev->win_qu = ((eq + tach_int) + (FLT_EPSILON * fabsf(qt))) * BND_UP;
+    ev->win_qd = js->win_qd0 + js->win_vint;
+    ev->win_qdu = (((evn + js->win_fint) + (js->win_rnd + (RND * (fabsf(js->win_qd0) + fabsf(js->win_vint))))) +
+                   (FLT_EPSILON * fabsf(ev->win_qd))) * BND_UP;
     /* c_et: joint evidence, reported on both channels */
     const frac_t x = {fabsf(cet), Bet + FLT_MIN};
     frac_max(&ev->tach.r, x);
@@ -250,18 +254,18 @@ static void tests_window(thmb_t *mon, int i, const jsample_t *s, float mq, float
  * sum of the acceleration errors |qdd - v| <= f and of the jerk remainders: no tachometer, no initial velocity. Each
  * half accumulates from zero; the pair combines them exactly (me(2m) - 2 me(m) = me_2 + m dt mv_1 - me_1), so the
  * test slides by one half. An encoder drift has no curvature, but it moves the true arm off the measured pose, where
- * gravity and inertia differ: the acceleration error then grows past f. f: the bound that holds for the state the
- * test is about (f_t while undecided: the encoder-trusting hypothesis H_T). Exceeded: the encoder (undecided: H_T
- * refuted), else joint evidence.
+ * gravity and inertia differ: the acceleration error then grows past f. va, f: the acceleration predicted for the
+ * state the test is about and the bound on the difference (v_t, f_t while undecided: the encoder-trusting hypothesis
+ * H_T; else v, F). Exceeded: the encoder (undecided: H_T refuted), else joint evidence.
  */
-static void tests_curv(thmb_t *mon, int i, const jsample_t *s, float f, bool und, evidence_t *ev)
+static void tests_curv(thmb_t *mon, int i, const jsample_t *s, float va, float f, bool und, evidence_t *ev)
 {
     const thmb_step_const_t *k = &mon->k;
     thmb_joint_state_t *js = &mon->j[i];
     const float dt = k->dt;
     const float dt2h = k->dt2_h;
     const float J = js->j_bound;
-    const float w = js->v - js->qdd_des;
+    const float w = va - js->qdd_des;
     const float dd = s->qdes - js->q_des;
     const float dq = (dd - (dt * js->qd_des)) - (dt2h * js->qdd_des);
     const float dv = (s->vdes - js->qd_des) - (dt * js->qdd_des);
@@ -361,6 +365,8 @@ static inline void evidence_init(evidence_t *ev)
     ev->cv_ex = false;
     ev->win_ran = false;
     ev->win_qu = 0.0f;
+    ev->win_qd = 0.0f;
+    ev->win_qdu = 0.0f;
 }
 
 /* Across a gap (gp->a9): the one-step tests from the state, nothing accumulated (docs/method.md, "gaps"). */
@@ -434,9 +440,9 @@ static evidence_t joint_tests(thmb_t *mon, int i, const jsample_t *s, const prop
         } else if (s->enc_ok && js->hyp_on && js->ft_ok) {
             /* H_T: the encoder against the state that never used the tachometer, with the bound that holds for it */
             const vstate_t xt = {js->ht_q, js->ht_qd, js->ht_qu, js->ht_qdu};
-            const prop_t p = prop_step(&mon->k, js->v, js->f_t, js->j_bound);
+            const prop_t p = prop_step(&mon->k, js->v_t, js->f_t, js->j_bound);
             const float mqt = (RND * ((qm_s + fabsf(xt.q)) + fabsf(js->q_prev))) +
-                              (dt * (RND * ((fabsf(xt.qd) + fabsf(js->qd_prev)) + (dt * fabsf(js->v)))));
+                              (dt * (RND * ((fabsf(xt.qd) + fabsf(js->qd_prev)) + (dt * fabsf(js->v_t)))));
             if (state_known(mon, i, &xt)) {
                 ev.enc.ex = test_step_enc(mon, i, s, &xt, &p, mqt, &ev);
             }
@@ -447,9 +453,10 @@ static evidence_t joint_tests(thmb_t *mon, int i, const jsample_t *s, const prop
             const prop_t p = prop_step(&mon->k, js->v, js->f_bound, js->j_bound);
             const bool ex = test_step_tach(mon, i, s, &x, &p, mv, &ev);
             /* NONE: a tacho exceedance isolates the tachometer only when its memoryless check agrees */
-            const bool iso_ok = (iso != (uint8_t)THMB_ISO_NONE) || !js->prev_tach || tach_memoryless_ex(mon, i, s, &p);
-            ev.tach.ex = ex && iso_ok;
-            ev.ex_joint = ev.ex_joint || (ex && !iso_ok);
+            const bool iso_ex = ex && ((iso != (uint8_t)THMB_ISO_NONE) || !js->prev_tach ||
+                                       tach_memoryless_ex(mon, i, s, &p));
+            ev.tach.ex = iso_ex;
+            ev.ex_joint = ev.ex_joint || (ex && !iso_ex);
         } else if (s->tach_ok && js->hyp_on && js->fe_ok) {
             /* H_E: the tachometer against the state that never used the encoder, with the acceleration the model
              * predicts at that state's pose for the applied torque */
@@ -475,7 +482,7 @@ static evidence_t joint_tests(thmb_t *mon, int i, const jsample_t *s, const prop
         }
         const bool cv_f_ok = !und || js->ft_ok;
         if (js->cv_on && cv_f_ok) {
-            tests_curv(mon, i, s, und ? js->f_t : js->f_bound, und, &ev);
+            tests_curv(mon, i, s, und ? js->v_t : js->v, und ? js->f_t : js->f_bound, und, &ev);
         } else {
             js->cv_on = false;
         }
