@@ -125,7 +125,7 @@ class Harness:
     at the moment that cycle closed, and that no sensor is flagged faulty (no false fault from bad traffic)."""
 
     def __init__(self, channel, exe, config, out: Path, wait_us=2000000, node=1, log=True, fast=False,
-                 close_by_sync=True, extra_args=()):
+                 close_by_sync=True, extra_args=(), expect=None):
         out.mkdir(parents=True, exist_ok=True)
         self.out = out
         self.wait_s = wait_us * 1e-6
@@ -144,6 +144,10 @@ class Harness:
         self.pending: int | None = None
         self.by_cycle: dict = {}
         self.statuses = []
+        # expect: {"outputs": OUTPUT_DTYPE records by cycle, "status": step statuses, "detections": n, "emcy": n}:
+        # every answer must equal the in-process reference bit for bit (then isolations are expected), else no
+        # sensor may be flagged
+        self.expect = expect
 
     def passes_filter(self, can_id: int, extended: bool = False) -> bool:
         return not extended and (can_id == F.SYNC_ID or (can_id & F.NODE_MASK) == self.node)
@@ -240,6 +244,16 @@ class Harness:
         got = a.counters
         want = self.model.snapshots.get(a.cycle)       # the counters when the model closed that cycle
         assert got == want, f"cycle {a.cycle}: monitor counters {got}, model {want}"
+        if self.expect is not None:
+            from thmb_host.transport import OUTPUT_DTYPE
+
+            buf = np.zeros(1, dtype=OUTPUT_DTYPE)
+            rec = buf[0]
+            status = self.fs.fill_record(st, a.tel, rec)
+            ref = self.expect["outputs"][a.cycle]
+            assert status == int(self.expect["status"][a.cycle]), f"cycle {a.cycle}: step status {status}"
+            assert rec.tobytes() == ref.tobytes(), f"cycle {a.cycle}: bus {rec} != in-process {ref}"
+            return
         for j in (1, 2, 3):
             assert st[f"Isolation{j}"] == 0 and st[f"EncFault{j}"] == 0 and st[f"TachFault{j}"] == 0, \
                 f"cycle {a.cycle}: false fault on joint {j}: {st}"
@@ -259,7 +273,8 @@ class Harness:
             assert s[r] == v, f"summary {r}={s[r]}, model {v}"
         assert s["kernel_drops"] == 0 and s["bad_reads"] == 0 and s["tx_drops"] == 0 and s["tx_range_errors"] == 0
         assert s["cycles"] == self.answered, f"monitor stepped {s['cycles']} cycles, harness saw {self.answered}"
-        assert s["detections"] == 0 and s["emcy"] == 0
+        want = (0, 0) if self.expect is None else (self.expect["detections"], self.expect["emcy"])
+        assert (s["detections"], s["emcy"]) == want, f"detections {s['detections']}, emcy {s['emcy']}, want {want}"
         (self.out / "summary.json").write_text(json.dumps(s, indent=2) + "\n")
         return s
 
@@ -268,9 +283,10 @@ class Harness:
 def harness(vcan, monitor_exe, healthy_inputs, hil_out, request):
     made = []
 
-    def make(wait_us=2000000, log=True, fast=False, exe=None, close_by_sync=True, extra_args=()):
-        h = Harness(vcan, exe or monitor_exe, healthy_inputs[1], hil_out / request.node.name, wait_us, log=log,
-                    fast=fast, close_by_sync=close_by_sync, extra_args=extra_args)
+    def make(wait_us=2000000, log=True, fast=False, exe=None, close_by_sync=True, extra_args=(), config=None,
+             expect=None):
+        h = Harness(vcan, exe or monitor_exe, config or healthy_inputs[1], hil_out / request.node.name, wait_us,
+                    log=log, fast=fast, close_by_sync=close_by_sync, extra_args=extra_args, expect=expect)
         made.append(h)
         return h
     yield make

@@ -1,7 +1,7 @@
 """Bad traffic does not stop or fool the monitor (thmb-monitor over vcan0).
 
 Every test drives a fresh monitor with the healthy inputs of the paper's fault-free run and injects one kind of
-bad traffic. After every Status the monitor's receive counters must equal the receiver model's prediction
+bad traffic (test_sync_loss_after_isolation: the inputs of a run with an isolated encoder, and lost SYNCs). After every Status the monitor's receive counters must equal the receiver model's prediction
 (thmb_host.rx_model: each frame counted under its reason), no sensor may be flagged faulty, every SYNC the model
 accepts must be answered, and the monitor must exit 0 on SIGTERM with a clean sanitizer log and a summary whose
 counts match (Harness.finish)."""
@@ -285,3 +285,47 @@ def test_overrun_flag_over_can(harness, healthy_inputs):
         assert 0 < st["CostLastNs"] <= st["CostWorstNs"]
     s = h.finish()
     assert s["overruns"] == 10
+
+
+def test_sync_loss_after_isolation(harness, hil_out):
+    """SYNCs lost after an isolation: encoder-tolerance (joint-1 encoder stuck at 0.7 s, isolated at once,
+    substitution on) with 1, 2, 5 and 20 cycles never sent after it, then two 3-cycle gaps in a row (the in-process
+    reference ran the same closed loop with the same cycles missing: test/hil/prepare.py). Every answer equals the
+    in-process one bit for bit, the receive counters equal the model's; after each gap the joint stays monitored:
+    its tachometer is checked at the first cycle after the gap, the substituted position is carried (not lost,
+    q_unc finite and below 0.1 rad), no new isolation, no stop request."""
+    from thmb_host.transport import MonitorInput
+
+    from .conftest import reference
+
+    ref = reference("encoder-tolerance-gaps", hil_out)
+    skip = np.load(ref["dir"] / "skip.npy")          # cycles the monitor does not step
+    unsent = np.load(ref["dir"] / "unsent.npy")      # ... of which these are never sent
+    outs = ref["outputs"]
+    iso1 = outs["joint"]["isolation"][:, 0]
+    k_iso = int(np.nonzero(iso1 == 2)[0][0])
+    assert k_iso == 701 and not skip[:k_iso].any()
+    h = harness(config=ref["config"], expect={"outputs": outs, "status": ref["status"], "detections": 1, "emcy": 1})
+    inputs = [MonitorInput.from_record(r) for r in ref["inputs"]]
+    after_gap = []
+    for k, inp in enumerate(inputs):
+        if unsent[k]:
+            continue                                     # the SYNC and the frames of cycle k are lost
+        a = h.cycle(inp)
+        assert (a is None) == bool(skip[k]), k           # after a long gap: refused (E2E re-synchronisation)
+        if a is not None and skip[k - 1]:
+            after_gap.append(a)
+    s = h.finish()
+    assert s["cycles"] == len(inputs) - int(skip.sum()) and s["sequence"] == 4 * int((skip & ~unsent).sum())
+    assert len(after_gap) == len(np.nonzero(np.diff(skip.astype(int)) == -1)[0])
+    for a in after_gap:
+        st = a.status
+        assert st["Flags"] & 0x8, st                    # THMB_FLAG_CYCLE_GAP
+        assert st["Isolation1"] == 2 and st["EncFault1"] == 1 and st["TachFault1"] == 0
+        assert st["TachChecked1"] == 1 and st["Lost1"] == 0 and st["StopRequest"] == 0
+        assert 0.0 < a.tel[0]["QUnc"] < 0.1
+        for j in (2, 3):
+            assert st[f"Isolation{j}"] == 0 and st[f"EncChecked{j}"] == 1 and st[f"TachChecked{j}"] == 1
+    print(f"\nSYNC loss after an isolation: {int(skip.sum())} cycles never sent in {len(after_gap)} gaps; joint 1's "
+          f"q_unc after them {[round(float(a.tel[0]['QUnc']), 5) for a in after_gap]} rad")
+
