@@ -11,7 +11,7 @@
 MONITOR_TEST_BIN := $(BUILD)/test/test_monitor
 BOUND_CHECK_BIN := $(BUILD)/test/bound_check
 MONITOR_OTHER_OBJS := $(filter-out $(HOST_BUILD)/core/thmb_monitor.o,$(CORE_OBJS))
-MONITOR_HDRS := $(wildcard firmware/include/*.h firmware/core/*.h) $(CORE_PARTS)
+MONITOR_HDRS := $(wildcard firmware/include/*.h firmware/core/*.h test/common/*.h) $(CORE_PARTS)
 # Test code uses double for its references: the core's -Wdouble-promotion/-Wconversion do not apply to it.
 CFLAGS_MONITOR_TEST := $(CSTD) -D_DEFAULT_SOURCE -Wall -Wextra -Werror -pedantic -Wshadow -Wundef $(FPFLAGS) $(OPT) \
                        -Ifirmware/include

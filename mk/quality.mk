@@ -76,7 +76,7 @@ $(SAN_LIB): $(SAN_FW_OBJS)
 	@rm -f $@
 	$(AR) rcs $@ $^
 
-$(SAN)/unit/%: test/unit/%.c $(SAN_LIB) $(Q_HEADERS)
+$(SAN)/unit/%: test/unit/%.c $(SAN_LIB) $(Q_HEADERS) $(wildcard test/common/*.h)
 	@mkdir -p $(dir $@)
 	$(CC) $(SAN_TEST_CFLAGS) $< $(SAN_LIB) -lcmocka -lm -o $@
 
@@ -84,7 +84,7 @@ $(SAN)/eigen/%: test/eigen/%.cpp $(SAN_LIB) $(Q_HEADERS) $(wildcard test/eigen/*
 	@mkdir -p $(dir $@)
 	$(CXX) $(SAN_CXXFLAGS) $< $(SAN_LIB) -lm -o $@
 
-$(SAN)/soak: test/soak/soak.c $(SAN_LIB) $(Q_HEADERS)
+$(SAN)/soak: test/soak/soak.c $(SAN_LIB) $(Q_HEADERS) $(wildcard test/common/*.h)
 	@mkdir -p $(dir $@)
 	$(CC) $(CSTD) -Wall -Wextra $(FPFLAGS) $(SAN_FLAGS) $(Q_INC) $< $(SAN_LIB) $(SOAK_WRAP) -lm -o $@
 
@@ -399,7 +399,7 @@ SOAK_BIN := $(Q)/soak
 # Heap calls of the core are counted by wrapping malloc & co at link time (soak.c).
 SOAK_WRAP := -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc -Wl,--wrap=free
 
-$(SOAK_BIN): test/soak/soak.c $(LIBTHMB) $(Q_HEADERS)
+$(SOAK_BIN): test/soak/soak.c $(LIBTHMB) $(Q_HEADERS) $(wildcard test/common/*.h)
 	@mkdir -p $(dir $@)
 	$(CC) $(CSTD) -O2 -g $(FPFLAGS) -Wall -Wextra $(Q_INC) $< $(LIBTHMB) $(SOAK_WRAP) -lm -o $@
 

@@ -50,8 +50,8 @@ _INIT_KEYS = {
     10: None,  # non-finite: found by scanning
     11: ("dt_s",), 12: ("kp", "kd"), 13: ("kp", "kd", "dt_s"), 14: ("dp",), 15: ("p_est",),
     16: ("enc_res_rad", "tach_noise"), 17: ("tau_margin", "jerk_bound"), 18: ("mode",),
-    19: ("persist_k", "persist_n"), 20: ("fixed_pos", "fixed_vel"), 21: ("window_steps",),
-    22: ("q_limit", "qd_limit", "qdd_limit"),
+    19: ("persist_k", "persist_n"), 20: ("fixed_pos", "fixed_vel"),
+    21: ("window_steps", "gap_max", "pending_max", "curv_steps"), 22: ("q_limit", "qd_limit", "qdd_limit", "qdd_max"),
 }
 
 

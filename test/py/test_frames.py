@@ -120,7 +120,7 @@ def test_e2e_receiver_classification():
 def _random_output(rng, cycle):
     o = _clib.Output()
     o.cycle = cycle
-    o.flags = int(rng.integers(0, 0x80))
+    o.flags = int(rng.integers(0, 0x100))
     for j in range(3):
         jo = o.joint[j]
         for ch in (jo.enc, jo.tach):
@@ -131,7 +131,8 @@ def _random_output(rng, cycle):
             ch.fault = bool(rng.integers(0, 2))
         jo.q_valid, jo.qd_valid, jo.q_unc, jo.qd_unc, jo.u, jo.f_bound, jo.jerk = (
             float(np.float32(x)) for x in rng.normal(0, 3, 7))
-        jo.isolation = int(rng.integers(0, 5))
+        jo.isolation = int(rng.integers(0, 6))
+        jo.lost = bool(rng.integers(0, 2))
     return o
 
 
@@ -174,7 +175,7 @@ def test_tx_bytes_equal_python(L):
         for j in range(3):
             if mo.isolation[j] != iso_prev[j]:
                 iso = int(mo.isolation[j])
-                code = {0: 0x0000, 1: 0x7300, 2: 0x7320, 3: 0x7310, 4: 0x7300}[iso]
+                code = {0: 0x0000, 1: 0x7300, 2: 0x7320, 3: 0x7310, 4: 0x7300, 5: 0xFF01}[iso]
                 want.append((fs.id["Emcy"], fs.encode("Emcy", {"ErrorCode": code, "ErrorRegister": 0x21 if iso else 0,
                                                                "Joint": j + 1, "Sensor": iso,
                                                                "CycleLow": o.cycle & 0xFFFF},

@@ -40,6 +40,7 @@
 
 #include "thmb.h"
 #include "thmb_model.h"
+#include "../common/thmb_rigid_plant.h"
 
 /* ---- heap calls of the core, counted through -Wl,--wrap ---------------------------------------------- */
 void *__wrap_malloc(size_t n);
@@ -111,62 +112,6 @@ static unsigned long heap_in_use(void)
 #endif
 }
 
-/* ---- plant: M(q) qdd + N(q, qd) = tau with the true parameters ----------------------------------------- */
-static bool accel(const float p[THMB_NP], const float q[3], const float qd[3], const float tau[3], float qdd[3])
-{
-    thmb_trig_t t;
-    float M[3][3];
-    float N[3];
-    if (thmb_model_trig(q, &t) != THMB_OK || thmb_model_inertia(&t, p, M) != THMB_OK ||
-        thmb_model_bias(&t, qd, p, N) != THMB_OK) {
-        return false;
-    }
-    for (int i = 0; i < 3; i++) {
-        qdd[i] = tau[i] - N[i];
-    }
-    return thmb_ldlt3_solve(M, qdd, 1, NULL) == THMB_OK;
-}
-
-static bool rk4(const float p[THMB_NP], float q[3], float qd[3], const float tau[3], float h)
-{
-    float k1q[3], k1v[3], k2q[3], k2v[3], k3q[3], k3v[3], k4q[3], k4v[3], qs[3], vs[3];
-    for (int i = 0; i < 3; i++) {
-        k1q[i] = qd[i];
-    }
-    if (!accel(p, q, qd, tau, k1v)) {
-        return false;
-    }
-    for (int i = 0; i < 3; i++) {
-        qs[i] = q[i] + 0.5f * h * k1q[i];
-        vs[i] = qd[i] + 0.5f * h * k1v[i];
-        k2q[i] = vs[i];
-    }
-    if (!accel(p, qs, vs, tau, k2v)) {
-        return false;
-    }
-    for (int i = 0; i < 3; i++) {
-        qs[i] = q[i] + 0.5f * h * k2q[i];
-        vs[i] = qd[i] + 0.5f * h * k2v[i];
-        k3q[i] = vs[i];
-    }
-    if (!accel(p, qs, vs, tau, k3v)) {
-        return false;
-    }
-    for (int i = 0; i < 3; i++) {
-        qs[i] = q[i] + h * k3q[i];
-        vs[i] = qd[i] + h * k3v[i];
-        k4q[i] = vs[i];
-    }
-    if (!accel(p, qs, vs, tau, k4v)) {
-        return false;
-    }
-    for (int i = 0; i < 3; i++) {
-        q[i] += h / 6.0f * (k1q[i] + 2.0f * k2q[i] + 2.0f * k3q[i] + k4q[i]);
-        qd[i] += h / 6.0f * (k1v[i] + 2.0f * k2v[i] + 2.0f * k3v[i] + k4v[i]);
-    }
-    return true;
-}
-
 /* ---- trajectory: per-joint sines ------------------------------------------------------------------------ */
 typedef struct {
     float amp[3], w[3], ph[3];
@@ -182,31 +127,15 @@ static void desired(const traj_t *tr, double t, float q[3], float qd[3], float q
 }
 
 /*
- * One control cycle of the plant: computed-torque law with the estimated model at the controller's state (qc, qdc)
- * and the desired sample at *t, held for dt while the true plant integrates (4 RK4 sub-steps); *t advances by dt.
- * Returns false when the model refuses the state (the caller restarts the plant).
+ * One control cycle of the plant (thmb_rigid_plant.h) with the desired sample at *t; *t advances by dt. Returns false
+ * when the model refuses the state or the arm left the trajectory by 0.5 rad (the caller restarts the plant).
  */
 static bool plant_cycle(const thmb_config_t *cfg, const float p_true[THMB_NP], const traj_t *tr, double *t, float q[3],
                         float qd[3], const float qc[3], const float qdc[3])
 {
-    float q_d[3], qd_d[3], qdd_d[3], tau[3];
-    thmb_trig_t tt;
-    float M[3][3], N[3], v[3];
+    float q_d[3], qd_d[3], qdd_d[3];
     desired(tr, *t, q_d, qd_d, qdd_d);
-    bool ok = thmb_model_trig(qc, &tt) == THMB_OK && thmb_model_inertia(&tt, cfg->p_est, M) == THMB_OK &&
-              thmb_model_bias(&tt, qdc, cfg->p_est, N) == THMB_OK;
-    for (int i = 0; i < 3; i++) {
-        v[i] = qdd_d[i] + cfg->kd[i] * (qd_d[i] - qdc[i]) + cfg->kp[i] * (q_d[i] - qc[i]);
-    }
-    for (int i = 0; i < 3 && ok; i++) {
-        tau[i] = N[i];
-        for (int c = 0; c < 3; c++) {
-            tau[i] += M[i][c] * v[c];
-        }
-    }
-    for (int sub = 0; sub < 4 && ok; sub++) {
-        ok = rk4(p_true, q, qd, tau, cfg->dt_s / 4.0f);
-    }
+    bool ok = rigid_cycle(cfg, p_true, q_d, qd_d, qdd_d, q, qd, qc, qdc);
     *t += (double)cfg->dt_s;
     for (int i = 0; i < 3 && ok; i++) {
         ok = isfinite(q[i]) && isfinite(qd[i]) && fabsf(q[i] - q_d[i]) < 0.5f;

@@ -678,6 +678,25 @@ static void test_tx_frames_roundtrip(void **state)
     assert_int_equal(e.error_code, THMB_EMCY_SENSOR_SPEED);
     assert_int_equal(e.joint, 3U);
     assert_int_equal(thmb_tx_emcy_count(&tx), 3U);
+    /* joint 2 ESCALATED with the stop request, joint 1 lost: EMCY 0xFF01 (Sensor 5), StopRequest and Lost1 bits */
+    o.joint[1].isolation = (uint8_t)THMB_ISO_ESCALATED;
+    o.joint[0].lost = true;
+    o.flags |= (uint32_t)THMB_FLAG_STOP_REQUEST;
+    assert_int_equal(thmb_tx_cycle(&tx, THMB_OK, &o, &cyc, cnt, &d, f, &n), THMB_OK);
+    assert_int_equal(n, 5U);
+    assert_int_equal(thmb_frames_status_unpack(&s, f[0].data, f[0].len), 0);
+    assert_int_equal(s.isolation2, THMB_ISO_ESCALATED);
+    assert_int_equal(s.stop_request, 1U);
+    assert_int_equal(s.lost1, 1U);
+    assert_int_equal(s.lost2, 0U);
+    assert_int_equal(s.lost3, 0U);
+    assert_true((s.flags & THMB_FLAG_STOP_REQUEST) != 0U);
+    assert_int_equal(thmb_frames_emcy_unpack(&e, f[1].data, f[1].len), 0);
+    assert_int_equal(e.error_code, THMB_EMCY_STOP_REQUEST);
+    assert_int_equal(e.error_register, THMB_EMCY_REGISTER);
+    assert_int_equal(e.joint, 2U);
+    assert_int_equal(e.sensor, THMB_ISO_ESCALATED);
+    assert_int_equal(thmb_tx_emcy_count(&tx), 4U);
 }
 
 static void test_tx_range_checks(void **state)
@@ -954,11 +973,11 @@ static void test_tx_argument_edges(void **state)
                 assert_true(f[k].id != 0x182U); /* no Status */
             }
         }
-        /* an isolation outside 0..4: no Status, and its EMCY (sensor out of range) is not sent either; the
+        /* an isolation outside 0..5: no Status, and its EMCY (sensor out of range) is not sent either; the
          * new value is remembered, so the return to NONE raises a reset EMCY */
         fill_output(&o, 9U);
         o.joint[0].isolation = 0U;
-        o.joint[j].isolation = 5U;
+        o.joint[j].isolation = 6U;
         const uint32_t emcy0 = thmb_tx_emcy_count(&tx);
         assert_int_equal(thmb_tx_cycle(&tx, THMB_OK, &o, &cyc, cnt, &d, f, &n), THMB_ERR_RANGE);
         assert_int_equal(n, 3U);

@@ -24,6 +24,7 @@
 #endif
 
 #include "../../firmware/core/thmb_monitor.c"
+#include "../common/thmb_rigid_plant.h"
 
 /* ---- helpers ------------------------------------------------------------------------------------------------ */
 
@@ -59,7 +60,7 @@ static void check_output_finite(const thmb_output_t *o)
         assert_true(j->q_unc >= 0.0f);
         assert_true(j->qd_unc >= 0.0f);
         assert_true(j->u >= 0.0f);
-        assert_true(j->isolation <= (uint8_t)THMB_ISO_BOTH);
+        assert_true(j->isolation <= (uint8_t)THMB_ISO_ESCALATED);
         assert_true(j->enc.sample < (uint8_t)THMB_SAMPLE_REASONS);
         assert_true(j->tach.sample < (uint8_t)THMB_SAMPLE_REASONS);
     }
@@ -375,6 +376,14 @@ CASE(m_two_bad2, c->dp[0] = -1.0f; c->mode = 9U)
 CASE(m_ok_zero_sensor, c->enc_res_rad[0] = 0.0f; c->tach_noise[0] = 0.0f; c->dp[3] = 0.0f)
 CASE(m_ok_underdamped, c->kd[0] = 10.0f; c->kd[1] = 10.0f; c->kd[2] = 10.0f)
 CASE(m_ok_persist, c->persist_k = 3U; c->persist_n = 32U)
+CASE(m_qddmax_zero, c->qdd_max[1] = 0.0f)
+CASE(m_qddmax_nan, c->qdd_max[0] = NAN)
+CASE(m_qddmax_big, c->qdd_max[2] = 1.0e9f)
+CASE(m_gap_big, c->gap_max = 1001U)
+CASE(m_pending_zero, c->pending_max = 0U)
+CASE(m_curv_small, c->curv_steps = 9U)
+CASE(m_curv_big, c->curv_steps = 5001U)
+CASE(m_ok_gap_zero, c->gap_max = 0U; c->pending_max = 1U; c->curv_steps = 10U)
 
 static void test_config_errors(void **state)
 {
@@ -422,6 +431,14 @@ static void test_config_errors(void **state)
         {m_ok_zero_sensor, THMB_OK, "zero sensor errors"},
         {m_ok_underdamped, THMB_OK, "underdamped"},
         {m_ok_persist, THMB_OK, "3 of 32"},
+        {m_qddmax_zero, THMB_ERR_CFG_LIMITS, "qdd_max 0"},
+        {m_qddmax_nan, THMB_ERR_CFG_NONFINITE, "qdd_max NaN"},
+        {m_qddmax_big, THMB_ERR_CFG_LIMITS, "qdd_max huge"},
+        {m_gap_big, THMB_ERR_CFG_WINDOW, "gap_max > 1000"},
+        {m_pending_zero, THMB_ERR_CFG_WINDOW, "pending_max 0"},
+        {m_curv_small, THMB_ERR_CFG_WINDOW, "curv_steps < 10"},
+        {m_curv_big, THMB_ERR_CFG_WINDOW, "curv_steps > 5000"},
+        {m_ok_gap_zero, THMB_OK, "no gap carried, escalate at once"},
     };
     for (size_t n = 0; n < sizeof(cases) / sizeof(cases[0]); n++) {
         const thmb_status_t st = init_with(cases[n].mod);
@@ -1191,7 +1208,8 @@ static void test_model_fallback(void **state)
     g_mon.cfg.p_est[0] = keep;
     assert_int_equal(hand_step(&h, NULL), THMB_OK);
     assert_false(h.out.flags & THMB_FLAG_MODEL_FALLBACK);
-    assert_true(h.out.flags & THMB_FLAG_NOT_CHECKED); /* the tests restart after a fallback */
+    /* after a fallback the one-step tests go on at once with |qdd| <= qdd_max (A9) in place of the model's bound */
+    assert_false(h.out.flags & THMB_FLAG_NOT_CHECKED);
     for (int k = 0; k < 100; k++) {
         assert_int_equal(hand_step(&h, NULL), THMB_OK);
         assert_false(h.out.flags & THMB_FLAG_NEW_FAULT);
@@ -1841,11 +1859,12 @@ static void test_degenerate_estimate_fallback(void **state)
         assert_int_equal(thmb_step(&g_mon, &in, &o), THMB_OK);
         check_output_finite(&o);
         assert_true(o.flags & THMB_FLAG_MODEL_FALLBACK);
-        assert_true(o.flags & THMB_FLAG_NOT_CHECKED);
+        /* no model bound: from the second sample on the sensors are checked with |qdd| <= qdd_max (A9) alone */
+        assert_true(((o.flags & THMB_FLAG_NOT_CHECKED) != 0U) == (k == 0U));
         assert_false(o.flags & THMB_FLAG_NEW_FAULT);
         for (int i = 0; i < 3; i++) {
             assert_true(o.joint[i].f_bound == 0.0f);
-            assert_false(o.joint[i].enc.checked);
+            assert_true(o.joint[i].enc.checked == (k > 0U));
         }
     }
     thmb_diag_t d;
@@ -1856,6 +1875,256 @@ static void test_degenerate_estimate_fallback(void **state)
     float u[3];
     assert_int_equal(thmb_forcing_bound(&c, q, q, q, NULL, u), THMB_OK);
     assert_true(u[0] == 0.0f); /* dp = 0: the parametric part alone is finite */
+}
+
+/* ---- rigid-arm closed loop: gaps, hypotheses, escalation (docs/method.md "Cycle gaps", section 17) ----------- */
+
+/* The paper sine on the rigid arm (thmb_rigid_plant.h, true parameters inside the box), quantised encoder, noisy
+ * tachometer, faults f and f2 as in the ideal loop; the controller uses the monitor's validated values (substitution)
+ * or its own readings. */
+typedef struct {
+    sim_t s;            /* sensors, faults, cycle counter (its q, qd: the rigid arm's state) */
+    thmb_config_t cfg;
+    float p_true[THMB_NP];
+    float q[3], qd[3];  /* the rigid arm, float */
+    thmb_input_t in;
+    thmb_output_t out;
+} rig_t;
+
+static void rig_init(rig_t *r, const thmb_config_t *c, uint64_t seed)
+{
+    sim_init(&r->s, c);
+    r->cfg = *c;
+    rng_state = seed;
+    for (int j = 0; j < THMB_NP; j++) {
+        r->p_true[j] = c->p_est[j] + c->dp[j] * (float)rng_uni();
+    }
+    for (int i = 0; i < 3; i++) {
+        r->q[i] = (float)r->s.q[i];
+        r->qd[i] = (float)r->s.qd[i];
+    }
+    memset(&r->out, 0, sizeof(r->out));
+    assert_int_equal(thmb_init(&g_mon, c), THMB_OK);
+}
+
+/* The plant and controller over cycle s.k with the controller's values from out (held across a gap). */
+static void rig_advance(rig_t *r)
+{
+    double qd_[3], vd[3], ad[3];
+    desired((double)r->s.k * r->s.dt, qd_, vd, ad);
+    float q_d[3], qd_d[3], qdd_d[3], qc[3], qdc[3];
+    for (int i = 0; i < 3; i++) {
+        q_d[i] = (float)qd_[i];
+        qd_d[i] = (float)vd[i];
+        qdd_d[i] = (float)ad[i];
+        qc[i] = r->cfg.substitution ? r->out.joint[i].q_valid : r->in.q_enc[i];
+        qdc[i] = r->cfg.substitution ? r->out.joint[i].qd_valid : r->in.qd_tach[i];
+    }
+    assert_true(rigid_cycle(&r->cfg, r->p_true, q_d, qd_d, qdd_d, r->q, r->qd, qc, qdc));
+    for (int i = 0; i < 3; i++) {
+        r->s.q[i] = (double)r->q[i];
+        r->s.qd[i] = (double)r->qd[i];
+    }
+    r->s.k++;
+}
+
+/* One cycle the monitor sees; returns its status. */
+static thmb_status_t rig_step(rig_t *r)
+{
+    sim_sense(&r->s, &r->in);
+    const thmb_status_t st = thmb_step(&g_mon, &r->in, &r->out);
+    check_output_finite(&r->out);
+    rig_advance(r);
+    return st;
+}
+
+/* n cycles the monitor does not see (lost SYNCs): the controller holds the last validated values. */
+static void rig_skip(rig_t *r, uint32_t n)
+{
+    for (uint32_t m = 0U; m < n; m++) {
+        sim_sense(&r->s, &r->in); /* the controller's own readings, unused with substitution */
+        rig_advance(r);
+    }
+}
+
+/* |validated - true| <= stated uncertainty on joint i at the last step (the arm's state at that sample). */
+static bool rig_state_holds(const rig_t *r, int i, double q_true, double qd_true)
+{
+    const thmb_joint_out_t *jo = &r->out.joint[i];
+    return (fabs((double)jo->q_valid - q_true) <= (double)jo->q_unc * 1.000001 + 1e-9) &&
+           (fabs((double)jo->qd_valid - qd_true) <= (double)jo->qd_unc * 1.000001 + 1e-9);
+}
+
+/* Steps the rig until cycle `until`, asserting the validated state of every joint in `mask` (bit i) at each. */
+static void rig_run_checked(rig_t *r, uint32_t until, unsigned mask)
+{
+    while (r->s.k < until) {
+        const double q0[3] = {r->s.q[0], r->s.q[1], r->s.q[2]};
+        const double v0[3] = {r->s.qd[0], r->s.qd[1], r->s.qd[2]};
+        assert_int_equal(rig_step(r), THMB_OK);
+        for (int i = 0; i < 3; i++) {
+            if ((mask & (1U << i)) != 0U) {
+                assert_true(rig_state_holds(r, i, q0[i], v0[i]));
+            }
+        }
+    }
+}
+
+static void test_gap_after_isolation(void **state)
+{
+    (void)state;
+    /* joint-1 encoder stuck (ENCODER) and, in a second run, joint-2 tachometer zero (TACHO), substitution on */
+    const fault_t faults[2] = {{F_STUCK, 0, false, 1301U, 0.0, 0.0}, {F_STUCK, 1, true, 801U, 0.0, 0.0}};
+    const uint8_t want[2] = {THMB_ISO_ENCODER, THMB_ISO_TACHO};
+    const uint32_t gaps[6] = {1U, 2U, 5U, 20U, 3U, 3U};
+    for (int f = 0; f < 2; f++) {
+        rig_t r;
+        thmb_config_t c;
+        thmb_config_default(&c);
+        rig_init(&r, &c, 0x5EEDULL + (uint64_t)f);
+        r.s.f = faults[f];
+        const int jf = faults[f].joint;
+        while (r.s.k <= faults[f].onset + 20U) {
+            assert_int_equal(rig_step(&r), THMB_OK);
+        }
+        assert_int_equal(r.out.joint[jf].isolation, want[f]);
+        for (int g = 0; g < 6; g++) {
+            rig_run_checked(&r, r.s.k + ((g == 5) ? 1U : 100U), 7U); /* the last two gaps one cycle apart */
+            const double q0[3] = {r.s.q[0], r.s.q[1], r.s.q[2]};
+            rig_skip(&r, gaps[g]);
+            const double q1[3] = {r.s.q[0], r.s.q[1], r.s.q[2]};
+            const double v1[3] = {r.s.qd[0], r.s.qd[1], r.s.qd[2]};
+            (void)q0;
+            assert_int_equal(rig_step(&r), THMB_OK);
+            /* carried: the remaining sensor checked at the first sample after the gap, the state inside its bound */
+            assert_true(r.out.flags & THMB_FLAG_CYCLE_GAP);
+            assert_false(r.out.flags & (THMB_FLAG_NEW_FAULT | THMB_FLAG_STOP_REQUEST | THMB_FLAG_NOT_CHECKED));
+            const thmb_joint_out_t *jo = &r.out.joint[jf];
+            assert_true((want[f] == THMB_ISO_ENCODER) ? jo->tach.checked : jo->enc.checked);
+            for (int i = 0; i < 3; i++) {
+                assert_false(r.out.joint[i].lost);
+                assert_true(rig_state_holds(&r, i, q1[i], v1[i]));
+            }
+        }
+        rig_run_checked(&r, r.s.k + 200U, 7U);
+        assert_int_equal(r.out.joint[jf].isolation, want[f]);
+        printf("    %s isolated on joint %d, then gaps of 1, 2, 5, 20, 3+3 cycles: checked at the first sample after "
+               "each, state inside its bound; q_unc %.3e rad, qd_unc %.3e rad/s at the end\n",
+               f == 0 ? "encoder" : "tachometer", jf + 1, (double)r.out.joint[jf].q_unc, (double)r.out.joint[jf].qd_unc);
+        /* past gap_max: dropped; the isolated encoder's joint stays lost (stop request), the tachometer's
+         * re-acquires its velocity from the encoder at the next sample */
+        rig_skip(&r, (uint32_t)c.gap_max + 1U);
+        assert_int_equal(rig_step(&r), THMB_OK);
+        for (int i = 0; i < 3; i++) {
+            assert_true(r.out.joint[i].lost);
+        }
+        assert_int_equal(rig_step(&r), THMB_OK);
+        assert_int_equal(r.out.joint[jf].isolation, want[f]);
+        if (want[f] == THMB_ISO_ENCODER) {
+            for (int k = 0; k < 50; k++) {
+                assert_true(r.out.joint[jf].lost);
+                assert_true(r.out.flags & THMB_FLAG_STOP_REQUEST);
+                assert_false(r.out.joint[jf].tach.checked);
+                assert_int_equal(rig_step(&r), THMB_OK);
+            }
+            assert_int_equal(thmb_reset(&g_mon), THMB_OK);
+            assert_int_equal(rig_step(&r), THMB_OK);
+            assert_false(r.out.joint[jf].lost);
+            assert_false(r.out.flags & THMB_FLAG_STOP_REQUEST);
+        } else {
+            assert_false(r.out.joint[jf].lost);
+            assert_false(r.out.flags & THMB_FLAG_STOP_REQUEST);
+            assert_true(r.out.joint[jf].qd_unc < 0.5f);
+            rig_run_checked(&r, r.s.k + 100U, 7U);
+            assert_true(r.out.joint[jf].enc.checked);
+        }
+        for (int i = 0; i < 3; i++) {
+            if (i != jf) {
+                assert_false(r.out.joint[i].lost);
+                assert_int_equal(r.out.joint[i].isolation, THMB_ISO_NONE);
+            }
+        }
+    }
+}
+
+static void test_pending_escalates(void **state)
+{
+    (void)state;
+    /* joint 1's angle enters neither M nor N: a slow encoder drift there is a tachometer bias to every test; the
+     * joint goes PENDING, then ESCALATED pending_max cycles later, with a stop request; never an isolation */
+    rig_t r;
+    thmb_config_t c;
+    thmb_config_default(&c);
+    c.pending_max = 800U;
+    rig_init(&r, &c, 0xD21F7ULL);
+    r.s.f = (fault_t){F_DRIFT, 0, false, 500U, 6.0e-3, 0.0};
+    uint32_t k_pend = 0U;
+    uint32_t k_esc = 0U;
+    while (r.s.k < 3500U) {
+        const double q0 = r.s.q[0];
+        const double v0 = r.s.qd[0];
+        assert_int_equal(rig_step(&r), THMB_OK);
+        const uint8_t iso = r.out.joint[0].isolation;
+        assert_true((iso == THMB_ISO_NONE) || (iso == THMB_ISO_PENDING) || (iso == THMB_ISO_ESCALATED));
+        if ((iso == THMB_ISO_PENDING) && (k_pend == 0U)) {
+            k_pend = r.in.cycle;
+        }
+        if ((iso == THMB_ISO_ESCALATED) && (k_esc == 0U)) {
+            k_esc = r.in.cycle;
+            assert_true(r.out.flags & THMB_FLAG_NEW_FAULT);
+        }
+        assert_true(((r.out.flags & THMB_FLAG_STOP_REQUEST) != 0U) == (iso == THMB_ISO_ESCALATED));
+        if (iso != THMB_ISO_NONE) {
+            /* undecided: the reported uncertainty covers both hypotheses, one of which holds */
+            assert_true(rig_state_holds(&r, 0, q0, v0));
+        }
+        assert_int_equal(r.out.joint[1].isolation, THMB_ISO_NONE);
+        assert_int_equal(r.out.joint[2].isolation, THMB_ISO_NONE);
+    }
+    printf("    joint-1 encoder drift 6e-3 rad/s from cycle 500: PENDING at %u, ESCALATED at %u (pending_max %u)\n",
+           k_pend, k_esc, (unsigned)c.pending_max);
+    assert_true((k_pend > 500U) && (k_pend < 700U));
+    assert_int_equal(k_esc, k_pend + c.pending_max);
+}
+
+static void test_drift_hypotheses(void **state)
+{
+    (void)state;
+    /* joints 2 and 3: gravity and inertia at the drifted pose tell the sensors apart (docs/method.md section 17);
+     * each drift is flagged first, then isolated to its own sensor, never to the other */
+    const struct {
+        fault_t f;
+        uint8_t want;
+    } cases[4] = {{{F_DRIFT, 1, false, 500U, 0.02, 0.0}, THMB_ISO_ENCODER},
+                  {{F_DRIFT, 2, false, 500U, 0.02, 0.0}, THMB_ISO_ENCODER},
+                  {{F_DRIFT2, 1, true, 500U, 0.02, 0.0}, THMB_ISO_TACHO},
+                  {{F_DRIFT2, 2, true, 500U, 0.02, 0.0}, THMB_ISO_TACHO}};
+    for (int n = 0; n < 4; n++) {
+        rig_t r;
+        thmb_config_t c;
+        thmb_config_default(&c);
+        rig_init(&r, &c, 0xA5A5ULL + (uint64_t)n);
+        r.s.f = cases[n].f;
+        const int j = cases[n].f.joint;
+        uint32_t k_flag = 0U;
+        uint32_t k_iso = 0U;
+        while ((r.s.k < 6000U) && (k_iso == 0U)) {
+            assert_int_equal(rig_step(&r), THMB_OK);
+            const uint8_t iso = r.out.joint[j].isolation;
+            if ((iso != THMB_ISO_NONE) && (k_flag == 0U)) {
+                k_flag = r.in.cycle;
+            }
+            if ((iso == THMB_ISO_ENCODER) || (iso == THMB_ISO_TACHO) || (iso == THMB_ISO_BOTH)) {
+                k_iso = r.in.cycle;
+                assert_int_equal(iso, cases[n].want);
+            }
+        }
+        printf("    joint %d %s drift from cycle 500: flagged at %u, isolated to the %s at %u\n", j + 1,
+               cases[n].f.tacho ? "tachometer" : "encoder", k_flag, cases[n].f.tacho ? "tachometer" : "encoder",
+               k_iso);
+        assert_true(k_flag > 500U);
+        assert_true(k_iso >= k_flag);
+    }
 }
 
 int main(void)
@@ -1889,6 +2158,9 @@ int main(void)
         cmocka_unit_test(test_persistence_tacho),
         cmocka_unit_test(test_second_fault_both),
         cmocka_unit_test(test_degenerate_estimate_fallback),
+        cmocka_unit_test(test_gap_after_isolation),
+        cmocka_unit_test(test_pending_escalates),
+        cmocka_unit_test(test_drift_hypotheses),
     };
     return cmocka_run_group_tests_name("thmb_monitor", tests, NULL, NULL);
 }

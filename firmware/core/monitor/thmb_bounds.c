@@ -383,11 +383,3 @@ static bool step_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[TH
     mon->f_prev_max = ok ? maxf(maxf(F[0], F[1]), F[2]) : 0.0f;
     return ok;
 }
-
-/* Commanded accelerations, the model at the validated state and all bounds of the coming step. */
-static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float epsv[THMB_NJ], float u[THMB_NJ],
-                       float F[THMB_NJ], float Jb[THMB_NJ])
-{
-    const bool ok = step_command(mon, in, v, epsv);
-    return step_bounds(mon, v, epsv, ok, u, F, Jb);
-}

@@ -298,10 +298,13 @@ static void joint_hypotheses(thmb_t *mon, int i, const jsample_t *s, const prop_
         js->he_q = js->q_v;
         js->he_qu = js->q_unc;
         if (ev->win_ran) {
-            /* A10: the fault began within the window; each hypothesis trusts the other sensor at its start */
+            /* A10: the fault began within the window; each hypothesis trusts the other sensor at its start (H_T's
+             * velocity also the model over the window: not when the model itself failed, a plant disturbance) */
             js->he_q = js->win_q0 + js->win_trap;
             js->he_qu = ev->win_qu;
-            isect(t.qd, t.qdu, ev->win_qd, ev->win_qdu, &js->ht_qd, &js->ht_qdu);
+            if (!(ev->trap_ok && ev->enc.ex && ev->tach.ex)) {
+                isect(t.qd, t.qdu, ev->win_qd, ev->win_qdu, &js->ht_qd, &js->ht_qdu);
+            }
         }
         js->he_qd = js->qd_v;
         js->he_qdu = js->qd_unc;

@@ -344,17 +344,21 @@ static bool hyp_command(const thmb_t *mon, int j, float q_h, float qd_h, const f
     return ok;
 }
 
-/* step_bounds() for a view of the state, with the a-priori acceleration bound from f_prev (the last step's largest
- * forcing bound) and, if its check fails (a view's bound may exceed the last step's by more than the bootstrap
- * allows), once more from f_prev + VIEW_F_STEP: any a-priori bound is valid once checked (jerk_bounds()). */
-#define VIEW_F_STEP 1.0f
+/* step_bounds() with the a-priori acceleration bound from f_prev (the last step's largest forcing bound) and, if its
+ * check fails (the bound rose by more than the bootstrap allows: after a gap, at a hypothesis' view), once more from
+ * the largest qdd_max: any a-priori bound is valid once checked (jerk_bounds()), and a larger one only widens this
+ * step's bounds (through the unmodelled torque of section 4.4), the next step's shrinking back. */
 static bool view_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float f_prev,
                         float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ], float *f_next)
 {
     mon->f_prev_max = f_prev;
     bool ok = step_bounds(mon, v, epsv, ok_in, u, F, Jb);
     if (!ok && ok_in) {
-        mon->f_prev_max = f_prev + VIEW_F_STEP;
+        float a = 0.0f;
+        for (int i = 0; i < THMB_NJ; i++) {
+            a = maxf(a, mon->cfg.qdd_max[i]);
+        }
+        mon->f_prev_max = maxf(f_prev, a);
         ok = step_bounds(mon, v, epsv, ok_in, u, F, Jb);
     }
     *f_next = maxf(*f_next, mon->f_prev_max);
@@ -506,8 +510,9 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
             js->lost = js->lost || js->state_ok;
             joint_restart(js);
         }
-        const prop_t gp = carry ? prop_a9(h, inv_h, mon->cfg.qdd_max[i])
-                                : prop_step(&mon->k, js->v, js->f_bound, js->j_bound);
+        /* across a gap, or after a step whose model bounds failed: only |qdd| <= qdd_max (A9) */
+        const prop_t gp = (carry || !js->have_prev) ? prop_a9(h, inv_h, mon->cfg.qdd_max[i])
+                                                    : prop_step(&mon->k, js->v, js->f_bound, js->j_bound);
         flags |= step_joint_front(mon, i, in, &gp, elapsed, &out->joint[i]);
         hyp = hyp || js->hyp_on;
     }
@@ -516,7 +521,15 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
     float u[THMB_NJ];
     float F[THMB_NJ];
     float Jb[THMB_NJ];
-    const bool model_ok = hyp ? step_model_hyp(mon, in, v, epsv, u, F, Jb) : step_model(mon, in, v, epsv, u, F, Jb);
+    bool model_ok = false;
+    if (hyp) {
+        model_ok = step_model_hyp(mon, in, v, epsv, u, F, Jb);
+    } else {
+        const float f_prev = mon->f_prev_max;
+        float f_next = 0.0f;
+        const bool ok_v = step_command(mon, in, v, epsv);
+        model_ok = view_bounds(mon, v, epsv, ok_v, f_prev, u, F, Jb, &f_next);
+    }
     if (!model_ok) {
         flags |= (uint32_t)THMB_FLAG_MODEL_FALLBACK;
         mon->diag.model_fallbacks++;

@@ -63,6 +63,10 @@ static const field_t fields[] = {
     {"persist_k", F_U8, offsetof(thmb_config_t, persist_k), 1U},
     {"persist_n", F_U8, offsetof(thmb_config_t, persist_n), 1U},
     {"substitution", F_BOOL, offsetof(thmb_config_t, substitution), 1U},
+    {"qdd_max", F_F32, offsetof(thmb_config_t, qdd_max), THMB_NJ},
+    {"gap_max", F_U16, offsetof(thmb_config_t, gap_max), 1U},
+    {"pending_max", F_U16, offsetof(thmb_config_t, pending_max), 1U},
+    {"curv_steps", F_U16, offsetof(thmb_config_t, curv_steps), 1U},
 };
 #define NFIELDS (sizeof(fields) / sizeof(fields[0]))
 
