@@ -87,9 +87,12 @@ $(TGT)/libthmb_can.a: $(TGT_CAN_OBJS)
 	$(TGT_AR) rcs $@ $^
 
 # Canned inputs: the harness's scenarios, recorded (host build of the core, through the Python binding).
+# CANNED_RUNS="SCENARIO[:MODE] ..." replaces the default runs (e.g. a drift scenario to profile undecided steps, in
+# its own BUILD directory); empty: tools/export_canned.py's defaults.
+CANNED_RUNS ?=
 $(TGT_CANNED_C): tools/export_canned.py $(wildcard host/scenarios/*.toml host/thmb_host/*.py) $(LIBTHMB_SO) \
                  | $(SETUP_STAMP)
-	$(TGT_PY_ENV) $(PY) tools/export_canned.py --out $@
+	$(TGT_PY_ENV) $(PY) tools/export_canned.py --out $@ $(foreach r,$(CANNED_RUNS),--run $(r))
 
 $(TGT_CANNED_O): $(TGT_CANNED_C) $(TGT_HEADERS)
 	$(TGT_CC) $(TGT_CFLAGS) -I$(M4_PORT) -c $< -o $@

@@ -11,7 +11,8 @@
  * it into bounds on the next encoder (position) and tachometer (velocity) readings, and flags a sensor
  * fault when a reading leaves its bound. It then isolates the faulty sensor of the joint, substitutes it
  * (integrated tachometer for an encoder, model-aided differentiated encoder for a tachometer) and keeps
- * checking the healthy sensor with widened bounds. docs/method.md derives every bound.
+ * checking the healthy sensor with widened bounds, across lost cycles too; a fault it cannot attribute within
+ * cfg.pending_max cycles ends in a stop request. docs/method.md derives every bound.
  *
  * Usage:
  *     static thmb_t mon;                      // caller-owned, static; sizeof(thmb_t) is documented in docs/method.md
@@ -56,10 +57,12 @@ typedef enum {
     THMB_BOUND_FIXED = 2     /**< baseline: constant bounds on |e| and |ed| (fixed_pos, fixed_vel) */
 } thmb_bound_mode_t;
 
-/** Which sensor of a joint the monitor has isolated as faulty (latched until thmb_reset()). */
+/** Which sensor of a joint the monitor has isolated as faulty. Latched until thmb_reset(), except that PENDING becomes
+ *  ESCALATED after cfg.pending_max cycles, and PENDING or ESCALATED an isolation when a hypothesis is refuted. */
 typedef enum {
     THMB_ISO_NONE = 0,     /**< both sensors healthy */
-    THMB_ISO_PENDING = 1,  /**< a test fired but the faulty sensor is not decided yet */
+    THMB_ISO_PENDING = 1,  /**< a test fired but the faulty sensor is not decided yet: the two single-fault hypotheses
+                                (encoder faulty, tachometer faulty) are tested against the dynamics */
     THMB_ISO_ENCODER = 2,  /**< encoder isolated; position substituted by integrated tachometer */
     THMB_ISO_TACHO = 3,    /**< tachometer isolated; velocity substituted by the model-aided encoder difference */
     THMB_ISO_BOTH = 4,     /**< both isolated: the joint is no longer monitored (validated values held) */

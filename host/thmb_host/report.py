@@ -56,7 +56,7 @@ class Trace:
                  "enc_fault",
                  "tach_residual", "tach_lo", "tach_hi", "tach_ratio", "tach_tests", "tach_sample", "tach_checked",
                  "tach_fault",
-                 "q_valid", "qd_valid", "q_unc", "qd_unc", "u", "f_bound", "jerk", "isolation")
+                 "q_valid", "qd_valid", "q_unc", "qd_unc", "u", "f_bound", "jerk", "isolation", "lost")
     UNITS = {"t": "s", "q_des": "rad", "qd_des": "rad/s", "qdd_des": "rad/s^2", "q_true": "rad", "qd_true": "rad/s",
              "q_enc": "rad", "qd_tach": "rad/s", "e_true": "rad", "ed_true": "rad/s", "tau": "N*m",
              "v_cmd": "rad/s^2", "jerk_true": "rad/s^3", "f_bound": "rad/s^2", "jerk": "rad/s^3",
@@ -102,6 +102,7 @@ class Trace:
         for f in ("q_valid", "qd_valid", "q_unc", "qd_unc", "u", "f_bound", "jerk"):
             a[f] = jo[f].astype(float)
         a["isolation"] = jo["isolation"].astype(int)
+        a["lost"] = jo["lost"].astype(int)
         return cls(a, mode)
 
     @classmethod

@@ -148,6 +148,11 @@ class Harness:
         # every answer must equal the in-process reference bit for bit (then isolations are expected), else no
         # sensor may be flagged
         self.expect = expect
+        # without expect: the isolation states each joint may report (1-based; the soak's fault segment allows
+        # joint 1's encoder) and the detections (EMCYs) the run may raise
+        self.allow_iso = {1: {0}, 2: {0}, 3: {0}}
+        self.allow_events = 0
+        self._iso_seen = {1: 0, 2: 0, 3: 0}
 
     def passes_filter(self, can_id: int, extended: bool = False) -> bool:
         return not extended and (can_id == F.SYNC_ID or (can_id & F.NODE_MASK) == self.node)
@@ -254,10 +259,14 @@ class Harness:
             assert status == int(self.expect["status"][a.cycle]), f"cycle {a.cycle}: step status {status}"
             assert rec.tobytes() == ref.tobytes(), f"cycle {a.cycle}: bus {rec} != in-process {ref}"
             return
+        changed = False
         for j in (1, 2, 3):
-            assert st[f"Isolation{j}"] == 0 and st[f"EncFault{j}"] == 0 and st[f"TachFault{j}"] == 0, \
-                f"cycle {a.cycle}: false fault on joint {j}: {st}"
-        assert st["Flags"] & 0x1 == 0
+            iso = st[f"Isolation{j}"]
+            assert iso in self.allow_iso[j], f"cycle {a.cycle}: false fault on joint {j}: {st}"
+            assert st[f"EncFault{j}"] == int(iso in (2, 4)) and st[f"TachFault{j}"] == int(iso in (3, 4)), st
+            changed = changed or iso != self._iso_seen[j]
+            self._iso_seen[j] = iso
+        assert (st["Flags"] & 0x1 == 0) or changed, f"cycle {a.cycle}: NEW_FAULT without an isolation change"
 
     def finish(self) -> dict:
         self._settle_pending(10.0)
@@ -273,7 +282,8 @@ class Harness:
             assert s[r] == v, f"summary {r}={s[r]}, model {v}"
         assert s["kernel_drops"] == 0 and s["bad_reads"] == 0 and s["tx_drops"] == 0 and s["tx_range_errors"] == 0
         assert s["cycles"] == self.answered, f"monitor stepped {s['cycles']} cycles, harness saw {self.answered}"
-        want = (0, 0) if self.expect is None else (self.expect["detections"], self.expect["emcy"])
+        want = ((self.allow_events, self.allow_events) if self.expect is None
+                else (self.expect["detections"], self.expect["emcy"]))
         assert (s["detections"], s["emcy"]) == want, f"detections {s['detections']}, emcy {s['emcy']}, want {want}"
         (self.out / "summary.json").write_text(json.dumps(s, indent=2) + "\n")
         return s

@@ -3,7 +3,11 @@ bad traffic injected at random: every accepted SYNC answered, every counter equa
 every Status, no false fault, and no growth of the monitor's memory.
 
 The fault-free run's 2000 cycles of inputs are replayed in segments; each segment restarts the cycle counter
-with a gap, so the monitor restarts its tests (THMB_FLAG_CYCLE_GAP) instead of seeing the trajectory jump.
+with a gap longer than gap_max, so the monitor drops its state (THMB_FLAG_CYCLE_GAP, lost) instead of carrying it
+across the trajectory's jump. The last segment is the paper's encoder fault (joint-1 encoder stuck at 1.3 s,
+isolated at cycle 1301; substitution off, so its inputs do not depend on the monitor) with SYNCs lost after the
+isolation (1, 2, 5 and 20 cycles, three times each): the joint stays monitored after every gap (its tachometer
+checked at the first cycle after it, the state not lost), no other isolation.
 
 Injections (each cycle at most one, about 6 % of cycles): wrong DLC, unknown id, bad CRC, repeated frame, an old
 frame (out of order), NaN / out-of-range encoder or tachometer value, a lost frame, a late frame, a burst of 10
@@ -39,15 +43,20 @@ def rss_kib(pid: int) -> int:
     return -1
 
 
-def test_soak(harness, healthy_inputs):
+def test_soak(harness, healthy_inputs, hil_out):
     n_total = int(os.environ.get("THMB_HIL_SOAK_CYCLES", "100000"))
     with_enc = os.environ.get("THMB_HIL_SOAK_ENC_INVALID", "1") == "1"
     # The optimised build: RSS growth is what is measured here (ASan's own bookkeeping grows by itself; the
     # sanitizer build runs every other HIL test).
     from thmb_host.can_transport import default_monitor_path
 
+    from thmb_host.transport import MonitorInput
+
+    from .conftest import reference
+
     h = harness(wait_us=500000, log=False, fast=True, exe=default_monitor_path())
     inputs = healthy_inputs[0]
+    gap_max = int(healthy_inputs[1]["gap_max"])
     rng = np.random.default_rng(100000)
     fs = h.fs
     seg = len(inputs)
@@ -66,7 +75,7 @@ def test_soak(harness, healthy_inputs):
         if (k % 500 == 0) and (h.pending is None) and (late is None):
             gc.collect()                                 # nothing open in the monitor now
         if k % seg == 0 and k:
-            cycle += 1                                   # a gap between segments
+            cycle += gap_max + 2                         # a gap past gap_max between segments: the state dropped
         inp = dataclasses.replace(inputs[k % seg], cycle=cycle)
         fr = h.frames_of(inp)
         kind = str(rng.choice(kinds)) if rng.random() < 0.06 else None
@@ -116,11 +125,37 @@ def test_soak(harness, healthy_inputs):
         cycle += 1
         if k == 1000:
             rss0 = rss_kib(h.proc.proc.pid)
+    # the last segment: the encoder fault, SYNCs lost after its isolation
+    ref = reference("paper-encoder-fault", hil_out)
+    finputs = [MonitorInput.from_record(r) for r in ref["inputs"]]
+    lost_at = {1400 + 40 * i + 160 * r: m for r in range(3) for i, m in enumerate((1, 2, 5, 20))}
+    unsent = np.zeros(len(finputs), dtype=bool)
+    for k0, m in lost_at.items():
+        unsent[k0:k0 + m] = True
+    cycle += gap_max + 2
+    base = cycle
+    h.allow_iso[1] = {0, 2}
+    h.allow_events = 1
+    after_gap = []
+    want = False
+    for kk, inp in enumerate(finputs):
+        if unsent[kk]:
+            want = True                                  # cycle kk never sent: its SYNC is lost
+            continue
+        a = h.cycle(dataclasses.replace(inp, cycle=base + kk))
+        k += 1
+        if want and a is not None:                       # the first cycle stepped after the gap (after 3 or more
+            after_gap.append(a)                          # lost, the first one sent re-synchronises the E2E)
+            want = False
     gc.enable()
+    assert len(after_gap) == len(lost_at)
+    for a in after_gap:
+        st = a.status
+        assert st["Flags"] & 0x8 and st["Isolation1"] == 2 and st["TachChecked1"] == 1 and st["Lost1"] == 0, st
     rss1 = rss_kib(h.proc.proc.pid)
     wall = time.monotonic() - t0
     s = h.finish()
     assert s["cycles"] == h.syncs_accepted
     assert rss1 - rss0 <= 64, f"monitor RSS grew from {rss0} to {rss1} KiB"
-    print(f"\nsoak: {n_total} cycles in {wall:.0f} s ({n_total / wall:.0f} cycles/s), {s['cycles']} answered, "
+    print(f"\nsoak: {k} cycles ({len(after_gap)} gaps after the isolation, joint 1 monitored after each) in {wall:.0f} s ({n_total / wall:.0f} cycles/s), {s['cycles']} answered, "
           f"injected {injected}; monitor RSS {rss0} -> {rss1} KiB; counters {dict((r, s[r]) for r in F.REASONS)}")

@@ -14,6 +14,9 @@
  *   - nothing lost: every thmb_step() call returns a status, the expected one (OK; THMB_ERR_DESIRED exactly on
  *     the injected bad desired samples; THMB_ERR_CYCLE_REPEAT exactly on the injected repeats), and every
  *     accepted step reports its own cycle counter, THMB_FLAG_CYCLE_GAP exactly on the injected gaps;
+ *   - after an isolation in a fault episode, gaps of 1, 2, 5 and 20 missing cycles (the controller holding the last
+ *     validated values): at the first sample after each, no new isolation, no joint's state lost, and the joint's
+ *     other sensor checked (unless that sample was injected bad);
  *   - every float of every thmb_output_t is finite;
  *   - every injected invalid sample is reported with its reason (or ISOLATED) and never becomes a fault;
  *   - counters add up: diag.steps + diag.cycle_repeats + diag.desired_rejected == calls, each term equals its
@@ -155,6 +158,8 @@ typedef struct {
     unsigned long onset, end;
     bool detected, wrong;
     unsigned long latency;
+    unsigned long isolated_at; /* cycle its own sensor was isolated (0: not yet); the gaps after it follow */
+    int gaps_done;
 } episode_t;
 
 static float apply_fault(const episode_t *e, float v, unsigned long k, float dt)
@@ -241,6 +246,7 @@ int main(int argc, char **argv)
     unsigned long calls = 0, n_ok = 0, n_repeat = 0, n_desired = 0, n_gaps = 0, reported[THMB_SAMPLE_REASONS] = {0};
     unsigned long injected[4] = {0}, injected_masked = 0, plant_resets = 0, false_alarms = 0, resets = 0;
     unsigned long other_joint_alarms = 0;
+    unsigned long iso_gaps = 0, iso_gaps_checked = 0;
     unsigned long wrong_by_kind[F_KINDS][2] = {{0}};
     unsigned long episodes = 0, detected = 0, wrong = 0, lat_sum = 0, lat_max = 0, undetected_by_kind[F_KINDS] = {0};
     episode_t ep = {0};
@@ -312,8 +318,19 @@ int main(int argc, char **argv)
         thmb_input_t in;
         memset(&in, 0, sizeof in);
         uint32_t inc = 1U;
-        const bool gap = rng_p(0.001);
-        if (gap) {
+        /* after an isolation in a fault episode: gaps of 1, 2, 5 and 20 missing cycles, 40 cycles apart, while the
+         * controller holds the last validated values (the isolated sensor's substitute) */
+        static const uint32_t iso_gap_size[4] = {1U, 2U, 5U, 20U};
+        const bool iso_gap = ep.active && ep.isolated_at != 0UL && ep.gaps_done < 4 &&
+                             k == ep.isolated_at + 40UL * (unsigned long)(ep.gaps_done + 1) && k + 30UL < ep.end;
+        const bool gap = iso_gap || rng_p(0.001);
+        if (iso_gap) {
+            inc = iso_gap_size[ep.gaps_done] + 1U;
+            ep.gaps_done++;
+            for (uint32_t m = 1U; m < inc; m++) {
+                (void)plant_cycle(&cfg, p_true, &tr, &t, q, qd, qv, qdv);
+            }
+        } else if (gap) {
             /* inc - 1 samples never reach the monitor; meanwhile the controller runs on the (healthy) sensors */
             inc = 2U + rng_below(4U);
             for (uint32_t m = 1U; m < inc; m++) {
@@ -328,6 +345,8 @@ int main(int argc, char **argv)
                 qv[j] = cfg.enc_res_rad[j] * roundf(q[j] / cfg.enc_res_rad[j]);
                 qdv[j] = qd[j];
             }
+        } else {
+            /* no gap */
         }
         cycle += inc;
         in.cycle = cycle;
@@ -410,6 +429,29 @@ int main(int argc, char **argv)
             if (((out.flags & THMB_FLAG_CYCLE_GAP) != 0U) != gap) {
                 FAIL("THMB_FLAG_CYCLE_GAP %s on a %s step", gap ? "missing" : "set", gap ? "gap" : "normal");
             }
+            if (iso_gap) {
+                /* the isolated joint stays monitored across the gap: its other sensor checked at once, nothing
+                 * lost, no new isolation */
+                const thmb_joint_out_t *x = &out.joint[ep.joint];
+                const thmb_channel_out_t *other = ep.sensor == 0 ? &x->tach : &x->enc;
+                iso_gaps++;
+                if (out.flags & THMB_FLAG_NEW_FAULT) {
+                    FAIL("a new isolation at the first sample after a %u-cycle gap", inc - 1U);
+                }
+                for (int j = 0; j < 3; j++) {
+                    if (out.joint[j].lost) {
+                        FAIL("joint %d: state lost after a %u-cycle gap (gap_max %u)", j, inc - 1U, cfg.gap_max);
+                    }
+                }
+                if (inj[ep.joint][1 - ep.sensor] == INJ_NONE && x->isolation != THMB_ISO_BOTH) {
+                    if (other->checked) {
+                        iso_gaps_checked++;
+                    } else {
+                        FAIL("joint %d: the remaining sensor not checked after a %u-cycle gap (isolation %u)",
+                             ep.joint, inc - 1U, x->isolation);
+                    }
+                }
+            }
             for (int j = 0; j < 3; j++) {
                 const thmb_channel_out_t *ch[2] = {&out.joint[j].enc, &out.joint[j].tach};
                 for (int s = 0; s < 2; s++) {
@@ -455,6 +497,10 @@ int main(int argc, char **argv)
                                 ep.detected = true;
                                 ep.latency = k - ep.onset;
                             }
+                        }
+                        if (((ep.sensor == 0 && new_enc) || (ep.sensor == 1 && new_tach)) && ep.isolated_at == 0UL &&
+                            iso != THMB_ISO_BOTH) {
+                            ep.isolated_at = k;
                         }
                         if ((ep.sensor == 0 && new_tach) || (ep.sensor == 1 && new_enc)) {
                             ep.wrong = true;
@@ -596,6 +642,8 @@ int main(int argc, char **argv)
            "%lu, plant restarts %lu\n",
            episodes, detected, detected ? (double)lat_sum / (double)detected : 0.0, lat_max, wrong,
            other_joint_alarms, false_alarms, resets, plant_resets);
+    printf("soak: gaps of 1, 2, 5, 20 cycles after an isolation: %lu, the remaining sensor checked at the first "
+           "sample after %lu (the others: its sample injected bad), state lost 0\n", iso_gaps, iso_gaps_checked);
     printf("soak: undetected by kind:");
     for (int i = 0; i < F_KINDS; i++) {
         printf(" %s %lu", fault_name[i], undetected_by_kind[i]);

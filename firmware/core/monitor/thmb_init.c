@@ -48,7 +48,7 @@ void thmb_config_default(thmb_config_t *cfg)
     for (int i = 0; i < THMB_NJ; i++) {
         cfg->qdd_max[i] = 200.0f;
     }
-    cfg->gap_max = 20U;
+    cfg->gap_max = 25U;
     cfg->pending_max = 3000U;
     cfg->curv_steps = 250U;
 }
