@@ -46,7 +46,7 @@ static inline void x_column(const mat3_t *Minv, const float Y[THMB_NJ][THMB_NP],
  * (the mode test outside the loop: 102 cycles less per step on the M4 than one rolled loop testing it per column).
  * BOX: 63 mul, 45 add, 27 abs, 27 mul, 27 add.
  */
-static void rows_acc(const mat3_t *Minv, const float Y[THMB_NJ][THMB_NP], const float dp[THMB_NP], bool l2,
+static THMB_INLINE void rows_acc(const mat3_t *Minv, const float Y[THMB_NJ][THMB_NP], const float dp[THMB_NP], bool l2,
                      float acc[THMB_NJ])
 {
     float s[THMB_NJ] = {0.0f, 0.0f, 0.0f};
@@ -76,7 +76,7 @@ static void rows_acc(const mat3_t *Minv, const float Y[THMB_NJ][THMB_NP], const 
 }
 
 /* u_i per mode from M^-1 and Y (and X when X is not NULL). BOX: 27 abs, 27 mul, 27 add; PAPER_L2: 3 sqrt. */
-static bool forcing_u(const mat3_t *Minv, const mat39_t *Yw, const float dp[THMB_NP], float dp_max, bool l2,
+static THMB_INLINE bool forcing_u(const mat3_t *Minv, const mat39_t *Yw, const float dp[THMB_NP], float dp_max, bool l2,
                       mat39_t *X, float u[THMB_NJ])
 {
     /* CPPCHECK-DEVIATION(ctuuninitvar): the caller's Y is written in full by thmb_model_gen_regressor() (generated
@@ -115,7 +115,7 @@ static bool forcing_u(const mat3_t *Minv, const mat39_t *Yw, const float dp[THMB
  * 3 div), then forcing_u (BOX: X fused, 135 + 81 FLOP; 99 + 81 with X NULL, the structural zeros skipped). X may be
  * NULL.
  */
-static thmb_status_t eval_model(const float p_est[THMB_NP], const float dp[THMB_NP], float dp_max, uint8_t mode,
+static THMB_INLINE thmb_status_t eval_model(const float p_est[THMB_NP], const float dp[THMB_NP], float dp_max, uint8_t mode,
                                 const float q[THMB_NJ], const float qd[THMB_NJ], const float a[THMB_NJ], mat39_t *X,
                                 mat3_t *Minv, float u[THMB_NJ])
 {
@@ -197,7 +197,7 @@ thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ
  * step; the assumption is then checked (a0_k + J_k dt < A_k), which makes it hold on the whole step by continuity.
  * Returns false when the check fails (the model then falls back). About 90 FLOP.
  */
-static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F[THMB_NJ], const mat3_t *Minv,
+static THMB_INLINE bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F[THMB_NJ], const mat3_t *Minv,
                         float Jb[THMB_NJ])
 {
     const thmb_config_t *cfg = &mon->cfg;
@@ -244,7 +244,7 @@ static bool jerk_bounds(const thmb_t *mon, const float v[THMB_NJ], const float F
 }
 
 /* Torque-level bounds of each row: sensor-induced torque error (section 4.3) plus unmodelled torque (4.4). */
-static void torque_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[THMB_NJ], float tl[THMB_NJ],
+static THMB_INLINE void torque_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[THMB_NJ], float tl[THMB_NJ],
                           float *qu23)
 {
     const thmb_config_t *cfg = &mon->cfg;
@@ -289,7 +289,7 @@ static void torque_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[
 }
 
 /* F_i = z_i + eps/(1-eps) max z + eps_v,i (section 4.5); false when eps >= EPS_MAX. */
-static bool forcing_bounds(thmb_t *mon, const mat3_t *Minv, const float u[THMB_NJ],
+static THMB_INLINE bool forcing_bounds(thmb_t *mon, const mat3_t *Minv, const float u[THMB_NJ],
                            const float tl[THMB_NJ], float qu23, const float epsv[THMB_NJ], float F[THMB_NJ])
 {
     float zmax = 0.0f;
@@ -330,7 +330,7 @@ static bool forcing_bounds(thmb_t *mon, const mat3_t *Minv, const float u[THMB_N
 
 /* Commanded accelerations of the coming step and their uncertainty eps_v (float rounding, controller values);
  * false when one is beyond the model's range. */
-static bool step_command(const thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float epsv[THMB_NJ])
+static THMB_INLINE bool step_command(const thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float epsv[THMB_NJ])
 {
     const thmb_config_t *cfg = &mon->cfg;
     bool ok = true;
@@ -348,7 +348,7 @@ static bool step_command(const thmb_t *mon, const thmb_input_t *in, float v[THMB
 
 /* The model at the validated state and all bounds of the coming step for the commanded accelerations v (within
  * epsv of the controller's); ok: v is in range. */
-static bool step_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float u[THMB_NJ],
+static THMB_INLINE bool step_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float u[THMB_NJ],
                         float F[THMB_NJ], float Jb[THMB_NJ])
 {
     const thmb_config_t *cfg = &mon->cfg;
@@ -382,4 +382,11 @@ static bool step_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[TH
     }
     mon->f_prev_max = ok ? maxf(maxf(F[0], F[1]), F[2]) : 0.0f;
     return ok;
+}
+
+/* step_bounds() out of line, for a retried bootstrap and the hypotheses' views (rare). */
+static THMB_NOINLINE bool step_bounds_cold(thmb_t *mon, const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in,
+                                           float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ])
+{
+    return step_bounds(mon, v, epsv, ok_in, u, F, Jb);
 }

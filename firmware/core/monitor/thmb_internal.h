@@ -60,6 +60,17 @@
 #define THMB_UNROLL3
 #define THMB_UNROLL9
 #endif
+/* The normal step's path inlined, the rare paths (a gap, an undecided joint's hypotheses) kept out of line: the
+ * helpers both use are inlined into the normal step (THMB_INLINE) and reached from the rare ones through an out-of-line
+ * copy (THMB_NOINLINE wrappers), which keeps the normal step as fast as a single path and the rare paths off its
+ * stack frame. A hint: the same operations either way. */
+#if defined(__GNUC__)
+#define THMB_INLINE __attribute__((always_inline)) inline
+#define THMB_NOINLINE __attribute__((noinline))
+#else
+#define THMB_INLINE inline
+#define THMB_NOINLINE
+#endif
 /* ---- small helpers ----------------------------------------------------------------------------------------- */
 
 /* Matrices wrapped in structs: a const pointer to the struct gives a read-only array without a cast (C99). */
@@ -136,10 +147,7 @@ typedef struct {
     bool trap_ok;  /* the encoder/tacho pair test ran and passed */
     bool cv_ran;   /* the curvature test was evaluated this step ... */
     bool cv_ex;    /* ... and exceeded */
-    bool win_ran;  /* the window test ran: win_q0 + win_trap is the tacho-integrated position of this sample */
-    float win_qu;  /* its bound: eq + n dt ev + sum J dt^3 / 12 + rounding */
-    float win_qd;  /* ... and win_qd0 + win_vint the model-integrated velocity of this sample */
-    float win_qdu; /* its bound: ev + sum (dt F + J dt^2 / 2) + rounding */
+    bool win_ran;  /* the window test ran: its sums reach this sample (the hypotheses' start, A10) */
 } evidence_t;
 
 /* A validated state: centres and half-widths (docs/method.md sections 6 and 10). */
@@ -152,18 +160,13 @@ typedef struct {
 
 /* How a state reaches the new sample from the last one: over one step with the model's bounds (a9 false), or
  * with nothing but |qdd| <= cfg.qdd_max (a9 true: across a cycle gap, or where no model bound holds for that
- * state); then v = 0, f = qdd_max, j = 0 (docs/method.md, "gaps"). */
+ * state); then v = 0, f = qdd_max, j = 0 (docs/method.md section 9.1). g: the step's time constants (mon->k, or
+ * those of the gap's length h in its dt, inv_dt, dt_h, dt2_h, dt3_6, dt3_12, dt2_3). */
 typedef struct {
-    float v;     /* commanded acceleration of the last step */
-    float f;     /* bound on |qdd - v| over the elapsed time */
-    float j;     /* bound on the jerk inside the step */
-    float h;     /* elapsed time [s] */
-    float inv_h; /* 1 / h */
-    float h_h;   /* h / 2 */
-    float h2_h;  /* h^2 / 2 */
-    float h2_3;  /* h^2 / 3 */
-    float h3_6;  /* h^3 / 6 */
-    float t_rem; /* remainder of the trapezoid of two velocities: j h^3 / 12, or f h^2 / 4 with a9 */
+    const thmb_step_const_t *g;
+    float v; /* commanded acceleration of the last step */
+    float f; /* bound on |qdd - v| over the elapsed time */
+    float j; /* bound on the jerk inside the step */
     bool a9;
 } prop_t;
 
@@ -210,17 +213,34 @@ static inline bool iso_undecided(uint8_t iso)
 /* One step with the model's bounds v, f, j of the last step. */
 static inline prop_t prop_step(const thmb_step_const_t *k, float v, float f, float j)
 {
-    const prop_t p = {v, f, j, k->dt, k->inv_dt, k->dt_h, k->dt2_h, k->dt2_3, k->dt3_6, j * k->dt3_12, false};
+    const prop_t p = {k, v, f, j, false};
     return p;
 }
 
-/* h seconds with nothing known but |qdd| <= a (assumption A9): v = 0, f = a, j = 0. */
-static inline prop_t prop_a9(float h, float inv_h, float a)
+/* The time of g with nothing known but |qdd| <= a (assumption A9): v = 0, f = a, j = 0. */
+static inline prop_t prop_a9(const thmb_step_const_t *g, float a)
+{
+    const prop_t p = {g, 0.0f, a, 0.0f, true};
+    return p;
+}
+
+/* Remainder of the trapezoid of two velocities over the step: j h^3 / 12, or f h^2 / 4 with only |qdd| <= f. */
+static inline float prop_trap_rem(const prop_t *p)
+{
+    return p->a9 ? (0.5f * (p->f * p->g->dt2_h)) : (p->j * p->g->dt3_12);
+}
+
+/* Time constants of a gap of length h (the fields of thmb_step_const_t the propagations use). */
+static inline void gap_geometry(float h, thmb_step_const_t *g)
 {
     const float h2 = h * h;
-    const prop_t p = {0.0f, a, 0.0f, h, inv_h, 0.5f * h, 0.5f * h2, h2 * (1.0f / 3.0f), h2 * h * (1.0f / 6.0f),
-                      0.25f * a * h2, true};
-    return p;
+    g->dt = h;
+    g->inv_dt = 1.0f / h;
+    g->dt_h = 0.5f * h;
+    g->dt2_h = 0.5f * h2;
+    g->dt3_6 = h2 * h * (1.0f / 6.0f);
+    g->dt3_12 = h2 * h * (1.0f / 12.0f);
+    g->dt2_3 = h2 * (1.0f / 3.0f);
 }
 
 /* The main validated state of joint i as a vstate_t, and back. */

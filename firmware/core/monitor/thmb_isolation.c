@@ -133,19 +133,21 @@ static inline void isect(float c1, float h1, float c2, float h2, float *c, float
 /* Velocity at the new sample predicted from state x: centre, half-width. */
 static inline void pred_velocity(const vstate_t *x, const prop_t *p, float *c, float *h)
 {
-    const float c1 = x->qd + (p->h * p->v);
+    const thmb_step_const_t *g = p->g;
+    const float c1 = x->qd + (g->dt * p->v);
     *c = c1;
-    *h = ((x->qdu + (p->h * p->f)) + (p->j * p->h2_h)) + (RND * (fabsf(c1) + (p->h * fabsf(p->v))));
+    *h = ((x->qdu + (g->dt * p->f)) + (p->j * g->dt2_h)) + (RND * (fabsf(c1) + (g->dt * fabsf(p->v))));
 }
 
 /* Model-aided encoder difference: (q_m[new] - q_m[last]) / h + h/2 v, remainder h/2 f + j h^2 / 3 (with a9: the
  * mean velocity over h is within h/2 qdd_max of the end velocity). */
 static inline void diff_velocity(const prop_t *p, float qm, float q_prev, float enc_res, float *c, float *h)
 {
-    const float c2 = ((qm - q_prev) * p->inv_h) + (p->h_h * p->v);
+    const thmb_step_const_t *g = p->g;
+    const float c2 = ((qm - q_prev) * g->inv_dt) + (g->dt_h * p->v);
     *c = c2;
-    *h = ((((enc_res * p->inv_h)) + (p->h_h * p->f)) + (p->j * p->h2_3)) +
-         (RND * (fabsf(c2) + ((fabsf(qm) + fabsf(q_prev)) * p->inv_h)));
+    *h = ((((enc_res * g->inv_dt)) + (g->dt_h * p->f)) + (p->j * g->dt2_3)) +
+         (RND * (fabsf(c2) + ((fabsf(qm) + fabsf(q_prev)) * g->inv_dt)));
 }
 
 /* Validated velocity (centre, half-width) at the new sample from state x (known: x holds), the tacho sample vm
@@ -179,7 +181,7 @@ static void validate_velocity(const thmb_t *mon, int i, const jsample_t *s, cons
         }
     } else if (diff_use) {
         /* re-acquire from the encoder difference: only |qdd| <= qdd_max is known (A9) */
-        const prop_t a = p->a9 ? *p : prop_a9(mon->k.dt, mon->k.inv_dt, mon->cfg.qdd_max[i]);
+        const prop_t a = p->a9 ? *p : prop_a9(&mon->k, mon->cfg.qdd_max[i]);
         diff_velocity(&a, s->qm, js->q_prev, mon->cfg.enc_res_rad[i], vv, vu);
     } else {
         /* unknown */
@@ -202,10 +204,11 @@ static void validate_position(const thmb_t *mon, int i, const jsample_t *s, cons
         *qu = k->eq[i] + (RND * fabsf(s->qm));
     } else if (known) {
         /* rounding: one addition to q and the increment */
-        const float q = x->q + (p->h_h * (x->qd + vv));
+        const thmb_step_const_t *g = p->g;
+        const float q = x->q + (g->dt_h * (x->qd + vv));
         *qv = q;
-        *qu = ((x->qu + (p->h_h * (x->qdu + vu))) + p->t_rem +
-               (FLT_EPSILON * (fabsf(q) + (p->h * (fabsf(x->qd) + fabsf(vv)))))) * (1.0f + (4.0f * FLT_EPSILON));
+        *qu = ((x->qu + (g->dt_h * (x->qdu + vu))) + prop_trap_rem(p) +
+               (FLT_EPSILON * (fabsf(q) + (g->dt * (fabsf(x->qd) + fabsf(vv)))))) * (1.0f + (4.0f * FLT_EPSILON));
     } else {
         /* unknown */
     }
@@ -224,8 +227,8 @@ static inline void limit_unknown(float *c, float *h, float fallback, float big)
 }
 
 /* The state x (known: it holds) propagated by p to the new sample with the given sensor use, limited and clamped. */
-static vstate_t validate_state(const thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, bool known,
-                               const prop_t *p, bool enc_use, bool diff_use, bool tach_use)
+static THMB_INLINE vstate_t validate_state(const thmb_t *mon, int i, const jsample_t *s, vstate_t x, bool known,
+                                           const prop_t *p, bool enc_use, bool diff_use, bool tach_use)
 {
     const float big_q = mon->k.big_q[i];
     const float big_v = mon->k.big_v[i];
@@ -233,13 +236,20 @@ static vstate_t validate_state(const thmb_t *mon, int i, const jsample_t *s, con
     float vu = 0.0f;
     float qv = 0.0f;
     float qu = 0.0f;
-    validate_velocity(mon, i, s, x, known, p, diff_use, tach_use, &vv, &vu);
-    validate_position(mon, i, s, x, known, p, enc_use, vv, vu, &qv, &qu);
+    validate_velocity(mon, i, s, &x, known, p, diff_use, tach_use, &vv, &vu);
+    validate_position(mon, i, s, &x, known, p, enc_use, vv, vu, &qv, &qu);
     /* keep everything finite and within "unknown" */
     limit_unknown(&vv, &vu, s->vdes, big_v);
     limit_unknown(&qv, &qu, s->qdes, big_q);
     const vstate_t o = {maxf(-big_q, minf(big_q, qv)), maxf(-big_v, minf(big_v, vv)), qu, vu};
     return o;
+}
+
+/* validate_state() out of line, for the hypotheses (rare: an undecided joint). */
+static THMB_NOINLINE vstate_t validate_state_cold(const thmb_t *mon, int i, const jsample_t *s, vstate_t x, bool known,
+                                                  const prop_t *p, bool enc_use, bool diff_use, bool tach_use)
+{
+    return validate_state(mon, i, s, x, known, p, enc_use, diff_use, tach_use);
 }
 
 /* Controller values: validated (substitution) or the last raw samples that passed validation. */
@@ -282,7 +292,7 @@ static void controller_values(thmb_joint_state_t *js, const jsample_t *s, bool s
  * then starts from the encoder difference (A9), H_E from the window's tacho-integrated position when the window
  * ran (the encoder trusted at the window start, A10), else from the main state.
  */
-static void joint_hypotheses(thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, bool start,
+static THMB_NOINLINE void joint_hypotheses(thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, bool start,
                              const evidence_t *ev)
 {
     thmb_joint_state_t *js = &mon->j[i];
@@ -290,7 +300,7 @@ static void joint_hypotheses(thmb_t *mon, int i, const jsample_t *s, const prop_
     const bool diff_use = s->enc_ok && js->prev_enc;
     if (start) {
         const vstate_t none = {s->qdes, s->vdes, k->big_q[i], k->big_v[i]};
-        const vstate_t t = validate_state(mon, i, s, &none, false, gp, s->enc_ok, diff_use, false);
+        const vstate_t t = validate_state_cold(mon, i, s, none, false, gp, s->enc_ok, diff_use, false);
         js->ht_q = t.q;
         js->ht_qd = t.qd;
         js->ht_qu = t.qu;
@@ -298,12 +308,22 @@ static void joint_hypotheses(thmb_t *mon, int i, const jsample_t *s, const prop_
         js->he_q = js->q_v;
         js->he_qu = js->q_unc;
         if (ev->win_ran) {
-            /* A10: the fault began within the window; each hypothesis trusts the other sensor at its start (H_T's
-             * velocity also the model over the window: not when the model itself failed, a plant disturbance) */
-            js->he_q = js->win_q0 + js->win_trap;
-            js->he_qu = ev->win_qu;
+            /* A10: the fault began within the window; each hypothesis trusts the other sensor at its start: H_E's
+             * position the window's tacho-integrated one, H_T's velocity the model-integrated one (not when the
+             * model itself failed: a plant disturbance) */
+            const float dt = k->dt;
+            const float n = (float)js->win_n;
+            const float qt = js->win_q0 + js->win_trap;
+            const float qd = js->win_qd0 + js->win_vint;
+            js->he_q = qt;
+            js->he_qu = ((((k->eq[i] + (n * dt * mon->cfg.tach_noise[i])) + js->win_jint) +
+                          (js->win_rnd + (RND * (fabsf(js->win_q0) + fabsf(js->win_trap))))) +
+                         (FLT_EPSILON * fabsf(qt))) * BND_UP;
+            const float qdu = (((mon->cfg.tach_noise[i] + js->win_fint) +
+                                (js->win_rnd + (RND * (fabsf(js->win_qd0) + fabsf(js->win_vint))))) +
+                               (FLT_EPSILON * fabsf(qd))) * BND_UP;
             if (!(ev->trap_ok && ev->enc.ex && ev->tach.ex)) {
-                isect(t.qd, t.qdu, ev->win_qd, ev->win_qdu, &js->ht_qd, &js->ht_qdu);
+                isect(t.qd, t.qdu, qd, qdu, &js->ht_qd, &js->ht_qdu);
             }
         }
         js->he_qd = js->qd_v;
@@ -318,12 +338,12 @@ static void joint_hypotheses(thmb_t *mon, int i, const jsample_t *s, const prop_
     prop_t pt = *gp;
     prop_t pe = *gp;
     if (!gp->a9) {
-        const prop_t a = prop_a9(k->dt, k->inv_dt, mon->cfg.qdd_max[i]);
+        const prop_t a = prop_a9(k, mon->cfg.qdd_max[i]);
         pt = js->ft_ok ? prop_step(k, js->v_t, js->f_t, js->j_bound) : a;
         pe = js->fe_ok ? prop_step(k, js->v_e, js->f_e, js->j_bound) : a;
     }
-    const vstate_t t = validate_state(mon, i, s, &xt, state_known(mon, i, &xt), &pt, s->enc_ok, diff_use, false);
-    const vstate_t e = validate_state(mon, i, s, &xe, state_known(mon, i, &xe), &pe, false, false, s->tach_ok);
+    const vstate_t t = validate_state_cold(mon, i, s, xt, state_known(mon, i, &xt), &pt, s->enc_ok, diff_use, false);
+    const vstate_t e = validate_state_cold(mon, i, s, xe, state_known(mon, i, &xe), &pe, false, false, s->tach_ok);
     js->ht_q = t.q;
     js->ht_qd = t.qd;
     js->ht_qu = t.qu;
@@ -346,9 +366,8 @@ static void joint_validate(thmb_t *mon, int i, const jsample_t *s, const prop_t 
 {
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
-    const vstate_t x = main_state(js);
     const bool diff_use = enc_use && js->prev_enc;
-    const vstate_t o = validate_state(mon, i, s, &x, js->state_ok, gp, enc_use, diff_use, tach_use);
+    const vstate_t o = validate_state(mon, i, s, main_state(js), js->state_ok, gp, enc_use, diff_use, tach_use);
     const bool undecided = iso_undecided(js->isolation);
     if (undecided && js->hyp_on) {
         joint_hypotheses(mon, i, s, gp, false, ev);

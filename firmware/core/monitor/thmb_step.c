@@ -260,7 +260,7 @@ static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, cons
         js->win_n = 0U;
         js->win_on = true;
     }
-    if (js->have_prev && !js->cv_on && js->prev_enc) {
+    if (js->have_prev && !js->cv_on && js->prev_enc && (js->hyp_on || (js->isolation == (uint8_t)THMB_ISO_TACHO))) {
         curv_seed(js, in->q_des[i], in->q_enc[i]);
     }
     if (known && !dropped) {
@@ -290,38 +290,45 @@ static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, cons
  * docs/method.md section 4.4 for the controller's own evaluation). */
 #define TAU_RND 1.0e-5f
 
-/*
- * The acceleration the model predicts for joint j's hypothesis state (docs/method.md section 17): the controller
- * applied tau = tau^(q_c, qd_c, v); at the hypothesis' pose and velocity (q_h, qd_h: joint j's replaced) the model
- * accelerates by v_h = v + M^(q_h)^-1 [tau^(q_c, qd_c, v) - tau^(q_h, qd_h, v)]. epsv_h: eps_v plus the float error
- * of that difference through M^-1. False when the model cannot be evaluated there.
- */
-static bool hyp_command(const thmb_t *mon, int j, float q_h, float qd_h, const float v[THMB_NJ],
-                        const float epsv[THMB_NJ], float v_h[THMB_NJ], float epsv_h[THMB_NJ])
+/* The torque the controller applied, tau^(q_c, qd_c, v) (once per step for all hypotheses); false when the model
+ * cannot be evaluated there. */
+static THMB_NOINLINE bool applied_torque(const thmb_t *mon, const float v[THMB_NJ], float tau_c[THMB_NJ])
 {
-    const thmb_config_t *cfg = &mon->cfg;
     float qc[THMB_NJ];
     float vc[THMB_NJ];
-    float qe[THMB_NJ];
-    float ve[THMB_NJ];
     for (int i = 0; i < THMB_NJ; i++) {
         qc[i] = mon->j[i].q_c;
         vc[i] = mon->j[i].qd_c;
-        qe[i] = qc[i];
-        ve[i] = vc[i];
+    }
+    thmb_trig_t tc;
+    return (thmb_model_trig(qc, &tc) == THMB_OK) && (thmb_model_torque(&tc, vc, v, mon->cfg.p_est, tau_c) == THMB_OK);
+}
+
+/*
+ * The acceleration the model predicts for joint j's hypothesis state (docs/method.md section 17): the controller
+ * applied tau_c = tau^(q_c, qd_c, v); at the hypothesis' pose and velocity (q_h, qd_h: joint j's replaced) the model
+ * accelerates by v_h = v + M^(q_h)^-1 [tau_c - tau^(q_h, qd_h, v)]. epsv_h: eps_v plus the float error of that
+ * difference through M^-1. False when the model cannot be evaluated there.
+ */
+static THMB_NOINLINE bool hyp_command(const thmb_t *mon, int j, float q_h, float qd_h, const float tau_c[THMB_NJ],
+                                      const float v[THMB_NJ], const float epsv[THMB_NJ], float v_h[THMB_NJ],
+                                      float epsv_h[THMB_NJ])
+{
+    const thmb_config_t *cfg = &mon->cfg;
+    float qe[THMB_NJ];
+    float ve[THMB_NJ];
+    for (int i = 0; i < THMB_NJ; i++) {
+        qe[i] = mon->j[i].q_c;
+        ve[i] = mon->j[i].qd_c;
     }
     qe[j] = q_h;
     ve[j] = qd_h;
-    thmb_trig_t tc;
     thmb_trig_t te;
-    float tau_c[THMB_NJ];
     float tau_e[THMB_NJ];
     mat3_t M;
-    float d[THMB_NJ];
-    bool ok = (thmb_model_trig(qc, &tc) == THMB_OK) && (thmb_model_trig(qe, &te) == THMB_OK) &&
-              (thmb_model_torque(&tc, vc, v, cfg->p_est, tau_c) == THMB_OK) &&
-              (thmb_model_torque(&te, ve, v, cfg->p_est, tau_e) == THMB_OK) &&
+    bool ok = (thmb_model_trig(qe, &te) == THMB_OK) && (thmb_model_torque(&te, ve, v, cfg->p_est, tau_e) == THMB_OK) &&
               (thmb_model_inertia(&te, cfg->p_est, M.a) == THMB_OK);
+    float d[THMB_NJ];
     float e[THMB_NJ];
     for (int i = 0; i < THMB_NJ; i++) {
         d[i] = ok ? (tau_c[i] - tau_e[i]) : 0.0f;
@@ -348,18 +355,37 @@ static bool hyp_command(const thmb_t *mon, int j, float q_h, float qd_h, const f
  * check fails (the bound rose by more than the bootstrap allows: after a gap, at a hypothesis' view), once more from
  * the largest qdd_max: any a-priori bound is valid once checked (jerk_bounds()), and a larger one only widens this
  * step's bounds (through the unmodelled torque of section 4.4), the next step's shrinking back. */
+static THMB_NOINLINE bool bounds_retry(thmb_t *mon, const float v[THMB_NJ], const float epsv[THMB_NJ], float f_prev,
+                                       float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ])
+{
+    float a = 0.0f;
+    for (int i = 0; i < THMB_NJ; i++) {
+        a = maxf(a, mon->cfg.qdd_max[i]);
+    }
+    mon->f_prev_max = maxf(f_prev, a);
+    return step_bounds_cold(mon, v, epsv, true, u, F, Jb);
+}
+
+/* The normal step's bounds (inlined), retried out of line. */
+static THMB_INLINE bool main_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in,
+                                   float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ])
+{
+    const float f_prev = mon->f_prev_max;
+    bool ok = step_bounds(mon, v, epsv, ok_in, u, F, Jb);
+    if (!ok && ok_in) {
+        ok = bounds_retry(mon, v, epsv, f_prev, u, F, Jb);
+    }
+    return ok;
+}
+
+/* A view's bounds (the hypotheses': out of line), retried likewise; *f_next: the largest forcing bound so far. */
 static bool view_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float f_prev,
                         float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ], float *f_next)
 {
     mon->f_prev_max = f_prev;
-    bool ok = step_bounds(mon, v, epsv, ok_in, u, F, Jb);
+    bool ok = step_bounds_cold(mon, v, epsv, ok_in, u, F, Jb);
     if (!ok && ok_in) {
-        float a = 0.0f;
-        for (int i = 0; i < THMB_NJ; i++) {
-            a = maxf(a, mon->cfg.qdd_max[i]);
-        }
-        mon->f_prev_max = maxf(f_prev, a);
-        ok = step_bounds(mon, v, epsv, ok_in, u, F, Jb);
+        ok = bounds_retry(mon, v, epsv, f_prev, u, F, Jb);
     }
     *f_next = maxf(*f_next, mon->f_prev_max);
     return ok;
@@ -390,15 +416,16 @@ static void set_view(thmb_t *mon, const hull_t *hl, int j)
  * applied torque is in v_h), the other undecided joints widened to both hypotheses. Returns the bounds' validity;
  * F_h, J_h for every joint.
  */
-static bool hyp_view(thmb_t *mon, const hull_t *hl, int j, int hyp, const float v[THMB_NJ], const float epsv[THMB_NJ],
-                     bool ok_in, float f_prev, float v_h[THMB_NJ], float F_h[THMB_NJ], float J_h[THMB_NJ],
-                     float u_h[THMB_NJ], float *f_next)
+static THMB_NOINLINE bool hyp_view(thmb_t *mon, const hull_t *hl, int j, int hyp, const float tau_c[THMB_NJ],
+                                   const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float f_prev,
+                                   float v_h[THMB_NJ], float F_h[THMB_NJ], float J_h[THMB_NJ], float u_h[THMB_NJ],
+                                   float *f_next)
 {
     thmb_joint_state_t *jj = &mon->j[j];
     const vstate_t x = (hyp == 0) ? (vstate_t){jj->ht_q, jj->ht_qd, jj->ht_qu, jj->ht_qdu}
                                   : (vstate_t){jj->he_q, jj->he_qd, jj->he_qu, jj->he_qdu};
     float epsv_h[THMB_NJ];
-    const bool ok_c = ok_in && hyp_command(mon, j, x.q, x.qd, v, epsv, v_h, epsv_h);
+    const bool ok_c = ok_in && hyp_command(mon, j, x.q, x.qd, tau_c, v, epsv, v_h, epsv_h);
     const vstate_t save = main_state(jj);
     const float qc = jj->q_c;
     const float qdc = jj->qd_c;
@@ -420,7 +447,7 @@ static bool hyp_view(thmb_t *mon, const hull_t *hl, int j, int hyp, const float 
  * the main state) uses the bound that holds under either: max over the hypotheses of F_h + |v_h - v|; the jerk bound
  * the largest.
  */
-static bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float epsv[THMB_NJ],
+static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float epsv[THMB_NJ],
                            float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ])
 {
     hull_t hl;
@@ -437,6 +464,8 @@ static bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ]
     const float f_prev = mon->f_prev_max;
     float f_next = 0.0f;
     bool ok = step_command(mon, in, v, epsv);
+    float tau_c[THMB_NJ];
+    ok = ok && applied_torque(mon, v, tau_c);
     for (int j = 0; j < THMB_NJ; j++) {
         thmb_joint_state_t *jj = &mon->j[j];
         for (int hyp = 0; (hyp < 2) && jj->hyp_on; hyp++) {
@@ -444,7 +473,7 @@ static bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ]
             float fh[THMB_NJ];
             float jh[THMB_NJ];
             float uh[THMB_NJ];
-            const bool okh = hyp_view(mon, &hl, j, hyp, v, epsv, ok, f_prev, vh, fh, jh, uh, &f_next);
+            const bool okh = hyp_view(mon, &hl, j, hyp, tau_c, v, epsv, ok, f_prev, vh, fh, jh, uh, &f_next);
             if (hyp == 0) {
                 jj->v_t = vh[j];
                 jj->f_t = fh[j];
@@ -496,11 +525,11 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
         mon->diag.cycle_gaps++;
         flags |= (uint32_t)THMB_FLAG_CYCLE_GAP;
     }
-    float h = mon->k.dt;
-    float inv_h = mon->k.inv_dt;
+    thmb_step_const_t gg;
+    const thmb_step_const_t *g = &mon->k;
     if (carry) {
-        h = (float)elapsed * mon->k.dt;
-        inv_h = 1.0f / h;
+        gap_geometry((float)elapsed * mon->k.dt, &gg);
+        g = &gg;
     }
     mon->diag.steps++;
     bool hyp = false;
@@ -511,8 +540,8 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
             joint_restart(js);
         }
         /* across a gap, or after a step whose model bounds failed: only |qdd| <= qdd_max (A9) */
-        const prop_t gp = (carry || !js->have_prev) ? prop_a9(h, inv_h, mon->cfg.qdd_max[i])
-                                                    : prop_step(&mon->k, js->v, js->f_bound, js->j_bound);
+        const prop_t gp = (carry || !js->have_prev) ? prop_a9(g, mon->cfg.qdd_max[i])
+                                                    : prop_step(g, js->v, js->f_bound, js->j_bound);
         flags |= step_joint_front(mon, i, in, &gp, elapsed, &out->joint[i]);
         hyp = hyp || js->hyp_on;
     }
@@ -525,10 +554,8 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
     if (hyp) {
         model_ok = step_model_hyp(mon, in, v, epsv, u, F, Jb);
     } else {
-        const float f_prev = mon->f_prev_max;
-        float f_next = 0.0f;
         const bool ok_v = step_command(mon, in, v, epsv);
-        model_ok = view_bounds(mon, v, epsv, ok_v, f_prev, u, F, Jb, &f_next);
+        model_ok = main_bounds(mon, v, epsv, ok_v, u, F, Jb);
     }
     if (!model_ok) {
         flags |= (uint32_t)THMB_FLAG_MODEL_FALLBACK;

@@ -10,7 +10,7 @@
 
 /* ---- step: tests ------------------------------------------------------------------------------------------------ */
 
-static inline void frac_max(frac_t *acc, frac_t x)
+static THMB_INLINE void frac_max(frac_t *acc, frac_t x)
 {
     if ((x.n * acc->d) > (acc->n * x.d)) {
         *acc = x;
@@ -24,7 +24,7 @@ static float frac_value(frac_t f)
     return fin(r) ? r : 1.0e30f;
 }
 
-static inline void chan_init(chan_t *ch)
+static THMB_INLINE void chan_init(chan_t *ch)
 {
     ch->r.n = 0.0f;
     ch->r.d = 1.0f;
@@ -38,7 +38,7 @@ static inline void chan_init(chan_t *ch)
 }
 
 /* |stat| <= bound on channel ch, interval centre +- bound on the residual scale; returns true on an exceedance. */
-static inline bool chan_test(chan_t *ch, float stat, float bound, float centre, uint8_t test_bit)
+static THMB_INLINE bool chan_test(chan_t *ch, float stat, float bound, float centre, uint8_t test_bit)
 {
     const frac_t x = {fabsf(stat), bound + FLT_MIN};
     frac_max(&ch->r, x);
@@ -90,11 +90,12 @@ static void tests_fixed(const thmb_config_t *cfg, int i, const jsample_t *s, evi
 }
 
 /* Test 1, encoder: one step (or across a gap, p->a9) ahead from the validated state x. Returns the exceedance. */
-static bool test_step_enc(const thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, const prop_t *p, float mq,
+static THMB_INLINE bool test_step_enc(const thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, const prop_t *p, float mq,
                           evidence_t *ev)
 {
-    const float pred = (x->q + (p->h * x->qd)) + (p->h2_h * p->v);
-    const float B = ((((mon->k.eq[i] + x->qu) + (p->h * x->qdu)) + (p->h2_h * p->f)) + ((p->j * p->h3_6) + mq)) *
+    const thmb_step_const_t *g = p->g;
+    const float pred = (x->q + (g->dt * x->qd)) + (g->dt2_h * p->v);
+    const float B = ((((mon->k.eq[i] + x->qu) + (g->dt * x->qdu)) + (g->dt2_h * p->f)) + ((p->j * g->dt3_6) + mq)) *
                     BND_UP;
     const bool ex = chan_test(&ev->enc, s->qm - pred, B, s->qdes - pred, (uint8_t)THMB_TEST_STEP);
     ev->enc.r_iso = ev->enc.r;
@@ -102,14 +103,28 @@ static bool test_step_enc(const thmb_t *mon, int i, const jsample_t *s, const vs
 }
 
 /* Test 1, tachometer: one step (or across a gap) ahead from the validated state x. Returns the exceedance. */
-static bool test_step_tach(const thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, const prop_t *p, float mv,
+static THMB_INLINE bool test_step_tach(const thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, const prop_t *p, float mv,
                            evidence_t *ev)
 {
-    const float pred = x->qd + (p->h * p->v);
-    const float B = ((((mon->cfg.tach_noise[i] + x->qdu) + (p->h * p->f)) + (p->j * p->h2_h)) + mv) * BND_UP;
+    const thmb_step_const_t *g = p->g;
+    const float pred = x->qd + (g->dt * p->v);
+    const float B = ((((mon->cfg.tach_noise[i] + x->qdu) + (g->dt * p->f)) + (p->j * g->dt2_h)) + mv) * BND_UP;
     const bool ex = chan_test(&ev->tach, s->vm - pred, B, s->vdes - pred, (uint8_t)THMB_TEST_STEP);
     ev->tach.r_iso = ev->tach.r;
     return ex;
+}
+
+/* The one-step tests out of line, for a gap's tests and the hypotheses' (rare). */
+static THMB_NOINLINE bool test_step_enc_cold(const thmb_t *mon, int i, const jsample_t *s, const vstate_t *x,
+                                             const prop_t *p, float mq, evidence_t *ev)
+{
+    return test_step_enc(mon, i, s, x, p, mq, ev);
+}
+
+static THMB_NOINLINE bool test_step_tach_cold(const thmb_t *mon, int i, const jsample_t *s, const vstate_t *x,
+                                              const prop_t *p, float mv, evidence_t *ev)
+{
+    return test_step_tach(mon, i, s, x, p, mv, ev);
 }
 
 /* The tachometer's one-step check without the validated state's memory: the last raw sample propagated one step.
@@ -118,9 +133,10 @@ static bool test_step_tach(const thmb_t *mon, int i, const jsample_t *s, const v
 static bool tach_memoryless_ex(const thmb_t *mon, int i, const jsample_t *s, const prop_t *p)
 {
     const thmb_joint_state_t *js = &mon->j[i];
-    const float c = (s->vm - js->qd_prev) - (p->h * p->v);
-    const float B = (((2.0f * mon->cfg.tach_noise[i]) + (p->h * p->f)) + (p->j * p->h2_h) +
-                     (RND * ((fabsf(s->vm) + fabsf(js->qd_prev)) + (p->h * fabsf(p->v))))) * BND_UP;
+    const thmb_step_const_t *g = p->g;
+    const float c = (s->vm - js->qd_prev) - (g->dt * p->v);
+    const float B = (((2.0f * mon->cfg.tach_noise[i]) + (g->dt * p->f)) + (p->j * g->dt2_h) +
+                     (RND * ((fabsf(s->vm) + fabsf(js->qd_prev)) + (g->dt * fabsf(p->v))))) * BND_UP;
     return !(fabsf(c) <= B);
 }
 
@@ -217,13 +233,7 @@ static void tests_window(thmb_t *mon, int i, const jsample_t *s, float mq, float
     const float ctm = (s->vm - js->win_qd0) - js->win_vint;
     const float Btm = (((2.0f * evn) + js->win_fint) +
                        ((js->win_rnd + (RND * (fabsf(js->win_qd0) + fabsf(js->win_vint)))) + mv)) * BND_UP;
-    /* the tacho-integrated position of this sample, trusting the encoder at the window start (hypothesis H_E),
-     * and the model-integrated velocity, trusting the tachometer there (H_T) */
     ev->win_ran = true;
-    ev->win_qu = ((eq + tach_int) + (FLT_EPSILON * fabsf(qt))) * BND_UP;
-    ev->win_qd = js->win_qd0 + js->win_vint;
-    ev->win_qdu = (((evn + js->win_fint) + (js->win_rnd + (RND * (fabsf(js->win_qd0) + fabsf(js->win_vint))))) +
-                   (FLT_EPSILON * fabsf(ev->win_qd))) * BND_UP;
     /* c_et: joint evidence, reported on both channels */
     const frac_t x = {fabsf(cet), Bet + FLT_MIN};
     frac_max(&ev->tach.r, x);
@@ -258,7 +268,7 @@ static void tests_window(thmb_t *mon, int i, const jsample_t *s, float mq, float
  * state the test is about and the bound on the difference (v_t, f_t while undecided: the encoder-trusting hypothesis
  * H_T; else v, F). Exceeded: the encoder (undecided: H_T refuted), else joint evidence.
  */
-static void tests_curv(thmb_t *mon, int i, const jsample_t *s, float va, float f, bool und, evidence_t *ev)
+static THMB_NOINLINE void tests_curv(thmb_t *mon, int i, const jsample_t *s, float va, float f, bool und, evidence_t *ev)
 {
     const thmb_step_const_t *k = &mon->k;
     thmb_joint_state_t *js = &mon->j[i];
@@ -364,13 +374,10 @@ static inline void evidence_init(evidence_t *ev)
     ev->cv_ran = false;
     ev->cv_ex = false;
     ev->win_ran = false;
-    ev->win_qu = 0.0f;
-    ev->win_qd = 0.0f;
-    ev->win_qdu = 0.0f;
 }
 
 /* Across a gap (gp->a9): the one-step tests from the state, nothing accumulated (docs/method.md, "gaps"). */
-static void tests_gap(const thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, evidence_t *ev)
+static THMB_NOINLINE void tests_gap(const thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, evidence_t *ev)
 {
     const thmb_joint_state_t *js = &mon->j[i];
     const vstate_t x = {js->q_v, js->qd_v, js->q_unc, js->qd_unc};
@@ -384,12 +391,12 @@ static void tests_gap(const thmb_t *mon, int i, const jsample_t *s, const prop_t
     const float vm_s = s->tach_ok ? fabsf(s->vm) : 0.0f;
     const float qm_s = s->enc_ok ? fabsf(s->qm) : 0.0f;
     const float mv = RND * (vm_s + fabsf(xv->qd));
-    const float mq = (RND * ((qm_s + fabsf(xe->q)) + (gp->h * fabsf(xe->qd))));
+    const float mq = (RND * ((qm_s + fabsf(xe->q)) + (gp->g->dt * fabsf(xe->qd))));
     if (s->enc_ok && state_known(mon, i, xe)) {
-        ev->enc.ex = test_step_enc(mon, i, s, xe, gp, mq, ev);
+        ev->enc.ex = test_step_enc_cold(mon, i, s, xe, gp, mq, ev);
     }
     if (s->tach_ok && state_known(mon, i, xv)) {
-        ev->tach.ex = test_step_tach(mon, i, s, xv, gp, mv, ev);
+        ev->tach.ex = test_step_tach_cold(mon, i, s, xv, gp, mv, ev);
     }
 }
 
@@ -435,8 +442,7 @@ static evidence_t joint_tests(thmb_t *mon, int i, const jsample_t *s, const prop
         const float mq = (RND * ((qm_s + fabsf(js->q_v)) + fabsf(js->q_prev))) + (dt * mv);
         const vstate_t x = main_state(js);
         if (s->enc_ok && !und) {
-            const prop_t p = prop_step(&mon->k, js->v, js->f_bound, js->j_bound);
-            ev.enc.ex = test_step_enc(mon, i, s, &x, &p, mq, &ev);
+            ev.enc.ex = test_step_enc(mon, i, s, &x, gp, mq, &ev);
         } else if (s->enc_ok && js->hyp_on && js->ft_ok) {
             /* H_T: the encoder against the state that never used the tachometer, with the bound that holds for it */
             const vstate_t xt = {js->ht_q, js->ht_qd, js->ht_qu, js->ht_qdu};
@@ -444,17 +450,16 @@ static evidence_t joint_tests(thmb_t *mon, int i, const jsample_t *s, const prop
             const float mqt = (RND * ((qm_s + fabsf(xt.q)) + fabsf(js->q_prev))) +
                               (dt * (RND * ((fabsf(xt.qd) + fabsf(js->qd_prev)) + (dt * fabsf(js->v_t)))));
             if (state_known(mon, i, &xt)) {
-                ev.enc.ex = test_step_enc(mon, i, s, &xt, &p, mqt, &ev);
+                ev.enc.ex = test_step_enc_cold(mon, i, s, &xt, &p, mqt, &ev);
             }
         } else {
             /* no encoder test */
         }
         if (s->tach_ok && !und) {
-            const prop_t p = prop_step(&mon->k, js->v, js->f_bound, js->j_bound);
-            const bool ex = test_step_tach(mon, i, s, &x, &p, mv, &ev);
+            const bool ex = test_step_tach(mon, i, s, &x, gp, mv, &ev);
             /* NONE: a tacho exceedance isolates the tachometer only when its memoryless check agrees */
             const bool iso_ex = ex && ((iso != (uint8_t)THMB_ISO_NONE) || !js->prev_tach ||
-                                       tach_memoryless_ex(mon, i, s, &p));
+                                       tach_memoryless_ex(mon, i, s, gp));
             ev.tach.ex = iso_ex;
             ev.ex_joint = ev.ex_joint || (ex && !iso_ex);
         } else if (s->tach_ok && js->hyp_on && js->fe_ok) {
@@ -464,7 +469,7 @@ static evidence_t joint_tests(thmb_t *mon, int i, const jsample_t *s, const prop
             const prop_t p = prop_step(&mon->k, js->v_e, js->f_e, js->j_bound);
             const float mve = RND * (((vm_s + fabsf(xe.qd)) + fabsf(js->qd_prev)) + (dt * fabsf(js->v_e)));
             if (state_known(mon, i, &xe)) {
-                ev.tach.ex = test_step_tach(mon, i, s, &xe, &p, mve, &ev);
+                ev.tach.ex = test_step_tach_cold(mon, i, s, &xe, &p, mve, &ev);
             }
         } else {
             /* no tacho test */
@@ -480,7 +485,8 @@ static evidence_t joint_tests(thmb_t *mon, int i, const jsample_t *s, const prop
         } else {
             js->win_on = false;
         }
-        const bool cv_f_ok = !und || js->ft_ok;
+        /* the curvature test speaks for the encoder where the tachometer is suspect: undecided, or isolated */
+        const bool cv_f_ok = und ? js->ft_ok : (iso == (uint8_t)THMB_ISO_TACHO);
         if (js->cv_on && cv_f_ok) {
             tests_curv(mon, i, s, und ? js->v_t : js->v, und ? js->f_t : js->f_bound, und, &ev);
         } else {
