@@ -19,7 +19,7 @@ from ._clib import NJ, NP, BoxSpec, CfgReport, Config, Diag, Input, Output, Trig
 
 BOX, PAPER_L2, FIXED = 0, 1, 2
 MODES = {"box": BOX, "paper-l2": PAPER_L2, "fixed": FIXED}
-ISOLATION = {0: "none", 1: "pending", 2: "encoder", 3: "tacho", 4: "both"}
+ISOLATION = {0: "none", 1: "pending", 2: "encoder", 3: "tacho", 4: "both", 5: "escalated"}
 SAMPLE = {0: "ok", 1: "invalid", 2: "nonfinite", 3: "range", 4: "isolated"}
 
 FLAG_NEW_FAULT = 0x0001
@@ -31,6 +31,7 @@ FLAG_OVERRUN = 0x0020
 FLAG_MODEL_FALLBACK = 0x0040
 FLAG_WIDE_BOUND = 0x0080
 FLAG_BOX_UNION = 0x0100
+FLAG_STOP_REQUEST = 0x0200
 
 #: thmb_why_t
 WHY_NONE, WHY_VALUE, WHY_EPS, WHY_EST, WHY_OTHER = range(5)

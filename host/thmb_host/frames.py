@@ -28,6 +28,9 @@ from e2e.p11 import e2e_p11_check, e2e_p11_protect
 REPO = Path(__file__).resolve().parents[2]
 DBC_PATH = REPO / "firmware" / "can" / "thmb.dbc"
 
+#: THMB_FLAG_STOP_REQUEST of thmb.h (the Status StopRequest bit mirrors it)
+FLAG_STOP_REQUEST = 0x0200
+
 NJ = 3
 SYNC_ID = 0x080
 NODE_MASK = 0x07F
@@ -53,7 +56,7 @@ TEL_FIELDS = {"EncResidual": "enc_residual", "EncLo": "enc_lo", "EncHi": "enc_hi
               "FBound": "f_bound", "Jerk": "jerk"}
 
 #: CiA 301 EMCY error codes thmb sends (thmb_tx.h).
-EMCY_CODES = {0x0000: "reset", 0x7300: "sensor", 0x7310: "tachometer", 0x7320: "encoder"}
+EMCY_CODES = {0x0000: "reset", 0x7300: "sensor", 0x7310: "tachometer", 0x7320: "encoder", 0xFF01: "stop-request"}
 HB_BOOTUP, HB_STOPPED, HB_OPERATIONAL = 0x00, 0x04, 0x05
 
 
@@ -256,6 +259,7 @@ class FrameSet:
             kw[f"{ch}_checked"] = np.array([bool(status[f"{pre}Checked{j + 1}"]) for j in range(NJ)])
             kw[f"{ch}_fault"] = np.array([bool(status[f"{pre}Fault{j + 1}"]) for j in range(NJ)])
         kw["isolation"] = np.array([status[f"Isolation{j + 1}"] for j in range(NJ)], dtype=np.uint8)
+        kw["lost"] = np.array([bool(status[f"Lost{j + 1}"]) for j in range(NJ)])
         return MonitorOutput(cycle=int(status["Cycle"]), status=int(status["StepStatus"]), flags=int(status["Flags"]),
                              **kw)
 
@@ -284,6 +288,7 @@ class FrameSet:
             jo[j]["f_bound"] = t["FBound"]
             jo[j]["jerk"] = t["Jerk"]
             jo[j]["isolation"] = status[f"Isolation{j + 1}"]
+            jo[j]["lost"] = bool(status[f"Lost{j + 1}"])
         return int(status["StepStatus"])
 
     # The monitor side in Python (tests compare it byte for byte with thmb_tx_cycle()).
@@ -292,9 +297,11 @@ class FrameSet:
                      cost_worst: int = 0, overruns: int = 0) -> bytes:
         v = {"Cycle": int(out.cycle) & 0xFFFFFFFF, "StepStatus": int(step_status), "Flags": int(out.flags),
              "DesiredOk": int(bool(desired_ok)), "TimedOut": int(bool(timed_out)), "CostLastNs": int(cost_last),
-             "CostWorstNs": int(cost_worst), "Overruns": int(overruns)}
+             "CostWorstNs": int(cost_worst), "Overruns": int(overruns),
+             "StopRequest": int(bool(int(out.flags) & FLAG_STOP_REQUEST))}
         for j in range(NJ):
             n = j + 1
+            v[f"Lost{n}"] = int(bool(out.lost[j]))
             v[f"EncOk{n}"] = int(bool(enc_ok[j]))
             v[f"TachOk{n}"] = int(bool(tach_ok[j]))
             v[f"Isolation{n}"] = int(out.isolation[j])

@@ -579,29 +579,43 @@ static bool step_passes(thmb_t *mon, const thmb_box_t *bx, const mat3_t *Minv, c
     return ok && done;
 }
 
-/*
- * Commanded accelerations, the model at the validated state and all bounds of the coming step, for the box in use.
- * c: the known offset of the acceleration with a payload (0 without): F bounds |qdd - (v + c)| (§4.7).
- * Returns false for a model fallback; *wide is set when the step took the wide bound.
- */
-static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float c[THMB_NJ], float epsv[THMB_NJ],
-                       float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ], bool *wide)
+/* Commanded accelerations of the coming step and their uncertainty eps_v (float rounding, controller values);
+ * false when one is beyond the model's range. */
+static THMB_INLINE bool step_command(const thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float epsv[THMB_NJ])
 {
     const thmb_config_t *cfg = &mon->cfg;
-    const thmb_box_t *bx = &mon->box[mon->box_cur];
-    float q_v[THMB_NJ];
-    float qd_v[THMB_NJ];
     bool ok = true;
     THMB_UNROLL3
     for (int i = 0; i < THMB_NJ; i++) {
         const thmb_joint_state_t *js = &mon->j[i];
-        q_v[i] = js->q_v;
-        qd_v[i] = js->qd_v;
         v[i] = (in->qdd_des[i] + (cfg->kd[i] * (in->qd_des[i] - js->qd_c))) + (cfg->kp[i] * (in->q_des[i] - js->q_c));
         epsv[i] = (RND * ((fabsf(in->qdd_des[i]) + (cfg->kd[i] * (fabsf(in->qd_des[i]) + fabsf(js->qd_c)))) +
                           (cfg->kp[i] * (fabsf(in->q_des[i]) + fabsf(js->q_c))))) +
                   ((cfg->kp[i] * js->cq_unc) + (cfg->kd[i] * js->cv_unc));
         ok = ok && (fabsf(v[i]) <= THMB_MODEL_QDD_MAX); /* also false for NaN */
+    }
+    return ok;
+}
+
+/*
+ * The model at the validated state and all bounds of the coming step, for the box in use, for the commanded
+ * accelerations v (within epsv of the controller's; epsv gains the payload centre's rounding, centre_out()); ok_in: v
+ * is in range. c: the known offset of the acceleration with a payload (0 without): F bounds |qdd - (v + c)| (§4.7).
+ * Returns false for a model fallback; *wide is set when the step took the wide bound.
+ */
+static THMB_INLINE bool step_bounds(thmb_t *mon, const float v[THMB_NJ], float epsv[THMB_NJ], bool ok_in,
+                                    float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ], bool *wide)
+{
+    const thmb_config_t *cfg = &mon->cfg;
+    const thmb_box_t *bx = &mon->box[mon->box_cur];
+    float q_v[THMB_NJ];
+    float qd_v[THMB_NJ];
+    bool ok = ok_in;
+    THMB_UNROLL3
+    for (int i = 0; i < THMB_NJ; i++) {
+        const thmb_joint_state_t *js = &mon->j[i];
+        q_v[i] = js->q_v;
+        qd_v[i] = js->qd_v;
         c[i] = 0.0f;
         u[i] = 0.0f;
         F[i] = F_FALLBACK;
@@ -627,4 +641,12 @@ static bool step_model(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], fl
     }
     mon->f_prev_max = ok ? maxf(maxf(F[0], F[1]), F[2]) : 0.0f;
     return ok;
+}
+
+/* step_bounds() out of line, for a retried bootstrap and the hypotheses' views (rare). */
+static THMB_NOINLINE bool step_bounds_cold(thmb_t *mon, const float v[THMB_NJ], float epsv[THMB_NJ], bool ok_in,
+                                           float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ],
+                                           bool *wide)
+{
+    return step_bounds(mon, v, epsv, ok_in, c, u, F, Jb, wide);
 }

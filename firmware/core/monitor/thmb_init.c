@@ -53,6 +53,12 @@ void thmb_config_default(thmb_config_t *cfg)
     cfg->persist_k = 1U;
     cfg->persist_n = 1U;
     cfg->substitution = true;
+    for (int i = 0; i < THMB_NJ; i++) {
+        cfg->qdd_max[i] = 200.0f;
+    }
+    cfg->gap_max = 25U;
+    cfg->pending_max = 3000U;
+    cfg->curv_steps = 250U;
 }
 
 void thmb_config_set_uncertainty(thmb_config_t *cfg, float rel, float payload_max_kg)
@@ -229,6 +235,22 @@ static thmb_status_t init_rest(const thmb_config_t *cfg, thmb_cfg_report_t *rep)
         return rep_fail(rep, THMB_ERR_CFG_PERSIST, THMB_WHY_VALUE, "persist_k", -1, (float)cfg->persist_k,
                         (float)cfg->persist_n);
     }
+    /* fault tolerance across gaps and undecided faults (docs/method.md, "gaps", section 17) */
+    st = check_vec_cfg(cfg->qdd_max, THMB_NJ, 0.0f, true, CFG_QDD_LIMIT_MAX, THMB_ERR_CFG_LIMITS, "qdd_max", rep);
+    if (st != THMB_OK) {
+        return st;
+    }
+    if (cfg->gap_max > THMB_GAP_MAX) {
+        return rep_fail(rep, THMB_ERR_CFG_WINDOW, THMB_WHY_VALUE, "gap_max", -1, (float)cfg->gap_max,
+                        (float)THMB_GAP_MAX);
+    }
+    if (cfg->pending_max < 1U) {
+        return rep_fail(rep, THMB_ERR_CFG_WINDOW, THMB_WHY_VALUE, "pending_max", -1, (float)cfg->pending_max, 1.0f);
+    }
+    if ((cfg->curv_steps < THMB_WINDOW_MIN) || (cfg->curv_steps > THMB_CURV_MAX)) {
+        return rep_fail(rep, THMB_ERR_CFG_WINDOW, THMB_WHY_VALUE, "curv_steps", -1, (float)cfg->curv_steps,
+                        (cfg->curv_steps < THMB_WINDOW_MIN) ? (float)THMB_WINDOW_MIN : (float)THMB_CURV_MAX);
+    }
     return THMB_OK;
 }
 
@@ -350,6 +372,7 @@ static void init_build(thmb_t *mon, const thmb_config_t *cfg, const est_const_t 
     mon->f_prev_max = 0.0f;
     mon->last_cycle = 0U;
     mon->have_cycle = false;
+    mon->state_cycle = 0U;
 }
 
 /* MISRA-DEVIATION(Rule 8.7): thmb_init_report() is public API (thmb.h): the Linux daemon, the harness and the unit
@@ -368,7 +391,8 @@ thmb_status_t thmb_init_report(thmb_t *mon, const thmb_config_t *cfg, thmb_cfg_r
     mon->magic = 0U;
     /* struct order: dt_s, kp, kd (+ stability), p_est, dp, enc_res_rad, tach_noise, tau_margin, jerk_bound,
      * q_limit, qd_limit, qdd_limit, fixed_pos, fixed_vel, tau_margin_acc, tau_margin_vel2, dp_rel, payload_min_kg,
-     * payload_max_kg, payload_point, payload_com, budget_cycles, window_steps, mode, persist_k/n; then the box */
+     * payload_max_kg, payload_point, payload_com, budget_cycles, window_steps, mode, persist_k/n, substitution,
+     * qdd_max, gap_max, pending_max, curv_steps; then the box */
     est_const_t e;
     thmb_box_t bx;
     float pay_b[THMB_NPX];

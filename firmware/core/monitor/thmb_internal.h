@@ -62,6 +62,17 @@
 #define THMB_UNROLL3
 #define THMB_UNROLL9
 #endif
+/* The normal step's path inlined, the rare paths (a gap, an undecided joint's hypotheses) kept out of line: the
+ * helpers both use are inlined into the normal step (THMB_INLINE) and reached from the rare ones through an out-of-line
+ * copy (THMB_NOINLINE wrappers), which keeps the normal step as fast as a single path and the rare paths off its
+ * stack frame. A hint: the same operations either way. */
+#if defined(__GNUC__)
+#define THMB_INLINE __attribute__((always_inline)) inline
+#define THMB_NOINLINE __attribute__((noinline))
+#else
+#define THMB_INLINE inline
+#define THMB_NOINLINE
+#endif
 /* ---- small helpers ----------------------------------------------------------------------------------------- */
 
 /* Matrices wrapped in structs: a const pointer to the struct gives a read-only array without a cast (C99). */
@@ -134,9 +145,32 @@ typedef struct {
 typedef struct {
     chan_t enc;
     chan_t tach;
-    bool ex_joint; /* non-isolating (joint) evidence: envelope, window c_et, pair test */
+    bool ex_joint; /* non-isolating (joint) evidence: envelope, window, pair and curvature tests, per state */
     bool trap_ok;  /* the encoder/tacho pair test ran and passed */
+    bool cv_ran;   /* the curvature test was evaluated this step ... */
+    bool cv_ex;    /* ... and exceeded */
+    bool win_ran;  /* the window test ran: its sums reach this sample (the hypotheses' start, A10) */
 } evidence_t;
+
+/* A validated state: centres and half-widths (docs/method.md sections 6 and 10). */
+typedef struct {
+    float q;
+    float qd;
+    float qu;
+    float qdu;
+} vstate_t;
+
+/* How a state reaches the new sample from the last one: over one step with the model's bounds (a9 false), or
+ * with nothing but |qdd| <= cfg.qdd_max (a9 true: across a cycle gap, or where no model bound holds for that
+ * state); then v = 0, f = qdd_max, j = 0 (docs/method.md section 9.1). g: the step's time constants (mon->k, or
+ * those of the gap's length h in its dt, inv_dt, dt_h, dt2_h, dt3_6, dt3_12, dt2_3). */
+typedef struct {
+    const thmb_step_const_t *g;
+    float v; /* commanded acceleration of the last step */
+    float f; /* bound on |qdd - v| over the elapsed time */
+    float j; /* bound on the jerk inside the step */
+    bool a9;
+} prop_t;
 
 /* One joint's samples of this step. */
 typedef struct {
@@ -156,8 +190,7 @@ typedef struct {
     int8_t row;                /* the row that gives it */
 } est_const_t;
 
-/* Which sensors an isolation state excludes: ENCODER and BOTH the encoder, TACHO and BOTH the tachometer (TACHO
- * and BOTH are the two largest values of thmb_isolation_t, a public ABI: one compare). */
+/* Which sensors an isolation state excludes: ENCODER and BOTH the encoder, TACHO and BOTH the tachometer. */
 static inline bool enc_isolated(uint8_t iso)
 {
     return (iso == (uint8_t)THMB_ISO_ENCODER) || (iso == (uint8_t)THMB_ISO_BOTH);
@@ -165,7 +198,68 @@ static inline bool enc_isolated(uint8_t iso)
 
 static inline bool tach_isolated(uint8_t iso)
 {
-    return iso >= (uint8_t)THMB_ISO_TACHO;
+    return (iso == (uint8_t)THMB_ISO_TACHO) || (iso == (uint8_t)THMB_ISO_BOTH);
+}
+
+/* PENDING and ESCALATED: a fault was flagged and not isolated; the two single-fault hypotheses run. */
+static inline bool iso_undecided(uint8_t iso)
+{
+    return (iso == (uint8_t)THMB_ISO_PENDING) || (iso == (uint8_t)THMB_ISO_ESCALATED);
+}
+
+/* ---- propagation descriptors ------------------------------------------------------------------------------------ */
+
+/* One step with the model's bounds v, f, j of the last step. */
+static inline prop_t prop_step(const thmb_step_const_t *k, float v, float f, float j)
+{
+    const prop_t p = {k, v, f, j, false};
+    return p;
+}
+
+/* The time of g with nothing known but |qdd| <= a (assumption A9): v = 0, f = a, j = 0. */
+static inline prop_t prop_a9(const thmb_step_const_t *g, float a)
+{
+    const prop_t p = {g, 0.0f, a, 0.0f, true};
+    return p;
+}
+
+/* Remainder of the trapezoid of two velocities over the step: j h^3 / 12, or f h^2 / 4 with only |qdd| <= f. */
+static inline float prop_trap_rem(const prop_t *p)
+{
+    return p->a9 ? (0.5f * (p->f * p->g->dt2_h)) : (p->j * p->g->dt3_12);
+}
+
+/* Time constants of a gap of length h (the fields of thmb_step_const_t the propagations use). */
+static inline void gap_geometry(float h, thmb_step_const_t *g)
+{
+    const float h2 = h * h;
+    g->dt = h;
+    g->inv_dt = 1.0f / h;
+    g->dt_h = 0.5f * h;
+    g->dt2_h = 0.5f * h2;
+    g->dt3_6 = h2 * h * (1.0f / 6.0f);
+    g->dt3_12 = h2 * h * (1.0f / 12.0f);
+    g->dt2_3 = h2 * (1.0f / 3.0f);
+}
+
+/* The main validated state of joint i as a vstate_t, and back. */
+static inline vstate_t main_state(const thmb_joint_state_t *js)
+{
+    const vstate_t x = {js->q_v, js->qd_v, js->q_unc, js->qd_unc};
+    return x;
+}
+
+static inline void set_main(thmb_joint_state_t *js, const vstate_t *x)
+{
+    js->q_v = x->q;
+    js->qd_v = x->qd;
+    js->q_unc = x->qu;
+    js->qd_unc = x->qdu;
+}
+
+static inline bool state_known(const thmb_t *mon, int i, const vstate_t *x)
+{
+    return (x->qu < mon->k.big_q[i]) && (x->qdu < mon->k.big_v[i]);
 }
 
 #endif /* THMB_INTERNAL_H */

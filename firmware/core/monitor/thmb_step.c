@@ -25,18 +25,34 @@ static uint8_t classify(bool valid, float x, float limit, bool isolated)
     return r;
 }
 
-/* Restart all tests of a joint at the next sample (isolation is kept). */
+/* Restart all tests of a joint at the next sample, dropping its validated state (isolation is kept). */
 static void joint_restart(thmb_joint_state_t *js)
 {
     js->state_ok = false;
     js->have_prev = false;
     js->env_on = false;
     js->win_on = false;
+    js->cv_on = false;
+    js->hyp_on = false;
+    js->ft_ok = false;
+    js->fe_ok = false;
     js->prev_enc = false;
     js->prev_tach = false;
     js->hist_enc = 0U;
     js->hist_tach = 0U;
     js->hist_joint = 0U;
+}
+
+/* THMB_FLAG_FAULT_LATCHED and THMB_FLAG_STOP_REQUEST of one joint: a sensor isolated; no fault-tolerant monitoring
+ * left (ESCALATED, BOTH, or the state lost with the encoder isolated). */
+static uint32_t joint_flags(const thmb_joint_state_t *js)
+{
+    const uint8_t iso = js->isolation;
+    uint32_t f = (enc_isolated(iso) || tach_isolated(iso)) ? (uint32_t)THMB_FLAG_FAULT_LATCHED : 0U;
+    if ((iso == (uint8_t)THMB_ISO_ESCALATED) || (iso == (uint8_t)THMB_ISO_BOTH) || (js->lost && enc_isolated(iso))) {
+        f |= (uint32_t)THMB_FLAG_STOP_REQUEST;
+    }
+    return f;
 }
 
 /* ---- step ------------------------------------------------------------------------------------------------------ */
@@ -70,6 +86,7 @@ static void out_zero(thmb_output_t *out)
         jo->f_bound = 0.0f;
         jo->jerk = 0.0f;
         jo->isolation = (uint8_t)THMB_ISO_NONE;
+        jo->lost = false;
     }
 }
 
@@ -84,11 +101,10 @@ static void fill_held(const thmb_t *mon, const thmb_input_t *in, thmb_output_t *
         jo->q_unc = finite_or0(js->q_unc);
         jo->qd_unc = finite_or0(js->qd_unc);
         jo->isolation = js->isolation;
+        jo->lost = js->lost;
         jo->enc.fault = enc_isolated(js->isolation);
         jo->tach.fault = tach_isolated(js->isolation);
-        if (jo->enc.fault || jo->tach.fault) {
-            flags |= (uint32_t)THMB_FLAG_FAULT_LATCHED;
-        }
+        flags |= joint_flags(js);
         if (in != NULL) {
             jo->enc.residual = finite_or0(in->q_des[i] - in->q_enc[i]);
             jo->tach.residual = finite_or0(in->qd_des[i] - in->qd_tach[i]);
@@ -129,20 +145,20 @@ static thmb_status_t step_admit(thmb_t *mon, const thmb_input_t *in, thmb_output
                  (fabsf(in->qdd_des[i]) <= cfg->qdd_limit[i]);
     }
     if (!des_ok) {
+        /* no step: the next accepted one propagates the state across this cycle, as across a gap */
         mon->diag.desired_rejected++;
         out_zero(out);
         out->cycle = in->cycle;
-        for (int i = 0; i < THMB_NJ; i++) {
-            joint_restart(&mon->j[i]);
-        }
         fill_held(mon, NULL, out);
         return THMB_ERR_DESIRED;
     }
     return THMB_OK;
 }
 
-/* Joint i, first half: classify the samples, test, isolate, validate. Returns THMB_FLAG_* bits. */
-static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, thmb_joint_out_t *jo)
+/* Joint i, first half: classify the samples, test, isolate, validate; gp: how the last state reaches this sample
+ * (elapsed cycles). Returns THMB_FLAG_* bits. */
+static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, const prop_t *gp, uint32_t elapsed,
+                                 thmb_joint_out_t *jo)
 {
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
@@ -166,8 +182,8 @@ static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, thm
     jo->enc.residual = enc_raw ? (s.qdes - s.qm) : 0.0f;
     jo->tach.residual = tach_raw ? (s.vdes - s.vm) : 0.0f;
 
-    const evidence_t ev = joint_tests(mon, i, &s, jo);
-    if (joint_isolate(mon, i, &ev)) {
+    const evidence_t ev = joint_tests(mon, i, &s, gp, jo);
+    if (joint_isolate(mon, i, &ev, elapsed)) {
         flags |= (uint32_t)THMB_FLAG_NEW_FAULT;
         mon->diag.detections++;
     }
@@ -179,7 +195,7 @@ static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, thm
     const bool model_disagrees = ev.trap_ok && ev.enc.ex && ev.tach.ex;
     const bool enc_use = s.enc_ok && !enc_isolated(js->isolation) && (!ev.enc.ex || model_disagrees);
     const bool tach_use = s.tach_ok && !tach_isolated(js->isolation) && (!ev.tach.ex || model_disagrees);
-    joint_validate(mon, i, &s, enc_use, tach_use, enc_raw, tach_raw);
+    joint_validate(mon, i, &s, gp, enc_use, tach_use, enc_raw, tach_raw, &ev);
     if ((!enc_isolated(js->isolation) && !ev.enc.checked) || (!tach_isolated(js->isolation) && !ev.tach.checked)) {
         flags |= (uint32_t)THMB_FLAG_NOT_CHECKED;
     }
@@ -191,14 +207,27 @@ static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, thm
     return flags;
 }
 
+/* max(h, |c - c2| + h2): the half-width around c of the hull of the intervals c +- h and c2 +- h2. */
+static inline float hull_w(float c, float h, float c2, float h2)
+{
+    return maxf(h, (fabsf(c - c2) + h2) * BND_UP);
+}
+
 /* Joint i, second half: store the bounds for the next step (v + c, the centre of the acceleration, and F, the bound
- * of |qdd - (v + c)|), seed the envelope and the window, output. */
-static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, float v, float c, float epsv, float u,
-                                float F, float Jb, bool model_ok, thmb_joint_out_t *jo)
+ * of |qdd - (v + c)|), seed the envelope, the window and the curvature test, output. bounds: v, eps_v, u, F, J, c.
+ * dropped: this sample's step dropped the state (a gap past gap_max). */
+static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, const float *bounds, bool model_ok,
+                                bool dropped, thmb_joint_out_t *jo)
 {
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
     const thmb_env_const_t *env = &mon->env[i];
+    const float v = bounds[0];
+    const float epsv = bounds[1];
+    const float u = bounds[2];
+    const float F = bounds[3];
+    const float Jb = bounds[4];
+    const float c = bounds[5];
     const bool known = (js->q_unc < mon->k.big_q[i]) && (js->qd_unc < mon->k.big_v[i]);
     js->v = v + c;
     js->f_bound = F;
@@ -214,6 +243,7 @@ static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, floa
     if (!js->have_prev) {
         js->env_on = false;
         js->win_on = false;
+        js->cv_on = false;
     }
     if (js->have_prev && !js->env_on) {
         js->env_e = in->q_des[i] - js->q_v;
@@ -228,22 +258,282 @@ static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, floa
         js->win_trap = 0.0f;
         js->win_vint = 0.0f;
         js->win_fint = 0.0f;
+        js->win_jint = 0.0f;
         js->win_rnd = 0.0f;
         js->win_n = 0U;
         js->win_on = true;
+    }
+    if (js->have_prev && !js->cv_on && js->prev_enc && (js->hyp_on || (js->isolation == (uint8_t)THMB_ISO_TACHO))) {
+        curv_seed(js, in->q_des[i], in->q_enc[i]);
+    }
+    if (known && !dropped) {
+        js->lost = false;
     }
     /* every value below is finite by construction (clamped, or checked in step_model) */
     jo->q_valid = js->q_v;
     jo->qd_valid = js->qd_v;
     jo->q_unc = js->q_unc;
     jo->qd_unc = js->qd_unc;
+    if (js->hyp_on) {
+        /* undecided: the reported uncertainty covers both hypotheses (one of them holds) */
+        jo->q_unc = hull_w(js->q_v, hull_w(js->q_v, js->q_unc, js->ht_q, js->ht_qu), js->he_q, js->he_qu);
+        jo->qd_unc = hull_w(js->qd_v, hull_w(js->qd_v, js->qd_unc, js->ht_qd, js->ht_qdu), js->he_qd, js->he_qdu);
+    }
     jo->u = u;
     jo->f_bound = model_ok ? ((F + fabsf(c)) * BND_UP) : 0.0f;
     jo->jerk = model_ok ? Jb : 0.0f;
     jo->isolation = js->isolation;
+    jo->lost = js->lost;
     jo->enc.fault = enc_isolated(js->isolation);
     jo->tach.fault = tach_isolated(js->isolation);
-    return (jo->enc.fault || jo->tach.fault) ? (uint32_t)THMB_FLAG_FAULT_LATCHED : 0U;
+    return joint_flags(js);
+}
+
+/* Relative float error allowed for one evaluation of the model torque tau^ = Y p + tau_0 (the allowance of
+ * docs/method.md section 4.4 for the controller's own evaluation). */
+#define TAU_RND 1.0e-5f
+
+/* The torque the controller applied, tau^(q_c, qd_c, v) (once per step for all hypotheses); false when the model
+ * cannot be evaluated there. */
+static THMB_NOINLINE bool applied_torque(const thmb_t *mon, const float v[THMB_NJ], float tau_c[THMB_NJ])
+{
+    float qc[THMB_NJ];
+    float vc[THMB_NJ];
+    for (int i = 0; i < THMB_NJ; i++) {
+        qc[i] = mon->j[i].q_c;
+        vc[i] = mon->j[i].qd_c;
+    }
+    thmb_trig_t tc;
+    return (thmb_model_trig(qc, &tc) == THMB_OK) && (thmb_model_torque(&tc, vc, v, mon->cfg.p_est, tau_c) == THMB_OK);
+}
+
+/*
+ * The acceleration the model predicts for joint j's hypothesis state (docs/method.md section 17): the controller
+ * applied tau_c = tau^(q_c, qd_c, v); at the hypothesis' pose and velocity (q_h, qd_h: joint j's replaced) the model
+ * accelerates by v_h = v + M^(q_h)^-1 [tau_c - tau^(q_h, qd_h, v)]. epsv_h: eps_v plus the float error of that
+ * difference through M^-1. False when the model cannot be evaluated there.
+ */
+static THMB_NOINLINE bool hyp_command(const thmb_t *mon, int j, float q_h, float qd_h, const float tau_c[THMB_NJ],
+                                      const float v[THMB_NJ], const float epsv[THMB_NJ], float v_h[THMB_NJ],
+                                      float epsv_h[THMB_NJ])
+{
+    const thmb_config_t *cfg = &mon->cfg;
+    float qe[THMB_NJ];
+    float ve[THMB_NJ];
+    for (int i = 0; i < THMB_NJ; i++) {
+        qe[i] = mon->j[i].q_c;
+        ve[i] = mon->j[i].qd_c;
+    }
+    qe[j] = q_h;
+    ve[j] = qd_h;
+    thmb_trig_t te;
+    float tau_e[THMB_NJ];
+    mat3_t M;
+    bool ok = (thmb_model_trig(qe, &te) == THMB_OK) && (thmb_model_torque(&te, ve, v, cfg->p_est, tau_e) == THMB_OK) &&
+              (thmb_model_inertia(&te, cfg->p_est, M.a) == THMB_OK);
+    float d[THMB_NJ];
+    float e[THMB_NJ];
+    for (int i = 0; i < THMB_NJ; i++) {
+        d[i] = ok ? (tau_c[i] - tau_e[i]) : 0.0f;
+        e[i] = ok ? (TAU_RND * (fabsf(tau_c[i]) + fabsf(tau_e[i]))) : 0.0f;
+    }
+    mat3_t Minv;
+    const mat3_t *Mc = &M;
+    ok = ok && (thmb_ldlt3_inverse(Mc->a, Minv.a) == THMB_OK);
+    for (int i = 0; i < THMB_NJ; i++) {
+        float dv = 0.0f;
+        float ev = 0.0f;
+        for (int l = 0; l < THMB_NJ; l++) {
+            dv += Minv.a[i][l] * d[l];
+            ev += fabsf(Minv.a[i][l]) * (e[l] + (RND * fabsf(d[l])));
+        }
+        v_h[i] = ok ? (v[i] + dv) : v[i];
+        epsv_h[i] = ok ? ((epsv[i] + ev) + (RND * (fabsf(v[i]) + fabsf(dv)))) * BND_UP : epsv[i];
+        ok = ok && fin(v_h[i] + epsv_h[i]) && (fabsf(v_h[i]) <= THMB_MODEL_QDD_MAX);
+    }
+    return ok;
+}
+
+/* step_bounds() with the a-priori acceleration bound from f_prev (the last step's largest forcing bound) and, if its
+ * check fails (the bound rose by more than the bootstrap allows: after a gap, at a hypothesis' view), once more from
+ * the largest qdd_max: any a-priori bound is valid once checked (jerk_bounds()), and a larger one only widens this
+ * step's bounds (through the unmodelled torque of section 4.4), the next step's shrinking back. */
+static THMB_NOINLINE bool bounds_retry(thmb_t *mon, const float v[THMB_NJ], float epsv[THMB_NJ], float f_prev,
+                                       float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ],
+                                       bool *wide)
+{
+    float a = 0.0f;
+    for (int i = 0; i < THMB_NJ; i++) {
+        a = maxf(a, mon->cfg.qdd_max[i]);
+    }
+    mon->f_prev_max = maxf(f_prev, a);
+    return step_bounds_cold(mon, v, epsv, true, c, u, F, Jb, wide);
+}
+
+/* The normal step's bounds (inlined), retried out of line. */
+static THMB_INLINE bool main_bounds(thmb_t *mon, const float v[THMB_NJ], float epsv[THMB_NJ], bool ok_in,
+                                   float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ], bool *wide)
+{
+    const float f_prev = mon->f_prev_max;
+    float epsv0[THMB_NJ];
+    for (int i = 0; i < THMB_NJ; i++) {
+        epsv0[i] = epsv[i];
+    }
+    bool ok = step_bounds(mon, v, epsv, ok_in, c, u, F, Jb, wide);
+    if (!ok && ok_in) {
+        for (int i = 0; i < THMB_NJ; i++) {
+            epsv[i] = epsv0[i];
+        }
+        ok = bounds_retry(mon, v, epsv, f_prev, c, u, F, Jb, wide);
+    }
+    return ok;
+}
+
+/* A view's bounds (the hypotheses': out of line), retried likewise; *f_next: the largest forcing bound so far. */
+static bool view_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float f_prev,
+                        float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ], bool *wide,
+                        float *f_next)
+{
+    float ev[THMB_NJ];
+    for (int i = 0; i < THMB_NJ; i++) {
+        ev[i] = epsv[i];
+    }
+    mon->f_prev_max = f_prev;
+    bool ok = step_bounds_cold(mon, v, ev, ok_in, c, u, F, Jb, wide);
+    if (!ok && ok_in) {
+        for (int i = 0; i < THMB_NJ; i++) {
+            ev[i] = epsv[i];
+        }
+        ok = bounds_retry(mon, v, ev, f_prev, c, u, F, Jb, wide);
+    }
+    *f_next = maxf(*f_next, mon->f_prev_max);
+    return ok;
+}
+
+/* Per joint, the uncertainties of a bounds view: the main state's (0), widened to both hypotheses (1). */
+typedef struct {
+    float qu[2][THMB_NJ];
+    float qdu[2][THMB_NJ];
+} hull_t;
+
+/* Sets the joints' uncertainties for a view of joint j's hypotheses: the other undecided joints widened to both
+ * of theirs, the decided ones (and j, which the caller then sets) their own. */
+static void set_view(thmb_t *mon, const hull_t *hl, int j)
+{
+    for (int i = 0; i < THMB_NJ; i++) {
+        thmb_joint_state_t *js = &mon->j[i];
+        const int l = (js->hyp_on && (i != j)) ? 1 : 0;
+        js->q_unc = hl->qu[l][i];
+        js->qd_unc = hl->qdu[l][i];
+    }
+}
+
+/*
+ * One hypothesis of undecided joint j (hyp 0: H_T, the encoder-trusting state; 1: H_E, the tachometer-trusting
+ * one): the acceleration v_h the model predicts at its state for the applied torque, and the bounds of the coming
+ * step there: joint j at the hypothesis' pose, velocity and uncertainty (and the controller's values there: the
+ * applied torque is in v_h), the other undecided joints widened to both hypotheses. Returns the bounds' validity;
+ * F_h, J_h for every joint; v_h on return is the centre of the acceleration there (with a payload, v_h + c_h: F_h
+ * bounds |qdd - v_h|, as step_bounds()' F about v + c).
+ */
+static THMB_NOINLINE bool hyp_view(thmb_t *mon, const hull_t *hl, int j, int hyp, const float tau_c[THMB_NJ],
+                                   const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float f_prev,
+                                   float v_h[THMB_NJ], float F_h[THMB_NJ], float J_h[THMB_NJ], float u_h[THMB_NJ],
+                                   bool *wide, float *f_next)
+{
+    thmb_joint_state_t *jj = &mon->j[j];
+    const vstate_t x = (hyp == 0) ? (vstate_t){jj->ht_q, jj->ht_qd, jj->ht_qu, jj->ht_qdu}
+                                  : (vstate_t){jj->he_q, jj->he_qd, jj->he_qu, jj->he_qdu};
+    float epsv_h[THMB_NJ];
+    const bool ok_c = ok_in && hyp_command(mon, j, x.q, x.qd, tau_c, v, epsv, v_h, epsv_h);
+    const vstate_t save = main_state(jj);
+    const float qc = jj->q_c;
+    const float qdc = jj->qd_c;
+    set_view(mon, hl, j);
+    set_main(jj, &x);
+    jj->q_c = x.q;
+    jj->qd_c = x.qd;
+    float c_h[THMB_NJ];
+    const bool ok = view_bounds(mon, v_h, epsv_h, ok_c, f_prev, c_h, u_h, F_h, J_h, wide, f_next);
+    for (int i = 0; i < THMB_NJ; i++) {
+        v_h[i] = v_h[i] + c_h[i]; /* the same float sum as the view's alpha */
+    }
+    set_main(jj, &save);
+    jj->q_c = qc;
+    jj->qd_c = qdc;
+    return ok;
+}
+
+/*
+ * The model bounds of the coming step with undecided joints (docs/method.md section 17). For each undecided joint j
+ * and each of its hypotheses: the acceleration the model predicts at that hypothesis' state and the bound on the
+ * difference to it (v_t, f_t for H_T; v_e, f_e for H_E), for the tests that hold under it. Every other test (and
+ * the main state) uses the bound that holds under either: max over the hypotheses of F_h + |v_h - v| (about v
+ * itself: c is 0 on this path, v_h holds a payload's centre); the jerk bound the largest; wide if any view was.
+ */
+static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, float v[THMB_NJ], float c[THMB_NJ],
+                                         float epsv[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ],
+                                         bool *wide)
+{
+    hull_t hl;
+    for (int i = 0; i < THMB_NJ; i++) {
+        const thmb_joint_state_t *js = &mon->j[i];
+        hl.qu[0][i] = js->q_unc;
+        hl.qdu[0][i] = js->qd_unc;
+        hl.qu[1][i] = hull_w(js->q_v, hull_w(js->q_v, js->q_unc, js->ht_q, js->ht_qu), js->he_q, js->he_qu);
+        hl.qdu[1][i] = hull_w(js->qd_v, hull_w(js->qd_v, js->qd_unc, js->ht_qd, js->ht_qdu), js->he_qd, js->he_qdu);
+        F[i] = 0.0f;
+        Jb[i] = 0.0f;
+        u[i] = 0.0f;
+        c[i] = 0.0f;
+    }
+    *wide = false;
+    const float f_prev = mon->f_prev_max;
+    float f_next = 0.0f;
+    bool ok = step_command(mon, in, v, epsv);
+    float tau_c[THMB_NJ];
+    ok = ok && applied_torque(mon, v, tau_c);
+    for (int j = 0; j < THMB_NJ; j++) {
+        thmb_joint_state_t *jj = &mon->j[j];
+        for (int hyp = 0; (hyp < 2) && jj->hyp_on; hyp++) {
+            float vh[THMB_NJ];
+            float fh[THMB_NJ];
+            float jh[THMB_NJ];
+            float uh[THMB_NJ];
+            bool wh = false;
+            const bool okh = hyp_view(mon, &hl, j, hyp, tau_c, v, epsv, ok, f_prev, vh, fh, jh, uh, &wh, &f_next);
+            *wide = *wide || wh;
+            if (hyp == 0) {
+                jj->v_t = vh[j];
+                jj->f_t = fh[j];
+                jj->ft_ok = okh;
+            } else {
+                jj->v_e = vh[j];
+                jj->f_e = fh[j];
+                jj->fe_ok = okh;
+            }
+            ok = ok && okh;
+            for (int i = 0; i < THMB_NJ; i++) {
+                F[i] = maxf(F[i], (fh[i] + fabsf(vh[i] - v[i])) * BND_UP);
+                Jb[i] = maxf(Jb[i], jh[i]);
+                u[i] = maxf(u[i], uh[i]);
+            }
+        }
+    }
+    for (int i = 0; i < THMB_NJ; i++) {
+        mon->j[i].q_unc = hl.qu[0][i];
+        mon->j[i].qd_unc = hl.qdu[0][i];
+    }
+    if (!ok) {
+        *wide = false;
+        for (int i = 0; i < THMB_NJ; i++) {
+            u[i] = 0.0f;
+            F[i] = F_FALLBACK;
+            Jb[i] = J_FALLBACK;
+        }
+    }
+    mon->f_prev_max = ok ? f_next : 0.0f;
+    return ok;
 }
 
 /* After a step's bounds: one step of a box change used up; the new box takes over after the last (§4.8). */
@@ -269,16 +559,35 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
     }
     out->cycle = in->cycle;
     uint32_t flags = 0U;
+    /* cycles since the last accepted step: 1, or across a gap (or refused desired samples) carried when at most
+     * gap_max are missing, else the state is dropped (a backward jump included) */
+    const uint32_t elapsed = in->cycle - mon->state_cycle;
+    mon->state_cycle = in->cycle;
+    const bool carry = (elapsed >= 2U) && ((elapsed - 1U) <= (uint32_t)mon->cfg.gap_max);
+    const bool dropped = (elapsed != 1U) && !carry;
     if (gap) {
         mon->diag.cycle_gaps++;
         flags |= (uint32_t)THMB_FLAG_CYCLE_GAP;
-        for (int i = 0; i < THMB_NJ; i++) {
-            joint_restart(&mon->j[i]);
-        }
+    }
+    thmb_step_const_t gg;
+    const thmb_step_const_t *g = &mon->k;
+    if (carry) {
+        gap_geometry((float)elapsed * mon->k.dt, &gg);
+        g = &gg;
     }
     mon->diag.steps++;
+    bool hyp = false;
     for (int i = 0; i < THMB_NJ; i++) {
-        flags |= step_joint_front(mon, i, in, &out->joint[i]);
+        thmb_joint_state_t *js = &mon->j[i];
+        if (dropped) {
+            js->lost = js->lost || js->state_ok;
+            joint_restart(js);
+        }
+        /* across a gap, or after a step whose model bounds failed: only |qdd| <= qdd_max (A9) */
+        const prop_t gp = (carry || !js->have_prev) ? prop_a9(g, mon->cfg.qdd_max[i])
+                                                    : prop_step(g, js->v, js->f_bound, js->j_bound);
+        flags |= step_joint_front(mon, i, in, &gp, elapsed, &out->joint[i]);
+        hyp = hyp || js->hyp_on;
     }
     float v[THMB_NJ];
     float c[THMB_NJ];
@@ -287,7 +596,13 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
     float F[THMB_NJ];
     float Jb[THMB_NJ];
     bool wide = false;
-    const bool model_ok = step_model(mon, in, v, c, epsv, u, F, Jb, &wide);
+    bool model_ok = false;
+    if (hyp) {
+        model_ok = step_model_hyp(mon, in, v, c, epsv, u, F, Jb, &wide);
+    } else {
+        const bool ok_v = step_command(mon, in, v, epsv);
+        model_ok = main_bounds(mon, v, epsv, ok_v, c, u, F, Jb, &wide);
+    }
     if (!model_ok) {
         flags |= (uint32_t)THMB_FLAG_MODEL_FALLBACK;
         mon->diag.model_fallbacks++;
@@ -298,7 +613,8 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
     }
     flags |= box_advance(mon);
     for (int i = 0; i < THMB_NJ; i++) {
-        flags |= step_joint_back(mon, i, in, v[i], c[i], epsv[i], u[i], F[i], Jb[i], model_ok, &out->joint[i]);
+        const float b[6] = {v[i], epsv[i], u[i], F[i], Jb[i], c[i]};
+        flags |= step_joint_back(mon, i, in, b, model_ok, dropped, &out->joint[i]);
     }
     out->flags = flags;
     return THMB_OK;
@@ -339,6 +655,9 @@ thmb_status_t thmb_reset(thmb_t *mon)
         js->isolation = (uint8_t)THMB_ISO_NONE;
         js->q_unc = mon->k.big_q[i];
         js->qd_unc = mon->k.big_v[i];
+        js->lost = false;
+        js->pend_n = 0U;
+        js->cv_block = false;
     }
     return THMB_OK;
 }
