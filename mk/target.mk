@@ -29,7 +29,9 @@ M4_PORT := firmware/port/cortex-m4
 # The same warnings, FP and language flags as the host build ($(CSTD) $(WARN) $(FPFLAGS) $(OPT) from the
 # Makefile), plus section-per-function (for --gc-sections), stack usage (.su) and call-graph (.ci) files.
 # -g only adds debug sections (the profiler maps PCs to inlined functions with them); the code is the same.
-TGT_CFLAGS := $(CSTD) $(WARN) $(FPFLAGS) $(OPT) $(MCU) -ffunction-sections -fdata-sections -g \
+# -fno-jump-tables: a switch becomes compares and branches, not a tbb/tbh table read from flash (data in the code
+# stream, which the instruction-trace profile cannot time, and which a flash with wait states makes slower still).
+TGT_CFLAGS := $(CSTD) $(WARN) $(FPFLAGS) $(OPT) $(MCU) -ffunction-sections -fdata-sections -g -fno-jump-tables \
               -fstack-usage -fcallgraph-info=su -Ifirmware/include
 TGT_LDFLAGS := $(MCU) -nostartfiles -L$(M4_PORT) -Wl,--gc-sections -Wl,--no-warn-rwx-segments
 
@@ -90,7 +92,7 @@ $(TGT)/libthmb_can.a: $(TGT_CAN_OBJS)
 # CANNED_RUNS="SCENARIO[:MODE] ..." replaces the default runs (e.g. a drift scenario to profile undecided steps, in
 # its own BUILD directory); empty: tools/export_canned.py's defaults.
 CANNED_RUNS ?=
-$(TGT_CANNED_C): tools/export_canned.py $(wildcard host/scenarios/*.toml host/thmb_host/*.py) $(LIBTHMB_SO) \
+$(TGT_CANNED_C): tools/export_canned.py $(wildcard host/scenarios/*.toml host/thmb_host/*.py) $(LIBTHMB_SO) $(SIM_SO) \
                  | $(SETUP_STAMP)
 	$(TGT_PY_ENV) $(PY) tools/export_canned.py --out $@ $(foreach r,$(CANNED_RUNS),--run $(r))
 
@@ -115,7 +117,7 @@ $(TGT_TRIG_ELF): $(TGT_PORT_OBJS) $(TGT_CANNED_O) $(TGT_LIB) $(TGT)/test/trig_lo
 	    $(TGT_PORT_OBJS) $(TGT_CANNED_O) $(TGT)/test/trig_log_m4.o $(TGT_LIBS) -o $@
 
 # The short profiling image for the cycle budget in make test: the canned runs cut to PROFILE_WINDOW.
-$(TGT_WIN_CANNED_C): tools/export_canned.py $(wildcard host/scenarios/*.toml host/thmb_host/*.py) $(LIBTHMB_SO) \
+$(TGT_WIN_CANNED_C): tools/export_canned.py $(wildcard host/scenarios/*.toml host/thmb_host/*.py) $(LIBTHMB_SO) $(SIM_SO) \
                      | $(SETUP_STAMP)
 	$(TGT_PY_ENV) $(PY) tools/export_canned.py --out $@ --window $(PROFILE_WINDOW)
 
