@@ -59,7 +59,9 @@ def test_out_of_range_value(tmp_path, capsys):
 
 def test_monitor_rejects_config(tmp_path, capsys):
     rc, _, err = call(["run", bad(tmp_path, "[monitor]\ndp = -0.1\n"), "--out", str(tmp_path / "o")], capsys)
-    assert rc == 2 and "monitor.dp: rejected by thmb_init (THMB_ERR_CFG_PARAM_RANGE)" in err
+    # the refusal names the key and the entry, the value, the limit and the status (thmb_init_report())
+    assert rc == 2 and err.strip() == ("thmb-harness: error: monitor.dp[0]: -0.1 is out of range (limit 0; "
+                                       "THMB_ERR_CFG_PARAM_RANGE)")
 
 
 def test_missing_file_and_bad_option(tmp_path, capsys):

@@ -396,6 +396,12 @@ def realistic_faults(request):
         f"{time.perf_counter() - t0:.0f} s wall: detected {pm['detected']}/{pm['faults']}, isolated correctly "
         f"{pm['isolated_correctly']}, latency p50 {pm['latency_p50']} p99 {pm['latency_p99']} max {pm['latency_max']} "
         f"cycles; max by kind/sensor: " + ", ".join(f"{k} {max(v)}" for k, v in sorted(by_kind.items())))
+    undecided = [r["name"] for r in res if (r["labels"]["kind"], r["labels"]["sensor"]) == ("drift", "encoder")
+                 and r["modes"].get("box") and r["modes"]["box"]["faults"][0]["isolated_sensor"] in ("pending",
+                                                                                                  "escalated")]
+    ndrift = sum(1 for r in res if (r["labels"]["kind"], r["labels"]["sensor"]) == ("drift", "encoder"))
+    say(f"[proof 5] {name}: encoder drifts still undecided (pending or escalated, section 17) at the end of the run: "
+        f"{len(undecided)} of {ndrift}")
     say(f"[proof 5] {name}: slow tachometer faults (stuck, drift, gain) isolated to the encoder instead: "
         f"{len(slow_wrong)} of {nslow}" + (f" ({'; '.join(slow_wrong[:4])}{' ...' if len(slow_wrong) > 4 else ''})"
                                            if slow_wrong else ""))
@@ -405,7 +411,8 @@ def realistic_faults(request):
 def test_realistic_faults_detected_and_isolated(realistic_faults):
     """Proof 5b: the campaign's fault kinds at +-20 % and with 2.5 kg: every one detected within its window with no
     false alarm before it, and isolated to the right sensor; the slow tachometer faults of docs/method.md §17 are
-    held to that only when the monitor knows the payload to +-0.2 kg (counted and printed otherwise)."""
+    held to that only when the monitor knows the payload to +-0.2 kg (counted and printed otherwise); an encoder drift
+    may end undecided (pending or escalated: docs/method.md section 17), counted and printed, never isolated wrongly."""
     name, res = realistic_faults
     bad = []
     for r in res:
@@ -416,7 +423,11 @@ def test_realistic_faults_detected_and_isolated(realistic_faults):
         f = x["faults"][0]
         kind = r["labels"]["kind"]
         slow = (r["labels"]["sensor"], kind) in SLOW_TACHO and name != "grasped"
+        # an encoder drift flagged PENDING is decided by the dynamics (docs/method.md section 17), which can take
+        # longer than this run: undecided (pending, escalated) is the documented safe state, a wrong sensor never
+        undecided = (kind, r["labels"]["sensor"]) == ("drift", "encoder") and f["isolated_sensor"] in (
+            "pending", "escalated")
         if (x["false_alarm_count"] or f["detected_cycle"] is None or f["latency_cycles"] > WINDOW[kind]
-                or (not f["isolation_correct"] and not slow)):
+                or (not f["isolation_correct"] and not slow and not undecided)):
             bad.append((r["name"], f, x["first_false_alarm"]))
     assert not bad, f"{name}: {len(bad)} of {len(res)} fault runs fail, e.g. {bad[:3]}"
