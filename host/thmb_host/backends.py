@@ -1,9 +1,11 @@
 """Where a campaign's tasks run: the local process pool (default) or a Dask distributed cluster.
 
-Both take a list of ``(index, task)`` pairs and a picklable function ``fn(list of tasks) -> list of results``,
-send the tasks in batches (one pickled call per batch, so the per-call overhead of either back end is spread over
-several runs), keep a bounded number of batches in flight, and report every finished task once through
-``on_done(index, result, worker)`` in the order they finish. Tasks are plain data (scenarios, numbers): no C object
+Both take ``(index, task)`` pairs (a list, or any iterable with their count ``n``: a campaign's tasks are built one
+batch at a time, never all at once) and a picklable function ``fn(list of tasks) -> list of results``, send the
+tasks in batches (one pickled call per batch, so the per-call overhead of either back end is spread over several
+runs; batches shrink towards the end so that no worker idles long on the last ones), keep a bounded number of
+batches in flight, and report every finished task once through ``on_done(index, result, worker)`` in the order
+they finish. Tasks are plain data (scenarios, numbers): no C object
 is ever pickled; each worker process loads libthmb.so and the plant itself when its first task runs.
 
 * :class:`LocalPool`: ``concurrent.futures.ProcessPoolExecutor`` over fork()ed workers on this machine. Workers die
@@ -18,19 +20,52 @@ campaign with any is incomplete (``campaign --resume DIR`` runs them).
 """
 from __future__ import annotations
 
+import itertools
 import os
 import socket
 import sys
 from collections import deque
 
 
-def batches(items: list, size: int) -> list:
-    return [items[i:i + size] for i in range(0, len(items), size)]
-
-
 def batch_size(n: int, workers: int, cap: int = 8) -> int:
-    """Tasks per batch: about 8 batches per worker, at most ``cap`` tasks (so progress and chunks stay fine)."""
+    """Tasks per batch with n tasks left: about 8 batches per worker, at most ``cap`` tasks (so progress and chunks
+    stay fine), at least 1."""
     return max(1, min(cap, n // max(1, 8 * workers)))
+
+
+class Feed:
+    """The batches of a run, cut from the (index, task) iterable as they are sent (guided: batch_size of the
+    tasks left), with the batches to send again (a lost worker's) first."""
+
+    def __init__(self, items, workers: int, n: int | None = None, size: int | None = None):
+        self.left = len(items) if n is None else int(n)
+        self._it = iter(items)
+        self.workers, self.size = workers, size
+        self.again: deque = deque()
+
+    def __bool__(self) -> bool:
+        return bool(self.again) or self.left > 0
+
+    def take(self) -> list | None:
+        if self.again:
+            return self.again.popleft()
+        b = list(itertools.islice(self._it, self.size or batch_size(self.left, self.workers)))
+        self.left = self.left - len(b) if b else 0
+        return b or None
+
+    def max_batches(self) -> int:
+        """At most this many batches are left (so a pool starts no more workers than it can use)."""
+        return len(self.again) + (-(-self.left // self.size) if self.size else self.left)
+
+    def put_back(self, b: list) -> None:
+        self.again.appendleft(b)
+
+    def rest(self) -> list:
+        """The indices of everything not sent (for the report of what could not be run)."""
+        out = [i for b in self.again for i, _ in b] + [i for i, _ in self._it]
+        self.again.clear()
+        self.left = 0
+        return out
 
 
 def worker_id() -> str:
@@ -70,12 +105,13 @@ class LocalPool:
     def describe(self) -> dict:
         return {"backend": "local", "workers": self.workers, "pool_restarts": self.pool_restarts}
 
-    def run(self, fn, items: list, on_done, batch: int | None = None) -> list:
-        if not items:
-            return []
-        size = batch or batch_size(len(items), self.workers)
+    def run(self, fn, items, on_done, batch: int | None = None, n: int | None = None) -> list:
+        feed = Feed(items, self.workers, n, batch)
         if self.workers == 1:
-            for b in batches(items, size):
+            while feed:
+                b = feed.take()
+                if b is None:
+                    break
                 for i, r, w in _call(fn, b):
                     on_done(i, r, w)
             return []
@@ -83,22 +119,23 @@ class LocalPool:
         from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
         from concurrent.futures.process import BrokenProcessPool
 
-        todo = deque(batches(items, size))
         failures = 0
-        while todo:
+        while feed:
             progressed = False
-            ex = ProcessPoolExecutor(max_workers=min(self.workers, len(todo)), mp_context=mp.get_context("fork"),
+            ex = ProcessPoolExecutor(max_workers=max(1, min(self.workers, feed.max_batches())), mp_context=mp.get_context("fork"),
                                      initializer=_die_with_parent)
             inflight = {}
             broken = False
             try:
-                while (todo or inflight) and not broken:
-                    while todo and len(inflight) < 2 * self.workers:
-                        b = todo.popleft()
+                while (feed or inflight) and not broken:
+                    while feed and len(inflight) < 2 * self.workers:
+                        b = feed.take()
+                        if b is None:
+                            break
                         try:
                             inflight[ex.submit(_call, fn, b)] = b
                         except BrokenProcessPool:
-                            todo.appendleft(b)
+                            feed.put_back(b)
                             broken = True
                             break
                     if not inflight:
@@ -109,7 +146,7 @@ class LocalPool:
                         try:
                             res = f.result()
                         except BrokenProcessPool:
-                            todo.appendleft(b)
+                            feed.put_back(b)
                             broken = True
                             continue
                         for i, r, w in res:
@@ -121,16 +158,16 @@ class LocalPool:
                         for i, r, w in f.result():
                             on_done(i, r, w)
                     else:
-                        todo.appendleft(b)
+                        feed.put_back(b)
                 ex.shutdown(wait=True, cancel_futures=True)
             if broken:
                 self.pool_restarts += 1
                 failures = 0 if progressed else failures + 1
                 if failures > self.retries:
                     break
-                sys.stderr.write(f"thmb-harness: a worker process was lost; {sum(len(b) for b in todo)} tasks "
-                                 "sent again to a fresh pool\n")
-        return [i for b in todo for i, _ in b]
+                sys.stderr.write(f"thmb-harness: a worker process was lost; {sum(len(b) for b in feed.again)} "
+                                 "tasks sent again to a fresh pool\n")
+        return feed.rest()
 
 
 #: Dask settings for campaign workers: no statistical profiler, no GIL sampling, a slower system monitor
@@ -188,26 +225,25 @@ class DaskBackend:
     def describe(self) -> dict:
         return {"backend": "dask", "scheduler": self.scheduler or "LocalCluster", "workers": self.workers}
 
-    def run(self, fn, items: list, on_done, batch: int | None = None) -> list:
-        if not items:
-            return []
+    def run(self, fn, items, on_done, batch: int | None = None, n: int | None = None) -> list:
         from distributed import as_completed
 
         if self.client is None:
             self.start()
-        size = batch or batch_size(len(items), self.workers)
-        todo = deque(batches(items, size))
+        feed = Feed(items, self.workers, n, batch)
         failed = []
         ac = as_completed()
         fut_batch = {}
 
         def submit():
-            b = todo.popleft()
+            b = feed.take()
+            if b is None:
+                return
             f = self.client.submit(_call, fn, b, pure=False)
             fut_batch[f.key] = b
             ac.add(f)
 
-        for _ in range(min(len(todo), 2 * self.workers)):
+        for _ in range(2 * self.workers):
             submit()
         for f in ac:
             b = fut_batch.pop(f.key)
@@ -220,8 +256,7 @@ class DaskBackend:
             for i, r, w in res:
                 on_done(i, r, w)
             f.release()
-            if todo:
-                submit()
+            submit()
         return failed
 
 

@@ -74,18 +74,30 @@ def base_scenario(path: str | None, duration_s: float) -> Scenario:
     return s.with_changes(duration_s=duration_s, faults=[], expect=s.expect.__class__())
 
 
+class ParamDraws:
+    """The parameter draws of a campaign as a lazy sequence of (label, plant changes): the requested vertices, then
+    n_random seeded interior draws. Built on demand, so a sweep of 10^6 draws costs no memory."""
+
+    def __init__(self, n_random: int, vertices, seed: int):
+        self.vertices, self.n_random, self.seed = tuple(int(v) for v in vertices), int(n_random), int(seed)
+
+    def __len__(self) -> int:
+        return len(self.vertices) + self.n_random
+
+    def __iter__(self):
+        for v in self.vertices:
+            yield f"v{v}", {"param_error": "vertex", "vertex": v}
+        for i in range(self.n_random):
+            yield f"r{i}", {"param_error": "random", "param_seed": int(self.seed * 100003 + i)}
+
+
 def param_draws(n_random: int, vertices, seed: int) -> list[tuple[str, dict]]:
     """[(label, plant changes)]: the requested vertices then n_random seeded interior draws."""
-    out = []
-    for v in vertices:
-        out.append((f"v{v}", {"param_error": "vertex", "vertex": int(v)}))
-    for i in range(n_random):
-        out.append((f"r{i}", {"param_error": "random", "param_seed": int(seed * 100003 + i)}))
-    return out
+    return list(ParamDraws(n_random, vertices, seed))
 
 
-def fault_free_jobs(base: Scenario, trajectories, gains, draws, modes, start=0, noise_seed=0) -> list[Job]:
-    jobs = []
+def iter_fault_free_jobs(base: Scenario, trajectories, gains, draws, modes, start=0, noise_seed=0):
+    """The fault-free jobs one at a time (draws: any re-iterable of (label, changes), e.g. ParamDraws)."""
     i = start
     for tname in trajectories:
         tt = tname if isinstance(tname, tuple) else (tname, 0.0)
@@ -94,16 +106,18 @@ def fault_free_jobs(base: Scenario, trajectories, gains, draws, modes, start=0, 
                 s = base.with_changes(trajectory=trajectory_table(*tt), kp=np.full(NJ, float(kp)),
                                       kd=np.full(NJ, float(kd)), noise_seed=int(noise_seed * 7919 + i), **ch)
                 s.name = f"ff-{tt[0]}-kd{kd:g}-{label}"
-                jobs.append(Job(i, "fault-free", s, tuple(modes),
-                                {"trajectory": tt[0], "kp": kp, "kd": kd, "params": label}))
+                yield Job(i, "fault-free", s, tuple(modes), {"trajectory": tt[0], "kp": kp, "kd": kd, "params": label})
                 i += 1
-    return jobs
 
 
-def fault_jobs(base: Scenario, trajectories, gains, faults, times, draws, modes, start=0, noise_seed=0,
-               substitution: bool = True) -> list[Job]:
-    """faults: list of dicts (joint, sensor, kind, size, ...) without onset_s; times: onset times [s]."""
-    jobs = []
+def fault_free_jobs(base: Scenario, trajectories, gains, draws, modes, start=0, noise_seed=0) -> list[Job]:
+    return list(iter_fault_free_jobs(base, trajectories, gains, draws, modes, start, noise_seed))
+
+
+def iter_fault_jobs(base: Scenario, trajectories, gains, faults, times, draws, modes, start=0, noise_seed=0,
+                    substitution: bool = True):
+    """The fault jobs one at a time. faults: list of dicts (joint, sensor, kind, size, ...) without onset_s;
+    times: onset times [s]."""
     i = start
     for tname in trajectories:
         tt = tname if isinstance(tname, tuple) else (tname, 0.0)
@@ -117,12 +131,17 @@ def fault_jobs(base: Scenario, trajectories, gains, faults, times, draws, modes,
                                               kd=np.full(NJ, float(kd)), faults=[fd], substitution=substitution,
                                               noise_seed=int(noise_seed * 7919 + i), **ch)
                         s.name = f"f-{tt[0]}-kd{kd:g}-j{f['joint']}-{f['sensor']}-{f['kind']}-t{t_on:g}-{label}"
-                        jobs.append(Job(i, "fault", s, tuple(modes),
-                                        {"trajectory": tt[0], "kp": kp, "kd": kd, "params": label,
-                                         "joint": f["joint"], "sensor": f["sensor"], "kind": f["kind"],
-                                         "size": f.get("size"), "onset_s": t_on}))
+                        yield Job(i, "fault", s, tuple(modes),
+                                  {"trajectory": tt[0], "kp": kp, "kd": kd, "params": label,
+                                   "joint": f["joint"], "sensor": f["sensor"], "kind": f["kind"],
+                                   "size": f.get("size"), "onset_s": t_on})
                         i += 1
-    return jobs
+
+
+def fault_jobs(base: Scenario, trajectories, gains, faults, times, draws, modes, start=0, noise_seed=0,
+               substitution: bool = True) -> list[Job]:
+    return list(iter_fault_jobs(base, trajectories, gains, faults, times, draws, modes, start, noise_seed,
+                                substitution))
 
 
 def _compact(rep: dict) -> dict:
@@ -314,10 +333,6 @@ def mdd_tasks(base: Scenario, modes, times, kinds=("bias", "drift"), sensors=("e
 
 
 # ---------------------------------------------------------------------------------------------------- summary
-def _pct(a, q):
-    return None if not a else float(np.percentile(np.asarray(a, dtype=float), q, method="higher"))
-
-
 def checked_too_little(x: dict, min_checked: float) -> bool:
     """A run (one mode's compact result) whose monitor checked less than min_checked of its samples."""
     return x.get("checked_share") is None or x["checked_share"] < min_checked
@@ -328,7 +343,186 @@ def _worst_ratio(mr: dict):
     return max(vals) if vals else None
 
 
-def summarize(results: list[dict], modes, mdd: list[dict] | None = None, min_checked: float = rp.MIN_CHECKED,
+class _ModeTotals:
+    """The running totals of one monitor mode over the runs added so far (what the summary needs of them)."""
+
+    def __init__(self):
+        self.runs = self.short = self.ff = self.fr = 0
+        self.short_names: list = []
+        self.fa = self.ff_fa = self.ff_chk = self.ff_cyc = self.runs_fa = self.runs_bad = self.fdet = 0
+        self.worst = None                            # (ratio, run name): the first run with the largest ratio
+        self.worst_j = {"encoder": [], "tacho": []}
+        self.nj = 0
+        self.n_f = self.det = self.iso = 0
+        self.lat = st.Histogram()
+        self.lat_kind: dict = {}                     # "sensor:kind" -> Histogram (fault runs)
+        self.first_fa_ff = self.first_fa_fr = None
+        self.jerk = self.jratio = None
+        self.jviol = self.jnone = self.sec = self.sec_runs = 0
+        self.checked_all = self.samples = self.unexpected = self.runs_unexpected = self.diverged = 0
+
+
+def _running_max(cur, v):
+    """max() over a sequence, one item at a time: the first of equal maxima stays."""
+    return v if cur is None or v > cur else cur
+
+
+class Summary:
+    """The per-mode summary of a campaign, accumulated one run at a time (:meth:`add`, in task order) in memory that
+    does not grow with the number of runs: counts, sums, maxima, the first false alarm and the worst ratio, and the
+    latencies as histograms (exact percentiles, :class:`stats.Histogram`). Only the names of failed runs (the first
+    20) and the error messages are kept as lists. :meth:`result` gives what :func:`summarize` gives for the list
+    of the same runs."""
+
+    def __init__(self, modes, min_checked: float = rp.MIN_CHECKED, targets: dict | None = None,
+                 confidence: float = st.CONFIDENCE):
+        self.modes = tuple(modes)
+        self.min_checked, self.confidence = min_checked, confidence
+        self.targets = dict(TARGETS, **(targets or {}))
+        self.errors: list = []
+        self.plants: dict = {}
+        self.per_mode = {m: _ModeTotals() for m in self.modes}
+
+    def add(self, r: dict) -> None:
+        """One job result (run_job's dict)."""
+        if r["error"]:
+            self.errors.append(r["name"] + ": " + r["error"])
+        for x in r["modes"].values():
+            self.plants[x["plant"]] = self.plants.get(x["plant"], 0) + 1
+        for m in self.modes:
+            if m in r["modes"]:
+                self._add_mode(self.per_mode[m], r, r["modes"][m])
+
+    def _add_mode(self, t: _ModeTotals, r: dict, x: dict) -> None:
+        t.runs += 1
+        short = checked_too_little(x, self.min_checked)
+        if short:
+            t.short += 1
+            if len(t.short_names) < 20:
+                t.short_names.append(r["name"])
+        t.fa += x["false_alarm_count"]
+        t.fdet += x["false_detections"]
+        group = r["group"]
+        if group == "fault-free":
+            t.ff += 1
+            t.ff_fa += x["false_alarm_count"]
+            t.ff_chk += x["checked"]
+            t.ff_cyc += x["cycles"]
+            t.runs_fa += x["false_alarm_count"] > 0
+            # a fault-free run is clean only if it had no false alarm and its monitor checked enough of it
+            t.runs_bad += x["false_alarm_count"] > 0 or short
+            mr = x["max_ratio"]
+            w = _worst_ratio(mr)
+            if w is not None and (t.worst is None or w > t.worst[0]):
+                t.worst = (w, r["name"])
+            for sensor, vals in mr.items():
+                wj = t.worst_j[sensor]
+                t.nj = max(t.nj, len(vals))
+                wj.extend([None] * (len(vals) - len(wj)))
+                for j, v in enumerate(vals):
+                    if v is not None and (wj[j] is None or v > wj[j]):
+                        wj[j] = v
+            if x["first_false_alarm"] and t.first_fa_ff is None:
+                t.first_fa_ff = dict(x["first_false_alarm"], run=r["name"])
+        elif group == "fault":
+            t.fr += 1
+            if x["first_false_alarm"] and t.first_fa_fr is None:
+                t.first_fa_fr = dict(x["first_false_alarm"], run=r["name"])
+            for f in x["faults"]:
+                t.n_f += 1
+                lk = t.lat_kind.setdefault(f"{f['sensor']}:{f['kind']}", st.Histogram())
+                if f["detected_cycle"] is not None:
+                    t.det += 1
+                    t.lat.add(f["latency_cycles"])
+                    lk.add(f["latency_cycles"])
+                if f["isolation_correct"]:
+                    t.iso += 1
+            t.sec += x["secondary_alarms"]
+            t.sec_runs += bool(x["secondary_alarms"] or x["secondary_detections"])
+        t.jerk = _running_max(t.jerk, max(x["jerk_max"]))
+        t.jviol += x["jerk_ok"] is False
+        t.jnone += x["jerk_ok"] is None
+        for v in x["jerk_ratio"]:
+            if v is not None:
+                t.jratio = _running_max(t.jratio, v)
+        t.checked_all += x["checked_all"]
+        t.samples += x["samples"]
+        t.unexpected += x["unchecked_unexpected"]
+        t.runs_unexpected += bool(x["unchecked_unexpected"])
+        t.diverged += bool(x["diverged"])
+
+    def latencies(self) -> dict:
+        """{mode: {"sensor:kind": Histogram}} of the detected faults' latencies (the plots draw them)."""
+        return {m: dict(t.lat_kind) for m, t in self.per_mode.items()}
+
+    def result(self, mdd: list[dict] | None = None) -> dict:
+        confidence, targets = self.confidence, self.targets
+        cl = round(confidence * 100)
+        out = {"modes": list(self.modes), "per_mode": {}, "errors": list(self.errors), "confidence": confidence,
+               "min_checked": self.min_checked, "targets": targets, "plants": dict(self.plants)}
+        for m in self.modes:
+            t = self.per_mode[m]
+            worst, n_f, det, iso = t.worst, t.n_f, t.det, t.iso
+            worst_j = {k: v + [None] * (t.nj - len(v)) for k, v in t.worst_j.items()}
+            first_fa = t.first_fa_ff if t.first_fa_ff is not None else t.first_fa_fr
+            mean_chk = t.ff_chk / t.ff if t.ff else None
+            n_samp = st.samples_needed(targets["per_sample"], confidence)
+            n_runs = st.samples_needed(targets["per_run"], confidence)
+            stats = {
+                "false_alarm_per_run": st.rate_block(t.runs_bad, t.ff, confidence),
+                "false_alarm_per_checked_sample": st.rate_block(t.ff_fa, t.ff_chk, confidence),
+                "detection": {"events": det, "trials": n_f, "rate": det / n_f if n_f else None,
+                              f"lower{cl}": st.cp_lower(det, n_f, confidence)},
+                "isolation": {"events": iso, "trials": n_f, "rate": iso / n_f if n_f else None,
+                              f"lower{cl}": st.cp_lower(iso, n_f, confidence)},
+                "latency_cycles": t.lat.summary(),
+                "latency_cycles_by_fault": {k: h.summary() for k, h in sorted(t.lat_kind.items())},
+                "needed": {
+                    "per_checked_sample": {"target": targets["per_sample"], "fault_free_samples": n_samp,
+                                           "checked_samples_per_run": mean_chk,
+                                           "fault_free_runs": math.ceil(n_samp / mean_chk) if mean_chk else None},
+                    "per_run": {"target": targets["per_run"], "fault_free_runs": n_runs},
+                    "note": f"with no false alarm at all; n = ceil(ln(1 - {confidence:g}) / ln(1 - target))"},
+            }
+            pm = {
+                "runs": t.runs, "runs_checked_too_little": t.short,
+                "samples_checked": t.checked_all, "samples": t.samples,
+                "samples_unchecked_unexpected": t.unexpected, "runs_with_unexpected_unchecked": t.runs_unexpected,
+                "failed_runs": list(t.short_names),
+                "fault_free_runs": t.ff, "false_alarm_count_fault_free": t.ff_fa,
+                "checked_samples_fault_free": t.ff_chk,
+                "false_alarm_rate_fault_free": t.ff_fa / t.ff_chk if t.ff_chk else None,
+                f"false_alarm_rate_fault_free_upper{cl}": stats["false_alarm_per_checked_sample"][f"upper{cl}"],
+                "cycles_fault_free": t.ff_cyc,
+                "false_alarms_per_cycle_fault_free": t.ff_fa / t.ff_cyc if t.ff_cyc else None,
+                "fault_free_runs_with_false_alarm": t.runs_fa, "fault_free_runs_failed": t.runs_bad,
+                f"false_alarm_per_run_upper{cl}": stats["false_alarm_per_run"][f"upper{cl}"],
+                "false_alarm_count_all": t.fa,
+                "false_detections": t.fdet, "worst_ratio_fault_free": worst[0] if worst else None,
+                "worst_ratio_run": worst[1] if worst else None, "worst_ratio_per_joint": worst_j,
+                "first_false_alarm": first_fa,
+                "fault_runs": t.fr, "faults": n_f, "detected": det, "detection_rate": det / n_f if n_f else None,
+                f"detection_rate_lower{cl}": stats["detection"][f"lower{cl}"],
+                "isolated_correctly": iso, "isolation_rate": iso / n_f if n_f else None,
+                "latency_p50": t.lat.percentile(50), "latency_p90": t.lat.percentile(90),
+                "latency_p99": t.lat.percentile(99), "latency_max": t.lat.max(),
+                "jerk_max": t.jerk, "runs_jerk_bound_exceeded": t.jviol, "runs_jerk_bound_unchecked": t.jnone,
+                "jerk_ratio_max": t.jratio,
+                "secondary_alarms": t.sec, "fault_runs_with_secondary_alarm": t.sec_runs,
+                "diverged_runs": t.diverged,
+                "fault_free_samples_needed": n_samp,
+                "fault_free_runs_needed": stats["needed"]["per_checked_sample"]["fault_free_runs"],
+                "statistics": stats,
+            }
+            if mdd:
+                pm["mdd"] = {f"{x['kind']}:{x['sensor']}:j{x['joint']}": x["mdd"] for x in mdd if x["mode"] == m}
+            out["per_mode"][m] = pm
+        if mdd:
+            out["mdd"] = mdd
+        return out
+
+
+def summarize(results, modes, mdd: list[dict] | None = None, min_checked: float = rp.MIN_CHECKED,
               targets: dict | None = None, confidence: float = st.CONFIDENCE) -> dict:
     """Per-mode summary of job results (and bisection results), with exact confidence bounds.
 
@@ -338,121 +532,13 @@ def summarize(results: list[dict], modes, mdd: list[dict] | None = None, min_che
     little counts as an event, like a false alarm). Ratios and "holds" figures are taken over checked samples
     only (None where there were none).
     targets: {"per_sample": p, "per_run": p} target false-alarm rates; the summary states how many fault-free
-    samples / runs with no false alarm would show them at ``confidence``."""
-    targets = dict(TARGETS, **(targets or {}))
-    cl = round(confidence * 100)
-    out = {"modes": list(modes), "per_mode": {}, "errors": [r["name"] + ": " + r["error"] for r in results
-                                                           if r["error"]],
-           "confidence": confidence, "min_checked": min_checked, "targets": targets,
-           "plants": {}}
+    samples / runs with no false alarm would show them at ``confidence``.
+    ``results`` may be any iterable (a generator reading a campaign's chunks): it is consumed once, one run at a
+    time (:class:`Summary`)."""
+    acc = Summary(modes, min_checked, targets, confidence)
     for r in results:
-        for x in r["modes"].values():
-            out["plants"][x["plant"]] = out["plants"].get(x["plant"], 0) + 1
-    for m in modes:
-        ran = [r for r in results if m in r["modes"]]
-        short = [r for r in ran if checked_too_little(r["modes"][m], min_checked)]
-        short_idx = {r["index"] for r in short}
-        ff = [r for r in ran if r["group"] == "fault-free"]
-        fr = [r for r in ran if r["group"] == "fault"]
-        fa = sum(r["modes"][m]["false_alarm_count"] for r in ran)
-        ff_fa = sum(r["modes"][m]["false_alarm_count"] for r in ff)
-        ff_chk = sum(r["modes"][m]["checked"] for r in ff)
-        ff_cyc = sum(r["modes"][m]["cycles"] for r in ff)
-        runs_fa = sum(1 for r in ff if r["modes"][m]["false_alarm_count"] > 0)
-        # a fault-free run is clean only if it had no false alarm and its monitor checked enough of it
-        runs_bad = sum(1 for r in ff if r["modes"][m]["false_alarm_count"] > 0 or r["index"] in short_idx)
-        fdet = sum(r["modes"][m]["false_detections"] for r in ran)
-        worst = None
-        nj = max((len(v) for r in ff for v in r["modes"][m]["max_ratio"].values()), default=0)
-        worst_j = {"encoder": [None] * nj, "tacho": [None] * nj}
-        for r in ff:
-            mr = r["modes"][m]["max_ratio"]
-            w = _worst_ratio(mr)
-            if w is not None and (worst is None or w > worst[0]):
-                worst = (w, r["name"])
-            for sensor, vals in mr.items():
-                for j, v in enumerate(vals):
-                    if v is not None and (worst_j[sensor][j] is None or v > worst_j[sensor][j]):
-                        worst_j[sensor][j] = v
-        n_f = det = iso = 0
-        lat, lat_kind = [], {}
-        first_fa = None
-        for r in ff + fr:
-            x = r["modes"][m]["first_false_alarm"]
-            if x and first_fa is None:
-                first_fa = dict(x, run=r["name"])
-        for r in fr:
-            for f in r["modes"][m]["faults"]:
-                n_f += 1
-                lk = lat_kind.setdefault(f"{f['sensor']}:{f['kind']}", [])
-                if f["detected_cycle"] is not None:
-                    det += 1
-                    lat.append(f["latency_cycles"])
-                    lk.append(f["latency_cycles"])
-                if f["isolation_correct"]:
-                    iso += 1
-        jerk = [max(r["modes"][m]["jerk_max"]) for r in ran]
-        jviol = sum(1 for r in ran if r["modes"][m]["jerk_ok"] is False)
-        jnone = sum(1 for r in ran if r["modes"][m]["jerk_ok"] is None)
-        jratio = [v for r in ran for v in r["modes"][m]["jerk_ratio"] if v is not None]
-        sec = sum(r["modes"][m]["secondary_alarms"] for r in fr)
-        sec_runs = sum(1 for r in fr if r["modes"][m]["secondary_alarms"] or r["modes"][m]["secondary_detections"])
-        mean_chk = ff_chk / len(ff) if ff else None
-        n_samp = st.samples_needed(targets["per_sample"], confidence)
-        n_runs = st.samples_needed(targets["per_run"], confidence)
-        stats = {
-            "false_alarm_per_run": st.rate_block(runs_bad, len(ff), confidence),
-            "false_alarm_per_checked_sample": st.rate_block(ff_fa, ff_chk, confidence),
-            "detection": {"events": det, "trials": n_f, "rate": det / n_f if n_f else None,
-                          f"lower{cl}": st.cp_lower(det, n_f, confidence)},
-            "isolation": {"events": iso, "trials": n_f, "rate": iso / n_f if n_f else None,
-                          f"lower{cl}": st.cp_lower(iso, n_f, confidence)},
-            "latency_cycles": st.percentiles(lat),
-            "latency_cycles_by_fault": {k: st.percentiles(v) for k, v in sorted(lat_kind.items())},
-            "needed": {
-                "per_checked_sample": {"target": targets["per_sample"], "fault_free_samples": n_samp,
-                                       "checked_samples_per_run": mean_chk,
-                                       "fault_free_runs": math.ceil(n_samp / mean_chk) if mean_chk else None},
-                "per_run": {"target": targets["per_run"], "fault_free_runs": n_runs},
-                "note": f"with no false alarm at all; n = ceil(ln(1 - {confidence:g}) / ln(1 - target))"},
-        }
-        pm = {
-            "runs": len(ran), "runs_checked_too_little": len(short),
-            "samples_checked": sum(r["modes"][m]["checked_all"] for r in ran),
-            "samples": sum(r["modes"][m]["samples"] for r in ran),
-            "samples_unchecked_unexpected": sum(r["modes"][m]["unchecked_unexpected"] for r in ran),
-            "runs_with_unexpected_unchecked": sum(1 for r in ran if r["modes"][m]["unchecked_unexpected"]),
-            "failed_runs": [r["name"] for r in short[:20]],
-            "fault_free_runs": len(ff), "false_alarm_count_fault_free": ff_fa, "checked_samples_fault_free": ff_chk,
-            "false_alarm_rate_fault_free": ff_fa / ff_chk if ff_chk else None,
-            f"false_alarm_rate_fault_free_upper{cl}": stats["false_alarm_per_checked_sample"][f"upper{cl}"],
-            "cycles_fault_free": ff_cyc, "false_alarms_per_cycle_fault_free": ff_fa / ff_cyc if ff_cyc else None,
-            "fault_free_runs_with_false_alarm": runs_fa, "fault_free_runs_failed": runs_bad,
-            f"false_alarm_per_run_upper{cl}": stats["false_alarm_per_run"][f"upper{cl}"],
-            "false_alarm_count_all": fa,
-            "false_detections": fdet, "worst_ratio_fault_free": worst[0] if worst else None,
-            "worst_ratio_run": worst[1] if worst else None, "worst_ratio_per_joint": worst_j,
-            "first_false_alarm": first_fa,
-            "fault_runs": len(fr), "faults": n_f, "detected": det, "detection_rate": det / n_f if n_f else None,
-            f"detection_rate_lower{cl}": stats["detection"][f"lower{cl}"],
-            "isolated_correctly": iso, "isolation_rate": iso / n_f if n_f else None,
-            "latency_p50": _pct(lat, 50), "latency_p90": _pct(lat, 90), "latency_p99": _pct(lat, 99),
-            "latency_max": max(lat) if lat else None,
-            "jerk_max": max(jerk) if jerk else None, "runs_jerk_bound_exceeded": jviol,
-            "runs_jerk_bound_unchecked": jnone,
-            "jerk_ratio_max": max(jratio) if jratio else None,
-            "secondary_alarms": sec, "fault_runs_with_secondary_alarm": sec_runs,
-            "diverged_runs": sum(1 for r in ran if r["modes"][m]["diverged"]),
-            "fault_free_samples_needed": n_samp,
-            "fault_free_runs_needed": stats["needed"]["per_checked_sample"]["fault_free_runs"],
-            "statistics": stats,
-        }
-        if mdd:
-            pm["mdd"] = {f"{x['kind']}:{x['sensor']}:j{x['joint']}": x["mdd"] for x in mdd if x["mode"] == m}
-        out["per_mode"][m] = pm
-    if mdd:
-        out["mdd"] = mdd
-    return out
+        acc.add(r)
+    return acc.result(mdd)
 
 
 #: default target false-alarm rates whose required sample sizes the summary states
@@ -542,30 +628,55 @@ def _csv_num(v) -> str:
     return "" if v is None else repr(v) if isinstance(v, float) else str(v)
 
 
-def write_outputs(out_dir, summary: dict, results: list[dict], meta: dict, plots: bool = True) -> list[str]:
-    """summary.json, summary.txt, runs.csv (all deterministic for the campaign's configuration) and the plots."""
+def csv_lines(r: dict, min_checked: float) -> str:
+    """The runs.csv lines of one job result (one per mode, and one for an error)."""
+    lines = []
+    for m, x in r["modes"].items():
+        fl = x["faults"][0] if x["faults"] else {}
+        lines.append(f"{r['index']},{r['group']},{r['name']},{m},{x['false_alarm_count']},{x['checked']},"
+                     f"{x['false_detections']},{_csv_num(fl.get('detected_cycle'))},"
+                     f"{_csv_num(fl.get('latency_cycles'))},{fl.get('isolated_sensor', '') or ''},"
+                     f"{fl.get('isolation_correct', '')},{_csv_num(x['checked_share'])},"
+                     f"{checked_too_little(x, min_checked)},{x['plant']},\n")
+    if r["error"]:
+        lines.append(f"{r['index']},{r['group']},{r['name']},,,,,,,,,,,,\"{r['error']}\"\n")
+    return "".join(lines)
+
+
+def read_back(ordered, n_jobs: int, summary: Summary, csv=None, results: list | None = None) -> dict:
+    """Feeds a campaign's results, (task index, result JSON text) in task order, one at a time to ``summary``
+    (and to runs.csv lines written to the open file ``csv``, and to the list ``results`` where given); the
+    bisection results are collected. Returns {tasks, mdd, cycles_simulated}."""
+    mdd, cycles, count = [], 0, 0
+    first = summary.modes[0] if summary.modes else None
+    for i, text in ordered:
+        count += 1
+        r = json.loads(text)
+        if i >= n_jobs:
+            mdd.append(r)
+            continue
+        summary.add(r)
+        if first in r["modes"]:
+            cycles += r["modes"][first]["cycles"]
+        if csv is not None:
+            csv.write(csv_lines(r, summary.min_checked))
+        if results is not None:
+            results.append(r)
+    return {"tasks": count, "mdd": mdd, "cycles_simulated": cycles}
+
+
+def write_outputs(out_dir, summary: dict, meta: dict, latencies: dict | None = None, plots: bool = True) -> list[str]:
+    """summary.json and summary.txt (deterministic for the campaign's configuration) and the plots (runs.csv is
+    written by the read-back pass, read_back)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(rp._jsonable({"meta": meta, **summary}), indent=2) + "\n")
     (out / "summary.txt").write_text(table(summary) + "\n")
-    mc = summary.get("min_checked", rp.MIN_CHECKED)
-    with open(out / "runs.csv", "w") as f:
-        f.write(RUNS_CSV_HEADER + "\n")
-        for r in results:
-            for m, x in r["modes"].items():
-                fl = x["faults"][0] if x["faults"] else {}
-                f.write(f"{r['index']},{r['group']},{r['name']},{m},{x['false_alarm_count']},{x['checked']},"
-                        f"{x['false_detections']},{_csv_num(fl.get('detected_cycle'))},"
-                        f"{_csv_num(fl.get('latency_cycles'))},{fl.get('isolated_sensor', '') or ''},"
-                        f"{fl.get('isolation_correct', '')},{_csv_num(x['checked_share'])},"
-                        f"{checked_too_little(x, mc)},{x['plant']},\n")
-            if r["error"]:
-                f.write(f"{r['index']},{r['group']},{r['name']},,,,,,,,,,,,\"{r['error']}\"\n")
     drawn = []
     if plots:
         from . import plots as pt
 
-        drawn = pt.campaign_plots(summary, results, out)
+        drawn = pt.campaign_plots(summary, latencies or {}, out)
     return drawn
 
 
@@ -638,10 +749,8 @@ class Campaign:
         s = scenario_from_dict(self.resolved().base_data)
         return s.with_changes(duration_s=duration_s, faults=[], expect=s.expect.__class__())
 
-    def job_list(self) -> list[Job]:
-        base = self._base(self.duration_s)
-        draws = param_draws(self.random_draws, self.vertices, self.seed)
-        jobs = fault_free_jobs(base, self.trajectories, self.gains, draws, self.modes, noise_seed=self.seed)
+    def _sweep(self):
+        """(base scenario, fault-free draws, faults, fault times, fault draws) of the closed-loop jobs."""
         faults = []
         for kind in self.fault_kinds:
             for sensor in self.fault_sensors:
@@ -650,11 +759,31 @@ class Campaign:
                     if (sensor, kind) in self.fault_sizes:
                         f["size"] = self.fault_sizes[(sensor, kind)]
                     faults.append(f)
-        fdraws = param_draws(self.fault_draws, (), self.seed + 1)
-        times = [t for t in self.fault_times if t < self.duration_s]
-        jobs += fault_jobs(base, self.trajectories, self.gains, faults, times, fdraws, self.modes,
-                           start=len(jobs), noise_seed=self.seed, substitution=self.fault_substitution)
-        return jobs
+        return (self._base(self.duration_s), ParamDraws(self.random_draws, self.vertices, self.seed), faults,
+                [t for t in self.fault_times if t < self.duration_s], ParamDraws(self.fault_draws, (), self.seed + 1))
+
+    def iter_jobs(self):
+        """The closed-loop jobs one at a time, index i at position i (fault-free, then fault runs)."""
+        base, draws, faults, times, fdraws = self._sweep()
+        yield from iter_fault_free_jobs(base, self.trajectories, self.gains, draws, self.modes, noise_seed=self.seed)
+        n_ff = len(self.trajectories) * len(self.gains) * len(draws)
+        yield from iter_fault_jobs(base, self.trajectories, self.gains, faults, times, fdraws, self.modes, start=n_ff,
+                                   noise_seed=self.seed, substitution=self.fault_substitution)
+
+    def job_list(self) -> list[Job]:
+        return list(self.iter_jobs())
+
+    def task_counts(self) -> tuple[int, int]:
+        """(closed-loop jobs, bisections), without building the jobs."""
+        _, draws, faults, times, fdraws = self._sweep()
+        per = len(self.trajectories) * len(self.gains)
+        return per * len(draws) + per * len(faults) * len(times) * len(fdraws), len(self.mdd_list())
+
+    def iter_tasks(self):
+        """Every task of the campaign one at a time, index i at position i: the closed-loop jobs, then the
+        bisections (the driver never holds the whole list)."""
+        yield from self.iter_jobs()
+        yield from self.mdd_list()
 
     def mdd_list(self) -> list[MddTask]:
         if not self.mdd:
@@ -664,48 +793,56 @@ class Campaign:
         return mdd_tasks(base, self.modes, list(self.mdd_times))
 
     def tasks(self) -> list:
-        """Every task of the campaign, index i at position i: the closed-loop jobs, then the bisections."""
-        return list(self.job_list()) + list(self.mdd_list())
+        """Every task of the campaign as a list, index i at position i (small campaigns; see iter_tasks)."""
+        return list(self.iter_tasks())
 
     # ------------------------------------------------------------------------------------------ running
     def run(self, out_dir=None, progress: bool = True, backend=None, resume: bool = False,
-            chunk_runs: int | None = None, chunk_s: float = 5.0, plots: bool = True) -> dict:
+            chunk_runs: int | None = None, chunk_s: float = 5.0, plots: bool = True,
+            keep_results: bool | None = None) -> dict:
         """Runs the campaign (the tasks not yet stored in out_dir, with ``resume``) on ``backend`` (default: the
         local pool of ``jobs`` processes); returns {summary, results, meta, info}. With out_dir, finished tasks go
         to Parquet chunks as they finish (every chunk_runs tasks, default tasks/50 within 10..1000, or chunk_s
-        seconds, whichever comes first) and the outputs
-        are written at the end. Raises CampaignIncomplete when tasks could not be run (the rest is stored)."""
+        seconds, whichever comes first); at the end the chunks are read back in task order, one run at a time,
+        into the summary and runs.csv, so the driver's memory does not grow with the number of runs (the tasks
+        too are built one batch at a time). Without out_dir the results are kept in memory. ``results`` (the job
+        results in task order) is filled only with keep_results (default: without out_dir).
+        Raises CampaignIncomplete when tasks could not be run (the rest is stored)."""
         from .backends import LocalPool
-        from .campaign_store import Store
+        from .campaign_store import Store, StoreError
 
         t0 = time.perf_counter()
         me = self.resolved()
-        tasks = me.tasks()
-        n_jobs = sum(1 for t in tasks if isinstance(t, Job))
-        config = {"campaign": me.to_dict(), "tasks": len(tasks), "runs": n_jobs, "bisections": len(tasks) - n_jobs,
+        n_jobs, n_mdd = me.task_counts()
+        n = n_jobs + n_mdd
+        config = {"campaign": me.to_dict(), "tasks": n, "runs": n_jobs, "bisections": n_mdd,
                   "thmb_version": __version__}
-        texts: dict[int, str] = {}
+        keep = out_dir is None if keep_results is None else keep_results
+        finished = np.zeros(n, dtype=bool)
+        texts: dict[int, str] | None = {} if out_dir is None else None
         store = None
         info = {"resumed_from": 0, "ran": 0}
         if out_dir is not None:
             store = Store(out_dir)
             store.lock()
-            if resume:
-                stored = store.open()
-                if stored.get("campaign") != config["campaign"] or stored.get("tasks") != len(tasks):
-                    store.unlock()
-                    raise ValueError(f"{out_dir}: the stored configuration does not give the same tasks")
-                rows, _ = store.load()
-                texts = {i: r["result"] for i, r in rows.items()}
-                info["resumed_from"] = len(texts)
-            else:
-                store.create(config)
+            try:
+                if resume:
+                    stored = store.open()
+                    if stored.get("campaign") != config["campaign"] or stored.get("tasks") != n:
+                        raise ValueError(f"{out_dir}: the stored configuration does not give the same tasks")
+                    finished = store.index(n).done
+                    info["resumed_from"] = int(finished.sum())
+                else:
+                    store.create(config)
+            except BaseException:
+                store.unlock()
+                raise
         backend = backend or LocalPool(self.jobs)
-        todo = [(i, t) for i, t in enumerate(tasks) if i not in texts]
-        bar = _bar(len(tasks), "campaign", progress, initial=len(texts))
+        todo = ((i, t) for i, t in enumerate(me.iter_tasks()) if not finished[i])
+        bar = _bar(n, "campaign", progress, initial=info["resumed_from"])
         buf = []
         last = [time.monotonic()]
-        every = chunk_runs or max(10, min(1000, len(tasks) // 50))
+        every = chunk_runs or max(10, min(1000, n // 50))
 
         def flush():
             if store is not None and buf:
@@ -714,16 +851,18 @@ class Campaign:
             last[0] = time.monotonic()
 
         def done(i, payload, worker):
-            if i in texts:                          # a task reported twice (never expected): keep the first
+            if finished[i]:                         # a task reported twice (never expected): keep the first
                 return
+            finished[i] = True
             text, wall = payload
-            texts[i] = text
             info["ran"] += 1
-            if store is not None:
+            if texts is not None:
+                texts[i] = text
+            else:
                 r = json.loads(text)
-                kind = "run" if isinstance(tasks[i], Job) else "mdd"
-                buf.append({"task": i, "kind": kind, "name": r.get("name", f"mdd-{r.get('mode')}-{r.get('kind')}-"
-                                                                    f"{r.get('sensor')}-j{r.get('joint')}"),
+                buf.append({"task": i, "kind": "run" if i < n_jobs else "mdd",
+                            "name": r.get("name", f"mdd-{r.get('mode')}-{r.get('kind')}-{r.get('sensor')}-"
+                                                  f"j{r.get('joint')}"),
                             "group": r.get("group", "bisection"), "error": r.get("error") or r.get("note"),
                             "result": text, "wall_s": float(wall), "worker": worker})
                 if len(buf) >= every or time.monotonic() - last[0] >= chunk_s:
@@ -732,7 +871,7 @@ class Campaign:
                 bar.update(1)
 
         try:
-            left = backend.run(run_batch, todo, done)
+            left = backend.run(run_batch, todo, done, n=n - info["resumed_from"])
             flush()
         finally:
             if bar:
@@ -741,21 +880,30 @@ class Campaign:
                 flush()
                 store.unlock()
         if left:
-            raise CampaignIncomplete(f"{len(left)} of {len(tasks)} tasks could not be run (worker processes lost); "
-                                     f"the {len(texts)} finished ones are stored: thmb-harness campaign --resume "
-                                     f"{out_dir}" if out_dir else f"{len(left)} tasks could not be run")
-        results = [json.loads(texts[i]) for i in range(n_jobs)]
-        mdd = [json.loads(texts[i]) for i in range(n_jobs, len(tasks))] or None
-        summary = summarize(results, self.modes, mdd, self.min_checked, self.targets, self.confidence)
-        meta = {"seed": self.seed, "jobs": n_jobs, "tasks": len(tasks), "duration_s": self.duration_s,
+            raise CampaignIncomplete(f"{len(left)} of {n} tasks could not be run (worker processes lost); "
+                                     f"the {int(finished.sum())} finished ones are stored: thmb-harness campaign "
+                                     f"--resume {out_dir}" if out_dir else f"{len(left)} tasks could not be run")
+        acc = Summary(self.modes, self.min_checked, self.targets, self.confidence)
+        results = [] if keep else None
+        if store is not None:
+            index = store.index(n)
+            if index.count != n:
+                raise StoreError(f"{out_dir}: {n - index.count} finished tasks are missing from the chunks")
+            tmp = Path(out_dir) / ".runs.csv.tmp"
+            with open(tmp, "w") as csv:
+                csv.write(RUNS_CSV_HEADER + "\n")
+                back = read_back(((r["task"], r["result"]) for r in store.rows(index)), n_jobs, acc, csv, results)
+            tmp.replace(Path(out_dir) / "runs.csv")
+        else:
+            back = read_back(((i, texts[i]) for i in range(n)), n_jobs, acc, None, results)
+        summary = acc.result(back["mdd"] or None)
+        meta = {"seed": self.seed, "jobs": n_jobs, "tasks": n, "duration_s": self.duration_s,
                 "trajectories": list(self.trajectories), "gains": [list(g) for g in self.gains],
                 "vertices": len(self.vertices), "random_draws": self.random_draws,
-                "fault_times": list(self.fault_times),
-                "cycles_simulated": sum(r["modes"][self.modes[0]]["cycles"] for r in results
-                                        if self.modes[0] in r["modes"])}
-        info.update(backend.describe(), wall_s=time.perf_counter() - t0, tasks=len(tasks))
+                "fault_times": list(self.fault_times), "cycles_simulated": back["cycles_simulated"]}
+        info.update(backend.describe(), wall_s=time.perf_counter() - t0, tasks=n)
         if out_dir is not None:
-            info["plots"] = write_outputs(out_dir, summary, results, meta, plots)
+            info["plots"] = write_outputs(out_dir, summary, meta, acc.latencies(), plots)
             _append_session(Path(out_dir) / "run-info.json", info)
         return {"summary": summary, "results": results, "meta": meta, "info": info}
 

@@ -13,12 +13,18 @@ with different results (a task can never be stored twice: the single writer reco
 
 ``result`` is the task's result as JSON text (exact: Python writes floats with repr), the other columns are for
 querying with pyarrow or pandas without parsing it.
+
+Reading back never holds the whole campaign: :meth:`Store.index` reads only the ``task`` column of each chunk (a
+bitmap of the stored tasks, 1 byte per task), and :meth:`Store.rows` yields the rows in task order a window of
+tasks at a time, reading only the chunks whose task range overlaps the window (chunks are written about in task
+order, so a window touches a few of them).
 """
 from __future__ import annotations
 
 import fcntl
 import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 FORMAT = "thmb-campaign/1"
@@ -58,6 +64,9 @@ def config_text(config: dict) -> str:
 
 
 class Store:
+    #: tasks read back per window by :meth:`rows` (the driver holds at most one window of results)
+    WINDOW = 1024
+
     def __init__(self, directory):
         self.dir = Path(directory)
         self.chunks = self.dir / "chunks"
@@ -116,29 +125,87 @@ class Store:
     def _chunk_files(self) -> list[Path]:
         return sorted(self.chunks.glob("chunk-*.parquet"))
 
-    def load(self) -> tuple[dict, dict]:
-        """({task: row dict}, stats {chunks, rows, duplicates}) of every stored chunk."""
+    def _read(self, f: Path, columns: list[str]):
+        """The columns of one chunk, after checking that it belongs to this campaign."""
         import pyarrow.parquet as pq
 
-        rows, dup, files = {}, 0, self._chunk_files()
+        t = pq.read_table(f, columns=columns)
+        meta = (t.schema.metadata or {}).get(META_KEY)
+        if meta is None or json.loads(meta) != self.config:
+            raise StoreError(f"{f}: belongs to another campaign (its configuration differs from campaign.json)")
+        return t
+
+    def index(self, n_tasks: int | None = None) -> "Index":
+        """Which tasks are stored (reads the ``task`` column of every chunk only). A task stored in two chunks
+        must have the same result in both (else StoreError); the first chunk's row is the one used."""
+        import numpy as np
+
+        n = int(self.config.get("tasks", 0) if n_tasks is None else n_tasks)
+        done = np.zeros(n, dtype=bool)
+        spans, dup_tasks = [], []
+        files = self._chunk_files()
         for f in files:
-            t = pq.read_table(f)
-            meta = (t.schema.metadata or {}).get(META_KEY)
-            if meta is None or json.loads(meta) != self.config:
-                raise StoreError(f"{f}: belongs to another campaign (its configuration differs from campaign.json)")
-            for r in t.to_pylist():
-                old = rows.get(r["task"])
-                if old is not None:
-                    if old["result"] != r["result"] or old["error"] != r["error"]:
-                        raise StoreError(f"{f}: task {r['task']} stored twice with different results")
-                    dup += 1
-                    continue
-                rows[r["task"]] = r
+            tasks = self._read(f, ["task"]).column("task").to_numpy()
+            if tasks.size == 0:
+                continue
+            if tasks.min() < 0 or tasks.max() >= n:
+                raise StoreError(f"{f}: task index outside 0..{n - 1}")
+            order = np.sort(tasks)
+            dup_tasks += order[1:][order[1:] == order[:-1]].tolist()       # twice in this chunk
+            seen = done[tasks]
+            if seen.any():                                                  # ... or in an earlier one
+                dup_tasks += tasks[seen].tolist()
+            done[tasks] = True
+            spans.append((f, int(order[0]), int(order[-1])))
+        if dup_tasks:
+            self._check_duplicates(spans, set(dup_tasks))
         if files:
             self._seq = max(int(f.stem.split("-")[1]) for f in files) + 1
         elif self._seq is None:
             self._seq = 0
-        return rows, {"chunks": len(files), "rows": len(rows), "duplicates": dup}
+        return Index(done, spans, len(dup_tasks))  # duplicates: the rows beyond the first of a task
+
+    def _check_duplicates(self, spans, dups: set) -> None:
+        first: dict = {}
+        for f, lo, hi in spans:
+            if not any(lo <= d <= hi for d in dups):
+                continue
+            for r in self._read(f, ["task", "result", "error"]).to_pylist():
+                if r["task"] not in dups:
+                    continue
+                old = first.setdefault(r["task"], r)
+                if old is not r and (old["result"] != r["result"] or old["error"] != r["error"]):
+                    raise StoreError(f"{f}: task {r['task']} stored twice with different results")
+
+    def rows(self, index: "Index", columns=("task", "result"), start: int = 0, stop: int | None = None,
+             window: int | None = None):
+        """The stored rows (dicts of ``columns``) of tasks start..stop-1 in task order, each task once (the row of
+        the first chunk that holds it), reading ``window`` (default WINDOW) tasks at a time."""
+        import pyarrow.compute as pc
+
+        window = window or self.WINDOW
+        cols = list(dict.fromkeys(["task", *columns]))
+        stop = len(index.done) if stop is None else stop
+        for lo in range(start, stop, window):
+            hi = min(stop, lo + window)
+            got: dict = {}
+            for f, a, b in index.spans:
+                if b < lo or a >= hi:
+                    continue
+                t = self._read(f, cols)
+                task = t.column("task")
+                t = t.filter(pc.and_(pc.greater_equal(task, lo), pc.less(task, hi)))
+                for r in t.to_pylist():
+                    got.setdefault(r["task"], r)
+            for i in sorted(got):
+                yield got[i]
+
+    def load(self) -> tuple[dict, dict]:
+        """({task: row dict}, stats {chunks, rows, duplicates}) of every stored chunk: the whole campaign in memory,
+        for small campaigns and tests (the driver uses :meth:`index` and :meth:`rows`)."""
+        idx = self.index()
+        rows = {r["task"]: r for r in self.rows(idx, tuple(c.name for c in _schema()))}
+        return rows, {"chunks": len(idx.spans), "rows": len(rows), "duplicates": idx.duplicates}
 
     def write_chunk(self, rows: list[dict]) -> Path:
         """Writes finished tasks (dicts with the schema's keys) as one new chunk; returns its path."""
@@ -146,7 +213,8 @@ class Store:
         import pyarrow.parquet as pq
 
         if self._seq is None:
-            self.load()
+            files = self._chunk_files()
+            self._seq = max((int(f.stem.split("-")[1]) for f in files), default=-1) + 1
         sch = _schema().with_metadata({META_KEY: self._cfg_text.encode(),
                                        b"thmb.seed": str(self.config.get("campaign", {}).get("seed")).encode(),
                                        b"thmb.format": FORMAT.encode()})
@@ -155,3 +223,16 @@ class Store:
         self._seq += 1
         _atomic_write(path, lambda p: pq.write_table(table, p, compression="zstd"))
         return path
+
+
+@dataclass
+class Index:
+    """The stored tasks of a campaign directory: ``done[i]`` (numpy bool), the chunks with their task range."""
+
+    done: object
+    spans: list
+    duplicates: int
+
+    @property
+    def count(self) -> int:
+        return int(self.done.sum())

@@ -188,11 +188,13 @@ def _grouped_bars(ax, series: list, xlabels: list, ylabel: str, title: str) -> N
     ax.set_title(title, fontsize=9)
 
 
-def campaign_plots(summary: dict, results: list[dict], out_dir) -> list[str]:
+def campaign_plots(summary: dict, latencies: dict, out_dir) -> list[str]:
     """The summary plots of a campaign (thmb-harness campaign, campaign-plot DIR): ``latency_by_fault.png``
     (detection latency histogram per fault kind and sensor, one colour per mode), ``mdd.png`` (minimum detectable
     size per joint and sensor, bisection), ``worst_ratio.png`` (worst |residual|/bound per joint over the
-    fault-free runs, checked samples only). Returns the names written (a plot without data is skipped)."""
+    fault-free runs, checked samples only). ``latencies``: {mode: {"sensor:kind": stats.Histogram}} of the
+    detected faults of the fault runs (campaign.Summary.latencies). Returns the names written (a plot without data
+    is skipped)."""
     plt = _plt()
     out = Path(out_dir)
     modes = summary["modes"]
@@ -200,23 +202,21 @@ def campaign_plots(summary: dict, results: list[dict], out_dir) -> list[str]:
 
     # latency histograms per fault kind
     lat = {}
-    for r in results:
-        if r["group"] != "fault":
-            continue
-        for m, x in r["modes"].items():
-            for f in x["faults"]:
-                if f["latency_cycles"] is not None:
-                    lat.setdefault(f"{f['sensor']} {f['kind']}", {}).setdefault(m, []).append(f["latency_cycles"])
+    for m, by_kind in latencies.items():
+        for k, h in by_kind.items():
+            if h.n:
+                lat.setdefault(k.replace(":", " "), {})[m] = h
     if lat:
         keys = sorted(lat)
         nr, nc = _grid(len(keys))
         fig, axs = plt.subplots(nr, nc, figsize=(3.6 * nc, 2.6 * nr), squeeze=False)
         for ax, k in zip(axs.flat, keys):
-            top = max(max(v) for v in lat[k].values())
+            top = max(h.max() for h in lat[k].values())
             bins = np.arange(-0.5, max(top, 4) + 1.5) if top < 60 else np.linspace(0, top + 1, 40)
-            ms = [m for m in modes if lat[k].get(m)]
-            ax.hist([lat[k][m] for m in ms], bins=bins, histtype="bar", color=[MODE_COLORS.get(m) for m in ms],
-                    label=[f"{m} ({len(lat[k][m])})" for m in ms])
+            ms = [m for m in modes if m in lat[k]]
+            ax.hist([sorted(lat[k][m].counts) for m in ms], bins=bins, histtype="bar",
+                    weights=[[lat[k][m].counts[v] for v in sorted(lat[k][m].counts)] for m in ms],
+                    color=[MODE_COLORS.get(m) for m in ms], label=[f"{m} ({lat[k][m].n})" for m in ms])
             ax.set_title(k, fontsize=9)
             ax.set_xlabel("latency [cycles]", fontsize=8)
             ax.set_ylabel("faults", fontsize=8)

@@ -60,13 +60,54 @@ def rate_block(k: int, n: int, confidence: float = CONFIDENCE) -> dict:
             f"upper{round(confidence * 100)}": cp_upper(k, n, confidence)}
 
 
+class Histogram:
+    """Counts of observed values (the latencies of a campaign: small integers in cycles), from which the
+    percentiles are exact: the same values as numpy's ``np.percentile(a, q, method="higher")`` over the list of
+    observations, in memory bounded by the number of distinct values instead of the number of observations."""
+
+    __slots__ = ("counts", "n")
+
+    def __init__(self):
+        self.counts: dict = {}
+        self.n = 0
+
+    def add(self, v) -> None:
+        if v is not None:
+            self.counts[v] = self.counts.get(v, 0) + 1
+            self.n += 1
+
+    def max(self):
+        """The largest observation as it was added (None where empty)."""
+        return max(self.counts) if self.counts else None
+
+    def percentile(self, q) -> float | None:
+        """numpy's 'higher' percentile: the observation of rank ceil((n - 1) * q / 100) (0-based, in the float64
+        arithmetic numpy uses), as a float; None where empty."""
+        import numpy as np
+
+        if not self.n:
+            return None
+        k = int(np.ceil((self.n - 1) * np.true_divide(q, np.float64(100))))
+        k = min(max(k, 0), self.n - 1)
+        seen = 0
+        for v in sorted(self.counts):
+            seen += self.counts[v]
+            if seen > k:
+                return float(v)
+        raise AssertionError("unreachable")  # pragma: no cover
+
+    def summary(self, qs=(50, 90, 99)) -> dict:
+        """{n, pNN..., max} as :func:`percentiles` gives it."""
+        out = {"n": self.n}
+        for q in qs:
+            out[f"p{q}"] = self.percentile(q)
+        out["max"] = float(self.max()) if self.n else None
+        return out
+
+
 def percentiles(values, qs=(50, 90, 99)) -> dict:
     """{pNN: value} with numpy's 'higher' method (an observed value), plus n and max; None where empty."""
-    import numpy as np
-
-    a = np.asarray([v for v in values if v is not None], dtype=float)
-    out = {"n": int(a.size)}
-    for q in qs:
-        out[f"p{q}"] = float(np.percentile(a, q, method="higher")) if a.size else None
-    out["max"] = float(a.max()) if a.size else None
-    return out
+    h = Histogram()
+    for v in values:
+        h.add(v)
+    return h.summary(qs)

@@ -18,6 +18,7 @@ def strip(res):
 
 def test_job_list_is_the_cross_product():
     jl = small().job_list()
+    assert small().task_counts() == (len(jl), 0) and len(small(jobs=1).tasks()) == len(jl)
     ff = [j for j in jl if j.group == "fault-free"]
     fr = [j for j in jl if j.group == "fault"]
     assert len(ff) == 2 * 1 * (2 + 2) and len(fr) == 2 * 1 * 2 * 1 * 1
@@ -35,7 +36,7 @@ def test_deterministic_for_a_seed_and_parallel_equals_serial():
 
 
 def test_summary_and_outputs(tmp_path):
-    res = small().run(out_dir=tmp_path, progress=False)
+    res = small().run(out_dir=tmp_path, progress=False, keep_results=True)
     s = res["summary"]
     assert set(s["per_mode"]) == {"box", "paper-l2", "fixed"}
     box = s["per_mode"]["box"]

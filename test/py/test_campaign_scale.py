@@ -61,9 +61,9 @@ def _alive(p) -> bool:
 
 def test_dask_local_cluster_equals_local_pool(tmp_path):
     a, b = tmp_path / "local", tmp_path / "dask"
-    ra = small().run(out_dir=a, progress=False, backend=LocalPool(2), plots=False)
+    ra = small().run(out_dir=a, progress=False, backend=LocalPool(2), plots=False, keep_results=True)
     with DaskBackend(workers=2) as be:
-        rb = small().run(out_dir=b, progress=False, backend=be, plots=False)
+        rb = small().run(out_dir=b, progress=False, backend=be, plots=False, keep_results=True)
     assert rb["info"]["backend"] == "dask" and rb["info"]["workers"] == 2
     assert outputs(a) == outputs(b)                      # the same runs.csv rows and summary.json, byte for byte
     assert ra["results"] == rb["results"] and not ra["summary"]["errors"]

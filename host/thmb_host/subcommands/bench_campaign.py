@@ -48,7 +48,8 @@ class _Fixed:
 
     def run(self, out_dir, backend):
         c = self.c.resolved()
-        c.tasks = lambda: list(self.t)
+        c.iter_tasks = lambda: iter(self.t)
+        c.task_counts = lambda: (len(self.t), 0)
         t0 = time.perf_counter()
         c.run(out_dir=out_dir, progress=False, backend=backend, plots=False)
         return time.perf_counter() - t0

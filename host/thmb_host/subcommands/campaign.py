@@ -109,11 +109,11 @@ def _campaign(args) -> int:
         if st.exists():
             try:
                 prev = st.open()
-                rows, _ = st.load()
+                n_stored = st.index().count
             except StoreError as e:
                 raise UsageError(f"{e} (remove {out} or choose another --out)") from None
-            if len(rows) < prev.get("tasks", 0):
-                raise UsageError(f"{out} holds an unfinished campaign ({len(rows)} of {prev.get('tasks')} tasks): "
+            if n_stored < prev.get("tasks", 0):
+                raise UsageError(f"{out} holds an unfinished campaign ({n_stored} of {prev.get('tasks')} tasks): "
                                  f"finish it with --resume {out}, or remove it / choose another --out")
     backend = make_backend(args.backend, args.workers if args.backend == "dask" else (args.jobs or args.workers),
                            args.scheduler)

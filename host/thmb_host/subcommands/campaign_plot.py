@@ -18,21 +18,26 @@ def add_subparser(sub):
     p.set_defaults(func=_campaign_plot)
 
 
-def load_results(d) -> list[dict]:
-    """The closed-loop results of a campaign directory, in task order (from its Parquet chunks)."""
+def read_latencies(d) -> dict:
+    """The latency histograms of a finished campaign directory ({mode: {"sensor:kind": Histogram}}), read back
+    from its Parquet chunks one run at a time."""
+    from ..campaign import Campaign, Summary, read_back
     from ..campaign_store import Store, StoreError
 
     st = Store(d)
     try:
         cfg = st.open()
-        rows, _ = st.load()
+        index = st.index()
     except StoreError as e:
         raise UsageError(str(e)) from None
+    if index.count < cfg.get("tasks", 0):
+        raise UsageError(f"{d}: campaign unfinished ({cfg.get('tasks', 0) - index.count} tasks missing): "
+                         f"--resume {d} first")
+    c = Campaign.from_dict(cfg["campaign"])
+    acc = Summary(c.modes, c.min_checked, c.targets, c.confidence)
     n = cfg.get("runs", 0)
-    missing = [i for i in range(cfg.get("tasks", 0)) if i not in rows]
-    if missing:
-        raise UsageError(f"{d}: campaign unfinished ({len(missing)} tasks missing): --resume {d} first")
-    return [json.loads(rows[i]["result"]) for i in range(n)]
+    read_back(((r["task"], r["result"]) for r in st.rows(index, stop=n)), n, acc)
+    return acc.latencies()
 
 
 def _campaign_plot(args) -> int:
@@ -45,6 +50,6 @@ def _campaign_plot(args) -> int:
     summary = json.loads(sp.read_text())
     out = Path(args.out) if args.out else d
     out.mkdir(parents=True, exist_ok=True)
-    names = campaign_plots(summary, load_results(d), out)
+    names = campaign_plots(summary, read_latencies(d), out)
     print(f"{out}: " + (", ".join(names) if names else "nothing to draw"))
     return 0
