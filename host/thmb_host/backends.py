@@ -122,8 +122,8 @@ class LocalPool:
         failures = 0
         while feed:
             progressed = False
-            ex = ProcessPoolExecutor(max_workers=max(1, min(self.workers, feed.max_batches())), mp_context=mp.get_context("fork"),
-                                     initializer=_die_with_parent)
+            ex = ProcessPoolExecutor(max_workers=max(1, min(self.workers, feed.max_batches())),
+                                     mp_context=mp.get_context("fork"), initializer=_die_with_parent)
             inflight = {}
             broken = False
             try:
@@ -170,9 +170,13 @@ class LocalPool:
         return feed.rest()
 
 
-#: Dask settings for campaign workers: no statistical profiler, no GIL sampling, a slower system monitor
+#: Dask settings for campaign clusters: no statistical profiler, no GIL sampling, a slower system monitor, event
+#: loop health checks every 1 s instead of 20 ms and memory checks every 1 s instead of 100 ms in each of the
+#: scheduler, nannies and workers, no work stealing (at most two batches per worker are queued anyway). An idle
+#: LocalCluster of 2 workers took 8 % of a core with the first three settings only, 1.7 % with all of them.
 QUIET_WORKERS = {"distributed.worker.profile.enabled": False, "distributed.admin.system-monitor.gil.enabled": False,
-                 "distributed.admin.system-monitor.interval": "2s"}
+                 "distributed.admin.system-monitor.interval": "2s", "distributed.admin.tick.interval": "1s",
+                 "distributed.worker.memory.monitor-interval": "1s", "distributed.scheduler.work-stealing": False}
 
 
 class DaskBackend:
