@@ -1,83 +1,97 @@
 """ctypes view of the C core (firmware/include/*.h), loaded from the shared library that `make lib` builds.
 
-The structure layouts mirror thmb.h field by field; `check_layout()` compares them with the sizes the
-library itself reports, so a header change that is not mirrored here fails loudly at import time.
+The core is compiled for one robot (``make ROBOT=<name> lib``; docs/robots.md): THMB_NJ joints and THMB_NP base
+parameters come from the robot's generated header, so the public structures have robot-dependent sizes. A
+:class:`Binding` holds the library of one robot and the ctypes mirrors of its structures, laid out for its NJ and
+NP; ``binding("ur5")`` finds, checks and caches it. The module-level names (``NJ``, ``NP``, ``Config``,
+``Input``, ``Output``, ``Diag``, ``Trig``, ``lib()``) are those of the default robot (puma560), for the callers
+that only ever serve the PUMA (the CAN transport, the frame tests).
+
+The structure layouts mirror thmb.h field by field; ``Binding.check_layout()`` compares them with the sizes the
+library itself reports, and the library must say which robot it was built for, so a header change that is not
+mirrored here, or the library of another robot, fails loudly when the library is loaded.
+
+Where the library of a robot is looked for (robot-build.md): ``$THMB_LIB`` when that library was built for the
+robot asked for, else the build folder (``build/host/libthmb.so`` for the default robot, ``build/<robot>/host/``
+otherwise); when it is absent there, ``make ROBOT=<robot> lib`` builds it (one clear error if that fails).
 """
 from __future__ import annotations
 
 import ctypes as C
+import json
 import os
+import subprocess
+from functools import lru_cache
 from pathlib import Path
 
-NJ = 3
-NP = 9
-
 REPO = Path(__file__).resolve().parents[2]
+DEFAULT_ROBOT = "puma560"
+SAMPLE_REASONS = 5
+PUMA_NX = 4
 
-
-def _default_lib_path() -> Path:
-    env = os.environ.get("THMB_LIB")
-    if env:
-        return Path(env)
-    return REPO / "build" / "host" / "libthmb.so"
-
-
-f3 = C.c_float * NJ
-f9 = C.c_float * NP
-b3 = C.c_bool * NJ
-
-
-class Trig(C.Structure):
-    _fields_ = [(n, C.c_float) for n in ("s2", "c2", "s3", "c3", "s23", "c23")]
-
-
-class Config(C.Structure):
-    _fields_ = [
-        ("dt_s", C.c_float),
-        ("kp", f3),
-        ("kd", f3),
-        ("p_est", f9),
-        ("dp", f9),
-        ("enc_res_rad", f3),
-        ("tach_noise", f3),
-        ("tau_margin", f3),
-        ("jerk_bound", f3),
-        ("q_limit", f3),
-        ("qd_limit", f3),
-        ("qdd_limit", f3),
-        ("fixed_pos", f3),
-        ("fixed_vel", f3),
-        ("tau_margin_acc", f3),
-        ("tau_margin_vel2", f3),
-        ("dp_rel", f9),
-        ("payload_min_kg", C.c_float),
-        ("payload_max_kg", C.c_float),
-        ("payload_point", C.c_float * 3),
-        ("payload_com", C.c_float * 3),
-        ("budget_cycles", C.c_uint32),
-        ("window_steps", C.c_uint16),
-        ("mode", C.c_uint8),
-        ("persist_k", C.c_uint8),
-        ("persist_n", C.c_uint8),
-        ("substitution", C.c_bool),
-        ("qdd_max", f3),
-        ("gap_max", C.c_uint16),
-        ("pending_max", C.c_uint16),
-        ("curv_steps", C.c_uint16),
-    ]
-
-
-class Input(C.Structure):
-    _fields_ = [
-        ("cycle", C.c_uint32),
-        ("q_des", f3),
-        ("qd_des", f3),
-        ("qdd_des", f3),
-        ("q_enc", f3),
-        ("qd_tach", f3),
-        ("enc_valid", b3),
-        ("tach_valid", b3),
-    ]
+# ---- structure specifications: (field, ctype, count), count "nj" / "np" / an int / None (a scalar) -------------
+CONFIG_SPEC = [
+    ("dt_s", C.c_float, None),
+    ("kp", C.c_float, "nj"),
+    ("kd", C.c_float, "nj"),
+    ("p_est", C.c_float, "np"),
+    ("dp", C.c_float, "np"),
+    ("enc_res_rad", C.c_float, "nj"),
+    ("tach_noise", C.c_float, "nj"),
+    ("tau_margin", C.c_float, "nj"),
+    ("jerk_bound", C.c_float, "nj"),
+    ("q_limit", C.c_float, "nj"),
+    ("qd_limit", C.c_float, "nj"),
+    ("qdd_limit", C.c_float, "nj"),
+    ("fixed_pos", C.c_float, "nj"),
+    ("fixed_vel", C.c_float, "nj"),
+    ("tau_margin_acc", C.c_float, "nj"),
+    ("tau_margin_vel2", C.c_float, "nj"),
+    ("dp_rel", C.c_float, "np"),
+    ("payload_min_kg", C.c_float, None),
+    ("payload_max_kg", C.c_float, None),
+    ("payload_point", C.c_float, 3),
+    ("payload_com", C.c_float, 3),
+    ("budget_cycles", C.c_uint32, None),
+    ("window_steps", C.c_uint16, None),
+    ("mode", C.c_uint8, None),
+    ("persist_k", C.c_uint8, None),
+    ("persist_n", C.c_uint8, None),
+    ("substitution", C.c_bool, None),
+    ("qdd_max", C.c_float, "nj"),
+    ("gap_max", C.c_uint16, None),
+    ("pending_max", C.c_uint16, None),
+    ("curv_steps", C.c_uint16, None),
+]
+INPUT_SPEC = [
+    ("cycle", C.c_uint32, None),
+    ("q_des", C.c_float, "nj"),
+    ("qd_des", C.c_float, "nj"),
+    ("qdd_des", C.c_float, "nj"),
+    ("q_enc", C.c_float, "nj"),
+    ("qd_tach", C.c_float, "nj"),
+    ("enc_valid", C.c_bool, "nj"),
+    ("tach_valid", C.c_bool, "nj"),
+]
+#: thmb_cfg_report_t: why thmb_init_report() / thmb_update_box() refused.
+CFG_REPORT_SPEC = [
+    ("key", C.c_char_p, None),
+    ("value", C.c_float, None),
+    ("limit", C.c_float, None),
+    ("q", C.c_float, "nj"),
+    ("status", C.c_int32, None),
+    ("index", C.c_int16, None),
+    ("joint", C.c_int8, None),
+    ("param", C.c_int8, None),
+    ("reason", C.c_uint8, None),
+]
+#: thmb_box_spec_t: the uncertainty thmb_update_box() changes.
+BOX_SPEC_SPEC = [
+    ("dp", C.c_float, "np"),
+    ("dp_rel", C.c_float, "np"),
+    ("payload_min_kg", C.c_float, None),
+    ("payload_max_kg", C.c_float, None),
+]
 
 
 class ChannelOut(C.Structure):
@@ -109,13 +123,6 @@ class JointOut(C.Structure):
     ]
 
 
-class Output(C.Structure):
-    _fields_ = [("cycle", C.c_uint32), ("flags", C.c_uint32), ("joint", JointOut * NJ)]
-
-
-SAMPLE_REASONS = 5
-
-
 class Diag(C.Structure):
     _fields_ = [
         ("steps", C.c_uint32),
@@ -133,95 +140,230 @@ class Diag(C.Structure):
     ]
 
 
-class CfgReport(C.Structure):
-    """thmb_cfg_report_t: why thmb_init_report() / thmb_update_box() refused."""
-
-    _fields_ = [
-        ("key", C.c_char_p),
-        ("value", C.c_float),
-        ("limit", C.c_float),
-        ("q", f3),
-        ("status", C.c_int32),
-        ("index", C.c_int16),
-        ("joint", C.c_int8),
-        ("param", C.c_int8),
-        ("reason", C.c_uint8),
-    ]
+class BindingError(ImportError):
+    """The library of a robot is missing, cannot be built, or was built for another robot or layout."""
 
 
-class BoxSpec(C.Structure):
-    """thmb_box_spec_t: the uncertainty thmb_update_box() changes."""
-
-    _fields_ = [
-        ("dp", f9),
-        ("dp_rel", f9),
-        ("payload_min_kg", C.c_float),
-        ("payload_max_kg", C.c_float),
-    ]
+def _fields(spec, nj: int, np_: int) -> list:
+    out = []
+    for name, ty, n in spec:
+        k = {"nj": nj, "np": np_}.get(n, n) if isinstance(n, str) else n
+        out.append((name, ty if k is None else ty * k))
+    return out
 
 
-_lib = None
+def field_dims(spec=None) -> dict:
+    """{config field: None (scalar) | "nj" | "np" | int}: the shape of every thmb_config_t field, by meaning."""
+    return {name: n for name, _, n in (spec or CONFIG_SPEC)}
+
+
+def robot_sizes(robot: str) -> dict:
+    """nj, np, ntrig, nang of a shipped or user robot, from its generated robots/<robot>/gen/robot.json."""
+    p = REPO / "robots" / robot / "gen" / "robot.json"
+    if not p.exists():
+        known = sorted(d.name for d in (REPO / "robots").iterdir() if (d / "robot.toml").exists())
+        raise BindingError(f"robot {robot!r}: no {p.relative_to(REPO)} (robots here: {', '.join(known)}; a new arm: "
+                           "tools/gen_robot.py robots/<name>)")
+    g = json.loads(p.read_text())
+    # nx: out-of-span payload columns (issue 14); the PUMA-only core has 4 (MX3, XY3, XZ3, YZ3), a robot.json that
+    # does not say has none
+    nx = int(g.get("nx", PUMA_NX if robot == DEFAULT_ROBOT else 0))
+    return {"nj": int(g["nj"]), "np": int(g["np"]), "nx": nx, "ntrig": int(g["ntrig"]), "nang": int(g["nang"])}
+
+
+def build_dir(robot: str) -> Path:
+    """The build folder of a robot's host library (robot-build.md): build/host, or build/<robot>/host."""
+    return REPO / "build" / ("host" if robot == DEFAULT_ROBOT else f"{robot}/host")
+
+
+class Binding:
+    """The C library of one robot, with ctypes mirrors of its public structures (``Config``, ``Input``, ``Output``,
+    ``Diag``, ``Trig``; ``nj``, ``np``). Every structure class carries ``_thmb = self``, so a Config knows which
+    library it belongs to. Build with :func:`binding` (cached per robot) or ``Binding(robot, path)``."""
+
+    def __init__(self, robot: str, path: str | os.PathLike | None = None):
+        sz = robot_sizes(robot)
+        self.robot = robot
+        self.nj, self.np, self.nx = sz["nj"], sz["np"], sz["nx"]
+        self.ntrig, self.nang = sz["ntrig"], sz["nang"]
+        self.Config = self._struct("Config", _fields(CONFIG_SPEC, self.nj, self.np))
+        self.Input = self._struct("Input", _fields(INPUT_SPEC, self.nj, self.np))
+        self.CfgReport = self._struct("CfgReport", _fields(CFG_REPORT_SPEC, self.nj, self.np))
+        self.BoxSpec = self._struct("BoxSpec", _fields(BOX_SPEC_SPEC, self.nj, self.np))
+        self.Output = self._struct("Output", [("cycle", C.c_uint32), ("flags", C.c_uint32),
+                                              ("joint", JointOut * self.nj)])
+        self.Diag = Diag
+        trig = [("s", C.c_float * self.ntrig), ("c", C.c_float * self.ntrig)]
+        if self.nang:
+            trig += [("sa", C.c_float * self.nang), ("ca", C.c_float * self.nang)]
+        self.Trig = self._struct("Trig", trig)
+        self.path = Path(path) if path is not None else None
+        self._L = None
+
+    def _struct(self, name: str, fields: list):
+        return type(name, (C.Structure,), {"_fields_": fields, "_thmb": self,
+                                           "__module__": __name__, "__qualname__": f"{name}[{self.robot}]"})
+
+    # ---- the library
+    @property
+    def L(self) -> C.CDLL:
+        """The loaded library (found, built when absent, checked on first use)."""
+        if self._L is None:
+            self._L = self._load(self.path or find_library(self.robot))
+        return self._L
+
+    def _load(self, p: Path) -> C.CDLL:
+        if not p.exists():
+            raise BindingError(f"{p} not found: run `make ROBOT={self.robot} lib` first")
+        L = C.CDLL(str(p))
+        got = library_robot(L)
+        if got is None and self.robot != DEFAULT_ROBOT:
+            raise BindingError(f"{p}: a core without thmb_robot_name(), i.e. built only for {DEFAULT_ROBOT} (NJ 3); "
+                               f"robot {self.robot!r} needs the generic core: `make ROBOT={self.robot} lib`")
+        if got is not None and got != self.robot:
+            raise BindingError(f"{p} was built for robot {got!r}, not {self.robot!r}: `make ROBOT={self.robot} lib` "
+                               f"(or point THMB_LIB at that robot's library)")
+        fp = C.POINTER(C.c_float)
+        L.thmb_status_name.restype = C.c_char_p
+        L.thmb_status_name.argtypes = [C.c_int]
+        L.thmb_model_param_name.restype = C.c_char_p
+        L.thmb_model_param_name.argtypes = [C.c_int]
+        if hasattr(L, "thmb_model_xparam_name"):
+            L.thmb_model_xparam_name.restype = C.c_char_p
+            L.thmb_model_xparam_name.argtypes = [C.c_int]
+        T, Cf, R = C.POINTER(self.Trig), C.POINTER(self.Config), C.POINTER(self.CfgReport) = C.POINTER(self.Trig), C.POINTER(self.Config)
+        for name, args in {
+            "thmb_model_trig": [fp, T],
+            "thmb_model_regressor": [T, fp, fp, fp],
+            "thmb_model_inertia": [T, fp, fp],
+            "thmb_model_bias": [T, fp, fp, fp],
+            "thmb_model_torque": [T, fp, fp, fp, fp],
+            "thmb_init": [C.c_void_p, Cf],
+            "thmb_init_report": [C.c_void_p, Cf, R],
+            "thmb_update_box": [C.c_void_p, C.POINTER(self.BoxSpec), C.c_uint16, R],
+            "thmb_update_payload": [C.c_void_p, C.c_float, C.c_float, C.c_uint16, R],
+            "thmb_step": [C.c_void_p, C.POINTER(self.Input), C.POINTER(self.Output)],
+            "thmb_note_cost": [C.c_void_p, C.c_uint32, C.POINTER(self.Output)],
+            "thmb_reset": [C.c_void_p],
+            "thmb_get_diag": [C.c_void_p, C.POINTER(Diag)],
+            "thmb_forcing_bound": [Cf, fp, fp, fp, fp, fp],
+        }.items():
+            fn = getattr(L, name)
+            fn.argtypes = args
+            fn.restype = C.c_int
+        if hasattr(L, "thmb_ldlt3_solve"):
+            L.thmb_ldlt3_solve.argtypes = [fp, fp, C.c_int, fp]
+            L.thmb_ldlt3_solve.restype = C.c_int
+        L.thmb_config_default.argtypes = [Cf]
+        L.thmb_config_default.restype = None
+        L.thmb_config_set_uncertainty.argtypes = [Cf, C.c_float, C.c_float]
+        L.thmb_config_set_uncertainty.restype = None
+        L.thmb_sizeof.argtypes = [C.c_int]
+        L.thmb_sizeof.restype = C.c_size_t
+        self.check_layout(L, p)
+        return L
+
+    def check_layout(self, L: C.CDLL, where="") -> None:
+        """The sizes the library reports (thmb_sizeof) against the ctypes mirrors."""
+        for idx, ty in ((0, self.Config), (1, self.Input), (2, self.Output), (3, self.Diag), (4, self.Trig),
+                        (6, self.CfgReport), (7, self.BoxSpec)):
+            c_size = L.thmb_sizeof(idx)
+            if c_size != C.sizeof(ty):
+                raise BindingError(f"{where}: layout mismatch for {ty.__name__} (robot {self.robot}): C {c_size} B, "
+                                   f"ctypes {C.sizeof(ty)} B")
+
+    def sizeof_monitor(self) -> int:
+        """sizeof(thmb_t) as compiled."""
+        return int(self.L.thmb_sizeof(5))
+
+    def __repr__(self):
+        return f"Binding({self.robot!r}, nj={self.nj}, np={self.np})"
+
+
+def library_robot(L: C.CDLL) -> str | None:
+    """The robot a loaded library was built for (thmb_robot_name()), or None for the PUMA-only core."""
+    fn = getattr(L, "thmb_robot_name", None)
+    if fn is None:
+        return None
+    fn.argtypes = []
+    fn.restype = C.c_char_p
+    return fn().decode()
+
+
+def _robot_of_file(p: Path) -> str | None:
+    try:
+        return library_robot(C.CDLL(str(p))) or DEFAULT_ROBOT
+    except OSError:
+        return None
+
+
+def find_library(robot: str) -> Path:
+    """The library of a robot: $THMB_LIB if it was built for that robot, else the build folder; built with
+    ``make ROBOT=<robot> lib`` when absent (BindingError with make's last lines if that fails)."""
+    env = os.environ.get("THMB_LIB")
+    if env and Path(env).exists() and _robot_of_file(Path(env)) == robot:
+        return Path(env)
+    p = build_dir(robot) / "libthmb.so"
+    if p.exists():
+        return p
+    cmd = ["make", "--no-print-directory", "-C", str(REPO), f"ROBOT={robot}", "lib"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        tail = (r.stdout + r.stderr).strip().splitlines()[-3:]
+        raise BindingError(f"the library of robot {robot!r} is not built and `{' '.join(cmd[3:])}` failed: "
+                           + " | ".join(tail))
+    if not p.exists():
+        raise BindingError(f"`make ROBOT={robot} lib` did not produce {p} (a core that builds only the "
+                           f"{DEFAULT_ROBOT}?)")
+    return p
+
+
+_BINDINGS: dict = {}
+
+
+def binding(robot: str | None = None) -> Binding:
+    """The (cached) binding of a robot (default: puma560)."""
+    robot = robot or DEFAULT_ROBOT
+    b = _BINDINGS.get(robot)
+    if b is None:
+        b = _BINDINGS[robot] = Binding(robot)
+    return b
+
+
+def binding_of(obj) -> Binding:
+    """The binding a ctypes structure (instance or class) of this module belongs to."""
+    ty = obj if isinstance(obj, type) else type(obj)
+    b = getattr(ty, "_thmb", None)
+    if b is None:
+        raise TypeError(f"{ty.__name__} is not a structure of a thmb binding")
+    return b
+
+
+@lru_cache(maxsize=None)
+def _default() -> Binding:
+    return binding(DEFAULT_ROBOT)
+
+
+# ---- the default robot's names (PUMA 560 joints 1-3), for callers that serve only it -----------------------------
+_D = _default()
+NJ = _D.nj
+NP = _D.np
+Config = _D.Config
+Input = _D.Input
+Output = _D.Output
+Trig = _D.Trig
+CfgReport = _D.CfgReport
+BoxSpec = _D.BoxSpec
 
 
 def lib(path: str | os.PathLike | None = None) -> C.CDLL:
-    """Load (once) and return the C library with argument types declared."""
-    global _lib
-    if _lib is not None and path is None:
-        return _lib
-    p = Path(path) if path else _default_lib_path()
-    if not p.exists():
-        raise FileNotFoundError(f"{p} not found: run `make lib` first")
-    L = C.CDLL(str(p))
-    fp = C.POINTER(C.c_float)
-    L.thmb_status_name.restype = C.c_char_p
-    L.thmb_status_name.argtypes = [C.c_int]
-    L.thmb_model_param_name.restype = C.c_char_p
-    L.thmb_model_param_name.argtypes = [C.c_int]
-    L.thmb_model_xparam_name.restype = C.c_char_p
-    L.thmb_model_xparam_name.argtypes = [C.c_int]
-    for name, args in {
-        "thmb_model_trig": [fp, C.POINTER(Trig)],
-        "thmb_model_regressor": [C.POINTER(Trig), fp, fp, fp],
-        "thmb_model_inertia": [C.POINTER(Trig), fp, fp],
-        "thmb_model_bias": [C.POINTER(Trig), fp, fp, fp],
-        "thmb_model_torque": [C.POINTER(Trig), fp, fp, fp, fp],
-        "thmb_ldlt3_solve": [fp, fp, C.c_int, fp],
-        "thmb_init": [C.c_void_p, C.POINTER(Config)],
-        "thmb_init_report": [C.c_void_p, C.POINTER(Config), C.POINTER(CfgReport)],
-        "thmb_update_box": [C.c_void_p, C.POINTER(BoxSpec), C.c_uint16, C.POINTER(CfgReport)],
-        "thmb_update_payload": [C.c_void_p, C.c_float, C.c_float, C.c_uint16, C.POINTER(CfgReport)],
-        "thmb_step": [C.c_void_p, C.POINTER(Input), C.POINTER(Output)],
-        "thmb_note_cost": [C.c_void_p, C.c_uint32, C.POINTER(Output)],
-        "thmb_reset": [C.c_void_p],
-        "thmb_get_diag": [C.c_void_p, C.POINTER(Diag)],
-        "thmb_forcing_bound": [C.POINTER(Config), fp, fp, fp, fp, fp],
-    }.items():
-        fn = getattr(L, name)
-        fn.argtypes = args
-        fn.restype = C.c_int
-    L.thmb_config_default.argtypes = [C.POINTER(Config)]
-    L.thmb_config_default.restype = None
-    L.thmb_config_set_uncertainty.argtypes = [C.POINTER(Config), C.c_float, C.c_float]
-    L.thmb_config_set_uncertainty.restype = None
-    L.thmb_sizeof.argtypes = [C.c_int]
-    L.thmb_sizeof.restype = C.c_size_t
-    _check_layout(L)
+    """Load (once) and return the default robot's C library with argument types declared (path: another file,
+    loaded and checked but not cached)."""
     if path is None:
-        _lib = L
-    return L
-
-
-# Index passed to thmb_sizeof() (firmware/core/thmb_sizeof.c) -> ctypes type mirrored here.
-_SIZED = {0: Config, 1: Input, 2: Output, 3: Diag, 4: Trig, 6: CfgReport, 7: BoxSpec}
-
-
-def _check_layout(L: C.CDLL) -> None:
-    for idx, ty in _SIZED.items():
-        c_size = L.thmb_sizeof(idx)
-        if c_size != C.sizeof(ty):
-            raise ImportError(f"layout mismatch for {ty.__name__}: C {c_size} B, ctypes {C.sizeof(ty)} B")
+        return _D.L
+    return Binding(DEFAULT_ROBOT, path).L
 
 
 def sizeof_monitor() -> int:
-    """sizeof(thmb_t) as compiled."""
-    return int(lib().thmb_sizeof(5))
+    """sizeof(thmb_t) of the default robot's library."""
+    return _D.sizeof_monitor()

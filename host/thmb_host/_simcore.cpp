@@ -7,9 +7,14 @@
 // instead of ~20 Python-level Pinocchio and numpy calls. test/py/test_sim_plant.py checks that both paths
 // give the same trajectory.
 //
-// Model description (built by plant.py from a pinocchio.Model): nj revolute-Z joints in a chain, joint i
-// placed in its parent by R_i (row-major 3x3) and p_i; body i with mass m_i, COM lever c_i and rotational
-// inertia Ic_i about the COM (xx, xy, yy, xz, yz, zz); armature (reflected motor inertia) per joint; gravity.
+// Model description (built by plant.py from a pinocchio.Model): nj (1..THMBSIM_MAX_NJ = 6) revolute joints in a
+// chain, joint i placed in its parent by R_i (row-major 3x3) and p_i, turning about the unit axis a_i of its own
+// frame (x, y or z exactly: Pinocchio's RX / RY / RZ joint; any other: RevoluteUnaligned, as Pinocchio's own URDF
+// parser builds them); body i with mass m_i, COM lever c_i and rotational inertia Ic_i about the COM (xx, xy, yy,
+// xz, yz, zz); armature (reflected motor inertia) per joint; gravity. The plant and the estimate have the same nj.
+//
+// Vectors are Eigen vectors of dynamic size with a fixed maximum of 6 (stack storage): nothing is allocated per
+// step for any joint count.
 //
 // Step k (sim_step): tau_k = rnea_est(q_c, qd_c, v_k), v_k = qdd_d + Kd (qd_d - qd_c) + Kp (q_d - q_c), held
 // constant over [t_k, t_k + dt) (zero-order hold) while the plant x = (q, qd) is integrated by classic RK4 with
@@ -29,40 +34,41 @@
 
 namespace {
 
-constexpr int NJ = 3;
-using Vec = Eigen::Matrix<double, NJ, 1>;
+constexpr int MAX_NJ = 6;
+using Vec = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, MAX_NJ, 1>;
 
 struct Sim {
     pinocchio::Model plant, est;
     pinocchio::Data pd, ed;
+    const int NJ;               // joints (1..MAX_NJ)
     // configuration
     double dt = 1e-3;
     int nsub = 4;
-    double kp[NJ] = {0, 0, 0}, kd[NJ] = {0, 0, 0};
-    double fv[NJ] = {0, 0, 0}, fc[NJ] = {0, 0, 0}, fc_vel = 1e-3;
-    double enc_res[NJ] = {0, 0, 0};
+    double kp[MAX_NJ] = {}, kd[MAX_NJ] = {};
+    double fv[MAX_NJ] = {}, fc[MAX_NJ] = {}, fc_vel = 1e-3;
+    double enc_res[MAX_NJ] = {};
     int jerk = 1;
     // caller-owned buffers (rows of NJ doubles unless noted)
     long n = 0;                 // number of control steps; x has n+1 rows
-    double *x = nullptr;        // (n+1) x 6 true state q, qd at t_k
-    double *qdd = nullptr;      // n x 3 true acceleration at t_k (start of step, with tau_k)
-    double *tau = nullptr;      // n x 3 applied torque
-    double *jerk_max = nullptr; // n x 3 max |d qdd/dt| inside the step (exact directional derivative at sub-steps)
-    double *v_cmd = nullptr;    // n x 3 commanded acceleration v_k
-    const double *des = nullptr;   // n x 9: q_d, qd_d, qdd_d
-    const double *noise = nullptr; // (n+1) x 3 tachometer noise
+    double *x = nullptr;        // (n+1) x 2NJ true state q, qd at t_k
+    double *qdd = nullptr;      // n x NJ true acceleration at t_k (start of step, with tau_k)
+    double *tau = nullptr;      // n x NJ applied torque
+    double *jerk_max = nullptr; // n x NJ max |d qdd/dt| inside the step (exact directional derivative at sub-steps)
+    double *v_cmd = nullptr;    // n x NJ commanded acceleration v_k
+    const double *des = nullptr;   // n x 3NJ: q_d, qd_d, qdd_d
+    const double *noise = nullptr; // (n+1) x NJ tachometer noise
     // the run's monitor input / output record arrays (thmb_input_t / thmb_output_t), for thmbsim_step()
     char *in_base = nullptr;
     long in_size = 0, off_qenc = 0, off_qdt = 0, off_ev = 0, off_tv = 0;
     const char *out_base = nullptr;
     long out_size = 0, off_qv = 0, off_qdv = 0, joint_size = 0;
     // controller memory: last valid sensor values used (hold on invalid samples)
-    double q_hold[NJ] = {0, 0, 0}, qd_hold[NJ] = {0, 0, 0};
+    double q_hold[MAX_NJ] = {}, qd_hold[MAX_NJ] = {};
 
-    Sim(const pinocchio::Model &p, const pinocchio::Model &e) : plant(p), est(e), pd(p), ed(e) {}
+    Sim(const pinocchio::Model &p, const pinocchio::Model &e, int nj) : plant(p), est(e), pd(p), ed(e), NJ(nj) {}
 
     Vec friction(const Vec &v) const {
-        Vec f;
+        Vec f(NJ);
         for (int j = 0; j < NJ; ++j) {
             double c = 0.0;
             if (fc[j] != 0.0) {
@@ -90,24 +96,39 @@ struct Sim {
     }
 };
 
-pinocchio::Model build(const double *place, const double *inert, const double *arm, const double *g) {
+// The joint model of a unit axis: Pinocchio's RX / RY / RZ for the coordinate axes, RevoluteUnaligned otherwise.
+pinocchio::JointModel revolute(const double *a) {
+    if (a[0] == 1.0 && a[1] == 0.0 && a[2] == 0.0) {
+        return pinocchio::JointModelRX();
+    }
+    if (a[0] == 0.0 && a[1] == 1.0 && a[2] == 0.0) {
+        return pinocchio::JointModelRY();
+    }
+    if (a[0] == 0.0 && a[1] == 0.0 && a[2] == 1.0) {
+        return pinocchio::JointModelRZ();
+    }
+    return pinocchio::JointModelRevoluteUnaligned(a[0], a[1], a[2]);
+}
+
+pinocchio::Model build(int nj, const double *place, const double *inert, const double *arm, const double *g,
+                       const double *axis) {
     pinocchio::Model m;
     pinocchio::JointIndex parent = 0;
-    for (int i = 0; i < NJ; ++i) {
+    for (int i = 0; i < nj; ++i) {
         const double *P = place + 12 * i;
         const double *I = inert + 10 * i;
         Eigen::Matrix3d R;
         R << P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8];
         pinocchio::SE3 pl(R, Eigen::Vector3d(P[9], P[10], P[11]));
         pinocchio::JointIndex j =
-            m.addJoint(parent, pinocchio::JointModelRZ(), pl, std::string("joint") + std::to_string(i + 1));
+            m.addJoint(parent, revolute(axis + 3 * i), pl, std::string("joint") + std::to_string(i + 1));
         Eigen::Matrix3d Ic;
         Ic << I[4], I[5], I[7], I[5], I[6], I[8], I[7], I[8], I[9];
         m.appendBodyToJoint(j, pinocchio::Inertia(I[0], Eigen::Vector3d(I[1], I[2], I[3]), Ic),
                             pinocchio::SE3::Identity());
         parent = j;
     }
-    for (int i = 0; i < NJ; ++i) {
+    for (int i = 0; i < nj; ++i) {
         m.armature[i] = arm[i];
     }
     m.gravity.linear(Eigen::Vector3d(g[0], g[1], g[2]));
@@ -124,14 +145,20 @@ inline float rd_f(const char *base, long stride, int j) {
 
 extern "C" {
 
-/** Number of joints this build handles (3). */
-int thmbsim_nj(void) { return NJ; }
+/** The most joints this build handles (6); a simulator serves any count 1..6. */
+int thmbsim_max_nj(void) { return MAX_NJ; }
 
-/** Creates a simulator from two model descriptions (plant, estimate): place[12*NJ], inert[10*NJ], arm[NJ], g[3]. */
-void *thmbsim_create(const double *p_place, const double *p_inert, const double *p_arm, const double *p_g,
-                     const double *e_place, const double *e_inert, const double *e_arm, const double *e_g) {
+/** Creates a simulator of nj joints from two model descriptions (plant, estimate): place[12*nj], inert[10*nj],
+ *  arm[nj], g[3], axis[3*nj]. NULL when nj is out of range or Pinocchio refuses a description. */
+void *thmbsim_create(int nj, const double *p_place, const double *p_inert, const double *p_arm, const double *p_g,
+                     const double *p_axis, const double *e_place, const double *e_inert, const double *e_arm,
+                     const double *e_g, const double *e_axis) {
+    if (nj < 1 || nj > MAX_NJ) {
+        return nullptr;
+    }
     try {
-        return new Sim(build(p_place, p_inert, p_arm, p_g), build(e_place, e_inert, e_arm, e_g));
+        return new Sim(build(nj, p_place, p_inert, p_arm, p_g, p_axis), build(nj, e_place, e_inert, e_arm, e_g, e_axis),
+                       nj);
     } catch (...) {
         return nullptr;
     }
@@ -139,13 +166,13 @@ void *thmbsim_create(const double *p_place, const double *p_inert, const double 
 
 void thmbsim_free(void *h) { delete static_cast<Sim *>(h); }
 
-/** cfg: dt, nsub, kp[3], kd[3], fv[3], fc[3], fc_vel, enc_res[3], jerk (0/1). */
+/** cfg: dt, nsub, kp[nj], kd[nj], fv[nj], fc[nj], fc_vel, enc_res[nj], jerk (0/1). */
 void thmbsim_config(void *h, double dt, int nsub, const double *kp, const double *kd, const double *fv,
                     const double *fc, double fc_vel, const double *enc_res, int jerk) {
     Sim *s = static_cast<Sim *>(h);
     s->dt = dt;
     s->nsub = nsub;
-    for (int j = 0; j < NJ; ++j) {
+    for (int j = 0; j < s->NJ; ++j) {
         s->kp[j] = kp[j];
         s->kd[j] = kd[j];
         s->fv[j] = fv[j];
@@ -168,9 +195,9 @@ void thmbsim_buffers(void *h, long n, double *x, double *qdd, double *tau, doubl
     s->v_cmd = v_cmd;
     s->des = des;
     s->noise = noise;
-    for (int j = 0; j < NJ; ++j) {
+    for (int j = 0; j < s->NJ; ++j) {
         s->q_hold[j] = x[j];
-        s->qd_hold[j] = x[NJ + j];
+        s->qd_hold[j] = x[s->NJ + j];
     }
 }
 
@@ -178,7 +205,8 @@ void thmbsim_buffers(void *h, long n, double *x, double *qdd, double *tau, doubl
  *  qd_tach = qd + noise[k]. Written as float to q_enc[j*stride], qd_tach[j*stride] (byte strides). */
 void thmbsim_sense(void *h, long k, char *q_enc, long q_stride, char *qd_tach, long qd_stride) {
     Sim *s = static_cast<Sim *>(h);
-    const double *xk = s->x + 6 * k;
+    const int NJ = s->NJ;
+    const double *xk = s->x + 2 * NJ * k;
     for (int j = 0; j < NJ; ++j) {
         double q = xk[j];
         if (s->enc_res[j] > 0.0) {
@@ -197,8 +225,9 @@ void thmbsim_sense(void *h, long k, char *q_enc, long q_stride, char *qd_tach, l
 int thmbsim_control(void *h, long k, const char *q_c, long q_stride, const char *qd_c, long qd_stride,
                     const unsigned char *q_ok, const unsigned char *qd_ok) {
     Sim *s = static_cast<Sim *>(h);
-    const double *d = s->des + 9 * k;
-    Vec qc, vc, v;
+    const int NJ = s->NJ;
+    const double *d = s->des + 3 * NJ * k;
+    Vec qc(NJ), vc(NJ), v(NJ);
     for (int j = 0; j < NJ; ++j) {
         if (q_ok == nullptr || q_ok[j] != 0U) {
             s->q_hold[j] = static_cast<double>(rd_f(q_c, q_stride, j));
@@ -208,20 +237,20 @@ int thmbsim_control(void *h, long k, const char *q_c, long q_stride, const char 
         }
         qc[j] = s->q_hold[j];
         vc[j] = s->qd_hold[j];
-        v[j] = d[6 + j] + s->kd[j] * (d[3 + j] - vc[j]) + s->kp[j] * (d[j] - qc[j]);
+        v[j] = d[2 * NJ + j] + s->kd[j] * (d[NJ + j] - vc[j]) + s->kp[j] * (d[j] - qc[j]);
     }
     pinocchio::rnea(s->est, s->ed, qc, vc, v);
     Vec u = s->ed.tau;
 
-    const double *xk = s->x + 6 * k;
-    Vec q(xk[0], xk[1], xk[2]), w(xk[3], xk[4], xk[5]);
+    const double *xk = s->x + 2 * NJ * k;
+    Vec q = Eigen::Map<const Eigen::VectorXd>(xk, NJ), w = Eigen::Map<const Eigen::VectorXd>(xk + NJ, NJ);
     const double hs = s->dt / s->nsub;
-    double jm[NJ] = {0, 0, 0};
+    double jm[MAX_NJ] = {};
     for (int i = 0; i < s->nsub; ++i) {
         Vec a1 = s->accel(q, w, u);
         if (i == 0) {
             for (int j = 0; j < NJ; ++j) {
-                s->qdd[3 * k + j] = a1[j];
+                s->qdd[NJ * k + j] = a1[j];
             }
         }
         if (s->jerk != 0) {
@@ -241,15 +270,15 @@ int thmbsim_control(void *h, long k, const char *q_c, long q_stride, const char 
         Vec a1 = s->accel(q, w, u);
         s->jerk_at(q, w, a1, u, jm);
     }
-    double *xn = s->x + 6 * (k + 1);
+    double *xn = s->x + 2 * NJ * (k + 1);
     int bad = 0;
     for (int j = 0; j < NJ; ++j) {
         xn[j] = q[j];
         xn[NJ + j] = w[j];
-        s->tau[3 * k + j] = u[j];
-        s->v_cmd[3 * k + j] = v[j];
+        s->tau[NJ * k + j] = u[j];
+        s->v_cmd[NJ * k + j] = v[j];
         if (s->jerk_max != nullptr) {
-            s->jerk_max[3 * k + j] = jm[j];
+            s->jerk_max[NJ * k + j] = jm[j];
         }
         if (!std::isfinite(q[j]) || !std::isfinite(w[j])) {
             bad = 1;
@@ -282,7 +311,7 @@ void thmbsim_sense_rec(void *h, long k) {
     Sim *s = static_cast<Sim *>(h);
     char *r = s->in_base + s->in_size * k;
     thmbsim_sense(h, k, r + s->off_qenc, 4, r + s->off_qdt, 4);
-    for (int j = 0; j < NJ; ++j) {
+    for (int j = 0; j < s->NJ; ++j) {
         r[s->off_ev + j] = 1;
         r[s->off_tv + j] = 1;
     }
@@ -320,7 +349,9 @@ void thmbsim_set_inertia(void *h, int i, const double *inert) {
 /** Pinocchio ABA of the plant (for tests): a = aba(q, qd, tau - friction(qd)). */
 void thmbsim_aba(void *h, const double *q, const double *qd, const double *tau, double *a) {
     Sim *s = static_cast<Sim *>(h);
-    Vec Q(q[0], q[1], q[2]), V(qd[0], qd[1], qd[2]), T(tau[0], tau[1], tau[2]);
+    const int NJ = s->NJ;
+    Vec Q = Eigen::Map<const Eigen::VectorXd>(q, NJ), V = Eigen::Map<const Eigen::VectorXd>(qd, NJ),
+        T = Eigen::Map<const Eigen::VectorXd>(tau, NJ);
     Vec A = s->accel(Q, V, T);
     for (int j = 0; j < NJ; ++j) {
         a[j] = A[j];
@@ -330,7 +361,9 @@ void thmbsim_aba(void *h, const double *q, const double *qd, const double *tau, 
 /** Pinocchio RNEA of the estimated model (for tests). */
 void thmbsim_rnea_est(void *h, const double *q, const double *qd, const double *qdd, double *tau) {
     Sim *s = static_cast<Sim *>(h);
-    Vec Q(q[0], q[1], q[2]), V(qd[0], qd[1], qd[2]), A(qdd[0], qdd[1], qdd[2]);
+    const int NJ = s->NJ;
+    Vec Q = Eigen::Map<const Eigen::VectorXd>(q, NJ), V = Eigen::Map<const Eigen::VectorXd>(qd, NJ),
+        A = Eigen::Map<const Eigen::VectorXd>(qdd, NJ);
     pinocchio::rnea(s->est, s->ed, Q, V, A);
     for (int j = 0; j < NJ; ++j) {
         tau[j] = s->ed.tau[j];

@@ -1,6 +1,8 @@
-"""The real C core, called from Python: `Model` (PUMA 560 joints 1-3) and `Monitor` (thmb_t).
+"""The real C core, called from Python: `Model` (the generated model of a robot) and `Monitor` (thmb_t).
 
-All arrays are numpy float arrays in SI units; everything is computed by firmware/ in single precision.
+All arrays are numpy float arrays in SI units; everything is computed by firmware/ in single precision. Each
+function and class serves one robot's library (``robot=``, default puma560; _clib.binding): a Config made for a
+robot carries its binding, so ``Monitor(cfg)`` and ``config_to_dict(cfg)`` need no robot argument.
 
     >>> from thmb_host.firmware import Model
     >>> m = Model()
@@ -15,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _clib
-from ._clib import NJ, NP, BoxSpec, CfgReport, Config, Diag, Input, Output, Trig
+from ._clib import NJ, NP, BoxSpec, CfgReport, Config, Diag, Input, Output, Trig  # noqa: F401 - the default robot's
 
 BOX, PAPER_L2, FIXED = 0, 1, 2
 MODES = {"box": BOX, "paper-l2": PAPER_L2, "fixed": FIXED}
@@ -49,8 +51,8 @@ class ThmbError(RuntimeError):
         super().__init__(f"{func}: {self.name} ({status})")
 
 
-def status_name(status: int) -> str:
-    return _clib.lib().thmb_status_name(int(status)).decode()
+def status_name(status: int, robot: str | None = None) -> str:
+    return _clib.binding(robot).L.thmb_status_name(int(status)).decode()
 
 
 def _f(a, n: int):
@@ -64,74 +66,79 @@ def _check(func: str, st: int) -> None:
 
 
 class Model:
-    """The generated PUMA 560 model (firmware/core/thmb_model*.c), parameters p (default: AKB86 values)."""
+    """The generated model of a robot (firmware/core/thmb_model*.c), parameters p (default: the nominal ones)."""
 
-    def __init__(self, p=None):
-        self._L = _clib.lib()
+    def __init__(self, p=None, robot: str | None = None):
+        self._b = _clib.binding(robot)
+        self._L = self._b.L
+        self.nj, self.np = self._b.nj, self._b.np
         self.p = np.array(self.params()[1] if p is None else p, dtype=np.float32)
 
     def params(self):
-        """(names, values) of the 9 base parameters, AKB86 with motor inertias."""
-        names = [self._L.thmb_model_param_name(j).decode() for j in range(NP)]
-        vals = (C.c_float * NP).in_dll(self._L, "thmb_model_p_akb")
+        """(names, values) of the base parameters (PUMA: the 9 AKB86 ones with motor inertias)."""
+        names = [self._L.thmb_model_param_name(j).decode() for j in range(self.np)]
+        sym = "thmb_model_p_nom" if hasattr(self._L, "thmb_model_p_nom") else "thmb_model_p_akb"
+        vals = (C.c_float * self.np).in_dll(self._L, sym)
         return names, np.array(list(vals), dtype=np.float32)
 
     @property
     def ia3(self) -> float:
         return float(C.c_float.in_dll(self._L, "thmb_model_ia3").value)
 
-    def _trig(self, q) -> Trig:
-        t = Trig()
-        _, qp = _f(q, NJ)
+    def _trig(self, q):
+        t = self._b.Trig()
+        _, qp = _f(q, self.nj)
         _check("thmb_model_trig", self._L.thmb_model_trig(qp, C.byref(t)))
         return t
 
     def regressor(self, q, qd, qdd) -> np.ndarray:
         t = self._trig(q)
-        _, a = _f(qd, NJ)
-        _, b = _f(qdd, NJ)
-        Y = np.zeros((NJ, NP), dtype=np.float32)
+        _, a = _f(qd, self.nj)
+        _, b = _f(qdd, self.nj)
+        Y = np.zeros((self.nj, self.np), dtype=np.float32)
         _check("thmb_model_regressor",
                self._L.thmb_model_regressor(C.byref(t), a, b, Y.ctypes.data_as(C.POINTER(C.c_float))))
         return Y
 
     def inertia(self, q) -> np.ndarray:
         t = self._trig(q)
-        _, pp = _f(self.p, NP)
-        M = np.zeros((NJ, NJ), dtype=np.float32)
+        _, pp = _f(self.p, self.np)
+        M = np.zeros((self.nj, self.nj), dtype=np.float32)
         _check("thmb_model_inertia", self._L.thmb_model_inertia(C.byref(t), pp, M.ctypes.data_as(C.POINTER(C.c_float))))
         return M
 
     def bias(self, q, qd) -> np.ndarray:
         t = self._trig(q)
-        _, a = _f(qd, NJ)
-        _, pp = _f(self.p, NP)
-        N = np.zeros(NJ, dtype=np.float32)
+        _, a = _f(qd, self.nj)
+        _, pp = _f(self.p, self.np)
+        N = np.zeros(self.nj, dtype=np.float32)
         _check("thmb_model_bias", self._L.thmb_model_bias(C.byref(t), a, pp, N.ctypes.data_as(C.POINTER(C.c_float))))
         return N
 
     def torque(self, q, qd, qdd) -> np.ndarray:
         t = self._trig(q)
-        _, a = _f(qd, NJ)
-        _, b = _f(qdd, NJ)
-        _, pp = _f(self.p, NP)
-        tau = np.zeros(NJ, dtype=np.float32)
+        _, a = _f(qd, self.nj)
+        _, b = _f(qdd, self.nj)
+        _, pp = _f(self.p, self.np)
+        tau = np.zeros(self.nj, dtype=np.float32)
         _check("thmb_model_torque",
                self._L.thmb_model_torque(C.byref(t), a, b, pp, tau.ctypes.data_as(C.POINTER(C.c_float))))
         return tau
 
 
-def default_config() -> Config:
-    """thmb_config_default() as a ctypes Config (fields are assignable: cfg.kp[0] = 400.0)."""
-    cfg = Config()
-    _clib.lib().thmb_config_default(C.byref(cfg))
+def default_config(robot: str | None = None):
+    """thmb_config_default() of a robot's library as its ctypes Config (fields are assignable: cfg.kp[0] = 400.0)."""
+    b = _clib.binding(robot)
+    cfg = b.Config()
+    b.L.thmb_config_default(C.byref(cfg))
     return cfg
 
 
-def config_from_dict(d: dict, base: Config | None = None) -> Config:
-    """A Config from a dict of field -> value (scalars or per-joint lists); unknown keys raise KeyError."""
-    cfg = default_config() if base is None else base
-    names = {f[0] for f in Config._fields_}
+def config_from_dict(d: dict, base=None, robot: str | None = None):
+    """A Config from a dict of field -> value (scalars or per-joint / per-parameter lists), on ``base`` (default:
+    the robot's thmb_config_default()); unknown keys raise KeyError, a list of the wrong length ValueError."""
+    cfg = default_config(robot) if base is None else base
+    names = {f[0] for f in type(cfg)._fields_}
     for k, v in d.items():
         if k == "mode" and isinstance(v, str):
             v = MODES[v]
@@ -149,45 +156,48 @@ def config_from_dict(d: dict, base: Config | None = None) -> Config:
     return cfg
 
 
-def config_to_dict(cfg: Config) -> dict:
+def config_to_dict(cfg) -> dict:
     out = {}
-    for name, _ in Config._fields_:
+    for name, _ in type(cfg)._fields_:
         v = getattr(cfg, name)
         out[name] = [float(x) for x in v] if isinstance(v, C.Array) else (bool(v) if name == "substitution" else v)
     return out
 
 
-def set_uncertainty(cfg: Config, rel: float, payload_max_kg: float = 0.0) -> Config:
+def set_uncertainty(cfg, rel: float, payload_max_kg: float = 0.0):
     """thmb_config_set_uncertainty(): every base parameter +-rel of p_est, a payload 0 .. payload_max_kg at the
     default point. Returns cfg."""
-    _clib.lib().thmb_config_set_uncertainty(C.byref(cfg), float(rel), float(payload_max_kg))
+    _clib.binding_of(cfg).L.thmb_config_set_uncertainty(C.byref(cfg), float(rel), float(payload_max_kg))
     return cfg
 
 
 def arm_box(cfg) -> np.ndarray:
     """The arm's half-widths max(dp_j, dp_rel_j |p_est_j|) of a Config or a config dict (double precision: the
     monitor rounds its float value up, so a plant drawn inside this box is inside the monitor's)."""
-    d = config_to_dict(cfg) if isinstance(cfg, Config) else cfg
+    d = cfg if isinstance(cfg, dict) else config_to_dict(cfg)
     p = np.abs(np.asarray(d["p_est"], dtype=np.float32).astype(float))
     return np.maximum(np.asarray(d["dp"], dtype=np.float32).astype(float),
                       np.asarray(d["dp_rel"], dtype=np.float32).astype(float) * p)
 
 
-def param_label(j: int) -> str:
-    """The name of extended parameter j (0..8 base, 9..12 out-of-span), or 'the payload mass' for j == 13."""
-    L = _clib.lib()
-    if 0 <= j < NP:
+def param_label(j: int, robot: str | None = None) -> str:
+    """The name of extended parameter j (0..NP-1 base, NP..NP+NX-1 out-of-span), or 'the payload mass' for
+    j == NP + NX (the robot's library)."""
+    b = _clib.binding(robot)
+    L = b.L
+    if 0 <= j < b.np:
         return "parameter " + L.thmb_model_param_name(j).decode()
-    if NP <= j < NP + NX:
-        return "parameter " + L.thmb_model_xparam_name(j - NP).decode()
+    if b.np <= j < b.np + b.nx and hasattr(L, "thmb_model_xparam_name"):
+        return "parameter " + L.thmb_model_xparam_name(j - b.np).decode()
     return "the payload mass"
 
 
-def report_dict(rep: CfgReport) -> dict:
-    return {"status": int(rep.status), "status_name": status_name(int(rep.status)), "reason": int(rep.reason),
+def report_dict(rep) -> dict:
+    robot = _clib.binding_of(rep).robot
+    return {"status": int(rep.status), "status_name": status_name(int(rep.status), robot), "reason": int(rep.reason),
             "key": (rep.key or b"").decode(), "index": int(rep.index), "value": float(rep.value),
             "limit": float(rep.limit), "q": [float(x) for x in rep.q], "joint": int(rep.joint),
-            "param": int(rep.param)}
+            "param": int(rep.param), "robot": robot}
 
 
 def refusal_message(rep: dict) -> str:
@@ -199,7 +209,7 @@ def refusal_message(rep: dict) -> str:
     if why == WHY_EPS:
         q = ", ".join(f"{x:.3g}" for x in rep["q"])
         return (f"monitor.{key}: box too wide at joint {rep['joint'] + 1}: eps {rep['value']:.3g} >= "
-                f"{rep['limit']:.3g} at q = [{q}] (largest share: {param_label(rep['param'])})")
+                f"{rep['limit']:.3g} at q = [{q}] (largest share: {param_label(rep['param'], rep.get('robot'))})")
     if why == WHY_EST:
         return (f"monitor.p_est: the estimated inertia matrix is not provably positive definite (Gershgorin lower "
                 f"bound {rep['value']:.3g} kg*m^2 in row {rep['joint'] + 1})")
@@ -221,15 +231,16 @@ class RefusedError(ThmbError):
         return self.args[0]
 
 
-def forcing_bound(cfg: Config, q, qd, qdd):
-    """(X 3x9, u 3) of thmb_forcing_bound() for cfg's p_est, dp and mode."""
-    L = _clib.lib()
-    _, a = _f(q, NJ)
-    _, b = _f(qd, NJ)
-    _, c = _f(qdd, NJ)
-    X = np.zeros((NJ, NP), dtype=np.float32)
-    u = np.zeros(NJ, dtype=np.float32)
-    _check("thmb_forcing_bound", L.thmb_forcing_bound(C.byref(cfg), a, b, c, X.ctypes.data_as(C.POINTER(C.c_float)),
+def forcing_bound(cfg, q, qd, qdd):
+    """(X NJxNP, u NJ) of thmb_forcing_bound() for cfg's p_est, dp and mode (cfg's robot)."""
+    b = _clib.binding_of(cfg)
+    L = b.L
+    _, a = _f(q, b.nj)
+    _, bb = _f(qd, b.nj)
+    _, c = _f(qdd, b.nj)
+    X = np.zeros((b.nj, b.np), dtype=np.float32)
+    u = np.zeros(b.nj, dtype=np.float32)
+    _check("thmb_forcing_bound", L.thmb_forcing_bound(C.byref(cfg), a, bb, c, X.ctypes.data_as(C.POINTER(C.c_float)),
                                                       u.ctypes.data_as(C.POINTER(C.c_float))))
     return X, u
 
@@ -241,73 +252,78 @@ class StepResult:
 
 
 class Monitor:
-    """One thmb_t instance (caller-owned memory held by this object)."""
+    """One thmb_t instance (caller-owned memory held by this object) of the robot ``cfg`` was made for (or
+    ``robot``, with the default configuration)."""
 
-    def __init__(self, cfg: Config | None = None):
-        self._L = _clib.lib()
-        self._buf = C.create_string_buffer(_clib.sizeof_monitor())
-        self.cfg = default_config() if cfg is None else cfg
-        rep = CfgReport()
+    def __init__(self, cfg=None, robot: str | None = None):
+        self.cfg = default_config(robot) if cfg is None else cfg
+        self._b = _clib.binding_of(self.cfg)
+        self._L = self._b.L
+        self.nj = self._b.nj
+        self._buf = C.create_string_buffer(self._b.sizeof_monitor())
+        rep = self._b.CfgReport()
         if self._L.thmb_init_report(self._buf, C.byref(self.cfg), C.byref(rep)) != 0:
             raise RefusedError("thmb_init", report_dict(rep))
-        self._in = Input()
-        self._out = Output()
+        self._in = self._b.Input()
+        self._out = self._b.Output()
 
     @staticmethod
-    def init_status(cfg: Config) -> int:
+    def init_status(cfg) -> int:
         """Status thmb_init() returns for cfg (0 = OK), without raising."""
-        buf = C.create_string_buffer(_clib.sizeof_monitor())
-        return int(_clib.lib().thmb_init(buf, C.byref(cfg)))
+        b = _clib.binding_of(cfg)
+        buf = C.create_string_buffer(b.sizeof_monitor())
+        return int(b.L.thmb_init(buf, C.byref(cfg)))
 
     @staticmethod
-    def init_report(cfg: Config) -> dict:
+    def init_report(cfg) -> dict:
         """thmb_init_report() for cfg, without raising: the report as a dict (status 0 = accepted)."""
-        buf = C.create_string_buffer(_clib.sizeof_monitor())
-        rep = CfgReport()
-        _clib.lib().thmb_init_report(buf, C.byref(cfg), C.byref(rep))
+        b = _clib.binding_of(cfg)
+        buf = C.create_string_buffer(b.sizeof_monitor())
+        rep = b.CfgReport()
+        b.L.thmb_init_report(buf, C.byref(cfg), C.byref(rep))
         return report_dict(rep)
 
     def update_payload(self, m_lo: float, m_hi: float, hold_steps: int = 1) -> None:
         """thmb_update_payload(): the payload mass interval from the next step on (union for hold_steps steps)."""
-        rep = CfgReport()
+        rep = self._b.CfgReport()
         if self._L.thmb_update_payload(self._buf, float(m_lo), float(m_hi), int(hold_steps), C.byref(rep)) != 0:
             raise RefusedError("thmb_update_payload", report_dict(rep))
 
     def update_box(self, dp=None, dp_rel=None, payload_min_kg=None, payload_max_kg=None, hold_steps: int = 1) -> None:
         """thmb_update_box(): unspecified parts keep the values of the configuration passed to the constructor."""
-        spec = BoxSpec()
+        spec = self._b.BoxSpec()
         c = self.cfg
-        for j in range(NP):
-            spec.dp[j] = c.dp[j] if dp is None else np.broadcast_to(np.asarray(dp, float), (NP,))[j]
-            spec.dp_rel[j] = c.dp_rel[j] if dp_rel is None else np.broadcast_to(np.asarray(dp_rel, float), (NP,))[j]
+        n = self._b.np
+        for j in range(n):
+            spec.dp[j] = c.dp[j] if dp is None else np.broadcast_to(np.asarray(dp, float), (n,))[j]
+            spec.dp_rel[j] = c.dp_rel[j] if dp_rel is None else np.broadcast_to(np.asarray(dp_rel, float), (n,))[j]
         spec.payload_min_kg = c.payload_min_kg if payload_min_kg is None else payload_min_kg
         spec.payload_max_kg = c.payload_max_kg if payload_max_kg is None else payload_max_kg
-        rep = CfgReport()
+        rep = self._b.CfgReport()
         if self._L.thmb_update_box(self._buf, C.byref(spec), int(hold_steps), C.byref(rep)) != 0:
             raise RefusedError("thmb_update_box", report_dict(rep))
 
-    def step(self, cycle, q_des, qd_des, qdd_des, q_enc, qd_tach, enc_valid=(True,) * NJ,
-             tach_valid=(True,) * NJ) -> StepResult:
+    def step(self, cycle, q_des, qd_des, qdd_des, q_enc, qd_tach, enc_valid=None, tach_valid=None) -> StepResult:
         i = self._in
         i.cycle = int(cycle) & 0xFFFFFFFF
-        for j in range(NJ):
+        for j in range(self.nj):
             i.q_des[j] = q_des[j]
             i.qd_des[j] = qd_des[j]
             i.qdd_des[j] = qdd_des[j]
             i.q_enc[j] = q_enc[j]
             i.qd_tach[j] = qd_tach[j]
-            i.enc_valid[j] = bool(enc_valid[j])
-            i.tach_valid[j] = bool(tach_valid[j])
-        out = Output()
+            i.enc_valid[j] = True if enc_valid is None else bool(enc_valid[j])
+            i.tach_valid[j] = True if tach_valid is None else bool(tach_valid[j])
+        out = self._b.Output()
         st = self._L.thmb_step(self._buf, C.byref(i), C.byref(out))
         return StepResult(int(st), out)
 
-    def step_input(self, inp: Input) -> StepResult:
-        out = Output()
+    def step_input(self, inp) -> StepResult:
+        out = self._b.Output()
         st = self._L.thmb_step(self._buf, C.byref(inp), C.byref(out))
         return StepResult(int(st), out)
 
-    def note_cost(self, cost: int, out: Output) -> int:
+    def note_cost(self, cost: int, out) -> int:
         return int(self._L.thmb_note_cost(self._buf, int(cost), C.byref(out)))
 
     def reset(self) -> None:
