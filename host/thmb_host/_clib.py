@@ -231,7 +231,7 @@ class Binding:
         if hasattr(L, "thmb_model_xparam_name"):
             L.thmb_model_xparam_name.restype = C.c_char_p
             L.thmb_model_xparam_name.argtypes = [C.c_int]
-        T, Cf, R = C.POINTER(self.Trig), C.POINTER(self.Config), C.POINTER(self.CfgReport) = C.POINTER(self.Trig), C.POINTER(self.Config)
+        T, Cf, R = C.POINTER(self.Trig), C.POINTER(self.Config), C.POINTER(self.CfgReport)
         for name, args in {
             "thmb_model_trig": [fp, T],
             "thmb_model_regressor": [T, fp, fp, fp],

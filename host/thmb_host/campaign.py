@@ -35,9 +35,8 @@ from . import stats as st
 from .scenario import MODES, Scenario, load_scenario, parse_scenario, scenario_from_dict
 from .trajectory import NAMED
 
-NJ = 3
-NP = 9
-
+#: the named trajectories of the default robot (PUMA 560 joints 1-3: the paper's); trajectory_table() gives those of
+#: any robot (the same names; trajectory.named)
 TRAJECTORIES = {name: t.describe() for name, t in NAMED.items()}
 TRAJECTORIES["paper"]["kind"] = "sine"
 
@@ -61,16 +60,22 @@ class Job:
     labels: dict = field(default_factory=dict)
 
 
-def trajectory_table(name: str, t0_s: float = 0.0) -> dict:
+def trajectory_table(name: str, t0_s: float = 0.0, robot: str = "puma560") -> dict:
+    """The scenario table of a named trajectory (paper, multisine, minjerk) of a robot, started at t0_s."""
     if name not in TRAJECTORIES:
         raise ValueError(f"unknown trajectory {name!r} (known: {', '.join(TRAJECTORIES)})")
-    d = dict(TRAJECTORIES[name])
+    if robot == "puma560":
+        d = dict(TRAJECTORIES[name])
+    else:
+        from .scenario import trajectory_defaults
+
+        d = trajectory_defaults(robot, "sine" if name == "paper" else name)
     d["t0_s"] = float(t0_s)
     return d
 
 
-def base_scenario(path: str | None, duration_s: float) -> Scenario:
-    s = load_scenario(path) if path else parse_scenario({}, name="campaign")
+def base_scenario(path: str | None, duration_s: float, robot: str | None = None) -> Scenario:
+    s = load_scenario(path, robot=robot) if path else parse_scenario({}, name="campaign", robot=robot)
     return s.with_changes(duration_s=duration_s, faults=[], expect=s.expect.__class__())
 
 
@@ -91,8 +96,8 @@ def fault_free_jobs(base: Scenario, trajectories, gains, draws, modes, start=0, 
         tt = tname if isinstance(tname, tuple) else (tname, 0.0)
         for kp, kd in gains:
             for label, ch in draws:
-                s = base.with_changes(trajectory=trajectory_table(*tt), kp=np.full(NJ, float(kp)),
-                                      kd=np.full(NJ, float(kd)), noise_seed=int(noise_seed * 7919 + i), **ch)
+                s = base.with_changes(trajectory=trajectory_table(*tt, robot=base.robot), kp=np.full(base.nj, float(kp)),
+                                      kd=np.full(base.nj, float(kd)), noise_seed=int(noise_seed * 7919 + i), **ch)
                 s.name = f"ff-{tt[0]}-kd{kd:g}-{label}"
                 jobs.append(Job(i, "fault-free", s, tuple(modes),
                                 {"trajectory": tt[0], "kp": kp, "kd": kd, "params": label}))
@@ -113,8 +118,9 @@ def fault_jobs(base: Scenario, trajectories, gains, faults, times, draws, modes,
                     for label, ch in draws:
                         fd = dict(f)
                         fd["onset_s"] = float(t_on)
-                        s = base.with_changes(trajectory=trajectory_table(*tt), kp=np.full(NJ, float(kp)),
-                                              kd=np.full(NJ, float(kd)), faults=[fd], substitution=substitution,
+                        s = base.with_changes(trajectory=trajectory_table(*tt, robot=base.robot),
+                                              kp=np.full(base.nj, float(kp)), kd=np.full(base.nj, float(kd)),
+                                              faults=[fd], substitution=substitution,
                                               noise_seed=int(noise_seed * 7919 + i), **ch)
                         s.name = f"f-{tt[0]}-kd{kd:g}-j{f['joint']}-{f['sensor']}-{f['kind']}-t{t_on:g}-{label}"
                         jobs.append(Job(i, "fault", s, tuple(modes),
@@ -301,8 +307,10 @@ MDD_WINDOWS = {"bias": 50, "drift": 500}
 
 
 def mdd_tasks(base: Scenario, modes, times, kinds=("bias", "drift"), sensors=("encoder", "tacho"),
-              joints=(1, 2, 3), windows=None) -> list[MddTask]:
+              joints=None, windows=None) -> list[MddTask]:
+    """The bisection tasks; joints: default every joint of the base scenario's robot."""
     windows = windows or MDD_WINDOWS
+    joints = tuple(range(1, base.nj + 1)) if joints is None else joints
     tasks = []
     for m in modes:
         for kind in kinds:
@@ -579,6 +587,7 @@ class Campaign:
     """A full campaign definition (CLI: thmb-harness campaign)."""
 
     base: str | None = None
+    robot: str | None = None           # overrides the base scenario's robot (--robot); stored in base_data
     duration_s: float = 1.0
     trajectories: tuple = ("paper", "multisine", "minjerk")
     gains: tuple = ((400.0, 40.0), (400.0, 10.0))
@@ -611,7 +620,8 @@ class Campaign:
         """This campaign with the base scenario read into ``base_data`` (what the stored configuration holds)."""
         if self.base_data is not None:
             return self
-        s = load_scenario(self.base) if self.base else parse_scenario({}, name="campaign")
+        s = load_scenario(self.base, robot=self.robot) if self.base else \
+            parse_scenario({}, name="campaign", robot=self.robot)
         c = Campaign(**{k: getattr(self, k) for k in self.__dataclass_fields__})
         c.base_data = json.loads(json.dumps(rp._jsonable(s.to_dict())))
         return c

@@ -59,8 +59,9 @@ def _load_subcommands(sub) -> list[str]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=PROG, description="thmb test bed: simulated PUMA 560 joints 1-3 under computed-torque control, "
-                "sensor fault injection, and the thmb adaptive-threshold monitor in the loop.")
+    p = _Parser(prog=PROG, description="thmb test bed: a simulated arm (default the PUMA 560 joints 1-3; any robot of "
+                "robots/<name>/ with --robot) under computed-torque control, sensor fault injection, and the thmb "
+                "adaptive-threshold monitor in the loop.")
     from . import __version__
 
     p.add_argument("--version", action="version", version=f"{PROG} {__version__}")

@@ -7,8 +7,8 @@
 with ``substitution``, the monitor's validated (possibly substituted) values. A joint whose sample is invalid holds
 its last valid value. ``tau`` is held (zero-order hold) for the whole step.
 
-The estimated model is the 9-parameter AKB model with p_est = P_AKB: Pinocchio built by
-``puma.pinocchio_model(drop_products=True)`` (base parameters exactly P_AKB, products of inertia dropped, Ia3 as
+The estimated model (any robot: plant.models(robot=...)) is, for the PUMA 560 joints 1-3, the 9-parameter AKB
+model with p_est = P_AKB: Pinocchio built by ``puma.pinocchio_model(drop_products=True)`` (base parameters exactly P_AKB, products of inertia dropped, Ia3 as
 armature). Pinocchio's RNEA gives M^ v + N^ in one call (about 1 us from Python, 0.2 us in C++), faster than
 the C Model's three calls (trig, inertia, bias) and in double precision; the monitor evaluates the same model in
 float32 (the difference, < 1e-6 relative, is covered by its rounding term). The C++ speed path
@@ -17,9 +17,6 @@ float32 (the difference, < 1e-6 relative, is covered by its rounding term). The 
 from __future__ import annotations
 
 import numpy as np
-
-NJ = 3
-
 
 class ComputedTorque:
     """Reference (pure Python) computed-torque law over a Pinocchio estimated model."""
@@ -30,12 +27,13 @@ class ComputedTorque:
         self._pin = pin
         self.model = est_model
         self.data = est_model.createData()
-        self.kp = np.broadcast_to(np.asarray(kp, dtype=float), (NJ,)).copy()
-        self.kd = np.broadcast_to(np.asarray(kd, dtype=float), (NJ,)).copy()
+        nj = self.nj = int(est_model.nq)       # the joint count of the estimated model (any serial arm, 1..6)
+        self.kp = np.broadcast_to(np.asarray(kp, dtype=float), (nj,)).copy()
+        self.kd = np.broadcast_to(np.asarray(kd, dtype=float), (nj,)).copy()
         if np.any(self.kp <= 0) or np.any(self.kd <= 0):
             raise ValueError("controller gains must be > 0")
-        self.q_hold = np.zeros(NJ)
-        self.qd_hold = np.zeros(NJ)
+        self.q_hold = np.zeros(nj)
+        self.qd_hold = np.zeros(nj)
 
     def reset(self, q0, qd0) -> None:
         self.q_hold[:] = q0

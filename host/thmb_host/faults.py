@@ -1,6 +1,6 @@
 """Sensor faults: what a failing encoder or tachometer reports instead of its healthy reading.
 
-A fault belongs to one sensor (``"encoder"`` or ``"tacho"``) of one joint (1..3) and starts at ``onset_s``.
+A fault belongs to one sensor (``"encoder"`` or ``"tacho"``) of one joint (1..NJ of the robot) and starts at ``onset_s``.
 It changes only what that sensor reports; the plant is untouched (the controller sees the faulty value unless it
 uses the monitor's validated values, ``controller.substitution``).
 
@@ -40,6 +40,7 @@ KINDS = ("stuck", "zero", "dropout", "bias", "gain", "drift", "noise", "intermit
 #: Kinds whose strength is the parameter ``size`` (used by the campaign's minimum-detectable-size bisection).
 SIZED = ("bias", "gain", "drift", "noise", "intermittent")
 UNITS = {"encoder": "rad", "tacho": "rad/s"}
+MAX_JOINTS = 6
 
 
 def onset_cycle(onset_s: float, dt: float) -> int:
@@ -73,8 +74,9 @@ class Fault:
             raise ValueError(f"sensor must be one of {SENSORS} (got {self.sensor!r})")
         if self.kind not in KINDS:
             raise ValueError(f"kind must be one of {KINDS} (got {self.kind!r})")
-        if self.joint not in (1, 2, 3):
-            raise ValueError(f"joint must be 1, 2 or 3 (got {self.joint!r})")
+        if not (isinstance(self.joint, int) and 1 <= self.joint <= MAX_JOINTS):
+            raise ValueError(f"joint must be 1..{MAX_JOINTS} (got {self.joint!r}; a scenario checks it against its "
+                             "robot's joint count)")
         if self.kind == "noise" and self.duration_s is None:
             self.duration_s = 0.1
 

@@ -1,8 +1,12 @@
-"""The simulated arm: Pinocchio plant of PUMA 560 links 1-3, fixed-step RK4 under zero-order-hold torque.
+"""The simulated arm: Pinocchio plant of the robot (default PUMA 560 links 1-3), fixed-step RK4 under zero-order-hold
+torque.
 
-Plant: ``puma.pinocchio_model(delta)`` -- the full AKB link parameters (products of inertia included, so the
-9-parameter model's dropped terms are a real model error), motor inertia as armature, gravity -9.81 m/s^2 along
-base z, base parameters exactly ``P_AKB + delta``. Optional joint friction (off by default):
+Plant of the PUMA 560 joints 1-3 (the paper's): ``puma.pinocchio_model(delta)`` -- the full AKB link parameters
+(products of inertia included, so the 9-parameter model's dropped terms are a real model error), motor inertia as
+armature, gravity -9.81 m/s^2 along base z, base parameters exactly ``P_AKB + delta``. Any other robot (``robot=``,
+robots/<name>/): ``arm.Arm.models`` -- the Pinocchio model of its URDF or DH table with every full parameter of the
+description (those its model drops are a real model error, as for the PUMA), base parameters ``p_nom + delta``.
+The same code paths serve any joint count 1..6. Optional joint friction (off by default):
 
     tau_f = fv * qd + fc * tanh(qd / fc_vel)      (viscous fv [N*m*s/rad], Coulomb fc [N*m], smoothed below fc_vel)
 
@@ -31,17 +35,29 @@ import numpy as np
 from . import puma
 from .controller import ComputedTorque
 
-NJ = 3
+NJ = 3          # the default robot's joint count (a Friction / Simulator told nothing else)
+MAX_JOINTS = 6
 REPO = Path(__file__).resolve().parents[2]
+DEFAULT_ROBOT = "puma560"
 
 
-def models(delta=None, drop_products: bool = False, gravity: float = -9.81, payload=None):
-    """(plant, estimate) Pinocchio models: the plant with base-parameter error ``delta`` (None: zero), full link
-    parameters unless drop_products, and an optional payload ``(mass, point)`` on link 3 (puma.origin_params); the
-    estimate = the 9-parameter AKB model (p_est = P_AKB), which knows nothing of the payload."""
-    plant, _ = puma.pinocchio_model(delta=delta, drop_products=drop_products, gravity=gravity, payload=payload)
-    est, _ = puma.pinocchio_model(delta=None, drop_products=True, gravity=gravity)
-    return plant, est
+def models(delta=None, drop_products: bool = False, gravity: float = -9.81, payload=None, robot: str | None = None):
+    """(plant, estimate) Pinocchio models of ``robot`` (default puma560).
+
+    PUMA 560 joints 1-3: the plant with base-parameter error ``delta`` (None: zero), full link parameters unless
+    drop_products, and an optional payload ``(mass, point)`` on link 3 (puma.origin_params); the estimate = the
+    9-parameter AKB model (p_est = P_AKB), which knows nothing of the payload.
+    Any other robot: ``arm(robot).models`` (the plant keeps the parameters the generated model drops unless
+    drop_products; gravity along the base z axis); a payload there is not modelled yet (ValueError)."""
+    if robot in (None, DEFAULT_ROBOT):
+        plant, _ = puma.pinocchio_model(delta=delta, drop_products=drop_products, gravity=gravity, payload=payload)
+        est, _ = puma.pinocchio_model(delta=None, drop_products=True, gravity=gravity)
+        return plant, est
+    if payload is not None:
+        raise ValueError(f"robot {robot!r}: a payload in the plant is modelled for {DEFAULT_ROBOT} only")
+    from .arm import arm
+
+    return arm(robot).models(delta=delta, drop_dropped=drop_products, gravity=gravity)
 
 
 def describe_inertia(In) -> np.ndarray:
@@ -50,22 +66,43 @@ def describe_inertia(In) -> np.ndarray:
     return np.array([In.mass, *In.lever, Ic[0, 0], Ic[0, 1], Ic[1, 1], Ic[0, 2], Ic[1, 2], Ic[2, 2]])
 
 
-def describe_model(model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(place (3,12), inert (3,10), armature (3,), gravity (3,)) of a 3-joint revolute-Z chain, for _simcore.
+#: Pinocchio's revolute joint models and their unit axes (RevoluteUnaligned: its own axis).
+_AXES = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
 
-    place: R row-major then p of each joint placement; inert: mass, COM lever (3), COM inertia xx xy yy xz yz zz."""
-    if model.njoints != NJ + 1 or model.nq != NJ:
-        raise ValueError("expected a 3-joint model")
-    place = np.zeros((NJ, 12))
-    inert = np.zeros((NJ, 10))
-    for i in range(1, NJ + 1):
-        if model.parents[i] != i - 1 or model.joints[i].shortname() != "JointModelRZ":
-            raise ValueError("the C++ plant handles a serial chain of revolute-Z joints only")
+
+def joint_axis(joint) -> np.ndarray:
+    """The unit axis of a revolute Pinocchio joint model in its own frame; ValueError for any other joint."""
+    name = joint.shortname()
+    if name in _AXES:
+        return np.array(_AXES[name])
+    if name == "JointModelRevoluteUnaligned":
+        return np.array(joint.extract().axis, dtype=float)
+    raise ValueError(f"the C++ plant handles revolute joints only (got {name})")
+
+
+def describe_model(model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(place (nj,12), inert (nj,10), armature (nj,), gravity (3,), axis (nj,3)) of a serial chain of nj (1..6)
+    revolute joints, for _simcore.
+
+    place: R row-major then p of each joint placement; inert: mass, COM lever (3), COM inertia xx xy yy xz yz zz;
+    axis: the unit axis of each joint in its own frame."""
+    nj = model.nq
+    if model.njoints != nj + 1 or model.nv != nj or not 1 <= nj <= MAX_JOINTS:
+        raise ValueError(f"expected a serial chain of 1..{MAX_JOINTS} one-degree-of-freedom joints "
+                         f"(got njoints {model.njoints}, nq {model.nq})")
+    place = np.zeros((nj, 12))
+    inert = np.zeros((nj, 10))
+    axis = np.zeros((nj, 3))
+    for i in range(1, nj + 1):
+        if model.parents[i] != i - 1:
+            raise ValueError("the C++ plant handles a serial chain only")
+        axis[i - 1] = joint_axis(model.joints[i])
         M = model.jointPlacements[i]
         place[i - 1, :9] = M.rotation.reshape(-1)
         place[i - 1, 9:] = M.translation
         inert[i - 1] = describe_inertia(model.inertias[i])
-    return place, inert, np.array(model.armature, dtype=float), np.array(model.gravity.linear, dtype=float)
+    return (place, inert, np.array(model.armature, dtype=float), np.array(model.gravity.linear, dtype=float),
+            axis)
 
 
 @dataclass
@@ -75,12 +112,13 @@ class Friction:
     viscous: np.ndarray = None
     coulomb: np.ndarray = None
     coulomb_vel: float = 1e-3
+    nj: int = NJ
 
     def __post_init__(self):
-        self.viscous = np.zeros(NJ) if self.viscous is None else np.broadcast_to(
-            np.asarray(self.viscous, dtype=float), (NJ,)).copy()
-        self.coulomb = np.zeros(NJ) if self.coulomb is None else np.broadcast_to(
-            np.asarray(self.coulomb, dtype=float), (NJ,)).copy()
+        self.viscous = np.zeros(self.nj) if self.viscous is None else np.broadcast_to(
+            np.asarray(self.viscous, dtype=float), (self.nj,)).copy()
+        self.coulomb = np.zeros(self.nj) if self.coulomb is None else np.broadcast_to(
+            np.asarray(self.coulomb, dtype=float), (self.nj,)).copy()
 
     def torque(self, qd) -> np.ndarray:
         c = self.coulomb * np.tanh(np.asarray(qd) / self.coulomb_vel) if np.any(self.coulomb) else 0.0
@@ -109,7 +147,7 @@ class PythonPlant:
     def step(self, q, qd, tau, dt: float, nsub: int, jerk: bool = False):
         """Integrates one ZOH step: (q_next, qd_next, qdd at start, max |jerk| per joint or None)."""
         h = dt / nsub
-        jm = np.zeros(NJ) if jerk else None
+        jm = np.zeros(len(q)) if jerk else None
         a0 = None
         for i in range(nsub):
             a1 = self.accel(q, qd, tau)
@@ -157,7 +195,7 @@ def simlib():
     L = C.CDLL(str(p))
     vp, lg, i = C.c_void_p, C.c_long, C.c_int
     L.thmbsim_create.restype = vp
-    L.thmbsim_create.argtypes = [vp] * 8
+    L.thmbsim_create.argtypes = [i] + [vp] * 10
     L.thmbsim_free.argtypes = [vp]
     L.thmbsim_free.restype = None
     L.thmbsim_config.argtypes = [vp, C.c_double, i, vp, vp, vp, vp, C.c_double, vp, i]
@@ -180,8 +218,9 @@ def simlib():
     L.thmbsim_aba.restype = None
     L.thmbsim_rnea_est.argtypes = [vp] * 5
     L.thmbsim_rnea_est.restype = None
-    if L.thmbsim_nj() != NJ:
-        raise ImportError(f"{p}: built for a different joint count")
+    if not hasattr(L, "thmbsim_max_nj") or L.thmbsim_max_nj() < MAX_JOINTS:
+        raise ImportError(f"{p}: a C++ plant for fewer than {MAX_JOINTS} joints (stale build): run `make sim`")
+    L.thmbsim_max_nj.restype = i
     _SIM = L
     return L
 
@@ -193,8 +232,8 @@ def _ptr(a: np.ndarray) -> int:
 class Simulator:
     """Controller + plant + healthy sensors of one run, over caller-visible numpy buffers.
 
-    After ``attach()`` the arrays ``x`` ((n+1, 6): q, qd at t_k), ``qdd``, ``tau``, ``v_cmd``, ``jerk`` ((n, 3))
-    hold the run. ``in_raw`` is the run's array of monitor inputs (thmb_input_t records, see transport.py):
+    The joint count nj (1..6) is the models'. After ``attach()`` the arrays ``x`` ((n+1, 2 nj): q, qd at t_k),
+    ``qdd``, ``tau``, ``v_cmd``, ``jerk`` ((n, nj)) hold the run. ``in_raw`` is the run's array of monitor inputs (thmb_input_t records, see transport.py):
     ``sense(k)`` writes the healthy q_enc / qd_tach of cycle k into it; ``control(k, out_raw=None)`` computes the
     torque of step k from in_raw[k] (the measured values, valid flags honoured) or, with out_raw, from the
     monitor's validated q/qd of cycle k, and integrates the plant to x[k+1].
@@ -204,12 +243,18 @@ class Simulator:
                  friction: Friction | None = None, jerk: bool = True, backend: str | None = None):
         if nsub < 4:
             raise ValueError("nsub must be >= 4 (RK4 sub-steps per control step)")
+        nj = self.nj = int(plant_model.nq)
+        if est_model.nq != nj or not 1 <= nj <= MAX_JOINTS:
+            raise ValueError(f"plant ({plant_model.nq}) and estimate ({est_model.nq}) need the same joint count "
+                             f"1..{MAX_JOINTS}")
         self.dt = float(dt)
         self.nsub = int(nsub)
-        self.kp = np.broadcast_to(np.asarray(kp, dtype=float), (NJ,)).copy()
-        self.kd = np.broadcast_to(np.asarray(kd, dtype=float), (NJ,)).copy()
-        self.enc_res = np.broadcast_to(np.asarray(enc_res, dtype=float), (NJ,)).copy()
-        self.friction = friction or Friction()
+        self.kp = np.broadcast_to(np.asarray(kp, dtype=float), (nj,)).copy()
+        self.kd = np.broadcast_to(np.asarray(kd, dtype=float), (nj,)).copy()
+        self.enc_res = np.broadcast_to(np.asarray(enc_res, dtype=float), (nj,)).copy()
+        self.friction = friction or Friction(nj=nj)
+        if len(self.friction.viscous) != nj:
+            raise ValueError(f"friction for {len(self.friction.viscous)} joints, the plant has {nj}")
         self.jerk_on = bool(jerk)
         L = simlib() if backend in (None, "cpp") else None
         if backend == "cpp" and L is None:
@@ -221,7 +266,7 @@ class Simulator:
             pd = [np.ascontiguousarray(a) for a in describe_model(plant_model)]
             ed = [np.ascontiguousarray(a) for a in describe_model(est_model)]
             self._keep = pd + ed
-            h = L.thmbsim_create(*[_ptr(a) for a in pd + ed])
+            h = L.thmbsim_create(nj, *[_ptr(a) for a in pd + ed])
             if not h:
                 raise RuntimeError("thmbsim_create failed")
             self._h = h
@@ -247,18 +292,18 @@ class Simulator:
             self._h = None
 
     def attach(self, n: int, x0, des: np.ndarray, noise: np.ndarray, in_raw: np.ndarray) -> None:
-        """Allocates the buffers of a run of n steps from state x0 = (q0, qd0). des: (n, 9) double q_d, qd_d,
-        qdd_d; noise: (n+1, 3) tachometer noise; in_raw: (n+1,) thmb_input_t records."""
+        """Allocates the buffers of a run of n steps from state x0 = (q0, qd0). des: (n, 3 nj) double q_d, qd_d,
+        qdd_d; noise: (n+1, nj) tachometer noise; in_raw: (n+1,) thmb_input_t records."""
         self.n = int(n)
-        self.x = np.zeros((n + 1, 2 * NJ))
-        self.x[0] = np.asarray(x0, dtype=float).reshape(2 * NJ)
-        self.qdd = np.zeros((n, NJ))
-        self.tau = np.zeros((n, NJ))
-        self.v_cmd = np.zeros((n, NJ))
-        self.jerk = np.zeros((n, NJ))
+        self.x = np.zeros((n + 1, 2 * self.nj))
+        self.x[0] = np.asarray(x0, dtype=float).reshape(2 * self.nj)
+        self.qdd = np.zeros((n, self.nj))
+        self.tau = np.zeros((n, self.nj))
+        self.v_cmd = np.zeros((n, self.nj))
+        self.jerk = np.zeros((n, self.nj))
         self.des = np.ascontiguousarray(des, dtype=float)
         self.noise = np.ascontiguousarray(noise, dtype=float)
-        assert self.des.shape == (n, 3 * NJ) and self.noise.shape == (n + 1, NJ)
+        assert self.des.shape == (n, 3 * self.nj) and self.noise.shape == (n + 1, self.nj)
         self.in_raw = in_raw
         self._q_enc = in_raw["q_enc"]
         self._qd_tach = in_raw["qd_tach"]
@@ -275,7 +320,7 @@ class Simulator:
                                     _ptr(self.jerk) if self.jerk_on else None, _ptr(self.v_cmd), _ptr(self.des),
                                     _ptr(self.noise))
         else:
-            self._ctl.reset(self.x[0, :NJ], self.x[0, NJ:])
+            self._ctl.reset(self.x[0, :self.nj], self.x[0, self.nj:])
 
     def sense(self, k: int) -> None:
         """Healthy readings of cycle k into in_raw[k] (valid flags set true)."""
@@ -285,10 +330,10 @@ class Simulator:
             b = self._ibase + k * self._isz
             self._L.thmbsim_sense(self._h, k, b + self._o_qenc, 4, b + self._o_qdt, 4)
         else:
-            q = self.x[k, :NJ]
+            q = self.x[k, :self.nj]
             r = np.where(self.enc_res > 0, self.enc_res, 1.0)
             self._q_enc[k] = np.where(self.enc_res > 0, r * np.round(q / r), q)
-            self._qd_tach[k] = self.x[k, NJ:] + self.noise[k]
+            self._qd_tach[k] = self.x[k, self.nj:] + self.noise[k]
 
     def bind_output(self, out_raw: np.ndarray) -> None:
         """Tells control() where the monitor's outputs (thmb_output_t records, (n,)) are, for substitution."""
@@ -333,16 +378,16 @@ class Simulator:
         d = self.des[k]
         if substituted:
             j = self.out_raw["joint"][k]
-            tau, v = self._ctl.command(d[:NJ], d[NJ:2 * NJ], d[2 * NJ:], j["q_valid"].astype(float),
+            tau, v = self._ctl.command(d[:self.nj], d[self.nj:2 * self.nj], d[2 * self.nj:], j["q_valid"].astype(float),
                                        j["qd_valid"].astype(float))
         else:
-            tau, v = self._ctl.command(d[:NJ], d[NJ:2 * NJ], d[2 * NJ:], self._q_enc[k].astype(float),
+            tau, v = self._ctl.command(d[:self.nj], d[self.nj:2 * self.nj], d[2 * self.nj:], self._q_enc[k].astype(float),
                                        self._qd_tach[k].astype(float), self._enc_ok[k].copy(),
                                        self._tach_ok[k].copy())
         x = self.x[k]
-        q, qd, a0, jm = self._plant.step(x[:NJ].copy(), x[NJ:].copy(), tau, self.dt, self.nsub, self.jerk_on)
-        self.x[k + 1, :NJ] = q
-        self.x[k + 1, NJ:] = qd
+        q, qd, a0, jm = self._plant.step(x[:self.nj].copy(), x[self.nj:].copy(), tau, self.dt, self.nsub, self.jerk_on)
+        self.x[k + 1, :self.nj] = q
+        self.x[k + 1, self.nj:] = qd
         self.qdd[k] = a0
         self.tau[k] = tau
         self.v_cmd[k] = v

@@ -81,21 +81,24 @@ def fig1(trace, path, title=None, zoom=(1.0, 1.05)) -> None:
     plt.close(fig)
 
 
-def fig2(trace, faults, path, title=None, zoom_s: float = 0.03) -> None:
-    """Paper Fig. 2 style: joint-1 encoder bounds vs position error, full run and zoom on the first fault."""
+def fig2(trace, faults, path, title=None, zoom_s: float = 0.03, joint: int = 1, ch: str = "enc") -> None:
+    """Paper Fig. 2 style: joint-1 encoder bounds vs position error, full run and zoom on the first fault (joint,
+    ch: another joint's encoder or tachometer, "enc" / "tach")."""
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    f1 = [f for f in faults if f["joint"] == 1]
-    _panel(axes[0], trace, "enc", 0, unit="rad", faults=f1,
-           title=title or f"Thresholds for joint 1 encoder ({trace.mode.upper()})")
+    sensor, unit = ("encoder", "rad") if ch == "enc" else ("tachometer", "rad/s")
+    j = joint - 1
+    f1 = [f for f in faults if f["joint"] == joint]
+    _panel(axes[0], trace, ch, j, unit=unit, faults=f1,
+           title=title or f"Thresholds for joint {joint} {sensor} ({trace.mode.upper()})")
     if f1:
         t0 = f1[0]["onset_s"]
         rng = (t0 - zoom_s, t0 + zoom_s / 6.0)
-        _panel(axes[1], trace, "enc", 0, t_range=rng, unit="rad", faults=f1,
+        _panel(axes[1], trace, ch, j, t_range=rng, unit=unit, faults=f1,
                title=f"zoom: {rng[0]:.3f} .. {rng[1]:.3f} s")
-        _zoom_ylim(axes[1], trace, "enc", 0, t0, rng)
+        _zoom_ylim(axes[1], trace, ch, j, t0, rng)
     else:
-        _panel(axes[1], trace, "enc", 0, t_range=(0.0, min(0.1, trace.a["t"][-1])), unit="rad",
+        _panel(axes[1], trace, ch, j, t_range=(0.0, min(0.1, trace.a["t"][-1])), unit=unit,
                title="zoom: first 0.1 s")
     for ax in axes:
         ax.legend(fontsize=7, loc="upper left")
@@ -120,11 +123,20 @@ def _zoom_ylim(ax, trace, ch, j, t0, rng, post_samples: int = 4) -> None:
 
 
 def run_plots(trace, rep: dict, out_dir) -> list[str]:
-    """The standard plots of one run into out_dir; returns their file names."""
+    """The standard plots of one run into out_dir (the paper's two figures of joint 1, and the faulty channel of
+    every fault on another joint or on a tachometer: fault_<sensor>_j<N>.png); returns their file names."""
     out = Path(out_dir)
+    faults = rep.get("faults", [])
     fig1(trace, out / "fig1_tach_j1.png")
-    fig2(trace, rep.get("faults", []), out / "fig2_enc_j1.png")
-    return ["fig1_tach_j1.png", "fig2_enc_j1.png"]
+    fig2(trace, faults, out / "fig2_enc_j1.png")
+    names = ["fig1_tach_j1.png", "fig2_enc_j1.png"]
+    for f in faults:
+        ch = "enc" if f["sensor"] == "encoder" else "tach"
+        name = f"fault_{f['sensor']}_j{f['joint']}.png"
+        if (f["joint"], ch) != (1, "enc") and name not in names:
+            fig2(trace, faults, out / name, joint=f["joint"], ch=ch)
+            names.append(name)
+    return names
 
 
 def comparison_figure(fault_free: dict, faulty: dict, faults_by_mode: dict, path, zoom_s: float = 0.03) -> None:

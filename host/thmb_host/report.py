@@ -33,7 +33,7 @@ from . import __version__
 from . import firmware as fw
 
 SCHEMA = "thmb-report/1"
-NJ = 3
+NJ = 3          # the default robot's; a trace or report has the joint count of its run
 ISO_NAMES = {0: None, 1: "pending", 2: "encoder", 3: "tacho", 4: "both", 5: "escalated"}
 #: sensors a thmb_isolation_t names as faulty
 ISO_SENSORS = {0: frozenset(), 1: frozenset(), 2: frozenset({"encoder"}), 3: frozenset({"tacho"}),
@@ -48,7 +48,8 @@ def _jn(j: int) -> str:
 class Trace:
     """Per-cycle arrays of one run (n cycles): desired, true, measured, errors, bounds, flags.
 
-    ``columns()`` gives the CSV columns in order: scalar columns, then per-joint columns suffixed _j1.._j3."""
+    ``columns()`` gives the CSV columns in order: scalar columns, then per-joint columns suffixed _j1.._jNJ (NJ: the
+    robot's joints)."""
 
     PER_JOINT = ("q_des", "qd_des", "qdd_des", "q_true", "qd_true", "q_enc", "qd_tach", "enc_valid", "tach_valid",
                  "e_true", "ed_true", "tau", "v_cmd", "jerk_true",
@@ -68,6 +69,7 @@ class Trace:
         self.a = arrays
         self.mode = mode
         self.n = len(arrays["cycle"])
+        self.nj = int(np.shape(arrays["q_des"])[1]) if np.ndim(arrays["q_des"]) == 2 else NJ
 
     def __getattr__(self, k):
         a = self.__dict__.get("a")
@@ -83,10 +85,11 @@ class Trace:
         mr = sim.monitors[mode]
         o = mr.out_raw[:n]
         jo = o["joint"]
+        nj = S.nj
         a = {"cycle": np.arange(n), "t": st.t[:n], "status": mr.status[:n].astype(int),
              "flags": o["flags"].astype(np.int64)}
-        a["q_des"], a["qd_des"], a["qdd_des"] = st.des[:n, 0:3], st.des[:n, 3:6], st.des[:n, 6:9]
-        a["q_true"], a["qd_true"] = S.x[:n, 0:3], S.x[:n, 3:6]
+        a["q_des"], a["qd_des"], a["qdd_des"] = st.des[:n, 0:nj], st.des[:n, nj:2 * nj], st.des[:n, 2 * nj:3 * nj]
+        a["q_true"], a["qd_true"] = S.x[:n, 0:nj], S.x[:n, nj:2 * nj]
         a["q_enc"] = sim.in_raw["q_enc"][:n].astype(float)
         a["qd_tach"] = sim.in_raw["qd_tach"][:n].astype(float)
         a["enc_valid"] = sim.in_raw["enc_valid"][:n].astype(int)
@@ -110,15 +113,16 @@ class Trace:
         """A trace back from its CSV (as written by to_csv)."""
         cols = read_csv(path)
         a = {k: cols[k] for k in ("cycle", "t", "status", "flags")}
+        nj = sum(1 for c in cols if c.startswith("q_des_j"))
         for name in cls.PER_JOINT:
-            a[name] = np.column_stack([cols[f"{name}_{_jn(j)}"] for j in range(NJ)])
+            a[name] = np.column_stack([cols[f"{name}_{_jn(j)}"] for j in range(nj)])
         return cls(a, mode)
 
     def columns(self) -> dict:
         cols = {"cycle": self.a["cycle"], "t": self.a["t"], "status": self.a["status"], "flags": self.a["flags"]}
         for name in self.PER_JOINT:
             arr = self.a[name]
-            for j in range(NJ):
+            for j in range(self.nj):
                 cols[f"{name}_{_jn(j)}"] = arr[:, j]
         return cols
 
@@ -154,8 +158,9 @@ def build_report(sim, mode: str) -> dict:
     jo = o["joint"]
     iso = jo["isolation"]
     S = sim.sim
-    e_true = st.des[:n, 0:3] - S.x[:n, 0:3]
-    ed_true = st.des[:n, 3:6] - S.x[:n, 3:6]
+    NJ = S.nj  # noqa: N806 - the run's joint count, the name the rest of this function reads
+    e_true = st.des[:n, 0:NJ] - S.x[:n, 0:NJ]
+    ed_true = st.des[:n, NJ:2 * NJ] - S.x[:n, NJ:2 * NJ]
 
     # first onset per joint (any sensor) and in the run
     first_onset = np.full(NJ, n + 1, dtype=np.int64)
@@ -216,7 +221,7 @@ def build_report(sim, mode: str) -> dict:
 
     status_counts = {}
     for v in np.unique(mr.status[:n]):
-        status_counts[fw.status_name(int(v)) if _lib_ok() else str(int(v))] = int((mr.status[:n] == v).sum())
+        status_counts[fw.status_name(int(v), s.robot) if _lib_ok() else str(int(v))] = int((mr.status[:n] == v).sum())
     det = [f for f in faults if f["detected_cycle"] is not None]
     lat = [f["latency_cycles"] for f in det]
     jerk_max = S.jerk[:n].max(axis=0) if n else np.zeros(NJ)
@@ -263,7 +268,7 @@ def build_report(sim, mode: str) -> dict:
         "monitor_mode": mode,
         "monitor_config": _jsonable(mr.config),
         "plant": {"delta": [float(x) for x in st.delta], "box": [float(x) for x in st.box],
-                  "param_names": _param_names(), "drop_products": s.drop_products,
+                  "param_names": _param_names(s.robot), "drop_products": s.drop_products,
                   "encoder_res": [float(x) for x in st.enc_res], "tach_noise": [float(x) for x in st.tach_noise]},
         "faults": faults,
         "false_alarms": fa_list,
@@ -405,10 +410,14 @@ def fault_entry(f, iso_j, jo, n: int, dt_s: float, all_faults) -> dict:
     return ent
 
 
-def _param_names():
-    from .puma import PARAM_NAMES
+def _param_names(robot: str = "puma560"):
+    if robot == "puma560":
+        from .puma import PARAM_NAMES
 
-    return list(PARAM_NAMES)
+        return list(PARAM_NAMES)
+    from .arm import arm
+
+    return list(arm(robot).param_names)
 
 
 def _lib_ok() -> bool:

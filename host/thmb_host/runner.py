@@ -29,10 +29,7 @@ from . import firmware as fw
 from . import plant as pl
 from .scenario import MODES, Scenario, ScenarioError, monitor_init_error
 from .sensors import Tachometer
-from .transport import INPUT_DTYPE, OUTPUT_DTYPE, InProcessTransport, MonitorInput, Transport
-
-NJ = 3
-NP = 9
+from .transport import InProcessTransport, MonitorInput, Transport, dtypes
 
 
 class RunError(RuntimeError):
@@ -41,27 +38,49 @@ class RunError(RuntimeError):
 
 # ---------------------------------------------------------------------------------------------------- set-up
 def param_delta(s: Scenario, box: np.ndarray) -> np.ndarray:
-    """The plant's base-parameter error for the scenario's [plant] param_error setting."""
+    """The plant's base-parameter error (NP of the scenario's robot) for the scenario's [plant] param_error."""
+    npar = len(box)
     if s.param_error == "zero":
-        return np.zeros(NP)
+        return np.zeros(npar)
     if s.param_error == "explicit":
         return np.array(s.delta, dtype=float)
     if s.param_error == "vertex":
         return vertex_delta(s.vertex, box)
     rng = np.random.default_rng(s.param_seed)
-    return rng.uniform(-1.0, 1.0, size=NP) * box
+    return rng.uniform(-1.0, 1.0, size=npar) * box
 
 
 def vertex_delta(i: int, box) -> np.ndarray:
-    """Vertex i (0..511) of the box: delta_j = +box_j if bit j of i is set, else -box_j."""
-    bits = (int(i) >> np.arange(NP)) & 1
-    return (2.0 * bits - 1.0) * np.asarray(box, dtype=float)
+    """Vertex i (0 .. 2^NP - 1) of the box: delta_j = +box_j if bit j of i is set, else -box_j."""
+    box = np.asarray(box, dtype=float)
+    bits = np.array([(int(i) >> j) & 1 for j in range(len(box))], dtype=float)
+    return (2.0 * bits - 1.0) * box
+
+
+def robot_defaults(robot: str) -> dict:
+    """What a robot's description sets in the monitor over thmb_config_default() (puma560: nothing -- its C
+    defaults are the paper's): the nominal base parameters as p_est, the default uncertainty (dp, dp_rel) and the
+    limits and sensors of robots/<robot>/robot.toml."""
+    if robot == "puma560":
+        return {}
+    from .arm import arm
+
+    a = arm(robot)
+    d = {"p_est": [float(x) for x in a.p_nom_f32], "dp": [float(x) for x in a.dp],
+         "dp_rel": [float(x) for x in a.dp_rel]}
+    for k in ("q_limit", "qd_limit", "qdd_limit"):
+        d[k] = [float(x) for x in a.limits[k]]
+    for k in ("enc_res_rad", "tach_noise"):
+        d[k] = [float(x) for x in a.sensors[k]]
+    return d
 
 
 def monitor_config(s: Scenario) -> dict:
-    """The effective thmb_config_t as a flat dict: the C defaults, then what the scenario implies (dt, gains,
-    sensor resolution/noise, substitution), then the scenario's [monitor] table."""
-    base = fw.config_to_dict(fw.default_config())
+    """The effective thmb_config_t as a flat dict: the C defaults of the scenario's robot and its description
+    (robot_defaults), then what the scenario implies (dt, gains, sensor resolution/noise, substitution), then the
+    scenario's [monitor] table."""
+    base = fw.config_to_dict(fw.default_config(s.robot))
+    base.update(robot_defaults(s.robot))
     base["mode"] = fw.MODES.get("box")
     d = dict(base)
     d["dt_s"] = s.dt_s
@@ -108,6 +127,8 @@ def prepare(s: Scenario) -> Setup:
     q, qd, qdd = traj.sample(t)
     des = np.hstack([q, qd, qdd])
     faults = [f.bind(s.dt_s, n) for f in s.make_faults()]
+    if des.shape[1] != 3 * s.nj:
+        raise ScenarioError(f"trajectory: {des.shape[1] // 3} joints, robot {s.robot} has {s.nj}")
     return Setup(s, cfg, param_delta(s, box), box, enc_res, tach, t, des, faults)
 
 
@@ -166,34 +187,38 @@ def simulate(s: Scenario, modes=None, transport: Transport | None = None, setup:
         c = dict(st.cfg)
         c["mode"] = fw.MODES[m]
         if check_config and transport is None:
-            err = monitor_init_error({k: (MODES[v] if k == "mode" else v) for k, v in c.items()})
+            err = monitor_init_error({k: (MODES[v] if k == "mode" else v) for k, v in c.items()}, s.robot)
             if err:
                 raise ScenarioError(err)
         cfgs[m] = c
 
     payload = (s.payload_kg, s.payload_point) if s.payload_kg > 0.0 else None
-    plant_model, est_model = pl.models(st.delta, drop_products=s.drop_products, gravity=s.gravity, payload=payload)
+    nj = s.nj
+    plant_model, est_model = pl.models(st.delta, drop_products=s.drop_products, gravity=s.gravity, payload=payload,
+                                       robot=s.robot)
     sim = pl.Simulator(plant_model, est_model, dt=s.dt_s, kp=s.kp, kd=s.kd, nsub=s.substeps, enc_res=st.enc_res,
-                       friction=pl.Friction(s.friction_viscous, s.friction_coulomb, s.coulomb_vel), jerk=s.jerk,
-                       backend=None if s.backend == "auto" else s.backend)
-    in_raw = np.zeros(n + 1, dtype=INPUT_DTYPE)
+                       friction=pl.Friction(s.friction_viscous, s.friction_coulomb, s.coulomb_vel, nj=nj),
+                       jerk=s.jerk, backend=None if s.backend == "auto" else s.backend)
+    in_dtype, out_dtype = dtypes(s.robot)
+    in_raw = np.zeros(n + 1, dtype=in_dtype)
     in_raw["cycle"] = np.arange(n + 1, dtype=np.uint32)
-    in_raw["q_des"][:n] = st.des[:, 0:3]
-    in_raw["qd_des"][:n] = st.des[:, 3:6]
-    in_raw["qdd_des"][:n] = st.des[:, 6:9]
-    in_raw["q_des"][n] = st.des[-1, 0:3]
-    in_raw["qd_des"][n] = st.des[-1, 3:6]
-    in_raw["qdd_des"][n] = st.des[-1, 6:9]
-    noise = Tachometer(st.tach_noise, seed=s.noise_seed).noise(n + 1)
-    x0 = np.concatenate([st.des[0, 0:3] - s.initial_error_q, st.des[0, 3:6] - s.initial_error_qd])
+    q_d, qd_d, qdd_d = st.des[:, 0:nj], st.des[:, nj:2 * nj], st.des[:, 2 * nj:3 * nj]
+    in_raw["q_des"][:n] = q_d
+    in_raw["qd_des"][:n] = qd_d
+    in_raw["qdd_des"][:n] = qdd_d
+    in_raw["q_des"][n] = q_d[-1]
+    in_raw["qd_des"][n] = qd_d[-1]
+    in_raw["qdd_des"][n] = qdd_d[-1]
+    noise = Tachometer(st.tach_noise, seed=s.noise_seed, nj=nj).noise(n + 1)
+    x0 = np.concatenate([q_d[0] - s.initial_error_q, qd_d[0] - s.initial_error_qd])
     sim.attach(n, x0, st.des, noise, in_raw)
 
     runs = {}
     steppers = []
     for m in modes:
-        tp = transport if transport is not None else InProcessTransport()
+        tp = transport if transport is not None else InProcessTransport(s.robot)
         tp.start(cfgs[m])
-        out_raw = np.zeros(n, dtype=OUTPUT_DTYPE)
+        out_raw = np.zeros(n, dtype=out_dtype)
         status = np.zeros(n, dtype=np.int32)
         runs[m] = MonitorRun(m, cfgs[m], out_raw, status, transport=getattr(tp, "name", type(tp).__name__))
         steppers.append((tp, out_raw, status))
@@ -235,7 +260,7 @@ def simulate(s: Scenario, modes=None, transport: Transport | None = None, setup:
                 if what == "monitor":
                     steppers[0][0].update_payload(*arg)
                 else:
-                    sim.set_plant_inertia(3, arg)
+                    sim.set_plant_inertia(nj, arg)
             ia = ibase + k * isz
             for step_addr, obase, osz, tp, out_raw, status in fast:
                 if skip is not None and skip[k]:

@@ -5,6 +5,11 @@ key, a wrong type or an out-of-range value raises :class:`ScenarioError` whose m
 
     ScenarioError("faults[0].onset_s: must be >= 0 (got -1)")
 
+The top-level key ``robot`` (default ``"puma560"``; the command line's ``--robot`` overrides it) names the arm,
+robots/<robot>/: per-joint vectors have its NJ entries, per-parameter vectors its NP, a fault's joint is 1..NJ, and
+the default trajectories are the paper's for the PUMA 560 joints 1-3, the same families scaled to the joint limits
+for any other arm (trajectory.named).
+
     >>> from thmb_host.scenario import parse_scenario
     >>> s = parse_scenario({"duration_s": 0.5})
     >>> s.n_steps
@@ -16,6 +21,7 @@ import copy
 import math
 import tomllib
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -24,27 +30,44 @@ from . import trajectory as tr
 from .faults import KINDS, SENSORS, Fault
 from .puma import PAYLOAD_POINT
 
-NJ = 3
+NJ = 3          # the default robot's (puma560) joint and parameter counts
 NP = 9
+DEFAULT_ROBOT = "puma560"
 MODES = ("box", "paper-l2", "fixed")
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
-# thmb_config_t fields and their shapes (1 = scalar), straight from the ctypes mirror of thmb.h (_clib.Config), so a
-# field added to the C struct is accepted here at once; integer fields with their largest value.
-def _monitor_fields():
+
+# thmb_config_t fields and their shapes (1 = scalar), straight from the ctypes mirror of thmb.h (_clib's Config of
+# the robot, laid out for its NJ and NP; no library needed), so a field added to the C struct is accepted here at
+# once; integer fields with their largest value.
+@lru_cache(maxsize=None)
+def monitor_fields(robot: str = DEFAULT_ROBOT):
     import ctypes
 
-    from ._clib import Config
+    from ._clib import binding
 
     shapes, ints = {}, {}
-    for name, ty in Config._fields_:
+    for name, ty in binding(robot).Config._fields_:
         shapes[name] = getattr(ty, "_length_", 1)
         if name not in ("mode", "substitution") and ty in (ctypes.c_uint8, ctypes.c_uint16, ctypes.c_uint32):
             ints[name] = 2 ** (8 * ctypes.sizeof(ty)) - 1
     return shapes, ints
 
 
-MONITOR_FIELDS, MONITOR_INT = _monitor_fields()
+MONITOR_FIELDS, MONITOR_INT = monitor_fields()
+
+
+@lru_cache(maxsize=None)
+def robot_sizes(robot: str) -> tuple[int, int]:
+    """(NJ, NP) of a robot (robots/<robot>/gen/robot.json); ScenarioError naming the key when it is unknown."""
+    from ._clib import BindingError
+    from ._clib import robot_sizes as sizes
+
+    try:
+        sz = sizes(robot)
+    except BindingError as e:
+        raise ScenarioError(f"robot: {e}") from None
+    return sz["nj"], sz["np"]
 
 class ScenarioError(ValueError):
     """A scenario file or table is invalid; the message starts with the offending key."""
@@ -54,11 +77,13 @@ class ScenarioError(ValueError):
 class _Table:
     """Reads keys of one TOML table with checks; complains about leftovers (unknown keys)."""
 
-    def __init__(self, d, prefix: str):
+    def __init__(self, d, prefix: str, nj: int = NJ, robot: str = DEFAULT_ROBOT):
         if not isinstance(d, dict):
             raise ScenarioError(f"{prefix or 'scenario'}: must be a table")
         self.d = dict(d)
         self.prefix = prefix
+        self.nj = nj
+        self.robot = robot
         self.used: set[str] = set()
 
     def key(self, k: str) -> str:
@@ -76,10 +101,12 @@ class _Table:
         v = self.d.get(k, default)
         return _check_num(self.key(k), v, lo, hi, lo_open, integer)
 
-    def vec(self, k, default, n=NJ, lo=None, hi=None, lo_open=False):
+    def vec(self, k, default, n=None, lo=None, hi=None, lo_open=False, what="joints"):
+        """A number (every entry) or a list of n (default: the robot's NJ joints) numbers."""
         self.used.add(k)
         v = self.d.get(k, default)
-        return _check_vec(self.key(k), v, n, lo, hi, lo_open)
+        return _check_vec(self.key(k), v, self.nj if n is None else n, lo, hi, lo_open,
+                          robot=self.robot if n is None or what == "base parameters" else None, what=what)
 
     def string(self, k, default, choices=None):
         self.used.add(k)
@@ -131,21 +158,23 @@ def _check_num(key, v, lo=None, hi=None, lo_open=False, integer=False):
     return v if integer else float(v)
 
 
-def _check_vec(key, v, n, lo=None, hi=None, lo_open=False):
+def _check_vec(key, v, n, lo=None, hi=None, lo_open=False, robot=None, what="joints"):
     if _is_num(v):
         v = [v] * n
     if not isinstance(v, (list, tuple, np.ndarray)) or len(v) != n:
-        raise ScenarioError(f"{key}: must be a number or a list of {n} numbers (got {v!r})")
+        why = f" (robot {robot} has {n} {what})" if robot else ""
+        got = f"{len(v)} values: {v!r}" if isinstance(v, (list, tuple, np.ndarray)) else repr(v)
+        raise ScenarioError(f"{key}: must be a number or a list of {n} numbers{why} (got {got})")
     out = []
     for i, x in enumerate(v):
         out.append(_check_num(f"{key}[{i}]", x, lo, hi, lo_open))
     return np.array(out, dtype=float)
 
 
-def _check_mat(key, v, lo=None, hi=None):
+def _check_mat(key, v, lo=None, hi=None, nj=NJ, robot=DEFAULT_ROBOT):
     if not isinstance(v, (list, tuple)) or not v:
-        raise ScenarioError(f"{key}: must be a list of lists of {NJ} numbers")
-    return np.array([_check_vec(f"{key}[{i}]", r, NJ, lo, hi) for i, r in enumerate(v)])
+        raise ScenarioError(f"{key}: must be a list of lists of {nj} numbers (robot {robot} has {nj} joints)")
+    return np.array([_check_vec(f"{key}[{i}]", r, nj, lo, hi, robot=robot) for i, r in enumerate(v)])
 
 
 # ---------------------------------------------------------------------------------------------------- model
@@ -170,6 +199,7 @@ class Scenario:
     """A validated scenario (all defaults filled in). Build with load_scenario() / parse_scenario()."""
 
     name: str
+    robot: str = DEFAULT_ROBOT
     description: str = ""
     duration_s: float = 2.0
     dt_s: float = 1e-3
@@ -211,6 +241,16 @@ class Scenario:
         return int(round(self.duration_s / self.dt_s))
 
     @property
+    def nj(self) -> int:
+        """Joints of the scenario's robot."""
+        return robot_sizes(self.robot)[0]
+
+    @property
+    def np(self) -> int:
+        """Base parameters of the scenario's robot."""
+        return robot_sizes(self.robot)[1]
+
+    @property
     def mode(self) -> str:
         m = self.monitor.get("mode", "box")
         if isinstance(m, str):
@@ -246,7 +286,7 @@ class Scenario:
             if isinstance(x, np.ndarray):
                 return x.tolist()
             return x
-        d = {"name": self.name, "description": self.description, "duration_s": self.duration_s, "dt_s": self.dt_s,
+        d = {"name": self.name, "robot": self.robot, "description": self.description, "duration_s": self.duration_s, "dt_s": self.dt_s,
              "seed": self.seed, "trajectory": {k: cv(v) for k, v in self.trajectory.items()},
              "controller": {"kp": cv(self.kp), "kd": cv(self.kd), "substitution": self.substitution},
              "plant": {"param_error": self.param_error, "vertex": self.vertex, "delta": cv(self.delta),
@@ -267,18 +307,27 @@ class Scenario:
 
 
 # ---------------------------------------------------------------------------------------------------- trajectories
-_TRAJ_DEFAULTS = {
-    "sine": lambda: tr.PAPER_SINE.describe(),
-    "multisine": lambda: tr.MULTISINE.describe(),
-    "minjerk": lambda: tr.MINJERK.describe(),
-    "hold": lambda: {"kind": "hold", "position": [0.0, 0.3, -0.5]},
-}
+TRAJ_KINDS = ("sine", "multisine", "minjerk", "hold")
 
 
-def _parse_trajectory(d) -> dict:
-    t = _Table(d, "trajectory")
-    kind = t.string("kind", "sine", tuple(_TRAJ_DEFAULTS))
-    base = _TRAJ_DEFAULTS[kind]()
+def trajectory_defaults(robot: str, kind: str) -> dict:
+    """The default trajectory table of a kind for a robot: the paper's for the PUMA 560 joints 1-3, the same families
+    scaled to the joint limits for any other arm (trajectory.named); hold: the sine's centre."""
+    if robot == DEFAULT_ROBOT:
+        named = {"sine": tr.PAPER_SINE, "multisine": tr.MULTISINE, "minjerk": tr.MINJERK}
+    else:
+        from .arm import arm
+
+        named = arm(robot).trajectories()
+    if kind == "hold":
+        return {"kind": "hold", "position": [float(x) for x in named["sine"].offset]}
+    return named[kind].describe()
+
+
+def _parse_trajectory(d, nj: int = NJ, robot: str = DEFAULT_ROBOT) -> dict:
+    t = _Table(d, "trajectory", nj, robot)
+    kind = t.string("kind", "sine", TRAJ_KINDS)
+    base = trajectory_defaults(robot, kind)
     out = {"kind": kind, "t0_s": t.num("t0_s", 0.0, lo=0.0, hi=1e4)}
     if kind == "sine":
         out["offset"] = t.vec("offset", base["offset"], lo=-math.pi, hi=math.pi).tolist()
@@ -288,15 +337,16 @@ def _parse_trajectory(d) -> dict:
     elif kind == "multisine":
         out["offset"] = t.vec("offset", base["offset"], lo=-math.pi, hi=math.pi).tolist()
         t.used.update(("amplitude", "omega", "phase"))
-        A = _check_mat("trajectory.amplitude", t.d.get("amplitude", base["amplitude"]), 0.0, math.pi)
-        W = _check_mat("trajectory.omega", t.d.get("omega", base["omega"]), 0.0, 100.0)
-        P = _check_mat("trajectory.phase", t.d.get("phase", base["phase"]), -100.0, 100.0)
+        A = _check_mat("trajectory.amplitude", t.d.get("amplitude", base["amplitude"]), 0.0, math.pi, nj, robot)
+        W = _check_mat("trajectory.omega", t.d.get("omega", base["omega"]), 0.0, 100.0, nj, robot)
+        P = _check_mat("trajectory.phase", t.d.get("phase", base["phase"]), -100.0, 100.0, nj, robot)
         if not (A.shape == W.shape == P.shape):
             raise ScenarioError("trajectory.omega: amplitude, omega and phase need the same number of components")
         out.update(amplitude=A.tolist(), omega=W.tolist(), phase=P.tolist())
     elif kind == "minjerk":
         t.used.update(("waypoints", "durations"))
-        Wp = _check_mat("trajectory.waypoints", t.d.get("waypoints", base["waypoints"]), -math.pi, math.pi)
+        Wp = _check_mat("trajectory.waypoints", t.d.get("waypoints", base["waypoints"]), -math.pi, math.pi, nj,
+                        robot)
         if len(Wp) < 2:
             raise ScenarioError("trajectory.waypoints: needs at least 2 points")
         dur = t.d.get("durations", base["durations"])
@@ -325,12 +375,15 @@ def build_trajectory(d: dict) -> tr.Trajectory:
 
 
 # ---------------------------------------------------------------------------------------------------- faults
-def _parse_fault(d, i: int, duration: float) -> dict:
-    t = _Table(d, f"faults[{i}]")
+def _parse_fault(d, i: int, duration: float, nj: int = NJ, robot: str = DEFAULT_ROBOT) -> dict:
+    t = _Table(d, f"faults[{i}]", nj, robot)
     for k in ("joint", "sensor", "kind", "onset_s"):
         if not t.has(k):
             _missing(t, k)
-    f = {"joint": t.num("joint", None, 1, 3, integer=True), "sensor": t.string("sensor", None, SENSORS),
+    j = t.d["joint"]
+    if isinstance(j, int) and not isinstance(j, bool) and not 1 <= j <= nj:
+        raise ScenarioError(f"{t.key('joint')}: must be 1..{nj} (robot {robot} has {nj} joints) (got {j})")
+    f = {"joint": t.num("joint", None, 1, nj, integer=True), "sensor": t.string("sensor", None, SENSORS),
          "kind": t.string("kind", None, KINDS), "onset_s": t.num("onset_s", None, lo=0.0)}
     if f["onset_s"] >= duration:
         raise ScenarioError(f"{t.key('onset_s')}: must be < duration_s = {duration:g} (got {f['onset_s']:g})")
@@ -360,15 +413,17 @@ def _missing(t: _Table, k: str):
 
 
 # ---------------------------------------------------------------------------------------------------- monitor
-def _parse_monitor(d) -> dict:
+def _parse_monitor(d, robot: str = DEFAULT_ROBOT) -> dict:
     if not isinstance(d, dict):
         raise ScenarioError("monitor: must be a table")
+    fields_, ints = monitor_fields(robot)
+    nj, npar = robot_sizes(robot)
     out = {}
     for k, v in d.items():
         key = f"monitor.{k}"
-        if k not in MONITOR_FIELDS:
-            raise ScenarioError(f"{key}: unknown key (thmb_config_t fields: {', '.join(MONITOR_FIELDS)})")
-        n = MONITOR_FIELDS[k]
+        if k not in fields_:
+            raise ScenarioError(f"{key}: unknown key (thmb_config_t fields: {', '.join(fields_)})")
+        n = fields_[k]
         if k == "mode":
             if isinstance(v, str):
                 if v not in MODES:
@@ -382,21 +437,22 @@ def _parse_monitor(d) -> dict:
             if not isinstance(v, bool):
                 raise ScenarioError(f"{key}: must be true or false (got {v!r})")
             out[k] = v
-        elif k in MONITOR_INT:
-            out[k] = _check_num(key, v, 0, MONITOR_INT[k], integer=True)
+        elif k in ints:
+            out[k] = _check_num(key, v, 0, ints[k], integer=True)
         elif n == 1:
             out[k] = _check_num(key, v)
         else:
-            out[k] = _check_vec(key, v, n).tolist()
+            what = "joints" if n == nj else ("base parameters" if n == npar else "entries")
+            out[k] = _check_vec(key, v, n, robot=robot if what != "entries" else None, what=what).tolist()
     return out
 
 
-def monitor_init_error(monitor: dict) -> str | None:
+def monitor_init_error(monitor: dict, robot: str | None = None) -> str | None:
     """None if thmb_init() accepts the [monitor] table, else the refusal message of its thmb_cfg_report_t:
-    'monitor.<key>: <why, with the numbers>' (firmware.refusal_message(); needs libthmb)."""
+    'monitor.<key>: <why, with the numbers>' (firmware.refusal_message(); needs the robot's libthmb)."""
     from . import firmware as fw
 
-    cfg = fw.config_from_dict({k: (fw.MODES[v] if k == "mode" else v) for k, v in monitor.items()})
+    cfg = fw.config_from_dict({k: (fw.MODES[v] if k == "mode" else v) for k, v in monitor.items()}, robot=robot)
     rep = fw.Monitor.init_report(cfg)
     if rep["status"] == 0:
         return None
@@ -411,7 +467,7 @@ def _parse_payload_change(d, i: int, duration: float) -> dict:
     c = {"at_s": t.num("at_s", None, lo=0.0), "plant_kg": t.num("plant_kg", None, lo=0.0, hi=1e3)}
     if c["at_s"] >= duration:
         raise ScenarioError(f"{t.key('at_s')}: must be < duration_s = {duration:g} (got {c['at_s']:g})")
-    mk = t.vec("monitor_kg", None, n=2, lo=0.0, hi=1e3)
+    mk = t.vec("monitor_kg", None, n=2, lo=0.0, hi=1e3, what="bounds")
     if mk[0] > mk[1]:
         raise ScenarioError(f"{t.key('monitor_kg')}: must be [lo, hi] with lo <= hi (got {mk.tolist()})")
     c["monitor_kg"] = mk.tolist()
@@ -422,10 +478,14 @@ def _parse_payload_change(d, i: int, duration: float) -> dict:
 
 
 # ---------------------------------------------------------------------------------------------------- top level
-def parse_scenario(d: dict, name: str | None = None, source: str | None = None) -> Scenario:
-    """Validates a scenario table (as tomllib.load returns it) and fills every default."""
+def parse_scenario(d: dict, name: str | None = None, source: str | None = None, robot: str | None = None) -> Scenario:
+    """Validates a scenario table (as tomllib.load returns it) and fills every default. ``robot`` (the command
+    line's --robot) overrides the table's top-level ``robot`` key."""
     top = _Table(d, "")
     s = Scenario(name=top.string("name", name or "scenario"))
+    s.robot = robot if robot is not None else top.string("robot", DEFAULT_ROBOT)
+    top.used.add("robot")
+    nj, npar = robot_sizes(s.robot)
     s.source = source
     s.description = top.string("description", "")
     s.duration_s = top.num("duration_s", 2.0, lo=0.0, lo_open=True, hi=3600.0)
@@ -433,27 +493,27 @@ def parse_scenario(d: dict, name: str | None = None, source: str | None = None) 
     if abs(s.duration_s / s.dt_s - round(s.duration_s / s.dt_s)) > 1e-6:
         raise ScenarioError(f"duration_s: must be a whole number of steps dt_s = {s.dt_s:g} (got {s.duration_s:g})")
     s.seed = top.num("seed", 0, lo=0, integer=True)
-    s.trajectory = _parse_trajectory(top.table("trajectory"))
+    s.trajectory = _parse_trajectory(top.table("trajectory"), nj, s.robot)
 
-    c = _Table(top.table("controller"), "controller")
+    c = _Table(top.table("controller"), "controller", nj, s.robot)
     s.kp = c.vec("kp", 400.0, lo=0.0, lo_open=True, hi=1e6)
     s.kd = c.vec("kd", 40.0, lo=0.0, lo_open=True, hi=1e4)
     s.substitution = c.boolean("substitution", False)
     c.done()
 
-    p = _Table(top.table("plant"), "plant")
+    p = _Table(top.table("plant"), "plant", nj, s.robot)
     s.param_error = p.string("param_error", "random", ("zero", "random", "vertex", "explicit"))
-    s.vertex = p.num("vertex", 0, 0, 511, integer=True)
+    s.vertex = p.num("vertex", 0, 0, 2 ** npar - 1, integer=True)
     if s.param_error == "explicit":
         if not p.has("delta"):
             raise ScenarioError("plant.delta: required when param_error = \"explicit\"")
-        s.delta = p.vec("delta", None, NP, -1.0, 1.0)
+        s.delta = p.vec("delta", None, npar, -1.0, 1.0, what="base parameters")
     elif p.has("delta"):
         raise ScenarioError("plant.delta: only allowed with param_error = \"explicit\"")
-    s.box = p.vec("box", None, NP, 0.0, 100.0) if p.has("box") else None
+    s.box = p.vec("box", None, npar, 0.0, 100.0, what="base parameters") if p.has("box") else None
     s.param_seed = p.num("param_seed", s.seed, lo=0, integer=True)
     s.payload_kg = p.num("payload_kg", 0.0, lo=0.0, hi=1e3)
-    s.payload_point = p.vec("payload_point", PAYLOAD_POINT.tolist(), n=3, lo=-10.0, hi=10.0)
+    s.payload_point = p.vec("payload_point", PAYLOAD_POINT.tolist(), n=3, lo=-10.0, hi=10.0, what="coordinates")
     s.drop_products = p.boolean("drop_products", False)
     s.substeps = p.num("substeps", 4, 4, 256, integer=True)
     s.gravity = p.num("gravity", -9.81, -100.0, 100.0)
@@ -466,7 +526,7 @@ def parse_scenario(d: dict, name: str | None = None, source: str | None = None) 
     s.jerk = p.boolean("jerk", True)
     p.done()
 
-    se = _Table(top.table("sensors"), "sensors")
+    se = _Table(top.table("sensors"), "sensors", nj, s.robot)
     s.encoder_res = se.vec("encoder_res", None, lo=0.0, hi=0.1) if se.has("encoder_res") else None
     s.tach_noise = se.vec("tach_noise", None, lo=0.0, hi=10.0) if se.has("tach_noise") else None
     s.noise_seed = se.num("noise_seed", s.seed + 1, lo=0, integer=True)
@@ -475,7 +535,7 @@ def parse_scenario(d: dict, name: str | None = None, source: str | None = None) 
     fl = top.raw("faults", [])
     if not isinstance(fl, list):
         raise ScenarioError("faults: must be an array of tables ([[faults]])")
-    s.faults = [_parse_fault(f, i, s.duration_s) for i, f in enumerate(fl)]
+    s.faults = [_parse_fault(f, i, s.duration_s, nj, s.robot) for i, f in enumerate(fl)]
 
     pc = top.raw("payload_change", [])
     if not isinstance(pc, list):
@@ -483,7 +543,11 @@ def parse_scenario(d: dict, name: str | None = None, source: str | None = None) 
     s.payload_changes = sorted((_parse_payload_change(c, i, s.duration_s) for i, c in enumerate(pc)),
                                key=lambda c: c["at_s"])
 
-    s.monitor = _parse_monitor(top.table("monitor"))
+    if s.robot != DEFAULT_ROBOT and (s.payload_kg > 0.0 or s.payload_changes):
+        raise ScenarioError(f"plant.payload_kg: a payload in the plant is modelled for {DEFAULT_ROBOT} only (robot "
+                            f"{s.robot})" if s.payload_kg > 0.0 else
+                            f"payload_change: modelled for {DEFAULT_ROBOT} only (robot {s.robot})")
+    s.monitor = _parse_monitor(top.table("monitor"), s.robot)
     if "substitution" in s.monitor and s.monitor["substitution"] != s.substitution:
         raise ScenarioError(f"monitor.substitution: must equal controller.substitution = "
                             f"{str(s.substitution).lower()} (the controller is what uses the validated values)")
@@ -525,8 +589,9 @@ def scenario_from_dict(d: dict) -> Scenario:
     return parse_scenario(d, name=d.get("name"), source=src)
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Reads and validates a scenario file. A bare name ("paper-fault-free") is looked up in host/scenarios/."""
+def load_scenario(path: str | Path, robot: str | None = None) -> Scenario:
+    """Reads and validates a scenario file. A bare name ("paper-fault-free") is looked up in host/scenarios/.
+    ``robot`` (--robot) overrides the file's ``robot`` key."""
     p = Path(path)
     if not p.exists() and not p.suffix and (SCENARIO_DIR / f"{p}.toml").exists():
         p = SCENARIO_DIR / f"{p}.toml"
@@ -537,4 +602,4 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: no such scenario file") from None
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"{path}: TOML syntax error: {e}") from None
-    return parse_scenario(d, name=p.stem, source=str(p))
+    return parse_scenario(d, name=p.stem, source=str(p), robot=robot)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-NJ = 3
+NJ = 3          # the default robot's joint count (a scalar resolution / bound with no ``nj``)
 
 
 @dataclass
@@ -23,9 +23,12 @@ class Encoder:
     """Quantising position sensor, resolution ``res`` [rad] per joint (0 = exact)."""
 
     res: np.ndarray
+    nj: int | None = None
 
     def __post_init__(self):
-        self.res = np.broadcast_to(np.asarray(self.res, dtype=float), (NJ,)).copy()
+        a = np.asarray(self.res, dtype=float)
+        self.nj = self.nj or (a.size if a.ndim else NJ)
+        self.res = np.broadcast_to(a, (self.nj,)).copy()
         if np.any(self.res < 0) or not np.all(np.isfinite(self.res)):
             raise ValueError("encoder resolution must be finite and >= 0")
 
@@ -46,16 +49,19 @@ class Tachometer:
 
     bound: np.ndarray
     seed: int = 0
+    nj: int | None = None
 
     def __post_init__(self):
-        self.bound = np.broadcast_to(np.asarray(self.bound, dtype=float), (NJ,)).copy()
+        a = np.asarray(self.bound, dtype=float)
+        self.nj = self.nj or (a.size if a.ndim else NJ)
+        self.bound = np.broadcast_to(a, (self.nj,)).copy()
         if np.any(self.bound < 0) or not np.all(np.isfinite(self.bound)):
             raise ValueError("tachometer noise bound must be finite and >= 0")
 
     def noise(self, n: int) -> np.ndarray:
-        """The noise of samples 0..n-1, shape (n, 3), |noise| <= bound (exactly reproducible for a seed)."""
+        """The noise of samples 0..n-1, shape (n, nj), |noise| <= bound (exactly reproducible for a seed)."""
         rng = np.random.default_rng(self.seed)
-        u = rng.uniform(-1.0, 1.0, size=(n, NJ))
+        u = rng.uniform(-1.0, 1.0, size=(n, self.nj))
         return u * self.bound
 
     def read(self, qd, noise_row) -> np.ndarray:

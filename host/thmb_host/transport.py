@@ -33,9 +33,16 @@ from . import _clib
 from . import firmware as fw
 
 NJ = 3
-#: numpy view of thmb_input_t / thmb_output_t (same layout as the C structs, checked by _clib at load time).
+#: numpy view of thmb_input_t / thmb_output_t of the default robot (same layout as the C structs, checked by _clib
+#: at load time); :func:`dtypes` gives those of any robot.
 INPUT_DTYPE = np.dtype(_clib.Input)
 OUTPUT_DTYPE = np.dtype(_clib.Output)
+
+
+def dtypes(robot: str | None = None) -> tuple[np.dtype, np.dtype]:
+    """(input, output) record dtypes of a robot's thmb_input_t / thmb_output_t (NJ joints; no library needed)."""
+    b = _clib.binding(robot)
+    return np.dtype(b.Input), np.dtype(b.Output)
 CHANNEL_FIELDS = ("residual", "lo", "hi", "ratio", "tests", "sample", "checked", "fault")
 JOINT_FIELDS = ("q_valid", "qd_valid", "q_unc", "qd_unc", "u", "f_bound", "jerk", "isolation", "lost")
 
@@ -46,7 +53,7 @@ class TransportError(RuntimeError):
 
 @dataclass
 class MonitorInput:
-    """What the monitor sees at one cycle (arrays of 3, SI units)."""
+    """What the monitor sees at one cycle (arrays of NJ, SI units)."""
 
     cycle: int
     q_des: np.ndarray
@@ -64,9 +71,9 @@ class MonitorInput:
                                          "tach_valid")))
 
     def to_record(self, rec=None):
-        """Fills (or returns a new) INPUT_DTYPE record."""
+        """Fills (or returns a new) input record (INPUT_DTYPE, or the robot's of len(q_des) joints)."""
         if rec is None:
-            rec = np.zeros((), dtype=INPUT_DTYPE)
+            rec = np.zeros((), dtype=INPUT_DTYPE if len(self.q_des) == NJ else _dtype_nj(len(self.q_des))[0])
         rec["cycle"] = int(self.cycle) & 0xFFFFFFFF
         for f in ("q_des", "qd_des", "qdd_des", "q_enc", "qd_tach", "enc_valid", "tach_valid"):
             rec[f] = getattr(self, f)
@@ -131,7 +138,8 @@ class MonitorOutput:
 
     def to_record(self, rec=None):
         if rec is None:
-            rec = np.zeros((), dtype=OUTPUT_DTYPE)
+            nj = len(self.q_valid)
+            rec = np.zeros((), dtype=OUTPUT_DTYPE if nj == NJ else _dtype_nj(nj)[1])
         rec["cycle"] = int(self.cycle) & 0xFFFFFFFF
         rec["flags"] = int(self.flags)
         j = rec["joint"]
@@ -146,6 +154,14 @@ class MonitorOutput:
     @classmethod
     def field_names(cls) -> list[str]:
         return [f.name for f in fields(cls)]
+
+
+def _dtype_nj(nj: int) -> tuple[np.dtype, np.dtype]:
+    """Record dtypes for nj joints (the layout depends on NJ only, not on NP)."""
+    fi = _clib._fields(_clib.INPUT_SPEC, nj, 0)
+    fo = [("cycle", C.c_uint32), ("flags", C.c_uint32), ("joint", _clib.JointOut * nj)]
+    return (np.dtype(type("In", (C.Structure,), {"_fields_": fi})),
+            np.dtype(type("Out", (C.Structure,), {"_fields_": fo})))
 
 
 class Transport:
@@ -181,31 +197,34 @@ class Transport:
 
 
 class InProcessTransport(Transport):
-    """The C monitor (libthmb.so through thmb_host.firmware) in this process."""
+    """The C monitor (libthmb.so through thmb_host.firmware) in this process: the library of ``robot`` (default
+    puma560; _clib.binding)."""
 
     name = "inprocess"
 
-    def __init__(self):
+    def __init__(self, robot: str | None = None):
+        self.robot = robot
         self.monitor: fw.Monitor | None = None
         self.config = None
         self._step = None
 
     def start(self, monitor_config: dict) -> None:
         try:
-            cfg = fw.config_from_dict(dict(monitor_config))
+            cfg = fw.config_from_dict(dict(monitor_config), robot=self.robot)
         except (KeyError, ValueError, TypeError) as e:
             raise TransportError(f"monitor config: {e}") from None
         self.config = cfg
         self.monitor = fw.Monitor(cfg)  # raises ThmbError with the thmb_init status
-        L = _clib.lib()
+        b = _clib.binding_of(cfg)
         # an independent prototype of thmb_step taking raw addresses (the binding's own argtypes stay untouched)
         proto = C.CFUNCTYPE(C.c_int, C.c_void_p, C.c_void_p, C.c_void_p)
-        self._step = proto(("thmb_step", L))
+        self._step = proto(("thmb_step", b.L))
         self._buf = C.addressof(self.monitor._buf)
-        self._in = _clib.Input()
-        self._out = _clib.Output()
-        self._in_np = np.frombuffer(self._in, dtype=INPUT_DTYPE, count=1)
-        self._out_np = np.frombuffer(self._out, dtype=OUTPUT_DTYPE, count=1)
+        self._in = b.Input()
+        self._out = b.Output()
+        self._in_dt, self._out_dt = np.dtype(b.Input), np.dtype(b.Output)
+        self._in_np = np.frombuffer(self._in, dtype=self._in_dt, count=1)
+        self._out_np = np.frombuffer(self._out, dtype=self._out_dt, count=1)
 
     def _need(self):
         if self.monitor is None:
@@ -226,7 +245,7 @@ class InProcessTransport(Transport):
         self._in_np[0] = in_rec
         st = self._step(self._buf, C.addressof(self._in), C.addressof(self._out))
         src = self._out_np[0]
-        for name in OUTPUT_DTYPE.names:      # works for np.void rows of an array and for 0-d arrays
+        for name in self._out_dt.names:      # works for np.void rows of an array and for 0-d arrays
             out_rec[name] = src[name]
         return st
 

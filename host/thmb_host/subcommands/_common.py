@@ -9,10 +9,13 @@ from ..scenario import MODES, load_scenario
 def add_mode(p, default=None):
     p.add_argument("--mode", choices=MODES, default=default,
                    help="monitor bound mode (default: the scenario's [monitor] mode, else box)")
+    p.add_argument("--robot", default=None,
+                   help="the robot (robots/<name>/), overriding the scenario's top-level robot key (default: the "
+                   "scenario's, else puma560); its vectors must have that robot's joint and parameter counts")
 
 
-def scenario_with_mode(path, mode):
-    s = load_scenario(path)
+def scenario_with_mode(path, mode, robot=None):
+    s = load_scenario(path, robot=robot)
     return s.with_mode(mode) if mode else s
 
 

@@ -33,7 +33,10 @@ def add_subparser(sub):
     p.add_argument("--faults", default="stuck,zero,bias,gain,drift,noise,intermittent",
                    help="fault kinds for the fault runs ('none' for none)")
     p.add_argument("--sensors", default="encoder,tacho", help="sensors to fault (default both)")
-    p.add_argument("--joints", default="1,2,3", help="joints to fault (default 1,2,3)")
+    p.add_argument("--joints", default="all", help="joints to fault: a comma list or all (default all: 1..NJ of the "
+                   "robot)")
+    p.add_argument("--robot", default=None, help="the robot (robots/<name>/; default: the base scenario's, else "
+                   "puma560)")
     p.add_argument("--fault-times", default="0.3,0.55", help="fault onset times [s] (default 0.3,0.55)")
     p.add_argument("--fault-draws", type=int, default=1, help="random parameter draws per fault run (default 1)")
     p.add_argument("--no-substitution", action="store_true",
@@ -164,8 +167,12 @@ def _from_args(args):
         raise UsageError("--duration: must be > 0")
     if args.random < 0 or args.fault_draws < 0:
         raise UsageError("--random/--fault-draws: must be >= 0")
+    robot = args.robot or _base_robot(args.base)
+    nj, npar = _sizes(robot)
     if args.vertices == "all":
-        verts = tuple(range(512))
+        if npar > 16:
+            raise UsageError(f"--vertices all: robot {robot} has 2^{npar} vertices; give N or a list")
+        verts = tuple(range(2 ** npar))
     elif "," in args.vertices:
         verts = _list(args.vertices, int, "vertices")
     else:
@@ -173,8 +180,8 @@ def _from_args(args):
             verts = tuple(range(int(args.vertices)))
         except ValueError:
             raise UsageError(f"--vertices: expected all, N or a list (got {args.vertices!r})") from None
-    if any(not 0 <= v < 512 for v in verts):
-        raise UsageError("--vertices: indices must be in 0..511")
+    if any(not 0 <= v < 2 ** npar for v in verts):
+        raise UsageError(f"--vertices: indices must be in 0..{2 ** npar - 1} (robot {robot}: {npar} base parameters)")
     gains = []
     for g in args.gains.split(","):
         try:
@@ -191,10 +198,9 @@ def _from_args(args):
     sensors = _list(args.sensors, str, "sensors")
     if any(x not in SENSORS for x in sensors):
         raise UsageError(f"--sensors: must be among {', '.join(SENSORS)}")
-    joints = _list(args.joints, int, "joints")
-    nj = _joint_count()
+    joints = tuple(range(1, nj + 1)) if args.joints == "all" else _list(args.joints, int, "joints")
     if any(not 1 <= j <= nj for j in joints):
-        raise UsageError(f"--joints: must be among 1..{nj}")
+        raise UsageError(f"--joints: must be among 1..{nj} (robot {robot})")
     modes = _list(args.modes, str, "modes")
     if any(m not in MODES for m in modes):
         raise UsageError(f"--modes: must be among {', '.join(MODES)}")
@@ -202,7 +208,7 @@ def _from_args(args):
         trajs = tuple(_traj(x) for x in args.trajectories.split(",") if x)
     except ValueError:
         raise UsageError(f"--trajectories: unknown or bad entry in {args.trajectories!r}") from None
-    return Campaign(base=args.base, duration_s=args.duration, trajectories=trajs, gains=tuple(gains), vertices=verts,
+    return Campaign(base=args.base, robot=args.robot, duration_s=args.duration, trajectories=trajs, gains=tuple(gains), vertices=verts,
                     random_draws=args.random, fault_kinds=kinds, fault_sensors=sensors, fault_joints=joints,
                     fault_times=_list(args.fault_times, float, "fault-times"), fault_draws=args.fault_draws,
                     fault_substitution=not args.no_substitution,
@@ -211,7 +217,16 @@ def _from_args(args):
                     targets={"per_sample": args.target_sample_rate, "per_run": args.target_run_rate})
 
 
-def _joint_count() -> int:
-    from .._clib import NJ
+def _base_robot(path) -> str:
+    """The robot of the base scenario (its top-level robot key), default puma560."""
+    if not path:
+        return "puma560"
+    from ..scenario import load_scenario
 
-    return NJ
+    return load_scenario(path).robot
+
+
+def _sizes(robot: str) -> tuple[int, int]:
+    from ..scenario import robot_sizes
+
+    return robot_sizes(robot)

@@ -71,7 +71,7 @@ def _hil_run(args) -> int:
     from ..runner import check_expectations, run_scenario
     from .run import summary_lines
 
-    s = scenario_with_mode(args.scenario, args.mode)
+    s = scenario_with_mode(args.scenario, args.mode, args.robot)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     logs = [str(out / "can.log")] + ([str(out / "can.blf")] if args.blf else [])

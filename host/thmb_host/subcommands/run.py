@@ -47,7 +47,7 @@ def _run(args) -> int:
 
     from ..runner import check_expectations, run_scenario
 
-    s = scenario_with_mode(args.scenario, args.mode)
+    s = scenario_with_mode(args.scenario, args.mode, args.robot)
     res = run_scenario(s, out_dir=args.out, record_inputs=args.record_inputs, plots=not args.no_plots)
     rep = res.report
     if args.record_inputs:

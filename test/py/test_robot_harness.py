@@ -1,0 +1,259 @@
+"""The test bed for any robot (issue 12, harness): the robot comes from the scenario's ``robot`` key or --robot.
+
+Without a C library of the robot (the generic core builds one per robot: ``make ROBOT=<name> lib``) everything but
+the monitor runs: the binding's layout, the Pinocchio plant and the C++ simulator, the controller, the trajectories,
+the scenario validation. The closed-loop tests with the monitor run when that library can be built and are skipped
+with the reason otherwise (pytest -rs shows it), never passed without running.
+"""
+import ctypes as C
+
+import numpy as np
+import pytest
+
+from thmb_host import _clib
+from thmb_host import plant as pl
+from thmb_host.arm import arm, shipped
+from thmb_host.controller import ComputedTorque
+from thmb_host.scenario import ScenarioError, load_scenario, parse_scenario
+from thmb_host.trajectory import for_limits
+from thmb_host.transport import dtypes
+
+SIX = ("ur5", "puma560-6")
+
+
+# ---------------------------------------------------------------------------------------------------- binding
+@pytest.mark.parametrize("robot", ["puma560", *SIX])
+def test_binding_lays_out_the_structs_for_the_robot(robot):
+    b = _clib.Binding(robot)
+    a = arm(robot)
+    assert (b.nj, b.np) == (a.nj, a.np)
+    cfg = b.Config()
+    assert len(cfg.kp) == a.nj and len(cfg.qdd_max) == a.nj
+    assert len(cfg.p_est) == a.np and len(cfg.dp) == a.np and len(cfg.dp_rel) == a.np
+    assert len(cfg.payload_point) == 3
+    inp, out = b.Input(), b.Output()
+    assert len(inp.q_enc) == a.nj and len(inp.enc_valid) == a.nj and len(out.joint) == a.nj
+    assert len(b.CfgReport().q) == a.nj and len(b.BoxSpec().dp) == a.np
+    assert _clib.binding_of(cfg) is b
+    # the Trig mirror holds the generated thmb_trig_t's floats: 2 NTRIG + 2 NANG
+    assert C.sizeof(b.Trig) == 4 * (2 * a.gen["ntrig"] + 2 * a.gen["nang"])
+    ind, outd = dtypes(robot)
+    assert ind.itemsize == C.sizeof(_clib.binding(robot).Input) and outd["joint"].shape == (a.nj,)
+
+
+def test_the_default_robots_binding_is_the_paper_set_up():
+    assert (_clib.NJ, _clib.NP) == (3, 9)
+    assert C.sizeof(_clib.Config) == _clib.lib().thmb_sizeof(0)
+
+
+def test_a_library_of_another_robot_is_refused():
+    """The PUMA-3 library (build/host/libthmb.so) handed to the UR5's binding: a clear error, never a silent
+    mis-layout."""
+    p = _clib.find_library("puma560")
+    with pytest.raises(_clib.BindingError, match=r"ur5") as e:
+        _clib.Binding("ur5", p).L
+    msg = str(e.value)
+    assert "make ROBOT=ur5 lib" in msg and str(p) in msg
+
+
+def test_an_unknown_robot_names_the_known_ones():
+    with pytest.raises(_clib.BindingError, match=r"robot 'nope': no robots/nope/gen/robot.json \(robots here: "):
+        _clib.Binding("nope")
+    assert set(SIX) | {"puma560"} <= set(shipped())
+
+
+# ---------------------------------------------------------------------------------------------------- plant
+@pytest.mark.parametrize("robot", SIX)
+def test_plant_base_parameters_are_p_nom_plus_delta(robot):
+    """The plant's Pinocchio model (robot.pinocchio_model, every full parameter) has base parameters p_nom + delta:
+    its torques equal Y_full(q, qd, qdd) p_full of the model, and the generated regrouping maps them to p_nom +
+    delta: B p_full = p_nom + delta (robot.json's B; both shipped six-joint arms drop no parameter)."""
+    import pinocchio as pin
+
+    a = arm(robot)
+    rng = np.random.default_rng(3)
+    delta = rng.uniform(-1.0, 1.0, a.np) * a.box
+    plant, est = pl.models(delta, robot=robot)
+    B = np.array(a.gen["B"], dtype=float)                 # p_base = B p_full (robot.json)
+    names = a.gen["full_names"]
+    assert B.shape == (a.np, len(names)) == (a.np, 11 * a.nj)
+    for m, d in ((plant, delta), (est, np.zeros(a.np))):
+        # the full parameters of the model in robot.json's order: per link Pinocchio's 10, then the armature
+        pf = np.concatenate([np.append(m.inertias[i + 1].toDynamicParameters(), m.armature[i])
+                             for i in range(a.nj)])
+        assert np.allclose(B @ pf, a.p_nom + d, rtol=1e-9, atol=1e-12)
+        data = m.createData()
+        for _ in range(20):
+            q, qd, qdd = (rng.uniform(-2, 2, a.nj) for _ in range(3))
+            tau = pin.rnea(m, data, q, qd, qdd)
+            Yf = pin.computeJointTorqueRegressor(m, data, q, qd, qdd)
+            assert np.allclose(Yf @ pf.reshape(a.nj, 11)[:, :10].ravel() + np.asarray(m.armature) * qdd, tau,
+                               rtol=1e-9, atol=1e-9)
+    # the estimate is the model the monitor assumes: its dropped parameters are zero, the plant keeps them
+    assert plant.nq == est.nq == a.nj
+
+
+@pytest.mark.parametrize("robot", SIX)
+def test_cpp_and_python_plants_agree_for_six_joints(robot):
+    """The C++ simulator (one foreign call per step, any revolute axis) and the Python reference integrate the
+    same closed loop to the same trajectory (max |x_cpp - x_py| <= 1e-9) and track the desired motion."""
+    if pl.simlib() is None:
+        pytest.skip(f"{pl.simlib_path()} not built (make sim)")
+    a = arm(robot)
+    delta = np.random.default_rng(0).uniform(-1, 1, a.np) * a.box
+    P, E = pl.models(delta, robot=robot)
+    n = 300
+    q, qd, qdd = a.trajectories()["sine"].sample(np.arange(n) * 1e-3)
+    des = np.hstack([q, qd, qdd])
+    xs = {}
+    for be in ("cpp", "python"):
+        sim = pl.Simulator(P, E, dt=1e-3, kp=400.0, kd=40.0, enc_res=1e-4, backend=be)
+        assert sim.backend == be and sim.nj == a.nj
+        in_raw = np.zeros(n + 1, dtypes(robot)[0])
+        sim.attach(n, np.concatenate([q[0], qd[0]]), des, np.zeros((n + 1, a.nj)), in_raw)
+        sim.sense(0)
+        for k in range(n):
+            assert sim.control(k)
+            sim.sense(k + 1)
+        xs[be] = sim.x.copy()
+        assert np.abs(in_raw["q_enc"][:n] - sim.x[:n, :a.nj]).max() <= 0.5e-4 + 1e-6
+    assert np.abs(xs["cpp"] - xs["python"]).max() <= 1e-9
+    assert np.abs(xs["cpp"][:n, :a.nj] - q).max() < 1e-2
+
+
+def test_describe_model_refuses_what_the_cpp_plant_cannot_run():
+    import pinocchio as pin
+
+    m = pin.Model()
+    j = m.addJoint(0, pin.JointModelPX(), pin.SE3.Identity(), "slide")
+    m.appendBodyToJoint(j, pin.Inertia.Identity(), pin.SE3.Identity())
+    with pytest.raises(ValueError, match="revolute joints only"):
+        pl.describe_model(m)
+
+
+# ---------------------------------------------------------------------------------------------------- controller
+@pytest.mark.parametrize("robot", SIX)
+def test_controller_is_the_estimates_inverse_dynamics(robot):
+    import pinocchio as pin
+
+    a = arm(robot)
+    _, est = pl.models(robot=robot)
+    ctl = ComputedTorque(est, 400.0, 40.0)
+    assert ctl.nj == a.nj
+    rng = np.random.default_rng(1)
+    q, qd, qdd = (rng.uniform(-1, 1, a.nj) for _ in range(3))
+    tau, v = ctl.command(q, qd, qdd, q, qd)          # on track: v = qdd_d
+    assert np.array_equal(v, qdd)
+    assert np.allclose(tau, pin.rnea(est, est.createData(), q, qd, qdd), rtol=0, atol=1e-12)
+    ok = np.ones(a.nj, bool)
+    ok[4] = False                                     # an invalid joint-5 sample: the last valid value is held
+    tau2, _ = ctl.command(q, qd, qdd, q + 1.0, qd, ok, None)
+    assert ctl.q_hold[4] == q[4] and ctl.q_hold[0] == q[0] + 1.0
+
+
+# ---------------------------------------------------------------------------------------------------- trajectories
+@pytest.mark.parametrize("robot", SIX)
+def test_named_trajectories_stay_inside_the_limits(robot):
+    a = arm(robot)
+    lim = a.limits
+    t = np.arange(0, 6.0, 1e-3)
+    for name, traj in for_limits(lim["q_limit"], lim["qd_limit"], lim["qdd_limit"]).items():
+        q, qd, qdd = traj.sample(t)
+        assert q.shape == (len(t), a.nj), name
+        assert np.all(np.abs(q) <= lim["q_limit"]), name
+        assert np.all(np.abs(qd) <= 0.4 * lim["qd_limit"] + 1e-9), name
+        assert np.all(np.abs(qdd) <= 0.1 * lim["qdd_limit"] + 1e-9), name
+
+
+# ---------------------------------------------------------------------------------------------------- scenarios
+BAD = [
+    ({"robot": "ur5", "controller": {"kp": [1.0, 2.0, 3.0]}},
+     "controller.kp: must be a number or a list of 6 numbers (robot ur5 has 6 joints) (got 3 values"),
+    ({"controller": {"kp": [1.0] * 6}}, "controller.kp: must be a number or a list of 3 numbers (robot puma560 has 3"),
+    ({"robot": "ur5", "faults": [{"joint": 7, "sensor": "encoder", "kind": "stuck", "onset_s": 1}]},
+     "faults[0].joint: must be 1..6 (robot ur5 has 6 joints) (got 7)"),
+    ({"faults": [{"joint": 4, "sensor": "encoder", "kind": "stuck", "onset_s": 1}]},
+     "faults[0].joint: must be 1..3 (robot puma560 has 3 joints) (got 4)"),
+    ({"robot": "ur5", "plant": {"param_error": "explicit", "delta": [0.0] * 9}},
+     "plant.delta: must be a number or a list of 36 numbers (robot ur5 has 36 base parameters)"),
+    ({"robot": "puma560-6", "monitor": {"dp": [0.1] * 9}},
+     "monitor.dp: must be a number or a list of 40 numbers (robot puma560-6 has 40 base parameters)"),
+    ({"robot": "puma560-6", "monitor": {"kp": [400.0] * 3}},
+     "monitor.kp: must be a number or a list of 6 numbers (robot puma560-6 has 6 joints)"),
+    ({"robot": "ur5", "trajectory": {"kind": "minjerk", "waypoints": [[0, 0, 0], [1, 1, 1]], "durations": [1]}},
+     "trajectory.waypoints[0]: must be a number or a list of 6 numbers (robot ur5 has 6 joints)"),
+    ({"robot": "ur5", "sensors": {"tach_noise": [1e-3, 1e-3]}},
+     "sensors.tach_noise: must be a number or a list of 6 numbers"),
+    ({"robot": "nope"}, "robot: robot 'nope': no robots/nope/gen/robot.json (robots here: "),
+    ({"robot": 5}, "robot: must be a string"),
+    ({"robot": "ur5", "plant": {"payload_kg": 1.0}}, "plant.payload_kg: a payload in the plant is modelled for"),
+]
+
+
+@pytest.mark.parametrize("d,msg", BAD, ids=[m.split(":")[0] + f"-{i}" for i, (_, m) in enumerate(BAD)])
+def test_vector_lengths_are_validated_per_robot(d, msg):
+    with pytest.raises(ScenarioError) as e:
+        parse_scenario(d)
+    assert str(e.value).startswith(msg), str(e.value)
+
+
+def test_robot_override_and_defaults():
+    s = parse_scenario({"robot": "ur5"})
+    assert (s.robot, s.nj, s.np) == ("ur5", 6, 36) and len(s.kp) == 6
+    assert len(s.trajectory["offset"]) == 6 and s.to_dict()["robot"] == "ur5"
+    # --robot overrides the file's key; a PUMA-3 scenario's 3-vectors then fail with the robot named
+    assert load_scenario("ur5-fault-free", robot="puma560-6").robot == "puma560-6"
+    with pytest.raises(ScenarioError, match=r"^trajectory.offset: .* \(robot ur5 has 6 joints\)"):
+        load_scenario("paper-fault-free", robot="ur5")
+    # the paper's scenarios keep their meaning
+    p = load_scenario("paper-encoder-fault")
+    assert p.robot == "puma560" and p.to_dict()["robot"] == "puma560" and p.trajectory["offset"] == [0.0, 0.3, -0.5]
+
+
+@pytest.mark.parametrize("robot", SIX)
+def test_shipped_robot_scenarios(robot):
+    ff, enc, tach = (load_scenario(f"{robot}-{k}") for k in ("fault-free", "encoder-fault", "tacho-fault"))
+    assert ff.robot == enc.robot == tach.robot == robot
+    assert not ff.faults and ff.expect.false_alarms == 0
+    f = enc.make_faults()[0]
+    assert (f.joint, f.sensor, f.kind, f.onset_s, enc.expect.detected_cycle) == (1, "encoder", "stuck", 1.3, 1301)
+    g = tach.make_faults()[0]
+    assert (g.joint, g.sensor, tach.expect.isolated) == (5, "tacho", "tacho")
+
+
+# ---------------------------------------------------------------------------------------------------- closed loop
+def _library_or_skip(robot):
+    """The robot's C library (built with make ROBOT=<robot> lib when absent), else skip with the reason."""
+    try:
+        return _clib.binding(robot).L
+    except _clib.BindingError as e:
+        pytest.skip(f"no C monitor library for {robot} yet: {e}")
+
+
+@pytest.mark.parametrize("robot", SIX)
+def test_closed_loop_fault_free_gives_no_false_alarm(robot):
+    _library_or_skip(robot)
+    from thmb_host.runner import check_expectations, run_scenario
+
+    s = load_scenario(f"{robot}-fault-free")
+    rep = run_scenario(s, plots=False).report
+    assert rep["summary"]["cycles"] == s.n_steps and not rep["summary"]["diverged"]
+    assert rep["summary"]["false_alarm_count"] == 0 and rep["summary"]["false_detection_count"] == 0
+    assert rep["summary"]["monitoring"]["checked_share"] > 0.99
+    assert len(rep["summary"]["tracking_error_max"]) == 6
+    assert check_expectations(s, rep) == []
+
+
+@pytest.mark.parametrize("robot", SIX)
+@pytest.mark.parametrize("kind", ["encoder-fault", "tacho-fault"])
+def test_closed_loop_fault_is_detected_and_isolated(robot, kind):
+    _library_or_skip(robot)
+    from thmb_host.runner import check_expectations, run_scenario
+
+    s = load_scenario(f"{robot}-{kind}")
+    rep = run_scenario(s, plots=False).report
+    f = rep["faults"][0]
+    assert f["detected_cycle"] is not None and f["isolation_correct"], f
+    if kind == "encoder-fault":
+        assert f["detected_cycle"] == 1301
+    assert check_expectations(s, rep) == []
