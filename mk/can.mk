@@ -2,10 +2,13 @@
 # the host-side frame tests and the virtual-CAN hardware-in-the-loop suite.
 #
 #   make thmb-monitor   $(BUILD)/host/thmb-monitor, and the ASan+UBSan build $(BUILD)/host-san/thmb-monitor
-#   make check-codec    regenerating firmware/can/thmb_frames.[ch] from thmb.dbc gives the committed files
-#                       (ignoring cantools' date line), docs/frames.md's frame tables match the DBC, and the
-#                       CAN layer links on Cortex-M4F without any soft-double helper (__aeabi_d*, __aeabi_f2d)
-#   make regen-codec    regenerate the codec and the frame tables of docs/frames.md (also part of `make regen`)
+#   make check-codec    every robot's DBC is what tools/gen_dbc.py writes from its joint count (puma560:
+#                       firmware/can/thmb.dbc, others robots/<name>/can/thmb.dbc), regenerating each thmb_frames.[ch]
+#                       from its DBC gives the committed files (ignoring cantools' date line), docs/frames.md's frame
+#                       tables and per-robot bus loads match, and the CAN layer links on Cortex-M4F without any
+#                       soft-double helper (__aeabi_d*, __aeabi_f2d)
+#   make regen-codec    regenerate the DBCs, the codecs and the frame tables of docs/frames.md (also part of
+#                       `make regen`)
 #   make test-can       cmocka (E2E golden vectors, classification, rx assembly, tx range checks, config
 #                       reader, the daemon's socket-free loop), check-codec, pytest test/py/test_frames.py (C/Python byte equality, the
 #                       protocol over a python-can virtual bus)                                  (make test)
@@ -45,6 +48,7 @@ LONG_TARGETS += hil-soak
 regen: regen-codec
 
 regen-codec: $(SETUP_STAMP)
+	@$(PY) tools/gen_dbc.py
 	@bash tools/gen_codec.sh
 	@$(PY) tools/gen_frames_doc.py
 
@@ -69,6 +73,7 @@ $(CAN_M4_ELF): test/unit/can_m4_link.c $(CAN_SRCS) $(CAN_HDRS)
 	  $(CAN_SRCS) test/unit/can_m4_link.c -o $@
 
 check-codec: $(SETUP_STAMP) $(CAN_M4_ELF)
+	@$(PY) tools/gen_dbc.py --check
 	@bash tools/gen_codec.sh --check
 	@$(PY) tools/gen_frames_doc.py --check
 	@if $(ARM_NM) $(CAN_M4_ELF) | grep -E ' __aeabi_(d[a-z0-9]+|f2d|[iu]2d|l2d|ul2d)$$'; then \

@@ -4,8 +4,10 @@
     .venv/bin/python tools/gen_frames_doc.py          rewrite the generated part of docs/frames.md
     .venv/bin/python tools/gen_frames_doc.py --check  exit 1 if docs/frames.md is out of date (make check-codec)
 
-The generated part lies between the markers <!-- BEGIN GENERATED FRAME TABLES --> and <!-- END ... -->; the
-rest of the document is prose. The layout is written once, in the DBC.
+The generated parts lie between the markers <!-- BEGIN GENERATED FRAME TABLES --> and <!-- END ... --> (the frames
+of the default robot, firmware/can/thmb.dbc) and <!-- BEGIN GENERATED ROBOT FRAMES --> / <!-- END ... --> (every
+robot's frames and bus load at 1 kHz, from its DBC: tools/busload.py --robots); the rest of the document is prose.
+The layout is written once, in tools/gen_dbc.py, which writes every robot's DBC.
 """
 from __future__ import annotations
 
@@ -17,9 +19,14 @@ sys.path.insert(0, str(ROOT / "host"))
 
 from thmb_host import frames as F  # noqa: E402
 
+sys.path.insert(0, str(ROOT / "tools"))
+import busload  # noqa: E402
+
 DOC = ROOT / "docs" / "frames.md"
 BEGIN = "<!-- BEGIN GENERATED FRAME TABLES (tools/gen_frames_doc.py) -->"
 END = "<!-- END GENERATED FRAME TABLES -->"
+RBEGIN = "<!-- BEGIN GENERATED ROBOT FRAMES (tools/gen_frames_doc.py) -->"
+REND = "<!-- END GENERATED ROBOT FRAMES -->"
 
 
 def _num(x) -> str:
@@ -68,14 +75,32 @@ def tables() -> str:
     return "\n".join(out) + "\n"
 
 
+def robot_frames() -> str:
+    """Per robot: its frames (identifier for node 1, length) and the bus load at 1 kHz (tools/busload.py)."""
+    robots = busload.dbc_robots()
+    out = ["| robot | NJ | DBC | frames of a cycle (identifier for node 1: bytes) |", "|---|---|---|---|"]
+    for r in robots:
+        fs = F.FrameSet(robot=r)
+        fr = ", ".join(f"{n} 0x{fs.msg[n].frame_id:03X}: {fs.length[n]}" for n in fs.cycle_frames)
+        out.append(f"| {r} | {fs.nj} | `{F.dbc_path(r).relative_to(ROOT)}` | {fr} |")
+    out += ["", "`.venv/bin/python tools/busload.py --robots` (worst-case stuffing, 1000 cycles/s, nominal rate 1 "
+            "Mbit/s; \"fit\": below 100 % of the bus, at the data phases 2, 4, 5, 8 Mbit/s):", "",
+            busload.robots_table(1000.0, robots), ""]
+    return "\n".join(out) + "\n"
+
+
+def _splice(text: str, begin: str, end: str, body: str) -> str:
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    return head + begin + "\n" + body + end + tail
+
+
 def main() -> int:
     text = DOC.read_text()
-    if BEGIN not in text or END not in text:
+    if any(m not in text for m in (BEGIN, END, RBEGIN, REND)):
         print(f"gen_frames_doc: markers missing in {DOC}", file=sys.stderr)
         return 2
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    new = head + BEGIN + "\n" + tables() + END + tail
+    new = _splice(_splice(text, BEGIN, END, tables()), RBEGIN, REND, robot_frames())
     if "--check" in sys.argv[1:]:
         if new != text:
             print(f"check-codec: FAILED: {DOC.relative_to(ROOT)} is out of date with thmb.dbc "

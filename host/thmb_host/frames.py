@@ -1,8 +1,10 @@
 """The thmb CAN frames on the host side: cantools over the ONE frame database, plus end-to-end protection.
 
-``firmware/can/thmb.dbc`` is the only place the layout is written. The firmware side is generated from it
-(``firmware/can/thmb_frames.c``); this module loads the same file with cantools and adds what a DBC cannot
-say: CANopen-compatible COB-IDs per node and the AUTOSAR E2E profile 11 protection (docs/frames.md).
+``firmware/can/thmb.dbc`` is the only place the layout of the default robot (puma560, 3 joints) is written; any
+other robot's is ``robots/<robot>/can/thmb.dbc`` (:func:`dbc_path`), all written by tools/gen_dbc.py from the
+robot's joint count. The firmware side is generated from it (``thmb_frames.c``); this module loads the same file
+with cantools and adds what a DBC cannot say: CANopen-compatible COB-IDs per node and the AUTOSAR E2E profile 11
+protection (docs/frames.md). A :class:`FrameSet` serves the joint count of its DBC (``fs.nj``).
 
     >>> fs = FrameSet(node=1)
     >>> data = fs.sync(cycle=7, counter=7)
@@ -27,6 +29,17 @@ from e2e.p11 import e2e_p11_check, e2e_p11_protect
 
 REPO = Path(__file__).resolve().parents[2]
 DBC_PATH = REPO / "firmware" / "can" / "thmb.dbc"
+DEFAULT_ROBOT = "puma560"
+
+
+def dbc_path(robot: str | None = None) -> Path:
+    """The DBC of a robot: firmware/can/thmb.dbc for the default robot, robots/<robot>/can/thmb.dbc otherwise."""
+    if robot in (None, DEFAULT_ROBOT):
+        return DBC_PATH
+    p = REPO / "robots" / robot / "can" / "thmb.dbc"
+    if not p.exists():
+        raise FileNotFoundError(f"robot {robot!r}: no {p.relative_to(REPO)} (tools/gen_dbc.py {robot})")
+    return p
 
 #: THMB_FLAG_STOP_REQUEST of thmb.h (the Status StopRequest bit mirrors it)
 FLAG_STOP_REQUEST = 0x0200
@@ -71,10 +84,16 @@ def database(path: str | None = None) -> cantools.database.can.Database:
 
 
 def cob_id(dbc_id: int, node: int) -> int:
-    """COB-ID of a DBC identifier (written for node 1) for ``node``: SYNC unchanged, else function | node."""
+    """COB-ID of a DBC identifier (written for node 1) for ``node``: SYNC unchanged, else identifier - 1 + node
+    (function | node; the Telemetry of joints 4..6 sits at function + 0x40, so there node is 1..63)."""
     if not 1 <= node <= 127:
         raise ValueError(f"node must be 1..127, got {node}")
-    return dbc_id if dbc_id == SYNC_ID else (dbc_id & ~NODE_MASK) | node
+    if dbc_id == SYNC_ID:
+        return dbc_id
+    base = dbc_id - 1
+    if (base & NODE_MASK) + node > NODE_MASK:
+        raise ValueError(f"node must be 1..{NODE_MASK - (base & NODE_MASK)} for identifier 0x{dbc_id:03X}, got {node}")
+    return base + node
 
 
 # ---------------------------------------------------------------------------------------------------- E2E
@@ -154,10 +173,20 @@ class Decoded:
 class FrameSet:
     """Encoders/decoders of every thmb frame for one node (COB-IDs, E2E offsets from the DBC)."""
 
-    def __init__(self, node: int = 1, dbc: str | None = None):
+    def __init__(self, node: int = 1, dbc: str | None = None, robot: str | None = None):
         self.node = int(node)
-        self.db = database(dbc)
+        self.db = database(str(dbc) if dbc else (str(dbc_path(robot)) if robot else None))
         self.msg = {m.name: m for m in self.db.messages}
+        self.nj = sum(1 for s in self.msg["Encoder"].signals if s.name.startswith("QEnc"))
+        if self.nj > 3 and self.node > 63:
+            raise ValueError(f"node must be 1..63 for {self.nj} joints (Telemetry of joints 4.. at function code + "
+                             f"0x40), got {self.node}")
+        self.telemetry = tuple(f"TelemetryJ{j + 1}" for j in range(self.nj))
+        #: the Desired frames and the joints (0-based) each carries
+        self.desired_frames = {n: [int(sg.name[4:]) - 1 for sg in self.msg[n].signals if sg.name.startswith("QDes")]
+                               for n in ("Desired", "Desired2") if n in self.msg}
+        self.harness_names = ("Sync", *self.desired_frames, "Encoder", "Tacho")
+        self.cycle_frames = ("Sync", *self.desired_frames, "Encoder", "Tacho", "Status", *self.telemetry)
         self.id = {n: cob_id(m.frame_id, self.node) for n, m in self.msg.items()}
         self.name_of = {i: n for n, i in self.id.items()}
         self.length = {n: m.length for n, m in self.msg.items()}
@@ -191,26 +220,27 @@ class FrameSet:
     def sync(self, cycle: int, counter: int) -> bytes:
         return self.encode("Sync", {"Cycle": int(cycle) & 0xFFFFFFFF}, counter)
 
-    def desired(self, cycle: int, counter: int, q, qd, qdd, strict: bool = True) -> bytes:
+    def desired(self, cycle: int, counter: int, q, qd, qdd, strict: bool = True, frame: str = "Desired") -> bytes:
+        """The Desired frame (or, above 4 joints, ``frame="Desired2"``) of q, qd, qdd (NJ values each)."""
         v = {"Cycle": int(cycle) & 0xFFFFFFFF}
-        for j in range(NJ):
+        for j in self.desired_frames[frame]:
             v[f"QDes{j + 1}"] = float(q[j])
             v[f"QdDes{j + 1}"] = float(qd[j])
             v[f"QddDes{j + 1}"] = float(qdd[j])
-        return self.encode("Desired", v, counter, strict)
+        return self.encode(frame, v, counter, strict)
 
-    def encoder(self, cycle: int, counter: int, q, valid=(True,) * NJ, strict: bool = True) -> bytes:
+    def encoder(self, cycle: int, counter: int, q, valid=None, strict: bool = True) -> bytes:
         v = {"Cycle": int(cycle) & 0xFFFFFFFF}
-        for j in range(NJ):
+        for j in range(self.nj):
             v[f"QEnc{j + 1}"] = float(q[j])
-            v[f"Valid{j + 1}"] = int(bool(valid[j]))
+            v[f"Valid{j + 1}"] = 1 if valid is None else int(bool(valid[j]))
         return self.encode("Encoder", v, counter, strict)
 
-    def tacho(self, cycle: int, counter: int, qd, valid=(True,) * NJ, strict: bool = True) -> bytes:
+    def tacho(self, cycle: int, counter: int, qd, valid=None, strict: bool = True) -> bytes:
         v = {"Cycle": int(cycle) & 0xFFFFFFFF}
-        for j in range(NJ):
+        for j in range(self.nj):
             v[f"QdTach{j + 1}"] = float(qd[j])
-            v[f"Valid{j + 1}"] = int(bool(valid[j]))
+            v[f"Valid{j + 1}"] = 1 if valid is None else int(bool(valid[j]))
         return self.encode("Tacho", v, counter, strict)
 
     def harness_frames(self, inp, counter: int | None = None, strict: bool = False) -> list[tuple[int, bytes]]:
@@ -220,7 +250,8 @@ class FrameSet:
         k = int(inp.cycle)
         c = k % COUNTER_MOD if counter is None else counter
         return [(self.id["Sync"], self.sync(k, c)),
-                (self.id["Desired"], self.desired(k, c, inp.q_des, inp.qd_des, inp.qdd_des, strict)),
+                *((self.id[n], self.desired(k, c, inp.q_des, inp.qd_des, inp.qdd_des, strict, n))
+                  for n in self.desired_frames),
                 (self.id["Encoder"], self.encoder(k, c, inp.q_enc, inp.enc_valid, strict)),
                 (self.id["Tacho"], self.tacho(k, c, inp.qd_tach, inp.tach_valid, strict))]
 
@@ -247,9 +278,10 @@ class FrameSet:
         return {r: int(status[s]) for r, s in REASON_SIGNALS.items()}
 
     def output(self, status: dict, tel: list[dict]):
-        """transport.MonitorOutput of one cycle from its decoded Status and the three Telemetry frames."""
+        """transport.MonitorOutput of one cycle from its decoded Status and the NJ Telemetry frames."""
         from .transport import MonitorOutput
 
+        NJ = self.nj  # noqa: N806 - the joint count of this frame set
         kw = {}
         for sig, f in TEL_FIELDS.items():
             kw[f] = np.array([tel[j][sig] for j in range(NJ)], dtype=np.float32)
@@ -268,7 +300,7 @@ class FrameSet:
         rec["cycle"] = int(status["Cycle"])
         rec["flags"] = int(status["Flags"])
         jo = rec["joint"]
-        for j in range(NJ):
+        for j in range(self.nj):
             t = tel[j]
             for ch, pre in (("enc", "Enc"), ("tach", "Tach")):
                 c = jo[j][ch]
@@ -292,14 +324,16 @@ class FrameSet:
         return int(status["StepStatus"])
 
     # The monitor side in Python (tests compare it byte for byte with thmb_tx_cycle()).
-    def status_frame(self, out, step_status: int, counter: int, *, desired_ok=True, enc_ok=(True,) * NJ,
-                     tach_ok=(True,) * NJ, timed_out=False, counters: dict | None = None, cost_last: int = 0,
+    def status_frame(self, out, step_status: int, counter: int, *, desired_ok=True, enc_ok=None,
+                     tach_ok=None, timed_out=False, counters: dict | None = None, cost_last: int = 0,
                      cost_worst: int = 0, overruns: int = 0) -> bytes:
+        enc_ok = (True,) * self.nj if enc_ok is None else enc_ok
+        tach_ok = (True,) * self.nj if tach_ok is None else tach_ok
         v = {"Cycle": int(out.cycle) & 0xFFFFFFFF, "StepStatus": int(step_status), "Flags": int(out.flags),
              "DesiredOk": int(bool(desired_ok)), "TimedOut": int(bool(timed_out)), "CostLastNs": int(cost_last),
              "CostWorstNs": int(cost_worst), "Overruns": int(overruns),
              "StopRequest": int(bool(int(out.flags) & FLAG_STOP_REQUEST))}
-        for j in range(NJ):
+        for j in range(self.nj):
             n = j + 1
             v[f"Lost{n}"] = int(bool(out.lost[j]))
             v[f"EncOk{n}"] = int(bool(enc_ok[j]))
@@ -315,7 +349,7 @@ class FrameSet:
         return self.encode("Status", v, counter)
 
     def telemetry_frame(self, out, j: int, counter: int) -> bytes:
-        name = TELEMETRY[j]
+        name = self.telemetry[j]
         v = {"CycleLow": int(out.cycle) & 0xFFFF}
         for sig, f in TEL_FIELDS.items():
             v[sig] = float(getattr(out, f)[j])
@@ -348,9 +382,9 @@ def classic_frame_bits(n: int) -> int:
     return g + 8 * n + 13 + (g + 8 * n - 1) // 4
 
 
-def payload_bytes(name: str) -> int:
+def payload_bytes(name: str, robot: str | None = None) -> int:
     """Signal bytes of a message without its E2E header and cycle counter (ceil of the signal bits / 8)."""
-    m = database().get_message_by_name(name)
+    m = database(str(dbc_path(robot))).get_message_by_name(name)
     bits = sum(sg.length for sg in m.signals if sg.name not in ("Crc", "AliveCounter", "Cycle"))
     return max(0, math.ceil(bits / 8))
 
@@ -359,9 +393,9 @@ CYCLE_FRAMES = ("Sync", "Desired", "Encoder", "Tacho", "Status", "TelemetryJ1", 
 
 
 def bus_load(rate_hz: float = 1000.0, nominal_bps: float = 1e6, data_bps: float | None = None,
-             classic: bool = False) -> dict:
-    """Bus load of one cycle's traffic (SYNC, Desired, Encoder, Tacho, Status, 3 Telemetry; EMCY and the
-    heartbeat are sporadic and left out) at ``rate_hz``, worst-case bit stuffing.
+             classic: bool = False, robot: str | None = None) -> dict:
+    """Bus load of one cycle's traffic of a robot (SYNC, Desired (and Desired2), Encoder, Tacho, Status, NJ
+    Telemetry; EMCY and the heartbeat are sporadic and left out) at ``rate_hz``, worst-case bit stuffing.
 
     CAN FD (classic=False): the frames as defined, BRS when data_bps differs from nominal_bps.
     Classic CAN (classic=True): frames longer than 8 bytes do not exist, so the same signal bytes are
@@ -369,10 +403,11 @@ def bus_load(rate_hz: float = 1000.0, nominal_bps: float = 1e6, data_bps: float 
     (SYNC: one frame) -- what a classic-CAN variant of this layout would need at least."""
     per, frames = {}, {}
     total = 0.0
-    for name in CYCLE_FRAMES:
-        n = database().get_message_by_name(name).length
+    fs = FrameSet(robot=robot)
+    for name in fs.cycle_frames:
+        n = fs.length[name]
         if classic:
-            k = 1 if name == "Sync" else max(1, math.ceil(payload_bytes(name) / 5))
+            k = 1 if name == "Sync" else max(1, math.ceil(payload_bytes(name, robot) / 5))
             t = k * classic_frame_bits(8) / nominal_bps
         else:
             k = 1

@@ -11,6 +11,7 @@ import tomllib
 from pathlib import Path
 
 import can
+import cantools
 import numpy as np
 import pytest
 
@@ -445,3 +446,83 @@ def test_monitor_exit_codes(tmp_path):
     except OSError:
         rc, err = run("--can", "vcan0")               # this kernel has no SocketCAN at all
     assert rc == 4, err
+
+
+# ---------------------------------------------------------------------------------------------------- any robot
+def _gen_dbc():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("gen_dbc", Path(__file__).resolve().parents[2] / "tools" /
+                                                  "gen_dbc.py")
+    m = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(m)
+    return m
+
+
+def test_generator_writes_the_puma_dbc_byte_for_byte():
+    g = _gen_dbc()
+    assert g.dbc_text("puma560", 3) == F.DBC_PATH.read_text()
+    for r in ("ur5", "puma560-6"):
+        assert g.dbc_text(r, 6) == F.dbc_path(r).read_text(), f"{r}: run tools/gen_dbc.py"
+
+
+@pytest.mark.parametrize("nj", range(1, 7))
+def test_frames_for_nj_joints_fit_can_fd_and_keep_sensors_apart(nj, tmp_path):
+    """Every frame <= 64 B at a CAN FD length, signals inside it without overlap (cantools' strict load), the
+    encoder and the tachometer in frames of their own with a Valid bit per joint, every joint's Desired sample in
+    exactly one Desired frame, one Telemetry frame per joint, distinct identifiers."""
+    g = _gen_dbc()
+    p = tmp_path / "x.dbc"
+    p.write_text(g.dbc_text(f"test{nj}", nj))
+    db = cantools.database.load_file(str(p), strict=True)
+    ids = [m.frame_id for m in db.messages]
+    assert len(ids) == len(set(ids))
+    for m in db.messages:
+        assert m.length <= 64 and m.length in g.FD_LENGTHS, m.name
+        assert max(s.start + s.length for s in m.signals) <= 8 * m.length, m.name
+    fs = F.FrameSet(dbc=str(p))
+    assert fs.nj == nj and fs.telemetry == tuple(f"TelemetryJ{j}" for j in range(1, nj + 1))
+    for kind, val in (("Encoder", "QEnc"), ("Tacho", "QdTach")):
+        names = {s.name for s in fs.msg[kind].signals}
+        assert {f"Valid{j}" for j in range(1, nj + 1)} <= names and {f"{val}{j}" for j in range(1, nj + 1)} <= names
+    joints = sorted(j for js in fs.desired_frames.values() for j in js)
+    assert joints == list(range(nj)) and len(fs.desired_frames) == (1 if nj <= 4 else 2)
+    assert fs.msg["Status"].get_signal_by_name("Isolation%d" % nj) and fs.length["Status"] == 64
+
+
+def test_six_joint_frames_round_trip():
+    """ur5: a MonitorInput of 6 joints through the harness frames and a MonitorOutput through Status + 6
+    Telemetry frames, decoded back bit for bit (float32)."""
+    fs = F.FrameSet(node=5, robot="ur5")
+    assert fs.nj == 6 and fs.id["TelemetryJ4"] == 0x2C5 and fs.id["Desired2"] == 0x505
+    rng = np.random.default_rng(4)
+    f32 = lambda n: rng.uniform(-2, 2, n).astype(np.float32)  # noqa: E731
+    inp = MonitorInput(cycle=77, q_des=f32(6), qd_des=f32(6), qdd_des=f32(6), q_enc=f32(6), qd_tach=f32(6),
+                       enc_valid=np.array([1, 1, 0, 1, 1, 1], bool), tach_valid=np.ones(6, bool))
+    got, valid = {}, {}
+    for cid, data in fs.harness_frames(inp):
+        d = fs.decode(cid, data)
+        got.update(d)
+        valid[fs.classify(cid)] = [d.get(f"Valid{j}") for j in range(1, 7)]
+    for j in range(6):
+        assert np.float32(got[f"QDes{j + 1}"]) == inp.q_des[j] and np.float32(got[f"QddDes{j + 1}"]) == inp.qdd_des[j]
+        assert np.float32(got[f"QEnc{j + 1}"]) == inp.q_enc[j] and np.float32(got[f"QdTach{j + 1}"]) == inp.qd_tach[j]
+    assert valid["Encoder"] == [1, 1, 0, 1, 1, 1] and valid["Tacho"] == [1] * 6
+    assert [fs.classify(c) for c, _ in fs.harness_frames(inp)] == ["Sync", "Desired", "Desired2", "Encoder", "Tacho"]
+    z = np.zeros(6, np.float32)
+    out = MonitorOutput(cycle=77, status=0, flags=0x201, enc_residual=f32(6), enc_lo=f32(6), enc_hi=f32(6),
+                        enc_ratio=f32(6), enc_tests=np.arange(6, dtype=np.uint8), enc_sample=np.zeros(6, np.uint8),
+                        enc_checked=np.ones(6, bool), enc_fault=np.zeros(6, bool), tach_residual=f32(6), tach_lo=z,
+                        tach_hi=z, tach_ratio=z, tach_tests=np.zeros(6, np.uint8),
+                        tach_sample=np.array([0, 0, 0, 0, 1, 0], np.uint8), tach_checked=np.ones(6, bool),
+                        tach_fault=np.array([0, 0, 0, 0, 1, 0], bool), q_valid=f32(6), qd_valid=f32(6), q_unc=z,
+                        qd_unc=z, u=z, f_bound=z, jerk=z, isolation=np.array([0, 0, 0, 0, 3, 0], np.uint8),
+                        lost=np.zeros(6, bool))
+    st = fs.decode("Status", fs.status_frame(out, 0, 3, enc_ok=[True] * 6, tach_ok=[True] * 4 + [False, True]))
+    assert st["TachOk5"] == 0 and st["Isolation5"] == 3 and st["StopRequest"] == 1
+    tel = [fs.decode(n, fs.telemetry_frame(out, j, 3)) for j, n in enumerate(fs.telemetry)]
+    back = fs.output(st, tel)
+    for f in ("enc_residual", "tach_residual", "q_valid", "enc_tests", "tach_sample", "isolation", "tach_fault"):
+        assert np.array_equal(getattr(back, f), getattr(out, f)), f
+    with pytest.raises(ValueError, match="node must be 1..63 for 6 joints"):
+        F.FrameSet(node=64, robot="ur5")
