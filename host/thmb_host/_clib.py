@@ -199,6 +199,7 @@ class Binding:
         self.Trig = self._struct("Trig", trig)
         self.path = Path(path) if path is not None else None
         self._L = None
+        self._error: BindingError | None = None
 
     def _struct(self, name: str, fields: list):
         return type(name, (C.Structure,), {"_fields_": fields, "_thmb": self,
@@ -209,7 +210,13 @@ class Binding:
     def L(self) -> C.CDLL:
         """The loaded library (found, built when absent, checked on first use)."""
         if self._L is None:
-            self._L = self._load(self.path or find_library(self.robot))
+            if self._error is not None:          # found missing once: the same error, without another make
+                raise BindingError(str(self._error))
+            try:
+                self._L = self._load(self.path or find_library(self.robot))
+            except BindingError as e:
+                self._error = e
+                raise
         return self._L
 
     def _load(self, p: Path) -> C.CDLL:
@@ -251,9 +258,10 @@ class Binding:
             fn = getattr(L, name)
             fn.argtypes = args
             fn.restype = C.c_int
-        if hasattr(L, "thmb_ldlt3_solve"):
-            L.thmb_ldlt3_solve.argtypes = [fp, fp, C.c_int, fp]
-            L.thmb_ldlt3_solve.restype = C.c_int
+        for name in ("thmb_ldlt3_solve", "thmb_ldlt_solve"):   # the PUMA-only core's 3x3, the generic core's NxN
+            if hasattr(L, name):
+                getattr(L, name).argtypes = [fp, fp, C.c_int, fp]
+                getattr(L, name).restype = C.c_int
         L.thmb_config_default.argtypes = [Cf]
         L.thmb_config_default.restype = None
         L.thmb_config_set_uncertainty.argtypes = [Cf, C.c_float, C.c_float]

@@ -83,7 +83,11 @@ class Model:
 
     @property
     def ia3(self) -> float:
-        return float(C.c_float.in_dll(self._L, "thmb_model_ia3").value)
+        """The known motor inertia of the last joint (PUMA: Ia3, the known term tau0 = Ia3 qdd3): the PUMA-only
+        core's thmb_model_ia3, the generic core's last diagonal entry of thmb_model_gen_m_known."""
+        if hasattr(self._L, "thmb_model_ia3"):
+            return float(C.c_float.in_dll(self._L, "thmb_model_ia3").value)
+        return float((C.c_float * (self.nj * self.nj)).in_dll(self._L, "thmb_model_gen_m_known")[-1])
 
     def _trig(self, q):
         t = self._b.Trig()

@@ -221,7 +221,7 @@ def build_report(sim, mode: str) -> dict:
 
     status_counts = {}
     for v in np.unique(mr.status[:n]):
-        status_counts[fw.status_name(int(v), s.robot) if _lib_ok() else str(int(v))] = int((mr.status[:n] == v).sum())
+        status_counts[fw.status_name(int(v)) if _lib_ok() else str(int(v))] = int((mr.status[:n] == v).sum())
     det = [f for f in faults if f["detected_cycle"] is not None]
     lat = [f["latency_cycles"] for f in det]
     jerk_max = S.jerk[:n].max(axis=0) if n else np.zeros(NJ)

@@ -257,3 +257,44 @@ def test_closed_loop_fault_is_detected_and_isolated(robot, kind):
     if kind == "encoder-fault":
         assert f["detected_cycle"] == 1301
     assert check_expectations(s, rep) == []
+
+
+def test_six_joint_run_report_trace_and_plots_without_a_c_library(tmp_path, monkeypatch):
+    """The whole run pipeline for ur5 (plant, sensors, faults, runner, report, trace CSV, plots) behind the
+    pure-Python fixed-threshold monitor of testbed_fakes: needs no C library of the robot. The monitor's
+    configuration dict is laid out by the robot's binding (zeros, then the robot's defaults); only
+    thmb_config_default() of a library that does not exist yet is replaced."""
+    from testbed_fakes import FixedTransport
+
+    from thmb_host import firmware as fw
+    from thmb_host import report as rp
+    from thmb_host.runner import run_scenario
+
+    def config_without_library(robot=None):
+        cfg = _clib.binding(robot).Config()
+        for j in range(len(cfg.fixed_pos)):
+            cfg.fixed_pos[j], cfg.fixed_vel[j] = 5e-3, 0.05
+        return cfg
+
+    monkeypatch.setattr(fw, "default_config", config_without_library)
+    s = load_scenario("ur5-encoder-fault").with_changes(duration_s=1.5)
+    res = run_scenario(s, transport=FixedTransport(), out_dir=tmp_path)
+    rep = res.report
+    assert rep["scenario"]["robot"] == "ur5" and rep["summary"]["cycles"] == 1500
+    # joint 1 runs on its stuck encoder after 1.3 s (substitution off); the other five track
+    assert len(rep["summary"]["tracking_error_max"]) == 6 and max(rep["summary"]["tracking_error_max"][1:]) < 1e-2
+    assert len(rep["plant"]["delta"]) == 36 and rep["plant"]["param_names"] == list(arm("ur5").param_names)
+    assert rep["monitor_config"]["p_est"] == [float(x) for x in arm("ur5").p_nom_f32]
+    assert rep["summary"]["false_alarm_count"] == 0
+    f = rep["faults"][0]
+    assert (f["joint"], f["sensor"], f["onset_cycle"]) == (1, "encoder", 1301)
+    assert f["detected_cycle"] is not None and f["isolated_sensor"] == "encoder"
+    back = rp.Trace.from_csv(tmp_path / "trace.csv", "fixed")
+    assert back.nj == 6 and back.q_true.shape == (1500, 6)
+    assert np.allclose(back.q_true, res.trace.q_true, rtol=1e-8, atol=1e-12)
+    assert {"fig1_tach_j1.png", "fig2_enc_j1.png"} <= set(rep["plots"])
+    # a tachometer fault on joint 5 gets its own plot
+    s5 = load_scenario("ur5-tacho-fault").with_changes(substitution=False)
+    rep5 = run_scenario(s5, transport=FixedTransport(), out_dir=tmp_path / "t5").report
+    assert rep5["faults"][0]["joint"] == 5 and "fault_tacho_j5.png" in rep5["plots"]
+    assert (tmp_path / "t5" / "fault_tacho_j5.png").stat().st_size > 0

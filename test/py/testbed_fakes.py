@@ -18,13 +18,14 @@ class FixedTransport(Transport):
     def start(self, monitor_config: dict) -> None:
         self.pos = np.asarray(monitor_config["fixed_pos"], dtype=float)
         self.vel = np.asarray(monitor_config["fixed_vel"], dtype=float)
-        self.iso = np.zeros(NJ, dtype=np.uint8)
+        self.nj = len(self.pos)                       # the robot's joint count (3 for the PUMA)
+        self.iso = np.zeros(self.nj, dtype=np.uint8)
         self.started = True
         self.steps = 0
 
     def step(self, inp: MonitorInput) -> MonitorOutput:
         self.steps += 1
-        z = lambda dt=np.float32: np.zeros(NJ, dtype=dt)  # noqa: E731
+        z = lambda dt=np.float32: np.zeros(self.nj, dtype=dt)  # noqa: E731
         e = (np.asarray(inp.q_des) - np.asarray(inp.q_enc)).astype(np.float32)
         ed = (np.asarray(inp.qd_des) - np.asarray(inp.qd_tach)).astype(np.float32)
         ok_e = np.asarray(inp.enc_valid, dtype=bool) & (self.iso != 2)

@@ -10,12 +10,14 @@ def add_subparser(sub):
                        "cycle 1301 and isolated to the encoder).")
     p.add_argument("--out", default="out", help="output directory (default: out)")
     p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--robot", default=None, help="another arm (robots/<name>/): its <robot>-fault-free and "
+                   "<robot>-encoder-fault scenarios instead of the paper's (default puma560)")
     p.set_defaults(func=_demo)
 
 
 def _demo(args) -> int:
     from ..demo import run_demo
 
-    rc, text = run_demo(args.out, plots_on=not args.no_plots)
+    rc, text = run_demo(args.out, plots_on=not args.no_plots, robot=args.robot)
     print(text)
     return rc

@@ -72,6 +72,12 @@ def _hil_run(args) -> int:
     from .run import summary_lines
 
     s = scenario_with_mode(args.scenario, args.mode, args.robot)
+    if s.robot != "puma560":
+        from ..cli import UsageError
+
+        raise UsageError(f"hil-run: robot {s.robot}: thmb-monitor and the C CAN layer serve puma560 only so far "
+                         f"(the frames of {s.robot} are in robots/{s.robot}/can/thmb.dbc; run it in-process: "
+                         "thmb-harness run)")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     logs = [str(out / "can.log")] + ([str(out / "can.blf")] if args.blf else [])
