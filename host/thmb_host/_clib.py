@@ -318,11 +318,12 @@ def find_library(robot: str) -> Path:
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
         tail = (r.stdout + r.stderr).strip().splitlines()[-3:]
-        raise BindingError(f"the library of robot {robot!r} is not built and `{' '.join(cmd[3:])}` failed: "
+        raise BindingError(f"robot {robot}: no C monitor library, and `{' '.join(cmd[3:])}` failed: "
                            + " | ".join(tail))
     if not p.exists():
-        raise BindingError(f"`make ROBOT={robot} lib` did not produce {p} (a core that builds only the "
-                           f"{DEFAULT_ROBOT}?)")
+        raise BindingError(f"robot {robot}: no C monitor library: `make ROBOT={robot} lib` did not produce "
+                           f"{p.relative_to(REPO) if p.is_relative_to(REPO) else p} (this core builds only "
+                           f"{DEFAULT_ROBOT})")
     return p
 
 

@@ -88,12 +88,13 @@ def main(argv=None) -> int:
     except Exception as e:  # noqa: BLE001 - the CLI turns every error into one line
         if os.environ.get("THMB_DEBUG"):
             raise
+        from ._clib import BindingError
         from .firmware import ThmbError
         from .transport import TransportError
 
         bad_input = isinstance(e, (ScenarioError, UsageError, FileNotFoundError, IsADirectoryError, KeyError,
                                    ValueError, PermissionError))
-        msg = str(e) if isinstance(e, (ScenarioError, UsageError, ThmbError, TransportError)) else \
+        msg = str(e) if isinstance(e, (ScenarioError, UsageError, ThmbError, TransportError, BindingError)) else \
             f"{type(e).__name__}: {e}"
         sys.stderr.write(f"{PROG}: error: {msg.splitlines()[0] if msg else type(e).__name__}\n")
         return 2 if bad_input else 1
