@@ -561,7 +561,7 @@ struct thmb_frames_status_t {
     uint8_t timed_out;
 
     /**
-     * THMB_FLAG_* bits of thmb_output_t.flags (NEW_FAULT 0x1, FAULT_LATCHED 0x2, SAMPLE_REJECTED 0x4, CYCLE_GAP 0x8, NOT_CHECKED 0x10, OVERRUN 0x20, MODEL_FALLBACK 0x40, STOP_REQUEST 0x80).
+     * THMB_FLAG_* bits of thmb_output_t.flags (NEW_FAULT 0x1, FAULT_LATCHED 0x2, SAMPLE_REJECTED 0x4, CYCLE_GAP 0x8, NOT_CHECKED 0x10, OVERRUN 0x20, MODEL_FALLBACK 0x40, WIDE_BOUND 0x80, BOX_UNION 0x100, STOP_REQUEST 0x200).
      *
      * Range: 0..65535 (0..65535 -)
      * Scale: 1
