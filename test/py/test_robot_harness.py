@@ -298,3 +298,20 @@ def test_six_joint_run_report_trace_and_plots_without_a_c_library(tmp_path, monk
     rep5 = run_scenario(s5, transport=FixedTransport(), out_dir=tmp_path / "t5").report
     assert rep5["faults"][0]["joint"] == 5 and "fault_tacho_j5.png" in rep5["plots"]
     assert (tmp_path / "t5" / "fault_tacho_j5.png").stat().st_size > 0
+
+
+def test_campaign_takes_the_robot():
+    """A campaign for ur5 (--robot): its jobs are ur5 scenarios with 6-joint gains and trajectories, the bisection
+    covers the six joints, and the stored definition (base_data) brings the robot back."""
+    from thmb_host.campaign import Campaign
+
+    c = Campaign(robot="ur5", random_draws=1, vertices=(0, 5), fault_joints=(1, 6), fault_kinds=("stuck",),
+                 trajectories=("paper", "minjerk"), gains=((400.0, 40.0),))
+    jobs = c.job_list()
+    assert {j.scenario.robot for j in jobs} == {"ur5"} and all(len(j.scenario.kp) == 6 for j in jobs)
+    assert {len(j.scenario.trajectory.get("offset", j.scenario.trajectory.get("waypoints", [[0] * 6])[0]))
+            for j in jobs} == {6}
+    assert sorted({t.joint for t in c.mdd_list()}) == [1, 2, 3, 4, 5, 6]
+    back = Campaign.from_dict(c.to_dict())
+    assert back.job_list()[0].scenario.robot == "ur5"
+    assert c.to_dict()["base_data"]["robot"] == "ur5"
