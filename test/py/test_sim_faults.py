@@ -115,7 +115,9 @@ def test_duration_ends_the_fault():
 
 def test_bad_fault_arguments():
     with pytest.raises(ValueError):
-        Fault(joint=4, sensor="encoder", kind="bias", onset_s=0.1)
+        Fault(joint=7, sensor="encoder", kind="bias", onset_s=0.1)     # more than any arm (1..6); a scenario
+    with pytest.raises(ValueError):                                       # checks the joint against its robot's NJ
+        Fault(joint=0, sensor="encoder", kind="bias", onset_s=0.1)
     with pytest.raises(ValueError):
         Fault(joint=1, sensor="gyro", kind="bias", onset_s=0.1)
     with pytest.raises(ValueError):
