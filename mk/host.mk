@@ -1,6 +1,7 @@
 # mk/host.mk - the host test bed (host/thmb_host): closed-loop simulator, demo, pytest, benchmark.
 #
 #   make demo        the paper's two scenarios, BOX vs PAPER_L2 vs FIXED: one-screen summary, reports + plots in $(OUT)/
+#                    (ROBOT=<name>: the arm's <name>-fault-free and <name>-encoder-fault instead)
 #   make test-py     every pytest file under test/py (all areas but test_frames.py, which test-can runs, and the
 #                    robot proofs, which test-robots runs), against $(LIBTHMB_SO)
 #   make bench-sim   simulated cycles per second in-process (not a timed test)
@@ -38,8 +39,9 @@ $(SIM_SO): host/thmb_host/_simcore.cpp | $(SETUP_STAMP)
 
 # demo runs on the C++ plant: the set-up builds it (and this rule rebuilds it after a `make clean`); the report
 # and the summary name the plant that ran.
+# ROBOT=<name>: the same two runs on that arm (its <name>-fault-free and <name>-encoder-fault scenarios).
 demo: $(SETUP_STAMP) lib sim
-	@$(PYENV) $(PY) -m thmb_host.cli demo --out $(OUT)
+	@$(PYENV) $(PY) -m thmb_host.cli demo --out $(OUT) --robot $(ROBOT)
 
 # test/py/test_frames.py (the C/Python frame byte equality) is run by test-can, with the codec it checks.
 # thmb-monitor: test_uncertainty.py checks that the daemon prints the harness's refusal messages
