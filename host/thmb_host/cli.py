@@ -59,8 +59,9 @@ def _load_subcommands(sub) -> list[str]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=PROG, description="thmb test bed: simulated PUMA 560 joints 1-3 under computed-torque control, "
-                "sensor fault injection, and the thmb adaptive-threshold monitor in the loop.")
+    p = _Parser(prog=PROG, description="thmb test bed: a simulated arm (default the PUMA 560 joints 1-3; any robot of "
+                "robots/<name>/ with --robot) under computed-torque control, sensor fault injection, and the thmb "
+                "adaptive-threshold monitor in the loop.")
     from . import __version__
 
     p.add_argument("--version", action="version", version=f"{PROG} {__version__}")
@@ -87,12 +88,13 @@ def main(argv=None) -> int:
     except Exception as e:  # noqa: BLE001 - the CLI turns every error into one line
         if os.environ.get("THMB_DEBUG"):
             raise
+        from ._clib import BindingError
         from .firmware import ThmbError
         from .transport import TransportError
 
         bad_input = isinstance(e, (ScenarioError, UsageError, FileNotFoundError, IsADirectoryError, KeyError,
                                    ValueError, PermissionError))
-        msg = str(e) if isinstance(e, (ScenarioError, UsageError, ThmbError, TransportError)) else \
+        msg = str(e) if isinstance(e, (ScenarioError, UsageError, ThmbError, TransportError, BindingError)) else \
             f"{type(e).__name__}: {e}"
         sys.stderr.write(f"{PROG}: error: {msg.splitlines()[0] if msg else type(e).__name__}\n")
         return 2 if bad_input else 1
