@@ -385,12 +385,14 @@ def realistic_faults(request):
     pm = summ["per_mode"]["box"]
     by_kind = {}
     slow_wrong = []
+    slow_open = []
     for r in res:
         f = r["modes"]["box"]["faults"][0] if r["modes"].get("box") else None
         if f and f["latency_cycles"] is not None:
             by_kind.setdefault(f"{f['kind']}/{f['sensor']}", []).append(f["latency_cycles"])
         if f and (f["sensor"], f["kind"]) in SLOW_TACHO and not f["isolation_correct"]:
-            slow_wrong.append(f"{r['name']} -> {f['isolated_sensor']}")
+            (slow_open if f["isolated_sensor"] in ("pending", "escalated") else slow_wrong).append(
+                f"{r['name']} -> {f['isolated_sensor']}")
     nslow = sum(1 for r in res if (r["labels"]["sensor"], r["labels"]["kind"]) in SLOW_TACHO)
     say(f"[proof 5] {name}: {len(jobs)} fault runs, monitor {mon}, plant payload {plant_kg:g} kg, "
         f"{time.perf_counter() - t0:.0f} s wall: detected {pm['detected']}/{pm['faults']}, isolated correctly "
@@ -404,7 +406,8 @@ def realistic_faults(request):
         f"{len(undecided)} of {ndrift}")
     say(f"[proof 5] {name}: slow tachometer faults (stuck, drift, gain) isolated to the encoder instead: "
         f"{len(slow_wrong)} of {nslow}" + (f" ({'; '.join(slow_wrong[:4])}{' ...' if len(slow_wrong) > 4 else ''})"
-                                           if slow_wrong else ""))
+                                           if slow_wrong else "")
+        + f"; still undecided (pending or escalated) at the end of the run: {len(slow_open)} of {nslow}")
     return name, res
 
 

@@ -48,10 +48,9 @@ static uint8_t iso_decide(uint8_t iso0, bool fire_enc, bool fire_tach, bool fire
     return fire_joint ? (uint8_t)THMB_ISO_PENDING : iso0;
 }
 
-/* Persistence, isolation and the PENDING time limit of joint i (elapsed: cycles since the last state); returns true
- * on a new isolation event. Leaving PENDING/ESCALATED for a sensor, the main state becomes the surviving
- * hypothesis (the substitute then starts from a state that never used the faulty sensor since the flag). */
-static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev, uint32_t elapsed)
+/* The persistence histories of joint i after this sample's tests, and which of them fire (persist_k of the last
+ * persist_n checked samples exceed). */
+static void iso_fire(thmb_t *mon, int i, const evidence_t *ev, bool *fire_enc, bool *fire_tach, bool *fire_joint)
 {
     thmb_joint_state_t *js = &mon->j[i];
     const uint32_t mask = mon->pmask;
@@ -73,10 +72,53 @@ static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev, uint32_t ela
     if (undecided && ev->cv_ran) {
         js->cv_block = ev->cv_ex; /* the curvature test speaks for the encoder: no TACHO while it fails */
     }
-    const bool fire_enc = ev->enc.checked && ex_enc && (popcount32(js->hist_enc) >= k);
-    const bool fire_tach = ev->tach.checked && ex_tach && (popcount32(js->hist_tach) >= k) &&
-                           !(undecided && js->cv_block);
-    const bool fire_joint = ev->ex_joint && (popcount32(js->hist_joint) >= k);
+    *fire_enc = ev->enc.checked && ex_enc && (popcount32(js->hist_enc) >= k);
+    *fire_tach = ev->tach.checked && ex_tach && (popcount32(js->hist_tach) >= k) && !(undecided && js->cv_block);
+    *fire_joint = ev->ex_joint && (popcount32(js->hist_joint) >= k);
+}
+
+/* A new isolation state iso of joint i (from iso0): leaving PENDING/ESCALATED for a sensor, the main state becomes
+ * the surviving hypothesis; the histories restart and the envelope, window and curvature test re-seed. */
+static void iso_apply(thmb_joint_state_t *js, uint8_t iso0, uint8_t iso, const evidence_t *ev)
+{
+    js->isolation = iso;
+    if (js->hyp_on && (iso == (uint8_t)THMB_ISO_ENCODER)) {
+        const vstate_t x = {js->he_q, js->he_qd, js->he_qu, js->he_qdu};
+        set_main(js, &x);
+        js->fe_ok = false;
+    } else if (js->hyp_on && (iso == (uint8_t)THMB_ISO_TACHO)) {
+        const vstate_t x = {js->ht_q, js->ht_qd, js->ht_qu, js->ht_qdu};
+        set_main(js, &x);
+        js->ft_ok = false;
+    } else {
+        /* NONE -> PENDING: the hypotheses start after this sample's validation (hyp_on stays false) */
+    }
+    if (!iso_undecided(iso)) {
+        js->hyp_on = false;
+    } else if (!iso_undecided(iso0)) {
+        js->cv_block = ev->cv_ran && ev->cv_ex;
+    } else {
+        /* PENDING -> ESCALATED: the hypotheses go on */
+    }
+    js->hist_enc = 0U;
+    js->hist_tach = 0U;
+    js->hist_joint = 0U;
+    js->env_on = false; /* re-seed the envelope, the window and the curvature test with the new sensor status */
+    js->win_on = false;
+    js->cv_on = false;
+}
+
+/* Persistence, isolation and the PENDING time limit of joint i (elapsed: cycles since the last state); returns true
+ * on a new isolation event. Leaving PENDING/ESCALATED for a sensor, the main state becomes the surviving
+ * hypothesis (the substitute then starts from a state that never used the faulty sensor since the flag). */
+static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev, uint32_t elapsed)
+{
+    thmb_joint_state_t *js = &mon->j[i];
+    const uint8_t iso0 = js->isolation;
+    bool fire_enc = false;
+    bool fire_tach = false;
+    bool fire_joint = false;
+    iso_fire(mon, i, ev, &fire_enc, &fire_tach, &fire_joint);
     uint8_t iso = iso_decide(iso0, fire_enc, fire_tach, fire_joint, ev);
     if (iso == (uint8_t)THMB_ISO_PENDING) {
         const uint32_t n = (iso0 == (uint8_t)THMB_ISO_PENDING) ? ((uint32_t)js->pend_n + elapsed) : 0U;
@@ -87,31 +129,7 @@ static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev, uint32_t ela
     }
     const bool event = (iso != iso0);
     if (event) {
-        js->isolation = iso;
-        if (js->hyp_on && (iso == (uint8_t)THMB_ISO_ENCODER)) {
-            const vstate_t x = {js->he_q, js->he_qd, js->he_qu, js->he_qdu};
-            set_main(js, &x);
-            js->fe_ok = false;
-        } else if (js->hyp_on && (iso == (uint8_t)THMB_ISO_TACHO)) {
-            const vstate_t x = {js->ht_q, js->ht_qd, js->ht_qu, js->ht_qdu};
-            set_main(js, &x);
-            js->ft_ok = false;
-        } else {
-            /* NONE -> PENDING: the hypotheses start after this sample's validation (hyp_on stays false) */
-        }
-        if (!iso_undecided(iso)) {
-            js->hyp_on = false;
-        } else if (!undecided) {
-            js->cv_block = ev->cv_ran && ev->cv_ex;
-        } else {
-            /* PENDING -> ESCALATED: the hypotheses go on */
-        }
-        js->hist_enc = 0U;
-        js->hist_tach = 0U;
-        js->hist_joint = 0U;
-        js->env_on = false; /* re-seed the envelope, the window and the curvature test with the new sensor status */
-        js->win_on = false;
-        js->cv_on = false;
+        iso_apply(js, iso0, iso, ev);
     }
     return event;
 }

@@ -337,7 +337,7 @@ static THMB_NOINLINE bool hyp_command(const thmb_t *mon, int j, float q_h, float
         d[i] = ok ? (tau_c[i] - tau_e[i]) : 0.0f;
         e[i] = ok ? (TAU_RND * (fabsf(tau_c[i]) + fabsf(tau_e[i]))) : 0.0f;
     }
-    mat3_t Minv;
+    mat3_t Minv = {{{0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}}}; /* read below even when !ok */
     const mat3_t *Mc = &M;
     ok = ok && (thmb_ldlt3_inverse(Mc->a, Minv.a) == THMB_OK);
     for (int i = 0; i < THMB_NJ; i++) {
@@ -422,9 +422,9 @@ static void set_view(thmb_t *mon, const hull_t *hl, int j)
 {
     for (int i = 0; i < THMB_NJ; i++) {
         thmb_joint_state_t *js = &mon->j[i];
-        const int l = (js->hyp_on && (i != j)) ? 1 : 0;
-        js->q_unc = hl->qu[l][i];
-        js->qd_unc = hl->qdu[l][i];
+        const bool both = js->hyp_on && (i != j);
+        js->q_unc = both ? hl->qu[1][i] : hl->qu[0][i];
+        js->qd_unc = both ? hl->qdu[1][i] : hl->qdu[0][i];
     }
 }
 

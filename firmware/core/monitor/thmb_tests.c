@@ -400,6 +400,106 @@ static THMB_NOINLINE void tests_gap(const thmb_t *mon, int i, const jsample_t *s
     }
 }
 
+/* The encoder's one-step test of joint i: NONE or isolated against the main state x; undecided against H_T, the
+ * state that never used the tachometer, with the bound that holds for it (f_t). */
+static THMB_INLINE void tests_step_enc(thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, const prop_t *gp,
+                                       bool und, float mq, evidence_t *ev)
+{
+    const thmb_joint_state_t *js = &mon->j[i];
+    if (s->enc_ok && !und) {
+        ev->enc.ex = test_step_enc(mon, i, s, x, gp, mq, ev);
+    } else if (s->enc_ok && js->hyp_on && js->ft_ok) {
+        const float dt = mon->k.dt;
+        const float qm_s = fabsf(s->qm);
+        const vstate_t xt = {js->ht_q, js->ht_qd, js->ht_qu, js->ht_qdu};
+        const prop_t p = prop_step(&mon->k, js->v_t, js->f_t, js->j_bound);
+        const float mqt = (RND * ((qm_s + fabsf(xt.q)) + fabsf(js->q_prev))) +
+                          (dt * (RND * ((fabsf(xt.qd) + fabsf(js->qd_prev)) + (dt * fabsf(js->v_t)))));
+        if (state_known(mon, i, &xt)) {
+            ev->enc.ex = test_step_enc_cold(mon, i, s, &xt, &p, mqt, ev);
+        }
+    } else {
+        /* no encoder test */
+    }
+}
+
+/* The tachometer's one-step test of joint i: NONE (isolating only when its memoryless check agrees) or isolated
+ * against the main state x; undecided against H_E, the state that never used the encoder, with the acceleration
+ * the model predicts at that state's pose for the applied torque (v_e, f_e). */
+static THMB_INLINE void tests_step_tach(thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, const prop_t *gp,
+                                        bool und, float mv, evidence_t *ev)
+{
+    const thmb_joint_state_t *js = &mon->j[i];
+    if (s->tach_ok && !und) {
+        const bool ex = test_step_tach(mon, i, s, x, gp, mv, ev);
+        const bool iso_ex = ex && ((js->isolation != (uint8_t)THMB_ISO_NONE) || !js->prev_tach ||
+                                   tach_memoryless_ex(mon, i, s, gp));
+        ev->tach.ex = iso_ex;
+        ev->ex_joint = ev->ex_joint || (ex && !iso_ex);
+    } else if (s->tach_ok && js->hyp_on && js->fe_ok) {
+        const float dt = mon->k.dt;
+        const float vm_s = fabsf(s->vm);
+        const vstate_t xe = {js->he_q, js->he_qd, js->he_qu, js->he_qdu};
+        const prop_t p = prop_step(&mon->k, js->v_e, js->f_e, js->j_bound);
+        const float mve = RND * (((vm_s + fabsf(xe.qd)) + fabsf(js->qd_prev)) + (dt * fabsf(js->v_e)));
+        if (state_known(mon, i, &xe)) {
+            ev->tach.ex = test_step_tach_cold(mon, i, s, &xe, &p, mve, ev);
+        }
+    } else {
+        /* no tacho test */
+    }
+}
+
+/* The tests of joint i over more than one sample: the pair test, the envelope, the window and the curvature test
+ * (which speaks for the encoder where the tachometer is suspect: undecided, or isolated). */
+static THMB_INLINE void tests_memory(thmb_t *mon, int i, const jsample_t *s, bool und, float mq, float mv,
+                                     evidence_t *ev)
+{
+    thmb_joint_state_t *js = &mon->j[i];
+    if (s->enc_ok && s->tach_ok && js->prev_enc && js->prev_tach) {
+        test_pair(mon, i, s, mq, ev);
+    }
+    if (js->env_on && !und) {
+        tests_envelope(mon, i, s, mq, mv, ev);
+    }
+    if (js->win_on && s->enc_ok && s->tach_ok && js->prev_tach) {
+        tests_window(mon, i, s, mq, mv, und, ev);
+    } else {
+        js->win_on = false;
+    }
+    const bool cv_f_ok = und ? js->ft_ok : (js->isolation == (uint8_t)THMB_ISO_TACHO);
+    if (js->cv_on && cv_f_ok) {
+        tests_curv(mon, i, s, und ? js->v_t : js->v, und ? js->f_t : js->f_bound, und, ev);
+    } else {
+        js->cv_on = false;
+    }
+}
+
+/* The tests of a normal step of joint i (one step since the last state, the model bounds valid), with the rounding
+ * allowances they share (docs/method.md, "rounding"); a rejected sample may be NaN and never enters a bound. */
+static THMB_INLINE void tests_normal(thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, evidence_t *ev)
+{
+    const thmb_joint_state_t *js = &mon->j[i];
+    const bool und = iso_undecided(js->isolation);
+    const float dt = mon->k.dt;
+    const float vm_s = s->tach_ok ? fabsf(s->vm) : 0.0f;
+    const float qm_s = s->enc_ok ? fabsf(s->qm) : 0.0f;
+    const float mv = RND * (((vm_s + fabsf(js->qd_v)) + fabsf(js->qd_prev)) + (dt * fabsf(js->v)));
+    const float mq = (RND * ((qm_s + fabsf(js->q_v)) + fabsf(js->q_prev))) + (dt * mv);
+    const vstate_t x = main_state(js);
+    tests_step_enc(mon, i, s, &x, gp, und, mq, ev);
+    tests_step_tach(mon, i, s, &x, gp, und, mv, ev);
+    tests_memory(mon, i, s, und, mq, mv, ev);
+}
+
+/* No test with memory runs on: the envelope, the window and the curvature test re-seed. */
+static inline void tests_off(thmb_joint_state_t *js)
+{
+    js->env_on = false;
+    js->win_on = false;
+    js->cv_on = false;
+}
+
 /*
  * Tests of joint i at the new samples, against the state of the last step propagated by gp (one step, or a gap).
  * Updates the envelope, window and curvature states and the output channels; returns the evidence. Which test
@@ -413,85 +513,22 @@ static evidence_t joint_tests(thmb_t *mon, int i, const jsample_t *s, const prop
     thmb_joint_state_t *js = &mon->j[i];
     evidence_t ev;
     evidence_init(&ev);
-    const uint8_t iso = js->isolation;
-    const bool und = iso_undecided(iso);
-    if (gp->a9) {
-        js->env_on = false;
-        js->win_on = false;
-        js->cv_on = false;
-        if (!js->state_ok) {
-            /* nothing to test against */
-        } else if (mon->cfg.mode == (uint8_t)THMB_BOUND_FIXED) {
+    const bool fixed = mon->cfg.mode == (uint8_t)THMB_BOUND_FIXED;
+    if (gp->a9 || !js->have_prev) {
+        tests_off(js);
+    }
+    if (gp->a9 && js->state_ok) {
+        if (fixed) {
             tests_fixed(&mon->cfg, i, s, &ev);
         } else {
             tests_gap(mon, i, s, gp, &ev);
         }
-    } else if (!js->have_prev) {
-        js->env_on = false;
-        js->win_on = false;
-        js->cv_on = false;
-    } else if (mon->cfg.mode == (uint8_t)THMB_BOUND_FIXED) {
+    } else if (gp->a9 || !js->have_prev) {
+        /* nothing to test against */
+    } else if (fixed) {
         tests_fixed(&mon->cfg, i, s, &ev);
     } else {
-        /* rounding allowances shared by the tests (docs/method.md, "rounding"); a rejected sample may be NaN and
-         * never enters a bound */
-        const float dt = mon->k.dt;
-        const float vm_s = s->tach_ok ? fabsf(s->vm) : 0.0f;
-        const float qm_s = s->enc_ok ? fabsf(s->qm) : 0.0f;
-        const float mv = RND * (((vm_s + fabsf(js->qd_v)) + fabsf(js->qd_prev)) + (dt * fabsf(js->v)));
-        const float mq = (RND * ((qm_s + fabsf(js->q_v)) + fabsf(js->q_prev))) + (dt * mv);
-        const vstate_t x = main_state(js);
-        if (s->enc_ok && !und) {
-            ev.enc.ex = test_step_enc(mon, i, s, &x, gp, mq, &ev);
-        } else if (s->enc_ok && js->hyp_on && js->ft_ok) {
-            /* H_T: the encoder against the state that never used the tachometer, with the bound that holds for it */
-            const vstate_t xt = {js->ht_q, js->ht_qd, js->ht_qu, js->ht_qdu};
-            const prop_t p = prop_step(&mon->k, js->v_t, js->f_t, js->j_bound);
-            const float mqt = (RND * ((qm_s + fabsf(xt.q)) + fabsf(js->q_prev))) +
-                              (dt * (RND * ((fabsf(xt.qd) + fabsf(js->qd_prev)) + (dt * fabsf(js->v_t)))));
-            if (state_known(mon, i, &xt)) {
-                ev.enc.ex = test_step_enc_cold(mon, i, s, &xt, &p, mqt, &ev);
-            }
-        } else {
-            /* no encoder test */
-        }
-        if (s->tach_ok && !und) {
-            const bool ex = test_step_tach(mon, i, s, &x, gp, mv, &ev);
-            /* NONE: a tacho exceedance isolates the tachometer only when its memoryless check agrees */
-            const bool iso_ex = ex && ((iso != (uint8_t)THMB_ISO_NONE) || !js->prev_tach ||
-                                       tach_memoryless_ex(mon, i, s, gp));
-            ev.tach.ex = iso_ex;
-            ev.ex_joint = ev.ex_joint || (ex && !iso_ex);
-        } else if (s->tach_ok && js->hyp_on && js->fe_ok) {
-            /* H_E: the tachometer against the state that never used the encoder, with the acceleration the model
-             * predicts at that state's pose for the applied torque */
-            const vstate_t xe = {js->he_q, js->he_qd, js->he_qu, js->he_qdu};
-            const prop_t p = prop_step(&mon->k, js->v_e, js->f_e, js->j_bound);
-            const float mve = RND * (((vm_s + fabsf(xe.qd)) + fabsf(js->qd_prev)) + (dt * fabsf(js->v_e)));
-            if (state_known(mon, i, &xe)) {
-                ev.tach.ex = test_step_tach_cold(mon, i, s, &xe, &p, mve, &ev);
-            }
-        } else {
-            /* no tacho test */
-        }
-        if (s->enc_ok && s->tach_ok && js->prev_enc && js->prev_tach) {
-            test_pair(mon, i, s, mq, &ev);
-        }
-        if (js->env_on && !und) {
-            tests_envelope(mon, i, s, mq, mv, &ev);
-        }
-        if (js->win_on && s->enc_ok && s->tach_ok && js->prev_tach) {
-            tests_window(mon, i, s, mq, mv, und, &ev);
-        } else {
-            js->win_on = false;
-        }
-        /* the curvature test speaks for the encoder where the tachometer is suspect: undecided, or isolated */
-        const bool cv_f_ok = und ? js->ft_ok : (iso == (uint8_t)THMB_ISO_TACHO);
-        if (js->cv_on && cv_f_ok) {
-            tests_curv(mon, i, s, und ? js->v_t : js->v, und ? js->f_t : js->f_bound, und, &ev);
-        } else {
-            js->cv_on = false;
-        }
+        tests_normal(mon, i, s, gp, &ev);
     }
     chan_out(&ev.enc, &jo->enc);
     chan_out(&ev.tach, &jo->tach);
