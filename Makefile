@@ -12,8 +12,15 @@ SHELL := /bin/bash
 .SUFFIXES:
 
 ROOT := $(abspath .)
-BUILD ?= build
-OUT ?= out
+# The robot the core, harness, bus and target are built for (robots/<name>/; docs/robots.md). The default robot keeps
+# build/ and out/, every other one builds into build/<robot>/ and writes out/<robot>/.
+ROBOT ?= puma560
+ROBOT_GEN_DIR := robots/$(ROBOT)/gen
+ifeq ($(wildcard $(ROBOT_GEN_DIR)/thmb_robot.h),)
+$(error ROBOT=$(ROBOT): no $(ROBOT_GEN_DIR)/thmb_robot.h (generate it: make regen-robot ROBOT=$(ROBOT)))
+endif
+BUILD ?= $(if $(filter puma560,$(ROBOT)),build,build/$(ROBOT))
+OUT ?= $(if $(filter puma560,$(ROBOT)),out,out/$(ROBOT))
 VENV := .venv
 PY := $(ROOT)/$(VENV)/bin/python
 SETUP_STAMP := $(VENV)/.thmb-setup
@@ -28,13 +35,14 @@ FPFLAGS := -ffp-contract=off -fno-math-errno
 OPT ?= -O2
 CC ?= gcc
 CXX ?= g++
-CFLAGS_CORE := $(CSTD) $(WARN) $(FPFLAGS) $(OPT) -Ifirmware/include
+CFLAGS_CORE := $(CSTD) $(WARN) $(FPFLAGS) $(OPT) -Ifirmware/include -I$(ROBOT_GEN_DIR)
 
-# Sources of the portable core (no I/O). Generated files are committed.
+# Sources of the portable core (no I/O). Generated files are committed. firmware/core/thmb_robot.c compiles the
+# robot's generated model (robots/$(ROBOT)/gen/thmb_robot_gen.c, found through -I$(ROBOT_GEN_DIR)).
 CORE_SRCS := $(sort $(wildcard firmware/core/*.c))
 # The monitor's files by concern: included by firmware/core/thmb_monitor.c (one translation unit), so only
 # dependencies here, never compiled on their own.
-CORE_PARTS := $(sort $(wildcard firmware/core/monitor/*))
+CORE_PARTS := $(sort $(wildcard firmware/core/monitor/*)) $(wildcard $(ROBOT_GEN_DIR)/thmb_robot*)
 CAN_SRCS := $(sort $(wildcard firmware/can/*.c))
 
 TEST_TARGETS :=

@@ -16,7 +16,7 @@
 #
 # HIL_ARGS=... passes extra pytest arguments (e.g. HIL_ARGS="-k paper"); HIL_GUEST=1 forces the guest.
 
-CAN_INC := -Ifirmware/include -Ifirmware/can -Ifirmware/port/linux
+CAN_INC := -Ifirmware/include -I$(ROBOT_GEN_DIR) -Ifirmware/can -Ifirmware/port/linux
 CAN_HDRS := $(wildcard firmware/include/*.h firmware/can/*.h firmware/core/*.h firmware/port/linux/*.h) $(CORE_PARTS)
 CAN_MON_SRCS := $(sort $(wildcard firmware/port/linux/*.c))
 THMB_MONITOR := $(HOST_BUILD)/thmb-monitor
@@ -81,7 +81,7 @@ $(CAN_TEST_BIN): test/unit/test_can.c $(CAN_SRCS) $(CAN_HDRS)
 	$(CC) $(CAN_TEST_CFLAGS) test/unit/test_can.c $(CAN_SRCS) -lcmocka -lm -o $@
 
 # The reader's refusal messages name parameters and status codes: the model and status sources of the core.
-CAN_CFG_CORE := firmware/core/thmb_model.c firmware/core/thmb_model_gen.c firmware/core/thmb_status.c
+CAN_CFG_CORE := firmware/core/thmb_model.c firmware/core/thmb_robot.c firmware/core/thmb_status.c
 $(CAN_CFG_TEST_BIN): test/unit/test_config_file.c firmware/port/linux/thmb_config_file.c $(CAN_CFG_CORE) $(CAN_HDRS)
 	@mkdir -p $(dir $@)
 	$(CC) $(CAN_TEST_CFLAGS) test/unit/test_config_file.c $(CAN_CFG_CORE) -lcmocka -lm -o $@

@@ -1,6 +1,7 @@
 # mk/model.mk - the PUMA 560 model: generator, cmocka unit test, Eigen oracle (the pytest oracles run in test-py).
 #
-#   make regen-model   regenerate firmware/core/thmb_model_gen.{c,h} and test/eigen/puma_links_gen.h from the table
+#   make regen-model   regenerate test/eigen/puma_links_gen.h (the Eigen oracle's links) from the table; the core's model
+#                      is robots/<name>/gen (make regen-robot)
 #   make test-model    cmocka: test vectors, SPD grid, Y p + tau0 == M qdd + N, limits, error codes, LDL^T;
 #                      then the sin/cos kernel's error on a sampled sweep of [-pi, pi] (test/unit/test_sincos.c)
 #   make sincos-sweep  the kernel's error over every float in [-pi, pi] (about 2 minutes; in check-long)
@@ -8,14 +9,14 @@
 #
 # The model tests build from the model's own sources (not the whole core), so they do not wait for other modules.
 
-MODEL_SRCS := firmware/core/thmb_model.c firmware/core/thmb_model_gen.c firmware/core/thmb_status.c
+MODEL_SRCS := firmware/core/thmb_model.c firmware/core/thmb_robot.c firmware/core/thmb_status.c
 MODEL_OBJS := $(patsubst firmware/%.c,$(HOST_BUILD)/%.o,$(MODEL_SRCS))
 MODEL_TEST_BIN := $(BUILD)/test/test_model
 EIGEN_TEST_BIN := $(BUILD)/test/rne_check
 SINCOS_TEST_BIN := $(BUILD)/test/test_sincos
 # Test code uses double for its references: the core's -Wdouble-promotion/-Wconversion do not apply to it.
-CFLAGS_TEST := $(CSTD) -Wall -Wextra -Werror -pedantic -Wshadow -Wundef $(FPFLAGS) $(OPT) -Ifirmware/include
-CXXFLAGS_EIGEN := -std=c++17 -O2 -ffp-contract=off -Wall -Wextra -Werror -I/usr/include/eigen3 -Ifirmware/include
+CFLAGS_TEST := $(CSTD) -Wall -Wextra -Werror -pedantic -Wshadow -Wundef $(FPFLAGS) $(OPT) -Ifirmware/include -I$(ROBOT_GEN_DIR)
+CXXFLAGS_EIGEN := -std=c++17 -O2 -ffp-contract=off -Wall -Wextra -Werror -I/usr/include/eigen3 -Ifirmware/include -I$(ROBOT_GEN_DIR)
 
 .PHONY: regen regen-model test-model test-eigen sincos-sweep
 TEST_TARGETS += test-model test-eigen

@@ -14,8 +14,8 @@ MONITOR_OTHER_OBJS := $(filter-out $(HOST_BUILD)/core/thmb_monitor.o,$(CORE_OBJS
 MONITOR_HDRS := $(wildcard firmware/include/*.h firmware/core/*.h test/common/*.h) $(CORE_PARTS)
 # Test code uses double for its references: the core's -Wdouble-promotion/-Wconversion do not apply to it.
 CFLAGS_MONITOR_TEST := $(CSTD) -D_DEFAULT_SOURCE -Wall -Wextra -Werror -pedantic -Wshadow -Wundef $(FPFLAGS) $(OPT) \
-                       -Ifirmware/include
-CXXFLAGS_BOUNDS := -std=c++17 -O2 -ffp-contract=off -Wall -Wextra -Werror -isystem /usr/include/eigen3 -Ifirmware/include
+                       -Ifirmware/include -I$(ROBOT_GEN_DIR)
+CXXFLAGS_BOUNDS := -std=c++17 -O2 -ffp-contract=off -Wall -Wextra -Werror -isystem /usr/include/eigen3 -Ifirmware/include -I$(ROBOT_GEN_DIR)
 
 .PHONY: test-monitor test-bounds
 TEST_TARGETS += test-monitor test-bounds

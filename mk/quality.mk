@@ -27,7 +27,7 @@ Q := $(BUILD)/quality
 SAN := $(BUILD)/san
 FZ := $(BUILD)/fuzz
 COV := $(BUILD)/cov
-Q_INC := -Ifirmware/include -Ifirmware/core -Ifirmware/can -Ifirmware/port/linux
+Q_INC := -Ifirmware/include -I$(ROBOT_GEN_DIR) -Ifirmware/core -Ifirmware/can -Ifirmware/port/linux
 Q_HEADERS := $(wildcard firmware/include/*.h firmware/core/*.h firmware/can/*.h firmware/port/linux/*.h) $(CORE_PARTS)
 Q_FW_SRCS := $(CORE_SRCS) $(CAN_SRCS)
 # The cantools-generated frame codec (found by its banner): excluded from the MISRA gate and clang-tidy,

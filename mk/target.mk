@@ -30,7 +30,7 @@ M4_PORT := firmware/port/cortex-m4
 # Makefile), plus section-per-function (for --gc-sections), stack usage (.su) and call-graph (.ci) files.
 # -g only adds debug sections (the profiler maps PCs to inlined functions with them); the code is the same.
 TGT_CFLAGS := $(CSTD) $(WARN) $(FPFLAGS) $(OPT) $(MCU) -ffunction-sections -fdata-sections -g \
-              -fstack-usage -fcallgraph-info=su -Ifirmware/include
+              -fstack-usage -fcallgraph-info=su -Ifirmware/include -I$(ROBOT_GEN_DIR)
 TGT_LDFLAGS := $(MCU) -nostartfiles -L$(M4_PORT) -Wl,--gc-sections -Wl,--no-warn-rwx-segments
 
 TGT_PY_LIB ?= $(abspath $(LIBTHMB_SO))
@@ -189,7 +189,7 @@ BENCH_BIN := $(TGT)/bench_bounds
 $(BENCH_BIN): test/bench/bench_bounds.cpp $(LIBTHMB) $(TGT_HEADERS)
 	@mkdir -p $(dir $@)
 	$(CXX) -std=c++17 -O2 -g -ffp-contract=off -fno-math-errno -Wall -Wextra -Werror -isystem /usr/include/eigen3 \
-	    -Ifirmware/include $< $(LIBTHMB) -lm -o $@
+	    -Ifirmware/include -I$(ROBOT_GEN_DIR) $< $(LIBTHMB) -lm -o $@
 
 bench: $(BENCH_BIN) | $(SETUP_STAMP)
 	$(TGT_PY_ENV) $(PY) test/bench/run_bench.py --bin $(BENCH_BIN) --valgrind $(VALGRIND) --out $(TGT)/bench

@@ -42,6 +42,10 @@ from thmb_host import puma  # noqa: E402  (after the path set-up)
 OUT_C = Path("firmware/core/thmb_model_gen.c")
 OUT_H = Path("firmware/core/thmb_model_gen.h")
 OUT_EIGEN = Path("test/eigen/puma_links_gen.h")
+#: What this tool writes: the Eigen oracle's link table. OUT_C / OUT_H are no longer files of the tree: the core's
+#: model is robots/<name>/gen/ (tools/gen_robot.py, which takes the PUMA-3's issue-14 extras and tables from
+#: generate() here, so the paper's set-up keeps these expressions bit for bit).
+WRITTEN = (OUT_EIGEN,)
 
 NJ = 3
 NP = len(puma.PARAM_NAMES)
@@ -1043,8 +1047,8 @@ def main(argv=None) -> int:
     if args.check:
         bad = 0
         with tempfile.TemporaryDirectory() as tmp:
-            write(files, Path(tmp))
-            for rel in (OUT_C, OUT_H, OUT_EIGEN):
+            write({rel: files[rel] for rel in WRITTEN}, Path(tmp))
+            for rel in WRITTEN:
                 new = (Path(tmp) / rel).read_text()
                 cur_p = ROOT / rel
                 cur = cur_p.read_text() if cur_p.exists() else ""
@@ -1053,10 +1057,11 @@ def main(argv=None) -> int:
                     sys.stdout.writelines(difflib.unified_diff(
                         cur.splitlines(True), new.splitlines(True), f"a/{rel}", f"b/{rel} (regenerated)"))
                     print(f"gen_model --check: {rel} differs from the generator's output (run `make regen-model`)")
-        print(f"gen_model --check: {3 - bad} of 3 files identical ({time.perf_counter() - t0:.1f} s)")
+        print(f"gen_model --check: {len(WRITTEN) - bad} of {len(WRITTEN)} files identical "
+              f"({time.perf_counter() - t0:.1f} s)")
         return 1 if bad else 0
-    write(files, ROOT)
-    for rel in (OUT_C, OUT_H, OUT_EIGEN):
+    write({rel: files[rel] for rel in WRITTEN}, ROOT)
+    for rel in WRITTEN:
         print(f"gen_model: wrote {rel}")
     print(f"gen_model: {summary} ({time.perf_counter() - t0:.1f} s)")
     return 0

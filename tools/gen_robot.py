@@ -60,6 +60,7 @@ DEP_TOL = 1e-9          # residual / norm below this: a dependent column
 NGRID = 5               # DFT grid per dependent angle (degree <= 2 is exact)
 PAD_REL = 2.0 ** -20    # outward pad of the bound tables (relative) ...
 PAD_ABS = 1e-9          # ... plus this fraction of the entry's largest grid sample
+BOUND_KEYS = ("dm", "sm", "cm", "hm", "dg", "sg", "dgam", "sgam")   # thmb_model_gen_bounds_t, in order
 EXPAND_MAX_NJ = 3       # "auto": expanded derivation up to this many joints
 
 
@@ -912,7 +913,7 @@ def bound_tables(robot, bp, qdep) -> dict:
         h = s - a[:, 0]
         nm = nj * (nj + 1) // 2
         T = {"dm": [[0.0] * nj for _ in range(nj)], "sm": [[0.0] * nj for _ in range(nj)], "cm": [0.0] * nj,
-             "hm": [0.0] * nj, "dg": [0.0] * nj, "dgam": [0.0] * nj, "sgam": [0.0] * nj}
+             "hm": [0.0] * nj, "dg": [0.0] * nj, "sg": [0.0] * nj, "dgam": [0.0] * nj, "sgam": [0.0] * nj}
         fi = 0
         for l in range(nj):
             for k in range(l, nj):
@@ -927,6 +928,7 @@ def bound_tables(robot, bp, qdep) -> dict:
                 fi += 1
         for l in range(nj):
             T["dg"][l] = float(f32_up(dd[nm + l] * (1 + PAD_REL) + 2 * nt * PAD_ABS * am[nm + l]))
+            T["sg"][l] = float(f32_up(s[nm + l] * (1 + PAD_REL) + PAD_ABS * am[nm + l]))
         base = nm + nj
         npair = len(pairs)
         for l in range(nj):
@@ -952,12 +954,165 @@ def bound_tables(robot, bp, qdep) -> dict:
         other = combo(np.array(pf32 + kex))
         for key in ("dm", "sm"):
             nom[key] = [[max(a, b) for a, b in zip(ra, rb)] for ra, rb in zip(nom[key], other[key])]
-        for key in ("dg", "dgam", "sgam"):
+        for key in ("dg", "sg", "dgam", "sgam"):
             nom[key] = [max(a, b) for a, b in zip(nom[key], other[key])]
         nom["hm"] = [max(h1, float(f32_up(h2 + abs(c2 - c1)))) for h1, h2, c1, c2 in
                      zip(nom["hm"], other["hm"], nom["cm"], other["cm"])]
     return {"nom": nom, "unit": unit, "degree_check_states": nr, "grid_points": npt,
             "worst_reconstruction": worst}
+
+
+# ---------------------------------------------------------------------------------------------------- 5b. core extras
+#: Robots whose issue-14 extras (out-of-span columns of a payload on the last link, their |dM/dp|, the payload map
+#: and the sensitivity tables) come from tools/gen_model.py's PUMA-3 derivation: the paper's set-up keeps today's
+#: expressions and tables bit for bit (docs/robots.md). Every other robot gets the generic extras below.
+PUMA_LIBRARY = ("puma560",)
+#: PUMA-3's dropped products of inertia as unmodelled torque, |dtau_i| <= a_i max|qdd| + b_i max|qd|^2 (docs/model.md
+#: section 5, x 1.25): the monitor's default tau_margin_acc / tau_margin_vel2.
+PUMA_TAU_MARGIN_ACC = (0.025, 0.010, 0.006)
+PUMA_TAU_MARGIN_VEL2 = (0.045, 0.010, 0.002)
+PUMA_TRIG = {"t->s2": "t->s[0]", "t->c2": "t->c[0]", "t->s3": "t->s[1]", "t->c3": "t->c[1]",
+             "t->s23": "t->sa[0]", "t->c23": "t->ca[0]"}
+
+
+def _grab_function(src: str, name: str) -> str:
+    m = re.search(r"/\* [^\n]*\*/\nvoid " + re.escape(name) + r"\(.*?\n}\n", src, re.S)
+    if m is None:
+        raise SystemExit(f"gen_robot: {name} not found in tools/gen_model.py's output")
+    txt = m.group(0).rstrip("\n")
+    return re.sub(r"t->(s23|c23|s2|c2|s3|c3)\b", lambda k: PUMA_TRIG[k.group(0)], txt)
+
+
+def _bounds_lists(b) -> dict:
+    return {k: (np.asarray(b[k], dtype=np.float32).astype(float).tolist()) for k in BOUND_KEYS}
+
+
+def core_extras(robot, bp, d, bounds, em, qdep) -> dict:
+    """What the core needs beyond Y, M, N, tau0: out-of-span columns (NX of them), the payload map, the known
+    inertia, |dM/dp|, the tables with sg, the default uncertainty and payload. Returns C text for the header and
+    the source, the NX names, and the tables (which replace `bounds`' for the PUMA library robot)."""
+    nj, npb = robot.nj, len(bp["kept"])
+    unc = robot.uncertainty
+    dpv = {k: (resolve_per_param(unc[k], bp["names"], k).tolist() if k in unc else [0.0] * npb)
+           for k in ("dp", "dp_rel")}
+    out = {"funcs": [], "decls": []}
+    if robot.name in PUMA_LIBRARY:
+        import gen_model as gm
+        if list(qdep) != [1, 2] or [list(k) for k in em.sums] != [[1, 2]] or nj != 3:
+            raise SystemExit(f"gen_robot: {robot.name}: the PUMA library needs q2, q3 and q2+q3")
+        files = gm.generate()
+        src = files[gm.OUT_C]
+        tb = gm.model_bounds(files["_derive"])
+        out["nom"] = _bounds_lists(tb["nom"])
+        out["unit"] = [_bounds_lists(u) for u in tb["unit"]]
+        out["xnames"] = list(gm.puma.EXTRA_NAMES)
+        out["pmap"] = np.asarray(gm.puma.payload_map(), dtype=float).tolist()
+        out["pay_point"] = [float(x) for x in gm.puma.PAYLOAD_POINT]
+        out["pay_kg"] = float(gm.puma.PAYLOAD_RATED_KG)
+        out["acc"], out["vel2"] = list(PUMA_TAU_MARGIN_ACC), list(PUMA_TAU_MARGIN_VEL2)
+        for fn in ("thmb_model_gen_inertia_dabs", "thmb_model_gen_regressor_x", "thmb_model_gen_inertia_x",
+                   "thmb_model_gen_bias_x", "thmb_model_gen_inertia_dabs_x"):
+            out["funcs"].append(_grab_function(src, fn))
+        cnt = {k: f"{v.flops} FLOP ({v.mul} mul, {v.add} add/sub, {v.neg} neg)" for k, v in files["_counts"].items()}
+        out["flops"] = {k: v.flops for k, v in files["_counts"].items() if k.endswith(("_x", "dabs"))}
+    else:
+        last = nj - 1
+        dropped_last = [k for k in KHALIL_ORDER[:10] if pname(last, k) in bp["dropped"]]
+        if dropped_last and "payload_max_kg" in unc:
+            raise SystemExit(f"gen_robot: {robot.name}: a payload on the last link needs its parameters "
+                             f"{', '.join(pname(last, k) for k in dropped_last)} (dropped)")
+        out["nom"], out["unit"] = bounds["nom"], list(bounds["unit"])
+        out["xnames"] = []
+        cols = [bp["idx"].index((last, k)) for k in KHALIL_ORDER[:10]]
+        out["pmap"] = [[float(bp["B"][a][c]) for c in cols] for a in range(npb)]
+        out["pay_point"] = [float(x) for x in unc.get("payload_point", [0.0, 0.0, 0.0])]
+        out["pay_kg"] = float(unc.get("payload_max_kg", 0.0))
+        out["acc"], out["vel2"] = [0.0] * nj, [0.0] * nj
+        # |dM/dp| by the tables' sups: sum_j w_j sup_q |dM_lk/dp_j| (state-independent, rigorous; the PUMA's is
+        # state-dependent, generated from its closed form)
+        lines, nmul, nadd = [], 0, 0
+        for i in range(nj):
+            for k in range(i, nj):
+                terms = []
+                for j in range(npb):
+                    sv = out["unit"][j]["sm"][i][k]
+                    if sv != 0.0:
+                        terms.append(f"({c_float(sv)} * w[{j}])")
+                nmul += len(terms)
+                nadd += max(len(terms) - 1, 0)
+                lines.append(f"    A[{i}][{k}] = {' + '.join(terms) if terms else '0.0f'};")
+        lines += [f"    A[{k}][{i}] = A[{i}][{k}];" for i in range(nj) for k in range(i + 1, nj)]
+        out["funcs"].append("/* A_lk = sum_j w_j sup_q |d M_lk / d p_j| >= |M(q; p + delta) - M(q; p)|_lk for |delta_j| <= w_j "
+                            "(the tables' sups). */\n"
+                            "void thmb_model_gen_inertia_dabs(const thmb_trig_t *t, const float w[THMB_NP], "
+                            "float A[THMB_NJ][THMB_NJ])\n{\n    (void)t;\n" + "\n".join(lines) + "\n}")
+        cnt = {"inertia_dabs": f"{nmul + nadd} FLOP ({nmul} mul, {nadd} add/sub, 0 neg)"}
+        out["flops"] = {"inertia_dabs": nmul + nadd}
+    mk = [[0.0] * nj for _ in range(nj)]
+    for lhs, v in d.get("M_extra_val", {}).items():
+        i, j = (int(x) for x in re.findall(r"\d+", lhs))
+        mk[i][j] = mk[j][i] = float(v)
+    if d["method"] != "expanded" and any(bp["p_full_exact"][bp["idx"].index(c)] != 0 for c in bp["known"]):
+        raise SystemExit(f"gen_robot: {robot.name}: known parameters with a value need the expanded derivation "
+                         "(the core takes their inertia as a constant matrix)")
+    out["m_known"] = mk
+    out["dp"], out["dp_rel"] = dpv["dp"], dpv["dp_rel"]
+    nx = len(out["xnames"])
+    out["nx"] = nx
+    ff = c_float
+
+    def arr(v):
+        return "{" + ", ".join(ff(float(x)) for x in v) + "}"
+    data = [f"/* The inertia of the known terms (constant): M(q; p) - M(q; p with the known terms 0). */\n"
+            f"const float thmb_model_gen_m_known[THMB_NJ][THMB_NJ] = {{{', '.join(arr(r) for r in mk)}}};",
+            f"/* Defaults of the monitor's configuration: robot.toml's uncertainty (dp, dp_rel per base parameter), "
+            f"the payload\n * point (last link's frame) [m] and rated payload [kg], and the unmodelled torque of the "
+            f"dropped parameters. */\n"
+            f"const float thmb_model_gen_dp_default[THMB_NP] = {arr(out['dp'])};\n"
+            f"const float thmb_model_gen_dp_rel_default[THMB_NP] = {arr(out['dp_rel'])};\n"
+            f"const float thmb_model_gen_payload_point[3] = {arr(out['pay_point'])};\n"
+            f"const float thmb_model_gen_payload_rated_kg = {ff(out['pay_kg'])};\n"
+            f"const float thmb_model_gen_tau_margin_acc[THMB_NJ] = {arr(out['acc'])};\n"
+            f"const float thmb_model_gen_tau_margin_vel2[THMB_NJ] = {arr(out['vel2'])};"]
+    if nx:
+        data.append("const char *const thmb_model_gen_xparam_names[THMB_NX] = {\n    " +
+                    ", ".join(f'"{n}"' for n in out["xnames"]) + "\n};")
+    names = list(bp["names"]) + out["xnames"]
+    data.append(f"/* Payload map: row j = d(base parameter j, then the out-of-span ones) / d(last-link parameter k), "
+                f"k in Khalil's\n * order XX XY XZ YY YZ ZZ MX MY MZ M (inertia about the link frame's origin, first "
+                f"moments, mass). */\n"
+                "const float thmb_model_gen_payload_map[THMB_NPX][THMB_NPHI] = {\n" +
+                "\n".join(f"    {arr(r)}, /* {n} */" for r, n in zip(out["pmap"], names)) + "\n};")
+    out["data"] = data
+    decl = ["/** Inertia of the known terms, constant. */",
+            "extern const float thmb_model_gen_m_known[THMB_NJ][THMB_NJ];",
+            "/** Defaults: per-parameter half-widths, payload point and rated mass, unmodelled torque coefficients. */",
+            "extern const float thmb_model_gen_dp_default[THMB_NP];",
+            "extern const float thmb_model_gen_dp_rel_default[THMB_NP];",
+            "extern const float thmb_model_gen_payload_point[3];",
+            "extern const float thmb_model_gen_payload_rated_kg;",
+            "extern const float thmb_model_gen_tau_margin_acc[THMB_NJ];",
+            "extern const float thmb_model_gen_tau_margin_vel2[THMB_NJ];",
+            "/** d(base, then out-of-span parameters) / d(last-link parameters, Khalil order). */",
+            "extern const float thmb_model_gen_payload_map[THMB_NPX][THMB_NPHI];",
+            f"/** A_lk = sum_j w_j |d M_lk / d p_j| (w >= 0), full symmetric. {cnt['inertia_dabs']}. */",
+            "void thmb_model_gen_inertia_dabs(const thmb_trig_t *t, const float w[THMB_NP], float A[THMB_NJ][THMB_NJ]);"]
+    if nx:
+        decl += ["/** Names of the out-of-span parameters, the order of px[] and of the columns of Yx. */",
+                 "extern const char *const thmb_model_gen_xparam_names[THMB_NX];",
+                 f"/** Out-of-span columns Yx(q, qd, qdd). {cnt['regressor_x']}. */",
+                 "void thmb_model_gen_regressor_x(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],\n"
+                 "                                float Yx[THMB_NJ][THMB_NX]);",
+                 f"/** The out-of-span parameters' part of M(q), full symmetric. {cnt['inertia_x']}. */",
+                 "void thmb_model_gen_inertia_x(const thmb_trig_t *t, const float px[THMB_NX], float M[THMB_NJ][THMB_NJ]);",
+                 f"/** The out-of-span parameters' part of N(q, qd). {cnt['bias_x']}. */",
+                 "void thmb_model_gen_bias_x(const thmb_trig_t *t, const float qd[THMB_NJ], const float px[THMB_NX], "
+                 "float N[THMB_NJ]);",
+                 f"/** A_lk = sum_j wx_j |d M_lk / d px_j (q)| (wx >= 0). {cnt['inertia_dabs_x']}. */",
+                 "void thmb_model_gen_inertia_dabs_x(const thmb_trig_t *t, const float wx[THMB_NX], "
+                 "float A[THMB_NJ][THMB_NJ]);"]
+    out["decl"] = decl
+    return out
 
 
 # ---------------------------------------------------------------------------------------------------- 6. files
@@ -973,7 +1128,8 @@ def _table_c(T: dict, nj: int, ind: str) -> str:
         return "{" + ", ".join(row(r) for r in m) + "}"
 
     return (f"{ind}.dm = {mat(T['dm'])},\n{ind}.sm = {mat(T['sm'])},\n{ind}.cm = {row(T['cm'])},\n"
-            f"{ind}.hm = {row(T['hm'])},\n{ind}.dg = {row(T['dg'])},\n{ind}.dgam = {row(T['dgam'])},\n"
+            f"{ind}.hm = {row(T['hm'])},\n{ind}.dg = {row(T['dg'])},\n{ind}.sg = {row(T['sg'])},\n"
+            f"{ind}.dgam = {row(T['dgam'])},\n"
             f"{ind}.sgam = {row(T['sgam'])}")
 
 
@@ -1073,7 +1229,9 @@ def generate(robot) -> dict:
     check_err = check_model(robot, bp, sy, d, progs)
     fill_body, pr_fill = em.trig_fill()
     bounds = bound_tables(robot, bp, qdep)
-    files = emit_files(robot, bp, em, qdep, funcs, prs, fill_body, pr_fill, zero_y, bounds, method)
+    ext = core_extras(robot, bp, d, bounds, em, qdep)
+    bounds = dict(bounds, nom=ext["nom"], unit=ext["unit"])
+    files = emit_files(robot, bp, em, qdep, funcs, prs, fill_body, pr_fill, zero_y, bounds, method, ext)
     stats = {"np": npb, "method": method, "flops": {k: prs[k].flops for k in prs} | {"trig_fill": pr_fill.flops},
              "check": check_err, "gap": bp["gap"], "seconds": time.perf_counter() - t0, "bounds": bounds,
              "ntrig": len(qdep), "nang": len(em.sums)}
@@ -1091,7 +1249,7 @@ def _regroup_text(bp, a: int) -> str:
     return " ".join(terms)
 
 
-def emit_files(robot, bp, em, qdep, funcs, prs, fill_body, pr_fill, zero_y, bounds, method) -> dict:
+def emit_files(robot, bp, em, qdep, funcs, prs, fill_body, pr_fill, zero_y, bounds, method, ext) -> dict:
     nj, npb = robot.nj, len(bp["kept"])
     nt, na = len(qdep), len(em.sums)
     rel = robot.folder.relative_to(ROOT) if robot.folder.is_relative_to(ROOT) else Path("robots") / robot.name
@@ -1127,6 +1285,9 @@ def emit_files(robot, bp, em, qdep, funcs, prs, fill_body, pr_fill, zero_y, boun
 #define THMB_NTRIG {nt}       /* joints whose angle the model depends on */
 #define THMB_NANG {na}        /* angle sums the model uses{' (thmb_trig_t has no sa/ca)' if not na else ''} */
 #define THMB_TRIG_NFLOAT {tf} /* floats in thmb_trig_t: 2 NTRIG + 2 NANG */
+#define THMB_NX {ext['nx']}          /* out-of-span parameters of a payload on the last link{(': ' + ' '.join(ext['xnames'])) if ext['nx'] else ''} */
+#define THMB_NPX (THMB_NP + THMB_NX) /* base plus out-of-span parameters */
+#define THMB_NPHI 10       /* inertial parameters of one link (Khalil order XX XY XZ YY YZ ZZ MX MY MZ M) */
 
 typedef struct {{
 {fields}}} thmb_trig_t;
@@ -1163,14 +1324,15 @@ typedef struct {{
     float cm[THMB_NJ];          /**< mean over q of M_ll (signed, nearest float) */
     float hm[THMB_NJ];          /**< sup_q |M_ll - cm_l| */
     float dg[THMB_NJ];          /**< sum over m of sup_q |d g_l / dq_m| (gravity torque) */
+    float sg[THMB_NJ];          /**< sup_q |g_l| */
     float dgam[THMB_NJ];        /**< sum over the NJ(NJ+1)/2 Coriolis coefficients G_l,jk of their dg-like bounds */
     float sgam[THMB_NJ];        /**< sum over the same coefficients of sup_q |G_l,jk| */
 }} thmb_model_gen_bounds_t;
 
 /** For p = thmb_model_p_nom exactly (float values), the known terms included. */
 extern const thmb_model_gen_bounds_t thmb_model_gen_bounds_nom;
-/** For p = e_j (unit base parameter j), no known terms. */
-extern const thmb_model_gen_bounds_t thmb_model_gen_bounds_unit[THMB_NP];
+/** For p = e_j (unit base parameter j, then the out-of-span ones), no known terms. */
+extern const thmb_model_gen_bounds_t thmb_model_gen_bounds_unit[THMB_NPX];
 
 /** Nominal base parameters (robot.toml's data through the regrouping, rounded to float). */
 extern const float thmb_model_p_nom[THMB_NP];
@@ -1180,6 +1342,9 @@ extern const char *const thmb_model_gen_param_names[THMB_NP];
 extern const char *const thmb_model_gen_joint_names[THMB_NJ];
 /** 1 where Y[i][j] is structurally zero. */
 extern const unsigned char thmb_model_gen_y_zero[THMB_NJ][THMB_NP];
+/** The same as an initializer (the core keeps a copy its compiler sees) and thmb_model_gen_qdep as a bit mask. */
+#define THMB_MODEL_GEN_Y_ZERO {{{', '.join('{' + ', '.join('1U' if z else '0U' for z in row) + '}' for row in zero_y)}}}
+#define THMB_MODEL_GEN_QDEP_MASK {sum(1 << j for j in qdep)}U
 
 /** sa/ca of *t from its s/c (angle-sum formulas). {pr_fill.flops} FLOP. */
 void thmb_model_gen_trig_fill(thmb_trig_t *t);
@@ -1195,6 +1360,8 @@ void thmb_model_gen_trig_fill(thmb_trig_t *t);
 
 /** tau0(q, qd, qdd): the known torque. {cnt['K']}. */
 {SIG['K'][0]};
+
+{chr(10).join(ext['decl'])}
 
 #endif /* THMB_ROBOT_GEN_H */
 """
@@ -1227,6 +1394,8 @@ void thmb_model_gen_trig_fill(thmb_trig_t *t);
  * SPDX-License-Identifier: MIT
  */
 #include "thmb_robot_gen.h"
+
+#include <math.h>
 
 const int thmb_model_gen_qdep[THMB_NTRIG] = {{{', '.join(str(j) for j in qdep)}}};
 
@@ -1265,9 +1434,13 @@ const thmb_model_gen_bounds_t thmb_model_gen_bounds_nom = {{
 {_table_c(bounds['nom'], nj, '    ')}
 }};
 
-const thmb_model_gen_bounds_t thmb_model_gen_bounds_unit[THMB_NP] = {{
-{(','+chr(10)).join('    { /* ' + n + ' */' + chr(10) + _table_c(T, nj, '        ') + chr(10) + '    }' for n, T in zip(bp['names'], bounds['unit']))}
+const thmb_model_gen_bounds_t thmb_model_gen_bounds_unit[THMB_NPX] = {{
+{(','+chr(10)).join('    { /* ' + n + ' */' + chr(10) + _table_c(T, nj, '        ') + chr(10) + '    }' for n, T in zip(list(bp['names']) + ext['xnames'], bounds['unit']))}
 }};
+
+{(chr(10) + chr(10)).join(ext['data'])}
+
+{(chr(10) + chr(10)).join(ext['funcs'])}
 """
     js = robot_json(robot, bp, em, qdep, prs, pr_fill, zero_y, bounds, method, tb_floats)
     return {"thmb_robot.h": hdr, "thmb_robot_gen.h": ghdr, "thmb_robot_gen.c": src, "robot.json": js}

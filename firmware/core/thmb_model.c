@@ -1,11 +1,11 @@
 /*
- * thmb_model.c - the hand-written part of the PUMA 560 model: argument checks, angle wrapping and trig,
- * a float sin/cos kernel, the public wrappers around the generated expressions (thmb_model_gen.c), and the 3x3
- * LDL^T solver.
+ * thmb_model.c - the hand-written part of the robot model: argument checks, angle wrapping and trig,
+ * a float sin/cos kernel, the public wrappers around the generated expressions (robots/<name>/gen/thmb_robot_gen.c),
+ * and the NJ x NJ LDL^T solver.
  *
  * Validation is done once per public call, on a fast path of one compare per value; the slow path that tells
  * a NaN/Inf from an out-of-range value runs only on bad input. Core modules that have validated their
- * inputs themselves may call thmb_model_gen_*() directly (thmb_model_gen.h).
+ * inputs themselves may call thmb_model_gen_*() directly (thmb_robot_gen.h).
  *
  * SPDX-License-Identifier: MIT
  */
@@ -15,7 +15,7 @@
 #include <math.h>
 #include <stddef.h>
 
-#include "thmb_model_gen.h"
+#include "thmb_robot_gen.h"
 
 /* 2*pi = TWO_PI_A + TWO_PI_B + TWO_PI_C (Cody-Waite). TWO_PI_A = 201/32 has 8 significant bits, so k*TWO_PI_A is
  * exact for |k| <= 2^16, and x - k*TWO_PI_A is exact (Sterbenz); k*TWO_PI_B adds at most 1.5e-8 rad of rounding
@@ -76,8 +76,18 @@ static thmb_status_t check_vec(const float *v, int n, float vmax)
 
 static thmb_status_t check_trig(const thmb_trig_t *t)
 {
-    const float v[6] = {t->s2, t->c2, t->s3, t->c3, t->s23, t->c23};
-    return check_vec(v, 6, TRIG_MAX);
+    float v[THMB_TRIG_NFLOAT];
+    for (int m = 0; m < THMB_NTRIG; m++) {
+        v[m] = t->s[m];
+        v[THMB_NTRIG + m] = t->c[m];
+    }
+#if THMB_NANG > 0
+    for (int m = 0; m < THMB_NANG; m++) {
+        v[(2 * THMB_NTRIG) + m] = t->sa[m];
+        v[(2 * THMB_NTRIG) + THMB_NANG + m] = t->ca[m];
+    }
+#endif
+    return check_vec(v, THMB_TRIG_NFLOAT, TRIG_MAX);
 }
 
 /* Combined check result: THMB_ERR_NONFINITE if either is, else the first non-OK of a and b. */
@@ -171,10 +181,33 @@ const char *thmb_model_param_name(int j)
 const char *thmb_model_xparam_name(int j)
 {
     const char *name = "";
+#if THMB_NX > 0
     if ((j >= 0) && (j < THMB_NX)) {
         name = thmb_model_gen_xparam_names[j];
     }
+#else
+    (void)j;
+#endif
     return name;
+}
+
+const char *thmb_robot_name(void)
+{
+    return THMB_ROBOT_NAME;
+}
+
+static void trig_zero(thmb_trig_t *t)
+{
+    for (int m = 0; m < THMB_NTRIG; m++) {
+        t->s[m] = 0.0f;
+        t->c[m] = 0.0f;
+    }
+#if THMB_NANG > 0
+    for (int m = 0; m < THMB_NANG; m++) {
+        t->sa[m] = 0.0f;
+        t->ca[m] = 0.0f;
+    }
+#endif
 }
 
 thmb_status_t thmb_model_trig(const float q[THMB_NJ], thmb_trig_t *out)
@@ -185,20 +218,16 @@ thmb_status_t thmb_model_trig(const float q[THMB_NJ], thmb_trig_t *out)
             st = check_vec(q, THMB_NJ, THMB_MODEL_Q_MAX);
         }
         if (st == THMB_OK) {
-            float s2 = 0.0f;
-            float c2 = 0.0f;
-            float s3 = 0.0f;
-            float c3 = 0.0f;
-            wrap_sincos(q[1], &s2, &c2);
-            wrap_sincos(q[2], &s3, &c3);
-            out->s2 = s2;
-            out->c2 = c2;
-            out->s3 = s3;
-            out->c3 = c3;
-            out->s23 = (s2 * c3) + (c2 * s3);
-            out->c23 = (c2 * c3) - (s2 * s3);
+            for (int m = 0; m < THMB_NTRIG; m++) {
+                float s = 0.0f;
+                float c = 0.0f;
+                wrap_sincos(q[thmb_model_gen_qdep[m]], &s, &c);
+                out->s[m] = s;
+                out->c[m] = c;
+            }
+            thmb_model_gen_trig_fill(out);
         } else {
-            *out = (thmb_trig_t){0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
+            trig_zero(out);
         }
     }
     return st;
@@ -280,15 +309,17 @@ thmb_status_t thmb_model_torque(const thmb_trig_t *t, const float qd[THMB_NJ], c
         }
         if (st == THMB_OK) {
             float Y[THMB_NJ][THMB_NP];
+            float tau0[THMB_NJ];
             thmb_model_gen_regressor(t, qd, qdd, Y);
+            thmb_model_gen_known(t, qd, qdd, tau0);
             for (int i = 0; i < THMB_NJ; i++) {
                 float acc = 0.0f;
                 for (int j = 0; j < THMB_NP; j++) {
                     acc += Y[i][j] * p[j];
                 }
-                tau[i] = acc;
+                /* a row without known torque keeps the sum's bits (no + 0) */
+                tau[i] = (fabsf(tau0[i]) > 0.0f) ? (acc + tau0[i]) : acc;
             }
-            tau[2] += thmb_model_ia3 * qdd[2];
         } else {
             zero(tau, THMB_NJ);
         }
@@ -296,62 +327,85 @@ thmb_status_t thmb_model_torque(const thmb_trig_t *t, const float qd[THMB_NJ], c
     return st;
 }
 
-/* LDL^T of the lower triangle of M: pivots piv[], inverse pivots inv[], multipliers l10, l20, l21.
- * Returns THMB_ERR_NOT_SPD at the first pivot that is not in (0, FLT_MAX]; later pivots stay 0. */
-static inline thmb_status_t ldlt3_factor(const float M[THMB_NJ][THMB_NJ], float piv[THMB_NJ], float inv[THMB_NJ],
-                                         float l[THMB_NJ])
+/* LDL^T of the lower triangle of M: pivots piv[], inverse pivots inv[], multipliers L[i][k] (i > k). Column j:
+ * u_ij = M_ij - sum_(k<j) l_ik u_jk (u_i0 = M_i0), l_ij = u_ij / d_j, d_j = M_jj - sum_(k<j) l_jk u_jk, each sum left
+ * to right (for NJ = 3 the former ldlt3's operations in its order). Returns THMB_ERR_NOT_SPD at the first pivot that
+ * is not in (0, FLT_MAX]; later pivots stay 0. NJ divisions. */
+static inline thmb_status_t ldlt_factor(const float M[THMB_NJ][THMB_NJ], float piv[THMB_NJ], float inv[THMB_NJ],
+                                        float L[THMB_NJ][THMB_NJ])
 {
-    /* 3 divisions, 7 mul, 4 add/sub */
-    thmb_status_t st = THMB_ERR_NOT_SPD;
-    const float m10 = M[1][0];
-    const float m20 = M[2][0];
-    piv[0] = M[0][0];
-    if ((piv[0] > 0.0f) && (piv[0] <= FLT_MAX)) {
-        inv[0] = 1.0f / piv[0];
-        l[0] = m10 * inv[0]; /* l10 */
-        l[1] = m20 * inv[0]; /* l20 */
-        piv[1] = M[1][1] - (l[0] * m10);
-        if ((piv[1] > 0.0f) && (piv[1] <= FLT_MAX)) {
-            inv[1] = 1.0f / piv[1];
-            const float u21 = M[2][1] - (l[1] * m10); /* d1 * l21 */
-            l[2] = u21 * inv[1];                      /* l21 */
-            piv[2] = (M[2][2] - (l[1] * m20)) - (l[2] * u21);
-            if ((piv[2] > 0.0f) && (piv[2] <= FLT_MAX)) {
-                inv[2] = 1.0f / piv[2];
-                st = THMB_OK;
+    float U[THMB_NJ][THMB_NJ]; /* U[i][k] = d_k l_ik */
+    bool ok = true;
+    for (int j = 0; (j < THMB_NJ) && ok; j++) {
+        float d = M[j][j];
+        for (int k = 0; k < j; k++) {
+            d -= L[j][k] * U[j][k];
+        }
+        piv[j] = d;
+        ok = (d > 0.0f) && (d <= FLT_MAX);
+        if (ok) {
+            inv[j] = 1.0f / d;
+            for (int i = j + 1; i < THMB_NJ; i++) {
+                float u = M[i][j];
+                for (int k = 0; k < j; k++) {
+                    u -= L[i][k] * U[j][k];
+                }
+                U[i][j] = u;
+                L[i][j] = u * inv[j];
             }
         }
     }
-    return st;
+    return ok ? THMB_OK : THMB_ERR_NOT_SPD;
 }
 
-thmb_status_t thmb_ldlt3_solve(const float M[THMB_NJ][THMB_NJ], float *B, int nrhs, float d[THMB_NJ])
+static void ldlt_zero(float piv[THMB_NJ], float inv[THMB_NJ], float L[THMB_NJ][THMB_NJ])
+{
+    for (int i = 0; i < THMB_NJ; i++) {
+        piv[i] = 0.0f;
+        inv[i] = 0.0f;
+        for (int k = 0; k < THMB_NJ; k++) {
+            L[i][k] = 0.0f;
+        }
+    }
+}
+
+thmb_status_t thmb_ldlt_solve(const float M[THMB_NJ][THMB_NJ], float *B, int nrhs, float d[THMB_NJ])
 {
     thmb_status_t st = THMB_ERR_NULL;
-    float piv[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+    float piv[THMB_NJ];
+    float inv[THMB_NJ];
+    float L[THMB_NJ][THMB_NJ];
+    ldlt_zero(piv, inv, L);
     if ((M != NULL) && (B != NULL)) {
         st = THMB_ERR_RANGE;
         if ((nrhs >= 1) && (nrhs <= THMB_NP)) {
-            float inv[THMB_NJ] = {0.0f, 0.0f, 0.0f};
-            float l[THMB_NJ] = {0.0f, 0.0f, 0.0f};
-            st = ldlt3_factor(M, piv, inv, l);
+            st = ldlt_factor(M, piv, inv, L);
             if (st == THMB_OK) {
-                /* 15 FLOP per right-hand side: L y = b, z = D^-1 y, L^T x = z; +3 add for the check. */
-                float *const b0 = B;
-                float *const b1 = &b0[nrhs];
-                float *const b2 = &b1[nrhs];
+                /* per right-hand side: L y = b, z = D^-1 y, L^T x = z; the sum of x for the check */
                 float sum = 0.0f;
                 for (int k = 0; k < nrhs; k++) {
-                    const float y0 = b0[k];
-                    const float y1 = b1[k] - (l[0] * y0);
-                    const float y2 = (b2[k] - (l[1] * y0)) - (l[2] * y1);
-                    const float x2 = y2 * inv[2];
-                    const float x1 = (y1 * inv[1]) - (l[2] * x2);
-                    const float x0 = ((y0 * inv[0]) - (l[0] * x1)) - (l[1] * x2);
-                    b0[k] = x0;
-                    b1[k] = x1;
-                    b2[k] = x2;
-                    sum += (x0 + x1) + x2;
+                    float y[THMB_NJ];
+                    for (int i = 0; i < THMB_NJ; i++) {
+                        float v = B[(i * nrhs) + k];
+                        for (int m = 0; m < i; m++) {
+                            v -= L[i][m] * y[m];
+                        }
+                        y[i] = v;
+                    }
+                    float x[THMB_NJ];
+                    for (int i = THMB_NJ - 1; i >= 0; i--) {
+                        float v = y[i] * inv[i];
+                        for (int m = i + 1; m < THMB_NJ; m++) {
+                            v -= L[m][i] * x[m];
+                        }
+                        x[i] = v;
+                    }
+                    float s = x[0];
+                    for (int i = 0; i < THMB_NJ; i++) {
+                        B[(i * nrhs) + k] = x[i];
+                        s += (i > 0) ? x[i] : 0.0f;
+                    }
+                    sum += s;
                 }
                 /* A NaN/Inf in B, or an overflow through a tiny pivot, shows in the sum (NaN or Inf). */
                 if (!is_finite(sum)) {
@@ -364,62 +418,59 @@ thmb_status_t thmb_ldlt3_solve(const float M[THMB_NJ][THMB_NJ], float *B, int nr
         }
     }
     if (d != NULL) {
-        d[0] = piv[0];
-        d[1] = piv[1];
-        d[2] = piv[2];
+        for (int i = 0; i < THMB_NJ; i++) {
+            d[i] = piv[i];
+        }
     }
     return st;
 }
 
-thmb_status_t thmb_ldlt3_inverse(const float M[THMB_NJ][THMB_NJ], float Minv[THMB_NJ][THMB_NJ])
+thmb_status_t thmb_ldlt_inverse(const float M[THMB_NJ][THMB_NJ], float Minv[THMB_NJ][THMB_NJ])
 {
     thmb_status_t st = THMB_ERR_NULL;
     if ((M != NULL) && (Minv != NULL)) {
-        float piv[THMB_NJ] = {0.0f, 0.0f, 0.0f};
-        float inv[THMB_NJ] = {0.0f, 0.0f, 0.0f};
-        float l[THMB_NJ] = {0.0f, 0.0f, 0.0f};
-        st = ldlt3_factor(M, piv, inv, l);
+        float piv[THMB_NJ];
+        float inv[THMB_NJ];
+        float L[THMB_NJ][THMB_NJ];
+        ldlt_zero(piv, inv, L);
+        st = ldlt_factor(M, piv, inv, L);
         if (st == THMB_OK) {
             /*
-             * thmb_ldlt3_solve()'s substitutions with B = I, less the operations whose result is exact: a product
-             * with the identity's 1 (x * 1 = x), a product with its 0 (1 - l * 0 = 1: after a successful
-             * factorisation every l is finite, as are inv[0] and inv[1]: an infinite one of them makes a later
-             * pivot -Inf or NaN, which ldlt3_factor() refuses) and the sums with those zeros. Differences from 0 stay "0.0f - a": for a = +0
-             * that is +0 where -a would be -0, so every entry has thmb_ldlt3_solve()'s bits (test_model.c checks
-             * 22,000 matrices). 26 FLOP instead of 45.
+             * thmb_ldlt_solve()'s substitutions with B = I, less the operations whose result is exact: the products
+             * with the identity's zeros above column c's one (0 - l * 0 = +0: every l is finite after a successful
+             * factorisation), y_c = 1 (1 * inv_c = inv_c) and the zero right-hand sides below it, which start as
+             * "0.0f - l_ic" (for l = +0 that is +0, as the solve gives, where -l would be -0); above the diagonal the
+             * back substitution starts from y_i inv_i = +0. Every entry has thmb_ldlt_solve()'s bits.
              */
-            const float l10 = l[0];
-            const float l20 = l[1];
-            const float l21 = l[2];
-            /* column 0: y = (1, -l10, -l20 - l21 y1) */
-            const float a1 = 0.0f - l10;
-            const float a2 = (0.0f - l20) - (l21 * a1);
-            const float x20 = a2 * inv[2];
-            const float x10 = (a1 * inv[1]) - (l21 * x20);
-            const float x00 = (inv[0] - (l10 * x10)) - (l20 * x20);
-            /* column 1: y = (0, 1, -l21) */
-            const float b2 = 0.0f - l21;
-            const float x21 = b2 * inv[2];
-            const float x11 = inv[1] - (l21 * x21);
-            const float x01 = (0.0f - (l10 * x11)) - (l20 * x21);
-            /* column 2: y = (0, 0, 1) */
-            const float x22 = inv[2];
-            const float x12 = 0.0f - (l21 * x22);
-            const float x02 = (0.0f - (l10 * x12)) - (l20 * x22);
-            Minv[0][0] = x00;
-            Minv[0][1] = x01;
-            Minv[0][2] = x02;
-            Minv[1][0] = x10;
-            Minv[1][1] = x11;
-            Minv[1][2] = x12;
-            Minv[2][0] = x20;
-            Minv[2][1] = x21;
-            Minv[2][2] = x22;
-            /* the same finiteness check, on the same sum, as thmb_ldlt3_solve() */
             float sum = 0.0f;
-            sum += (x00 + x10) + x20;
-            sum += (x01 + x11) + x21;
-            sum += (x02 + x12) + x22;
+            for (int c = 0; c < THMB_NJ; c++) {
+                float y[THMB_NJ];
+                for (int i = 0; i < THMB_NJ; i++) {
+                    y[i] = 0.0f;
+                }
+                for (int i = c + 1; i < THMB_NJ; i++) {
+                    float v = 0.0f - L[i][c];
+                    for (int m = c + 1; m < i; m++) {
+                        v -= L[i][m] * y[m];
+                    }
+                    y[i] = v;
+                }
+                float x[THMB_NJ];
+                for (int i = THMB_NJ - 1; i >= 0; i--) {
+                    float v = (i > c) ? (y[i] * inv[i]) : ((i == c) ? inv[i] : 0.0f);
+                    for (int m = i + 1; m < THMB_NJ; m++) {
+                        v -= L[m][i] * x[m];
+                    }
+                    x[i] = v;
+                }
+                float s = x[0];
+                for (int i = 0; i < THMB_NJ; i++) {
+                    Minv[i][c] = x[i];
+                    s += (i > 0) ? x[i] : 0.0f;
+                }
+                /* the same finiteness check, on the same sum, as thmb_ldlt_solve() */
+                sum += s;
+            }
             if (!is_finite(sum)) {
                 st = THMB_ERR_NONFINITE;
             }

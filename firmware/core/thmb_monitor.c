@@ -29,7 +29,7 @@
  *
  * SPDX-License-Identifier: MIT
  */
-#include "thmb_model_gen.h"
+#include "thmb_robot_gen.h"
 #include "monitor/thmb_internal.h"
 
 /* TIDY-DEVIATION(bugprone-suspicious-include): the monitor is one translation unit (see above): its files by

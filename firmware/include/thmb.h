@@ -385,7 +385,7 @@ typedef struct {
     float w[THMB_NPX];      /* half-widths: the arm box (base) plus the payload's centre-of-mass box (all) */
     float w_arm[THMB_NP];   /* the arm box alone: max(dp, dp_rel |p_est|), rounded up */
     float p_f[THMB_NP];     /* base parameters of the factored inertia: p_est + m_c b (m_c: mid mass) */
-    float px_f[THMB_NX];    /* its out-of-span parameters m_c b_x */
+    float px_f[THMB_NX_ARR];  /* its out-of-span parameters m_c b_x (THMB_NX of them) */
     thmb_sens_t sens[THMB_NJ];
     float xm[THMB_NJ][THMB_NJ]; /* the out-of-span half-widths as torque: |sum_j w_x,j Yx_lj| <= sum_k xm_lk |a_k| + */
     float xg[THMB_NJ];          /* xg_l + xc_l max|qd|^2 (from the tables' sups; 0 without a payload) */

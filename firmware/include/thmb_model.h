@@ -27,15 +27,14 @@
 extern "C" {
 #endif
 
-#define THMB_NJ 3 /**< number of modelled joints */
-#define THMB_NP 9 /**< number of variant base parameters */
-/**
- * Number of out-of-span parameters: link-3 parameters (MX3, XY3, XZ3, YZ3) that are zero (or dropped) for the bare
- * arm, so the 9 base parameters leave them out, and that a payload on link 3 makes non-zero (docs/method.md §4.7).
- */
-#define THMB_NX 4
-#define THMB_NPX (THMB_NP + THMB_NX) /**< base plus out-of-span parameters */
-#define THMB_NPHI 10                 /**< inertial parameters of one link (Khalil order XX XY XZ YY YZ ZZ MX MY MZ M) */
+#include "thmb_robot.h" /* THMB_NJ, THMB_NP, THMB_NX, THMB_NPX, THMB_NPHI, THMB_NTRIG, thmb_trig_t (robots/<name>/gen) */
+
+#if (THMB_NJ < 1) || (THMB_NJ > 6)
+#error "thmb: THMB_NJ must be 1..6 (robots/<name>/gen/thmb_robot.h)"
+#endif
+
+/** Length of an array of THMB_NX entries that must exist (C has no empty array) for a robot without them. */
+#define THMB_NX_ARR ((THMB_NX > 0) ? THMB_NX : 1)
 
 /** Largest accepted |qd| [rad/s] and |qdd| [rad/s^2] for the model functions (keeps every output finite). */
 #define THMB_MODEL_QD_MAX 1.0e3f
@@ -48,40 +47,18 @@ extern "C" {
  */
 #define THMB_MODEL_P_MAX 1.0e4f
 
-/** Indices of the 9 base parameters, in the order of p[] and of the columns of Y. */
-typedef enum {
-    THMB_P_ZZ1R = 0, /**< kg*m^2, ZZ1 + regrouped link 2/3 terms + Ia1 */
-    THMB_P_XX2R = 1, /**< kg*m^2 */
-    THMB_P_XZ2R = 2, /**< kg*m^2 */
-    THMB_P_ZZ2R = 3, /**< kg*m^2, includes Ia2 */
-    THMB_P_MX2R = 4, /**< kg*m */
-    THMB_P_MY2R = 5, /**< kg*m */
-    THMB_P_XX3R = 6, /**< kg*m^2 */
-    THMB_P_ZZ3 = 7,  /**< kg*m^2 */
-    THMB_P_MY3 = 8   /**< kg*m */
-} thmb_param_t;
-
-/**
- * Trigonometric state of the arm: everything M, Y and N need from q. Fill it with thmb_model_trig().
- * The model functions reject a thmb_trig_t with a field that is NaN/Inf (THMB_ERR_NONFINITE) or whose
- * magnitude exceeds 1.0001 (THMB_ERR_RANGE); they do not check that the fields are consistent.
+/*
+ * The robot's generated data (robots/<name>/gen/thmb_robot_gen.c), public:
+ *   thmb_model_p_nom[THMB_NP]          nominal base parameters (float-rounded)
+ *   thmb_model_gen_payload_point[3]    default payload point in the last link's frame [m]
+ *   thmb_model_gen_payload_rated_kg    rated payload [kg]
  */
-typedef struct {
-    float s2;  /**< sin q2 */
-    float c2;  /**< cos q2 */
-    float s3;  /**< sin q3 */
-    float c3;  /**< cos q3 */
-    float s23; /**< sin(q2 + q3) = s2 c3 + c2 s3 (angle-sum formula, no extra trig call) */
-    float c23; /**< cos(q2 + q3) = c2 c3 - s2 s3 */
-} thmb_trig_t;
+extern const float thmb_model_p_nom[THMB_NP];
+extern const float thmb_model_gen_payload_point[3];
+extern const float thmb_model_gen_payload_rated_kg;
 
-/** The AKB86 values of the 9 base parameters, motor inertias included (docs/model.md). */
-extern const float thmb_model_p_akb[THMB_NP];
-/** The known, separate motor inertia of joint 3, Ia3 = Jm3 * G3^2 [kg*m^2]. */
-extern const float thmb_model_ia3;
-/** The default payload point in link 3's frame (the wrist centre) [m], and the arm's rated payload [kg]. */
-extern const float thmb_model_payload_point[3];
-extern const float thmb_model_payload_rated_kg;
+/** Name of the robot the library was built for (THMB_ROBOT_NAME, "puma560" by default). Cannot fail. */
+const char *thmb_robot_name(void);
 
 /** Name of parameter j ("ZZ1R", ...), or "" for j out of range. Cannot fail. */
 const char *thmb_model_param_name(int j);
@@ -90,9 +67,10 @@ const char *thmb_model_param_name(int j);
 const char *thmb_model_xparam_name(int j);
 
 /**
- * Wraps q2 and q3 to [-pi, pi] and evaluates their sin/cos with the core's own float kernel (no libm call).
+ * Wraps the angles of the joints the model depends on (thmb_model_gen_qdep) to [-pi, pi] and evaluates their sin/cos
+ * with the core's own float kernel (no libm call), then the angle sums (thmb_model_gen_trig_fill()).
  * Returns THMB_ERR_NULL, THMB_ERR_NONFINITE, or THMB_ERR_RANGE (|q_j| > THMB_MODEL_Q_MAX); on error *out is zeroed.
- * All three q_j are checked; q1 is not otherwise used (nothing depends on it).
+ * All NJ q_j are checked; the others are not otherwise used (nothing depends on them).
  * Wrapping: only when |q| > pi; k = round(q / 2pi), r = q - k 2pi with 2pi split in three (Cody-Waite): r is
  * within about one float ulp of the exact remainder (< 3e-7 rad) for |q| <= THMB_MODEL_Q_MAX, far below the
  * spacing of q itself at large |q| (6e-5 rad at 1000). s23 = s2 c3 + c2 s3 and c23 = c2 c3 - s2 s3 (6 FLOP).
@@ -121,7 +99,7 @@ thmb_status_t thmb_model_regressor(const thmb_trig_t *t, const float qd[THMB_NJ]
  * M = sum_j p_j dY_j/dqdd + diag(0, 0, Ia3), so M qdd + N == Y p + tau0 for the same p.
  * Returns THMB_ERR_NULL, THMB_ERR_NONFINITE (p or *t not finite) or THMB_ERR_RANGE (|p_j| > THMB_MODEL_P_MAX,
  * *t out of range); M is zeroed on error.
- * It does not check positive definiteness (thmb_ldlt3_solve() does). Cost: 15 compares and about 26 FLOP.
+ * It does not check positive definiteness (thmb_ldlt_solve() does). Cost: 15 compares and about 26 FLOP.
  */
 thmb_status_t thmb_model_inertia(const thmb_trig_t *t, const float p[THMB_NP], float M[THMB_NJ][THMB_NJ]);
 
@@ -134,15 +112,15 @@ thmb_status_t thmb_model_bias(const thmb_trig_t *t, const float qd[THMB_NJ], con
                               float N[THMB_NJ]);
 
 /**
- * Inverse dynamics tau = Y p + tau0, tau0 = [0, 0, Ia3 qdd3]. Same errors as thmb_model_regressor(), plus those
+ * Inverse dynamics tau = Y p + tau0, tau0 the known torque (thmb_model_gen_known(); PUMA: [0, 0, Ia3 qdd3]). Same errors as thmb_model_regressor(), plus those
  * of p as in thmb_model_inertia(); tau is zeroed on error. Cost: the regressor plus 28 mul and 28 add.
  */
 thmb_status_t thmb_model_torque(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
                                 const float p[THMB_NP], float tau[THMB_NJ]);
 
 /**
- * LDL^T factorisation of a symmetric 3x3 matrix and solution of M X = B for nrhs right-hand sides
- * (columns of B, row-major 3 x nrhs, nrhs <= THMB_NP), in place: B becomes X.
+ * LDL^T factorisation of a symmetric NJ x NJ matrix (NJ <= 6; for NJ = 3 the operations of the former 3x3 solver, in its order) and solution of M X = B for nrhs right-hand sides
+ * (columns of B, row-major NJ x nrhs, nrhs <= THMB_NP), in place: B becomes X.
  * Only the lower triangle (M[i][j], j <= i) is read; the caller guarantees symmetry.
  * Returns THMB_ERR_NOT_SPD if a pivot d_i <= 0 or is not finite (X is then zeroed), THMB_ERR_NULL,
  * THMB_ERR_RANGE for nrhs outside [1, THMB_NP] (B untouched), THMB_ERR_NONFINITE if B holds a NaN/Inf or the
@@ -150,18 +128,18 @@ thmb_status_t thmb_model_torque(const thmb_trig_t *t, const float qd[THMB_NJ], c
  * Cost: 3 divisions, 7 mul + 4 add, and 15 FLOP per right-hand side (+3 add for the finiteness check).
  * If d is not NULL it receives the three pivots; after THMB_ERR_NOT_SPD those past the failing one are 0,
  * after THMB_ERR_NULL or THMB_ERR_RANGE all three are 0.
- * C before C23 needs a cast to pass a non-const matrix: thmb_ldlt3_solve((const float (*)[THMB_NJ])M, ...).
+ * C before C23 needs a cast to pass a non-const matrix: thmb_ldlt_solve((const float (*)[THMB_NJ])M, ...).
  */
-thmb_status_t thmb_ldlt3_solve(const float M[THMB_NJ][THMB_NJ], float *B, int nrhs, float d[THMB_NJ]);
+thmb_status_t thmb_ldlt_solve(const float M[THMB_NJ][THMB_NJ], float *B, int nrhs, float d[THMB_NJ]);
 
 /**
- * M^-1 of a symmetric positive definite 3x3 matrix through the same LDL^T: bit-for-bit the result of
- * thmb_ldlt3_solve(M, I, 3, NULL) (the operations on the identity's zeros and ones whose result is exact are left
+ * M^-1 of a symmetric positive definite NJ x NJ matrix through the same LDL^T: bit-for-bit the result of
+ * thmb_ldlt_solve(M, I, THMB_NJ, NULL) (the operations on the identity's zeros and ones whose result is exact are left
  * out), at 3 divisions, 11 FLOP for the factors, 26 for the inverse and 9 for the finiteness check (45 + 9 with the
  * general solve). Only the lower triangle of M is read. Returns THMB_ERR_NULL, THMB_ERR_NOT_SPD or
- * THMB_ERR_NONFINITE (Minv then zeroed) as thmb_ldlt3_solve() does.
+ * THMB_ERR_NONFINITE (Minv then zeroed) as thmb_ldlt_solve() does.
  */
-thmb_status_t thmb_ldlt3_inverse(const float M[THMB_NJ][THMB_NJ], float Minv[THMB_NJ][THMB_NJ]);
+thmb_status_t thmb_ldlt_inverse(const float M[THMB_NJ][THMB_NJ], float Minv[THMB_NJ][THMB_NJ]);
 
 #ifdef __cplusplus
 }

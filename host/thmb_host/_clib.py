@@ -28,7 +28,8 @@ b3 = C.c_bool * NJ
 
 
 class Trig(C.Structure):
-    _fields_ = [(n, C.c_float) for n in ("s2", "c2", "s3", "c3", "s23", "c23")]
+    # the PUMA-3's thmb_trig_t {s[2], c[2], sa[1], ca[1]} (robots/puma560/gen/thmb_robot.h) under its angle names
+    _fields_ = [(n, C.c_float) for n in ("s2", "s3", "c2", "c3", "s23", "c23")]
 
 
 class Config(C.Structure):
@@ -185,7 +186,7 @@ def lib(path: str | os.PathLike | None = None) -> C.CDLL:
         "thmb_model_inertia": [C.POINTER(Trig), fp, fp],
         "thmb_model_bias": [C.POINTER(Trig), fp, fp, fp],
         "thmb_model_torque": [C.POINTER(Trig), fp, fp, fp, fp],
-        "thmb_ldlt3_solve": [fp, fp, C.c_int, fp],
+        "thmb_ldlt_solve": [fp, fp, C.c_int, fp],
         "thmb_init": [C.c_void_p, C.POINTER(Config)],
         "thmb_init_report": [C.c_void_p, C.POINTER(Config), C.POINTER(CfgReport)],
         "thmb_update_box": [C.c_void_p, C.POINTER(BoxSpec), C.c_uint16, C.POINTER(CfgReport)],

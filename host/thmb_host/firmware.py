@@ -73,12 +73,12 @@ class Model:
     def params(self):
         """(names, values) of the 9 base parameters, AKB86 with motor inertias."""
         names = [self._L.thmb_model_param_name(j).decode() for j in range(NP)]
-        vals = (C.c_float * NP).in_dll(self._L, "thmb_model_p_akb")
+        vals = (C.c_float * NP).in_dll(self._L, "thmb_model_p_nom")
         return names, np.array(list(vals), dtype=np.float32)
 
     @property
     def ia3(self) -> float:
-        return float(C.c_float.in_dll(self._L, "thmb_model_ia3").value)
+        return float((C.c_float * (NJ * NJ)).in_dll(self._L, "thmb_model_gen_m_known")[NJ * NJ - 1])
 
     def _trig(self, q) -> Trig:
         t = Trig()

@@ -31,7 +31,7 @@ static bool rigid_accel(const float p[THMB_NP], const float q[3], const float qd
     for (int i = 0; i < 3; i++) {
         qdd[i] = tau[i] - N[i];
     }
-    return thmb_ldlt3_solve((const float(*)[3])M, qdd, 1, NULL) == THMB_OK;
+    return thmb_ldlt_solve((const float(*)[3])M, qdd, 1, NULL) == THMB_OK;
 }
 
 /* One RK4 step of length h with tau held. */

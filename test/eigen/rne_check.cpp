@@ -160,8 +160,8 @@ bool c_model(const Vector3d &q, const Vector3d &qd, const Vector3d &qdd, Vector3
     thmb_trig_t t;
     float tf[3];
     float Mf[3][3];
-    if (thmb_model_trig(qf, &t) != THMB_OK || thmb_model_torque(&t, qdf, qddf, thmb_model_p_akb, tf) != THMB_OK ||
-        thmb_model_inertia(&t, thmb_model_p_akb, Mf) != THMB_OK) {
+    if (thmb_model_trig(qf, &t) != THMB_OK || thmb_model_torque(&t, qdf, qddf, thmb_model_p_nom, tf) != THMB_OK ||
+        thmb_model_inertia(&t, thmb_model_p_nom, Mf) != THMB_OK) {
         return false;
     }
     for (int i = 0; i < 3; i++) {

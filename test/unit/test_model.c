@@ -109,10 +109,10 @@ static void test_parameters(void **state)
 {
     (void)state;
     for (int j = 0; j < NP; j++) {
-        near(thmb_model_p_akb[j], b_akb[j], 5e-6 + 1e-5, "p_akb", j, 0);
+        near(thmb_model_p_nom[j], b_akb[j], 5e-6 + 1e-5, "p_akb", j, 0);
         assert_string_equal(thmb_model_param_name(j), b_names[j]);
     }
-    near(thmb_model_ia3, 0.86243, 1e-5, "ia3", 0, 0);
+    near(thmb_model_gen_m_known[2][2], 0.86243, 1e-5, "ia3", 0, 0);
     assert_string_equal(thmb_model_param_name(-1), "");
     assert_string_equal(thmb_model_param_name(NP), "");
     const char *const x_names[THMB_NX] = {"MX3", "XY3", "XZ3", "YZ3"};
@@ -169,7 +169,7 @@ static void test_extended_model(void **state)
                     float M[NJ][NJ];
                     e[j] = 1.0f;
                     thmb_model_gen_inertia(&tr, e, M);
-                    const double d = (double)M[l][k] - ((l == 2 && k == 2) ? (double)thmb_model_ia3 : 0.0);
+                    const double d = (double)M[l][k] - ((l == 2 && k == 2) ? (double)thmb_model_gen_m_known[2][2] : 0.0);
                     s += fabs(d) * w[j];
                 }
                 for (int j = 0; j < THMB_NX; j++) {
@@ -200,9 +200,9 @@ static void test_vectors_inertia_gravity(void **state)
         float N[NJ];
         float tau[NJ];
         trig_of(vec_q[k][0], vec_q[k][1], vec_q[k][2], &t);
-        assert_int_equal(thmb_model_inertia(&t, thmb_model_p_akb, M), THMB_OK);
-        assert_int_equal(thmb_model_bias(&t, zero3, thmb_model_p_akb, N), THMB_OK);
-        assert_int_equal(thmb_model_torque(&t, zero3, zero3, thmb_model_p_akb, tau), THMB_OK);
+        assert_int_equal(thmb_model_inertia(&t, thmb_model_p_nom, M), THMB_OK);
+        assert_int_equal(thmb_model_bias(&t, zero3, thmb_model_p_nom, N), THMB_OK);
+        assert_int_equal(thmb_model_torque(&t, zero3, zero3, thmb_model_p_nom, tau), THMB_OK);
         for (int i = 0; i < NJ; i++) {
             for (int j = 0; j < NJ; j++) {
                 near(M[i][j], vec_M[k][i][j], VEC_TOL, "M", i, j);
@@ -227,7 +227,7 @@ static void test_vectors_torque_regressor(void **state)
             qdd[i] = (float)S_qdd[k][i];
         }
         trig_of(S_q[k][0], S_q[k][1], S_q[k][2], &t);
-        assert_int_equal(thmb_model_torque(&t, qd, qdd, thmb_model_p_akb, tau), THMB_OK);
+        assert_int_equal(thmb_model_torque(&t, qd, qdd, thmb_model_p_nom, tau), THMB_OK);
         assert_int_equal(thmb_model_regressor(&t, qd, qdd, Y), THMB_OK);
         for (int i = 0; i < NJ; i++) {
             near(tau[i], S_tau[k][i], VEC_TOL, "tau S", k + 1, i);
@@ -255,13 +255,13 @@ static void test_inertia_spd_grid(void **state)
             float d[NJ];
             float B[NJ] = {1.0f, 0.0f, 0.0f};
             trig_of(0.0, -PI + a * (2.0 * PI / 72.0), -PI + b * (2.0 * PI / 72.0), &t);
-            assert_int_equal(thmb_model_inertia(&t, thmb_model_p_akb, M), THMB_OK);
+            assert_int_equal(thmb_model_inertia(&t, thmb_model_p_nom, M), THMB_OK);
             for (int i = 0; i < NJ; i++) {
                 for (int j = 0; j < NJ; j++) {
                     assert_memory_equal(&M[i][j], &M[j][i], sizeof(float));
                 }
             }
-            assert_int_equal(thmb_ldlt3_solve(CM(M), B, 1, d), THMB_OK);
+            assert_int_equal(thmb_ldlt_solve(CM(M), B, 1, d), THMB_OK);
             for (int i = 0; i < NJ; i++) {
                 assert_true(d[i] > 0.0f);
                 dmin = fmin(dmin, d[i]);
@@ -302,19 +302,19 @@ static void test_consistency(void **state)
             qdd[i] = (float)urand(-10.0, 10.0);
         }
         assert_int_equal(thmb_model_regressor(&t, qd, qdd, Y), THMB_OK);
-        assert_int_equal(thmb_model_inertia(&t, thmb_model_p_akb, M), THMB_OK);
-        assert_int_equal(thmb_model_bias(&t, qd, thmb_model_p_akb, N), THMB_OK);
-        assert_int_equal(thmb_model_torque(&t, qd, qdd, thmb_model_p_akb, tau), THMB_OK);
+        assert_int_equal(thmb_model_inertia(&t, thmb_model_p_nom, M), THMB_OK);
+        assert_int_equal(thmb_model_bias(&t, qd, thmb_model_p_nom, N), THMB_OK);
+        assert_int_equal(thmb_model_torque(&t, qd, qdd, thmb_model_p_nom, tau), THMB_OK);
         for (int i = 0; i < NJ; i++) {
             double lhs = 0.0;
             double scale = 1.0;
             for (int j = 0; j < NP; j++) {
-                lhs += (double)Y[i][j] * thmb_model_p_akb[j];
-                scale += fabs((double)Y[i][j] * thmb_model_p_akb[j]);
+                lhs += (double)Y[i][j] * thmb_model_p_nom[j];
+                scale += fabs((double)Y[i][j] * thmb_model_p_nom[j]);
             }
             if (i == 2) {
-                lhs += (double)thmb_model_ia3 * qdd[2];
-                scale += fabs((double)thmb_model_ia3 * qdd[2]);
+                lhs += (double)thmb_model_gen_m_known[2][2] * qdd[2];
+                scale += fabs((double)thmb_model_gen_m_known[2][2] * qdd[2]);
             }
             double rhs = N[i];
             for (int j = 0; j < NJ; j++) {
@@ -343,7 +343,7 @@ static void test_trig_wrap(void **state)
         const double q2 = q[1];
         const double q3 = q[2];
         const double want[6] = {sin(q2), cos(q2), sin(q3), cos(q3), sin(q2 + q3), cos(q2 + q3)};
-        const float got[6] = {t.s2, t.c2, t.s3, t.c3, t.s23, t.c23};
+        const float got[6] = {t.s[0], t.c[0], t.s[1], t.c[1], t.sa[0], t.ca[0]};
         for (int i = 0; i < 6; i++) {
             worst = fmax(worst, fabs(got[i] - want[i]));
             near(got[i], want[i], 1e-6, "trig", (int)k, i);
@@ -365,7 +365,7 @@ static void test_finite_at_limits(void **state)
             thmb_trig_t t;
             const float q[NJ] = {qv[a], qv[b], qv[(a + b) % nq]};
             assert_int_equal(thmb_model_trig(q, &t), THMB_OK);
-            assert_true(all_finite(&t.s2, 6));
+            assert_true(all_finite(&t.s[0], 6));
             for (int v = 0; v < 4 * 4 * 4 * 4; v++) {
                 float qd[NJ];
                 float qdd[NJ];
@@ -404,9 +404,9 @@ static void test_errors_trig(void **state)
     thmb_trig_t t;
     const float ok[NJ] = {0.1f, 0.2f, 0.3f};
     assert_int_equal(thmb_model_trig(ok, NULL), THMB_ERR_NULL);
-    fill(&t.s2, 6, 9.0f);
+    fill(&t.s[0], 6, 9.0f);
     assert_int_equal(thmb_model_trig(NULL, &t), THMB_ERR_NULL);
-    assert_true(all_zero(&t.s2, 6));
+    assert_true(all_zero(&t.s[0], 6));
     const float bad[][NJ] = {
         {NAN, 0.0f, 0.0f}, {0.0f, INFINITY, 0.0f}, {0.0f, 0.0f, -INFINITY}, /* nonfinite */
         {1001.0f, 0.0f, 0.0f}, {0.0f, -1e4f, 0.0f}, {0.0f, 0.0f, 3e38f},   /* range */
@@ -415,9 +415,9 @@ static void test_errors_trig(void **state)
     const thmb_status_t want[] = {THMB_ERR_NONFINITE, THMB_ERR_NONFINITE, THMB_ERR_NONFINITE, THMB_ERR_RANGE,
                                   THMB_ERR_RANGE,     THMB_ERR_RANGE,     THMB_ERR_NONFINITE};
     for (size_t k = 0; k < sizeof want / sizeof want[0]; k++) {
-        fill(&t.s2, 6, 9.0f);
+        fill(&t.s[0], 6, 9.0f);
         assert_int_equal(thmb_model_trig(bad[k], &t), want[k]);
-        assert_true(all_zero(&t.s2, 6));
+        assert_true(all_zero(&t.s[0], 6));
     }
     assert_int_equal(thmb_model_trig((const float[NJ]){THMB_MODEL_Q_MAX, -THMB_MODEL_Q_MAX, 0.0f}, &t), THMB_OK);
 }
@@ -472,7 +472,7 @@ static void test_errors_model(void **state)
     trig_of(0.1, 0.2, 0.3, &t);
     const float qd[NJ] = {0.1f, -0.2f, 0.3f};
     const float qdd[NJ] = {1.0f, 2.0f, -3.0f};
-    const float *p = thmb_model_p_akb;
+    const float *p = thmb_model_p_nom;
     const int uses_qd[4] = {1, 0, 1, 1};
     const int uses_qdd[4] = {1, 0, 0, 1};
     const int uses_p[4] = {0, 1, 1, 1};
@@ -494,7 +494,7 @@ static void test_errors_model(void **state)
         for (int k = 0; k < 3; k++) {
             for (int field = 0; field < 6; field++) {
                 thmb_trig_t tb = t;
-                (&tb.s2)[field] = tv[k];
+                (&tb.s[0])[field] = tv[k];
                 expect(f, &tb, qd, qdd, p, tw[k]);
             }
         }
@@ -560,7 +560,7 @@ static void test_ldlt_known_answer(void **state)
             B[i * 2 + k] = (float)s;
         }
     }
-    assert_int_equal(thmb_ldlt3_solve(M, B, 2, d), THMB_OK);
+    assert_int_equal(thmb_ldlt_solve(M, B, 2, d), THMB_OK);
     near(d[0], 4.0, 1e-6, "d", 0, 0);
     near(d[1], 2.0, 1e-6, "d", 1, 0);
     near(d[2], 0.5, 1e-6, "d", 2, 0);
@@ -576,7 +576,7 @@ static void test_ldlt_known_answer(void **state)
     M2[0][2] = 1e30f;
     M2[1][2] = -7.0f;
     float b1[NJ] = {4.0f, 2.0f, -1.0f}; /* first column of M: x = e1 */
-    assert_int_equal(thmb_ldlt3_solve(CM(M2), b1, 1, NULL), THMB_OK);
+    assert_int_equal(thmb_ldlt_solve(CM(M2), b1, 1, NULL), THMB_OK);
     near(b1[0], 1.0, 1e-6, "x", 0, 0);
     near(b1[1], 0.0, 1e-6, "x", 1, 0);
     near(b1[2], 0.0, 1e-6, "x", 2, 0);
@@ -599,10 +599,10 @@ static void test_ldlt_model(void **state)
             qd[i] = (float)urand(-3.0, 3.0);
             qdd[i] = (float)urand(-10.0, 10.0);
         }
-        assert_int_equal(thmb_model_inertia(&t, thmb_model_p_akb, M), THMB_OK);
+        assert_int_equal(thmb_model_inertia(&t, thmb_model_p_nom, M), THMB_OK);
         assert_int_equal(thmb_model_regressor(&t, qd, qdd, Y), THMB_OK);
         memcpy(X, Y, sizeof X);
-        assert_int_equal(thmb_ldlt3_solve(CM(M), &X[0][0], NP, NULL), THMB_OK);
+        assert_int_equal(thmb_ldlt_solve(CM(M), &X[0][0], NP, NULL), THMB_OK);
         for (int i = 0; i < NJ; i++) {
             for (int k = 0; k < NP; k++) {
                 double s = 0.0;
@@ -627,19 +627,19 @@ static void test_ldlt_errors(void **state)
     /* NULL and nrhs range: B untouched, d zeroed */
     fill(B, NJ * NP, 5.0f);
     fill(d, NJ, 5.0f);
-    assert_int_equal(thmb_ldlt3_solve(NULL, B, 1, d), THMB_ERR_NULL);
+    assert_int_equal(thmb_ldlt_solve(NULL, B, 1, d), THMB_ERR_NULL);
     assert_true(all_zero(d, NJ));
-    assert_int_equal(thmb_ldlt3_solve(good, NULL, 1, d), THMB_ERR_NULL);
+    assert_int_equal(thmb_ldlt_solve(good, NULL, 1, d), THMB_ERR_NULL);
     const int bad_n[] = {0, -1, NP + 1, 1000};
     for (size_t k = 0; k < sizeof bad_n / sizeof bad_n[0]; k++) {
         fill(d, NJ, 5.0f);
-        assert_int_equal(thmb_ldlt3_solve(good, B, bad_n[k], d), THMB_ERR_RANGE);
+        assert_int_equal(thmb_ldlt_solve(good, B, bad_n[k], d), THMB_ERR_RANGE);
         assert_true(all_zero(d, NJ));
     }
     for (int i = 0; i < NJ * NP; i++) {
         assert_true(fabsf(B[i] - 5.0f) <= 0.0f); /* untouched */
     }
-    assert_int_equal(thmb_ldlt3_solve(good, B, NP, NULL), THMB_OK);
+    assert_int_equal(thmb_ldlt_solve(good, B, NP, NULL), THMB_OK);
     /* not SPD: each pivot in turn non-positive, NaN or Inf; X zeroed */
     struct { int i, j; float v; int piv; } cases[] = {
         {0, 0, 0.0f, 0},      {0, 0, -1.0f, 0},       {0, 0, NAN, 0},     {0, 0, INFINITY, 0},
@@ -654,7 +654,7 @@ static void test_ldlt_errors(void **state)
         M[cases[k].j][cases[k].i] = cases[k].v;
         fill(B, NJ * NP, 5.0f);
         fill(d, NJ, 5.0f);
-        assert_int_equal(thmb_ldlt3_solve(CM(M), B, NP, d), THMB_ERR_NOT_SPD);
+        assert_int_equal(thmb_ldlt_solve(CM(M), B, NP, d), THMB_ERR_NOT_SPD);
         assert_true(all_zero(B, NJ * NP));
         for (int i = cases[k].piv + 1; i < NJ; i++) {
             assert_true(all_zero(&d[i], 1)); /* pivots past the failing one are 0 */
@@ -664,23 +664,23 @@ static void test_ldlt_errors(void **state)
     /* non-finite right-hand side, and overflow through a tiny positive pivot: THMB_ERR_NONFINITE, X zeroed */
     fill(B, NJ * 2, 1.0f);
     B[3] = NAN;
-    assert_int_equal(thmb_ldlt3_solve(good, B, 2, d), THMB_ERR_NONFINITE);
+    assert_int_equal(thmb_ldlt_solve(good, B, 2, d), THMB_ERR_NONFINITE);
     assert_true(all_zero(B, NJ * 2));
     const float tiny[NJ][NJ] = {{1e-38f, 0.0f, 0.0f}, {0.0f, 1.0f, 0.0f}, {0.0f, 0.0f, 1.0f}};
     fill(B, NJ, 1e10f);
-    assert_int_equal(thmb_ldlt3_solve(tiny, B, 1, d), THMB_ERR_NONFINITE);
+    assert_int_equal(thmb_ldlt_solve(tiny, B, 1, d), THMB_ERR_NONFINITE);
     assert_true(all_zero(B, NJ));
 }
 
-/* thmb_ldlt3_inverse() == thmb_ldlt3_solve(M, I, 3) bit for bit: the model's M at random states, random SPD
+/* thmb_ldlt_inverse() == thmb_ldlt_solve(M, I, 3) bit for bit: the model's M at random states, random SPD
  * matrices over 12 decades of scale (with tiny, signed-zero and huge multipliers), and the error cases. */
 static void ldlt_inverse_same(const float M[NJ][NJ], thmb_status_t want)
 {
     float B[NJ * NJ] = {1.0f, 0.0f, 0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 0.0f, 1.0f};
     float Minv[NJ][NJ];
     fill(&Minv[0][0], NJ * NJ, 7.0f);
-    const thmb_status_t s1 = thmb_ldlt3_solve(M, B, NJ, NULL);
-    const thmb_status_t s2 = thmb_ldlt3_inverse(M, Minv);
+    const thmb_status_t s1 = thmb_ldlt_solve(M, B, NJ, NULL);
+    const thmb_status_t s2 = thmb_ldlt_inverse(M, Minv);
     assert_int_equal(s1, want);
     assert_int_equal(s2, want);
     assert_memory_equal(B, &Minv[0][0], sizeof B);
@@ -694,7 +694,7 @@ static void test_ldlt_inverse(void **state)
         thmb_trig_t t;
         float M[NJ][NJ];
         trig_of(urand(-PI, PI), urand(-PI, PI), urand(-PI, PI), &t);
-        assert_int_equal(thmb_model_inertia(&t, thmb_model_p_akb, M), THMB_OK);
+        assert_int_equal(thmb_model_inertia(&t, thmb_model_p_nom, M), THMB_OK);
         ldlt_inverse_same(CM(M), THMB_OK);
         n_model++;
     }
@@ -720,15 +720,15 @@ static void test_ldlt_inverse(void **state)
         }
         float B[NJ * NJ] = {1.0f, 0.0f, 0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 0.0f, 1.0f};
         float Minv[NJ][NJ];
-        const thmb_status_t s1 = thmb_ldlt3_solve(CM(M), B, NJ, NULL);
-        assert_int_equal(thmb_ldlt3_inverse(CM(M), Minv), s1); /* OK, or NOT_SPD/NONFINITE after float rounding */
+        const thmb_status_t s1 = thmb_ldlt_solve(CM(M), B, NJ, NULL);
+        assert_int_equal(thmb_ldlt_inverse(CM(M), Minv), s1); /* OK, or NOT_SPD/NONFINITE after float rounding */
         assert_memory_equal(B, &Minv[0][0], sizeof B);
     }
     /* errors: NULL, not SPD (a pivot 0, negative, NaN, Inf), overflow through a tiny pivot: Minv zeroed */
     const float good[NJ][NJ] = {{4.0f, 2.0f, -1.0f}, {2.0f, 3.0f, 0.3f}, {-1.0f, 0.3f, 1.07f}};
     float Minv[NJ][NJ];
-    assert_int_equal(thmb_ldlt3_inverse(NULL, Minv), THMB_ERR_NULL);
-    assert_int_equal(thmb_ldlt3_inverse(good, NULL), THMB_ERR_NULL);
+    assert_int_equal(thmb_ldlt_inverse(NULL, Minv), THMB_ERR_NULL);
+    assert_int_equal(thmb_ldlt_inverse(good, NULL), THMB_ERR_NULL);
     const float bad[] = {0.0f, -1.0f, NAN, INFINITY};
     for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
         for (int p = 0; p < NJ; p++) {

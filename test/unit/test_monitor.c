@@ -305,13 +305,13 @@ static void test_defaults(void **state)
         assert_true(c.qdd_limit[i] == 200.0f);
     }
     for (int j = 0; j < 9; j++) {
-        assert_true(c.p_est[j] == thmb_model_p_akb[j]);
+        assert_true(c.p_est[j] == thmb_model_p_nom[j]);
         assert_true(c.dp[j] == 0.003f);
         assert_true(c.dp_rel[j] == 0.0f);
     }
     assert_true(c.payload_min_kg == 0.0f && c.payload_max_kg == 0.0f);
     for (int m = 0; m < 3; m++) {
-        assert_true(c.payload_point[m] == thmb_model_payload_point[m]);
+        assert_true(c.payload_point[m] == thmb_model_gen_payload_point[m]);
         assert_true(c.payload_com[m] == 0.0f);
     }
     assert_int_equal(c.window_steps, 200);
@@ -639,7 +639,7 @@ static void check_table_sups(const float p[THMB_NP], const thmb_model_gen_bounds
         float M[3][3];
         thmb_model_gen_inertia(&tr, p, M);
         if (!known) {
-            M[2][2] -= thmb_model_ia3;
+            M[2][2] -= thmb_model_gen_m_known[2][2];
         }
         for (int l = 0; l < 3; l++) {
             for (int k = 0; k < 3; k++) {
@@ -660,7 +660,7 @@ static void test_model_constants(void **state)
     assert_int_equal(thmb_init(&g_mon, &c), THMB_OK);
     /* 1. the generated tables (exact 5x5 DFT in double, rounded up) bound the entries they describe */
     double worst_sup = 0.0;
-    check_table_sups(thmb_model_p_akb, &thmb_model_gen_bounds_nom, true, &worst_sup);
+    check_table_sups(thmb_model_p_nom, &thmb_model_gen_bounds_nom, true, &worst_sup);
     for (int j = 0; j < THMB_NP; j++) {
         float e[THMB_NP] = {0.0f};
         e[j] = 1.0f;
@@ -1427,7 +1427,7 @@ static void test_sizeof_and_inf_pivots(void **state)
         M[p][p] = INFINITY;
         float B[3 * 2] = {1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f};
         float d[3] = {-1.0f, -1.0f, -1.0f};
-        assert_int_equal(thmb_ldlt3_solve((const float(*)[3])M, B, 2, d), THMB_ERR_NOT_SPD);
+        assert_int_equal(thmb_ldlt_solve((const float(*)[3])M, B, 2, d), THMB_ERR_NOT_SPD);
         assert_true(d[0] == 4.0f);
         assert_true(isinf(d[p]) && (d[p] > 0.0f));
         if (p == 1) {
@@ -1951,7 +1951,7 @@ static void unit_inertias(const thmb_trig_t *t, double D[THMB_NPX][3][3])
         if (j < THMB_NP) {
             e[j] = 1.0f;
             thmb_model_gen_inertia(t, e, M);
-            M[2][2] -= thmb_model_ia3;
+            M[2][2] -= thmb_model_gen_m_known[2][2];
         } else {
             ex[j - THMB_NP] = 1.0f;
             thmb_model_gen_inertia_x(t, ex, M);
@@ -1999,7 +1999,7 @@ static double eps_exact(const thmb_box_t *bx, const float pay_b[THMB_NPX], const
             }
         }
     }
-    Mf[2][2] += (double)thmb_model_ia3;
+    Mf[2][2] += (double)thmb_model_gen_m_known[2][2];
     double Mi[3][3];
     inv3(Mf, Mi);
     int act[THMB_NPX + 1];
@@ -2051,10 +2051,10 @@ static double eps_exact(const thmb_box_t *bx, const float pay_b[THMB_NPX], const
 /* The C eps at q (no motion): eps_rows() for the monitor's box, padded, max over the rows. */
 static double eps_c(const thmb_box_t *bx, const float pay_b[THMB_NPX], const thmb_trig_t *t)
 {
-    mat3_t M, Db, Minv;
+    matjj_t M, Db, Minv;
     box_inertia(bx, pay_b, t, &M, &Db);
-    const mat3_t *Mc = &M;
-    assert_int_equal(thmb_ldlt3_inverse(Mc->a, Minv.a), THMB_OK);
+    const matjj_t *Mc = &M;
+    assert_int_equal(thmb_ldlt_inverse(Mc->a, Minv.a), THMB_OK);
     float e[3];
     eps_rows(bx, &Db, t, &Minv, e);
     return fmax(fmax((double)eps_pad(e[0]), (double)eps_pad(e[1])), (double)eps_pad(e[2]));
@@ -2210,7 +2210,7 @@ static void test_forcing_oracle(void **state)
                     z[l] -= ((j < THMB_NP) ? (double)Y[l][j] : (double)Yx[l][j - THMB_NP]) * dlt[j];
                 }
             }
-            Mt[2][2] += (double)thmb_model_ia3;
+            Mt[2][2] += (double)thmb_model_gen_m_known[2][2];
             double Mi[3][3];
             inv3(Mt, Mi);
             for (int i = 0; i < 3; i++) {
@@ -2523,7 +2523,7 @@ static void test_update_box(void **state)
     /* u for the union >= u for either box at the same state */
     {
         const float q[3] = {0.1f, 0.7f, -1.1f}, qd[3] = {0.5f, -0.3f, 0.8f}, a[3] = {1.0f, -2.0f, 3.0f};
-        mat3_t Minv;
+        matjj_t Minv;
         model_ws_t ws;
         float u0[3], u1[3], u2[3], e[3];
         assert_int_equal(eval_model(&old, g_mon.pay_b, 0U, q, qd, a, NULL, &Minv, u0, e, &ws), THMB_OK);

@@ -145,12 +145,12 @@ static void check_pair(stats_t *st, float x, float y, int use_y)
         st->status_bad++;
         return;
     }
-    measure(st, x, tp.s2, tp.c2);
+    measure(st, x, tp.s[0], tp.c[0]);
     if (use_y) {
-        measure(st, y, tp.s3, tp.c3);
+        measure(st, y, tp.s[1], tp.c[1]);
     }
-    if ((bits_of(tn.s2) != (bits_of(tp.s2) ^ 0x80000000U)) || (bits_of(tn.c2) != bits_of(tp.c2)) ||
-        (bits_of(tn.s3) != (bits_of(tp.s3) ^ 0x80000000U)) || (bits_of(tn.c3) != bits_of(tp.c3))) {
+    if ((bits_of(tn.s[0]) != (bits_of(tp.s[0]) ^ 0x80000000U)) || (bits_of(tn.c[0]) != bits_of(tp.c[0])) ||
+        (bits_of(tn.s[1]) != (bits_of(tp.s[1]) ^ 0x80000000U)) || (bits_of(tn.c[1]) != bits_of(tp.c[1]))) {
         st->asym++;
     }
 }
@@ -246,23 +246,23 @@ static void test_signed_zero_and_exact_points(void **state)
     (void)state;
     thmb_trig_t t;
     assert_int_equal(thmb_model_trig((const float[THMB_NJ]){0.0f, 0.0f, -0.0f}, &t), THMB_OK);
-    assert_int_equal(bits_of(t.s2), 0x00000000U); /* sin(+0) = +0 */
-    assert_int_equal(bits_of(t.s3), 0x80000000U); /* sin(-0) = -0 */
-    assert_true(t.c2 == 1.0f && t.c3 == 1.0f);
+    assert_int_equal(bits_of(t.s[0]), 0x00000000U); /* sin(+0) = +0 */
+    assert_int_equal(bits_of(t.s[1]), 0x80000000U); /* sin(-0) = -0 */
+    assert_true(t.c[0] == 1.0f && t.c[1] == 1.0f);
     /* smallest subnormal: sin x = x */
     const float d = float_of(1U);
     assert_int_equal(thmb_model_trig((const float[THMB_NJ]){0.0f, d, -d}, &t), THMB_OK);
-    assert_true(t.s2 == d && t.s3 == -d && t.c2 == 1.0f && t.c3 == 1.0f);
+    assert_true(t.s[0] == d && t.s[1] == -d && t.c[0] == 1.0f && t.c[1] == 1.0f);
     /* +-float(pi/2): cos is the tiny pi/2 - x, sin is 1; +-float(pi): sin is pi - x, cos is -1 */
     const float h = 1.57079637f;
     const float p = 3.14159274f;
     assert_int_equal(thmb_model_trig((const float[THMB_NJ]){0.0f, h, p}, &t), THMB_OK);
     printf("[ info     ] sin/cos(float(pi/2)) = %.9g, %.9g (want 1, %.9g); sin/cos(float(pi)) = %.9g, %.9g "
            "(want %.9g, -1)\n",
-           (double)t.s2, (double)t.c2, cos((double)h), (double)t.s3, (double)t.c3, sin((double)p));
-    assert_true(t.s2 == 1.0f && t.c3 == -1.0f);
-    assert_true(fabs((double)t.c2 - cos((double)h)) <= 0.5 * ulp_at(cos((double)h)));
-    assert_true(fabs((double)t.s3 - sin((double)p)) <= 0.5 * ulp_at(sin((double)p)));
+           (double)t.s[0], (double)t.c[0], cos((double)h), (double)t.s[1], (double)t.c[1], sin((double)p));
+    assert_true(t.s[0] == 1.0f && t.c[1] == -1.0f);
+    assert_true(fabs((double)t.c[0] - cos((double)h)) <= 0.5 * ulp_at(cos((double)h)));
+    assert_true(fabs((double)t.s[1] - sin((double)p)) <= 0.5 * ulp_at(sin((double)p)));
 }
 
 static void test_special_points(void **state)

@@ -12,59 +12,61 @@
 /* ---- model evaluation (step and thmb_forcing_bound) ------------------------------------------------------------ */
 
 /*
- * Row 3 of the regressor Y is zero in its first Y2_NZ0 columns (joint 3's torque does not depend on the joint-1
- * and joint-2 parameters p1..p6: firmware/core/thmb_model_gen.c assigns literal 0.0f there;
- * a regenerated model must keep this or change Y2_NZ0). M^-1 is finite here (thmb_ldlt3_inverse() checks), so the
- * skipped products m2 * 0 are signed zeros.
+ * Column j of X = M^-1 Y: x_i = sum_r m_ir Y_rj over the rows r where Y_rj is not a structural zero (y_zero, from the
+ * generator), left to right. M^-1 is finite here (thmb_ldlt_inverse() checks), so a skipped product m * 0 is a signed
+ * zero: it leaves x^2 and |x| bit-for-bit unchanged. In the callers' unrolled loops j and r are constants and every
+ * test on y_zero folds away.
  */
-#define Y2_NZ0 6
-
-/* Column j of X = M^-1 Y: x_i = (m_i0 Y_0j + m_i1 Y_1j) + m_i2 Y_2j, the last term skipped where Y_2j is a
- * structural zero (j < Y2_NZ0). */
-static inline void x_column(const mat3_t *Minv, const float Y[THMB_NJ][THMB_NP], int j, float x[THMB_NJ])
+static inline void x_column(const matjj_t *Minv, const float Y[THMB_NJ][THMB_NP], int j, float x[THMB_NJ])
 {
-    const float y0 = Y[0][j];
-    const float y1 = Y[1][j];
-    THMB_UNROLL3
+    bool first = true;
+    THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
-        x[i] = (Minv->a[i][0] * y0) + (Minv->a[i][1] * y1);
+        x[i] = 0.0f;
     }
-    if ((j >= Y2_NZ0) && (j < THMB_NP)) { /* the callers' j is a constant of the unrolled loop: no test is left */
-        const float y2 = Y[2][j];
-        THMB_UNROLL3
-        for (int i = 0; i < THMB_NJ; i++) {
-            x[i] += Minv->a[i][2] * y2;
+    THMB_UNROLL_J
+    for (int r = 0; r < THMB_NJ; r++) {
+        if (y_zero[r][j] == 0U) {
+            const float y = Y[r][j];
+            THMB_UNROLL_J
+            for (int i = 0; i < THMB_NJ; i++) {
+                x[i] = first ? (Minv->a[i][r] * y) : (x[i] + (Minv->a[i][r] * y));
+            }
+            first = false;
         }
     }
 }
 
 /*
- * The sums of the three rows of X = M^-1 Y without storing X: acc_i = sum_j x_ij^2 (l2) or sum_j |x_ij| dp_j.
+ * The sums of the rows of X = M^-1 Y without storing X: acc_i = sum_j x_ij^2 (l2) or sum_j |x_ij| dp_j.
  * Column-outer, so that each Y column and dp_j is loaded once and M^-1 stays in registers; each row still sums
- * over j = 0..8 in order (x_column()). Y[2][0..Y2_NZ0-1] are structural zeros: m_i2 * 0 would add a signed zero,
- * which leaves x^2 and |x| bit-for-bit unchanged, so the term is skipped there. One fully unrolled loop per mode
- * (the mode test outside the loop: 102 cycles less per step on the M4 than one rolled loop testing it per column).
- * BOX: 63 mul, 45 add, 27 abs, 27 mul, 27 add.
+ * over j = 0..NP-1 in order (x_column(), the structural zeros of Y skipped). One unrolled loop per mode (the mode
+ * test outside the loop: 102 cycles less per step on the M4 than one rolled loop testing it per column, PUMA-3).
+ * BOX: per nonzero entry of Y one mul and one add per row, then one abs, mul and add per entry of X.
  */
-static void rows_acc(const mat3_t *Minv, const float Y[THMB_NJ][THMB_NP], const float dp[THMB_NP], bool l2,
+static void rows_acc(const matjj_t *Minv, const float Y[THMB_NJ][THMB_NP], const float dp[THMB_NP], bool l2,
                      float acc[THMB_NJ])
 {
-    float s[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+    float s[THMB_NJ];
     float x[THMB_NJ];
+    THMB_UNROLL_J
+    for (int i = 0; i < THMB_NJ; i++) {
+        s[i] = 0.0f;
+    }
     if (l2) {
-        THMB_UNROLL9
+        THMB_UNROLL_P
         for (int j = 0; j < THMB_NP; j++) {
             x_column(Minv, Y, j, x);
-            THMB_UNROLL3
+            THMB_UNROLL_J
             for (int i = 0; i < THMB_NJ; i++) {
                 s[i] += x[i] * x[i];
             }
         }
     } else {
-        THMB_UNROLL9
+        THMB_UNROLL_P
         for (int j = 0; j < THMB_NP; j++) {
             x_column(Minv, Y, j, x);
-            THMB_UNROLL3
+            THMB_UNROLL_J
             for (int i = 0; i < THMB_NJ; i++) {
                 s[i] += fabsf(x[i]) * dp[j];
             }
@@ -78,9 +80,9 @@ static void rows_acc(const mat3_t *Minv, const float Y[THMB_NJ][THMB_NP], const 
 /* Everything the model evaluation at one state leaves for the bounds (the wide bound needs M_f, Y and y_b). */
 typedef struct {
     thmb_trig_t t;
-    mat3_t M;                   /* the factored inertia M_f at the state */
-    mat3_t Db;                  /* the payload's direction D_b (with a payload; box_inertia()) */
-    mat39_t Y;                  /* Y(q_v, qd_v, alpha) */
+    matjj_t M;                   /* the factored inertia M_f at the state */
+    matjj_t Db;                  /* the payload's direction D_b (with a payload; box_inertia()) */
+    matjp_t Y;                  /* Y(q_v, qd_v, alpha) */
     float alpha[THMB_NJ];       /* the centre of the acceleration, v + c (v without a payload) */
     float c[THMB_NJ];           /* c = -m_c M_f^-1 y_b(v): the payload centre's known offset (0 without one) */
     float yb[THMB_NJ];          /* the payload's inverse dynamics per kg at alpha, D_b alpha + n_b (with a payload) */
@@ -91,27 +93,35 @@ typedef struct {
  * generated bias functions with p = b), the known offset c = -m_c M_f^-1 y_b(v) of the acceleration, the centre
  * alpha = v + c at which the regressor is then evaluated, and y_b(alpha) = y_b(v) + D_b c. 120 + 27 FLOP.
  */
-static void payload_centre(const thmb_box_t *bx, const float pay_b[THMB_NPX], const mat3_t *Minv,
+static void payload_centre(const thmb_box_t *bx, const float pay_b[THMB_NPX], const matjj_t *Minv,
                            const float qd[THMB_NJ], const float v[THMB_NJ], model_ws_t *ws)
 {
     float nb[THMB_NJ];
+#if THMB_NX > 0
     float nx[THMB_NJ];
+#endif
     thmb_model_gen_bias(&ws->t, qd, pay_b, nb);
+#if THMB_NX > 0
     thmb_model_gen_bias_x(&ws->t, qd, &pay_b[THMB_NP], nx);
+#endif
     const float mc = 0.5f * (bx->m_lo + bx->m_hi);
     float y[THMB_NJ];
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int l = 0; l < THMB_NJ; l++) {
-        y[l] = (((ws->Db.a[l][0] * v[0]) + (ws->Db.a[l][1] * v[1])) + (ws->Db.a[l][2] * v[2])) + (nb[l] + nx[l]);
+#if THMB_NX > 0
+        y[l] = dot_j(ws->Db.a[l], v) + (nb[l] + nx[l]);
+#else
+        y[l] = dot_j(ws->Db.a[l], v) + nb[l];
+#endif
     }
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
-        ws->c[i] = -(mc * (((Minv->a[i][0] * y[0]) + (Minv->a[i][1] * y[1])) + (Minv->a[i][2] * y[2])));
+        ws->c[i] = -(mc * dot_j(Minv->a[i], y));
         ws->alpha[i] = v[i] + ws->c[i];
     }
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int l = 0; l < THMB_NJ; l++) {
-        ws->yb[l] = y[l] + (((ws->Db.a[l][0] * ws->c[0]) + (ws->Db.a[l][1] * ws->c[1])) + (ws->Db.a[l][2] * ws->c[2]));
+        ws->yb[l] = y[l] + dot_j(ws->Db.a[l], ws->c);
     }
 }
 
@@ -120,23 +130,26 @@ static void payload_centre(const thmb_box_t *bx, const float pay_b[THMB_NPX], co
  * about its centre (the out-of-span half-widths enter as torque, torque_bounds()). BOX: 27 abs, 27 mul, 27 add;
  * PAPER_L2: 3 sqrt.
  */
-static bool forcing_u(const thmb_box_t *bx, const mat3_t *Minv, bool l2, const model_ws_t *ws, mat39_t *X,
+static bool forcing_u(const thmb_box_t *bx, const matjj_t *Minv, bool l2, const model_ws_t *ws, matjp_t *X,
                       float u[THMB_NJ])
 {
-    const mat39_t *const Yw = &ws->Y;
+    const matjp_t *const Yw = &ws->Y;
     /* CPPCHECK-DEVIATION(ctuuninitvar): the caller's Y is written in full by thmb_model_gen_regressor() (generated
      * straight-line code, every entry assigned); the cross-TU check does not follow that store */
     /* cppcheck-suppress ctuuninitvar */
     const float(*const Y)[THMB_NP] = Yw->a;
     const float *const dp = bx->w;
-    float acc[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+    float acc[THMB_NJ];
+    for (int i = 0; i < THMB_NJ; i++) {
+        acc[i] = 0.0f;
+    }
     if (X != NULL) {
         for (int i = 0; i < THMB_NJ; i++) {
-            const float m0 = Minv->a[i][0];
-            const float m1 = Minv->a[i][1];
-            const float m2 = Minv->a[i][2];
             for (int j = 0; j < THMB_NP; j++) {
-                const float x = ((m0 * Y[0][j]) + (m1 * Y[1][j])) + (m2 * Y[2][j]);
+                float x = Minv->a[i][0] * Y[0][j];
+                for (int r = 1; r < THMB_NJ; r++) {
+                    x += Minv->a[i][r] * Y[r][j];
+                }
                 X->a[i][j] = x;
                 if (l2) {
                     acc[i] += x * x;
@@ -149,36 +162,35 @@ static bool forcing_u(const thmb_box_t *bx, const mat3_t *Minv, bool l2, const m
         rows_acc(Minv, Y, dp, l2, acc);
     }
     if (l2) {
-        THMB_UNROLL3
+        THMB_UNROLL_J
         for (int i = 0; i < THMB_NJ; i++) {
             acc[i] = sqrtf(acc[i]) * bx->w_max;
         }
     }
     if (bx->pay) {
-        THMB_UNROLL3
+        THMB_UNROLL_J
         for (int i = 0; i < THMB_NJ; i++) {
-            acc[i] += bx->m_w * fabsf(((Minv->a[i][0] * ws->yb[0]) + (Minv->a[i][1] * ws->yb[1])) +
-                                      (Minv->a[i][2] * ws->yb[2]));
+            acc[i] += bx->m_w * fabsf(dot_j(Minv->a[i], ws->yb));
         }
     }
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
         u[i] = acc[i] * BND_UP;
     }
-    /* u >= 0 (or NaN): the sum is finite exactly when all three are (or it overflows: then refused too) */
-    return fin((u[0] + u[1]) + u[2]);
+    /* u >= 0 (or NaN): the sum is finite exactly when all are (or it overflows: then refused too) */
+    return fin(sum_j(u));
 }
 
 /*
  * M_f^-1 for box bx (M_f: the inertia at the box's centre, M^ without a payload), the acceleration's centre alpha
  * (v + c with a payload, payload_centre(); v without), X = M_f(q)^-1 Y(q, qd, alpha); u per mode; with eps not NULL
  * the true-M factor's state part (eps_rows(), padded later). Inputs must be finite and within the model's ranges (the
- * caller checks). Cost: 2 sin/cos kernels, 70 + 26 FLOP model, LDL^T and M^-1 (thmb_ldlt3_inverse(): 46 FLOP, 3 div),
+ * caller checks). Cost: 2 sin/cos kernels, 70 + 26 FLOP model, LDL^T and M^-1 (thmb_ldlt_inverse(): 46 FLOP, 3 div),
  * then forcing_u (BOX: X fused, 135 + 81 FLOP; 99 + 81 with X NULL, the structural zeros skipped), eps 29 + 21 FLOP;
  * a payload adds its inertia and bias, payload_centre() and its eps direction. X may be NULL.
  */
 static thmb_status_t eval_model(const thmb_box_t *bx, const float pay_b[THMB_NPX], uint8_t mode, const float q[THMB_NJ],
-                                const float qd[THMB_NJ], const float v[THMB_NJ], mat39_t *X, mat3_t *Minv,
+                                const float qd[THMB_NJ], const float v[THMB_NJ], matjp_t *X, matjj_t *Minv,
                                 float u[THMB_NJ], float eps[THMB_NJ], model_ws_t *ws)
 {
     thmb_status_t st = thmb_model_trig(q, &ws->t);
@@ -186,9 +198,9 @@ static thmb_status_t eval_model(const thmb_box_t *bx, const float pay_b[THMB_NPX
         return st;
     }
     box_inertia(bx, pay_b, &ws->t, &ws->M, &ws->Db);
-    const mat3_t *const Mc = &ws->M;
-    st = thmb_ldlt3_inverse(Mc->a, Minv->a);
-    THMB_UNROLL3
+    const matjj_t *const Mc = &ws->M;
+    st = thmb_ldlt_inverse(Mc->a, Minv->a);
+    THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
         ws->c[i] = 0.0f;
         ws->alpha[i] = v[i];
@@ -199,7 +211,7 @@ static thmb_status_t eval_model(const thmb_box_t *bx, const float pay_b[THMB_NPX
     thmb_model_gen_regressor(&ws->t, qd, ws->alpha, ws->Y.a);
     if (st == THMB_OK) {
         const bool ok = forcing_u(bx, Minv, mode == (uint8_t)THMB_BOUND_PAPER_L2, ws, X, u);
-        st = (ok && fin((ws->alpha[0] + ws->alpha[1]) + ws->alpha[2])) ? THMB_OK : THMB_ERR_NONFINITE;
+        st = (ok && fin(sum_j(ws->alpha))) ? THMB_OK : THMB_ERR_NONFINITE;
     }
     if ((st == THMB_OK) && (eps != NULL)) {
         eps_rows(bx, &ws->Db, &ws->t, Minv, eps);
@@ -244,7 +256,7 @@ thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ
     if ((cfg == NULL) || (q == NULL) || (qd == NULL) || (qdd == NULL) || (u == NULL)) {
         return THMB_ERR_NULL;
     }
-    mat39_t Xl;
+    matjp_t Xl;
     thmb_status_t st = forcing_args(cfg, q, qd, qdd);
     if (st == THMB_OK) {
         /* the box as thmb_init() builds it (est_constants() and box_build() are pure) */
@@ -258,7 +270,7 @@ thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ
         arm_widths(cfg->p_est, cfg->dp, cfg->dp_rel, w_arm);
         payload_vectors(cfg->payload_point, cfg->payload_com, pb, pd);
         box_build(&e, cfg->p_est, w_arm, cfg->payload_min_kg, cfg->payload_max_kg, pb, pd, &bx, &row);
-        mat3_t Minv;
+        matjj_t Minv;
         model_ws_t ws;
         st = eval_model(&bx, pb, cfg->mode, q, qd, qdd, &Xl, &Minv, u, NULL, &ws);
     }
@@ -301,7 +313,7 @@ typedef struct {
  * About 90 FLOP.
  */
 static bool jerk_bounds(const thmb_t *mon, const thmb_box_t *bx, const minv_t *mi, const float v[THMB_NJ],
-                        const float F[THMB_NJ], const mat3_t *Minv, const float Jest[THMB_NJ], float Jb[THMB_NJ])
+                        const float F[THMB_NJ], const matjj_t *Minv, const float Jest[THMB_NJ], float Jb[THMB_NJ])
 {
     const thmb_config_t *cfg = &mon->cfg;
     const float dt = mon->k.dt;
@@ -309,8 +321,8 @@ static bool jerk_bounds(const thmb_t *mon, const thmb_box_t *bx, const minv_t *m
     float a0[THMB_NJ];
     float amax = 0.0f;
     float bmax = 0.0f;
-    float w23 = 0.0f;
-    THMB_UNROLL3
+    float w23 = 0.0f; /* the largest |qd| bound of the joints the model depends on */
+    THMB_UNROLL_J
     for (int k = 0; k < THMB_NJ; k++) {
         const thmb_joint_state_t *js = &mon->j[k];
         a0[k] = fabsf(v[k]) + F[k];
@@ -318,30 +330,30 @@ static bool jerk_bounds(const thmb_t *mon, const thmb_box_t *bx, const minv_t *m
         /* |qd| over the step: |qd(t_k)| <= |qd_c| + |qd_c - qd_v| + qd_unc, plus dt A */
         const float b = ((fabsf(js->qd_c) + fabsf(js->qd_c - js->qd_v)) + js->qd_unc) + (dt * A[k]);
         bmax = maxf(bmax, b);
-        w23 = (k > 0) ? maxf(w23, b) : w23;
+        w23 = joint_dep(k) ? maxf(w23, b) : w23;
         amax = maxf(amax, A[k]);
     }
     float R[THMB_NJ];
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int l = 0; l < THMB_NJ; l++) {
         const thmb_sens_t *s = &bx->sens[l];
-        const float ma = ((s->dm[0] * A[0]) + (s->dm[1] * A[1])) + (s->dm[2] * A[2]);
+        const float ma = dot_j(s->dm, A);
         R[l] = (w23 * ((ma + s->dg) + (s->dgam * bmax * bmax))) + (2.0f * s->sgam * bmax * amax);
     }
     /* Neumann: |x_i| <= w_i + row_i max w, w = |M_f^-1| R */
     float w[THMB_NJ];
     float wmax = 0.0f;
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
-        w[i] = ((fabsf(Minv->a[i][0]) * R[0]) + (fabsf(Minv->a[i][1]) * R[1])) + (fabsf(Minv->a[i][2]) * R[2]);
+        w[i] = dot_abs_j(Minv->a[i], R);
         wmax = maxf(wmax, w[i]);
     }
     /* eigenvalue: |(M^-1 R)_i| <= ||R||_2 / lam (sqrtf and the division round correctly) */
     const float we = (mi->wide && (mi->lam > 0.0f))
-                         ? ((sqrtf(((R[0] * R[0]) + (R[1] * R[1])) + (R[2] * R[2])) / mi->lam) * BND_UP)
+                         ? ((sqrtf(dot_j(R, R)) / mi->lam) * BND_UP)
                          : FLT_MAX;
     bool ok = true;
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
         const float wn = mi->neumann ? ((w[i] + (mi->row[i] * wmax)) * BND_UP) : FLT_MAX;
         Jb[i] = minf(wn, we) + cfg->jerk_bound[i];
@@ -367,12 +379,12 @@ static void torque_bounds(const thmb_t *mon, const thmb_box_t *bx, const float v
     float dvmax = 0.0f;
     float epsv_max = 0.0f;
     float qu = 0.0f;
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
         const thmb_joint_state_t *js = &mon->j[i];
         const float dqc = fabsf(js->q_c - js->q_v) + js->q_unc;
         const float dvc = fabsf(js->qd_c - js->qd_v) + js->qd_unc;
-        if (i > 0) {
+        if (joint_dep(i)) { /* the joints the model depends on */
             dq23 = maxf(dq23, dqc);
             qu = maxf(qu, (js->q_unc + (dt * (fabsf(js->qd_v) + js->qd_unc))) + (dt * dt * a_guess));
         }
@@ -382,23 +394,22 @@ static void torque_bounds(const thmb_t *mon, const thmb_box_t *bx, const float v
     }
     const float bs = bmax + (dt * a_guess);
     float va[THMB_NJ];
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int k = 0; k < THMB_NJ; k++) {
         va[k] = (fabsf(v[k]) + fabsf(c[k])) + epsv[k];
     }
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int l = 0; l < THMB_NJ; l++) {
         const thmb_sens_t *s = &bx->sens[l];
-        const float mv = ((s->dm[0] * va[0]) + (s->dm[1] * va[1])) + (s->dm[2] * va[2]);
+        const float mv = dot_j(s->dm, va);
         const float ts = ((dq23 * ((mv + s->dg) + (s->dgam * bmax * bmax))) + (2.0f * s->sgam * dvmax * bmax)) +
                          (s->sdm_row * epsv_max);
         tl[l] = ((ts + cfg->tau_margin[l]) + (cfg->tau_margin_acc[l] * a_guess)) + (cfg->tau_margin_vel2[l] * bs * bs);
     }
     if (bx->pay) {
-        THMB_UNROLL3
+        THMB_UNROLL_J
         for (int l = 0; l < THMB_NJ; l++) {
-            tl[l] += ((((bx->xm[l][0] * va[0]) + (bx->xm[l][1] * va[1])) + (bx->xm[l][2] * va[2])) + bx->xg[l]) +
-                     (bx->xc[l] * bmax * bmax);
+            tl[l] += (dot_j(bx->xm[l], va) + bx->xg[l]) + (bx->xc[l] * bmax * bmax);
         }
     }
     *qu23 = qu;
@@ -409,7 +420,7 @@ static void torque_bounds(const thmb_t *mon, const thmb_box_t *bx, const float v
  * qu23 dm_row through |M_f^-1|, padded; eps = max e_i. With eps < EPS_NEUMANN: F_i = z_i + e_i/(1-eps) max z +
  * eps_v,i (z = u + |M_f^-1| tl), the bound of |qdd - alpha| (§4.7), and mi's Neumann rows. Returns eps.
  */
-static float forcing_bounds(const thmb_box_t *bx, const mat3_t *Minv, const float u[THMB_NJ], const float tl[THMB_NJ],
+static float forcing_bounds(const thmb_box_t *bx, const matjj_t *Minv, const float u[THMB_NJ], const float tl[THMB_NJ],
                             float qu23, const float epsv[THMB_NJ], const float eps_state[THMB_NJ], minv_t *mi,
                             float F[THMB_NJ])
 {
@@ -418,15 +429,15 @@ static float forcing_bounds(const thmb_box_t *bx, const mat3_t *Minv, const floa
     float z[THMB_NJ];
     float erow[THMB_NJ];
     float er[THMB_NJ]; /* the same for every row i: computed once */
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int l = 0; l < THMB_NJ; l++) {
         er[l] = qu23 * bx->sens[l].dm_row;
     }
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
         float w = 0.0f;
         float e = eps_state[i];
-        THMB_UNROLL3
+        THMB_UNROLL_J
         for (int l = 0; l < THMB_NJ; l++) {
             const float a = fabsf(Minv->a[i][l]);
             w += a * tl[l];
@@ -440,14 +451,14 @@ static float forcing_bounds(const thmb_box_t *bx, const mat3_t *Minv, const floa
     mi->neumann = eps < EPS_NEUMANN; /* false for NaN */
     mi->wide = !(eps < THMB_EPS_MAX);
     mi->lam = 0.0f;
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
         mi->row[i] = 0.0f;
     }
     if (mi->neumann) {
         /* x = (I + E)^-1 z = z - E x: |x_i| <= |z_i| + e_i ||x||_inf, ||x||_inf <= ||z||_inf / (1 - eps) */
         const float inv = 1.0f / (1.0f - eps);
-        THMB_UNROLL3
+        THMB_UNROLL_J
         for (int i = 0; i < THMB_NJ; i++) {
             mi->row[i] = (erow[i] * inv) * BND_UP;
             F[i] = ((z[i] + (mi->row[i] * zmax)) + epsv[i]) * BND_UP;
@@ -466,7 +477,7 @@ static float forcing_bounds(const thmb_box_t *bx, const mat3_t *Minv, const floa
 static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float tl[THMB_NJ], float qu23,
                          const float epsv[THMB_NJ], minv_t *mi, float F[THMB_NJ])
 {
-    mat3_t S; /* the box's entrywise spread at the state (a wide step only: computed here) */
+    matjj_t S; /* the box's entrywise spread at the state (a wide step only: computed here) */
     box_spread(bx, &ws->Db, &ws->t, &S);
     float lo = FLT_MAX;
     for (int l = 0; l < THMB_NJ; l++) {
@@ -507,21 +518,20 @@ static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float
  * c = -m_c M_f^-1 y_b(v) is far below 1e-5 of m_c sum |M_f^-1| |y_b| off, and v + c rounds by eps |v + c| (the
  * identity of §4.7 holds for the float alpha up to M_f times this residual). Returns max |alpha_i|.
  */
-static float centre_out(const thmb_box_t *bx, const mat3_t *Minv, const model_ws_t *ws, const float v[THMB_NJ],
+static float centre_out(const thmb_box_t *bx, const matjj_t *Minv, const model_ws_t *ws, const float v[THMB_NJ],
                         float c[THMB_NJ], float epsv[THMB_NJ])
 {
     float vmax = 0.0f;
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
         c[i] = ws->c[i];
         vmax = maxf(vmax, fabsf(ws->alpha[i]));
     }
     if (bx->pay) {
         const float mc = 0.5f * (bx->m_lo + bx->m_hi);
-        THMB_UNROLL3
+        THMB_UNROLL_J
         for (int i = 0; i < THMB_NJ; i++) {
-            const float mag = ((fabsf(Minv->a[i][0]) * fabsf(ws->yb[0])) + (fabsf(Minv->a[i][1]) * fabsf(ws->yb[1]))) +
-                              (fabsf(Minv->a[i][2]) * fabsf(ws->yb[2]));
+            const float mag = dot_abs2_j(Minv->a[i], ws->yb);
             epsv[i] += (1.0e-5f * (mc * mag)) + (FLT_EPSILON * (fabsf(v[i]) + fabsf(c[i])));
         }
     }
@@ -534,14 +544,14 @@ static float centre_out(const thmb_box_t *bx, const mat3_t *Minv, const model_ws
  * larger ones (the first steps, a box change, a wide step), once or twice more with the values found (the checks of
  * jerk_bounds() decide). Returns false when no pass succeeds or a bound is not finite (model fallback).
  */
-static bool step_passes(thmb_t *mon, const thmb_box_t *bx, const mat3_t *Minv, const model_ws_t *ws,
+static bool step_passes(thmb_t *mon, const thmb_box_t *bx, const matjj_t *Minv, const model_ws_t *ws,
                         const float v[THMB_NJ], const float epsv[THMB_NJ], const float u[THMB_NJ],
                         const float eps_state[THMB_NJ], float vmax, float F[THMB_NJ], float Jb[THMB_NJ], bool *wide)
 {
     const float *const vc = ws->alpha; /* the centre of the acceleration, v + c */
     float Jest[THMB_NJ];
     float jmax = 0.0f;
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
         const float jp = mon->j[i].j_bound;
         Jest[i] = (jp < J_FALLBACK) ? jp : 0.0f;
@@ -560,7 +570,7 @@ static bool step_passes(thmb_t *mon, const thmb_box_t *bx, const mat3_t *Minv, c
         if (mi.wide) {
             ok = wide_forcing(bx, ws, tl, qu23, epsv, &mi, F);
         }
-        ok = ok && fin((F[0] + F[1]) + F[2]); /* F >= 0 (or NaN): one check for the three */
+        ok = ok && fin(sum_j(F)); /* F >= 0 (or NaN): one check for all */
         if (ok) {
             mon->a_guess = ag;
             done = jerk_bounds(mon, bx, &mi, vc, F, Minv, Jest, Jb);
@@ -568,7 +578,7 @@ static bool step_passes(thmb_t *mon, const thmb_box_t *bx, const mat3_t *Minv, c
         if (ok && !done) {
             /* next pass: this pass's J as the estimate, a_guess above the A it then needs */
             float need = 0.0f;
-            THMB_UNROLL3
+            THMB_UNROLL_J
             for (int i = 0; i < THMB_NJ; i++) {
                 Jest[i] = minf(Jb[i], J_FALLBACK);
                 need = maxf(need, (fabsf(vc[i]) + F[i]) + ((1.5f * mon->k.dt) * Jest[i]));
@@ -585,7 +595,7 @@ static THMB_INLINE bool step_command(const thmb_t *mon, const thmb_input_t *in, 
 {
     const thmb_config_t *cfg = &mon->cfg;
     bool ok = true;
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
         const thmb_joint_state_t *js = &mon->j[i];
         v[i] = (in->qdd_des[i] + (cfg->kd[i] * (in->qd_des[i] - js->qd_c))) + (cfg->kp[i] * (in->q_des[i] - js->q_c));
@@ -611,7 +621,7 @@ static THMB_INLINE bool step_bounds(thmb_t *mon, const float v[THMB_NJ], float e
     float q_v[THMB_NJ];
     float qd_v[THMB_NJ];
     bool ok = ok_in;
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
         const thmb_joint_state_t *js = &mon->j[i];
         q_v[i] = js->q_v;
@@ -622,7 +632,7 @@ static THMB_INLINE bool step_bounds(thmb_t *mon, const float v[THMB_NJ], float e
         Jb[i] = J_FALLBACK;
     }
     *wide = false;
-    mat3_t Minv;
+    matjj_t Minv;
     model_ws_t ws;
     float eps_state[THMB_NJ];
     ok = ok && (eval_model(bx, mon->pay_b, cfg->mode, q_v, qd_v, v, NULL, &Minv, u, eps_state, &ws) == THMB_OK);
@@ -639,7 +649,7 @@ static THMB_INLINE bool step_bounds(thmb_t *mon, const float v[THMB_NJ], float e
             Jb[i] = J_FALLBACK;
         }
     }
-    mon->f_prev_max = ok ? maxf(maxf(F[0], F[1]), F[2]) : 0.0f;
+    mon->f_prev_max = ok ? max_j(F) : 0.0f;
     return ok;
 }
 

@@ -96,7 +96,7 @@ static void est_constants(const float p_est[THMB_NP], est_const_t *e)
         e->cabs[l] = fabsf(e->b.cm[l]);
     }
     for (int j = 0; j < THMB_NP; j++) {
-        const float d = p_est[j] - thmb_model_p_akb[j];
+        const float d = p_est[j] - thmb_model_p_nom[j];
         const thmb_model_gen_bounds_t *u = &thmb_model_gen_bounds_unit[j];
         bounds_add(&e->b, fabsf(d), d, u);
         for (int l = 0; l < THMB_NJ; l++) {
@@ -209,7 +209,7 @@ static void box_build(const est_const_t *e, const float p_est[THMB_NP], const fl
             bounds_add(&arm, w_arm[j], 0.0f, &thmb_model_gen_bounds_unit[j]);
         } else {
             const float cb = m_c * pay_b[j];
-            bx->px_f[j - THMB_NP] = cb;
+            bx->px_f[j - THMB_NP] = cb; /* j - THMB_NP < THMB_NX here */
             bx->w[j] = (wd + (FLT_EPSILON * fabsf(cb))) * BND_UP;
             bx->xw = bx->xw || (bx->w[j] > 0.0f);
         }
@@ -217,7 +217,7 @@ static void box_build(const est_const_t *e, const float p_est[THMB_NP], const fl
     }
     bx->w_max = wmax;
     /* the out-of-span half-widths as torque (§4.7): |sum_j w_x,j Yx_lj(q, qd, a)| <= sum_k xm_lk |a_k| + xg_l +
-     * xc_l max|qd|^2 from the tables' sups of their inertia, gravity and Coriolis coefficients */
+     * xc_l max|qd|^2 from the tables' sups of their inertia, gravity and Coriolis coefficients (all 0 for NX = 0) */
     thmb_model_gen_bounds_t xw;
     bounds_zero(&xw);
     for (int j = THMB_NP; j < THMB_NPX; j++) {
@@ -257,27 +257,36 @@ static void box_build(const est_const_t *e, const float p_est[THMB_NP], const fl
  * The factored inertia M_f(q) = M(p_f) + m_c M_x(b_x) (M_x linear: px_f = m_c b_x) and, with a payload, its direction
  * D_b = M(b) - Ia3 e3 e3^T + M_x(b_x), the inertia of 1 kg at the payload point (M_x(b_x) evaluated once for both).
  */
-static void box_inertia(const thmb_box_t *bx, const float pay_b[THMB_NPX], const thmb_trig_t *t, mat3_t *M,
-                        mat3_t *Db)
+static void box_inertia(const thmb_box_t *bx, const float pay_b[THMB_NPX], const thmb_trig_t *t, matjj_t *M,
+                        matjj_t *Db)
 {
     thmb_model_gen_inertia(t, bx->p_f, M->a);
     if (bx->pay) {
-        mat3_t Mx;
-        thmb_model_gen_inertia_x(t, &pay_b[THMB_NP], Mx.a);
         thmb_model_gen_inertia(t, pay_b, Db->a);
-        Db->a[2][2] -= thmb_model_ia3; /* D_b has no known term (the rounding: below the eps pad) */
-        const float mc = 0.5f * (bx->m_lo + bx->m_hi);
-        THMB_UNROLL3
+        THMB_UNROLL_J
         for (int l = 0; l < THMB_NJ; l++) {
-            THMB_UNROLL3
+            THMB_UNROLL_J
             for (int k = 0; k < THMB_NJ; k++) {
-                /* CPPCHECK-DEVIATION(uninitvar): thmb_model_gen_inertia_x() writes all nine entries of Mx (generated
+                /* D_b has no known term (x - 0 = x where there is none; the rounding: below the eps pad) */
+                Db->a[l][k] -= thmb_model_gen_m_known[l][k];
+            }
+        }
+#if THMB_NX > 0
+        matjj_t Mx;
+        thmb_model_gen_inertia_x(t, &pay_b[THMB_NP], Mx.a);
+        const float mc = 0.5f * (bx->m_lo + bx->m_hi);
+        THMB_UNROLL_J
+        for (int l = 0; l < THMB_NJ; l++) {
+            THMB_UNROLL_J
+            for (int k = 0; k < THMB_NJ; k++) {
+                /* CPPCHECK-DEVIATION(uninitvar): thmb_model_gen_inertia_x() writes every entry of Mx (generated
                  * straight-line code, every entry assigned); the check does not follow that store across units */
                 /* cppcheck-suppress uninitvar */
                 M->a[l][k] += mc * Mx.a[l][k];
                 Db->a[l][k] += Mx.a[l][k];
             }
         }
+#endif
     }
 }
 
@@ -287,13 +296,13 @@ static void box_inertia(const thmb_box_t *bx, const float pay_b[THMB_NPX], const
  * with Db not NULL also + m_w |D_b|: then S >= |M(q; P) - M_f(q)| entrywise over the box (the wide bound's Gershgorin
  * test at the state).
  */
-static void box_spread(const thmb_box_t *bx, const mat3_t *Db, const thmb_trig_t *t, mat3_t *S)
+static void box_spread(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_t *t, matjj_t *S)
 {
     thmb_model_gen_inertia_dabs(t, bx->w, S->a);
     if (bx->pay) {
-        THMB_UNROLL3
+        THMB_UNROLL_J
         for (int l = 0; l < THMB_NJ; l++) {
-            THMB_UNROLL3
+            THMB_UNROLL_J
             for (int k = 0; k < THMB_NJ; k++) {
                 /* the out-of-span half-widths by their sups (rounding-sized for a point payload) */
                 S->a[l][k] += bx->xm[l][k];
@@ -310,31 +319,35 @@ static void box_spread(const thmb_box_t *bx, const mat3_t *Db, const thmb_trig_t
  * sum_l |Minv_il| sum_k A_lk(q) with A = sum_j w_j |dM/dp_j| (generated), plus, with a payload, the exact
  * m_w sum_k |(Minv D_b)_ik| of its single direction D_b (box_inertia()). Before the rounding pad.
  */
-static void eps_rows(const thmb_box_t *bx, const mat3_t *Db, const thmb_trig_t *t, const mat3_t *Minv,
+static void eps_rows(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_t *t, const matjj_t *Minv,
                      float e[THMB_NJ])
 {
-    mat3_t A;
+    matjj_t A;
     box_spread(bx, NULL, t, &A);
     float er[THMB_NJ];
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int l = 0; l < THMB_NJ; l++) {
-        er[l] = (A.a[l][0] + A.a[l][1]) + A.a[l][2];
+        er[l] = sum_j(A.a[l]);
     }
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
-        /* CPPCHECK-DEVIATION(uninitvar): every caller passes the Minv that thmb_ldlt3_inverse() wrote in full (it
+        /* CPPCHECK-DEVIATION(uninitvar): every caller passes the Minv that thmb_ldlt_inverse() wrote in full (it
          * returned THMB_OK); the check does not follow that store across units */
         /* cppcheck-suppress uninitvar */
-        e[i] = ((fabsf(Minv->a[i][0]) * er[0]) + (fabsf(Minv->a[i][1]) * er[1])) + (fabsf(Minv->a[i][2]) * er[2]);
+        e[i] = dot_abs_j(Minv->a[i], er);
     }
     if (bx->pay) {
-        THMB_UNROLL3
+        THMB_UNROLL_J
         for (int i = 0; i < THMB_NJ; i++) {
             float s = 0.0f;
-            THMB_UNROLL3
+            THMB_UNROLL_J
             for (int k = 0; k < THMB_NJ; k++) {
-                s += fabsf(((Minv->a[i][0] * Db->a[0][k]) + (Minv->a[i][1] * Db->a[1][k])) +
-                           (Minv->a[i][2] * Db->a[2][k]));
+                float d = Minv->a[i][0] * Db->a[0][k];
+                THMB_UNROLL_J
+                for (int l = 1; l < THMB_NJ; l++) {
+                    d += Minv->a[i][l] * Db->a[l][k];
+                }
+                s += fabsf(d);
             }
             e[i] += bx->m_w * s;
         }
@@ -347,44 +360,76 @@ static inline float eps_pad(float e)
     return (e * BND_UP) + 1.0e-5f;
 }
 
+/* Points per dependent joint of an eps grid of about n x n states: the largest g with g^NTRIG <= n^2 (n for the
+ * PUMA-3's two angles; 3 of 24 and 2 of 8 for five). */
+static int grid_side(int n)
+{
+    int g = 1;
+    bool more = true;
+    while (more) {
+        int64_t v = 1;
+        for (int m = 0; m < THMB_NTRIG; m++) {
+            v *= (int64_t)g + 1;
+        }
+        more = (v <= ((int64_t)n * (int64_t)n)) && (g < n);
+        g = more ? (g + 1) : g;
+    }
+    return (g < 2) ? 2 : g;
+}
+
 /*
- * The eps grid of thmb_init() (n = EPS_GRID) and thmb_update_box() (EPS_GRID_UPDATE): the largest eps_rows() over an
- * n x n grid of q2, q3 in [-L, L] (L = min(q_limit, pi) per joint; q1 does not enter). Returns false when M_f is not
- * SPD at a grid point (then eps = FLT_MAX). *eps, the joint (row) and the state of the largest value.
+ * The eps grid of thmb_init() (n = EPS_GRID) and thmb_update_box() (EPS_GRID_UPDATE): the largest eps_rows() over a
+ * grid of g points per dependent joint (grid_side(): n x n states for two) over [-L, L] (L = min(q_limit, pi) per
+ * joint; the other joints do not enter, at 0). Returns false when M_f is not SPD at a grid point (then eps =
+ * FLT_MAX). *eps, the joint (row) and the state of the largest value.
  */
 static bool eps_grid(const thmb_box_t *bx, const float pay_b[THMB_NPX], const float q_limit[THMB_NJ], int n,
                      float *eps, int8_t *joint, float q_at[THMB_NJ])
 {
-    const float L2 = minf(q_limit[1], THMB_PI);
-    const float L3 = minf(q_limit[2], THMB_PI);
+    const int g = grid_side(n);
+    int npt = 1;
+    float L[THMB_NTRIG];
+    for (int m = 0; m < THMB_NTRIG; m++) {
+        npt *= g;
+        L[m] = minf(q_limit[thmb_model_gen_qdep[m]], THMB_PI);
+    }
+    const float den = (float)g - 1.0f;
     float worst = -1.0f;
     bool ok = true;
-    for (int a = 0; (a < n) && ok; a++) {
-        for (int b = 0; (b < n) && ok; b++) {
-            const float den = (float)n - 1.0f;
+    for (int pt = 0; (pt < npt) && ok; pt++) {
+        float q[THMB_NJ];
+        for (int k = 0; k < THMB_NJ; k++) {
+            q[k] = 0.0f;
+        }
+        int rest = pt;
+        for (int m = THMB_NTRIG - 1; m >= 0; m--) { /* the last dependent joint runs fastest */
+            const int a = rest % g;
+            rest /= g;
             const float fa = (float)a / den;
-            const float fb = (float)b / den;
-            const float q[THMB_NJ] = {0.0f, (-L2) + ((2.0f * L2) * fa), (-L3) + ((2.0f * L3) * fb)};
-            thmb_trig_t t;
-            mat3_t M;
-            mat3_t Db;
-            mat3_t Minv;
-            (void)thmb_model_trig(q, &t); /* cannot fail: |q| <= pi */
-            box_inertia(bx, pay_b, &t, &M, &Db);
-            const mat3_t *const Mc = &M;
-            ok = thmb_ldlt3_inverse(Mc->a, Minv.a) == THMB_OK;
-            float e[THMB_NJ] = {FLT_MAX, FLT_MAX, FLT_MAX};
-            if (ok) {
-                eps_rows(bx, &Db, &t, &Minv, e);
-            }
-            for (int i = 0; i < THMB_NJ; i++) {
-                const float v = ok ? eps_pad(e[i]) : FLT_MAX;
-                if (v > worst) {
-                    worst = v;
-                    *joint = (int8_t)i;
-                    for (int m = 0; m < THMB_NJ; m++) {
-                        q_at[m] = q[m];
-                    }
+            q[thmb_model_gen_qdep[m]] = (-L[m]) + ((2.0f * L[m]) * fa);
+        }
+        thmb_trig_t t;
+        matjj_t M;
+        matjj_t Db;
+        matjj_t Minv;
+        (void)thmb_model_trig(q, &t); /* cannot fail: |q| <= pi */
+        box_inertia(bx, pay_b, &t, &M, &Db);
+        const matjj_t *const Mc = &M;
+        ok = thmb_ldlt_inverse(Mc->a, Minv.a) == THMB_OK;
+        float e[THMB_NJ];
+        for (int i = 0; i < THMB_NJ; i++) {
+            e[i] = FLT_MAX;
+        }
+        if (ok) {
+            eps_rows(bx, &Db, &t, &Minv, e);
+        }
+        for (int i = 0; i < THMB_NJ; i++) {
+            const float v = ok ? eps_pad(e[i]) : FLT_MAX;
+            if (v > worst) {
+                worst = v;
+                *joint = (int8_t)i;
+                for (int m = 0; m < THMB_NJ; m++) {
+                    q_at[m] = q[m];
                 }
             }
         }
@@ -400,13 +445,13 @@ static bool eps_grid(const thmb_box_t *bx, const float pay_b[THMB_NPX], const fl
 static int8_t eps_blame(const thmb_box_t *bx, const float pay_b[THMB_NPX], const float q[THMB_NJ], int i)
 {
     thmb_trig_t t;
-    mat3_t M;
-    mat3_t Db;
-    mat3_t Minv;
+    matjj_t M;
+    matjj_t Db;
+    matjj_t Minv;
     (void)thmb_model_trig(q, &t);
     box_inertia(bx, pay_b, &t, &M, &Db);
-    const mat3_t *const Mc = &M;
-    if (thmb_ldlt3_inverse(Mc->a, Minv.a) != THMB_OK) {
+    const matjj_t *const Mc = &M;
+    if (thmb_ldlt_inverse(Mc->a, Minv.a) != THMB_OK) {
         return -1;
     }
     int8_t best = -1;

@@ -29,22 +29,22 @@ void thmb_config_default(thmb_config_t *cfg)
         cfg->fixed_pos[i] = 2.0e-4f;
         cfg->fixed_vel[i] = 2.0e-3f;
     }
-    /* dropped products of inertia: |dtau_i| <= a_i max|qdd| + b_i max|qd|^2 (docs/model.md section 5), x 1.25 */
-    cfg->tau_margin_acc[0] = 0.025f;
-    cfg->tau_margin_acc[1] = 0.010f;
-    cfg->tau_margin_acc[2] = 0.006f;
-    cfg->tau_margin_vel2[0] = 0.045f;
-    cfg->tau_margin_vel2[1] = 0.010f;
-    cfg->tau_margin_vel2[2] = 0.002f;
+    /* dropped parameters as unmodelled torque: |dtau_i| <= a_i max|qdd| + b_i max|qd|^2 (generated from the robot's
+     * description; PUMA-3: its dropped products of inertia, docs/model.md section 5, x 1.25) */
+    for (int i = 0; i < THMB_NJ; i++) {
+        cfg->tau_margin_acc[i] = thmb_model_gen_tau_margin_acc[i];
+        cfg->tau_margin_vel2[i] = thmb_model_gen_tau_margin_vel2[i];
+    }
+    /* the robot's default box (robot.toml [uncertainty]; PUMA-3: the paper's +-0.003) */
     for (int j = 0; j < THMB_NP; j++) {
-        cfg->p_est[j] = thmb_model_p_akb[j];
-        cfg->dp[j] = 0.003f;
-        cfg->dp_rel[j] = 0.0f;
+        cfg->p_est[j] = thmb_model_p_nom[j];
+        cfg->dp[j] = thmb_model_gen_dp_default[j];
+        cfg->dp_rel[j] = thmb_model_gen_dp_rel_default[j];
     }
     cfg->payload_min_kg = 0.0f;
     cfg->payload_max_kg = 0.0f;
     for (int m = 0; m < 3; m++) {
-        cfg->payload_point[m] = thmb_model_payload_point[m];
+        cfg->payload_point[m] = thmb_model_gen_payload_point[m];
         cfg->payload_com[m] = 0.0f;
     }
     cfg->budget_cycles = 0U;
@@ -73,7 +73,7 @@ void thmb_config_set_uncertainty(thmb_config_t *cfg, float rel, float payload_ma
     cfg->payload_min_kg = 0.0f;
     cfg->payload_max_kg = payload_max_kg;
     for (int m = 0; m < 3; m++) {
-        cfg->payload_point[m] = thmb_model_payload_point[m];
+        cfg->payload_point[m] = thmb_model_gen_payload_point[m];
         cfg->payload_com[m] = 0.0f;
     }
 }
@@ -282,7 +282,7 @@ static thmb_status_t box_check_eps(const thmb_box_t *bx, const float pay_b[THMB_
 {
     float eps = 0.0f;
     int8_t joint = 0;
-    float q[THMB_NJ] = {0.0f, 0.0f, 0.0f};
+    float q[THMB_NJ] = {0.0f};
     const bool spd = eps_grid(bx, pay_b, cfg->q_limit, n, &eps, &joint, q);
     thmb_status_t st = THMB_OK;
     if ((rep != NULL) && (rep->status == (int32_t)THMB_OK)) {

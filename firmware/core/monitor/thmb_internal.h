@@ -53,14 +53,15 @@
 
 
 /* Full unrolling of the short fixed-count loops of the step (a hint; no effect on the result: the same operations
- * in the same order). gcc -O2 leaves them rolled; unrolled, the per-joint bounds cost 544 fewer cycles per step on
+ * in the same order; THMB_UNROLL_J: the loops over the NJ <= 6 joints, THMB_UNROLL_P: over the base parameters,
+ * completely up to 9, by 9 beyond). gcc -O2 leaves them rolled; for the PUMA-3, unrolled, the per-joint bounds cost 544 fewer cycles per step on
  * the Cortex-M4 for 1.4 KB of flash, the row sums of X 102 fewer for 1.4 KB (docs/benchmarks.md, "Sizes"). */
 #if defined(__GNUC__) && !defined(__clang__) && (__GNUC__ >= 8)
-#define THMB_UNROLL3 _Pragma("GCC unroll 3")
-#define THMB_UNROLL9 _Pragma("GCC unroll 9")
+#define THMB_UNROLL_J _Pragma("GCC unroll 6")
+#define THMB_UNROLL_P _Pragma("GCC unroll 9")
 #else
-#define THMB_UNROLL3
-#define THMB_UNROLL9
+#define THMB_UNROLL_J
+#define THMB_UNROLL_P
 #endif
 /* The normal step's path inlined, the rare paths (a gap, an undecided joint's hypotheses) kept out of line: the
  * helpers both use are inlined into the normal step (THMB_INLINE) and reached from the rare ones through an out-of-line
@@ -78,11 +79,21 @@
 /* Matrices wrapped in structs: a const pointer to the struct gives a read-only array without a cast (C99). */
 typedef struct {
     float a[THMB_NJ][THMB_NJ];
-} mat3_t;
+} matjj_t;
 
 typedef struct {
     float a[THMB_NJ][THMB_NP];
-} mat39_t;
+} matjp_t;
+
+/* The structural zeros of Y (the generator's thmb_model_gen_y_zero, as a constant the compiler sees: in the unrolled
+ * loops of X = M^-1 Y every test on it folds away). */
+static const unsigned char y_zero[THMB_NJ][THMB_NP] = THMB_MODEL_GEN_Y_ZERO;
+
+/* Joints the model depends on (thmb_model_gen_qdep as a mask the compiler sees): the "angle" joints of the bounds. */
+static inline bool joint_dep(int k)
+{
+    return ((THMB_MODEL_GEN_QDEP_MASK >> (unsigned)k) & 1U) != 0U;
+}
 
 static inline bool fin(float x)
 {
@@ -111,6 +122,61 @@ static inline uint32_t popcount32(uint32_t x)
     v = (v & 0x33333333U) + ((v >> 2U) & 0x33333333U);
     v = (v + (v >> 4U)) & 0x0F0F0F0FU;
     return (v * 0x01010101U) >> 24U;
+}
+
+/* Sums in a fixed left-to-right order (for NJ = 3 the former literal ((a0 + a1) + a2) forms, bit for bit). */
+static inline float sum_j(const float v[THMB_NJ])
+{
+    float s = v[0];
+    THMB_UNROLL_J
+    for (int k = 1; k < THMB_NJ; k++) {
+        s += v[k];
+    }
+    return s;
+}
+
+/* sum_k a_k x_k */
+static inline float dot_j(const float a[THMB_NJ], const float x[THMB_NJ])
+{
+    float s = a[0] * x[0];
+    THMB_UNROLL_J
+    for (int k = 1; k < THMB_NJ; k++) {
+        s += a[k] * x[k];
+    }
+    return s;
+}
+
+/* sum_k |a_k| x_k */
+static inline float dot_abs_j(const float a[THMB_NJ], const float x[THMB_NJ])
+{
+    float s = fabsf(a[0]) * x[0];
+    THMB_UNROLL_J
+    for (int k = 1; k < THMB_NJ; k++) {
+        s += fabsf(a[k]) * x[k];
+    }
+    return s;
+}
+
+/* sum_k |a_k| |x_k| */
+static inline float dot_abs2_j(const float a[THMB_NJ], const float x[THMB_NJ])
+{
+    float s = fabsf(a[0]) * fabsf(x[0]);
+    THMB_UNROLL_J
+    for (int k = 1; k < THMB_NJ; k++) {
+        s += fabsf(a[k]) * fabsf(x[k]);
+    }
+    return s;
+}
+
+/* max_k v_k */
+static inline float max_j(const float v[THMB_NJ])
+{
+    float m = v[0];
+    THMB_UNROLL_J
+    for (int k = 1; k < THMB_NJ; k++) {
+        m = maxf(m, v[k]);
+    }
+    return m;
 }
 
 static inline bool all_finite(const float *v, int n)

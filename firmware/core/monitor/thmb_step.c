@@ -138,7 +138,7 @@ static thmb_status_t step_admit(thmb_t *mon, const thmb_input_t *in, thmb_output
     mon->last_cycle = in->cycle;
     mon->have_cycle = true;
     bool des_ok = true;
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
         /* NaN fails every comparison */
         des_ok = des_ok && (fabsf(in->q_des[i]) <= cfg->q_limit[i]) && (fabsf(in->qd_des[i]) <= cfg->qd_limit[i]) &&
@@ -170,7 +170,7 @@ static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, con
     const jsample_t s = {in->q_enc[i], in->qd_tach[i], in->q_des[i], in->qd_des[i], se == (uint8_t)THMB_SAMPLE_OK,
                          stt == (uint8_t)THMB_SAMPLE_OK};
     const uint8_t reasons[2] = {se, stt};
-    THMB_UNROLL3
+    THMB_UNROLL_J
     for (int c = 0; c < 2; c++) {
         if (reasons[c] != (uint8_t)THMB_SAMPLE_OK) {
             mon->diag.rejected[reasons[c]]++;
@@ -328,7 +328,7 @@ static THMB_NOINLINE bool hyp_command(const thmb_t *mon, int j, float q_h, float
     ve[j] = qd_h;
     thmb_trig_t te;
     float tau_e[THMB_NJ];
-    mat3_t M;
+    matjj_t M;
     bool ok = (thmb_model_trig(qe, &te) == THMB_OK) && (thmb_model_torque(&te, ve, v, cfg->p_est, tau_e) == THMB_OK) &&
               (thmb_model_inertia(&te, cfg->p_est, M.a) == THMB_OK);
     float d[THMB_NJ];
@@ -337,9 +337,9 @@ static THMB_NOINLINE bool hyp_command(const thmb_t *mon, int j, float q_h, float
         d[i] = ok ? (tau_c[i] - tau_e[i]) : 0.0f;
         e[i] = ok ? (TAU_RND * (fabsf(tau_c[i]) + fabsf(tau_e[i]))) : 0.0f;
     }
-    mat3_t Minv;
-    const mat3_t *Mc = &M;
-    ok = ok && (thmb_ldlt3_inverse(Mc->a, Minv.a) == THMB_OK);
+    matjj_t Minv;
+    const matjj_t *Mc = &M;
+    ok = ok && (thmb_ldlt_inverse(Mc->a, Minv.a) == THMB_OK);
     for (int i = 0; i < THMB_NJ; i++) {
         float dv = 0.0f;
         float ev = 0.0f;

@@ -29,14 +29,15 @@ typedef struct {
     float cm[THMB_NJ];          /**< mean over q of M_ll (signed, nearest float) */
     float hm[THMB_NJ];          /**< sup_q |M_ll - cm_l| */
     float dg[THMB_NJ];          /**< sum over m of sup_q |d g_l / dq_m| (gravity torque) */
+    float sg[THMB_NJ];          /**< sup_q |g_l| */
     float dgam[THMB_NJ];        /**< sum over the NJ(NJ+1)/2 Coriolis coefficients G_l,jk of their dg-like bounds */
     float sgam[THMB_NJ];        /**< sum over the same coefficients of sup_q |G_l,jk| */
 } thmb_model_gen_bounds_t;
 
 /** For p = thmb_model_p_nom exactly (float values), the known terms included. */
 extern const thmb_model_gen_bounds_t thmb_model_gen_bounds_nom;
-/** For p = e_j (unit base parameter j), no known terms. */
-extern const thmb_model_gen_bounds_t thmb_model_gen_bounds_unit[THMB_NP];
+/** For p = e_j (unit base parameter j, then the out-of-span ones), no known terms. */
+extern const thmb_model_gen_bounds_t thmb_model_gen_bounds_unit[THMB_NPX];
 
 /** Nominal base parameters (robot.toml's data through the regrouping, rounded to float). */
 extern const float thmb_model_p_nom[THMB_NP];
@@ -46,6 +47,9 @@ extern const char *const thmb_model_gen_param_names[THMB_NP];
 extern const char *const thmb_model_gen_joint_names[THMB_NJ];
 /** 1 where Y[i][j] is structurally zero. */
 extern const unsigned char thmb_model_gen_y_zero[THMB_NJ][THMB_NP];
+/** The same as an initializer (the core keeps a copy its compiler sees) and thmb_model_gen_qdep as a bit mask. */
+#define THMB_MODEL_GEN_Y_ZERO {{0U, 0U, 0U, 0U, 0U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 1U, 0U, 0U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 1U}, {1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 1U}, {1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 1U}, {1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 1U}, {1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 1U}, {1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U}}
+#define THMB_MODEL_GEN_QDEP_MASK 62U
 
 /** sa/ca of *t from its s/c (angle-sum formulas). 0 FLOP. */
 void thmb_model_gen_trig_fill(thmb_trig_t *t);
@@ -64,5 +68,19 @@ void thmb_model_gen_bias(const thmb_trig_t *t, const float qd[THMB_NJ], const fl
 /** tau0(q, qd, qdd): the known torque. 0 FLOP (0 mul, 0 add/sub, 0 neg). */
 void thmb_model_gen_known(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
                           float tau0[THMB_NJ]);
+
+/** Inertia of the known terms, constant. */
+extern const float thmb_model_gen_m_known[THMB_NJ][THMB_NJ];
+/** Defaults: per-parameter half-widths, payload point and rated mass, unmodelled torque coefficients. */
+extern const float thmb_model_gen_dp_default[THMB_NP];
+extern const float thmb_model_gen_dp_rel_default[THMB_NP];
+extern const float thmb_model_gen_payload_point[3];
+extern const float thmb_model_gen_payload_rated_kg;
+extern const float thmb_model_gen_tau_margin_acc[THMB_NJ];
+extern const float thmb_model_gen_tau_margin_vel2[THMB_NJ];
+/** d(base, then out-of-span parameters) / d(last-link parameters, Khalil order). */
+extern const float thmb_model_gen_payload_map[THMB_NPX][THMB_NPHI];
+/** A_lk = sum_j w_j |d M_lk / d p_j| (w >= 0), full symmetric. 517 FLOP (269 mul, 248 add/sub, 0 neg). */
+void thmb_model_gen_inertia_dabs(const thmb_trig_t *t, const float w[THMB_NP], float A[THMB_NJ][THMB_NJ]);
 
 #endif /* THMB_ROBOT_GEN_H */

@@ -20,6 +20,9 @@
 #define THMB_NTRIG 2       /* joints whose angle the model depends on */
 #define THMB_NANG 1        /* angle sums the model uses */
 #define THMB_TRIG_NFLOAT 6 /* floats in thmb_trig_t: 2 NTRIG + 2 NANG */
+#define THMB_NX 4          /* out-of-span parameters of a payload on the last link: MX3 XY3 XZ3 YZ3 */
+#define THMB_NPX (THMB_NP + THMB_NX) /* base plus out-of-span parameters */
+#define THMB_NPHI 10       /* inertial parameters of one link (Khalil order XX XY XZ YY YZ ZZ MX MY MZ M) */
 
 typedef struct {
     float s[THMB_NTRIG]; /**< sin of the dependent joints' angles (order of thmb_model_gen_qdep) */

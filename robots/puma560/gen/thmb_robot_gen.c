@@ -22,6 +22,8 @@
  */
 #include "thmb_robot_gen.h"
 
+#include <math.h>
+
 const int thmb_model_gen_qdep[THMB_NTRIG] = {1, 2};
 
 /* Nominal base parameters: ZZ1R = 4.0325042, XX2R = -1.3687972, XZ2R = 0.18349882, ZZ2R = 6.2692963, MX2R = 3.25584, MY2R = 0.1044, XX3R = 0.07702, ZZ3 = 0.08952, MY3 = -0.336. */
@@ -196,22 +198,24 @@ void thmb_model_gen_known(const thmb_trig_t *t, const float qd[THMB_NJ], const f
 }
 
 const thmb_model_gen_bounds_t thmb_model_gen_bounds_nom = {
-    .dm = {{2.1031785f, 0.7106962f, 0.1008673f}, {0.7106962f, 0.29016992f, 0.14508495f}, {0.1008673f, 0.14508495f, 3.8077825e-09f}},
-    .sm = {{4.3996983f, 0.6602626f, 0.05043365f}, {0.6602626f, 6.6489925f, 0.23460503f}, {0.05043365f, 0.23460503f, 0.95194656f}},
+    .dm = {{2.1031785f, 0.7106963f, 0.1008673f}, {0.7106963f, 0.2901699f, 0.14508495f}, {0.1008673f, 0.14508495f, 9.519456e-10f}},
+    .sm = {{4.3996983f, 0.66026264f, 0.05043365f}, {0.66026264f, 6.6489925f, 0.23460504f}, {0.05043365f, 0.23460504f, 0.9519466f}},
     .cm = {3.3866155f, 6.358816f, 0.9519456f},
-    .hm = {1.0130793f, 0.29016992f, 2.9226749e-08f},
-    .dg = {0.0f, 38.548565f, 6.5923266f},
-    .dgam = {5.8179054f, 2.3933485f, 0.58929497f},
-    .sgam = {2.914742f, 1.3032491f, 0.32867992f}
+    .hm = {1.0130793f, 0.29016995f, 0.00000006342462f},
+    .dg = {0.0f, 38.54857f, 6.5923266f},
+    .sg = {0.0f, 35.252403f, 3.2961633f},
+    .dgam = {5.8179054f, 2.3933485f, 0.589295f},
+    .sgam = {2.9147422f, 1.3032491f, 0.32867995f}
 };
 
-const thmb_model_gen_bounds_t thmb_model_gen_bounds_unit[THMB_NP] = {
+const thmb_model_gen_bounds_t thmb_model_gen_bounds_unit[THMB_NPX] = {
     { /* ZZ1R */
-        .dm = {{4.0000003e-09f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}},
+        .dm = {{1.0000001e-09f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}},
         .sm = {{1.0000011f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}},
         .cm = {1.0f, 0.0f, 0.0f},
         .hm = {1.0000001e-09f, 0.0f, 0.0f},
         .dg = {0.0f, 0.0f, 0.0f},
+        .sg = {0.0f, 0.0f, 0.0f},
         .dgam = {0.0f, 0.0f, 0.0f},
         .sgam = {0.0f, 0.0f, 0.0f}
     },
@@ -221,6 +225,7 @@ const thmb_model_gen_bounds_t thmb_model_gen_bounds_unit[THMB_NP] = {
         .cm = {0.5f, 0.0f, 0.0f},
         .hm = {0.50000054f, 0.0f, 0.0f},
         .dg = {0.0f, 0.0f, 0.0f},
+        .sg = {0.0f, 0.0f, 0.0f},
         .dgam = {2.0000021f, 1.0000011f, 0.0f},
         .sgam = {1.0000011f, 0.50000054f, 0.0f}
     },
@@ -230,35 +235,39 @@ const thmb_model_gen_bounds_t thmb_model_gen_bounds_unit[THMB_NP] = {
         .cm = {0.0f, 0.0f, 0.0f},
         .hm = {0.0f, 0.0f, 0.0f},
         .dg = {0.0f, 0.0f, 0.0f},
+        .sg = {0.0f, 0.0f, 0.0f},
         .dgam = {1.0000011f, 0.0f, 0.0f},
         .sgam = {1.0000011f, 0.0f, 0.0f}
     },
     { /* ZZ2R */
-        .dm = {{0.0f, 0.0f, 0.0f}, {0.0f, 4.0000003e-09f, 0.0f}, {0.0f, 0.0f, 0.0f}},
+        .dm = {{0.0f, 0.0f, 0.0f}, {0.0f, 1.0000001e-09f, 0.0f}, {0.0f, 0.0f, 0.0f}},
         .sm = {{0.0f, 0.0f, 0.0f}, {0.0f, 1.0000011f, 0.0f}, {0.0f, 0.0f, 0.0f}},
         .cm = {0.0f, 1.0f, 0.0f},
         .hm = {0.0f, 1.0000001e-09f, 0.0f},
         .dg = {0.0f, 0.0f, 0.0f},
+        .sg = {0.0f, 0.0f, 0.0f},
         .dgam = {0.0f, 0.0f, 0.0f},
         .sgam = {0.0f, 0.0f, 0.0f}
     },
     { /* MX2R */
         .dm = {{0.0f, 0.24350025f, 0.0f}, {0.24350025f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}},
-        .sm = {{0.0f, 0.24350023f, 0.0f}, {0.24350023f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}},
+        .sm = {{0.0f, 0.24350025f, 0.0f}, {0.24350025f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}},
         .cm = {0.0f, 0.0f, 0.0f},
         .hm = {0.0f, 0.0f, 0.0f},
         .dg = {0.0f, 9.81001f, 0.0f},
+        .sg = {0.0f, 9.81001f, 0.0f},
         .dgam = {0.24350025f, 0.0f, 0.0f},
-        .sgam = {0.24350023f, 0.0f, 0.0f}
+        .sgam = {0.24350025f, 0.0f, 0.0f}
     },
     { /* MY2R */
         .dm = {{0.0f, 0.24350025f, 0.0f}, {0.24350025f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}},
-        .sm = {{0.0f, 0.24350023f, 0.0f}, {0.24350023f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}},
+        .sm = {{0.0f, 0.24350025f, 0.0f}, {0.24350025f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}},
         .cm = {0.0f, 0.0f, 0.0f},
         .hm = {0.0f, 0.0f, 0.0f},
         .dg = {0.0f, 9.81001f, 0.0f},
+        .sg = {0.0f, 9.81001f, 0.0f},
         .dgam = {0.24350025f, 0.0f, 0.0f},
-        .sgam = {0.24350023f, 0.0f, 0.0f}
+        .sgam = {0.24350025f, 0.0f, 0.0f}
     },
     { /* XX3R */
         .dm = {{2.0000021f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}},
@@ -266,25 +275,242 @@ const thmb_model_gen_bounds_t thmb_model_gen_bounds_unit[THMB_NP] = {
         .cm = {0.5f, 0.0f, 0.0f},
         .hm = {0.50000054f, 0.0f, 0.0f},
         .dg = {0.0f, 0.0f, 0.0f},
+        .sg = {0.0f, 0.0f, 0.0f},
         .dgam = {8.000009f, 2.0000021f, 2.0000021f},
         .sgam = {2.0000021f, 0.50000054f, 0.50000054f}
     },
     { /* ZZ3 */
-        .dm = {{0.0f, 0.0f, 0.0f}, {0.0f, 4.0000003e-09f, 4.0000003e-09f}, {0.0f, 4.0000003e-09f, 4.0000003e-09f}},
+        .dm = {{0.0f, 0.0f, 0.0f}, {0.0f, 1.0000001e-09f, 1.0000001e-09f}, {0.0f, 1.0000001e-09f, 1.0000001e-09f}},
         .sm = {{0.0f, 0.0f, 0.0f}, {0.0f, 1.0000011f, 1.0000011f}, {0.0f, 1.0000011f, 1.0000011f}},
         .cm = {0.0f, 1.0f, 1.0f},
         .hm = {0.0f, 1.0000001e-09f, 1.0000001e-09f},
         .dg = {0.0f, 0.0f, 0.0f},
-        .dgam = {7.847651e-16f, 0.0f, 0.0f},
-        .sgam = {3.1218445e-16f, 0.0f, 0.0f}
+        .sg = {0.0f, 0.0f, 0.0f},
+        .dgam = {0.0f, 0.0f, 0.0f},
+        .sgam = {0.0f, 0.0f, 0.0f}
     },
     { /* MY3 */
-        .dm = {{1.7272017f, 0.3002003f, 0.3002003f}, {0.3002003f, 0.86360085f, 0.43180043f}, {0.3002003f, 0.43180043f, 0.0f}},
-        .sm = {{0.86360085f, 0.15010016f, 0.15010016f}, {0.15010016f, 0.86360085f, 0.43180043f}, {0.15010016f, 0.43180043f, 0.0f}},
-        .cm = {-4.440892e-18f, -5.7731595e-17f, 0.0f},
-        .hm = {0.86360085f, 0.86360085f, 0.0f},
+        .dm = {{1.7272018f, 0.3002003f, 0.3002003f}, {0.3002003f, 0.8636009f, 0.43180045f}, {0.3002003f, 0.43180045f, 0.0f}},
+        .sm = {{0.8636009f, 0.15010016f, 0.15010016f}, {0.15010016f, 0.8636009f, 0.43180045f}, {0.15010016f, 0.43180045f, 0.0f}},
+        .cm = {0.0f, 0.0f, 0.0f},
+        .hm = {0.8636009f, 0.8636009f, 0.0f},
         .dg = {0.0f, 19.62002f, 19.62002f},
-        .dgam = {5.5188055f, 2.5908027f, 1.2954013f},
-        .sgam = {2.3276024f, 1.7272017f, 0.86360085f}
+        .sg = {0.0f, 9.81001f, 9.81001f},
+        .dgam = {5.518806f, 2.5908027f, 1.2954013f},
+        .sgam = {2.3276024f, 1.7272018f, 0.8636009f}
+    },
+    { /* MX3 */
+        .dm = {{1.7272018f, 0.3002003f, 0.3002003f}, {0.3002003f, 0.8636009f, 0.43180045f}, {0.3002003f, 0.43180045f, 0.0f}},
+        .sm = {{0.8636009f, 0.15010016f, 0.15010016f}, {0.15010016f, 0.8636009f, 0.43180045f}, {0.15010016f, 0.43180045f, 0.0f}},
+        .cm = {0.0f, 0.0f, 0.0f},
+        .hm = {0.8636009f, 0.8636009f, 0.0f},
+        .dg = {0.0f, 19.62002f, 19.62002f},
+        .sg = {0.0f, 9.81001f, 9.81001f},
+        .dgam = {5.518806f, 2.5908027f, 1.2954013f},
+        .sgam = {2.3276024f, 1.7272018f, 0.8636009f}
+    },
+    { /* XY3 */
+        .dm = {{4.0000043f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}},
+        .sm = {{1.0000011f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}},
+        .cm = {0.0f, 0.0f, 0.0f},
+        .hm = {1.0000011f, 0.0f, 0.0f},
+        .dg = {0.0f, 0.0f, 0.0f},
+        .sg = {0.0f, 0.0f, 0.0f},
+        .dgam = {16.000017f, 4.0000043f, 4.0000043f},
+        .sgam = {4.0000043f, 1.0000011f, 1.0000011f}
+    },
+    { /* XZ3 */
+        .dm = {{0.0f, 2.0000021f, 2.0000021f}, {2.0000021f, 0.0f, 0.0f}, {2.0000021f, 0.0f, 0.0f}},
+        .sm = {{0.0f, 1.0000011f, 1.0000011f}, {1.0000011f, 0.0f, 0.0f}, {1.0000011f, 0.0f, 0.0f}},
+        .cm = {0.0f, 0.0f, 0.0f},
+        .hm = {0.0f, 0.0f, 0.0f},
+        .dg = {0.0f, 0.0f, 0.0f},
+        .sg = {0.0f, 0.0f, 0.0f},
+        .dgam = {8.000009f, 0.0f, 0.0f},
+        .sgam = {4.0000043f, 0.0f, 0.0f}
+    },
+    { /* YZ3 */
+        .dm = {{0.0f, 2.0000021f, 2.0000021f}, {2.0000021f, 0.0f, 0.0f}, {2.0000021f, 0.0f, 0.0f}},
+        .sm = {{0.0f, 1.0000011f, 1.0000011f}, {1.0000011f, 0.0f, 0.0f}, {1.0000011f, 0.0f, 0.0f}},
+        .cm = {0.0f, 0.0f, 0.0f},
+        .hm = {0.0f, 0.0f, 0.0f},
+        .dg = {0.0f, 0.0f, 0.0f},
+        .sg = {0.0f, 0.0f, 0.0f},
+        .dgam = {8.000009f, 0.0f, 0.0f},
+        .sgam = {4.0000043f, 0.0f, 0.0f}
     }
 };
+
+/* The inertia of the known terms (constant): M(q; p) - M(q; p with the known terms 0). */
+const float thmb_model_gen_m_known[THMB_NJ][THMB_NJ] = {{0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.8624256f}};
+
+/* Defaults of the monitor's configuration: robot.toml's uncertainty (dp, dp_rel per base parameter), the payload
+ * point (last link's frame) [m] and rated payload [kg], and the unmodelled torque of the dropped parameters. */
+const float thmb_model_gen_dp_default[THMB_NP] = {0.003f, 0.003f, 0.003f, 0.003f, 0.003f, 0.003f, 0.003f, 0.003f, 0.003f};
+const float thmb_model_gen_dp_rel_default[THMB_NP] = {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
+const float thmb_model_gen_payload_point[3] = {-0.0203f, 0.4331f, 0.0f};
+const float thmb_model_gen_payload_rated_kg = 2.5f;
+const float thmb_model_gen_tau_margin_acc[THMB_NJ] = {0.025f, 0.01f, 0.006f};
+const float thmb_model_gen_tau_margin_vel2[THMB_NJ] = {0.045f, 0.01f, 0.002f};
+
+const char *const thmb_model_gen_xparam_names[THMB_NX] = {
+    "MX3", "XY3", "XZ3", "YZ3"
+};
+
+/* Payload map: row j = d(base parameter j, then the out-of-span ones) / d(last-link parameter k), k in Khalil's
+ * order XX XY XZ YY YZ ZZ MX MY MZ M (inertia about the link frame's origin, first moments, mass). */
+const float thmb_model_gen_payload_map[THMB_NPX][THMB_NPHI] = {
+    {0.0f, 0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.3002f, 0.20898125f}, /* ZZ1R */
+    {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, -0.18645124f}, /* XX2R */
+    {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, -0.4318f, 0.04033012f}, /* XZ2R */
+    {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.18645124f}, /* ZZ2R */
+    {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.4318f}, /* MX2R */
+    {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f}, /* MY2R */
+    {1.0f, 0.0f, 0.0f, -1.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f}, /* XX3R */
+    {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 0.0f, 0.0f}, /* ZZ3 */
+    {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 1.0f, 0.0f, 0.0f}, /* MY3 */
+    {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 0.0f}, /* MX3 */
+    {0.0f, 1.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f}, /* XY3 */
+    {0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f}, /* XZ3 */
+    {0.0f, 0.0f, 0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f}, /* YZ3 */
+};
+
+/* A_lk = sum_j w_j |d M_lk / d p_j (q)| >= |M(q; p + delta) - M(q; p)|_lk for |delta_j| <= w_j. */
+void thmb_model_gen_inertia_dabs(const thmb_trig_t *t, const float w[THMB_NP], float A[THMB_NJ][THMB_NJ])
+{
+    const float s2 = t->s[0];
+    const float c2 = t->c[0];
+    const float s3 = t->s[1];
+    const float s23 = t->sa[0];
+    const float c23 = t->ca[0];
+    A[0][0] = w[0] + (w[1]*(s2*s2)) + (w[6]*(s23*s23)) + ((0.8636f*w[8])*fabsf(c2*s23));
+    A[0][1] = (w[2]*fabsf(s2)) + ((0.2435f*w[4])*fabsf(s2)) + ((0.2435f*w[5])*fabsf(c2)) + ((0.1501f*w[8])*fabsf(c23));
+    A[0][2] = (0.1501f*w[8])*fabsf(c23);
+    A[1][1] = w[3] + w[7] + ((0.8636f*w[8])*fabsf(s3));
+    A[1][2] = w[7] + ((0.4318f*w[8])*fabsf(s3));
+    A[2][2] = w[7];
+    A[1][0] = A[0][1];
+    A[2][0] = A[0][2];
+    A[2][1] = A[1][2];
+}
+
+/* Out-of-span columns Yx(q, qd, qdd), 3x4: Yx[i][j] = d tau_i / d px_j (px: MX3 XY3 XZ3 YZ3). */
+void thmb_model_gen_regressor_x(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
+                                float Yx[THMB_NJ][THMB_NX])
+{
+    const float s2 = t->s[0];
+    const float c2 = t->c[0];
+    const float s3 = t->s[1];
+    const float c3 = t->c[1];
+    const float s23 = t->sa[0];
+    const float c23 = t->ca[0];
+    const float qd1 = qd[0];
+    const float qd2 = qd[1];
+    const float qdd1 = qdd[0];
+    const float qdd2 = qdd[1];
+    const float qd23 = qd[1] + qd[2];
+    const float qdd23 = qdd[1] + qdd[2];
+    const float x0 = qdd23*s23;
+    const float x1 = qd23*qd23;
+    const float x2 = c23*x1;
+    const float x3 = c23*s2*0.8636f;
+    const float x4 = c23*qdd1;
+    const float x5 = qd1*qd23;
+    const float x6 = c23*c23;
+    const float x7 = c3*0.4318f;
+    const float x8 = qd1*qd1;
+    const float x9 = qd2*qd2;
+    const float x10 = s3*0.4318f;
+    const float x11 = qdd1*s23;
+    const float x12 = (x11*0.1501f) - (c23*9.81f);
+    const float x13 = -(x8*(x6 - (s23*s23)));
+    const float x14 = -x11;
+    const float x15 = -x4;
+    Yx[0][0] = (x0*0.1501f) + (x2*0.1501f) + (c2*0.8636f*(x4 - (s23*x5))) - (qd1*qd2*x3);
+    Yx[0][1] = (s23*x4*2.0f) - (x5*(2.0f - (x6*4.0f)));
+    Yx[0][2] = -x0 - x2;
+    Yx[0][3] = (s23*x1) - (c23*qdd23);
+    Yx[1][0] = x12 + (x10*(x8 + x9 - x1)) + (x3*x8) + (x7*(qdd2 + qdd23));
+    Yx[1][1] = x13;
+    Yx[1][2] = x14;
+    Yx[1][3] = x15;
+    Yx[2][0] = x12 + (qdd2*x7) + (x10*x9) + (c2*s23*x8*0.4318f);
+    Yx[2][1] = x13;
+    Yx[2][2] = x14;
+    Yx[2][3] = x15;
+}
+
+/* The out-of-span parameters' part of M(q): sum_j px_j d M / d px_j (no known term). */
+void thmb_model_gen_inertia_x(const thmb_trig_t *t, const float px[THMB_NX], float M[THMB_NJ][THMB_NJ])
+{
+    const float c2 = t->c[0];
+    const float c3 = t->c[1];
+    const float s23 = t->sa[0];
+    const float c23 = t->ca[0];
+    const float px0 = px[0];
+    const float px1 = px[1];
+    const float px2 = px[2];
+    const float px3 = px[3];
+    const float x0 = px0*0.8636f;
+    const float x1 = (s23*((px0*0.1501f) - px2)) - (c23*px3);
+    M[0][0] = c23*((c2*x0) + (px1*s23*2.0f));
+    M[0][1] = x1;
+    M[0][2] = x1;
+    M[1][1] = c3*x0;
+    M[1][2] = c3*px0*0.4318f;
+    M[2][2] = 0.0f;
+    M[1][0] = M[0][1];
+    M[2][0] = M[0][2];
+    M[2][1] = M[1][2];
+}
+
+/* The out-of-span parameters' part of N(q, qd) = Yx(q, qd, 0) px. */
+void thmb_model_gen_bias_x(const thmb_trig_t *t, const float qd[THMB_NJ], const float px[THMB_NX],
+                           float N[THMB_NJ])
+{
+    const float s2 = t->s[0];
+    const float c2 = t->c[0];
+    const float s3 = t->s[1];
+    const float s23 = t->sa[0];
+    const float c23 = t->ca[0];
+    const float qd1 = qd[0];
+    const float qd2 = qd[1];
+    const float qd3 = qd[2];
+    const float px0 = px[0];
+    const float px1 = px[1];
+    const float px2 = px[2];
+    const float px3 = px[3];
+    const float qd23 = qd[1] + qd[2];
+    const float x0 = qd1*qd23;
+    const float x1 = qd23*qd23;
+    const float x2 = px0*0.8636f;
+    const float x3 = c2*s23;
+    const float x4 = c23*s2*0.8636f;
+    const float x5 = c23*c23;
+    const float x6 = c23*px0*9.81f;
+    const float x7 = s3*0.4318f;
+    const float x8 = px0*x7;
+    const float x9 = qd1*qd1;
+    const float x10 = px1*x9*(x5 - (s23*s23));
+    N[0] = (c23*x1*((px0*0.1501f) - px2)) + (px3*s23*x1) + (px1*qd1*qd23*x5*4.0f) - (px1*x0*2.0f) - (x0*x2*x3) - (px0*qd1*qd2*x4);
+    N[1] = (px0*x9*(x4 + x7)) - x10 - x6 - (x8*qd3*qd3) - (qd2*qd3*s3*x2);
+    N[2] = (x8*qd2*qd2) + (px0*x3*x9*0.4318f) - x10 - x6;
+}
+
+/* The same for the out-of-span parameters: A_lk = sum_j wx_j |d M_lk / d px_j (q)|. */
+void thmb_model_gen_inertia_dabs_x(const thmb_trig_t *t, const float wx[THMB_NX], float A[THMB_NJ][THMB_NJ])
+{
+    const float c2 = t->c[0];
+    const float c3 = t->c[1];
+    const float s23 = t->sa[0];
+    const float c23 = t->ca[0];
+    A[0][0] = ((0.8636f*wx[0])*fabsf(c2*c23)) + ((2.0f*wx[1])*fabsf(c23*s23));
+    A[0][1] = ((0.1501f*wx[0])*fabsf(s23)) + (wx[2]*fabsf(s23)) + (wx[3]*fabsf(c23));
+    A[0][2] = ((0.1501f*wx[0])*fabsf(s23)) + (wx[2]*fabsf(s23)) + (wx[3]*fabsf(c23));
+    A[1][1] = (0.8636f*wx[0])*fabsf(c3);
+    A[1][2] = (0.4318f*wx[0])*fabsf(c3);
+    A[2][2] = 0.0f;
+    A[1][0] = A[0][1];
+    A[2][0] = A[0][2];
+    A[2][1] = A[1][2];
+}

@@ -20,6 +20,9 @@
 #define THMB_NTRIG 5       /* joints whose angle the model depends on */
 #define THMB_NANG 0        /* angle sums the model uses (thmb_trig_t has no sa/ca) */
 #define THMB_TRIG_NFLOAT 10 /* floats in thmb_trig_t: 2 NTRIG + 2 NANG */
+#define THMB_NX 0          /* out-of-span parameters of a payload on the last link */
+#define THMB_NPX (THMB_NP + THMB_NX) /* base plus out-of-span parameters */
+#define THMB_NPHI 10       /* inertial parameters of one link (Khalil order XX XY XZ YY YZ ZZ MX MY MZ M) */
 
 typedef struct {
     float s[THMB_NTRIG]; /**< sin of the dependent joints' angles (order of thmb_model_gen_qdep) */
