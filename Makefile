@@ -37,7 +37,7 @@ CC ?= gcc
 CXX ?= g++
 CFLAGS_CORE := $(CSTD) $(WARN) $(FPFLAGS) $(OPT) -Ifirmware/include -I$(ROBOT_GEN_DIR)
 
-# Sources of the portable core (no I/O). Generated files are committed. firmware/core/thmb_robot.c compiles the
+# Sources of the portable core (no I/O). Generated files are committed. firmware/core/thmb_model.c includes the
 # robot's generated model (robots/$(ROBOT)/gen/thmb_robot_gen.c, found through -I$(ROBOT_GEN_DIR)).
 CORE_SRCS := $(sort $(wildcard firmware/core/*.c))
 # The monitor's files by concern: included by firmware/core/thmb_monitor.c (one translation unit), so only

@@ -81,7 +81,7 @@ $(CAN_TEST_BIN): test/unit/test_can.c $(CAN_SRCS) $(CAN_HDRS)
 	$(CC) $(CAN_TEST_CFLAGS) test/unit/test_can.c $(CAN_SRCS) -lcmocka -lm -o $@
 
 # The reader's refusal messages name parameters and status codes: the model and status sources of the core.
-CAN_CFG_CORE := firmware/core/thmb_model.c firmware/core/thmb_robot.c firmware/core/thmb_status.c
+CAN_CFG_CORE := firmware/core/thmb_model.c firmware/core/thmb_status.c
 $(CAN_CFG_TEST_BIN): test/unit/test_config_file.c firmware/port/linux/thmb_config_file.c $(CAN_CFG_CORE) $(CAN_HDRS)
 	@mkdir -p $(dir $@)
 	$(CC) $(CAN_TEST_CFLAGS) test/unit/test_config_file.c $(CAN_CFG_CORE) -lcmocka -lm -o $@

@@ -19,7 +19,7 @@ $(HOST_BUILD)/pic/%.o: firmware/%.c $(wildcard firmware/include/*.h firmware/cor
 
 $(LIBTHMB): $(CORE_OBJS)
 	@mkdir -p $(dir $@)
-	$(AR) rcs $@ $^
+	rm -f $@; $(AR) rcs $@ $^
 
 $(LIBTHMB_SO): $(CORE_PIC_OBJS)
 	$(CC) -shared -o $@ $^ -lm

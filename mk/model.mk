@@ -9,7 +9,7 @@
 #
 # The model tests build from the model's own sources (not the whole core), so they do not wait for other modules.
 
-MODEL_SRCS := firmware/core/thmb_model.c firmware/core/thmb_robot.c firmware/core/thmb_status.c
+MODEL_SRCS := firmware/core/thmb_model.c firmware/core/thmb_status.c
 MODEL_OBJS := $(patsubst firmware/%.c,$(HOST_BUILD)/%.o,$(MODEL_SRCS))
 MODEL_TEST_BIN := $(BUILD)/test/test_model
 EIGEN_TEST_BIN := $(BUILD)/test/rne_check

@@ -33,3 +33,26 @@ $(BOUND_CHECK_BIN): test/eigen/bound_check.cpp $(LIBTHMB) $(MONITOR_HDRS)
 
 test-bounds: $(BOUND_CHECK_BIN)
 	@$(BOUND_CHECK_BIN) 2>&1
+
+# ---- the core for every shipped robot (test/unit/test_robot.c) ---------------------------------------------------
+#   make test-robot-core   for each robot of robots/*/robot.toml: the core built for it (build/<robot>/), cmocka:
+#                          defaults accepted by thmb_init(), LDL^T inverse == solve bit for bit, a fault-free
+#                          rigid-arm closed loop on the robot's own model (no flag, no fallback, finite outputs), a
+#                          stuck joint-1 encoder flagged and isolated
+#   make test-robot-one    the same for ROBOT only
+ROBOT_TEST_BIN := $(BUILD)/test/test_robot
+
+.PHONY: test-robot-core test-robot-one
+TEST_TARGETS += test-robot-core
+
+$(ROBOT_TEST_BIN): test/unit/test_robot.c test/common/thmb_rigid_plant.h $(LIBTHMB) $(MONITOR_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_MONITOR_TEST) test/unit/test_robot.c $(LIBTHMB) -lcmocka -lm -o $@
+
+test-robot-one: $(ROBOT_TEST_BIN)
+	@echo "--- robot $(ROBOT)"
+	@$(ROBOT_TEST_BIN) 2>&1
+
+test-robot-core:
+	@set -e; for r in $(sort $(patsubst robots/%/robot.toml,%,$(wildcard robots/*/robot.toml))); do \
+	  $(MAKE) --no-print-directory ROBOT=$$r test-robot-one; done

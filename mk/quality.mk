@@ -77,7 +77,7 @@ $(SAN)/fw/%.o: firmware/%.c $(Q_HEADERS)
 
 $(SAN_LIB): $(SAN_FW_OBJS)
 	@rm -f $@
-	$(AR) rcs $@ $^
+	rm -f $@; $(AR) rcs $@ $^
 
 $(SAN)/unit/%: test/unit/%.c $(SAN_LIB) $(Q_HEADERS) $(wildcard test/common/*.h)
 	@mkdir -p $(dir $@)

@@ -80,11 +80,11 @@ $(TGT)/%.o: firmware/%.c $(TGT_HEADERS)
 
 $(TGT_LIB): $(TGT_CORE_OBJS)
 	@rm -f $@
-	$(TGT_AR) rcs $@ $^
+	rm -f $@; $(TGT_AR) rcs $@ $^
 
 $(TGT)/libthmb_can.a: $(TGT_CAN_OBJS)
 	@rm -f $@
-	$(TGT_AR) rcs $@ $^
+	rm -f $@; $(TGT_AR) rcs $@ $^
 
 # Canned inputs: the harness's scenarios, recorded (host build of the core, through the Python binding).
 # CANNED_RUNS="SCENARIO[:MODE] ..." replaces the default runs (e.g. a drift scenario to profile undecided steps, in

@@ -1056,6 +1056,8 @@ def core_extras(robot, bp, d, bounds, em, qdep) -> dict:
         raise SystemExit(f"gen_robot: {robot.name}: known parameters with a value need the expanded derivation "
                          "(the core takes their inertia as a constant matrix)")
     out["m_known"] = mk
+    nb = out["nom"]
+    out["gersh"] = min(nb["cm"][l] - nb["hm"][l] - sum(nb["sm"][l][k] for k in range(nj) if k != l) for l in range(nj))
     out["dp"], out["dp_rel"] = dpv["dp"], dpv["dp_rel"]
     nx = len(out["xnames"])
     out["nx"] = nx
@@ -1086,6 +1088,7 @@ def core_extras(robot, bp, d, bounds, em, qdep) -> dict:
     out["data"] = data
     decl = ["/** Inertia of the known terms, constant. */",
             "extern const float thmb_model_gen_m_known[THMB_NJ][THMB_NJ];",
+            "#define THMB_MODEL_GEN_M_KNOWN " + "{" + ", ".join(arr(r) for r in mk) + "}",
             "/** Defaults: per-parameter half-widths, payload point and rated mass, unmodelled torque coefficients. */",
             "extern const float thmb_model_gen_dp_default[THMB_NP];",
             "extern const float thmb_model_gen_dp_rel_default[THMB_NP];",
@@ -1345,6 +1348,10 @@ extern const unsigned char thmb_model_gen_y_zero[THMB_NJ][THMB_NP];
 /** The same as an initializer (the core keeps a copy its compiler sees) and thmb_model_gen_qdep as a bit mask. */
 #define THMB_MODEL_GEN_Y_ZERO {{{', '.join('{' + ', '.join('1U' if z else '0U' for z in row) + '}' for row in zero_y)}}}
 #define THMB_MODEL_GEN_QDEP_MASK {sum(1 << j for j in qdep)}U
+#define THMB_MODEL_GEN_QDEP {{{', '.join(str(j) for j in qdep)}}}
+/** 1: the tables prove M(p_nom) SPD for every q (Gershgorin: min_l cm_l - hm_l - sum_(k != l) sm_lk = {ext['gersh']:.4g} > 0);
+ * 0: they cannot, and thmb_init() checks M^ at its eps grid's states instead (the step's LDL^T checks every state). */
+#define THMB_MODEL_GEN_SPD_PROOF {1 if ext['gersh'] > 0 else 0}
 
 /** sa/ca of *t from its s/c (angle-sum formulas). {pr_fill.flops} FLOP. */
 void thmb_model_gen_trig_fill(thmb_trig_t *t);

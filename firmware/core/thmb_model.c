@@ -47,6 +47,18 @@
 /* Below 2^-12, sin x rounds to x (x^2 / 6 < 2^-26): returning x keeps the sign of -0. */
 #define SC_TINY 0.000244140625f
 
+/* Full unrolling of the LDL^T's loops over the NJ <= 6 rows and of the trig loop over the dependent joints (a hint;
+ * the same operations in the same order): with constant indices the values stay in registers, as in the former
+ * hand-written 3x3 code. */
+#if defined(__GNUC__) && !defined(__clang__) && (__GNUC__ >= 8)
+#define LDLT_UNROLL _Pragma("GCC unroll 6")
+#else
+#define LDLT_UNROLL
+#endif
+
+/* thmb_model_gen_qdep as a constant this unit's compiler sees (the loop of thmb_model_trig() unrolls on it). */
+static const int qdep[THMB_NTRIG] = THMB_MODEL_GEN_QDEP;
+
 /* Largest accepted |s|, |c| in a thmb_trig_t: wrap_sincos() gives [-1, 1]; the angle-sum products add rounding. */
 #define TRIG_MAX 1.0001f
 
@@ -218,12 +230,13 @@ thmb_status_t thmb_model_trig(const float q[THMB_NJ], thmb_trig_t *out)
             st = check_vec(q, THMB_NJ, THMB_MODEL_Q_MAX);
         }
         if (st == THMB_OK) {
+            LDLT_UNROLL
             for (int m = 0; m < THMB_NTRIG; m++) {
-                float s = 0.0f;
-                float c = 0.0f;
-                wrap_sincos(q[thmb_model_gen_qdep[m]], &s, &c);
-                out->s[m] = s;
-                out->c[m] = c;
+                float sv = 0.0f;
+                float cv = 0.0f;
+                wrap_sincos(q[qdep[m]], &sv, &cv);
+                out->s[m] = sv;
+                out->c[m] = cv;
             }
             thmb_model_gen_trig_fill(out);
         } else {
@@ -336,37 +349,32 @@ static inline thmb_status_t ldlt_factor(const float M[THMB_NJ][THMB_NJ], float p
 {
     float U[THMB_NJ][THMB_NJ]; /* U[i][k] = d_k l_ik */
     bool ok = true;
-    for (int j = 0; (j < THMB_NJ) && ok; j++) {
-        float d = M[j][j];
-        for (int k = 0; k < j; k++) {
-            d -= L[j][k] * U[j][k];
-        }
-        piv[j] = d;
-        ok = (d > 0.0f) && (d <= FLT_MAX);
-        if (ok) {
-            inv[j] = 1.0f / d;
-            for (int i = j + 1; i < THMB_NJ; i++) {
-                float u = M[i][j];
-                for (int k = 0; k < j; k++) {
-                    u -= L[i][k] * U[j][k];
+    LDLT_UNROLL
+    for (int j = 0; j < THMB_NJ; j++) {
+        if (ok) { /* after a failing pivot nothing more is read or written */
+            float d = M[j][j];
+            LDLT_UNROLL
+            for (int k = 0; k < j; k++) {
+                d -= L[j][k] * U[j][k];
+            }
+            piv[j] = d;
+            ok = (d > 0.0f) && (d <= FLT_MAX);
+            if (ok) {
+                inv[j] = 1.0f / d;
+                LDLT_UNROLL
+                for (int i = j + 1; i < THMB_NJ; i++) {
+                    float u = M[i][j];
+                    LDLT_UNROLL
+                    for (int k = 0; k < j; k++) {
+                        u -= L[i][k] * U[j][k];
+                    }
+                    U[i][j] = u;
+                    L[i][j] = u * inv[j];
                 }
-                U[i][j] = u;
-                L[i][j] = u * inv[j];
             }
         }
     }
     return ok ? THMB_OK : THMB_ERR_NOT_SPD;
-}
-
-static void ldlt_zero(float piv[THMB_NJ], float inv[THMB_NJ], float L[THMB_NJ][THMB_NJ])
-{
-    for (int i = 0; i < THMB_NJ; i++) {
-        piv[i] = 0.0f;
-        inv[i] = 0.0f;
-        for (int k = 0; k < THMB_NJ; k++) {
-            L[i][k] = 0.0f;
-        }
-    }
 }
 
 thmb_status_t thmb_ldlt_solve(const float M[THMB_NJ][THMB_NJ], float *B, int nrhs, float d[THMB_NJ])
@@ -375,7 +383,9 @@ thmb_status_t thmb_ldlt_solve(const float M[THMB_NJ][THMB_NJ], float *B, int nrh
     float piv[THMB_NJ];
     float inv[THMB_NJ];
     float L[THMB_NJ][THMB_NJ];
-    ldlt_zero(piv, inv, L);
+    for (int i = 0; i < THMB_NJ; i++) {
+        piv[i] = 0.0f; /* the pivots past a failing one (and all after THMB_ERR_NULL/RANGE) stay 0 */
+    }
     if ((M != NULL) && (B != NULL)) {
         st = THMB_ERR_RANGE;
         if ((nrhs >= 1) && (nrhs <= THMB_NP)) {
@@ -432,7 +442,6 @@ thmb_status_t thmb_ldlt_inverse(const float M[THMB_NJ][THMB_NJ], float Minv[THMB
         float piv[THMB_NJ];
         float inv[THMB_NJ];
         float L[THMB_NJ][THMB_NJ];
-        ldlt_zero(piv, inv, L);
         st = ldlt_factor(M, piv, inv, L);
         if (st == THMB_OK) {
             /*
@@ -443,27 +452,34 @@ thmb_status_t thmb_ldlt_inverse(const float M[THMB_NJ][THMB_NJ], float Minv[THMB
              * back substitution starts from y_i inv_i = +0. Every entry has thmb_ldlt_solve()'s bits.
              */
             float sum = 0.0f;
+            LDLT_UNROLL
             for (int c = 0; c < THMB_NJ; c++) {
                 float y[THMB_NJ];
+                LDLT_UNROLL
                 for (int i = 0; i < THMB_NJ; i++) {
                     y[i] = 0.0f;
                 }
+                LDLT_UNROLL
                 for (int i = c + 1; i < THMB_NJ; i++) {
                     float v = 0.0f - L[i][c];
+                    LDLT_UNROLL
                     for (int m = c + 1; m < i; m++) {
                         v -= L[i][m] * y[m];
                     }
                     y[i] = v;
                 }
                 float x[THMB_NJ];
+                LDLT_UNROLL
                 for (int i = THMB_NJ - 1; i >= 0; i--) {
                     float v = (i > c) ? (y[i] * inv[i]) : ((i == c) ? inv[i] : 0.0f);
+                    LDLT_UNROLL
                     for (int m = i + 1; m < THMB_NJ; m++) {
                         v -= L[m][i] * x[m];
                     }
                     x[i] = v;
                 }
                 float s = x[0];
+                LDLT_UNROLL
                 for (int i = 0; i < THMB_NJ; i++) {
                     Minv[i][c] = x[i];
                     s += (i > 0) ? x[i] : 0.0f;
@@ -481,3 +497,12 @@ thmb_status_t thmb_ldlt_inverse(const float M[THMB_NJ][THMB_NJ], float Minv[THMB
     }
     return st;
 }
+
+/*
+ * The generated model of the robot the core is built for, robots/<ROBOT>/gen/thmb_robot_gen.c (found through
+ * -Irobots/<ROBOT>/gen, `make ROBOT=<name>`), in this translation unit: the robot is chosen by the include path alone,
+ * every build of the core (host, target, tests, analysis) compiles it with the core's flags, and the wrappers above
+ * inline the small generated functions (thmb_model_gen_trig_fill()).
+ */
+/* MISRA-DEVIATION(include of a .c file): generated code, one unit with its wrappers (docs/misra.md) */
+#include "thmb_robot_gen.c"

@@ -5,7 +5,8 @@
  * (docs/method.md section 1.1), unlike the tests' ideal plant qdd = v, whose acceleration does not depend on the true
  * pose: the tests of the single-fault hypotheses (which predict the model's response at a hypothesised pose) need it.
  *
- * Header-only (static functions), for test/soak/soak.c and test/unit/test_monitor.c.
+ * Header-only (static functions), for test/soak/soak.c, test/unit/test_monitor.c and test/unit/test_robot.c (any
+ * robot: THMB_NJ joints).
  *
  * SPDX-License-Identifier: MIT
  */
@@ -19,32 +20,32 @@
 #include "thmb_model.h"
 
 /* qdd of the true arm for torque tau; false when the model refuses the state. */
-static bool rigid_accel(const float p[THMB_NP], const float q[3], const float qd[3], const float tau[3], float qdd[3])
+static bool rigid_accel(const float p[THMB_NP], const float q[THMB_NJ], const float qd[THMB_NJ], const float tau[THMB_NJ], float qdd[THMB_NJ])
 {
     thmb_trig_t t;
-    float M[3][3];
-    float N[3];
+    float M[THMB_NJ][THMB_NJ];
+    float N[THMB_NJ];
     if (thmb_model_trig(q, &t) != THMB_OK || thmb_model_inertia(&t, p, M) != THMB_OK ||
         thmb_model_bias(&t, qd, p, N) != THMB_OK) {
         return false;
     }
-    for (int i = 0; i < 3; i++) {
+    for (int i = 0; i < THMB_NJ; i++) {
         qdd[i] = tau[i] - N[i];
     }
-    return thmb_ldlt_solve((const float(*)[3])M, qdd, 1, NULL) == THMB_OK;
+    return thmb_ldlt_solve((const float(*)[THMB_NJ])M, qdd, 1, NULL) == THMB_OK;
 }
 
 /* One RK4 step of length h with tau held. */
-static bool rigid_rk4(const float p[THMB_NP], float q[3], float qd[3], const float tau[3], float h)
+static bool rigid_rk4(const float p[THMB_NP], float q[THMB_NJ], float qd[THMB_NJ], const float tau[THMB_NJ], float h)
 {
-    float k1q[3], k1v[3], k2q[3], k2v[3], k3q[3], k3v[3], k4q[3], k4v[3], qs[3], vs[3];
-    for (int i = 0; i < 3; i++) {
+    float k1q[THMB_NJ], k1v[THMB_NJ], k2q[THMB_NJ], k2v[THMB_NJ], k3q[THMB_NJ], k3v[THMB_NJ], k4q[THMB_NJ], k4v[THMB_NJ], qs[THMB_NJ], vs[THMB_NJ];
+    for (int i = 0; i < THMB_NJ; i++) {
         k1q[i] = qd[i];
     }
     if (!rigid_accel(p, q, qd, tau, k1v)) {
         return false;
     }
-    for (int i = 0; i < 3; i++) {
+    for (int i = 0; i < THMB_NJ; i++) {
         qs[i] = q[i] + 0.5f * h * k1q[i];
         vs[i] = qd[i] + 0.5f * h * k1v[i];
         k2q[i] = vs[i];
@@ -52,7 +53,7 @@ static bool rigid_rk4(const float p[THMB_NP], float q[3], float qd[3], const flo
     if (!rigid_accel(p, qs, vs, tau, k2v)) {
         return false;
     }
-    for (int i = 0; i < 3; i++) {
+    for (int i = 0; i < THMB_NJ; i++) {
         qs[i] = q[i] + 0.5f * h * k2q[i];
         vs[i] = qd[i] + 0.5f * h * k2v[i];
         k3q[i] = vs[i];
@@ -60,7 +61,7 @@ static bool rigid_rk4(const float p[THMB_NP], float q[3], float qd[3], const flo
     if (!rigid_accel(p, qs, vs, tau, k3v)) {
         return false;
     }
-    for (int i = 0; i < 3; i++) {
+    for (int i = 0; i < THMB_NJ; i++) {
         qs[i] = q[i] + h * k3q[i];
         vs[i] = qd[i] + h * k3v[i];
         k4q[i] = vs[i];
@@ -68,7 +69,7 @@ static bool rigid_rk4(const float p[THMB_NP], float q[3], float qd[3], const flo
     if (!rigid_accel(p, qs, vs, tau, k4v)) {
         return false;
     }
-    for (int i = 0; i < 3; i++) {
+    for (int i = 0; i < THMB_NJ; i++) {
         q[i] += h / 6.0f * (k1q[i] + 2.0f * k2q[i] + 2.0f * k3q[i] + k4q[i]);
         qd[i] += h / 6.0f * (k1v[i] + 2.0f * k2v[i] + 2.0f * k3v[i] + k4v[i]);
     }
@@ -80,19 +81,19 @@ static bool rigid_rk4(const float p[THMB_NP], float q[3], float qd[3], const flo
  * desired sample (q_d, qd_d, qdd_d), held for cfg->dt_s while the true arm (p_true) integrates. Returns false when the
  * model refuses a state.
  */
-static bool rigid_cycle(const thmb_config_t *cfg, const float p_true[THMB_NP], const float q_d[3], const float qd_d[3],
-                        const float qdd_d[3], float q[3], float qd[3], const float qc[3], const float qdc[3])
+static bool rigid_cycle(const thmb_config_t *cfg, const float p_true[THMB_NP], const float q_d[THMB_NJ], const float qd_d[THMB_NJ],
+                        const float qdd_d[THMB_NJ], float q[THMB_NJ], float qd[THMB_NJ], const float qc[THMB_NJ], const float qdc[THMB_NJ])
 {
     thmb_trig_t tt;
-    float M[3][3], N[3], v[3], tau[3];
+    float M[THMB_NJ][THMB_NJ], N[THMB_NJ], v[THMB_NJ], tau[THMB_NJ];
     bool ok = thmb_model_trig(qc, &tt) == THMB_OK && thmb_model_inertia(&tt, cfg->p_est, M) == THMB_OK &&
               thmb_model_bias(&tt, qdc, cfg->p_est, N) == THMB_OK;
-    for (int i = 0; i < 3; i++) {
+    for (int i = 0; i < THMB_NJ; i++) {
         v[i] = qdd_d[i] + cfg->kd[i] * (qd_d[i] - qdc[i]) + cfg->kp[i] * (q_d[i] - qc[i]);
     }
-    for (int i = 0; i < 3 && ok; i++) {
+    for (int i = 0; i < THMB_NJ && ok; i++) {
         tau[i] = N[i];
-        for (int c = 0; c < 3; c++) {
+        for (int c = 0; c < THMB_NJ; c++) {
             tau[i] += M[i][c] * v[c];
         }
     }

@@ -261,22 +261,28 @@ def test_puma_rows_equal_the_harness_table():
 
 
 def test_puma560_reproduces_todays_model():
-    """The generated PUMA-3 model is today's firmware/core/thmb_model_gen.c: the same 9 names and float values,
-    the regressor/inertia/bias expressions byte for byte (after the thmb_trig_t field names), Ia3 the same
-    float, and the structural zeros of Y."""
+    """The generated PUMA-3 model is the PUMA derivation's (tools/gen_model.py, which emitted the former
+    firmware/core/thmb_model_gen.c): the same 9 names and float values, the regressor/inertia/bias expressions byte
+    for byte (after the thmb_trig_t field names), Ia3 the same float, the issue-14 extras (out-of-span columns, their
+    |dM/dp|, |dM/dp| of the base parameters) verbatim, and the structural zeros of Y."""
     robot = load_robot("puma560")
     gen = robot.generated()
     assert gen["param_names"] == list(puma.PARAM_NAMES)
     assert np.array_equal(np.float32(gen["p_nom_f32"]), np.float32(puma.P_AKB))
     assert np.float32(gen["known_values"][0]) == np.float32(puma.IA3)
     new = (robot.gen_dir() / "thmb_robot_gen.c").read_text()
-    old = (ROOT / "firmware" / "core" / "thmb_model_gen.c").read_text()
+    sys.path.insert(0, str(ROOT / "tools"))
+    import gen_model
+
+    old = gen_model.generate()[gen_model.OUT_C]
     ren = {"t->s[0]": "t->s2", "t->c[0]": "t->c2", "t->s[1]": "t->s3", "t->c[1]": "t->c3", "t->sa[0]": "t->s23",
            "t->ca[0]": "t->c23"}
     for k, v in ren.items():
         new = new.replace(k, v)
     new = new.replace("p7 + 0.8624256f", "p7 + thmb_model_ia3")
-    for fn in ("thmb_model_gen_regressor", "thmb_model_gen_inertia", "thmb_model_gen_bias"):
+    for fn in ("thmb_model_gen_regressor", "thmb_model_gen_inertia", "thmb_model_gen_bias",
+               "thmb_model_gen_regressor_x", "thmb_model_gen_inertia_x", "thmb_model_gen_bias_x",
+               "thmb_model_gen_inertia_dabs", "thmb_model_gen_inertia_dabs_x"):
         body = re.compile(r"\nvoid " + fn + r"\(.*?\n}\n", re.S)
         assert body.search(old).group(0) == body.search(new).group(0), fn
     assert gen["flops"]["regressor"] <= 74 and gen["flops"]["inertia"] <= 26 and gen["flops"]["bias"] <= 60

@@ -19,7 +19,7 @@
 #include <cmocka.h>
 
 #include "thmb_model.h"
-#include "../../firmware/core/thmb_model_gen.h"
+#include "thmb_robot_gen.h"
 
 #define NJ THMB_NJ
 #define NP THMB_NP

@@ -257,7 +257,7 @@ static void box_build(const est_const_t *e, const float p_est[THMB_NP], const fl
  * The factored inertia M_f(q) = M(p_f) + m_c M_x(b_x) (M_x linear: px_f = m_c b_x) and, with a payload, its direction
  * D_b = M(b) - Ia3 e3 e3^T + M_x(b_x), the inertia of 1 kg at the payload point (M_x(b_x) evaluated once for both).
  */
-static void box_inertia(const thmb_box_t *bx, const float pay_b[THMB_NPX], const thmb_trig_t *t, matjj_t *M,
+static THMB_INLINE void box_inertia(const thmb_box_t *bx, const float pay_b[THMB_NPX], const thmb_trig_t *t, matjj_t *M,
                         matjj_t *Db)
 {
     thmb_model_gen_inertia(t, bx->p_f, M->a);
@@ -268,7 +268,9 @@ static void box_inertia(const thmb_box_t *bx, const float pay_b[THMB_NPX], const
             THMB_UNROLL_J
             for (int k = 0; k < THMB_NJ; k++) {
                 /* D_b has no known term (x - 0 = x where there is none; the rounding: below the eps pad) */
-                Db->a[l][k] -= thmb_model_gen_m_known[l][k];
+                if (fabsf(m_known[l][k]) > 0.0f) { /* a constant: the test folds away */
+                    Db->a[l][k] -= m_known[l][k];
+                }
             }
         }
 #if THMB_NX > 0

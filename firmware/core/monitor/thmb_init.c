@@ -160,7 +160,11 @@ static thmb_status_t init_model(const thmb_config_t *cfg, est_const_t *e, thmb_c
                                      THMB_ERR_CFG_PARAM_EST, "p_est", rep);
     if (st == THMB_OK) {
         est_constants(cfg->p_est, e);
-        if (!(e->lambda_lo > 0.0f) || !fin(e->lambda_lo)) {
+        /* the global proof where the robot's tables give one (THMB_MODEL_GEN_SPD_PROOF, e.g. the PUMA-3); for the others
+         * (Gershgorin over all q cannot show a six-joint arm's M SPD) M^ is checked at the eps grid's states
+         * (box_check_eps(): a state where M_f is not SPD refuses) and at every step (the LDL^T; a fallback) */
+        const bool need = THMB_MODEL_GEN_SPD_PROOF != 0;
+        if (need && (!(e->lambda_lo > 0.0f) || !fin(e->lambda_lo))) {
             st = rep_fail(rep, THMB_ERR_CFG_PARAM_EST, THMB_WHY_EST, "p_est", -1, e->lambda_lo, 0.0f);
             if (rep != NULL) {
                 rep->joint = e->row;

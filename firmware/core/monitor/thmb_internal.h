@@ -89,6 +89,9 @@ typedef struct {
  * loops of X = M^-1 Y every test on it folds away). */
 static const unsigned char y_zero[THMB_NJ][THMB_NP] = THMB_MODEL_GEN_Y_ZERO;
 
+/* The known terms' inertia (thmb_model_gen_m_known) as a constant the compiler sees: x - 0 folds to x. */
+static const float m_known[THMB_NJ][THMB_NJ] = THMB_MODEL_GEN_M_KNOWN;
+
 /* Joints the model depends on (thmb_model_gen_qdep as a mask the compiler sees): the "angle" joints of the bounds. */
 static inline bool joint_dep(int k)
 {

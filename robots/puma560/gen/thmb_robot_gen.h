@@ -50,6 +50,10 @@ extern const unsigned char thmb_model_gen_y_zero[THMB_NJ][THMB_NP];
 /** The same as an initializer (the core keeps a copy its compiler sees) and thmb_model_gen_qdep as a bit mask. */
 #define THMB_MODEL_GEN_Y_ZERO {{0U, 0U, 0U, 1U, 0U, 0U, 0U, 1U, 0U}, {1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U}, {1U, 1U, 1U, 1U, 1U, 1U, 0U, 0U, 0U}}
 #define THMB_MODEL_GEN_QDEP_MASK 6U
+#define THMB_MODEL_GEN_QDEP {1, 2}
+/** 1: the tables prove M(p_nom) SPD for every q (Gershgorin: min_l cm_l - hm_l - sum_(k != l) sm_lk = 0.6669 > 0);
+ * 0: they cannot, and thmb_init() checks M^ at its eps grid's states instead (the step's LDL^T checks every state). */
+#define THMB_MODEL_GEN_SPD_PROOF 1
 
 /** sa/ca of *t from its s/c (angle-sum formulas). 6 FLOP. */
 void thmb_model_gen_trig_fill(thmb_trig_t *t);
@@ -71,6 +75,7 @@ void thmb_model_gen_known(const thmb_trig_t *t, const float qd[THMB_NJ], const f
 
 /** Inertia of the known terms, constant. */
 extern const float thmb_model_gen_m_known[THMB_NJ][THMB_NJ];
+#define THMB_MODEL_GEN_M_KNOWN {{0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.8624256f}}
 /** Defaults: per-parameter half-widths, payload point and rated mass, unmodelled torque coefficients. */
 extern const float thmb_model_gen_dp_default[THMB_NP];
 extern const float thmb_model_gen_dp_rel_default[THMB_NP];
