@@ -45,7 +45,7 @@ ROBOT_TEST_BIN := $(BUILD)/test/test_robot
 .PHONY: test-robot-core test-robot-one
 TEST_TARGETS += test-robot-core
 
-$(ROBOT_TEST_BIN): test/unit/test_robot.c test/common/thmb_rigid_plant.h $(LIBTHMB) $(MONITOR_HDRS)
+$(ROBOT_TEST_BIN): test/unit/test_robot.c test/common/thmb_rigid_plant.h test/common/thmb_robot_loop.h $(LIBTHMB) $(MONITOR_HDRS)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_MONITOR_TEST) test/unit/test_robot.c $(LIBTHMB) -lcmocka -lm -o $@
 

@@ -90,9 +90,24 @@ $(TGT)/libthmb_can.a: $(TGT_CAN_OBJS)
 # CANNED_RUNS="SCENARIO[:MODE] ..." replaces the default runs (e.g. a drift scenario to profile undecided steps, in
 # its own BUILD directory); empty: tools/export_canned.py's defaults.
 CANNED_RUNS ?=
+ifeq ($(ROBOT),puma560)
 $(TGT_CANNED_C): tools/export_canned.py $(wildcard host/scenarios/*.toml host/thmb_host/*.py) $(LIBTHMB_SO) \
                  | $(SETUP_STAMP)
 	$(TGT_PY_ENV) $(PY) tools/export_canned.py --out $@ $(foreach r,$(CANNED_RUNS),--run $(r))
+else
+# Any other robot: the closed loop of test/common/thmb_robot_loop.h (a sine on every joint on the rigid arm of the
+# robot's own model; fault-free, and joint 1's encoder stuck from cycle 1300), run by the host core built for the
+# robot (test/target/canned_robot.c), cycles ROBOT_CANNED_WINDOW of each (the monitor starts fresh there).
+ROBOT_CANNED_WINDOW ?= 1100:1500
+TGT_CANNED_GEN := $(TGT)/canned_robot
+$(TGT_CANNED_GEN): test/target/canned_robot.c test/common/thmb_robot_loop.h test/common/thmb_rigid_plant.h $(LIBTHMB) \
+                   $(TGT_HEADERS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_MONITOR_TEST) test/target/canned_robot.c $(LIBTHMB) -lm -o $@
+$(TGT_CANNED_C): $(TGT_CANNED_GEN)
+	@mkdir -p $(dir $@)
+	$(TGT_CANNED_GEN) $@ $(ROBOT_CANNED_WINDOW)
+endif
 
 $(TGT_CANNED_O): $(TGT_CANNED_C) $(TGT_HEADERS)
 	$(TGT_CC) $(TGT_CFLAGS) -I$(M4_PORT) -c $< -o $@
@@ -115,9 +130,14 @@ $(TGT_TRIG_ELF): $(TGT_PORT_OBJS) $(TGT_CANNED_O) $(TGT_LIB) $(TGT)/test/trig_lo
 	    $(TGT_PORT_OBJS) $(TGT_CANNED_O) $(TGT)/test/trig_log_m4.o $(TGT_LIBS) -o $@
 
 # The short profiling image for the cycle budget in make test: the canned runs cut to PROFILE_WINDOW.
+ifeq ($(ROBOT),puma560)
 $(TGT_WIN_CANNED_C): tools/export_canned.py $(wildcard host/scenarios/*.toml host/thmb_host/*.py) $(LIBTHMB_SO) \
                      | $(SETUP_STAMP)
 	$(TGT_PY_ENV) $(PY) tools/export_canned.py --out $@ --window $(PROFILE_WINDOW)
+else
+$(TGT_WIN_CANNED_C): $(TGT_CANNED_C)
+	cp $< $@
+endif
 
 $(TGT_WIN_ELF): $(TGT_PORT_OBJS) $(TGT_WIN_CANNED_C) $(TGT_LIB) $(M4_PORT)/mps2_an386.ld
 	$(TGT_CC) $(TGT_CFLAGS) -I$(M4_PORT) -c $(TGT_WIN_CANNED_C) -o $(TGT)/gen/thmb_canned_window.o
