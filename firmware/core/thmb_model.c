@@ -504,5 +504,4 @@ thmb_status_t thmb_ldlt_inverse(const float M[THMB_NJ][THMB_NJ], float Minv[THMB
  * every build of the core (host, target, tests, analysis) compiles it with the core's flags, and the wrappers above
  * inline the small generated functions (thmb_model_gen_trig_fill()).
  */
-/* MISRA-DEVIATION(include of a .c file): generated code, one unit with its wrappers (docs/misra.md) */
 #include "thmb_robot_gen.c"
