@@ -377,50 +377,109 @@ static inline thmb_status_t ldlt_factor(const float M[THMB_NJ][THMB_NJ], float p
     return ok ? THMB_OK : THMB_ERR_NOT_SPD;
 }
 
+/* The factors of one LDL^T (a struct: a const pointer to it reads them without a cast). */
+typedef struct {
+    float L[THMB_NJ][THMB_NJ]; /* multipliers l_ik, i > k */
+    float inv[THMB_NJ];        /* 1 / d_i */
+} ldlt_t;
+
+/* v = L^-1 v (forward substitution, in place): v_i -= l_im v_m for m = 0..i-1, left to right. */
+static inline void ldlt_forward(const ldlt_t *f, float v[THMB_NJ])
+{
+    LDLT_UNROLL
+    for (int i = 1; i < THMB_NJ; i++) {
+        float s = v[i];
+        LDLT_UNROLL
+        for (int m = 0; m < i; m++) {
+            s -= f->L[i][m] * v[m];
+        }
+        v[i] = s;
+    }
+}
+
+/* v = L^-T D^-1 v (in place): v_i = v_i / d_i - l_mi v_m for m = i+1..NJ-1, left to right, from the last row up. */
+static inline void ldlt_back(const ldlt_t *f, float v[THMB_NJ])
+{
+    LDLT_UNROLL
+    for (int i = THMB_NJ - 1; i >= 0; i--) {
+        float s = v[i] * f->inv[i];
+        LDLT_UNROLL
+        for (int m = i + 1; m < THMB_NJ; m++) {
+            s -= f->L[m][i] * v[m];
+        }
+        v[i] = s;
+    }
+}
+
+/*
+ * Column c of M^-1: thmb_ldlt_solve()'s substitutions with b = e_c, less the operations whose result is exact: the
+ * products with e_c's zeros above its one (0 - l * 0 = +0: every l is finite after a successful factorisation),
+ * y_c = 1 (1 * inv_c = inv_c) and the zero right-hand sides below it, which start as "0.0f - l_ic" (for l = +0 that
+ * is +0, as the solve gives, where -l would be -0); above the diagonal the back substitution starts from
+ * y_i inv_i = +0. Every entry has thmb_ldlt_solve()'s bits.
+ */
+static inline void ldlt_inv_column(const ldlt_t *f, int c, float x[THMB_NJ])
+{
+    LDLT_UNROLL
+    for (int i = 0; i < THMB_NJ; i++) {
+        x[i] = 0.0f;
+    }
+    LDLT_UNROLL
+    for (int i = c + 1; i < THMB_NJ; i++) {
+        float s = 0.0f - f->L[i][c];
+        LDLT_UNROLL
+        for (int m = c + 1; m < i; m++) {
+            s -= f->L[i][m] * x[m];
+        }
+        x[i] = s;
+    }
+    LDLT_UNROLL
+    for (int i = THMB_NJ - 1; i >= 0; i--) {
+        float s = (i > c) ? (x[i] * f->inv[i]) : ((i == c) ? f->inv[i] : 0.0f);
+        LDLT_UNROLL
+        for (int m = i + 1; m < THMB_NJ; m++) {
+            s -= f->L[m][i] * x[m];
+        }
+        x[i] = s;
+    }
+}
+
+/* B (NJ x nrhs, row-major) = M^-1 B through the factors; returns the sum of the solution (NaN/Inf shows in it). */
+static float ldlt_subst(const ldlt_t *f, float *B, int nrhs)
+{
+    float sum = 0.0f;
+    for (int k = 0; k < nrhs; k++) {
+        float v[THMB_NJ];
+        for (int i = 0; i < THMB_NJ; i++) {
+            v[i] = B[(i * nrhs) + k];
+        }
+        ldlt_forward(f, v);
+        ldlt_back(f, v);
+        float s = v[0];
+        for (int i = 0; i < THMB_NJ; i++) {
+            B[(i * nrhs) + k] = v[i];
+            s += (i > 0) ? v[i] : 0.0f;
+        }
+        sum += s;
+    }
+    return sum;
+}
+
 thmb_status_t thmb_ldlt_solve(const float M[THMB_NJ][THMB_NJ], float *B, int nrhs, float d[THMB_NJ])
 {
     thmb_status_t st = THMB_ERR_NULL;
     float piv[THMB_NJ];
-    float inv[THMB_NJ];
-    float L[THMB_NJ][THMB_NJ];
+    ldlt_t f;
     for (int i = 0; i < THMB_NJ; i++) {
         piv[i] = 0.0f; /* the pivots past a failing one (and all after THMB_ERR_NULL/RANGE) stay 0 */
     }
     if ((M != NULL) && (B != NULL)) {
         st = THMB_ERR_RANGE;
         if ((nrhs >= 1) && (nrhs <= THMB_NP)) {
-            st = ldlt_factor(M, piv, inv, L);
-            if (st == THMB_OK) {
-                /* per right-hand side: L y = b, z = D^-1 y, L^T x = z; the sum of x for the check */
-                float sum = 0.0f;
-                for (int k = 0; k < nrhs; k++) {
-                    float y[THMB_NJ];
-                    for (int i = 0; i < THMB_NJ; i++) {
-                        float v = B[(i * nrhs) + k];
-                        for (int m = 0; m < i; m++) {
-                            v -= L[i][m] * y[m];
-                        }
-                        y[i] = v;
-                    }
-                    float x[THMB_NJ];
-                    for (int i = THMB_NJ - 1; i >= 0; i--) {
-                        float v = y[i] * inv[i];
-                        for (int m = i + 1; m < THMB_NJ; m++) {
-                            v -= L[m][i] * x[m];
-                        }
-                        x[i] = v;
-                    }
-                    float s = x[0];
-                    for (int i = 0; i < THMB_NJ; i++) {
-                        B[(i * nrhs) + k] = x[i];
-                        s += (i > 0) ? x[i] : 0.0f;
-                    }
-                    sum += s;
-                }
-                /* A NaN/Inf in B, or an overflow through a tiny pivot, shows in the sum (NaN or Inf). */
-                if (!is_finite(sum)) {
-                    st = THMB_ERR_NONFINITE;
-                }
+            st = ldlt_factor(M, piv, f.inv, f.L);
+            /* A NaN/Inf in B, or an overflow through a tiny pivot, shows in the sum of the solution (NaN or Inf). */
+            if ((st == THMB_OK) && !is_finite(ldlt_subst(&f, B, nrhs))) {
+                st = THMB_ERR_NONFINITE;
             }
             if (st != THMB_OK) {
                 zero(B, THMB_NJ * nrhs);
@@ -440,52 +499,21 @@ thmb_status_t thmb_ldlt_inverse(const float M[THMB_NJ][THMB_NJ], float Minv[THMB
     thmb_status_t st = THMB_ERR_NULL;
     if ((M != NULL) && (Minv != NULL)) {
         float piv[THMB_NJ];
-        float inv[THMB_NJ];
-        float L[THMB_NJ][THMB_NJ];
-        st = ldlt_factor(M, piv, inv, L);
+        ldlt_t f;
+        st = ldlt_factor(M, piv, f.inv, f.L);
         if (st == THMB_OK) {
-            /*
-             * thmb_ldlt_solve()'s substitutions with B = I, less the operations whose result is exact: the products
-             * with the identity's zeros above column c's one (0 - l * 0 = +0: every l is finite after a successful
-             * factorisation), y_c = 1 (1 * inv_c = inv_c) and the zero right-hand sides below it, which start as
-             * "0.0f - l_ic" (for l = +0 that is +0, as the solve gives, where -l would be -0); above the diagonal the
-             * back substitution starts from y_i inv_i = +0. Every entry has thmb_ldlt_solve()'s bits.
-             */
             float sum = 0.0f;
             LDLT_UNROLL
             for (int c = 0; c < THMB_NJ; c++) {
-                float y[THMB_NJ];
-                LDLT_UNROLL
-                for (int i = 0; i < THMB_NJ; i++) {
-                    y[i] = 0.0f;
-                }
-                LDLT_UNROLL
-                for (int i = c + 1; i < THMB_NJ; i++) {
-                    float v = 0.0f - L[i][c];
-                    LDLT_UNROLL
-                    for (int m = c + 1; m < i; m++) {
-                        v -= L[i][m] * y[m];
-                    }
-                    y[i] = v;
-                }
                 float x[THMB_NJ];
-                LDLT_UNROLL
-                for (int i = THMB_NJ - 1; i >= 0; i--) {
-                    float v = (i > c) ? (y[i] * inv[i]) : ((i == c) ? inv[i] : 0.0f);
-                    LDLT_UNROLL
-                    for (int m = i + 1; m < THMB_NJ; m++) {
-                        v -= L[m][i] * x[m];
-                    }
-                    x[i] = v;
-                }
+                ldlt_inv_column(&f, c, x);
                 float s = x[0];
                 LDLT_UNROLL
                 for (int i = 0; i < THMB_NJ; i++) {
                     Minv[i][c] = x[i];
                     s += (i > 0) ? x[i] : 0.0f;
                 }
-                /* the same finiteness check, on the same sum, as thmb_ldlt_solve() */
-                sum += s;
+                sum += s; /* the same finiteness check, on the same sum, as thmb_ldlt_solve() */
             }
             if (!is_finite(sum)) {
                 st = THMB_ERR_NONFINITE;
@@ -504,4 +532,6 @@ thmb_status_t thmb_ldlt_inverse(const float M[THMB_NJ][THMB_NJ], float Minv[THMB
  * every build of the core (host, target, tests, analysis) compiles it with the core's flags, and the wrappers above
  * inline the small generated functions (thmb_model_gen_trig_fill()).
  */
+/* NOLINTBEGIN(bugprone-suspicious-include) */
 #include "thmb_robot_gen.c"
+/* NOLINTEND(bugprone-suspicious-include) */

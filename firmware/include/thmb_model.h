@@ -1,17 +1,19 @@
 /*
- * thmb_model.h - rigid-body model of the PUMA 560, joints 1-3, in linear-in-parameters form.
+ * thmb_model.h - rigid-body model of the robot the core is built for (robots/<ROBOT>/gen, `make ROBOT=<name>`;
+ * default puma560: the PUMA 560, joints 1-3, AKB86), in linear-in-parameters form.
  *
- *     tau = Y(q, qd, qdd) * p + tau0(qdd),        tau0 = [0, 0, Ia3 * qdd3]
+ *     tau = Y(q, qd, qdd) * p + tau0(q, qd, qdd),   tau0: the known terms (PUMA-3: [0, 0, Ia3 * qdd3])
  *     tau = M(q) * qdd + N(q, qd)                 (N: Coriolis, centripetal and gravity)
  *
- * Data set: Armstrong, Khatib, Burdick 1986 (AKB86), modified DH, motor inertias Jm*G^2 included,
- * gravity g0 = [0, 0, -9.81] m/s^2 in the base frame. tau is the joint torque the motors must apply
- * (link side, N*m). See docs/model.md for the table, the regrouping and how to regenerate.
+ * THMB_NJ joints, THMB_NP base parameters (generated robots/<name>/gen/thmb_robot.h). The PUMA-3's data set:
+ * Armstrong, Khatib, Burdick 1986 (AKB86), modified DH, motor inertias Jm*G^2 included, gravity g0 = [0, 0, -9.81]
+ * m/s^2 in the base frame; docs/model.md (the PUMA-3) and docs/robots.md (any robot).
  *
  * Units: q [rad], qd [rad/s], qdd [rad/s^2], tau [N*m]; p in SI (kg*m^2 or kg*m, see thmb_model_param_name()).
  *
  * All functions are single precision, O(1), allocation-free and re-entrant; the caller owns every buffer.
- * M(q) and Y do not depend on q1; only sin/cos of q2 and q3 are evaluated, after wrapping to [-pi, pi].
+ * Only sin/cos of the joints the model depends on (thmb_model_gen_qdep; PUMA-3: q2, q3) are evaluated, after
+ * wrapping to [-pi, pi].
  *
  * SPDX-License-Identifier: MIT
  */
@@ -48,14 +50,13 @@ extern "C" {
 #define THMB_MODEL_P_MAX 1.0e4f
 
 /*
- * The robot's generated data (robots/<name>/gen/thmb_robot_gen.c), public:
+ * The robot's generated data and functions (robots/<name>/gen/thmb_robot_gen.h), among them:
  *   thmb_model_p_nom[THMB_NP]          nominal base parameters (float-rounded)
  *   thmb_model_gen_payload_point[3]    default payload point in the last link's frame [m]
  *   thmb_model_gen_payload_rated_kg    rated payload [kg]
+ * The thmb_model_gen_*() functions do not check their arguments: the wrappers below do.
  */
-extern const float thmb_model_p_nom[THMB_NP];
-extern const float thmb_model_gen_payload_point[3];
-extern const float thmb_model_gen_payload_rated_kg;
+#include "thmb_robot_gen.h"
 
 /** Name of the robot the library was built for (THMB_ROBOT_NAME, "puma560" by default). Cannot fail. */
 const char *thmb_robot_name(void);
@@ -88,7 +89,7 @@ thmb_status_t thmb_model_trig(const float q[THMB_NJ], thmb_trig_t *out);
  * Regressor Y(q, qd, qdd), 3x9, row-major: Y[i][j] = d tau_i / d p_j.
  * Returns THMB_ERR_NULL, THMB_ERR_NONFINITE, THMB_ERR_RANGE (|qd| > THMB_MODEL_QD_MAX or |qdd| > THMB_MODEL_QDD_MAX,
  * or a *t field out of range); on error Y is zeroed (unless Y is NULL). A NaN/Inf anywhere wins over a range error.
- * Cost: 12 compares, then the generated code (its FLOP count is in firmware/core/thmb_model_gen.c's header
+ * Cost: 12 compares, then the generated code (its FLOP count is in robots/<name>/gen/thmb_robot_gen.c's header
  * comment: about 75 FLOP, no division, no branch). Y[2][0..5] are structurally zero.
  */
 thmb_status_t thmb_model_regressor(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],

@@ -203,7 +203,7 @@ def payload_map() -> np.ndarray:
     return np.array(cols).T
 
 
-#: AKB86 base parameters, motor inertias included (the C model's thmb_model_p_akb).
+#: AKB86 base parameters, motor inertias included (the C model's thmb_model_p_nom of robots/puma560).
 P_AKB = base_params(origin_params())
 #: Reflected motor inertia of joint 3, Jm3*G3^2 [kg*m^2], the known term tau0 = [0, 0, IA3*qdd3].
 IA3 = origin_params()["Ia3"]

@@ -337,7 +337,7 @@ static THMB_NOINLINE bool hyp_command(const thmb_t *mon, int j, float q_h, float
         d[i] = ok ? (tau_c[i] - tau_e[i]) : 0.0f;
         e[i] = ok ? (TAU_RND * (fabsf(tau_c[i]) + fabsf(tau_e[i]))) : 0.0f;
     }
-    matjj_t Minv;
+    matjj_t Minv = {{{0.0f}}}; /* read below (and discarded) also when the model was refused before the solve */
     const matjj_t *Mc = &M;
     ok = ok && (thmb_ldlt_inverse(Mc->a, Minv.a) == THMB_OK);
     for (int i = 0; i < THMB_NJ; i++) {
