@@ -17,6 +17,14 @@
 
 #include "thmb_robot_gen.h"
 
+/* TIDY-DEVIATION(bugprone-suspicious-include): the generated model of the robot the core is built for,
+ * robots/<ROBOT>/gen/thmb_robot_gen.c (found through -Irobots/<ROBOT>/gen, `make ROBOT=<name>`), is one translation
+ * unit with this file: the robot is chosen by the include path alone, every build of the core compiles it with the
+ * core's flags, and the wrappers below inline its small functions (thmb_model_gen_trig_fill()) */
+/* NOLINTBEGIN(bugprone-suspicious-include) */
+#include "thmb_robot_gen.c"
+/* NOLINTEND(bugprone-suspicious-include) */
+
 /* 2*pi = TWO_PI_A + TWO_PI_B + TWO_PI_C (Cody-Waite). TWO_PI_A = 201/32 has 8 significant bits, so k*TWO_PI_A is
  * exact for |k| <= 2^16, and x - k*TWO_PI_A is exact (Sterbenz); k*TWO_PI_B adds at most 1.5e-8 rad of rounding
  * for |k| <= 160 (|x| <= THMB_MODEL_Q_MAX), the final subtraction at most half an ulp of the result (1.2e-7). */
@@ -55,9 +63,6 @@
 #else
 #define LDLT_UNROLL
 #endif
-
-/* thmb_model_gen_qdep as a constant this unit's compiler sees (the loop of thmb_model_trig() unrolls on it). */
-static const int qdep[THMB_NTRIG] = THMB_MODEL_GEN_QDEP;
 
 /* Largest accepted |s|, |c| in a thmb_trig_t: wrap_sincos() gives [-1, 1]; the angle-sum products add rounding. */
 #define TRIG_MAX 1.0001f
@@ -230,6 +235,8 @@ thmb_status_t thmb_model_trig(const float q[THMB_NJ], thmb_trig_t *out)
             st = check_vec(q, THMB_NJ, THMB_MODEL_Q_MAX);
         }
         if (st == THMB_OK) {
+            /* thmb_model_gen_qdep as a constant the compiler sees (the loop unrolls on it) */
+            static const int qdep[THMB_NTRIG] = THMB_MODEL_GEN_QDEP;
             LDLT_UNROLL
             for (int m = 0; m < THMB_NTRIG; m++) {
                 float sv = 0.0f;
@@ -472,6 +479,9 @@ thmb_status_t thmb_ldlt_solve(const float M[THMB_NJ][THMB_NJ], float *B, int nrh
     ldlt_t f;
     for (int i = 0; i < THMB_NJ; i++) {
         piv[i] = 0.0f; /* the pivots past a failing one (and all after THMB_ERR_NULL/RANGE) stay 0 */
+        for (int k = 0; k < THMB_NJ; k++) {
+            f.L[i][k] = 0.0f; /* only l_ik, i > k, are read (not on the step's path: the step uses the inverse) */
+        }
     }
     if ((M != NULL) && (B != NULL)) {
         st = THMB_ERR_RANGE;
@@ -526,12 +536,3 @@ thmb_status_t thmb_ldlt_inverse(const float M[THMB_NJ][THMB_NJ], float Minv[THMB
     return st;
 }
 
-/*
- * The generated model of the robot the core is built for, robots/<ROBOT>/gen/thmb_robot_gen.c (found through
- * -Irobots/<ROBOT>/gen, `make ROBOT=<name>`), in this translation unit: the robot is chosen by the include path alone,
- * every build of the core (host, target, tests, analysis) compiles it with the core's flags, and the wrappers above
- * inline the small generated functions (thmb_model_gen_trig_fill()).
- */
-/* NOLINTBEGIN(bugprone-suspicious-include) */
-#include "thmb_robot_gen.c"
-/* NOLINTEND(bugprone-suspicious-include) */

@@ -1416,7 +1416,11 @@ static void test_sizeof_and_inf_pivots(void **state)
     assert_int_equal(thmb_sizeof(5), sizeof(thmb_t));
     assert_int_equal(thmb_sizeof(6), sizeof(thmb_cfg_report_t));
     assert_int_equal(thmb_sizeof(7), sizeof(thmb_box_spec_t));
-    const int unknown[4] = {-1, 8, 100, -2147483647 - 1};
+    assert_int_equal(thmb_sizeof(8), THMB_NJ);
+    assert_int_equal(thmb_sizeof(9), THMB_NP);
+    assert_int_equal(thmb_sizeof(10), THMB_NX);
+    assert_int_equal(thmb_sizeof(11), THMB_NTRIG);
+    const int unknown[4] = {-1, 12, 100, -2147483647 - 1};
     for (int k = 0; k < 4; k++) {
         assert_int_equal(thmb_sizeof(unknown[k]), 0U);
     }

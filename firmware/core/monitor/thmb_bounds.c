@@ -19,6 +19,8 @@
  */
 static inline void x_column(const matjj_t *Minv, const float Y[THMB_NJ][THMB_NP], int j, float x[THMB_NJ])
 {
+    /* the generator's thmb_model_gen_y_zero as a constant the compiler sees */
+    static const unsigned char y_zero[THMB_NJ][THMB_NP] = THMB_MODEL_GEN_Y_ZERO;
     bool first = true;
     THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {

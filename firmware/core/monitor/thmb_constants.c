@@ -260,6 +260,8 @@ static void box_build(const est_const_t *e, const float p_est[THMB_NP], const fl
 static THMB_INLINE void box_inertia(const thmb_box_t *bx, const float pay_b[THMB_NPX], const thmb_trig_t *t, matjj_t *M,
                         matjj_t *Db)
 {
+    /* the known terms' inertia (thmb_model_gen_m_known) as a constant the compiler sees: the zeros fold away */
+    static const float m_known[THMB_NJ][THMB_NJ] = THMB_MODEL_GEN_M_KNOWN;
     thmb_model_gen_inertia(t, bx->p_f, M->a);
     if (bx->pay) {
         thmb_model_gen_inertia(t, pay_b, Db->a);
@@ -369,12 +371,15 @@ static int grid_side(int n)
     int g = 1;
     bool more = true;
     while (more) {
-        int64_t v = 1;
+        const int next = g + 1;
+        int v = 1; /* next^NTRIG <= 25^6: no overflow for n <= EPS_GRID */
         for (int m = 0; m < THMB_NTRIG; m++) {
-            v *= (int64_t)g + 1;
+            v *= next;
         }
-        more = (v <= ((int64_t)n * (int64_t)n)) && (g < n);
-        g = more ? (g + 1) : g;
+        more = (v <= (n * n)) && (g < n);
+        if (more) {
+            g = next;
+        }
     }
     return (g < 2) ? 2 : g;
 }

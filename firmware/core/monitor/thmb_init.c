@@ -286,7 +286,10 @@ static thmb_status_t box_check_eps(const thmb_box_t *bx, const float pay_b[THMB_
 {
     float eps = 0.0f;
     int8_t joint = 0;
-    float q[THMB_NJ] = {0.0f};
+    float q[THMB_NJ];
+    for (int i = 0; i < THMB_NJ; i++) {
+        q[i] = 0.0f;
+    }
     const bool spd = eps_grid(bx, pay_b, cfg->q_limit, n, &eps, &joint, q);
     thmb_status_t st = THMB_OK;
     if ((rep != NULL) && (rep->status == (int32_t)THMB_OK)) {

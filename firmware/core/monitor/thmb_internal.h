@@ -85,13 +85,6 @@ typedef struct {
     float a[THMB_NJ][THMB_NP];
 } matjp_t;
 
-/* The structural zeros of Y (the generator's thmb_model_gen_y_zero, as a constant the compiler sees: in the unrolled
- * loops of X = M^-1 Y every test on it folds away). */
-static const unsigned char y_zero[THMB_NJ][THMB_NP] = THMB_MODEL_GEN_Y_ZERO;
-
-/* The known terms' inertia (thmb_model_gen_m_known) as a constant the compiler sees: x - 0 folds to x. */
-static const float m_known[THMB_NJ][THMB_NJ] = THMB_MODEL_GEN_M_KNOWN;
-
 /* Joints the model depends on (thmb_model_gen_qdep as a mask the compiler sees): the "angle" joints of the bounds. */
 static inline bool joint_dep(int k)
 {

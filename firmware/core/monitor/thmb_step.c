@@ -337,7 +337,12 @@ static THMB_NOINLINE bool hyp_command(const thmb_t *mon, int j, float q_h, float
         d[i] = ok ? (tau_c[i] - tau_e[i]) : 0.0f;
         e[i] = ok ? (TAU_RND * (fabsf(tau_c[i]) + fabsf(tau_e[i]))) : 0.0f;
     }
-    matjj_t Minv = {{{0.0f}}}; /* read below (and discarded) also when the model was refused before the solve */
+    matjj_t Minv; /* read below (and discarded) also when the model was refused before the solve: zeroed */
+    for (int i = 0; i < THMB_NJ; i++) {
+        for (int l = 0; l < THMB_NJ; l++) {
+            Minv.a[i][l] = 0.0f;
+        }
+    }
     const matjj_t *Mc = &M;
     ok = ok && (thmb_ldlt_inverse(Mc->a, Minv.a) == THMB_OK);
     for (int i = 0; i < THMB_NJ; i++) {
@@ -422,9 +427,9 @@ static void set_view(thmb_t *mon, const hull_t *hl, int j)
 {
     for (int i = 0; i < THMB_NJ; i++) {
         thmb_joint_state_t *js = &mon->j[i];
-        const int l = (js->hyp_on && (i != j)) ? 1 : 0;
-        js->q_unc = hl->qu[l][i];
-        js->qd_unc = hl->qdu[l][i];
+        const bool alt = js->hyp_on && (i != j);
+        js->q_unc = alt ? hl->qu[1][i] : hl->qu[0][i];
+        js->qd_unc = alt ? hl->qdu[1][i] : hl->qdu[0][i];
     }
 }
 
