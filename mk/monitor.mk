@@ -14,8 +14,8 @@ MONITOR_OTHER_OBJS := $(filter-out $(HOST_BUILD)/core/thmb_monitor.o,$(CORE_OBJS
 MONITOR_HDRS := $(wildcard firmware/include/*.h firmware/core/*.h test/common/*.h) $(CORE_PARTS)
 # Test code uses double for its references: the core's -Wdouble-promotion/-Wconversion do not apply to it.
 CFLAGS_MONITOR_TEST := $(CSTD) -D_DEFAULT_SOURCE -Wall -Wextra -Werror -pedantic -Wshadow -Wundef $(FPFLAGS) $(OPT) \
-                       -Ifirmware/include
-CXXFLAGS_BOUNDS := -std=c++17 -O2 -ffp-contract=off -Wall -Wextra -Werror -isystem /usr/include/eigen3 -Ifirmware/include
+                       -Ifirmware/include -I$(ROBOT_GEN_DIR)
+CXXFLAGS_BOUNDS := -std=c++17 -O2 -ffp-contract=off -Wall -Wextra -Werror -isystem /usr/include/eigen3 -Ifirmware/include -I$(ROBOT_GEN_DIR)
 
 .PHONY: test-monitor test-bounds
 TEST_TARGETS += test-monitor test-bounds
@@ -33,3 +33,26 @@ $(BOUND_CHECK_BIN): test/eigen/bound_check.cpp $(LIBTHMB) $(MONITOR_HDRS)
 
 test-bounds: $(BOUND_CHECK_BIN)
 	@$(BOUND_CHECK_BIN) 2>&1
+
+# ---- the core for every shipped robot (test/unit/test_robot.c) ---------------------------------------------------
+#   make test-robot-core   for each robot of robots/*/robot.toml: the core built for it (build/<robot>/), cmocka:
+#                          defaults accepted by thmb_init(), LDL^T inverse == solve bit for bit, a fault-free
+#                          rigid-arm closed loop on the robot's own model (no flag, no fallback, finite outputs), a
+#                          stuck joint-1 encoder flagged and isolated
+#   make test-robot-one    the same for ROBOT only
+ROBOT_TEST_BIN := $(BUILD)/test/test_robot
+
+.PHONY: test-robot-core test-robot-one
+TEST_TARGETS += test-robot-core
+
+$(ROBOT_TEST_BIN): test/unit/test_robot.c test/common/thmb_rigid_plant.h test/common/thmb_robot_loop.h $(LIBTHMB) $(MONITOR_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_MONITOR_TEST) test/unit/test_robot.c $(LIBTHMB) -lcmocka -lm -o $@
+
+test-robot-one: $(ROBOT_TEST_BIN)
+	@echo "--- robot $(ROBOT)"
+	@$(ROBOT_TEST_BIN) 2>&1
+
+test-robot-core:
+	@set -e; for r in $(sort $(patsubst robots/%/robot.toml,%,$(wildcard robots/*/robot.toml))); do \
+	  $(MAKE) --no-print-directory ROBOT=$$r test-robot-one; done

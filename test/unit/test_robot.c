@@ -1,0 +1,153 @@
+/*
+ * test_robot.c - the core built for any robot (make ROBOT=<name> test-robot-core): cmocka tests that need nothing
+ * but the robot's generated model.
+ *
+ *   - the library reports the robot it was built for; thmb_config_default() gives the robot's defaults; thmb_init()
+ *     accepts them, or, where their box gives eps >= THMB_EPS_MAX, the box with dp_rel halved (at most 3 times; the
+ *     factor and the refusal are printed: the generic |dM/dp| bound is state-independent, see docs/robots.md);
+ *   - the LDL^T solve and inverse agree bit for bit and M M^-1 = I at random states of the robot's M;
+ *   - fault-free closed loop: a sine on every joint (amplitude 0.3-0.6 rad, 0.2-0.5 Hz) driven by the computed-torque
+ *     controller on a rigid arm whose true parameters lie inside the default box (test/common/thmb_rigid_plant.h:
+ *     the robot's own generated model, RK4), quantised encoders, tachometer noise inside its bound: no flag of a
+ *     fault, no model fallback, every output finite, for 3000 cycles;
+ *   - the same loop with joint 1's encoder stuck from cycle 1300: the fault is flagged at a later cycle (printed) and
+ *     isolated to the encoder of joint 1.
+ *
+ * SPDX-License-Identifier: MIT
+ */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+
+#include <cmocka.h>
+
+#include "thmb.h"
+#include "thmb_model.h"
+#include "../common/thmb_robot_loop.h"
+
+static thmb_t g_mon;
+
+/* uniform in [-1, 1) for the LDL^T states */
+static double rng_uni(void)
+{
+    return loop_uni();
+}
+
+static void test_defaults_init(void **state)
+{
+    (void)state;
+    assert_string_equal(thmb_robot_name(), THMB_ROBOT_NAME);
+    thmb_config_t cfg;
+    thmb_config_default(&cfg);
+    for (int j = 0; j < THMB_NP; j++) {
+        assert_true(cfg.p_est[j] == thmb_model_p_nom[j]);
+    }
+    thmb_cfg_report_t rep;
+    const thmb_status_t st0 = thmb_init_report(&g_mon, &cfg, &rep);
+    if (st0 != THMB_OK) {
+        print_message("    the defaults refused: status %d reason %d key %s value %g limit %g joint %d param %d\n",
+                      (int)st0, (int)rep.reason, rep.key, (double)rep.value, (double)rep.limit, (int)rep.joint + 1,
+                      (int)rep.param);
+    }
+    float scale = 1.0f;
+    const thmb_status_t st = robot_config(&g_mon, &cfg, &scale, &rep);
+    assert_int_equal(st, THMB_OK);
+    print_message("    accepted with dp_rel x %.3g of the defaults\n", (double)scale);
+    print_message("    %s: NJ %d, NP %d, NX %d; eps of the accepted box over the init grid %.4f (joint %d)\n", THMB_ROBOT_NAME, THMB_NJ, THMB_NP, THMB_NX, (double)rep.value, (int)rep.joint + 1);
+}
+
+/* thmb_ldlt_inverse() == thmb_ldlt_solve(M, I) bit for bit, and M M^-1 close to I, at random states of the model. */
+static void test_ldlt(void **state)
+{
+    (void)state;
+    double worst = 0.0;
+    for (int n = 0; n < 2000; n++) {
+        float q[THMB_NJ];
+        for (int i = 0; i < THMB_NJ; i++) {
+            q[i] = (float)(3.14159 * rng_uni());
+        }
+        thmb_trig_t t;
+        float M[THMB_NJ][THMB_NJ];
+        float Minv[THMB_NJ][THMB_NJ];
+        float B[THMB_NJ * THMB_NJ];
+        assert_int_equal(thmb_model_trig(q, &t), THMB_OK);
+        assert_int_equal(thmb_model_inertia(&t, thmb_model_p_nom, M), THMB_OK);
+        for (int i = 0; i < THMB_NJ * THMB_NJ; i++) {
+            B[i] = ((i / THMB_NJ) == (i % THMB_NJ)) ? 1.0f : 0.0f;
+        }
+        const float(*const Mc)[THMB_NJ] = (const float(*)[THMB_NJ])M;
+        assert_int_equal(thmb_ldlt_solve(Mc, B, THMB_NJ, NULL), THMB_OK);
+        assert_int_equal(thmb_ldlt_inverse(Mc, Minv), THMB_OK);
+        for (int i = 0; i < THMB_NJ; i++) {
+            for (int k = 0; k < THMB_NJ; k++) {
+                uint32_t a;
+                uint32_t b;
+                memcpy(&a, &Minv[i][k], 4);
+                memcpy(&b, &B[(i * THMB_NJ) + k], 4);
+                assert_int_equal(a, b);
+                double s = 0.0;
+                double sa = 0.0;
+                for (int m = 0; m < THMB_NJ; m++) {
+                    s += (double)M[i][m] * (double)Minv[m][k];
+                    sa += fabs((double)M[i][m] * (double)Minv[m][k]);
+                }
+                const double e = fabs(s - ((i == k) ? 1.0 : 0.0)) / sa;
+                worst = (e > worst) ? e : worst;
+            }
+        }
+    }
+    print_message("    LDL^T: inverse == solve(M, I) bit for bit at 2000 states; max |M M^-1 - I| / |M| |M^-1| %.2e\n",
+                  worst);
+    assert_true(worst < 1e-4);
+}
+
+/* The closed loop of thmb_robot_loop.h on the accepted configuration. */
+static loop_result_t closed_loop(int stuck_from, int steps)
+{
+    thmb_config_t cfg;
+    float scale = 1.0f;
+    thmb_cfg_report_t rep;
+    assert_int_equal(robot_config(&g_mon, &cfg, &scale, &rep), THMB_OK);
+    const loop_result_t r = robot_loop(&g_mon, &cfg, stuck_from, steps, NULL);
+    assert_true(r.plant_ok);
+    assert_int_equal(r.bad_status, 0);
+    return r;
+}
+
+static void test_fault_free(void **state)
+{
+    (void)state;
+    const loop_result_t r = closed_loop(-1, 3000);
+    print_message("    fault-free rigid-arm loop, 3000 cycles: first fault flag %d (-1: none), fallbacks %d, "
+                  "non-finite outputs %d\n", r.first_fault, r.fallbacks, r.nonfinite);
+    assert_int_equal(r.first_fault, -1);
+    assert_int_equal(r.fallbacks, 0);
+    assert_int_equal(r.nonfinite, 0);
+    assert_int_equal(r.iso0, THMB_ISO_NONE);
+}
+
+static void test_stuck_encoder(void **state)
+{
+    (void)state;
+    const loop_result_t r = closed_loop(1300, 3000);
+    print_message("    joint-1 encoder stuck from cycle 1300: flagged at cycle %d, isolation of joint 1 at the end %d "
+                  "(%d = encoder), fallbacks %d\n", r.first_fault, (int)r.iso0, (int)THMB_ISO_ENCODER, r.fallbacks);
+    assert_true(r.first_fault >= 1300);
+    assert_int_equal(r.iso0, THMB_ISO_ENCODER);
+    assert_int_equal(r.nonfinite, 0);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_defaults_init),
+        cmocka_unit_test(test_ldlt),
+        cmocka_unit_test(test_fault_free),
+        cmocka_unit_test(test_stuck_encoder),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
