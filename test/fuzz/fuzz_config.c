@@ -4,17 +4,20 @@
  * It pays one thmb_init() per input (about 10 ms under ASan + UBSan), so it runs at tens of inputs per second;
  * fuzz_step.c fuzzes the steps fast on monitors initialised once, fuzz_config_file.c the TOML reader.
  *
- * Properties: P1 thmb_init() returns THMB_OK or a THMB_ERR_CFG_* code; after an error thmb_step() refuses the
+ * Properties: P1 thmb_init_report() returns THMB_OK or a THMB_ERR_CFG_* code, its report the same status, reason
+ * NONE on THMB_OK, else a reason and the key of a thmb_config_t field; after an error thmb_step() refuses the
  * monitor (THMB_ERR_NOT_INIT); P1b a configuration with a NaN/Inf float, dt_s outside its range, a gain <= 0,
- * an unknown mode, a bad persistence, a window outside its range or a limit <= 0 is never taken; then P2-P11.
+ * an unknown mode, a bad persistence, a window outside its range, a limit <= 0 or an uncertainty field outside
+ * its range (dp, dp_rel, the payload's mass interval, point and centre-of-mass box) is never taken; then P2-P11.
  *
  * Input layout (all little-endian; a short input is padded with zeros, so every byte string is valid):
  *   u8  n_over            low 3 bits: number of configuration overrides (0..7); bit 3: substitution on;
  *                         bits 4-5: bound mode (0 BOX, 1 PAPER_L2, 2 FIXED, 3 raw byte below)
  *   n_over x { u8 field; u8 kind; [f32 raw if kind % 8 == 0] }  field % (number of floats) indexes the floats
- *                         of the config in struct order (dt_s, kp[], kd[], p_est[], dp[], ..., tau_margin_vel2[]),
- *                         kind % 8: 0 raw f32, 1 x(1 + k/256), 2 x 2^(k-8), 3 zero, 4 negated, 5 NaN, 6 +Inf,
- *                         7 the smallest subnormal (k = kind / 8)
+ *                         of the config in struct order (dt_s, kp[], kd[], p_est[], dp[], ..., tau_margin_vel2[],
+ *                         dp_rel[] 58-66, payload_min_kg 67, payload_max_kg 68, payload_point[] 69-71,
+ *                         payload_com[] 72-74), kind: fz_override() (fuzz_monitor.h: raw f32, scaled, zero,
+ *                         negated, NaN, +Inf, k/16 or the smallest subnormal)
  *   u8  ints              bits 0-1: persist_k/n choice; bits 2-3: window choice; bits 4-5: budget choice;
  *                         bits 6-7: the mode when bits 4-5 of n_over are 3
  *   u32 cycle0            the cycle before the first step (exercises the 2^32 wrap)
@@ -52,6 +55,11 @@ static size_t config_floats(thmb_config_t *c, float **out)
     ADD_ARR(c->fixed_vel)
     ADD_ARR(c->tau_margin_acc)
     ADD_ARR(c->tau_margin_vel2)
+    ADD_ARR(c->dp_rel)
+    out[n++] = &c->payload_min_kg;
+    out[n++] = &c->payload_max_kg;
+    ADD_ARR(c->payload_point)
+    ADD_ARR(c->payload_com)
 #undef ADD_ARR
     return n;
 }
@@ -75,18 +83,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     const unsigned mode_sel = (head >> 4) & 3U;
     for (unsigned k = 0U; k < n_over; k++) {
         float *f = fl[rd_u8(&r) % nfl];
-        const uint8_t kind = rd_u8(&r);
-        const float kk = (float)(kind / 8U);
-        switch (kind % 8U) {
-        case 0U: *f = rd_f32(&r); break;
-        case 1U: *f *= 1.0f + kk / 256.0f; break;
-        case 2U: *f *= ldexpf(1.0f, (int)(kind / 8U) - 8); break;
-        case 3U: *f = 0.0f; break;
-        case 4U: *f = -*f; break;
-        case 5U: *f = NAN; break;
-        case 6U: *f = INFINITY; break;
-        default: *f = 1.4e-45f; break;
-        }
+        fz_override(&r, f, rd_u8(&r));
     }
     const uint8_t ints = rd_u8(&r);
     static const uint8_t pk[4][2] = {{1U, 1U}, {2U, 3U}, {3U, 32U}, {0U, 40U}}; /* last: invalid */
@@ -101,7 +98,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     cfg.mode = (mode_sel == 3U) ? (uint8_t)(ints >> 6) : (uint8_t)mode_sel;
 
     const uint32_t cycle = rd_u32(&r);
-    const thmb_status_t ist = thmb_init(&mon, &cfg);
+    thmb_cfg_report_t rep;
+    memset(&rep, 0xA5, sizeof rep);
+    const thmb_status_t ist = thmb_init_report(&mon, &cfg, &rep);
+    FZ_CHECK(rep.status == (int32_t)ist); /* P1 */
+    FZ_CHECK((ist == THMB_OK) == (rep.reason == (uint8_t)THMB_WHY_NONE));
+    FZ_CHECK(rep.reason <= (uint8_t)THMB_WHY_OTHER);
+    FZ_CHECK((rep.key != NULL) && ((ist == THMB_OK) || (rep.key[0] != '\0')));
     if (ist != THMB_OK) {
         FZ_CHECK(fz_is_cfg_error(ist)); /* P1 */
         thmb_input_t in;
@@ -113,6 +116,6 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     }
     FZ_CHECK(!fz_plainly_bad(&cfg)); /* P1b */
     bool fault_prev[THMB_NJ][2] = {{false}};
-    fz_run_steps(&mon, &cfg, &r, cycle, 0U, fault_prev, MAX_STEPS);
+    fz_run_steps(&mon, &cfg, &r, cycle, 0U, fault_prev, MAX_STEPS, NULL);
     return 0;
 }

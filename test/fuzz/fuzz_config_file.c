@@ -12,10 +12,12 @@
  *   C3  an error comes with a one-line, non-empty message; an error about a key ("unknown key 'k'", "key 'k'
  *       ...") names the line the key is written on (a bare key, on a line without quotes: it appears there).
  *   C4  the reader is a function of the bytes: a second parse gives the same result, message and configuration.
- *   C5  an accepted file gives a configuration that thmb_init() takes or refuses with a THMB_ERR_CFG_* code (the
- *       field kind, thmb_status_name()); a configuration that breaks a plain rule of thmb.h (NaN/Inf float, dt_s
- *       outside its range, a gain or a limit <= 0, an unknown mode, a bad persistence, a window outside its
- *       range) is never taken: nothing passes silently.
+ *   C5  an accepted file gives a configuration that thmb_init_report() takes or refuses with a THMB_ERR_CFG_* code
+ *       (the field kind, thmb_status_name()); a configuration that breaks a plain rule of thmb.h (NaN/Inf float,
+ *       dt_s outside its range, a gain or a limit <= 0, an unknown mode, a bad persistence, a window outside its
+ *       range, an uncertainty field outside its range) is never taken: nothing passes silently. A refusal's
+ *       report has the same status and a reason, and thmb_cfg_report_format() makes it one line,
+ *       "monitor.<key>...", whose key is one the file can set (one of the keys C6 writes).
  *   C6  an accepted configuration, written back as a [monitor] table (every field; floats with 9 significant
  *       digits, inf/nan as TOML spells them), reads back to the same configuration, bit for bit (NaN as NaN).
  *
@@ -45,6 +47,7 @@ typedef struct {
     bool used;
     thmb_config_t cfg;
     thmb_status_t st;
+    thmb_cfg_report_t rep;
 } memo_t;
 
 static uint32_t cfg_hash(const thmb_config_t *c)
@@ -57,7 +60,7 @@ static uint32_t cfg_hash(const thmb_config_t *c)
     return h;
 }
 
-static thmb_status_t init_memo(const thmb_config_t *c, bool *fresh)
+static thmb_status_t init_memo(const thmb_config_t *c, bool *fresh, thmb_cfg_report_t *rep)
 {
     static memo_t memo[FZ_MEMO];
     static thmb_t mon;
@@ -66,8 +69,9 @@ static thmb_status_t init_memo(const thmb_config_t *c, bool *fresh)
     if (*fresh) {
         m->used = true;
         m->cfg = *c;
-        m->st = thmb_init(&mon, c);
+        m->st = thmb_init_report(&mon, c, &m->rep);
     }
+    *rep = m->rep;
     return m->st;
 }
 
@@ -136,6 +140,14 @@ static void write_config(const thmb_config_t *c, out_t *o)
     PUT_ARR(o, c, fixed_vel);
     PUT_ARR(o, c, tau_margin_acc);
     PUT_ARR(o, c, tau_margin_vel2);
+    PUT_ARR(o, c, dp_rel);
+    put(o, "payload_min_kg = ");
+    put_float(o, c->payload_min_kg);
+    put(o, "\npayload_max_kg = ");
+    put_float(o, c->payload_max_kg);
+    put(o, "\n");
+    PUT_ARR(o, c, payload_point);
+    PUT_ARR(o, c, payload_com);
     put(o, "budget_cycles = %u\nwindow_steps = %u\nmode = %u\npersist_k = %u\npersist_n = %u\nsubstitution = %s\n",
         (unsigned)c->budget_cycles, (unsigned)c->window_steps, (unsigned)c->mode, (unsigned)c->persist_k,
         (unsigned)c->persist_n, c->substitution ? "true" : "false");
@@ -244,16 +256,27 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     free(text);
 
     bool fresh = false;
-    const thmb_status_t st = init_memo(&cfg, &fresh); /* C5 */
+    thmb_cfg_report_t rep;
+    const thmb_status_t st = init_memo(&cfg, &fresh, &rep); /* C5 */
+    static out_t o; /* C6 */
+    write_config(&cfg, &o);
+    CHECK(rep.status == (int32_t)st);
     if (st != THMB_OK) {
         CHECK(fz_is_cfg_error(st));
         CHECK(strncmp(thmb_status_name((int)st), "THMB_ERR_CFG_", 13U) == 0);
+        CHECK((rep.reason != (uint8_t)THMB_WHY_NONE) && (rep.key != NULL) && (rep.key[0] != '\0'));
+        char msg[ERR_LEN];
+        char written[64];
+        CHECK(thmb_cfg_report_format(&rep, msg, sizeof msg) == 0);
+        CHECK((strncmp(msg, "monitor.", 8U) == 0) && (strchr(msg, '\n') == NULL));
+        CHECK(strncmp(&msg[8], rep.key, strlen(rep.key)) == 0);
+        (void)snprintf(written, sizeof written, "\n%s = ", rep.key);
+        CHECK(strstr(o.s, written) != NULL);
     } else {
+        CHECK(rep.reason == (uint8_t)THMB_WHY_NONE);
         CHECK(!fz_plainly_bad(&cfg));
     }
 
-    static out_t o; /* C6 */
-    write_config(&cfg, &o);
     thmb_config_t back;
     memset(&back, 0, sizeof back);
     thmb_config_default(&back);

@@ -12,6 +12,9 @@
  *                   8 underdamped, PAPER_L2                                             9 persistence 2-of-3, window 10,
  *                                                                                         budget 1000
  *                  10 persistence 3-of-32, window 10000, budget 1                      11 dt 2 ms, dp 0
+ *                  12 a payload box (host/scenarios/payload-grasp.toml's arm box, +-20 % of p_est, dp 0; an
+ *                     unknown payload of 0 .. 1 kg whose centre of mass lies within +-2 cm of the wrist centre;
+ *                     2.5 kg with that centre-of-mass box is refused: eps 0.91 at q = [0, 1.5, -1.5])
  *   warm states     0 fresh from thmb_init()          1 after 150 nominal steps (mid-window)
  *                   2 after 199 nominal steps (the 200-step window closes on the next one)
  *                   3 after 100 nominal steps, an encoder bias (0.02 rad) on joint 1 until it is isolated
@@ -28,6 +31,14 @@
  *                         joints 1-3);
  *                         bit 5: thmb_note_cost() with a u32 cost; bit 6: thmb_reset() before the step;
  *                         bit 7: thmb_forcing_bound() at the raw/nominal state of this step
+ *   A harness may ask for box changes (fz_run_t.at[]): before step at[i] a box record is read and thmb_update_box()
+ *   called (fz_box_update(); it costs about 120k cycles on the M4, so only some inputs do it):
+ *   u8  hold              hold_steps (0..255)
+ *   u8  mods              bits 0-1: number of modifications (0..3); bits 2-3: the spec they start from: 0 the box in
+ *                         use, 1 the zero box (dp, dp_rel, payload 0), 2 a grasp (the box in use, payload
+ *                         0.5 .. 1 kg), 3 the box in use widened to dp_rel 0.5 with 0 .. 5 kg (refused on most)
+ *   mods x { u8 field; u8 kind; [f32 raw if kind % 8 == 0] }  field % 20: dp[0..8], dp_rel[9..17], payload_min_kg,
+ *                         payload_max_kg; kind as fz_override()
  *
  * Properties (thmb.h is the contract), checked by fz_run_steps():
  *   P2  thmb_step() on an initialised monitor returns THMB_OK, THMB_ERR_CYCLE_REPEAT or THMB_ERR_DESIRED only.
@@ -44,8 +55,20 @@
  *   P9  counters add up: diag.steps + diag.cycle_repeats + diag.desired_rejected grow by the number of
  *       thmb_step() calls; diag.rejected[r] grows by the number of channels reported with reason r in the
  *       accepted (THMB_OK) steps.
+ *       Also diag.wide_bounds and diag.model_fallbacks grow by the steps flagged WIDE_BOUND and MODEL_FALLBACK.
  *   P10 thmb_note_cost() flags an overrun exactly when budget_cycles > 0 and cost > budget_cycles.
  *   P11 thmb_forcing_bound() at a fuzzed state: on THMB_OK every X and u is finite and u >= 0.
+ *   U1  thmb_update_box() returns THMB_OK, THMB_ERR_CFG_NONFINITE, THMB_ERR_CFG_PARAM_RANGE or THMB_ERR_CFG_PAYLOAD;
+ *       its report says the same status, THMB_WHY_NONE on THMB_OK, else a reason and the key of a box field.
+ *   U2  a refused change leaves the monitor bit for bit as it was (it goes on with the old box); a spec that breaks
+ *       a plain rule (NaN/Inf, dp < 0, dp_rel outside [0, THMB_DP_REL_MAX], payload mass outside [0,
+ *       THMB_PAYLOAD_MAX_KG] or min > max) is always refused.
+ *   U3  an accepted change counts one diag.box_updates; the next hold_steps accepted steps are flagged BOX_UNION,
+ *       the ones after them not (a change during a change starts anew); every later step keeps P2-P11.
+ *   P12 fault-free traffic raises no fault (fz_run_t.clean): on a table monitor that saw no fault, steps that only
+ *       follow the nominal trajectory (cycle +1, encoder within +-1/2 LSB, tachometer within its noise bound, no
+ *       raw values, no invalid flag; thmb_reset(), thmb_note_cost(), thmb_forcing_bound() allowed) and box changes
+ *       whose payload interval holds 0 (the true parameters, p_est, stay in the box) never set THMB_FLAG_NEW_FAULT.
  *
  * A harness defines FZ_HARNESS (its name, for the messages) before including this file.
  */
@@ -65,7 +88,7 @@
 
 #define FZ_CHECK(cond) CHECK_PROPERTY(FZ_HARNESS, cond)
 
-#define FZ_NCFG 12U
+#define FZ_NCFG 13U
 #define FZ_NWARM 5U
 #define FZ_ENTRIES (FZ_NCFG * FZ_NWARM)
 
@@ -148,6 +171,11 @@ static inline void fz_config(unsigned idx, thmb_config_t *c)
         for (int p = 0; p < THMB_NP; p++) {
             c->dp[p] = 0.0f;
         }
+    } else if (idx == 12U) {
+        thmb_config_set_uncertainty(c, 0.2f, 1.0f);
+        for (int m = 0; m < 3; m++) {
+            c->payload_com[m] = 0.02f;
+        }
     } else {
         /* as above */
     }
@@ -216,7 +244,7 @@ static inline const fz_entry_t *fz_entry(unsigned sel)
 
 static inline bool fz_is_cfg_error(thmb_status_t st)
 {
-    return (st >= THMB_ERR_CFG_NONFINITE) && (st <= THMB_ERR_CFG_LIMITS);
+    return (st >= THMB_ERR_CFG_NONFINITE) && (st <= THMB_ERR_CFG_PAYLOAD); /* 10..23: thmb_status.h */
 }
 
 /* A configuration that breaks one of thmb.h's plain rules (no judgement of magnitudes that thmb_init() makes
@@ -238,7 +266,35 @@ static inline bool fz_plainly_bad(const thmb_config_t *c)
     bad = bad || (c->mode > (uint8_t)THMB_BOUND_FIXED);
     bad = bad || (c->persist_k < 1U) || (c->persist_k > c->persist_n) || (c->persist_n > THMB_PERSIST_MAX);
     bad = bad || (c->window_steps < THMB_WINDOW_MIN) || (c->window_steps > THMB_WINDOW_MAX);
+    for (int p = 0; p < THMB_NP; p++) {
+        bad = bad || !(c->dp[p] >= 0.0f) || !(c->dp_rel[p] >= 0.0f) || !(c->dp_rel[p] <= THMB_DP_REL_MAX);
+    }
+    bad = bad || !(c->payload_min_kg >= 0.0f) || !(c->payload_max_kg >= c->payload_min_kg) ||
+          !(c->payload_max_kg <= THMB_PAYLOAD_MAX_KG);
+    for (int m = 0; m < 3; m++) {
+        bad = bad || !(fabsf(c->payload_point[m]) <= THMB_PAYLOAD_DIST_MAX) || !(c->payload_com[m] >= 0.0f) ||
+              !(c->payload_com[m] <= THMB_PAYLOAD_DIST_MAX);
+    }
     return bad;
+}
+
+/* A fuzzed change of one float (fuzz_config's overrides, fz_box_update()'s modifications); kind % 8: 0 raw f32 (read
+ * from r), 1 x(1 + k/256), 2 x 2^(k-8), 3 zero, 4 negated, 5 NaN, 6 +Inf, 7 k/16 (0.0625 .. 1.9375: a plausible
+ * relative width, mass or distance for a field that is 0 by default), or the smallest subnormal when k is 0
+ * (k = kind / 8). */
+static inline void fz_override(reader_t *r, float *f, uint8_t kind)
+{
+    const unsigned k = kind / 8U;
+    switch (kind % 8U) {
+    case 0U: *f = rd_f32(r); break;
+    case 1U: *f *= 1.0f + (float)k / 256.0f; break;
+    case 2U: *f *= ldexpf(1.0f, (int)k - 8); break;
+    case 3U: *f = 0.0f; break;
+    case 4U: *f = -*f; break;
+    case 5U: *f = NAN; break;
+    case 6U: *f = INFINITY; break;
+    default: *f = (k == 0U) ? 1.4e-45f : (float)k / 16.0f; break;
+    }
 }
 
 /* ---- the step driver ------------------------------------------------------------------------------------- */
@@ -351,9 +407,12 @@ static inline void fz_check_accepted(const thmb_config_t *cfg, const thmb_input_
     FZ_CHECK(((out->flags & THMB_FLAG_FAULT_LATCHED) != 0U) == any_fault); /* P8 */
 }
 
-/* Reads one step record's inputs (layout above) into *in for trajectory step k. */
-static inline void fz_read_step(reader_t *r, uint8_t ctl, uint32_t k, const thmb_config_t *cfg, thmb_input_t *in)
+/* Reads one step record's inputs (layout above) into *in for trajectory step k. Returns true when the step is
+ * fault-free traffic (P12): nominal values, the encoder within +-1/2 LSB and the tachometer within its noise bound
+ * (perturbation bytes 128 +- 15 and 128 +- 31: inside the bounds whatever the rounding), every sample valid. */
+static inline bool fz_read_step(reader_t *r, uint8_t ctl, uint32_t k, const thmb_config_t *cfg, thmb_input_t *in)
 {
+    bool clean = (ctl & (4U | 8U | 16U)) == 0U;
     fz_nominal(k, cfg->dt_s, in);
     if ((ctl & 4U) != 0U) {
         for (int j = 0; j < THMB_NJ; j++) {
@@ -369,8 +428,11 @@ static inline void fz_read_step(reader_t *r, uint8_t ctl, uint32_t k, const thmb
         }
     } else {
         for (int j = 0; j < THMB_NJ; j++) {
-            in->q_enc[j] = in->q_des[j] + fz_perturb(rd_u8(r), cfg->enc_res_rad[j]);
-            in->qd_tach[j] = in->qd_des[j] + fz_perturb(rd_u8(r), cfg->tach_noise[j]);
+            const uint8_t be = rd_u8(r);
+            const uint8_t bt = rd_u8(r);
+            in->q_enc[j] = in->q_des[j] + fz_perturb(be, cfg->enc_res_rad[j]);
+            in->qd_tach[j] = in->qd_des[j] + fz_perturb(bt, cfg->tach_noise[j]);
+            clean = clean && (abs((int)be - 128) <= 15) && (abs((int)bt - 128) <= 31);
         }
     }
     const uint8_t inv = ((ctl & 16U) != 0U) ? rd_u8(r) : 0U;
@@ -379,6 +441,7 @@ static inline void fz_read_step(reader_t *r, uint8_t ctl, uint32_t k, const thmb
         in->enc_valid[j] = (inv & (1U << jj)) == 0U;
         in->tach_valid[j] = (inv & (8U << jj)) == 0U;
     }
+    return clean;
 }
 
 /* P10, P11 after a step. */
@@ -410,14 +473,123 @@ static inline void fz_cost_and_bound(thmb_t *mon, const thmb_config_t *cfg, read
     }
 }
 
+/* ---- box changes (thmb_update_box) ------------------------------------------------------------------------- */
+
+#define FZ_MAX_UPDATES 2
+
+/* What fz_run_steps() does besides the step records: box changes before steps at[0..n_at-1], and whether the
+ * traffic starts fault-free (P12; a harness sets it only where it knows the monitor saw no fault). */
+typedef struct {
+    int n_at;
+    int at[FZ_MAX_UPDATES];
+    bool clean;
+} fz_run_t;
+
+/* The box spec of the monitor's configuration. */
+static inline void fz_spec_of(const thmb_config_t *c, thmb_box_spec_t *sp)
+{
+    for (int p = 0; p < THMB_NP; p++) {
+        sp->dp[p] = c->dp[p];
+        sp->dp_rel[p] = c->dp_rel[p];
+    }
+    sp->payload_min_kg = c->payload_min_kg;
+    sp->payload_max_kg = c->payload_max_kg;
+}
+
+static inline bool fz_spec_plainly_bad(const thmb_box_spec_t *sp)
+{
+    bool bad = !isfinite(sp->payload_min_kg) || !isfinite(sp->payload_max_kg) || !(sp->payload_min_kg >= 0.0f) ||
+               !(sp->payload_max_kg >= sp->payload_min_kg) || !(sp->payload_max_kg <= THMB_PAYLOAD_MAX_KG);
+    for (int p = 0; p < THMB_NP; p++) {
+        bad = bad || !isfinite(sp->dp[p]) || !isfinite(sp->dp_rel[p]) || !(sp->dp[p] >= 0.0f) ||
+              !(sp->dp_rel[p] >= 0.0f) || !(sp->dp_rel[p] <= THMB_DP_REL_MAX);
+    }
+    return bad;
+}
+
+/* Reads a box record (layout above), calls thmb_update_box() on *mon whose box in use is *cur, checks U1-U2 and, on
+ * THMB_OK, updates *cur. Returns the status; *hold gets hold_steps. */
+static inline thmb_status_t fz_box_update(thmb_t *mon, thmb_box_spec_t *cur, reader_t *r, uint16_t *hold)
+{
+    static thmb_t before; /* static: a thmb_t is about 1.9 kB */
+    thmb_box_spec_t sp = *cur;
+    *hold = rd_u8(r);
+    const uint8_t mods = rd_u8(r);
+    switch ((mods >> 2) & 3U) {
+    case 1U:
+        memset(&sp, 0, sizeof sp);
+        break;
+    case 2U:
+        sp.payload_min_kg = 0.5f;
+        sp.payload_max_kg = 1.0f;
+        break;
+    case 3U:
+        for (int p = 0; p < THMB_NP; p++) {
+            sp.dp_rel[p] = 0.5f;
+        }
+        sp.payload_min_kg = 0.0f;
+        sp.payload_max_kg = 5.0f;
+        break;
+    default: break;
+    }
+    for (unsigned m = 0U; m < (mods & 3U); m++) {
+        const unsigned field = rd_u8(r) % (2U * THMB_NP + 2U);
+        float *f = (field < THMB_NP) ? &sp.dp[field]
+                 : (field < 2U * THMB_NP) ? &sp.dp_rel[field - THMB_NP]
+                 : (field == 2U * THMB_NP) ? &sp.payload_min_kg : &sp.payload_max_kg;
+        fz_override(r, f, rd_u8(r));
+    }
+    thmb_diag_t d0;
+    thmb_diag_t d1;
+    thmb_cfg_report_t rep;
+    FZ_CHECK(thmb_get_diag(mon, &d0) == THMB_OK);
+    memcpy(&before, mon, sizeof before);
+    memset(&rep, 0xA5, sizeof rep);
+    const thmb_status_t st = thmb_update_box(mon, &sp, *hold, &rep);
+    FZ_CHECK((st == THMB_OK) || (st == THMB_ERR_CFG_NONFINITE) || (st == THMB_ERR_CFG_PARAM_RANGE) ||
+             (st == THMB_ERR_CFG_PAYLOAD)); /* U1 */
+    FZ_CHECK(rep.status == (int32_t)st);
+    FZ_CHECK(thmb_get_diag(mon, &d1) == THMB_OK);
+    if (st == THMB_OK) {
+        FZ_CHECK(rep.reason == (uint8_t)THMB_WHY_NONE);
+        FZ_CHECK(!fz_spec_plainly_bad(&sp)); /* U2 */
+        FZ_CHECK(d1.box_updates == d0.box_updates + 1U); /* U3 */
+        *cur = sp;
+    } else {
+        FZ_CHECK((rep.reason == (uint8_t)THMB_WHY_VALUE) || (rep.reason == (uint8_t)THMB_WHY_EPS));
+        FZ_CHECK((rep.key != NULL) && ((strcmp(rep.key, "dp") == 0) || (strcmp(rep.key, "dp_rel") == 0) ||
+                                       (strncmp(rep.key, "payload_", 8U) == 0)));
+        if (rep.reason == (uint8_t)THMB_WHY_EPS) {
+            FZ_CHECK(st == THMB_ERR_CFG_PARAM_RANGE);
+            FZ_CHECK((rep.joint >= 0) && (rep.joint < THMB_NJ) && (rep.param >= -1) && (rep.param <= THMB_NPX));
+            FZ_CHECK((rep.param == -1) || (rep.value >= rep.limit)); /* -1: the union's M not provably SPD */
+        }
+        FZ_CHECK(memcmp(&before, mon, sizeof before) == 0); /* U2: unchanged, the old box in use */
+    }
+    if (getenv("FUZZ_VERBOSE") != NULL) {
+        fprintf(stderr, "%s: thmb_update_box(hold %u, payload %g .. %g kg): %s\n", FZ_HARNESS, (unsigned)*hold,
+                (double)sp.payload_min_kg, (double)sp.payload_max_kg, thmb_status_name((int)st));
+    }
+    return st;
+}
+
 /*
  * Runs step records from r (at most max_steps, until the input ends) on an initialised monitor whose last step
- * had cycle `cycle` (so +1 continues it), from trajectory step k0, with the latched faults fault_prev; checks
- * P2-P11 after every call.
+ * had cycle `cycle` (so +1 continues it), from trajectory step k0, with the latched faults fault_prev, and the box
+ * changes of *opt (NULL: none); checks P2-P12 and U1-U3 after every call.
  */
 static inline void fz_run_steps(thmb_t *mon, const thmb_config_t *cfg, reader_t *r, uint32_t cycle, uint32_t k0,
-                                bool fault_prev[][2], int max_steps)
+                                bool fault_prev[][2], int max_steps, const fz_run_t *opt)
 {
+    const fz_run_t none = {0, {0, 0}, false};
+    const fz_run_t *o = (opt != NULL) ? opt : &none;
+    bool clean = o->clean;
+    thmb_box_spec_t box;
+    fz_spec_of(cfg, &box);
+    int n_upd = 0;
+    uint32_t union_left = 0U; /* U3: accepted steps still to be flagged BOX_UNION */
+    uint32_t wide = 0U;
+    uint32_t fallback = 0U;
     thmb_diag_t d0;
     FZ_CHECK(thmb_get_diag(mon, &d0) == THMB_OK);
     uint32_t calls = 0U;
@@ -427,13 +599,21 @@ static inline void fz_run_steps(thmb_t *mon, const thmb_config_t *cfg, reader_t 
     memset(&in, 0, sizeof in);
 
     for (int step = 0; (step < max_steps) && (r->n > 0U); step++) {
+        for (int u = 0; u < o->n_at; u++) {
+            uint16_t hold = 0U;
+            if ((o->at[u] == step) && (fz_box_update(mon, &box, r, &hold) == THMB_OK)) {
+                n_upd++;
+                union_left = hold;
+                clean = clean && (box.payload_min_kg == 0.0f);
+            }
+        }
         const uint8_t ctl = rd_u8(r);
         switch (ctl & 3U) {
         case 2U: break; /* repeat */
         case 3U: cycle += 2U + (uint32_t)rd_u8(r); break;
         default: cycle += 1U; break;
         }
-        fz_read_step(r, ctl, k0 + (uint32_t)step, cfg, &in);
+        clean = fz_read_step(r, ctl, k0 + (uint32_t)step, cfg, &in) && clean && ((ctl & 2U) == 0U);
         in.cycle = cycle;
         if ((ctl & 64U) != 0U) {
             FZ_CHECK(thmb_reset(mon) == THMB_OK);
@@ -453,6 +633,15 @@ static inline void fz_run_steps(thmb_t *mon, const thmb_config_t *cfg, reader_t 
         fz_check_output(&out, st == THMB_OK);                                                    /* P3, P4 */
         if (st == THMB_OK) {
             fz_check_accepted(cfg, &in, &out, fault_prev, reported);
+            FZ_CHECK(((out.flags & THMB_FLAG_BOX_UNION) != 0U) == (union_left > 0U)); /* U3 */
+            union_left -= (union_left > 0U) ? 1U : 0U;
+            wide += ((out.flags & THMB_FLAG_WIDE_BOUND) != 0U) ? 1U : 0U;
+            fallback += ((out.flags & THMB_FLAG_MODEL_FALLBACK) != 0U) ? 1U : 0U;
+            if (clean && ((out.flags & THMB_FLAG_NEW_FAULT) != 0U)) { /* P12 */
+                fprintf(stderr, "%s: a fault on fault-free traffic at step %d (cycle %u)\n", FZ_HARNESS, step,
+                        (unsigned)in.cycle);
+                FZ_CHECK(!clean || ((out.flags & THMB_FLAG_NEW_FAULT) == 0U));
+            }
         }
         fz_cost_and_bound(mon, cfg, r, ctl, st, &in, &out);
     }
@@ -464,12 +653,14 @@ static inline void fz_run_steps(thmb_t *mon, const thmb_config_t *cfg, reader_t 
     for (int k = 1; k < (int)THMB_SAMPLE_REASONS; k++) {
         FZ_CHECK(d1.rejected[k] - d0.rejected[k] == reported[k]);
     }
+    FZ_CHECK((d1.wide_bounds - d0.wide_bounds == wide) && (d1.model_fallbacks - d0.model_fallbacks == fallback));
+    FZ_CHECK(d1.box_updates - d0.box_updates == (uint32_t)n_upd);
     if (getenv("FUZZ_VERBOSE") != NULL) { /* how deep an input gets */
         fprintf(stderr, "%s: %u calls: %u accepted, %u repeats, %u desired rejected, %u detections, "
-                "rejected samples %u/%u/%u/%u\n", FZ_HARNESS, (unsigned)calls, (unsigned)(d1.steps - d0.steps),
+                "rejected samples %u/%u/%u/%u, %d box changes, %u wide bounds%s\n", FZ_HARNESS, (unsigned)calls, (unsigned)(d1.steps - d0.steps),
                 (unsigned)(d1.cycle_repeats - d0.cycle_repeats), (unsigned)(d1.desired_rejected - d0.desired_rejected),
                 (unsigned)(d1.detections - d0.detections), (unsigned)reported[1], (unsigned)reported[2],
-                (unsigned)reported[3], (unsigned)reported[4]);
+                (unsigned)reported[3], (unsigned)reported[4], n_upd, (unsigned)wide, clean ? ", fault-free" : "");
     }
 }
 

@@ -11,10 +11,15 @@
  *   u8  sel               table entry: sel % FZ_ENTRIES (configuration + FZ_NCFG x warm state; fuzz_monitor.h)
  *   u8  opt               bits 0-1: 0, 1 continue the entry's cycle counter (no gap); 2: a u32 follows, the
  *                         cycle before the first step; 3: the cycle before the first step is 0xFFFFFFF0 + bits 4-7
- *                         (the 2^32 wrap follows within 16 steps)
+ *                         (the 2^32 wrap follows within 16 steps);
+ *                         bits 2-3: 3: box changes: a u8 follows, bit 0: two changes (else one), the step before
+ *                         which the first comes is byte / 2, the second (when asked) 8 steps later; each reads a box
+ *                         record (fuzz_monitor.h) when its step comes. A change costs about 120k M4 cycles
+ *                         (thmb_update_box's 8 x 8 eps grid), so only a quarter of the inputs ask for one.
  *   then step records (fuzz_monitor.h) until the input ends, at most MAX_STEPS
  *
- * Properties: P2-P11 of fuzz_monitor.h after every call; P1 every table configuration is taken by thmb_init().
+ * Properties: P2-P12 and U1-U3 of fuzz_monitor.h after every call (P12 on the warm states without a fault: 0-2);
+ * P1 every table configuration is taken by thmb_init().
  */
 #define FZ_HARNESS "fuzz_step"
 #include "fuzz_monitor.h"
@@ -27,7 +32,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     reader_t r = {data, size};
     static thmb_t mon; /* static, as an application would hold it; a copy of the table entry per input */
-    const fz_entry_t *e = fz_entry(rd_u8(&r));
+    const uint8_t sel = rd_u8(&r);
+    const fz_entry_t *e = fz_entry(sel);
     FZ_CHECK(e->init_ok); /* P1 */
     memcpy(&mon, &e->mon, sizeof mon);
     bool fault_prev[THMB_NJ][2];
@@ -42,6 +48,18 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     } else {
         /* continue */
     }
-    fz_run_steps(&mon, &e->cfg, &r, cycle, e->k0, fault_prev, MAX_STEPS);
+    fz_run_t run = {0, {0, 0}, false};
+    if (((opt >> 2) & 3U) == 3U) {
+        const uint8_t b = rd_u8(&r);
+        run.n_at = ((b & 1U) != 0U) ? 2 : 1;
+        run.at[0] = (int)(b / 2U);
+        run.at[1] = run.at[0] + 8;
+    }
+    bool any_fault = false;
+    for (int j = 0; j < THMB_NJ; j++) {
+        any_fault = any_fault || fault_prev[j][0] || fault_prev[j][1] || (e->isolation[j] != (uint8_t)THMB_ISO_NONE);
+    }
+    run.clean = !any_fault && ((sel % FZ_ENTRIES) < 3U * FZ_NCFG); /* warm states 0-2: nominal traffic only */
+    fz_run_steps(&mon, &e->cfg, &r, cycle, e->k0, fault_prev, MAX_STEPS, &run);
     return 0;
 }

@@ -23,7 +23,7 @@ HERE = pathlib.Path(__file__).resolve().parent
 DT = 1.0e-3                      # thmb_config_default() step [s]; only used to place raw values near nominal
 AMP = (0.6, 0.4, 0.5)            # the harnesses' nominal trajectory (fuzz_monitor.h)
 W = (3.1, 4.2, 2.3)
-NCFG = 12                        # fuzz_monitor.h: FZ_NCFG configurations x FZ_NWARM warm states
+NCFG = 13                        # fuzz_monitor.h: FZ_NCFG configurations x FZ_NWARM warm states
 NWARM = 5
 
 
@@ -88,16 +88,28 @@ def entry(cfg: int, warm: int = 0) -> int:
     return cfg + NCFG * warm
 
 
-def step_sel(sel: int, opt: int = 0, cycle: int | None = None) -> bytes:
-    """fuzz_step.c: the table entry, then how the cycle counter starts."""
-    return bytes([sel, opt]) + (u32(cycle) if opt & 3 == 2 else b"")
+def step_sel(sel: int, opt: int = 0, cycle: int | None = None, changes: int | None = None) -> bytes:
+    """fuzz_step.c: the table entry, then how the cycle counter starts; `changes`: the box-change byte (opt bits
+    2-3 set: bit 0 two changes, the first before step byte // 2, the second 8 steps later)."""
+    if changes is not None:
+        opt |= 0x0C
+    return (bytes([sel, opt]) + (u32(cycle) if opt & 3 == 2 else b"") +
+            (bytes([changes]) if changes is not None else b""))
+
+
+def box_record(hold: int, base: int = 0, mods=()) -> bytes:
+    """fuzz_monitor.h box record: hold_steps, the spec it starts from, then (field, kind, raw) modifications."""
+    b = bytes([hold, (len(mods) & 3) | ((base & 3) << 2)])
+    for field, kind, raw in mods:
+        b += bytes([field, kind]) + (f32(raw) if kind % 8 == 0 else b"")
+    return b
 
 
 def seeds_step() -> dict[str, bytes]:
     rng = random.Random(20240614)
     s: dict[str, bytes] = {}
     names = ("paper", "paper_nosub", "underdamped", "underdamped_nosub", "fixed", "fixed_nosub", "l2", "l2_nosub",
-             "underdamped_l2", "persist_window10", "persist32_window10000", "dt2ms_dp0")
+             "underdamped_l2", "persist_window10", "persist32_window10000", "dt2ms_dp0", "payload_box")
     warms = ("fresh", "mid_window", "window_end", "enc_isolated", "tach_isolated")
     for c, cname in enumerate(names):
         for w, wname in enumerate(warms):
@@ -120,6 +132,25 @@ def seeds_step() -> dict[str, bytes]:
         desired_nan() if k % 9 == 4 else step_nominal(rng) for k in range(60))
     s["cost_reset_bound"] = step_sel(entry(9, 3)) + cost_reset_bound(rng, 60)
     s["budget_1"] = step_sel(entry(10, 1)) + cost_reset_bound(rng, 30)
+    # box changes (thmb_update_box) before step 10 (and 18): grasp and release on the payload box, a zero box, a
+    # widened one, NaN / negative / out-of-range fields, payload min > max, a refused (too wide) union
+    def steps(n: int) -> bytes:
+        return b"".join(step_nominal(rng, 12) for _ in range(n))
+    pb = NCFG - 1                                                      # the payload-box configuration
+    s["box_grasp_release"] = step_sel(entry(pb, 1), changes=21) + steps(10) + box_record(2, base=2) + steps(8) + \
+        box_record(2, mods=[(18, 3, 0.0), (19, 3, 0.0)]) + steps(30)
+    s["box_grasp_nohold"] = step_sel(entry(pb), changes=20) + steps(10) + box_record(0, base=2) + steps(30)
+    s["box_zero"] = step_sel(entry(0, 2), changes=20) + steps(10) + box_record(5, base=1) + steps(30)
+    s["box_widen"] = step_sel(entry(6, 1), changes=21) + steps(10) + box_record(40, base=3) + steps(8) + \
+        box_record(3) + steps(40)
+    s["box_nan"] = step_sel(entry(pb, 2), changes=21) + steps(10) + box_record(2, mods=[(3, 5, 0.0)]) + steps(8) + \
+        box_record(2, mods=[(12, 4, 0.0)]) + steps(20)
+    s["box_range"] = step_sel(entry(0, 1), changes=21) + steps(10) + box_record(2, mods=[(19, 0, 2.0e3)]) + \
+        steps(8) + box_record(2, mods=[(18, 0, 3.0), (19, 0, 1.0)]) + steps(20)
+    s["box_too_wide"] = step_sel(entry(0, 1), changes=20) + steps(10) + \
+        box_record(2, mods=[(9 + p, 0, 9.0) for p in range(3)]) + steps(20)
+    s["box_isolated"] = step_sel(entry(pb, 3), changes=21) + steps(10) + box_record(4, base=2) + steps(8) + \
+        box_record(4, base=1) + steps(20)
     s["empty"] = b""
     return s
 
@@ -151,6 +182,12 @@ def seeds_config() -> dict[str, bytes]:
     for kind in range(8):
         ov = [(fields[(kind + i) % len(fields)], kind + 8 * (i + 1), 1.5 if kind == 0 else 0.0) for i in range(3)]
         s[f"config_kind{kind}"] = h(n_over=3, overrides=ov) + b"".join(step_nominal(rng, 8) for _ in range(20))
+    # the uncertainty fields (dp_rel 58-66, payload_min/max_kg 67-68, payload_point 69-71, payload_com 72-74):
+    # kind 7 + 8k sets k/16, kind 0 a raw value
+    s["payload_box"] = h(n_over=4, overrides=[(58, 7 + 8 * 3, 0.0), (68, 7 + 8 * 24, 0.0), (72, 7 + 8 * 1, 0.0),
+                                              (61, 7 + 8 * 3, 0.0)]) + b"".join(step_nominal(rng, 8) for _ in range(30))
+    s["payload_bad"] = h(n_over=3, overrides=[(67, 0, 3.0), (68, 0, 1.0), (70, 0, 20.0)])
+    s["dp_rel_wide"] = h(n_over=2, overrides=[(58, 0, 5.0), (62, 0, 5.0)])
     s["persist_window"] = h(ints=0x01 | 0x08) + b"".join(step_nominal(rng, 16) for _ in range(60))
     s["bad_persist"] = h(ints=0x03)
     s["bad_window"] = h(ints=0x0C)
@@ -274,6 +311,11 @@ def seeds_config_file() -> dict[str, bytes]:
     s["syntax"] = SYNTAX.encode()
     s["bare_special"] = b"dt_s = inf\nkp = [nan, -inf, 1]\nmode = 2\r\n"
     s["errors"] = b'[monitor]\nkq = 1\nkp = [1, 2]\nmode = "l3"\n'
+    s["uncertainty"] = (b"[monitor]\ndp = 0\ndp_rel = 0.2\npayload_min_kg = 0.5\npayload_max_kg = 2.5\n"
+                        b"payload_point = [-0.0203, 0.4331, 0.0]\npayload_com = [0.02, 0.02, 0.01]\n")
+    s["uncertainty_refused"] = (b"[monitor]\ndp_rel = [3, 3, 3, 3, 3, 3, 3, 3, 3]\npayload_max_kg = 2e3\n"
+                                b"payload_min_kg = 1\npayload_com = [-1, 0, 0]\n")
+    s["box_too_wide"] = b"[monitor]\ndp = 0\ndp_rel = 5.0\npayload_max_kg = 50\n"
     s["empty"] = b""
     return s
 
