@@ -299,8 +299,9 @@ FZ_MAXLEN_fuzz_config_file := 4096
 FZ_MAXLEN_fuzz_rx := 2048
 FZ_MAXLEN_fuzz_daemon := 2048
 FZ_OPTS_fuzz_config_file := -dict=$(abspath test/fuzz/toml.dict)
-# fuzz-long: runs per harness. fuzz_config pays one thmb_init() per input (tens of inputs per second under
-# ASan + UBSan), so 10^7 would take days; its default is what fits in about an hour (docs/quality.md).
+# fuzz-long: runs per harness. fuzz_config pays one thmb_init() per input (663 exec/s in a 60 s make fuzz under
+# ASan + UBSan on the shared 2-core machine), so 10^7 would take about 4 h; its default takes a few minutes
+# (docs/quality.md gives the figures).
 FUZZ_LONG_RUNS_fuzz_config ?= 100000
 fz_long_runs = $(or $(FUZZ_LONG_RUNS_$(1)),$(FUZZ_LONG_RUNS))
 fz_opts = -max_len=$(FZ_MAXLEN_$(1)) -timeout=10 -rss_limit_mb=2048 $(FZ_OPTS_$(1))
@@ -326,7 +327,8 @@ FZ_CORE_COV := -fno-sanitize-coverage=trace-cmp
 FZ_NO_CMP := core/% can/thmb_tx
 FZ_FW_OBJS := $(patsubst firmware/%.c,$(FZ)/fw/%.o,$(FZ_SRCS))
 FZ_RP_OBJS := $(patsubst firmware/%.c,$(FZ)/rp/%.o,$(FZ_SRCS))
-# Source-based coverage (llvm-cov) of what each harness's corpus reaches.
+# Source-based coverage (llvm-cov) of what each harness's corpus reaches; the report names the monitor's parts
+# (firmware/core/monitor/*, which thmb_monitor.c includes) besides FZ_SRCS.
 FZ_COV := $(FZ)/cov
 FZ_COV_OBJS := $(patsubst firmware/%.c,$(FZ_COV)/fw/%.o,$(FZ_SRCS))
 FZ_COV_FLAGS := -fprofile-instr-generate -fcoverage-mapping -O0
@@ -390,7 +392,8 @@ fuzz-cov: $(addprefix $(FZ_COV)/replay-,$(FZ_HARNESSES))
 	  LLVM_PROFILE_FILE=$(FZ_COV)/$(h).profraw $(FZ_COV)/replay-$(h) $(h) $(call fz_dirs,$(h)) \
 	    $(if $(FZ_COV_EXTRA),$(wildcard $(FZ)/$(FZ_COV_EXTRA)/$(h))) > /dev/null; \
 	  $(LLVM_PROFDATA) merge -sparse $(FZ_COV)/$(h).profraw -o $(FZ_COV)/$(h).profdata; \
-	  $(LLVM_COV) report $(FZ_COV)/replay-$(h) -instr-profile=$(FZ_COV)/$(h).profdata $(FZ_SRCS) > $(FZ_COV)/$(h).txt; \
+	  $(LLVM_COV) report $(FZ_COV)/replay-$(h) -instr-profile=$(FZ_COV)/$(h).profdata $(FZ_SRCS) $(CORE_PARTS) \
+	    > $(FZ_COV)/$(h).txt; \
 	  $(FZ_REPORT) cov $(h) $(FZ_COV)/$(h).txt;)
 
 # >= FUZZ_LONG_RUNS executions per harness (niced, one harness at a time), new inputs merged into the committed

@@ -1,13 +1,14 @@
 /*
  * fuzz_config.c - libFuzzer harness: thmb_init() with a fuzzed configuration (binary overrides of the defaults),
  * then a fuzzed sequence of thmb_step() inputs on it (the step records and properties P2-P11 of fuzz_monitor.h).
- * It pays one thmb_init() per input (about 10 ms under ASan + UBSan), so it runs at tens of inputs per second;
- * fuzz_step.c fuzzes the steps fast on monitors initialised once, fuzz_config_file.c the TOML reader.
+ * It pays one thmb_init() per input (a few ms under ASan + UBSan for a configuration it takes, much less for one
+ * refused early): 663 inputs per second in a 60 s `make fuzz` (docs/quality.md); fuzz_step.c fuzzes the steps fast
+ * on monitors initialised once, fuzz_config_file.c the TOML reader.
  *
  * Properties: P1 thmb_init_report() returns THMB_OK or a THMB_ERR_CFG_* code, its report the same status, reason
  * NONE on THMB_OK, else a reason and the key of a thmb_config_t field; after an error thmb_step() refuses the
- * monitor (THMB_ERR_NOT_INIT); P1b a configuration with a NaN/Inf float, dt_s outside its range, a gain <= 0,
- * an unknown mode, a bad persistence, a window outside its range, a limit <= 0 or an uncertainty field outside
+ * monitor (THMB_ERR_NOT_INIT), and so do thmb_update_box() and thmb_update_payload(); P1b a configuration with a
+ * NaN/Inf float, dt_s outside its range, a gain <= 0, an unknown mode, a bad persistence, a window outside its range, a limit <= 0 or an uncertainty field outside
  * its range (dp, dp_rel, the payload's mass interval, point and centre-of-mass box) is never taken; then P2-P11.
  *
  * Input layout (all little-endian; a short input is padded with zeros, so every byte string is valid):
@@ -112,6 +113,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         memset(&in, 0, sizeof in);
         in.cycle = cycle;
         FZ_CHECK(thmb_step(&mon, &in, &out) == THMB_ERR_NOT_INIT);
+        thmb_box_spec_t sp;
+        fz_spec_of(&cfg, &sp);
+        FZ_CHECK(thmb_update_box(&mon, &sp, 0U, &rep) == THMB_ERR_NOT_INIT);
+        FZ_CHECK((rep.status == (int32_t)THMB_ERR_NOT_INIT) && (rep.reason == (uint8_t)THMB_WHY_OTHER));
+        FZ_CHECK(thmb_update_payload(&mon, 0.0f, 1.0f, 0U, NULL) == THMB_ERR_NOT_INIT);
         return 0;
     }
     FZ_CHECK(!fz_plainly_bad(&cfg)); /* P1b */

@@ -34,7 +34,9 @@
  *   A harness may ask for box changes (fz_run_t.at[]): before step at[i] a box record is read and thmb_update_box()
  *   called (fz_box_update(); it costs about 120k cycles on the M4, so only some inputs do it):
  *   u8  hold              hold_steps (0..255)
- *   u8  mods              bits 0-1: number of modifications (0..3); bits 2-3: the spec they start from: 0 the box in
+ *   u8  mods              bits 0-1: number of modifications (0..3); bit 4: through thmb_update_payload() (the
+ *                         arm box of the monitor's configuration, only the mass interval from the spec);
+ *                         bits 2-3: the spec they start from: 0 the box in
  *                         use, 1 the zero box (dp, dp_rel, payload 0), 2 a grasp (the box in use, payload
  *                         0.5 .. 1 kg), 3 the box in use widened to dp_rel 0.5 with 0 .. 5 kg (refused on most)
  *   mods x { u8 field; u8 kind; [f32 raw if kind % 8 == 0] }  field % 20: dp[0..8], dp_rel[9..17], payload_min_kg,
@@ -545,7 +547,13 @@ static inline thmb_status_t fz_box_update(thmb_t *mon, thmb_box_spec_t *cur, rea
     FZ_CHECK(thmb_get_diag(mon, &d0) == THMB_OK);
     memcpy(&before, mon, sizeof before);
     memset(&rep, 0xA5, sizeof rep);
-    const thmb_status_t st = thmb_update_box(mon, &sp, *hold, &rep);
+    const bool payload_only = (mods & 16U) != 0U;
+    if (payload_only) { /* thmb_update_payload() keeps the arm box of the monitor's configuration */
+        memcpy(sp.dp, cur->dp, sizeof sp.dp);
+        memcpy(sp.dp_rel, cur->dp_rel, sizeof sp.dp_rel);
+    }
+    const thmb_status_t st = payload_only ? thmb_update_payload(mon, sp.payload_min_kg, sp.payload_max_kg, *hold, &rep)
+                                          : thmb_update_box(mon, &sp, *hold, &rep);
     FZ_CHECK((st == THMB_OK) || (st == THMB_ERR_CFG_NONFINITE) || (st == THMB_ERR_CFG_PARAM_RANGE) ||
              (st == THMB_ERR_CFG_PAYLOAD)); /* U1 */
     FZ_CHECK(rep.status == (int32_t)st);
@@ -567,7 +575,8 @@ static inline thmb_status_t fz_box_update(thmb_t *mon, thmb_box_spec_t *cur, rea
         FZ_CHECK(memcmp(&before, mon, sizeof before) == 0); /* U2: unchanged, the old box in use */
     }
     if (getenv("FUZZ_VERBOSE") != NULL) {
-        fprintf(stderr, "%s: thmb_update_box(hold %u, payload %g .. %g kg): %s\n", FZ_HARNESS, (unsigned)*hold,
+        fprintf(stderr, "%s: %s(hold %u, payload %g .. %g kg): %s\n", FZ_HARNESS,
+                payload_only ? "thmb_update_payload" : "thmb_update_box", (unsigned)*hold,
                 (double)sp.payload_min_kg, (double)sp.payload_max_kg, thmb_status_name((int)st));
     }
     return st;

@@ -97,9 +97,10 @@ def step_sel(sel: int, opt: int = 0, cycle: int | None = None, changes: int | No
             (bytes([changes]) if changes is not None else b""))
 
 
-def box_record(hold: int, base: int = 0, mods=()) -> bytes:
-    """fuzz_monitor.h box record: hold_steps, the spec it starts from, then (field, kind, raw) modifications."""
-    b = bytes([hold, (len(mods) & 3) | ((base & 3) << 2)])
+def box_record(hold: int, base: int = 0, mods=(), payload_only: bool = False) -> bytes:
+    """fuzz_monitor.h box record: hold_steps, the spec it starts from (thmb_update_payload() when payload_only),
+    then (field, kind, raw) modifications."""
+    b = bytes([hold, (len(mods) & 3) | ((base & 3) << 2) | (16 if payload_only else 0)])
     for field, kind, raw in mods:
         b += bytes([field, kind]) + (f32(raw) if kind % 8 == 0 else b"")
     return b
@@ -151,6 +152,8 @@ def seeds_step() -> dict[str, bytes]:
         box_record(2, mods=[(9 + p, 0, 9.0) for p in range(3)]) + steps(20)
     s["box_isolated"] = step_sel(entry(pb, 3), changes=21) + steps(10) + box_record(4, base=2) + steps(8) + \
         box_record(4, base=1) + steps(20)
+    s["box_update_payload"] = step_sel(entry(0, 1), changes=21) + steps(10) + \
+        box_record(3, base=2, payload_only=True) + steps(8) + box_record(0, base=1, payload_only=True) + steps(20)
     s["empty"] = b""
     return s
 
