@@ -56,8 +56,8 @@
  *   P8  latched faults stay latched until thmb_reset(); THMB_FLAG_FAULT_LATCHED == (some channel faulty).
  *   P9  counters add up: diag.steps + diag.cycle_repeats + diag.desired_rejected grow by the number of
  *       thmb_step() calls; diag.rejected[r] grows by the number of channels reported with reason r in the
- *       accepted (THMB_OK) steps.
- *       Also diag.wide_bounds and diag.model_fallbacks grow by the steps flagged WIDE_BOUND and MODEL_FALLBACK.
+ *       accepted (THMB_OK) steps; diag.wide_bounds and diag.model_fallbacks by the steps flagged WIDE_BOUND and
+ *       MODEL_FALLBACK.
  *   P10 thmb_note_cost() flags an overrun exactly when budget_cycles > 0 and cost > budget_cycles.
  *   P11 thmb_forcing_bound() at a fuzzed state: on THMB_OK every X and u is finite and u >= 0.
  *   U1  thmb_update_box() returns THMB_OK, THMB_ERR_CFG_NONFINITE, THMB_ERR_CFG_PARAM_RANGE or THMB_ERR_CFG_PAYLOAD;
