@@ -1483,7 +1483,7 @@ const float thmb_model_gen_m_known[THMB_NJ][THMB_NJ] = {{0.0f, 0.0f, 0.0f, 0.0f,
 /* Defaults of the monitor's configuration: robot.toml's uncertainty (dp, dp_rel per base parameter), the payload
  * point (last link's frame) [m] and rated payload [kg], and the unmodelled torque of the dropped parameters. */
 const float thmb_model_gen_dp_default[THMB_NP] = {0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f, 0.0001f};
-const float thmb_model_gen_dp_rel_default[THMB_NP] = {0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f, 0.02f};
+const float thmb_model_gen_dp_rel_default[THMB_NP] = {0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f, 0.01f};
 const float thmb_model_gen_payload_point[3] = {0.0f, 0.0f, 0.0f};
 const float thmb_model_gen_payload_rated_kg = 0.0f;
 const float thmb_model_gen_tau_margin_acc[THMB_NJ] = {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
