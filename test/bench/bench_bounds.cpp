@@ -76,15 +76,17 @@ __attribute__((noinline)) void k_rows_box(const float *dp)
     }
 }
 
+// The core's PAPER_L2 arithmetic given X (sum of squares in j order, sqrt, times p_r, then the same inflation).
 __attribute__((noinline)) void k_rows_l2(float pr)
 {
+    const float up = 1.0f + 16.0f * FLT_EPSILON;
     for (int s = 0; s < NS; s++) {
         for (int i = 0; i < 3; i++) {
             float acc = 0.0f;
             for (int j = 0; j < 9; j++) {
                 acc += X[s][i][j] * X[s][i][j];
             }
-            out[s][i] = std::sqrt(acc) * pr;
+            out[s][i] = (std::sqrt(acc) * pr) * up;
         }
     }
 }
