@@ -273,6 +273,9 @@ typedef struct {
     float qd_hold;
     float q_prev;           /* raw samples of the last step (meaningful when prev_enc / prev_tach) */
     float qd_prev;
+    float q_prev2;          /* encoder sample two steps back (meaningful when prev2_enc) */
+    float d2_c;             /* the last step's share of the encoder's second difference: dt^2/2 v, */
+    float d2_b;             /* and its bound dt^2/2 f + J dt^3/3 (docs/method.md section 10) */
     float v;                /* commanded acceleration of the last step */
     float f_bound;          /* bound on |qdd(t_k+) - v| of the last step (all terms) */
     float j_bound;          /* bound on |d qdd/dt| inside the last step */
@@ -301,6 +304,7 @@ typedef struct {
     bool have_hold;         /* q_hold/qd_hold hold a sample */
     bool prev_enc; /* the raw samples of the last step were accepted and the sensors healthy */
     bool prev_tach;
+    bool prev2_enc;         /* q_prev2 and q_prev accepted on consecutive normal steps: d2_c, d2_b hold */
     bool env_on;            /* the envelope is seeded */
     bool win_on;            /* a window is open */
     /* while PENDING/ESCALATED: the two single-fault hypotheses (docs/method.md section 17) */

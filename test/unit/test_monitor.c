@@ -2640,6 +2640,61 @@ static void test_pending_escalates(void **state)
     assert_int_equal(k_esc, k_pend + c.pending_max);
 }
 
+/* Slow tachometer drifts (readings off by r t, near the minimum detectable rate of docs/scenarios.md) drag the
+ * validated velocity, and with it the encoder's one-step prediction, before any test of the tachometer can fire. An
+ * encoder exceedance from NONE isolates the encoder only where its tachometer-free check (the second difference of
+ * the last three encoder samples against the model) agrees: here it never may; the joint goes PENDING instead. */
+static void test_slow_tacho_leak(void **state)
+{
+    (void)state;
+    /* joint (0-based), rate [rad/s^2], onset cycle, noise seed; the last one is a leak found by a search over rates
+     * 1e-4 .. 3e-2 and onsets 0.3 .. 0.8 s (264 runs): with the encoder exceedance isolating from NONE it ends
+     * ENCODER at cycle 823 */
+    static const struct {
+        int j;
+        double rate;
+        uint32_t onset;
+        uint64_t seed;
+    } cases[] = {{0, 2.6e-4, 300U, 1U}, {0, 2.6e-4, 550U, 2U}, {1, 2.6e-4, 300U, 3U}, {1, 2.6e-4, 550U, 4U},
+                 {2, 2.6e-4, 300U, 5U}, {2, 2.6e-4, 550U, 6U}, {0, 1.0e-3, 300U, 7U}, {1, 1.0e-3, 550U, 8U},
+                 {2, 1.0e-3, 300U, 9U}, {2, 5.0e-3, 500U, 0x5EEDULL + 19U + 500U}};
+    const int ncases = (int)(sizeof cases / sizeof cases[0]);
+    int leaks = 0;
+    int flagged = 0;
+    for (int n = 0; n < ncases; n++) {
+        const int j = cases[n].j;
+        rig_t r;
+        thmb_config_t c;
+        thmb_config_default(&c);
+        rig_init(&r, &c, cases[n].seed);
+        const fault_t f = {F_DRIFT, j, true, cases[n].onset, cases[n].rate, 0.0};
+        r.s.f = f;
+        uint8_t last = THMB_ISO_NONE;
+        while (r.s.k < 4000U) {
+            assert_int_equal(rig_step(&r), THMB_OK);
+            const thmb_joint_out_t *o = &r.out.joint[j];
+            assert_int_not_equal(o->isolation, THMB_ISO_ENCODER);
+            assert_int_not_equal(o->isolation, THMB_ISO_BOTH);
+            if ((last == THMB_ISO_NONE) && (o->isolation != THMB_ISO_NONE)) {
+                assert_true(r.in.cycle > cases[n].onset);
+                flagged++;
+                if ((o->enc.tests & THMB_TEST_STEP) != 0U) {
+                    leaks++;
+                    printf("    joint %d tachometer drift %.2g rad/s^2 from cycle %u: flagged at cycle %u with the "
+                           "encoder's one-step test exceeded (ratio %.3f), state %d (1 = PENDING)\n", j + 1,
+                           cases[n].rate, cases[n].onset, r.in.cycle, (double)o->enc.ratio, (int)o->isolation);
+                    assert_int_equal(o->isolation, THMB_ISO_PENDING);
+                }
+            }
+            last = o->isolation;
+        }
+    }
+    printf("    %d slow tachometer drifts: %d flagged, %d of them with the encoder's one-step test exceeded and not "
+           "confirmed by its second difference; none isolated to the encoder\n", ncases, flagged, leaks);
+    assert_int_equal(flagged, ncases);
+    assert_true(leaks >= 1);
+}
+
 static void test_drift_hypotheses(void **state)
 {
     (void)state;
@@ -2718,6 +2773,7 @@ int main(void)
         cmocka_unit_test(test_gap_after_isolation),
         cmocka_unit_test(test_pending_escalates),
         cmocka_unit_test(test_drift_hypotheses),
+        cmocka_unit_test(test_slow_tacho_leak),
     };
     return cmocka_run_group_tests_name("thmb_monitor", tests, NULL, NULL);
 }

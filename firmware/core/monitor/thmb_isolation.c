@@ -11,7 +11,8 @@
 /* ---- step: isolation and validated state --------------------------------------------------------------------------- */
 
 /* The isolation decision table (docs/method.md, "isolation"). fire_tach is already false where a TACHO decision is
- * blocked (cv_block). */
+ * blocked (cv_block). From NONE an encoder exceedance isolates the encoder only where its tachometer-free check
+ * agrees (ev->enc_conf): else a tachometer error carried by the validated velocity can explain it. */
 static uint8_t iso_decide(uint8_t iso0, bool fire_enc, bool fire_tach, bool fire_joint, const evidence_t *ev)
 {
     if (iso0 == (uint8_t)THMB_ISO_ENCODER) {
@@ -37,10 +38,10 @@ static uint8_t iso_decide(uint8_t iso0, bool fire_enc, bool fire_tach, bool fire
         if (ev->trap_ok) {
             return (uint8_t)THMB_ISO_PENDING; /* both sensors agree with each other, not with the model */
         }
-        return enc_larger ? (uint8_t)THMB_ISO_ENCODER : (uint8_t)THMB_ISO_TACHO;
+        return (enc_larger && ev->enc_conf) ? (uint8_t)THMB_ISO_ENCODER : (uint8_t)THMB_ISO_TACHO;
     }
     if (fire_enc) {
-        return (uint8_t)THMB_ISO_ENCODER;
+        return ev->enc_conf ? (uint8_t)THMB_ISO_ENCODER : (uint8_t)THMB_ISO_PENDING;
     }
     if (fire_tach) {
         return (uint8_t)THMB_ISO_TACHO;

@@ -38,6 +38,7 @@ static void joint_restart(thmb_joint_state_t *js)
     js->fe_ok = false;
     js->prev_enc = false;
     js->prev_tach = false;
+    js->prev2_enc = false;
     js->hist_enc = 0U;
     js->hist_tach = 0U;
     js->hist_joint = 0U;
@@ -199,7 +200,11 @@ static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, con
     if ((!enc_isolated(js->isolation) && !ev.enc.checked) || (!tach_isolated(js->isolation) && !ev.tach.checked)) {
         flags |= (uint32_t)THMB_FLAG_NOT_CHECKED;
     }
-    /* raw samples of this step for the pair test, the substitution and the window */
+    /* raw samples of this step for the pair test, the substitution, the window and the second difference */
+    js->prev2_enc = js->prev_enc && enc_use && !gp->a9;
+    js->q_prev2 = js->q_prev;
+    js->d2_c = gp->g->dt2_h * gp->v;
+    js->d2_b = (gp->g->dt2_h * gp->f) + (2.0f * (gp->j * gp->g->dt3_6));
     js->prev_enc = enc_use;
     js->prev_tach = tach_use;
     js->q_prev = enc_use ? s.qm : 0.0f;

@@ -140,6 +140,23 @@ static bool tach_memoryless_ex(const thmb_t *mon, int i, const jsample_t *s, con
     return !(fabsf(c) <= B);
 }
 
+/* The encoder's one-step check without the tachometer: the second difference of the last three encoder samples
+ * against the model, dt^2/2 (v_prev + v) +- (4 eq + dt^2/2 (f_prev + f) + dt^3 (J_prev/3 + J/6)) (docs/method.md
+ * section 10). A slow tachometer fault drags the validated velocity, and with it the encoder's one-step prediction;
+ * it cannot move this check. An encoder fault of this sample larger than 4 eq leaves it. */
+static bool enc_memoryless_ex(const thmb_t *mon, int i, const jsample_t *s, const prop_t *p)
+{
+    const thmb_joint_state_t *js = &mon->j[i];
+    const thmb_step_const_t *g = p->g;
+    const float pv = g->dt2_h * p->v;
+    const float c = ((s->qm - js->q_prev) - (js->q_prev - js->q_prev2)) - (js->d2_c + pv);
+    const float r = RND * (((fabsf(s->qm) + (2.0f * fabsf(js->q_prev))) + fabsf(js->q_prev2)) +
+                           (fabsf(js->d2_c) + fabsf(pv)));
+    const float B = ((((4.0f * mon->k.eq[i]) + js->d2_b) + (g->dt2_h * p->f)) + ((p->j * g->dt3_6) + (2.0f * r))) *
+                    BND_UP;
+    return !(fabsf(c) <= B);
+}
+
 /* The model-free pair test: encoder difference vs tacho trapezoid (both sensors accepted at both samples). */
 static void test_pair(const thmb_t *mon, int i, const jsample_t *s, float mq, evidence_t *ev)
 {
@@ -374,6 +391,7 @@ static inline void evidence_init(evidence_t *ev)
     ev->cv_ran = false;
     ev->cv_ex = false;
     ev->win_ran = false;
+    ev->enc_conf = true;
 }
 
 /* Across a gap (gp->a9): the one-step tests from the state, nothing accumulated (docs/method.md, "gaps"). */
@@ -400,7 +418,8 @@ static THMB_NOINLINE void tests_gap(const thmb_t *mon, int i, const jsample_t *s
     }
 }
 
-/* The encoder's one-step test of joint i: NONE or isolated against the main state x; undecided against H_T, the
+/* The encoder's one-step test of joint i: NONE (it isolates the encoder only when its memoryless check agrees,
+ * iso_decide()) or isolated against the main state x; undecided against H_T, the
  * state that never used the tachometer, with the bound that holds for it (f_t). */
 static THMB_INLINE void tests_step_enc(thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, const prop_t *gp,
                                        bool und, float mq, evidence_t *ev)
@@ -408,6 +427,8 @@ static THMB_INLINE void tests_step_enc(thmb_t *mon, int i, const jsample_t *s, c
     const thmb_joint_state_t *js = &mon->j[i];
     if (s->enc_ok && !und) {
         ev->enc.ex = test_step_enc(mon, i, s, x, gp, mq, ev);
+        ev->enc_conf = !ev->enc.ex || (js->isolation != (uint8_t)THMB_ISO_NONE) || !js->prev2_enc ||
+                       enc_memoryless_ex(mon, i, s, gp);
     } else if (s->enc_ok && js->hyp_on && js->ft_ok) {
         const float dt = mon->k.dt;
         const float qm_s = fabsf(s->qm);
