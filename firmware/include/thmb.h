@@ -46,6 +46,7 @@ extern "C" {
 #define THMB_DT_MAX_S 2.0e-2f  /**< longest accepted step [s] */
 #define THMB_WINDOW_MIN 10U    /**< shortest consistency window [steps] */
 #define THMB_WINDOW_MAX 10000U /**< longest consistency window [steps] */
+#define THMB_TF_HALF 16U       /**< the encoder's anchors restart after 2 x this many steps, staggered by it */
 #define THMB_PERSIST_MAX 32U   /**< longest persistence history n [samples] */
 #define THMB_DP_REL_MAX 10.0f  /**< largest accepted relative half-width dp_rel */
 #define THMB_PAYLOAD_MAX_KG 1.0e3f /**< largest accepted payload mass [kg] */
@@ -273,9 +274,10 @@ typedef struct {
     float qd_hold;
     float q_prev;           /* raw samples of the last step (meaningful when prev_enc / prev_tach) */
     float qd_prev;
-    float q_prev2;          /* encoder sample two steps back (meaningful when prev2_enc) */
-    float d2_c;             /* the last step's share of the encoder's second difference: dt^2/2 v, */
-    float d2_b;             /* and its bound dt^2/2 f + J dt^3/3 (docs/method.md section 10) */
+    float tf_q0[2];         /* the encoder's two staggered anchors (tachometer-free velocity, docs/method.md
+                             * section 6): the encoder sample at the anchor, */
+    float tf_vm[2];         /* the sum of v_i dt^2 (i - 1/2) over the n steps since, */
+    float tf_g[2];          /* and the largest F_i + J_i dt (+ the sum's rounding) of those steps */
     float v;                /* commanded acceleration of the last step */
     float f_bound;          /* bound on |qdd(t_k+) - v| of the last step (all terms) */
     float j_bound;          /* bound on |d qdd/dt| inside the last step */
@@ -304,7 +306,11 @@ typedef struct {
     bool have_hold;         /* q_hold/qd_hold hold a sample */
     bool prev_enc; /* the raw samples of the last step were accepted and the sensors healthy */
     bool prev_tach;
-    bool prev2_enc;         /* q_prev2 and q_prev accepted on consecutive normal steps: d2_c, d2_b hold */
+    uint8_t tf_n;           /* steps since the older anchor (meaningful when tf_ok), */
+    uint8_t tf_d;           /* ... at which the younger was taken (meaningful when tf_yok) */
+    uint8_t tf_old;         /* which of the two is the older */
+    bool tf_ok;
+    bool tf_yok;
     bool env_on;            /* the envelope is seeded */
     bool win_on;            /* a window is open */
     /* while PENDING/ESCALATED: the two single-fault hypotheses (docs/method.md section 17) */

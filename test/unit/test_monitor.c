@@ -2642,8 +2642,8 @@ static void test_pending_escalates(void **state)
 
 /* Slow tachometer drifts (readings off by r t, near the minimum detectable rate of docs/scenarios.md) drag the
  * validated velocity, and with it the encoder's one-step prediction, before any test of the tachometer can fire. An
- * encoder exceedance from NONE isolates the encoder only where its tachometer-free check (the second difference of
- * the last three encoder samples against the model) agrees: here it never may; the joint goes PENDING instead. */
+ * encoder exceedance from NONE isolates the encoder only where its tachometer-free check (the one-step prediction
+ * from the velocity of the encoder's older anchor and the model) agrees: here it never may; PENDING instead. */
 static void test_slow_tacho_leak(void **state)
 {
     (void)state;
@@ -2690,9 +2690,40 @@ static void test_slow_tacho_leak(void **state)
         }
     }
     printf("    %d slow tachometer drifts: %d flagged, %d of them with the encoder's one-step test exceeded and not "
-           "confirmed by its second difference; none isolated to the encoder\n", ncases, flagged, leaks);
+           "confirmed by its tachometer-free check; none isolated to the encoder\n", ncases, flagged, leaks);
     assert_int_equal(flagged, ncases);
     assert_true(leaks >= 1);
+}
+
+/* An encoder bias of 2.5 LSB: above the one-step bound (about 2 eq), below what a second difference of three samples
+ * can confirm (4 eq). The older anchor's velocity (16 to 32 steps back) confirms it: isolated to the encoder at the
+ * first faulty sample, on every joint and at several onsets. */
+static void test_encoder_jump_confirmed(void **state)
+{
+    (void)state;
+    int n = 0;
+    for (int j = 0; j < 3; j++) {
+        for (uint32_t onset = 601U; onset <= 641U; onset += 10U) {
+            rig_t r;
+            thmb_config_t c;
+            thmb_config_default(&c);
+            rig_init(&r, &c, 0xB1A5ULL + (uint64_t)j + onset);
+            const fault_t f = {F_BIAS, j, false, onset, 2.5e-4, 0.0};
+            r.s.f = f;
+            while (r.s.k < onset + 5U) {
+                assert_int_equal(rig_step(&r), THMB_OK);
+                const thmb_joint_out_t *o = &r.out.joint[j];
+                if (r.in.cycle < onset) {
+                    assert_int_equal(o->isolation, THMB_ISO_NONE);
+                } else {
+                    assert_int_equal(o->isolation, THMB_ISO_ENCODER);
+                }
+            }
+            n++;
+        }
+    }
+    printf("    encoder bias 2.5e-4 rad (2.5 LSB) on joints 1-3 at %d onsets each: isolated to the encoder at the first "
+           "faulty sample in all %d runs\n", n / 3, n);
 }
 
 static void test_drift_hypotheses(void **state)
@@ -2774,6 +2805,7 @@ int main(void)
         cmocka_unit_test(test_pending_escalates),
         cmocka_unit_test(test_drift_hypotheses),
         cmocka_unit_test(test_slow_tacho_leak),
+        cmocka_unit_test(test_encoder_jump_confirmed),
     };
     return cmocka_run_group_tests_name("thmb_monitor", tests, NULL, NULL);
 }

@@ -38,7 +38,8 @@ static void joint_restart(thmb_joint_state_t *js)
     js->fe_ok = false;
     js->prev_enc = false;
     js->prev_tach = false;
-    js->prev2_enc = false;
+    js->tf_ok = false;
+    js->tf_yok = false;
     js->hist_enc = 0U;
     js->hist_tach = 0U;
     js->hist_joint = 0U;
@@ -156,6 +157,64 @@ static thmb_status_t step_admit(thmb_t *mon, const thmb_input_t *in, thmb_output
     return THMB_OK;
 }
 
+/* Take anchor a of the encoder at this sample. */
+static inline void anchor_take(thmb_joint_state_t *js, int a, float qm)
+{
+    js->tf_q0[a] = qm;
+    js->tf_vm[a] = 0.0f;
+    js->tf_g[a] = 0.0f;
+}
+
+/*
+ * The encoder's two anchors after this sample (docs/method.md section 6): both add the step just elapsed (one step
+ * of the model bounds gp) to their sums; across a gap, or where no model bound held, they are dropped and the older
+ * restarts at the next accepted encoder sample. The younger is taken at the first accepted sample THMB_TF_HALF or
+ * more steps after the older, and replaces it when the older is 2 THMB_TF_HALF steps old: so the older spans
+ * THMB_TF_HALF to 2 THMB_TF_HALF steps once running. enc_use: this encoder sample is accepted.
+ */
+static void anchors_advance(thmb_joint_state_t *js, const jsample_t *s, const prop_t *gp, bool enc_use)
+{
+    if (!js->tf_ok || gp->a9) {
+        js->tf_ok = enc_use;
+        js->tf_yok = false;
+        js->tf_old = 0U;
+        js->tf_n = 0U;
+        anchor_take(js, 0, s->qm);
+        return;
+    }
+    const thmb_step_const_t *g = gp->g;
+    const int o = (int)js->tf_old;
+    const int y = 1 - o;
+    /* |qdd - v| <= F + J dt over the step; 512 eps |v| covers the rounding of tf_vm's n <= 255 terms, each
+     * |dt^2 (i - 1/2) v_i| <= dt^2 n max|v| (at most (n + 2) eps dt^2 n^2/2 max|v|, enc_anchor_ex()) */
+    const float rate = (gp->f + (gp->j * g->dt)) + ((512.0f * FLT_EPSILON) * fabsf(gp->v));
+    uint32_t n = (uint32_t)js->tf_n + 1U;
+    const uint32_t ko = (2U * n) - 1U; /* 2 i - 1 of this step for the older anchor, */
+    js->tf_vm[o] += (g->dt2_h * (float)ko) * gp->v;
+    js->tf_g[o] = maxf(js->tf_g[o], rate);
+    if (js->tf_yok) {
+        const uint32_t ky = ko - (2U * (uint32_t)js->tf_d); /* and for the younger (taken tf_d steps later) */
+        js->tf_vm[y] += (g->dt2_h * (float)ky) * gp->v;
+        js->tf_g[y] = maxf(js->tf_g[y], rate);
+    }
+    if (js->tf_yok && (n >= (2U * THMB_TF_HALF))) {
+        /* the younger becomes the older; the new younger is taken below */
+        n -= (uint32_t)js->tf_d;
+        js->tf_old = (uint8_t)y;
+        js->tf_yok = false;
+    } else if (n >= 255U) {
+        js->tf_ok = false; /* no younger for 255 steps: restart at the next accepted sample */
+    } else {
+        /* the older goes on */
+    }
+    js->tf_n = (uint8_t)n;
+    if (!js->tf_yok && enc_use && (n >= THMB_TF_HALF)) {
+        js->tf_yok = true;
+        js->tf_d = (uint8_t)n;
+        anchor_take(js, 1 - (int)js->tf_old, s->qm);
+    }
+}
+
 /* Joint i, first half: classify the samples, test, isolate, validate; gp: how the last state reaches this sample
  * (elapsed cycles). Returns THMB_FLAG_* bits. */
 static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, const prop_t *gp, uint32_t elapsed,
@@ -200,11 +259,8 @@ static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, con
     if ((!enc_isolated(js->isolation) && !ev.enc.checked) || (!tach_isolated(js->isolation) && !ev.tach.checked)) {
         flags |= (uint32_t)THMB_FLAG_NOT_CHECKED;
     }
-    /* raw samples of this step for the pair test, the substitution, the window and the second difference */
-    js->prev2_enc = js->prev_enc && enc_use && !gp->a9;
-    js->q_prev2 = js->q_prev;
-    js->d2_c = gp->g->dt2_h * gp->v;
-    js->d2_b = (gp->g->dt2_h * gp->f) + (2.0f * (gp->j * gp->g->dt3_6));
+    anchors_advance(js, &s, gp, enc_use);
+    /* raw samples of this step for the pair test, the substitution and the window */
     js->prev_enc = enc_use;
     js->prev_tach = tach_use;
     js->q_prev = enc_use ? s.qm : 0.0f;

@@ -140,20 +140,30 @@ static bool tach_memoryless_ex(const thmb_t *mon, int i, const jsample_t *s, con
     return !(fabsf(c) <= B);
 }
 
-/* The encoder's one-step check without the tachometer: the second difference of the last three encoder samples
- * against the model, dt^2/2 (v_prev + v) +- (4 eq + dt^2/2 (f_prev + f) + dt^3 (J_prev/3 + J/6)) (docs/method.md
- * section 10). A slow tachometer fault drags the validated velocity, and with it the encoder's one-step prediction;
- * it cannot move this check. An encoder fault of this sample larger than 4 eq leaves it. */
-static bool enc_memoryless_ex(const thmb_t *mon, int i, const jsample_t *s, const prop_t *p)
+/*
+ * The encoder's one-step check without the tachometer (docs/method.md section 6), from the older of its two anchors
+ * (n steps ago, encoder sample q_0): q_n - q_0 = n dt qd_n - sum_i dt^2 (i - 1/2) qdd_i gives the velocity at the last
+ * sample q_n to (2 eq + G dt^2 n^2 / 2) / (n dt) (G = tf_g, the largest F_i + J_i dt), so the new sample's
+ * prediction is off by at most 2 eq (1 + 1/n) + G dt^2 n / 2 + dt^2/2 f + J dt^3/6 (+ rounding). A slow tachometer fault drags the validated velocity, and with it the encoder's
+ * one-step prediction; it cannot move this check. Returns true when it is exceeded, or when no anchor has a step
+ * (nothing can have leaked: the one-step exceedance stands).
+ */
+static bool enc_anchor_ex(const thmb_t *mon, int i, const jsample_t *s, const prop_t *p)
 {
     const thmb_joint_state_t *js = &mon->j[i];
+    const int a = (int)js->tf_old;
+    if (!js->tf_ok || (js->tf_n == 0U) || !js->prev_enc) {
+        return true;
+    }
     const thmb_step_const_t *g = p->g;
+    const float inv = 1.0f / (float)js->tf_n;
     const float pv = g->dt2_h * p->v;
-    const float c = ((s->qm - js->q_prev) - (js->q_prev - js->q_prev2)) - (js->d2_c + pv);
-    const float r = RND * (((fabsf(s->qm) + (2.0f * fabsf(js->q_prev))) + fabsf(js->q_prev2)) +
-                           (fabsf(js->d2_c) + fabsf(pv)));
-    const float B = ((((4.0f * mon->k.eq[i]) + js->d2_b) + (g->dt2_h * p->f)) + ((p->j * g->dt3_6) + (2.0f * r))) *
-                    BND_UP;
+    const float inc = ((js->q_prev - js->tf_q0[a]) + js->tf_vm[a]) * inv;
+    const float c = ((s->qm - js->q_prev) - inc) - pv;
+    const float r = RND * (((fabsf(s->qm) + (2.0f * fabsf(js->q_prev))) + fabsf(inc)) +
+                           (((fabsf(js->tf_q0[a]) + fabsf(js->tf_vm[a])) * inv) + fabsf(pv)));
+    const float B = ((((2.0f * mon->k.eq[i]) * (1.0f + inv)) + ((js->tf_g[a] * g->dt2_h) * (float)js->tf_n)) +
+                     (((g->dt2_h * p->f) + (p->j * g->dt3_6)) + (2.0f * r))) * BND_UP;
     return !(fabsf(c) <= B);
 }
 
@@ -418,7 +428,7 @@ static THMB_NOINLINE void tests_gap(const thmb_t *mon, int i, const jsample_t *s
     }
 }
 
-/* The encoder's one-step test of joint i: NONE (it isolates the encoder only when its memoryless check agrees,
+/* The encoder's one-step test of joint i: NONE (it isolates the encoder only when its tachometer-free check agrees,
  * iso_decide()) or isolated against the main state x; undecided against H_T, the
  * state that never used the tachometer, with the bound that holds for it (f_t). */
 static THMB_INLINE void tests_step_enc(thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, const prop_t *gp,
@@ -427,8 +437,7 @@ static THMB_INLINE void tests_step_enc(thmb_t *mon, int i, const jsample_t *s, c
     const thmb_joint_state_t *js = &mon->j[i];
     if (s->enc_ok && !und) {
         ev->enc.ex = test_step_enc(mon, i, s, x, gp, mq, ev);
-        ev->enc_conf = !ev->enc.ex || (js->isolation != (uint8_t)THMB_ISO_NONE) || !js->prev2_enc ||
-                       enc_memoryless_ex(mon, i, s, gp);
+        ev->enc_conf = !ev->enc.ex || (js->isolation != (uint8_t)THMB_ISO_NONE) || enc_anchor_ex(mon, i, s, gp);
     } else if (s->enc_ok && js->hyp_on && js->ft_ok) {
         const float dt = mon->k.dt;
         const float qm_s = fabsf(s->qm);
