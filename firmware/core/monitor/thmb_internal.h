@@ -212,7 +212,7 @@ typedef struct {
     bool cv_ran;   /* the curvature test was evaluated this step ... */
     bool cv_ex;    /* ... and exceeded */
     bool win_ran;  /* the window test ran: its sums reach this sample (the hypotheses' start, A10) */
-    bool enc_conf; /* an encoder exceedance of this sample may isolate it from NONE: its memoryless check agrees */
+    bool enc_conf; /* an encoder exceedance of this sample may isolate it from NONE: its anchor check agrees */
 } evidence_t;
 
 /* A validated state: centres and half-widths (docs/method.md sections 6 and 10). */

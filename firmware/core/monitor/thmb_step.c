@@ -179,7 +179,7 @@ static void anchors_advance(thmb_joint_state_t *js, const jsample_t *s, const pr
         js->tf_yok = false;
         js->tf_old = 0U;
         js->tf_n = 0U;
-        anchor_take(js, 0, s->qm);
+        anchor_take(js, 0, enc_use ? s->qm : 0.0f);
         return;
     }
     const thmb_step_const_t *g = gp->g;

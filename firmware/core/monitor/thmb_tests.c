@@ -144,9 +144,9 @@ static bool tach_memoryless_ex(const thmb_t *mon, int i, const jsample_t *s, con
  * The encoder's one-step check without the tachometer (docs/method.md section 6), from the older of its two anchors
  * (n steps ago, encoder sample q_0): q_n - q_0 = n dt qd_n - sum_i dt^2 (i - 1/2) qdd_i gives the velocity at the last
  * sample q_n to (2 eq + G dt^2 n^2 / 2) / (n dt) (G = tf_g, the largest F_i + J_i dt), so the new sample's
- * prediction is off by at most 2 eq (1 + 1/n) + G dt^2 n / 2 + dt^2/2 f + J dt^3/6 (+ rounding). A slow tachometer fault drags the validated velocity, and with it the encoder's
- * one-step prediction; it cannot move this check. Returns true when it is exceeded, or when no anchor has a step
- * (nothing can have leaked: the one-step exceedance stands).
+ * prediction is off by at most 2 eq (1 + 1/n) + G dt^2 n / 2 + dt^2/2 f + J dt^3/6 (+ rounding). A slow tachometer
+ * fault drags the validated velocity, and with it the encoder's one-step prediction; it cannot move this check.
+ * Returns true when it is exceeded, or when no anchor has a step (nothing can have leaked: the exceedance stands).
  */
 static bool enc_anchor_ex(const thmb_t *mon, int i, const jsample_t *s, const prop_t *p)
 {
