@@ -111,6 +111,13 @@ static int cfg_fail(parser_t *p, const char *fmt, ...)
         if ((p->err != NULL) && (p->errlen > 0U)) {
             /* the message is cut to errlen by design (the contract: a one-line message in err[0..errlen-1]) */
             (void)vsnprintf(p->err, p->errlen, fmt, ap);
+            /* a value quoted from the file may hold control characters ("\n" decoded): the message stays one line */
+            for (size_t i = 0U; (i < p->errlen) && (p->err[i] != '\0'); i++) {
+                const unsigned char c = (unsigned char)p->err[i];
+                if ((c < 0x20U) || (c == 0x7FU)) {
+                    p->err[i] = '?';
+                }
+            }
         }
         va_end(ap);
         p->err_line = (p->line > 0) ? p->line : -1;
