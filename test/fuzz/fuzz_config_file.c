@@ -151,6 +151,9 @@ static void write_config(const thmb_config_t *c, out_t *o)
     put(o, "budget_cycles = %u\nwindow_steps = %u\nmode = %u\npersist_k = %u\npersist_n = %u\nsubstitution = %s\n",
         (unsigned)c->budget_cycles, (unsigned)c->window_steps, (unsigned)c->mode, (unsigned)c->persist_k,
         (unsigned)c->persist_n, c->substitution ? "true" : "false");
+    PUT_ARR(o, c, qdd_max);
+    put(o, "gap_max = %u\npending_max = %u\ncurv_steps = %u\n", (unsigned)c->gap_max, (unsigned)c->pending_max,
+        (unsigned)c->curv_steps);
 }
 
 /* Same configuration: every float bit for bit (any NaN equals any NaN), the integers equal. */
@@ -164,8 +167,15 @@ static bool same_config(const thmb_config_t *a, const thmb_config_t *b)
             return false;
         }
     }
+    for (size_t k = 0U; k < (size_t)THMB_NJ; k++) {
+        if (!((isnan(a->qdd_max[k]) && isnan(b->qdd_max[k])) ||
+              (memcmp(&a->qdd_max[k], &b->qdd_max[k], sizeof(float)) == 0))) {
+            return false;
+        }
+    }
     return (a->budget_cycles == b->budget_cycles) && (a->window_steps == b->window_steps) && (a->mode == b->mode) &&
-           (a->persist_k == b->persist_k) && (a->persist_n == b->persist_n) && (a->substitution == b->substitution);
+           (a->persist_k == b->persist_k) && (a->persist_n == b->persist_n) && (a->substitution == b->substitution) &&
+           (a->gap_max == b->gap_max) && (a->pending_max == b->pending_max) && (a->curv_steps == b->curv_steps);
 }
 
 /* ---- the properties ----------------------------------------------------------------------------------------- */
