@@ -140,6 +140,33 @@ static bool tach_memoryless_ex(const thmb_t *mon, int i, const jsample_t *s, con
     return !(fabsf(c) <= B);
 }
 
+/*
+ * The encoder's one-step check without the tachometer (docs/method.md section 6), from the older of its two anchors
+ * (n steps ago, encoder sample q_0): q_n - q_0 = n dt qd_n - sum_i dt^2 (i - 1/2) qdd_i gives the velocity at the last
+ * sample q_n to (2 eq + G dt^2 n^2 / 2) / (n dt) (G = tf_g, the largest F_i + J_i dt), so the new sample's
+ * prediction is off by at most 2 eq (1 + 1/n) + G dt^2 n / 2 + dt^2/2 f + J dt^3/6 (+ rounding). A slow tachometer fault drags the validated velocity, and with it the encoder's
+ * one-step prediction; it cannot move this check. Returns true when it is exceeded, or when no anchor has a step
+ * (nothing can have leaked: the one-step exceedance stands).
+ */
+static bool enc_anchor_ex(const thmb_t *mon, int i, const jsample_t *s, const prop_t *p)
+{
+    const thmb_joint_state_t *js = &mon->j[i];
+    const int a = (int)js->tf_old;
+    if (!js->tf_ok || (js->tf_n == 0U) || !js->prev_enc) {
+        return true;
+    }
+    const thmb_step_const_t *g = p->g;
+    const float inv = 1.0f / (float)js->tf_n;
+    const float pv = g->dt2_h * p->v;
+    const float inc = ((js->q_prev - js->tf_q0[a]) + js->tf_vm[a]) * inv;
+    const float c = ((s->qm - js->q_prev) - inc) - pv;
+    const float r = RND * (((fabsf(s->qm) + (2.0f * fabsf(js->q_prev))) + fabsf(inc)) +
+                           (((fabsf(js->tf_q0[a]) + fabsf(js->tf_vm[a])) * inv) + fabsf(pv)));
+    const float B = ((((2.0f * mon->k.eq[i]) * (1.0f + inv)) + ((js->tf_g[a] * g->dt2_h) * (float)js->tf_n)) +
+                     (((g->dt2_h * p->f) + (p->j * g->dt3_6)) + (2.0f * r))) * BND_UP;
+    return !(fabsf(c) <= B);
+}
+
 /* The model-free pair test: encoder difference vs tacho trapezoid (both sensors accepted at both samples). */
 static void test_pair(const thmb_t *mon, int i, const jsample_t *s, float mq, evidence_t *ev)
 {
@@ -374,6 +401,7 @@ static inline void evidence_init(evidence_t *ev)
     ev->cv_ran = false;
     ev->cv_ex = false;
     ev->win_ran = false;
+    ev->enc_conf = true;
 }
 
 /* Across a gap (gp->a9): the one-step tests from the state, nothing accumulated (docs/method.md, "gaps"). */
@@ -400,7 +428,8 @@ static THMB_NOINLINE void tests_gap(const thmb_t *mon, int i, const jsample_t *s
     }
 }
 
-/* The encoder's one-step test of joint i: NONE or isolated against the main state x; undecided against H_T, the
+/* The encoder's one-step test of joint i: NONE (it isolates the encoder only when its tachometer-free check agrees,
+ * iso_decide()) or isolated against the main state x; undecided against H_T, the
  * state that never used the tachometer, with the bound that holds for it (f_t). */
 static THMB_INLINE void tests_step_enc(thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, const prop_t *gp,
                                        bool und, float mq, evidence_t *ev)
@@ -408,6 +437,7 @@ static THMB_INLINE void tests_step_enc(thmb_t *mon, int i, const jsample_t *s, c
     const thmb_joint_state_t *js = &mon->j[i];
     if (s->enc_ok && !und) {
         ev->enc.ex = test_step_enc(mon, i, s, x, gp, mq, ev);
+        ev->enc_conf = !ev->enc.ex || (js->isolation != (uint8_t)THMB_ISO_NONE) || enc_anchor_ex(mon, i, s, gp);
     } else if (s->enc_ok && js->hyp_on && js->ft_ok) {
         const float dt = mon->k.dt;
         const float qm_s = fabsf(s->qm);
