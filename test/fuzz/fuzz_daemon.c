@@ -159,6 +159,8 @@ static uint16_t emcy_code_of(uint8_t iso)
         c = THMB_EMCY_SENSOR_POSITION;
     } else if (iso == (uint8_t)THMB_ISO_TACHO) {
         c = THMB_EMCY_SENSOR_SPEED;
+    } else if (iso == (uint8_t)THMB_ISO_ESCALATED) {
+        c = THMB_EMCY_STOP_REQUEST;
     } else {
         /* PENDING, BOTH */
     }

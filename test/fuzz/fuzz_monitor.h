@@ -46,7 +46,7 @@
  *   P2  thmb_step() on an initialised monitor returns THMB_OK, THMB_ERR_CYCLE_REPEAT or THMB_ERR_DESIRED only.
  *   P3  every float of thmb_output_t is finite after every call, whatever the status; q_unc, qd_unc, u >= 0;
  *       ratio >= 0; lo <= hi.
- *   P4  enum-valued fields are in range (sample < THMB_SAMPLE_REASONS, isolation <= THMB_ISO_BOTH).
+ *   P4  enum-valued fields are in range (sample < THMB_SAMPLE_REASONS, isolation <= THMB_ISO_ESCALATED).
  *   P5  a sample that the caller flagged invalid, or that is NaN/Inf, is reported so (INVALID / NONFINITE,
  *       or ISOLATED when its sensor is already isolated); a finite valid sample is never reported INVALID or
  *       NONFINITE; a finite sample beyond the joint limit is reported RANGE (or ISOLATED).
@@ -332,7 +332,7 @@ static inline void fz_check_output(const thmb_output_t *o, bool ok)
         FZ_CHECK(isfinite(jo->f_bound));
         FZ_CHECK(isfinite(jo->jerk));
         if (ok) {
-            FZ_CHECK(jo->isolation <= (uint8_t)THMB_ISO_BOTH);
+            FZ_CHECK(jo->isolation <= (uint8_t)THMB_ISO_ESCALATED);
             FZ_CHECK((jo->f_bound >= 0.0f) && (jo->jerk >= 0.0f));
         }
     }
