@@ -52,7 +52,8 @@
  *       NONFINITE; a finite sample beyond the joint limit is reported RANGE (or ISOLATED).
  *   P6  a rejected channel (INVALID, NONFINITE, RANGE) is not checked, has no exceeded test bit and does not
  *       become faulty in that step: an invalid sample never produces a new isolation.
- *   P7  a step in which every sample is rejected raises no THMB_FLAG_NEW_FAULT.
+ *   P7  a step in which every sample is rejected raises no THMB_FLAG_NEW_FAULT, unless a joint is ESCALATED (the
+ *       PENDING time limit runs on cycles, not on samples).
  *   P8  latched faults stay latched until thmb_reset(); THMB_FLAG_FAULT_LATCHED == (some channel faulty).
  *   P9  counters add up: diag.steps + diag.cycle_repeats + diag.desired_rejected grow by the number of
  *       thmb_step() calls; diag.rejected[r] grows by the number of channels reported with reason r in the
@@ -374,11 +375,13 @@ static inline void fz_check_accepted(const thmb_config_t *cfg, const thmb_input_
                                      bool fault_prev[][2], uint32_t reported[THMB_SAMPLE_REASONS])
 {
     bool all_rejected = true;
+    bool escalated = false;
     bool any_fault = false;
     bool new_fault = false;
     FZ_CHECK(out->cycle == in->cycle);
     for (int j = 0; j < THMB_NJ; j++) {
         const thmb_channel_out_t *ch[2] = {&out->joint[j].enc, &out->joint[j].tach};
+        escalated = escalated || (out->joint[j].isolation == (uint8_t)THMB_ISO_ESCALATED);
         const bool valid[2] = {in->enc_valid[j], in->tach_valid[j]};
         const float value[2] = {in->q_enc[j], in->qd_tach[j]};
         const float limit[2] = {cfg->q_limit[j], cfg->qd_limit[j]};
@@ -400,7 +403,7 @@ static inline void fz_check_accepted(const thmb_config_t *cfg, const thmb_input_
             fault_prev[j][s] = ch[s]->fault;
         }
     }
-    if (all_rejected) {
+    if (all_rejected && !escalated) {
         FZ_CHECK((out->flags & THMB_FLAG_NEW_FAULT) == 0U); /* P7 */
     }
     if (new_fault) {
