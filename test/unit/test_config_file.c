@@ -259,7 +259,9 @@ static void test_values(void **state)
     assert_int_equal(c.mode, THMB_BOUND_FIXED);
     assert_int_equal(parse("[monitor]\nmode = \"b\\ox\"\n", &c, err), 0);
     assert_int_equal(c.mode, THMB_BOUND_BOX);
-    check_err("[monitor]\nmode = \"bo\\tx\"\n", 2, "unknown mode \"bo\tx\"");
+    /* the escape is decoded (a tab); the message shows a control character as '?' and stays one line */
+    check_err("[monitor]\nmode = \"bo\\tx\"\n", 2, "unknown mode \"bo?x\"");
+    check_err("[monitor]\nmode = \"\\npaper-l2\"\n", 2, "unknown mode \"?paper-l2\"");
     check_err("[monitor]\nmode = '''box'''\n", 2, "unknown mode \"\"");
     (void)snprintf(text, sizeof(text), "[monitor]\nmode = \"%0200d\"\n", 7);
     check_err(text, 2, "unknown mode \"000");
