@@ -68,9 +68,10 @@
  *       THMB_PAYLOAD_MAX_KG] or min > max) is always refused.
  *   U3  an accepted change counts one diag.box_updates; the next hold_steps accepted steps are flagged BOX_UNION,
  *       the ones after them not (a change during a change starts anew); every later step keeps P2-P11.
- *   P12 fault-free traffic raises no fault (fz_run_t.clean): on a table monitor that saw no fault, steps that only
- *       follow the nominal trajectory (cycle +1, encoder within +-1/2 LSB, tachometer within its noise bound, no
- *       raw values, no invalid flag; thmb_reset(), thmb_note_cost(), thmb_forcing_bound() allowed) and box changes
+ *   P12 fault-free traffic raises no fault (fz_run_t.clean): on a table monitor that saw no fault, continued at its
+ *       next cycle, steps that only follow the nominal trajectory (cycle +1, encoder within +-1/2 LSB, tachometer
+ *       within its noise bound, no raw values, no invalid flag; thmb_reset(), thmb_note_cost(),
+ *       thmb_forcing_bound() allowed) and box changes
  *       whose payload interval holds 0 (the true parameters, p_est, stay in the box) never set THMB_FLAG_NEW_FAULT.
  *
  * A harness defines FZ_HARNESS (its name, for the messages) before including this file.
