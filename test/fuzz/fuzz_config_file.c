@@ -156,22 +156,23 @@ static void write_config(const thmb_config_t *c, out_t *o)
         (unsigned)c->curv_steps);
 }
 
-/* Same configuration: every float bit for bit (any NaN equals any NaN), the integers equal. */
-static bool same_config(const thmb_config_t *a, const thmb_config_t *b)
+/* n floats bit for bit (any NaN equals any NaN). */
+static bool same_floats(const float *fa, const float *fb, size_t n)
 {
-    const size_t nf = offsetof(thmb_config_t, budget_cycles) / sizeof(float);
-    const float *fa = &a->dt_s;
-    const float *fb = &b->dt_s;
-    for (size_t k = 0U; k < nf; k++) {
+    for (size_t k = 0U; k < n; k++) {
         if (!((isnan(fa[k]) && isnan(fb[k])) || (memcmp(&fa[k], &fb[k], sizeof(float)) == 0))) {
             return false;
         }
     }
-    for (size_t k = 0U; k < (size_t)THMB_NJ; k++) {
-        if (!((isnan(a->qdd_max[k]) && isnan(b->qdd_max[k])) ||
-              (memcmp(&a->qdd_max[k], &b->qdd_max[k], sizeof(float)) == 0))) {
-            return false;
-        }
+    return true;
+}
+
+/* Same configuration: every float bit for bit (any NaN equals any NaN), the integers equal. */
+static bool same_config(const thmb_config_t *a, const thmb_config_t *b)
+{
+    const size_t nf = offsetof(thmb_config_t, budget_cycles) / sizeof(float);
+    if (!same_floats(&a->dt_s, &b->dt_s, nf) || !same_floats(a->qdd_max, b->qdd_max, (size_t)THMB_NJ)) {
+        return false;
     }
     return (a->budget_cycles == b->budget_cycles) && (a->window_steps == b->window_steps) && (a->mode == b->mode) &&
            (a->persist_k == b->persist_k) && (a->persist_n == b->persist_n) && (a->substitution == b->substitution) &&
