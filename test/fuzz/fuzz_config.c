@@ -122,6 +122,6 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     }
     FZ_CHECK(!fz_plainly_bad(&cfg)); /* P1b */
     bool fault_prev[THMB_NJ][2] = {{false}};
-    fz_run_steps(&mon, &cfg, &r, cycle, 0U, fault_prev, MAX_STEPS, NULL);
+    fz_run_steps(&mon, &cfg, &r, cycle, 0U, fault_prev, NULL, MAX_STEPS, NULL);
     return 0;
 }

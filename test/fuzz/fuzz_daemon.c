@@ -226,7 +226,7 @@ static void check_answer(const thmb_daemon_t *d, const thmb_config_t *cfg, uint8
     fz_check_output(&a->out, st == THMB_OK); /* D6 */
     if (st == THMB_OK) {
         uint32_t reported[THMB_SAMPLE_REASONS] = {0U};
-        fz_check_accepted(cfg, &c->in, &a->out, t->fault_prev, reported);
+        fz_check_accepted(cfg, &c->in, &a->out, t->fault_prev, t->mon_iso, reported); /* mon_iso: before it */
     }
     CHECK(a->n_frames >= 1U);
     CHECK(a->n_frames <= THMB_TX_MAX_FRAMES);

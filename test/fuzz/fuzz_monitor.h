@@ -52,8 +52,8 @@
  *       NONFINITE; a finite sample beyond the joint limit is reported RANGE (or ISOLATED).
  *   P6  a rejected channel (INVALID, NONFINITE, RANGE) is not checked, has no exceeded test bit and does not
  *       become faulty in that step: an invalid sample never produces a new isolation.
- *   P7  a step in which every sample is rejected raises no THMB_FLAG_NEW_FAULT, unless a joint is ESCALATED (the
- *       PENDING time limit runs on cycles, not on samples).
+ *   P7  a step in which every sample is rejected raises no THMB_FLAG_NEW_FAULT, unless a joint went ESCALATED in it
+ *       (the PENDING time limit runs on cycles, not on samples).
  *   P8  latched faults stay latched until thmb_reset(); THMB_FLAG_FAULT_LATCHED == (some channel faulty).
  *   P9  counters add up: diag.steps + diag.cycle_repeats + diag.desired_rejected grow by the number of
  *       thmb_step() calls; diag.rejected[r] grows by the number of channels reported with reason r in the
@@ -371,9 +371,11 @@ static inline float fz_perturb(uint8_t b, float scale)
     return ((float)b - 128.0f) * (scale / 32.0f);
 }
 
-/* P5-P8 of one accepted step; fault_prev[j][s] (encoder, tachometer) is updated. */
+/* P5-P8 of one accepted step; fault_prev[j][s] (encoder, tachometer) is updated; iso_prev: each joint's isolation
+ * before the step. */
 static inline void fz_check_accepted(const thmb_config_t *cfg, const thmb_input_t *in, const thmb_output_t *out,
-                                     bool fault_prev[][2], uint32_t reported[THMB_SAMPLE_REASONS])
+                                     bool fault_prev[][2], const uint8_t iso_prev[THMB_NJ],
+                                     uint32_t reported[THMB_SAMPLE_REASONS])
 {
     bool all_rejected = true;
     bool escalated = false;
@@ -382,7 +384,8 @@ static inline void fz_check_accepted(const thmb_config_t *cfg, const thmb_input_
     FZ_CHECK(out->cycle == in->cycle);
     for (int j = 0; j < THMB_NJ; j++) {
         const thmb_channel_out_t *ch[2] = {&out->joint[j].enc, &out->joint[j].tach};
-        escalated = escalated || (out->joint[j].isolation == (uint8_t)THMB_ISO_ESCALATED);
+        escalated = escalated || ((out->joint[j].isolation == (uint8_t)THMB_ISO_ESCALATED) &&
+                                  (iso_prev[j] != (uint8_t)THMB_ISO_ESCALATED));
         const bool valid[2] = {in->enc_valid[j], in->tach_valid[j]};
         const float value[2] = {in->q_enc[j], in->qd_tach[j]};
         const float limit[2] = {cfg->q_limit[j], cfg->qd_limit[j]};
@@ -588,12 +591,17 @@ static inline thmb_status_t fz_box_update(thmb_t *mon, thmb_box_spec_t *cur, rea
 
 /*
  * Runs step records from r (at most max_steps, until the input ends) on an initialised monitor whose last step
- * had cycle `cycle` (so +1 continues it), from trajectory step k0, with the latched faults fault_prev, and the box
- * changes of *opt (NULL: none); checks P2-P12 and U1-U3 after every call.
+ * had cycle `cycle` (so +1 continues it), from trajectory step k0, with the latched faults fault_prev and the
+ * isolations iso0 (NULL: all NONE), and the box changes of *opt (NULL: none); checks P2-P12 and U1-U3 after every
+ * call.
  */
 static inline void fz_run_steps(thmb_t *mon, const thmb_config_t *cfg, reader_t *r, uint32_t cycle, uint32_t k0,
-                                bool fault_prev[][2], int max_steps, const fz_run_t *opt)
+                                bool fault_prev[][2], const uint8_t *iso0, int max_steps, const fz_run_t *opt)
 {
+    uint8_t iso_prev[THMB_NJ];
+    for (int j = 0; j < THMB_NJ; j++) {
+        iso_prev[j] = (iso0 != NULL) ? iso0[j] : (uint8_t)THMB_ISO_NONE;
+    }
     const fz_run_t none = {0, {0, 0}, false};
     const fz_run_t *o = (opt != NULL) ? opt : &none;
     bool clean = o->clean;
@@ -631,6 +639,7 @@ static inline void fz_run_steps(thmb_t *mon, const thmb_config_t *cfg, reader_t 
         if ((ctl & 64U) != 0U) {
             FZ_CHECK(thmb_reset(mon) == THMB_OK);
             memset(fault_prev, 0, sizeof(bool) * 2U * (size_t)THMB_NJ);
+            memset(iso_prev, 0, sizeof iso_prev); /* THMB_ISO_NONE */
         }
         /* Garbage in: an accepted step must write every field it reports (UBSan traps a bool left at 0xA5);
          * a refused one must leave finite floats (0xA5A5A5A5 is a finite float, so NaN garbage is used). */
@@ -645,7 +654,10 @@ static inline void fz_run_steps(thmb_t *mon, const thmb_config_t *cfg, reader_t 
         FZ_CHECK((st == THMB_OK) || (st == THMB_ERR_CYCLE_REPEAT) || (st == THMB_ERR_DESIRED)); /* P2 */
         fz_check_output(&out, st == THMB_OK);                                                    /* P3, P4 */
         if (st == THMB_OK) {
-            fz_check_accepted(cfg, &in, &out, fault_prev, reported);
+            fz_check_accepted(cfg, &in, &out, fault_prev, iso_prev, reported);
+            for (int j = 0; j < THMB_NJ; j++) {
+                iso_prev[j] = out.joint[j].isolation;
+            }
             FZ_CHECK(((out.flags & THMB_FLAG_BOX_UNION) != 0U) == (union_left > 0U)); /* U3 */
             union_left -= (union_left > 0U) ? 1U : 0U;
             wide += ((out.flags & THMB_FLAG_WIDE_BOUND) != 0U) ? 1U : 0U;

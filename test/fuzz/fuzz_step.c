@@ -62,6 +62,6 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     /* P12 holds on a warm state 0-2 (nominal traffic only) continued at its next cycle: a start cycle of the input's
      * own is a gap (or a jump back) that the nominal trajectory, one step further, did not make */
     run.clean = !any_fault && ((sel % FZ_ENTRIES) < 3U * FZ_NCFG) && (cycle == (e->next_cycle - 1U));
-    fz_run_steps(&mon, &e->cfg, &r, cycle, e->k0, fault_prev, MAX_STEPS, &run);
+    fz_run_steps(&mon, &e->cfg, &r, cycle, e->k0, fault_prev, e->isolation, MAX_STEPS, &run);
     return 0;
 }
