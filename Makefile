@@ -43,7 +43,18 @@ CORE_SRCS := $(sort $(wildcard firmware/core/*.c))
 # The monitor's files by concern: included by firmware/core/thmb_monitor.c (one translation unit), so only
 # dependencies here, never compiled on their own.
 CORE_PARTS := $(sort $(wildcard firmware/core/monitor/*)) $(wildcard $(ROBOT_GEN_DIR)/thmb_robot*)
-CAN_SRCS := $(sort $(wildcard firmware/can/*.c))
+# The CAN layer: firmware/can, with the robot's generated frame codec and map (thmb_frames.[ch], thmb_frames_map.[ch],
+# make regen-codec) from firmware/can for the default robot and from robots/<name>/can otherwise. Its includes name
+# the generated headers with <...>, so the robot's folder, searched first, wins over firmware/can.
+CAN_GEN_DIR := $(if $(filter puma560,$(ROBOT)),firmware/can,robots/$(ROBOT)/can)
+CAN_GEN_SRCS := $(CAN_GEN_DIR)/thmb_frames.c $(CAN_GEN_DIR)/thmb_frames_map.c
+CAN_SRCS := $(sort $(filter-out firmware/can/thmb_frames.c firmware/can/thmb_frames_map.c,$(wildcard firmware/can/*.c)) \
+              $(CAN_GEN_SRCS))
+CAN_GEN_INC := $(if $(filter puma560,$(ROBOT)),-Ifirmware/can,-I$(CAN_GEN_DIR) -Ifirmware/can)
+CAN_GEN_HDRS := $(wildcard firmware/can/*.h $(CAN_GEN_DIR)/*.h)
+# Object of a firmware/ or robots/ source under folder $(1): firmware/x/y.c -> $(1)/x/y.o, robots/r/can/y.c ->
+# $(1)/robots/r/can/y.o.
+fw_objs = $(patsubst robots/%.c,$(1)/robots/%.o,$(patsubst firmware/%.c,$(1)/%.o,$(2)))
 
 TEST_TARGETS :=
 LONG_TARGETS :=

@@ -19,8 +19,8 @@
 #
 # HIL_ARGS=... passes extra pytest arguments (e.g. HIL_ARGS="-k paper"); HIL_GUEST=1 forces the guest.
 
-CAN_INC := -Ifirmware/include -I$(ROBOT_GEN_DIR) -Ifirmware/can -Ifirmware/port/linux
-CAN_HDRS := $(wildcard firmware/include/*.h firmware/can/*.h firmware/core/*.h firmware/port/linux/*.h) $(CORE_PARTS)
+CAN_INC := -Ifirmware/include -I$(ROBOT_GEN_DIR) $(CAN_GEN_INC) -Ifirmware/port/linux
+CAN_HDRS := $(wildcard firmware/include/*.h firmware/core/*.h firmware/port/linux/*.h) $(CAN_GEN_HDRS) $(CORE_PARTS)
 CAN_MON_SRCS := $(sort $(wildcard firmware/port/linux/*.c))
 THMB_MONITOR := $(HOST_BUILD)/thmb-monitor
 THMB_MONITOR_SAN := $(BUILD)/host-san/thmb-monitor
@@ -50,6 +50,7 @@ regen: regen-codec
 regen-codec: $(SETUP_STAMP)
 	@$(PY) tools/gen_dbc.py
 	@bash tools/gen_codec.sh
+	@$(PY) tools/gen_fmap.py
 	@$(PY) tools/gen_frames_doc.py
 
 # ---- the daemon -------------------------------------------------------------------------------------------
@@ -75,6 +76,7 @@ $(CAN_M4_ELF): test/unit/can_m4_link.c $(CAN_SRCS) $(CAN_HDRS)
 check-codec: $(SETUP_STAMP) $(CAN_M4_ELF)
 	@$(PY) tools/gen_dbc.py --check
 	@bash tools/gen_codec.sh --check
+	@$(PY) tools/gen_fmap.py --check
 	@$(PY) tools/gen_frames_doc.py --check
 	@if $(ARM_NM) $(CAN_M4_ELF) | grep -E ' __aeabi_(d[a-z0-9]+|f2d|[iu]2d|l2d|ul2d)$$'; then \
 	  echo "check-codec: FAILED: soft-double helpers linked into the Cortex-M4F CAN layer (above)"; exit 1; \
@@ -96,6 +98,25 @@ $(CAN_DAEMON_TEST_BIN): test/unit/test_daemon.c firmware/port/linux/thmb_daemon.
 	$(CC) $(CAN_TEST_CFLAGS) test/unit/test_daemon.c firmware/port/linux/thmb_daemon.c $(CORE_SRCS) $(CAN_SRCS) \
 	  -lcmocka -lm -o $@
 
+# The CAN layer of each shipped robot (test/unit/test_can_robot.c): make ROBOT=<name> test-can-robot runs one robot's,
+# test-can-robots every robot's (in make test).
+CAN_ROBOT_TEST_BIN := $(BUILD)/test/test_can_robot
+$(CAN_ROBOT_TEST_BIN): test/unit/test_can_robot.c test/common/thmb_robot_loop.h test/common/thmb_rigid_plant.h \
+                       firmware/port/linux/thmb_daemon.c $(CORE_SRCS) $(CAN_SRCS) $(CAN_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CAN_TEST_CFLAGS) -D_DEFAULT_SOURCE test/unit/test_can_robot.c firmware/port/linux/thmb_daemon.c \
+	  $(CORE_SRCS) $(CAN_SRCS) -lcmocka -lm -o $@
+
+.PHONY: test-can-robot test-can-robots
+TEST_TARGETS += test-can-robots
+test-can-robot: $(CAN_ROBOT_TEST_BIN)
+	@echo "--- CAN layer of robot $(ROBOT)"
+	@$(CAN_ROBOT_TEST_BIN) 2>&1
+
+test-can-robots:
+	@set -e; for r in $(sort $(patsubst robots/%/robot.toml,%,$(wildcard robots/*/robot.toml))); do \
+	  $(MAKE) --no-print-directory ROBOT=$$r test-can-robot; done
+
 test-can: $(SETUP_STAMP) $(CAN_TEST_BIN) $(CAN_CFG_TEST_BIN) $(CAN_DAEMON_TEST_BIN) $(LIBTHMB_SO) $(THMB_MONITOR)
 	@set -o pipefail; fails=0; \
 	$(CAN_TEST_BIN) 2>&1 || fails=$$((fails+1)); \
@@ -106,7 +127,14 @@ test-can: $(SETUP_STAMP) $(CAN_TEST_BIN) $(CAN_CFG_TEST_BIN) $(CAN_DAEMON_TEST_B
 	test $$fails -eq 0
 
 # ---- hardware in the loop ---------------------------------------------------------------------------------
-hil: $(SETUP_STAMP) $(LIBTHMB_SO) $(THMB_MONITOR) $(THMB_MONITOR_SAN) $(HOST_BUILD)/libthmbsim.so
+# HIL_ROBOTS: the other arms the suite runs over the bus (test/hil/test_robots.py), each with its own thmb-monitor and
+# library (build/<robot>/host/).
+HIL_ROBOTS ?= ur5
+.PHONY: hil-robots
+hil-robots:
+	@set -e; for r in $(HIL_ROBOTS); do $(MAKE) --no-print-directory -s ROBOT=$$r thmb-monitor lib; done
+
+hil: $(SETUP_STAMP) $(LIBTHMB_SO) $(THMB_MONITOR) $(THMB_MONITOR_SAN) $(HOST_BUILD)/libthmbsim.so hil-robots
 	@$(CAN_PY_ENV) HIL_OUT=$(HIL_OUT) PY=$(PY) bash tools/hil.sh $(HIL_ARGS)
 
 hil-soak: $(SETUP_STAMP) $(LIBTHMB_SO) $(THMB_MONITOR) $(THMB_MONITOR_SAN) $(HOST_BUILD)/libthmbsim.so

@@ -2,7 +2,7 @@
 
 HOST_BUILD := $(BUILD)/host
 CORE_OBJS := $(patsubst firmware/%.c,$(HOST_BUILD)/%.o,$(CORE_SRCS))
-CORE_PIC_OBJS := $(patsubst firmware/%.c,$(HOST_BUILD)/pic/%.o,$(CORE_SRCS) $(CAN_SRCS))
+CORE_PIC_OBJS := $(call fw_objs,$(HOST_BUILD)/pic,$(CORE_SRCS) $(CAN_SRCS))
 LIBTHMB := $(HOST_BUILD)/libthmb.a
 LIBTHMB_SO := $(HOST_BUILD)/libthmb.so
 
@@ -13,9 +13,13 @@ $(HOST_BUILD)/%.o: firmware/%.c $(wildcard firmware/include/*.h firmware/core/*.
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_CORE) -c $< -o $@
 
-$(HOST_BUILD)/pic/%.o: firmware/%.c $(wildcard firmware/include/*.h firmware/core/*.h firmware/can/*.h) $(CORE_PARTS)
+$(HOST_BUILD)/pic/%.o: firmware/%.c $(wildcard firmware/include/*.h firmware/core/*.h) $(CAN_GEN_HDRS) $(CORE_PARTS)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_CORE) -fPIC -Ifirmware/can -c $< -o $@
+	$(CC) $(CFLAGS_CORE) -fPIC $(CAN_GEN_INC) -c $< -o $@
+
+$(HOST_BUILD)/pic/robots/%.o: robots/%.c $(wildcard firmware/include/*.h) $(CAN_GEN_HDRS) $(CORE_PARTS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_CORE) -fPIC $(CAN_GEN_INC) -c $< -o $@
 
 $(LIBTHMB): $(CORE_OBJS)
 	@mkdir -p $(dir $@)

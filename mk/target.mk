@@ -38,7 +38,7 @@ TGT_LDFLAGS := $(MCU) -nostartfiles -L$(M4_PORT) -Wl,--gc-sections -Wl,--no-warn
 TGT_PY_LIB ?= $(abspath $(LIBTHMB_SO))
 
 TGT_CORE_OBJS := $(patsubst firmware/%.c,$(TGT)/%.o,$(CORE_SRCS))
-TGT_CAN_OBJS := $(patsubst firmware/%.c,$(TGT)/%.o,$(CAN_SRCS))
+TGT_CAN_OBJS := $(call fw_objs,$(TGT),$(CAN_SRCS))
 TGT_LIB := $(TGT)/libthmb.a
 TGT_CAN_LIB := $(if $(CAN_SRCS),$(TGT)/libthmb_can.a)
 TGT_PORT_SRCS := $(wildcard $(M4_PORT)/*.c)
@@ -60,7 +60,7 @@ TGT_WIN_ELF := $(TGT)/thmb_profile_window.elf
 # 1301; detection, isolation, substitution), which is also the most expensive step of the whole scenarios in
 # `make profile`, and the fault-free run's steady state up to cycle 1650 (docs/benchmarks.md compares the two).
 PROFILE_WINDOW ?= 1200:1650
-TGT_HEADERS := $(wildcard firmware/include/*.h firmware/core/*.h firmware/can/*.h $(M4_PORT)/*.h) $(CORE_PARTS)
+TGT_HEADERS := $(wildcard firmware/include/*.h firmware/core/*.h $(M4_PORT)/*.h) $(CAN_GEN_HDRS) $(CORE_PARTS)
 TGT_LIBS := -Wl,--start-group $(TGT_LIB) -lm -lc -lgcc -Wl,--end-group
 QEMU_M4 := $(QEMU_ARM) -M mps2-an386 -nographic -monitor none -serial none \
            -semihosting-config enable=on,target=native
@@ -68,7 +68,7 @@ QEMU_M4 := $(QEMU_ARM) -M mps2-an386 -nographic -monitor none -serial none \
 QEMU_ICOUNT_SHIFT := 7
 QEMU_ICOUNT := -icount shift=$(QEMU_ICOUNT_SHIFT),align=off,sleep=off
 TGT_PY_ENV := THMB_LIB=$(TGT_PY_LIB) CROSS_COMPILE=$(CROSS_COMPILE)
-TGT_CHECK := $(TGT_PY_ENV) $(PY) test/target/check_image.py --build $(TGT) --cc "$(TGT_CC) $(TGT_CFLAGS)"
+TGT_CHECK := $(TGT_PY_ENV) $(PY) test/target/check_image.py --build $(TGT) --robot $(ROBOT) --cc "$(TGT_CC) $(TGT_CFLAGS)"
 
 .PHONY: target size-report test-target profile bench
 TEST_TARGETS += test-target
@@ -78,7 +78,11 @@ target: $(TGT_LIB) $(TGT_CAN_LIB) $(TGT_ELF) $(TGT_G474_ELF) $(TGT_G474_ITM_ELF)
 
 $(TGT)/%.o: firmware/%.c $(TGT_HEADERS)
 	@mkdir -p $(dir $@)
-	$(TGT_CC) $(TGT_CFLAGS) -I$(M4_PORT) -Ifirmware/can -c $< -o $@
+	$(TGT_CC) $(TGT_CFLAGS) -I$(M4_PORT) $(CAN_GEN_INC) -c $< -o $@
+
+$(TGT)/robots/%.o: robots/%.c $(TGT_HEADERS)
+	@mkdir -p $(dir $@)
+	$(TGT_CC) $(TGT_CFLAGS) -I$(M4_PORT) $(CAN_GEN_INC) -c $< -o $@
 
 $(TGT_LIB): $(TGT_CORE_OBJS)
 	@rm -f $@
@@ -197,6 +201,13 @@ $(TGT)/profile-window.json: $(TGT_WIN_ELF) $(TGT)/m4_window_run.txt tools/m4_pro
 
 TGT_TEST_INPUTS := $(TGT)/m4_run.txt $(TGT)/host_run.txt $(TGT)/m4_trig_run.txt $(TGT)/host_trig_run.txt \
                    $(TGT)/profile-window.json
+# Every other shipped robot's image, canned runs and budgets ([robot.<name>] of test/target/budgets.toml).
+.PHONY: test-target-robots
+TEST_TARGETS += test-target-robots
+test-target-robots:
+	@set -e; for r in $(filter-out puma560,$(sort $(patsubst robots/%/robot.toml,%,$(wildcard robots/*/robot.toml)))); do \
+	  echo "--- target of robot $$r"; $(MAKE) --no-print-directory -s ROBOT=$$r test-target; done
+
 test-target: target $(TGT_TEST_INPUTS)
 	@$(TGT_CHECK) test --m4-run $(TGT)/m4_run.txt --host-run $(TGT)/host_run.txt \
 	    --m4-trig-run $(TGT)/m4_trig_run.txt --host-trig-run $(TGT)/host_trig_run.txt \

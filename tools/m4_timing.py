@@ -111,8 +111,10 @@ def _cond_branch(base: str) -> bool:
 def classify(mnemonic: str, operands: str, size: int) -> Timing:
     """Timing of one instruction from its objdump mnemonic and operands (size in bytes: 2 or 4)."""
     base, suffix = _strip(mnemonic)
-    if base.startswith("v") and base[-2:] in COND and len(base) > 3:
-        base = base[:-2]  # conditional FP instruction inside an IT block (vaddeq, vmovge, vldrne, ...)
+    if base.startswith("v") and base[-2:] in COND and len(base) > 3 and base not in FP_TABLE:
+        # conditional FP instruction inside an IT block (vaddeq, vmovge, vldrne, ...); not an FP mnemonic that
+        # happens to end in a condition's letters (vmls, vnmls: "ls")
+        base = base[:-2]
     ops = operands.split("@")[0].strip().lower()
     first = ops.split(",")[0].strip() if ops else ""
 

@@ -12,7 +12,9 @@ uint32_t thmb_can_cob_id(uint32_t dbc_id, uint8_t node)
 {
     uint32_t id = dbc_id & THMB_CAN_SFF_MASK;
     if (id != THMB_CAN_SYNC_ID) {
-        id = (id & ~THMB_CAN_NODE_MASK) | ((uint32_t)node & THMB_CAN_NODE_MASK);
+        /* The DBC writes every identifier for node 1: function code + 1, or, for the Telemetry of joints 4..6,
+         * function code + 0x40 + 1 (thmb_frames_map.h: THMB_FMAP_NODE_MAX keeps the sum inside its code). */
+        id = ((id - 1U) + ((uint32_t)node & THMB_CAN_NODE_MASK)) & THMB_CAN_SFF_MASK;
     }
     return id;
 }

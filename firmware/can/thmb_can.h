@@ -57,7 +57,9 @@ typedef enum {
     THMB_CAN_REASONS = 12
 } thmb_can_reason_t;
 
-/** COB-ID of a DBC identifier for `node`: SYNC unchanged, else (dbc_id & ~0x7F) | node. Cannot fail. */
+/** COB-ID of a DBC identifier (written for node 1) for `node`: SYNC unchanged, else dbc_id - 1 + (node & 0x7F),
+ *  within 11 bits. For a function code (identifier 0x..1) that is (dbc_id & ~0x7F) | node; the Telemetry of joints
+ *  4..6 sits at function code + 0x40 + node (nodes 1..63 there, THMB_FMAP_NODE_MAX). Cannot fail. */
 uint32_t thmb_can_cob_id(uint32_t dbc_id, uint8_t node);
 
 /**

@@ -8,10 +8,18 @@
 #include <math.h>
 #include <string.h>
 
-#include "thmb_frames.h"
+#include <thmb_frames_map.h>
+
+#if THMB_FMAP_NJ != THMB_NJ
+#error "thmb_frames_map.h (the robot's frames) and thmb_robot.h (its model) disagree on the joint count"
+#endif
+#if THMB_FMAP_NODE_MAX > THMB_CAN_NODE_MAX
+#error "THMB_FMAP_NODE_MAX above the CANopen node range"
+#endif
 
 #define RX_MAGIC 0x74685258UL /* "thRX" */
-#define RX_GOT_ALL 0x07U      /* Desired | Encoder | Tacho */
+#define RX_GOT_ALL ((1U << THMB_RX_DATA_KINDS) - 1U) /* every data kind */
+#define RX_GOT_DESIRED (RX_GOT_ALL & ~((1U << (uint32_t)THMB_RX_ENCODER) | (1U << (uint32_t)THMB_RX_TACHO)))
 #define E2E_OFF 0U            /* E2E header offset of every received frame (test_can.c checks the DBC) */
 
 /* Verdict of one float: finite first (NaN fails every range check), then the DBC range. */
@@ -34,15 +42,30 @@ static thmb_can_reason_t first_reject(thmb_can_reason_t acc, thmb_can_reason_t r
     return (acc != THMB_CAN_ACCEPTED) ? acc : r;
 }
 
+/* Desired part (0 .. THMB_FMAP_DESIRED_PARTS - 1) of a Desired kind. */
+static uint32_t desired_part(thmb_rx_kind_t kind)
+{
+#if THMB_FMAP_DESIRED_PARTS > 1U
+    return (kind == THMB_RX_DESIRED2) ? 1U : 0U;
+#else
+    (void)kind;
+    return 0U;
+#endif
+}
+
 thmb_status_t thmb_rx_init(thmb_rx_t *rx, uint8_t node)
 {
+    /* DBC identifiers (node 0) in thmb_rx_kind_t order */
     static const uint32_t rx_dbc_ids[THMB_RX_KINDS] = {
         THMB_FRAMES_DESIRED_FRAME_ID, THMB_FRAMES_ENCODER_FRAME_ID, THMB_FRAMES_TACHO_FRAME_ID,
+#if THMB_FMAP_DESIRED_PARTS > 1U
+        THMB_FRAMES_DESIRED2_FRAME_ID,
+#endif
         THMB_FRAMES_SYNC_FRAME_ID};
     thmb_status_t st = THMB_OK;
     if (rx == NULL) {
         st = THMB_ERR_NULL;
-    } else if ((node < THMB_CAN_NODE_MIN) || (node > THMB_CAN_NODE_MAX)) {
+    } else if ((node < THMB_CAN_NODE_MIN) || (node > THMB_FMAP_NODE_MAX)) {
         st = THMB_ERR_RANGE;
     } else {
         (void)memset(rx, 0, sizeof(*rx));
@@ -83,7 +106,8 @@ static void close_cycle(thmb_rx_t *rx, bool timed_out, thmb_rx_cycle_t *closed)
         }
     }
     rx->counters[THMB_CAN_MISSING] += missing;
-    if ((rx->got & (1U << (uint32_t)THMB_RX_DESIRED)) == 0U) {
+    const bool desired_ok = (rx->got & RX_GOT_DESIRED) == RX_GOT_DESIRED;
+    if (!desired_ok) {
         for (uint32_t j = 0U; j < (uint32_t)THMB_NJ; j++) {
             rx->in.q_des[j] = NAN;
             rx->in.qd_des[j] = NAN;
@@ -93,7 +117,7 @@ static void close_cycle(thmb_rx_t *rx, bool timed_out, thmb_rx_cycle_t *closed)
     rx->in.cycle = rx->cycle;
     if (closed != NULL) {
         closed->valid = true;
-        closed->desired_ok = (rx->got & (1U << (uint32_t)THMB_RX_DESIRED)) != 0U;
+        closed->desired_ok = desired_ok;
         closed->timed_out = timed_out;
         closed->missing = missing;
         closed->in = rx->in;
@@ -156,33 +180,22 @@ static thmb_can_reason_t cycle_verdict(const thmb_rx_t *rx, thmb_rx_kind_t kind,
     return r;
 }
 
-static thmb_can_reason_t rx_desired(thmb_rx_t *rx, const uint8_t *data, size_t len)
+/* A Desired frame (part 0 or 1) fills the desired values of the joints it carries. */
+static thmb_can_reason_t rx_desired(thmb_rx_t *rx, thmb_rx_kind_t kind, const uint8_t *data, size_t len)
 {
-    struct thmb_frames_desired_t m;
-    (void)thmb_frames_desired_unpack(&m, data, len);
-    thmb_can_reason_t r = cycle_verdict(rx, THMB_RX_DESIRED, m.cycle);
+    thmb_fmap_desired_t d;
+    thmb_fmap_desired_unpack(desired_part(kind), data, len, &d);
+    thmb_can_reason_t r = cycle_verdict(rx, kind, d.cycle);
     if (r == THMB_CAN_ACCEPTED) {
-        const float q[THMB_NJ] = {m.q_des1, m.q_des2, m.q_des3};
-        const float qd[THMB_NJ] = {m.qd_des1, m.qd_des2, m.qd_des3};
-        const float qdd[THMB_NJ] = {m.qdd_des1, m.qdd_des2, m.qdd_des3};
-        const bool q_ok[THMB_NJ] = {thmb_frames_desired_q_des1_is_in_range(m.q_des1),
-                                    thmb_frames_desired_q_des2_is_in_range(m.q_des2),
-                                    thmb_frames_desired_q_des3_is_in_range(m.q_des3)};
-        const bool qd_ok[THMB_NJ] = {thmb_frames_desired_qd_des1_is_in_range(m.qd_des1),
-                                     thmb_frames_desired_qd_des2_is_in_range(m.qd_des2),
-                                     thmb_frames_desired_qd_des3_is_in_range(m.qd_des3)};
-        const bool qdd_ok[THMB_NJ] = {thmb_frames_desired_qdd_des1_is_in_range(m.qdd_des1),
-                                      thmb_frames_desired_qdd_des2_is_in_range(m.qdd_des2),
-                                      thmb_frames_desired_qdd_des3_is_in_range(m.qdd_des3)};
         thmb_can_reason_t nonfinite = THMB_CAN_ACCEPTED;
         thmb_can_reason_t range = THMB_CAN_ACCEPTED;
-        for (uint32_t j = 0U; j < (uint32_t)THMB_NJ; j++) {
-            const thmb_can_reason_t v[3] = {check_value(q[j], q_ok[j]), check_value(qd[j], qd_ok[j]),
-                                            check_value(qdd[j], qdd_ok[j])};
-            for (uint32_t i = 0U; i < 3U; i++) {
-                if (v[i] == THMB_CAN_REJ_NONFINITE) {
+        for (uint32_t i = 0U; i < d.count; i++) {
+            const thmb_can_reason_t v[3] = {check_value(d.q[i], d.q_ok[i]), check_value(d.qd[i], d.qd_ok[i]),
+                                            check_value(d.qdd[i], d.qdd_ok[i])};
+            for (uint32_t k = 0U; k < 3U; k++) {
+                if (v[k] == THMB_CAN_REJ_NONFINITE) {
                     nonfinite = THMB_CAN_REJ_NONFINITE;
-                } else if (v[i] == THMB_CAN_REJ_RANGE) {
+                } else if (v[k] == THMB_CAN_REJ_RANGE) {
                     range = THMB_CAN_REJ_RANGE;
                 } else {
                     /* accepted value */
@@ -192,18 +205,18 @@ static thmb_can_reason_t rx_desired(thmb_rx_t *rx, const uint8_t *data, size_t l
         /* NaN/Inf outranks a range violation in the same frame. */
         r = first_reject(nonfinite, range);
         if (r == THMB_CAN_ACCEPTED) {
-            for (uint32_t j = 0U; j < (uint32_t)THMB_NJ; j++) {
-                rx->in.q_des[j] = q[j];
-                rx->in.qd_des[j] = qd[j];
-                rx->in.qdd_des[j] = qdd[j];
+            for (uint32_t i = 0U; (i < d.count) && ((d.first + i) < (uint32_t)THMB_NJ); i++) {
+                rx->in.q_des[d.first + i] = d.q[i];
+                rx->in.qd_des[d.first + i] = d.qd[i];
+                rx->in.qdd_des[d.first + i] = d.qdd[i];
             }
-            rx->got = (uint8_t)(rx->got | (1U << (uint32_t)THMB_RX_DESIRED));
+            rx->got = (uint8_t)(rx->got | (1U << (uint32_t)kind));
         }
     }
     return r;
 }
 
-/* Encoder and Tacho share one layout shape: 3 Valid bits and 3 float32 values. */
+/* Encoder and Tacho share one layout shape: a Valid bit and a float32 value per joint. */
 static thmb_can_reason_t rx_sensor(thmb_rx_t *rx, thmb_rx_kind_t kind, uint32_t cycle, const uint8_t valid[THMB_NJ],
                                    const float v[THMB_NJ], const bool in_range[THMB_NJ])
 {
@@ -242,26 +255,16 @@ static thmb_can_reason_t rx_sensor(thmb_rx_t *rx, thmb_rx_kind_t kind, uint32_t 
 
 static thmb_can_reason_t rx_encoder(thmb_rx_t *rx, const uint8_t *data, size_t len)
 {
-    struct thmb_frames_encoder_t m;
-    (void)thmb_frames_encoder_unpack(&m, data, len);
-    const uint8_t valid[THMB_NJ] = {m.valid1, m.valid2, m.valid3};
-    const float v[THMB_NJ] = {m.q_enc1, m.q_enc2, m.q_enc3};
-    const bool ok[THMB_NJ] = {thmb_frames_encoder_q_enc1_is_in_range(m.q_enc1),
-                              thmb_frames_encoder_q_enc2_is_in_range(m.q_enc2),
-                              thmb_frames_encoder_q_enc3_is_in_range(m.q_enc3)};
-    return rx_sensor(rx, THMB_RX_ENCODER, m.cycle, valid, v, ok);
+    thmb_fmap_sensor_t m;
+    thmb_fmap_encoder_unpack(data, len, &m);
+    return rx_sensor(rx, THMB_RX_ENCODER, m.cycle, m.valid, m.v, m.ok);
 }
 
 static thmb_can_reason_t rx_tacho(thmb_rx_t *rx, const uint8_t *data, size_t len)
 {
-    struct thmb_frames_tacho_t m;
-    (void)thmb_frames_tacho_unpack(&m, data, len);
-    const uint8_t valid[THMB_NJ] = {m.valid1, m.valid2, m.valid3};
-    const float v[THMB_NJ] = {m.qd_tach1, m.qd_tach2, m.qd_tach3};
-    const bool ok[THMB_NJ] = {thmb_frames_tacho_qd_tach1_is_in_range(m.qd_tach1),
-                              thmb_frames_tacho_qd_tach2_is_in_range(m.qd_tach2),
-                              thmb_frames_tacho_qd_tach3_is_in_range(m.qd_tach3)};
-    return rx_sensor(rx, THMB_RX_TACHO, m.cycle, valid, v, ok);
+    thmb_fmap_sensor_t m;
+    thmb_fmap_tacho_unpack(data, len, &m);
+    return rx_sensor(rx, THMB_RX_TACHO, m.cycle, m.valid, m.v, m.ok);
 }
 
 static thmb_can_reason_t e2e_verdict(thmb_e2e_class_t cls)
@@ -282,8 +285,12 @@ static thmb_can_reason_t e2e_verdict(thmb_e2e_class_t cls)
 thmb_can_reason_t thmb_rx_frame(thmb_rx_t *rx, uint32_t id, const uint8_t *data, size_t len,
                                 thmb_rx_cycle_t *closed)
 {
-    static const size_t dbc_lens[THMB_RX_KINDS] = {
+    /* DBC lengths in thmb_rx_kind_t order */
+    static const size_t rx_dbc_lens[THMB_RX_KINDS] = {
         THMB_FRAMES_DESIRED_LENGTH, THMB_FRAMES_ENCODER_LENGTH, THMB_FRAMES_TACHO_LENGTH,
+#if THMB_FMAP_DESIRED_PARTS > 1U
+        THMB_FRAMES_DESIRED2_LENGTH,
+#endif
         THMB_FRAMES_SYNC_LENGTH};
     thmb_can_reason_t r = THMB_CAN_ACCEPTED;
     if (closed != NULL) {
@@ -295,23 +302,21 @@ thmb_can_reason_t thmb_rx_frame(thmb_rx_t *rx, uint32_t id, const uint8_t *data,
         const thmb_rx_kind_t kind = thmb_rx_kind_of(rx, id);
         if (kind == THMB_RX_KINDS) {
             r = THMB_CAN_REJ_UNKNOWN_ID;
-        } else if (len != dbc_lens[kind]) {
+        } else if (len != rx_dbc_lens[kind]) {
             r = THMB_CAN_REJ_LENGTH;
         } else {
-            r = e2e_verdict(thmb_e2e_check(&rx->e2e[kind], data, len, dbc_lens[kind], E2E_OFF,
+            r = e2e_verdict(thmb_e2e_check(&rx->e2e[kind], data, len, rx_dbc_lens[kind], E2E_OFF,
                                            (uint16_t)rx->ids[kind]));
         }
         if (r == THMB_CAN_ACCEPTED) {
-            switch (kind) {
-            case THMB_RX_SYNC: r = rx_sync(rx, data, len, closed); break;
-            case THMB_RX_DESIRED: r = rx_desired(rx, data, len); break;
-            case THMB_RX_ENCODER: r = rx_encoder(rx, data, len); break;
-            case THMB_RX_TACHO: r = rx_tacho(rx, data, len); break;
-            /* TIDY-DEVIATION(bugprone-branch-clone): -Wswitch-enum requires the THMB_RX_KINDS case and MISRA
-             * Rule 16.4 the default; both are the same unreachable rejection (kind_of never returns a value
-             * above THMB_RX_KINDS, and THMB_RX_KINDS is rejected above), kept identical on purpose. */
-            case THMB_RX_KINDS: r = THMB_CAN_REJ_UNKNOWN_ID; break; /* NOLINT(bugprone-branch-clone) */
-            default: r = THMB_CAN_REJ_UNKNOWN_ID; break;
+            if (kind == THMB_RX_SYNC) {
+                r = rx_sync(rx, data, len, closed);
+            } else if (kind == THMB_RX_ENCODER) {
+                r = rx_encoder(rx, data, len);
+            } else if (kind == THMB_RX_TACHO) {
+                r = rx_tacho(rx, data, len);
+            } else {
+                r = rx_desired(rx, kind, data, len); /* THMB_RX_DESIRED or THMB_RX_DESIRED2 */
             }
         }
         rx->counters[r]++;

@@ -7,8 +7,8 @@
  *
  * Protocol (docs/frames.md):
  *   SYNC (0x080) with cycle k opens cycle k (and closes a still-open previous cycle, as timed out).
- *   Desired (0x200+node), Encoder (0x300+node) and Tacho (0x400+node) carrying cycle k fill it; the
- *   frame that completes all three closes it at once. Each frame passes, in this order:
+ *   Desired (0x200+node; above 4 joints also Desired2, 0x500+node), Encoder (0x300+node) and Tacho
+ *   (0x400+node) carrying cycle k fill it; the frame that completes them all closes it at once. Each frame passes, in this order:
  *     1. identifier known            else THMB_CAN_REJ_UNKNOWN_ID
  *     2. length = DBC length         else THMB_CAN_REJ_LENGTH
  *     3. E2E CRC and counter         else THMB_CAN_REJ_CRC / _REPEATED / _SEQUENCE (thmb_e2e.h)
@@ -22,7 +22,7 @@
  *
  * Staleness (never a fault): when a cycle closes, a sensor whose frame was not accepted, or whose
  * Valid bit was 0, is passed with enc_valid/tach_valid = false; thmb_step() reports the sample invalid.
- * A missing Desired frame is passed as NaN desired values, which thmb_step() refuses with
+ * A missing Desired frame (either part) is passed as NaN desired values of every joint, which thmb_step() refuses with
  * THMB_ERR_DESIRED (no test that cycle, validated values held). Each kind absent at close counts once
  * under THMB_CAN_MISSING. Values of sensors flagged invalid by the sender are passed through verbatim.
  *
@@ -41,28 +41,37 @@
 #include "thmb.h"
 #include "thmb_can.h"
 #include "thmb_e2e.h"
+#include <thmb_frames_map.h>
 
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-/** Kinds of received frames. */
+/** Kinds of received frames. A robot of more than 4 joints sends its desired values in two frames, Desired and
+ *  Desired2 (thmb_frames_map.h: THMB_FMAP_DESIRED_PARTS); the data kinds come first, SYNC after them. */
 typedef enum {
     THMB_RX_DESIRED = 0, /**< Desired frame (0x200 + node) */
     THMB_RX_ENCODER = 1, /**< Encoder frame (0x300 + node) */
     THMB_RX_TACHO = 2,   /**< Tacho frame (0x400 + node) */
-    THMB_RX_SYNC = 3,    /**< SYNC (0x080) */
+#if THMB_FMAP_DESIRED_PARTS > 1U
+    THMB_RX_DESIRED2 = 3, /**< Desired2 frame (0x500 + node): the desired values of the joints after Desired's */
+    THMB_RX_SYNC = 4,     /**< SYNC (0x080) */
+    THMB_RX_KINDS = 5
+#else
+    THMB_RX_SYNC = 3, /**< SYNC (0x080) */
     THMB_RX_KINDS = 4
+#endif
 } thmb_rx_kind_t;
 
-#define THMB_RX_DATA_KINDS 3U /**< Desired, Encoder, Tacho: the frames a cycle waits for */
+/** The frames a cycle waits for: Desired (and Desired2), Encoder, Tacho (kinds 0 .. THMB_RX_DATA_KINDS - 1). */
+#define THMB_RX_DATA_KINDS (2U + THMB_FMAP_DESIRED_PARTS)
 
 /** A closed cycle, handed out by thmb_rx_frame() / thmb_rx_expire(). */
 typedef struct {
     bool valid;          /**< true: a cycle closed during this call and the fields below hold it */
-    bool desired_ok;     /**< a valid Desired frame was used (else in.q_des... are NaN) */
+    bool desired_ok;     /**< valid Desired frames (every part) were used (else in.q_des... are NaN) */
     bool timed_out;      /**< closed by thmb_rx_expire() or by the next SYNC, not by its last frame */
-    uint8_t missing;     /**< number of data frame kinds not accepted (0..3) */
+    uint8_t missing;     /**< number of data frame kinds not accepted (0..THMB_RX_DATA_KINDS) */
     thmb_input_t in;     /**< the monitor input of the cycle */
 } thmb_rx_cycle_t;
 
@@ -82,7 +91,8 @@ typedef struct {
     uint32_t magic;
 } thmb_rx_t;
 
-/** Initialises rx for `node` (1..127). Returns THMB_ERR_NULL, THMB_ERR_RANGE (bad node) or THMB_OK. */
+/** Initialises rx for `node` (1..THMB_FMAP_NODE_MAX: 127, or 63 for a robot of more than 3 joints). Returns
+ *  THMB_ERR_NULL, THMB_ERR_RANGE (bad node) or THMB_OK. */
 thmb_status_t thmb_rx_init(thmb_rx_t *rx, uint8_t node);
 
 /**

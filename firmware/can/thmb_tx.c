@@ -8,28 +8,28 @@
 #include <string.h>
 
 #include "thmb_e2e.h"
-#include "thmb_frames.h"
+#include <thmb_frames_map.h>
 
 #define TX_MAGIC 0x74685458UL /* "thTX" */
 #define E2E_OFF_PDO 0U        /* E2E header offset of Status and Telemetry */
 #define E2E_OFF_TAIL 6U       /* E2E header offset of EMCY and Heartbeat (bytes 6-7) */
-#define TEL_VALUES 15U        /* float32 signals of a Telemetry frame */
+#define TEL_VALUES THMB_FMAP_TEL_VALUES /* float32 signals of a Telemetry frame */
 
 thmb_status_t thmb_tx_init(thmb_tx_t *tx, uint8_t node)
 {
-    static const uint32_t tx_dbc_ids[THMB_TX_KINDS] = {
-        THMB_FRAMES_STATUS_FRAME_ID,       THMB_FRAMES_TELEMETRY_J1_FRAME_ID, THMB_FRAMES_TELEMETRY_J2_FRAME_ID,
-        THMB_FRAMES_TELEMETRY_J3_FRAME_ID, THMB_FRAMES_EMCY_FRAME_ID,         THMB_FRAMES_HEARTBEAT_FRAME_ID};
     thmb_status_t st = THMB_OK;
     if (tx == NULL) {
         st = THMB_ERR_NULL;
-    } else if ((node < THMB_CAN_NODE_MIN) || (node > THMB_CAN_NODE_MAX)) {
+    } else if ((node < THMB_CAN_NODE_MIN) || (node > THMB_FMAP_NODE_MAX)) {
         st = THMB_ERR_RANGE;
     } else {
         (void)memset(tx, 0, sizeof(*tx));
-        for (uint32_t k = 0U; k < (uint32_t)THMB_TX_KINDS; k++) {
-            tx->ids[k] = thmb_can_cob_id(tx_dbc_ids[k], node);
+        tx->ids[THMB_TX_STATUS] = thmb_can_cob_id(THMB_FRAMES_STATUS_FRAME_ID, node);
+        for (uint32_t j = 0U; j < (uint32_t)THMB_NJ; j++) {
+            tx->ids[(uint32_t)THMB_TX_TELEMETRY_J1 + j] = thmb_can_cob_id(thmb_fmap_telemetry_id[j], node);
         }
+        tx->ids[THMB_TX_EMCY] = thmb_can_cob_id(THMB_FRAMES_EMCY_FRAME_ID, node);
+        tx->ids[THMB_TX_HEARTBEAT] = thmb_can_cob_id(THMB_FRAMES_HEARTBEAT_FRAME_ID, node);
         for (uint32_t j = 0U; j < (uint32_t)THMB_NJ; j++) {
             tx->iso[j] = (uint8_t)THMB_ISO_NONE;
         }
@@ -87,44 +87,21 @@ static thmb_status_t build_status(thmb_tx_t *tx, thmb_status_t step_status, cons
     (void)memset(&m, 0, sizeof(m));
     m.cycle = cyc->in.cycle;
     m.desired_ok = bit(cyc->desired_ok);
-    m.enc_ok1 = bit(cyc->in.enc_valid[0]);
-    m.enc_ok2 = bit(cyc->in.enc_valid[1]);
-    m.enc_ok3 = bit(cyc->in.enc_valid[2]);
-    m.tach_ok1 = bit(cyc->in.tach_valid[0]);
-    m.tach_ok2 = bit(cyc->in.tach_valid[1]);
-    m.tach_ok3 = bit(cyc->in.tach_valid[2]);
     m.timed_out = bit(cyc->timed_out);
-    m.isolation1 = jo[0].isolation;
-    m.isolation2 = jo[1].isolation;
-    m.isolation3 = jo[2].isolation;
-    m.enc_fault1 = bit(jo[0].enc.fault);
-    m.enc_fault2 = bit(jo[1].enc.fault);
-    m.enc_fault3 = bit(jo[2].enc.fault);
-    m.tach_fault1 = bit(jo[0].tach.fault);
-    m.tach_fault2 = bit(jo[1].tach.fault);
-    m.tach_fault3 = bit(jo[2].tach.fault);
-    m.enc_checked1 = bit(jo[0].enc.checked);
-    m.enc_checked2 = bit(jo[1].enc.checked);
-    m.enc_checked3 = bit(jo[2].enc.checked);
-    m.tach_checked1 = bit(jo[0].tach.checked);
-    m.tach_checked2 = bit(jo[1].tach.checked);
-    m.tach_checked3 = bit(jo[2].tach.checked);
-    m.lost1 = bit(jo[0].lost);
-    m.lost2 = bit(jo[1].lost);
-    m.lost3 = bit(jo[2].lost);
+    bool joints_ok = true;
+    for (uint32_t j = 0U; j < (uint32_t)THMB_NJ; j++) {
+        const thmb_fmap_status_joint_t sj = {
+            .enc_ok = bit(cyc->in.enc_valid[j]),      .tach_ok = bit(cyc->in.tach_valid[j]),
+            .isolation = jo[j].isolation,             .enc_fault = bit(jo[j].enc.fault),
+            .tach_fault = bit(jo[j].tach.fault),      .enc_checked = bit(jo[j].enc.checked),
+            .tach_checked = bit(jo[j].tach.checked),  .lost = bit(jo[j].lost),
+            .enc_tests = jo[j].enc.tests,             .tach_tests = jo[j].tach.tests,
+            .enc_sample = jo[j].enc.sample,           .tach_sample = jo[j].tach.sample};
+        if (!thmb_fmap_status_joint(&m, j, &sj)) {
+            joints_ok = false;
+        }
+    }
     m.stop_request = bit((out->flags & (uint32_t)THMB_FLAG_STOP_REQUEST) != 0U);
-    m.enc_tests1 = jo[0].enc.tests;
-    m.enc_tests2 = jo[1].enc.tests;
-    m.enc_tests3 = jo[2].enc.tests;
-    m.tach_tests1 = jo[0].tach.tests;
-    m.tach_tests2 = jo[1].tach.tests;
-    m.tach_tests3 = jo[2].tach.tests;
-    m.enc_sample1 = jo[0].enc.sample;
-    m.enc_sample2 = jo[1].enc.sample;
-    m.enc_sample3 = jo[2].enc.sample;
-    m.tach_sample1 = jo[0].tach.sample;
-    m.tach_sample2 = jo[1].tach.sample;
-    m.tach_sample3 = jo[2].tach.sample;
     /* 16-bit wrapping counters on the wire (the receiver differences consecutive Status frames). */
     m.rej_unknown_id = low16(c[THMB_CAN_REJ_UNKNOWN_ID]);
     m.rej_length = low16(c[THMB_CAN_REJ_LENGTH]);
@@ -141,22 +118,9 @@ static thmb_status_t build_status(thmb_tx_t *tx, thmb_status_t step_status, cons
     m.cost_worst_ns = diag->cost_worst;
     m.overruns = diag->overruns;
     /* Range checks of every signal narrower than its struct member (the pack only masks). */
-    const bool ok = status_fits((int32_t)step_status) && (out->flags <= 0xFFFFU) &&
-                    thmb_frames_status_isolation1_is_in_range(m.isolation1) &&
-                    thmb_frames_status_isolation2_is_in_range(m.isolation2) &&
-                    thmb_frames_status_isolation3_is_in_range(m.isolation3) &&
-                    thmb_frames_status_enc_tests1_is_in_range(m.enc_tests1) &&
-                    thmb_frames_status_enc_tests2_is_in_range(m.enc_tests2) &&
-                    thmb_frames_status_enc_tests3_is_in_range(m.enc_tests3) &&
-                    thmb_frames_status_tach_tests1_is_in_range(m.tach_tests1) &&
-                    thmb_frames_status_tach_tests2_is_in_range(m.tach_tests2) &&
-                    thmb_frames_status_tach_tests3_is_in_range(m.tach_tests3) &&
-                    thmb_frames_status_enc_sample1_is_in_range(m.enc_sample1) &&
-                    thmb_frames_status_enc_sample2_is_in_range(m.enc_sample2) &&
-                    thmb_frames_status_enc_sample3_is_in_range(m.enc_sample3) &&
-                    thmb_frames_status_tach_sample1_is_in_range(m.tach_sample1) &&
-                    thmb_frames_status_tach_sample2_is_in_range(m.tach_sample2) &&
-                    thmb_frames_status_tach_sample3_is_in_range(m.tach_sample3);
+    /* Range checks of every signal narrower than its struct member (the pack only masks); the joints' in
+     * thmb_fmap_status_joint(). */
+    const bool ok = status_fits((int32_t)step_status) && (out->flags <= 0xFFFFU) && joints_ok;
     if (!ok) {
         st = THMB_ERR_RANGE;
     } else {
@@ -170,7 +134,7 @@ static thmb_status_t build_status(thmb_tx_t *tx, thmb_status_t step_status, cons
     return st;
 }
 
-/* The 13 float32 Telemetry values of one joint, in DBC order. */
+/* The TEL_VALUES float32 Telemetry values of one joint, in DBC order. */
 static void tel_values(const thmb_joint_out_t *jo, float v[TEL_VALUES])
 {
     v[0] = jo->enc.residual;
@@ -190,131 +154,19 @@ static void tel_values(const thmb_joint_out_t *jo, float v[TEL_VALUES])
     v[14] = jo->jerk;
 }
 
-static thmb_status_t build_tel_j1(thmb_tx_t *tx, uint32_t cycle, const thmb_joint_out_t *jo, thmb_can_frame_t *f)
+/* The Telemetry frame of joint j (0-based). */
+static thmb_status_t build_tel(thmb_tx_t *tx, uint32_t cycle, uint32_t j, const thmb_joint_out_t *jo,
+                               thmb_can_frame_t *f)
 {
-    struct thmb_frames_telemetry_j1_t m;
     float v[TEL_VALUES];
     thmb_status_t st = THMB_ERR_RANGE;
     tel_values(jo, v);
-    (void)memset(&m, 0, sizeof(m));
-    m.cycle_low = low16(cycle);
-    m.enc_residual = v[0];
-    m.enc_lo = v[1];
-    m.enc_hi = v[2];
-    m.enc_ratio = v[3];
-    m.tach_residual = v[4];
-    m.tach_lo = v[5];
-    m.tach_hi = v[6];
-    m.tach_ratio = v[7];
-    m.q_valid = v[8];
-    m.qd_valid = v[9];
-    m.q_unc = v[10];
-    m.qd_unc = v[11];
-    m.u = v[12];
-    m.f_bound = v[13];
-    m.jerk = v[14];
-    if (thmb_frames_telemetry_j1_enc_residual_is_in_range(m.enc_residual) &&
-        thmb_frames_telemetry_j1_enc_lo_is_in_range(m.enc_lo) && thmb_frames_telemetry_j1_enc_hi_is_in_range(m.enc_hi) &&
-        thmb_frames_telemetry_j1_enc_ratio_is_in_range(m.enc_ratio) &&
-        thmb_frames_telemetry_j1_tach_residual_is_in_range(m.tach_residual) &&
-        thmb_frames_telemetry_j1_tach_lo_is_in_range(m.tach_lo) &&
-        thmb_frames_telemetry_j1_tach_hi_is_in_range(m.tach_hi) &&
-        thmb_frames_telemetry_j1_tach_ratio_is_in_range(m.tach_ratio) &&
-        thmb_frames_telemetry_j1_q_valid_is_in_range(m.q_valid) &&
-        thmb_frames_telemetry_j1_qd_valid_is_in_range(m.qd_valid) &&
-        thmb_frames_telemetry_j1_q_unc_is_in_range(m.q_unc) && thmb_frames_telemetry_j1_qd_unc_is_in_range(m.qd_unc) &&
-        thmb_frames_telemetry_j1_u_is_in_range(m.u) && thmb_frames_telemetry_j1_f_bound_is_in_range(m.f_bound) &&
-        thmb_frames_telemetry_j1_jerk_is_in_range(m.jerk)) {
-        const uint8_t counter = take_counter(tx, THMB_TX_TELEMETRY_J1);
-        m.alive_counter = counter;
-        const int n = thmb_frames_telemetry_j1_pack(f->data, &m, sizeof(f->data));
-        st = finish(tx, THMB_TX_TELEMETRY_J1, n, THMB_FRAMES_TELEMETRY_J1_LENGTH, E2E_OFF_PDO, counter, f);
-    }
-    return st;
-}
-
-static thmb_status_t build_tel_j2(thmb_tx_t *tx, uint32_t cycle, const thmb_joint_out_t *jo, thmb_can_frame_t *f)
-{
-    struct thmb_frames_telemetry_j2_t m;
-    float v[TEL_VALUES];
-    thmb_status_t st = THMB_ERR_RANGE;
-    tel_values(jo, v);
-    (void)memset(&m, 0, sizeof(m));
-    m.cycle_low = low16(cycle);
-    m.enc_residual = v[0];
-    m.enc_lo = v[1];
-    m.enc_hi = v[2];
-    m.enc_ratio = v[3];
-    m.tach_residual = v[4];
-    m.tach_lo = v[5];
-    m.tach_hi = v[6];
-    m.tach_ratio = v[7];
-    m.q_valid = v[8];
-    m.qd_valid = v[9];
-    m.q_unc = v[10];
-    m.qd_unc = v[11];
-    m.u = v[12];
-    m.f_bound = v[13];
-    m.jerk = v[14];
-    if (thmb_frames_telemetry_j2_enc_residual_is_in_range(m.enc_residual) &&
-        thmb_frames_telemetry_j2_enc_lo_is_in_range(m.enc_lo) && thmb_frames_telemetry_j2_enc_hi_is_in_range(m.enc_hi) &&
-        thmb_frames_telemetry_j2_enc_ratio_is_in_range(m.enc_ratio) &&
-        thmb_frames_telemetry_j2_tach_residual_is_in_range(m.tach_residual) &&
-        thmb_frames_telemetry_j2_tach_lo_is_in_range(m.tach_lo) &&
-        thmb_frames_telemetry_j2_tach_hi_is_in_range(m.tach_hi) &&
-        thmb_frames_telemetry_j2_tach_ratio_is_in_range(m.tach_ratio) &&
-        thmb_frames_telemetry_j2_q_valid_is_in_range(m.q_valid) &&
-        thmb_frames_telemetry_j2_qd_valid_is_in_range(m.qd_valid) &&
-        thmb_frames_telemetry_j2_q_unc_is_in_range(m.q_unc) && thmb_frames_telemetry_j2_qd_unc_is_in_range(m.qd_unc) &&
-        thmb_frames_telemetry_j2_u_is_in_range(m.u) && thmb_frames_telemetry_j2_f_bound_is_in_range(m.f_bound) &&
-        thmb_frames_telemetry_j2_jerk_is_in_range(m.jerk)) {
-        const uint8_t counter = take_counter(tx, THMB_TX_TELEMETRY_J2);
-        m.alive_counter = counter;
-        const int n = thmb_frames_telemetry_j2_pack(f->data, &m, sizeof(f->data));
-        st = finish(tx, THMB_TX_TELEMETRY_J2, n, THMB_FRAMES_TELEMETRY_J2_LENGTH, E2E_OFF_PDO, counter, f);
-    }
-    return st;
-}
-
-static thmb_status_t build_tel_j3(thmb_tx_t *tx, uint32_t cycle, const thmb_joint_out_t *jo, thmb_can_frame_t *f)
-{
-    struct thmb_frames_telemetry_j3_t m;
-    float v[TEL_VALUES];
-    thmb_status_t st = THMB_ERR_RANGE;
-    tel_values(jo, v);
-    (void)memset(&m, 0, sizeof(m));
-    m.cycle_low = low16(cycle);
-    m.enc_residual = v[0];
-    m.enc_lo = v[1];
-    m.enc_hi = v[2];
-    m.enc_ratio = v[3];
-    m.tach_residual = v[4];
-    m.tach_lo = v[5];
-    m.tach_hi = v[6];
-    m.tach_ratio = v[7];
-    m.q_valid = v[8];
-    m.qd_valid = v[9];
-    m.q_unc = v[10];
-    m.qd_unc = v[11];
-    m.u = v[12];
-    m.f_bound = v[13];
-    m.jerk = v[14];
-    if (thmb_frames_telemetry_j3_enc_residual_is_in_range(m.enc_residual) &&
-        thmb_frames_telemetry_j3_enc_lo_is_in_range(m.enc_lo) && thmb_frames_telemetry_j3_enc_hi_is_in_range(m.enc_hi) &&
-        thmb_frames_telemetry_j3_enc_ratio_is_in_range(m.enc_ratio) &&
-        thmb_frames_telemetry_j3_tach_residual_is_in_range(m.tach_residual) &&
-        thmb_frames_telemetry_j3_tach_lo_is_in_range(m.tach_lo) &&
-        thmb_frames_telemetry_j3_tach_hi_is_in_range(m.tach_hi) &&
-        thmb_frames_telemetry_j3_tach_ratio_is_in_range(m.tach_ratio) &&
-        thmb_frames_telemetry_j3_q_valid_is_in_range(m.q_valid) &&
-        thmb_frames_telemetry_j3_qd_valid_is_in_range(m.qd_valid) &&
-        thmb_frames_telemetry_j3_q_unc_is_in_range(m.q_unc) && thmb_frames_telemetry_j3_qd_unc_is_in_range(m.qd_unc) &&
-        thmb_frames_telemetry_j3_u_is_in_range(m.u) && thmb_frames_telemetry_j3_f_bound_is_in_range(m.f_bound) &&
-        thmb_frames_telemetry_j3_jerk_is_in_range(m.jerk)) {
-        const uint8_t counter = take_counter(tx, THMB_TX_TELEMETRY_J3);
-        m.alive_counter = counter;
-        const int n = thmb_frames_telemetry_j3_pack(f->data, &m, sizeof(f->data));
-        st = finish(tx, THMB_TX_TELEMETRY_J3, n, THMB_FRAMES_TELEMETRY_J3_LENGTH, E2E_OFF_PDO, counter, f);
+    if (thmb_fmap_telemetry_in_range(j, v)) {
+        const uint32_t k = (uint32_t)THMB_TX_TELEMETRY_J1 + j;
+        const thmb_tx_kind_t kind = (thmb_tx_kind_t)k;
+        const uint8_t counter = take_counter(tx, kind);
+        const int n = thmb_fmap_telemetry_pack(j, f->data, sizeof(f->data), low16(cycle), counter, v);
+        st = finish(tx, kind, n, thmb_fmap_telemetry_len[j], E2E_OFF_PDO, counter, f);
     }
     return st;
 }
@@ -393,23 +245,20 @@ static bool cycle_emcys(thmb_tx_t *tx, uint32_t cycle, const thmb_output_t *out,
     return ok;
 }
 
-/* The three Telemetry frames, from frames[*n] on (*n counts those built); false when one could not be built. */
+/* The Telemetry frames of every joint, from frames[*n] on (*n counts those built); false when one could not be
+ * built. */
 static bool cycle_telemetry(thmb_tx_t *tx, uint32_t cycle, const thmb_output_t *out,
                             thmb_can_frame_t frames[THMB_TX_MAX_FRAMES], uint32_t *n)
 {
-    const thmb_status_t t1 = build_tel_j1(tx, cycle, &out->joint[0], &frames[*n]);
-    if (t1 == THMB_OK) {
-        (*n)++;
+    bool ok = true;
+    for (uint32_t j = 0U; j < (uint32_t)THMB_NJ; j++) {
+        if (build_tel(tx, cycle, j, &out->joint[j], &frames[*n]) == THMB_OK) {
+            (*n)++;
+        } else {
+            ok = false;
+        }
     }
-    const thmb_status_t t2 = build_tel_j2(tx, cycle, &out->joint[1], &frames[*n]);
-    if (t2 == THMB_OK) {
-        (*n)++;
-    }
-    const thmb_status_t t3 = build_tel_j3(tx, cycle, &out->joint[2], &frames[*n]);
-    if (t3 == THMB_OK) {
-        (*n)++;
-    }
-    return (t1 == THMB_OK) && (t2 == THMB_OK) && (t3 == THMB_OK);
+    return ok;
 }
 
 thmb_status_t thmb_tx_cycle(thmb_tx_t *tx, thmb_status_t step_status, const thmb_output_t *out,

@@ -36,18 +36,17 @@
 extern "C" {
 #endif
 
-/** Frames the monitor sends (index of the alive counters). */
+/** Frames the monitor sends (index of the alive counters): Status, one Telemetry frame per joint
+ *  (THMB_TX_TELEMETRY_J1 + j for joint j, 0-based), EMCY, Heartbeat. */
 typedef enum {
     THMB_TX_STATUS = 0,
     THMB_TX_TELEMETRY_J1 = 1,
-    THMB_TX_TELEMETRY_J2 = 2,
-    THMB_TX_TELEMETRY_J3 = 3,
-    THMB_TX_EMCY = 4,
-    THMB_TX_HEARTBEAT = 5,
-    THMB_TX_KINDS = 6
+    THMB_TX_EMCY = 1 + THMB_NJ,
+    THMB_TX_HEARTBEAT = 2 + THMB_NJ,
+    THMB_TX_KINDS = 3 + THMB_NJ
 } thmb_tx_kind_t;
 
-#define THMB_TX_MAX_FRAMES (1U + (2U * (uint32_t)THMB_NJ)) /**< Status + up to 3 EMCY + 3 Telemetry */
+#define THMB_TX_MAX_FRAMES (1U + (2U * (uint32_t)THMB_NJ)) /**< Status + up to NJ EMCY + NJ Telemetry */
 
 /** CiA 301 emergency error codes sent by thmb (sensor class 0x73xx; see docs/frames.md). */
 #define THMB_EMCY_RESET 0x0000U          /**< error reset: the joint's isolation went back to NONE */
@@ -73,7 +72,8 @@ typedef struct {
     uint32_t magic;
 } thmb_tx_t;
 
-/** Initialises tx for `node` (1..127). Returns THMB_ERR_NULL, THMB_ERR_RANGE or THMB_OK. */
+/** Initialises tx for `node` (1..THMB_FMAP_NODE_MAX, as thmb_rx_init()). Returns THMB_ERR_NULL, THMB_ERR_RANGE or
+ *  THMB_OK. */
 thmb_status_t thmb_tx_init(thmb_tx_t *tx, uint8_t node);
 
 /**

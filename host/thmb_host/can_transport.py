@@ -5,9 +5,9 @@
     with CanTransport("vcan0", log="out/run/can.log") as tp:       # spawns build/host/thmb-monitor
         res = run_scenario(load_scenario("paper-encoder-fault"), transport=tp)
 
-Every scenario and campaign runs over the bus unchanged: per cycle the transport sends SYNC, Desired,
-Encoder and Tacho (docs/frames.md) and waits (bounded) for the Status and the three Telemetry frames of that
-cycle, which carry every field of thmb_output_t bit for bit, so the run's report equals the in-process one.
+Every scenario and campaign runs over the bus unchanged, for any robot (``robot=``: its DBC and its thmb-monitor):
+per cycle the transport sends SYNC, Desired (and, above 4 joints, Desired2), Encoder and Tacho (docs/frames.md) and
+waits (bounded) for the Status and the NJ Telemetry frames of that cycle, which carry every field of thmb_output_t bit for bit, so the run's report equals the in-process one.
 
 Modes
   lockstep  send cycle k, wait for its answer, send cycle k+1: exact cycle accounting (default). The spawned
@@ -64,10 +64,15 @@ MODES = {"box": 0, "paper-l2": 1, "fixed": 2}
 LOCKSTEP_WAIT_US = 5_000_000
 
 
-def default_monitor_path() -> Path:
-    """$THMB_MONITOR, else build/host/thmb-monitor (what `make thmb-monitor` builds)."""
-    env = os.environ.get("THMB_MONITOR")
-    return Path(env) if env else REPO / "build" / "host" / "thmb-monitor"
+def default_monitor_path(robot: str | None = None) -> Path:
+    """thmb-monitor built for ``robot`` (default: puma560): $THMB_MONITOR for the default robot, else
+    build/host/thmb-monitor; for another robot $THMB_MONITOR_<ROBOT> (upper case, '-' as '_'), else
+    build/<robot>/host/thmb-monitor (what `make ROBOT=<robot> thmb-monitor` builds)."""
+    if robot in (None, F.DEFAULT_ROBOT):
+        env = os.environ.get("THMB_MONITOR")
+        return Path(env) if env else REPO / "build" / "host" / "thmb-monitor"
+    env = os.environ.get("THMB_MONITOR_" + robot.upper().replace("-", "_"))
+    return Path(env) if env else REPO / "build" / robot / "host" / "thmb-monitor"
 
 
 # ---------------------------------------------------------------------------------------------------- config file
@@ -117,10 +122,11 @@ class MonitorProcess:
 
     def __init__(self, channel: str, config: dict | None, node: int = 1, wait_us: int | None = None,
                  exe: str | os.PathLike | None = None, workdir: str | os.PathLike | None = None,
-                 extra_args=(), heartbeat_ms: int = 100, env: dict | None = None):
-        self.exe = Path(exe) if exe else default_monitor_path()
+                 extra_args=(), heartbeat_ms: int = 100, env: dict | None = None, robot: str | None = None):
+        self.exe = Path(exe) if exe else default_monitor_path(robot)
         if not self.exe.exists():
-            raise TransportError(f"{self.exe} not found: run `make thmb-monitor` (or set THMB_MONITOR)")
+            make = "make thmb-monitor" if robot in (None, F.DEFAULT_ROBOT) else f"make ROBOT={robot} thmb-monitor"
+            raise TransportError(f"{self.exe} not found: run `{make}` (or set THMB_MONITOR)")
         self._tmp = None
         if workdir is None:
             self._tmp = tempfile.TemporaryDirectory(prefix="thmb-monitor-")
@@ -230,14 +236,16 @@ class CanLink:
     ``collect(seconds)``. Answers are indexed by cycle; every EMCY is kept in ``emcys``."""
 
     def __init__(self, channel: str = "vcan0", node: int = 1, interface: str = "socketcan", bus=None,
-                 log=None, fd: bool = True):
-        self.fs = F.FrameSet(node)
+                 log=None, fd: bool = True, robot: str | None = None):
+        self.fs = F.FrameSet(node, robot=robot)
         self.node = node
         self.channel = channel
         self._own_bus = bus is None
         if bus is None:
+            # SYNC, and every identifier of this node: node bits = node, or node + 0x40 (joints 4..6's Telemetry)
+            low = sorted({i & F.NODE_MASK for n, i in self.fs.id.items() if n != "Sync"})
             filters = [{"can_id": F.SYNC_ID, "can_mask": 0x7FF, "extended": False},
-                       {"can_id": node, "can_mask": F.NODE_MASK, "extended": False}]
+                       *({"can_id": b, "can_mask": F.NODE_MASK, "extended": False} for b in low)]
             kw = dict(interface=interface, channel=channel, receive_own_messages=True)
             if interface == "socketcan":
                 kw.update(fd=fd, can_filters=filters)
@@ -252,8 +260,8 @@ class CanLink:
         for p in ([log] if isinstance(log, (str, os.PathLike)) else (log or [])):
             Path(p).parent.mkdir(parents=True, exist_ok=True)
             self.writers.append(can.Logger(str(p)))
-        self.monitor_ids = {self.fs.id[n]: n for n in F.MONITOR_FRAMES}
-        self.harness_ids = {self.fs.id[n]: n for n in F.HARNESS_FRAMES}
+        self.monitor_ids = {self.fs.id[n]: n for n in self.fs.monitor_names}
+        self.harness_ids = {self.fs.id[n]: n for n in self.fs.harness_names}
         self.answers: dict[int, Answer] = {}
         self.emcys: list[dict] = []
         self.heartbeats: list[dict] = []
@@ -338,8 +346,8 @@ class CanLink:
         raise TransportError("send: ENOBUFS persisted")
 
     def send_cycle(self, inp, skip=(), counter: int | None = None) -> None:
-        """SYNC, Desired, Encoder, Tacho of one MonitorInput (names in ``skip`` are not sent)."""
-        for (cid, data), name in zip(self.fs.harness_frames(inp, counter), F.HARNESS_FRAMES):
+        """SYNC, Desired (and Desired2), Encoder, Tacho of one MonitorInput (names in ``skip`` are not sent)."""
+        for (cid, data), name in zip(self.fs.harness_frames(inp, counter), self.fs.harness_names):
             if name not in skip:
                 self.send(cid, data)
 
@@ -370,19 +378,19 @@ class CanLink:
         sig = self.fs.decode(name, data, check_e2e=False)
         if name == "Status":
             cyc = int(sig["Cycle"])
-            a = Answer(cyc)                 # a repeated cycle (restarted harness) gets a fresh answer
+            a = Answer(cyc, tel=[None] * self.fs.nj)   # a repeated cycle (restarted harness) gets a fresh answer
             self.answers[cyc] = a
             a.status = sig
             a.t_status = msg.timestamp
             a.counters = self.rx_totals.update(sig)
             self._tel_target[cyc & 0xFFFF] = a
-        elif name in F.TELEMETRY:
+        elif name in self.fs.telemetry:
             # Telemetry carries the low 16 bits of the cycle; it follows the Status of its cycle.
             a = self._tel_target.get(int(sig["CycleLow"]))
             if a is None:
                 self.orphan_telemetry += 1
             else:
-                a.tel[F.TELEMETRY.index(name)] = sig
+                a.tel[self.fs.telemetry.index(name)] = sig
         elif name == "Emcy":
             e = dict(sig)
             e["t"] = msg.timestamp
@@ -400,7 +408,7 @@ class CanLink:
         return True
 
     def wait_answer(self, cycle: int, timeout_s: float) -> Answer | None:
-        """Waits until Status and the three Telemetry frames of ``cycle`` are in (None on timeout)."""
+        """Waits until Status and the NJ Telemetry frames of ``cycle`` are in (None on timeout)."""
         end = time.monotonic() + timeout_s
         a = self.answers.get(cycle)
         while a is None or not a.complete():
@@ -460,7 +468,7 @@ class CanTransport(Transport):
     def __init__(self, channel: str = "vcan0", *, interface: str = "socketcan", node: int = 1, spawn: bool = True,
                  monitor_exe=None, wait_us: int | None = None, mode: str = "lockstep", period_s: float | None = None,
                  timeout_s: float = 5.0, boot_timeout_s: float = 30.0, log=None, workdir=None, bus=None,
-                 monitor_args=(), monitor_env: dict | None = None):
+                 monitor_args=(), monitor_env: dict | None = None, robot: str | None = None):
         if mode not in ("lockstep", "paced"):
             raise ValueError(f"mode must be lockstep or paced, got {mode!r}")
         if wait_us is None and mode == "lockstep":
@@ -473,6 +481,7 @@ class CanTransport(Transport):
         self.mode, self.period_s, self.timeout_s, self.boot_timeout_s = mode, period_s, timeout_s, boot_timeout_s
         self.log, self.workdir, self._bus, self.monitor_args = log, workdir, bus, monitor_args
         self.monitor_env = monitor_env
+        self.robot = robot
         self.link: CanLink | None = None
         self.proc: MonitorProcess | None = None
         self.config: dict | None = None
@@ -485,12 +494,12 @@ class CanTransport(Transport):
     def start(self, monitor_config: dict) -> None:
         self.config = dict(monitor_config)
         try:
-            self.link = CanLink(self.channel, self.node, self.interface, bus=self._bus, log=self.log)
+            self.link = CanLink(self.channel, self.node, self.interface, bus=self._bus, log=self.log, robot=self.robot)
         except (OSError, can.CanError) as e:
             raise TransportError(bus_error(e, self.interface, self.channel)) from None
         if self.spawn:
             self.proc = MonitorProcess(self.channel, self.config, self.node, self.wait_us, self.monitor_exe,
-                                       self.workdir, self.monitor_args, env=self.monitor_env)
+                                       self.workdir, self.monitor_args, env=self.monitor_env, robot=self.robot)
             self.proc.start()
             if not self.link.wait_heartbeat(F.HB_BOOTUP, self.boot_timeout_s, self.proc.alive):
                 rc = self.proc.stop()
@@ -530,7 +539,8 @@ class CanTransport(Transport):
         c = k % F.COUNTER_MOD
         ids = fs.id
         self.link.send(ids["Sync"], fs.sync(k, c))
-        self.link.send(ids["Desired"], fs.desired(k, c, q_des, qd_des, qdd_des, strict=False))
+        for name in fs.desired_frames:
+            self.link.send(ids[name], fs.desired(k, c, q_des, qd_des, qdd_des, strict=False, frame=name))
         self.link.send(ids["Encoder"], fs.encoder(k, c, q_enc, enc_valid, strict=False))
         self.link.send(ids["Tacho"], fs.tacho(k, c, qd_tach, tach_valid, strict=False))
         self.cycles.append(k)
@@ -599,7 +609,7 @@ class CanTransport(Transport):
 
     def detection_latency(self, onset_cycle: int, joint: int, sensor: str) -> dict:
         """From the first frame carrying a faulty sample (the Encoder/Tacho frame of onset_cycle) to the
-        first Status whose isolation of ``joint`` (1..3) is not NONE, and to the first EMCY of that joint."""
+        first Status whose isolation of ``joint`` (1..NJ) is not NONE, and to the first EMCY of that joint."""
         L = self.link
         fid = L.fs.id["Encoder" if sensor == "encoder" else "Tacho"]
         t0 = L.own_ts.get((onset_cycle, fid))
@@ -643,11 +653,12 @@ class CanPath:
     do_cycle). ``frame()`` and ``expire()`` return the frames the monitor sends in answer, [(can_id, bytes)].
     The step cost is noted as 0 ns (no wall clock here; CostLastNs/CostWorstNs are wall-clock signals)."""
 
-    def __init__(self, config: dict, node: int = 1):
+    def __init__(self, config: dict, node: int = 1, robot: str | None = None):
         from . import _clib
         from . import firmware as fw
 
-        self.L = _clib.lib()
+        b = _clib.binding(robot)
+        self.L = b.L
         L = self.L
         for name, args, res in (("thmb_rx_init", [C.c_void_p, C.c_uint8], C.c_int),
                                 ("thmb_tx_init", [C.c_void_p, C.c_uint8], C.c_int),
@@ -661,18 +672,20 @@ class CanPath:
                                 ("thmb_can_sizeof", [C.c_int], C.c_size_t)):
             fn = getattr(L, name)
             fn.argtypes, fn.restype = args, res
-        cfg = fw.config_from_dict({k: (MODES[v] if k == "mode" and isinstance(v, str) else v) for k, v in config.items()})
+        cfg = fw.config_from_dict({k: (MODES[v] if k == "mode" and isinstance(v, str) else v) for k, v in config.items()},
+                                  robot=robot)
         self.mon = fw.Monitor(cfg)
         self.rx = C.create_string_buffer(L.thmb_can_sizeof(0))
         self.tx = C.create_string_buffer(L.thmb_can_sizeof(1))
-        self.cyc = RxCycle()
-        if C.sizeof(RxCycle) != L.thmb_can_sizeof(2) or C.sizeof(CanFrame) != L.thmb_can_sizeof(3):
+        rx_cycle = RxCycle if b.nj == _clib.NJ else _rx_cycle_type(b.Input)
+        self.cyc = rx_cycle()
+        if C.sizeof(rx_cycle) != L.thmb_can_sizeof(2) or C.sizeof(CanFrame) != L.thmb_can_sizeof(3):
             raise ImportError("thmb_rx_cycle_t / thmb_can_frame_t layout mismatch")
         if L.thmb_rx_init(self.rx, node) != 0 or L.thmb_tx_init(self.tx, node) != 0:
             raise TransportError("rx/tx init failed")
         self.node = node
         self.counters = (C.c_uint32 * len(F.REASONS))()
-        self.frames = (CanFrame * (1 + 2 * len(F.TELEMETRY)))()    # THMB_TX_MAX_FRAMES: Status + NJ EMCY + NJ Telemetry
+        self.frames = (CanFrame * (1 + 2 * b.nj))()    # THMB_TX_MAX_FRAMES: Status + NJ EMCY + NJ Telemetry
         self.cycles = 0
         self.timed_out = 0
         self.filtered = 0
@@ -730,8 +743,8 @@ class InProcessCanMonitor:
     thread on a python-can bus (``virtual`` for host tests): the daemon's logic without sockets or a kernel."""
 
     def __init__(self, config: dict, channel: str = "thmb-virtual", node: int = 1, interface: str = "virtual",
-                 wait_s: float = 0.5):
-        self.path = CanPath(config, node)
+                 wait_s: float = 0.5, robot: str | None = None):
+        self.path = CanPath(config, node, robot)
         self.node, self.wait_s = node, wait_s
         self.bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
         self._stop = threading.Event()
@@ -778,12 +791,13 @@ class InProcessCanMonitor:
         self.bus.shutdown()
 
 
-def _rx_cycle_type():
+def _rx_cycle_type(inp=None):
+    """thmb_rx_cycle_t around the Input structure ``inp`` (default: the default robot's)."""
     from . import _clib
 
     class _RxCycle(C.Structure):
         _fields_ = [("valid", C.c_bool), ("desired_ok", C.c_bool), ("timed_out", C.c_bool), ("missing", C.c_uint8),
-                    ("inp", _clib.Input)]
+                    ("inp", inp if inp is not None else _clib.Input)]
     return _RxCycle
 
 

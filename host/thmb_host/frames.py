@@ -186,6 +186,7 @@ class FrameSet:
         self.desired_frames = {n: [int(sg.name[4:]) - 1 for sg in self.msg[n].signals if sg.name.startswith("QDes")]
                                for n in ("Desired", "Desired2") if n in self.msg}
         self.harness_names = ("Sync", *self.desired_frames, "Encoder", "Tacho")
+        self.monitor_names = ("Status", "Emcy", *self.telemetry, "Heartbeat")
         self.cycle_frames = ("Sync", *self.desired_frames, "Encoder", "Tacho", "Status", *self.telemetry)
         self.id = {n: cob_id(m.frame_id, self.node) for n, m in self.msg.items()}
         self.name_of = {i: n for n, i in self.id.items()}

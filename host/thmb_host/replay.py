@@ -36,7 +36,7 @@ import numpy as np
 
 from . import frames as F
 from .can_transport import LOCKSTEP_WAIT_US, Answer, CanLink, CanPath, MonitorProcess
-from .transport import OUTPUT_DTYPE, Transport, TransportError
+from .transport import OUTPUT_DTYPE, Transport, TransportError, _dtype_nj
 
 NJ = 3
 #: Signals that are wall-clock measurements (or E2E bytes), not monitor outputs.
@@ -57,6 +57,7 @@ class Recording:
     inputs: dict = field(default_factory=dict)    # cycle -> {"Desired": sig, "Encoder": sig, "Tacho": sig}
     harness_frames: int = 0
     directional: bool = False
+    fs: F.FrameSet | None = None                  # the frames of the robot the log was read for
 
 
 def is_harness(m, rec: "Recording", monitor_ids) -> bool:
@@ -66,13 +67,13 @@ def is_harness(m, rec: "Recording", monitor_ids) -> bool:
     return m.is_error_frame or m.is_extended_id or m.arbitration_id not in monitor_ids
 
 
-def read_log(path, node: int = 1) -> Recording:
-    fs = F.FrameSet(node)
-    mon = {fs.id[n]: n for n in F.MONITOR_FRAMES}
-    inp = {fs.id[n]: n for n in ("Desired", "Encoder", "Tacho")}
+def read_log(path, node: int = 1, robot: str | None = None) -> Recording:
+    fs = F.FrameSet(node, robot=robot)
+    mon = {fs.id[n]: n for n in fs.monitor_names}
+    inp = {fs.id[n]: n for n in fs.harness_names if n != "Sync"}
     # Sorted by kernel timestamp: a socket may receive the harness's own echo of a frame after the monitor's
     # answer to it (two CPUs' receive backlogs), the timestamps keep the causal order.
-    rec = Recording(sorted(can.LogReader(str(path)), key=lambda m: m.timestamp))
+    rec = Recording(sorted(can.LogReader(str(path)), key=lambda m: m.timestamp), fs=fs)
     tel_target = {}
     # Direction: CanLink logs its own frames as T and everything else as R. Logs without any R frame (other
     # tools on vcan, where python-can marks every frame T) fall back to the identifiers.
@@ -97,14 +98,14 @@ def read_log(path, node: int = 1) -> Recording:
             continue
         sig = fs.decode(name, data, check_e2e=False)
         if name == "Status":
-            a = Answer(int(sig["Cycle"]))
+            a = Answer(int(sig["Cycle"]), tel=[None] * fs.nj)
             a.status = sig
             rec.answers[a.cycle] = a
             tel_target[a.cycle & 0xFFFF] = a
-        elif name in F.TELEMETRY:
+        elif name in fs.telemetry:
             a = tel_target.get(int(sig["CycleLow"]))
             if a is not None:
-                a.tel[F.TELEMETRY.index(name)] = sig
+                a.tel[fs.telemetry.index(name)] = sig
         elif name == "Emcy":
             rec.emcys.append(sig)
     return rec
@@ -143,10 +144,10 @@ def compare(rec: Recording, link: CanLink) -> list:
     """Differences between the recorded answers and the replayed ones (Status, Telemetry, EMCY)."""
     mism = []
     for cyc, a in sorted(rec.answers.items()):
-        b = link.answers.get(cyc, Answer(cyc))
+        b = link.answers.get(cyc, Answer(cyc, tel=[None] * link.fs.nj))
         _diff(a.status, b.status, f"cycle {cyc} Status", mism)
-        for j in range(len(F.TELEMETRY)):
-            _diff(a.tel[j], b.tel[j], f"cycle {cyc} {F.TELEMETRY[j]}", mism)
+        for j, name in enumerate(link.fs.telemetry):
+            _diff(a.tel[j], b.tel[j], f"cycle {cyc} {name}", mism)
     extra = sorted(set(link.answers) - set(rec.answers))
     if extra:
         mism.append(f"replay answered cycles the recording did not: {extra[:10]}")
@@ -163,22 +164,23 @@ def _timed_out_in_recording(m) -> bool:
 
 def replay(log, config: dict | None, channel: str = "vcan0", interface: str = "socketcan", node: int = 1,
            spawn: bool = True, monitor_exe=None, wait_us: int | None = None, timeout_s: float = 5.0,
-           workdir=None, out_log=None, bus=None, env: dict | None = None) -> ReplayResult:
+           workdir=None, out_log=None, bus=None, env: dict | None = None, robot: str | None = None) -> ReplayResult:
     """Replays ``log`` against a fresh monitor (spawned with ``config`` unless spawn=False). The spawned monitor's
     wait bound is ``wait_us`` (default LOCKSTEP_WAIT_US); each wait for a recorded Status is bounded by
-    timeout_s, plus the wait bound where the recording says that cycle timed out."""
-    rec = read_log(log, node)
+    timeout_s, plus the wait bound where the recording says that cycle timed out. ``robot``: the arm whose frames the
+    log holds and whose thmb-monitor is spawned (default puma560)."""
+    rec = read_log(log, node, robot)
     if spawn and wait_us is None:
         wait_us = LOCKSTEP_WAIT_US
-    link = CanLink(channel, node, interface, bus=bus, log=out_log)
+    link = CanLink(channel, node, interface, bus=bus, log=out_log, robot=robot)
     proc = None
     try:
         if spawn:
-            proc = MonitorProcess(channel, config, node, wait_us, monitor_exe, workdir, env=env)
+            proc = MonitorProcess(channel, config, node, wait_us, monitor_exe, workdir, env=env, robot=robot)
             proc.start()
             if not link.wait_heartbeat(F.HB_BOOTUP, 30.0, proc.alive):
                 raise TransportError(f"thmb-monitor did not come up: {proc.stderr_text().strip()}")
-        mon = {link.fs.id[n] for n in F.MONITOR_FRAMES}
+        mon = {link.fs.id[n] for n in link.fs.monitor_names}
         status_id = link.fs.id["Status"]
         timed_out = []
         sent = 0
@@ -220,14 +222,14 @@ class _NoBus:
         pass
 
 
-def replay_in_process(log, config: dict, node: int = 1, out_log=None) -> ReplayResult:
+def replay_in_process(log, config: dict, node: int = 1, out_log=None, robot: str | None = None) -> ReplayResult:
     """Replays ``log`` through thmb-monitor's receive, step and transmit path in this process (CanPath), no bus.
     Frames go in the recorded order; a cycle still open at its recorded Status is closed by the wait bound there
     (the recording says the monitor closed it then)."""
-    rec = read_log(log, node)
-    link = CanLink("in-process", node, bus=_NoBus(), log=out_log)
-    path = CanPath(config, node)
-    mon = {link.fs.id[n] for n in F.MONITOR_FRAMES}
+    rec = read_log(log, node, robot)
+    link = CanLink("in-process", node, bus=_NoBus(), log=out_log, robot=robot)
+    path = CanPath(config, node, robot)
+    mon = {link.fs.id[n] for n in link.fs.monitor_names}
     status_id = link.fs.id["Status"]
     timed_out, sent = [], 0
     t0 = time.monotonic()
@@ -268,7 +270,7 @@ def answers_coverage(link: CanLink) -> dict:
     from .report import coverage
 
     done = [a for _, a in sorted(link.answers.items()) if a.complete()]
-    out = np.zeros(len(done), dtype=OUTPUT_DTYPE)
+    out = np.zeros(len(done), dtype=OUTPUT_DTYPE if link.fs.nj == NJ else _dtype_nj(link.fs.nj)[1])
     status = np.zeros(len(done), dtype=np.int32)
     for i, a in enumerate(done):
         status[i] = link.fs.fill_record(a.status, a.tel, out[i])
@@ -290,7 +292,7 @@ class ReplayTransport(Transport):
 
     def __init__(self, result: ReplayResult, node: int = 1):
         self.res = result
-        self.fs = F.FrameSet(node)
+        self.fs = result.recording.fs or F.FrameSet(node)
         self.input_mismatches: list = []
 
     def start(self, monitor_config: dict) -> None:
@@ -298,22 +300,23 @@ class ReplayTransport(Transport):
 
     def _check(self, k: int, in_rec) -> None:
         got = self.res.recording.inputs.get(k, {})
-        want = {"Desired": [("QDes", "q_des"), ("QdDes", "qd_des"), ("QddDes", "qdd_des")],
+        want = {**{d: [("QDes", "q_des"), ("QdDes", "qd_des"), ("QddDes", "qdd_des")] for d in self.fs.desired_frames},
                 "Encoder": [("QEnc", "q_enc")], "Tacho": [("QdTach", "qd_tach")]}
         for frame, pairs in want.items():
             sig = got.get(frame)
             if sig is None:
                 self.input_mismatches.append(f"cycle {k}: no {frame} frame in the log")
                 continue
+            joints = self.fs.desired_frames.get(frame, range(self.fs.nj))
             for pre, fld in pairs:
-                for j in range(NJ):
+                for j in joints:
                     a = np.float32(sig[f"{pre}{j + 1}"])
                     b = np.float32(in_rec[fld][j])
                     if not (a == b or (np.isnan(a) and np.isnan(b))) and len(self.input_mismatches) < 50:
                         self.input_mismatches.append(f"cycle {k}: {fld}[{j}] log {a!r} simulation {b!r}")
-            if frame != "Desired":
+            if frame in ("Encoder", "Tacho"):
                 valid = "enc_valid" if frame == "Encoder" else "tach_valid"
-                for j in range(NJ):
+                for j in range(self.fs.nj):
                     if bool(sig[f"Valid{j + 1}"]) != bool(in_rec[valid][j]) and len(self.input_mismatches) < 50:
                         self.input_mismatches.append(f"cycle {k}: {valid}[{j}] differs")
 

@@ -28,6 +28,8 @@ from pathlib import Path
 import numpy as np
 
 SCENARIOS = ("paper-encoder-fault", "paper-fault-free")
+#: the other arms' bus runs (test_robots.py): references from each robot's own C library
+ROBOT_SCENARIOS = ("ur5-encoder-fault", "ur5-tacho-fault")
 #: (first missing cycle, cycles missing) of the gap reference: 1, 2, 5 and 20 lost SYNCs after the isolation at 701,
 #: then two gaps in a row
 GAPS = ((800, 1), (900, 2), (1000, 5), (1100, 20), (1300, 3), (1304, 3))
@@ -38,7 +40,7 @@ def prepare(out: Path) -> None:
     from thmb_host.runner import monitor_config, run_scenario
     from thmb_host.scenario import load_scenario
 
-    for name in SCENARIOS:
+    for name in SCENARIOS + ROBOT_SCENARIOS:
         d = out / "ref" / name
         d.mkdir(parents=True, exist_ok=True)
         s = load_scenario(name)

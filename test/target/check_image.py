@@ -76,8 +76,19 @@ class Results:
         return 0 if f == 0 else 1
 
 
-def budgets() -> dict:
-    return tomllib.loads((HERE / "budgets.toml").read_text())
+DEFAULT_ROBOT = "puma560"
+
+
+def budgets(robot: str = DEFAULT_ROBOT) -> dict:
+    """The budgets of a robot: the top-level tables for the default robot, [robot.<name>.*] for another one (its
+    own size, stack and cycle budgets; [compare] and [can] are shared). KeyError names a robot without budgets."""
+    b = tomllib.loads((HERE / "budgets.toml").read_text())
+    if robot == DEFAULT_ROBOT:
+        return b
+    own = b.get("robot", {}).get(robot)
+    if own is None:
+        raise KeyError(f"no budgets for robot {robot!r} in test/target/budgets.toml ([robot.{robot}.size], ...)")
+    return {**{k: v for k, v in b.items() if k in ("compare", "can")}, **own}
 
 
 # ---- symbols, map ----------------------------------------------------------------------------------------
@@ -551,7 +562,14 @@ def diag_equal(m4: dict, host: dict, runs: int) -> list:
 # ---- commands ------------------------------------------------------------------------------------------------
 
 def cmd_test(a, res: Results) -> None:
-    b = budgets()
+    robot = a.robot
+    is_default = robot == DEFAULT_ROBOT
+    try:
+        b = budgets(robot)
+    except KeyError as e:
+        res.check(f"budgets of robot {robot} in budgets.toml", False, str(e))
+        return
+    print(f"  robot {robot}: budgets from test/target/budgets.toml" + ("" if is_default else f" [robot.{robot}]"))
     build = a.build
     image_checks(build, res, fatal_can=bool(b.get("can", {}).get("soft_double_fatal", True)))
     s = sizes(build, a.cc)
@@ -596,8 +614,13 @@ def cmd_test(a, res: Results) -> None:
     res.check("sizeof(thmb_t) on the M4 (image) equals the probe", bool(hs) and int(hs.group(1)) ==
               s["types"]["thmb_t"], hs.group(0) if hs else "no H line")
     src = re.search(r"source=(.*)$", m4["H"] or "")
-    res.check("canned inputs recorded from the harness's closed loop (paper scenarios)",
-              bool(src) and src.group(1).startswith("harness runner"), src.group(1) if src else "no H line")
+    if is_default:
+        res.check("canned inputs recorded from the harness's closed loop (paper scenarios)",
+                  bool(src) and src.group(1).startswith("harness runner"), src.group(1) if src else "no H line")
+    else:
+        res.check(f"canned inputs recorded from {robot}'s closed loop (test/target/canned_robot.c)",
+                  bool(src) and src.group(1).startswith(f"test/target/canned_robot.c {robot}:"),
+                  src.group(1) if src else "no H line")
     nsteps = len(host["O"])
     res.check("host reference ran", host["E"] == "E status=0" and nsteps > 0, f"{nsteps} steps")
     res.check("same number of steps on M4 and host", len(m4["O"]) == nsteps, f"{len(m4['O'])} vs {nsteps}")
@@ -677,25 +700,40 @@ def cmd_test(a, res: Results) -> None:
     pay = [r for r in prof["runs"] if str(r["name"]).startswith("payload-")]
     pc = max(r["cycles"]["max"] for r in paper)
     pi = max(r["instr"]["max"] for r in paper)
-    res.check("budget: worst-case estimated cycles per thmb_step, the paper's runs (P=2, windowed profile)",
+    runs = "the paper's runs" if is_default else f"{robot}'s canned runs"
+    res.check(f"budget: worst-case estimated cycles per thmb_step, {runs} (P=2, windowed profile)",
               pc <= bc["step_cycles_max"],
               f"{pc} <= {bc['step_cycles_max']} ({sum(r['steps'] for r in paper)} steps; instructions max {pi})")
-    res.check("budget: worst-case executed instructions per thmb_step, the paper's runs", pi <= bc["step_instr_max"],
+    res.check(f"budget: worst-case executed instructions per thmb_step, {runs}", pi <= bc["step_instr_max"],
               f"{pi} <= {bc['step_instr_max']}")
-    qc = max((r["cycles"]["max"] for r in pay), default=None)
-    qm = max((r["cycles"]["median"] for r in pay), default=None)
-    res.check("budget: worst-case estimated cycles per thmb_step with a payload box (the payload-grasp run)",
-              qc is not None and qc <= bc["payload_step_cycles_max"],
-              f"{qc} <= {bc['payload_step_cycles_max']} (median {qm}; P=1..3 of the worst of all runs: "
-              f"{w['cycles_P1']}..{w['cycles_P3']})" if qc is not None else "no payload run in the profile")
-    bu = prof.get("thmb_update_box")
-    res.check("box changes ran on the M4 and the host, accepted (B lines: thmb_update_box() status 0)",
-              bool(m4["B"]) and len(m4["B"]) == len(host["B"]) and all(x["status"] == "0" for x in m4["B"] + host["B"]),
-              f"{len(m4['B'])} on the M4, {len(host['B'])} on the host")
-    res.check("budget: estimated cycles of a thmb_update_box() call (within one 1 kHz period at 170 MHz)",
-              bool(bu) and bu["cycles"]["max"] <= bc["update_cycles_max"],
-              (f"{bu['cycles']['max']} <= {bc['update_cycles_max']} ({bu['calls']} calls, "
-               f"{bu['instr']['max']} instructions)") if bu else "no thmb_update_box() call in the profile")
+    if "step_cycles_aim" in bc:
+        # an aim, not a budget: reported (WARN while it is not met), never failed
+        res.check(f"aim: worst-case estimated cycles per thmb_step <= {bc['step_cycles_aim']} ({runs})",
+                  pc <= bc["step_cycles_aim"], f"{pc} (FLOP floor of that step: {w.get('flops', '?')} FLOP)",
+                  fatal=False)
+    if "payload_step_cycles_max" in bc:
+        qc = max((r["cycles"]["max"] for r in pay), default=None)
+        qm = max((r["cycles"]["median"] for r in pay), default=None)
+        res.check("budget: worst-case estimated cycles per thmb_step with a payload box (the payload-grasp run)",
+                  qc is not None and qc <= bc["payload_step_cycles_max"],
+                  f"{qc} <= {bc['payload_step_cycles_max']} (median {qm}; P=1..3 of the worst of all runs: "
+                  f"{w['cycles_P1']}..{w['cycles_P3']})" if qc is not None else "no payload run in the profile")
+    else:
+        print(f"SKIP payload-box cycle budget: robot {robot} has no payload run (a payload in the plant is modelled for "
+              f"{DEFAULT_ROBOT} only; docs/robots.md)")
+    if "update_cycles_max" in bc:
+        bu = prof.get("thmb_update_box")
+        res.check("box changes ran on the M4 and the host, accepted (B lines: thmb_update_box() status 0)",
+                  bool(m4["B"]) and len(m4["B"]) == len(host["B"]) and
+                  all(x["status"] == "0" for x in m4["B"] + host["B"]),
+                  f"{len(m4['B'])} on the M4, {len(host['B'])} on the host")
+        res.check("budget: estimated cycles of a thmb_update_box() call (within one 1 kHz period at 170 MHz)",
+                  bool(bu) and bu["cycles"]["max"] <= bc["update_cycles_max"],
+                  (f"{bu['cycles']['max']} <= {bc['update_cycles_max']} ({bu['calls']} calls, "
+                   f"{bu['instr']['max']} instructions)") if bu else "no thmb_update_box() call in the profile")
+    else:
+        print(f"SKIP thmb_update_box() budget: robot {robot}'s canned runs change no box (the payload-grasp run is "
+              f"{DEFAULT_ROBOT}'s)")
     ic = prof.get("icount_check") or {}
     res.check("profile: trace instruction counts agree with SysTick under -icount (same image, every step)",
               bool(ic.get("ok")) and ic.get("spread", 99) <= 1.0,
@@ -707,6 +745,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--build", type=Path, required=True, help="the target build directory ($(BUILD)/target)")
     ap.add_argument("--cc", default=os.environ.get("TGT_CC_CMD", ""), help="target compiler command with flags")
+    ap.add_argument("--robot", default=DEFAULT_ROBOT, help="the robot the image is built for: its budgets (default "
+                    f"{DEFAULT_ROBOT})")
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("image")
     sub.add_parser("size")
@@ -726,7 +766,7 @@ def main(argv=None) -> int:
         s = sizes(a.build, a.cc)
         st = stack_analysis(a.build)
         print_sizes(s, st)
-        unreachable = budgets()["stack"].get("unreachable", {})
+        unreachable = budgets(a.robot)["stack"].get("unreachable", {})
         if unreachable:
             stx = stack_analysis(a.build, exclude=set(unreachable))
             print(f"  without the paths documented unreachable ({', '.join(unreachable)}): {stx['worst']} B: "

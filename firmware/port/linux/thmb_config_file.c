@@ -24,7 +24,13 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define MAX_ARRAY 16U /* numbers kept of an array value (longer ones are read, and rejected by assign) */
+/* Numbers kept of an array value (longer ones are read, and rejected by assign): 16, or the longest field's
+ * THMB_NP parameters for a robot with more. */
+#if THMB_NP > 16
+#define MAX_ARRAY ((size_t)THMB_NP)
+#else
+#define MAX_ARRAY 16U
+#endif
 #define MAX_TOKEN 128U /* longest bare value; first bytes of a string kept */
 #define MAX_KEY 64U   /* key and table names: first MAX_KEY - 1 bytes kept */
 #define MAX_DEPTH 8U  /* deepest value: the top-level value is depth 0, an element of it depth 1, ... */

@@ -7,12 +7,7 @@
 
 #include <string.h>
 
-#include "thmb_frames.h"
-
-/* Function codes (COB-ID without the node bits) of the Telemetry frames, from thmb.dbc. */
-#define FC_TELEMETRY_J1 (THMB_FRAMES_TELEMETRY_J1_FRAME_ID & ~THMB_CAN_NODE_MASK)
-#define FC_TELEMETRY_J2 (THMB_FRAMES_TELEMETRY_J2_FRAME_ID & ~THMB_CAN_NODE_MASK)
-#define FC_TELEMETRY_J3 (THMB_FRAMES_TELEMETRY_J3_FRAME_ID & ~THMB_CAN_NODE_MASK)
+#include <thmb_frames_map.h>
 
 thmb_status_t thmb_daemon_start(thmb_daemon_t *d, uint8_t node, uint32_t telemetry_every, thmb_daemon_clock_t clock)
 {
@@ -31,10 +26,17 @@ thmb_status_t thmb_daemon_start(thmb_daemon_t *d, uint8_t node, uint32_t telemet
     return st;
 }
 
+/* true for a Telemetry frame: its function code (COB-ID without the node bits) is one of the robot's DBC. */
 static bool is_telemetry(uint32_t id)
 {
     const uint32_t fc = id & ~THMB_CAN_NODE_MASK;
-    return (fc == FC_TELEMETRY_J1) || (fc == FC_TELEMETRY_J2) || (fc == FC_TELEMETRY_J3);
+    bool tel = false;
+    for (uint32_t j = 0U; j < THMB_FMAP_NJ; j++) {
+        if (fc == (thmb_fmap_telemetry_id[j] & ~THMB_CAN_NODE_MASK)) {
+            tel = true;
+        }
+    }
+    return tel;
 }
 
 /* Leaves out the Telemetry frames of a cycle that does not send them (counted). */

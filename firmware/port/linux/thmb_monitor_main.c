@@ -7,7 +7,7 @@
  *   --can IFACE       CAN interface (vcan0, can0, ...); must be up with mtu 72 (CAN FD)
  *   --config FILE     thmb_config_t from the [monitor] table of FILE (thmb_config_file.h); default: the
  *                     paper's set-up (thmb_config_default())
- *   --node N          node id 1..127 (default 1): the COB-IDs of docs/frames.md
+ *   --node N          node id 1..127, 1..63 for a robot of more than 3 joints (default 1): the COB-IDs of docs/frames.md
  *   --wait-us N       after a SYNC, wait at most N us for the cycle's frames (default 800, 1..10000000)
  *   --budget-ns N     step cost budget [ns] (thmb_config_t.budget_cycles on Linux; 0 = off, the default, or
  *                     the config file's value when this option is not given)
@@ -68,7 +68,7 @@
 #include "thmb.h"
 #include "thmb_config_file.h"
 #include "thmb_daemon.h"
-#include "thmb_frames.h"
+#include <thmb_frames_map.h>
 #include "thmb_rx.h"
 #include "thmb_tx.h"
 
@@ -172,7 +172,7 @@ typedef struct {
 
 /* The numeric options, in num_opt_t order: name, accepted range, default. */
 static const num_spec_t num_specs[OPT_NUMERIC] = {
-    {"--node", THMB_CAN_NODE_MIN, THMB_CAN_NODE_MAX, THMB_CAN_NODE_DEFAULT},
+    {"--node", THMB_CAN_NODE_MIN, THMB_FMAP_NODE_MAX, THMB_CAN_NODE_DEFAULT},
     {"--wait-us", 1UL, 10000000UL, 800UL},
     {"--budget-ns", 0UL, 4294967295UL, 0UL},
     {"--heartbeat-ms", 0UL, 600000UL, 100UL},

@@ -28,7 +28,8 @@ def add_subparser(sub):
     p.add_argument("--node", type=int, default=1, help="monitor node id (default 1)")
     p.add_argument("--paced", action="store_true", help="paced mode: one cycle per dt (1 kHz) instead of lock-step")
     p.add_argument("--no-spawn", action="store_true", help="use the monitor already on the bus (a real target)")
-    p.add_argument("--monitor", help="thmb-monitor executable (default $THMB_MONITOR or build/host/thmb-monitor)")
+    p.add_argument("--monitor", help="thmb-monitor executable (default: the robot's, $THMB_MONITOR or build/host/thmb-monitor "
+                   "for puma560, build/<robot>/host/thmb-monitor otherwise)")
     p.add_argument("--wait-us", type=int, default=None,
                    help="thmb-monitor --wait-us (default: 5000000 in lock-step mode, so that no cycle closes "
                    "before its frames are in; the monitor's own real-time 800 in paced mode)")
@@ -72,18 +73,13 @@ def _hil_run(args) -> int:
     from .run import summary_lines
 
     s = scenario_with_mode(args.scenario, args.mode, args.robot)
-    if s.robot != "puma560":
-        from ..cli import UsageError
-
-        raise UsageError(f"hil-run: robot {s.robot}: thmb-monitor and the C CAN layer serve puma560 only so far "
-                         f"(the frames of {s.robot} are in robots/{s.robot}/can/thmb.dbc; run it in-process: "
-                         "thmb-harness run)")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     logs = [str(out / "can.log")] + ([str(out / "can.blf")] if args.blf else [])
     mode = "paced" if args.paced else "lockstep"
     tp = CanTransport(args.can, interface=args.interface, node=args.node, spawn=not args.no_spawn,
-                      monitor_exe=args.monitor, wait_us=args.wait_us, mode=mode, log=logs, workdir=out / "monitor")
+                      monitor_exe=args.monitor, wait_us=args.wait_us, mode=mode, log=logs, workdir=out / "monitor",
+                      robot=s.robot)
     res = run_scenario(s, transport=tp, out_dir=out, plots=args.plots)
     rep = res.report
     t = tp.timing()

@@ -25,8 +25,11 @@ def add_subparser(sub):
     p.add_argument("--can", default="vcan0", help="CAN channel (default vcan0)")
     p.add_argument("--interface", default="socketcan", help="python-can interface (default socketcan)")
     p.add_argument("--node", type=int, default=1, help="monitor node id (default 1)")
+    p.add_argument("--robot", help="the arm whose frames the log holds and whose thmb-monitor replays it (default: the "
+                   "report's scenario robot, else puma560)")
     p.add_argument("--no-spawn", action="store_true", help="use the monitor already on the bus")
-    p.add_argument("--monitor", help="thmb-monitor executable (default $THMB_MONITOR or build/host/thmb-monitor)")
+    p.add_argument("--monitor", help="thmb-monitor executable (default: the robot's, $THMB_MONITOR or "
+                   "build/host/thmb-monitor for puma560, build/<robot>/host/thmb-monitor otherwise)")
     p.add_argument("--in-process", action="store_true",
                    help="no bus: replay through thmb_rx/thmb_step/thmb_tx of libthmb.so in this process")
     p.add_argument("--wait-us", type=int, default=None,
@@ -65,17 +68,20 @@ def _replay(args) -> int:
                                                                           " (or --no-spawn)"))
     if args.in_process and (args.no_spawn or args.monitor or args.wait_us is not None):
         raise UsageError("--in-process: no bus, no thmb-monitor (--no-spawn, --monitor, --wait-us do not apply)")
+    robot = args.robot or (report or {}).get("scenario", {}).get("robot") or None
+    if report is not None and args.robot and report.get("scenario", {}).get("robot", args.robot) != args.robot:
+        raise UsageError(f"--robot {args.robot}: the report ran robot {report['scenario']['robot']}")
     out = Path(args.out) if args.out else None
     if out:
         out.mkdir(parents=True, exist_ok=True)
     out_log = str(out / "replay.log") if out else None
     if args.in_process:
-        res = replay_in_process(log, config, node=args.node, out_log=out_log)
+        res = replay_in_process(log, config, node=args.node, out_log=out_log, robot=robot)
         where = "in-process (thmb_rx/thmb_step/thmb_tx, no bus)"
     else:
         res = replay(log, config, channel=args.can, interface=args.interface, node=args.node,
                      spawn=not args.no_spawn, monitor_exe=args.monitor, wait_us=args.wait_us, timeout_s=args.timeout,
-                     out_log=out_log)
+                     out_log=out_log, robot=robot)
         where = f"over {args.interface}:{args.can}"
     n_rec = len(res.recording.answers)
     print(f"replay {where}: {res.frames_sent} frames sent in {res.wall_s:.1f} s, {len(res.link.answers)} of {n_rec} "
