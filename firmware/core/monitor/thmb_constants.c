@@ -194,25 +194,27 @@ static void box_build(const est_const_t *e, const float p_est[THMB_NP], const fl
     thmb_model_gen_bounds_t all;
     arm = e->b;
     all = e->b;
-    for (int j = 0; j < THMB_NPX; j++) {
+    /* the base parameters, then the out-of-span ones (none for THMB_NX = 0); `all` sums them in index order */
+    for (int j = 0; j < THMB_NP; j++) {
         const float wd = (m_abs * pay_dev[j]) * BND_UP;
-        if (j < THMB_NP) {
-            bx->w_arm[j] = w_arm[j];
-            bx->w[j] = (wd > 0.0f) ? ((w_arm[j] + wd) * BND_UP) : w_arm[j];
-            /* the centre m_c b_j rounds: its error (eps |m_c b_j| + eps |p_f|) widens the box (none without one) */
-            const float cb = m_c * pay_b[j];
-            bx->p_f[j] = p_est[j] + cb;
-            if (fabsf(cb) > 0.0f) {
-                bx->w[j] += FLT_EPSILON * (fabsf(cb) + fabsf(bx->p_f[j]));
-            }
-            wmax = maxf(wmax, bx->w[j]);
-            bounds_add(&arm, w_arm[j], 0.0f, &thmb_model_gen_bounds_unit[j]);
-        } else {
-            const float cb = m_c * pay_b[j];
-            bx->px_f[j - THMB_NP] = cb; /* j - THMB_NP < THMB_NX here */
-            bx->w[j] = (wd + (FLT_EPSILON * fabsf(cb))) * BND_UP;
-            bx->xw = bx->xw || (bx->w[j] > 0.0f);
+        bx->w_arm[j] = w_arm[j];
+        bx->w[j] = (wd > 0.0f) ? ((w_arm[j] + wd) * BND_UP) : w_arm[j];
+        /* the centre m_c b_j rounds: its error (eps |m_c b_j| + eps |p_f|) widens the box (none without one) */
+        const float cb = m_c * pay_b[j];
+        bx->p_f[j] = p_est[j] + cb;
+        if (fabsf(cb) > 0.0f) {
+            bx->w[j] += FLT_EPSILON * (fabsf(cb) + fabsf(bx->p_f[j]));
         }
+        wmax = maxf(wmax, bx->w[j]);
+        bounds_add(&arm, w_arm[j], 0.0f, &thmb_model_gen_bounds_unit[j]);
+        bounds_add(&all, bx->w[j] + (m_abs * fabsf(pay_b[j])), 0.0f, &thmb_model_gen_bounds_unit[j]);
+    }
+    for (int j = THMB_NP; j < THMB_NPX; j++) {
+        const float wd = (m_abs * pay_dev[j]) * BND_UP;
+        const float cb = m_c * pay_b[j];
+        bx->px_f[j - THMB_NP] = cb; /* j - THMB_NP < THMB_NX here */
+        bx->w[j] = (wd + (FLT_EPSILON * fabsf(cb))) * BND_UP;
+        bx->xw = bx->xw || (bx->w[j] > 0.0f);
         bounds_add(&all, bx->w[j] + (m_abs * fabsf(pay_b[j])), 0.0f, &thmb_model_gen_bounds_unit[j]);
     }
     bx->w_max = wmax;
