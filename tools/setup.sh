@@ -50,6 +50,9 @@ stamp=.venv/.thmb-setup
 want=$(cat requirements.txt host/pyproject.toml | sha256sum | cut -d' ' -f1)
 if [[ -f $stamp && $(cat "$stamp") == "$want" ]]; then
   echo "setup: .venv up to date"
+  # make's rule for the stamp also depends on this script: renew its time, or the `make sim` below (whose rule
+  # needs the stamp) would run this script again, and again
+  touch "$stamp"
 else
   if [[ ! -x .venv/bin/python ]]; then
     echo "setup: creating .venv ($($PY --version))"
