@@ -12,7 +12,10 @@
 #   make test-can       cmocka (E2E golden vectors, classification, rx assembly, tx range checks, config
 #                       reader, the daemon's socket-free loop), check-codec, pytest test/py/test_frames.py (C/Python byte equality, the
 #                       protocol over a python-can virtual bus)                                  (make test)
-#   make hil            pytest test/hil against thmb-monitor on vcan0: natively when this kernel has vcan,
+#   make test-can-robots  the CAN layer of every shipped robot (test/unit/test_can_robot.c, ROBOT=<name>
+#                       test-can-robot for one)                                                  (make test)
+#   make hil            pytest test/hil against thmb-monitor on vcan0 (and the HIL_ROBOTS' own, default ur5,
+#                       test/hil/test_robots.py): natively when this kernel has vcan,
 #                       else inside a throw-away virtme-ng guest (tools/vng_run.sh); results in
 #                       $(OUT)/hil (junit.xml, pytest.log, candump logs, reports)               (make test)
 #   make hil-soak       >= HIL_SOAK_CYCLES (100000) cycles over vcan with injected bad traffic (check-long)

@@ -3,7 +3,9 @@
 #
 #   make target         core (and CAN) static libraries for the M4, the profiling image + link map, image checks
 #   make size-report    text/data/bss of the core library and of the image, sizeof(thmb_t), stack of thmb_step
-#   make test-target    image checks, emulated-M4 outputs == host outputs, budgets, forced overrun (in make test)
+#   make test-target    image checks, emulated-M4 outputs == host outputs, budgets, forced overrun (in make test);
+#                       ROBOT=<name>: that robot's image and its [robot.<name>] budgets
+#   make test-target-robots  test-target for every shipped robot but the default                     (in make test)
 #   make profile        per-step instruction and estimated-cycle counts over the whole canned scenarios
 #   make bench          callgrind: closed-form row bounds vs Eigen JacobiSVD vs 512-vertex enumeration
 #
