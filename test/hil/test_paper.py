@@ -26,7 +26,6 @@ import pytest
 
 from thmb_host.can_transport import LOCKSTEP_WAIT_US, CanTransport
 from thmb_host.replay import replay
-from thmb_host.transport import OUTPUT_DTYPE
 
 from .conftest import SAN_MARKERS, monitor_env, reference
 
@@ -36,7 +35,7 @@ pytestmark = pytest.mark.usefixtures("vcan")
 def drive(tp: CanTransport, ref: dict, n: int | None = None):
     """Feeds the reference inputs through the transport; returns (outputs, statuses)."""
     inputs = ref["inputs"][:n]
-    outs = np.zeros(len(inputs), dtype=OUTPUT_DTYPE)
+    outs = np.zeros(len(inputs), dtype=ref["outputs"].dtype)   # the robot's thmb_output_t (OUTPUT_DTYPE: puma560)
     status = np.zeros(len(inputs), dtype=np.int32)
     tp.start(ref["config"])
     try:

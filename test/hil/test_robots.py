@@ -23,6 +23,7 @@ from thmb_host.can_transport import CanTransport, default_monitor_path
 from thmb_host.replay import replay
 
 from .conftest import SAN_MARKERS, monitor_env, reference
+from .test_paper import drive, first_difference
 
 pytestmark = pytest.mark.usefixtures("vcan")
 
@@ -43,20 +44,13 @@ def test_robot_over_vcan(name, robot, joint, sensor, vcan, hil_out):
     tp = CanTransport(vcan, robot=robot, monitor_exe=exe, monitor_env=monitor_env(), log=[str(out / "can.log")],
                       workdir=out / "monitor")
     inputs = ref["inputs"]
-    outs = np.zeros(len(inputs), dtype=ref["outputs"].dtype)
-    status = np.zeros(len(inputs), dtype=np.int32)
-    tp.start(ref["config"])
-    try:
-        for k in range(len(inputs)):
-            status[k] = tp.step_record(inputs[k], outs[k])
-    finally:
-        tp.close()
+    outs, status = drive(tp, ref)
     assert tp.link.fs.nj == 6 and "Desired2" in tp.link.fs.desired_frames
     assert tp.monitor_returncode == 0
     err = (out / "monitor" / "monitor.stderr").read_text()
     assert not any(m in err for m in SAN_MARKERS), err[-3000:]
     assert np.array_equal(status, ref["status"])
-    diff = next((k for k in range(len(outs)) if outs[k].tobytes() != ref["outputs"][k].tobytes()), None)
+    diff = first_difference(outs, ref["outputs"])
     assert diff is None, f"cycle {diff}: bus {outs[diff]} != in-process {ref['outputs'][diff]}"
     ms = tp.monitor_summary
     n = len(inputs)

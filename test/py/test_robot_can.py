@@ -12,9 +12,8 @@ with the Pinocchio plant:
 The same runs over vcan with thmb-monitor built for ur5 are test/hil/test_robots.py (make hil)."""
 from __future__ import annotations
 
-import json
-
 import pytest
+from test_frames import _strip  # the report without its wall-clock figures, transport name and diagnostics
 
 from thmb_host import frames as F
 from thmb_host.can_transport import CanPath, CanTransport, InProcessCanMonitor, TransportError
@@ -22,16 +21,6 @@ from thmb_host.cli import main
 from thmb_host.report import write_report
 from thmb_host.runner import monitor_config, run_scenario
 from thmb_host.scenario import load_scenario
-
-def _strip(rep: dict) -> dict:
-    """The report without its wall-clock figures and the transport's name and diagnostics."""
-    r = json.loads(json.dumps(rep, default=lambda x: x.item() if hasattr(x, "item") else str(x)))
-    for k in ("wall_s", "cycles_per_s", "realtime_factor"):
-        r["summary"].pop(k, None)
-    r["tool"].pop("transport", None)
-    r.pop("diag", None)
-    return r
-
 
 def test_ur5_tacho_fault_over_virtual_bus_and_replay(tmp_path, capsys):
     s = load_scenario("ur5-tacho-fault")

@@ -163,21 +163,32 @@ static bool same_f32(float a, float b)
 
 /* ---- rx -------------------------------------------------------------------------------------------------------- */
 
+/* A receiver for NODE and a writer, and the SYNC of a distinct input of `cycle` accepted: the cycle is open. */
+static void open_cycle(thmb_rx_t *rx, writer_t *w, thmb_input_t *in, uint32_t cycle)
+{
+    uint8_t b[THMB_CAN_FD_MAX_LEN];
+    uint32_t id = 0U;
+    thmb_rx_cycle_t c;
+    memset(w, 0, sizeof(*w));
+    assert_int_equal(thmb_rx_init(rx, (uint8_t)NODE), THMB_OK);
+    distinct_input(in, cycle);
+    const size_t len = write_frame(w, THMB_RX_SYNC, in, b, &id);
+    assert_int_equal(thmb_rx_frame(rx, id, b, len, &c), THMB_CAN_ACCEPTED);
+    assert_false(c.valid);
+    assert_true(thmb_rx_is_open(rx));
+}
+
 static void test_rx_cycle(void **state)
 {
     (void)state;
     thmb_rx_t rx;
     writer_t w;
-    memset(&w, 0, sizeof(w));
-    assert_int_equal(thmb_rx_init(&rx, (uint8_t)NODE), THMB_OK);
     thmb_input_t in;
-    distinct_input(&in, 41U);
+    open_cycle(&rx, &w, &in, 41U);
     uint8_t b[THMB_CAN_FD_MAX_LEN];
     uint32_t id = 0U;
     thmb_rx_cycle_t c;
-    size_t len = write_frame(&w, THMB_RX_SYNC, &in, b, &id);
-    assert_int_equal(thmb_rx_frame(&rx, id, b, len, &c), THMB_CAN_ACCEPTED);
-    assert_false(c.valid);
+    size_t len = 0U;
     /* every data kind, the last one closes the cycle */
     for (int k = 0; k < (int)THMB_RX_DATA_KINDS; k++) {
         len = write_frame(&w, (thmb_rx_kind_t)k, &in, b, &id);
@@ -211,18 +222,14 @@ static void test_rx_missing_desired_part(void **state)
     for (uint32_t part = 0U; part < THMB_FMAP_DESIRED_PARTS; part++) {
         thmb_rx_t rx;
         writer_t w;
-        memset(&w, 0, sizeof(w));
-        assert_int_equal(thmb_rx_init(&rx, (uint8_t)NODE), THMB_OK);
         thmb_input_t in;
-        distinct_input(&in, 7U);
+        open_cycle(&rx, &w, &in, 7U);
         uint8_t b[THMB_CAN_FD_MAX_LEN];
         uint32_t id = 0U;
         thmb_rx_cycle_t c;
-        size_t len = write_frame(&w, THMB_RX_SYNC, &in, b, &id);
-        assert_int_equal(thmb_rx_frame(&rx, id, b, len, &c), THMB_CAN_ACCEPTED);
         for (int k = 0; k < (int)THMB_RX_DATA_KINDS; k++) {
             if ((thmb_rx_kind_t)k != desired_kind(part)) {
-                len = write_frame(&w, (thmb_rx_kind_t)k, &in, b, &id);
+                const size_t len = write_frame(&w, (thmb_rx_kind_t)k, &in, b, &id);
                 assert_int_equal(thmb_rx_frame(&rx, id, b, len, &c), THMB_CAN_ACCEPTED);
                 assert_false(c.valid);
             }
@@ -251,17 +258,13 @@ static void test_rx_nonfinite_last_joint(void **state)
     (void)state;
     thmb_rx_t rx;
     writer_t w;
-    memset(&w, 0, sizeof(w));
-    assert_int_equal(thmb_rx_init(&rx, (uint8_t)NODE), THMB_OK);
     thmb_input_t in;
-    distinct_input(&in, 3U);
+    open_cycle(&rx, &w, &in, 3U);
     uint8_t b[THMB_CAN_FD_MAX_LEN];
     uint32_t id = 0U;
     thmb_rx_cycle_t c;
-    size_t len = write_frame(&w, THMB_RX_SYNC, &in, b, &id);
-    assert_int_equal(thmb_rx_frame(&rx, id, b, len, &c), THMB_CAN_ACCEPTED);
     in.q_enc[THMB_NJ - 1] = NAN;
-    len = write_frame(&w, THMB_RX_ENCODER, &in, b, &id);
+    size_t len = write_frame(&w, THMB_RX_ENCODER, &in, b, &id);
     assert_int_equal(thmb_rx_frame(&rx, id, b, len, &c), THMB_CAN_REJ_NONFINITE);
     /* flagged invalid: passed through, accepted */
     in.enc_valid[THMB_NJ - 1] = false;
