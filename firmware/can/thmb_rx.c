@@ -55,7 +55,7 @@ static uint32_t desired_part(thmb_rx_kind_t kind)
 
 thmb_status_t thmb_rx_init(thmb_rx_t *rx, uint8_t node)
 {
-    /* DBC identifiers (node 0) in thmb_rx_kind_t order */
+    /* DBC identifiers (written for node 1) in thmb_rx_kind_t order */
     static const uint32_t rx_dbc_ids[THMB_RX_KINDS] = {
         THMB_FRAMES_DESIRED_FRAME_ID, THMB_FRAMES_ENCODER_FRAME_ID, THMB_FRAMES_TACHO_FRAME_ID,
 #if THMB_FMAP_DESIRED_PARTS > 1U

@@ -60,10 +60,10 @@ typedef struct {
     uint8_t tach_sample;
 } thmb_fmap_status_joint_t;
 
-/** Identifier (node 0) and length of Desired frame `part`. */
+/** Identifier (as the DBC writes it: node 1) and length of Desired frame `part`. */
 extern const uint32_t thmb_fmap_desired_id[THMB_FMAP_DESIRED_PARTS];
 extern const size_t thmb_fmap_desired_len[THMB_FMAP_DESIRED_PARTS];
-/** Identifier (node 0) and length of the Telemetry frame of joint j (0-based). */
+/** Identifier (as the DBC writes it: node 1) and length of the Telemetry frame of joint j (0-based). */
 extern const uint32_t thmb_fmap_telemetry_id[THMB_FMAP_NJ];
 extern const size_t thmb_fmap_telemetry_len[THMB_FMAP_NJ];
 
