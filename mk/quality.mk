@@ -299,10 +299,7 @@ FZ_MAXLEN_fuzz_config_file := 4096
 FZ_MAXLEN_fuzz_rx := 2048
 FZ_MAXLEN_fuzz_daemon := 2048
 FZ_OPTS_fuzz_config_file := -dict=$(abspath test/fuzz/toml.dict)
-# fuzz-long: runs per harness. fuzz_config pays one thmb_init() per input (663 exec/s in a 60 s make fuzz under
-# ASan + UBSan on the shared 2-core machine), so 10^7 would take about 4 h; its default takes a few minutes
-# (docs/quality.md gives the figures).
-FUZZ_LONG_RUNS_fuzz_config ?= 100000
+# fuzz-long: runs per harness (FUZZ_LONG_RUNS_<harness> overrides FUZZ_LONG_RUNS for one).
 fz_long_runs = $(or $(FUZZ_LONG_RUNS_$(1)),$(FUZZ_LONG_RUNS))
 fz_opts = -max_len=$(FZ_MAXLEN_$(1)) -timeout=10 -rss_limit_mb=2048 $(FZ_OPTS_$(1))
 # Directories a harness replays and measures: the committed corpus (minimised) and the regressions (kept as is).

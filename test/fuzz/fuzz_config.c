@@ -1,9 +1,17 @@
 /*
  * fuzz_config.c - libFuzzer harness: thmb_init() with a fuzzed configuration (binary overrides of the defaults),
  * then a fuzzed sequence of thmb_step() inputs on it (the step records and properties P2-P11 of fuzz_monitor.h).
- * It pays one thmb_init() per input (a few ms under ASan + UBSan for a configuration it takes, much less for one
- * refused early): 663 inputs per second in a 60 s `make fuzz` (docs/quality.md); fuzz_step.c fuzzes the steps fast
- * on monitors initialised once, fuzz_config_file.c the TOML reader.
+ * thmb_init() costs a few ms under ASan + UBSan for a configuration it takes (much less for one refused early), and
+ * most of libFuzzer's mutations change the step records, not the configuration. So the harness keeps a memo of the
+ * monitors it initialised (MEMO_SLOTS, direct-mapped on a hash of the configuration's bytes): a configuration met
+ * before is copied from the memo, and every MEMO_RECHECK-th copy is initialised again and must give the same bytes
+ * (P0). Every distinct configuration of a run passes through thmb_init_report() at least once; the harness prints
+ * its inputs, thmb_init_report() calls and re-checks at exit (stderr; with FUZZ_VERBOSE or after 10^5 inputs).
+ * fuzz_step.c fuzzes the steps on monitors of a fixed table, fuzz_config_file.c the TOML reader.
+ *
+ * P0 thmb_init_report() is a function of the configuration alone: the same configuration gives the same monitor and
+ *    report, byte for byte (a monitor or report that depended on anything else, say its address or earlier calls,
+ *    fails here).
  *
  * Properties: P1 thmb_init_report() returns THMB_OK or a THMB_ERR_CFG_* code, its report the same status, reason
  * NONE on THMB_OK, else a reason and the key of a thmb_config_t field; after an error thmb_step() refuses the
@@ -31,6 +39,73 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
 #define MAX_STEPS 2000 /* bounds the run time of one input */
 #define MAX_FLOATS 256U
+#define MEMO_SLOTS 512U  /* initialised monitors kept (about 1.2 MB) */
+#define MEMO_RECHECK 16U /* every 16th copy from the memo is initialised again (P0) */
+
+/* One memoised thmb_init_report(): its configuration (bytes, padding zeroed), status, report and monitor. */
+typedef struct {
+    bool used;
+    thmb_config_t cfg;
+    thmb_status_t ist;
+    thmb_cfg_report_t rep;
+    thmb_t mon;
+} memo_t;
+
+static memo_t memo[MEMO_SLOTS];
+static unsigned long long n_inputs, n_inits, n_rechecks;
+
+static void memo_stats(void)
+{
+    if ((n_inputs >= 100000ULL) || (getenv("FUZZ_VERBOSE") != NULL)) {
+        fprintf(stderr, "%s: %llu inputs, %llu thmb_init_report() calls (%llu of them re-checks of a memoised monitor)\n",
+                FZ_HARNESS, n_inputs, n_inits, n_rechecks);
+    }
+}
+
+/* FNV-1a over the configuration's bytes. */
+static size_t memo_slot(const thmb_config_t *cfg)
+{
+    const unsigned char *b = (const unsigned char *)cfg;
+    uint32_t h = 2166136261U;
+    for (size_t i = 0U; i < sizeof *cfg; i++) {
+        h = (h ^ b[i]) * 16777619U;
+    }
+    return (size_t)(h % MEMO_SLOTS);
+}
+
+/* thmb_init_report(mon, cfg, rep) from a zeroed monitor and a report filled with 0xA5, or its copy from the memo. */
+static thmb_status_t memo_init(thmb_t *mon, const thmb_config_t *cfg, thmb_cfg_report_t *rep)
+{
+    static thmb_t again; /* static: P0's second initialisation */
+    static unsigned long long hits;
+    memo_t *m = &memo[memo_slot(cfg)];
+    if (m->used && (memcmp(&m->cfg, cfg, sizeof *cfg) == 0)) {
+        memcpy(mon, &m->mon, sizeof *mon);
+        memcpy(rep, &m->rep, sizeof *rep);
+        if ((++hits % MEMO_RECHECK) == 0U) {
+            thmb_cfg_report_t rep2;
+            memset(&again, 0, sizeof again);
+            memset(&rep2, 0xA5, sizeof rep2);
+            const thmb_status_t ist2 = thmb_init_report(&again, cfg, &rep2);
+            n_inits++;
+            n_rechecks++;
+            FZ_CHECK(ist2 == m->ist); /* P0 */
+            FZ_CHECK(memcmp(&rep2, &m->rep, sizeof rep2) == 0);
+            FZ_CHECK(memcmp(&again, &m->mon, sizeof again) == 0);
+        }
+        return m->ist;
+    }
+    memset(mon, 0, sizeof *mon);
+    memset(rep, 0xA5, sizeof *rep);
+    const thmb_status_t ist = thmb_init_report(mon, cfg, rep);
+    n_inits++;
+    m->used = true;
+    memcpy(&m->cfg, cfg, sizeof *cfg);
+    m->ist = ist;
+    memcpy(&m->rep, rep, sizeof *rep);
+    memcpy(&m->mon, mon, sizeof *mon);
+    return ist;
+}
 
 /* Pointers to every float of the configuration, in struct order. */
 static size_t config_floats(thmb_config_t *c, float **out)
@@ -68,11 +143,14 @@ static size_t config_floats(thmb_config_t *c, float **out)
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     reader_t r = {data, size};
-    static thmb_t mon; /* static, as an application would hold it; re-zeroed per input */
+    static thmb_t mon; /* static, as an application would hold it; initialised or copied per input */
     thmb_config_t cfg;
     float *fl[MAX_FLOATS];
 
-    memset(&mon, 0, sizeof mon);
+    if (n_inputs++ == 0U) {
+        (void)atexit(memo_stats);
+    }
+    memset(&cfg, 0, sizeof cfg); /* padding too: the memo compares bytes */
     thmb_config_default(&cfg);
     const size_t nfl = config_floats(&cfg, fl);
     /* every float of thmb_config_t is listed (they precede budget_cycles): a new float field fails here */
@@ -100,8 +178,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 
     const uint32_t cycle = rd_u32(&r);
     thmb_cfg_report_t rep;
-    memset(&rep, 0xA5, sizeof rep);
-    const thmb_status_t ist = thmb_init_report(&mon, &cfg, &rep);
+    const thmb_status_t ist = memo_init(&mon, &cfg, &rep);
     FZ_CHECK(rep.status == (int32_t)ist); /* P1 */
     FZ_CHECK((ist == THMB_OK) == (rep.reason == (uint8_t)THMB_WHY_NONE));
     FZ_CHECK(rep.reason <= (uint8_t)THMB_WHY_OTHER);

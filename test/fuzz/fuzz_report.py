@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """test/fuzz/fuzz_report.py - one-line summaries of fuzzing runs for mk/quality.mk (standard library only).
 
-    fuzz_report.py libfuzzer NAME LOG [--min-runs N]   executions, exec/s, coverage (edges, features), corpus
+    fuzz_report.py libfuzzer NAME LOG [--min-runs N]   executions, exec/s, coverage (edges, features), corpus;
+                                                       the harness's own line of totals when it printed one
     fuzz_report.py failure NAME LOG                    what libFuzzer reported, and where the reproducer is
     fuzz_report.py cov NAME LLVM_COV_REPORT            source coverage (lines, branches) per firmware file
 
@@ -29,6 +30,9 @@ def libfuzzer(name: str, log: str, min_runs: int | None) -> int:
     print(f"{name}: {runs:,} executions in {secs:,.0f} s = {rate:,} exec/s; coverage {cov} edges, {ft} features"
           f"{start}; corpus {corp} inputs ({size}), {stats.get('new_units_added', '?')} new; "
           f"peak RSS {stats.get('peak_rss_mb', '?')} MB")
+    # a harness's own totals at exit (fuzz_config: its thmb_init_report() calls beside the memo)
+    for line in re.findall(rf"^{re.escape(name)}: \d+ inputs, .*$", text, re.M)[-1:]:
+        print(line)
     if min_runs is not None and runs < min_runs:
         print(f"{name}: FAILED: {runs:,} executions, fewer than the {min_runs:,} asked for")
         return 1

@@ -180,6 +180,11 @@ static void box_build(const est_const_t *e, const float p_est[THMB_NP], const fl
                       float m_hi, const float pay_b[THMB_NPX], const float pay_dev[THMB_NPX], thmb_box_t *bx,
                       int8_t *row)
 {
+    /* every byte, padding included: a monitor's bytes are a function of its configuration (fuzz_config's P0) */
+    unsigned char *const z = (unsigned char *)bx;
+    for (size_t k = 0U; k < sizeof *bx; k++) {
+        z[k] = 0U;
+    }
     const float m_abs = maxf(fabsf(m_lo), fabsf(m_hi));
     const float m_c = 0.5f * (m_lo + m_hi);
     bx->m_lo = m_lo;
