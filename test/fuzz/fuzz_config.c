@@ -4,8 +4,8 @@
  * thmb_init() costs a few ms under ASan + UBSan for a configuration it takes (much less for one refused early), and
  * most of libFuzzer's mutations change the step records, not the configuration. So the harness keeps a memo of the
  * monitors it initialised (MEMO_SLOTS, direct-mapped on a hash of the configuration's bytes): a configuration met
- * before is copied from the memo, and every MEMO_RECHECK-th copy is initialised again and must give the same bytes
- * (P0). Every distinct configuration of a run passes through thmb_init_report() at least once; the harness prints
+ * before is copied from the memo; the first copy of an entry and every MEMO_RECHECK-th after it are initialised again
+ * and must give the same bytes (P0). Every distinct configuration of a run passes through thmb_init_report() at least once; the harness prints
  * its inputs, thmb_init_report() calls and re-checks at exit (stderr; with FUZZ_VERBOSE or after 10^5 inputs).
  * fuzz_step.c fuzzes the steps on monitors of a fixed table, fuzz_config_file.c the TOML reader.
  *
@@ -40,11 +40,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 #define MAX_STEPS 2000 /* bounds the run time of one input */
 #define MAX_FLOATS 256U
 #define MEMO_SLOTS 512U  /* initialised monitors kept (about 1.2 MB) */
-#define MEMO_RECHECK 16U /* every 16th copy from the memo is initialised again (P0) */
+#define MEMO_RECHECK 16U /* the first copy of a memo entry and every 16th after it are initialised again (P0) */
 
 /* One memoised thmb_init_report(): its configuration (bytes, padding zeroed), status, report and monitor. */
 typedef struct {
     bool used;
+    uint32_t hits; /* copies made from this entry */
     thmb_config_t cfg;
     thmb_status_t ist;
     thmb_cfg_report_t rep;
@@ -77,12 +78,11 @@ static size_t memo_slot(const thmb_config_t *cfg)
 static thmb_status_t memo_init(thmb_t *mon, const thmb_config_t *cfg, thmb_cfg_report_t *rep)
 {
     static thmb_t again; /* static: P0's second initialisation */
-    static unsigned long long hits;
     memo_t *m = &memo[memo_slot(cfg)];
     if (m->used && (memcmp(&m->cfg, cfg, sizeof *cfg) == 0)) {
         memcpy(mon, &m->mon, sizeof *mon);
         memcpy(rep, &m->rep, sizeof *rep);
-        if ((++hits % MEMO_RECHECK) == 0U) {
+        if ((m->hits++ % MEMO_RECHECK) == 0U) { /* the first copy of an entry, then every MEMO_RECHECK-th */
             thmb_cfg_report_t rep2;
             memset(&again, 0, sizeof again);
             memset(&rep2, 0xA5, sizeof rep2);
@@ -100,6 +100,7 @@ static thmb_status_t memo_init(thmb_t *mon, const thmb_config_t *cfg, thmb_cfg_r
     const thmb_status_t ist = thmb_init_report(mon, cfg, rep);
     n_inits++;
     m->used = true;
+    m->hits = 0U;
     memcpy(&m->cfg, cfg, sizeof *cfg);
     m->ist = ist;
     memcpy(&m->rep, rep, sizeof *rep);
