@@ -10,6 +10,7 @@
 #   make bench-campaign  campaign throughput: runs/s per core on the local pool and on Dask against one core
 #   make check-long  adds check-long-testbed: the full-length closed-loop proofs (long runs, all vertices)
 #   make sharpness   minimum detectable faults vs the monitor's uncertainty -> docs/sharpness.md, docs/sharpness.png
+#                    (ROBOT=<name>: docs/sharpness-<name>.md and .png)
 #
 # Python always runs with THMB_LIB=$(abspath $(LIBTHMB_SO)); the simulator library is found next to it.
 
@@ -59,4 +60,4 @@ check-long-testbed: $(SETUP_STAMP) lib sim
 	@$(PYENV) THMB_LONG=1 $(PY) -m pytest -q test/py/test_closed_loop_proofs.py $(PYTEST_ARGS)
 
 sharpness: $(SETUP_STAMP) lib sim
-	@$(PYENV) $(PY) tools/sharpness.py --out docs
+	@$(PYENV) $(PY) tools/sharpness.py --out docs $(if $(filter-out puma560,$(ROBOT)),--robot $(ROBOT))
