@@ -5,8 +5,9 @@
  * most of libFuzzer's mutations change the step records, not the configuration. So the harness keeps a memo of the
  * monitors it initialised (MEMO_SLOTS, direct-mapped on a hash of the configuration's bytes): a configuration met
  * before is copied from the memo; the first copy of an entry and every MEMO_RECHECK-th after it are initialised again
- * and must give the same bytes (P0). Every distinct configuration of a run passes through thmb_init_report() at least once; the harness prints
- * its inputs, thmb_init_report() calls and re-checks at exit (stderr; with FUZZ_VERBOSE or after 10^5 inputs).
+ * and must give the same bytes (P0). Every distinct configuration of a run passes through thmb_init_report() at
+ * least once; the harness prints its inputs, thmb_init_report() calls and re-checks at exit (stderr; with
+ * FUZZ_VERBOSE or after 10^5 inputs).
  * fuzz_step.c fuzzes the steps on monitors of a fixed table, fuzz_config_file.c the TOML reader.
  *
  * P0 thmb_init_report() is a function of the configuration alone: the same configuration gives the same monitor and
@@ -39,7 +40,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
 #define MAX_STEPS 2000 /* bounds the run time of one input */
 #define MAX_FLOATS 256U
-#define MEMO_SLOTS 512U  /* initialised monitors kept (about 1.2 MB) */
+#define MEMO_SLOTS 512U  /* initialised monitors kept (about 1.4 MB) */
 #define MEMO_RECHECK 16U /* the first copy of a memo entry and every 16th after it are initialised again (P0) */
 
 /* One memoised thmb_init_report(): its configuration (bytes, padding zeroed), status, report and monitor. */
