@@ -10,7 +10,11 @@ For each sensor and joint:
    its time, the isolation and its time (also after an escalation), a wrong isolation (the other sensor, or BOTH).
 
 Paper sine, Kp 400, Kd 40, substitution on, random parameter draw 0 (the campaign's defaults). The runs of one call
-are deterministic. ``python -m thmb_host.drift --table`` prints the table of docs/scenarios.md.
+are deterministic. ``python -m thmb_host.drift --table`` prints the table of docs/scenarios.md; ``--robot <name>``
+runs the campaign on another robot (every joint, its default scenario: trajectory, gains, box), whose table is in
+docs/robots.md. The ambiguity region (ATTRIBUTION_RAD) is documented for the PUMA-3 only: on another robot the check
+holds every run to what holds anywhere (no false alarm, no wrong isolation, no other joint flagged, detected, and
+decided, isolated or ESCALATED, within pending_max of the detection) and leaves out the region's two claims.
 """
 from __future__ import annotations
 
@@ -28,7 +32,6 @@ from .runner import simulate
 from .report import Trace
 from .scenario import parse_scenario
 
-NJ = 3
 RATES = (1.0, 2.0, 5.0, 10.0)
 ONSETS = (0.3, 0.55)
 UNIT = {"encoder": "rad/s", "tacho": "rad/s^2"}
@@ -46,16 +49,17 @@ def discrepancy(sensor: str, rate: float, t: float) -> float:
     return rate * t if sensor == "encoder" else 0.5 * rate * t * t
 
 
-def _scenario(joint: int, sensor: str, rate: float, onset_s: float, duration_s: float):
+def _scenario(joint: int, sensor: str, rate: float, onset_s: float, duration_s: float, robot: str | None = None):
     d = {"duration_s": duration_s, "controller": {"substitution": True},
          "faults": [{"joint": joint, "sensor": sensor, "kind": "drift", "size": rate, "onset_s": onset_s}]}
-    return parse_scenario(d, name=f"drift-j{joint}-{sensor}-{rate:.3g}-t{onset_s:g}")
+    return parse_scenario(d, name=f"drift-j{joint}-{sensor}-{rate:.3g}-t{onset_s:g}", robot=robot)
 
 
 def outcome(args) -> dict:
-    """One drift run: joint, sensor, rate, onset_s, duration_s -> what the monitor did and when."""
-    joint, sensor, rate, onset_s, duration_s = args
-    s = _scenario(joint, sensor, rate, onset_s, duration_s)
+    """One drift run: joint, sensor, rate, onset_s, duration_s[, robot] -> what the monitor did and when."""
+    joint, sensor, rate, onset_s, duration_s = args[:5]
+    robot = args[5] if len(args) > 5 else None
+    s = _scenario(joint, sensor, rate, onset_s, duration_s, robot)
     sim = simulate(s)
     tr = Trace.from_sim(sim, sim.primary)
     dt = s.dt_s
@@ -64,7 +68,8 @@ def outcome(args) -> dict:
     iso = tr.isolation.astype(int)
     right = 2 if sensor == "encoder" else 3
     wrong = 3 if sensor == "encoder" else 2
-    res = {"joint": joint, "sensor": sensor, "rate": rate, "onset_s": onset_s, "duration_s": duration_s,
+    res = {"robot": s.robot, "joint": joint, "sensor": sensor, "rate": rate, "onset_s": onset_s,
+           "duration_s": duration_s,
            "cycles": int(tr.n), "false_alarm": bool(np.any(tr.enc_tests[:k0] != 0) or np.any(tr.tach_tests[:k0] != 0)
                                                     or np.any(iso[:k0] != 0)),
            "detected_s": None, "decided_s": None, "decision": None, "isolated_s": None, "escalated_s": None,
@@ -96,14 +101,15 @@ def _pool_map(fn, items, processes=None):
         return pool.map(fn, items, chunksize=1)
 
 
-def mdr(joint: int, sensor: str, onsets=ONSETS, detect_s: float = 3.0, steps: int = 7, processes=None) -> dict:
+def mdr(joint: int, sensor: str, onsets=ONSETS, detect_s: float = 3.0, steps: int = 7, processes=None,
+        robot: str | None = None) -> dict:
     """Minimum detectable rate by geometric bisection (every onset in one parallel batch per step)."""
     lo, hi = BRACKET[sensor]
     runs = 0
 
     def detected(rate):
         nonlocal runs
-        out = _pool_map(outcome, [(joint, sensor, rate, t, t + detect_s) for t in onsets], processes)
+        out = _pool_map(outcome, [(joint, sensor, rate, t, t + detect_s, robot) for t in onsets], processes)
         runs += len(out)
         return all(o["detected_s"] is not None and not o["false_alarm"] for o in out)
 
@@ -120,10 +126,14 @@ def mdr(joint: int, sensor: str, onsets=ONSETS, detect_s: float = 3.0, steps: in
     return {"joint": joint, "sensor": sensor, "mdr": hi, "bracket": [lo, hi], "runs": runs}
 
 
-def campaign(joints=(1, 2, 3), sensors=("encoder", "tacho"), rates=RATES, onsets=ONSETS, horizon_s: float = 12.0,
-             detect_s: float = 3.0, mdr_steps: int = 7, processes=None, mdrs: dict | None = None) -> dict:
-    """MDR per sensor and joint (or the given ``mdrs``: {(sensor, joint): rate}), then the runs at rates x MDR."""
+def campaign(joints=None, sensors=("encoder", "tacho"), rates=RATES, onsets=ONSETS, horizon_s: float = 12.0,
+             detect_s: float = 3.0, mdr_steps: int = 7, processes=None, mdrs: dict | None = None,
+             robot: str | None = None) -> dict:
+    """MDR per sensor and joint (or the given ``mdrs``: {(sensor, joint): rate}), then the runs at rates x MDR;
+    joints: default every joint of the robot (the default robot's 1-3)."""
     t0 = time.perf_counter()
+    if joints is None:
+        joints = tuple(range(1, parse_scenario({}, name="drift", robot=robot).nj + 1))
     found = {}
     for sensor in sensors:
         for joint in joints:
@@ -131,23 +141,27 @@ def campaign(joints=(1, 2, 3), sensors=("encoder", "tacho"), rates=RATES, onsets
                 found[(sensor, joint)] = {"joint": joint, "sensor": sensor, "mdr": mdrs[(sensor, joint)],
                                           "bracket": None, "runs": 0}
             else:
-                found[(sensor, joint)] = mdr(joint, sensor, onsets, detect_s, mdr_steps, processes)
-    jobs = [(joint, sensor, f * found[(sensor, joint)]["mdr"], t, t + horizon_s)
+                found[(sensor, joint)] = mdr(joint, sensor, onsets, detect_s, mdr_steps, processes, robot)
+    jobs = [(joint, sensor, f * found[(sensor, joint)]["mdr"], t, t + horizon_s, robot)
             for sensor in sensors for joint in joints if found[(sensor, joint)]["mdr"] for f in rates for t in onsets]
     runs = _pool_map(outcome, jobs, processes)
-    return {"mdr": [found[k] for k in sorted(found)], "runs": runs, "rates": list(rates), "onsets": list(onsets),
+    return {"robot": parse_scenario({}, name="drift", robot=robot).robot,
+            "mdr": [found[k] for k in sorted(found)], "runs": runs, "rates": list(rates), "onsets": list(onsets),
             "horizon_s": horizon_s, "detect_s": detect_s, "wall_s": time.perf_counter() - t0}
 
 
-def in_region(r: dict) -> bool:
-    """True when the run stays inside the documented ambiguity region to its end (ATTRIBUTION_RAD)."""
+def in_region(r: dict) -> bool | None:
+    """True when the run stays inside the documented ambiguity region to its end (ATTRIBUTION_RAD); None on a robot
+    that has no documented region (any but the default)."""
+    if r.get("robot", "puma560") != "puma560":
+        return None
     return r["discrepancy_at_end"] < ATTRIBUTION_RAD[r["joint"]]
 
 
 def check(result: dict, pending_max_s: float = 3.0) -> list[str]:
     """Problems of a campaign against its claims: no false alarm, no wrong isolation, no other joint flagged; every
     run detected and decided (isolated, or ESCALATED within pending_max of the detection); isolated to the right
-    sensor when it leaves the ambiguity region before its end."""
+    sensor when it leaves the ambiguity region before its end (the default robot's: in_region())."""
     errs = []
     for r in result["runs"]:
         tag = f"j{r['joint']} {r['sensor']} {r['rate']:.3g} {UNIT[r['sensor']]} at {r['onset_s']} s"
@@ -162,10 +176,15 @@ def check(result: dict, pending_max_s: float = 3.0) -> list[str]:
             continue
         if r["decided_s"] > r["detected_s"] + pending_max_s + 0.002:
             errs.append(f"{tag}: decided {r['decided_s'] - r['detected_s']:.2f} s after the detection")
-        if not in_region(r) and r["isolated_s"] is None:
+        region = in_region(r)
+        if region is None:
+            if r["isolated_s"] is None and r["escalated_s"] is None:
+                errs.append(f"{tag}: neither isolated nor escalated")
+            continue
+        if not region and r["isolated_s"] is None:
             errs.append(f"{tag}: left the ambiguity region (discrepancy {r['discrepancy_at_end']:.3g} rad) but not "
                         f"isolated (decision {r['decision']})")
-        if in_region(r) and r["isolated_s"] is None and r["escalated_s"] is None:
+        if region and r["isolated_s"] is None and r["escalated_s"] is None:
             errs.append(f"{tag}: neither isolated nor escalated")
     return errs
 
@@ -205,8 +224,9 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=None, help="processes (default: all cores)")
     ap.add_argument("--out", default=None, help="write the result as JSON here")
     ap.add_argument("--table", action="store_true", help="print the markdown table of docs/scenarios.md")
+    ap.add_argument("--robot", default=None, help="robot (robots/<name>/robot.toml; default puma560)")
     a = ap.parse_args(argv)
-    res = campaign(horizon_s=a.horizon, detect_s=a.detect, mdr_steps=a.steps, processes=a.jobs)
+    res = campaign(horizon_s=a.horizon, detect_s=a.detect, mdr_steps=a.steps, processes=a.jobs, robot=a.robot)
     if a.out:
         with open(a.out, "w") as f:
             json.dump(res, f, indent=1)
@@ -214,7 +234,7 @@ def main(argv=None) -> int:
     if a.table:
         print(table(res))
     n = len(res["runs"])
-    print(f"drift campaign: {n} runs (rates {res['rates']} x MDR, onsets {res['onsets']} s, {res['horizon_s']:g} s "
+    print(f"drift campaign on {res['robot']}: {n} runs (rates {res['rates']} x MDR, onsets {res['onsets']} s, {res['horizon_s']:g} s "
           f"after each), MDR search detect window {res['detect_s']:g} s; {res['wall_s']:.0f} s wall; "
           f"{len(errs)} problems", file=sys.stderr)
     for e in errs:
