@@ -234,7 +234,8 @@ def main(argv=None) -> int:
     if a.table:
         print(table(res))
     n = len(res["runs"])
-    print(f"drift campaign on {res['robot']}: {n} runs (rates {res['rates']} x MDR, onsets {res['onsets']} s, {res['horizon_s']:g} s "
+    print(f"drift campaign on {res['robot']}: {n} runs (rates {res['rates']} x MDR, onsets {res['onsets']} s, "
+          f"{res['horizon_s']:g} s "
           f"after each), MDR search detect window {res['detect_s']:g} s; {res['wall_s']:.0f} s wall; "
           f"{len(errs)} problems", file=sys.stderr)
     for e in errs:
