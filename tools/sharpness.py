@@ -35,6 +35,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "host"))
 
 from thmb_host import campaign as cp  # noqa: E402
+from thmb_host.robot import load_robot  # noqa: E402
+from thmb_host.scenario import DEFAULT_ROBOT  # noqa: E402
 
 SETUPS = [
     ("paper box", {}, 0.0),
@@ -53,11 +55,10 @@ ENC_BIAS_AIM = 2e-4
 TACH_BIAS_FACTOR = 3.0
 
 
-def robot_setups(robot: str) -> list:
-    """The set-ups of another robot: no uncertainty, half its default box, its default box (robot.toml)."""
-    from thmb_host.robot import load_robot
-
-    unc = load_robot(robot).uncertainty
+def robot_setups(robot) -> list:
+    """The set-ups of another robot (a thmb_host.robot.Robot): no uncertainty, half its default box, its default box
+    (robot.toml)."""
+    unc = robot.uncertainty
     half = {k: (0.5 * float(unc[k]) if np.isscalar(unc[k]) else [0.5 * float(x) for x in unc[k]])
             for k in ("dp", "dp_rel") if k in unc}
     return [("exact model", {"dp": 0.0, "dp_rel": 0.0}, 0.0), ("half the default", half, 0.0),
@@ -157,11 +158,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, required=True, help="folder for sharpness.md and sharpness.png")
     ap.add_argument("--quick", action="store_true", help=f"only {', '.join(QUICK)} ({', '.join(ROBOT_QUICK)} with --robot)")
-    ap.add_argument("--robot", default="puma560", help="robot (robots/<name>/robot.toml; default puma560, the paper's)")
+    ap.add_argument("--robot", default=DEFAULT_ROBOT, help=f"robot (robots/<name>/robot.toml; default {DEFAULT_ROBOT}, "
+                    "the paper's)")
     ap.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     a = ap.parse_args(argv)
-    paper = a.robot == "puma560"
-    all_setups = SETUPS if paper else robot_setups(a.robot)
+    paper = a.robot == DEFAULT_ROBOT
+    rob = None if paper else load_robot(a.robot)
+    all_setups = SETUPS if paper else robot_setups(rob)
     setups = [s for s in all_setups if (not a.quick) or s[0] in (QUICK if paper else ROBOT_QUICK)]
     r = run(setups, a.jobs, None if paper else a.robot)
     data = r["results"]
@@ -181,9 +184,6 @@ def main(argv=None) -> int:
                 "the paper box and `payload_max_kg = 2.5`.", ""]
         tail = aims(data)
     else:
-        from thmb_host.robot import load_robot
-
-        rob = load_robot(a.robot)
         nj, title = rob.nj, f"{a.robot}, BOX, its sine trajectory"
         unc = ", ".join(f"`{k} = {_one(v)}`" for k, v in rob.uncertainty.items())
         head = [f"# How sharp the thresholds are on {a.robot}", "",

@@ -30,7 +30,7 @@ import numpy as np
 
 from .runner import simulate
 from .report import Trace
-from .scenario import parse_scenario
+from .scenario import DEFAULT_ROBOT, parse_scenario
 
 RATES = (1.0, 2.0, 5.0, 10.0)
 ONSETS = (0.3, 0.55)
@@ -132,8 +132,9 @@ def campaign(joints=None, sensors=("encoder", "tacho"), rates=RATES, onsets=ONSE
     """MDR per sensor and joint (or the given ``mdrs``: {(sensor, joint): rate}), then the runs at rates x MDR;
     joints: default every joint of the robot (the default robot's 1-3)."""
     t0 = time.perf_counter()
+    base = parse_scenario({}, name="drift", robot=robot)
     if joints is None:
-        joints = tuple(range(1, parse_scenario({}, name="drift", robot=robot).nj + 1))
+        joints = tuple(range(1, base.nj + 1))
     found = {}
     for sensor in sensors:
         for joint in joints:
@@ -145,7 +146,7 @@ def campaign(joints=None, sensors=("encoder", "tacho"), rates=RATES, onsets=ONSE
     jobs = [(joint, sensor, f * found[(sensor, joint)]["mdr"], t, t + horizon_s, robot)
             for sensor in sensors for joint in joints if found[(sensor, joint)]["mdr"] for f in rates for t in onsets]
     runs = _pool_map(outcome, jobs, processes)
-    return {"robot": parse_scenario({}, name="drift", robot=robot).robot,
+    return {"robot": base.robot,
             "mdr": [found[k] for k in sorted(found)], "runs": runs, "rates": list(rates), "onsets": list(onsets),
             "horizon_s": horizon_s, "detect_s": detect_s, "wall_s": time.perf_counter() - t0}
 
@@ -153,7 +154,7 @@ def campaign(joints=None, sensors=("encoder", "tacho"), rates=RATES, onsets=ONSE
 def in_region(r: dict) -> bool | None:
     """True when the run stays inside the documented ambiguity region to its end (ATTRIBUTION_RAD); None on a robot
     that has no documented region (any but the default)."""
-    if r.get("robot", "puma560") != "puma560":
+    if r.get("robot", DEFAULT_ROBOT) != DEFAULT_ROBOT:
         return None
     return r["discrepancy_at_end"] < ATTRIBUTION_RAD[r["joint"]]
 

@@ -23,20 +23,20 @@ _spec.loader.exec_module(sharpness)
 
 def test_robot_setups_come_from_robot_toml():
     unc = load_robot("ur5").uncertainty
-    names = [s[0] for s in sharpness.robot_setups("ur5")]
+    names = [s[0] for s in sharpness.robot_setups(load_robot("ur5"))]
     assert names == ["exact model", "half the default", "robot default"]
-    exact, half, default = (s[1] for s in sharpness.robot_setups("ur5"))
+    exact, half, default = (s[1] for s in sharpness.robot_setups(load_robot("ur5")))
     assert exact == {"dp": 0.0, "dp_rel": 0.0}
     assert default == {}  # a scenario without [monitor] gets the robot's box
     for k in ("dp", "dp_rel"):
         np.testing.assert_allclose(half[k], 0.5 * np.atleast_1d(unc[k]))
     # the set-ups are boxes the robot's C monitor takes (thmb_init_report through the robot's libthmb.so)
-    for _, mon, _ in sharpness.robot_setups("ur5"):
+    for _, mon, _ in sharpness.robot_setups(load_robot("ur5")):
         assert monitor_init_error(mon, robot="ur5") is None
 
 
 def test_robot_table_has_every_joint():
-    setups = sharpness.robot_setups("puma560-6")
+    setups = sharpness.robot_setups(load_robot("puma560-6"))
     data = {n: {(k, s, j): {"mdd": 1e-3 * j, "note": None} for k, s, _ in sharpness.KINDS for j in range(1, 7)}
             for n, _, _ in setups}
     rows = sharpness.table(data, setups, 6).splitlines()
