@@ -2180,7 +2180,7 @@ static void test_forcing_oracle(void **state)
             float v[3], cc[3], epsv[3], u[3], F[3], Jb[3];
             bool wide = false;
             const bool ok_v = step_command(&g_mon, &in, v, epsv);
-            const bool ok = step_bounds(&g_mon, v, epsv, ok_v, cc, u, F, Jb, &wide);
+            const bool ok = step_bounds(&g_mon, v, epsv, ok_v, NULL, cc, u, F, Jb, &wide);
             wide_steps += wide ? 1 : 0;
             if (!ok) {
                 assert_true(cases[n].poke > 0.35f); /* only where no rigorous bound exists: eps >= 1, Gershgorin <= 0 */
@@ -2530,9 +2530,9 @@ static void test_update_box(void **state)
         matjj_t Minv;
         model_ws_t ws;
         float u0[3], u1[3], u2[3], e[3];
-        assert_int_equal(eval_model(&old, g_mon.pay_b, 0U, q, qd, a, NULL, &Minv, u0, e, &ws), THMB_OK);
-        assert_int_equal(eval_model(nb, g_mon.pay_b, 0U, q, qd, a, NULL, &Minv, u1, e, &ws), THMB_OK);
-        assert_int_equal(eval_model(ub, g_mon.pay_b, 0U, q, qd, a, NULL, &Minv, u2, e, &ws), THMB_OK);
+        assert_int_equal(eval_model(&old, g_mon.pay_b, 0U, q, qd, a, NULL, NULL, &Minv, u0, e, &ws), THMB_OK);
+        assert_int_equal(eval_model(nb, g_mon.pay_b, 0U, q, qd, a, NULL, NULL, &Minv, u1, e, &ws), THMB_OK);
+        assert_int_equal(eval_model(ub, g_mon.pay_b, 0U, q, qd, a, NULL, NULL, &Minv, u2, e, &ws), THMB_OK);
         /* the union's u covers both boxes' parameter sets; with another factoring centre it need not exceed either */
         printf("    u at one state, joint 3: no payload %.3g, 0.5..2.5 kg %.3g, union %.3g rad/s^2\n", (double)u0[2],
                (double)u1[2], (double)u2[2]);
@@ -2747,8 +2747,34 @@ static void test_drift_hypotheses(void **state)
         const int j = cases[n].f.joint;
         uint32_t k_flag = 0U;
         uint32_t k_iso = 0U;
+        uint32_t n_hyp = 0U;
+        double worst_h = 0.0;
         while ((r.s.k < 6000U) && (k_iso == 0U)) {
+            double qd0[3];
+            for (int i = 0; i < 3; i++) {
+                qd0[i] = r.s.qd[i];
+            }
             assert_int_equal(rig_step(&r), THMB_OK);
+            /* the bounds of this step against the true arm's mean acceleration over it: every joint's (|qdd - v| <=
+             * F on the whole step), and while undecided the bound of the hypothesis that holds (H_E for an encoder
+             * drift, H_T for a tachometer drift), whose view evaluates the model at the controller's values */
+            for (int i = 0; i < 3; i++) {
+                const thmb_joint_state_t *js = &g_mon.j[i];
+                const double a = (r.s.qd[i] - qd0[i]) / r.s.dt;
+                if (js->have_prev) {
+                    assert_true(fabs(a - (double)js->v) <= ((double)js->f_bound * 1.000001) + 1e-9);
+                }
+            }
+            const thmb_joint_state_t *jj = &g_mon.j[j];
+            const bool h_ok = cases[n].f.tacho ? jj->ft_ok : jj->fe_ok;
+            if (jj->hyp_on && h_ok) {
+                const double a = (r.s.qd[j] - qd0[j]) / r.s.dt;
+                const double vh = (double)(cases[n].f.tacho ? jj->v_t : jj->v_e);
+                const double fh = (double)(cases[n].f.tacho ? jj->f_t : jj->f_e);
+                assert_true(fabs(a - vh) <= (fh * 1.000001) + 1e-9);
+                worst_h = fmax(worst_h, fabs(a - vh) / fh);
+                n_hyp++;
+            }
             const uint8_t iso = r.out.joint[j].isolation;
             if ((iso != THMB_ISO_NONE) && (k_flag == 0U)) {
                 k_flag = r.in.cycle;
@@ -2758,9 +2784,11 @@ static void test_drift_hypotheses(void **state)
                 assert_int_equal(iso, cases[n].want);
             }
         }
-        printf("    joint %d %s drift from cycle 500: flagged at %u, isolated to the %s at %u\n", j + 1,
+        printf("    joint %d %s drift from cycle 500: flagged at %u, isolated to the %s at %u; the holding hypothesis' "
+               "bound held in %u undecided steps (largest |mean qdd - v_h| / F_h %.3f)\n", j + 1,
                cases[n].f.tacho ? "tachometer" : "encoder", k_flag, cases[n].f.tacho ? "tachometer" : "encoder",
-               k_iso);
+               k_iso, n_hyp, worst_h);
+        assert_true(n_hyp > 0U);
         assert_true(k_flag > 500U);
         assert_true(k_iso >= k_flag);
     }

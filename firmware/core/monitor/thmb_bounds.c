@@ -183,25 +183,42 @@ static bool forcing_u(const thmb_box_t *bx, const matjj_t *Minv, bool l2, const 
     return fin(sum_j(u));
 }
 
+/* The estimate's model at one state, evaluated by a hypothesis' command (thmb_step.c, hyp_command()) and reused by
+ * the bounds of its view at the same state: without a payload M_f = M^ there (docs/method.md section 17). */
+typedef struct {
+    thmb_trig_t t;
+    matjj_t M;    /* M^(q) */
+    matjj_t Minv; /* its inverse (thmb_ldlt_inverse() returned THMB_OK) */
+} model_pre_t;
+
 /*
  * M_f^-1 for box bx (M_f: the inertia at the box's centre, M^ without a payload), the acceleration's centre alpha
  * (v + c with a payload, payload_centre(); v without), X = M_f(q)^-1 Y(q, qd, alpha); u per mode; with eps not NULL
  * the true-M factor's state part (eps_rows(), padded later). Inputs must be finite and within the model's ranges (the
  * caller checks). Cost: 2 sin/cos kernels, 70 + 26 FLOP model, LDL^T and M^-1 (thmb_ldlt_inverse(): 46 FLOP, 3 div),
  * then forcing_u (BOX: X fused, 135 + 81 FLOP; 99 + 81 with X NULL, the structural zeros skipped), eps 29 + 21 FLOP;
- * a payload adds its inertia and bias, payload_centre() and its eps direction. X may be NULL.
+ * a payload adds its inertia and bias, payload_centre() and its eps direction. X may be NULL. pre (no payload only;
+ * else NULL): the trig values, M_f and M_f^-1 at q already evaluated, reused (the values computed here otherwise).
  */
-static thmb_status_t eval_model(const thmb_box_t *bx, const float pay_b[THMB_NPX], uint8_t mode, const float q[THMB_NJ],
-                                const float qd[THMB_NJ], const float v[THMB_NJ], matjp_t *X, matjj_t *Minv,
-                                float u[THMB_NJ], float eps[THMB_NJ], model_ws_t *ws)
+static THMB_INLINE thmb_status_t eval_model(const thmb_box_t *bx, const float pay_b[THMB_NPX], uint8_t mode,
+                                            const float q[THMB_NJ], const float qd[THMB_NJ], const float v[THMB_NJ],
+                                            const model_pre_t *pre, matjp_t *X, matjj_t *Minv, float u[THMB_NJ],
+                                            float eps[THMB_NJ], model_ws_t *ws)
 {
-    thmb_status_t st = thmb_model_trig(q, &ws->t);
-    if (st != THMB_OK) {
-        return st;
+    thmb_status_t st = THMB_OK;
+    if (pre != NULL) {
+        ws->t = pre->t;
+        ws->M = pre->M;
+        *Minv = pre->Minv;
+    } else {
+        st = thmb_model_trig(q, &ws->t);
+        if (st != THMB_OK) {
+            return st;
+        }
+        box_inertia(bx, pay_b, &ws->t, &ws->M, &ws->Db);
+        const matjj_t *const Mc = &ws->M;
+        st = thmb_ldlt_inverse(Mc->a, Minv->a);
     }
-    box_inertia(bx, pay_b, &ws->t, &ws->M, &ws->Db);
-    const matjj_t *const Mc = &ws->M;
-    st = thmb_ldlt_inverse(Mc->a, Minv->a);
     THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
         ws->c[i] = 0.0f;
@@ -274,7 +291,7 @@ thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ
         box_build(&e, cfg->p_est, w_arm, cfg->payload_min_kg, cfg->payload_max_kg, pb, pd, &bx, &row);
         matjj_t Minv;
         model_ws_t ws;
-        st = eval_model(&bx, pb, cfg->mode, q, qd, qdd, &Xl, &Minv, u, NULL, &ws);
+        st = eval_model(&bx, pb, cfg->mode, q, qd, qdd, NULL, &Xl, &Minv, u, NULL, &ws);
     }
     for (int i = 0; i < THMB_NJ; i++) {
         if (st != THMB_OK) {
@@ -613,10 +630,12 @@ static THMB_INLINE bool step_command(const thmb_t *mon, const thmb_input_t *in, 
  * The model at the validated state and all bounds of the coming step, for the box in use, for the commanded
  * accelerations v (within epsv of the controller's; epsv gains the payload centre's rounding, centre_out()); ok_in: v
  * is in range. c: the known offset of the acceleration with a payload (0 without): F bounds |qdd - (v + c)| (§4.7).
- * Returns false for a model fallback; *wide is set when the step took the wide bound.
+ * pre (a hypothesis' view, §17; else NULL): the estimate evaluated at the validated state by the hypothesis' command,
+ * reused without a payload. Returns false for a model fallback; *wide is set when the step took the wide bound.
  */
 static THMB_INLINE bool step_bounds(thmb_t *mon, const float v[THMB_NJ], float epsv[THMB_NJ], bool ok_in,
-                                    float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ], bool *wide)
+                                    const model_pre_t *pre, float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ],
+                                    float Jb[THMB_NJ], bool *wide)
 {
     const thmb_config_t *cfg = &mon->cfg;
     const thmb_box_t *bx = &mon->box[mon->box_cur];
@@ -637,7 +656,8 @@ static THMB_INLINE bool step_bounds(thmb_t *mon, const float v[THMB_NJ], float e
     matjj_t Minv;
     model_ws_t ws;
     float eps_state[THMB_NJ];
-    ok = ok && (eval_model(bx, mon->pay_b, cfg->mode, q_v, qd_v, v, NULL, &Minv, u, eps_state, &ws) == THMB_OK);
+    const model_pre_t *const pr = bx->pay ? NULL : pre;
+    ok = ok && (eval_model(bx, mon->pay_b, cfg->mode, q_v, qd_v, v, pr, NULL, &Minv, u, eps_state, &ws) == THMB_OK);
     if (ok) {
         const float vmax = centre_out(bx, &Minv, &ws, v, c, epsv);
         ok = step_passes(mon, bx, &Minv, &ws, v, epsv, u, eps_state, vmax, F, Jb, wide);
@@ -657,8 +677,8 @@ static THMB_INLINE bool step_bounds(thmb_t *mon, const float v[THMB_NJ], float e
 
 /* step_bounds() out of line, for a retried bootstrap and the hypotheses' views (rare). */
 static THMB_NOINLINE bool step_bounds_cold(thmb_t *mon, const float v[THMB_NJ], float epsv[THMB_NJ], bool ok_in,
-                                           float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ],
-                                           bool *wide)
+                                           const model_pre_t *pre, float c[THMB_NJ], float u[THMB_NJ],
+                                           float F[THMB_NJ], float Jb[THMB_NJ], bool *wide)
 {
-    return step_bounds(mon, v, epsv, ok_in, c, u, F, Jb, wide);
+    return step_bounds(mon, v, epsv, ok_in, pre, c, u, F, Jb, wide);
 }

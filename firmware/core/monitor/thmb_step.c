@@ -354,6 +354,38 @@ static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, cons
  * docs/method.md section 4.4 for the controller's own evaluation). */
 #define TAU_RND 1.0e-5f
 
+/*
+ * The estimate's torque tau^(q, qd, v) = M^(q) v + N^(q, qd) (the known terms in both; v is in the model's range,
+ * step_command()), with the trig values and M^ left in *pre for a solve at the same state; false when the model
+ * cannot be evaluated there (|q| or |qd| beyond its range, or not finite: then tau and M^ are zero). The generated M^ and N^ cost fewer FLOP
+ * than Y p for a six-joint arm (robots/<name>/gen/thmb_robot_gen.c) and give the same torque up to rounding.
+ */
+static bool est_torque(const thmb_t *mon, const float q[THMB_NJ], const float qd[THMB_NJ], const float v[THMB_NJ],
+                       model_pre_t *pre, float tau[THMB_NJ])
+{
+    const float *const p = mon->cfg.p_est; /* checked by thmb_init() */
+    bool ok = thmb_model_trig(q, &pre->t) == THMB_OK;
+    for (int i = 0; i < THMB_NJ; i++) {
+        ok = ok && (fabsf(qd[i]) <= THMB_MODEL_QD_MAX); /* also false for NaN */
+    }
+    if (ok) {
+        float n[THMB_NJ];
+        thmb_model_gen_inertia(&pre->t, p, pre->M.a);
+        thmb_model_gen_bias(&pre->t, qd, p, n);
+        for (int i = 0; i < THMB_NJ; i++) {
+            tau[i] = dot_j(pre->M.a[i], v) + n[i];
+        }
+    } else {
+        for (int i = 0; i < THMB_NJ; i++) {
+            for (int l = 0; l < THMB_NJ; l++) {
+                pre->M.a[i][l] = 0.0f;
+            }
+            tau[i] = 0.0f;
+        }
+    }
+    return ok;
+}
+
 /* The torque the controller applied, tau^(q_c, qd_c, v) (once per step for all hypotheses); false when the model
  * cannot be evaluated there. */
 static THMB_NOINLINE bool applied_torque(const thmb_t *mon, const float v[THMB_NJ], float tau_c[THMB_NJ])
@@ -364,21 +396,21 @@ static THMB_NOINLINE bool applied_torque(const thmb_t *mon, const float v[THMB_N
         qc[i] = mon->j[i].q_c;
         vc[i] = mon->j[i].qd_c;
     }
-    thmb_trig_t tc;
-    return (thmb_model_trig(qc, &tc) == THMB_OK) && (thmb_model_torque(&tc, vc, v, mon->cfg.p_est, tau_c) == THMB_OK);
+    model_pre_t pre;
+    return est_torque(mon, qc, vc, v, &pre, tau_c);
 }
 
 /*
  * The acceleration the model predicts for joint j's hypothesis state (docs/method.md section 17): the controller
  * applied tau_c = tau^(q_c, qd_c, v); at the hypothesis' pose and velocity (q_h, qd_h: joint j's replaced) the model
  * accelerates by v_h = v + M^(q_h)^-1 [tau_c - tau^(q_h, qd_h, v)]. epsv_h: eps_v plus the float error of that
- * difference through M^-1. False when the model cannot be evaluated there.
+ * difference through M^-1. *pre: the trig values, M^ and M^-1 at that state (for the view's bounds). False when the
+ * model cannot be evaluated there.
  */
 static THMB_NOINLINE bool hyp_command(const thmb_t *mon, int j, float q_h, float qd_h, const float tau_c[THMB_NJ],
                                       const float v[THMB_NJ], const float epsv[THMB_NJ], float v_h[THMB_NJ],
-                                      float epsv_h[THMB_NJ])
+                                      float epsv_h[THMB_NJ], model_pre_t *pre)
 {
-    const thmb_config_t *cfg = &mon->cfg;
     float qe[THMB_NJ];
     float ve[THMB_NJ];
     for (int i = 0; i < THMB_NJ; i++) {
@@ -387,31 +419,24 @@ static THMB_NOINLINE bool hyp_command(const thmb_t *mon, int j, float q_h, float
     }
     qe[j] = q_h;
     ve[j] = qd_h;
-    thmb_trig_t te;
     float tau_e[THMB_NJ];
-    matjj_t M;
-    bool ok = (thmb_model_trig(qe, &te) == THMB_OK) && (thmb_model_torque(&te, ve, v, cfg->p_est, tau_e) == THMB_OK) &&
-              (thmb_model_inertia(&te, cfg->p_est, M.a) == THMB_OK);
+    bool ok = est_torque(mon, qe, ve, v, pre, tau_e);
     float d[THMB_NJ];
     float e[THMB_NJ];
     for (int i = 0; i < THMB_NJ; i++) {
         d[i] = ok ? (tau_c[i] - tau_e[i]) : 0.0f;
         e[i] = ok ? (TAU_RND * (fabsf(tau_c[i]) + fabsf(tau_e[i]))) : 0.0f;
     }
-    matjj_t Minv; /* read below (and discarded) also when the model was refused before the solve: zeroed */
-    for (int i = 0; i < THMB_NJ; i++) {
-        for (int l = 0; l < THMB_NJ; l++) {
-            Minv.a[i][l] = 0.0f;
-        }
-    }
-    const matjj_t *Mc = &M;
-    ok = ok && (thmb_ldlt_inverse(Mc->a, Minv.a) == THMB_OK);
+    /* also where the model was refused: M^ is zero then, and the solve's refusal zeroes M^-1 (read below, discarded) */
+    const matjj_t *Mc = &pre->M;
+    matjj_t *const Minv = &pre->Minv;
+    ok = (thmb_ldlt_inverse(Mc->a, Minv->a) == THMB_OK) && ok;
     for (int i = 0; i < THMB_NJ; i++) {
         float dv = 0.0f;
         float ev = 0.0f;
         for (int l = 0; l < THMB_NJ; l++) {
-            dv += Minv.a[i][l] * d[l];
-            ev += fabsf(Minv.a[i][l]) * (e[l] + (RND * fabsf(d[l])));
+            dv += Minv->a[i][l] * d[l];
+            ev += fabsf(Minv->a[i][l]) * (e[l] + (RND * fabsf(d[l])));
         }
         v_h[i] = ok ? (v[i] + dv) : v[i];
         epsv_h[i] = ok ? ((epsv[i] + ev) + (RND * (fabsf(v[i]) + fabsf(dv)))) * BND_UP : epsv[i];
@@ -425,15 +450,15 @@ static THMB_NOINLINE bool hyp_command(const thmb_t *mon, int j, float q_h, float
  * the largest qdd_max: any a-priori bound is valid once checked (jerk_bounds()), and a larger one only widens this
  * step's bounds (through the unmodelled torque of section 4.4), the next step's shrinking back. */
 static THMB_NOINLINE bool bounds_retry(thmb_t *mon, const float v[THMB_NJ], float epsv[THMB_NJ], float f_prev,
-                                       float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ],
-                                       bool *wide)
+                                       const model_pre_t *pre, float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ],
+                                       float Jb[THMB_NJ], bool *wide)
 {
     float a = 0.0f;
     for (int i = 0; i < THMB_NJ; i++) {
         a = maxf(a, mon->cfg.qdd_max[i]);
     }
     mon->f_prev_max = maxf(f_prev, a);
-    return step_bounds_cold(mon, v, epsv, true, c, u, F, Jb, wide);
+    return step_bounds_cold(mon, v, epsv, true, pre, c, u, F, Jb, wide);
 }
 
 /* The normal step's bounds (inlined), retried out of line. */
@@ -445,52 +470,77 @@ static THMB_INLINE bool main_bounds(thmb_t *mon, const float v[THMB_NJ], float e
     for (int i = 0; i < THMB_NJ; i++) {
         epsv0[i] = epsv[i];
     }
-    bool ok = step_bounds(mon, v, epsv, ok_in, c, u, F, Jb, wide);
+    bool ok = step_bounds(mon, v, epsv, ok_in, NULL, c, u, F, Jb, wide);
     if (!ok && ok_in) {
         for (int i = 0; i < THMB_NJ; i++) {
             epsv[i] = epsv0[i];
         }
-        ok = bounds_retry(mon, v, epsv, f_prev, c, u, F, Jb, wide);
+        ok = bounds_retry(mon, v, epsv, f_prev, NULL, c, u, F, Jb, wide);
     }
     return ok;
 }
 
-/* A view's bounds (the hypotheses': out of line), retried likewise; *f_next: the largest forcing bound so far. */
+/* A hypothesis view's bounds (out of line), with its command's model pre; retried likewise; *f_next: the largest
+ * forcing bound so far. */
 static bool view_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float f_prev,
-                        float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ], float Jb[THMB_NJ], bool *wide,
-                        float *f_next)
+                        const model_pre_t *pre, float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ],
+                        float Jb[THMB_NJ], bool *wide, float *f_next)
 {
     float ev[THMB_NJ];
     for (int i = 0; i < THMB_NJ; i++) {
         ev[i] = epsv[i];
     }
     mon->f_prev_max = f_prev;
-    bool ok = step_bounds_cold(mon, v, ev, ok_in, c, u, F, Jb, wide);
+    bool ok = step_bounds_cold(mon, v, ev, ok_in, pre, c, u, F, Jb, wide);
     if (!ok && ok_in) {
         for (int i = 0; i < THMB_NJ; i++) {
             ev[i] = epsv[i];
         }
-        ok = bounds_retry(mon, v, ev, f_prev, c, u, F, Jb, wide);
+        ok = bounds_retry(mon, v, ev, f_prev, pre, c, u, F, Jb, wide);
     }
     *f_next = maxf(*f_next, mon->f_prev_max);
     return ok;
 }
 
-/* Per joint, the uncertainties of a bounds view: the main state's (0), widened to both hypotheses (1). */
+/* Per joint, the main validated state's centres and uncertainties (0) and the uncertainties widened to both
+ * hypotheses (1), for the bounds views. */
 typedef struct {
+    float q[THMB_NJ];
+    float qd[THMB_NJ];
     float qu[2][THMB_NJ];
     float qdu[2][THMB_NJ];
 } hull_t;
 
-/* Sets the joints' uncertainties for a view of joint j's hypotheses: the other undecided joints widened to both
- * of theirs, the decided ones (and j, which the caller then sets) their own. */
+/*
+ * Sets the joints' states for a view of joint j's hypotheses (j's own the caller then sets): each centred at the
+ * controller's values, where the hypothesis' command evaluated the model, its half-width grown by the distance from
+ * the validated state, |q_c - q_v| + q_unc (q_unc: the main state's, the other undecided joints' widened to both of
+ * their hypotheses). The state box still holds the truth; the torque terms see the same distances |q_c - q| as at
+ * the validated state, and the true-M factor's motion the distance from the new centre (docs/method.md section 17).
+ */
 static void set_view(thmb_t *mon, const hull_t *hl, int j)
 {
     for (int i = 0; i < THMB_NJ; i++) {
         thmb_joint_state_t *js = &mon->j[i];
         const bool alt = js->hyp_on && (i != j);
-        js->q_unc = alt ? hl->qu[1][i] : hl->qu[0][i];
-        js->qd_unc = alt ? hl->qdu[1][i] : hl->qdu[0][i];
+        const float qu = alt ? hl->qu[1][i] : hl->qu[0][i];
+        const float qdu = alt ? hl->qdu[1][i] : hl->qdu[0][i];
+        js->q_unc = (fabsf(js->q_c - hl->q[i]) + qu) * BND_UP;
+        js->qd_unc = (fabsf(js->qd_c - hl->qd[i]) + qdu) * BND_UP;
+        js->q_v = js->q_c;
+        js->qd_v = js->qd_c;
+    }
+}
+
+/* Restores every joint's main validated state after the views. */
+static void end_views(thmb_t *mon, const hull_t *hl)
+{
+    for (int i = 0; i < THMB_NJ; i++) {
+        thmb_joint_state_t *js = &mon->j[i];
+        js->q_v = hl->q[i];
+        js->qd_v = hl->qd[i];
+        js->q_unc = hl->qu[0][i];
+        js->qd_unc = hl->qdu[0][i];
     }
 }
 
@@ -498,9 +548,11 @@ static void set_view(thmb_t *mon, const hull_t *hl, int j)
  * One hypothesis of undecided joint j (hyp 0: H_T, the encoder-trusting state; 1: H_E, the tachometer-trusting
  * one): the acceleration v_h the model predicts at its state for the applied torque, and the bounds of the coming
  * step there: joint j at the hypothesis' pose, velocity and uncertainty (and the controller's values there: the
- * applied torque is in v_h), the other undecided joints widened to both hypotheses. Returns the bounds' validity;
- * F_h, J_h for every joint; v_h on return is the centre of the acceleration there (with a payload, v_h + c_h: F_h
- * bounds |qdd - v_h|, as step_bounds()' F about v + c).
+ * applied torque is in v_h), the other joints centred at the controller's values (set_view()), so that the model is
+ * evaluated where hyp_command() evaluated it (its trig values, M^ and M^-1 reused without a payload). Returns the
+ * bounds' validity; F_h, J_h for every joint; v_h on return is the centre of the acceleration there (with a payload,
+ * v_h + c_h: F_h bounds |qdd - v_h|, as step_bounds()' F about v + c). The caller restores the other joints' states
+ * (end_views()).
  */
 static THMB_NOINLINE bool hyp_view(thmb_t *mon, const hull_t *hl, int j, int hyp, const float tau_c[THMB_NJ],
                                    const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float f_prev,
@@ -511,8 +563,8 @@ static THMB_NOINLINE bool hyp_view(thmb_t *mon, const hull_t *hl, int j, int hyp
     const vstate_t x = (hyp == 0) ? (vstate_t){jj->ht_q, jj->ht_qd, jj->ht_qu, jj->ht_qdu}
                                   : (vstate_t){jj->he_q, jj->he_qd, jj->he_qu, jj->he_qdu};
     float epsv_h[THMB_NJ];
-    const bool ok_c = ok_in && hyp_command(mon, j, x.q, x.qd, tau_c, v, epsv, v_h, epsv_h);
-    const vstate_t save = main_state(jj);
+    model_pre_t pre;
+    const bool ok_c = ok_in && hyp_command(mon, j, x.q, x.qd, tau_c, v, epsv, v_h, epsv_h, &pre);
     const float qc = jj->q_c;
     const float qdc = jj->qd_c;
     set_view(mon, hl, j);
@@ -520,11 +572,10 @@ static THMB_NOINLINE bool hyp_view(thmb_t *mon, const hull_t *hl, int j, int hyp
     jj->q_c = x.q;
     jj->qd_c = x.qd;
     float c_h[THMB_NJ];
-    const bool ok = view_bounds(mon, v_h, epsv_h, ok_c, f_prev, c_h, u_h, F_h, J_h, wide, f_next);
+    const bool ok = view_bounds(mon, v_h, epsv_h, ok_c, f_prev, &pre, c_h, u_h, F_h, J_h, wide, f_next);
     for (int i = 0; i < THMB_NJ; i++) {
         v_h[i] = v_h[i] + c_h[i]; /* the same float sum as the view's alpha */
     }
-    set_main(jj, &save);
     jj->q_c = qc;
     jj->qd_c = qdc;
     return ok;
@@ -544,6 +595,8 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
     hull_t hl;
     for (int i = 0; i < THMB_NJ; i++) {
         const thmb_joint_state_t *js = &mon->j[i];
+        hl.q[i] = js->q_v;
+        hl.qd[i] = js->qd_v;
         hl.qu[0][i] = js->q_unc;
         hl.qdu[0][i] = js->qd_unc;
         hl.qu[1][i] = hull_w(js->q_v, hull_w(js->q_v, js->q_unc, js->ht_q, js->ht_qu), js->he_q, js->he_qu);
@@ -586,10 +639,7 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
             }
         }
     }
-    for (int i = 0; i < THMB_NJ; i++) {
-        mon->j[i].q_unc = hl.qu[0][i];
-        mon->j[i].qd_unc = hl.qdu[0][i];
-    }
+    end_views(mon, &hl);
     if (!ok) {
         *wide = false;
         for (int i = 0; i < THMB_NJ; i++) {
