@@ -82,13 +82,22 @@ class Arm:
         """{name: trajectory.Trajectory}: the arm's named trajectories."""
         return tr.named(self.name, self.limits)
 
-    def models(self, delta=None, drop_dropped: bool = False, gravity=None):
+    def models(self, delta=None, drop_dropped: bool = False, gravity=None, payload=None):
         """(plant, estimate) Pinocchio models: the plant with base-parameter error ``delta`` (None: zero), every
         full parameter of the description (those the model drops too, unless drop_dropped: then the model error is
-        delta only); the estimate = the model the monitor and the controller assume (p_est = p_nom: the dropped
-        parameters zero). gravity: a number (along the base z axis) or a 3-vector, default the description's."""
+        delta only), and an optional payload ``(mass [kg], point [m])``: a point mass rigidly attached to the last
+        monitored link at that point of its frame (the frame of the monitor's payload_point), added to the plant
+        only; the estimate = the model the monitor and the controller assume (p_est = p_nom: the dropped parameters
+        zero, no payload). gravity: a number (along the base z axis) or a 3-vector, default the description's."""
+        import pinocchio as pin
+
         plant, _ = self.robot.pinocchio_model(delta=delta, drop_dropped=drop_dropped, gen=self.gen)
         est, _ = self.robot.pinocchio_model(delta=None, drop_dropped=True, gen=self.gen)
+        if payload is not None:
+            m, point = float(payload[0]), np.asarray(payload[1], dtype=float).reshape(3)
+            if not (m >= 0.0 and np.all(np.isfinite(point))):
+                raise ValueError(f"payload: mass >= 0 and a finite point needed (got {payload!r})")
+            plant.inertias[self.nj] = plant.inertias[self.nj] + pin.Inertia(m, point, np.zeros((3, 3)))
         if gravity is not None:
             g = np.asarray(gravity, dtype=float)
             g = np.array([0.0, 0.0, float(g)]) if g.ndim == 0 else g.reshape(3)

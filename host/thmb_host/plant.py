@@ -48,16 +48,14 @@ def models(delta=None, drop_products: bool = False, gravity: float = -9.81, payl
     drop_products, and an optional payload ``(mass, point)`` on link 3 (puma.origin_params); the estimate = the
     9-parameter AKB model (p_est = P_AKB), which knows nothing of the payload.
     Any other robot: ``arm(robot).models`` (the plant keeps the parameters the generated model drops unless
-    drop_products; gravity along the base z axis); a payload there is not modelled yet (ValueError)."""
+    drop_products; gravity along the base z axis; the payload a point mass on the last monitored link)."""
     if robot in (None, DEFAULT_ROBOT):
         plant, _ = puma.pinocchio_model(delta=delta, drop_products=drop_products, gravity=gravity, payload=payload)
         est, _ = puma.pinocchio_model(delta=None, drop_products=True, gravity=gravity)
         return plant, est
-    if payload is not None:
-        raise ValueError(f"robot {robot!r}: a payload in the plant is modelled for {DEFAULT_ROBOT} only")
     from .arm import arm
 
-    return arm(robot).models(delta=delta, drop_dropped=drop_products, gravity=gravity)
+    return arm(robot).models(delta=delta, drop_dropped=drop_products, gravity=gravity, payload=payload)
 
 
 def describe_inertia(In) -> np.ndarray:

@@ -290,7 +290,7 @@ def simulate(s: Scenario, modes=None, transport: Transport | None = None, setup:
 def payload_events(s: Scenario, st: Setup, n: int) -> list:
     """[(cycle, "monitor" | "plant", argument)] of the scenario's [[payload_change]] tables, in cycle order: at cycle
     k = at_s / dt the monitor is told the new mass interval before its step of cycle k (thmb_update_payload, union for
-    hold_steps steps), and plant_delay_steps later the plant's link 3 carries plant_kg from that step on."""
+    hold_steps steps), and plant_delay_steps later the plant's last link carries plant_kg from that step on."""
     ev = []
     for c in s.payload_changes:
         k = int(round(c["at_s"] / s.dt_s))
@@ -298,8 +298,9 @@ def payload_events(s: Scenario, st: Setup, n: int) -> list:
         kp = k + int(c["plant_delay_steps"])
         if kp < n:
             payload = (c["plant_kg"], s.payload_point) if c["plant_kg"] > 0.0 else None
-            m, _ = pl.models(st.delta, drop_products=s.drop_products, gravity=s.gravity, payload=payload)
-            ev.append((kp, "plant", m.inertias[3]))
+            m, _ = pl.models(st.delta, drop_products=s.drop_products, gravity=s.gravity, payload=payload,
+                             robot=s.robot)
+            ev.append((kp, "plant", m.inertias[s.nj]))
     ev.sort(key=lambda e: (e[0], 0 if e[1] == "monitor" else 1))
     return ev
 

@@ -69,6 +69,20 @@ def robot_sizes(robot: str) -> tuple[int, int]:
         raise ScenarioError(f"robot: {e}") from None
     return sz["nj"], sz["np"]
 
+@lru_cache(maxsize=None)
+def robot_payload_point(robot: str) -> list[float]:
+    """The default payload point of a robot (the last link's frame, [m]): the PUMA-3's wrist centre, else robot.toml's
+    uncertainty.payload_point (robots/<robot>/gen/robot.json), else its origin (the monitor's default likewise)."""
+    if robot == DEFAULT_ROBOT:
+        return PAYLOAD_POINT.tolist()
+    import json
+
+    from ._clib import REPO
+
+    g = json.loads((REPO / "robots" / robot / "gen" / "robot.json").read_text())
+    return [float(x) for x in g.get("uncertainty", {}).get("payload_point", [0.0, 0.0, 0.0])]
+
+
 class ScenarioError(ValueError):
     """A scenario file or table is invalid; the message starts with the offending key."""
 
@@ -513,7 +527,7 @@ def parse_scenario(d: dict, name: str | None = None, source: str | None = None, 
     s.box = p.vec("box", None, npar, 0.0, 100.0, what="base parameters") if p.has("box") else None
     s.param_seed = p.num("param_seed", s.seed, lo=0, integer=True)
     s.payload_kg = p.num("payload_kg", 0.0, lo=0.0, hi=1e3)
-    s.payload_point = p.vec("payload_point", PAYLOAD_POINT.tolist(), n=3, lo=-10.0, hi=10.0, what="coordinates")
+    s.payload_point = p.vec("payload_point", robot_payload_point(s.robot), n=3, lo=-10.0, hi=10.0, what="coordinates")
     s.drop_products = p.boolean("drop_products", False)
     s.substeps = p.num("substeps", 4, 4, 256, integer=True)
     s.gravity = p.num("gravity", -9.81, -100.0, 100.0)
@@ -543,10 +557,6 @@ def parse_scenario(d: dict, name: str | None = None, source: str | None = None, 
     s.payload_changes = sorted((_parse_payload_change(c, i, s.duration_s) for i, c in enumerate(pc)),
                                key=lambda c: c["at_s"])
 
-    if s.robot != DEFAULT_ROBOT and (s.payload_kg > 0.0 or s.payload_changes):
-        raise ScenarioError(f"plant.payload_kg: a payload in the plant is modelled for {DEFAULT_ROBOT} only (robot "
-                            f"{s.robot})" if s.payload_kg > 0.0 else
-                            f"payload_change: modelled for {DEFAULT_ROBOT} only (robot {s.robot})")
     s.monitor = _parse_monitor(top.table("monitor"), s.robot)
     if "substitution" in s.monitor and s.monitor["substitution"] != s.substitution:
         raise ScenarioError(f"monitor.substitution: must equal controller.substitution = "

@@ -186,7 +186,7 @@ BAD = [
      "sensors.tach_noise: must be a number or a list of 6 numbers"),
     ({"robot": "nope"}, "robot: robot 'nope': no robots/nope/gen/robot.json (robots here: "),
     ({"robot": 5}, "robot: must be a string"),
-    ({"robot": "ur5", "plant": {"payload_kg": 1.0}}, "plant.payload_kg: a payload in the plant is modelled for"),
+    ({"robot": "ur5", "plant": {"payload_kg": -1.0}}, "plant.payload_kg: must be >= 0"),
 ]
 
 
@@ -257,6 +257,80 @@ def test_closed_loop_fault_is_detected_and_isolated(robot, kind):
     if kind == "encoder-fault":
         assert f["detected_cycle"] == 1301
     assert check_expectations(s, rep) == []
+
+
+#: ur5 carrying a part the controller's model knows nothing of: 0.8 kg at the last link's origin, the monitor told
+#: 0 .. 0.9 kg (its box: the robot's +-1 % and that payload; 1.0 kg is refused, eps 0.806 >= 0.8 at a wrist pose)
+UR5_PAYLOAD = {"robot": "ur5", "duration_s": 2.0, "seed": 1, "plant": {"param_error": "random", "payload_kg": 0.8},
+               "monitor": {"mode": "box", "payload_max_kg": 0.9}}
+
+
+def _ur5_payload(**changes):
+    d = {k: (dict(v) if isinstance(v, dict) else v) for k, v in UR5_PAYLOAD.items()}
+    for k, v in changes.items():
+        if isinstance(v, dict):
+            d.setdefault(k, {}).update(v)
+        else:
+            d[k] = v
+    return parse_scenario(d, name="ur5-payload")
+
+
+@pytest.mark.parametrize("traj,param_seed", [("sine", 1), ("sine", 2), ("multisine", 3)])
+def test_ur5_payload_fault_free(traj, param_seed):
+    """A payload in the plant of another robot: no false alarm in BOX mode, every sample checked."""
+    _library_or_skip("ur5")
+    from thmb_host.runner import run_scenario
+
+    s = _ur5_payload(trajectory={"kind": traj}, plant={"param_seed": param_seed})
+    rep = run_scenario(s, plots=False).report
+    sm = rep["summary"]
+    assert sm["cycles"] == s.n_steps and not sm["diverged"]
+    assert sm["false_alarm_count"] == 0 and sm["false_detection_count"] == 0
+    assert sm["monitoring"]["checked_share"] > 0.99
+
+
+@pytest.mark.parametrize("joint,sensor,kind,size,isolated", [
+    (2, "encoder", "stuck", None, "encoder"), (5, "encoder", "bias", 2e-3, "encoder"),
+    (2, "tacho", "stuck", None, "tacho"), (4, "tacho", "bias", 0.05, "tacho")])
+def test_ur5_payload_faults(joint, sensor, kind, size, isolated):
+    """With the payload: the fault is detected (an encoder fault on its first faulty sample) and isolated to its
+    sensor. (A stuck sensor on joint 4 stays PENDING in this box: docs/robots.md section 8.)"""
+    _library_or_skip("ur5")
+    from thmb_host.runner import run_scenario
+
+    f = {"joint": joint, "sensor": sensor, "kind": kind, "onset_s": 1.3}
+    if size is not None:
+        f["size"] = size
+    rep = run_scenario(_ur5_payload(faults=[f]), plots=False).report
+    r = rep["faults"][0]
+    assert rep["summary"]["false_alarm_count"] == 0
+    assert r["detected_cycle"] is not None and r["isolation_correct"], r
+    assert r["isolated_sensor"] == isolated
+    if sensor == "encoder":
+        assert r["detected_cycle"] == 1301
+
+
+def test_ur5_payload_grasp_and_release():
+    """A part grasped and released on the ur5 (thmb_update_payload, the plant's last link changed mid-run)."""
+    _library_or_skip("ur5")
+    from thmb_host.runner import run_scenario
+
+    s = _ur5_payload(plant={"payload_kg": 0.0}, monitor={"payload_max_kg": 0.0}, payload_change=[
+        {"at_s": 0.8, "plant_kg": 0.8, "monitor_kg": [0.7, 0.9], "hold_steps": 2},
+        {"at_s": 1.5, "plant_kg": 0.0, "monitor_kg": [0.0, 0.0], "hold_steps": 2, "plant_delay_steps": 1}])
+    rep = run_scenario(s, plots=False).report
+    sm = rep["summary"]
+    assert sm["cycles"] == s.n_steps and not sm["diverged"]
+    assert sm["false_alarm_count"] == 0 and sm["monitoring"]["checked_share"] > 0.99
+
+
+def test_ur5_payload_too_heavy_is_refused_with_the_reason():
+    from thmb_host.scenario import monitor_init_error
+
+    _library_or_skip("ur5")
+    msg = monitor_init_error({"mode": "box", "payload_max_kg": 1.0}, "ur5")
+    assert msg is not None and msg.startswith("monitor.payload_max_kg: box too wide at joint "), msg
+    assert "(largest share: the payload mass)" in msg
 
 
 def test_six_joint_run_report_trace_and_plots_without_a_c_library(tmp_path, monkeypatch):

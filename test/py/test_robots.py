@@ -48,6 +48,44 @@ def test_model_vs_pinocchio(name, tmp_path_factory):
         assert v <= 1e-5, f"{name}: {k} differs from Pinocchio by {v:.3g}"
 
 
+def _phi(r):
+    """The last link's parameters of a unit point mass at r (Khalil order XX XY XZ YY YZ ZZ MX MY MZ M)."""
+    x, y, z = r
+    return np.array([y * y + z * z, -x * y, -x * z, x * x + z * z, -y * z, x * x + y * y, x, y, z, 1.0])
+
+
+@pytest.mark.parametrize("name", [n for n in ROBOTS if n != "puma560"])
+def test_plant_payload_is_the_monitors_payload_map(name, tmp_path_factory):
+    """The harness's payload (a point mass on the last monitored link, thmb_host.arm.Arm.models) is what the monitor's
+    generated payload map says: rnea(plant + m at r) - rnea(plant) = m Y_base(q, qd, qdd) B_pay phi(r) over 300 random
+    states, with the generated C regressor and map (the PUMA-3's, with its out-of-span columns: test_uncertainty)."""
+    import ctypes as C
+
+    import pinocchio as pin
+    from thmb_host.arm import arm as test_bed
+
+    r, gen, cm, _ = arm(name, tmp_path_factory)
+    npar = gen["np"]
+    pmap = np.array(list((C.c_float * (npar * 10)).in_dll(cm.lib, "thmb_model_gen_payload_map")),
+                    dtype=np.float32).astype(float).reshape(npar, 10)
+    m, point = 2.0, np.array([0.03, -0.02, 0.05])
+    b = pmap @ _phi(point)
+    a = test_bed(name)
+    plant0, _ = a.models()
+    plant1, _ = a.models(payload=(m, point))
+    d0, d1 = plant0.createData(), plant1.createData()
+    q, qd, qdd = states(np.random.default_rng(11), r.nj, 300)
+    Y = cm.eval(q, qd, qdd, np.zeros(npar))[0]
+    worst = mag = 0.0
+    for k in range(q.shape[0]):
+        dt = pin.rnea(plant1, d1, q[k], qd[k], qdd[k]) - pin.rnea(plant0, d0, q[k], qd[k], qdd[k])
+        worst = max(worst, float(np.max(np.abs(dt - m * (Y[k] @ b)))))
+        mag = max(mag, float(np.max(np.abs(dt))))
+    print(f"\n{name}: 2 kg at {point.tolist()} on the last link: payload torque up to {mag:.3g} N m, "
+          f"map vs Pinocchio {worst:.2e} N m")
+    assert mag > 1.0 and worst <= 1e-5 * mag
+
+
 @pytest.mark.parametrize("name", ROBOTS)
 def test_base_regressor_full_rank(name, tmp_path_factory):
     r, gen, cm, _ = arm(name, tmp_path_factory)

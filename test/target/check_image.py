@@ -719,8 +719,8 @@ def cmd_test(a, res: Results) -> None:
                   f"{qc} <= {bc['payload_step_cycles_max']} (median {qm}; P=1..3 of the worst of all runs: "
                   f"{w['cycles_P1']}..{w['cycles_P3']})" if qc is not None else "no payload run in the profile")
     else:
-        print(f"SKIP payload-box cycle budget: robot {robot} has no payload run (a payload in the plant is modelled for "
-              f"{DEFAULT_ROBOT} only; docs/robots.md)")
+        print(f"SKIP payload-box cycle budget: robot {robot} has no payload run (its canned runs carry no payload; "
+              f"the payload-grasp run is {DEFAULT_ROBOT}'s)")
     if "update_cycles_max" in bc:
         bu = prof.get("thmb_update_box")
         res.check("box changes ran on the M4 and the host, accepted (B lines: thmb_update_box() status 0)",
