@@ -86,6 +86,54 @@ def test_plant_payload_is_the_monitors_payload_map(name, tmp_path_factory):
     assert mag > 1.0 and worst <= 1e-5 * mag
 
 
+@pytest.mark.parametrize("name", [n for n in ROBOTS if n != "puma560"])
+def test_eps_bound_holds_and_how_tight(name, tmp_path_factory):
+    """The core's true-M factor eps (docs/method.md section 4.5: e_i = sum_l |M^-1_il| sum_k A_lk with A the generated
+    thmb_model_gen_inertia_dabs) against the exact maximum over the robot's default box of the rows of
+    |M^-1 (M(p + delta) - M(p))| (convex in delta: the max over the 2^NJ sign patterns s of sum_j w_j |s . X_j row|,
+    X_j = M^-1 dM/dp_j), and the state-dependent entrywise bound sum_j w_j |dM/dp_j(q)| between them, at 1,000 random
+    states: the C bound is never below the exact value. (The PUMA-3's oracle, against the 512 vertices: test_monitor.c
+    test_eps_oracle.) The printed figures are docs/robots.md section 7's."""
+    import ctypes as C
+    import itertools
+
+    r, gen, cm, _ = arm(name, tmp_path_factory)
+    nj, npar = r.nj, gen["np"]
+    p = np.asarray(gen["p_nom"], dtype=float)
+    unc = gen["uncertainty"]
+    w = np.maximum(np.asarray(unc.get("dp", np.zeros(npar)), dtype=float),
+                   np.asarray(unc.get("dp_rel", np.zeros(npar)), dtype=float) * np.abs(p))
+    w = w.astype(np.float32).astype(float)
+    q, _, _ = states(np.random.default_rng(23), nj, 1000)
+    z = np.zeros_like(q)
+    _, M, _, _, T = cm.eval(q, z, z, p)
+    Mz = cm.eval(q, z, z, np.zeros(npar))[1]
+    dM = np.array([cm.eval(q, z, z, np.eye(npar)[j])[1] - Mz for j in range(npar)])  # (np, n, nj, nj)
+    fp = C.POINTER(C.c_float)
+    cm.lib.thmb_model_gen_inertia_dabs.argtypes = [fp, fp, fp]
+    cm.lib.thmb_model_gen_inertia_dabs.restype = None
+    wf = np.ascontiguousarray(w, dtype=np.float32)
+    signs = np.array(list(itertools.product([-1.0, 1.0], repeat=nj)))
+    worst = {"exact": 0.0, "state": 0.0, "core": 0.0}
+    ratio = 0.0
+    for k in range(q.shape[0]):
+        Minv = np.linalg.inv(M[k])
+        t = np.ascontiguousarray(T[k], dtype=np.float32)
+        A = np.zeros((nj, nj), dtype=np.float32)
+        cm.lib.thmb_model_gen_inertia_dabs(t.ctypes.data_as(fp), wf.ctypes.data_as(fp), A.ctypes.data_as(fp))
+        core = np.abs(Minv) @ A.astype(float).sum(1)
+        state = np.abs(Minv) @ np.einsum("j,jlk->lk", w, np.abs(dM[:, k])).sum(1)
+        X = np.einsum("il,jlk->jik", Minv, dM[:, k])
+        exact = np.max(np.einsum("j,sji->si", w, np.abs(np.einsum("sk,jik->sji", signs, X))), axis=0)
+        assert np.all(core >= exact * (1.0 - 1e-5)), (k, core, exact)
+        for key, v in (("exact", exact), ("state", state), ("core", core)):
+            worst[key] = max(worst[key], float(v.max()))
+        ratio = max(ratio, float(core.max() / exact.max()))
+    print(f"\n{name}, its default box, 1000 states: largest eps exact {worst['exact']:.3f}, state-dependent entrywise "
+          f"{worst['state']:.3f}, the core's bound {worst['core']:.3f} (at most {ratio:.2f} x the exact value)")
+    assert worst["exact"] <= worst["state"] <= worst["core"] * (1.0 + 1e-5)
+
+
 @pytest.mark.parametrize("name", ROBOTS)
 def test_base_regressor_full_rank(name, tmp_path_factory):
     r, gen, cm, _ = arm(name, tmp_path_factory)
