@@ -8,7 +8,8 @@
 #   make sim         the C++ closed-loop speed path $(SIM_SO) (Pinocchio headers from the venv; ~80 s to compile;
 #                    tools/setup.sh builds it, so every simulating command uses it)
 #   make bench-campaign  campaign throughput: runs/s per core on the local pool and on Dask against one core
-#   make check-long  adds check-long-testbed: the full-length closed-loop proofs (long runs, all vertices)
+#   make check-long  adds check-long-testbed: the full-length closed-loop proofs (long runs, all vertices) and
+#                    the gap and drift campaigns' long grids
 #   make sharpness   minimum detectable faults vs the monitor's uncertainty -> docs/sharpness.md, docs/sharpness.png
 #                    (ROBOT=<name>: docs/sharpness-<name>.md and .png)
 #
@@ -57,7 +58,8 @@ bench-campaign: $(SETUP_STAMP) lib sim
 	@$(PYENV) $(PY) -m thmb_host.cli bench-campaign $(BENCH_CAMPAIGN_ARGS)
 
 check-long-testbed: $(SETUP_STAMP) lib sim
-	@$(PYENV) THMB_LONG=1 $(PY) -m pytest -q test/py/test_closed_loop_proofs.py $(PYTEST_ARGS)
+	@$(PYENV) THMB_LONG=1 $(PY) -m pytest -q test/py/test_closed_loop_proofs.py test/py/test_gap_campaign.py \
+	    test/py/test_drift_campaign.py $(PYTEST_ARGS)
 
 sharpness: $(SETUP_STAMP) lib sim
 	@$(PYENV) $(PY) tools/sharpness.py --out docs $(if $(filter-out puma560,$(ROBOT)),--robot $(ROBOT))

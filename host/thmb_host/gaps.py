@@ -15,7 +15,10 @@ arm:
   joint whose state is meant to hold (all but the faulty joint between the onset and the isolation);
 * **lost**: gaps past ``gap_max`` drop the state (thmb_joint_out_t.lost); none of the campaign's gaps does.
 
-``run_campaign()`` runs a grid of jobs on all cores; ``summarize()`` adds them up.
+``run_campaign()`` runs a grid of jobs on all cores; ``summarize()`` adds them up. Any robot (``robot=``, the
+command line's ``--robot``): its named trajectories, its box's all-minus and all-plus vertices, every joint.
+
+Command line: ``python -m thmb_host.gaps [--robot NAME] [--long]`` prints the summary (and exits 1 on a problem).
 """
 from __future__ import annotations
 
@@ -27,9 +30,8 @@ import numpy as np
 
 from . import campaign as cp
 from .runner import SKIPPED, simulate
-from .scenario import parse_scenario
+from .scenario import DEFAULT_ROBOT, parse_scenario, robot_sizes
 
-NJ = 3
 GAP_SIZES = (1, 2, 5, 20)
 FAULTS = {"encoder": ("bias", 2e-3), "tacho": ("bias", 0.05)}
 SENSORS_OF = {0: set(), 1: set(), 2: {"encoder"}, 3: {"tacho"}, 4: {"encoder", "tacho"}, 5: set()}
@@ -43,15 +45,17 @@ class GapJob:
     kp: float
     kd: float
     params: tuple          # (label, plant changes) from campaign.param_draws
-    fault: tuple | None    # (joint 1..3, sensor, onset_s)
+    fault: tuple | None    # (joint 1..NJ, sensor, onset_s)
     seed: int
     duration_s: float = 1.6
     per_size: int = 2
+    robot: str = DEFAULT_ROBOT
 
     @property
     def name(self) -> str:
         f = "ff" if self.fault is None else f"j{self.fault[0]}-{self.fault[1]}"
-        return f"gap-{self.traj}-kd{self.kd:g}-{self.params[0]}-{f}-s{self.seed}"
+        r = "" if self.robot == DEFAULT_ROBOT else f"{self.robot}-"
+        return f"gap-{r}{self.traj}-kd{self.kd:g}-{self.params[0]}-{f}-s{self.seed}"
 
 
 def gap_schedule(n: int, rng, per_size: int, start: int, sizes=GAP_SIZES, spacing: int = 40) -> np.ndarray:
@@ -75,8 +79,9 @@ def gap_schedule(n: int, rng, per_size: int, start: int, sizes=GAP_SIZES, spacin
 
 
 def _scenario(job: GapJob):
-    d = {"duration_s": job.duration_s, "controller": {"kp": job.kp, "kd": job.kd, "substitution": True},
-         "trajectory": cp.trajectory_table(job.traj), "sensors": {"noise_seed": job.seed + 1}}
+    d = {"robot": job.robot, "duration_s": job.duration_s,
+         "controller": {"kp": job.kp, "kd": job.kd, "substitution": True},
+         "trajectory": cp.trajectory_table(job.traj, robot=job.robot), "sensors": {"noise_seed": job.seed + 1}}
     label, ch = job.params
     d["plant"] = {k: v for k, v in ch.items()}
     if job.fault is not None:
@@ -90,6 +95,7 @@ def run_gap_job(job: GapJob) -> dict:
     """One run of the campaign and its checks (see the module docstring)."""
     s = _scenario(job)
     n = s.n_steps
+    nj = s.nj
     rng = np.random.default_rng(job.seed)
     k_on = n + 1 if job.fault is None else int(round(job.fault[2] / s.dt_s)) + 1
     # fault runs: the gaps come after the isolation (the fault is abrupt: isolated within a few cycles)
@@ -120,7 +126,7 @@ def run_gap_job(job: GapJob) -> dict:
             res["isolated"] = {"cycle": k_iso, "state": int(iso[k_iso, fj])}
     # false alarms: exceedances and isolation events that are not the fault's own isolation
     cyc = np.arange(sim.n)
-    for j in range(NJ):
+    for j in range(nj):
         for ch in ("enc", "tach"):
             exc = (jo[ch]["tests"][:, j] != 0) & seen
             if fj == j:
@@ -150,7 +156,7 @@ def run_gap_job(job: GapJob) -> dict:
     ends = np.nonzero((np.diff(skip.astype(int)) == -1))[0] + 1
     for k0 in ends:
         worst = 0
-        for j in range(NJ):
+        for j in range(nj):
             for ch, sensor in (("enc", "encoder"), ("tach", "tacho")):
                 if sensor in SENSORS_OF[int(iso[k0, j])]:
                     continue
@@ -159,12 +165,12 @@ def run_gap_job(job: GapJob) -> dict:
         res["checked_again"].append(worst)
         res["checked_again_max"] = max(res["checked_again_max"], worst)
     # the validated state against the truth
-    for j in range(NJ):
+    for j in range(nj):
         valid = seen.copy()
         if fj == j:
             valid &= (cyc < k_on) | (cyc >= k_iso)
         dq = np.abs(jo["q_valid"][:, j].astype(float) - x[:, j])
-        dv = np.abs(jo["qd_valid"][:, j].astype(float) - x[:, NJ + j])
+        dv = np.abs(jo["qd_valid"][:, j].astype(float) - x[:, nj + j])
         qu = jo["q_unc"][:, j].astype(float)
         vu = jo["qd_unc"][:, j].astype(float)
         viol = valid & ((dq > qu * (1 + 1e-6) + 1e-9) | (dv > vu * (1 + 1e-6) + 1e-9))
@@ -180,10 +186,14 @@ def run_gap_job(job: GapJob) -> dict:
 
 
 def grid(trajectories=("paper", "multisine", "minjerk"), gains=((400.0, 40.0), (400.0, 10.0)), n_random: int = 1,
-         vertices=(0, 511), joints=(1, 2, 3), onset_s: float = 0.3, seed: int = 13, duration_s: float = 1.6,
-         per_size: int = 2) -> list[GapJob]:
+         vertices=None, joints=None, onset_s: float = 0.3, seed: int = 13, duration_s: float = 1.6,
+         per_size: int = 2, robot: str = DEFAULT_ROBOT) -> list[GapJob]:
     """The campaign's jobs: every trajectory x gain set x parameter draw, fault-free and with an encoder and a
-    tachometer fault on each joint in turn."""
+    tachometer fault on each joint in turn. vertices: default the box's all-minus and all-plus ones (0 and 2^NP - 1:
+    0 and 511 for the PUMA-3); joints: default every joint of the robot."""
+    nj, npar = robot_sizes(robot)
+    vertices = (0, 2 ** npar - 1) if vertices is None else vertices
+    joints = tuple(range(1, nj + 1)) if joints is None else joints
     draws = cp.param_draws(n_random, vertices, seed)
     jobs = []
     i = 0
@@ -192,7 +202,7 @@ def grid(trajectories=("paper", "multisine", "minjerk"), gains=((400.0, 40.0), (
             for d in draws:
                 kinds = [None] + [(j, s, onset_s) for j in joints for s in ("encoder", "tacho")]
                 for f in kinds:
-                    jobs.append(GapJob(traj, kp, kd, d, f, seed * 1000 + i, duration_s, per_size))
+                    jobs.append(GapJob(traj, kp, kd, d, f, seed * 1000 + i, duration_s, per_size, robot))
                     i += 1
     return jobs
 
@@ -220,3 +230,58 @@ def summarize(results: list[dict]) -> dict:
             "status_not_ok": sum(r["status_not_ok"] for r in results),
             "q_unc_max_isolated": max((r["q_unc_max_isolated"] for r in results), default=0.0),
             "qdd_true_max": max((r["qdd_true_max"] for r in results), default=0.0)}
+
+
+def problems(s: dict, jobs) -> list[str]:
+    """What the campaign's checks found (empty: every run held): the assertions of test/py/test_gap_campaign.py."""
+    out = []
+    if s["runs"] != len(jobs) or s["gaps"] != sum(len(GAP_SIZES) * j.per_size for j in jobs):
+        out.append(f"runs/gaps: {s['runs']} runs, {s['gaps']} gaps")
+    for k in ("diverged", "status_not_ok", "false_alarms", "state_violations", "lost"):
+        if s[k]:
+            out.append(f"{k}: {s[k]}")
+    if s["checked_again_max"] > 0:
+        out.append(f"checked again after {s['checked_again_max']} cycles")
+    if s["not_isolated"]:
+        out.append(f"not isolated: {', '.join(s['not_isolated'][:5])}")
+    if not s["qdd_true_max"] < 200.0:
+        out.append(f"plant |qdd| {s['qdd_true_max']:.1f} >= qdd_max 200 (A9)")
+    return out
+
+
+def describe(s: dict, robot: str, wall: float) -> str:
+    return (f"[gap campaign] {robot}: {s['runs']} runs, {s['gaps']} gaps of {GAP_SIZES} cycles, {wall:.0f} s: false "
+            f"alarms {s['false_alarms']}, state outside its bound {s['state_violations']} cycles, healthy sensors "
+            f"checked again after {s['checked_again_max']} cycles at most {s['checked_again_hist']}, lost {s['lost']}, "
+            f"largest q_unc of an isolated encoder's joint {s['q_unc_max_isolated']:.3g} rad, plant |qdd| max "
+            f"{s['qdd_true_max']:.1f} rad/s^2 (qdd_max 200)")
+
+
+def main(argv=None) -> int:
+    import argparse
+    import time
+
+    ap = argparse.ArgumentParser(prog="python -m thmb_host.gaps", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--robot", default=DEFAULT_ROBOT, help="the arm (robots/<name>), default %(default)s")
+    ap.add_argument("--long", action="store_true", help="make check-long's grid: four vertices, four random draws, "
+                    "each gap size three times per 2.4 s run")
+    ap.add_argument("--processes", type=int, default=None)
+    a = ap.parse_args(argv)
+    if a.long:
+        npar = robot_sizes(a.robot)[1]
+        jobs = grid(n_random=4, vertices=(0, 2 ** npar - 1, int("10" * (npar // 2) + "1" * (npar % 2), 2),
+                                          int("01" * (npar // 2) + "0" * (npar % 2), 2)),
+                    duration_s=2.4, per_size=3, seed=131, robot=a.robot)
+    else:
+        jobs = grid(robot=a.robot)
+    t0 = time.perf_counter()
+    s = summarize(run_campaign(jobs, a.processes))
+    print(describe(s, a.robot, time.perf_counter() - t0))
+    bad = problems(s, jobs)
+    for b in bad:
+        print(f"problem: {b}")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -9,6 +9,10 @@ Asserted: 0 false alarms (no exceedance and no isolation event but the fault's o
 isolated is checked again at the first sample after each gap (stated: 0 cycles); the validated state's true error
 is inside its stated uncertainty at every cycle the monitor saw; no gap drops the state (all <= gap_max); every
 fault is isolated. The figures are printed and written to out/proofs/gap_campaign.json.
+
+The six-joint arms (issue 12) run the same checks on a smaller grid here (their sine trajectory, both gain sets, the
+all-minus and all-plus vertices and a random draw, both faults on every joint: 78 runs each); the full grid of the
+PUMA-3's (234 runs) is `python -m thmb_host.gaps --robot <name>`, and check-long runs it.
 """
 import json
 import os
@@ -16,7 +20,9 @@ import sys
 import time
 from pathlib import Path
 
-from thmb_host import gaps
+import pytest
+
+from thmb_host import _clib, gaps
 
 LONG = bool(os.environ.get("THMB_LONG"))
 OUT = Path(os.environ.get("THMB_OUT", Path(__file__).resolve().parents[2] / "out")) / "proofs"
@@ -35,12 +41,7 @@ def test_gap_campaign():
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / ("gap_campaign_long.json" if LONG else "gap_campaign.json")).write_text(
         json.dumps({"summary": s, "runs": res}, indent=1) + "\n")
-    sys.__stdout__.write(
-        f"\n[gap campaign] {s['runs']} runs, {s['gaps']} gaps of {gaps.GAP_SIZES} cycles, {wall:.0f} s: false alarms "
-        f"{s['false_alarms']}, state outside its bound {s['state_violations']} cycles, healthy sensors checked "
-        f"again after {s['checked_again_max']} cycles at most {s['checked_again_hist']}, lost {s['lost']}, largest "
-        f"q_unc of an isolated encoder's joint {s['q_unc_max_isolated']:.3g} rad, plant |qdd| max "
-        f"{s['qdd_true_max']:.1f} rad/s^2 (qdd_max 200)\n")
+    sys.__stdout__.write("\n" + gaps.describe(s, "puma560", wall) + "\n")
     assert s["runs"] == len(jobs) and s["gaps"] == len(jobs) * gaps.GAP_SIZES.__len__() * jobs[0].per_size
     assert s["diverged"] == 0 and s["status_not_ok"] == 0
     assert s["false_alarms"] == 0, [r["false_alarm_first"] for r in res if r["false_alarms"]][:5]
@@ -49,3 +50,19 @@ def test_gap_campaign():
     assert s["lost"] == 0
     assert not s["not_isolated"]
     assert s["qdd_true_max"] < 200.0      # assumption A9 held in every run (cfg.qdd_max default)
+
+
+@pytest.mark.parametrize("robot", ["ur5", "puma560-6"])
+def test_gap_campaign_on_a_six_joint_arm(robot):
+    try:
+        _clib.binding(robot).L
+    except _clib.BindingError as e:
+        pytest.skip(f"no C monitor library for {robot} yet: {e}")
+    jobs = gaps.grid(robot=robot, **({} if LONG else {"trajectories": ("paper",)}))
+    t0 = time.perf_counter()
+    res = gaps.run_campaign(jobs)
+    s = gaps.summarize(res)
+    sys.__stdout__.write("\n" + gaps.describe(s, robot, time.perf_counter() - t0) + "\n")
+    assert gaps.problems(s, jobs) == [], [r["false_alarm_first"] or r["state_violation_first"] for r in res
+                                          if r["false_alarms"] or r["state_violations"]][:5]
+    assert s["runs"] == len(jobs) == 3 * 2 * (1 + 2 * 6) * (3 if LONG else 1)
