@@ -12,9 +12,10 @@ For each sensor and joint:
 Paper sine, Kp 400, Kd 40, substitution on, random parameter draw 0 (the campaign's defaults). The runs of one call
 are deterministic. ``python -m thmb_host.drift --table`` prints the table of docs/scenarios.md; ``--robot <name>``
 runs the campaign on another robot (every joint, its default scenario: trajectory, gains, box), whose table is in
-docs/robots.md. The ambiguity region (ATTRIBUTION_RAD) is documented for the PUMA-3 only: on another robot the check
-holds every run to what holds anywhere (no false alarm, no wrong isolation, no other joint flagged, detected, and
-decided, isolated or ESCALATED, within pending_max of the detection) and leaves out the region's two claims.
+docs/robots.md. The ambiguity region (REGIONS) is the PUMA-3's ATTRIBUTION_RAD and, measured by this campaign, that of
+ur5 and puma560-6; on a robot without one the check holds every run to what holds anywhere (no false alarm, no wrong
+isolation, no other joint flagged, detected, and decided, isolated or ESCALATED, within pending_max of the
+detection) and leaves out the region's two claims.
 """
 from __future__ import annotations
 
@@ -42,6 +43,13 @@ BRACKET = {"encoder": (1e-4, 2e-2), "tacho": (1e-4, 0.2)}
 #: joints 2 and 3 (rad, the largest measured at an isolation, rounded up); joint 1's angle enters neither M nor N:
 #: never. Inside the region the documented safe choice is ESCALATED (a stop request) within pending_max.
 ATTRIBUTION_RAD = {1: math.inf, 2: 0.021, 3: 0.032}
+#: The ambiguity region per robot: the PUMA-3's (derived and measured, above), and for the six-joint arms the largest
+#: pose discrepancy at an isolation in their campaign (`--robot <name> --table`, docs/robots.md section 8), rounded up;
+#: a joint that no drift of the campaign isolated (up to 10 x its minimum detectable rate for 12 s) stays ambiguous
+#: (inf): ESCALATED is its documented decision.
+REGIONS = {DEFAULT_ROBOT: ATTRIBUTION_RAD,
+           "ur5": {1: math.inf, 2: 0.18, 3: 0.22, 4: math.inf, 5: math.inf, 6: math.inf},
+           "puma560-6": {1: math.inf, 2: 0.07, 3: 0.04, 4: math.inf, 5: math.inf, 6: math.inf}}
 
 
 def discrepancy(sensor: str, rate: float, t: float) -> float:
@@ -152,17 +160,18 @@ def campaign(joints=None, sensors=("encoder", "tacho"), rates=RATES, onsets=ONSE
 
 
 def in_region(r: dict) -> bool | None:
-    """True when the run stays inside the documented ambiguity region to its end (ATTRIBUTION_RAD); None on a robot
-    that has no documented region (any but the default)."""
-    if r.get("robot", DEFAULT_ROBOT) != DEFAULT_ROBOT:
+    """True when the run stays inside its robot's documented ambiguity region to its end (REGIONS); None on a robot
+    that has none."""
+    region = REGIONS.get(r.get("robot", DEFAULT_ROBOT))
+    if region is None:
         return None
-    return r["discrepancy_at_end"] < ATTRIBUTION_RAD[r["joint"]]
+    return r["discrepancy_at_end"] < region[r["joint"]]
 
 
 def check(result: dict, pending_max_s: float = 3.0) -> list[str]:
     """Problems of a campaign against its claims: no false alarm, no wrong isolation, no other joint flagged; every
     run detected and decided (isolated, or ESCALATED within pending_max of the detection); isolated to the right
-    sensor when it leaves the ambiguity region before its end (the default robot's: in_region())."""
+    sensor when it leaves the ambiguity region before its end (where its robot has one: in_region())."""
     errs = []
     for r in result["runs"]:
         tag = f"j{r['joint']} {r['sensor']} {r['rate']:.3g} {UNIT[r['sensor']]} at {r['onset_s']} s"

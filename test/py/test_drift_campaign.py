@@ -45,12 +45,12 @@ def test_drift_campaign():
 def test_drift_on_another_robot():
     """ur5 (its default scenario; issue 12): an encoder drift on joint 2 and a tachometer drift on joint 6 at about
     10 x their minimum detectable rates (docs/robots.md: 6.4e-4 rad/s, 3.5e-4 rad/s^2) are detected and decided,
-    isolated or ESCALATED within pending_max, never wrongly; check() holds them to that (ur5 has no documented
-    ambiguity region)."""
+    isolated or ESCALATED within pending_max, never wrongly; check() holds them to that and to ur5's ambiguity region
+    (drift.REGIONS, measured by its campaign: both stay inside it)."""
     runs = drift._pool_map(drift.outcome, [(2, "encoder", 6.4e-3, 0.3, 5.3, "ur5"),
                                            (6, "tacho", 3.5e-3, 0.3, 5.3, "ur5")])
     for r in runs:
-        assert r["robot"] == "ur5" and drift.in_region(r) is None
+        assert r["robot"] == "ur5" and drift.in_region(r) is True
         assert r["detected_s"] is not None and r["decided_s"] is not None and not r["wrong"], r
         assert r["isolated_s"] is not None or r["escalated_s"] is not None, r
     res = {"runs": runs, "mdr": [], "rates": [], "onsets": [0.3], "horizon_s": 5.0}
@@ -58,3 +58,9 @@ def test_drift_on_another_robot():
     # the same rule refuses a run that is neither isolated nor escalated
     stuck = dict(runs[0], isolated_s=None, escalated_s=None)
     assert drift.check({"runs": [stuck]}) == ["j2 encoder 0.0064 rad/s at 0.3 s: neither isolated nor escalated"]
+    # past the region (joint 2: 0.18 rad) a drift must be isolated, ESCALATED is not enough
+    out = dict(runs[0], discrepancy_at_end=0.2, isolated_s=None)
+    assert drift.in_region(out) is False and drift.check({"runs": [out]})[0].startswith(
+        "j2 encoder 0.0064 rad/s at 0.3 s: left the ambiguity region (discrepancy 0.2 rad) but not isolated")
+    # a robot without a documented region: the rules that hold anywhere only
+    assert drift.in_region(dict(runs[0], robot="my-arm")) is None
