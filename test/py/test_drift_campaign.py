@@ -58,7 +58,7 @@ def test_drift_on_another_robot():
     # the same rule refuses a run that is neither isolated nor escalated
     stuck = dict(runs[0], isolated_s=None, escalated_s=None)
     assert drift.check({"runs": [stuck]}) == ["j2 encoder 0.0064 rad/s at 0.3 s: neither isolated nor escalated"]
-    # past the region (joint 2: 0.18 rad) a drift must be isolated, ESCALATED is not enough
+    # past the region (joint 2: 0.17 rad) a drift must be isolated, ESCALATED is not enough
     out = dict(runs[0], discrepancy_at_end=0.2, isolated_s=None)
     assert drift.in_region(out) is False and drift.check({"runs": [out]})[0].startswith(
         "j2 encoder 0.0064 rad/s at 0.3 s: left the ambiguity region (discrepancy 0.2 rad) but not isolated")

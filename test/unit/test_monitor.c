@@ -2060,7 +2060,7 @@ static double eps_c(const thmb_box_t *bx, const float pay_b[THMB_NPX], const thm
     const matjj_t *Mc = &M;
     assert_int_equal(thmb_ldlt_inverse(Mc->a, Minv.a), THMB_OK);
     float e[3];
-    eps_rows(bx, &Db, t, &Minv, e);
+    eps_rows(bx, &Db, t, &Minv, e, NULL);
     return fmax(fmax((double)eps_pad(e[0]), (double)eps_pad(e[1])), (double)eps_pad(e[2]));
 }
 
@@ -2156,6 +2156,7 @@ static void test_forcing_oracle(void **state)
         int wide_steps = 0;
         int fallbacks = 0;
         double worst = 0.0;
+        double worst_j[3] = {0.0, 0.0, 0.0};
         for (int s = 0; s < 1500; s++) {
             float q[3], qd[3], a[3];
             random_state(q, qd, a);
@@ -2221,6 +2222,7 @@ static void test_forcing_oracle(void **state)
                 /* the bound is about the centre v + c of the acceleration (c: the payload centre's known offset) */
                 const double ai = Mi[i][0] * z[0] + Mi[i][1] * z[1] + Mi[i][2] * z[2] - (double)cc[i];
                 worst = fmax(worst, fabs(ai) / (double)F[i]);
+                worst_j[i] = fmax(worst_j[i], fabs(ai) / (double)F[i]);
                 if (!(fabs(ai) <= (double)F[i])) {
                     printf("    state %d joint %d: |a - v| %g > F %g (wide %d, u %g, lam_true %g)\n", s, i + 1, fabs(ai),
                            (double)F[i], (int)wide, (double)u[i], (double)bx->lam_true);
@@ -2228,8 +2230,9 @@ static void test_forcing_oracle(void **state)
                 assert_true(fabs(ai) <= (double)F[i]);
             }
         }
-        printf("    forcing oracle, %s: 1500 states, worst |a - v| / F = %.3f, %d steps on the wide bound, %d model "
-               "fallbacks\n", cases[n].name, worst, wide_steps, fallbacks);
+        printf("    forcing oracle, %s: 1500 states, worst |a - v| / F = %.3f (joints 1/2/3: %.3f / %.3f / %.3f), %d steps "
+               "on the wide bound, %d model fallbacks\n", cases[n].name, worst, worst_j[0], worst_j[1], worst_j[2],
+               wide_steps, fallbacks);
         if (cases[n].poke > 0.0f) {
             assert_true(wide_steps > 0);
         } else {

@@ -88,6 +88,7 @@ typedef struct {
     float alpha[THMB_NJ];       /* the centre of the acceleration, v + c (v without a payload) */
     float c[THMB_NJ];           /* c = -m_c M_f^-1 y_b(v): the payload centre's known offset (0 without one) */
     float yb[THMB_NJ];          /* the payload's inverse dynamics per kg at alpha, D_b alpha + n_b (with a payload) */
+    float gd[2][THMB_NJ];       /* the diagonal of the true-M factor's state part and of its motion's (eps_rows()) */
 } model_ws_t;
 
 /*
@@ -233,7 +234,7 @@ static THMB_INLINE thmb_status_t eval_model(const thmb_box_t *bx, const float pa
         st = (ok && fin(sum_j(ws->alpha))) ? THMB_OK : THMB_ERR_NONFINITE;
     }
     if ((st == THMB_OK) && (eps != NULL)) {
-        eps_rows(bx, &ws->Db, &ws->t, Minv, eps);
+        eps_rows(bx, &ws->Db, &ws->t, Minv, eps, ws->gd);
     }
     return st;
 }
@@ -435,13 +436,40 @@ static void torque_bounds(const thmb_t *mon, const thmb_box_t *bx, const float v
 }
 
 /*
+ * The componentwise refinement of the Neumann bound (docs/method.md §4.5): x = z - E x with |E_ik| <= G_ik, the
+ * entrywise bound whose row sums e_i are (padded) and whose diagonal is g_i = gd[0]_i + qu23 gd[1]_i (the state
+ * part and the step's motion, eps_rows()), gives |x_i| <= z_i + G_ii |x_i| + (e_i - G_ii) ||x||_inf, so
+ * |x_i| <= (z_i + o_i X) / (1 - g_hi,i) with g_hi >= G_ii (padded as e_i), o_i = e_i - g_lo,i >= the row's
+ * off-diagonal sum (g_lo <= G_ii) and X = xmax = max z / (1 - eps) >= ||x||_inf (the Neumann bound). F_i takes the
+ * smaller of this and the Neumann bound. The
+ * diagonal dominates the rows of E for an arm whose joints' inertia uncertainty is mostly their own (PUMA-3 joint
+ * 1 at +-20 %: about 0.23 of a row sum of 0.26), where the max-norm bound charges every row the largest z.
+ */
+static void row_diag(const float gd[2][THMB_NJ], float qu23, const float z[THMB_NJ], const float erow[THMB_NJ],
+                     float xmax, const float epsv[THMB_NJ], float F[THMB_NJ])
+{
+    THMB_UNROLL_J
+    for (int i = 0; i < THMB_NJ; i++) {
+        const float g = gd[0][i] + (qu23 * gd[1][i]);
+        const float d = 1.0f - eps_pad(g);
+        /* o >= e_i - G_ii with g_lo <= G_ii; the rounding of the subtraction and the division: the last BND_UP */
+        const float o = erow[i] - maxf(0.0f, (g * (1.0f - (16.0f * FLT_EPSILON))) - 1.0e-5f);
+        if ((d > 0.0f) && (o >= 0.0f)) { /* false for NaN */
+            const float b = ((z[i] + (o * xmax)) / d) * BND_UP;
+            F[i] = minf(F[i], ((b + epsv[i]) * BND_UP));
+        }
+    }
+}
+
+/*
  * The true-M factor over the step (section 4.5): per row e_i, the state part from eval_model() plus the motion's
  * qu23 dm_row through |M_f^-1|, padded; eps = max e_i. With eps < EPS_NEUMANN: F_i = z_i + e_i/(1-eps) max z +
- * eps_v,i (z = u + |M_f^-1| tl), the bound of |qdd - alpha| (§4.7), and mi's Neumann rows. Returns eps.
+ * eps_v,i (z = u + |M_f^-1| tl), the bound of |qdd - alpha| (§4.7), and mi's Neumann rows; then the componentwise
+ * refinement of row_diag() where it is smaller. gd: the state part's diagonal (eps_rows()). Returns eps.
  */
 static float forcing_bounds(const thmb_box_t *bx, const matjj_t *Minv, const float u[THMB_NJ], const float tl[THMB_NJ],
-                            float qu23, const float epsv[THMB_NJ], const float eps_state[THMB_NJ], minv_t *mi,
-                            float F[THMB_NJ])
+                            float qu23, const float epsv[THMB_NJ], const float eps_state[THMB_NJ],
+                            const float gd[2][THMB_NJ], minv_t *mi, float F[THMB_NJ])
 {
     float zmax = 0.0f;
     float eps = 0.0f;
@@ -481,6 +509,9 @@ static float forcing_bounds(const thmb_box_t *bx, const matjj_t *Minv, const flo
         for (int i = 0; i < THMB_NJ; i++) {
             mi->row[i] = (erow[i] * inv) * BND_UP;
             F[i] = ((z[i] + (mi->row[i] * zmax)) + epsv[i]) * BND_UP;
+        }
+        if (gd[0][0] >= 0.0f) {
+            row_diag(gd, qu23, z, erow, (zmax * inv) * BND_UP, epsv, F);
         }
     }
     return eps;
@@ -584,7 +615,7 @@ static bool step_passes(thmb_t *mon, const thmb_box_t *bx, const matjj_t *Minv, 
         float qu23 = 0.0f;
         minv_t mi;
         torque_bounds(mon, bx, v, ws->c, epsv, ag, tl, &qu23);
-        (void)forcing_bounds(bx, Minv, u, tl, qu23, epsv, eps_state, &mi, F);
+        (void)forcing_bounds(bx, Minv, u, tl, qu23, epsv, eps_state, ws->gd, &mi, F);
         *wide = mi.wide;
         if (mi.wide) {
             ok = wide_forcing(bx, ws, tl, qu23, epsv, &mi, F);

@@ -325,13 +325,51 @@ static void box_spread(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_
     }
 }
 
+/* The true-M factor's state part from which a step refines its rows (row_diag()): below it the Neumann term of F is
+ * less than this share of the largest z, and the paper's box (about 0.005) is left as it is. */
+#define ROW_DIAG_EPS 0.02f
+
+/* eps_rows()'s diagonals (see there), or g[0][0] = -1 (none) where every e_i is below ROW_DIAG_EPS: below it the
+ * Neumann term is under that share of max z and the rows cannot gain. */
+static void eps_diag(const thmb_box_t *bx, const matjj_t *Db, const matjj_t *A, const matjj_t *Minv,
+                     const float e[THMB_NJ], float g[2][THMB_NJ])
+{
+    g[0][0] = -1.0f;
+    if (max_j(e) >= ROW_DIAG_EPS) {
+        THMB_UNROLL_J
+        for (int i = 0; i < THMB_NJ; i++) {
+            float s = 0.0f;
+            float m = 0.0f;
+            THMB_UNROLL_J
+            for (int l = 0; l < THMB_NJ; l++) {
+                const float a = fabsf(Minv->a[i][l]);
+                s += a * A->a[l][i];
+                m += a * bx->sens[l].dm[i];
+            }
+            if (bx->pay) {
+                float d = 0.0f;
+                THMB_UNROLL_J
+                for (int l = 0; l < THMB_NJ; l++) {
+                    d += Minv->a[i][l] * Db->a[l][i];
+                }
+                s += bx->m_w * fabsf(d);
+            }
+            g[0][i] = s;
+            g[1][i] = m;
+        }
+    }
+}
+
 /*
  * e_i >= max over the box of sum_k |(M_f(q)^-1 (M(q; p) - M_f(q)))_ik| at this q (no motion): the entrywise bound
  * sum_l |Minv_il| sum_k A_lk(q) with A = sum_j w_j |dM/dp_j| (generated), plus, with a payload, the exact
- * m_w sum_k |(Minv D_b)_ik| of its single direction D_b (box_inertia()). Before the rounding pad.
+ * m_w sum_k |(Minv D_b)_ik| of its single direction D_b (box_inertia()). Before the rounding pad. With g not NULL
+ * also the diagonal entries of the same bound, g[0]_i >= |(M_f^-1 (M - M_f))_ii| (sum_l |Minv_il| A_li + m_w
+ * |(Minv D_b)_ii|), and of the motion's per unit distance, g[1]_i = sum_l |Minv_il| dm_li, for the step's
+ * componentwise bound (row_diag()); g[0][0] = -1 (none) where every e_i is below ROW_DIAG_EPS.
  */
 static void eps_rows(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_t *t, const matjj_t *Minv,
-                     float e[THMB_NJ])
+                     float e[THMB_NJ], float g[2][THMB_NJ])
 {
     matjj_t A;
     box_spread(bx, NULL, t, &A);
@@ -362,6 +400,9 @@ static void eps_rows(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_t 
             }
             e[i] += bx->m_w * s;
         }
+    }
+    if (g != NULL) {
+        eps_diag(bx, Db, &A, Minv, e, g);
     }
 }
 
@@ -435,7 +476,7 @@ static bool eps_grid(const thmb_box_t *bx, const float pay_b[THMB_NPX], const fl
             e[i] = FLT_MAX;
         }
         if (ok) {
-            eps_rows(bx, &Db, &t, &Minv, e);
+            eps_rows(bx, &Db, &t, &Minv, e, NULL);
         }
         for (int i = 0; i < THMB_NJ; i++) {
             const float v = ok ? eps_pad(e[i]) : FLT_MAX;
@@ -478,7 +519,7 @@ static int8_t eps_blame(const thmb_box_t *bx, const float pay_b[THMB_NPX], const
         }
         one.m_w = (j == THMB_NPX) ? bx->m_w : 0.0f;
         float e[THMB_NJ];
-        eps_rows(&one, &Db, &t, &Minv, e);
+        eps_rows(&one, &Db, &t, &Minv, e, NULL);
         if (e[i] > bestv) {
             bestv = e[i];
             best = (int8_t)j;
