@@ -357,8 +357,9 @@ static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, cons
 /*
  * The estimate's torque tau^(q, qd, v) = M^(q) v + N^(q, qd) (the known terms in both; v is in the model's range,
  * step_command()), with the trig values and M^ left in *pre for a solve at the same state; false when the model
- * cannot be evaluated there (|q| or |qd| beyond its range, or not finite: then tau and M^ are zero). The generated M^ and N^ cost fewer FLOP
- * than Y p for a six-joint arm (robots/<name>/gen/thmb_robot_gen.c) and give the same torque up to rounding.
+ * cannot be evaluated there (|q| or |qd| beyond its range, or not finite: then tau and M^ are zero). The generated
+ * M^ and N^ cost fewer FLOP than Y p for a six-joint arm (robots/<name>/gen/thmb_robot_gen.c) and give the same
+ * torque up to rounding.
  */
 static bool est_torque(const thmb_t *mon, const float q[THMB_NJ], const float qd[THMB_NJ], const float v[THMB_NJ],
                        model_pre_t *pre, float tau[THMB_NJ])
