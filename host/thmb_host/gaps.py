@@ -232,6 +232,15 @@ def summarize(results: list[dict]) -> dict:
             "qdd_true_max": max((r["qdd_true_max"] for r in results), default=0.0)}
 
 
+def long_grid(robot: str = DEFAULT_ROBOT) -> list[GapJob]:
+    """The long grid (the PUMA-3's in make check-long): four vertices (all minus, all plus and the two alternating
+    ones: 0, 511, 170, 341 for the PUMA-3), four random draws, each gap size three times per 2.4 s run."""
+    npar = robot_sizes(robot)[1]
+    alt = int("01" * (npar // 2) + "0" * (npar % 2), 2)
+    return grid(n_random=4, vertices=(0, 2 ** npar - 1, alt, (2 ** npar - 1) ^ alt), duration_s=2.4, per_size=3,
+                seed=131, robot=robot)
+
+
 def problems(s: dict, jobs) -> list[str]:
     """What the campaign's checks found (empty: every run held): the assertions of test/py/test_gap_campaign.py."""
     out = []
@@ -263,17 +272,11 @@ def main(argv=None) -> int:
 
     ap = argparse.ArgumentParser(prog="python -m thmb_host.gaps", description=__doc__.split("\n\n")[0])
     ap.add_argument("--robot", default=DEFAULT_ROBOT, help="the arm (robots/<name>), default %(default)s")
-    ap.add_argument("--long", action="store_true", help="make check-long's grid: four vertices, four random draws, "
-                    "each gap size three times per 2.4 s run")
+    ap.add_argument("--long", action="store_true", help="the long grid (long_grid(): four vertices, four random "
+                    "draws, each gap size three times per 2.4 s run)")
     ap.add_argument("--processes", type=int, default=None)
     a = ap.parse_args(argv)
-    if a.long:
-        npar = robot_sizes(a.robot)[1]
-        jobs = grid(n_random=4, vertices=(0, 2 ** npar - 1, int("10" * (npar // 2) + "1" * (npar % 2), 2),
-                                          int("01" * (npar // 2) + "0" * (npar % 2), 2)),
-                    duration_s=2.4, per_size=3, seed=131, robot=a.robot)
-    else:
-        jobs = grid(robot=a.robot)
+    jobs = long_grid(a.robot) if a.long else grid(robot=a.robot)
     t0 = time.perf_counter()
     s = summarize(run_campaign(jobs, a.processes))
     print(describe(s, a.robot, time.perf_counter() - t0))

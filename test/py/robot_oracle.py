@@ -16,6 +16,13 @@ SHIM = Path(__file__).resolve().parent / "robot_shim.c"
 CFLAGS = os.environ.get("THMB_ROBOT_CFLAGS", "-std=c99 -O2 -ffp-contract=off -Wall -Wextra -Werror -pedantic").split()
 
 
+def payload_phi(r):
+    """The last link's parameters of a unit point mass at r, in the payload map's order (Khalil: XX XY XZ YY YZ ZZ MX
+    MY MZ M), written here independently of the monitor's payload_vectors()."""
+    x, y, z = r
+    return np.array([y * y + z * z, -x * y, -x * z, x * x + z * z, -y * z, x * x + y * y, x, y, z, 1.0])
+
+
 class GenModel:
     """The generated C model of one gen/ folder, compiled with the shim into a shared library."""
 

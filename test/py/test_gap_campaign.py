@@ -31,7 +31,7 @@ CHECKED_AGAIN_MAX = 0   # cycles after a gap until every healthy sensor is check
 
 def test_gap_campaign():
     if LONG:
-        jobs = gaps.grid(n_random=4, vertices=(0, 511, 170, 341), duration_s=2.4, per_size=3, seed=131)
+        jobs = gaps.long_grid()
     else:
         jobs = gaps.grid(n_random=1, vertices=(0, 511))
     t0 = time.perf_counter()

@@ -18,7 +18,7 @@ import math
 import numpy as np
 import pytest
 
-from robot_oracle import GenModel, PinArm, _rel, model_errors, random_states
+from robot_oracle import GenModel, PinArm, _rel, model_errors, payload_phi, random_states
 from thmb_host.robot import load_robot, shipped_robots
 
 ROBOTS = shipped_robots()
@@ -48,12 +48,6 @@ def test_model_vs_pinocchio(name, tmp_path_factory):
         assert v <= 1e-5, f"{name}: {k} differs from Pinocchio by {v:.3g}"
 
 
-def _phi(r):
-    """The last link's parameters of a unit point mass at r (Khalil order XX XY XZ YY YZ ZZ MX MY MZ M)."""
-    x, y, z = r
-    return np.array([y * y + z * z, -x * y, -x * z, x * x + z * z, -y * z, x * x + y * y, x, y, z, 1.0])
-
-
 @pytest.mark.parametrize("name", [n for n in ROBOTS if n != "puma560"])
 def test_plant_payload_is_the_monitors_payload_map(name, tmp_path_factory):
     """The harness's payload (a point mass on the last monitored link, thmb_host.arm.Arm.models) is what the monitor's
@@ -69,7 +63,7 @@ def test_plant_payload_is_the_monitors_payload_map(name, tmp_path_factory):
     pmap = np.array(list((C.c_float * (npar * 10)).in_dll(cm.lib, "thmb_model_gen_payload_map")),
                     dtype=np.float32).astype(float).reshape(npar, 10)
     m, point = 2.0, np.array([0.03, -0.02, 0.05])
-    b = pmap @ _phi(point)
+    b = pmap @ payload_phi(point)
     a = test_bed(name)
     plant0, _ = a.models()
     plant1, _ = a.models(payload=(m, point))

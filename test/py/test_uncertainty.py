@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from robot_oracle import payload_phi
 from thmb_host import _clib, puma, runner
 from thmb_host import firmware as fw
 from thmb_host import report as rp
@@ -23,12 +24,6 @@ from thmb_host.scenario import ScenarioError, load_scenario, monitor_init_error,
 
 ROOT = Path(__file__).resolve().parents[2]
 NPX = 13
-
-
-def _phi(r):
-    """Link-3 parameters of a unit point mass at r (Khalil order XX XY XZ YY YZ ZZ MX MY MZ M)."""
-    x, y, z = r
-    return np.array([y * y + z * z, -x * y, -x * z, x * x + z * z, -y * z, x * x + y * y, x, y, z, 1.0])
 
 
 def test_payload_map_is_the_regrouping():
@@ -48,7 +43,7 @@ def test_payload_on_the_full_arm_is_in_the_extended_span():
     L.thmb_model_gen_regressor_x.argtypes = [C.POINTER(_clib.Trig), fp, fp, fp]
     L.thmb_model_gen_regressor_x.restype = None
     m = puma.PAYLOAD_RATED_KG
-    b = puma.payload_map() @ _phi(puma.PAYLOAD_POINT)
+    b = puma.payload_map() @ payload_phi(puma.PAYLOAD_POINT)
     model, data = puma.pinocchio_model(drop_products=True, payload=(m, puma.PAYLOAD_POINT))
     cm = fw.Model()
     rng = np.random.default_rng(7)
