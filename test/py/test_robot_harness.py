@@ -324,6 +324,13 @@ def test_ur5_payload_grasp_and_release():
     assert sm["false_alarm_count"] == 0 and sm["monitoring"]["checked_share"] > 0.99
 
 
+def test_plant_payload_refuses_a_bad_mass_or_point():
+    a = arm("ur5")
+    for bad in ((-1.0, [0.0, 0.0, 0.0]), (1.0, [0.0, float("nan"), 0.0]), (float("nan"), [0.0, 0.0, 0.0])):
+        with pytest.raises(ValueError, match=r"^payload: mass >= 0 and a finite point needed"):
+            a.models(payload=bad)
+
+
 def test_ur5_payload_too_heavy_is_refused_with_the_reason():
     from thmb_host.scenario import monitor_init_error
 
