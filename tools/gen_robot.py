@@ -1015,6 +1015,7 @@ def core_extras(robot, bp, d, bounds, em, qdep) -> dict:
             out["funcs"].append(_grab_function(src, fn))
         cnt = {k: f"{v.flops} FLOP ({v.mul} mul, {v.add} add/sub, {v.neg} neg)" for k, v in files["_counts"].items()}
         out["flops"] = {k: v.flops for k, v in files["_counts"].items() if k.endswith(("_x", "dabs"))}
+        out["dabs_const"] = False
     else:
         last = nj - 1
         dropped_last = [k for k in KHALIL_ORDER[:10] if pname(last, k) in bp["dropped"]]
@@ -1048,6 +1049,7 @@ def core_extras(robot, bp, d, bounds, em, qdep) -> dict:
                             "float A[THMB_NJ][THMB_NJ])\n{\n    (void)t;\n" + "\n".join(lines) + "\n}")
         cnt = {"inertia_dabs": f"{nmul + nadd} FLOP ({nmul} mul, {nadd} add/sub, 0 neg)"}
         out["flops"] = {"inertia_dabs": nmul + nadd}
+        out["dabs_const"] = True
     mk = [[0.0] * nj for _ in range(nj)]
     for lhs, v in d.get("M_extra_val", {}).items():
         i, j = (int(x) for x in re.findall(r"\d+", lhs))
@@ -1252,6 +1254,18 @@ def _regroup_text(bp, a: int) -> str:
     return " ".join(terms)
 
 
+def _y_seg(zero_y) -> list:
+    """Ends of Y's row bands (THMB_MODEL_GEN_Y_SEG): band R holds the columns whose running maximum of the last
+    nonzero row is R."""
+    nj, npb = len(zero_y), len(zero_y[0])
+    band, run = [], 0
+    for j in range(npb):
+        last = max((r for r in range(nj) if not zero_y[r][j]), default=0)
+        run = max(run, last)
+        band.append(run)
+    return [sum(1 for b in band if b <= r) for r in range(nj)]
+
+
 def emit_files(robot, bp, em, qdep, funcs, prs, fill_body, pr_fill, zero_y, bounds, method, ext) -> dict:
     nj, npb = robot.nj, len(bp["kept"])
     nt, na = len(qdep), len(em.sums)
@@ -1260,6 +1274,7 @@ def emit_files(robot, bp, em, qdep, funcs, prs, fill_body, pr_fill, zero_y, boun
     dep_txt = ", ".join(f"q{j + 1}" for j in qdep)
     pnom = [float(x) for x in bp["p_exact"]]
     tf = 2 * nt + 2 * na
+    dabs_const = 1 if ext["dabs_const"] else 0
     fields = "    float s[THMB_NTRIG]; /**< sin of the dependent joints' angles (order of thmb_model_gen_qdep) */\n" \
              "    float c[THMB_NTRIG]; /**< cos of the same */\n"
     if na:
@@ -1291,6 +1306,7 @@ def emit_files(robot, bp, em, qdep, funcs, prs, fill_body, pr_fill, zero_y, boun
 #define THMB_NX {ext['nx']}          /* out-of-span parameters of a payload on the last link{(': ' + ' '.join(ext['xnames'])) if ext['nx'] else ''} */
 #define THMB_NPX (THMB_NP + THMB_NX) /* base plus out-of-span parameters */
 #define THMB_NPHI 10       /* inertial parameters of one link (Khalil order XX XY XZ YY YZ ZZ MX MY MZ M) */
+#define THMB_MODEL_DABS_CONST {dabs_const}  /* 1: thmb_model_gen_inertia_dabs() does not depend on the state */
 
 typedef struct {{
 {fields}}} thmb_trig_t;
@@ -1347,6 +1363,10 @@ extern const char *const thmb_model_gen_joint_names[THMB_NJ];
 extern const unsigned char thmb_model_gen_y_zero[THMB_NJ][THMB_NP];
 /** The same as an initializer (the core keeps a copy its compiler sees) and thmb_model_gen_qdep as a bit mask. */
 #define THMB_MODEL_GEN_Y_ZERO {{{', '.join('{' + ', '.join('1U' if z else '0U' for z in row) + '}' for row in zero_y)}}}
+/** Y's row bands: for each R, the columns j < THMB_MODEL_GEN_Y_SEG[R] not in an earlier band have no nonzero in a row
+ * below R (rows R + 1 .. NJ - 1 structurally zero; a column's band is the largest last nonzero row of it and of the
+ * columns before it, so the bands hold for any column order). */
+#define THMB_MODEL_GEN_Y_SEG {{{', '.join(str(x) for x in _y_seg(zero_y))}}}
 #define THMB_MODEL_GEN_QDEP_MASK {sum(1 << j for j in qdep)}U
 #define THMB_MODEL_GEN_QDEP {{{', '.join(str(j) for j in qdep)}}}
 /** 1: the tables prove M(p_nom) SPD for every q (Gershgorin: min_l cm_l - hm_l - sum_(k != l) sm_lk = {ext['gersh']:.4g} > 0);

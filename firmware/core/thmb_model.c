@@ -253,6 +253,32 @@ thmb_status_t thmb_model_trig(const float q[THMB_NJ], thmb_trig_t *out)
     return st;
 }
 
+thmb_status_t thmb_model_trig_joint(const thmb_trig_t *base, int j, float qj, thmb_trig_t *out)
+{
+    thmb_status_t st = THMB_ERR_NULL;
+    if (out != NULL) {
+        if (base != NULL) {
+            st = ((j >= 0) && (j < THMB_NJ)) ? check_vec(&qj, 1, THMB_MODEL_Q_MAX) : THMB_ERR_RANGE;
+        }
+        if (st == THMB_OK) {
+            static const int qdep[THMB_NTRIG] = THMB_MODEL_GEN_QDEP;
+            for (int m = 0; m < THMB_NTRIG; m++) { /* rolled: one kernel in the code, called at most once */
+                float sv = base->s[m];
+                float cv = base->c[m];
+                if (qdep[m] == j) {
+                    wrap_sincos(qj, &sv, &cv);
+                }
+                out->s[m] = sv;
+                out->c[m] = cv;
+            }
+            thmb_model_gen_trig_fill(out);
+        } else {
+            trig_zero(out);
+        }
+    }
+    return st;
+}
+
 /* Checks of thmb_model_regressor() and friends: t, qd, (qdd), (p). qdd or p may be NULL when not used. */
 static thmb_status_t check_state(const thmb_trig_t *t, const float *qd, const float *qdd, const float *p)
 {

@@ -387,6 +387,11 @@ typedef struct {
     float sdm_row;     /* sum_k sup |M(p_est + delta) - M(p_est)|_lk over the box [kg m^2] */
 } thmb_sens_t;
 
+/** An NJ x NJ matrix wrapped in a struct (private; the core's matjj_t). */
+struct thmb_matjj {
+    float a[THMB_NJ][THMB_NJ];
+};
+
 /**
  * One parameter box as the step uses it (private; docs/method.md §4.7): the true extended parameters are
  * p_est + m b + d with m in [m_lo, m_hi] (b: the payload's parameters per kg) and |d_j| <= w_j.
@@ -397,6 +402,10 @@ typedef struct {
     float p_f[THMB_NP];     /* base parameters of the factored inertia: p_est + m_c b (m_c: mid mass) */
     float px_f[THMB_NX_ARR];  /* its out-of-span parameters m_c b_x (THMB_NX of them) */
     thmb_sens_t sens[THMB_NJ];
+#if THMB_MODEL_DABS_CONST
+    struct thmb_matjj spr;  /* the box's entrywise spread (the step's box_spread() without D_b): state-independent for */
+    float spr_row[THMB_NJ]; /* this robot's |dM/dp| (the tables' sups), so built once per box; and its row sums */
+#endif
     float xm[THMB_NJ][THMB_NJ]; /* the out-of-span half-widths as torque: |sum_j w_x,j Yx_lj| <= sum_k xm_lk |a_k| + */
     float xg[THMB_NJ];          /* xg_l + xc_l max|qd|^2 (from the tables' sups; 0 without a payload) */
     float xc[THMB_NJ];

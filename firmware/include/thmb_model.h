@@ -86,6 +86,15 @@ const char *thmb_model_xparam_name(int j);
 thmb_status_t thmb_model_trig(const float q[THMB_NJ], thmb_trig_t *out);
 
 /**
+ * thmb_model_trig() at q with joint j's angle replaced by qj, from base = the result of a successful
+ * thmb_model_trig(q): joint j's sin/cos evaluated anew where the model depends on it, the others copied, then the
+ * angle sums; the same bits as thmb_model_trig() of the replaced q (one kernel call instead of NTRIG).
+ * Returns THMB_ERR_NULL, THMB_ERR_NONFINITE, or THMB_ERR_RANGE (|qj| > THMB_MODEL_Q_MAX, or j not in 0..NJ-1); on
+ * error *out is zeroed. *out may be base.
+ */
+thmb_status_t thmb_model_trig_joint(const thmb_trig_t *base, int j, float qj, thmb_trig_t *out);
+
+/**
  * Regressor Y(q, qd, qdd), 3x9, row-major: Y[i][j] = d tau_i / d p_j.
  * Returns THMB_ERR_NULL, THMB_ERR_NONFINITE, THMB_ERR_RANGE (|qd| > THMB_MODEL_QD_MAX or |qdd| > THMB_MODEL_QDD_MAX,
  * or a *t field out of range); on error Y is zeroed (unless Y is NULL). A NaN/Inf anywhere wins over a range error.

@@ -105,6 +105,58 @@ static void test_ldlt(void **state)
     assert_true(worst < 1e-4);
 }
 
+/* thmb_model_trig_joint(): the trig values of q with one joint's angle replaced are those of thmb_model_trig() of the
+ * replaced q bit for bit (also in place), at every joint (those the model does not depend on included); refusals. */
+static void test_trig_joint(void **state)
+{
+    (void)state;
+    long same = 0;
+    for (int n = 0; n < 500; n++) {
+        float q[THMB_NJ];
+        for (int i = 0; i < THMB_NJ; i++) {
+            q[i] = (float)(4.0 * rng_uni());
+        }
+        thmb_trig_t base;
+        assert_int_equal(thmb_model_trig(q, &base), THMB_OK);
+        for (int j = 0; j < THMB_NJ; j++) {
+            float qr[THMB_NJ];
+            memcpy(qr, q, sizeof qr);
+            qr[j] = (float)(((n % 7) == 0) ? (900.0 * rng_uni()) : (4.0 * rng_uni())); /* some wrapped */
+            thmb_trig_t want;
+            thmb_trig_t got;
+            thmb_trig_t inplace = base;
+            assert_int_equal(thmb_model_trig(qr, &want), THMB_OK);
+            assert_int_equal(thmb_model_trig_joint(&base, j, qr[j], &got), THMB_OK);
+            assert_int_equal(thmb_model_trig_joint(&inplace, j, qr[j], &inplace), THMB_OK);
+            assert_memory_equal(&got, &want, sizeof want);
+            assert_memory_equal(&inplace, &want, sizeof want);
+            same++;
+        }
+    }
+    thmb_trig_t base;
+    thmb_trig_t out;
+    const float q0[THMB_NJ] = {0.0f};
+    assert_int_equal(thmb_model_trig(q0, &base), THMB_OK);
+    const struct {
+        int j;
+        float qj;
+        thmb_status_t want;
+    } bad[] = {{0, NAN, THMB_ERR_NONFINITE}, {0, INFINITY, THMB_ERR_NONFINITE}, {THMB_NJ - 1, -INFINITY, THMB_ERR_NONFINITE},
+               {0, 2.0f * THMB_MODEL_Q_MAX, THMB_ERR_RANGE}, {-1, 0.0f, THMB_ERR_RANGE}, {THMB_NJ, 0.0f, THMB_ERR_RANGE}};
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        memset(&out, 0x7f, sizeof out);
+        assert_int_equal(thmb_model_trig_joint(&base, bad[k].j, bad[k].qj, &out), bad[k].want);
+        const float *f = &out.s[0];
+        for (int i = 0; i < THMB_TRIG_NFLOAT; i++) {
+            assert_true(f[i] == 0.0f);
+        }
+    }
+    assert_int_equal(thmb_model_trig_joint(NULL, 0, 0.0f, &out), THMB_ERR_NULL);
+    assert_int_equal(thmb_model_trig_joint(&base, 0, 0.0f, NULL), THMB_ERR_NULL);
+    print_message("    thmb_model_trig_joint == thmb_model_trig of the replaced q bit for bit: %ld cases; 8 refusals\n",
+                  same);
+}
+
 /* The closed loop of thmb_robot_loop.h on the accepted configuration. */
 static loop_result_t closed_loop(int stuck_from, int steps)
 {
@@ -146,6 +198,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_defaults_init),
         cmocka_unit_test(test_ldlt),
+        cmocka_unit_test(test_trig_joint),
         cmocka_unit_test(test_fault_free),
         cmocka_unit_test(test_stuck_encoder),
     };

@@ -12,70 +12,107 @@
 /* ---- model evaluation (step and thmb_forcing_bound) ------------------------------------------------------------ */
 
 /*
- * Column j of X = M^-1 Y: x_i = sum_r m_ir Y_rj over the rows r where Y_rj is not a structural zero (y_zero, from the
- * generator), left to right. M^-1 is finite here (thmb_ldlt_inverse() checks), so a skipped product m * 0 is a signed
- * zero: it leaves x^2 and |x| bit-for-bit unchanged. In the callers' unrolled loops j and r are constants and every
- * test on y_zero folds away.
+ * Rows i0 .. i0 + ROW_BLK - 1 (those below NJ) of column j of X = M^-1 Y: x_b = sum_r m_(i0+b)r Y_rj over r = 0..rmax,
+ * left to right; rows beyond rmax are structural zeros of Y (its row bands, THMB_MODEL_GEN_Y_SEG). Where the callers'
+ * loops are unrolled in full (NP <= THMB_UNROLL_P_MAX: j and r are constants, every test on y_zero folds away) the
+ * other structural zeros (y_zero, from the generator) are skipped too; else they are multiplied (the generated
+ * regressor writes them as 0.0f; a test per entry would be a load and a branch). M^-1 is finite here
+ * (thmb_ldlt_inverse() checks), so a product m * 0 is a signed zero: skipped or added, it leaves x^2 and |x|
+ * bit-for-bit unchanged.
  */
-static inline void x_column(const matjj_t *Minv, const float Y[THMB_NJ][THMB_NP], int j, float x[THMB_NJ])
+#if THMB_NJ > 3
+#define ROW_BLK 3
+#else
+#define ROW_BLK THMB_NJ
+#endif
+
+static inline void x_column(const matjj_t *Minv, const float Y[THMB_NJ][THMB_NP], int i0, int rmax, int j,
+                            float x[ROW_BLK])
 {
     /* the generator's thmb_model_gen_y_zero as a constant the compiler sees */
     static const unsigned char y_zero[THMB_NJ][THMB_NP] = THMB_MODEL_GEN_Y_ZERO;
     bool first = true;
     THMB_UNROLL_J
-    for (int i = 0; i < THMB_NJ; i++) {
-        x[i] = 0.0f;
+    for (int b = 0; b < ROW_BLK; b++) {
+        x[b] = 0.0f;
     }
     THMB_UNROLL_J
     for (int r = 0; r < THMB_NJ; r++) {
-        if (y_zero[r][j] == 0U) {
+        if ((r <= rmax) && ((THMB_NP > THMB_UNROLL_P_MAX) || (y_zero[r][j] == 0U))) {
             const float y = Y[r][j];
             THMB_UNROLL_J
-            for (int i = 0; i < THMB_NJ; i++) {
-                x[i] = first ? (Minv->a[i][r] * y) : (x[i] + (Minv->a[i][r] * y));
+            for (int b = 0; b < ROW_BLK; b++) {
+                if ((i0 + b) < THMB_NJ) {
+                    x[b] = first ? (Minv->a[i0 + b][r] * y) : (x[b] + (Minv->a[i0 + b][r] * y));
+                }
             }
             first = false;
         }
     }
 }
 
+/* One block's row sums s_b += sum_j x_bj^2 (l2) or |x_bj| dp_j over j = 0..NP-1 in order: unrolled in full (NP <= 9),
+ * or band by band of Y's rows (THMB_MODEL_GEN_Y_SEG), each band's loop rolled with its row count a constant (on ur5
+ * a column loop unrolled by 9 is over 6 KB larger and slower: its copies of M^-1 spill to the stack). */
+static THMB_INLINE void rows_block(const matjj_t *Minv, const float Y[THMB_NJ][THMB_NP], const float dp[THMB_NP],
+                                   bool l2, int i0, float s[ROW_BLK])
+{
+    float x[ROW_BLK];
+#if THMB_NP > THMB_UNROLL_P_MAX
+    static const int seg[THMB_NJ] = THMB_MODEL_GEN_Y_SEG;
+    THMB_UNROLL_J
+    for (int R = 0; R < THMB_NJ; R++) {
+        const int j0 = (R > 0) ? seg[R - 1] : 0;
+        for (int j = j0; j < seg[R]; j++) {
+            x_column(Minv, Y, i0, R, j, x);
+            THMB_UNROLL_J
+            for (int b = 0; b < ROW_BLK; b++) {
+                s[b] += l2 ? (x[b] * x[b]) : (fabsf(x[b]) * dp[j]);
+            }
+        }
+    }
+#else
+    THMB_UNROLL_P
+    for (int j = 0; j < THMB_NP; j++) {
+        x_column(Minv, Y, i0, THMB_NJ - 1, j, x);
+        THMB_UNROLL_J
+        for (int b = 0; b < ROW_BLK; b++) {
+            s[b] += l2 ? (x[b] * x[b]) : (fabsf(x[b]) * dp[j]);
+        }
+    }
+#endif
+}
+
 /*
  * The sums of the rows of X = M^-1 Y without storing X: acc_i = sum_j x_ij^2 (l2) or sum_j |x_ij| dp_j.
- * Column-outer, so that each Y column and dp_j is loaded once and M^-1 stays in registers; each row still sums
- * over j = 0..NP-1 in order (x_column(), the structural zeros of Y skipped). One unrolled loop per mode (the mode
- * test outside the loop: 102 cycles less per step on the M4 than one rolled loop testing it per column, PUMA-3).
- * BOX: per nonzero entry of Y one mul and one add per row, then one abs, mul and add per entry of X.
+ * Column-outer, so that each Y column and dp_j is loaded once per block of ROW_BLK rows and the block's rows of M^-1
+ * stay in registers (all of M^-1 for NJ <= 3; a six-joint arm's 36 entries do not fit the FPU's 32 registers, so
+ * it takes two blocks of three rows); each row still sums over j = 0..NP-1 in order (x_column(), the structural
+ * zeros of Y skipped). One unrolled loop per mode (the mode test outside the loop: 102 cycles less per step on the
+ * M4 than one rolled loop testing it per column, PUMA-3). BOX: per nonzero entry of Y one mul and one add per row,
+ * then one abs, mul and add per entry of X.
  */
 static void rows_acc(const matjj_t *Minv, const float Y[THMB_NJ][THMB_NP], const float dp[THMB_NP], bool l2,
                      float acc[THMB_NJ])
 {
-    float s[THMB_NJ];
-    float x[THMB_NJ];
     THMB_UNROLL_J
-    for (int i = 0; i < THMB_NJ; i++) {
-        s[i] = 0.0f;
-    }
-    if (l2) {
-        THMB_UNROLL_P
-        for (int j = 0; j < THMB_NP; j++) {
-            x_column(Minv, Y, j, x);
-            THMB_UNROLL_J
-            for (int i = 0; i < THMB_NJ; i++) {
-                s[i] += x[i] * x[i];
+    for (int i0 = 0; i0 < THMB_NJ; i0 += ROW_BLK) {
+        float s[ROW_BLK];
+        THMB_UNROLL_J
+        for (int b = 0; b < ROW_BLK; b++) {
+            s[b] = 0.0f;
+        }
+        if (l2) {
+            rows_block(Minv, Y, dp, true, i0, s);
+        } else {
+            rows_block(Minv, Y, dp, false, i0, s);
+        }
+        THMB_UNROLL_J
+        for (int b = 0; b < ROW_BLK; b++) {
+            if ((i0 + b) < THMB_NJ) {
+                acc[i0 + b] = s[b];
             }
         }
-    } else {
-        THMB_UNROLL_P
-        for (int j = 0; j < THMB_NP; j++) {
-            x_column(Minv, Y, j, x);
-            THMB_UNROLL_J
-            for (int i = 0; i < THMB_NJ; i++) {
-                s[i] += fabsf(x[i]) * dp[j];
-            }
-        }
-    }
-    for (int i = 0; i < THMB_NJ; i++) {
-        acc[i] = s[i];
     }
 }
 
@@ -199,18 +236,20 @@ typedef struct {
  * caller checks). Cost: 2 sin/cos kernels, 70 + 26 FLOP model, LDL^T and M^-1 (thmb_ldlt_inverse(): 46 FLOP, 3 div),
  * then forcing_u (BOX: X fused, 135 + 81 FLOP; 99 + 81 with X NULL, the structural zeros skipped), eps 29 + 21 FLOP;
  * a payload adds its inertia and bias, payload_centre() and its eps direction. X may be NULL. pre (no payload only;
- * else NULL): the trig values, M_f and M_f^-1 at q already evaluated, reused (the values computed here otherwise).
+ * else NULL): the trig values, M_f and M_f^-1 at q already evaluated, reused (M_f^-1 read from pre in place, *Minv_buf
+ * not written); else M_f^-1 goes to *Minv_buf.
  */
 static THMB_INLINE thmb_status_t eval_model(const thmb_box_t *bx, const float pay_b[THMB_NPX], uint8_t mode,
                                             const float q[THMB_NJ], const float qd[THMB_NJ], const float v[THMB_NJ],
-                                            const model_pre_t *pre, matjp_t *X, matjj_t *Minv, float u[THMB_NJ],
+                                            const model_pre_t *pre, matjp_t *X, matjj_t *Minv_buf, float u[THMB_NJ],
                                             float eps[THMB_NJ], model_ws_t *ws)
 {
+    const matjj_t *Minv = Minv_buf;
     thmb_status_t st = THMB_OK;
     if (pre != NULL) {
         ws->t = pre->t;
         ws->M = pre->M;
-        *Minv = pre->Minv;
+        Minv = &pre->Minv; /* read in place, not copied */
     } else {
         st = thmb_model_trig(q, &ws->t);
         if (st != THMB_OK) {
@@ -218,7 +257,7 @@ static THMB_INLINE thmb_status_t eval_model(const thmb_box_t *bx, const float pa
         }
         box_inertia(bx, pay_b, &ws->t, &ws->M, &ws->Db);
         const matjj_t *const Mc = &ws->M;
-        st = thmb_ldlt_inverse(Mc->a, Minv->a);
+        st = thmb_ldlt_inverse(Mc->a, Minv_buf->a);
     }
     THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
@@ -690,8 +729,9 @@ static THMB_INLINE bool step_bounds(thmb_t *mon, const float v[THMB_NJ], float e
     const model_pre_t *const pr = bx->pay ? NULL : pre;
     ok = ok && (eval_model(bx, mon->pay_b, cfg->mode, q_v, qd_v, v, pr, NULL, &Minv, u, eps_state, &ws) == THMB_OK);
     if (ok) {
-        const float vmax = centre_out(bx, &Minv, &ws, v, c, epsv);
-        ok = step_passes(mon, bx, &Minv, &ws, v, epsv, u, eps_state, vmax, F, Jb, wide);
+        const matjj_t *const Mi = (pr != NULL) ? &pr->Minv : &Minv; /* where eval_model() read it */
+        const float vmax = centre_out(bx, Mi, &ws, v, c, epsv);
+        ok = step_passes(mon, bx, Mi, &ws, v, epsv, u, eps_state, vmax, F, Jb, wide);
     }
     if (!ok) {
         *wide = false;

@@ -171,6 +171,29 @@ static void arm_widths(const float p_est[THMB_NP], const float dp[THMB_NP], cons
 }
 
 /*
+ * The box's entrywise spread at q: A = sum_j w_j |dM/dp_j(q)| (generated) plus, with a payload, the out-of-span
+ * half-widths' sup xm (box_build()), and with Db not NULL also + m_w |D_b|: then S >= |M(q; P) - M_f(q)| entrywise
+ * over the box (the wide bound's Gershgorin test at the state).
+ */
+static THMB_INLINE void box_spread_q(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_t *t, matjj_t *S)
+{
+    thmb_model_gen_inertia_dabs(t, bx->w, S->a);
+    if (bx->pay) {
+        THMB_UNROLL_J
+        for (int l = 0; l < THMB_NJ; l++) {
+            THMB_UNROLL_J
+            for (int k = 0; k < THMB_NJ; k++) {
+                /* the out-of-span half-widths by their sups (rounding-sized for a point payload) */
+                S->a[l][k] += bx->xm[l][k];
+                if (Db != NULL) {
+                    S->a[l][k] += bx->m_w * fabsf(Db->a[l][k]);
+                }
+            }
+        }
+    }
+}
+
+/*
  * Builds box *bx from the arm's half-widths, the payload mass interval and the payload vectors: the step's half-widths
  * and factoring centre, the sensitivity constants (estimate + sum_j omega_j unit_j with omega_j = w_j + m_abs |b_j|) and
  * the eigenvalue bound of the true inertia (the arm box alone: a payload adds a positive semi-definite inertia).
@@ -238,6 +261,16 @@ static void box_build(const est_const_t *e, const float p_est[THMB_NP], const fl
         bx->xg[l] = xw.sg[l];
         bx->xc[l] = xw.sgam[l];
     }
+#if THMB_MODEL_DABS_CONST
+    /* the robot's |dM/dp| are the tables' sups, not a function of q: the spread once per box, not per step */
+    const float q0[THMB_NJ] = {0.0f};
+    thmb_trig_t t0;
+    (void)thmb_model_trig(q0, &t0); /* cannot fail (q = 0); not read by the state-independent |dM/dp| anyway */
+    box_spread_q(bx, NULL, &t0, &bx->spr);
+    for (int l = 0; l < THMB_NJ; l++) {
+        bx->spr_row[l] = sum_j(bx->spr.a[l]);
+    }
+#endif
     bounds_pad(&arm);
     bounds_pad(&all);
     bx->lam_true = gershgorin_lo(&arm, e->cabs, row);
@@ -301,28 +334,25 @@ static THMB_INLINE void box_inertia(const thmb_box_t *bx, const float pay_b[THMB
     }
 }
 
-/*
- * The box's entrywise spread at q: A = sum_j w_j |dM/dp_j(q)| (generated) plus, with a payload, the out-of-span
- * half-widths' sup xm (box_build()), and
- * with Db not NULL also + m_w |D_b|: then S >= |M(q; P) - M_f(q)| entrywise over the box (the wide bound's Gershgorin
- * test at the state).
- */
+/* box_spread_q(), from box_build()'s spread without D_b where the robot's |dM/dp| is state-independent (the same
+ * sums in the same order). */
 static void box_spread(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_t *t, matjj_t *S)
 {
-    thmb_model_gen_inertia_dabs(t, bx->w, S->a);
-    if (bx->pay) {
+#if THMB_MODEL_DABS_CONST
+    (void)t;
+    *S = bx->spr;
+    if (bx->pay && (Db != NULL)) {
         THMB_UNROLL_J
         for (int l = 0; l < THMB_NJ; l++) {
             THMB_UNROLL_J
             for (int k = 0; k < THMB_NJ; k++) {
-                /* the out-of-span half-widths by their sups (rounding-sized for a point payload) */
-                S->a[l][k] += bx->xm[l][k];
-                if (Db != NULL) {
-                    S->a[l][k] += bx->m_w * fabsf(Db->a[l][k]);
-                }
+                S->a[l][k] += bx->m_w * fabsf(Db->a[l][k]);
             }
         }
     }
+#else
+    box_spread_q(bx, Db, t, S);
+#endif
 }
 
 /* The true-M factor's state part from which a step refines its rows (row_diag()): below it the Neumann term of F is
@@ -371,13 +401,20 @@ static void eps_diag(const thmb_box_t *bx, const matjj_t *Db, const matjj_t *A, 
 static void eps_rows(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_t *t, const matjj_t *Minv,
                      float e[THMB_NJ], float g[2][THMB_NJ])
 {
-    matjj_t A;
-    box_spread(bx, NULL, t, &A);
+#if THMB_MODEL_DABS_CONST
+    (void)t;
+    const matjj_t *const A = &bx->spr; /* box_build()'s, with its row sums */
+    const float *const er = bx->spr_row;
+#else
+    matjj_t Aq;
+    box_spread(bx, NULL, t, &Aq);
     float er[THMB_NJ];
     THMB_UNROLL_J
     for (int l = 0; l < THMB_NJ; l++) {
-        er[l] = sum_j(A.a[l]);
+        er[l] = sum_j(Aq.a[l]);
     }
+    const matjj_t *const A = &Aq;
+#endif
     THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
         /* CPPCHECK-DEVIATION(uninitvar): every caller passes the Minv that thmb_ldlt_inverse() wrote in full (it
@@ -402,7 +439,7 @@ static void eps_rows(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_t 
         }
     }
     if (g != NULL) {
-        eps_diag(bx, Db, &A, Minv, e, g);
+        eps_diag(bx, Db, A, Minv, e, g);
     }
 }
 

@@ -56,12 +56,21 @@
  * in the same order; THMB_UNROLL_J: the loops over the NJ <= 6 joints, THMB_UNROLL_P: over the base parameters,
  * completely up to 9, by 9 beyond). gcc -O2 leaves them rolled; for the PUMA-3, unrolled, the per-joint bounds cost 544 fewer cycles per step on
  * the Cortex-M4 for 1.4 KB of flash, the row sums of X 102 fewer for 1.4 KB (docs/benchmarks.md, "Sizes"). */
+#define THMB_UNROLL_P_MAX 9 /* THMB_UNROLL_P's factor */
 #if defined(__GNUC__) && !defined(__clang__) && (__GNUC__ >= 8)
 #define THMB_UNROLL_J _Pragma("GCC unroll 6")
 #define THMB_UNROLL_P _Pragma("GCC unroll 9")
 #else
 #define THMB_UNROLL_J
 #define THMB_UNROLL_P
+#endif
+/* THMB_UNROLL_H: the loops of an undecided joint's hypotheses (hyp_command(), est_torque()), unrolled for an arm of
+ * more than three joints, where they pay (six joints: 1,280 fewer cycles per undecided step on the M4), rolled for
+ * the PUMA-3, whose worst step is not an undecided one (the unrolled loops cost 550 B of flash there). */
+#if THMB_NJ > 3
+#define THMB_UNROLL_H THMB_UNROLL_J
+#else
+#define THMB_UNROLL_H
 #endif
 /* The normal step's path inlined, the rare paths (a gap, an undecided joint's hypotheses) kept out of line: the
  * helpers both use are inlined into the normal step (THMB_INLINE) and reached from the rare ones through an out-of-line
@@ -77,9 +86,7 @@
 /* ---- small helpers ----------------------------------------------------------------------------------------- */
 
 /* Matrices wrapped in structs: a const pointer to the struct gives a read-only array without a cast (C99). */
-typedef struct {
-    float a[THMB_NJ][THMB_NJ];
-} matjj_t;
+typedef struct thmb_matjj matjj_t; /* thmb.h */
 
 typedef struct {
     float a[THMB_NJ][THMB_NP];

@@ -356,16 +356,18 @@ static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, cons
 
 /*
  * The estimate's torque tau^(q, qd, v) = M^(q) v + N^(q, qd) (the known terms in both; v is in the model's range,
- * step_command()), with the trig values and M^ left in *pre for a solve at the same state; false when the model
- * cannot be evaluated there (|q| or |qd| beyond its range, or not finite: then tau and M^ are zero). The generated
+ * step_command()) from the trig values of q in pre->t (trig_ok: thmb_model_trig() accepted q), with M^ left in *pre
+ * for a solve at the same state; false when the model cannot be evaluated there (|q| or |qd| beyond its range, or
+ * not finite: then tau and M^ are zero). The generated
  * M^ and N^ cost fewer FLOP than Y p for a six-joint arm (robots/<name>/gen/thmb_robot_gen.c) and give the same
  * torque up to rounding.
  */
-static bool est_torque(const thmb_t *mon, const float q[THMB_NJ], const float qd[THMB_NJ], const float v[THMB_NJ],
+static bool est_torque(const thmb_t *mon, bool trig_ok, const float qd[THMB_NJ], const float v[THMB_NJ],
                        model_pre_t *pre, float tau[THMB_NJ])
 {
     const float *const p = mon->cfg.p_est; /* checked by thmb_init() */
-    bool ok = thmb_model_trig(q, &pre->t) == THMB_OK;
+    bool ok = trig_ok;
+    THMB_UNROLL_H
     for (int i = 0; i < THMB_NJ; i++) {
         ok = ok && (fabsf(qd[i]) <= THMB_MODEL_QD_MAX); /* also false for NaN */
     }
@@ -373,11 +375,14 @@ static bool est_torque(const thmb_t *mon, const float q[THMB_NJ], const float qd
         float n[THMB_NJ];
         thmb_model_gen_inertia(&pre->t, p, pre->M.a);
         thmb_model_gen_bias(&pre->t, qd, p, n);
+        THMB_UNROLL_H
         for (int i = 0; i < THMB_NJ; i++) {
             tau[i] = dot_j(pre->M.a[i], v) + n[i];
         }
     } else {
+        THMB_UNROLL_H
         for (int i = 0; i < THMB_NJ; i++) {
+            THMB_UNROLL_H
             for (int l = 0; l < THMB_NJ; l++) {
                 pre->M.a[i][l] = 0.0f;
             }
@@ -387,9 +392,10 @@ static bool est_torque(const thmb_t *mon, const float q[THMB_NJ], const float qd
     return ok;
 }
 
-/* The torque the controller applied, tau^(q_c, qd_c, v) (once per step for all hypotheses); false when the model
- * cannot be evaluated there. */
-static THMB_NOINLINE bool applied_torque(const thmb_t *mon, const float v[THMB_NJ], float tau_c[THMB_NJ])
+/* The torque the controller applied, tau^(q_c, qd_c, v) (once per step for all hypotheses), and the trig values
+ * at q_c in *tc (each hypothesis' differ in one joint); false when the model cannot be evaluated there. */
+static THMB_NOINLINE bool applied_torque(const thmb_t *mon, const float v[THMB_NJ], float tau_c[THMB_NJ],
+                                         thmb_trig_t *tc)
 {
     float qc[THMB_NJ];
     float vc[THMB_NJ];
@@ -398,7 +404,9 @@ static THMB_NOINLINE bool applied_torque(const thmb_t *mon, const float v[THMB_N
         vc[i] = mon->j[i].qd_c;
     }
     model_pre_t pre;
-    return est_torque(mon, qc, vc, v, &pre, tau_c);
+    const bool ok = est_torque(mon, thmb_model_trig(qc, &pre.t) == THMB_OK, vc, v, &pre, tau_c);
+    *tc = pre.t;
+    return ok;
 }
 
 /*
@@ -409,21 +417,20 @@ static THMB_NOINLINE bool applied_torque(const thmb_t *mon, const float v[THMB_N
  * model cannot be evaluated there.
  */
 static THMB_NOINLINE bool hyp_command(const thmb_t *mon, int j, float q_h, float qd_h, const float tau_c[THMB_NJ],
-                                      const float v[THMB_NJ], const float epsv[THMB_NJ], float v_h[THMB_NJ],
-                                      float epsv_h[THMB_NJ], model_pre_t *pre)
+                                      const thmb_trig_t *tc, const float v[THMB_NJ], const float epsv[THMB_NJ],
+                                      float v_h[THMB_NJ], float epsv_h[THMB_NJ], model_pre_t *pre)
 {
-    float qe[THMB_NJ];
     float ve[THMB_NJ];
+    THMB_UNROLL_H
     for (int i = 0; i < THMB_NJ; i++) {
-        qe[i] = mon->j[i].q_c;
         ve[i] = mon->j[i].qd_c;
     }
-    qe[j] = q_h;
     ve[j] = qd_h;
     float tau_e[THMB_NJ];
-    bool ok = est_torque(mon, qe, ve, v, pre, tau_e);
+    bool ok = est_torque(mon, thmb_model_trig_joint(tc, j, q_h, &pre->t) == THMB_OK, ve, v, pre, tau_e);
     float d[THMB_NJ];
     float e[THMB_NJ];
+    THMB_UNROLL_H
     for (int i = 0; i < THMB_NJ; i++) {
         d[i] = ok ? (tau_c[i] - tau_e[i]) : 0.0f;
         e[i] = ok ? (TAU_RND * (fabsf(tau_c[i]) + fabsf(tau_e[i]))) : 0.0f;
@@ -432,9 +439,11 @@ static THMB_NOINLINE bool hyp_command(const thmb_t *mon, int j, float q_h, float
     const matjj_t *Mc = &pre->M;
     matjj_t *const Minv = &pre->Minv;
     ok = (thmb_ldlt_inverse(Mc->a, Minv->a) == THMB_OK) && ok;
+    THMB_UNROLL_H
     for (int i = 0; i < THMB_NJ; i++) {
         float dv = 0.0f;
         float ev = 0.0f;
+        THMB_UNROLL_H
         for (int l = 0; l < THMB_NJ; l++) {
             dv += Minv->a[i][l] * d[l];
             ev += fabsf(Minv->a[i][l]) * (e[l] + (RND * fabsf(d[l])));
@@ -556,7 +565,7 @@ static void end_views(thmb_t *mon, const hull_t *hl)
  * (end_views()).
  */
 static THMB_NOINLINE bool hyp_view(thmb_t *mon, const hull_t *hl, int j, int hyp, const float tau_c[THMB_NJ],
-                                   const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float f_prev,
+                                   const thmb_trig_t *tc, const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float f_prev,
                                    float v_h[THMB_NJ], float F_h[THMB_NJ], float J_h[THMB_NJ], float u_h[THMB_NJ],
                                    bool *wide, float *f_next)
 {
@@ -565,7 +574,7 @@ static THMB_NOINLINE bool hyp_view(thmb_t *mon, const hull_t *hl, int j, int hyp
                                   : (vstate_t){jj->he_q, jj->he_qd, jj->he_qu, jj->he_qdu};
     float epsv_h[THMB_NJ];
     model_pre_t pre;
-    const bool ok_c = ok_in && hyp_command(mon, j, x.q, x.qd, tau_c, v, epsv, v_h, epsv_h, &pre);
+    const bool ok_c = ok_in && hyp_command(mon, j, x.q, x.qd, tau_c, tc, v, epsv, v_h, epsv_h, &pre);
     const float qc = jj->q_c;
     const float qdc = jj->qd_c;
     set_view(mon, hl, j);
@@ -612,7 +621,8 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
     float f_next = 0.0f;
     bool ok = step_command(mon, in, v, epsv);
     float tau_c[THMB_NJ];
-    ok = ok && applied_torque(mon, v, tau_c);
+    thmb_trig_t tc;
+    ok = ok && applied_torque(mon, v, tau_c, &tc);
     for (int j = 0; j < THMB_NJ; j++) {
         thmb_joint_state_t *jj = &mon->j[j];
         for (int hyp = 0; (hyp < 2) && jj->hyp_on; hyp++) {
@@ -621,7 +631,7 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
             float jh[THMB_NJ];
             float uh[THMB_NJ];
             bool wh = false;
-            const bool okh = hyp_view(mon, &hl, j, hyp, tau_c, v, epsv, ok, f_prev, vh, fh, jh, uh, &wh, &f_next);
+            const bool okh = hyp_view(mon, &hl, j, hyp, tau_c, &tc, v, epsv, ok, f_prev, vh, fh, jh, uh, &wh, &f_next);
             *wide = *wide || wh;
             if (hyp == 0) {
                 jj->v_t = vh[j];

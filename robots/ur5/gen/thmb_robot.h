@@ -23,6 +23,7 @@
 #define THMB_NX 0          /* out-of-span parameters of a payload on the last link */
 #define THMB_NPX (THMB_NP + THMB_NX) /* base plus out-of-span parameters */
 #define THMB_NPHI 10       /* inertial parameters of one link (Khalil order XX XY XZ YY YZ ZZ MX MY MZ M) */
+#define THMB_MODEL_DABS_CONST 1  /* 1: thmb_model_gen_inertia_dabs() does not depend on the state */
 
 typedef struct {
     float s[THMB_NTRIG]; /**< sin of the dependent joints' angles (order of thmb_model_gen_qdep) */

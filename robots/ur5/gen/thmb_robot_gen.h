@@ -49,6 +49,10 @@ extern const char *const thmb_model_gen_joint_names[THMB_NJ];
 extern const unsigned char thmb_model_gen_y_zero[THMB_NJ][THMB_NP];
 /** The same as an initializer (the core keeps a copy its compiler sees) and thmb_model_gen_qdep as a bit mask. */
 #define THMB_MODEL_GEN_Y_ZERO {{0U, 0U, 0U, 0U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U}, {1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U}, {1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U}, {1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U}, {1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U, 0U}, {1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 1U, 0U, 0U, 0U, 0U, 0U, 0U, 0U}}
+/** Y's row bands: for each R, the columns j < THMB_MODEL_GEN_Y_SEG[R] not in an earlier band have no nonzero in a row
+ * below R (rows R + 1 .. NJ - 1 structurally zero; a column's band is the largest last nonzero row of it and of the
+ * columns before it, so the bands hold for any column order). */
+#define THMB_MODEL_GEN_Y_SEG {1, 8, 15, 22, 29, 36}
 #define THMB_MODEL_GEN_QDEP_MASK 62U
 #define THMB_MODEL_GEN_QDEP {1, 2, 3, 4, 5}
 /** 1: the tables prove M(p_nom) SPD for every q (Gershgorin: min_l cm_l - hm_l - sum_(k != l) sm_lk = -1.867 > 0);
