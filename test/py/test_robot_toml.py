@@ -306,3 +306,47 @@ def test_puma_pinocchio_models_agree():
     q, v, a = rng.uniform(-3, 3, (3, 3))
     assert np.allclose(pin.rnea(m1, d1, q, v, a), pin.rnea(m2, d2, q, v, a), rtol=1e-12, atol=1e-12)
 
+
+
+# ------------------------------------------------------------------------------------- arms of 4 and 5 joints
+CORE_FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wdouble-promotion", "-Wconversion",
+              "-Wsign-conversion", "-Wfloat-equal", "-Wshadow", "-Wundef", "-Wcast-align", "-Wstrict-prototypes",
+              "-Wmissing-prototypes", "-Wswitch-enum", "-ffp-contract=off", "-fno-math-errno", "-O2"]
+UR5_CHAIN = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint",
+             "wrist_3_joint"]
+
+
+@pytest.mark.parametrize("nj", [4, 5])
+def test_core_for_arms_of_four_and_five_joints(tmp_path, nj):
+    """The shipped arms have 3 and 6 joints; the core's loops (the LDL^T, the row blocks and bands of X = M^-1 Y)
+    must hold for any NJ <= 6: ur5 cut to its first nj joints (the rest locked at 0.3 rad) by its robot.toml alone,
+    generated, the whole core built for it with the core's warnings as errors, and test/unit/test_robot.c run on it
+    (defaults accepted, LDL^T, the trig of one replaced joint, a fault-free closed loop, a stuck encoder isolated)."""
+    src = (ROOT / "robots" / "ur5" / "robot.toml").read_text()
+    chain = ", ".join(f'"{j}"' for j in UR5_CHAIN[:nj])
+    lock = "{" + ", ".join(f"{j} = 0.3" for j in UR5_CHAIN[nj:]) + "}"
+    toml = re.sub(r"chain = \[[^\]]*\]", f"chain = [{chain}]\nlock = {lock}", src, flags=re.S)
+    toml = toml.replace('name = "ur5"', f'name = "ur5-{nj}"')
+    toml = re.sub(r'known = \[[^\]]*\]', "known = [" + ", ".join(f'"Ia{i + 1}"' for i in range(nj)) + "]", toml)
+    folder = tmp_path / f"ur5-{nj}"
+    folder.mkdir()
+    (folder / "robot.toml").write_text(toml)
+    for f in (ROOT / "robots" / "ur5").glob("*.urdf"):
+        (folder / f.name).write_bytes(f.read_bytes())
+    _generate(folder)
+    gen = folder / "gen"
+    assert f"#define THMB_NJ {nj} " in (gen / "thmb_robot.h").read_text()
+    objs = []
+    for c in ("thmb_model", "thmb_monitor", "thmb_sizeof", "thmb_status"):
+        o = tmp_path / f"{c}.o"
+        subprocess.run(["gcc", *CORE_FLAGS, f"-I{ROOT / 'firmware' / 'include'}", f"-I{gen}", "-c",
+                        str(ROOT / "firmware" / "core" / f"{c}.c"), "-o", str(o)], check=True, timeout=300)
+        objs.append(str(o))
+    exe = tmp_path / "test_robot"
+    subprocess.run(["gcc", "-std=c99", "-D_DEFAULT_SOURCE", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2",
+                    "-ffp-contract=off", f"-I{ROOT / 'firmware' / 'include'}", f"-I{gen}",
+                    str(ROOT / "test" / "unit" / "test_robot.c"), *objs, "-lcmocka", "-lm", "-o", str(exe)],
+                   check=True, timeout=300)
+    r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300)
+    print(r.stdout, r.stderr)
+    assert r.returncode == 0 and "[  PASSED  ] 5 test(s)." in (r.stdout + r.stderr)
