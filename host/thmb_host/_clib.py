@@ -24,8 +24,9 @@ import subprocess
 from functools import lru_cache
 from pathlib import Path
 
+from . import DEFAULT_ROBOT
+
 REPO = Path(__file__).resolve().parents[2]
-DEFAULT_ROBOT = "puma560"
 SAMPLE_REASONS = 5
 PUMA_NX = 4
 

@@ -26,11 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
+from . import DEFAULT_ROBOT, MAX_JOINTS
 from . import trajectory as tr
 from .robot import ROBOTS_DIR, RobotError, load_robot
 
-DEFAULT_ROBOT = "puma560"
-MAX_JOINTS = 6
 
 
 def shipped() -> list[str]:

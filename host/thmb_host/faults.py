@@ -35,12 +35,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import MAX_JOINTS
+
 SENSORS = ("encoder", "tacho")
 KINDS = ("stuck", "zero", "dropout", "bias", "gain", "drift", "noise", "intermittent")
 #: Kinds whose strength is the parameter ``size`` (used by the campaign's minimum-detectable-size bisection).
 SIZED = ("bias", "gain", "drift", "noise", "intermittent")
 UNITS = {"encoder": "rad", "tacho": "rad/s"}
-MAX_JOINTS = 6
 
 
 def onset_cycle(onset_s: float, dt: float) -> int:

@@ -27,9 +27,10 @@ import cantools
 import numpy as np
 from e2e.p11 import e2e_p11_check, e2e_p11_protect
 
+from . import DEFAULT_ROBOT
+
 REPO = Path(__file__).resolve().parents[2]
 DBC_PATH = REPO / "firmware" / "can" / "thmb.dbc"
-DEFAULT_ROBOT = "puma560"
 
 
 def dbc_path(robot: str | None = None) -> Path:

@@ -32,13 +32,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import puma
+from . import DEFAULT_ROBOT, MAX_JOINTS, puma
 from .controller import ComputedTorque
 
 NJ = 3          # the default robot's joint count (a Friction / Simulator told nothing else)
-MAX_JOINTS = 6
 REPO = Path(__file__).resolve().parents[2]
-DEFAULT_ROBOT = "puma560"
 
 
 def models(delta=None, drop_products: bool = False, gravity: float = -9.81, payload=None, robot: str | None = None):

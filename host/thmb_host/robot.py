@@ -40,9 +40,10 @@ from pathlib import Path
 
 import numpy as np
 
+from . import MAX_JOINTS
+
 REPO = Path(__file__).resolve().parents[2]
 ROBOTS_DIR = REPO / "robots"
-MAX_JOINTS = 6
 #: Per-link full parameters, Pinocchio's order (toDynamicParameters) + the armature Ia = Jm*G^2.
 FULL_KINDS = ("M", "MX", "MY", "MZ", "XX", "XY", "YY", "XZ", "YZ", "ZZ", "Ia")
 #: Khalil's order of one link's parameters: the default column order of the base-parameter QR.

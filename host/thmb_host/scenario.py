@@ -26,13 +26,13 @@ from pathlib import Path
 
 import numpy as np
 
+from . import DEFAULT_ROBOT
 from . import trajectory as tr
 from .faults import KINDS, SENSORS, Fault
 from .puma import PAYLOAD_POINT
 
 NJ = 3          # the default robot's (puma560) joint and parameter counts
 NP = 9
-DEFAULT_ROBOT = "puma560"
 MODES = ("box", "paper-l2", "fixed")
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 

@@ -24,8 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import MAX_JOINTS
+
 NJ = 3          # the default robot's joint count (a trajectory given only scalars)
-MAX_JOINTS = 6
 
 
 def _count(*xs, rows: bool = False) -> int:
