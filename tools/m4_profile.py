@@ -57,7 +57,7 @@ FUNC_RULES = [
 ]
 # Small helpers whose cost is charged to the function they are inlined into.
 HELPERS = {"fin", "maxf", "minf", "finite_or0", "all_finite", "popcount32", "is_finite", "fabsf", "first_error",
-           "zero", "x_column"}
+           "zero", "x_column", "col_sum"}
 FILE_RULES = [
     (r"thmb_model_gen", "model"),
     (r"thmb_model", "model"),

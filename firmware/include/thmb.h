@@ -403,8 +403,8 @@ typedef struct {
     float px_f[THMB_NX_ARR];  /* its out-of-span parameters m_c b_x (THMB_NX of them) */
     thmb_sens_t sens[THMB_NJ];
 #if THMB_MODEL_DABS_CONST
-    struct thmb_matjj spr;  /* the box's entrywise spread (the step's box_spread() without D_b): state-independent for */
-    float spr_row[THMB_NJ]; /* this robot's |dM/dp| (the tables' sups), so built once per box; and its row sums */
+    struct thmb_matjj spr;  /* the box's entrywise spread (the step's box_spread() without D_b): state-independent */
+    float spr_row[THMB_NJ]; /* for this robot's |dM/dp| (the tables' sups), so built once per box; its row sums */
 #endif
     float xm[THMB_NJ][THMB_NJ]; /* the out-of-span half-widths as torque: |sum_j w_x,j Yx_lj| <= sum_k xm_lk |a_k| + */
     float xg[THMB_NJ];          /* xg_l + xc_l max|qd|^2 (from the tables' sups; 0 without a payload) */

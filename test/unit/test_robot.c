@@ -141,8 +141,12 @@ static void test_trig_joint(void **state)
         int j;
         float qj;
         thmb_status_t want;
-    } bad[] = {{0, NAN, THMB_ERR_NONFINITE}, {0, INFINITY, THMB_ERR_NONFINITE}, {THMB_NJ - 1, -INFINITY, THMB_ERR_NONFINITE},
-               {0, 2.0f * THMB_MODEL_Q_MAX, THMB_ERR_RANGE}, {-1, 0.0f, THMB_ERR_RANGE}, {THMB_NJ, 0.0f, THMB_ERR_RANGE}};
+    } bad[] = {{0, NAN, THMB_ERR_NONFINITE},
+               {0, INFINITY, THMB_ERR_NONFINITE},
+               {THMB_NJ - 1, -INFINITY, THMB_ERR_NONFINITE},
+               {0, 2.0f * THMB_MODEL_Q_MAX, THMB_ERR_RANGE},
+               {-1, 0.0f, THMB_ERR_RANGE},
+               {THMB_NJ, 0.0f, THMB_ERR_RANGE}};
     for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
         memset(&out, 0x7f, sizeof out);
         assert_int_equal(thmb_model_trig_joint(&base, bad[k].j, bad[k].qj, &out), bad[k].want);

@@ -51,6 +51,15 @@ static inline void x_column(const matjj_t *Minv, const float Y[THMB_NJ][THMB_NP]
     }
 }
 
+/* Column j's part of one block's row sums: s_b += x_bj^2 (l2) or |x_bj| dp_j. */
+static THMB_INLINE void col_sum(const float x[ROW_BLK], bool l2, float dp_j, float s[ROW_BLK])
+{
+    THMB_UNROLL_J
+    for (int b = 0; b < ROW_BLK; b++) {
+        s[b] += l2 ? (x[b] * x[b]) : (fabsf(x[b]) * dp_j);
+    }
+}
+
 /* One block's row sums s_b += sum_j x_bj^2 (l2) or |x_bj| dp_j over j = 0..NP-1 in order: unrolled in full (NP <= 9),
  * or band by band of Y's rows (THMB_MODEL_GEN_Y_SEG), each band's loop rolled with its row count a constant (on ur5
  * a column loop unrolled by 9 is over 6 KB larger and slower: its copies of M^-1 spill to the stack). */
@@ -65,20 +74,14 @@ static THMB_INLINE void rows_block(const matjj_t *Minv, const float Y[THMB_NJ][T
         const int j0 = (R > 0) ? seg[R - 1] : 0;
         for (int j = j0; j < seg[R]; j++) {
             x_column(Minv, Y, i0, R, j, x);
-            THMB_UNROLL_J
-            for (int b = 0; b < ROW_BLK; b++) {
-                s[b] += l2 ? (x[b] * x[b]) : (fabsf(x[b]) * dp[j]);
-            }
+            col_sum(x, l2, dp[j], s);
         }
     }
 #else
     THMB_UNROLL_P
     for (int j = 0; j < THMB_NP; j++) {
         x_column(Minv, Y, i0, THMB_NJ - 1, j, x);
-        THMB_UNROLL_J
-        for (int b = 0; b < ROW_BLK; b++) {
-            s[b] += l2 ? (x[b] * x[b]) : (fabsf(x[b]) * dp[j]);
-        }
+        col_sum(x, l2, dp[j], s);
     }
 #endif
 }
@@ -87,10 +90,10 @@ static THMB_INLINE void rows_block(const matjj_t *Minv, const float Y[THMB_NJ][T
  * The sums of the rows of X = M^-1 Y without storing X: acc_i = sum_j x_ij^2 (l2) or sum_j |x_ij| dp_j.
  * Column-outer, so that each Y column and dp_j is loaded once per block of ROW_BLK rows and the block's rows of M^-1
  * stay in registers (all of M^-1 for NJ <= 3; a six-joint arm's 36 entries do not fit the FPU's 32 registers, so
- * it takes two blocks of three rows); each row still sums over j = 0..NP-1 in order (x_column(), the structural
- * zeros of Y skipped). One unrolled loop per mode (the mode test outside the loop: 102 cycles less per step on the
- * M4 than one rolled loop testing it per column, PUMA-3). BOX: per nonzero entry of Y one mul and one add per row,
- * then one abs, mul and add per entry of X.
+ * it takes two blocks of three rows); each row still sums over j = 0..NP-1 in order (x_column(), rows_block()).
+ * One copy of the loops per mode (the mode test outside the loop: 102 cycles less per step on the M4 than one rolled
+ * loop testing it per column, PUMA-3). BOX: per entry of Y that x_column() reads one mul and one add per row, then
+ * one abs, mul and add per entry of X.
  */
 static void rows_acc(const matjj_t *Minv, const float Y[THMB_NJ][THMB_NP], const float dp[THMB_NP], bool l2,
                      float acc[THMB_NJ])

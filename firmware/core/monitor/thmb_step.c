@@ -358,9 +358,8 @@ static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, cons
  * The estimate's torque tau^(q, qd, v) = M^(q) v + N^(q, qd) (the known terms in both; v is in the model's range,
  * step_command()) from the trig values of q in pre->t (trig_ok: thmb_model_trig() accepted q), with M^ left in *pre
  * for a solve at the same state; false when the model cannot be evaluated there (|q| or |qd| beyond its range, or
- * not finite: then tau and M^ are zero). The generated
- * M^ and N^ cost fewer FLOP than Y p for a six-joint arm (robots/<name>/gen/thmb_robot_gen.c) and give the same
- * torque up to rounding.
+ * not finite: then tau and M^ are zero). The generated M^ and N^ cost fewer FLOP than Y p for a six-joint arm
+ * (robots/<name>/gen/thmb_robot_gen.c) and give the same torque up to rounding.
  */
 static bool est_torque(const thmb_t *mon, bool trig_ok, const float qd[THMB_NJ], const float v[THMB_NJ],
                        model_pre_t *pre, float tau[THMB_NJ])
@@ -565,8 +564,8 @@ static void end_views(thmb_t *mon, const hull_t *hl)
  * (end_views()).
  */
 static THMB_NOINLINE bool hyp_view(thmb_t *mon, const hull_t *hl, int j, int hyp, const float tau_c[THMB_NJ],
-                                   const thmb_trig_t *tc, const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float f_prev,
-                                   float v_h[THMB_NJ], float F_h[THMB_NJ], float J_h[THMB_NJ], float u_h[THMB_NJ],
+                                   const thmb_trig_t *tc, const float v[THMB_NJ], const float epsv[THMB_NJ],
+                                   bool ok_in, float f_prev, float v_h[THMB_NJ], float F_h[THMB_NJ], float J_h[THMB_NJ], float u_h[THMB_NJ],
                                    bool *wide, float *f_next)
 {
     thmb_joint_state_t *jj = &mon->j[j];
