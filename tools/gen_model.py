@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import random
+import re
 import sys
 import tempfile
 import time
@@ -506,6 +507,85 @@ for _k in range(NX):
 RATE_LOADS = (("qd23", "qd[1] + qd[2]", 1), ("qdd23", "qdd[1] + qdd[2]", 1))
 
 
+_C_IDENT = re.compile(r"\b[A-Za-z_]\w*\b")
+_C_DEF = re.compile(r"\s*const float (\w+) = (.*);$")
+_C_COPY = re.compile(r"\s*\w+(\[\d+\])+ = \w+(\[\d+\])+;$")   # a mirror: M[j][i] = M[i][j];
+_C_OUT = re.compile(r"\s*\w+\[(\d+)\](?:\[(\d+)\])?")
+
+
+def schedule(body: list[str]) -> list[str]:
+    """The statements of a generated straight-line function, reordered so that fewer values are live at once.
+
+    body: the lines between the braces, each `const float NAME = RHS;` (a load or an intermediate) or an output
+    store `LHS = RHS;`; the mirrors `A[j][i] = A[i][j];` stay last. Only the order of statements changes, never a
+    statement: each value is still computed by the same operations from the same operands, so the results are
+    the same bits. Why: SymPy's CSE puts every intermediate in dependency order ahead of all the stores, and GCC
+    keeps that order on the Cortex-M4 (no pre-allocation scheduling), so a six-joint regressor kept over 100
+    values live and spilled a quarter of its instructions to the stack.
+
+    Order: the stores column by column (Y's columns are its parameters, whose entries share one link's
+    expressions), then a greedy list schedule: of the statements whose operands are all computed, the one that
+    ends the most live ranges less the one it starts; ties by the depth-first order from the stores with the
+    operand that needs more registers (its Sethi-Ullman number) first."""
+    tail = [l for l in body if _C_COPY.match(l)]
+    st = [l for l in body if l.strip() and not _C_COPY.match(l)]
+    name = []
+    for l in st:
+        m = _C_DEF.match(l)
+        name.append(m.group(1) if m else None)
+    at = {n: i for i, n in enumerate(name) if n}
+    # a statement reads the values named before it (the input is in dependency order; `t->s2` in the load of s2
+    # names a member, not the value itself)
+    deps = [list(dict.fromkeys(at[x] for x in _C_IDENT.findall(l.split("=", 1)[1]) if at.get(x, i) < i))
+            for i, l in enumerate(st)]
+    need = [0] * len(st)
+    for i in range(len(st)):                     # operands come before their users in the input order
+        ns = sorted((need[d] for d in deps[i]), reverse=True)
+        need[i] = max([1] + [v + k for k, v in enumerate(ns)])
+
+    def out_key(i):
+        m = _C_OUT.match(st[i])
+        return (int(m.group(2) or 0), int(m.group(1)), i) if m else (0, 0, i)
+    rank = {}
+    for o in sorted((i for i in range(len(st)) if name[i] is None), key=out_key):
+        stack = [(o, None)]
+        while stack:                             # depth-first, iterative
+            i, it = stack.pop()
+            if it is None:
+                if i in rank:
+                    continue
+                it = iter(sorted((d for d in deps[i] if d not in rank), key=lambda d: (-need[d], d)))
+            nxt = next(it, None)
+            if nxt is None:
+                rank[i] = len(rank)
+            else:
+                stack.append((i, it))
+                if nxt not in rank:
+                    stack.append((nxt, None))
+    users = [[] for _ in st]
+    for i, d in enumerate(deps):
+        for j in d:
+            users[j].append(i)
+    left = [len(u) for u in users]               # users not yet emitted
+    wait = [len(d) for d in deps]                # operands not yet emitted
+    ready = {i for i in range(len(st)) if wait[i] == 0}
+    out = []
+    while ready:
+        i = min(ready, key=lambda k: (-(sum(1 for j in deps[k] if left[j] == 1) - (name[k] is not None)),
+                                      rank.get(k, len(st) + k)))
+        ready.remove(i)
+        out.append(st[i])
+        for j in deps[i]:
+            left[j] -= 1
+        for u in users[i]:
+            wait[u] -= 1
+            if wait[u] == 0:
+                ready.add(u)
+    if len(out) != len(st):
+        raise SystemExit("gen_model: schedule: a statement reads a value that is never computed")
+    return out + tail
+
+
 def emit_function(sig: str, doc: str, outputs: list[tuple[str, sp.Expr]], extra: dict | None = None,
                   loads: dict | None = None, rate_loads=RATE_LOADS, tail: str = ""):
     """C body for the assignments `outputs` (lvalue, expr) after CSE. Returns (text, printer).
@@ -539,9 +619,8 @@ def emit_function(sig: str, doc: str, outputs: list[tuple[str, sp.Expr]], extra:
             pr.add += 0 if txt == extra[lhs] else 1
         lines.append(f"    {lhs} = {txt};")
     if tail:
-        lines.append(tail)
-    lines.append("}")
-    return "\n".join(lines), pr
+        lines.extend(tail.split("\n"))
+    return "\n".join(lines[:3] + schedule(lines[3:]) + ["}"]), pr
 
 
 def zero_if_empty(e):

@@ -51,7 +51,7 @@ sys.path.insert(0, str(ROOT / "host"))
 sys.path.insert(0, str(ROOT / "tools"))
 import robot_dyn as rd  # noqa: E402
 from gen_model import (CPrinter, _by_monomials, _factor_forms, _reduce_trig, atomize, c_float, deatomize,  # noqa: E402
-                       emit_function, link_energy, zero_if_empty)
+                       emit_function, link_energy, schedule, zero_if_empty)
 from thmb_host.robot import (FULL_KINDS, KHALIL_ORDER, UNITS, RobotError, load_robot,  # noqa: E402
                              resolve_per_param, shipped_robots)
 
@@ -683,9 +683,8 @@ class Emitter:
         for lhs, e in final_out:
             lines.append(f"    {lhs} = {pr.expr(e)};")
         if tail:
-            lines.append(tail)
-        lines.append("}")
-        return "\n".join(lines), pr
+            lines.extend(tail.split("\n"))
+        return "\n".join(lines[:3] + schedule(lines[3:]) + ["}"]), pr
 
     def trig_fill(self):
         """sa/ca from s/c by the angle-sum formulas, each sum from the previous partial sum."""

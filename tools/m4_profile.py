@@ -401,6 +401,23 @@ def summarize(prof: Profile, runs_meta: list, P: int):
     return res
 
 
+def write_worst_pcs(prof: "Profile", img: "Image", w: int, P: int, path: Path) -> None:
+    """The worst step's instructions, per PC: how often each ran and its estimated cycles (with P per refill)."""
+    acc = {}
+    for pc, c, r in prof.step_groups[w]:
+        e = acc.setdefault(pc, [0, 0])
+        e[0] += 1
+        e[1] += c + P * r
+    names = img.inline_names(acc.keys())
+    with open(path, "w") as f:
+        f.write("# pc       count  cycles  function (innermost inlined) : line  instruction\n")
+        for pc in sorted(acc):
+            fn, _src, ln = names.get(pc, ("??", "", 0))
+            ins = img.insns.get(pc)
+            text = f"{ins[1]} {ins[2]}" if ins else "?"
+            f.write(f"{pc:08x} {acc[pc][0]:6d} {acc[pc][1]:7d}  {fn}:{ln}  {text}\n")
+
+
 def icount_check(res: dict, run_file: Path, shift: int) -> dict:
     """SysTick under -icount counts 2^shift/40 ticks per instruction (25 MHz SysTick clock): ticks*40/2^shift
     minus the trace's instruction count must be the same constant (the measurement's own instructions) for
@@ -485,6 +502,9 @@ def main(argv=None) -> int:
                     help="output of the same image run with -icount shift=N (O lines with c=<SysTick ticks>): "
                          "cross-check the trace's per-step instruction counts against it")
     ap.add_argument("--icount-shift", type=int, default=7)
+    ap.add_argument("--worst-pcs", type=Path,
+                    help="also write the worst step's executed instructions here, one line per PC in address order: "
+                         "executions, estimated cycles, function, source line, disassembly")
     a = ap.parse_args(argv)
 
     img = Image(a.elf)
@@ -531,6 +551,8 @@ def main(argv=None) -> int:
         res["icount_check"] = icount_check(res, a.icount_run, a.icount_shift)
     res["elf"] = str(a.elf)
     res["image_stdout_tail"] = stdout_text.splitlines()[-3:]
+    if a.worst_pcs:
+        write_worst_pcs(prof, img, res["worst"]["index"], a.P, a.worst_pcs)
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
         a.json.write_text(json.dumps(res, indent=1))
