@@ -784,13 +784,19 @@ def check_model(robot, bp, sy, d, progs) -> float:
     Nn = rd.rnea(kin, links, S, C, [qd[:, i] for i in range(nj)], None)
     Kn = rd.rnea(kin, rd.virtual_links(kin, kv), S, C, [qd[:, i] for i in range(nj)],
                  [qdd[:, i] for i in range(nj)]) if kv else [0] * nj
-    ref = {"Y": [cols[c][i] for i in range(nj) for c in bp["kept"]],
-           "M": [Mn[(i, j)] for i in range(nj) for j in range(i, nj)],
-           "N": Nn, "K": Kn}
+    ref = {"Y": {f"Y[{i}][{a}]": cols[c][i] for i in range(nj) for a, c in enumerate(bp["kept"])},
+           "M": {f"M[{i}][{j}]": Mn[(i, j)] for i in range(nj) for j in range(i, nj)},
+           "N": {f"N[{i}]": Nn[i] for i in range(nj)}, "K": {f"tau0[{i}]": Kn[i] for i in range(nj)}}
+    # the entries Y does not write (below a column's row band) are zero in the recursion too
+    written = {lhs for lhs, _ in progs["Y"][1]}
+    for lhs, r_ in ref["Y"].items():
+        if lhs not in written and float(np.max(np.abs(r_))) > 1e-12:
+            raise SystemExit(f"gen_robot: {robot.name}: {lhs} is not written but not zero ({np.max(np.abs(r_)):.3g})")
     worst = 0.0
     for key, (defs, outs) in progs.items():
         got = program_fn(defs, outs, names)(env)
-        for (lhs, _), g_, r_ in zip(outs, got, ref[key]):
+        for (lhs, _), g_ in zip(outs, got):
+            r_ = ref[key][lhs]
             g_ = np.broadcast_to(np.asarray(g_, dtype=float), (n,))
             r_ = np.broadcast_to(np.asarray(r_, dtype=float), (n,))
             if key == "M" and lhs in d["M_extra"]:
@@ -1191,8 +1197,10 @@ def generate(robot) -> dict:
         for a in range(npb):
             if d["Y"][l][a] == 0:
                 zero_y[l][a] = True
+    band = _y_bands(zero_y)
     outs = {
-        "Y": [(f"Y[{i}][{j}]", zero_if_empty(d["Y"][i][j])) for i in range(nj) for j in range(npb)],
+        # the zeros below a column's row band are not written (THMB_MODEL_GEN_Y_SEG; thmb_robot_gen.h)
+        "Y": [(f"Y[{i}][{j}]", zero_if_empty(d["Y"][i][j])) for i in range(nj) for j in range(npb) if i <= band[j]],
         "M": [(f"M[{i}][{j}]", zero_if_empty(d["M"][(i, j)])) for i in range(nj) for j in range(i, nj)],
         "N": [(f"N[{i}]", zero_if_empty(d["N"][i])) for i in range(nj)],
         "K": [(f"tau0[{i}]", zero_if_empty(d["K"][i])) for i in range(nj)],
@@ -1214,7 +1222,7 @@ def generate(robot) -> dict:
     em = Emitter(sy, nj, npb, used)
     qdep = em.qdep or [0]
     mirror = "\n".join(f"    M[{j}][{i}] = M[{i}][{j}];" for i in range(nj) for j in range(i + 1, nj))
-    docs = {"Y": f"Y(q, qd, qdd), {nj}x{npb}: Y[i][j] = d tau_i / d p_j.",
+    docs = {"Y": f"Y(q, qd, qdd), {nj}x{npb}: Y[i][j] = d tau_i / d p_j; the zeros below a column's row band not written.",
             "M": "M(q) for parameters p, the known terms included; the lower triangle mirrors the upper.",
             "N": "N(q, qd) = Y(q, qd, 0) p + tau0(q, qd, 0): Coriolis, centripetal and gravity torques.",
             "K": "tau0(q, qd, qdd): the torque of the known parameters (robot.toml model.known)."}
@@ -1253,16 +1261,22 @@ def _regroup_text(bp, a: int) -> str:
     return " ".join(terms)
 
 
-def _y_seg(zero_y) -> list:
-    """Ends of Y's row bands (THMB_MODEL_GEN_Y_SEG): band R holds the columns whose running maximum of the last
-    nonzero row is R."""
+def _y_bands(zero_y) -> list:
+    """Y's row band of each column: the running maximum of its last nonzero row (rows below it are zero)."""
     nj, npb = len(zero_y), len(zero_y[0])
     band, run = [], 0
     for j in range(npb):
         last = max((r for r in range(nj) if not zero_y[r][j]), default=0)
         run = max(run, last)
         band.append(run)
-    return [sum(1 for b in band if b <= r) for r in range(nj)]
+    return band
+
+
+def _y_seg(zero_y) -> list:
+    """Ends of Y's row bands (THMB_MODEL_GEN_Y_SEG): band R holds the columns whose running maximum of the last
+    nonzero row is R."""
+    band = _y_bands(zero_y)
+    return [sum(1 for b in band if b <= r) for r in range(len(zero_y))]
 
 
 def emit_files(robot, bp, em, qdep, funcs, prs, fill_body, pr_fill, zero_y, bounds, method, ext) -> dict:
@@ -1375,7 +1389,8 @@ extern const unsigned char thmb_model_gen_y_zero[THMB_NJ][THMB_NP];
 /** sa/ca of *t from its s/c (angle-sum formulas). {pr_fill.flops} FLOP. */
 void thmb_model_gen_trig_fill(thmb_trig_t *t);
 
-/** Y(q, qd, qdd), {nj}x{npb}, row-major: tau = Y p + tau0. {cnt['Y']}. */
+/** Y(q, qd, qdd), {nj}x{npb}, row-major: tau = Y p + tau0. {cnt['Y']}. Writes the entries of each column's row band
+ * (rows 0 .. R, THMB_MODEL_GEN_Y_SEG), not the zeros below it: a caller that reads Y whole zeroes it first. */
 {SIG['Y'][0]};
 
 /** M(q) for base parameters p, the known terms included, full symmetric. {cnt['M']}. */

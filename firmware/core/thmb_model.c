@@ -303,10 +303,9 @@ thmb_status_t thmb_model_regressor(const thmb_trig_t *t, const float qd[THMB_NJ]
         if ((t != NULL) && (qd != NULL) && (qdd != NULL)) {
             st = check_state(t, qd, qdd, NULL);
         }
+        zero(&Y[0][0], THMB_NJ * THMB_NP); /* the generated regressor writes only the row bands */
         if (st == THMB_OK) {
             thmb_model_gen_regressor(t, qd, qdd, Y);
-        } else {
-            zero(&Y[0][0], THMB_NJ * THMB_NP);
         }
     }
     return st;
@@ -356,6 +355,7 @@ thmb_status_t thmb_model_torque(const thmb_trig_t *t, const float qd[THMB_NJ], c
         if (st == THMB_OK) {
             float Y[THMB_NJ][THMB_NP];
             float tau0[THMB_NJ];
+            zero(&Y[0][0], THMB_NJ * THMB_NP); /* the generated regressor writes only the row bands */
             thmb_model_gen_regressor(t, qd, qdd, Y);
             thmb_model_gen_known(t, qd, qdd, tau0);
             for (int i = 0; i < THMB_NJ; i++) {

@@ -37,6 +37,7 @@ void shim_eval(int n, const float *q, const float *qd, const float *qdd, const f
         }
         thmb_model_gen_trig_fill(&t);
         memcpy(trig + (k * THMB_TRIG_NFLOAT), &t, sizeof t);
+        memset(Y + (k * THMB_NJ * THMB_NP), 0, sizeof(float) * THMB_NJ * THMB_NP); /* only the row bands written */
         thmb_model_gen_regressor(&t, qd + (k * THMB_NJ), qdd + (k * THMB_NJ),
                                  (float (*)[THMB_NP])(Y + (k * THMB_NJ * THMB_NP)));
         thmb_model_gen_inertia(&t, p, (float (*)[THMB_NJ])(M + (k * THMB_NJ * THMB_NJ)));

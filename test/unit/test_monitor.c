@@ -2202,7 +2202,8 @@ static void test_forcing_oracle(void **state)
             assert_int_equal(thmb_model_trig(q, &t), THMB_OK);
             double D[THMB_NPX][3][3];
             unit_inertias(&t, D);
-            float Y[3][THMB_NP], Yx[3][THMB_NX];
+            float Y[3][THMB_NP] = {{0.0f}}; /* the generated regressor writes only its row bands */
+            float Yx[3][THMB_NX];
             thmb_model_gen_regressor(&t, qd, v, Y);
             thmb_model_gen_regressor_x(&t, qd, v, Yx);
             double Mt[3][3] = {{0.0}}, z[3] = {0.0, 0.0, 0.0};

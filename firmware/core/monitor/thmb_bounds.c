@@ -121,8 +121,10 @@ static void rows_acc(const matjj_t *Minv, const float Y[THMB_NJ][THMB_NP], const
 
 /* Everything the model evaluation at one state leaves for the bounds (the wide bound needs M_f, Y and y_b). */
 typedef struct {
-    thmb_trig_t t;
-    matjj_t M;                   /* the factored inertia M_f at the state */
+    thmb_trig_t t_own;           /* the trig values and M_f where this evaluation computed them ... */
+    matjj_t M_own;
+    const thmb_trig_t *t;        /* ... and where they are: t_own / M_own, or a hypothesis' model_pre_t (not copied) */
+    const matjj_t *M;            /* the factored inertia M_f at the state */
     matjj_t Db;                  /* the payload's direction D_b (with a payload; box_inertia()) */
     matjp_t Y;                  /* Y(q_v, qd_v, alpha) */
     float alpha[THMB_NJ];       /* the centre of the acceleration, v + c (v without a payload) */
@@ -143,9 +145,9 @@ static void payload_centre(const thmb_box_t *bx, const float pay_b[THMB_NPX], co
 #if THMB_NX > 0
     float nx[THMB_NJ];
 #endif
-    thmb_model_gen_bias(&ws->t, qd, pay_b, nb);
+    thmb_model_gen_bias(ws->t, qd, pay_b, nb);
 #if THMB_NX > 0
-    thmb_model_gen_bias_x(&ws->t, qd, &pay_b[THMB_NP], nx);
+    thmb_model_gen_bias_x(ws->t, qd, &pay_b[THMB_NP], nx);
 #endif
     const float mc = 0.5f * (bx->m_lo + bx->m_hi);
     float y[THMB_NJ];
@@ -177,8 +179,9 @@ static bool forcing_u(const thmb_box_t *bx, const matjj_t *Minv, bool l2, const 
                       float u[THMB_NJ])
 {
     const matjp_t *const Yw = &ws->Y;
-    /* CPPCHECK-DEVIATION(ctuuninitvar): the caller's Y is written in full by thmb_model_gen_regressor() (generated
-     * straight-line code, every entry assigned); the cross-TU check does not follow that store */
+    /* CPPCHECK-DEVIATION(ctuuninitvar): the caller's Y is written by thmb_model_gen_regressor() (generated
+     * straight-line code) wherever it is read: every row band (rows_acc()), in full where X is asked for
+     * (thmb_forcing_bound() zeroes it first); the cross-TU check does not follow those stores */
     /* cppcheck-suppress ctuuninitvar */
     const float(*const Y)[THMB_NP] = Yw->a;
     const float *const dp = bx->w;
@@ -250,17 +253,18 @@ static THMB_INLINE thmb_status_t eval_model(const thmb_box_t *bx, const float pa
     const matjj_t *Minv = Minv_buf;
     thmb_status_t st = THMB_OK;
     if (pre != NULL) {
-        ws->t = pre->t;
-        ws->M = pre->M;
-        Minv = &pre->Minv; /* read in place, not copied */
+        ws->t = &pre->t; /* read in place, not copied */
+        ws->M = &pre->M;
+        Minv = &pre->Minv;
     } else {
-        st = thmb_model_trig(q, &ws->t);
+        st = thmb_model_trig(q, &ws->t_own);
         if (st != THMB_OK) {
             return st;
         }
-        box_inertia(bx, pay_b, &ws->t, &ws->M, &ws->Db);
-        const matjj_t *const Mc = &ws->M;
-        st = thmb_ldlt_inverse(Mc->a, Minv_buf->a);
+        box_inertia(bx, pay_b, &ws->t_own, &ws->M_own, &ws->Db);
+        ws->t = &ws->t_own;
+        ws->M = &ws->M_own;
+        st = thmb_ldlt_inverse(ws->M->a, Minv_buf->a);
     }
     THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
@@ -270,13 +274,13 @@ static THMB_INLINE thmb_status_t eval_model(const thmb_box_t *bx, const float pa
     if ((st == THMB_OK) && bx->pay) {
         payload_centre(bx, pay_b, Minv, qd, v, ws);
     }
-    thmb_model_gen_regressor(&ws->t, qd, ws->alpha, ws->Y.a);
+    thmb_model_gen_regressor(ws->t, qd, ws->alpha, ws->Y.a);
     if (st == THMB_OK) {
         const bool ok = forcing_u(bx, Minv, mode == (uint8_t)THMB_BOUND_PAPER_L2, ws, X, u);
         st = (ok && fin(sum_j(ws->alpha))) ? THMB_OK : THMB_ERR_NONFINITE;
     }
     if ((st == THMB_OK) && (eps != NULL)) {
-        eps_rows(bx, &ws->Db, &ws->t, Minv, eps, ws->gd);
+        eps_rows(bx, &ws->Db, ws->t, Minv, eps, ws->gd);
     }
     return st;
 }
@@ -334,6 +338,11 @@ thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ
         box_build(&e, cfg->p_est, w_arm, cfg->payload_min_kg, cfg->payload_max_kg, pb, pd, &bx, &row);
         matjj_t Minv;
         model_ws_t ws;
+        for (int i = 0; i < THMB_NJ; i++) {
+            for (int j = 0; j < THMB_NP; j++) {
+                ws.Y.a[i][j] = 0.0f; /* X reads Y whole; the regressor writes only its row bands */
+            }
+        }
         st = eval_model(&bx, pb, cfg->mode, q, qd, qdd, NULL, &Xl, &Minv, u, NULL, &ws);
     }
     for (int i = 0; i < THMB_NJ; i++) {
@@ -570,25 +579,27 @@ static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float
                          const float epsv[THMB_NJ], minv_t *mi, float F[THMB_NJ])
 {
     matjj_t S; /* the box's entrywise spread at the state (a wide step only: computed here) */
-    box_spread(bx, &ws->Db, &ws->t, &S);
+    box_spread(bx, &ws->Db, ws->t, &S);
     float lo = FLT_MAX;
     for (int l = 0; l < THMB_NJ; l++) {
         float off = 0.0f;
         for (int k = 0; k < THMB_NJ; k++) {
-            off += (k != l) ? (fabsf(ws->M.a[l][k]) + S.a[l][k]) : 0.0f;
+            off += (k != l) ? (fabsf(ws->M->a[l][k]) + S.a[l][k]) : 0.0f;
         }
         const float loss = ((S.a[l][l] + off) + (qu23 * bx->sens[l].dm_row)) * BND_UP;
-        lo = minf(lo, (ws->M.a[l][l] - loss) - (1.0e-5f * (fabsf(ws->M.a[l][l]) + loss)));
+        lo = minf(lo, (ws->M->a[l][l] - loss) - (1.0e-5f * (fabsf(ws->M->a[l][l]) + loss)));
     }
     mi->lam = maxf(lo, bx->lam_true);
     if (!(mi->lam > 0.0f)) {
         mi->lam = 0.0f;
         return mi->neumann;
     }
+    static const int seg[THMB_NJ] = THMB_MODEL_GEN_Y_SEG;
     float ss = 0.0f;
     for (int l = 0; l < THMB_NJ; l++) {
         float z = 0.0f;
-        for (int j = 0; j < THMB_NP; j++) {
+        /* row l is zero left of the bands R >= l (not written: thmb_model_gen_regressor()); z + 0 is z */
+        for (int j = (l > 0) ? seg[l - 1] : 0; j < THMB_NP; j++) {
             z += fabsf(ws->Y.a[l][j]) * bx->w[j];
         }
         if (bx->pay) {

@@ -521,21 +521,20 @@ typedef struct {
 } hull_t;
 
 /*
- * Sets the joints' states for a view of joint j's hypotheses (j's own the caller then sets): each centred at the
- * controller's values, where the hypothesis' command evaluated the model, its half-width grown by the distance from
- * the validated state, |q_c - q_v| + q_unc (q_unc: the main state's, the other undecided joints' widened to both of
- * their hypotheses). The state box still holds the truth; the torque terms see the same distances |q_c - q| as at
- * the validated state, and the true-M factor's motion the distance from the new centre (docs/method.md section 17).
+ * Sets the joints' states for the hypotheses' views (the view of joint j's then sets j's own, hyp_view()): each
+ * centred at the controller's values, where the hypotheses' commands evaluated the model, its half-width grown by the
+ * distance from the validated state, |q_c - q_v| + q_unc (q_unc: the main state's, an undecided joint's widened to
+ * both of its hypotheses). The state box still holds the truth; the torque terms see the same distances |q_c - q| as
+ * at the validated state, and the true-M factor's motion the distance from the new centre (docs/method.md section
+ * 17). The same for every view: set once per step.
  */
-static void set_view(thmb_t *mon, const hull_t *hl, int j)
+static void set_views(thmb_t *mon, const hull_t *hl)
 {
     for (int i = 0; i < THMB_NJ; i++) {
         thmb_joint_state_t *js = &mon->j[i];
-        const bool alt = js->hyp_on && (i != j);
-        const float qu = alt ? hl->qu[1][i] : hl->qu[0][i];
-        const float qdu = alt ? hl->qdu[1][i] : hl->qdu[0][i];
-        js->q_unc = (fabsf(js->q_c - hl->q[i]) + qu) * BND_UP;
-        js->qd_unc = (fabsf(js->qd_c - hl->qd[i]) + qdu) * BND_UP;
+        const int w = js->hyp_on ? 1 : 0;
+        js->q_unc = (fabsf(js->q_c - hl->q[i]) + hl->qu[w][i]) * BND_UP;
+        js->qd_unc = (fabsf(js->qd_c - hl->qd[i]) + hl->qdu[w][i]) * BND_UP;
         js->q_v = js->q_c;
         js->qd_v = js->qd_c;
     }
@@ -557,13 +556,13 @@ static void end_views(thmb_t *mon, const hull_t *hl)
  * One hypothesis of undecided joint j (hyp 0: H_T, the encoder-trusting state; 1: H_E, the tachometer-trusting
  * one): the acceleration v_h the model predicts at its state for the applied torque, and the bounds of the coming
  * step there: joint j at the hypothesis' pose, velocity and uncertainty (and the controller's values there: the
- * applied torque is in v_h), the other joints centred at the controller's values (set_view()), so that the model is
+ * applied torque is in v_h), the other joints centred at the controller's values (set_views()), so that the model is
  * evaluated where hyp_command() evaluated it (its trig values, M^ and M^-1 reused without a payload). Returns the
  * bounds' validity; F_h, J_h for every joint; v_h on return is the centre of the acceleration there (with a payload,
- * v_h + c_h: F_h bounds |qdd - v_h|, as step_bounds()' F about v + c). The caller restores the other joints' states
- * (end_views()).
+ * v_h + c_h: F_h bounds |qdd - v_h|, as step_bounds()' F about v + c). Joint j's state is the views' again on return
+ * (set_views()); the caller restores the main states (end_views()).
  */
-static THMB_NOINLINE bool hyp_view(thmb_t *mon, const hull_t *hl, int j, int hyp, const float tau_c[THMB_NJ],
+static THMB_NOINLINE bool hyp_view(thmb_t *mon, int j, int hyp, const float tau_c[THMB_NJ],
                                    const thmb_trig_t *tc, const float v[THMB_NJ], const float epsv[THMB_NJ],
                                    bool ok_in, float f_prev, float v_h[THMB_NJ], float F_h[THMB_NJ], float J_h[THMB_NJ], float u_h[THMB_NJ],
                                    bool *wide, float *f_next)
@@ -574,9 +573,9 @@ static THMB_NOINLINE bool hyp_view(thmb_t *mon, const hull_t *hl, int j, int hyp
     float epsv_h[THMB_NJ];
     model_pre_t pre;
     const bool ok_c = ok_in && hyp_command(mon, j, x.q, x.qd, tau_c, tc, v, epsv, v_h, epsv_h, &pre);
+    const vstate_t xv = {jj->q_v, jj->qd_v, jj->q_unc, jj->qd_unc}; /* j's in every other view (set_views()) */
     const float qc = jj->q_c;
     const float qdc = jj->qd_c;
-    set_view(mon, hl, j);
     set_main(jj, &x);
     jj->q_c = x.q;
     jj->qd_c = x.qd;
@@ -585,6 +584,7 @@ static THMB_NOINLINE bool hyp_view(thmb_t *mon, const hull_t *hl, int j, int hyp
     for (int i = 0; i < THMB_NJ; i++) {
         v_h[i] = v_h[i] + c_h[i]; /* the same float sum as the view's alpha */
     }
+    set_main(jj, &xv);
     jj->q_c = qc;
     jj->qd_c = qdc;
     return ok;
@@ -608,8 +608,13 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
         hl.qd[i] = js->qd_v;
         hl.qu[0][i] = js->q_unc;
         hl.qdu[0][i] = js->qd_unc;
-        hl.qu[1][i] = hull_w(js->q_v, hull_w(js->q_v, js->q_unc, js->ht_q, js->ht_qu), js->he_q, js->he_qu);
-        hl.qdu[1][i] = hull_w(js->qd_v, hull_w(js->qd_v, js->qd_unc, js->ht_qd, js->ht_qdu), js->he_qd, js->he_qdu);
+        hl.qu[1][i] = js->q_unc; /* read by set_views() only where hyp_on */
+        hl.qdu[1][i] = js->qd_unc;
+        if (js->hyp_on) {
+            hl.qu[1][i] = hull_w(js->q_v, hull_w(js->q_v, js->q_unc, js->ht_q, js->ht_qu), js->he_q, js->he_qu);
+            hl.qdu[1][i] = hull_w(js->qd_v, hull_w(js->qd_v, js->qd_unc, js->ht_qd, js->ht_qdu), js->he_qd,
+                                  js->he_qdu);
+        }
         F[i] = 0.0f;
         Jb[i] = 0.0f;
         u[i] = 0.0f;
@@ -622,6 +627,7 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
     float tau_c[THMB_NJ];
     thmb_trig_t tc;
     ok = ok && applied_torque(mon, v, tau_c, &tc);
+    set_views(mon, &hl);
     for (int j = 0; j < THMB_NJ; j++) {
         thmb_joint_state_t *jj = &mon->j[j];
         for (int hyp = 0; (hyp < 2) && jj->hyp_on; hyp++) {
@@ -630,7 +636,7 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
             float jh[THMB_NJ];
             float uh[THMB_NJ];
             bool wh = false;
-            const bool okh = hyp_view(mon, &hl, j, hyp, tau_c, &tc, v, epsv, ok, f_prev, vh, fh, jh, uh, &wh, &f_next);
+            const bool okh = hyp_view(mon, j, hyp, tau_c, &tc, v, epsv, ok, f_prev, vh, fh, jh, uh, &wh, &f_next);
             *wide = *wide || wh;
             if (hyp == 0) {
                 jj->v_t = vh[j];

@@ -62,7 +62,8 @@ extern const unsigned char thmb_model_gen_y_zero[THMB_NJ][THMB_NP];
 /** sa/ca of *t from its s/c (angle-sum formulas). 0 FLOP. */
 void thmb_model_gen_trig_fill(thmb_trig_t *t);
 
-/** Y(q, qd, qdd), 6x40, row-major: tau = Y p + tau0. 1044 FLOP (586 mul, 390 add/sub, 68 neg). */
+/** Y(q, qd, qdd), 6x40, row-major: tau = Y p + tau0. 1044 FLOP (586 mul, 390 add/sub, 68 neg). Writes the entries of each column's row band
+ * (rows 0 .. R, THMB_MODEL_GEN_Y_SEG), not the zeros below it: a caller that reads Y whole zeroes it first. */
 void thmb_model_gen_regressor(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
                               float Y[THMB_NJ][THMB_NP]);
 

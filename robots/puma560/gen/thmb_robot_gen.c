@@ -60,18 +60,11 @@ void thmb_model_gen_trig_fill(thmb_trig_t *t)
     t->ca[0] = (t->c[0] * t->c[1]) - (t->s[0] * t->s[1]);
 }
 
-/* Y(q, qd, qdd), 3x9: Y[i][j] = d tau_i / d p_j. */
+/* Y(q, qd, qdd), 3x9: Y[i][j] = d tau_i / d p_j; the zeros below a column's row band not written. */
 void thmb_model_gen_regressor(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
                               float Y[THMB_NJ][THMB_NP])
 {
-    Y[1][0] = 0.0f;
-    Y[2][0] = 0.0f;
-    Y[2][1] = 0.0f;
-    Y[2][2] = 0.0f;
     Y[0][3] = 0.0f;
-    Y[2][3] = 0.0f;
-    Y[2][4] = 0.0f;
-    Y[2][5] = 0.0f;
     Y[0][7] = 0.0f;
     const float qdd1 = qdd[0];
     Y[0][0] = qdd1;
