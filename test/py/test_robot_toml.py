@@ -284,7 +284,16 @@ def test_puma560_reproduces_todays_model():
                "thmb_model_gen_regressor_x", "thmb_model_gen_inertia_x", "thmb_model_gen_bias_x",
                "thmb_model_gen_inertia_dabs", "thmb_model_gen_inertia_dabs_x"):
         body = re.compile(r"\nvoid " + fn + r"\(.*?\n}\n", re.S)
-        assert body.search(old).group(0) == body.search(new).group(0), fn
+        a, b = body.search(old).group(0), body.search(new).group(0)
+        if fn != "thmb_model_gen_regressor":
+            assert a == b, fn
+            continue
+        # the same statements (each scheduled by gen_model.schedule()), less the zeros below Y's row bands, which
+        # gen_robot does not write
+        la, lb = a.splitlines(), b.splitlines()
+        gone = [x for x in la if x not in lb]
+        assert all(x in la for x in lb), fn
+        assert gone and all(re.fullmatch(r"    Y\[[12]\]\[\d\] = 0\.0f;", x) for x in gone), gone
     assert gen["flops"]["regressor"] <= 74 and gen["flops"]["inertia"] <= 26 and gen["flops"]["bias"] <= 60
     assert gen["y_zero"][2][:6] == [1] * 6
 

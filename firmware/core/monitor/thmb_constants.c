@@ -360,14 +360,21 @@ static void box_spread(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_
 #define ROW_DIAG_EPS 0.02f
 
 /* eps_rows()'s diagonals (see there), or g[0][0] = -1 (none) where every e_i is below ROW_DIAG_EPS: below it the
- * Neumann term is under that share of max z and the rows cannot gain. */
+ * Neumann term is under that share of max z and the rows cannot gain. sm: with a state-independent |dM/dp| the sums
+ * over |Minv| already taken in eps_rows()' pass (unused otherwise). */
 static void eps_diag(const thmb_box_t *bx, const matjj_t *Db, const matjj_t *A, const matjj_t *Minv,
-                     const float e[THMB_NJ], float g[2][THMB_NJ])
+                     const float e[THMB_NJ], float (*sm)[THMB_NJ], float g[2][THMB_NJ])
 {
     g[0][0] = -1.0f;
     if (max_j(e) >= ROW_DIAG_EPS) {
         THMB_UNROLL_J
         for (int i = 0; i < THMB_NJ; i++) {
+#if THMB_MODEL_DABS_CONST
+            (void)A;
+            float s = sm[0][i];
+            const float m = sm[1][i];
+#else
+            (void)sm;
             float s = 0.0f;
             float m = 0.0f;
             THMB_UNROLL_J
@@ -376,6 +383,7 @@ static void eps_diag(const thmb_box_t *bx, const matjj_t *Db, const matjj_t *A, 
                 s += a * A->a[l][i];
                 m += a * bx->sens[l].dm[i];
             }
+#endif
             if (bx->pay) {
                 float d = 0.0f;
                 THMB_UNROLL_J
@@ -396,15 +404,41 @@ static void eps_diag(const thmb_box_t *bx, const matjj_t *Db, const matjj_t *A, 
  * m_w sum_k |(Minv D_b)_ik| of its single direction D_b (box_inertia()). Before the rounding pad. With g not NULL
  * also the diagonal entries of the same bound, g[0]_i >= |(M_f^-1 (M - M_f))_ii| (sum_l |Minv_il| A_li + m_w
  * |(Minv D_b)_ii|), and of the motion's per unit distance, g[1]_i = sum_l |Minv_il| dm_li, for the step's
- * componentwise bound (row_diag()); g[0][0] = -1 (none) where every e_i is below ROW_DIAG_EPS.
+ * componentwise bound (row_diag()); g[0][0] = -1 (none) where every e_i is below ROW_DIAG_EPS. Where |dM/dp| is
+ * state-independent the three sums over |Minv_il| share one pass (the same sums in the same order).
  */
 static void eps_rows(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_t *t, const matjj_t *Minv,
                      float e[THMB_NJ], float g[2][THMB_NJ])
 {
+    float(*sm)[THMB_NJ] = NULL; /* not const: C99 converts no pointer to array to a const-qualified one */
 #if THMB_MODEL_DABS_CONST
     (void)t;
     const matjj_t *const A = &bx->spr; /* box_build()'s, with its row sums */
     const float *const er = bx->spr_row;
+    float sg[2][THMB_NJ];
+    if (g != NULL) {
+        THMB_UNROLL_J
+        for (int i = 0; i < THMB_NJ; i++) {
+            /* CPPCHECK-DEVIATION(uninitvar): every caller passes the Minv that thmb_ldlt_inverse() wrote in full
+             * (it returned THMB_OK); the check does not follow that store across units */
+            /* cppcheck-suppress uninitvar */
+            float a = fabsf(Minv->a[i][0]);
+            float ei = a * er[0];
+            float s = a * A->a[0][i];
+            float m = a * bx->sens[0].dm[i];
+            THMB_UNROLL_J
+            for (int l = 1; l < THMB_NJ; l++) {
+                a = fabsf(Minv->a[i][l]);
+                ei += a * er[l];
+                s += a * A->a[l][i];
+                m += a * bx->sens[l].dm[i];
+            }
+            e[i] = ei;
+            sg[0][i] = s;
+            sg[1][i] = m;
+        }
+        sm = sg;
+    }
 #else
     matjj_t Aq;
     box_spread(bx, NULL, t, &Aq);
@@ -415,12 +449,14 @@ static void eps_rows(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_t 
     }
     const matjj_t *const A = &Aq;
 #endif
-    THMB_UNROLL_J
-    for (int i = 0; i < THMB_NJ; i++) {
-        /* CPPCHECK-DEVIATION(uninitvar): every caller passes the Minv that thmb_ldlt_inverse() wrote in full (it
-         * returned THMB_OK); the check does not follow that store across units */
-        /* cppcheck-suppress uninitvar */
-        e[i] = dot_abs_j(Minv->a[i], er);
+    if (sm == NULL) {
+        THMB_UNROLL_J
+        for (int i = 0; i < THMB_NJ; i++) {
+            /* CPPCHECK-DEVIATION(uninitvar): every caller passes the Minv that thmb_ldlt_inverse() wrote in full
+             * (it returned THMB_OK); the check does not follow that store across units */
+            /* cppcheck-suppress uninitvar */
+            e[i] = dot_abs_j(Minv->a[i], er);
+        }
     }
     if (bx->pay) {
         THMB_UNROLL_J
@@ -439,7 +475,7 @@ static void eps_rows(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_t 
         }
     }
     if (g != NULL) {
-        eps_diag(bx, Db, A, Minv, e, g);
+        eps_diag(bx, Db, A, Minv, e, sm, g);
     }
 }
 
