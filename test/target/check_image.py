@@ -677,11 +677,11 @@ def cmd_test(a, res: Results) -> None:
           and v.get("flagged") == v.get("expected") == v.get("diag_overruns"))
     res.check("forced overrun (budget_cycles in the widest gap of the step costs): THMB_FLAG_OVERRUN and "
               "diag.overruns on exactly the steps above it, and steps on both sides",
-              ok, " ".join(f"{k}={v[k]}" for k in ("budget", "steps", "expected", "flagged", "diag_overruns",
-                                                    "worst", "last") if k in v) or "no V line")
+              ok, " ".join(f"{k}={v[k]}" for k in ("tries", "budget", "steps", "expected", "flagged",
+                                                    "diag_overruns", "worst", "last") if k in v) or "no V line")
     vh = host["V"][0] if host["V"] else {}
     res.check("forced overrun on the host build (ns clock) as well", vh.get("ok") == "1",
-              " ".join(f"{k}={vh[k]}" for k in ("budget", "expected", "flagged", "diag_overruns") if k in vh))
+              " ".join(f"{k}={vh[k]}" for k in ("tries", "budget", "expected", "flagged", "diag_overruns") if k in vh))
     # measured stack
     ks = [int(k["step_max"]) for k in m4["K"]]
     res.check("stack painted on the M4: deepest thmb_step use <= the static bound",

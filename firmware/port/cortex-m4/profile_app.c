@@ -209,6 +209,9 @@ static uint32_t order_stat(const uint32_t *v, uint32_t n, uint32_t num, uint32_t
  * measurement under -icount moves a cost by a tick from run to run; a gap of about 1,000 ticks (the paper fault
  * run: before and after the isolation) keeps every step on its side. 0 when n < 10.
  */
+/* Passes of the overrun check before it gives up on a clock that moved between them. */
+#define OVERRUN_TRIES 3U
+
 static uint32_t split_budget(const uint32_t *v, uint32_t n)
 {
     uint32_t budget = 0U;
@@ -423,18 +426,27 @@ int thmb_app_main(const char *cmdline)
     }
     if ((has_word(cl, "overrun") != 0) && (thmb_canned_nruns > 0U)) {
         /* Budget in the widest gap between the step costs of run 0 (split_budget()): the steps above it must be
-         * flagged, and only those; both groups must be non-empty. */
+         * flagged, and only those; both groups must be non-empty. A clock whose speed moved between the two passes
+         * (the host's ns clock on a loaded machine) can put every step on one side: then both passes once more, at
+         * most OVERRUN_TRIES times, the tries printed. */
         uint32_t budget = 0U;
         const uint32_t n0 = clamp_steps(thmb_canned_runs[0].count);
         thmb_diag_t d;
         bool ok = false;
-        fails += run_one(0U, 0, 0, 0U, &rs);
-        budget = split_budget(costs, n0);
-        fails += run_one(0U, 0, 0, budget, &rs);
+        uint32_t tries = 0U;
+        bool sides = false;
+        while (!sides && (tries < OVERRUN_TRIES)) {
+            fails += run_one(0U, 0, 0, 0U, &rs);
+            budget = split_budget(costs, n0);
+            fails += run_one(0U, 0, 0, budget, &rs);
+            sides = (rs.expected > 0U) && (rs.expected < n0);
+            tries++;
+        }
         (void)thmb_get_diag(&mon, &d);
-        ok = (budget > 0U) && (rs.expected > 0U) && (rs.expected < n0) && (rs.flagged == rs.expected) &&
-             (d.overruns == rs.expected) && (d.cost_worst == rs.worst) && (d.cost_last == rs.last);
+        ok = (budget > 0U) && sides && (rs.flagged == rs.expected) && (d.overruns == rs.expected) &&
+             (d.cost_worst == rs.worst) && (d.cost_last == rs.last);
         put_str("V overrun");
+        put_kv("tries", tries);
         put_kv("budget", budget);
         put_kv("steps", n0);
         put_kv("expected", rs.expected);
