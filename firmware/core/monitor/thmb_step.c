@@ -562,9 +562,9 @@ static void end_views(thmb_t *mon, const hull_t *hl)
  * v_h + c_h: F_h bounds |qdd - v_h|, as step_bounds()' F about v + c). Joint j's state is the views' again on return
  * (set_views()); the caller restores the main states (end_views()).
  */
-static THMB_NOINLINE bool hyp_view(thmb_t *mon, int j, int hyp, const float tau_c[THMB_NJ],
-                                   const thmb_trig_t *tc, const float v[THMB_NJ], const float epsv[THMB_NJ],
-                                   bool ok_in, float f_prev, float v_h[THMB_NJ], float F_h[THMB_NJ], float J_h[THMB_NJ], float u_h[THMB_NJ],
+static THMB_NOINLINE bool hyp_view(thmb_t *mon, int j, int hyp, const float tau_c[THMB_NJ], const thmb_trig_t *tc,
+                                   const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float f_prev,
+                                   float v_h[THMB_NJ], float F_h[THMB_NJ], float J_h[THMB_NJ], float u_h[THMB_NJ],
                                    bool *wide, float *f_next)
 {
     thmb_joint_state_t *jj = &mon->j[j];
