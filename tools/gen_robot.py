@@ -543,11 +543,13 @@ def derive_recursive(robot, bp: dict, sy: Symbols) -> dict:
     M = {k: sp.sympify(v) for k, v in rd.crba(kin, links, S, C).items()}
     new_tape("N")
     N = [sp.sympify(x) for x in rd.rnea(kin, links, S, C, QD, None)]
+    new_tape("T")
+    T = [sp.sympify(x) for x in rd.rnea(kin, links, S, C, QD, QDD)]
     new_tape("K")
     klinks = rd.virtual_links(kin, kvals)
     K = [sp.sympify(x) for x in rd.rnea(kin, klinks, S, C, QD, QDD)] if kvals else [sp.Integer(0)] * nj
     kin.let = rd._identity
-    return {"Y": Y, "M": M, "M_extra": {}, "N": N, "K": K, "method": "recursive",
+    return {"Y": Y, "M": M, "M_extra": {}, "N": N, "T": T, "K": K, "method": "recursive",
             "defs": {k: t.defs for k, t in tapes.items()}}
 
 
@@ -787,6 +789,9 @@ def check_model(robot, bp, sy, d, progs) -> float:
     ref = {"Y": {f"Y[{i}][{a}]": cols[c][i] for i in range(nj) for a, c in enumerate(bp["kept"])},
            "M": {f"M[{i}][{j}]": Mn[(i, j)] for i in range(nj) for j in range(i, nj)},
            "N": {f"N[{i}]": Nn[i] for i in range(nj)}, "K": {f"tau0[{i}]": Kn[i] for i in range(nj)}}
+    if "T" in progs:
+        Tn = rd.rnea(kin, links, S, C, [qd[:, i] for i in range(nj)], [qdd[:, i] for i in range(nj)])
+        ref["T"] = {f"tau[{i}]": Tn[i] for i in range(nj)}
     # the entries Y does not write (below a column's row band) are zero in the recursion too
     written = {lhs for lhs, _ in progs["Y"][1]}
     for lhs, r_ in ref["Y"].items():
@@ -1150,6 +1155,8 @@ SIG = {
           ("t", "p")),
     "N": ("void thmb_model_gen_bias(const thmb_trig_t *t, const float qd[THMB_NJ], const float p[THMB_NP],\n"
           "                         float N[THMB_NJ])", ("t", "qd", "p")),
+    "T": ("void thmb_model_gen_torque(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],\n"
+          "                           const float p[THMB_NP], float tau[THMB_NJ])", ("t", "qd", "qdd", "p")),
     "K": ("void thmb_model_gen_known(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],\n"
           "                          float tau0[THMB_NJ])", ("t", "qd", "qdd")),
 }
@@ -1205,6 +1212,9 @@ def generate(robot) -> dict:
         "N": [(f"N[{i}]", zero_if_empty(d["N"][i])) for i in range(nj)],
         "K": [(f"tau0[{i}]", zero_if_empty(d["K"][i])) for i in range(nj)],
     }
+    if "T" in d:
+        # the recursive derivation's torque in one Newton-Euler pass (fewer FLOP than M qdd + N)
+        outs["T"] = [(f"tau[{i}]", zero_if_empty(d["T"][i])) for i in range(nj)]
     if method == "expanded":
         progs = {}
         for k, o in outs.items():
@@ -1225,9 +1235,10 @@ def generate(robot) -> dict:
     docs = {"Y": f"Y(q, qd, qdd), {nj}x{npb}: Y[i][j] = d tau_i / d p_j; the zeros below a column's row band not written.",
             "M": "M(q) for parameters p, the known terms included; the lower triangle mirrors the upper.",
             "N": "N(q, qd) = Y(q, qd, 0) p + tau0(q, qd, 0): Coriolis, centripetal and gravity torques.",
-            "K": "tau0(q, qd, qdd): the torque of the known parameters (robot.toml model.known)."}
+            "K": "tau0(q, qd, qdd): the torque of the known parameters (robot.toml model.known).",
+            "T": "tau(q, qd, qdd) = M(q) qdd + N(q, qd) for parameters p, the known terms included (Newton-Euler)."}
     funcs, prs = {}, {}
-    for k in ("Y", "M", "N", "K"):
+    for k in [k for k in ("Y", "M", "N", "T", "K") if k in outs]:
         sig, params = SIG[k]
         if method == "expanded":
             txt, pr = em.function(sig, docs[k], outs[k], extra=d["M_extra"] if k == "M" else None,
@@ -1327,6 +1338,12 @@ typedef struct {{
 #endif /* THMB_ROBOT_H */
 """
     cnt = {k: _cnt(prs[k]) for k in prs}
+    has_t = "T" in prs
+    torque_flops_h = f" *   thmb_model_gen_torque     {prs['T'].flops}\n" if has_t else ""
+    torque_flops_c = f" *   thmb_model_gen_torque     {cnt['T']}\n" if has_t else ""
+    torque_decl = ("\n/** tau(q, qd, qdd) = M(q) qdd + N(q, qd) for base parameters p, the known terms included, in one\n"
+                   f" * Newton-Euler pass. {cnt['T']}. */\n{SIG['T'][0]};\n") if has_t else ""
+    torque_func = f"\n{funcs['T']}\n" if has_t else ""
     ghdr = f"""/*
  * thmb_robot_gen.h - the generated model of robot "{robot.name}" (thmb_robot_gen.c): functions and data.
  *
@@ -1337,7 +1354,7 @@ typedef struct {{
  *   thmb_model_gen_regressor  {prs['Y'].flops}
  *   thmb_model_gen_inertia    {prs['M'].flops}
  *   thmb_model_gen_bias       {prs['N'].flops}
- *   thmb_model_gen_known      {prs['K'].flops}
+{torque_flops_h} *   thmb_model_gen_known      {prs['K'].flops}
  *
  * SPDX-License-Identifier: MIT
  */
@@ -1382,6 +1399,9 @@ extern const unsigned char thmb_model_gen_y_zero[THMB_NJ][THMB_NP];
 #define THMB_MODEL_GEN_Y_SEG {{{', '.join(str(x) for x in _y_seg(zero_y))}}}
 #define THMB_MODEL_GEN_QDEP_MASK {sum(1 << j for j in qdep)}U
 #define THMB_MODEL_GEN_QDEP {{{', '.join(str(j) for j in qdep)}}}
+/** 1: thmb_model_gen_torque() is generated (the recursive derivation: one Newton-Euler pass, fewer FLOP than
+ * M qdd + N); 0: it is not, and the core takes M^ v + N^. */
+#define THMB_MODEL_GEN_TORQUE {1 if 'T' in prs else 0}
 /** 1: the tables prove M(p_nom) SPD for every q (Gershgorin: min_l cm_l - hm_l - sum_(k != l) sm_lk = {ext['gersh']:.4g} > 0);
  * 0: they cannot, and thmb_init() checks M^ at its eps grid's states instead (the step's LDL^T checks every state). */
 #define THMB_MODEL_GEN_SPD_PROOF {1 if ext['gersh'] > 0 else 0}
@@ -1401,7 +1421,7 @@ void thmb_model_gen_trig_fill(thmb_trig_t *t);
 
 /** tau0(q, qd, qdd): the known torque. {cnt['K']}. */
 {SIG['K'][0]};
-
+{torque_decl}
 {chr(10).join(ext['decl'])}
 
 #endif /* THMB_ROBOT_GEN_H */
@@ -1428,7 +1448,7 @@ void thmb_model_gen_trig_fill(thmb_trig_t *t);
  *   thmb_model_gen_regressor  {cnt['Y']}
  *   thmb_model_gen_inertia    {cnt['M']}
  *   thmb_model_gen_bias       {cnt['N']}
- *   thmb_model_gen_known      {cnt['K']}
+{torque_flops_c} *   thmb_model_gen_known      {cnt['K']}
  * Tables: {npb + 1} x {2 * nj * nj + 5 * nj} floats ({tb_floats * 4} bytes), exact DFT over {bounds['grid_points']} grid points,
  * rounded outward (pad {PAD_REL:.3g} relative + {PAD_ABS:g} of the entry's largest sample).
  *
@@ -1468,7 +1488,7 @@ void thmb_model_gen_trig_fill(thmb_trig_t *t)
 {funcs['M']}
 
 {funcs['N']}
-
+{torque_func}
 {funcs['K']}
 
 const thmb_model_gen_bounds_t thmb_model_gen_bounds_nom = {{
@@ -1535,7 +1555,7 @@ def robot_json(robot, bp, em, qdep, prs, pr_fill, zero_y, bounds, method, tb_flo
         "limits": robot.limits, "sensors": robot.sensors, "uncertainty": unc,
         "derivation": method,
         "flops": {"trig_fill": pr_fill.flops, "regressor": prs["Y"].flops, "inertia": prs["M"].flops,
-                  "bias": prs["N"].flops, "known": prs["K"].flops},
+                  "bias": prs["N"].flops, "known": prs["K"].flops} | ({"torque": prs["T"].flops} if "T" in prs else {}),
         "y_zero": [[int(z) for z in row] for row in zero_y],
         "tables": {"floats": tb_floats, "bytes": 4 * tb_floats, "grid_points": bounds["grid_points"],
                    "pad_rel": PAD_REL, "pad_abs": PAD_ABS},

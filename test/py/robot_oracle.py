@@ -60,6 +60,21 @@ class GenModel:
         self.lib.shim_eval(C.c_int(n), a(q), a(qd), a(qdd), a(p), a(Y), a(M), a(N), a(K), a(T))
         return (Y.astype(float), M.astype(float), N.astype(float), K.astype(float), T.astype(float))
 
+    def torque(self, q, qd, qdd, p):
+        """thmb_model_gen_torque() at n states as (n, nj) float64 of the floats, or None where it is not generated."""
+        f = np.float32
+        q, qd, qdd = (np.ascontiguousarray(x, dtype=f) for x in (q, qd, qdd))
+        p = np.ascontiguousarray(p, dtype=f)
+        tau = np.zeros((q.shape[0], self.nj), f)
+        ptr = C.POINTER(C.c_float)
+
+        def a(x):
+            return x.ctypes.data_as(ptr)
+
+        if not self.lib.shim_torque(C.c_int(q.shape[0]), a(q), a(qd), a(qdd), a(p), a(tau)):
+            return None
+        return tau.astype(float)
+
 
 class PinArm:
     """Pinocchio's model of a robot (thmb_host.robot.Robot.pinocchio_model, dropped parameters zeroed: the arm the
@@ -152,7 +167,8 @@ def random_states(rng, nj, n):
 def model_errors(gen: dict, cm: GenModel, pa: PinArm, n: int = 1000, seed: int = 20261218) -> dict:
     """Worst relative errors (of max(|.|, 1)) of the generated model against Pinocchio at n random states:
     tau = Y p_nom + tau0 vs rnea; M vs crba; N vs rnea(q, qd, 0); M qdd + N vs rnea; Y B vs the full regressor
-    (+ armature), every column that is neither dropped nor known; Y p_base + tau0 vs Y_full p_full."""
+    (+ armature), every column that is neither dropped nor known; Y p_base + tau0 vs Y_full p_full; and, where the
+    robot has it, the one-pass torque thmb_model_gen_torque() vs rnea ("torque")."""
     nj = cm.nj
     rng = np.random.default_rng(seed)
     q, qd, qdd = random_states(rng, nj, n)
@@ -162,7 +178,8 @@ def model_errors(gen: dict, cm: GenModel, pa: PinArm, n: int = 1000, seed: int =
     names = gen["full_names"]
     cols = [i for i, nm in enumerate(names) if nm not in gen["dropped"] and nm not in gen["known"]]
     B = gen["B"]
-    err = {"tau": 0.0, "M": 0.0, "N": 0.0, "Mqdd+N": 0.0, "Y": 0.0, "Yfull": 0.0}
+    Tq = cm.torque(q, qd, qdd, p)
+    err = {"tau": 0.0, "M": 0.0, "N": 0.0, "Mqdd+N": 0.0, "Y": 0.0, "Yfull": 0.0} | ({} if Tq is None else {"torque": 0.0})
     for k in range(n):
         tau_p = pa.rnea(q[k], qd[k], qdd[k]).copy()
         err["tau"] = max(err["tau"], _rel(Y[k] @ p + K[k], tau_p))
@@ -172,4 +189,6 @@ def model_errors(gen: dict, cm: GenModel, pa: PinArm, n: int = 1000, seed: int =
         Yf = pa.full_regressor(q[k], qd[k], qdd[k])
         err["Y"] = max(err["Y"], _rel(Y[k] @ B[:, cols], Yf[:, cols]))
         err["Yfull"] = max(err["Yfull"], _rel(Y[k] @ gen["p_nom"] + K[k], Yf @ gen["p_full"]))
+        if Tq is not None:
+            err["torque"] = max(err["torque"], _rel(Tq[k], tau_p))
     return err

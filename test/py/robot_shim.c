@@ -16,6 +16,7 @@ int shim_ntrig(void);
 int shim_nang(void);
 void shim_eval(int n, const float *q, const float *qd, const float *qdd, const float *p, float *Y, float *M,
                float *N, float *K, float *trig);
+int shim_torque(int n, const float *q, const float *qd, const float *qdd, const float *p, float *tau);
 
 int shim_nj(void) { return THMB_NJ; }
 int shim_np(void) { return THMB_NP; }
@@ -44,4 +45,32 @@ void shim_eval(int n, const float *q, const float *qd, const float *qdd, const f
         thmb_model_gen_bias(&t, qd + (k * THMB_NJ), p, N + (k * THMB_NJ));
         thmb_model_gen_known(&t, qd + (k * THMB_NJ), qdd + (k * THMB_NJ), K + (k * THMB_NJ));
     }
+}
+
+/* tau: n x NJ, thmb_model_gen_torque() (the one-pass Newton-Euler torque); returns 0 where the robot's generator
+ * emits none (THMB_MODEL_GEN_TORQUE 0), else 1. */
+int shim_torque(int n, const float *q, const float *qd, const float *qdd, const float *p, float *tau)
+{
+#if THMB_MODEL_GEN_TORQUE
+    for (int k = 0; k < n; k++) {
+        thmb_trig_t t;
+        const float *qk = q + (k * THMB_NJ);
+        for (int i = 0; i < THMB_NTRIG; i++) {
+            const double a = (double)qk[thmb_model_gen_qdep[i]];
+            t.s[i] = (float)sin(a);
+            t.c[i] = (float)cos(a);
+        }
+        thmb_model_gen_trig_fill(&t);
+        thmb_model_gen_torque(&t, qd + (k * THMB_NJ), qdd + (k * THMB_NJ), p, tau + (k * THMB_NJ));
+    }
+    return 1;
+#else
+    (void)n;
+    (void)q;
+    (void)qd;
+    (void)qdd;
+    (void)p;
+    (void)tau;
+    return 0;
+#endif
 }

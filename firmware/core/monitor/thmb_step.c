@@ -356,12 +356,13 @@ static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, cons
 
 /*
  * The estimate's torque tau^(q, qd, v) = M^(q) v + N^(q, qd) (the known terms in both; v is in the model's range,
- * step_command()) from the trig values of q in pre->t (trig_ok: thmb_model_trig() accepted q), with M^ left in *pre
- * for a solve at the same state; false when the model cannot be evaluated there (|q| or |qd| beyond its range, or
- * not finite: then tau and M^ are zero). The generated M^ and N^ cost fewer FLOP than Y p for a six-joint arm
- * (robots/<name>/gen/thmb_robot_gen.c) and give the same torque up to rounding.
+ * step_command()) from the trig values of q in pre->t (trig_ok: thmb_model_trig() accepted q), and with want_M M^
+ * in *pre for a solve at the same state; false when the model cannot be evaluated there (|q| or |qd| beyond its
+ * range, or not finite: then tau and M^ are zero). Where the robot's generator emits it (THMB_MODEL_GEN_TORQUE) the
+ * torque is one Newton-Euler pass (636 FLOP on ur5, against 1,057 for M^ v + N^), else M^ v + N^; both cost fewer
+ * FLOP than Y p for a six-joint arm (robots/<name>/gen/thmb_robot_gen.c) and give the same torque up to rounding.
  */
-static bool est_torque(const thmb_t *mon, bool trig_ok, const float qd[THMB_NJ], const float v[THMB_NJ],
+static bool est_torque(const thmb_t *mon, bool trig_ok, const float qd[THMB_NJ], const float v[THMB_NJ], bool want_M,
                        model_pre_t *pre, float tau[THMB_NJ])
 {
     const float *const p = mon->cfg.p_est; /* checked by thmb_init() */
@@ -371,13 +372,21 @@ static bool est_torque(const thmb_t *mon, bool trig_ok, const float qd[THMB_NJ],
         ok = ok && (fabsf(qd[i]) <= THMB_MODEL_QD_MAX); /* also false for NaN */
     }
     if (ok) {
+#if THMB_MODEL_GEN_TORQUE
+        if (want_M) {
+            thmb_model_gen_inertia(&pre->t, p, pre->M.a);
+        }
+        thmb_model_gen_torque(&pre->t, qd, v, p, tau);
+#else
         float n[THMB_NJ];
+        (void)want_M; /* M^ v needs M^ */
         thmb_model_gen_inertia(&pre->t, p, pre->M.a);
         thmb_model_gen_bias(&pre->t, qd, p, n);
         THMB_UNROLL_H
         for (int i = 0; i < THMB_NJ; i++) {
             tau[i] = dot_j(pre->M.a[i], v) + n[i];
         }
+#endif
     } else {
         THMB_UNROLL_H
         for (int i = 0; i < THMB_NJ; i++) {
@@ -403,7 +412,7 @@ static THMB_NOINLINE bool applied_torque(const thmb_t *mon, const float v[THMB_N
         vc[i] = mon->j[i].qd_c;
     }
     model_pre_t pre;
-    const bool ok = est_torque(mon, thmb_model_trig(qc, &pre.t) == THMB_OK, vc, v, &pre, tau_c);
+    const bool ok = est_torque(mon, thmb_model_trig(qc, &pre.t) == THMB_OK, vc, v, false, &pre, tau_c);
     *tc = pre.t;
     return ok;
 }
@@ -426,7 +435,7 @@ static THMB_NOINLINE bool hyp_command(const thmb_t *mon, int j, float q_h, float
     }
     ve[j] = qd_h;
     float tau_e[THMB_NJ];
-    bool ok = est_torque(mon, thmb_model_trig_joint(tc, j, q_h, &pre->t) == THMB_OK, ve, v, pre, tau_e);
+    bool ok = est_torque(mon, thmb_model_trig_joint(tc, j, q_h, &pre->t) == THMB_OK, ve, v, true, pre, tau_e);
     float d[THMB_NJ];
     float e[THMB_NJ];
     THMB_UNROLL_H

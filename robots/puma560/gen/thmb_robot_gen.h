@@ -55,6 +55,9 @@ extern const unsigned char thmb_model_gen_y_zero[THMB_NJ][THMB_NP];
 #define THMB_MODEL_GEN_Y_SEG {1, 6, 9}
 #define THMB_MODEL_GEN_QDEP_MASK 6U
 #define THMB_MODEL_GEN_QDEP {1, 2}
+/** 1: thmb_model_gen_torque() is generated (the recursive derivation: one Newton-Euler pass, fewer FLOP than
+ * M qdd + N); 0: it is not, and the core takes M^ v + N^. */
+#define THMB_MODEL_GEN_TORQUE 0
 /** 1: the tables prove M(p_nom) SPD for every q (Gershgorin: min_l cm_l - hm_l - sum_(k != l) sm_lk = 0.6669 > 0);
  * 0: they cannot, and thmb_init() checks M^ at its eps grid's states instead (the step's LDL^T checks every state). */
 #define THMB_MODEL_GEN_SPD_PROOF 1

@@ -10,6 +10,7 @@
  *   thmb_model_gen_regressor  1081
  *   thmb_model_gen_inertia    400
  *   thmb_model_gen_bias       585
+ *   thmb_model_gen_torque     636
  *   thmb_model_gen_known      0
  *
  * SPDX-License-Identifier: MIT
@@ -55,6 +56,9 @@ extern const unsigned char thmb_model_gen_y_zero[THMB_NJ][THMB_NP];
 #define THMB_MODEL_GEN_Y_SEG {1, 8, 15, 22, 29, 36}
 #define THMB_MODEL_GEN_QDEP_MASK 62U
 #define THMB_MODEL_GEN_QDEP {1, 2, 3, 4, 5}
+/** 1: thmb_model_gen_torque() is generated (the recursive derivation: one Newton-Euler pass, fewer FLOP than
+ * M qdd + N); 0: it is not, and the core takes M^ v + N^. */
+#define THMB_MODEL_GEN_TORQUE 1
 /** 1: the tables prove M(p_nom) SPD for every q (Gershgorin: min_l cm_l - hm_l - sum_(k != l) sm_lk = -1.867 > 0);
  * 0: they cannot, and thmb_init() checks M^ at its eps grid's states instead (the step's LDL^T checks every state). */
 #define THMB_MODEL_GEN_SPD_PROOF 0
@@ -77,6 +81,11 @@ void thmb_model_gen_bias(const thmb_trig_t *t, const float qd[THMB_NJ], const fl
 /** tau0(q, qd, qdd): the known torque. 0 FLOP (0 mul, 0 add/sub, 0 neg). */
 void thmb_model_gen_known(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
                           float tau0[THMB_NJ]);
+
+/** tau(q, qd, qdd) = M(q) qdd + N(q, qd) for base parameters p, the known terms included, in one
+ * Newton-Euler pass. 636 FLOP (355 mul, 263 add/sub, 18 neg). */
+void thmb_model_gen_torque(const thmb_trig_t *t, const float qd[THMB_NJ], const float qdd[THMB_NJ],
+                           const float p[THMB_NP], float tau[THMB_NJ]);
 
 /** Inertia of the known terms, constant. */
 extern const float thmb_model_gen_m_known[THMB_NJ][THMB_NJ];
