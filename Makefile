@@ -74,8 +74,9 @@ include $(filter-out mk/core.mk,$(sort $(wildcard mk/*.mk)))
 test: $(SETUP_STAMP)
 	@set -o pipefail; fails=0; \
 	for t in $(TEST_TARGETS); do \
-	  echo "=== make $$t"; \
+	  echo "=== make $$t"; t0=$$SECONDS; \
 	  if ! $(MAKE) --no-print-directory $$t; then echo "=== FAILED: $$t"; fails=$$((fails+1)); fi; \
+	  echo "=== $$t: $$((SECONDS-t0)) s"; \
 	done; \
 	echo "=== test suites: $$(( $(words $(TEST_TARGETS)) - fails )) passed, $$fails failed"; \
 	test $$fails -eq 0
