@@ -548,6 +548,17 @@ def compare(m4: dict, host: dict, n_runs: int | None = None) -> dict:
             "first_diff": first_diff}
 
 
+def canned_runs(out: dict) -> int:
+    """The number of canned runs: the leading R lines numbered 0, 1, ...; the passes after them (the overrun check's,
+    repeated up to OVERRUN_TRIES times where a pass's clock moved, and the stack pass) restart the numbering."""
+    n = 0
+    for line in out["R"]:
+        if line.split()[1] != str(n):
+            break
+        n += 1
+    return n
+
+
 def diag_equal(m4: dict, host: dict, runs: int) -> list:
     skip = {"cost_last", "cost_worst", "overruns"}
     bad = []
@@ -646,9 +657,14 @@ def cmd_test(a, res: Results) -> None:
     else:
         res.check(f"M4 vs host (native libm): floats within {cmp_b['native_max_ulp']} ULP (the core calls no libm "
                   f"trig: same arithmetic)", c["max_scaled"] <= cmp_b["native_max_ulp"], detail)
-    nruns = len(host["R"])
+    # the canned runs' counters (the overrun passes repeat run 0 a number of times that depends on each side's clock:
+    # their counters are the V lines' checks)
+    nruns = canned_runs(host)
     dbad = diag_equal(m4, host, nruns)
-    res.check("M4 vs host: diagnostics counters equal", not dbad, str(dbad[:1]) if dbad else f"{nruns} runs")
+    if canned_runs(m4) != nruns:
+        dbad.append(({"canned runs": canned_runs(m4)}, {"canned runs": nruns}))
+    res.check("M4 vs host: diagnostics counters equal", not dbad and nruns > 0,
+              str(dbad[:1]) if dbad else f"{nruns} canned runs")
     # trig replay: bit-for-bit
     mt = parse_run(a.m4_trig_run)
     ht = parse_run(a.host_trig_run)
