@@ -263,7 +263,10 @@ static void box_build(const est_const_t *e, const float p_est[THMB_NP], const fl
     }
 #if THMB_MODEL_DABS_CONST
     /* the robot's |dM/dp| are the tables' sups, not a function of q: the spread once per box, not per step */
-    const float q0[THMB_NJ] = {0.0f};
+    float q0[THMB_NJ];
+    for (int l = 0; l < THMB_NJ; l++) {
+        q0[l] = 0.0f;
+    }
     thmb_trig_t t0;
     (void)thmb_model_trig(q0, &t0); /* cannot fail (q = 0); not read by the state-independent |dM/dp| anyway */
     box_spread_q(bx, NULL, &t0, &bx->spr);

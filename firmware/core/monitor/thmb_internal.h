@@ -53,15 +53,20 @@
 
 
 /* Full unrolling of the short fixed-count loops of the step (a hint; no effect on the result: the same operations
- * in the same order; THMB_UNROLL_J: the loops over the NJ <= 6 joints, THMB_UNROLL_P: over the base parameters,
- * completely up to 9, by 9 beyond). gcc -O2 leaves them rolled; for the PUMA-3, unrolled, the per-joint bounds cost 544 fewer cycles per step on
+ * in the same order; THMB_UNROLL_J: the loops over the NJ <= 6 joints, THMB_UNROLL_P: over the base parameters
+ * in rows_block(), completely up to THMB_UNROLL_P_MAX of them; beyond, its loops go band by band, rolled). gcc -O2 leaves them rolled; for the PUMA-3, unrolled, the per-joint bounds cost 544 fewer cycles per step on
  * the Cortex-M4 for 1.4 KB of flash, the row sums of X 102 fewer for 1.4 KB (docs/benchmarks.md, "Sizes"). */
 #define THMB_UNROLL_P_MAX 9 /* THMB_UNROLL_P's factor */
 #if defined(__GNUC__) && !defined(__clang__) && (__GNUC__ >= 8)
 #define THMB_UNROLL_J _Pragma("GCC unroll 6")
+/* MISRA-DEVIATION(Rule 2.5): read by rows_block() only where THMB_NP <= THMB_UNROLL_P_MAX (the robot's header
+ * decides); for a robot with more base parameters its loops go band by band, rolled, and the macro is unused */
+/* cppcheck-suppress misra-c2012-2.5 */
 #define THMB_UNROLL_P _Pragma("GCC unroll 9")
 #else
 #define THMB_UNROLL_J
+/* MISRA-DEVIATION(Rule 2.5): as above, for a compiler without the unroll pragma */
+/* cppcheck-suppress misra-c2012-2.5 */
 #define THMB_UNROLL_P
 #endif
 /* THMB_UNROLL_H: the loops of an undecided joint's hypotheses (hyp_command(), est_torque()), unrolled for an arm of
