@@ -406,6 +406,11 @@ typedef struct {
     struct thmb_matjj spr;  /* the box's entrywise spread (the step's box_spread() without D_b): state-independent */
     float spr_row[THMB_NJ]; /* for this robot's |dM/dp| (the tables' sups), so built once per box; its row sums */
 #endif
+#if THMB_NJ > 3
+    /* the box's regressor spread between two states (the undecided step's shared regressor, docs/method.md §17):
+     * per row, sum_j w_j of the unit tables' row sums of sup |M| and of |dM/dq|, and of dg, dgam, sgam (rounded up) */
+    float ysp[5][THMB_NJ];
+#endif
     float xm[THMB_NJ][THMB_NJ]; /* the out-of-span half-widths as torque: |sum_j w_x,j Yx_lj| <= sum_k xm_lk |a_k| + */
     float xg[THMB_NJ];          /* xg_l + xc_l max|qd|^2 (from the tables' sups; 0 without a payload) */
     float xc[THMB_NJ];

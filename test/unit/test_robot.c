@@ -11,7 +11,8 @@
  *     the robot's own generated model, RK4), quantised encoders, tachometer noise inside its bound: no flag of a
  *     fault, no model fallback, every output finite, for 3000 cycles;
  *   - the same loop with joint 1's encoder stuck from cycle 1300: the fault is flagged at a later cycle (printed) and
- *     isolated to the encoder of joint 1.
+ *     isolated to the encoder of joint 1;
+ *   - (more than three joints) the bound of the undecided step's shared regressor holds at random pairs of states.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -27,6 +28,7 @@
 
 #include "thmb.h"
 #include "thmb_model.h"
+#include "thmb_robot_gen.h"
 #include "../common/thmb_robot_loop.h"
 
 static thmb_t g_mon;
@@ -197,6 +199,85 @@ static void test_stuck_encoder(void **state)
     assert_int_equal(r.nonfinite, 0);
 }
 
+#if THMB_NJ > 3
+/*
+ * The shared regressor's bound (docs/method.md section 17; hyp_share_bound() in firmware/core/monitor/thmb_step.c,
+ * written out here from the box's tables): at random pairs of view centres that differ in one joint's angle and
+ * rate, with random accelerations, sum_k w_k |Y(c_1, a_1) - Y(c_0, a_0)|_lk <= yr_l, up to the float rounding of
+ * the two regressors (1e-5 of sum_k w_k (|Y_0| + |Y_1|), the allowance the core's tau_margin carries for Y). Three
+ * sizes of the difference: 1e-3, 0.05 and 1 (rad, rad/s).
+ */
+static void test_share_bound(void **state)
+{
+    (void)state;
+    thmb_config_t cfg;
+    thmb_config_default(&cfg);
+    float scale = 1.0f;
+    thmb_cfg_report_t rep;
+    assert_int_equal(robot_config(&g_mon, &cfg, &scale, &rep), THMB_OK);
+    const thmb_box_t *bx = &g_mon.box[g_mon.box_cur];
+    static float Y0[THMB_NJ][THMB_NP];
+    static float Y1[THMB_NJ][THMB_NP];
+    double worst[3] = {0.0, 0.0, 0.0};
+    const double sizes[3] = {1e-3, 0.05, 1.0};
+    const int n = 3000;
+    for (int s = 0; s < n; s++) {
+        const int j = s % THMB_NJ;
+        const int z = (s / THMB_NJ) % 3;
+        float q0[THMB_NJ], qd0[THMB_NJ], a0[THMB_NJ], q1[THMB_NJ], qd1[THMB_NJ], a1[THMB_NJ];
+        for (int i = 0; i < THMB_NJ; i++) {
+            q0[i] = (float)(3.0 * rng_uni());
+            qd0[i] = (float)(2.0 * rng_uni());
+            a0[i] = (float)(10.0 * rng_uni());
+            q1[i] = q0[i];
+            qd1[i] = qd0[i];
+            a1[i] = a0[i] + (float)(sizes[z] * 10.0 * rng_uni());
+        }
+        q1[j] = q0[j] + (float)(sizes[z] * rng_uni());
+        qd1[j] = qd0[j] + (float)(sizes[z] * 2.0 * rng_uni());
+        thmb_trig_t t0;
+        thmb_trig_t t1;
+        assert_int_equal(thmb_model_trig(q0, &t0), THMB_OK);
+        assert_int_equal(thmb_model_trig(q1, &t1), THMB_OK);
+        memset(Y0, 0, sizeof Y0);
+        memset(Y1, 0, sizeof Y1);
+        thmb_model_gen_regressor(&t0, qd0, a0, Y0);
+        thmb_model_gen_regressor(&t1, qd1, a1, Y1);
+        const double dq = fabs((double)q1[j] - (double)q0[j]);
+        const double dv = fabs((double)qd1[j] - (double)qd0[j]);
+        double b = 0.0;
+        double amax = 0.0;
+        double da = 0.0;
+        for (int i = 0; i < THMB_NJ; i++) {
+            b = fmax(b, fmax(fabs((double)qd0[i]), fabs((double)qd1[i])));
+            amax = fmax(amax, fabs((double)a0[i]));
+            da = fmax(da, fabs((double)a1[i] - (double)a0[i]));
+        }
+        for (int l = 0; l < THMB_NJ; l++) {
+            double diff = 0.0;
+            double mag = 0.0;
+            for (int k = 0; k < THMB_NP; k++) {
+                diff += (double)bx->w[k] * fabs((double)Y1[l][k] - (double)Y0[l][k]);
+                mag += (double)bx->w[k] * (fabs((double)Y0[l][k]) + fabs((double)Y1[l][k]));
+            }
+            const double yr = ((double)bx->ysp[0][l] * da) +
+                              (dq * (((double)bx->ysp[1][l] * amax) + (double)bx->ysp[2][l] +
+                                     ((double)bx->ysp[3][l] * b * b))) +
+                              (2.0 * b * dv * (double)bx->ysp[4][l]);
+            if (diff > yr + (1e-5 * mag)) {
+                print_message("    pair %d, joint %d, row %d: %.6g > bound %.6g\n", s, j + 1, l + 1, diff, yr);
+            }
+            assert_true(diff <= yr + (1e-5 * mag));
+            if (yr > 0.0) {
+                worst[z] = fmax(worst[z], diff / yr);
+            }
+        }
+    }
+    print_message("    shared regressor: sum_k w_k |dY| <= its bound at %d pairs; largest share of the bound taken: "
+                  "%.3f (difference 1e-3), %.3f (0.05), %.3f (1)\n", n, worst[0], worst[1], worst[2]);
+}
+#endif
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -205,6 +286,9 @@ int main(void)
         cmocka_unit_test(test_trig_joint),
         cmocka_unit_test(test_fault_free),
         cmocka_unit_test(test_stuck_encoder),
+#if THMB_NJ > 3
+        cmocka_unit_test(test_share_bound),
+#endif
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -131,6 +131,11 @@ typedef struct {
     float c[THMB_NJ];           /* c = -m_c M_f^-1 y_b(v): the payload centre's known offset (0 without one) */
     float yb[THMB_NJ];          /* the payload's inverse dynamics per kg at alpha, D_b alpha + n_b (with a payload) */
     float gd[2][THMB_NJ];       /* the diagonal of the true-M factor's state part and of its motion's (eps_rows()) */
+#if THMB_HYP_SHARE_Y
+    float yr[THMB_NJ];          /* where Y is shared (the other hypothesis' regressor, model_pre_t): per row a bound of
+                                 * |(Y(q, qd, alpha) - Y) d| over the box |d_j| <= w_j (hyp_share_bound()) */
+    bool shared;                /* Y is shared: yr is added to u through |M_f^-1| (unset otherwise) */
+#endif
 } model_ws_t;
 
 /*
@@ -169,6 +174,19 @@ static void payload_centre(const thmb_box_t *bx, const float pay_b[THMB_NPX], co
         ws->yb[l] = y[l] + dot_j(ws->Db.a[l], ws->c);
     }
 }
+
+#if THMB_HYP_SHARE_Y
+/* Where Y is shared (the other hypothesis' regressor, hyp_share_bound()): its difference yr through |M_f^-1| added to
+ * the row sums acc. Rare: the loop rolled. */
+static void shared_u(const matjj_t *Minv, const model_ws_t *ws, float acc[THMB_NJ])
+{
+    if (ws->shared) {
+        for (int i = 0; i < THMB_NJ; i++) {
+            acc[i] += dot_abs_j(Minv->a[i], ws->yr);
+        }
+    }
+}
+#endif
 
 /*
  * u_i per mode from M^-1 and Y (and X when X is not NULL), plus the payload's mass half-width m_w |(M_f^-1 y_b)_i|
@@ -219,6 +237,9 @@ static bool forcing_u(const thmb_box_t *bx, const matjj_t *Minv, bool l2, const 
             acc[i] += bx->m_w * fabsf(dot_j(Minv->a[i], ws->yb));
         }
     }
+#if THMB_HYP_SHARE_Y
+    shared_u(Minv, ws, acc);
+#endif
     THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
         u[i] = acc[i] * BND_UP;
@@ -231,8 +252,12 @@ static bool forcing_u(const thmb_box_t *bx, const matjj_t *Minv, bool l2, const 
  * the bounds of its view at the same state: without a payload M_f = M^ there (docs/method.md section 17). */
 typedef struct {
     thmb_trig_t t;
-    matjj_t M;    /* M^(q) */
-    matjj_t Minv; /* its inverse (thmb_ldlt_inverse() returned THMB_OK) */
+    matjj_t M;          /* M^(q) */
+    matjj_t Minv;       /* its inverse (thmb_ldlt_inverse() returned THMB_OK) */
+#if THMB_HYP_SHARE_Y
+    bool y_shared;      /* the caller's model_ws_t holds the other hypothesis' Y, used with yr (BOX mode only) */
+    float yr[THMB_NJ];  /* then the bound of (Y here - that Y) d per row (hyp_share_bound()) */
+#endif
 } model_pre_t;
 
 /*
@@ -271,10 +296,23 @@ static THMB_INLINE thmb_status_t eval_model(const thmb_box_t *bx, const float pa
         ws->c[i] = 0.0f;
         ws->alpha[i] = v[i];
     }
+#if THMB_HYP_SHARE_Y
+    const bool shared = (pre != NULL) && pre->y_shared && (mode == (uint8_t)THMB_BOUND_BOX);
+    ws->shared = shared;
+    if (shared) {
+        for (int i = 0; i < THMB_NJ; i++) {
+            ws->yr[i] = pre->yr[i];
+        }
+    }
+#else
+    const bool shared = false;
+#endif
     if ((st == THMB_OK) && bx->pay) {
         payload_centre(bx, pay_b, Minv, qd, v, ws);
     }
-    thmb_model_gen_regressor(ws->t, qd, ws->alpha, ws->Y.a);
+    if (!shared) {
+        thmb_model_gen_regressor(ws->t, qd, ws->alpha, ws->Y.a);
+    }
     if (st == THMB_OK) {
         const bool ok = forcing_u(bx, Minv, mode == (uint8_t)THMB_BOUND_PAPER_L2, ws, X, u);
         st = (ok && fin(sum_j(ws->alpha))) ? THMB_OK : THMB_ERR_NONFINITE;
@@ -605,6 +643,9 @@ static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float
         if (bx->pay) {
             z += bx->m_w * fabsf(ws->yb[l]);
         }
+#if THMB_HYP_SHARE_Y
+        z += ws->shared ? ws->yr[l] : 0.0f;
+#endif
         z = (z * BND_UP) + tl[l];
         ss += z * z;
     }
@@ -717,9 +758,9 @@ static THMB_INLINE bool step_command(const thmb_t *mon, const thmb_input_t *in, 
  * pre (a hypothesis' view, §17; else NULL): the estimate evaluated at the validated state by the hypothesis' command,
  * reused without a payload. Returns false for a model fallback; *wide is set when the step took the wide bound.
  */
-static THMB_INLINE bool step_bounds(thmb_t *mon, const float v[THMB_NJ], float epsv[THMB_NJ], bool ok_in,
-                                    const model_pre_t *pre, float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ],
-                                    float Jb[THMB_NJ], bool *wide)
+static THMB_INLINE bool step_bounds_ws(thmb_t *mon, const float v[THMB_NJ], float epsv[THMB_NJ], bool ok_in,
+                                       const model_pre_t *pre, model_ws_t *ws, float c[THMB_NJ], float u[THMB_NJ],
+                                       float F[THMB_NJ], float Jb[THMB_NJ], bool *wide)
 {
     const thmb_config_t *cfg = &mon->cfg;
     const thmb_box_t *bx = &mon->box[mon->box_cur];
@@ -738,14 +779,13 @@ static THMB_INLINE bool step_bounds(thmb_t *mon, const float v[THMB_NJ], float e
     }
     *wide = false;
     matjj_t Minv;
-    model_ws_t ws;
     float eps_state[THMB_NJ];
     const model_pre_t *const pr = bx->pay ? NULL : pre;
-    ok = ok && (eval_model(bx, mon->pay_b, cfg->mode, q_v, qd_v, v, pr, NULL, &Minv, u, eps_state, &ws) == THMB_OK);
+    ok = ok && (eval_model(bx, mon->pay_b, cfg->mode, q_v, qd_v, v, pr, NULL, &Minv, u, eps_state, ws) == THMB_OK);
     if (ok) {
         const matjj_t *const Mi = (pr != NULL) ? &pr->Minv : &Minv; /* where eval_model() read it */
-        const float vmax = centre_out(bx, Mi, &ws, v, c, epsv);
-        ok = step_passes(mon, bx, Mi, &ws, v, epsv, u, eps_state, vmax, F, Jb, wide);
+        const float vmax = centre_out(bx, Mi, ws, v, c, epsv);
+        ok = step_passes(mon, bx, Mi, ws, v, epsv, u, eps_state, vmax, F, Jb, wide);
     }
     if (!ok) {
         *wide = false;
@@ -760,10 +800,36 @@ static THMB_INLINE bool step_bounds(thmb_t *mon, const float v[THMB_NJ], float e
     return ok;
 }
 
-/* step_bounds() out of line, for a retried bootstrap and the hypotheses' views (rare). */
+/* step_bounds_ws() in a workspace of its own. */
+static THMB_INLINE bool step_bounds(thmb_t *mon, const float v[THMB_NJ], float epsv[THMB_NJ], bool ok_in,
+                                    const model_pre_t *pre, float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ],
+                                    float Jb[THMB_NJ], bool *wide)
+{
+    model_ws_t ws;
+    return step_bounds_ws(mon, v, epsv, ok_in, pre, &ws, c, u, F, Jb, wide);
+}
+
+#if THMB_HYP_SHARE_Y
+/* step_bounds() out of line in the caller's workspace: the undecided step's views, whose second hypothesis of a joint
+ * reads the first's regressor there (model_pre_t.y_shared). */
+static THMB_NOINLINE bool step_bounds_view(thmb_t *mon, const float v[THMB_NJ], float epsv[THMB_NJ], bool ok_in,
+                                           const model_pre_t *pre, model_ws_t *ws, float c[THMB_NJ], float u[THMB_NJ],
+                                           float F[THMB_NJ], float Jb[THMB_NJ], bool *wide)
+{
+    return step_bounds_ws(mon, v, epsv, ok_in, pre, ws, c, u, F, Jb, wide);
+}
+#endif
+
+/* step_bounds() out of line, for a retried bootstrap and the hypotheses' views (rare); with THMB_HYP_SHARE_Y the same
+ * code as step_bounds_view() (one copy), in a workspace of its own. */
 static THMB_NOINLINE bool step_bounds_cold(thmb_t *mon, const float v[THMB_NJ], float epsv[THMB_NJ], bool ok_in,
                                            const model_pre_t *pre, float c[THMB_NJ], float u[THMB_NJ],
                                            float F[THMB_NJ], float Jb[THMB_NJ], bool *wide)
 {
+#if THMB_HYP_SHARE_Y
+    model_ws_t ws;
+    return step_bounds_view(mon, v, epsv, ok_in, pre, &ws, c, u, F, Jb, wide);
+#else
     return step_bounds(mon, v, epsv, ok_in, pre, c, u, F, Jb, wide);
+#endif
 }

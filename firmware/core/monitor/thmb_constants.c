@@ -274,6 +274,23 @@ static void box_build(const est_const_t *e, const float p_est[THMB_NP], const fl
         bx->spr_row[l] = sum_j(bx->spr.a[l]);
     }
 #endif
+#if THMB_NJ > 3
+    /* sum_j w_j unit_j over the base parameters (the arm box and the payload's centre-of-mass widths: those of the
+     * regressor's columns), padded like the others */
+    thmb_model_gen_bounds_t yw;
+    bounds_zero(&yw);
+    for (int j = 0; j < THMB_NP; j++) {
+        bounds_add(&yw, bx->w[j], 0.0f, &thmb_model_gen_bounds_unit[j]);
+    }
+    bounds_pad(&yw);
+    for (int l = 0; l < THMB_NJ; l++) {
+        bx->ysp[0][l] = sum_j(yw.sm[l]) * BND_UP;
+        bx->ysp[1][l] = sum_j(yw.dm[l]) * BND_UP;
+        bx->ysp[2][l] = yw.dg[l];
+        bx->ysp[3][l] = yw.dgam[l];
+        bx->ysp[4][l] = yw.sgam[l];
+    }
+#endif
     bounds_pad(&arm);
     bounds_pad(&all);
     bx->lam_true = gershgorin_lo(&arm, e->cabs, row);

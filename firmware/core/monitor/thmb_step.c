@@ -499,9 +499,10 @@ static THMB_INLINE bool main_bounds(thmb_t *mon, const float v[THMB_NJ], float e
 }
 
 /* A hypothesis view's bounds (out of line), with its command's model pre; retried likewise; *f_next: the largest
- * forcing bound so far. */
+ * forcing bound so far. ws (THMB_HYP_SHARE_Y; else NULL): the step's model workspace, whose regressor the second
+ * hypothesis of a joint shares with the first. */
 static bool view_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float f_prev,
-                        const model_pre_t *pre, float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ],
+                        const model_pre_t *pre, model_ws_t *ws, float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ],
                         float Jb[THMB_NJ], bool *wide, float *f_next)
 {
     float ev[THMB_NJ];
@@ -509,6 +510,20 @@ static bool view_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[TH
         ev[i] = epsv[i];
     }
     mon->f_prev_max = f_prev;
+#if THMB_HYP_SHARE_Y
+    bool ok = step_bounds_view(mon, v, ev, ok_in, pre, ws, c, u, F, Jb, wide);
+    if (!ok && ok_in) {
+        /* bounds_retry()'s a priori bound, in the shared workspace */
+        float a = 0.0f;
+        for (int i = 0; i < THMB_NJ; i++) {
+            ev[i] = epsv[i];
+            a = maxf(a, mon->cfg.qdd_max[i]);
+        }
+        mon->f_prev_max = maxf(f_prev, a);
+        ok = step_bounds_view(mon, v, ev, true, pre, ws, c, u, F, Jb, wide);
+    }
+#else
+    (void)ws;
     bool ok = step_bounds_cold(mon, v, ev, ok_in, pre, c, u, F, Jb, wide);
     if (!ok && ok_in) {
         for (int i = 0; i < THMB_NJ; i++) {
@@ -516,6 +531,7 @@ static bool view_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[TH
         }
         ok = bounds_retry(mon, v, ev, f_prev, pre, c, u, F, Jb, wide);
     }
+#endif
     *f_next = maxf(*f_next, mon->f_prev_max);
     return ok;
 }
@@ -561,6 +577,49 @@ static void end_views(thmb_t *mon, const hull_t *hl)
     }
 }
 
+#if THMB_HYP_SHARE_Y
+/* What the first hypothesis' view of an undecided joint leaves for the second's (docs/method.md section 17): its
+ * regressor stays in the step's model_ws_t; the centre it was evaluated at (joint j's angle and rate; the other
+ * joints' are the same in both views) and its acceleration alpha. */
+typedef struct {
+    bool ok;              /* the first view evaluated Y (BOX mode, no payload: the second may share it) */
+    float q;
+    float qd;
+    float alpha[THMB_NJ];
+} hyp_share_t;
+
+/*
+ * The bound yr_l >= max over the box |d_k| <= w_k of |sum_k (Y(c_1, a_1) - Y(c_0, a_0))_lk d_k| between the two
+ * hypotheses' view centres c_0, c_1 (joint j's angle and rate differ by dq, dv; |qd| <= b at both) and accelerations
+ * a_0, a_1: with Y_k = M_k(q) a + g_k(q) + sum_(i<=m) G_k,im(q) qd_i qd_m per base parameter k and the box's weighted
+ * tables (bx->ysp: sum_k w_k of the unit tables' sup |M| row sums, |dM/dq| row sums, dg, dgam, sgam),
+ * |M_k(q_1) (a_1 - a_0)| <= sm max|a_1 - a_0|, |(M_k(q_1) - M_k(q_0)) a_0| <= dq dm max|a_0|, |g_k(q_1) - g_k(q_0)|
+ * <= dq dg, and the Coriolis part <= sgam 2 b dv + dq dgam b^2 (only joint j's rate changes). Every term is >= 0:
+ * BND_UP covers the rounding of the dozen operations.
+ */
+static THMB_NOINLINE void hyp_share_bound(const thmb_box_t *bx, const hyp_share_t *sh, float q1, float qd1,
+                                          float qd_others, const float a1[THMB_NJ], float yr[THMB_NJ])
+{
+    const float dq = fabsf(q1 - sh->q);
+    const float dv = fabsf(qd1 - sh->qd);
+    const float b = maxf(qd_others, maxf(fabsf(qd1), fabsf(sh->qd)));
+    float a0 = 0.0f;
+    float da = 0.0f;
+    THMB_UNROLL_J
+    for (int i = 0; i < THMB_NJ; i++) {
+        a0 = maxf(a0, fabsf(sh->alpha[i]));
+        da = maxf(da, fabsf(a1[i] - sh->alpha[i]));
+    }
+    THMB_UNROLL_J
+    for (int l = 0; l < THMB_NJ; l++) {
+        const float st = (bx->ysp[1][l] * a0) + (bx->ysp[2][l] + ((bx->ysp[3][l] * b) * b));
+        yr[l] = (((bx->ysp[0][l] * da) + (dq * st)) + (((2.0f * b) * dv) * bx->ysp[4][l])) * BND_UP;
+    }
+}
+#else
+typedef int hyp_share_t; /* no sharing (hyp_view() is passed NULL) */
+#endif
+
 /*
  * One hypothesis of undecided joint j (hyp 0: H_T, the encoder-trusting state; 1: H_E, the tachometer-trusting
  * one): the acceleration v_h the model predicts at its state for the applied torque, and the bounds of the coming
@@ -573,6 +632,10 @@ static void end_views(thmb_t *mon, const hull_t *hl)
  */
 static THMB_NOINLINE bool hyp_view(thmb_t *mon, int j, int hyp, const float tau_c[THMB_NJ], const thmb_trig_t *tc,
                                    const float v[THMB_NJ], const float epsv[THMB_NJ], bool ok_in, float f_prev,
+                                   model_ws_t *ws,
+                                   /* TIDY-DEVIATION(readability-non-const-parameter): sh is written where
+                                    * THMB_HYP_SHARE_Y and unused (NULL) otherwise, so not const in either build */
+                                   hyp_share_t *sh, /* NOLINT(readability-non-const-parameter) */
                                    float v_h[THMB_NJ], float F_h[THMB_NJ], float J_h[THMB_NJ], float u_h[THMB_NJ],
                                    bool *wide, float *f_next)
 {
@@ -582,6 +645,29 @@ static THMB_NOINLINE bool hyp_view(thmb_t *mon, int j, int hyp, const float tau_
     float epsv_h[THMB_NJ];
     model_pre_t pre;
     const bool ok_c = ok_in && hyp_command(mon, j, x.q, x.qd, tau_c, tc, v, epsv, v_h, epsv_h, &pre);
+#if THMB_HYP_SHARE_Y
+    const thmb_box_t *bx = &mon->box[mon->box_cur];
+    const bool can_share = ok_c && !bx->pay && (mon->cfg.mode == (uint8_t)THMB_BOUND_BOX);
+    pre.y_shared = can_share && (hyp == 1) && sh->ok;
+    if (pre.y_shared) {
+        float qdo = 0.0f; /* the other joints' rates at the views' centres (the controller's, set_views()) */
+        for (int i = 0; i < THMB_NJ; i++) {
+            qdo = (i != j) ? maxf(qdo, fabsf(mon->j[i].qd_v)) : qdo;
+        }
+        hyp_share_bound(bx, sh, x.q, x.qd, qdo, v_h, pre.yr);
+    }
+    if (hyp == 0) {
+        /* this view's regressor, at joint j = (x.q, x.qd) and alpha = v_h, is left in *ws for the other's */
+        sh->ok = can_share;
+        sh->q = x.q;
+        sh->qd = x.qd;
+        for (int i = 0; i < THMB_NJ; i++) {
+            sh->alpha[i] = v_h[i];
+        }
+    }
+#else
+    (void)sh;
+#endif
     const vstate_t xv = {jj->q_v, jj->qd_v, jj->q_unc, jj->qd_unc}; /* j's in every other view (set_views()) */
     const float qc = jj->q_c;
     const float qdc = jj->qd_c;
@@ -589,7 +675,7 @@ static THMB_NOINLINE bool hyp_view(thmb_t *mon, int j, int hyp, const float tau_
     jj->q_c = x.q;
     jj->qd_c = x.qd;
     float c_h[THMB_NJ];
-    const bool ok = view_bounds(mon, v_h, epsv_h, ok_c, f_prev, &pre, c_h, u_h, F_h, J_h, wide, f_next);
+    const bool ok = view_bounds(mon, v_h, epsv_h, ok_c, f_prev, &pre, ws, c_h, u_h, F_h, J_h, wide, f_next);
     for (int i = 0; i < THMB_NJ; i++) {
         v_h[i] = v_h[i] + c_h[i]; /* the same float sum as the view's alpha */
     }
@@ -637,6 +723,16 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
     thmb_trig_t tc;
     ok = ok && applied_torque(mon, v, tau_c, &tc);
     set_views(mon, &hl);
+#if THMB_HYP_SHARE_Y
+    model_ws_t ws_v; /* every view's model; the first hypothesis' regressor shared with the second (hyp_share_t) */
+    hyp_share_t sh_v;
+    sh_v.ok = false;
+    model_ws_t *const ws = &ws_v;
+    hyp_share_t *const sh = &sh_v;
+#else
+    model_ws_t *const ws = NULL; /* each view in its own (step_bounds_cold()) */
+    hyp_share_t *const sh = NULL;
+#endif
     for (int j = 0; j < THMB_NJ; j++) {
         thmb_joint_state_t *jj = &mon->j[j];
         for (int hyp = 0; (hyp < 2) && jj->hyp_on; hyp++) {
@@ -645,7 +741,8 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
             float jh[THMB_NJ];
             float uh[THMB_NJ];
             bool wh = false;
-            const bool okh = hyp_view(mon, j, hyp, tau_c, &tc, v, epsv, ok, f_prev, vh, fh, jh, uh, &wh, &f_next);
+            const bool okh = hyp_view(mon, j, hyp, tau_c, &tc, v, epsv, ok, f_prev, ws, sh, vh, fh, jh, uh, &wh,
+                                      &f_next);
             *wide = *wide || wh;
             if (hyp == 0) {
                 jj->v_t = vh[j];
