@@ -23,6 +23,17 @@ int shim_np(void) { return THMB_NP; }
 int shim_ntrig(void) { return THMB_NTRIG; }
 int shim_nang(void) { return THMB_NANG; }
 
+/* The trig state of one q: sin and cos in double, rounded to float, then the angle sums. */
+static void trig_of(const float *qk, thmb_trig_t *t)
+{
+    for (int i = 0; i < THMB_NTRIG; i++) {
+        const double a = (double)qk[thmb_model_gen_qdep[i]];
+        t->s[i] = (float)sin(a);
+        t->c[i] = (float)cos(a);
+    }
+    thmb_model_gen_trig_fill(t);
+}
+
 /* q, qd, qdd: n x NJ; p: NP (the same for every state); Y: n x NJ x NP; M: n x NJ x NJ; N, K: n x NJ;
  * trig: n x THMB_TRIG_NFLOAT (the struct as floats). */
 void shim_eval(int n, const float *q, const float *qd, const float *qdd, const float *p, float *Y, float *M,
@@ -30,13 +41,7 @@ void shim_eval(int n, const float *q, const float *qd, const float *qdd, const f
 {
     for (int k = 0; k < n; k++) {
         thmb_trig_t t;
-        const float *qk = q + (k * THMB_NJ);
-        for (int i = 0; i < THMB_NTRIG; i++) {
-            const double a = (double)qk[thmb_model_gen_qdep[i]];
-            t.s[i] = (float)sin(a);
-            t.c[i] = (float)cos(a);
-        }
-        thmb_model_gen_trig_fill(&t);
+        trig_of(q + (k * THMB_NJ), &t);
         memcpy(trig + (k * THMB_TRIG_NFLOAT), &t, sizeof t);
         memset(Y + (k * THMB_NJ * THMB_NP), 0, sizeof(float) * THMB_NJ * THMB_NP); /* only the row bands written */
         thmb_model_gen_regressor(&t, qd + (k * THMB_NJ), qdd + (k * THMB_NJ),
@@ -54,13 +59,7 @@ int shim_torque(int n, const float *q, const float *qd, const float *qdd, const 
 #if THMB_MODEL_GEN_TORQUE
     for (int k = 0; k < n; k++) {
         thmb_trig_t t;
-        const float *qk = q + (k * THMB_NJ);
-        for (int i = 0; i < THMB_NTRIG; i++) {
-            const double a = (double)qk[thmb_model_gen_qdep[i]];
-            t.s[i] = (float)sin(a);
-            t.c[i] = (float)cos(a);
-        }
-        thmb_model_gen_trig_fill(&t);
+        trig_of(q + (k * THMB_NJ), &t);
         thmb_model_gen_torque(&t, qd + (k * THMB_NJ), qdd + (k * THMB_NJ), p, tau + (k * THMB_NJ));
     }
     return 1;

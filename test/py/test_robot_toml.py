@@ -330,7 +330,8 @@ def test_core_for_arms_of_four_and_five_joints(tmp_path, nj):
     """The shipped arms have 3 and 6 joints; the core's loops (the LDL^T, the row blocks and bands of X = M^-1 Y)
     must hold for any NJ <= 6: ur5 cut to its first nj joints (the rest locked at 0.3 rad) by its robot.toml alone,
     generated, the whole core built for it with the core's warnings as errors, and test/unit/test_robot.c run on it
-    (defaults accepted, LDL^T, the trig of one replaced joint, a fault-free closed loop, a stuck encoder isolated)."""
+    (defaults accepted, LDL^T, the trig of one replaced joint, a fault-free closed loop, a stuck encoder isolated;
+    the shared regressor's bound)."""
     src = (ROOT / "robots" / "ur5" / "robot.toml").read_text()
     chain = ", ".join(f'"{j}"' for j in UR5_CHAIN[:nj])
     lock = "{" + ", ".join(f"{j} = 0.3" for j in UR5_CHAIN[nj:]) + "}"
@@ -358,4 +359,6 @@ def test_core_for_arms_of_four_and_five_joints(tmp_path, nj):
                    check=True, timeout=300)
     r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300)
     print(r.stdout, r.stderr)
-    assert r.returncode == 0 and "[  PASSED  ] 5 test(s)." in (r.stdout + r.stderr)
+    # test_robot.c's 5 tests, and for more than three joints the shared regressor's bound (test_share_bound)
+    assert r.returncode == 0 and "[  PASSED  ] 6 test(s)." in (r.stdout + r.stderr)
+    assert "test_share_bound" in r.stdout
