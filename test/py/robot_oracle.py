@@ -23,6 +23,11 @@ def payload_phi(r):
     return np.array([y * y + z * z, -x * y, -x * z, x * x + z * z, -y * z, x * x + y * y, x, y, z, 1.0])
 
 
+def _fptr(x):
+    """A float32 array's data as a C float pointer."""
+    return x.ctypes.data_as(C.POINTER(C.c_float))
+
+
 class GenModel:
     """The generated C model of one gen/ folder, compiled with the shim into a shared library."""
 
@@ -52,12 +57,7 @@ class GenModel:
         N = np.zeros((n, self.nj), f)
         K = np.zeros((n, self.nj), f)
         T = np.zeros((n, 2 * self.ntrig + 2 * self.nang), f)
-        ptr = C.POINTER(C.c_float)
-
-        def a(x):
-            return x.ctypes.data_as(ptr)
-
-        self.lib.shim_eval(C.c_int(n), a(q), a(qd), a(qdd), a(p), a(Y), a(M), a(N), a(K), a(T))
+        self.lib.shim_eval(C.c_int(n), *map(_fptr, (q, qd, qdd, p, Y, M, N, K, T)))
         return (Y.astype(float), M.astype(float), N.astype(float), K.astype(float), T.astype(float))
 
     def torque(self, q, qd, qdd, p):
@@ -66,12 +66,7 @@ class GenModel:
         q, qd, qdd = (np.ascontiguousarray(x, dtype=f) for x in (q, qd, qdd))
         p = np.ascontiguousarray(p, dtype=f)
         tau = np.zeros((q.shape[0], self.nj), f)
-        ptr = C.POINTER(C.c_float)
-
-        def a(x):
-            return x.ctypes.data_as(ptr)
-
-        if not self.lib.shim_torque(C.c_int(q.shape[0]), a(q), a(qd), a(qdd), a(p), a(tau)):
+        if not self.lib.shim_torque(C.c_int(q.shape[0]), *map(_fptr, (q, qd, qdd, p, tau))):
             return None
         return tau.astype(float)
 

@@ -661,8 +661,9 @@ def cmd_test(a, res: Results) -> None:
     # their counters are the V lines' checks)
     nruns = canned_runs(host)
     dbad = diag_equal(m4, host, nruns)
-    if canned_runs(m4) != nruns:
-        dbad.append(({"canned runs": canned_runs(m4)}, {"canned runs": nruns}))
+    nruns_m4 = canned_runs(m4)
+    if nruns_m4 != nruns:
+        dbad.append(({"canned runs": nruns_m4}, {"canned runs": nruns}))
     res.check("M4 vs host: diagnostics counters equal", not dbad and nruns > 0,
               str(dbad[:1]) if dbad else f"{nruns} canned runs")
     # trig replay: bit-for-bit

@@ -297,7 +297,7 @@ static THMB_INLINE thmb_status_t eval_model(const thmb_box_t *bx, const float pa
         ws->alpha[i] = v[i];
     }
 #if THMB_HYP_SHARE_Y
-    const bool shared = (pre != NULL) && pre->y_shared && (mode == (uint8_t)THMB_BOUND_BOX);
+    const bool shared = (pre != NULL) && pre->y_shared; /* set by hyp_view() in BOX mode only */
     ws->shared = shared;
     if (shared) {
         for (int i = 0; i < THMB_NJ; i++) {

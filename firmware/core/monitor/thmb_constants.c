@@ -274,7 +274,7 @@ static void box_build(const est_const_t *e, const float p_est[THMB_NP], const fl
         bx->spr_row[l] = sum_j(bx->spr.a[l]);
     }
 #endif
-#if THMB_NJ > 3
+#if THMB_HYP_SHARE_Y
     /* sum_j w_j unit_j over the base parameters (the arm box and the payload's centre-of-mass widths: those of the
      * regressor's columns), padded like the others */
     thmb_model_gen_bounds_t yw;

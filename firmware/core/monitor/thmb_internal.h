@@ -54,8 +54,9 @@
 
 /* Full unrolling of the short fixed-count loops of the step (a hint; no effect on the result: the same operations
  * in the same order; THMB_UNROLL_J: the loops over the NJ <= 6 joints, THMB_UNROLL_P: over the base parameters
- * in rows_block(), completely up to THMB_UNROLL_P_MAX of them; beyond, its loops go band by band, rolled). gcc -O2 leaves them rolled; for the PUMA-3, unrolled, the per-joint bounds cost 544 fewer cycles per step on
- * the Cortex-M4 for 1.4 KB of flash, the row sums of X 102 fewer for 1.4 KB (docs/benchmarks.md, "Sizes"). */
+ * in rows_block(), completely up to THMB_UNROLL_P_MAX of them; beyond, its loops go band by band, rolled). gcc -O2
+ * leaves them rolled; for the PUMA-3, unrolled, the per-joint bounds cost 544 fewer cycles per step on the Cortex-M4
+ * for 1.4 KB of flash, the row sums of X 102 fewer for 1.4 KB (docs/benchmarks.md, "Sizes"). */
 #define THMB_UNROLL_P_MAX 9 /* THMB_UNROLL_P's factor */
 #if defined(__GNUC__) && !defined(__clang__) && (__GNUC__ >= 8)
 #define THMB_UNROLL_J _Pragma("GCC unroll 6")

@@ -463,6 +463,16 @@ static THMB_NOINLINE bool hyp_command(const thmb_t *mon, int j, float q_h, float
     return ok;
 }
 
+/* The a priori acceleration bound of a retried step: the larger of f_prev and every joint's qdd_max. */
+static inline float retry_prior(const thmb_t *mon, float f_prev)
+{
+    float a = 0.0f;
+    for (int i = 0; i < THMB_NJ; i++) {
+        a = maxf(a, mon->cfg.qdd_max[i]);
+    }
+    return maxf(f_prev, a);
+}
+
 /* step_bounds() with the a-priori acceleration bound from f_prev (the last step's largest forcing bound) and, if its
  * check fails (the bound rose by more than the bootstrap allows: after a gap, at a hypothesis' view), once more from
  * the largest qdd_max: any a-priori bound is valid once checked (jerk_bounds()), and a larger one only widens this
@@ -471,11 +481,7 @@ static THMB_NOINLINE bool bounds_retry(thmb_t *mon, const float v[THMB_NJ], floa
                                        const model_pre_t *pre, float c[THMB_NJ], float u[THMB_NJ], float F[THMB_NJ],
                                        float Jb[THMB_NJ], bool *wide)
 {
-    float a = 0.0f;
-    for (int i = 0; i < THMB_NJ; i++) {
-        a = maxf(a, mon->cfg.qdd_max[i]);
-    }
-    mon->f_prev_max = maxf(f_prev, a);
+    mon->f_prev_max = retry_prior(mon, f_prev);
     return step_bounds_cold(mon, v, epsv, true, pre, c, u, F, Jb, wide);
 }
 
@@ -514,12 +520,10 @@ static bool view_bounds(thmb_t *mon, const float v[THMB_NJ], const float epsv[TH
     bool ok = step_bounds_view(mon, v, ev, ok_in, pre, ws, c, u, F, Jb, wide);
     if (!ok && ok_in) {
         /* bounds_retry()'s a priori bound, in the shared workspace */
-        float a = 0.0f;
         for (int i = 0; i < THMB_NJ; i++) {
             ev[i] = epsv[i];
-            a = maxf(a, mon->cfg.qdd_max[i]);
         }
-        mon->f_prev_max = maxf(f_prev, a);
+        mon->f_prev_max = retry_prior(mon, f_prev);
         ok = step_bounds_view(mon, v, ev, true, pre, ws, c, u, F, Jb, wide);
     }
 #else
