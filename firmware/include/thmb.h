@@ -407,7 +407,7 @@ typedef struct {
     float spr_row[THMB_NJ]; /* for this robot's |dM/dp| (the tables' sups), so built once per box; its row sums */
 #endif
 #if THMB_NJ > 3
-    /* the box's regressor spread between two states (the undecided step's shared regressor, docs/method.md §17):
+    /* the box's regressor spread between two states (the undecided step's second hypothesis, docs/method.md §17):
      * per row, sum_j w_j of the unit tables' row sums of sup |M| and of |dM/dq|, and of dg, dgam, sgam (rounded up) */
     float ysp[5][THMB_NJ];
 #endif

@@ -331,7 +331,7 @@ def test_core_for_arms_of_four_and_five_joints(tmp_path, nj):
     must hold for any NJ <= 6: ur5 cut to its first nj joints (the rest locked at 0.3 rad) by its robot.toml alone,
     generated, the whole core built for it with the core's warnings as errors, and test/unit/test_robot.c run on it
     (defaults accepted, LDL^T, the trig of one replaced joint, a fault-free closed loop, a stuck encoder isolated;
-    the shared regressor's bound)."""
+    the bounds of the undecided step's second hypothesis)."""
     src = (ROOT / "robots" / "ur5" / "robot.toml").read_text()
     chain = ", ".join(f'"{j}"' for j in UR5_CHAIN[:nj])
     lock = "{" + ", ".join(f"{j} = 0.3" for j in UR5_CHAIN[nj:]) + "}"
@@ -359,6 +359,6 @@ def test_core_for_arms_of_four_and_five_joints(tmp_path, nj):
                    check=True, timeout=300)
     r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300)
     print(r.stdout, r.stderr)
-    # test_robot.c's 5 tests, and for more than three joints the shared regressor's bound (test_share_bound)
+    # test_robot.c's 5 tests, and for more than three joints the second hypothesis' bounds (test_share_bound)
     assert r.returncode == 0 and "[  PASSED  ] 6 test(s)." in (r.stdout + r.stderr)
     assert "test_share_bound" in r.stdout

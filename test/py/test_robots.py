@@ -48,6 +48,23 @@ def test_model_vs_pinocchio(name, tmp_path_factory):
         assert v <= 1e-5, f"{name}: {k} differs from Pinocchio by {v:.3g}"
 
 
+@pytest.mark.parametrize("name", ROBOTS)
+def test_inertia_rounding_within_eps_padding(name, tmp_path_factory):
+    """docs/method.md section 4.5: eps is padded by 1e-5 for the rounding of M_f and M_f^-1. M_f's part, the largest
+    row sum of |M_f^-1| |M_f(float) - M(Pinocchio, double)|, must leave room for the inversion's (asserted <= 5e-6 by
+    test_robot.c): at most 5e-6 at 1,000 random states."""
+    r, gen, cm, pa = arm(name, tmp_path_factory)
+    rng = np.random.default_rng(20261224)
+    q, qd, qdd = states(rng, r.nj, 1000)
+    _, Mf, _, _, _ = cm.eval(q, 0 * qd, 0 * qdd, np.array(gen["p_nom"], float))
+    worst = 0.0
+    for i in range(q.shape[0]):
+        Mi = np.linalg.inv(Mf[i].astype(np.float32)).astype(float)
+        worst = max(worst, float((np.abs(Mi) @ np.abs(Mf[i] - pa.crba(q[i]))).sum(axis=1).max()))
+    print(f"\n{name}: largest row sum of |M_f^-1| |M_f - M| over 1000 states {worst:.2e} (at most 5e-6)")
+    assert worst <= 5e-6
+
+
 @pytest.mark.parametrize("name", [n for n in ROBOTS if n != "puma560"])
 def test_plant_payload_is_the_monitors_payload_map(name, tmp_path_factory):
     """The harness's payload (a point mass on the last monitored link, thmb_host.arm.Arm.models) is what the monitor's

@@ -5,14 +5,16 @@
  *   - the library reports the robot it was built for; thmb_config_default() gives the robot's defaults; thmb_init()
  *     accepts them, or, where their box gives eps >= THMB_EPS_MAX, the box with dp_rel halved (at most 3 times; the
  *     factor and the refusal are printed: the generic |dM/dp| bound is state-independent, see docs/robots.md);
- *   - the LDL^T solve and inverse agree bit for bit and M M^-1 = I at random states of the robot's M;
+ *   - the LDL^T solve and inverse agree bit for bit and M M^-1 = I at random states of the robot's M, and every row sum
+ *     of |M^-1 M - I| is at most 5e-6, half the padding of eps;
  *   - fault-free closed loop: a sine on every joint (amplitude 0.3-0.6 rad, 0.2-0.5 Hz) driven by the computed-torque
  *     controller on a rigid arm whose true parameters lie inside the default box (test/common/thmb_rigid_plant.h:
  *     the robot's own generated model, RK4), quantised encoders, tachometer noise inside its bound: no flag of a
  *     fault, no model fallback, every output finite, for 3000 cycles;
  *   - the same loop with joint 1's encoder stuck from cycle 1300: the fault is flagged at a later cycle (printed) and
  *     isolated to the encoder of joint 1;
- *   - (more than three joints) the bound of the undecided step's shared regressor holds at random pairs of states.
+ *   - (more than three joints) the undecided step's second hypothesis: the bounds of the change of the regressor and
+ *     of M^ hold at random pairs of states, and so does the u they give.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -67,6 +69,7 @@ static void test_ldlt(void **state)
 {
     (void)state;
     double worst = 0.0;
+    double row_res = 0.0; /* max_i sum_k |(M^-1 M - I)_ik|: the inversion residual the 1e-5 padding of eps allows */
     for (int n = 0; n < 2000; n++) {
         float q[THMB_NJ];
         for (int i = 0; i < THMB_NJ; i++) {
@@ -100,11 +103,23 @@ static void test_ldlt(void **state)
                 const double e = fabs(s - ((i == k) ? 1.0 : 0.0)) / sa;
                 worst = (e > worst) ? e : worst;
             }
+            double r = 0.0;
+            for (int k = 0; k < THMB_NJ; k++) {
+                double s = (i == k) ? -1.0 : 0.0;
+                for (int m = 0; m < THMB_NJ; m++) {
+                    s += (double)Minv[i][m] * (double)M[m][k];
+                }
+                r += fabs(s);
+            }
+            row_res = (r > row_res) ? r : row_res;
         }
     }
     print_message("    LDL^T: inverse == solve(M, I) bit for bit at 2000 states; max |M M^-1 - I| / |M| |M^-1| %.2e\n",
                   worst);
-    assert_true(worst < 1e-4);
+    /* docs/method.md section 4.5: the padding of eps (1e-5) covers the rounding of M_f and M_f^-1; the inversion's part
+     * is asserted to use at most half of it (test_robots.py measures M_f's against Pinocchio) */
+    print_message("    LDL^T: max row sum of |M^-1 M - I| %.2e (at most 5e-6 of the 1e-5 eps padding)\n", row_res);
+    assert_true(row_res <= 5e-6);
 }
 
 /* thmb_model_trig_joint(): the trig values of q with one joint's angle replaced are those of thmb_model_trig() of the
@@ -201,11 +216,14 @@ static void test_stuck_encoder(void **state)
 
 #if THMB_NJ > 3
 /*
- * The shared regressor's bound (docs/method.md section 17; hyp_share_bound() in firmware/core/monitor/thmb_step.c,
- * written out here from the box's tables): at random pairs of view centres that differ in one joint's angle and
- * rate, with random accelerations, sum_k w_k |Y(c_1, a_1) - Y(c_0, a_0)|_lk <= yr_l, up to the float rounding of
- * the two regressors (1e-5 of sum_k w_k (|Y_0| + |Y_1|), the allowance the core's tau_margin carries for Y). Three
- * sizes of the difference: 1e-3, 0.05 and 1 (rad, rad/s).
+ * The second hypothesis' parameter term from the first's (docs/method.md section 17; hyp_share_bound() and
+ * hyp_share_u() in firmware/core/monitor/thmb_step.c, written out here in double): at random pairs of view centres
+ * that differ in one joint's angle and rate, with random accelerations,
+ *   - sum_k w_k |Y(c_1, a_1) - Y(c_0, a_0)|_lk <= yr_l, up to the float rounding of the two regressors (1e-5 of
+ *     sum_k w_k (|Y_0| + |Y_1|), the allowance the core's tau_margin carries for Y);
+ *   - the exact u_1 = sum_k |(M_1^-1 Y_1)_ik| w_k <= u_0 + |M_1^-1| (yr + ym), ym the bound of M^'s change; printed:
+ *     how much of it u_1 takes, and how much wider it is than the bound from the rows of M_1^-1 Y_0.
+ * Three sizes of the difference: 1e-3, 0.05 and 1 (rad, rad/s).
  */
 static void test_share_bound(void **state)
 {
@@ -219,6 +237,8 @@ static void test_share_bound(void **state)
     static float Y0[THMB_NJ][THMB_NP];
     static float Y1[THMB_NJ][THMB_NP];
     double worst[3] = {0.0, 0.0, 0.0};
+    double worst_u[3] = {0.0, 0.0, 0.0}; /* exact u_1 / its transferred bound */
+    double loose_u[3] = {0.0, 0.0, 0.0}; /* the transferred bound / the shared-regressor bound (largest) */
     const double sizes[3] = {1e-3, 0.05, 1.0};
     const int n = 3000;
     for (int s = 0; s < n; s++) {
@@ -243,6 +263,11 @@ static void test_share_bound(void **state)
         memset(Y1, 0, sizeof Y1);
         thmb_model_gen_regressor(&t0, qd0, a0, Y0);
         thmb_model_gen_regressor(&t1, qd1, a1, Y1);
+        float M0[THMB_NJ][THMB_NJ], M1[THMB_NJ][THMB_NJ], Mi0[THMB_NJ][THMB_NJ], Mi1[THMB_NJ][THMB_NJ];
+        assert_int_equal(thmb_model_inertia(&t0, g_mon.cfg.p_est, M0), THMB_OK);
+        assert_int_equal(thmb_model_inertia(&t1, g_mon.cfg.p_est, M1), THMB_OK);
+        assert_int_equal(thmb_ldlt_inverse((const float(*)[THMB_NJ])M0, Mi0), THMB_OK);
+        assert_int_equal(thmb_ldlt_inverse((const float(*)[THMB_NJ])M1, Mi1), THMB_OK);
         const double dq = fabs((double)q1[j] - (double)q0[j]);
         const double dv = fabs((double)qd1[j] - (double)qd0[j]);
         double b = 0.0;
@@ -253,6 +278,7 @@ static void test_share_bound(void **state)
             amax = fmax(amax, fabs((double)a0[i]));
             da = fmax(da, fabs((double)a1[i] - (double)a0[i]));
         }
+        double yrv[THMB_NJ];
         for (int l = 0; l < THMB_NJ; l++) {
             double diff = 0.0;
             double mag = 0.0;
@@ -271,10 +297,78 @@ static void test_share_bound(void **state)
             if (yr > 0.0) {
                 worst[z] = fmax(worst[z], diff / yr);
             }
+            yrv[l] = yr;
+        }
+        /* the transfer of u (hyp_share_u()): u_1 <= u_0 + |M_1^-1| (yr + ym) against the exact
+         * u_1 = sum_k |(M_1^-1 Y_1)_ik| w_k, and against the bound that evaluates the rows M_1^-1 Y_0 */
+        double u0[THMB_NJ];
+        double umax = 0.0;
+        for (int i = 0; i < THMB_NJ; i++) {
+            u0[i] = 0.0;
+            for (int k = 0; k < THMB_NP; k++) {
+                double x = 0.0;
+                for (int r = 0; r < THMB_NJ; r++) {
+                    x += (double)Mi0[i][r] * (double)Y0[r][k];
+                }
+                u0[i] += fabs(x) * (double)bx->w[k];
+            }
+            umax = fmax(umax, u0[i]);
+        }
+        double ym[THMB_NJ];
+        double nmax = 0.0;
+        double dmax = 0.0;
+        for (int l = 0; l < THMB_NJ; l++) {
+            double n1 = 0.0;
+            double d1 = 0.0;
+            ym[l] = 0.0;
+            for (int k = 0; k < THMB_NJ; k++) {
+                const double dm = fabs((double)M0[l][k] - (double)M1[l][k]);
+                ym[l] += dm * u0[k];
+                n1 += fabs((double)M1[l][k]);
+                d1 += dm;
+            }
+            nmax = fmax(nmax, n1);
+            dmax = fmax(dmax, d1);
+        }
+        const double rho = 2.0 * 1e-5 * (1.0 + 1e-5) * (nmax + dmax) * umax;
+        for (int i = 0; i < THMB_NJ; i++) {
+            double ex = 0.0;
+            double rows = 0.0;
+            double mag = 0.0;
+            for (int k = 0; k < THMB_NP; k++) {
+                double x1 = 0.0;
+                double x0 = 0.0;
+                for (int r = 0; r < THMB_NJ; r++) {
+                    x1 += (double)Mi1[i][r] * (double)Y1[r][k];
+                    x0 += (double)Mi1[i][r] * (double)Y0[r][k];
+                }
+                ex += fabs(x1) * (double)bx->w[k];
+                rows += fabs(x0) * (double)bx->w[k];
+            }
+            double tr = u0[i];
+            double yt = 0.0;
+            for (int l = 0; l < THMB_NJ; l++) {
+                tr += fabs((double)Mi1[i][l]) * (yrv[l] + ym[l] + rho);
+                yt += fabs((double)Mi1[i][l]) * yrv[l];
+                mag += fabs((double)Mi1[i][l]);
+            }
+            rows += yt;
+            (void)mag;
+            if (ex > tr * (1.0 + 1e-5)) {
+                print_message("    pair %d, joint %d, row %d: u_1 %.6g > transferred %.6g\n", s, j + 1, i + 1, ex, tr);
+            }
+            assert_true(ex <= tr * (1.0 + 1e-5));
+            if (tr > 0.0) {
+                worst_u[z] = fmax(worst_u[z], ex / tr);
+                loose_u[z] = fmax(loose_u[z], tr / rows);
+            }
         }
     }
-    print_message("    shared regressor: sum_k w_k |dY| <= its bound at %d pairs; largest share of the bound taken: "
+    print_message("    regressor change: sum_k w_k |dY| <= its bound at %d pairs; largest share of the bound taken: "
                   "%.3f (difference 1e-3), %.3f (0.05), %.3f (1)\n", n, worst[0], worst[1], worst[2]);
+    print_message("    transferred u: exact u_1 <= u_0 + |M_1^-1| (yr + ym) at %d pairs; largest share taken %.3f, %.3f, "
+                  "%.3f; largest ratio to the bound from the rows of M_1^-1 Y_0 %.3f, %.3f, %.3f\n", n, worst_u[0],
+                  worst_u[1], worst_u[2], loose_u[0], loose_u[1], loose_u[2]);
 }
 #endif
 

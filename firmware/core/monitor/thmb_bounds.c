@@ -119,6 +119,17 @@ static void rows_acc(const matjj_t *Minv, const float Y[THMB_NJ][THMB_NP], const
     }
 }
 
+#if THMB_HYP_SHARE_Y
+/* The second hypothesis' view of an undecided joint, from the first's (hyp_view(); docs/method.md section 17): the
+ * first's u and the torque bounds of the change to the second's state, of |(Y(q, qd, alpha) - Y_0) d| over the box
+ * |d_j| <= w_j (yr, hyp_share_bound()) and of M_f's (ym, hyp_share_u()). */
+typedef struct {
+    float u0[THMB_NJ];
+    float yr[THMB_NJ];
+    float ym[THMB_NJ];
+} view_share_t;
+#endif
+
 /* Everything the model evaluation at one state leaves for the bounds (the wide bound needs M_f, Y and y_b). */
 typedef struct {
     thmb_trig_t t_own;           /* the trig values and M_f where this evaluation computed them ... */
@@ -132,9 +143,8 @@ typedef struct {
     float yb[THMB_NJ];          /* the payload's inverse dynamics per kg at alpha, D_b alpha + n_b (with a payload) */
     float gd[2][THMB_NJ];       /* the diagonal of the true-M factor's state part and of its motion's (eps_rows()) */
 #if THMB_HYP_SHARE_Y
-    float yr[THMB_NJ];          /* where Y is shared (the other hypothesis' regressor, model_pre_t): per row a bound of
-                                 * |(Y(q, qd, alpha) - Y) d| over the box |d_j| <= w_j (hyp_share_bound()) */
-    bool shared;                /* Y is shared: yr is added to u through |M_f^-1| (unset otherwise) */
+    const view_share_t *vs;     /* the second hypothesis' view: u = u0 + |M_f^-1| (yr + ym), neither Y nor X evaluated;
+                                 * Y and M_own are the first's (hyp_view()). NULL otherwise */
 #endif
 } model_ws_t;
 
@@ -176,14 +186,24 @@ static void payload_centre(const thmb_box_t *bx, const float pay_b[THMB_NPX], co
 }
 
 #if THMB_HYP_SHARE_Y
-/* Where Y is shared (the other hypothesis' regressor, hyp_share_bound()): its difference yr through |M_f^-1| added to
- * the row sums acc. Rare: the loop rolled. */
+/* The second hypothesis' view of an undecided joint, from the first's (docs/method.md section 17): the row sums are
+ * the first's u0 plus the torque bounds yr + ym through |M_f^-1|. Rare: the loop rolled. */
 static void shared_u(const matjj_t *Minv, const model_ws_t *ws, float acc[THMB_NJ])
 {
-    if (ws->shared) {
-        for (int i = 0; i < THMB_NJ; i++) {
-            acc[i] += dot_abs_j(Minv->a[i], ws->yr);
-        }
+    for (int i = 0; i < THMB_NJ; i++) {
+        acc[i] = ws->vs->u0[i] + (dot_abs_j(Minv->a[i], ws->vs->yr) + dot_abs_j(Minv->a[i], ws->vs->ym));
+    }
+}
+
+/* The row sums of a view: the second hypothesis' from the first's (shared_u(), BOX mode and no payload: hyp_view()),
+ * else rows_acc(). */
+static THMB_INLINE void view_rows(const matjj_t *Minv, const float Y[THMB_NJ][THMB_NP], const float dp[THMB_NP],
+                                  bool l2, const model_ws_t *ws, float acc[THMB_NJ])
+{
+    if (ws->vs != NULL) {
+        shared_u(Minv, ws, acc);
+    } else {
+        rows_acc(Minv, Y, dp, l2, acc);
     }
 }
 #endif
@@ -223,7 +243,11 @@ static bool forcing_u(const thmb_box_t *bx, const matjj_t *Minv, bool l2, const 
             }
         }
     } else {
+#if THMB_HYP_SHARE_Y
+        view_rows(Minv, Y, dp, l2, ws, acc);
+#else
         rows_acc(Minv, Y, dp, l2, acc);
+#endif
     }
     if (l2) {
         THMB_UNROLL_J
@@ -237,9 +261,6 @@ static bool forcing_u(const thmb_box_t *bx, const matjj_t *Minv, bool l2, const 
             acc[i] += bx->m_w * fabsf(dot_j(Minv->a[i], ws->yb));
         }
     }
-#if THMB_HYP_SHARE_Y
-    shared_u(Minv, ws, acc);
-#endif
     THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
         u[i] = acc[i] * BND_UP;
@@ -255,8 +276,7 @@ typedef struct {
     matjj_t M;          /* M^(q) */
     matjj_t Minv;       /* its inverse (thmb_ldlt_inverse() returned THMB_OK) */
 #if THMB_HYP_SHARE_Y
-    bool y_shared;      /* the caller's model_ws_t holds the other hypothesis' Y, used with yr (BOX mode only) */
-    float yr[THMB_NJ];  /* then the bound of (Y here - that Y) d per row (hyp_share_bound()) */
+    const view_share_t *vs; /* the second hypothesis' view (BOX mode only, hyp_view()), else NULL */
 #endif
 } model_pre_t;
 
@@ -297,13 +317,8 @@ static THMB_INLINE thmb_status_t eval_model(const thmb_box_t *bx, const float pa
         ws->alpha[i] = v[i];
     }
 #if THMB_HYP_SHARE_Y
-    const bool shared = (pre != NULL) && pre->y_shared; /* set by hyp_view() in BOX mode only */
-    ws->shared = shared;
-    if (shared) {
-        for (int i = 0; i < THMB_NJ; i++) {
-            ws->yr[i] = pre->yr[i];
-        }
-    }
+    ws->vs = (pre != NULL) ? pre->vs : NULL; /* set by hyp_view() in BOX mode only */
+    const bool shared = ws->vs != NULL;
 #else
     const bool shared = false;
 #endif
@@ -644,7 +659,7 @@ static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float
             z += bx->m_w * fabsf(ws->yb[l]);
         }
 #if THMB_HYP_SHARE_Y
-        z += ws->shared ? ws->yr[l] : 0.0f;
+        z += (ws->vs != NULL) ? ws->vs->yr[l] : 0.0f;
 #endif
         z = (z * BND_UP) + tl[l];
         ss += z * z;
@@ -811,7 +826,7 @@ static THMB_INLINE bool step_bounds(thmb_t *mon, const float v[THMB_NJ], float e
 
 #if THMB_HYP_SHARE_Y
 /* step_bounds() out of line in the caller's workspace: the undecided step's views, whose second hypothesis of a joint
- * reads the first's regressor there (model_pre_t.y_shared). */
+ * reads the first's regressor there (model_pre_t.vs). */
 static THMB_NOINLINE bool step_bounds_view(thmb_t *mon, const float v[THMB_NJ], float epsv[THMB_NJ], bool ok_in,
                                            const model_pre_t *pre, model_ws_t *ws, float c[THMB_NJ], float u[THMB_NJ],
                                            float F[THMB_NJ], float Jb[THMB_NJ], bool *wide)

@@ -70,9 +70,10 @@
 /* cppcheck-suppress misra-c2012-2.5 */
 #define THMB_UNROLL_P
 #endif
-/* THMB_HYP_SHARE_Y: the second hypothesis' view of an undecided joint reuses the first's regressor, with a bound of
- * their difference (hyp_share_bound(), docs/method.md section 17): for an arm of more than three joints, where the
- * regressor costs 1,600 cycles; the PUMA-3 evaluates both (9 columns, 74 FLOP) and keeps its outputs. */
+/* THMB_HYP_SHARE_Y: the second hypothesis' view of an undecided joint takes its parameter term from the first's
+ * (their regressor and rows of X), with bounds of the change of the regressor and of M^ (hyp_share_bound(),
+ * hyp_share_u(), docs/method.md section 17): for an arm of more than three joints, where the regressor and the rows
+ * cost 4,900 cycles; the PUMA-3 evaluates both (9 columns, 74 FLOP) and keeps its outputs. */
 #define THMB_HYP_SHARE_Y (THMB_NJ > 3)
 /* THMB_UNROLL_H: the loops of an undecided joint's hypotheses (hyp_command(), est_torque()), unrolled for an arm of
  * more than three joints, where they pay (six joints: 1,280 fewer cycles per undecided step on the M4), rolled for

@@ -583,13 +583,14 @@ static void end_views(thmb_t *mon, const hull_t *hl)
 
 #if THMB_HYP_SHARE_Y
 /* What the first hypothesis' view of an undecided joint leaves for the second's (docs/method.md section 17): its
- * regressor stays in the step's model_ws_t; the centre it was evaluated at (joint j's angle and rate; the other
- * joints' are the same in both views) and its acceleration alpha. */
+ * regressor, M^ and u stay in the step's model_ws_t; here the centre it was evaluated at (joint j's angle and rate;
+ * the other joints' are the same in both views) and its acceleration alpha. */
 typedef struct {
-    bool ok;              /* the first view evaluated Y (BOX mode, no payload: the second may share it) */
+    bool ok;              /* the first view's bounds hold (BOX mode, no payload): the second is derived from them */
     float q;
     float qd;
     float alpha[THMB_NJ];
+    view_share_t d;       /* its u, and the second's bounds of the change */
 } hyp_share_t;
 
 /*
@@ -618,6 +619,46 @@ static THMB_NOINLINE void hyp_share_bound(const thmb_box_t *bx, const hyp_share_
     for (int l = 0; l < THMB_NJ; l++) {
         const float st = (bx->ysp[1][l] * a0) + (bx->ysp[2][l] + ((bx->ysp[3][l] * b) * b));
         yr[l] = (((bx->ysp[0][l] * da) + (dq * st)) + (((2.0f * b) * dv) * bx->ysp[4][l])) * BND_UP;
+    }
+}
+
+/*
+ * The change of M_f between the two hypotheses' views of joint j, as a torque bound ym (docs/method.md section 17):
+ * with x = M_f0^-1 Y d (|x| <= u0) and Mt_k = (M_fk^-1)^-1 = M_fk + R_k the exact inverses of the computed M_f^-1,
+ * M_f1^-1 Y d = x + M_f1^-1 (Mt_0 - Mt_1) x, so |(M_f1^-1 Y d)_i| <= u0_i + (|M_f1^-1| ym)_i with
+ * ym_l = sum_k |M_f0 - M_f1|_lk u0_k + rho, rho = 2 eta' (||M_f1|| + ||M_f0 - M_f1||) max u0 >= |(R_0 - R_1) x|
+ * (infinity norms; ||R_k|| <= ||M_fk|| eta / (1 - eta), eta = 1e-5 the inversion residual that the padding of eps
+ * allows: every row sum of |M_f^-1 M_f - I| is at most that, test_robot.c measures it for the robot). 36 sub, 72 abs,
+ * 36 MAC, 72 add; every term is >= 0, so BND_UP covers the rounding.
+ */
+static THMB_NOINLINE void hyp_share_u(const matjj_t *M0, const matjj_t *M1, const float u0[THMB_NJ],
+                                      float ym[THMB_NJ])
+{
+    float umax = 0.0f;
+    for (int k = 0; k < THMB_NJ; k++) {
+        umax = maxf(umax, u0[k]);
+    }
+    float nmax = 0.0f;
+    float dmax = 0.0f;
+    for (int l = 0; l < THMB_NJ; l++) {
+        float t = 0.0f;
+        float n = 0.0f;
+        float d = 0.0f;
+        THMB_UNROLL_J
+        for (int k = 0; k < THMB_NJ; k++) {
+            const float dm = fabsf(M0->a[l][k] - M1->a[l][k]);
+            t += dm * u0[k];
+            n += fabsf(M1->a[l][k]);
+            d += dm;
+        }
+        ym[l] = t;
+        nmax = maxf(nmax, n);
+        dmax = maxf(dmax, d);
+    }
+    const float eta = 1.0e-5f;
+    const float rho = ((2.0f * (eta * (1.0f + eta))) * (nmax + dmax)) * umax;
+    for (int l = 0; l < THMB_NJ; l++) {
+        ym[l] = (ym[l] + rho) * BND_UP;
     }
 }
 #else
@@ -652,13 +693,14 @@ static THMB_NOINLINE bool hyp_view(thmb_t *mon, int j, int hyp, const float tau_
 #if THMB_HYP_SHARE_Y
     const thmb_box_t *bx = &mon->box[mon->box_cur];
     const bool can_share = ok_c && !bx->pay && (mon->cfg.mode == (uint8_t)THMB_BOUND_BOX);
-    pre.y_shared = can_share && (hyp == 1) && sh->ok;
-    if (pre.y_shared) {
+    pre.vs = (can_share && (hyp == 1) && sh->ok) ? &sh->d : NULL;
+    if (pre.vs != NULL) {
         float qdo = 0.0f; /* the other joints' rates at the views' centres (the controller's, set_views()) */
         for (int i = 0; i < THMB_NJ; i++) {
             qdo = (i != j) ? maxf(qdo, fabsf(mon->j[i].qd_v)) : qdo;
         }
-        hyp_share_bound(bx, sh, x.q, x.qd, qdo, v_h, pre.yr);
+        hyp_share_bound(bx, sh, x.q, x.qd, qdo, v_h, sh->d.yr);
+        hyp_share_u(&ws->M_own, &pre.M, sh->d.u0, sh->d.ym);
     }
     if (hyp == 0) {
         /* this view's regressor, at joint j = (x.q, x.qd) and alpha = v_h, is left in *ws for the other's */
@@ -680,6 +722,16 @@ static THMB_NOINLINE bool hyp_view(thmb_t *mon, int j, int hyp, const float tau_
     jj->qd_c = x.qd;
     float c_h[THMB_NJ];
     const bool ok = view_bounds(mon, v_h, epsv_h, ok_c, f_prev, &pre, ws, c_h, u_h, F_h, J_h, wide, f_next);
+#if THMB_HYP_SHARE_Y
+    if ((hyp == 0) && sh->ok) {
+        /* besides its regressor, this view's M^ (the view read it in pre, eval_model()) and u, for the other's */
+        sh->ok = ok;
+        ws->M_own = pre.M;
+        for (int i = 0; i < THMB_NJ; i++) {
+            sh->d.u0[i] = u_h[i];
+        }
+    }
+#endif
     for (int i = 0; i < THMB_NJ; i++) {
         v_h[i] = v_h[i] + c_h[i]; /* the same float sum as the view's alpha */
     }
@@ -728,7 +780,7 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
     ok = ok && applied_torque(mon, v, tau_c, &tc);
     set_views(mon, &hl);
 #if THMB_HYP_SHARE_Y
-    model_ws_t ws_v; /* every view's model; the first hypothesis' regressor shared with the second (hyp_share_t) */
+    model_ws_t ws_v; /* every view's model; the first hypothesis' regressor and M^ left for the second (hyp_share_t) */
     hyp_share_t sh_v;
     sh_v.ok = false;
     model_ws_t *const ws = &ws_v;
