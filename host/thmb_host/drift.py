@@ -48,7 +48,7 @@ ATTRIBUTION_RAD = {1: math.inf, 2: 0.021, 3: 0.032}
 #: a joint that no drift of the campaign isolated (up to 10 x its minimum detectable rate for 12 s) stays ambiguous
 #: (inf): ESCALATED is its documented decision.
 REGIONS = {DEFAULT_ROBOT: ATTRIBUTION_RAD,
-           "ur5": {1: math.inf, 2: 0.17, 3: 0.22, 4: math.inf, 5: math.inf, 6: math.inf},
+           "ur5": {1: math.inf, 2: 0.17, 3: 0.24, 4: math.inf, 5: math.inf, 6: math.inf},
            "puma560-6": {1: math.inf, 2: 0.06, 3: 0.04, 4: math.inf, 5: math.inf, 6: math.inf}}
 
 

@@ -661,6 +661,13 @@ static THMB_NOINLINE void hyp_share_u(const matjj_t *M0, const matjj_t *M1, cons
         ym[l] = (ym[l] + rho) * BND_UP;
     }
 }
+
+/* The hypothesis whose view of an undecided joint is evaluated in full (the other's derived from it): H_T and H_E in
+ * turn, by the parity of the step's cycle, so that each is tested with its own rows of X every other step. */
+static int hyp_first(const thmb_t *mon)
+{
+    return ((mon->last_cycle & 1U) != 0U) ? 1 : 0;
+}
 #else
 typedef int hyp_share_t; /* no sharing (hyp_view() is passed NULL) */
 #endif
@@ -693,7 +700,8 @@ static THMB_NOINLINE bool hyp_view(thmb_t *mon, int j, int hyp, const float tau_
 #if THMB_HYP_SHARE_Y
     const thmb_box_t *bx = &mon->box[mon->box_cur];
     const bool can_share = ok_c && !bx->pay && (mon->cfg.mode == (uint8_t)THMB_BOUND_BOX);
-    pre.vs = (can_share && (hyp == 1) && sh->ok) ? &sh->d : NULL;
+    const bool second = hyp != hyp_first(mon); /* step_model_hyp() evaluates the other view first */
+    pre.vs = (can_share && second && sh->ok) ? &sh->d : NULL;
     if (pre.vs != NULL) {
         float qdo = 0.0f; /* the other joints' rates at the views' centres (the controller's, set_views()) */
         for (int i = 0; i < THMB_NJ; i++) {
@@ -702,7 +710,7 @@ static THMB_NOINLINE bool hyp_view(thmb_t *mon, int j, int hyp, const float tau_
         hyp_share_bound(bx, sh, x.q, x.qd, qdo, v_h, sh->d.yr);
         hyp_share_u(&ws->M_own, &pre.M, sh->d.u0, sh->d.ym);
     }
-    if (hyp == 0) {
+    if (!second) {
         /* this view's regressor, at joint j = (x.q, x.qd) and alpha = v_h, is left in *ws for the other's */
         sh->ok = can_share;
         sh->q = x.q;
@@ -723,7 +731,7 @@ static THMB_NOINLINE bool hyp_view(thmb_t *mon, int j, int hyp, const float tau_
     float c_h[THMB_NJ];
     const bool ok = view_bounds(mon, v_h, epsv_h, ok_c, f_prev, &pre, ws, c_h, u_h, F_h, J_h, wide, f_next);
 #if THMB_HYP_SHARE_Y
-    if ((hyp == 0) && sh->ok) {
+    if (!second && sh->ok) {
         /* besides its regressor, this view's M^ (the view read it in pre, eval_model()) and u, for the other's */
         sh->ok = ok;
         ws->M_own = pre.M;
@@ -791,7 +799,12 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
 #endif
     for (int j = 0; j < THMB_NJ; j++) {
         thmb_joint_state_t *jj = &mon->j[j];
-        for (int hyp = 0; (hyp < 2) && jj->hyp_on; hyp++) {
+        for (int k = 0; (k < 2) && jj->hyp_on; k++) {
+#if THMB_HYP_SHARE_Y
+            const int hyp = (k == 0) ? hyp_first(mon) : (1 - hyp_first(mon)); /* the view evaluated in full first */
+#else
+            const int hyp = k;
+#endif
             float vh[THMB_NJ];
             float fh[THMB_NJ];
             float jh[THMB_NJ];
