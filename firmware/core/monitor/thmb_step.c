@@ -710,15 +710,6 @@ static THMB_NOINLINE bool hyp_view(thmb_t *mon, int j, int hyp, const float tau_
         hyp_share_bound(bx, sh, x.q, x.qd, qdo, v_h, sh->d.yr);
         hyp_share_u(&ws->M_own, &pre.M, sh->d.u0, sh->d.ym);
     }
-    if (!second) {
-        /* this view's regressor, at joint j = (x.q, x.qd) and alpha = v_h, is left in *ws for the other's */
-        sh->ok = can_share;
-        sh->q = x.q;
-        sh->qd = x.qd;
-        for (int i = 0; i < THMB_NJ; i++) {
-            sh->alpha[i] = v_h[i];
-        }
-    }
 #else
     (void)sh;
 #endif
@@ -731,12 +722,18 @@ static THMB_NOINLINE bool hyp_view(thmb_t *mon, int j, int hyp, const float tau_
     float c_h[THMB_NJ];
     const bool ok = view_bounds(mon, v_h, epsv_h, ok_c, f_prev, &pre, ws, c_h, u_h, F_h, J_h, wide, f_next);
 #if THMB_HYP_SHARE_Y
-    if (!second && sh->ok) {
-        /* besides its regressor, this view's M^ (the view read it in pre, eval_model()) and u, for the other's */
-        sh->ok = ok;
-        ws->M_own = pre.M;
-        for (int i = 0; i < THMB_NJ; i++) {
-            sh->d.u0[i] = u_h[i];
+    if (!second) {
+        /* where its bounds hold: besides its regressor (left in *ws), this view's centre (joint j at (x.q, x.qd)),
+         * alpha = v_h, M^ (read in pre, eval_model()) and u, for the other's */
+        sh->ok = can_share && ok;
+        if (sh->ok) {
+            sh->q = x.q;
+            sh->qd = x.qd;
+            ws->M_own = pre.M;
+            for (int i = 0; i < THMB_NJ; i++) {
+                sh->alpha[i] = v_h[i];
+                sh->d.u0[i] = u_h[i];
+            }
         }
     }
 #endif
