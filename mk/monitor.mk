@@ -38,7 +38,8 @@ test-bounds: $(BOUND_CHECK_BIN)
 #   make test-robot-core   for each robot of robots/*/robot.toml: the core built for it (build/<robot>/), cmocka:
 #                          defaults accepted by thmb_init(), LDL^T inverse == solve bit for bit, a fault-free
 #                          rigid-arm closed loop on the robot's own model (no flag, no fallback, finite outputs), a
-#                          stuck joint-1 encoder flagged and isolated
+#                          stuck joint-1 encoder flagged and isolated, two encoders drifting at once (two joints
+#                          undecided: no false flag, no wrong isolation)
 #   make test-robot-one    the same for ROBOT only
 ROBOT_TEST_BIN := $(BUILD)/test/test_robot
 

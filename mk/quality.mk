@@ -3,6 +3,7 @@
 # docs/quality.md says what each gate does, what it costs and its parameters; docs/misra.md lists deviations.
 #
 #   make test-san           ASan+UBSan build of every cmocka test, Eigen check, a short soak; run   (make test)
+#   make test-san-robots    test_robot.c and test_can_robot.c under ASan+UBSan for every other robot (make test)
 #   make analyze            cppcheck (MISRA addon) + clang-tidy over firmware/, deviation pairing   (make test)
 #   make build-matrix       firmware with gcc and clang, -m64 and -m32, C99 and C11, -Werror;
 #                           the soak and the fuzz replay run as -m32 binaries                      (make test)
@@ -116,6 +117,35 @@ test-san: $(SAN_UNIT_BINS) $(SAN_EIGEN_BINS) $(SAN_SOAK_BIN)
 	test $$fail -eq 0
 
 comma := ,
+
+# The robot-generic cmocka tests (test_robot.c, test_can_robot.c) under ASan + UBSan for every shipped robot but the
+# default (whose are in test-san): the six-joint core, its hypotheses' views and its CAN layer.
+SAN_ROBOT_BINS := $(SAN)/robot/test_robot $(SAN)/robot/test_can_robot
+$(SAN)/robot/test_robot: test/unit/test_robot.c $(CORE_SRCS) $(CORE_PARTS) $(Q_HEADERS) $(wildcard test/common/*.h)
+	@mkdir -p $(dir $@)
+	$(CC) $(SAN_TEST_CFLAGS) -D_DEFAULT_SOURCE test/unit/test_robot.c $(CORE_SRCS) -lcmocka -lm -o $@
+
+$(SAN)/robot/test_can_robot: test/unit/test_can_robot.c firmware/port/linux/thmb_daemon.c $(CORE_SRCS) $(CORE_PARTS) \
+                             $(CAN_SRCS) $(CAN_GEN_HDRS) $(Q_HEADERS) $(wildcard test/common/*.h)
+	@mkdir -p $(dir $@)
+	$(CC) $(SAN_TEST_CFLAGS) -D_DEFAULT_SOURCE test/unit/test_can_robot.c firmware/port/linux/thmb_daemon.c \
+	  $(CORE_SRCS) $(CAN_SRCS) -lcmocka -lm -o $@
+
+.PHONY: test-san-robots test-san-robot-one
+TEST_TARGETS += test-san-robots
+test-san-robots:
+	@set -e; for r in $(filter-out puma560,$(sort $(patsubst robots/%/robot.toml,%,$(wildcard robots/*/robot.toml)))); do \
+	  $(MAKE) --no-print-directory ROBOT=$$r test-san-robot-one; done
+
+test-san-robot-one: $(SAN_ROBOT_BINS)
+	@set -o pipefail; fail=0; \
+	for b in $(SAN_ROBOT_BINS); do \
+	  echo "--- $$b (robot $(ROBOT), ASan + UBSan)"; \
+	  $(SAN_ENV) $$b > $$b.log 2>&1; rc=$$?; tail -3 $$b.log; \
+	  if [ $$rc -ne 0 ]; then echo "test-san-robots: $$b exited with status $$rc"; fail=$$((fail+1)); \
+	  elif grep -qE $(SAN_MARKERS) $$b.log; then echo "test-san-robots: sanitizer report in $$b"; fail=$$((fail+1)); fi; \
+	done; \
+	echo "=== test-san-robots: $(ROBOT): $$((2-fail)) of 2 programs clean under ASan + UBSan"; test $$fail -eq 0
 
 # The whole pytest suite (test/py, the in-process monitor and model through ctypes) against an ASan + UBSan
 # build of libthmb.so, the sanitizer runtimes preloaded into Python (leak detection off: CPython keeps its

@@ -4,7 +4,8 @@
  * rad, 0.2 + 0.06 i Hz, i = 0..NJ-1) driven by the computed-torque controller on the rigid arm of
  * thmb_rigid_plant.h (the robot's own generated model, true parameters inside the box, RK4), quantised encoders,
  * tachometer noise within half its bound; the controller uses the monitor's validated values (substitution). A
- * stuck joint-1 encoder from cycle stuck_from (< 0: none).
+ * stuck joint-1 encoder from cycle stuck_from (< 0: none; robot_loop()), or any joints' encoders stuck or drifting
+ * from a cycle (robot_loop_faults()).
  *
  * Header-only (static functions).
  *
@@ -60,12 +61,30 @@ typedef struct {
     int bad_status;    /* steps where thmb_step() did not return THMB_OK */
     bool plant_ok;     /* the rigid arm never refused a state */
     uint8_t iso0;      /* joint 1's isolation at the end */
+    uint8_t iso[THMB_NJ]; /* every joint's isolation at the end */
+    uint32_t flagged;  /* joints whose isolation was ever other than NONE (bit i: joint i + 1) */
+    int tacho_iso;     /* steps with a joint of a faulty encoder (stuck or drifting) isolated as TACHO or BOTH */
+    int und2;          /* steps with two or more joints undecided (PENDING or ESCALATED) */
 } loop_result_t;
 
-/* Runs `steps` cycles on a monitor initialised with cfg (thmb_init() here); rec (may be NULL) gets every input. */
-static loop_result_t robot_loop(thmb_t *mon, const thmb_config_t *cfg, int stuck_from, int steps, thmb_input_t *rec)
+/* Encoder faults from cycle `from` (< 0: none): bit i of a mask is joint i + 1; a stuck encoder holds its sample of
+ * that cycle, a drifting one reads drift_rad_s * (t - t_from) more than the quantised angle. */
+typedef struct {
+    int from;
+    uint32_t stuck;
+    uint32_t drift;
+    float drift_rad_s;
+} loop_faults_t;
+
+/* Runs `steps` cycles on a monitor initialised with cfg (thmb_init() here) with the faults fl; rec (may be NULL) gets
+ * every input, und (may be NULL) per cycle the number of undecided (PENDING or ESCALATED) joints. */
+static loop_result_t robot_loop_faults(thmb_t *mon, const thmb_config_t *cfg, const loop_faults_t *fl, int steps,
+                                       thmb_input_t *rec, uint8_t *und)
 {
-    loop_result_t res = {-1, 0, 0, 0, true, 0U};
+    loop_result_t res;
+    memset(&res, 0, sizeof(res));
+    res.first_fault = -1;
+    res.plant_ok = true;
     if (thmb_init(mon, cfg) != THMB_OK) {
         res.bad_status = steps;
         return res;
@@ -91,7 +110,7 @@ static loop_result_t robot_loop(thmb_t *mon, const thmb_config_t *cfg, int stuck
     thmb_output_t out;
     memset(&in, 0, sizeof(in));
     memset(&out, 0, sizeof(out));
-    float stuck = 0.0f;
+    float stuck[THMB_NJ] = {0.0f};
     for (int k = 0; (k < steps) && res.plant_ok; k++) {
         const double tk = (double)k * (double)cfg->dt_s;
         float q_d[THMB_NJ];
@@ -110,11 +129,14 @@ static loop_result_t robot_loop(thmb_t *mon, const thmb_config_t *cfg, int stuck
             in.enc_valid[i] = true;
             in.tach_valid[i] = true;
         }
-        if ((stuck_from >= 0) && (k >= stuck_from)) {
-            if (k == stuck_from) {
-                stuck = in.q_enc[0];
+        for (int i = 0; (i < THMB_NJ) && (fl->from >= 0) && (k >= fl->from); i++) {
+            if (((fl->stuck >> i) & 1U) != 0U) {
+                stuck[i] = (k == fl->from) ? in.q_enc[i] : stuck[i];
+                in.q_enc[i] = stuck[i];
             }
-            in.q_enc[0] = stuck;
+            if (((fl->drift >> i) & 1U) != 0U) {
+                in.q_enc[i] += fl->drift_rad_s * ((float)(k - fl->from) * cfg->dt_s);
+            }
         }
         in.cycle = (uint32_t)k;
         if (rec != NULL) {
@@ -137,10 +159,34 @@ static loop_result_t robot_loop(thmb_t *mon, const thmb_config_t *cfg, int stuck
             qdc[i] = jo->qd_valid;
         }
         res.nonfinite += fin ? 0 : 1;
+        uint8_t n_und = 0U;
+        bool tacho = false;
+        for (int i = 0; i < THMB_NJ; i++) {
+            const uint8_t iso = out.joint[i].isolation;
+            n_und += ((iso == (uint8_t)THMB_ISO_PENDING) || (iso == (uint8_t)THMB_ISO_ESCALATED)) ? 1U : 0U;
+            res.flagged |= (iso != (uint8_t)THMB_ISO_NONE) ? (1U << i) : 0U;
+            tacho = tacho || ((((fl->stuck | fl->drift) >> i) & 1U) != 0U &&
+                              ((iso == (uint8_t)THMB_ISO_TACHO) || (iso == (uint8_t)THMB_ISO_BOTH)));
+        }
+        res.und2 += (n_und >= 2U) ? 1 : 0;
+        res.tacho_iso += tacho ? 1 : 0;
+        if (und != NULL) {
+            und[k] = n_und;
+        }
         res.plant_ok = rigid_cycle(cfg, p_true, q_d, qd_d, qdd_d, q, qd, qc, qdc);
     }
     res.iso0 = out.joint[0].isolation;
+    for (int i = 0; i < THMB_NJ; i++) {
+        res.iso[i] = out.joint[i].isolation;
+    }
     return res;
+}
+
+/* robot_loop_mask() with joint 1's encoder stuck. */
+static inline loop_result_t robot_loop(thmb_t *mon, const thmb_config_t *cfg, int stuck_from, int steps, thmb_input_t *rec)
+{
+    const loop_faults_t fl = {stuck_from, 1U, 0U, 0.0f};
+    return robot_loop_faults(mon, cfg, &fl, steps, rec, NULL);
 }
 
 #endif /* THMB_ROBOT_LOOP_H */

@@ -68,6 +68,51 @@ def test_a_normal_run_reports_its_checked_samples(capsys, tmp_path):
     assert "cpp plant" in cap.out or "python plant" in cap.out
 
 
+TWO_DRIFTS_UR5 = """name = "ur5-two-drifts"
+robot = "ur5"
+duration_s = 2.5
+[trajectory]
+kind = "sine"
+[controller]
+substitution = true
+[[faults]]
+joint = 2
+sensor = "encoder"
+kind = "drift"
+size = 0.05
+onset_s = 1.0
+[[faults]]
+joint = 6
+sensor = "encoder"
+kind = "drift"
+size = 0.05
+onset_s = 1.0
+"""
+
+
+def test_model_fallbacks_are_shown(tmp_path, capsys):
+    """Two encoders of ur5 drifting at once (a double fault, docs/robots.md section 7): both are detected, nothing
+    else is flagged, and the steps whose bounds fell back to qdd_max are counted in the report and named in a
+    warning, not passed over in silence."""
+    sc = tmp_path / "two.toml"
+    sc.write_text(TWO_DRIFTS_UR5)
+    rc = main(["run", str(sc), "--out", str(tmp_path / "o"), "--no-plots"])
+    cap = capsys.readouterr()
+    rep = json.loads((tmp_path / "o" / "report.json").read_text())
+    n = rep["diag"]["model_fallbacks"]
+    assert rc == 0 and n > 0
+    assert f"run: {n} of 2500 steps were model fallbacks" in cap.err
+    assert not rep["false_alarms"] and not rep["false_detections"]
+    assert all(f["detected_cycle"] is not None for f in rep["faults"])
+
+
+def test_fallback_warnings():
+    from thmb_host.subcommands._common import fallback_warnings
+
+    assert fallback_warnings({"model_fallbacks": 0, "steps": 10}) == []
+    assert "3 of 10 steps were model fallbacks" in fallback_warnings({"model_fallbacks": 3, "steps": 10}, "run")[0]
+
+
 def test_coverage_verdict_thresholds():
     mon = {"samples": 100, "checked": 85, "checked_share": 0.85, "steps": 10, "steps_refused": 0,
            "unchecked": {"isolated": 0, "startup": 0, "step_refused": 0, "invalid": 15, "nonfinite": 0, "range": 0,

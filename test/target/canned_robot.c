@@ -5,8 +5,10 @@
  * built for the robot, its inputs written as a thmb_canned.c (the format of tools/export_canned.py: C99 hexadecimal
  * float literals, so the M4 and the host reference see the same bits) with the configuration it ran with.
  *
- *     canned_robot OUT.c [START:END]     runs "<robot>-fault-free/box" and "<robot>-encoder-fault/box" (joint 1's
- *                                        encoder stuck from cycle 1300), cycles [START, END) kept (default 1100:1500)
+ *     canned_robot OUT.c [START:END]     runs "<robot>-fault-free/box", "<robot>-encoder-fault/box" (joint 1's
+ *                                        encoder stuck from cycle 1300) and "<robot>-two-drifts/box" (the encoders
+ *                                        of joints 1 and 2 drifting at 0.05 rad/s from cycle 1300: two joints
+ *                                        undecided at once), cycles [START, END) kept (default 1100:1500)
  *
  * SPDX-License-Identifier: MIT
  */
@@ -20,9 +22,10 @@
 
 #define LOOP_STEPS 1500
 #define STUCK_FROM 1300
+#define NRUNS 3
 
 static thmb_t mon;
-static thmb_input_t rec[2][LOOP_STEPS];
+static thmb_input_t rec[NRUNS][LOOP_STEPS];
 
 static void pf(FILE *f, float x)
 {
@@ -120,9 +123,10 @@ int main(int argc, char **argv)
                 (int)rep.reason, rep.key);
         return 1;
     }
-    const char *names[2] = {"fault-free", "encoder-fault"};
-    for (int r = 0; r < 2; r++) {
-        const loop_result_t res = robot_loop(&mon, &cfg, (r == 1) ? STUCK_FROM : -1, LOOP_STEPS, rec[r]);
+    const char *names[NRUNS] = {"fault-free", "encoder-fault", "two-drifts"};
+    const loop_faults_t faults[NRUNS] = {{-1, 0U, 0U, 0.0f}, {STUCK_FROM, 1U, 0U, 0.0f}, {STUCK_FROM, 0U, 3U, 0.05f}};
+    for (int r = 0; r < NRUNS; r++) {
+        const loop_result_t res = robot_loop_faults(&mon, &cfg, &faults[r], LOOP_STEPS, rec[r], NULL);
         if (!res.plant_ok || (res.bad_status != 0)) {
             fprintf(stderr, "canned_robot: %s: the loop failed (plant %d, bad steps %d)\n", names[r],
                     (int)res.plant_ok, res.bad_status);
@@ -141,20 +145,20 @@ int main(int argc, char **argv)
     fprintf(f, "const char thmb_canned_source[] = \"test/target/canned_robot.c %s: rigid-arm sine loop on the robot's "
                "model, dp_rel x %g, cycles %d-%d\";\n\n", THMB_ROBOT_NAME, (double)scale, lo, hi);
     fputs("const thmb_input_t thmb_canned_inputs[] = {\n", f);
-    for (int r = 0; r < 2; r++) {
+    for (int r = 0; r < NRUNS; r++) {
         fprintf(f, "    /* %s-%s/box: %d steps */\n", THMB_ROBOT_NAME, names[r], hi - lo);
         for (int k = lo; k < hi; k++) {
             print_input(f, &rec[r][k]);
         }
     }
     fprintf(f, "};\nconst uint32_t thmb_canned_ninputs = %dU;\n\nconst thmb_canned_run_t thmb_canned_runs[] = {\n",
-            2 * (hi - lo));
-    for (int r = 0; r < 2; r++) {
+            NRUNS * (hi - lo));
+    for (int r = 0; r < NRUNS; r++) {
         fprintf(f, "    {\"%s-%s/box@%d-%d\", ", THMB_ROBOT_NAME, names[r], lo, hi);
         print_cfg(f, &cfg);
         fprintf(f, ", %dU, %dU, 0U, {{0U, 0U, {{0}, {0}, 0.0f, 0.0f}}, {0U, 0U, {{0}, {0}, 0.0f, 0.0f}}}},\n",
                 r * (hi - lo), hi - lo);
     }
-    fputs("};\nconst uint32_t thmb_canned_nruns = 2U;\n", f);
+    fprintf(f, "};\nconst uint32_t thmb_canned_nruns = %dU;\n", NRUNS);
     return (fclose(f) == 0) ? 0 : 1;
 }

@@ -713,11 +713,18 @@ def cmd_test(a, res: Results) -> None:
     res.check("profile: every instruction of the step path is in the timing table",
               not prof["unknown_mnemonics"], ", ".join(prof["unknown_mnemonics"]) or "all known")
     # the paper's runs and the payload runs (a payload box adds its direction and out-of-span columns) separately
-    paper = [r for r in prof["runs"] if not str(r["name"]).startswith("payload-")]
+    # and a six-joint robot's double-fault run (two joints undecided at once, canned_robot.c) on its own budget
+    def two(r: dict) -> bool:
+        return "-two-drifts/" in str(r["name"])
+    paper = [r for r in prof["runs"] if not str(r["name"]).startswith("payload-") and not two(r)]
     pay = [r for r in prof["runs"] if str(r["name"]).startswith("payload-")]
+    dbl = [r for r in prof["runs"] if two(r)]
     pc = max(r["cycles"]["max"] for r in paper)
     pi = max(r["instr"]["max"] for r in paper)
-    runs = "the paper's runs" if is_default else f"{robot}'s canned runs"
+    runs = "the paper's runs" if is_default else f"{robot}'s single-fault and fault-free canned runs"
+
+    def floor(c: int) -> str:
+        return f" (FLOP floor of that step: {w['flops']} FLOP)" if c == w["cycles"] and "flops" in w else ""
     res.check(f"budget: worst-case estimated cycles per thmb_step, {runs} (P=2, windowed profile)",
               pc <= bc["step_cycles_max"],
               f"{pc} <= {bc['step_cycles_max']} ({sum(r['steps'] for r in paper)} steps; instructions max {pi})")
@@ -726,8 +733,21 @@ def cmd_test(a, res: Results) -> None:
     if "step_cycles_aim" in bc:
         # an aim, not a budget: reported (WARN while it is not met), never failed
         res.check(f"aim: worst-case estimated cycles per thmb_step <= {bc['step_cycles_aim']} ({runs})",
-                  pc <= bc["step_cycles_aim"], f"{pc} (FLOP floor of that step: {w.get('flops', '?')} FLOP)",
-                  fatal=False)
+                  pc <= bc["step_cycles_aim"], f"{pc}{floor(pc)}", fatal=False)
+    if dbl:
+        dc = max(r["cycles"]["max"] for r in dbl)
+        di = max(r["instr"]["max"] for r in dbl)
+        dm = max(r["cycles"]["median"] for r in dbl)
+        res.check("budget: worst-case estimated cycles per thmb_step, the two-drifts run (two joints undecided)",
+                  "two_step_cycles_max" in bc and dc <= bc["two_step_cycles_max"],
+                  f"{dc} <= {bc.get('two_step_cycles_max', '(no two_step_cycles_max)')} (median {dm}; "
+                  f"instructions max {di})")
+        res.check("budget: worst-case executed instructions per thmb_step, the two-drifts run",
+                  "two_step_instr_max" in bc and di <= bc["two_step_instr_max"],
+                  f"{di} <= {bc.get('two_step_instr_max', '(no two_step_instr_max)')}")
+        if "step_cycles_aim" in bc:
+            res.check(f"aim: worst-case estimated cycles per thmb_step <= {bc['step_cycles_aim']} (the two-drifts "
+                      f"run)", dc <= bc["step_cycles_aim"], f"{dc}{floor(dc)}", fatal=False)
     if "payload_step_cycles_max" in bc:
         qc = max((r["cycles"]["max"] for r in pay), default=None)
         qm = max((r["cycles"]["median"] for r in pay), default=None)

@@ -214,6 +214,36 @@ static void test_stuck_encoder(void **state)
     assert_int_equal(r.nonfinite, 0);
 }
 
+/*
+ * Two joints undecided at once (docs/method.md section 17): the encoders of joints 1 and 2 drift at 0.05 rad/s from
+ * cycle 1300, a double fault beyond the single-fault premise of each joint's hypotheses. Asserted: every step's
+ * status is OK and every output finite; both drifting joints are flagged and no other joint ever is; neither is
+ * ever isolated as TACHO (or BOTH); the steps with both undecided are there. Printed: their number and the model
+ * fallbacks (rigorous, flagged: on an arm of more than three joints the undecided joints' views take turns, and a
+ * joint whose views fail is passed over while the other's hold).
+ */
+static void test_two_drifts(void **state)
+{
+    (void)state;
+    thmb_config_t cfg;
+    float scale = 1.0f;
+    thmb_cfg_report_t rep;
+    assert_int_equal(robot_config(&g_mon, &cfg, &scale, &rep), THMB_OK);
+    const loop_faults_t fl = {1300, 0U, 3U, 0.05f};
+    const loop_result_t r = robot_loop_faults(&g_mon, &cfg, &fl, 3000, NULL, NULL);
+    print_message("    encoders of joints 1 and 2 drifting at 0.05 rad/s from cycle 1300: flagged at cycle %d, %d steps "
+                  "with both undecided, isolations at the end %d %d (%d = encoder), model fallbacks %d of 1700 "
+                  "steps\n", r.first_fault, r.und2, (int)r.iso[0], (int)r.iso[1], (int)THMB_ISO_ENCODER,
+                  r.fallbacks);
+    assert_true(r.plant_ok);
+    assert_int_equal(r.bad_status, 0);
+    assert_int_equal(r.nonfinite, 0);
+    assert_true(r.first_fault >= 1300);
+    assert_int_equal(r.flagged, 3U);
+    assert_int_equal(r.tacho_iso, 0);
+    assert_true(r.und2 > 0);
+}
+
 #if THMB_NJ > 3
 /*
  * The second hypothesis' parameter term from the first's (docs/method.md section 17; hyp_share_bound() and
@@ -380,6 +410,7 @@ int main(void)
         cmocka_unit_test(test_trig_joint),
         cmocka_unit_test(test_fault_free),
         cmocka_unit_test(test_stuck_encoder),
+        cmocka_unit_test(test_two_drifts),
 #if THMB_NJ > 3
         cmocka_unit_test(test_share_bound),
 #endif

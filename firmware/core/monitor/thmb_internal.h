@@ -75,6 +75,11 @@
  * hyp_share_u(), docs/method.md section 17): for an arm of more than three joints, where the regressor and the rows
  * cost 4,900 cycles; the PUMA-3 evaluates both (9 columns, 74 FLOP) and keeps its outputs. */
 #define THMB_HYP_SHARE_Y (THMB_NJ > 3)
+/* THMB_HYP_VIEWS_ONE: where several joints are undecided at once, only one of them (in turn, hyp_pick()) gets its two
+ * hypotheses' views in a step; the others' hypotheses take the bound those views give (docs/method.md section 17):
+ * for an arm of more than three joints, where one joint's views cost about 16,000 cycles (the PUMA-3 evaluates every
+ * undecided joint's and keeps its outputs). */
+#define THMB_HYP_VIEWS_ONE (THMB_NJ > 3)
 /* THMB_UNROLL_H: the loops of an undecided joint's hypotheses (hyp_command(), est_torque()), unrolled for an arm of
  * more than three joints, where they pay (six joints: 1,280 fewer cycles per undecided step on the M4), rolled for
  * the PUMA-3, whose worst step is not an undecided one (the unrolled loops cost 550 B of flash there). */

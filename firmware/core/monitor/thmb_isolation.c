@@ -350,6 +350,9 @@ static THMB_NOINLINE void joint_hypotheses(thmb_t *mon, int i, const jsample_t *
         js->hyp_on = true;
         js->ft_ok = false;
         js->fe_ok = false;
+#if THMB_HYP_VIEWS_ONE
+        mon->f_views[i] = 0.0f;
+#endif
         return;
     }
     const vstate_t xt = {js->ht_q, js->ht_qd, js->ht_qu, js->ht_qdu};

@@ -672,6 +672,66 @@ static int hyp_first(const thmb_t *mon)
 typedef int hyp_share_t; /* no sharing (hyp_view() is passed NULL) */
 #endif
 
+#if THMB_HYP_VIEWS_ONE
+/*
+ * With n_und > 1 joints undecided, the one whose hypotheses' views this step evaluates (docs/method.md section 17):
+ * each in turn for two steps (with hyp_first(), both of its hypotheses evaluated in full once per round), passing
+ * over a joint whose views failed at their last evaluation (f_views < 0) while another's hold; those marks are
+ * cleared every 64 cycles, so a failed joint is tried again.
+ */
+static int hyp_pick(thmb_t *mon, uint32_t n_und)
+{
+    const bool retry = (mon->last_cycle & 63U) == 0U;
+    uint32_t held = 0U;
+    for (int i = 0; i < THMB_NJ; i++) {
+        mon->f_views[i] = (retry && (mon->f_views[i] < 0.0f)) ? 0.0f : mon->f_views[i];
+        held += (mon->j[i].hyp_on && (mon->f_views[i] >= 0.0f)) ? 1U : 0U;
+    }
+    const bool all = held == 0U; /* every undecided joint's views failed: each in turn again */
+    uint32_t r = (mon->last_cycle >> 1) % (all ? n_und : held);
+    int pick = -1;
+    for (int i = 0; (i < THMB_NJ) && (pick < 0); i++) {
+        if (mon->j[i].hyp_on && (all || (mon->f_views[i] >= 0.0f))) {
+            if (r == 0U) {
+                pick = i;
+            } else {
+                r--;
+            }
+        }
+    }
+    return pick;
+}
+
+/* Joint j's views in a step with several undecided joints (pick >= 0): whether they run (*views), and the a priori
+ * bound they start from, that of its own views when they last ran (else the last step's, f_prev). */
+static float view_prior(const thmb_t *mon, int j, int pick, float f_prev, bool *views)
+{
+    float f = f_prev;
+    if (*views && (pick >= 0)) {
+        *views = j == pick;
+        f = (mon->f_views[j] > 0.0f) ? mon->f_views[j] : f_prev;
+    }
+    return f;
+}
+
+/* Every undecided joint but pick (pick >= 0): no views of its own this step, so both of its hypotheses take the
+ * bound about v that holds under either, F (the views evaluated hold it in its hull, set_views()). */
+static void hyp_others(thmb_t *mon, int pick, const float v[THMB_NJ], const float F[THMB_NJ], bool ok)
+{
+    for (int j = 0; (j < THMB_NJ) && (pick >= 0); j++) {
+        thmb_joint_state_t *jj = &mon->j[j];
+        if (jj->hyp_on && (j != pick)) {
+            jj->v_t = v[j];
+            jj->f_t = F[j];
+            jj->ft_ok = ok;
+            jj->v_e = v[j];
+            jj->f_e = F[j];
+            jj->fe_ok = ok;
+        }
+    }
+}
+#endif
+
 /*
  * One hypothesis of undecided joint j (hyp 0: H_T, the encoder-trusting state; 1: H_E, the tachometer-trusting
  * one): the acceleration v_h the model predicts at its state for the applied torque, and the bounds of the coming
@@ -746,6 +806,29 @@ static THMB_NOINLINE bool hyp_view(thmb_t *mon, int j, int hyp, const float tau_
     return ok;
 }
 
+/* A hypothesis' view of joint j: its centre and bound for the tests that hold under it (hyp 0: H_T, 1: H_E). */
+static void hyp_store(thmb_joint_state_t *jj, int hyp, float vh, float fh, bool ok)
+{
+    if (hyp == 0) {
+        jj->v_t = vh;
+        jj->f_t = fh;
+        jj->ft_ok = ok;
+    } else {
+        jj->v_e = vh;
+        jj->f_e = fh;
+        jj->fe_ok = ok;
+    }
+}
+
+#if THMB_HYP_VIEWS_ONE
+/* What a joint's views leave in f_views: their largest forcing bound, or -1 where they failed (hyp_pick() then
+ * passes the joint over for a while). */
+static float views_record(bool ok, float f_next)
+{
+    return ok ? f_next : -1.0f;
+}
+#endif
+
 /*
  * The model bounds of the coming step with undecided joints (docs/method.md section 17). For each undecided joint j
  * and each of its hypotheses: the acceleration the model predicts at that hypothesis' state and the bound on the
@@ -758,6 +841,7 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
                                          bool *wide)
 {
     hull_t hl;
+    uint32_t n_und = 0U; /* undecided joints */
     for (int i = 0; i < THMB_NJ; i++) {
         const thmb_joint_state_t *js = &mon->j[i];
         hl.q[i] = js->q_v;
@@ -767,6 +851,7 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
         hl.qu[1][i] = js->q_unc; /* read by set_views() only where hyp_on */
         hl.qdu[1][i] = js->qd_unc;
         if (js->hyp_on) {
+            n_und++;
             hl.qu[1][i] = hull_w(js->q_v, hull_w(js->q_v, js->q_unc, js->ht_q, js->ht_qu), js->he_q, js->he_qu);
             hl.qdu[1][i] = hull_w(js->qd_v, hull_w(js->qd_v, js->qd_unc, js->ht_qd, js->ht_qdu), js->he_qd,
                                   js->he_qdu);
@@ -794,9 +879,22 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
     model_ws_t *const ws = NULL; /* each view in its own (step_bounds_cold()) */
     hyp_share_t *const sh = NULL;
 #endif
+#if THMB_HYP_VIEWS_ONE
+    const int pick = (n_und > 1U) ? hyp_pick(mon, n_und) : -1;
+#else
+    (void)n_und;
+#endif
     for (int j = 0; j < THMB_NJ; j++) {
         thmb_joint_state_t *jj = &mon->j[j];
-        for (int k = 0; (k < 2) && jj->hyp_on; k++) {
+        bool views = jj->hyp_on;
+#if THMB_HYP_VIEWS_ONE
+        const float f_prev_j = view_prior(mon, j, pick, f_prev, &views);
+#else
+        const float f_prev_j = f_prev;
+#endif
+        float f_next_j = 0.0f;
+        bool ok_j = true;
+        for (int k = 0; (k < 2) && views; k++) {
 #if THMB_HYP_SHARE_Y
             const int hyp = (k == 0) ? hyp_first(mon) : (1 - hyp_first(mon)); /* the view evaluated in full first */
 #else
@@ -807,25 +905,26 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
             float jh[THMB_NJ];
             float uh[THMB_NJ];
             bool wh = false;
-            const bool okh = hyp_view(mon, j, hyp, tau_c, &tc, v, epsv, ok, f_prev, ws, sh, vh, fh, jh, uh, &wh,
-                                      &f_next);
+            const bool okh = hyp_view(mon, j, hyp, tau_c, &tc, v, epsv, ok, f_prev_j, ws, sh, vh, fh, jh, uh, &wh,
+                                      &f_next_j);
             *wide = *wide || wh;
-            if (hyp == 0) {
-                jj->v_t = vh[j];
-                jj->f_t = fh[j];
-                jj->ft_ok = okh;
-            } else {
-                jj->v_e = vh[j];
-                jj->f_e = fh[j];
-                jj->fe_ok = okh;
-            }
+            hyp_store(jj, hyp, vh[j], fh[j], okh);
             ok = ok && okh;
+            ok_j = ok_j && okh;
             for (int i = 0; i < THMB_NJ; i++) {
                 F[i] = maxf(F[i], (fh[i] + fabsf(vh[i] - v[i])) * BND_UP);
                 Jb[i] = maxf(Jb[i], jh[i]);
                 u[i] = maxf(u[i], uh[i]);
             }
         }
+#if THMB_HYP_VIEWS_ONE
+        if (views) {
+            mon->f_views[j] = views_record(ok_j, f_next_j);
+        }
+#else
+        (void)ok_j;
+#endif
+        f_next = maxf(f_next, f_next_j);
     }
     end_views(mon, &hl);
     if (!ok) {
@@ -836,6 +935,9 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
             Jb[i] = J_FALLBACK;
         }
     }
+#if THMB_HYP_VIEWS_ONE
+    hyp_others(mon, pick, v, F, ok);
+#endif
     mon->f_prev_max = ok ? f_next : 0.0f;
     return ok;
 }

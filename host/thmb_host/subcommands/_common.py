@@ -48,9 +48,20 @@ def coverage_failures(rep: dict, min_checked: float, quiet: bool = False, what: 
     from ..report import coverage_verdict
 
     info, warn, fail = coverage_verdict(rep["summary"]["monitoring"], min_checked, what)
+    warn = warn + fallback_warnings(rep.get("diag") or {}, what)
     if not quiet:
         for ln in info:
             print(f"  {ln}")
     for w in warn:
         sys.stderr.write(f"thmb-harness: warning: {w}\n")
     return fail
+
+
+def fallback_warnings(diag: dict, what: str = "run") -> list[str]:
+    """A warning when some of a run's steps were model fallbacks (THMB_FLAG_MODEL_FALLBACK, docs/method.md section
+    9): their samples are checked, but against the bound of qdd_max alone, not the model's."""
+    n = int(diag.get("model_fallbacks", 0) or 0)
+    if n == 0:
+        return []
+    return [f"{what}: {n} of {diag.get('steps', '?')} steps were model fallbacks (no model bound: their tests used "
+            f"the qdd_max bound alone, docs/method.md section 9)"]
