@@ -440,9 +440,6 @@ typedef struct {
     float big_v[THMB_NJ];  /* 2 qd_limit: the "unknown" velocity uncertainty [rad/s] */
 } thmb_step_const_t;
 
-/** Length of thmb_t.f_views: one per joint on an arm of more than three joints (1, unused, otherwise). */
-#define THMB_NJ_VIEWS ((THMB_NJ > 3) ? THMB_NJ : 1)
-
 /** Monitor instance: caller-owned, statically allocated. All members are private; read them through outputs. */
 typedef struct {
     thmb_config_t cfg;
@@ -456,9 +453,12 @@ typedef struct {
     float lambda_lo;    /* lower bound of the smallest eigenvalue of M^(q) over all q [kg m^2] */
     float a_guess;      /* a priori bound of |qdd| inside the current step (checked after the jerk bound) */
     float f_prev_max;   /* largest forcing bound of the last step (for a_guess) */
-    float f_views[THMB_NJ_VIEWS]; /* per joint (arms of more than three joints): the largest forcing bound of the last
-                                   * step that evaluated its hypotheses' views, for their a_guess while several
-                                   * undecided joints take turns (docs/method.md section 17); 0: none yet */
+#if THMB_NJ > 3
+    float f_views[THMB_NJ]; /* per joint: the largest forcing bound of the last step that evaluated its hypotheses'
+                             * views, for their a_guess while several undecided joints take turns (docs/method.md
+                             * section 17); 0: none yet, -1: they failed */
+    float j_views[THMB_NJ][THMB_NJ]; /* per joint: the jerk bounds (per row) its views gave then; 0: none */
+#endif
     uint32_t pmask;     /* persistence window mask (persist_n low bits) */
     uint32_t last_cycle;
     uint32_t magic;

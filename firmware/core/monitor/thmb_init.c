@@ -377,9 +377,14 @@ static void init_build(thmb_t *mon, const thmb_config_t *cfg, const est_const_t 
     }
     mon->a_guess = 0.0f;
     mon->f_prev_max = 0.0f;
-    for (int i = 0; i < THMB_NJ_VIEWS; i++) {
+#if THMB_HYP_VIEWS_ONE
+    for (int i = 0; i < THMB_NJ; i++) {
         mon->f_views[i] = 0.0f;
+        for (int r = 0; r < THMB_NJ; r++) {
+            mon->j_views[i][r] = 0.0f;
+        }
     }
+#endif
     mon->last_cycle = 0U;
     mon->have_cycle = false;
     mon->state_cycle = 0U;

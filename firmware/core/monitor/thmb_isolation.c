@@ -352,6 +352,9 @@ static THMB_NOINLINE void joint_hypotheses(thmb_t *mon, int i, const jsample_t *
         js->fe_ok = false;
 #if THMB_HYP_VIEWS_ONE
         mon->f_views[i] = 0.0f;
+        for (int r = 0; r < THMB_NJ; r++) {
+            mon->j_views[i][r] = 0.0f;
+        }
 #endif
         return;
     }

@@ -821,11 +821,32 @@ static void hyp_store(thmb_joint_state_t *jj, int hyp, float vh, float fh, bool 
 }
 
 #if THMB_HYP_VIEWS_ONE
-/* What a joint's views leave in f_views: their largest forcing bound, or -1 where they failed (hyp_pick() then
- * passes the joint over for a while). */
-static float views_record(bool ok, float f_next)
+/* With several joints undecided (pick >= 0): the checks of the picked joint's views start from the jerk bounds its
+ * own views gave when they last ran (j_views, else the last step's), not those of the other joint's views; the
+ * joints' own j_bound go to j_keep until views_done(). Any estimate is valid once checked (docs/method.md section 5). */
+static void views_begin(thmb_t *mon, int pick, float j_keep[THMB_NJ])
 {
-    return ok ? f_next : -1.0f;
+    for (int i = 0; (i < THMB_NJ) && (pick >= 0); i++) {
+        thmb_joint_state_t *js = &mon->j[i];
+        const float jv = mon->j_views[pick][i];
+        j_keep[i] = js->j_bound;
+        js->j_bound = (jv > 0.0f) ? jv : js->j_bound;
+    }
+}
+
+/* After the picked joint's views (pick >= 0): what they leave for its next turn, their largest forcing bound and
+ * their jerk bounds, or f_views = -1 where they failed (hyp_pick() then passes the joint over for a while); the
+ * joints' own j_bound back. */
+static void views_done(thmb_t *mon, int pick, bool ok, float f_next, const float Jb[THMB_NJ],
+                       const float j_keep[THMB_NJ])
+{
+    if (pick >= 0) {
+        mon->f_views[pick] = ok ? f_next : -1.0f;
+        for (int i = 0; i < THMB_NJ; i++) {
+            mon->j_views[pick][i] = ok ? Jb[i] : 0.0f;
+            mon->j[i].j_bound = j_keep[i];
+        }
+    }
 }
 #endif
 
@@ -881,6 +902,8 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
 #endif
 #if THMB_HYP_VIEWS_ONE
     const int pick = (n_und > 1U) ? hyp_pick(mon, n_und) : -1;
+    float j_keep[THMB_NJ];
+    views_begin(mon, pick, j_keep);
 #else
     (void)n_und;
 #endif
@@ -892,8 +915,6 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
 #else
         const float f_prev_j = f_prev;
 #endif
-        float f_next_j = 0.0f;
-        bool ok_j = true;
         for (int k = 0; (k < 2) && views; k++) {
 #if THMB_HYP_SHARE_Y
             const int hyp = (k == 0) ? hyp_first(mon) : (1 - hyp_first(mon)); /* the view evaluated in full first */
@@ -906,26 +927,20 @@ static THMB_NOINLINE bool step_model_hyp(thmb_t *mon, const thmb_input_t *in, fl
             float uh[THMB_NJ];
             bool wh = false;
             const bool okh = hyp_view(mon, j, hyp, tau_c, &tc, v, epsv, ok, f_prev_j, ws, sh, vh, fh, jh, uh, &wh,
-                                      &f_next_j);
+                                      &f_next);
             *wide = *wide || wh;
             hyp_store(jj, hyp, vh[j], fh[j], okh);
             ok = ok && okh;
-            ok_j = ok_j && okh;
             for (int i = 0; i < THMB_NJ; i++) {
                 F[i] = maxf(F[i], (fh[i] + fabsf(vh[i] - v[i])) * BND_UP);
                 Jb[i] = maxf(Jb[i], jh[i]);
                 u[i] = maxf(u[i], uh[i]);
             }
         }
-#if THMB_HYP_VIEWS_ONE
-        if (views) {
-            mon->f_views[j] = views_record(ok_j, f_next_j);
-        }
-#else
-        (void)ok_j;
-#endif
-        f_next = maxf(f_next, f_next_j);
     }
+#if THMB_HYP_VIEWS_ONE
+    views_done(mon, pick, ok, f_next, Jb, j_keep);
+#endif
     end_views(mon, &hl);
     if (!ok) {
         *wide = false;
