@@ -39,7 +39,7 @@ test-bounds: $(BOUND_CHECK_BIN)
 #                          defaults accepted by thmb_init(), LDL^T inverse == solve bit for bit, a fault-free
 #                          rigid-arm closed loop on the robot's own model (no flag, no fallback, finite outputs), a
 #                          stuck joint-1 encoder flagged and isolated, two encoders drifting at once (two joints
-#                          undecided: no false flag, no wrong isolation)
+#                          undecided: no false flag, no wrong isolation), thmb_forcing_bound()'s argument checks
 #   make test-robot-one    the same for ROBOT only
 ROBOT_TEST_BIN := $(BUILD)/test/test_robot
 

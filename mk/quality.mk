@@ -8,6 +8,7 @@
 #   make build-matrix       firmware with gcc and clang, -m64 and -m32, C99 and C11, -Werror;
 #                           the soak and the fuzz replay run as -m32 binaries                      (make test)
 #   make test-fuzz-replay   the committed corpus and regressions through every fuzz harness (ASan+UBSan) (make test)
+#   make test-fuzz-replay-robots   the same through the robot-generic harnesses for every other robot   (make test)
 #   make test-codec-diff    the C codec vs host/thmb_host/frames.py on corpus + generated frames     (make test)
 #   make fuzz [FUZZ_SECONDS=60]   libFuzzer, each harness for FUZZ_SECONDS: executions, exec/s, coverage
 #   make fuzz-cov           source coverage of firmware/ per harness (llvm-cov) from its corpus
@@ -352,12 +353,12 @@ FZ_DEPS := $(Q_HEADERS) $(wildcard test/fuzz/*.h)
 # lengths, cycles, CRCs, the TOML reader) keep it; test/fuzz/coverage_ignore.txt leaves the CRC loops out.
 FZ_CORE_COV := -fno-sanitize-coverage=trace-cmp
 FZ_NO_CMP := core/% can/thmb_tx
-FZ_FW_OBJS := $(patsubst firmware/%.c,$(FZ)/fw/%.o,$(FZ_SRCS))
-FZ_RP_OBJS := $(patsubst firmware/%.c,$(FZ)/rp/%.o,$(FZ_SRCS))
+FZ_FW_OBJS := $(call fw_objs,$(FZ)/fw,$(FZ_SRCS))
+FZ_RP_OBJS := $(call fw_objs,$(FZ)/rp,$(FZ_SRCS))
 # Source-based coverage (llvm-cov) of what each harness's corpus reaches; the report names the monitor's parts
 # (firmware/core/monitor/*, which thmb_monitor.c includes) besides FZ_SRCS.
 FZ_COV := $(FZ)/cov
-FZ_COV_OBJS := $(patsubst firmware/%.c,$(FZ_COV)/fw/%.o,$(FZ_SRCS))
+FZ_COV_OBJS := $(call fw_objs,$(FZ_COV)/fw,$(FZ_SRCS))
 FZ_COV_FLAGS := -fprofile-instr-generate -fcoverage-mapping -O0
 LLVM_PROFDATA ?= llvm-profdata
 LLVM_COV ?= llvm-cov
@@ -370,6 +371,20 @@ $(FZ)/fw/%.o: firmware/%.c $(Q_HEADERS) test/fuzz/coverage_ignore.txt
 $(FZ)/rp/%.o: firmware/%.c $(Q_HEADERS)
 	@mkdir -p $(dir $@)
 	$(FZ_CC) $(FZ_CFLAGS) $(FZ_SAN) -c $< -o $@
+
+# a robot's generated frame codec (robots/<name>/can, ROBOT other than the default)
+$(FZ)/fw/robots/%.o: robots/%.c $(Q_HEADERS) test/fuzz/coverage_ignore.txt
+	@mkdir -p $(dir $@)
+	$(FZ_CC) $(FZ_CFLAGS) $(FZ_SAN) -fsanitize=fuzzer-no-link \
+	  -fsanitize-coverage-ignorelist=test/fuzz/coverage_ignore.txt -c $< -o $@
+
+$(FZ)/rp/robots/%.o: robots/%.c $(Q_HEADERS)
+	@mkdir -p $(dir $@)
+	$(FZ_CC) $(FZ_CFLAGS) $(FZ_SAN) -c $< -o $@
+
+$(FZ_COV)/fw/robots/%.o: robots/%.c $(Q_HEADERS)
+	@mkdir -p $(dir $@)
+	@$(FZ_CC) $(FZ_CFLAGS) $(FZ_COV_FLAGS) -c $< -o $@
 
 $(FZ_COV)/fw/%.o: firmware/%.c $(Q_HEADERS)
 	@mkdir -p $(dir $@)
@@ -472,6 +487,22 @@ test-fuzz-replay: $(addprefix $(FZ)/replay-,$(FZ_HARNESSES))
 	  dirs=test/fuzz/corpus/$$h; [ -d test/fuzz/regress/$$h ] && dirs="$$dirs test/fuzz/regress/$$h"; \
 	  $(SAN_ENV) $(FZ)/replay-$$h $$h $$dirs 2>&1 || exit 1; n=$$((n+1)); \
 	done; echo "=== test-fuzz-replay: $$n harnesses replayed their committed corpus and regressions under ASan + UBSan"
+
+# The robot-generic harnesses (fuzz_rx and fuzz_daemon check the PUMA-3's frame set) replayed for every other robot:
+# the committed corpus and regressions through the six-joint core and its configuration reader (make test).
+FZ_ROBOT_HARNESSES := fuzz_step fuzz_config fuzz_config_file
+.PHONY: test-fuzz-replay-robots test-fuzz-replay-robot
+TEST_TARGETS += test-fuzz-replay-robots
+test-fuzz-replay-robots:
+	@set -e; for r in $(filter-out puma560,$(sort $(patsubst robots/%/robot.toml,%,$(wildcard robots/*/robot.toml)))); do \
+	  $(MAKE) --no-print-directory ROBOT=$$r test-fuzz-replay-robot; done
+
+test-fuzz-replay-robot: $(addprefix $(FZ)/replay-,$(FZ_ROBOT_HARNESSES))
+	@set -o pipefail; n=0; \
+	for h in $(FZ_ROBOT_HARNESSES); do \
+	  dirs=test/fuzz/corpus/$$h; [ -d test/fuzz/regress/$$h ] && dirs="$$dirs test/fuzz/regress/$$h"; \
+	  $(SAN_ENV) $(FZ)/replay-$$h $$h $$dirs 2>&1 || exit 1; n=$$((n+1)); \
+	done; echo "=== test-fuzz-replay-robot: $(ROBOT): $$n harnesses replayed their committed corpus and regressions under ASan + UBSan"
 
 # Differential codec check (test/fuzz/codec_diff.py): the fuzz_daemon corpus's frames, then CODEC_DIFF_FRAMES
 # generated ones, through the C codec and receiver (libthmb.so, ctypes) and through host/thmb_host/frames.py

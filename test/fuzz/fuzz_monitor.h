@@ -176,10 +176,16 @@ static inline void fz_config(unsigned idx, thmb_config_t *c)
             c->dp[p] = 0.0f;
         }
     } else if (idx == 12U) {
+#if THMB_NJ == 3
         thmb_config_set_uncertainty(c, 0.2f, 1.0f);
         for (int m = 0; m < 3; m++) {
             c->payload_com[m] = 0.02f;
         }
+#else
+        /* another robot (make ROBOT=<name> test-fuzz-replay-robot): its own relative box and a 0.5 kg payload at a
+         * point, which the shipped six-joint arms accept (ur5's box admits no centre-of-mass box, docs/robots.md) */
+        thmb_config_set_uncertainty(c, c->dp_rel[0], 0.5f);
+#endif
     } else {
         /* as above */
     }

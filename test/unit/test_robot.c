@@ -215,6 +215,42 @@ static void test_stuck_encoder(void **state)
 }
 
 /*
+ * thmb_forcing_bound() for the robot: the defaults give a finite u at a random state, and each of the three
+ * coordinates of the payload point and of its centre-of-mass box is range-checked, whatever NJ (the argument check
+ * once read payload_point[i] for every joint i: out of bounds on six joints, found by test-fuzz-replay-robots).
+ */
+static void test_forcing_bound_args(void **state)
+{
+    (void)state;
+    thmb_config_t cfg;
+    float scale = 1.0f;
+    thmb_cfg_report_t rep;
+    assert_int_equal(robot_config(&g_mon, &cfg, &scale, &rep), THMB_OK);
+    float q[THMB_NJ];
+    float qd[THMB_NJ];
+    float qdd[THMB_NJ];
+    float u[THMB_NJ];
+    for (int i = 0; i < THMB_NJ; i++) {
+        q[i] = 0.3f * (float)loop_uni();
+        qd[i] = 0.5f * (float)loop_uni();
+        qdd[i] = 2.0f * (float)loop_uni();
+    }
+    assert_int_equal(thmb_forcing_bound(&cfg, q, qd, qdd, NULL, u), THMB_OK);
+    for (int i = 0; i < THMB_NJ; i++) {
+        assert_true(isfinite(u[i]) && (u[i] >= 0.0f));
+    }
+    for (int m = 0; m < 3; m++) {
+        thmb_config_t c = cfg;
+        c.payload_point[m] = 2.0f * THMB_PAYLOAD_DIST_MAX;
+        assert_int_equal(thmb_forcing_bound(&c, q, qd, qdd, NULL, u), THMB_ERR_RANGE);
+        c = cfg;
+        c.payload_com[m] = -0.01f;
+        assert_int_equal(thmb_forcing_bound(&c, q, qd, qdd, NULL, u), THMB_ERR_RANGE);
+    }
+    print_message("    thmb_forcing_bound: finite u for the defaults; each payload coordinate range-checked\n");
+}
+
+/*
  * Two joints undecided at once (docs/method.md section 17): the encoders of joints 1 and 2 drift at 0.05 rad/s from
  * cycle 1300, a double fault beyond the single-fault premise of each joint's hypotheses. Asserted: every step's
  * status is OK and every output finite; both drifting joints are flagged and no other joint ever is; neither is
@@ -411,6 +447,7 @@ int main(void)
         cmocka_unit_test(test_fault_free),
         cmocka_unit_test(test_stuck_encoder),
         cmocka_unit_test(test_two_drifts),
+        cmocka_unit_test(test_forcing_bound_args),
 #if THMB_NJ > 3
         cmocka_unit_test(test_share_bound),
 #endif

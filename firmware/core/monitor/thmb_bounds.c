@@ -357,8 +357,13 @@ static thmb_status_t forcing_args(const thmb_config_t *cfg, const float q[THMB_N
     }
     for (int i = 0; i < THMB_NJ; i++) {
         if ((fabsf(q[i]) > THMB_MODEL_Q_MAX) || (fabsf(qd[i]) > THMB_MODEL_QD_MAX) ||
-            (fabsf(qdd[i]) > THMB_MODEL_QDD_MAX) || (fabsf(cfg->payload_point[i]) > THMB_PAYLOAD_DIST_MAX) ||
-            !((cfg->payload_com[i] >= 0.0f) && (cfg->payload_com[i] <= THMB_PAYLOAD_DIST_MAX))) {
+            (fabsf(qdd[i]) > THMB_MODEL_QDD_MAX)) {
+            st = THMB_ERR_RANGE;
+        }
+    }
+    for (int m = 0; m < 3; m++) { /* the payload point and its centre-of-mass box: 3 coordinates, any NJ */
+        if ((fabsf(cfg->payload_point[m]) > THMB_PAYLOAD_DIST_MAX) ||
+            !((cfg->payload_com[m] >= 0.0f) && (cfg->payload_com[m] <= THMB_PAYLOAD_DIST_MAX))) {
             st = THMB_ERR_RANGE;
         }
     }
