@@ -359,6 +359,9 @@ def test_core_for_arms_of_four_and_five_joints(tmp_path, nj):
                    check=True, timeout=300)
     r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300)
     print(r.stdout, r.stderr)
-    # test_robot.c's 5 tests, and for more than three joints the second hypothesis' bounds (test_share_bound)
-    assert r.returncode == 0 and "[  PASSED  ] 6 test(s)." in (r.stdout + r.stderr)
-    assert "test_share_bound" in r.stdout
+    # every test of test_robot.c ran and passed, for more than three joints the second hypothesis' bounds
+    # (test_share_bound) and two joints undecided at once (test_two_drifts) among them
+    out = r.stdout + r.stderr
+    ran = re.search(r"\[==========\] Running (\d+) test\(s\)\.", out)
+    assert r.returncode == 0 and ran is not None and f"[  PASSED  ] {ran.group(1)} test(s)." in out
+    assert "test_share_bound" in r.stdout and "test_two_drifts" in r.stdout
