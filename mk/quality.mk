@@ -476,33 +476,28 @@ fuzz-corpus: $(addprefix $(FZ)/,$(FZ_HARNESSES)) $(SETUP_STAMP)
 	  echo "fuzz-corpus: $(h): $$(ls test/fuzz/corpus/$(h) | wc -l) inputs," \
 	       "$$(du -sk test/fuzz/corpus/$(h) | cut -f1) KiB in test/fuzz/corpus/$(h)";)
 
+# FZ_REPLAY: the harnesses test-fuzz-replay replays (all five; the robot-generic three for another robot, below).
+FZ_REPLAY ?= fuzz_step fuzz_config fuzz_config_file fuzz_rx fuzz_daemon
 TEST_TARGETS += test-fuzz-replay
-test-fuzz-replay: $(addprefix $(FZ)/replay-,$(FZ_HARNESSES))
+test-fuzz-replay: $(addprefix $(FZ)/replay-,$(filter $(FZ_REPLAY),$(FZ_HARNESSES)))
 	@set -o pipefail; n=0; \
-	for h in fuzz_step fuzz_config fuzz_config_file fuzz_rx fuzz_daemon; do \
+	for h in $(FZ_REPLAY); do \
 	  case " $(FZ_HARNESSES) " in *" $$h "*) ;; \
 	    *) echo "test-fuzz-replay: $$h SKIPPED: its code under test does not exist yet"; continue;; esac; \
 	  if [ -z "$$(ls test/fuzz/corpus/$$h 2>/dev/null)" ]; then \
 	    echo "test-fuzz-replay: $$h: no committed corpus in test/fuzz/corpus/$$h (run make fuzz-corpus)"; exit 1; fi; \
 	  dirs=test/fuzz/corpus/$$h; [ -d test/fuzz/regress/$$h ] && dirs="$$dirs test/fuzz/regress/$$h"; \
 	  $(SAN_ENV) $(FZ)/replay-$$h $$h $$dirs 2>&1 || exit 1; n=$$((n+1)); \
-	done; echo "=== test-fuzz-replay: $$n harnesses replayed their committed corpus and regressions under ASan + UBSan"
+	done; echo "=== test-fuzz-replay ($(ROBOT)): $$n harnesses replayed their committed corpus and regressions under ASan + UBSan"
 
 # The robot-generic harnesses (fuzz_rx and fuzz_daemon check the PUMA-3's frame set) replayed for every other robot:
 # the committed corpus and regressions through the six-joint core and its configuration reader (make test).
 FZ_ROBOT_HARNESSES := fuzz_step fuzz_config fuzz_config_file
-.PHONY: test-fuzz-replay-robots test-fuzz-replay-robot
+.PHONY: test-fuzz-replay-robots
 TEST_TARGETS += test-fuzz-replay-robots
 test-fuzz-replay-robots:
 	@set -e; for r in $(filter-out puma560,$(sort $(patsubst robots/%/robot.toml,%,$(wildcard robots/*/robot.toml)))); do \
-	  $(MAKE) --no-print-directory ROBOT=$$r test-fuzz-replay-robot; done
-
-test-fuzz-replay-robot: $(addprefix $(FZ)/replay-,$(FZ_ROBOT_HARNESSES))
-	@set -o pipefail; n=0; \
-	for h in $(FZ_ROBOT_HARNESSES); do \
-	  dirs=test/fuzz/corpus/$$h; [ -d test/fuzz/regress/$$h ] && dirs="$$dirs test/fuzz/regress/$$h"; \
-	  $(SAN_ENV) $(FZ)/replay-$$h $$h $$dirs 2>&1 || exit 1; n=$$((n+1)); \
-	done; echo "=== test-fuzz-replay-robot: $(ROBOT): $$n harnesses replayed their committed corpus and regressions under ASan + UBSan"
+	  $(MAKE) --no-print-directory ROBOT=$$r FZ_REPLAY="$(FZ_ROBOT_HARNESSES)" test-fuzz-replay; done
 
 # Differential codec check (test/fuzz/codec_diff.py): the fuzz_daemon corpus's frames, then CODEC_DIFF_FRAMES
 # generated ones, through the C codec and receiver (libthmb.so, ctypes) and through host/thmb_host/frames.py

@@ -178,17 +178,30 @@ static void test_trig_joint(void **state)
                   same);
 }
 
-/* The closed loop of thmb_robot_loop.h on the accepted configuration. */
-static loop_result_t closed_loop(int stuck_from, int steps)
+/* The robot's defaults as thmb_init() accepts them (robot_config(): halved until accepted), g_mon initialised. */
+static void accepted_config(thmb_config_t *cfg)
 {
-    thmb_config_t cfg;
     float scale = 1.0f;
     thmb_cfg_report_t rep;
-    assert_int_equal(robot_config(&g_mon, &cfg, &scale, &rep), THMB_OK);
-    const loop_result_t r = robot_loop(&g_mon, &cfg, stuck_from, steps, NULL);
+    assert_int_equal(robot_config(&g_mon, cfg, &scale, &rep), THMB_OK);
+}
+
+/* The closed loop of thmb_robot_loop.h on the accepted configuration with the encoder faults fl. */
+static loop_result_t closed_loop_faults(const loop_faults_t *fl, int steps)
+{
+    thmb_config_t cfg;
+    accepted_config(&cfg);
+    const loop_result_t r = robot_loop_faults(&g_mon, &cfg, fl, steps, NULL, NULL);
     assert_true(r.plant_ok);
     assert_int_equal(r.bad_status, 0);
     return r;
+}
+
+/* The same with joint 1's encoder stuck from stuck_from (< 0: no fault). */
+static loop_result_t closed_loop(int stuck_from, int steps)
+{
+    const loop_faults_t fl = {stuck_from, 1U, 0U, 0.0f};
+    return closed_loop_faults(&fl, steps);
 }
 
 static void test_fault_free(void **state)
@@ -223,9 +236,7 @@ static void test_forcing_bound_args(void **state)
 {
     (void)state;
     thmb_config_t cfg;
-    float scale = 1.0f;
-    thmb_cfg_report_t rep;
-    assert_int_equal(robot_config(&g_mon, &cfg, &scale, &rep), THMB_OK);
+    accepted_config(&cfg);
     float q[THMB_NJ];
     float qd[THMB_NJ];
     float qdd[THMB_NJ];
@@ -261,18 +272,12 @@ static void test_forcing_bound_args(void **state)
 static void test_two_drifts(void **state)
 {
     (void)state;
-    thmb_config_t cfg;
-    float scale = 1.0f;
-    thmb_cfg_report_t rep;
-    assert_int_equal(robot_config(&g_mon, &cfg, &scale, &rep), THMB_OK);
     const loop_faults_t fl = {1300, 0U, 3U, 0.05f};
-    const loop_result_t r = robot_loop_faults(&g_mon, &cfg, &fl, 3000, NULL, NULL);
+    const loop_result_t r = closed_loop_faults(&fl, 3000);
     print_message("    encoders of joints 1 and 2 drifting at 0.05 rad/s from cycle 1300: flagged at cycle %d, %d steps "
                   "with both undecided, isolations at the end %d %d (%d = encoder), model fallbacks %d of 1700 "
                   "steps\n", r.first_fault, r.und2, (int)r.iso[0], (int)r.iso[1], (int)THMB_ISO_ENCODER,
                   r.fallbacks);
-    assert_true(r.plant_ok);
-    assert_int_equal(r.bad_status, 0);
     assert_int_equal(r.nonfinite, 0);
     assert_true(r.first_fault >= 1300);
     assert_int_equal(r.flagged, 3U);
@@ -295,10 +300,7 @@ static void test_share_bound(void **state)
 {
     (void)state;
     thmb_config_t cfg;
-    thmb_config_default(&cfg);
-    float scale = 1.0f;
-    thmb_cfg_report_t rep;
-    assert_int_equal(robot_config(&g_mon, &cfg, &scale, &rep), THMB_OK);
+    accepted_config(&cfg);
     const thmb_box_t *bx = &g_mon.box[g_mon.box_cur];
     static float Y0[THMB_NJ][THMB_NP];
     static float Y1[THMB_NJ][THMB_NP];

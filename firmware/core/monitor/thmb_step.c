@@ -672,6 +672,20 @@ static int hyp_first(const thmb_t *mon)
 typedef int hyp_share_t; /* no sharing (hyp_view() is passed NULL) */
 #endif
 
+/* A hypothesis' view of joint j: its centre and bound for the tests that hold under it (hyp 0: H_T, 1: H_E). */
+static void hyp_store(thmb_joint_state_t *jj, int hyp, float vh, float fh, bool ok)
+{
+    if (hyp == 0) {
+        jj->v_t = vh;
+        jj->f_t = fh;
+        jj->ft_ok = ok;
+    } else {
+        jj->v_e = vh;
+        jj->f_e = fh;
+        jj->fe_ok = ok;
+    }
+}
+
 #if THMB_HYP_VIEWS_ONE
 /*
  * With n_und > 1 joints undecided, the one whose hypotheses' views this step evaluates (docs/method.md section 17):
@@ -721,12 +735,8 @@ static void hyp_others(thmb_t *mon, int pick, const float v[THMB_NJ], const floa
     for (int j = 0; (j < THMB_NJ) && (pick >= 0); j++) {
         thmb_joint_state_t *jj = &mon->j[j];
         if (jj->hyp_on && (j != pick)) {
-            jj->v_t = v[j];
-            jj->f_t = F[j];
-            jj->ft_ok = ok;
-            jj->v_e = v[j];
-            jj->f_e = F[j];
-            jj->fe_ok = ok;
+            hyp_store(jj, 0, v[j], F[j], ok);
+            hyp_store(jj, 1, v[j], F[j], ok);
         }
     }
 }
@@ -804,20 +814,6 @@ static THMB_NOINLINE bool hyp_view(thmb_t *mon, int j, int hyp, const float tau_
     jj->q_c = qc;
     jj->qd_c = qdc;
     return ok;
-}
-
-/* A hypothesis' view of joint j: its centre and bound for the tests that hold under it (hyp 0: H_T, 1: H_E). */
-static void hyp_store(thmb_joint_state_t *jj, int hyp, float vh, float fh, bool ok)
-{
-    if (hyp == 0) {
-        jj->v_t = vh;
-        jj->f_t = fh;
-        jj->ft_ok = ok;
-    } else {
-        jj->v_e = vh;
-        jj->f_e = fh;
-        jj->fe_ok = ok;
-    }
 }
 
 #if THMB_HYP_VIEWS_ONE
