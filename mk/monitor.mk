@@ -39,7 +39,9 @@ test-bounds: $(BOUND_CHECK_BIN)
 #                          defaults accepted by thmb_init(), LDL^T inverse == solve bit for bit, a fault-free
 #                          rigid-arm closed loop on the robot's own model (no flag, no fallback, finite outputs), a
 #                          stuck joint-1 encoder flagged and isolated, two encoders drifting at once (two joints
-#                          undecided: no false flag, no wrong isolation), thmb_forcing_bound()'s argument checks
+#                          undecided: no false flag, no wrong isolation; joints 2 and 3 of a six-joint arm: at most
+#                          10 % model fallbacks), thmb_forcing_bound()'s argument checks, the boxes' per-angle motion
+#                          rows against the model at random state pairs (robots with them)
 #   make test-robot-one    the same for ROBOT only
 ROBOT_TEST_BIN := $(BUILD)/test/test_robot
 

@@ -882,10 +882,12 @@ def bound_tables(robot, bp, qdep) -> dict:
     coef = np.fft.fftn(smp.reshape(ncol, nfun, *shape), axes=tuple(range(2, 2 + nt))) / npt
     freq = np.array([0, 1, 2, -2, -1])
     kn = np.zeros(shape)
+    knq = []                                              # |frequency| of angle m alone: d/dq_m's weights
     for m in range(nt):
         sh = [1] * nt
         sh[m] = NGRID
         kn = kn + np.abs(freq).reshape(sh)
+        knq.append(np.broadcast_to(np.abs(freq).reshape(sh), shape).reshape(-1))
     # degree check: the coefficients reproduce the functions at random states of the dependent angles, for the
     # nominal parameters and for random combinations of the unit columns (a component of higher degree in any
     # column would show in a combination with random weights)
@@ -919,16 +921,27 @@ def bound_tables(robot, bp, qdep) -> dict:
         a = np.abs(cc).reshape(nfun, -1)
         s = np.cumsum(a, axis=1)[:, -1]                    # sequential sums: the same bits on every machine
         dd = np.cumsum(a * kn.reshape(1, -1), axis=1)[:, -1]
+        ddq = [np.cumsum(a * knq[m].reshape(1, -1), axis=1)[:, -1] for m in range(nt)]
         c0 = cc.reshape(nfun, -1)[:, 0].real
         h = s - a[:, 0]
         nm = nj * (nj + 1) // 2
         T = {"dm": [[0.0] * nj for _ in range(nj)], "sm": [[0.0] * nj for _ in range(nj)], "cm": [0.0] * nj,
              "hm": [0.0] * nj, "dg": [0.0] * nj, "sg": [0.0] * nj, "dgam": [0.0] * nj, "sgam": [0.0] * nj}
+        # dmq[m][l] >= sum_k sup_q |dM_lk / dq_m| (one dependent angle m; the row sums, padded like dm)
+        rq = [[[] for _ in range(nj)] for _ in range(nt)]
         fi = 0
         for l in range(nj):
             for k in range(l, nj):
+                tq = [ddq[m][fi] * (1 + PAD_REL) + 2 * PAD_ABS * am[fi] for m in range(nt)]
+                for m in range(nt):
+                    rq[m][l].append(tq[m])
+                    if k != l:
+                        rq[m][k].append(tq[m])
                 sv = f32_up(s[fi] * (1 + PAD_REL) + PAD_ABS * am[fi])
                 dv = f32_up(dd[fi] * (1 + PAD_REL) + 2 * nt * PAD_ABS * am[fi])
+                # the core's bounds (torque_bounds()) take sum_m tq_m within 1e-3 of dm: it holds by construction
+                if not (1 - 1e-6) * float(dv) <= math.fsum(tq) <= (1 + 1e-6) * float(dv):
+                    raise SystemExit(f"gen_robot: {robot.name}: per-angle |dM/dq| ({l}, {k}) do not sum to dm")
                 T["sm"][l][k] = T["sm"][k][l] = float(sv)
                 T["dm"][l][k] = T["dm"][k][l] = float(dv)
                 if l == k:
@@ -945,6 +958,10 @@ def bound_tables(robot, bp, qdep) -> dict:
             sl = slice(base + l * npair, base + (l + 1) * npair)
             T["dgam"][l] = float(f32_up(math.fsum(dd[sl] * (1 + PAD_REL) + 2 * nt * PAD_ABS * am[sl]) * (1 + 1e-15)))
             T["sgam"][l] = float(f32_up(math.fsum(s[sl] * (1 + PAD_REL) + PAD_ABS * am[sl]) * (1 + 1e-15)))
+        T["dmq"] = [[float(f32_up(math.fsum(rq[m][l]) * (1 + 1e-15))) for l in range(nj)] for m in range(nt)]
+        for l in range(nj):        # the core's row bound (torque_bounds()) takes sum_m dmq_m,l <= (1 + 1e-3) dm_row_l
+            if math.fsum(T["dmq"][m][l] for m in range(nt)) > (1 + 1e-6) * math.fsum(T["dm"][l]):
+                raise SystemExit(f"gen_robot: {robot.name}: per-angle |dM/dq| of row {l} above dm")
         return T
 
     unit = [table(coef[j], amax[j]) for j in range(npb)]
@@ -966,6 +983,7 @@ def bound_tables(robot, bp, qdep) -> dict:
             nom[key] = [[max(a, b) for a, b in zip(ra, rb)] for ra, rb in zip(nom[key], other[key])]
         for key in ("dg", "sg", "dgam", "sgam"):
             nom[key] = [max(a, b) for a, b in zip(nom[key], other[key])]
+        nom["dmq"] = [[max(a, b) for a, b in zip(ra, rb)] for ra, rb in zip(nom["dmq"], other["dmq"])]
         nom["hm"] = [max(h1, float(f32_up(h2 + abs(c2 - c1)))) for h1, h2, c1, c2 in
                      zip(nom["hm"], other["hm"], nom["cm"], other["cm"])]
     return {"nom": nom, "unit": unit, "degree_check_states": nr, "grid_points": npt,
@@ -1142,10 +1160,11 @@ def _table_c(T: dict, nj: int, ind: str) -> str:
     def mat(m):
         return "{" + ", ".join(row(r) for r in m) + "}"
 
+    dmq = f",\n{ind}.dmq = {mat(T['dmq'])}" if "dmq" in T else ""
     return (f"{ind}.dm = {mat(T['dm'])},\n{ind}.sm = {mat(T['sm'])},\n{ind}.cm = {row(T['cm'])},\n"
             f"{ind}.hm = {row(T['hm'])},\n{ind}.dg = {row(T['dg'])},\n{ind}.sg = {row(T['sg'])},\n"
             f"{ind}.dgam = {row(T['dgam'])},\n"
-            f"{ind}.sgam = {row(T['sgam'])}")
+            f"{ind}.sgam = {row(T['sgam'])}{dmq}")
 
 
 SIG = {
@@ -1257,7 +1276,7 @@ def generate(robot) -> dict:
     files = emit_files(robot, bp, em, qdep, funcs, prs, fill_body, pr_fill, zero_y, bounds, method, ext)
     stats = {"np": npb, "method": method, "flops": {k: prs[k].flops for k in prs} | {"trig_fill": pr_fill.flops},
              "check": check_err, "gap": bp["gap"], "seconds": time.perf_counter() - t0, "bounds": bounds,
-             "ntrig": len(qdep), "nang": len(em.sums)}
+             "ntrig": len(qdep), "nang": len(em.sums), "dmq": "dmq" in bounds["nom"]}
     files["_stats"] = stats
     return files
 
@@ -1299,6 +1318,9 @@ def emit_files(robot, bp, em, qdep, funcs, prs, fill_body, pr_fill, zero_y, boun
     pnom = [float(x) for x in bp["p_exact"]]
     tf = 2 * nt + 2 * na
     dabs_const = 1 if ext["dabs_const"] else 0
+    dmq_on = 1 if "dmq" in bounds["nom"] else 0
+    dmq_field = ("    float dmq[THMB_NTRIG][THMB_NJ]; /**< dmq[m][l] = sum_k sup_q |dM_lk / dq_m| for dependent angle m "
+                 "alone */\n") if dmq_on else ""
     fields = "    float s[THMB_NTRIG]; /**< sin of the dependent joints' angles (order of thmb_model_gen_qdep) */\n" \
              "    float c[THMB_NTRIG]; /**< cos of the same */\n"
     if na:
@@ -1331,6 +1353,7 @@ def emit_files(robot, bp, em, qdep, funcs, prs, fill_body, pr_fill, zero_y, boun
 #define THMB_NPX (THMB_NP + THMB_NX) /* base plus out-of-span parameters */
 #define THMB_NPHI 10       /* inertial parameters of one link (Khalil order XX XY XZ YY YZ ZZ MX MY MZ M) */
 #define THMB_MODEL_DABS_CONST {dabs_const}  /* 1: thmb_model_gen_inertia_dabs() does not depend on the state */
+#define THMB_MODEL_DMQ {dmq_on}         /* 1: the bound tables hold |dM/dq_m| per dependent angle m (dmq); 0: only the sum */
 
 typedef struct {{
 {fields}}} thmb_trig_t;
@@ -1376,7 +1399,7 @@ typedef struct {{
     float sg[THMB_NJ];          /**< sup_q |g_l| */
     float dgam[THMB_NJ];        /**< sum over the NJ(NJ+1)/2 Coriolis coefficients G_l,jk of their dg-like bounds */
     float sgam[THMB_NJ];        /**< sum over the same coefficients of sup_q |G_l,jk| */
-}} thmb_model_gen_bounds_t;
+{dmq_field}}} thmb_model_gen_bounds_t;
 
 /** For p = thmb_model_p_nom exactly (float values), the known terms included. */
 extern const thmb_model_gen_bounds_t thmb_model_gen_bounds_nom;
@@ -1402,7 +1425,7 @@ extern const unsigned char thmb_model_gen_y_zero[THMB_NJ][THMB_NP];
 /** 1: thmb_model_gen_torque() is generated (the recursive derivation: one Newton-Euler pass, fewer FLOP than
  * M qdd + N); 0: it is not, and the core takes M^ v + N^. */
 #define THMB_MODEL_GEN_TORQUE {1 if 'T' in prs else 0}
-/** 1: the tables prove M(p_nom) SPD for every q (Gershgorin: min_l cm_l - hm_l - sum_(k != l) sm_lk = {ext['gersh']:.4g} > 0);
+/** 1: the tables prove M(p_nom) SPD for every q (Gershgorin: min_l cm_l - hm_l - sum_(k != l) sm_lk = {ext['gersh']:.4g}{' > 0' if ext['gersh'] > 0 else ', not > 0'});
  * 0: they cannot, and thmb_init() checks M^ at its eps grid's states instead (the step's LDL^T checks every state). */
 #define THMB_MODEL_GEN_SPD_PROOF {1 if ext['gersh'] > 0 else 0}
 
@@ -1426,7 +1449,8 @@ void thmb_model_gen_trig_fill(thmb_trig_t *t);
 
 #endif /* THMB_ROBOT_GEN_H */
 """
-    tb_floats = (2 * nj * nj + 5 * nj) * (npb + 1)
+    tb_row = 2 * nj * nj + 5 * nj + (nt * nj if dmq_on else 0)
+    tb_floats = tb_row * (npb + 1)
     known_txt = ", ".join(f"{pname(*c)} = {float(bp['p_full_exact'][bp['idx'].index(c)]):.8g}"
                           for c in bp["known"]) or "none"
     dropped_nz = [(n, float(bp_v)) for n, bp_v in zip(bp["full_names"], robot.p_full_exact())
@@ -1449,7 +1473,7 @@ void thmb_model_gen_trig_fill(thmb_trig_t *t);
  *   thmb_model_gen_inertia    {cnt['M']}
  *   thmb_model_gen_bias       {cnt['N']}
 {torque_flops_c} *   thmb_model_gen_known      {cnt['K']}
- * Tables: {npb + 1} x {2 * nj * nj + 5 * nj} floats ({tb_floats * 4} bytes), exact DFT over {bounds['grid_points']} grid points,
+ * Tables: {npb + 1} x {tb_row} floats ({tb_floats * 4} bytes), exact DFT over {bounds['grid_points']} grid points,
  * rounded outward (pad {PAD_REL:.3g} relative + {PAD_ABS:g} of the entry's largest sample).
  *
  * SPDX-License-Identifier: MIT
@@ -1594,7 +1618,7 @@ def main(argv=None) -> int:
         files = generate(robot)
         st = files["_stats"]
         fl = st["flops"]
-        nb = (st["np"] + 1) * (2 * robot.nj ** 2 + 5 * robot.nj)
+        nb = (st["np"] + 1) * (2 * robot.nj ** 2 + 5 * robot.nj + (st["ntrig"] * robot.nj if st["dmq"] else 0))
         fig = (f"{robot.name}: NJ {robot.nj}, NP {st['np']}, NTRIG {st['ntrig']}, NANG {st['nang']}, "
                f"{st['method']}; FLOP regressor {fl['Y']}, inertia {fl['M']}, bias {fl['N']}, known {fl['K']}, "
                f"trig_fill {fl['trig_fill']}; tables {nb} floats ({4 * nb} B); rank gap {st['gap'][0]:.2g} / "

@@ -379,9 +379,9 @@ typedef struct {
  * estimated-plus-box model, combined from the generated per-parameter tables (docs/method.md §4.3).
  */
 typedef struct {
-    float dm[THMB_NJ]; /* sum over q2, q3 of sup |d M_lk / d q_m| (p_est plus box) [kg m^2 / rad] */
+    float dm[THMB_NJ]; /* sum over the dependent angles m of sup |d M_lk / d q_m| (p_est plus box) [kg m^2 / rad] */
     float dm_row;      /* sum_k dm[k] */
-    float dg;          /* sum over q2, q3 of sup |d g_l / d q_m| [N m / rad] */
+    float dg;          /* sum over the dependent angles m of sup |d g_l / d q_m| [N m / rad] */
     float dgam;        /* sum over the 6 Coriolis coefficients of their q-derivative bounds [kg m^2 / rad] */
     float sgam;        /* sum over the 6 Coriolis coefficients of their sup [kg m^2] */
     float sdm_row;     /* sum_k sup |M(p_est + delta) - M(p_est)|_lk over the box [kg m^2] */
@@ -466,6 +466,12 @@ typedef struct {
     uint8_t box_cur;    /* 0 or 1 */
     bool have_cycle;    /* last_cycle is meaningful */
     uint32_t state_cycle; /* cycle of the last accepted step (the validated state's sample) */
+#if THMB_MODEL_DMQ
+    /* box[b]'s per-angle motion rows: [l][m] = sum_k sup |d M_lk / d q_m| over p_est plus the box, m in
+     * thmb_model_gen_qdep's order [kg m^2 / rad] (read only by a step whose bound is wide: kept behind the per-step
+     * fields) */
+    float box_dmq[2][THMB_NJ][THMB_NTRIG];
+#endif
 } thmb_t;
 
 /** Fills *cfg with the paper's set-up (docs/method.md lists every default). Cannot fail (NULL is ignored). */

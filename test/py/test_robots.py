@@ -165,7 +165,8 @@ def _tables(gen, j):
 @pytest.mark.parametrize("name", ROBOTS)
 def test_bound_tables_hold(name, tmp_path_factory):
     """sup |M_lk| <= sm, |M_ll - cm| <= hm, sum |G_l,jk| <= sgam at random states; |f(a) - f(b)| <= d ||a - b||_inf
-    for M (dm), g (dg) and the sum over the Coriolis coefficients (dgam) at random pairs."""
+    for M (dm), g (dg) and the sum over the Coriolis coefficients (dgam) at random pairs; with the per-angle tables
+    (dmq), sum_k |M_lk(a) - M_lk(b)| <= sum_m dmq_m,l |a_m - b_m| at the same pairs."""
     r, gen, _, pa = arm(name, tmp_path_factory)
     nj, npb = r.nj, gen["np"]
     W = np.column_stack([gen["p_nom_f32"], np.eye(npb)])        # column 0: p_nom (known terms added), then e_j
@@ -189,6 +190,10 @@ def test_bound_tables_hold(name, tmp_path_factory):
     dm = np.array([t["dm"] for t in tabs])
     dg = np.array([t["dg"] for t in tabs])
     dga = np.array([t["dgam"] for t in tabs])
+    qdep = gen["qdep"]
+    dmq = np.array([t["dmq"] for t in tabs]) if "dmq" in tabs[0] else None     # (nw, ntrig, nj)
+    if dmq is not None:
+        worst["dmq"] = 0.0
     def ratio(v, b, tol):
         """Largest value / bound where the bound is above the oracle's rounding (a figure of tightness)."""
         m = b > 1e3 * tol
@@ -226,6 +231,12 @@ def test_bound_tables_hold(name, tmp_path_factory):
         worst["dm"] = max(worst["dm"], ratio(lM, dm, atol[:, None, None]))
         worst["dg"] = max(worst["dg"], ratio(lg, dg, atol[:, None]))
         worst["dgam"] = max(worst["dgam"], ratio(lG, dga, atol[:, None]))
+        if dmq is not None:
+            # row sums of |M(a) - M(b)| against the per-angle bound sum_m dmq_m,l |a_m - b_m| (the step's motion)
+            rs = np.abs(np.moveaxis(Ma - Mb, 2, 0)).sum(axis=2)                      # (nw, nj)
+            bq = np.einsum("wml,m->wl", dmq, np.abs(qa - qb)[qdep])
+            assert np.all(rs <= bq + nj * atol[:, None]), f"{name}: a per-angle row bound (dmq) fails"
+            worst["dmq"] = max(worst["dmq"], ratio(rs, bq, atol[:, None]))
     print(f"\n{name}: tables of p_nom and {npb} unit parameters hold at {nstate} states / {npair} pairs; "
           "largest value / bound: " + ", ".join(f"{k} {v:.3f}" for k, v in worst.items()))
 

@@ -287,6 +287,86 @@ static void test_two_drifts(void **state)
 
 #if THMB_NJ > 3
 /*
+ * Two strongly coupled joints undecided at once: the encoders of joints 2 and 3 drifting at 0.05 rad/s from cycle
+ * 1,300. Each view holds the other joint over both of its hypotheses; charged over every angle, that box's true-M
+ * factor passed THMB_EPS_MAX on ur5 and 1,238 of the 1,700 steps were model fallbacks. Asserted: no flag on a healthy
+ * joint, no TACHO isolation, finite outputs, and at most 10 % of the steps model fallbacks (the motion charged per
+ * angle where the step's bound is wide, docs/method.md section 4.5).
+ */
+static void test_two_drifts_coupled(void **state)
+{
+    (void)state;
+    const loop_faults_t fl = {1300, 0U, 6U, 0.05f};
+    const loop_result_t r = closed_loop_faults(&fl, 3000);
+    print_message("    encoders of joints 2 and 3 drifting at 0.05 rad/s from cycle 1300: flagged at cycle %d, %d steps "
+                  "with both undecided, model fallbacks %d of 1700 steps\n", r.first_fault, r.und2, r.fallbacks);
+    assert_int_equal(r.nonfinite, 0);
+    assert_true(r.first_fault >= 1300);
+    assert_int_equal(r.flagged, 6U);
+    assert_int_equal(r.tacho_iso, 0);
+    assert_true(r.fallbacks <= 170);
+}
+#endif
+
+#if THMB_MODEL_DMQ
+/*
+ * The boxes' per-angle motion rows (thmb_t.box_dmq, docs/method.md section 4.5; motion_split() in
+ * firmware/core/monitor/thmb_bounds.c): at random states q and q' that differ in one or two dependent angles by up to
+ * 0.1 rad, for parameters at random vertices of the accepted box, sum_k |M(q'; p) - M(q; p)|_lk <= sum_m |q'_m - q_m|
+ * box_dmq[l][m], up to the float rounding of the two M (1e-5 of their row sums). Printed: the largest ratio.
+ */
+static void test_motion_rows(void **state)
+{
+    (void)state;
+    thmb_config_t cfg;
+    accepted_config(&cfg);
+    static const int qdep[THMB_NTRIG] = THMB_MODEL_GEN_QDEP;
+    const thmb_t *mon = &g_mon;
+    const thmb_box_t *bx = &mon->box[mon->box_cur];
+    const float(*rows)[THMB_NTRIG] = mon->box_dmq[mon->box_cur];
+    double worst = 0.0;
+    const int n = 3000;
+    for (int s = 0; s < n; s++) {
+        float q0[THMB_NJ], q1[THMB_NJ], p[THMB_NP];
+        for (int i = 0; i < THMB_NJ; i++) {
+            q0[i] = (float)(3.0 * rng_uni());
+            q1[i] = q0[i];
+        }
+        const int m1 = s % THMB_NTRIG;
+        const int m2 = (s / THMB_NTRIG) % THMB_NTRIG;
+        q1[qdep[m1]] += (float)(0.1 * rng_uni());
+        q1[qdep[m2]] += (float)(0.1 * rng_uni());
+        for (int j = 0; j < THMB_NP; j++) {
+            p[j] = cfg.p_est[j] + ((rng_uni() < 0.0) ? -bx->w_arm[j] : bx->w_arm[j]);
+        }
+        thmb_trig_t t0, t1;
+        float M0[THMB_NJ][THMB_NJ], M1[THMB_NJ][THMB_NJ];
+        assert_int_equal(thmb_model_trig(q0, &t0), THMB_OK);
+        assert_int_equal(thmb_model_trig(q1, &t1), THMB_OK);
+        assert_int_equal(thmb_model_inertia(&t0, p, M0), THMB_OK);
+        assert_int_equal(thmb_model_inertia(&t1, p, M1), THMB_OK);
+        for (int l = 0; l < THMB_NJ; l++) {
+            double lhs = 0.0, mag = 0.0, rhs = 0.0;
+            for (int k = 0; k < THMB_NJ; k++) {
+                lhs += fabs((double)M1[l][k] - (double)M0[l][k]);
+                mag += fabs((double)M1[l][k]) + fabs((double)M0[l][k]);
+            }
+            for (int m = 0; m < THMB_NTRIG; m++) {
+                rhs += fabs((double)q1[qdep[m]] - (double)q0[qdep[m]]) * (double)rows[l][m];
+            }
+            assert_true(lhs <= rhs + (1e-5 * mag));
+            if (rhs > 1e-9) {
+                worst = fmax(worst, lhs / rhs);
+            }
+        }
+    }
+    print_message("    per-angle motion rows of the box hold at %d state pairs x %d rows; largest |dM| row sum / bound "
+                  "%.3f\n", n, THMB_NJ, worst);
+}
+#endif
+
+#if THMB_NJ > 3
+/*
  * The second hypothesis' parameter term from the first's (docs/method.md section 17; hyp_share_bound() and
  * hyp_share_u() in firmware/core/monitor/thmb_step.c, written out here in double): at random pairs of view centres
  * that differ in one joint's angle and rate, with random accelerations,
@@ -450,6 +530,12 @@ int main(void)
         cmocka_unit_test(test_stuck_encoder),
         cmocka_unit_test(test_two_drifts),
         cmocka_unit_test(test_forcing_bound_args),
+#if THMB_NJ > 3
+        cmocka_unit_test(test_two_drifts_coupled),
+#endif
+#if THMB_MODEL_DMQ
+        cmocka_unit_test(test_motion_rows),
+#endif
 #if THMB_NJ > 3
         cmocka_unit_test(test_share_bound),
 #endif

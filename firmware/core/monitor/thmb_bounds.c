@@ -544,29 +544,86 @@ static void torque_bounds(const thmb_t *mon, const thmb_box_t *bx, const float v
     *qu23 = qu;
 }
 
+#if THMB_MODEL_DMQ
+/*
+ * The true-M factor's motion per dependent angle (docs/method.md §4.5), for a step whose bound charged every
+ * angle the largest motion qu23 = max_m qu_m and took eps past THMB_EPS_MAX (the hypotheses' views holding an
+ * undecided joint over its hull, §17): E_M = sum_m max(qu_m, qb) dmq_m >= |M(q') - M(q)| entrywise, with qb =
+ * min(u_max / 8, qu23) (u_max: the largest position uncertainty of a dependent angle, so that only the widened
+ * angles pay). Per entry the generator's sum over m of the per-angle bounds is within 1e-6 of dm
+ * (tools/gen_robot.py), so the row sums are er_l = qb (1 + 1e-3) dm_row_l + sum_m (qu_m - qb)^+ dmq_m,l and the
+ * diagonal's motion factor lies between qb (1 - 1e-3) and qu23 (1 + 1e-3) (qu23[1], qu23[0]; row_diag()).
+ */
+static void motion_split(const thmb_t *mon, const thmb_box_t *bx, float a_guess, float qu23[2], float er[THMB_NJ])
+{
+    static const int qdep[THMB_NTRIG] = THMB_MODEL_GEN_QDEP;
+    const float dt = mon->k.dt;
+    float qu[THMB_NTRIG];
+    float umax = 0.0f;
+    for (int k = 0; k < THMB_NTRIG; k++) {
+        const thmb_joint_state_t *js = &mon->j[qdep[k]];
+        qu[k] = (js->q_unc + (dt * (fabsf(js->qd_v) + js->qd_unc))) + (dt * dt * a_guess);
+        umax = maxf(umax, js->q_unc);
+    }
+    const unsigned b = mon->box_cur; /* bx is box[box_cur] (step_bounds_ws()) */
+    const float qb = minf(0.125f * umax, qu23[0]);
+    const float qbu = (qb * (1.0f + 1.0e-3f)) * BND_UP; /* BND_UP per term: the sums' rounding too */
+    for (int l = 0; l < THMB_NJ; l++) {
+        er[l] = qbu * bx->sens[l].dm_row;
+    }
+    for (int k = 0; k < THMB_NTRIG; k++) {
+        const float d = (qu[k] - qb) * BND_UP;
+        if (d > 0.0f) {
+            for (int l = 0; l < THMB_NJ; l++) {
+                er[l] += d * mon->box_dmq[b][l][k];
+            }
+        }
+    }
+    qu23[0] *= 1.0f + 1.0e-3f;
+    qu23[1] = qb * (1.0f - 1.0e-3f);
+}
+#endif
+
+/* Row i of row_diag() for g_hi = g and g_lo = glo (the diagonal's bounds). */
+static THMB_INLINE void row_diag_row(float g, float glo, float z, float erow, float xmax, float epsv, float *F)
+{
+    const float d = 1.0f - eps_pad(g);
+    /* o >= e_i - G_ii with g_lo <= G_ii; the rounding of the subtraction and the division: the last BND_UP */
+    const float o = erow - maxf(0.0f, (glo * (1.0f - (16.0f * FLT_EPSILON))) - 1.0e-5f);
+    if ((d > 0.0f) && (o >= 0.0f)) { /* false for NaN */
+        const float b = ((z + (o * xmax)) / d) * BND_UP;
+        *F = minf(*F, ((b + epsv) * BND_UP));
+    }
+}
+
 /*
  * The componentwise refinement of the Neumann bound (docs/method.md §4.5): x = z - E x with |E_ik| <= G_ik, the
  * entrywise bound whose row sums e_i are (padded) and whose diagonal is g_i = gd[0]_i + qu23 gd[1]_i (the state
  * part and the step's motion, eps_rows()), gives |x_i| <= z_i + G_ii |x_i| + (e_i - G_ii) ||x||_inf, so
  * |x_i| <= (z_i + o_i X) / (1 - g_hi,i) with g_hi >= G_ii (padded as e_i), o_i = e_i - g_lo,i >= the row's
  * off-diagonal sum (g_lo <= G_ii) and X = xmax = max z / (1 - eps) >= ||x||_inf (the Neumann bound). F_i takes the
- * smaller of this and the Neumann bound. The
+ * smaller of this and the Neumann bound (after motion_split(): g_hi from qu23[0], g_lo from qu23[1]). The
  * diagonal dominates the rows of E for an arm whose joints' inertia uncertainty is mostly their own (PUMA-3 joint
  * 1 at +-20 %: about 0.23 of a row sum of 0.26), where the max-norm bound charges every row the largest z.
  */
-static void row_diag(const float gd[2][THMB_NJ], float qu23, const float z[THMB_NJ], const float erow[THMB_NJ],
-                     float xmax, const float epsv[THMB_NJ], float F[THMB_NJ])
+static void row_diag(const float gd[2][THMB_NJ], const float qu23[2], const float z[THMB_NJ],
+                     const float erow[THMB_NJ], float xmax, const float epsv[THMB_NJ], float F[THMB_NJ])
 {
+#if THMB_MODEL_DMQ
+    if (qu23[1] < qu23[0]) {
+        /* the per-angle motion bound (motion_split()): the motion part of G's diagonal is at least qu23[1] gd[1]_i */
+        THMB_UNROLL_J
+        for (int i = 0; i < THMB_NJ; i++) {
+            row_diag_row(gd[0][i] + (qu23[0] * gd[1][i]), gd[0][i] + (qu23[1] * gd[1][i]), z[i], erow[i], xmax,
+                         epsv[i], &F[i]);
+        }
+        return;
+    }
+#endif
     THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
-        const float g = gd[0][i] + (qu23 * gd[1][i]);
-        const float d = 1.0f - eps_pad(g);
-        /* o >= e_i - G_ii with g_lo <= G_ii; the rounding of the subtraction and the division: the last BND_UP */
-        const float o = erow[i] - maxf(0.0f, (g * (1.0f - (16.0f * FLT_EPSILON))) - 1.0e-5f);
-        if ((d > 0.0f) && (o >= 0.0f)) { /* false for NaN */
-            const float b = ((z[i] + (o * xmax)) / d) * BND_UP;
-            F[i] = minf(F[i], ((b + epsv[i]) * BND_UP));
-        }
+        const float g = gd[0][i] + (qu23[0] * gd[1][i]); /* G_ii within the rounding of g (both bounds) */
+        row_diag_row(g, g, z[i], erow[i], xmax, epsv[i], &F[i]);
     }
 }
 
@@ -576,18 +633,19 @@ static void row_diag(const float gd[2][THMB_NJ], float qu23, const float z[THMB_
  * eps_v,i (z = u + |M_f^-1| tl), the bound of |qdd - alpha| (§4.7), and mi's Neumann rows; then the componentwise
  * refinement of row_diag() where it is smaller. gd: the state part's diagonal (eps_rows()). Returns eps.
  */
-static float forcing_bounds(const thmb_box_t *bx, const matjj_t *Minv, const float u[THMB_NJ], const float tl[THMB_NJ],
-                            float qu23, const float epsv[THMB_NJ], const float eps_state[THMB_NJ],
-                            const float gd[2][THMB_NJ], minv_t *mi, float F[THMB_NJ])
+static THMB_INLINE float forcing_bounds(const thmb_box_t *bx, const matjj_t *Minv, const float u[THMB_NJ],
+                                        const float tl[THMB_NJ], const float qu23[2], const float *er_in,
+                                        const float epsv[THMB_NJ], const float eps_state[THMB_NJ],
+                                        const float gd[2][THMB_NJ], minv_t *mi, float F[THMB_NJ])
 {
     float zmax = 0.0f;
     float eps = 0.0f;
     float z[THMB_NJ];
     float erow[THMB_NJ];
-    float er[THMB_NJ]; /* the same for every row i: computed once */
+    float er[THMB_NJ]; /* the motion per row (the same for every row i: computed once), or motion_split()'s */
     THMB_UNROLL_J
     for (int l = 0; l < THMB_NJ; l++) {
-        er[l] = qu23 * bx->sens[l].dm_row;
+        er[l] = (er_in != NULL) ? er_in[l] : (qu23[0] * bx->sens[l].dm_row);
     }
     THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
@@ -634,7 +692,7 @@ static float forcing_bounds(const thmb_box_t *bx, const matjj_t *Minv, const flo
  * |qdd - alpha|), the smaller of that and the Neumann F (when eps < EPS_NEUMANN). Returns false when neither exists.
  */
 static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float tl[THMB_NJ], float qu23,
-                         const float epsv[THMB_NJ], minv_t *mi, float F[THMB_NJ])
+                         const float *er, const float epsv[THMB_NJ], minv_t *mi, float F[THMB_NJ])
 {
     matjj_t S; /* the box's entrywise spread at the state (a wide step only: computed here) */
     box_spread(bx, &ws->Db, ws->t, &S);
@@ -644,7 +702,8 @@ static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float
         for (int k = 0; k < THMB_NJ; k++) {
             off += (k != l) ? (fabsf(ws->M->a[l][k]) + S.a[l][k]) : 0.0f;
         }
-        const float loss = ((S.a[l][l] + off) + (qu23 * bx->sens[l].dm_row)) * BND_UP;
+        const float mo = (er != NULL) ? er[l] : (qu23 * bx->sens[l].dm_row); /* the motion (motion_split()) */
+        const float loss = ((S.a[l][l] + off) + mo) * BND_UP;
         lo = minf(lo, (ws->M->a[l][l] - loss) - (1.0e-5f * (fabsf(ws->M->a[l][l]) + loss)));
     }
     mi->lam = maxf(lo, bx->lam_true);
@@ -726,14 +785,26 @@ static bool step_passes(thmb_t *mon, const thmb_box_t *bx, const matjj_t *Minv, 
     bool done = false;
     for (int pass = 0; (pass < 3) && !done && ok; pass++) {
         float tl[THMB_NJ];
-        float qu23 = 0.0f;
+        float qu23[2]; /* the largest motion of a dependent angle over the step; the diagonal's factors (row_diag()) */
         minv_t mi;
-        torque_bounds(mon, bx, v, ws->c, epsv, ag, tl, &qu23);
-        (void)forcing_bounds(bx, Minv, u, tl, qu23, epsv, eps_state, ws->gd, &mi, F);
+        torque_bounds(mon, bx, v, ws->c, epsv, ag, tl, &qu23[0]);
+        qu23[1] = qu23[0];
+        (void)forcing_bounds(bx, Minv, u, tl, qu23, NULL, epsv, eps_state, ws->gd, &mi, F);
+#if THMB_MODEL_DMQ
+        if (mi.wide) {
+            /* charged per angle, the motion may leave eps below THMB_EPS_MAX */
+            float er[THMB_NJ];
+            motion_split(mon, bx, ag, qu23, er);
+            (void)forcing_bounds(bx, Minv, u, tl, qu23, er, epsv, eps_state, ws->gd, &mi, F);
+            ok = !mi.wide || wide_forcing(bx, ws, tl, qu23[0], er, epsv, &mi, F);
+        }
+        *wide = mi.wide;
+#else
         *wide = mi.wide;
         if (mi.wide) {
-            ok = wide_forcing(bx, ws, tl, qu23, epsv, &mi, F);
+            ok = wide_forcing(bx, ws, tl, qu23[0], NULL, epsv, &mi, F);
         }
+#endif
         ok = ok && fin(sum_j(F)); /* F >= 0 (or NaN): one check for all */
         if (ok) {
             mon->a_guess = ag;

@@ -31,6 +31,13 @@ static void bounds_add(thmb_model_gen_bounds_t *acc, float wa, float ws, const t
         acc->dgam[l] += wa * u->dgam[l];
         acc->sgam[l] += wa * u->sgam[l];
     }
+#if THMB_MODEL_DMQ
+    for (int m = 0; m < THMB_NTRIG; m++) {
+        for (int l = 0; l < THMB_NJ; l++) {
+            acc->dmq[m][l] += wa * u->dmq[m][l];
+        }
+    }
+#endif
 }
 
 static void bounds_zero(thmb_model_gen_bounds_t *acc)
@@ -47,6 +54,13 @@ static void bounds_zero(thmb_model_gen_bounds_t *acc)
         acc->dgam[l] = 0.0f;
         acc->sgam[l] = 0.0f;
     }
+#if THMB_MODEL_DMQ
+    for (int m = 0; m < THMB_NTRIG; m++) {
+        for (int l = 0; l < THMB_NJ; l++) {
+            acc->dmq[m][l] = 0.0f;
+        }
+    }
+#endif
 }
 
 /* Rounds every bound of acc up by CONST_PAD (the float sums above stay below it). */
@@ -64,6 +78,13 @@ static void bounds_pad(thmb_model_gen_bounds_t *acc)
         acc->dgam[l] *= up;
         acc->sgam[l] *= up;
     }
+#if THMB_MODEL_DMQ
+    for (int m = 0; m < THMB_NTRIG; m++) {
+        for (int l = 0; l < THMB_NJ; l++) {
+            acc->dmq[m][l] *= up;
+        }
+    }
+#endif
 }
 
 /*
@@ -310,6 +331,36 @@ static void box_build(const est_const_t *e, const float p_est[THMB_NP], const fl
         s->sgam = all.sgam[l];
     }
 }
+
+#if THMB_MODEL_DMQ
+/*
+ * The per-angle motion rows of box *bx (box_build()'s, with its half-widths): the estimate's plus sum_j omega_j
+ * unit_j of the tables' dmq, summed in box_build()'s order and padded alike, rounded up (motion_split()).
+ */
+static void box_dmq(const est_const_t *e, const thmb_box_t *bx, const float pay_b[THMB_NPX],
+                    float out[THMB_NJ][THMB_NTRIG])
+{
+    float acc[THMB_NTRIG][THMB_NJ];
+    for (int m = 0; m < THMB_NTRIG; m++) {
+        for (int l = 0; l < THMB_NJ; l++) {
+            acc[m][l] = e->b.dmq[m][l];
+        }
+    }
+    for (int j = 0; j < THMB_NPX; j++) {
+        const float wa = bx->w[j] + (bx->m_abs * fabsf(pay_b[j]));
+        for (int m = 0; m < THMB_NTRIG; m++) {
+            for (int l = 0; l < THMB_NJ; l++) {
+                acc[m][l] += wa * thmb_model_gen_bounds_unit[j].dmq[m][l];
+            }
+        }
+    }
+    for (int l = 0; l < THMB_NJ; l++) {
+        for (int m = 0; m < THMB_NTRIG; m++) {
+            out[l][m] = (acc[m][l] * (1.0f + CONST_PAD)) * BND_UP;
+        }
+    }
+}
+#endif
 
 /* ---- the true-M factor at a state (docs/method.md §4.5) --------------------------------------------------------- */
 

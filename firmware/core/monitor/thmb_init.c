@@ -339,6 +339,10 @@ static void init_build(thmb_t *mon, const thmb_config_t *cfg, const est_const_t 
     mon->cfg.substitution = cfg->substitution ? true : false;
     mon->box[0] = *bx;
     mon->box[1] = *bx;
+#if THMB_MODEL_DMQ
+    box_dmq(e, bx, pay_b, mon->box_dmq[0]);
+    box_dmq(e, bx, pay_b, mon->box_dmq[1]);
+#endif
     mon->box_cur = 0U;
     mon->box_hold = 0U;
     for (int j = 0; j < THMB_NPX; j++) {
@@ -483,6 +487,10 @@ thmb_status_t thmb_update_box(thmb_t *mon, const thmb_box_spec_t *spec, uint16_t
         mon->box[1U - mon->box_cur] = nb;
         mon->box_hold = hold_steps;
     }
+#if THMB_MODEL_DMQ
+    box_dmq(&e, &mon->box[mon->box_cur], mon->pay_b, mon->box_dmq[mon->box_cur]);
+    box_dmq(&e, &mon->box[1U - mon->box_cur], mon->pay_b, mon->box_dmq[1U - mon->box_cur]);
+#endif
     for (int j = 0; j < THMB_NP; j++) {
         cfg->dp[j] = spec->dp[j];
         cfg->dp_rel[j] = spec->dp_rel[j];

@@ -33,6 +33,7 @@ typedef struct {
     float sg[THMB_NJ];          /**< sup_q |g_l| */
     float dgam[THMB_NJ];        /**< sum over the NJ(NJ+1)/2 Coriolis coefficients G_l,jk of their dg-like bounds */
     float sgam[THMB_NJ];        /**< sum over the same coefficients of sup_q |G_l,jk| */
+    float dmq[THMB_NTRIG][THMB_NJ]; /**< dmq[m][l] = sum_k sup_q |dM_lk / dq_m| for dependent angle m alone */
 } thmb_model_gen_bounds_t;
 
 /** For p = thmb_model_p_nom exactly (float values), the known terms included. */

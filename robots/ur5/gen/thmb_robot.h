@@ -24,6 +24,7 @@
 #define THMB_NPX (THMB_NP + THMB_NX) /* base plus out-of-span parameters */
 #define THMB_NPHI 10       /* inertial parameters of one link (Khalil order XX XY XZ YY YZ ZZ MX MY MZ M) */
 #define THMB_MODEL_DABS_CONST 1  /* 1: thmb_model_gen_inertia_dabs() does not depend on the state */
+#define THMB_MODEL_DMQ 1         /* 1: the bound tables hold |dM/dq_m| per dependent angle m (dmq); 0: only the sum */
 
 typedef struct {
     float s[THMB_NTRIG]; /**< sin of the dependent joints' angles (order of thmb_model_gen_qdep) */

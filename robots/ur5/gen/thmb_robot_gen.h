@@ -33,6 +33,7 @@ typedef struct {
     float sg[THMB_NJ];          /**< sup_q |g_l| */
     float dgam[THMB_NJ];        /**< sum over the NJ(NJ+1)/2 Coriolis coefficients G_l,jk of their dg-like bounds */
     float sgam[THMB_NJ];        /**< sum over the same coefficients of sup_q |G_l,jk| */
+    float dmq[THMB_NTRIG][THMB_NJ]; /**< dmq[m][l] = sum_k sup_q |dM_lk / dq_m| for dependent angle m alone */
 } thmb_model_gen_bounds_t;
 
 /** For p = thmb_model_p_nom exactly (float values), the known terms included. */
@@ -59,7 +60,7 @@ extern const unsigned char thmb_model_gen_y_zero[THMB_NJ][THMB_NP];
 /** 1: thmb_model_gen_torque() is generated (the recursive derivation: one Newton-Euler pass, fewer FLOP than
  * M qdd + N); 0: it is not, and the core takes M^ v + N^. */
 #define THMB_MODEL_GEN_TORQUE 1
-/** 1: the tables prove M(p_nom) SPD for every q (Gershgorin: min_l cm_l - hm_l - sum_(k != l) sm_lk = -1.867 > 0);
+/** 1: the tables prove M(p_nom) SPD for every q (Gershgorin: min_l cm_l - hm_l - sum_(k != l) sm_lk = -1.867, not > 0);
  * 0: they cannot, and thmb_init() checks M^ at its eps grid's states instead (the step's LDL^T checks every state). */
 #define THMB_MODEL_GEN_SPD_PROOF 0
 
