@@ -76,7 +76,7 @@ kind = "sine"
 [controller]
 substitution = true
 [[faults]]
-joint = 2
+joint = 3
 sensor = "encoder"
 kind = "drift"
 size = 0.05
@@ -91,9 +91,9 @@ onset_s = 1.0
 
 
 def test_model_fallbacks_are_shown(tmp_path, capsys):
-    """Two encoders of ur5 drifting at once (a double fault, docs/robots.md section 7): both are detected, nothing
-    else is flagged, and the steps whose bounds fell back to qdd_max are counted in the report and named in a
-    warning, not passed over in silence."""
+    """Two encoders of ur5 drifting at once (joints 3 and 6, a double fault, docs/robots.md section 7; 6 of 2,500
+    steps are model fallbacks): both are detected, nothing else is flagged, and the steps whose bounds fell back to
+    qdd_max are counted in the report and named in a warning, not passed over in silence."""
     sc = tmp_path / "two.toml"
     sc.write_text(TWO_DRIFTS_UR5)
     rc = main(["run", str(sc), "--out", str(tmp_path / "o"), "--no-plots"])
