@@ -939,7 +939,7 @@ def bound_tables(robot, bp, qdep) -> dict:
                         rq[m][k].append(tq[m])
                 sv = f32_up(s[fi] * (1 + PAD_REL) + PAD_ABS * am[fi])
                 dv = f32_up(dd[fi] * (1 + PAD_REL) + 2 * nt * PAD_ABS * am[fi])
-                # the core's bounds (torque_bounds()) take sum_m tq_m within 1e-3 of dm: it holds by construction
+                # the core's bounds (motion_split()) take sum_m tq_m within 1e-3 of dm: it holds by construction
                 if not (1 - 1e-6) * float(dv) <= math.fsum(tq) <= (1 + 1e-6) * float(dv):
                     raise SystemExit(f"gen_robot: {robot.name}: per-angle |dM/dq| ({l}, {k}) do not sum to dm")
                 T["sm"][l][k] = T["sm"][k][l] = float(sv)
@@ -959,7 +959,7 @@ def bound_tables(robot, bp, qdep) -> dict:
             T["dgam"][l] = float(f32_up(math.fsum(dd[sl] * (1 + PAD_REL) + 2 * nt * PAD_ABS * am[sl]) * (1 + 1e-15)))
             T["sgam"][l] = float(f32_up(math.fsum(s[sl] * (1 + PAD_REL) + PAD_ABS * am[sl]) * (1 + 1e-15)))
         T["dmq"] = [[float(f32_up(math.fsum(rq[m][l]) * (1 + 1e-15))) for l in range(nj)] for m in range(nt)]
-        for l in range(nj):        # the core's row bound (torque_bounds()) takes sum_m dmq_m,l <= (1 + 1e-3) dm_row_l
+        for l in range(nj):        # the core's row bound (motion_split()) takes sum_m dmq_m,l <= (1 + 1e-3) dm_row_l
             if math.fsum(T["dmq"][m][l] for m in range(nt)) > (1 + 1e-6) * math.fsum(T["dm"][l]):
                 raise SystemExit(f"gen_robot: {robot.name}: per-angle |dM/dq| of row {l} above dm")
         return T
@@ -1276,7 +1276,7 @@ def generate(robot) -> dict:
     files = emit_files(robot, bp, em, qdep, funcs, prs, fill_body, pr_fill, zero_y, bounds, method, ext)
     stats = {"np": npb, "method": method, "flops": {k: prs[k].flops for k in prs} | {"trig_fill": pr_fill.flops},
              "check": check_err, "gap": bp["gap"], "seconds": time.perf_counter() - t0, "bounds": bounds,
-             "ntrig": len(qdep), "nang": len(em.sums), "dmq": "dmq" in bounds["nom"]}
+             "ntrig": len(qdep), "nang": len(em.sums), "tables": files.pop("_tables")}
     files["_stats"] = stats
     return files
 
@@ -1528,7 +1528,8 @@ const thmb_model_gen_bounds_t thmb_model_gen_bounds_unit[THMB_NPX] = {{
 {(chr(10) + chr(10)).join(ext['funcs'])}
 """
     js = robot_json(robot, bp, em, qdep, prs, pr_fill, zero_y, bounds, method, tb_floats)
-    return {"thmb_robot.h": hdr, "thmb_robot_gen.h": ghdr, "thmb_robot_gen.c": src, "robot.json": js}
+    return {"thmb_robot.h": hdr, "thmb_robot_gen.h": ghdr, "thmb_robot_gen.c": src, "robot.json": js,
+            "_tables": tb_floats}
 
 
 def robot_json(robot, bp, em, qdep, prs, pr_fill, zero_y, bounds, method, tb_floats) -> str:
@@ -1618,7 +1619,7 @@ def main(argv=None) -> int:
         files = generate(robot)
         st = files["_stats"]
         fl = st["flops"]
-        nb = (st["np"] + 1) * (2 * robot.nj ** 2 + 5 * robot.nj + (st["ntrig"] * robot.nj if st["dmq"] else 0))
+        nb = st["tables"]
         fig = (f"{robot.name}: NJ {robot.nj}, NP {st['np']}, NTRIG {st['ntrig']}, NANG {st['nang']}, "
                f"{st['method']}; FLOP regressor {fl['Y']}, inertia {fl['M']}, bias {fl['N']}, known {fl['K']}, "
                f"trig_fill {fl['trig_fill']}; tables {nb} floats ({4 * nb} B); rank gap {st['gap'][0]:.2g} / "

@@ -320,7 +320,7 @@ static void test_motion_rows(void **state)
     (void)state;
     thmb_config_t cfg;
     accepted_config(&cfg);
-    static const int qdep[THMB_NTRIG] = THMB_MODEL_GEN_QDEP;
+    const int *const qdep = thmb_model_gen_qdep;
     const thmb_t *mon = &g_mon;
     const thmb_box_t *bx = &mon->box[mon->box_cur];
     const float(*rows)[THMB_NTRIG] = mon->box_dmq[mon->box_cur];

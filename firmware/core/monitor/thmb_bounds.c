@@ -492,6 +492,13 @@ static bool jerk_bounds(const thmb_t *mon, const thmb_box_t *bx, const minv_t *m
     return ok;
 }
 
+/* How far joint js's true angle can be from its validated value within the step (the true-M factor's motion,
+ * section 4.5): q_unc + dt (|qd_v| + qd_unc) + dt^2 a_guess. */
+static THMB_INLINE float step_motion(const thmb_joint_state_t *js, float dt, float a_guess)
+{
+    return (js->q_unc + (dt * (fabsf(js->qd_v) + js->qd_unc))) + (dt * dt * a_guess);
+}
+
 /*
  * Torque-level bounds of each row: sensor-induced torque error (section 4.3) plus unmodelled torque (4.4), for the
  * a priori acceleration bound a_guess of the step (checked in jerk_bounds()). With a payload the delta-robot and the
@@ -515,7 +522,7 @@ static void torque_bounds(const thmb_t *mon, const thmb_box_t *bx, const float v
         const float dvc = fabsf(js->qd_c - js->qd_v) + js->qd_unc;
         if (joint_dep(i)) { /* the joints the model depends on */
             dq23 = maxf(dq23, dqc);
-            qu = maxf(qu, (js->q_unc + (dt * (fabsf(js->qd_v) + js->qd_unc))) + (dt * dt * a_guess));
+            qu = maxf(qu, step_motion(js, dt, a_guess));
         }
         bmax = maxf(bmax, fabsf(js->qd_c) + dvc);
         dvmax = maxf(dvmax, dvc);
@@ -556,13 +563,11 @@ static void torque_bounds(const thmb_t *mon, const thmb_box_t *bx, const float v
  */
 static void motion_split(const thmb_t *mon, const thmb_box_t *bx, float a_guess, float qu23[2], float er[THMB_NJ])
 {
-    static const int qdep[THMB_NTRIG] = THMB_MODEL_GEN_QDEP;
-    const float dt = mon->k.dt;
     float qu[THMB_NTRIG];
     float umax = 0.0f;
     for (int k = 0; k < THMB_NTRIG; k++) {
-        const thmb_joint_state_t *js = &mon->j[qdep[k]];
-        qu[k] = (js->q_unc + (dt * (fabsf(js->qd_v) + js->qd_unc))) + (dt * dt * a_guess);
+        const thmb_joint_state_t *js = &mon->j[thmb_model_gen_qdep[k]];
+        qu[k] = step_motion(js, mon->k.dt, a_guess);
         umax = maxf(umax, js->q_unc);
     }
     const unsigned b = mon->box_cur; /* bx is box[box_cur] (step_bounds_ws()) */

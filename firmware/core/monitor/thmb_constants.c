@@ -31,13 +31,6 @@ static void bounds_add(thmb_model_gen_bounds_t *acc, float wa, float ws, const t
         acc->dgam[l] += wa * u->dgam[l];
         acc->sgam[l] += wa * u->sgam[l];
     }
-#if THMB_MODEL_DMQ
-    for (int m = 0; m < THMB_NTRIG; m++) {
-        for (int l = 0; l < THMB_NJ; l++) {
-            acc->dmq[m][l] += wa * u->dmq[m][l];
-        }
-    }
-#endif
 }
 
 static void bounds_zero(thmb_model_gen_bounds_t *acc)
@@ -78,13 +71,6 @@ static void bounds_pad(thmb_model_gen_bounds_t *acc)
         acc->dgam[l] *= up;
         acc->sgam[l] *= up;
     }
-#if THMB_MODEL_DMQ
-    for (int m = 0; m < THMB_NTRIG; m++) {
-        for (int l = 0; l < THMB_NJ; l++) {
-            acc->dmq[m][l] *= up;
-        }
-    }
-#endif
 }
 
 /*
@@ -109,7 +95,11 @@ static float gershgorin_lo(const thmb_model_gen_bounds_t *b, const float cabs[TH
     return lo;
 }
 
-/* The estimate's constants: nominal table + sum_j |p_est_j - p_nom_j| unit_j, and the eigenvalue bound of M^. */
+/*
+ * The estimate's constants: nominal table + sum_j |p_est_j - p_nom_j| unit_j, and the eigenvalue bound of M^. The
+ * per-angle rows dmq the same way, here only: of the tables' combinations only box_dmq() reads them (bounds_add()
+ * and bounds_pad() leave them out).
+ */
 static void est_constants(const float p_est[THMB_NP], est_const_t *e)
 {
     e->b = thmb_model_gen_bounds_nom;
@@ -123,11 +113,25 @@ static void est_constants(const float p_est[THMB_NP], est_const_t *e)
         for (int l = 0; l < THMB_NJ; l++) {
             e->cabs[l] += fabsf(d) * fabsf(u->cm[l]);
         }
+#if THMB_MODEL_DMQ
+        for (int m = 0; m < THMB_NTRIG; m++) {
+            for (int l = 0; l < THMB_NJ; l++) {
+                e->b.dmq[m][l] += fabsf(d) * u->dmq[m][l];
+            }
+        }
+#endif
     }
     for (int l = 0; l < THMB_NJ; l++) {
         e->b.hm[l] += CONST_PAD * e->cabs[l]; /* the rounding of the signed mean */
     }
     bounds_pad(&e->b);
+#if THMB_MODEL_DMQ
+    for (int m = 0; m < THMB_NTRIG; m++) {
+        for (int l = 0; l < THMB_NJ; l++) {
+            e->b.dmq[m][l] *= 1.0f + CONST_PAD;
+        }
+    }
+#endif
     e->row = 0;
     e->lambda_lo = gershgorin_lo(&e->b, e->cabs, &e->row);
 }
@@ -334,8 +338,9 @@ static void box_build(const est_const_t *e, const float p_est[THMB_NP], const fl
 
 #if THMB_MODEL_DMQ
 /*
- * The per-angle motion rows of box *bx (box_build()'s, with its half-widths): the estimate's plus sum_j omega_j
- * unit_j of the tables' dmq, summed in box_build()'s order and padded alike, rounded up (motion_split()).
+ * The per-angle motion rows of box *bx (box_build()'s, with its half-widths): the estimate's (est_constants()) plus
+ * sum_j omega_j unit_j of the tables' dmq, in box_build()'s order and padded like its sums, rounded up
+ * (motion_split()).
  */
 static void box_dmq(const est_const_t *e, const thmb_box_t *bx, const float pay_b[THMB_NPX],
                     float out[THMB_NJ][THMB_NTRIG])
