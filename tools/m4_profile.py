@@ -51,7 +51,8 @@ FUNC_RULES = [
     (r"^(thmb_model_\w+|check_(state|vec|trig)|first_error|zero)$", "model"),
     # the monitor's bound computation: X = M^-1 Y and the row bounds, the torque/jerk/forcing bounds, and the
     # second half of each joint's step (bounds stored for the next step, envelope and window bookkeeping)
-    (r"^(thmb_forcing_bound|eval_model|rows?_(acc|diag|block)|row_diag_row|motion_split|step_motion|step_model|step_joint_back|\w*bounds?\w*|forcing_\w+|\w*norm\w*)$",
+    (r"^(thmb_forcing_bound|eval_model|rows?_(acc|diag|block)|row_diag_row|motion_split|step_motion|step_model|step_joint_back|\w*bounds?\w*|forcing_\w+|\w*norm\w*|"
+     r"jerk_\w+|wide_step|weighted_max|eps_weighted)$",
      "bounds"),
     (r"^(memset|memcpy|memmove|__aeabi_mem\w+|strlen)$", "libc"),
 ]

@@ -259,10 +259,11 @@ def test_closed_loop_fault_is_detected_and_isolated(robot, kind):
     assert check_expectations(s, rep) == []
 
 
-#: ur5 carrying a part the controller's model knows nothing of: 0.8 kg at the last link's origin, the monitor told
-#: 0 .. 0.9 kg (its box: the robot's +-1 % and that payload; 1.0 kg is refused, eps 0.806 >= 0.8 at a wrist pose)
-UR5_PAYLOAD = {"robot": "ur5", "duration_s": 2.0, "seed": 1, "plant": {"param_error": "random", "payload_kg": 0.8},
-               "monitor": {"mode": "box", "payload_max_kg": 0.9}}
+#: ur5 carrying a part the controller's model knows nothing of: 1.3 kg at the last link's origin, the monitor told
+#: 0 .. 1.5 kg (its box: the robot's +-1 % and that payload; thmb_init() accepts up to 3.5 kg with the weighted rows of
+#: the true-M factor, 4 kg is refused; docs/robots.md section 8)
+UR5_PAYLOAD = {"robot": "ur5", "duration_s": 2.0, "seed": 1, "plant": {"param_error": "random", "payload_kg": 1.3},
+               "monitor": {"mode": "box", "payload_max_kg": 1.5}}
 
 
 def _ur5_payload(**changes):
@@ -316,7 +317,7 @@ def test_ur5_payload_grasp_and_release():
     from thmb_host.runner import run_scenario
 
     s = _ur5_payload(plant={"payload_kg": 0.0}, monitor={"payload_max_kg": 0.0}, payload_change=[
-        {"at_s": 0.8, "plant_kg": 0.8, "monitor_kg": [0.7, 0.9], "hold_steps": 2},
+        {"at_s": 0.8, "plant_kg": 1.3, "monitor_kg": [1.2, 1.4], "hold_steps": 2},
         {"at_s": 1.5, "plant_kg": 0.0, "monitor_kg": [0.0, 0.0], "hold_steps": 2, "plant_delay_steps": 1}])
     rep = run_scenario(s, plots=False).report
     sm = rep["summary"]
@@ -335,7 +336,7 @@ def test_ur5_payload_too_heavy_is_refused_with_the_reason():
     from thmb_host.scenario import monitor_init_error
 
     _library_or_skip("ur5")
-    msg = monitor_init_error({"mode": "box", "payload_max_kg": 1.0}, "ur5")
+    msg = monitor_init_error({"mode": "box", "payload_max_kg": 5.0}, "ur5")
     assert msg is not None and msg.startswith("monitor.payload_max_kg: box too wide at joint "), msg
     assert "(largest share: the payload mass)" in msg
 

@@ -103,7 +103,8 @@ def test_eps_bound_holds_and_how_tight(name, tmp_path_factory):
     thmb_model_gen_inertia_dabs) against the exact maximum over the robot's default box of the rows of
     |M^-1 (M(p + delta) - M(p))| (convex in delta: the max over the 2^NJ sign patterns s of sum_j w_j |s . X_j row|,
     X_j = M^-1 dM/dp_j), and the state-dependent entrywise bound sum_j w_j |dM/dp_j(q)| between them, at 1,000 random
-    states: the C bound is never below the exact value. (The PUMA-3's oracle, against the 512 vertices: test_monitor.c
+    states: the C bound is never below the exact value. Also printed: the core's rows in the max norm weighted by
+    s = e, max_i (G e)_i / e_i (the weighted rows a step takes where the plain ones reach THMB_EPS_MAX). (The PUMA-3's oracle, against the 512 vertices: test_monitor.c
     test_eps_oracle.) The printed figures are docs/robots.md section 7's."""
     import ctypes as C
     import itertools
@@ -125,23 +126,27 @@ def test_eps_bound_holds_and_how_tight(name, tmp_path_factory):
     cm.lib.thmb_model_gen_inertia_dabs.restype = None
     wf = np.ascontiguousarray(w, dtype=np.float32)
     signs = np.array(list(itertools.product([-1.0, 1.0], repeat=nj)))
-    worst = {"exact": 0.0, "state": 0.0, "core": 0.0}
+    worst = {"exact": 0.0, "state": 0.0, "core": 0.0, "weighted": 0.0}
     ratio = 0.0
     for k in range(q.shape[0]):
         Minv = np.linalg.inv(M[k])
         t = np.ascontiguousarray(T[k], dtype=np.float32)
         A = np.zeros((nj, nj), dtype=np.float32)
         cm.lib.thmb_model_gen_inertia_dabs(t.ctypes.data_as(fp), wf.ctypes.data_as(fp), A.ctypes.data_as(fp))
-        core = np.abs(Minv) @ A.astype(float).sum(1)
+        G = np.abs(Minv) @ A.astype(float)
+        core = G.sum(1)
+        weighted = (G @ core) / core  # the core's rows in the max norm weighted by s = e (eps_weighted(), section 4.5)
         state = np.abs(Minv) @ np.einsum("j,jlk->lk", w, np.abs(dM[:, k])).sum(1)
         X = np.einsum("il,jlk->jik", Minv, dM[:, k])
         exact = np.max(np.einsum("j,sji->si", w, np.abs(np.einsum("sk,jik->sji", signs, X))), axis=0)
         assert np.all(core >= exact * (1.0 - 1e-5)), (k, core, exact)
-        for key, v in (("exact", exact), ("state", state), ("core", core)):
+        assert np.all(weighted <= core.max() * (1.0 + 1e-9))
+        for key, v in (("exact", exact), ("state", state), ("core", core), ("weighted", weighted)):
             worst[key] = max(worst[key], float(v.max()))
         ratio = max(ratio, float(core.max() / exact.max()))
     print(f"\n{name}, its default box, 1000 states: largest eps exact {worst['exact']:.3f}, state-dependent entrywise "
-          f"{worst['state']:.3f}, the core's bound {worst['core']:.3f} (at most {ratio:.2f} x the exact value)")
+          f"{worst['state']:.3f}, the core's bound {worst['core']:.3f} (at most {ratio:.2f} x the exact value), "
+          f"the core's rows weighted by themselves {worst['weighted']:.3f}")
     assert worst["exact"] <= worst["state"] <= worst["core"] * (1.0 + 1e-5)
 
 

@@ -101,9 +101,9 @@ def test_scenario_payload_errors(table, msg):
 
 # the refusals, each with the message both sides print (issue 14, "Clear refusals")
 REFUSALS = [
-    ({"dp": 0.0, "dp_rel": 0.3}, r"monitor.dp_rel: box too wide at joint 1: eps 0.837 >= 0.8 at q = [0, 1.5, 1.78] "
+    ({"dp": 0.0, "dp_rel": 0.35}, r"monitor.dp_rel: box too wide at joint 1: eps 0.863 >= 0.8 at q = [0, 1.5, 1.78] "
                                   r"(largest share: parameter ZZ1R)"),
-    ({"payload_max_kg": 30.0}, "monitor.payload_max_kg: box too wide at joint 3: eps 1.7 >= 0.8 at q = [0, 1.5, -1.5] "
+    ({"payload_max_kg": 30.0}, "monitor.payload_max_kg: box too wide at joint 3: eps 0.91 >= 0.8 at q = [0, -3.14, -0.41] "
                                "(largest share: the payload mass)"),
     ({"dp": [0.003] * 7 + [2.0, 0.003]}, "monitor.dp: box too wide at joint 3:"),
     ({"dp_rel": [0.0, 0.0, -0.1] + [0.0] * 6}, "monitor.dp_rel[2]: -0.1 is out of range (limit 0; "

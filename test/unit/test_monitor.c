@@ -357,7 +357,7 @@ CASE(m_pest_huge, c->p_est[0] = 1e5f)
 CASE(m_pest_notspd, c->p_est[0] = -20.0f)
 CASE(m_dp_nan, c->dp[4] = NAN)
 CASE(m_dp_neg, c->dp[2] = -0.001f)
-CASE(m_dp_large, c->dp[7] = 0.5f)
+CASE(m_dp_large, c->dp[7] = 0.7f)
 CASE(m_enc_neg, c->enc_res_rad[0] = -1e-4f)
 CASE(m_enc_big, c->enc_res_rad[1] = 1.0f)
 CASE(m_tach_nan, c->tach_noise[2] = NAN)
@@ -2111,6 +2111,20 @@ static void test_eps_oracle(void **state)
 /* Forcing-bound oracle: at random states and true parameters in the box (vertices and interior, payload mass
  * included), |a - v| = |M(p)^-1 (Y(q, qd, v)(p_est - p))| (no sensor error, no unmodelled torque) stays within F
  * of step_command() and step_bounds(); for the Neumann bound and, in a box widened by hand, for the wide eigenvalue bound. */
+/* The plain true-M rows' eps at q, without motion (eps_rows(), padded): what the step's weighted rows start from. */
+static float plain_eps(const thmb_box_t *bx, const float q[3])
+{
+    thmb_trig_t t;
+    matjj_t M, Db, Minv;
+    float e[3];
+    assert_int_equal(thmb_model_trig(q, &t), THMB_OK);
+    box_inertia(bx, g_mon.pay_b, &t, &M, &Db);
+    const matjj_t *const Mc = &M;
+    assert_int_equal(thmb_ldlt_inverse(Mc->a, Minv.a), THMB_OK);
+    eps_rows(bx, &Db, &t, &Minv, e, NULL);
+    return eps_pad(max_j(e));
+}
+
 static void test_forcing_oracle(void **state)
 {
     (void)state;
@@ -2121,8 +2135,8 @@ static void test_forcing_oracle(void **state)
                  {"0..2.5 kg", 0.0f, 2.5f, 0.0f},
                  {"2.0..2.6 kg (a grasp: the centre's offset does most)", 0.0f, -2.6f, 0.0f},
                  {"+-20 % and 0..2.5 kg", 0.2f, 2.5f, 0.0f},
-                 {"+-30 % (installed by hand: eps up to 0.84, wide bound)", 0.2f, 0.0f, 0.3f},
-                 {"+-40 % (installed by hand: eps up to 1.12, wide bound)", 0.2f, 0.0f, 0.4f}};
+                 {"+-30 % (installed by hand: plain eps up to 0.84, weighted rows)", 0.2f, 0.0f, 0.3f},
+                 {"+-40 % (installed by hand: plain eps up to 1.12, weighted rows, wide bound)", 0.2f, 0.0f, 0.4f}};
     for (size_t n = 0; n < sizeof(cases) / sizeof(cases[0]); n++) {
         thmb_config_t c;
         thmb_config_default(&c);
@@ -2154,6 +2168,7 @@ static void test_forcing_oracle(void **state)
         }
         const thmb_box_t *bx = &g_mon.box[g_mon.box_cur];
         int wide_steps = 0;
+        int plain_wide = 0; /* states whose plain rows alone (no motion) reach THMB_EPS_MAX: the weighted rows' */
         int fallbacks = 0;
         double worst = 0.0;
         double worst_j[3] = {0.0, 0.0, 0.0};
@@ -2183,6 +2198,7 @@ static void test_forcing_oracle(void **state)
             const bool ok_v = step_command(&g_mon, &in, v, epsv);
             const bool ok = step_bounds(&g_mon, v, epsv, ok_v, NULL, cc, u, F, Jb, &wide);
             wide_steps += wide ? 1 : 0;
+            plain_wide += (plain_eps(bx, q) >= THMB_EPS_MAX) ? 1 : 0;
             if (!ok) {
                 assert_true(cases[n].poke > 0.35f); /* only where no rigorous bound exists: eps >= 1, Gershgorin <= 0 */
                 fallbacks++;
@@ -2232,12 +2248,13 @@ static void test_forcing_oracle(void **state)
             }
         }
         printf("    forcing oracle, %s: 1500 states, worst |a - v| / F = %.3f (joints 1/2/3: %.3f / %.3f / %.3f), %d steps "
-               "on the wide bound, %d model fallbacks\n", cases[n].name, worst, worst_j[0], worst_j[1], worst_j[2],
-               wide_steps, fallbacks);
+               "on the wide bound, %d model fallbacks; %d states where the plain rows reach %.1f\n", cases[n].name,
+               worst, worst_j[0], worst_j[1], worst_j[2], wide_steps, fallbacks, plain_wide, (double)THMB_EPS_MAX);
         if (cases[n].poke > 0.0f) {
-            assert_true(wide_steps > 0);
+            assert_true(plain_wide > wide_steps); /* the weighted rows took the others */
         } else {
             assert_int_equal(wide_steps, 0);
+            assert_int_equal(plain_wide, 0);
         }
     }
 }
@@ -2420,14 +2437,14 @@ static void test_box_refusals(void **state)
     thmb_cfg_report_t r;
     /* eps too large on the grid */
     thmb_config_default(&c);
-    thmb_config_set_uncertainty(&c, 0.3f, 0.0f);
+    thmb_config_set_uncertainty(&c, 0.4f, 0.0f);
     assert_int_equal(thmb_init_report(&g_mon, &c, &r), THMB_ERR_CFG_PARAM_RANGE);
     assert_int_equal(r.reason, THMB_WHY_EPS);
     assert_string_equal(r.key, "dp_rel");
     assert_true(r.value >= THMB_EPS_MAX && r.limit == THMB_EPS_MAX);
     assert_true(r.joint >= 0 && r.joint < 3 && r.param >= 0 && r.param < THMB_NP);
     assert_true(fabsf(r.q[1]) <= 3.1416f && fabsf(r.q[2]) <= 3.1416f);
-    printf("    +-30 %%: eps %.3f >= %.1f at q = [%.3g, %.3g, %.3g], joint %d, parameter %s\n", (double)r.value,
+    printf("    +-40 %%: eps %.3f >= %.1f at q = [%.3g, %.3g, %.3g], joint %d, parameter %s\n", (double)r.value,
            (double)r.limit, (double)r.q[0], (double)r.q[1], (double)r.q[2], r.joint + 1, thmb_model_param_name(r.param));
     /* the same box over a narrower joint range: the grid covers only that range */
     c.q_limit[1] = 0.6f;

@@ -31,6 +31,8 @@
 #include "thmb.h"
 #include "thmb_model.h"
 #include "thmb_robot_gen.h"
+/* the core itself (its private helpers: eps_weighted()), as in test_monitor.c: linked without thmb_monitor.o */
+#include "../../firmware/core/thmb_monitor.c"
 #include "../common/thmb_robot_loop.h"
 
 static thmb_t g_mon;
@@ -365,6 +367,98 @@ static void test_motion_rows(void **state)
 }
 #endif
 
+/*
+ * The weighted rows of the true-M factor (docs/method.md section 4.5, "Weighted rows"; eps_weighted() in
+ * firmware/core/monitor/thmb_constants.c): in the accepted box with a payload of 0..2 kg, at 1,000 random states,
+ * with s the plain padded rows e of eps_rows(), h_i >= max over the box of sum_k s_k |E_ik|, E = M_f^-1 (M(p) - M_f),
+ * computed exactly in double: for row i the maximum of sum_j w_j |sum_k sig_k s_k (M_f^-1 dM/dp_j)_ik| + m_w |sum_k
+ * sig_k s_k (M_f^-1 D_b)_ik| over the 2^NJ sign patterns sig (convex in the parameters: the maximum is at a vertex).
+ * Printed: how tight h is, and the weighted eps against the plain one.
+ */
+static void test_weighted_rows(void **state)
+{
+    (void)state;
+    thmb_config_t cfg;
+    accepted_config(&cfg);
+    cfg.payload_max_kg = 2.0f;
+    thmb_cfg_report_t rep;
+    assert_int_equal(thmb_init_report(&g_mon, &cfg, &rep), THMB_OK);
+    const thmb_box_t *bx = &g_mon.box[g_mon.box_cur];
+    assert_true(bx->pay);
+    double tight = 0.0, w_min = 1e9, w_max = 0.0, e_plain = 0.0, e_weighted = 0.0;
+    const int n = 1000;
+    for (int st = 0; st < n; st++) {
+        float q[THMB_NJ];
+        for (int i = 0; i < THMB_NJ; i++) {
+            q[i] = (float)(3.0 * rng_uni());
+        }
+        thmb_trig_t t;
+        matjj_t M, Db, Minv;
+        assert_int_equal(thmb_model_trig(q, &t), THMB_OK);
+        box_inertia(bx, g_mon.pay_b, &t, &M, &Db);
+        const matjj_t *const Mc = &M;
+        assert_int_equal(thmb_ldlt_inverse(Mc->a, Minv.a), THMB_OK);
+        float e[THMB_NJ], h[THMB_NJ], r[THMB_NJ];
+        eps_rows(bx, &Db, &t, &Minv, e, NULL);
+        for (int i = 0; i < THMB_NJ; i++) {
+            e[i] = eps_pad(e[i]);
+        }
+        const float es = eps_weighted(bx, &Db, &t, &Minv, NULL, e, h, r);
+        /* X_j = M_f^-1 dM/dp_j (dM/dp_j = M(e_j) - M(0)); the payload's direction last */
+        static double X[THMB_NP + 1][THMB_NJ][THMB_NJ];
+        float p0[THMB_NP] = {0.0f};
+        float M0[THMB_NJ][THMB_NJ];
+        assert_int_equal(thmb_model_inertia(&t, p0, M0), THMB_OK);
+        double wj[THMB_NP + 1];
+        for (int j = 0; j <= THMB_NP; j++) {
+            float Mj[THMB_NJ][THMB_NJ];
+            if (j < THMB_NP) {
+                float pj[THMB_NP] = {0.0f};
+                pj[j] = 1.0f;
+                assert_int_equal(thmb_model_inertia(&t, pj, Mj), THMB_OK);
+                wj[j] = (double)bx->w[j];
+            } else {
+                wj[j] = (double)bx->m_w;
+            }
+            for (int i = 0; i < THMB_NJ; i++) {
+                for (int k = 0; k < THMB_NJ; k++) {
+                    double x = 0.0;
+                    for (int l = 0; l < THMB_NJ; l++) {
+                        const double d = (j < THMB_NP) ? (double)Mj[l][k] - (double)M0[l][k] : (double)Db.a[l][k];
+                        x += (double)Minv.a[i][l] * d;
+                    }
+                    X[j][i][k] = x;
+                }
+            }
+        }
+        for (int i = 0; i < THMB_NJ; i++) {
+            double ex = 0.0;
+            for (unsigned sig = 0; sig < (1U << THMB_NJ); sig++) {
+                double v = 0.0;
+                for (int j = 0; j <= THMB_NP; j++) {
+                    double c = 0.0;
+                    for (int k = 0; k < THMB_NJ; k++) {
+                        c += (((sig >> k) & 1U) ? -1.0 : 1.0) * (double)e[k] * X[j][i][k];
+                    }
+                    v += wj[j] * fabs(c);
+                }
+                ex = fmax(ex, v);
+            }
+            assert_true(ex <= (double)h[i]);
+            tight = fmax(tight, ex / (double)h[i]);
+        }
+        const double ep = (double)max_j(e);
+        w_min = fmin(w_min, (double)es / ep);
+        w_max = fmax(w_max, (double)es / ep);
+        e_plain = fmax(e_plain, ep);
+        e_weighted = fmax(e_weighted, (double)es);
+    }
+    print_message("    weighted true-M rows, accepted box and 0..2 kg: h >= the exact weighted row at %d states (largest "
+                  "share %.3f); eps weighted / plain %.3f .. %.3f, largest %.3f against %.3f\n", n, tight, w_min,
+                  w_max, e_weighted, e_plain);
+    assert_true(w_max <= 1.0 + 1e-5);
+}
+
 #if THMB_NJ > 3
 /*
  * The second hypothesis' parameter term from the first's (docs/method.md section 17; hyp_share_bound() and
@@ -530,6 +624,7 @@ int main(void)
         cmocka_unit_test(test_stuck_encoder),
         cmocka_unit_test(test_two_drifts),
         cmocka_unit_test(test_forcing_bound_args),
+        cmocka_unit_test(test_weighted_rows),
 #if THMB_NJ > 3
         cmocka_unit_test(test_two_drifts_coupled),
 #endif

@@ -423,14 +423,27 @@ thmb_status_t thmb_forcing_bound(const thmb_config_t *cfg, const float q[THMB_NJ
  * (|(M^-1 z)_i| <= ||z||_2 / lam); the smaller wins where both exist.
  */
 typedef struct {
-    float row[THMB_NJ]; /* e_i / (1 - eps), rounded up (neumann only) */
+    float row[THMB_NJ]; /* e_i / (1 - eps), rounded up (neumann only); weighted: h_i / (1 - eps_s), rounded up twice */
+    float c[THMB_NJ];   /* weighted only: 1 / s_k rounded up, |x_i| <= w_i + row_i max_k c_k w_k (jerk_bounds()) */
     float lam;          /* lower bound of the true M's smallest eigenvalue over the step (wide only; 0: none) */
     bool neumann;       /* eps < EPS_NEUMANN */
-    bool wide;          /* eps >= THMB_EPS_MAX */
+    bool wide;          /* the plain eps >= THMB_EPS_MAX: the two below are read only then */
+    bool weighted;      /* row and c are forcing_weighted()'s */
+    bool over;          /* eps, weighted where taken, >= THMB_EPS_MAX: the step took the wide bound (wide_step()) */
 } minv_t;
 
 /* The Neumann series is used up to this eps (1 - eps >= 1e-3 keeps the factor finite and its rounding small). */
 #define EPS_NEUMANN 0.999f
+
+/* max_k x_k / s_k (s > 0), rounded up: the weighted norm's max of forcing_weighted(). */
+static float weighted_max(const float x[THMB_NJ], const float s[THMB_NJ])
+{
+    float m = 0.0f;
+    for (int k = 0; k < THMB_NJ; k++) {
+        m = maxf(m, x[k] / s[k]);
+    }
+    return m * BND_UP;
+}
 
 /*
  * Bound on |d qdd/dt| inside the coming step, per joint (docs/method.md, "jerk"). With the torque held,
@@ -441,8 +454,9 @@ typedef struct {
  * minv_t. Returns false when the check fails (the caller retries with J as the estimate, then falls back).
  * About 90 FLOP.
  */
-static bool jerk_bounds(const thmb_t *mon, const thmb_box_t *bx, const minv_t *mi, const float v[THMB_NJ],
-                        const float F[THMB_NJ], const matjj_t *Minv, const float Jest[THMB_NJ], float Jb[THMB_NJ])
+static THMB_INLINE bool jerk_core(const thmb_t *mon, const thmb_box_t *bx, const minv_t *mi, const float v[THMB_NJ],
+                                  const float F[THMB_NJ], const matjj_t *Minv, const float Jest[THMB_NJ],
+                                  float Jb[THMB_NJ], bool wide)
 {
     const thmb_config_t *cfg = &mon->cfg;
     const float dt = mon->k.dt;
@@ -477,10 +491,19 @@ static bool jerk_bounds(const thmb_t *mon, const thmb_box_t *bx, const minv_t *m
         w[i] = dot_abs_j(Minv->a[i], R);
         wmax = maxf(wmax, w[i]);
     }
-    /* eigenvalue: |(M^-1 R)_i| <= ||R||_2 / lam (sqrtf and the division round correctly) */
-    const float we = (mi->wide && (mi->lam > 0.0f))
-                         ? ((sqrtf(dot_j(R, R)) / mi->lam) * BND_UP)
-                         : FLT_MAX;
+    float we = FLT_MAX;
+    if (wide) { /* a step off the plain rows (jerk_wide(); a constant: the normal step has none of this) */
+        if (mi->lam > 0.0f) {
+            /* eigenvalue: |(M^-1 R)_i| <= ||R||_2 / lam (sqrtf and the division round correctly) */
+            we = (sqrtf(dot_j(R, R)) / mi->lam) * BND_UP;
+        }
+        if (mi->weighted) { /* forcing_weighted()'s rows: max_k c_k w_k */
+            wmax = 0.0f;
+            for (int i = 0; i < THMB_NJ; i++) {
+                wmax = maxf(wmax, w[i] * mi->c[i]);
+            }
+        }
+    }
     bool ok = true;
     THMB_UNROLL_J
     for (int i = 0; i < THMB_NJ; i++) {
@@ -490,6 +513,22 @@ static bool jerk_bounds(const thmb_t *mon, const thmb_box_t *bx, const minv_t *m
         ok = ok && ((a0[i] + (Jb[i] * dt)) < A[i]) && (A[i] <= mon->a_guess);
     }
     return ok;
+}
+
+/* jerk_core() for a step whose plain eps reached THMB_EPS_MAX (the eigenvalue bound, the weighted rows), out of line. */
+static THMB_NOINLINE bool jerk_wide(const thmb_t *mon, const thmb_box_t *bx, const minv_t *mi, const float v[THMB_NJ],
+                                    const float F[THMB_NJ], const matjj_t *Minv, const float Jest[THMB_NJ],
+                                    float Jb[THMB_NJ])
+{
+    return jerk_core(mon, bx, mi, v, F, Minv, Jest, Jb, true);
+}
+
+/* The jerk bound of the step (jerk_core()): the normal step's inlined, a wide one's out of line. */
+static THMB_INLINE bool jerk_bounds(const thmb_t *mon, const thmb_box_t *bx, const minv_t *mi, const float v[THMB_NJ],
+                                    const float F[THMB_NJ], const matjj_t *Minv, const float Jest[THMB_NJ],
+                                    float Jb[THMB_NJ])
+{
+    return mi->wide ? jerk_wide(mon, bx, mi, v, F, Minv, Jest, Jb) : jerk_core(mon, bx, mi, v, F, Minv, Jest, Jb, false);
 }
 
 /* How far joint js's true angle can be from its validated value within the step (the true-M factor's motion,
@@ -690,6 +729,60 @@ static THMB_INLINE float forcing_bounds(const thmb_box_t *bx, const matjj_t *Min
 }
 
 /*
+ * A wide step's rows in the max norm weighted by s = the plain rows e (docs/method.md §4.5, "Weighted rows"): with
+ * T = max_k |x_k| / s_k, x = z - E x gives |x_i| <= z_i + h_i T with h_i >= (G s)_i (eps_weighted()), so
+ * T <= max_k (z_k / s_k) / (1 - eps_s) and F_i = z_i + h_i / (1 - eps_s) max_k (z_k / s_k) + eps_v,i, refined by
+ * row_diag() with the row's own X = s_i T. Taken where eps_s is below the plain eps and EPS_NEUMANN: F_i is the
+ * smaller of the two Neumann bounds where the plain one exists, mi's rows (the jerk bound's) the weighted ones,
+ * and the step is wide only where eps_s reaches THMB_EPS_MAX. The same arguments as forcing_bounds() (gd: ws's).
+ * mi->wide stays set (the jerk bound reads mi->weighted then). Returns whether the step is still wide: eps_s, or
+ * the plain eps where the weighted rows were not taken, reaches THMB_EPS_MAX.
+ */
+static bool forcing_weighted(const thmb_box_t *bx, const model_ws_t *ws, const matjj_t *Minv,
+                             const float u[THMB_NJ], const float tl[THMB_NJ], const float qu23[2], const float *er_in,
+                             const float epsv[THMB_NJ], const float eps_state[THMB_NJ], minv_t *mi, float F[THMB_NJ])
+{
+    const float(*const gd)[THMB_NJ] = ws->gd; /* the state part's diagonal (eps_rows()) */
+    /* forcing_bounds()' rows again (kept out of its inlined normal path): z_i, the padded e_i = s_i, eps = max s */
+    float z[THMB_NJ];
+    float s[THMB_NJ];
+    float er[THMB_NJ];
+    float eps = 0.0f;
+    for (int l = 0; l < THMB_NJ; l++) {
+        er[l] = (er_in != NULL) ? er_in[l] : (qu23[0] * bx->sens[l].dm_row);
+    }
+    for (int i = 0; i < THMB_NJ; i++) {
+        z[i] = u[i] + dot_abs_j(Minv->a[i], tl);
+        s[i] = eps_pad(eps_state[i] + dot_abs_j(Minv->a[i], er));
+        eps = maxf(eps, s[i]);
+    }
+    float h[THMB_NJ];
+    float r[THMB_NJ];
+    const float es = eps_weighted(bx, &ws->Db, ws->t, Minv, er, s, h, r);
+    const bool take = (es < eps) && (es < EPS_NEUMANN); /* false for NaN */
+    if (take) {
+        const float inv = 1.0f / (1.0f - es);
+        const float qz = weighted_max(z, s);
+        for (int i = 0; i < THMB_NJ; i++) {
+            const float row = (h[i] * inv) * BND_UP;
+            const float fw = ((z[i] + (row * qz)) + epsv[i]) * BND_UP;
+            /* the jerk bound's: max_k c_k w_k >= max_k w_k / s_k up to the products' rounding, which BND_UP covers */
+            mi->row[i] = row * BND_UP;
+            mi->c[i] = (1.0f / s[i]) * BND_UP;
+            F[i] = mi->neumann ? minf(F[i], fw) : fw;
+            if (gd[0][0] >= 0.0f) {
+                /* row_diag()'s rows with this row's own X = s_i T (qu23[1] = qu23[0] unless motion_split() ran) */
+                row_diag_row(gd[0][i] + (qu23[0] * gd[1][i]), gd[0][i] + (qu23[1] * gd[1][i]), z[i], r[i],
+                             ((s[i] * qz) * inv) * BND_UP, epsv[i], &F[i]);
+            }
+        }
+        mi->neumann = true;
+    }
+    mi->weighted = take;
+    return take ? !(es < THMB_EPS_MAX) : true;
+}
+
+/*
  * The wide step's eigenvalue bound (docs/method.md §4.5): the larger of the box's global Gershgorin bound lam_true and
  * Gershgorin at this state, min_l (M_f,ll - S_ll - m_l - sum_(k != l) (|M_f,lk| + S_lk)) with S the entrywise spread of
  * the box (box_spread()) and m_l = qu23 dm_row_l the step's motion; then, where it is positive, |(M^-1 z)_i| <=
@@ -739,6 +832,37 @@ static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float
         F[i] = mi->neumann ? minf(F[i], fe) : fe;
     }
     return true;
+}
+
+/*
+ * A step whose plain eps reaches THMB_EPS_MAX (mi->wide; docs/method.md §4.5), out of the normal step's line: on a
+ * robot with per-angle motion rows the motion charged per angle (motion_split(), qu23 updated) and the rows again; where
+ * the plain eps still reaches the limit, the weighted rows (forcing_weighted()), and where eps, weighted where taken,
+ * still reaches it (mi->over) the wide bound (wide_forcing()). Returns false when no bound exists (model fallback).
+ * The arguments as step_passes()' pass (ag: its a_guess).
+ */
+static THMB_NOINLINE bool wide_step(const thmb_t *mon, const thmb_box_t *bx, const model_ws_t *ws, const matjj_t *Minv,
+                                    const float u[THMB_NJ], const float tl[THMB_NJ], float ag, float qu23[2],
+                                    const float epsv[THMB_NJ], const float eps_state[THMB_NJ], minv_t *mi,
+                                    float F[THMB_NJ])
+{
+    const float *er = NULL; /* the motion per row: motion_split()'s, or (NULL) qu23 dm_row */
+#if THMB_MODEL_DMQ
+    float es[THMB_NJ];
+    motion_split(mon, bx, ag, qu23, es);
+    (void)forcing_bounds(bx, Minv, u, tl, qu23, es, epsv, eps_state, ws->gd, mi, F);
+    er = es;
+#else
+    (void)mon;
+    (void)ag;
+#endif
+    mi->over = false;
+    bool ok = true;
+    if (mi->wide) {
+        mi->over = forcing_weighted(bx, ws, Minv, u, tl, qu23, er, epsv, eps_state, mi, F);
+        ok = !mi->over || wide_forcing(bx, ws, tl, qu23[0], er, epsv, mi, F);
+    }
+    return ok;
 }
 
 /*
@@ -795,21 +919,12 @@ static bool step_passes(thmb_t *mon, const thmb_box_t *bx, const matjj_t *Minv, 
         torque_bounds(mon, bx, v, ws->c, epsv, ag, tl, &qu23[0]);
         qu23[1] = qu23[0];
         (void)forcing_bounds(bx, Minv, u, tl, qu23, NULL, epsv, eps_state, ws->gd, &mi, F);
-#if THMB_MODEL_DMQ
         if (mi.wide) {
-            /* charged per angle, the motion may leave eps below THMB_EPS_MAX */
-            float er[THMB_NJ];
-            motion_split(mon, bx, ag, qu23, er);
-            (void)forcing_bounds(bx, Minv, u, tl, qu23, er, epsv, eps_state, ws->gd, &mi, F);
-            ok = !mi.wide || wide_forcing(bx, ws, tl, qu23[0], er, epsv, &mi, F);
+            minv_t mw = mi; /* a copy: mi's address stays untaken on the normal path */
+            ok = wide_step(mon, bx, ws, Minv, u, tl, ag, qu23, epsv, eps_state, &mw, F);
+            mi = mw;
         }
-        *wide = mi.wide;
-#else
-        *wide = mi.wide;
-        if (mi.wide) {
-            ok = wide_forcing(bx, ws, tl, qu23[0], NULL, epsv, &mi, F);
-        }
-#endif
+        *wide = mi.wide && mi.over;
         ok = ok && fin(sum_j(F)); /* F >= 0 (or NaN): one check for all */
         if (ok) {
             mon->a_guess = ag;

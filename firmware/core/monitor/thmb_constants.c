@@ -412,7 +412,7 @@ static THMB_INLINE void box_inertia(const thmb_box_t *bx, const float pay_b[THMB
 
 /* box_spread_q(), from box_build()'s spread without D_b where the robot's |dM/dp| is state-independent (the same
  * sums in the same order). */
-static void box_spread(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_t *t, matjj_t *S)
+static THMB_INLINE void box_spread(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_t *t, matjj_t *S)
 {
 #if THMB_MODEL_DABS_CONST
     (void)t;
@@ -561,6 +561,52 @@ static inline float eps_pad(float e)
     return (e * BND_UP) + 1.0e-5f;
 }
 
+/*
+ * The true-M factor in the max norm weighted by s > 0 (docs/method.md §4.5, "Weighted rows"): with G >= |E| the
+ * entrywise bound of eps_rows() plus the step's motion (er: its row sums per row l of M, or NULL for none),
+ * h_i >= (G s)_i = sum_l |Minv_il| ((A s)_l + (motion s)_l) + m_w sum_k |(Minv D_b)_ik| s_k, where (motion s)_l <=
+ * er_l max s (only its row sums are known) and the padding's 1e-5 (a matrix of row sums <= 1e-5, eps_pad()) adds
+ * 1e-5 max s. r_i >= h_i / s_i. Returns eps_s = max_i r_i, the weighted norm's eps (for s = the rows e of eps_rows(),
+ * one power step: at most max e up to the rounding, and down to the spectral radius of G where the rows differ).
+ */
+static THMB_INLINE float eps_weighted(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_t *t, const matjj_t *Minv,
+                          const float *er, const float s[THMB_NJ], float h[THMB_NJ], float r[THMB_NJ])
+{
+#if THMB_MODEL_DABS_CONST
+    (void)t;
+    const matjj_t *const A = &bx->spr; /* box_build()'s, read in place */
+#else
+    matjj_t Aq;
+    box_spread(bx, NULL, t, &Aq);
+    const matjj_t *const A = &Aq;
+#endif
+    const float smax = max_j(s);
+    float as[THMB_NJ];
+    for (int l = 0; l < THMB_NJ; l++) {
+        as[l] = dot_j(A->a[l], s) + ((er != NULL) ? (er[l] * smax) : 0.0f);
+    }
+    float eps = 0.0f;
+    for (int i = 0; i < THMB_NJ; i++) {
+        float hi = dot_abs_j(Minv->a[i], as);
+        if (bx->pay) {
+            float sp = 0.0f;
+            for (int k = 0; k < THMB_NJ; k++) {
+                float d = 0.0f;
+                for (int l = 0; l < THMB_NJ; l++) {
+                    d += Minv->a[i][l] * Db->a[l][k];
+                }
+                sp += fabsf(d) * s[k];
+            }
+            hi += bx->m_w * sp;
+        }
+        /* the products with s and their sums: one BND_UP more than eps_pad() */
+        h[i] = ((hi * BND_UP) * BND_UP) + (1.0e-5f * smax);
+        r[i] = (h[i] / s[i]) * BND_UP;
+        eps = maxf(eps, r[i]);
+    }
+    return eps;
+}
+
 /* Points per dependent joint of an eps grid of about n x n states: the largest g with g^NTRIG <= n^2 (n for the
  * PUMA-3's two angles; 3 of 24 and 2 of 8 for five). */
 static int grid_side(int n)
@@ -582,7 +628,43 @@ static int grid_side(int n)
 }
 
 /*
- * The eps grid of thmb_init() (n = EPS_GRID) and thmb_update_box() (EPS_GRID_UPDATE): the largest eps_rows() over a
+ * The padded rows e of eps_rows() at state q (without motion), weighted (eps_weighted(), s = e) where the plain rows
+ * reach THMB_EPS_MAX and the weighted ones are smaller, as a step takes them (forcing_weighted()). Returns false when
+ * M_f is not SPD at q (then e = FLT_MAX).
+ */
+static bool eps_point(const thmb_box_t *bx, const float pay_b[THMB_NPX], const float q[THMB_NJ], float e[THMB_NJ])
+{
+    thmb_trig_t t;
+    matjj_t M;
+    matjj_t Db;
+    matjj_t Minv;
+    (void)thmb_model_trig(q, &t); /* cannot fail: |q| <= pi */
+    box_inertia(bx, pay_b, &t, &M, &Db);
+    const matjj_t *const Mc = &M;
+    const bool ok = thmb_ldlt_inverse(Mc->a, Minv.a) == THMB_OK;
+    for (int i = 0; i < THMB_NJ; i++) {
+        e[i] = FLT_MAX;
+    }
+    if (ok) {
+        eps_rows(bx, &Db, &t, &Minv, e, NULL);
+        float emax = 0.0f;
+        for (int i = 0; i < THMB_NJ; i++) {
+            e[i] = eps_pad(e[i]);
+            emax = maxf(emax, e[i]);
+        }
+        float h[THMB_NJ];
+        float r[THMB_NJ];
+        if (!(emax < THMB_EPS_MAX) && (eps_weighted(bx, &Db, &t, &Minv, NULL, e, h, r) < emax)) {
+            for (int i = 0; i < THMB_NJ; i++) {
+                e[i] = r[i];
+            }
+        }
+    }
+    return ok;
+}
+
+/*
+ * The eps grid of thmb_init() (n = EPS_GRID) and thmb_update_box() (EPS_GRID_UPDATE): the largest eps_point() over a
  * grid of g points per dependent joint (grid_side(): n x n states for two) over [-L, L] (L = min(q_limit, pi) per
  * joint; the other joints do not enter, at 0). Returns false when M_f is not SPD at a grid point (then eps =
  * FLT_MAX). *eps, the joint (row) and the state of the largest value.
@@ -612,23 +694,10 @@ static bool eps_grid(const thmb_box_t *bx, const float pay_b[THMB_NPX], const fl
             const float fa = (float)a / den;
             q[thmb_model_gen_qdep[m]] = (-L[m]) + ((2.0f * L[m]) * fa);
         }
-        thmb_trig_t t;
-        matjj_t M;
-        matjj_t Db;
-        matjj_t Minv;
-        (void)thmb_model_trig(q, &t); /* cannot fail: |q| <= pi */
-        box_inertia(bx, pay_b, &t, &M, &Db);
-        const matjj_t *const Mc = &M;
-        ok = thmb_ldlt_inverse(Mc->a, Minv.a) == THMB_OK;
         float e[THMB_NJ];
+        ok = eps_point(bx, pay_b, q, e);
         for (int i = 0; i < THMB_NJ; i++) {
-            e[i] = FLT_MAX;
-        }
-        if (ok) {
-            eps_rows(bx, &Db, &t, &Minv, e, NULL);
-        }
-        for (int i = 0; i < THMB_NJ; i++) {
-            const float v = ok ? eps_pad(e[i]) : FLT_MAX;
+            const float v = ok ? e[i] : FLT_MAX;
             if (v > worst) {
                 worst = v;
                 *joint = (int8_t)i;
