@@ -353,10 +353,11 @@ def test_core_for_arms_of_four_and_five_joints(tmp_path, nj):
                         str(ROOT / "firmware" / "core" / f"{c}.c"), "-o", str(o)], check=True, timeout=300)
         objs.append(str(o))
     exe = tmp_path / "test_robot"
+    # test_robot.c includes the monitor's unit itself (its private helpers): linked with the other objects
     subprocess.run(["gcc", "-std=c99", "-D_DEFAULT_SOURCE", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2",
                     "-ffp-contract=off", f"-I{ROOT / 'firmware' / 'include'}", f"-I{gen}",
-                    str(ROOT / "test" / "unit" / "test_robot.c"), *objs, "-lcmocka", "-lm", "-o", str(exe)],
-                   check=True, timeout=300)
+                    str(ROOT / "test" / "unit" / "test_robot.c"), *[o for o in objs if "thmb_monitor" not in o],
+                    "-lcmocka", "-lm", "-o", str(exe)], check=True, timeout=300)
     r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300)
     print(r.stdout, r.stderr)
     # every test of test_robot.c ran and passed, for more than three joints the second hypothesis' bounds

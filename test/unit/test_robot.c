@@ -14,7 +14,10 @@
  *   - the same loop with joint 1's encoder stuck from cycle 1300: the fault is flagged at a later cycle (printed) and
  *     isolated to the encoder of joint 1;
  *   - (more than three joints) the undecided step's second hypothesis: the bounds of the change of the regressor and
- *     of M^ hold at random pairs of states, and so does the u they give.
+ *     of M^ hold at random pairs of states, and so does the u they give;
+ *   - the weighted rows of the true-M factor (eps_weighted()) hold against the exact weighted rows over the box.
+ *
+ * Like test_monitor.c it includes thmb_monitor.c (its private helpers) and links the other core objects only.
  *
  * SPDX-License-Identifier: MIT
  */

@@ -451,8 +451,9 @@ static float weighted_max(const float x[THMB_NJ], const float s[THMB_NJ])
  * constants over the state box the step can reach, assuming |qdd(t)| <= A_k = 1.02 |qdd(t_k+)|max + 0.1 +
  * 1.5 dt Jest_k on the step (Jest: an estimate of this step's J); the assumption is then checked (a0_k + J_k dt < A_k
  * and A_k <= the a priori bound a_guess), which makes it hold on the whole step by continuity. The true M^-1 as in
- * minv_t. Returns false when the check fails (the caller retries with J as the estimate, then falls back).
- * About 90 FLOP.
+ * minv_t; wide (a constant at each call, jerk_bounds()): mi's rows are wide_step()'s, with the eigenvalue bound and,
+ * where taken, the weighted rows (max_k c_k w_k for max w). Returns false when the check fails (the caller retries
+ * with J as the estimate, then falls back). About 90 FLOP.
  */
 static THMB_INLINE bool jerk_core(const thmb_t *mon, const thmb_box_t *bx, const minv_t *mi, const float v[THMB_NJ],
                                   const float F[THMB_NJ], const matjj_t *Minv, const float Jest[THMB_NJ],
@@ -848,10 +849,10 @@ static THMB_NOINLINE bool wide_step(const thmb_t *mon, const thmb_box_t *bx, con
 {
     const float *er = NULL; /* the motion per row: motion_split()'s, or (NULL) qu23 dm_row */
 #if THMB_MODEL_DMQ
-    float es[THMB_NJ];
-    motion_split(mon, bx, ag, qu23, es);
-    (void)forcing_bounds(bx, Minv, u, tl, qu23, es, epsv, eps_state, ws->gd, mi, F);
-    er = es;
+    float er_split[THMB_NJ];
+    motion_split(mon, bx, ag, qu23, er_split);
+    (void)forcing_bounds(bx, Minv, u, tl, qu23, er_split, epsv, eps_state, ws->gd, mi, F);
+    er = er_split;
 #else
     (void)mon;
     (void)ag;
