@@ -48,7 +48,9 @@ ROBOT_TEST_BIN := $(BUILD)/test/test_robot
 .PHONY: test-robot-core test-robot-one
 TEST_TARGETS += test-robot-core
 
-$(ROBOT_TEST_BIN): test/unit/test_robot.c firmware/core/thmb_monitor.c test/common/thmb_rigid_plant.h test/common/thmb_robot_loop.h $(MONITOR_OTHER_OBJS) $(MONITOR_HDRS)
+# test_robot.c includes thmb_monitor.c (its private helpers, as test_monitor.c): linked with the other core objects
+$(ROBOT_TEST_BIN): test/unit/test_robot.c firmware/core/thmb_monitor.c test/common/thmb_rigid_plant.h \
+                   test/common/thmb_robot_loop.h $(MONITOR_OTHER_OBJS) $(MONITOR_HDRS)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_MONITOR_TEST) test/unit/test_robot.c $(MONITOR_OTHER_OBJS) -lcmocka -lm -o $@
 

@@ -124,7 +124,8 @@ comma := ,
 SAN_ROBOT_BINS := $(SAN)/robot/test_robot $(SAN)/robot/test_can_robot
 $(SAN)/robot/test_robot: test/unit/test_robot.c $(CORE_SRCS) $(CORE_PARTS) $(Q_HEADERS) $(wildcard test/common/*.h)
 	@mkdir -p $(dir $@)
-	$(CC) $(SAN_TEST_CFLAGS) -D_DEFAULT_SOURCE test/unit/test_robot.c $(filter-out firmware/core/thmb_monitor.c,$(CORE_SRCS)) -lcmocka -lm -o $@
+	$(CC) $(SAN_TEST_CFLAGS) -D_DEFAULT_SOURCE test/unit/test_robot.c \
+	  $(filter-out firmware/core/thmb_monitor.c,$(CORE_SRCS)) -lcmocka -lm -o $@
 
 $(SAN)/robot/test_can_robot: test/unit/test_can_robot.c firmware/port/linux/thmb_daemon.c $(CORE_SRCS) $(CORE_PARTS) \
                              $(CAN_SRCS) $(CAN_GEN_HDRS) $(Q_HEADERS) $(wildcard test/common/*.h)

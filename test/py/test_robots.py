@@ -104,8 +104,9 @@ def test_eps_bound_holds_and_how_tight(name, tmp_path_factory):
     |M^-1 (M(p + delta) - M(p))| (convex in delta: the max over the 2^NJ sign patterns s of sum_j w_j |s . X_j row|,
     X_j = M^-1 dM/dp_j), and the state-dependent entrywise bound sum_j w_j |dM/dp_j(q)| between them, at 1,000 random
     states: the C bound is never below the exact value. Also printed: the core's rows in the max norm weighted by
-    s = e, max_i (G e)_i / e_i (the weighted rows a step takes where the plain ones reach THMB_EPS_MAX). (The PUMA-3's oracle, against the 512 vertices: test_monitor.c
-    test_eps_oracle.) The printed figures are docs/robots.md section 7's."""
+    s = e, max_i (G e)_i / e_i (the weighted rows a step takes where the plain ones reach THMB_EPS_MAX). (The PUMA-3's
+    oracle, against the 512 vertices: test_monitor.c test_eps_oracle.) The printed figures are docs/robots.md section
+    7's."""
     import ctypes as C
     import itertools
 

@@ -516,7 +516,8 @@ static THMB_INLINE bool jerk_core(const thmb_t *mon, const thmb_box_t *bx, const
     return ok;
 }
 
-/* jerk_core() for a step whose plain eps reached THMB_EPS_MAX (the eigenvalue bound, the weighted rows), out of line. */
+/* jerk_core() for a step whose plain eps reached THMB_EPS_MAX (the eigenvalue bound, the weighted rows), out of
+ * line. */
 static THMB_NOINLINE bool jerk_wide(const thmb_t *mon, const thmb_box_t *bx, const minv_t *mi, const float v[THMB_NJ],
                                     const float F[THMB_NJ], const matjj_t *Minv, const float Jest[THMB_NJ],
                                     float Jb[THMB_NJ])
@@ -529,7 +530,8 @@ static THMB_INLINE bool jerk_bounds(const thmb_t *mon, const thmb_box_t *bx, con
                                     const float F[THMB_NJ], const matjj_t *Minv, const float Jest[THMB_NJ],
                                     float Jb[THMB_NJ])
 {
-    return mi->wide ? jerk_wide(mon, bx, mi, v, F, Minv, Jest, Jb) : jerk_core(mon, bx, mi, v, F, Minv, Jest, Jb, false);
+    return mi->wide ? jerk_wide(mon, bx, mi, v, F, Minv, Jest, Jb)
+                    : jerk_core(mon, bx, mi, v, F, Minv, Jest, Jb, false);
 }
 
 /* How far joint js's true angle can be from its validated value within the step (the true-M factor's motion,
@@ -837,10 +839,10 @@ static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float
 
 /*
  * A step whose plain eps reaches THMB_EPS_MAX (mi->wide; docs/method.md §4.5), out of the normal step's line: on a
- * robot with per-angle motion rows the motion charged per angle (motion_split(), qu23 updated) and the rows again; where
- * the plain eps still reaches the limit, the weighted rows (forcing_weighted()), and where eps, weighted where taken,
- * still reaches it (mi->over) the wide bound (wide_forcing()). Returns false when no bound exists (model fallback).
- * The arguments as step_passes()' pass (ag: its a_guess).
+ * robot with per-angle motion rows the motion charged per angle (motion_split(), qu23 updated) and the rows again;
+ * where the plain eps still reaches the limit, the weighted rows (forcing_weighted()), and where eps, weighted where
+ * taken, still reaches it (mi->over) the wide bound (wide_forcing()). Returns false when no bound exists (model
+ * fallback). The arguments as step_passes()' pass (ag: its a_guess).
  */
 static THMB_NOINLINE bool wide_step(const thmb_t *mon, const thmb_box_t *bx, const model_ws_t *ws, const matjj_t *Minv,
                                     const float u[THMB_NJ], const float tl[THMB_NJ], float ag, float qu23[2],

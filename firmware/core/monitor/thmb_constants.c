@@ -569,8 +569,9 @@ static inline float eps_pad(float e)
  * 1e-5 max s. r_i >= h_i / s_i. Returns eps_s = max_i r_i, the weighted norm's eps (for s = the rows e of eps_rows(),
  * one power step: at most max e up to the rounding, and down to the spectral radius of G where the rows differ).
  */
-static THMB_INLINE float eps_weighted(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_t *t, const matjj_t *Minv,
-                          const float *er, const float s[THMB_NJ], float h[THMB_NJ], float r[THMB_NJ])
+static THMB_INLINE float eps_weighted(const thmb_box_t *bx, const matjj_t *Db, const thmb_trig_t *t,
+                                      const matjj_t *Minv, const float *er, const float s[THMB_NJ], float h[THMB_NJ],
+                                      float r[THMB_NJ])
 {
 #if THMB_MODEL_DABS_CONST
     (void)t;
