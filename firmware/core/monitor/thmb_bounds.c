@@ -737,23 +737,21 @@ static THMB_INLINE float forcing_bounds(const thmb_box_t *bx, const matjj_t *Min
  * T <= max_k (z_k / s_k) / (1 - eps_s) and F_i = z_i + h_i / (1 - eps_s) max_k (z_k / s_k) + eps_v,i, refined by
  * row_diag() with the row's own X = s_i T. Taken where eps_s is below the plain eps and EPS_NEUMANN: F_i is the
  * smaller of the two Neumann bounds where the plain one exists, mi's rows (the jerk bound's) the weighted ones,
- * and the step is wide only where eps_s reaches THMB_EPS_MAX. The same arguments as forcing_bounds() (gd: ws's).
+ * and the step is wide only where eps_s reaches THMB_EPS_MAX. The same arguments as forcing_bounds() (gd: ws's), er
+ * the motion per row that it charged (wide_step()'s).
  * mi->wide stays set (the jerk bound reads mi->weighted then). Returns whether the step is still wide: eps_s, or
  * the plain eps where the weighted rows were not taken, reaches THMB_EPS_MAX.
  */
 static bool forcing_weighted(const thmb_box_t *bx, const model_ws_t *ws, const matjj_t *Minv,
-                             const float u[THMB_NJ], const float tl[THMB_NJ], const float qu23[2], const float *er_in,
-                             const float epsv[THMB_NJ], const float eps_state[THMB_NJ], minv_t *mi, float F[THMB_NJ])
+                             const float u[THMB_NJ], const float tl[THMB_NJ], const float qu23[2],
+                             const float er[THMB_NJ], const float epsv[THMB_NJ], const float eps_state[THMB_NJ],
+                             minv_t *mi, float F[THMB_NJ])
 {
     const float(*const gd)[THMB_NJ] = ws->gd; /* the state part's diagonal (eps_rows()) */
     /* forcing_bounds()' rows again (kept out of its inlined normal path): z_i, the padded e_i = s_i, eps = max s */
     float z[THMB_NJ];
     float s[THMB_NJ];
-    float er[THMB_NJ];
     float eps = 0.0f;
-    for (int l = 0; l < THMB_NJ; l++) {
-        er[l] = (er_in != NULL) ? er_in[l] : (qu23[0] * bx->sens[l].dm_row);
-    }
     for (int i = 0; i < THMB_NJ; i++) {
         z[i] = u[i] + dot_abs_j(Minv->a[i], tl);
         s[i] = eps_pad(eps_state[i] + dot_abs_j(Minv->a[i], er));
@@ -788,12 +786,12 @@ static bool forcing_weighted(const thmb_box_t *bx, const model_ws_t *ws, const m
 /*
  * The wide step's eigenvalue bound (docs/method.md §4.5): the larger of the box's global Gershgorin bound lam_true and
  * Gershgorin at this state, min_l (M_f,ll - S_ll - m_l - sum_(k != l) (|M_f,lk| + S_lk)) with S the entrywise spread of
- * the box (box_spread()) and m_l = qu23 dm_row_l the step's motion; then, where it is positive, |(M^-1 z)_i| <=
- * ||z||_2 / lam with the torque-level z_l = sum_j |Y_lj(alpha)| w_j + m_w |y_b,l(alpha)| + tl_l (the bound of
+ * the box (box_spread()) and m_l = er_l the step's motion per row (wide_step()); then, where it is positive,
+ * |(M^-1 z)_i| <= ||z||_2 / lam with the torque-level z_l = sum_j |Y_lj(alpha)| w_j + m_w |y_b,l(alpha)| + tl_l (the bound of
  * |qdd - alpha|), the smaller of that and the Neumann F (when eps < EPS_NEUMANN). Returns false when neither exists.
  */
-static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float tl[THMB_NJ], float qu23,
-                         const float *er, const float epsv[THMB_NJ], minv_t *mi, float F[THMB_NJ])
+static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float tl[THMB_NJ],
+                         const float er[THMB_NJ], const float epsv[THMB_NJ], minv_t *mi, float F[THMB_NJ])
 {
     matjj_t S; /* the box's entrywise spread at the state (a wide step only: computed here) */
     box_spread(bx, &ws->Db, ws->t, &S);
@@ -803,8 +801,7 @@ static bool wide_forcing(const thmb_box_t *bx, const model_ws_t *ws, const float
         for (int k = 0; k < THMB_NJ; k++) {
             off += (k != l) ? (fabsf(ws->M->a[l][k]) + S.a[l][k]) : 0.0f;
         }
-        const float mo = (er != NULL) ? er[l] : (qu23 * bx->sens[l].dm_row); /* the motion (motion_split()) */
-        const float loss = ((S.a[l][l] + off) + mo) * BND_UP;
+        const float loss = ((S.a[l][l] + off) + er[l]) * BND_UP;
         lo = minf(lo, (ws->M->a[l][l] - loss) - (1.0e-5f * (fabsf(ws->M->a[l][l]) + loss)));
     }
     mi->lam = maxf(lo, bx->lam_true);
@@ -849,21 +846,22 @@ static THMB_NOINLINE bool wide_step(const thmb_t *mon, const thmb_box_t *bx, con
                                     const float epsv[THMB_NJ], const float eps_state[THMB_NJ], minv_t *mi,
                                     float F[THMB_NJ])
 {
-    const float *er = NULL; /* the motion per row: motion_split()'s, or (NULL) qu23 dm_row */
+    float er[THMB_NJ]; /* the motion per row: motion_split()'s, or qu23 dm_row (forcing_bounds()') */
 #if THMB_MODEL_DMQ
-    float er_split[THMB_NJ];
-    motion_split(mon, bx, ag, qu23, er_split);
-    (void)forcing_bounds(bx, Minv, u, tl, qu23, er_split, epsv, eps_state, ws->gd, mi, F);
-    er = er_split;
+    motion_split(mon, bx, ag, qu23, er);
+    (void)forcing_bounds(bx, Minv, u, tl, qu23, er, epsv, eps_state, ws->gd, mi, F);
 #else
     (void)mon;
     (void)ag;
+    for (int l = 0; l < THMB_NJ; l++) {
+        er[l] = qu23[0] * bx->sens[l].dm_row;
+    }
 #endif
     mi->over = false;
     bool ok = true;
     if (mi->wide) {
         mi->over = forcing_weighted(bx, ws, Minv, u, tl, qu23, er, epsv, eps_state, mi, F);
-        ok = !mi->over || wide_forcing(bx, ws, tl, qu23[0], er, epsv, mi, F);
+        ok = !mi->over || wide_forcing(bx, ws, tl, er, epsv, mi, F);
     }
     return ok;
 }
