@@ -13,7 +13,8 @@ mirrored here, or the library of another robot, fails loudly when the library is
 
 Where the library of a robot is looked for (robot-build.md): ``$THMB_LIB`` when that library was built for the
 robot asked for, else the build folder (``build/host/libthmb.so`` for the default robot, ``build/<robot>/host/``
-otherwise); when it is absent there, ``make ROBOT=<robot> lib`` builds it (one clear error if that fails).
+otherwise); when it is absent there or older than one of its sources (firmware/, the robot's gen/ and can/),
+``make ROBOT=<robot> lib`` builds it (one clear error if that fails).
 """
 from __future__ import annotations
 
@@ -306,25 +307,48 @@ def _robot_of_file(p: Path) -> str | None:
         return None
 
 
+def library_is_current(robot: str) -> bool:
+    """Whether make finds the robot's library up to date with every one of its sources (``make -q ROBOT=<robot>
+    lib``: mk/core.mk's own prerequisites, a few ms). Without make the library found is taken as it is."""
+    cmd = ["make", "-q", "--no-print-directory", "-C", str(REPO), f"ROBOT={robot}", "lib"]
+    try:
+        return subprocess.run(cmd, capture_output=True).returncode == 0
+    except OSError:
+        return True
+
+
+def _make_lib(robot: str, why: str) -> None:
+    """``make ROBOT=<robot> lib``, one process at a time (the workers of a campaign may all ask at once)."""
+    import fcntl
+
+    cmd = ["make", "--no-print-directory", "-C", str(REPO), f"ROBOT={robot}", "lib"]
+    (REPO / "build").mkdir(exist_ok=True)
+    with open(REPO / "build" / ".lib.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        tail = (r.stdout + r.stderr).strip().splitlines()[-3:]
+        raise BindingError(f"robot {robot}: {why}, and `make ROBOT={robot} lib` failed: " + " | ".join(tail))
+
+
 def find_library(robot: str) -> Path:
-    """The library of a robot: $THMB_LIB if it was built for that robot, else the build folder; built with
-    ``make ROBOT=<robot> lib`` when absent (BindingError with make's last lines if that fails)."""
+    """The library of a robot: $THMB_LIB if it was built for that robot, else the build folder's; built or rebuilt
+    with ``make ROBOT=<robot> lib`` when it is absent or older than one of its sources (BindingError with make's last
+    lines if that fails: a stale library is never loaded in silence)."""
     env = os.environ.get("THMB_LIB")
     if env and Path(env).exists() and _robot_of_file(Path(env)) == robot:
         return Path(env)
     p = build_dir(robot) / "libthmb.so"
+    rel = p.relative_to(REPO) if p.is_relative_to(REPO) else p
     if p.exists():
+        if library_is_current(robot):
+            return p
+        _make_lib(robot, f"{rel} is older than its sources")
         return p
-    cmd = ["make", "--no-print-directory", "-C", str(REPO), f"ROBOT={robot}", "lib"]
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    if r.returncode != 0:
-        tail = (r.stdout + r.stderr).strip().splitlines()[-3:]
-        raise BindingError(f"robot {robot}: no C monitor library, and `{' '.join(cmd[3:])}` failed: "
-                           + " | ".join(tail))
+    _make_lib(robot, "no C monitor library")
     if not p.exists():
         raise BindingError(f"robot {robot}: no C monitor library: `make ROBOT={robot} lib` did not produce "
-                           f"{p.relative_to(REPO) if p.is_relative_to(REPO) else p} (this core builds only "
-                           f"{DEFAULT_ROBOT})")
+                           f"{rel} (this core builds only {DEFAULT_ROBOT})")
     return p
 
 

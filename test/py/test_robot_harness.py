@@ -6,6 +6,8 @@ the scenario validation. The closed-loop tests with the monitor run when that li
 with the reason otherwise (pytest -rs shows it), never passed without running.
 """
 import ctypes as C
+import os
+import subprocess
 
 import numpy as np
 import pytest
@@ -54,6 +56,33 @@ def test_a_library_of_another_robot_is_refused():
         _clib.Binding("ur5", p).L
     msg = str(e.value)
     assert "make ROBOT=ur5 lib" in msg and str(p) in msg
+
+
+def test_a_library_older_than_its_sources_is_rebuilt_never_loaded(monkeypatch):
+    """A core edited since `make lib` (the library older than a source, as make sees it) is rebuilt before it is
+    loaded; when that build fails, the error says so and nothing stale is loaded."""
+    p = _clib.find_library("puma560")
+    st = p.stat()
+    assert _clib.library_is_current("puma560")
+    os.utime(p, ns=(st.st_atime_ns, 0))  # older than every source; the file itself is untouched
+    try:
+        assert not _clib.library_is_current("puma560")
+    finally:
+        os.utime(p, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert _clib.library_is_current("puma560")
+
+    calls = []
+
+    def failing_make(cmd, **kw):
+        calls.append(cmd)
+        return subprocess.CompletedProcess(cmd, 2, "", "thmb_bounds.c:12: error: expected ';'")
+
+    monkeypatch.setattr(_clib, "library_is_current", lambda robot: False)
+    monkeypatch.setattr(_clib.subprocess, "run", failing_make)
+    with pytest.raises(_clib.BindingError, match=r"robot puma560: build/host/libthmb.so is older than its sources, "
+                                                 r"and `make ROBOT=puma560 lib` failed: .*expected"):
+        _clib.find_library("puma560")
+    assert calls and calls[0][-2:] == ["ROBOT=puma560", "lib"] and "-q" not in calls[0]
 
 
 def test_an_unknown_robot_names_the_known_ones():
