@@ -518,8 +518,10 @@ GCOVR ?= $(VENV)/bin/gcovr
 COVERAGE_MIN_LINE ?= 95
 COVERAGE_MIN_BRANCH ?= 90
 COVERAGE_STRICT ?= 1
-# -fprofile-update=atomic: a test may run the core on several threads (test_sincos.c); plain counters would race
-COV_FLAGS := --coverage -O0 -g -fprofile-update=atomic
+# -fprofile-update=atomic: a test may run the core on several threads (test_sincos.c); plain counters would race.
+# -DTHMB_NO_FORCE_INLINE: one copy of each THMB_INLINE helper, so a branch of the source is counted once, not once per
+# call site it is forced into (where its constant arguments leave one side dead).
+COV_FLAGS := --coverage -O0 -g -fprofile-update=atomic -DTHMB_NO_FORCE_INLINE
 COV_FW_OBJS := $(patsubst firmware/%.c,$(COV)/fw/%.o,$(Q_TEST_LINK_SRCS))
 COV_UNIT_BINS := $(patsubst test/unit/%.c,$(COV)/unit/%,$(SAN_UNIT_SRCS))
 

@@ -1581,7 +1581,7 @@ static void test_forcing_bound_errors(void **state)
 {
     (void)state;
     const float q0[3] = {0.1f, 0.2f, -0.3f}, qd0[3] = {0.5f, -0.5f, 1.0f}, qdd0[3] = {1.0f, 2.0f, -3.0f};
-    enum { A_Q, A_QD, A_QDD, A_PEST, A_DP };
+    enum { A_Q, A_QD, A_QDD, A_PEST, A_DP, A_DPREL, A_PPT, A_PCOM, A_PMIN, A_PMAX };
     static const struct {
         int arg, idx;
         float v;
@@ -1592,6 +1592,14 @@ static void test_forcing_bound_errors(void **state)
         {A_Q, 0, 1.001e3f, THMB_ERR_RANGE},      {A_QD, 1, -1.001e3f, THMB_ERR_RANGE},
         {A_QDD, 2, 1.001e5f, THMB_ERR_RANGE},    {A_DP, 3, -1.0e-3f, THMB_ERR_RANGE},
         {A_PEST, 6, -1.001e4f, THMB_ERR_RANGE},  {A_DP, 5, 1.001e4f, THMB_ERR_RANGE},
+        /* the uncertainty's other keys: the relative box and the payload (mass interval, point, COM box) */
+        {A_DPREL, 1, NAN, THMB_ERR_NONFINITE},   {A_PPT, 2, INFINITY, THMB_ERR_NONFINITE},
+        {A_PCOM, 0, NAN, THMB_ERR_NONFINITE},    {A_PMIN, 0, NAN, THMB_ERR_NONFINITE},
+        {A_PMAX, 0, INFINITY, THMB_ERR_NONFINITE}, {A_DPREL, 7, -0.01f, THMB_ERR_RANGE},
+        {A_DPREL, 0, 10.5f, THMB_ERR_RANGE},     {A_PPT, 1, -10.5f, THMB_ERR_RANGE},
+        {A_PCOM, 2, -0.01f, THMB_ERR_RANGE},     {A_PCOM, 1, 10.5f, THMB_ERR_RANGE},
+        {A_PMIN, 0, -0.5f, THMB_ERR_RANGE},      {A_PMIN, 0, 0.5f, THMB_ERR_RANGE}, /* above payload_max_kg = 0 */
+        {A_PMAX, 0, 1.5e3f, THMB_ERR_RANGE},
     };
     for (size_t n = 0; n < sizeof(cases) / sizeof(cases[0]); n++) {
         thmb_config_t c;
@@ -1600,7 +1608,8 @@ static void test_forcing_bound_errors(void **state)
         memcpy(q, q0, sizeof(q));
         memcpy(qd, qd0, sizeof(qd));
         memcpy(qdd, qdd0, sizeof(qdd));
-        float *const tgt[5] = {q, qd, qdd, c.p_est, c.dp};
+        float *const tgt[10] = {q, qd, qdd, c.p_est, c.dp, c.dp_rel, c.payload_point, c.payload_com,
+                                &c.payload_min_kg, &c.payload_max_kg};
         tgt[cases[n].arg][cases[n].idx] = cases[n].v;
         float X[3][9], u[3];
         for (int i = 0; i < 3; i++) {

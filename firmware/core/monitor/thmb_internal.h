@@ -91,8 +91,9 @@
 /* The normal step's path inlined, the rare paths (a gap, an undecided joint's hypotheses) kept out of line: the
  * helpers both use are inlined into the normal step (THMB_INLINE) and reached from the rare ones through an out-of-line
  * copy (THMB_NOINLINE wrappers), which keeps the normal step as fast as a single path and the rare paths off its
- * stack frame. A hint: the same operations either way. */
-#if defined(__GNUC__)
+ * stack frame. A hint: the same operations either way. THMB_NO_FORCE_INLINE (the coverage build, docs/coverage.md)
+ * leaves inlining to the compiler, which at -O0 keeps one copy of each helper: each branch of the source counted once. */
+#if defined(__GNUC__) && !defined(THMB_NO_FORCE_INLINE)
 #define THMB_INLINE __attribute__((always_inline)) inline
 #define THMB_NOINLINE __attribute__((noinline))
 #else
