@@ -170,9 +170,12 @@ static inline void diff_velocity(const prop_t *p, float qm, float q_prev, float 
 }
 
 /* Validated velocity (centre, half-width) at the new sample from state x (known: x holds), the tacho sample vm
- * (tach_use) and the encoder difference to q_prev (diff_use); big_v when nothing is known. */
-static void validate_velocity(const thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, bool known,
-                              const prop_t *p, bool diff_use, bool tach_use, float *vv, float *vu)
+ * (tach_use) and the encoder difference to q_prev (diff_use); big_v when nothing is known. THMB_INLINE, as
+ * validate_position(): with two callers (validate_state() and its cold copy) gcc keeps them out of line, their
+ * outputs then go through memory (PUMA-3 step +289 est. M4 cycles, six joints +900). */
+static THMB_INLINE void validate_velocity(const thmb_t *mon, int i, const jsample_t *s, const vstate_t *x,
+                                          bool known, const prop_t *p, bool diff_use, bool tach_use, float *vv,
+                                          float *vu)
 {
     const thmb_joint_state_t *js = &mon->j[i];
     float pc = 0.0f;
@@ -212,8 +215,9 @@ static void validate_velocity(const thmb_t *mon, int i, const jsample_t *s, cons
  * that the encoder's one-step test stays local: a prediction carrying tacho history would let a slow tacho fault
  * look like an encoder fault); else the trapezoid of the validated velocities (vv, vu: the new one).
  */
-static void validate_position(const thmb_t *mon, int i, const jsample_t *s, const vstate_t *x, bool known,
-                              const prop_t *p, bool enc_use, float vv, float vu, float *qv, float *qu)
+static THMB_INLINE void validate_position(const thmb_t *mon, int i, const jsample_t *s, const vstate_t *x,
+                                          bool known, const prop_t *p, bool enc_use, float vv, float vu, float *qv,
+                                          float *qu)
 {
     const thmb_step_const_t *k = &mon->k;
     *qv = s->qdes;
