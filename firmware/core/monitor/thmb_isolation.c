@@ -399,11 +399,13 @@ static void joint_validate(thmb_t *mon, int i, const jsample_t *s, const prop_t 
     const vstate_t o = validate_state(mon, i, s, main_state(js), js->state_ok, gp, enc_use, diff_use, tach_use);
     const bool undecided = iso_undecided(js->isolation);
     if (undecided && js->hyp_on) {
-        joint_hypotheses(mon, i, s, gp, false, ev);
+        const evidence_t evc = *ev; /* a copy for the out-of-line call: see joint_tests() */
+        joint_hypotheses(mon, i, s, gp, false, &evc);
     }
     set_main(js, &o);
     if (undecided && !js->hyp_on) {
-        joint_hypotheses(mon, i, s, gp, true, ev);
+        const evidence_t evc = *ev; /* see joint_tests() */
+        joint_hypotheses(mon, i, s, gp, true, &evc);
     }
     controller_values(js, s, cfg->substitution, enc_raw, tach_raw, mon->k.eq[i], cfg->tach_noise[i]);
 }

@@ -242,7 +242,8 @@ static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, con
     jo->enc.residual = enc_raw ? (s.qdes - s.qm) : 0.0f;
     jo->tach.residual = tach_raw ? (s.vdes - s.vm) : 0.0f;
 
-    const evidence_t ev = joint_tests(mon, i, &s, gp, jo);
+    evidence_t ev;
+    joint_tests(mon, i, &s, gp, jo, &ev);
     if (joint_isolate(mon, i, &ev, elapsed)) {
         flags |= (uint32_t)THMB_FLAG_NEW_FAULT;
         mon->diag.detections++;
