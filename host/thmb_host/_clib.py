@@ -332,14 +332,14 @@ def _make_lib(robot: str, why: str) -> None:
 
 
 def find_library(robot: str) -> Path:
-    """The library of a robot: $THMB_LIB if it was built for that robot, else the build folder's; built or rebuilt
-    with ``make ROBOT=<robot> lib`` when it is absent or older than one of its sources (BindingError with make's last
-    lines if that fails: a stale library is never loaded in silence)."""
+    """The library of a robot: $THMB_LIB if it was built for that robot, else the build folder's; the build folder's
+    (named by $THMB_LIB or not) is built or rebuilt with ``make ROBOT=<robot> lib`` when it is absent or older than one
+    of its sources (BindingError with make's last lines if that fails: a stale library is never loaded in silence)."""
     env = os.environ.get("THMB_LIB")
-    if env and Path(env).exists() and _robot_of_file(Path(env)) == robot:
-        return Path(env)
     p = build_dir(robot) / "libthmb.so"
     rel = p.relative_to(REPO) if p.is_relative_to(REPO) else p
+    if env and Path(env).exists() and _robot_of_file(Path(env)) == robot and Path(env).resolve() != p.resolve():
+        return Path(env)  # a library of the user's own build (a sanitizer build, another tree): taken as it is
     if p.exists():
         if library_is_current(robot):
             return p

@@ -79,10 +79,16 @@ def test_a_library_older_than_its_sources_is_rebuilt_never_loaded(monkeypatch):
 
     monkeypatch.setattr(_clib, "library_is_current", lambda robot: False)
     monkeypatch.setattr(_clib.subprocess, "run", failing_make)
-    with pytest.raises(_clib.BindingError, match=r"robot puma560: build/host/libthmb.so is older than its sources, "
-                                                 r"and `make ROBOT=puma560 lib` failed: .*expected"):
-        _clib.find_library("puma560")
-    assert calls and calls[0][-2:] == ["ROBOT=puma560", "lib"] and "-q" not in calls[0]
+    for env in (str(p), None):  # make test names the build folder's library in $THMB_LIB: checked the same
+        if env is None:
+            monkeypatch.delenv("THMB_LIB", raising=False)
+        else:
+            monkeypatch.setenv("THMB_LIB", env)
+        calls.clear()
+        with pytest.raises(_clib.BindingError, match=r"robot puma560: build/host/libthmb.so is older than its "
+                                                     r"sources, and `make ROBOT=puma560 lib` failed: .*expected"):
+            _clib.find_library("puma560")
+        assert calls and calls[0][-2:] == ["ROBOT=puma560", "lib"] and "-q" not in calls[0]
 
 
 def test_an_unknown_robot_names_the_known_ones():
