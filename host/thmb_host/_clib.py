@@ -13,8 +13,8 @@ mirrored here, or the library of another robot, fails loudly when the library is
 
 Where the library of a robot is looked for (robot-build.md): ``$THMB_LIB`` when that library was built for the
 robot asked for, else the build folder (``build/host/libthmb.so`` for the default robot, ``build/<robot>/host/``
-otherwise); when it is absent there or older than one of its sources (firmware/, the robot's gen/ and can/),
-``make ROBOT=<robot> lib`` builds it (one clear error if that fails).
+otherwise); when it is absent there or older than one of its sources (as ``make -q`` sees it; also when
+``$THMB_LIB`` names it), ``make ROBOT=<robot> lib`` builds it (one clear error if that fails).
 """
 from __future__ import annotations
 
@@ -338,7 +338,7 @@ def find_library(robot: str) -> Path:
     env = os.environ.get("THMB_LIB")
     p = build_dir(robot) / "libthmb.so"
     rel = p.relative_to(REPO) if p.is_relative_to(REPO) else p
-    if env and Path(env).exists() and _robot_of_file(Path(env)) == robot and Path(env).resolve() != p.resolve():
+    if env and Path(env).exists() and Path(env).resolve() != p.resolve() and _robot_of_file(Path(env)) == robot:
         return Path(env)  # a library of the user's own build (a sanitizer build, another tree): taken as it is
     if p.exists():
         if library_is_current(robot):

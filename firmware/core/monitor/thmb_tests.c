@@ -551,25 +551,20 @@ static THMB_INLINE void joint_tests(thmb_t *mon, int i, const jsample_t *s, cons
 {
     thmb_joint_state_t *js = &mon->j[i];
     evidence_init(ev);
-    const bool fixed = mon->cfg.mode == (uint8_t)THMB_BOUND_FIXED;
     if (gp->a9 || !js->have_prev) {
         tests_off(js);
     }
-    if (gp->a9 && js->state_ok) {
-        if (fixed) {
-            evidence_t evc = *ev;
-            tests_fixed(&mon->cfg, i, s, &evc);
-            *ev = evc;
-        } else {
-            evidence_t evc = *ev;
-            tests_gap(mon, i, s, gp, &evc);
-            *ev = evc;
-        }
-    } else if (gp->a9 || !js->have_prev) {
+    /* something to test against: across a gap the carried state, else the last step's */
+    const bool known = gp->a9 ? js->state_ok : js->have_prev;
+    if (!known) {
         /* nothing to test against */
-    } else if (fixed) {
+    } else if (mon->cfg.mode == (uint8_t)THMB_BOUND_FIXED) {
         evidence_t evc = *ev;
         tests_fixed(&mon->cfg, i, s, &evc);
+        *ev = evc;
+    } else if (gp->a9) {
+        evidence_t evc = *ev;
+        tests_gap(mon, i, s, gp, &evc);
         *ev = evc;
     } else {
         tests_normal(mon, i, s, gp, ev);
