@@ -33,7 +33,11 @@ M4_PORT := firmware/port/cortex-m4
 # -g only adds debug sections (the profiler maps PCs to inlined functions with them); the code is the same.
 # -fno-jump-tables: a switch becomes compares and branches, not a tbb/tbh table read from flash (data in the code
 # stream, which the instruction-trace profile cannot time, and which a flash with wait states makes slower still).
+# -fira-loop-pressure: the register allocator weighs the pressure inside the step's loop over the joints before it
+# hoists loop invariants out of it (fewer spills: -49 est. cycles on the PUMA-3's worst step, -97 and -99 on the
+# six-joint ones; docs/benchmarks.md). Only the register allocation changes: the results are the same.
 TGT_CFLAGS := $(CSTD) $(WARN) $(FPFLAGS) $(OPT) $(MCU) -ffunction-sections -fdata-sections -g -fno-jump-tables \
+              -fira-loop-pressure \
               -fstack-usage -fcallgraph-info=su -Ifirmware/include -I$(ROBOT_GEN_DIR)
 TGT_LDFLAGS := $(MCU) -nostartfiles -L$(M4_PORT) -Wl,--gc-sections -Wl,--no-warn-rwx-segments
 
@@ -53,6 +57,7 @@ TGT_G474_ELF := $(TGT)/thmb_profile_g474.elf
 TGT_G474_ITM_ELF := $(TGT)/thmb_profile_g474_itm.elf
 TGT_HOST_REF := $(TGT)/host_ref
 TGT_HOST_REF_TRIG := $(TGT)/host_ref_trig
+TGT_HOST_REF_GENERAL := $(TGT)/host_ref_general
 TGT_TRIG_ELF := $(TGT)/thmb_trig.elf
 TGT_WIN_CANNED_C := $(TGT)/gen/thmb_canned_window.c
 TGT_WIN_ELF := $(TGT)/thmb_profile_window.elf
@@ -167,6 +172,13 @@ $(TGT_HOST_REF): test/target/host_ref.c $(M4_PORT)/profile_app.c $(TGT_CANNED_C)
 	$(CC) $(CFLAGS_CORE) -I$(M4_PORT) test/target/host_ref.c $(M4_PORT)/profile_app.c $(TGT_CANNED_C) \
 	    $(LIBTHMB) -lm -o $@
 
+# The same with every joint through the general copy of its front half (-DTHMB_NO_COMMON_COPY, the core compiled in):
+# its outputs must equal host_ref's bit for bit.
+$(TGT_HOST_REF_GENERAL): test/target/host_ref.c $(M4_PORT)/profile_app.c $(TGT_CANNED_C) $(CORE_SRCS) $(CORE_PARTS) \
+                         $(TGT_HEADERS)
+	$(CC) $(CFLAGS_CORE) -DTHMB_NO_COMMON_COPY -I$(M4_PORT) test/target/host_ref.c $(M4_PORT)/profile_app.c \
+	    $(TGT_CANNED_C) $(CORE_SRCS) -lm -o $@
+
 $(TGT_HOST_REF_TRIG): test/target/host_ref.c test/target/trig_replay_host.c $(M4_PORT)/profile_app.c $(TGT_CANNED_C) \
                       $(LIBTHMB) $(TGT_HEADERS)
 	$(CC) $(CFLAGS_CORE) -I$(M4_PORT) test/target/host_ref.c test/target/trig_replay_host.c \
@@ -183,6 +195,9 @@ $(TGT)/m4_run.txt: $(TGT_ELF)
 
 $(TGT)/host_run.txt: $(TGT_HOST_REF)
 	./$< "compare overrun" > $@.tmp || { echo "host_ref failed"; mv $@.tmp $@; exit 1; }; mv $@.tmp $@
+
+$(TGT)/host_general_run.txt: $(TGT_HOST_REF_GENERAL)
+	./$< compare > $@.tmp || { echo "host_ref_general failed"; mv $@.tmp $@; exit 1; }; mv $@.tmp $@
 
 $(TGT)/m4_trig_run.txt: $(TGT_TRIG_ELF)
 	@timeout 120 $(QEMU_M4) -append compare -kernel $< > $@.tmp; rc=$$?; mv $@.tmp $@; \
@@ -202,7 +217,7 @@ $(TGT)/profile-window.json: $(TGT_WIN_ELF) $(TGT)/m4_window_run.txt tools/m4_pro
 	    --icount-run $(TGT)/m4_window_run.txt --icount-shift $(QEMU_ICOUNT_SHIFT) --report $(TGT)/profile-window.txt
 
 TGT_TEST_INPUTS := $(TGT)/m4_run.txt $(TGT)/host_run.txt $(TGT)/m4_trig_run.txt $(TGT)/host_trig_run.txt \
-                   $(TGT)/profile-window.json
+                   $(TGT)/host_general_run.txt $(TGT)/profile-window.json
 # Every other shipped robot's image, canned runs and budgets ([robot.<name>] of test/target/budgets.toml).
 .PHONY: test-target-robots
 TEST_TARGETS += test-target-robots
@@ -213,7 +228,8 @@ test-target-robots:
 test-target: target $(TGT_TEST_INPUTS)
 	@$(TGT_CHECK) test --m4-run $(TGT)/m4_run.txt --host-run $(TGT)/host_run.txt \
 	    --m4-trig-run $(TGT)/m4_trig_run.txt --host-trig-run $(TGT)/host_trig_run.txt \
-	    --host-trig-stats $(TGT)/host_trig_stats.txt --profile $(TGT)/profile-window.json
+	    --host-trig-stats $(TGT)/host_trig_stats.txt --host-general-run $(TGT)/host_general_run.txt \
+	    --profile $(TGT)/profile-window.json
 
 profile: target $(TGT)/m4_run.txt
 	$(TGT_PY_ENV) $(PY) tools/m4_profile.py --elf $(TGT_ELF) --qemu "$(QEMU_M4)" --json $(TGT)/profile.json \

@@ -4,7 +4,7 @@
     check_image.py --build build/target image          # no heap, no soft double, no printf, allowed externals
     check_image.py --build build/target size           # size report (make size-report)
     check_image.py --build build/target test --m4-run F --host-run F --m4-trig-run F --host-trig-run F \
-                   --host-trig-stats F --profile F.json     # every check + budgets; "N passed, M failed"
+                   --host-trig-stats F [--host-general-run F] --profile F.json   # every check + budgets
 
 The budgets are in test/target/budgets.toml (each with the measurement it was set from). Run by mk/target.mk.
 """
@@ -657,7 +657,7 @@ def cmd_test(a, res: Results) -> None:
     else:
         res.check(f"M4 vs host (native libm): floats within {cmp_b['native_max_ulp']} ULP (the core calls no libm "
                   f"trig: same arithmetic)", c["max_scaled"] <= cmp_b["native_max_ulp"], detail)
-    # the canned runs' counters (the overrun passes repeat run 0 a number of times that depends on each side's clock:
+    # the canned runs' counters (the overrun passes repeat one run a number of times that depends on each side's clock:
     # their counters are the V lines' checks)
     nruns = canned_runs(host)
     dbad = diag_equal(m4, host, nruns)
@@ -687,6 +687,19 @@ def cmd_test(a, res: Results) -> None:
               + (f" (first difference at step {ct['first_diff']}: {sorted(ct['fields'])[:4]})" if ct["fields"] else ""))
     res.check("trig-log image outputs equal the plain image's (logging changes nothing)",
               [o["w"] for o in mt["O"]] == [o["w"] for o in m4["O"]])
+    if a.host_general_run:
+        # the copy of a joint's front half for its common state folds that state's conditions; built with
+        # THMB_NO_COMMON_COPY every joint takes the general copy: the same outputs and counters, bit for bit
+        hg = parse_run(a.host_general_run)
+        cg = compare(hg, host)
+        gbad = diag_equal(hg, host, nruns)
+        res.check("common-state copy == general copy (host, -DTHMB_NO_COMMON_COPY): bit-for-bit identical outputs "
+                  "and equal counters",
+                  cg["identical"] == cg["compared"] == len(host["O"]) == len(hg["O"]) and len(hg["O"]) > 0
+                  and not gbad,
+                  f"{cg['identical']}/{cg['compared']} steps identical"
+                  + (f" (first difference at step {cg['first_diff']}: {sorted(cg['fields'])[:4]})" if cg["fields"] else "")
+                  + (f"; counters differ: {gbad[:1]}" if gbad else ""))
 
     # overrun
     v = m4["V"][0] if m4["V"] else {}
@@ -694,7 +707,7 @@ def cmd_test(a, res: Results) -> None:
           and v.get("flagged") == v.get("expected") == v.get("diag_overruns"))
     res.check("forced overrun (budget_cycles in the widest gap of the step costs): THMB_FLAG_OVERRUN and "
               "diag.overruns on exactly the steps above it, and steps on both sides",
-              ok, " ".join(f"{k}={v[k]}" for k in ("tries", "budget", "steps", "expected", "flagged",
+              ok, " ".join(f"{k}={v[k]}" for k in ("run", "tries", "budget", "steps", "expected", "flagged",
                                                     "diag_overruns", "worst", "last") if k in v) or "no V line")
     vh = host["V"][0] if host["V"] else {}
     res.check("forced overrun on the host build (ns clock) as well", vh.get("ok") == "1",
@@ -788,8 +801,8 @@ def main(argv=None) -> int:
     sub.add_parser("image")
     sub.add_parser("size")
     t = sub.add_parser("test")
-    for n in ("m4-run", "host-run", "m4-trig-run", "host-trig-run", "host-trig-stats", "profile"):
-        t.add_argument("--" + n, type=Path, required=(n != "host-trig-stats"))
+    for n in ("m4-run", "host-run", "m4-trig-run", "host-trig-run", "host-trig-stats", "host-general-run", "profile"):
+        t.add_argument("--" + n, type=Path, required=(n not in ("host-trig-stats", "host-general-run")))
     a = ap.parse_args(argv)
     res = Results()
     if a.cmd == "image":

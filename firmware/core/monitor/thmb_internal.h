@@ -100,6 +100,13 @@
 #define THMB_INLINE inline
 #define THMB_NOINLINE
 #endif
+/* THMB_RARE(c): c, and a hint that it is rarely true (an exceedance, an isolation event, an undecided joint): the
+ * compiler lays out the usual path without taken branches. No effect on the result. */
+#if defined(__GNUC__)
+#define THMB_RARE(c) (__builtin_expect((c) ? 1L : 0L, 0L) != 0L)
+#else
+#define THMB_RARE(c) (c)
+#endif
 /* ---- small helpers ----------------------------------------------------------------------------------------- */
 
 /* Matrices wrapped in structs: a const pointer to the struct gives a read-only array without a cast (C99). */

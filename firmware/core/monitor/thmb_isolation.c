@@ -13,7 +13,8 @@
 /* The isolation decision table (docs/method.md, "isolation"). fire_tach is already false where a TACHO decision is
  * blocked (cv_block). From NONE an encoder exceedance isolates the encoder only where its tachometer-free check
  * agrees (ev->enc_conf): else a tachometer error carried by the validated velocity can explain it. */
-static uint8_t iso_decide(uint8_t iso0, bool fire_enc, bool fire_tach, bool fire_joint, const evidence_t *ev)
+static THMB_INLINE uint8_t iso_decide(uint8_t iso0, bool fire_enc, bool fire_tach, bool fire_joint,
+                                      const evidence_t *ev)
 {
     if (iso0 == (uint8_t)THMB_ISO_ENCODER) {
         return fire_tach ? (uint8_t)THMB_ISO_BOTH : iso0;
@@ -51,7 +52,8 @@ static uint8_t iso_decide(uint8_t iso0, bool fire_enc, bool fire_tach, bool fire
 
 /* The persistence histories of joint i after this sample's tests, and which of them fire (persist_k of the last
  * persist_n checked samples exceed). */
-static void iso_fire(thmb_t *mon, int i, const evidence_t *ev, bool *fire_enc, bool *fire_tach, bool *fire_joint)
+static THMB_INLINE void iso_fire(thmb_t *mon, int i, const evidence_t *ev, bool *fire_enc, bool *fire_tach,
+                                 bool *fire_joint)
 {
     thmb_joint_state_t *js = &mon->j[i];
     const uint32_t mask = mon->pmask;
@@ -73,14 +75,16 @@ static void iso_fire(thmb_t *mon, int i, const evidence_t *ev, bool *fire_enc, b
     if (undecided && ev->cv_ran) {
         js->cv_block = ev->cv_ex; /* the curvature test speaks for the encoder: no TACHO while it fails */
     }
-    *fire_enc = ev->enc.checked && ex_enc && (popcount32(js->hist_enc) >= k);
-    *fire_tach = ev->tach.checked && ex_tach && (popcount32(js->hist_tach) >= k) && !(undecided && js->cv_block);
-    *fire_joint = ev->ex_joint && (popcount32(js->hist_joint) >= k);
+    *fire_enc = ev->enc.checked && THMB_RARE(ex_enc) && (popcount32(js->hist_enc) >= k);
+    *fire_tach = ev->tach.checked && THMB_RARE(ex_tach) && (popcount32(js->hist_tach) >= k) &&
+                 !(undecided && js->cv_block);
+    *fire_joint = THMB_RARE(ev->ex_joint) && (popcount32(js->hist_joint) >= k);
 }
 
 /* A new isolation state iso of joint i (from iso0): leaving PENDING/ESCALATED for a sensor, the main state becomes
- * the surviving hypothesis; the histories restart and the envelope, window and curvature test re-seed. */
-static void iso_apply(thmb_joint_state_t *js, uint8_t iso0, uint8_t iso, const evidence_t *ev)
+ * the surviving hypothesis; the histories restart and the envelope, window and curvature test re-seed. cv_failed:
+ * the curvature test ran at this sample and was exceeded. */
+static void iso_apply(thmb_joint_state_t *js, uint8_t iso0, uint8_t iso, bool cv_failed)
 {
     js->isolation = iso;
     if (js->hyp_on && (iso == (uint8_t)THMB_ISO_ENCODER)) {
@@ -97,7 +101,7 @@ static void iso_apply(thmb_joint_state_t *js, uint8_t iso0, uint8_t iso, const e
     if (!iso_undecided(iso)) {
         js->hyp_on = false;
     } else if (!iso_undecided(iso0)) {
-        js->cv_block = ev->cv_ran && ev->cv_ex;
+        js->cv_block = cv_failed;
     } else {
         /* PENDING -> ESCALATED: the hypotheses go on */
     }
@@ -112,7 +116,7 @@ static void iso_apply(thmb_joint_state_t *js, uint8_t iso0, uint8_t iso, const e
 /* Persistence, isolation and the PENDING time limit of joint i (elapsed: cycles since the last state); returns true
  * on a new isolation event. Leaving PENDING/ESCALATED for a sensor, the main state becomes the surviving
  * hypothesis (the substitute then starts from a state that never used the faulty sensor since the flag). */
-static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev, uint32_t elapsed)
+static THMB_INLINE bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev, uint32_t elapsed)
 {
     thmb_joint_state_t *js = &mon->j[i];
     const uint8_t iso0 = js->isolation;
@@ -121,7 +125,7 @@ static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev, uint32_t ela
     bool fire_joint = false;
     iso_fire(mon, i, ev, &fire_enc, &fire_tach, &fire_joint);
     uint8_t iso = iso_decide(iso0, fire_enc, fire_tach, fire_joint, ev);
-    if (iso == (uint8_t)THMB_ISO_PENDING) {
+    if (THMB_RARE(iso == (uint8_t)THMB_ISO_PENDING)) {
         const uint32_t n = (iso0 == (uint8_t)THMB_ISO_PENDING) ? ((uint32_t)js->pend_n + elapsed) : 0U;
         js->pend_n = (uint16_t)((n < 0xFFFFU) ? n : 0xFFFFU);
         if (js->pend_n >= mon->cfg.pending_max) {
@@ -129,14 +133,14 @@ static bool joint_isolate(thmb_t *mon, int i, const evidence_t *ev, uint32_t ela
         }
     }
     const bool event = (iso != iso0);
-    if (event) {
-        iso_apply(js, iso0, iso, ev);
+    if (THMB_RARE(event)) {
+        iso_apply(js, iso0, iso, ev->cv_ran && ev->cv_ex);
     }
     return event;
 }
 
 /* Intersection of two intervals (centre, half-width), padded for rounding; the second one if they are disjoint. */
-static inline void isect(float c1, float h1, float c2, float h2, float *c, float *h)
+static THMB_INLINE void isect(float c1, float h1, float c2, float h2, float *c, float *h)
 {
     const float lo = maxf(c1 - h1, c2 - h2);
     const float hi = minf(c1 + h1, c2 + h2);
@@ -276,8 +280,8 @@ static THMB_NOINLINE vstate_t validate_state_cold(const thmb_t *mon, int i, cons
 }
 
 /* Controller values: validated (substitution) or the last raw samples that passed validation. */
-static void controller_values(thmb_joint_state_t *js, const jsample_t *s, bool substitution, bool enc_raw,
-                              bool tach_raw, float eq, float ev)
+static THMB_INLINE void controller_values(thmb_joint_state_t *js, const jsample_t *s, bool substitution,
+                                          bool enc_raw, bool tach_raw, float eq, float ev)
 {
     if (enc_raw) {
         js->q_hold = s->qm;
@@ -388,24 +392,31 @@ static THMB_NOINLINE void joint_hypotheses(thmb_t *mon, int i, const jsample_t *
  * one. Velocity: a set-membership update, the tacho interval intersected with the model propagation of the last
  * validated velocity (so a tacho drift faster than the model allows empties the intersection: the tacho test
  * fires); without a usable tacho the propagation intersected with the model-aided encoder difference. Position:
- * validate_position(). Then the hypotheses of an undecided joint and the controller's values.
+ * validate_position(). Then the hypotheses of an undecided joint and the controller's values. common: the joint was
+ * in its common state at this sample (joint_common(): the state known, the last encoder sample accepted).
  */
-static void joint_validate(thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, bool enc_use, bool tach_use,
-                           bool enc_raw, bool tach_raw, const evidence_t *ev)
+static THMB_INLINE void joint_validate(thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, bool enc_use,
+                                       bool tach_use, bool enc_raw, bool tach_raw, bool common, const evidence_t *ev)
 {
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
-    const bool diff_use = enc_use && js->prev_enc;
-    const vstate_t o = validate_state(mon, i, s, main_state(js), js->state_ok, gp, enc_use, diff_use, tach_use);
+    const bool diff_use = enc_use && (common || js->prev_enc);
+    const vstate_t o = validate_state(mon, i, s, main_state(js), common || js->state_ok, gp, enc_use, diff_use,
+                                      tach_use);
     const bool undecided = iso_undecided(js->isolation);
-    if (undecided && js->hyp_on) {
-        const evidence_t evc = *ev; /* a copy for the out-of-line call: see joint_tests() */
-        joint_hypotheses(mon, i, s, gp, false, &evc);
+    if (THMB_RARE(undecided && js->hyp_on)) {
+        /* copies for the out-of-line call: see joint_tests() */
+        const evidence_t evc = *ev;
+        const jsample_t sc = *s;
+        const prop_t pc = *gp;
+        joint_hypotheses(mon, i, &sc, &pc, false, &evc);
     }
     set_main(js, &o);
-    if (undecided && !js->hyp_on) {
+    if (THMB_RARE(undecided && !js->hyp_on)) {
         const evidence_t evc = *ev; /* see joint_tests() */
-        joint_hypotheses(mon, i, s, gp, true, &evc);
+        const jsample_t sc = *s;
+        const prop_t pc = *gp;
+        joint_hypotheses(mon, i, &sc, &pc, true, &evc);
     }
     controller_values(js, s, cfg->substitution, enc_raw, tach_raw, mon->k.eq[i], cfg->tach_noise[i]);
 }

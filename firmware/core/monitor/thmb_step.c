@@ -172,7 +172,8 @@ static inline void anchor_take(thmb_joint_state_t *js, int a, float qm)
  * more steps after the older, and replaces it when the older is 2 THMB_TF_HALF steps old: so the older spans
  * THMB_TF_HALF to 2 THMB_TF_HALF steps once running. enc_use: this encoder sample is accepted.
  */
-static void anchors_advance(thmb_joint_state_t *js, const jsample_t *s, const prop_t *gp, bool enc_use)
+static THMB_INLINE void anchors_advance(thmb_joint_state_t *js, const jsample_t *s, const prop_t *gp,
+                                        bool enc_use)
 {
     if (!js->tf_ok || gp->a9) {
         js->tf_ok = enc_use;
@@ -215,10 +216,72 @@ static void anchors_advance(thmb_joint_state_t *js, const jsample_t *s, const pr
     }
 }
 
-/* Joint i, first half: classify the samples, test, isolate, validate; gp: how the last state reaches this sample
- * (elapsed cycles). Returns THMB_FLAG_* bits. */
-static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, const prop_t *gp, uint32_t elapsed,
-                                 thmb_joint_out_t *jo)
+/*
+ * Whether joint i is in its common state at this sample: not FIXED mode, one step since a state with model bounds
+ * (no gap), no sensor isolated nor suspected (NONE), both samples accepted, and both accepted at the last step too,
+ * the envelope and the window running. Then a normal step's tests all run but the curvature test, and the front
+ * half of the step goes through its own copy with these conditions folded (joint_front()). Built with
+ * THMB_NO_COMMON_COPY, never: every joint takes the general copy (make test-target checks that the outputs are the
+ * same bit for bit).
+ */
+static THMB_INLINE bool joint_common(const thmb_t *mon, const thmb_joint_state_t *js, bool carry, uint8_t se,
+                                     uint8_t stt)
+{
+#if defined(THMB_NO_COMMON_COPY)
+    (void)mon;
+    (void)js;
+    (void)carry;
+    (void)se;
+    (void)stt;
+    return false;
+#else
+    /* one branch: the flags are combined bitwise */
+    const uint32_t on = (uint32_t)js->have_prev & (uint32_t)js->state_ok & (uint32_t)js->prev_enc &
+                        (uint32_t)js->prev_tach & (uint32_t)js->env_on & (uint32_t)js->win_on & (carry ? 0U : 1U);
+    const uint32_t zero = (uint32_t)se | (uint32_t)stt | (uint32_t)js->isolation;
+    return ((on == 1U) && (zero == 0U)) && (mon->cfg.mode != (uint8_t)THMB_BOUND_FIXED);
+#endif
+}
+
+/* Joint i, first half after the samples' classification: test, isolate, validate (common: joint_common() holds,
+ * and s says both samples are accepted). Returns THMB_FLAG_* bits. */
+static THMB_INLINE uint32_t joint_front(thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, uint32_t elapsed,
+                                        bool enc_raw, bool tach_raw, bool common, thmb_joint_out_t *jo)
+{
+    thmb_joint_state_t *js = &mon->j[i];
+    uint32_t flags = 0U;
+    evidence_t ev;
+    joint_tests(mon, i, s, gp, common, jo, &ev);
+    if (THMB_RARE(joint_isolate(mon, i, &ev, elapsed))) {
+        flags |= (uint32_t)THMB_FLAG_NEW_FAULT;
+        mon->diag.detections++;
+    }
+    /* a sample whose isolating test exceeded is not used for the validated state, even before persistence
+     * isolates its sensor (the next sample is then checked against the substitute); except when both exceeded
+     * and the encoder/tacho pair test passed: the two sensors agree with each other and not with the model (a
+     * plant disturbance, THMB_ISO_PENDING), so the state follows the sensors, and the next step's tests and pair
+     * test start from what they measured (else the model's stale prediction would blame a healthy sensor) */
+    const bool model_disagrees = ev.trap_ok && ev.enc.ex && ev.tach.ex;
+    const bool enc_use = s->enc_ok && !enc_isolated(js->isolation) && (!ev.enc.ex || model_disagrees);
+    const bool tach_use = s->tach_ok && !tach_isolated(js->isolation) && (!ev.tach.ex || model_disagrees);
+    joint_validate(mon, i, s, gp, enc_use, tach_use, enc_raw, tach_raw, common, &ev);
+    if ((!enc_isolated(js->isolation) && !ev.enc.checked) || (!tach_isolated(js->isolation) && !ev.tach.checked)) {
+        flags |= (uint32_t)THMB_FLAG_NOT_CHECKED;
+    }
+    anchors_advance(js, s, gp, enc_use);
+    /* raw samples of this step for the pair test, the substitution and the window */
+    js->prev_enc = enc_use;
+    js->prev_tach = tach_use;
+    js->q_prev = enc_use ? s->qm : 0.0f;
+    js->qd_prev = tach_use ? s->vm : 0.0f;
+    return flags;
+}
+
+/* Joint i, first half: classify the samples, test, isolate, validate. The last state reaches this sample over
+ * elapsed cycles: one step with its model bounds, or across a gap (carry; time constants g) or after a step whose
+ * model bounds failed with only |qdd| <= qdd_max (A9). Returns THMB_FLAG_* bits. */
+static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, const thmb_step_const_t *g, bool carry,
+                                 uint32_t elapsed, thmb_joint_out_t *jo)
 {
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
@@ -227,8 +290,6 @@ static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, con
     const uint8_t stt = classify(in->tach_valid[i], in->qd_tach[i], cfg->qd_limit[i], tach_isolated(js->isolation));
     const bool enc_raw = (se == (uint8_t)THMB_SAMPLE_OK) || (se == (uint8_t)THMB_SAMPLE_ISOLATED);
     const bool tach_raw = (stt == (uint8_t)THMB_SAMPLE_OK) || (stt == (uint8_t)THMB_SAMPLE_ISOLATED);
-    const jsample_t s = {in->q_enc[i], in->qd_tach[i], in->q_des[i], in->qd_des[i], se == (uint8_t)THMB_SAMPLE_OK,
-                         stt == (uint8_t)THMB_SAMPLE_OK};
     const uint8_t reasons[2] = {se, stt};
     THMB_UNROLL_J
     for (int c = 0; c < 2; c++) {
@@ -239,33 +300,20 @@ static uint32_t step_joint_front(thmb_t *mon, int i, const thmb_input_t *in, con
     }
     jo->enc.sample = se;
     jo->tach.sample = stt;
-    jo->enc.residual = enc_raw ? (s.qdes - s.qm) : 0.0f;
-    jo->tach.residual = tach_raw ? (s.vdes - s.vm) : 0.0f;
-
-    evidence_t ev;
-    joint_tests(mon, i, &s, gp, jo, &ev);
-    if (joint_isolate(mon, i, &ev, elapsed)) {
-        flags |= (uint32_t)THMB_FLAG_NEW_FAULT;
-        mon->diag.detections++;
+    jo->enc.residual = enc_raw ? (in->q_des[i] - in->q_enc[i]) : 0.0f;
+    jo->tach.residual = tach_raw ? (in->qd_des[i] - in->qd_tach[i]) : 0.0f;
+    /* each branch has its own sample and propagation, so that the common one's stay in registers */
+    if (joint_common(mon, js, carry, se, stt)) {
+        const jsample_t s = {in->q_enc[i], in->qd_tach[i], in->q_des[i], in->qd_des[i], true, true};
+        const prop_t gp = prop_step(&mon->k, js->v, js->f_bound, js->j_bound); /* no gap: g is mon->k */
+        flags |= joint_front(mon, i, &s, &gp, elapsed, true, true, true, jo);
+    } else {
+        const jsample_t s = {in->q_enc[i], in->qd_tach[i], in->q_des[i], in->qd_des[i],
+                             se == (uint8_t)THMB_SAMPLE_OK, stt == (uint8_t)THMB_SAMPLE_OK};
+        const prop_t gp = (carry || !js->have_prev) ? prop_a9(g, mon->cfg.qdd_max[i])
+                                                    : prop_step(g, js->v, js->f_bound, js->j_bound);
+        flags |= joint_front(mon, i, &s, &gp, elapsed, enc_raw, tach_raw, false, jo);
     }
-    /* a sample whose isolating test exceeded is not used for the validated state, even before persistence
-     * isolates its sensor (the next sample is then checked against the substitute); except when both exceeded
-     * and the encoder/tacho pair test passed: the two sensors agree with each other and not with the model (a
-     * plant disturbance, THMB_ISO_PENDING), so the state follows the sensors, and the next step's tests and pair
-     * test start from what they measured (else the model's stale prediction would blame a healthy sensor) */
-    const bool model_disagrees = ev.trap_ok && ev.enc.ex && ev.tach.ex;
-    const bool enc_use = s.enc_ok && !enc_isolated(js->isolation) && (!ev.enc.ex || model_disagrees);
-    const bool tach_use = s.tach_ok && !tach_isolated(js->isolation) && (!ev.tach.ex || model_disagrees);
-    joint_validate(mon, i, &s, gp, enc_use, tach_use, enc_raw, tach_raw, &ev);
-    if ((!enc_isolated(js->isolation) && !ev.enc.checked) || (!tach_isolated(js->isolation) && !ev.tach.checked)) {
-        flags |= (uint32_t)THMB_FLAG_NOT_CHECKED;
-    }
-    anchors_advance(js, &s, gp, enc_use);
-    /* raw samples of this step for the pair test, the substitution and the window */
-    js->prev_enc = enc_use;
-    js->prev_tach = tach_use;
-    js->q_prev = enc_use ? s.qm : 0.0f;
-    js->qd_prev = tach_use ? s.vm : 0.0f;
     return flags;
 }
 
@@ -336,7 +384,7 @@ static uint32_t step_joint_back(thmb_t *mon, int i, const thmb_input_t *in, cons
     jo->qd_valid = js->qd_v;
     jo->q_unc = js->q_unc;
     jo->qd_unc = js->qd_unc;
-    if (js->hyp_on) {
+    if (THMB_RARE(js->hyp_on)) {
         /* undecided: the reported uncertainty covers both hypotheses (one of them holds) */
         jo->q_unc = hull_w(js->q_v, hull_w(js->q_v, js->q_unc, js->ht_q, js->ht_qu), js->he_q, js->he_qu);
         jo->qd_unc = hull_w(js->qd_v, hull_w(js->qd_v, js->qd_unc, js->ht_qd, js->ht_qdu), js->he_qd, js->he_qdu);
@@ -1001,10 +1049,7 @@ thmb_status_t thmb_step(thmb_t *mon, const thmb_input_t *in, thmb_output_t *out)
             js->lost = js->lost || js->state_ok;
             joint_restart(js);
         }
-        /* across a gap, or after a step whose model bounds failed: only |qdd| <= qdd_max (A9) */
-        const prop_t gp = (carry || !js->have_prev) ? prop_a9(g, mon->cfg.qdd_max[i])
-                                                    : prop_step(g, js->v, js->f_bound, js->j_bound);
-        flags |= step_joint_front(mon, i, in, &gp, elapsed, &out->joint[i]);
+        flags |= step_joint_front(mon, i, in, g, carry, elapsed, &out->joint[i]);
         hyp = hyp || js->hyp_on;
     }
     float v[THMB_NJ];

@@ -45,7 +45,7 @@ static THMB_INLINE bool chan_test(chan_t *ch, float stat, float bound, float cen
     ch->lo = maxf(ch->lo, centre - bound);
     ch->hi = minf(ch->hi, centre + bound);
     const bool ex = !(fabsf(stat) <= bound);
-    if (ex) {
+    if (THMB_RARE(ex)) {
         ch->tests |= test_bit;
     }
     ch->checked = true;
@@ -130,13 +130,13 @@ static THMB_NOINLINE bool test_step_tach_cold(const thmb_t *mon, int i, const js
 /* The tachometer's one-step check without the validated state's memory: the last raw sample propagated one step.
  * A slow acceleration error (a model error, or an encoder drift the model follows) moves the intersected state away
  * from a healthy tachometer; a tachometer fault of this sample also leaves this check. */
-static bool tach_memoryless_ex(const thmb_t *mon, int i, const jsample_t *s, const prop_t *p)
+static bool tach_memoryless_ex(const thmb_t *mon, int i, float vm, prop_t p)
 {
     const thmb_joint_state_t *js = &mon->j[i];
-    const thmb_step_const_t *g = p->g;
-    const float c = (s->vm - js->qd_prev) - (g->dt * p->v);
-    const float B = (((2.0f * mon->cfg.tach_noise[i]) + (g->dt * p->f)) + (p->j * g->dt2_h) +
-                     (RND * ((fabsf(s->vm) + fabsf(js->qd_prev)) + (g->dt * fabsf(p->v))))) * BND_UP;
+    const thmb_step_const_t *g = p.g;
+    const float c = (vm - js->qd_prev) - (g->dt * p.v);
+    const float B = (((2.0f * mon->cfg.tach_noise[i]) + (g->dt * p.f)) + (p.j * g->dt2_h) +
+                     (RND * ((fabsf(vm) + fabsf(js->qd_prev)) + (g->dt * fabsf(p.v))))) * BND_UP;
     return !(fabsf(c) <= B);
 }
 
@@ -148,27 +148,27 @@ static bool tach_memoryless_ex(const thmb_t *mon, int i, const jsample_t *s, con
  * fault drags the validated velocity, and with it the encoder's one-step prediction; it cannot move this check.
  * Returns true when it is exceeded, or when no anchor has a step (nothing can have leaked: the exceedance stands).
  */
-static bool enc_anchor_ex(const thmb_t *mon, int i, const jsample_t *s, const prop_t *p)
+static bool enc_anchor_ex(const thmb_t *mon, int i, float qm, prop_t p)
 {
     const thmb_joint_state_t *js = &mon->j[i];
     const int a = (int)js->tf_old;
     if (!js->tf_ok || (js->tf_n == 0U) || !js->prev_enc) {
         return true;
     }
-    const thmb_step_const_t *g = p->g;
+    const thmb_step_const_t *g = p.g;
     const float inv = 1.0f / (float)js->tf_n;
-    const float pv = g->dt2_h * p->v;
+    const float pv = g->dt2_h * p.v;
     const float inc = ((js->q_prev - js->tf_q0[a]) + js->tf_vm[a]) * inv;
-    const float c = ((s->qm - js->q_prev) - inc) - pv;
-    const float r = RND * (((fabsf(s->qm) + (2.0f * fabsf(js->q_prev))) + fabsf(inc)) +
+    const float c = ((qm - js->q_prev) - inc) - pv;
+    const float r = RND * (((fabsf(qm) + (2.0f * fabsf(js->q_prev))) + fabsf(inc)) +
                            (((fabsf(js->tf_q0[a]) + fabsf(js->tf_vm[a])) * inv) + fabsf(pv)));
     const float B = ((((2.0f * mon->k.eq[i]) * (1.0f + inv)) + ((js->tf_g[a] * g->dt2_h) * (float)js->tf_n)) +
-                     (((g->dt2_h * p->f) + (p->j * g->dt3_6)) + (2.0f * r))) * BND_UP;
+                     (((g->dt2_h * p.f) + (p.j * g->dt3_6)) + (2.0f * r))) * BND_UP;
     return !(fabsf(c) <= B);
 }
 
 /* The model-free pair test: encoder difference vs tacho trapezoid (both sensors accepted at both samples). */
-static void test_pair(const thmb_t *mon, int i, const jsample_t *s, float mq, evidence_t *ev)
+static THMB_INLINE void test_pair(const thmb_t *mon, int i, const jsample_t *s, float mq, evidence_t *ev)
 {
     const thmb_step_const_t *k = &mon->k;
     const thmb_joint_state_t *js = &mon->j[i];
@@ -177,7 +177,7 @@ static void test_pair(const thmb_t *mon, int i, const jsample_t *s, float mq, ev
     const float B = ((((2.0f * k->eq[i]) + (k->dt * mon->cfg.tach_noise[i])) + (js->j_bound * k->dt3_12)) + mq) * BND_UP;
     const frac_t x = {fabsf(c), B + FLT_MIN};
     frac_max(&ev->enc.r, x);
-    if (!(fabsf(c) <= B)) {
+    if (THMB_RARE(!(fabsf(c) <= B))) {
         ev->ex_joint = true;
         ev->enc.tests |= (uint8_t)THMB_TEST_STEP;
         ev->tach.tests |= (uint8_t)THMB_TEST_STEP;
@@ -187,7 +187,7 @@ static void test_pair(const thmb_t *mon, int i, const jsample_t *s, float mq, ev
 }
 
 /* Test 2: propagate the nominal error and the two P-norm deviation bounds by one step, then test. */
-static void tests_envelope(thmb_t *mon, int i, const jsample_t *s, float mq, float mv, evidence_t *ev)
+static THMB_INLINE void tests_envelope(thmb_t *mon, int i, const jsample_t *s, float mq, float mv, evidence_t *ev)
 {
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
@@ -215,7 +215,7 @@ static void tests_envelope(thmb_t *mon, int i, const jsample_t *s, float mq, flo
     js->env_be = ((env->pos.rho * js->env_be) + (env->pos.gam * js->d_bound)) + ((bq * env->pos.nq) + (bv * env->pos.nv));
     js->env_bv = ((env->vel.rho * js->env_bv) + (env->vel.gam * js->d_bound)) + ((bq * env->vel.nq) + (bv * env->vel.nv));
     /* one check for the four: a sum is NaN or infinite when one of them is (or when it overflows, also refused) */
-    if (!fin((js->env_be + js->env_bv) + (ne + ned))) {
+    if (THMB_RARE(!fin((js->env_be + js->env_bv) + (ne + ned)))) {
         js->env_on = false;
         return;
     }
@@ -237,7 +237,8 @@ static void tests_envelope(thmb_t *mon, int i, const jsample_t *s, float mq, flo
  * evidence; c_tm holds only while the position the forcing bound assumed is right, so it isolates the tachometer
  * only where that bound covers an encoder fault too (undecided: the bound of the hypotheses' hull), else it is joint
  * evidence (docs/method.md section 10). */
-static void tests_window(thmb_t *mon, int i, const jsample_t *s, float mq, float mv, bool und, evidence_t *ev)
+static THMB_INLINE void tests_window(thmb_t *mon, int i, const jsample_t *s, float mq, float mv, bool und,
+                                     evidence_t *ev)
 {
     const thmb_config_t *cfg = &mon->cfg;
     thmb_joint_state_t *js = &mon->j[i];
@@ -437,7 +438,7 @@ static THMB_INLINE void tests_step_enc(thmb_t *mon, int i, const jsample_t *s, c
     const thmb_joint_state_t *js = &mon->j[i];
     if (s->enc_ok && !und) {
         ev->enc.ex = test_step_enc(mon, i, s, x, gp, mq, &ev->enc);
-        ev->enc_conf = !ev->enc.ex || (js->isolation != (uint8_t)THMB_ISO_NONE) || enc_anchor_ex(mon, i, s, gp);
+        ev->enc_conf = !ev->enc.ex || (js->isolation != (uint8_t)THMB_ISO_NONE) || enc_anchor_ex(mon, i, s->qm, *gp);
     } else if (s->enc_ok && js->hyp_on && js->ft_ok) {
         const float dt = mon->k.dt;
         const float qm_s = fabsf(s->qm);
@@ -465,7 +466,7 @@ static THMB_INLINE void tests_step_tach(thmb_t *mon, int i, const jsample_t *s, 
     if (s->tach_ok && !und) {
         const bool ex = test_step_tach(mon, i, s, x, gp, mv, &ev->tach);
         const bool iso_ex = ex && ((js->isolation != (uint8_t)THMB_ISO_NONE) || !js->prev_tach ||
-                                   tach_memoryless_ex(mon, i, s, gp));
+                                   tach_memoryless_ex(mon, i, s->vm, *gp));
         ev->tach.ex = iso_ex;
         ev->ex_joint = ev->ex_joint || (ex && !iso_ex);
     } else if (s->tach_ok && js->hyp_on && js->fe_ok) {
@@ -485,23 +486,25 @@ static THMB_INLINE void tests_step_tach(thmb_t *mon, int i, const jsample_t *s, 
 }
 
 /* The tests of joint i over more than one sample: the pair test, the envelope, the window and the curvature test
- * (which speaks for the encoder where the tachometer is suspect: undecided, or isolated). */
+ * (which speaks for the encoder where the tachometer is suspect: undecided, or isolated). common: the joint is in
+ * its common state (joint_common()), so the pair test, the envelope and the window run and the curvature test
+ * does not. */
 static THMB_INLINE void tests_memory(thmb_t *mon, int i, const jsample_t *s, bool und, float mq, float mv,
-                                     evidence_t *ev)
+                                     bool common, evidence_t *ev)
 {
     thmb_joint_state_t *js = &mon->j[i];
-    if (s->enc_ok && s->tach_ok && js->prev_enc && js->prev_tach) {
+    if (s->enc_ok && s->tach_ok && (common || (js->prev_enc && js->prev_tach))) {
         test_pair(mon, i, s, mq, ev);
     }
-    if (js->env_on && !und) {
+    if ((common || js->env_on) && !und) {
         tests_envelope(mon, i, s, mq, mv, ev);
     }
-    if (js->win_on && s->enc_ok && s->tach_ok && js->prev_tach) {
+    if ((common || (js->win_on && js->prev_tach)) && s->enc_ok && s->tach_ok) {
         tests_window(mon, i, s, mq, mv, und, ev);
     } else {
         js->win_on = false;
     }
-    const bool cv_f_ok = und ? js->ft_ok : (js->isolation == (uint8_t)THMB_ISO_TACHO);
+    const bool cv_f_ok = und ? js->ft_ok : (!common && (js->isolation == (uint8_t)THMB_ISO_TACHO));
     if (js->cv_on && cv_f_ok) {
         evidence_t evc = *ev;
         tests_curv(mon, i, s, und ? js->v_t : js->v, und ? js->f_t : js->f_bound, und, &evc);
@@ -513,10 +516,11 @@ static THMB_INLINE void tests_memory(thmb_t *mon, int i, const jsample_t *s, boo
 
 /* The tests of a normal step of joint i (one step since the last state, the model bounds valid), with the rounding
  * allowances they share (docs/method.md, "rounding"); a rejected sample may be NaN and never enters a bound. */
-static THMB_INLINE void tests_normal(thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, evidence_t *ev)
+static THMB_INLINE void tests_normal(thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, bool common,
+                                     evidence_t *ev)
 {
     const thmb_joint_state_t *js = &mon->j[i];
-    const bool und = iso_undecided(js->isolation);
+    const bool und = !common && iso_undecided(js->isolation);
     const float dt = mon->k.dt;
     const float vm_s = s->tach_ok ? fabsf(s->vm) : 0.0f;
     const float qm_s = s->enc_ok ? fabsf(s->qm) : 0.0f;
@@ -525,7 +529,7 @@ static THMB_INLINE void tests_normal(thmb_t *mon, int i, const jsample_t *s, con
     const vstate_t x = main_state(js);
     tests_step_enc(mon, i, s, &x, gp, und, mq, ev);
     tests_step_tach(mon, i, s, &x, gp, und, mv, ev);
-    tests_memory(mon, i, s, und, mq, mv, ev);
+    tests_memory(mon, i, s, und, mq, mv, common, ev);
 }
 
 /* No test with memory runs on: the envelope, the window and the curvature test re-seed. */
@@ -545,19 +549,23 @@ static inline void tests_off(thmb_joint_state_t *js)
  * the other. The evidence goes to *ev, the caller's. Every out-of-line call (a gap's tests, FIXED mode, the
  * curvature test, the hypotheses' one-step tests and joint_hypotheses()) gets a copy of it or of one channel: the
  * evidence never escapes, so gcc keeps it in registers in the normal step (-237 est. M4 cycles per PUMA-3 step).
+ * common: the joint is in its common state (joint_common()): a normal step's tests, all of them but the curvature
+ * test.
  */
-static THMB_INLINE void joint_tests(thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, thmb_joint_out_t *jo,
-                                    evidence_t *ev)
+static THMB_INLINE void joint_tests(thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, bool common,
+                                    thmb_joint_out_t *jo, evidence_t *ev)
 {
     thmb_joint_state_t *js = &mon->j[i];
     evidence_init(ev);
-    if (gp->a9 || !js->have_prev) {
+    if (!common && (gp->a9 || !js->have_prev)) {
         tests_off(js);
     }
     /* something to test against: across a gap the carried state, else the last step's */
-    const bool known = gp->a9 ? js->state_ok : js->have_prev;
+    const bool known = common || (gp->a9 ? js->state_ok : js->have_prev);
     if (!known) {
         /* nothing to test against */
+    } else if (common) {
+        tests_normal(mon, i, s, gp, true, ev);
     } else if (mon->cfg.mode == (uint8_t)THMB_BOUND_FIXED) {
         evidence_t evc = *ev;
         tests_fixed(&mon->cfg, i, s, &evc);
@@ -567,7 +575,7 @@ static THMB_INLINE void joint_tests(thmb_t *mon, int i, const jsample_t *s, cons
         tests_gap(mon, i, s, gp, &evc);
         *ev = evc;
     } else {
-        tests_normal(mon, i, s, gp, ev);
+        tests_normal(mon, i, s, gp, false, ev);
     }
     chan_out(&ev->enc, &jo->enc);
     chan_out(&ev->tach, &jo->tach);

@@ -206,8 +206,8 @@ static uint32_t order_stat(const uint32_t *v, uint32_t n, uint32_t num, uint32_t
 /*
  * A budget between two groups of step costs: the middle of the widest gap between neighbouring sorted costs of
  * v[0..n-1], searched over its middle 80 % (so both groups hold at least a tenth of the steps). The SysTick
- * measurement under -icount moves a cost by a tick from run to run; a gap of about 1,000 ticks (the paper fault
- * run: before and after the isolation) keeps every step on its side. 0 when n < 10.
+ * measurement under -icount moves a cost by a tick from run to run; a gap of about 1,000 ticks (a fault run: before
+ * and after the isolation) keeps every step on its side. 0 when n < 10 or when the middle 80 % all cost the same.
  */
 /* Passes of the overrun check before it gives up on a clock that moved between them. */
 #define OVERRUN_TRIES 3U
@@ -398,6 +398,27 @@ static int has_word(const char *s, const char *w)
     return found;
 }
 
+/*
+ * Every canned run once (printed when print). *ov_run: the overrun check's run, the first canned run with a detection,
+ * whose steps cost less before the isolation than after it (a fault-free run may cost the same at nearly every
+ * step); run 0 if none. Returns the number of failures.
+ */
+static int canned_passes(int print, run_stats_t *rs, uint32_t *ov_run)
+{
+    int fails = 0;
+    bool found = false;
+    for (uint32_t r = 0U; r < thmb_canned_nruns; r++) {
+        thmb_diag_t d;
+        fails += run_one(r, print, 0, 0U, rs);
+        (void)thmb_get_diag(&mon, &d);
+        if (!found && (d.detections > 0U)) {
+            found = true;
+            *ov_run = r;
+        }
+    }
+    return fails;
+}
+
 int thmb_app_main(const char *cmdline)
 {
     /* Debuggers pass the program name first (QEMU: the -kernel path, then -append's words): a command line
@@ -419,26 +440,25 @@ int thmb_app_main(const char *cmdline)
     put_str(thmb_canned_source);
     end_line();
 
+    uint32_t ov_run = 0U;
     if ((do_compare != 0) || (do_profile != 0)) {
-        for (uint32_t r = 0U; r < thmb_canned_nruns; r++) {
-            fails += run_one(r, do_compare, 0, 0U, &rs);
-        }
+        fails += canned_passes(do_compare, &rs, &ov_run);
     }
     if ((has_word(cl, "overrun") != 0) && (thmb_canned_nruns > 0U)) {
-        /* Budget in the widest gap between the step costs of run 0 (split_budget()): the steps above it must be
-         * flagged, and only those; both groups must be non-empty. A clock whose speed moved between the two passes
-         * (the host's ns clock on a loaded machine) can put every step on one side: then both passes once more, at
-         * most OVERRUN_TRIES times, the tries printed. */
+        /* Budget in the widest gap between the step costs of run ov_run (split_budget()): the steps above it must
+         * be flagged, and only those; both groups must be non-empty. A clock whose speed moved between the two
+         * passes (the host's ns clock on a loaded machine) can put every step on one side: then both passes once
+         * more, at most OVERRUN_TRIES times, the tries printed. */
         uint32_t budget = 0U;
-        const uint32_t n0 = clamp_steps(thmb_canned_runs[0].count);
+        const uint32_t n0 = clamp_steps(thmb_canned_runs[ov_run].count);
         thmb_diag_t d;
         bool ok = false;
         uint32_t tries = 0U;
         bool sides = false;
         while (!sides && (tries < OVERRUN_TRIES)) {
-            fails += run_one(0U, 0, 0, 0U, &rs);
+            fails += run_one(ov_run, 0, 0, 0U, &rs);
             budget = split_budget(costs, n0);
-            fails += run_one(0U, 0, 0, budget, &rs);
+            fails += run_one(ov_run, 0, 0, budget, &rs);
             sides = (rs.expected > 0U) && (rs.expected < n0);
             tries++;
         }
@@ -446,6 +466,7 @@ int thmb_app_main(const char *cmdline)
         ok = (budget > 0U) && sides && (rs.flagged == rs.expected) && (d.overruns == rs.expected) &&
              (d.cost_worst == rs.worst) && (d.cost_last == rs.last);
         put_str("V overrun");
+        put_kv("run", ov_run);
         put_kv("tries", tries);
         put_kv("budget", budget);
         put_kv("steps", n0);
