@@ -68,6 +68,11 @@ TGT_WIN_ELF := $(TGT)/thmb_profile_window.elf
 # `make profile`, and the fault-free run's steady state up to cycle 1650 (docs/benchmarks.md compares the two).
 PROFILE_WINDOW ?= 1200:1650
 TGT_HEADERS := $(wildcard firmware/include/*.h firmware/core/*.h $(M4_PORT)/*.h) $(CAN_GEN_HDRS) $(CORE_PARTS)
+# The compiler and flags of the target objects, rewritten only when they change: every object depends on it, so a
+# change of TGT_CFLAGS rebuilds them (an existing build tree would otherwise keep objects of the old flags).
+TGT_FLAGS_STAMP := $(TGT)/.cflags
+$(shell mkdir -p $(TGT) && { echo '$(TGT_CC) $(TGT_CFLAGS)' | cmp -s - $(TGT_FLAGS_STAMP) || \
+                            echo '$(TGT_CC) $(TGT_CFLAGS)' > $(TGT_FLAGS_STAMP); })
 TGT_LIBS := -Wl,--start-group $(TGT_LIB) -lm -lc -lgcc -Wl,--end-group
 QEMU_M4 := $(QEMU_ARM) -M mps2-an386 -nographic -monitor none -serial none \
            -semihosting-config enable=on,target=native
@@ -83,11 +88,11 @@ TEST_TARGETS += test-target
 target: $(TGT_LIB) $(TGT_CAN_LIB) $(TGT_ELF) $(TGT_G474_ELF) $(TGT_G474_ITM_ELF)
 	@$(TGT_CHECK) image
 
-$(TGT)/%.o: firmware/%.c $(TGT_HEADERS)
+$(TGT)/%.o: firmware/%.c $(TGT_HEADERS) $(TGT_FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(TGT_CC) $(TGT_CFLAGS) -I$(M4_PORT) $(CAN_GEN_INC) -c $< -o $@
 
-$(TGT)/robots/%.o: robots/%.c $(TGT_HEADERS)
+$(TGT)/robots/%.o: robots/%.c $(TGT_HEADERS) $(TGT_FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(TGT_CC) $(TGT_CFLAGS) -I$(M4_PORT) $(CAN_GEN_INC) -c $< -o $@
 
@@ -122,7 +127,7 @@ $(TGT_CANNED_C): $(TGT_CANNED_GEN)
 	$(TGT_CANNED_GEN) $@ $(ROBOT_CANNED_WINDOW)
 endif
 
-$(TGT_CANNED_O): $(TGT_CANNED_C) $(TGT_HEADERS)
+$(TGT_CANNED_O): $(TGT_CANNED_C) $(TGT_HEADERS) $(TGT_FLAGS_STAMP)
 	$(TGT_CC) $(TGT_CFLAGS) -I$(M4_PORT) -c $< -o $@
 
 $(TGT_ELF): $(TGT_PORT_OBJS) $(TGT_CANNED_O) $(TGT_LIB) $(M4_PORT)/mps2_an386.ld $(M4_PORT)/thmb_m4_sections.ld
@@ -134,7 +139,7 @@ $(TGT_G474_ELF): $(TGT_PORT_OBJS) $(TGT_CANNED_O) $(TGT_LIB) $(M4_PORT)/stm32g47
 	    $(TGT_PORT_OBJS) $(TGT_CANNED_O) $(TGT_LIBS) -o $@
 
 # The trig-log variant: the same objects, every sinf/cosf of the core logged (test/target/trig_log_m4.c).
-$(TGT)/test/%.o: test/target/%.c $(TGT_HEADERS)
+$(TGT)/test/%.o: test/target/%.c $(TGT_HEADERS) $(TGT_FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(TGT_CC) $(TGT_CFLAGS) -I$(M4_PORT) -c $< -o $@
 
@@ -157,7 +162,7 @@ $(TGT_WIN_ELF): $(TGT_PORT_OBJS) $(TGT_WIN_CANNED_C) $(TGT_LIB) $(M4_PORT)/mps2_
 	$(TGT_CC) $(TGT_LDFLAGS) -T mps2_an386.ld $(TGT_PORT_OBJS) $(TGT)/gen/thmb_canned_window.o $(TGT_LIBS) -o $@
 
 # Board variant with SWO/ITM output instead of semihosting (runs without a semihosting debugger).
-$(TGT)/port/m4_main_itm.o: $(M4_PORT)/m4_main.c $(TGT_HEADERS)
+$(TGT)/port/m4_main_itm.o: $(M4_PORT)/m4_main.c $(TGT_HEADERS) $(TGT_FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(TGT_CC) $(TGT_CFLAGS) -DTHMB_M4_OUT_ITM -I$(M4_PORT) -c $< -o $@
 
