@@ -179,8 +179,7 @@ $(TGT_HOST_REF): test/target/host_ref.c $(M4_PORT)/profile_app.c $(TGT_CANNED_C)
 
 # The same with every joint through the general copy of its front half (-DTHMB_NO_COMMON_COPY, the core compiled in):
 # its outputs must equal host_ref's bit for bit.
-$(TGT_HOST_REF_GENERAL): test/target/host_ref.c $(M4_PORT)/profile_app.c $(TGT_CANNED_C) $(CORE_SRCS) $(CORE_PARTS) \
-                         $(TGT_HEADERS)
+$(TGT_HOST_REF_GENERAL): test/target/host_ref.c $(M4_PORT)/profile_app.c $(TGT_CANNED_C) $(CORE_SRCS) $(TGT_HEADERS)
 	$(CC) $(CFLAGS_CORE) -DTHMB_NO_COMMON_COPY -I$(M4_PORT) test/target/host_ref.c $(M4_PORT)/profile_app.c \
 	    $(TGT_CANNED_C) $(CORE_SRCS) -lm -o $@
 

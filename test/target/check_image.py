@@ -4,7 +4,7 @@
     check_image.py --build build/target image          # no heap, no soft double, no printf, allowed externals
     check_image.py --build build/target size           # size report (make size-report)
     check_image.py --build build/target test --m4-run F --host-run F --m4-trig-run F --host-trig-run F \
-                   --host-trig-stats F [--host-general-run F] --profile F.json   # every check + budgets
+                   --host-trig-stats F --host-general-run F --profile F.json   # every check + budgets
 
 The budgets are in test/target/budgets.toml (each with the measurement it was set from). Run by mk/target.mk.
 """
@@ -548,6 +548,16 @@ def compare(m4: dict, host: dict, n_runs: int | None = None) -> dict:
             "first_diff": first_diff}
 
 
+def identical_runs(a: dict, b: dict) -> tuple[bool, str]:
+    """Whether two runs' O lines are the same bit for bit (status and every word, the same number of steps, at least
+    one), and the detail the check prints."""
+    c = compare(a, b)
+    ok = c["identical"] == c["compared"] == len(a["O"]) == len(b["O"]) and len(b["O"]) > 0
+    detail = (f"{c['identical']}/{c['compared']} steps identical"
+              + (f" (first difference at step {c['first_diff']}: {sorted(c['fields'])[:4]})" if c["fields"] else ""))
+    return ok, detail
+
+
 def canned_runs(out: dict) -> int:
     """The number of canned runs: the leading R lines numbered 0, 1, ...; the passes after them (the overrun check's,
     repeated up to OVERRUN_TRIES times where a pass's clock moved, and the stack pass) restart the numbering."""
@@ -671,7 +681,6 @@ def cmd_test(a, res: Results) -> None:
     ht = parse_run(a.host_trig_run)
     stats = a.host_trig_stats.read_text() if a.host_trig_stats and a.host_trig_stats.exists() else ""
     sm = re.search(r"calls=(\d+) hits=(\d+) misses=(\d+) glibc_differs=(\d+) max_ulp=(\d+)", stats)
-    ct = compare(mt, ht)
     if core_trig:
         res.check("trig replay: every host sinf/cosf answered with the M4's value",
                   bool(sm) and int(sm.group(3)) == 0 and int(sm.group(1)) > 0,
@@ -681,25 +690,16 @@ def cmd_test(a, res: Results) -> None:
         # the replay wrapper reports only once it is called: no stats line means no call
         res.check("trig replay: no sinf/cosf/sincosf call left to replay (the core uses its own kernel)",
                   not sm or int(sm.group(1)) == 0, f"{sm.group(1)} calls" if sm else "0 calls")
-    res.check("M4 vs host with the same sinf/cosf values: bit-for-bit identical outputs",
-              ct["identical"] == ct["compared"] == len(ht["O"]) == len(mt["O"]) and len(ht["O"]) > 0,
-              f"{ct['identical']}/{ct['compared']} steps identical"
-              + (f" (first difference at step {ct['first_diff']}: {sorted(ct['fields'])[:4]})" if ct["fields"] else ""))
+    res.check("M4 vs host with the same sinf/cosf values: bit-for-bit identical outputs", *identical_runs(mt, ht))
     res.check("trig-log image outputs equal the plain image's (logging changes nothing)",
               [o["w"] for o in mt["O"]] == [o["w"] for o in m4["O"]])
-    if a.host_general_run:
-        # the copy of a joint's front half for its common state folds that state's conditions; built with
-        # THMB_NO_COMMON_COPY every joint takes the general copy: the same outputs and counters, bit for bit
-        hg = parse_run(a.host_general_run)
-        cg = compare(hg, host)
-        gbad = diag_equal(hg, host, nruns)
-        res.check("common-state copy == general copy (host, -DTHMB_NO_COMMON_COPY): bit-for-bit identical outputs "
-                  "and equal counters",
-                  cg["identical"] == cg["compared"] == len(host["O"]) == len(hg["O"]) and len(hg["O"]) > 0
-                  and not gbad,
-                  f"{cg['identical']}/{cg['compared']} steps identical"
-                  + (f" (first difference at step {cg['first_diff']}: {sorted(cg['fields'])[:4]})" if cg["fields"] else "")
-                  + (f"; counters differ: {gbad[:1]}" if gbad else ""))
+    # the copy of a joint's front half for its common state folds that state's conditions; built with
+    # THMB_NO_COMMON_COPY every joint takes the general copy: the same outputs and counters, bit for bit
+    hg = parse_run(a.host_general_run)
+    gsame, gdetail = identical_runs(hg, host)
+    gbad = diag_equal(hg, host, nruns)
+    res.check("common-state copy == general copy (host, -DTHMB_NO_COMMON_COPY): bit-for-bit identical outputs "
+              "and equal counters", gsame and not gbad, gdetail + (f"; counters differ: {gbad[:1]}" if gbad else ""))
 
     # overrun
     v = m4["V"][0] if m4["V"] else {}
@@ -802,7 +802,7 @@ def main(argv=None) -> int:
     sub.add_parser("size")
     t = sub.add_parser("test")
     for n in ("m4-run", "host-run", "m4-trig-run", "host-trig-run", "host-trig-stats", "host-general-run", "profile"):
-        t.add_argument("--" + n, type=Path, required=(n not in ("host-trig-stats", "host-general-run")))
+        t.add_argument("--" + n, type=Path, required=(n != "host-trig-stats"))
     a = ap.parse_args(argv)
     res = Results()
     if a.cmd == "image":

@@ -387,6 +387,17 @@ static THMB_NOINLINE void joint_hypotheses(thmb_t *mon, int i, const jsample_t *
     js->he_qdu = e.qdu;
 }
 
+/* joint_hypotheses() on copies of the sample, the propagation and the evidence, so that the caller's never have
+ * their address taken and stay in registers (see joint_tests()). */
+static THMB_INLINE void joint_hypotheses_copy(thmb_t *mon, int i, const jsample_t *s, const prop_t *gp, bool start,
+                                              const evidence_t *ev)
+{
+    const evidence_t evc = *ev;
+    const jsample_t sc = *s;
+    const prop_t pc = *gp;
+    joint_hypotheses(mon, i, &sc, &pc, start, &evc);
+}
+
 /*
  * Validated state of joint i at the new sample (docs/method.md, "validated state"), propagated by gp from the last
  * one. Velocity: a set-membership update, the tacho interval intersected with the model propagation of the last
@@ -405,18 +416,11 @@ static THMB_INLINE void joint_validate(thmb_t *mon, int i, const jsample_t *s, c
                                       tach_use);
     const bool undecided = iso_undecided(js->isolation);
     if (THMB_RARE(undecided && js->hyp_on)) {
-        /* copies for the out-of-line call: see joint_tests() */
-        const evidence_t evc = *ev;
-        const jsample_t sc = *s;
-        const prop_t pc = *gp;
-        joint_hypotheses(mon, i, &sc, &pc, false, &evc);
+        joint_hypotheses_copy(mon, i, s, gp, false, ev);
     }
     set_main(js, &o);
     if (THMB_RARE(undecided && !js->hyp_on)) {
-        const evidence_t evc = *ev; /* see joint_tests() */
-        const jsample_t sc = *s;
-        const prop_t pc = *gp;
-        joint_hypotheses(mon, i, &sc, &pc, true, &evc);
+        joint_hypotheses_copy(mon, i, s, gp, true, ev);
     }
     controller_values(js, s, cfg->substitution, enc_raw, tach_raw, mon->k.eq[i], cfg->tach_noise[i]);
 }
